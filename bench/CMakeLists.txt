@@ -1,0 +1,14 @@
+# Benchmarks: executables that print a table and write JSON (--json FILE). Host references are
+# built -O3 -march=native so that they are fair peers of the device kernels.
+add_library(ctrlavatar_bench_harness STATIC harness.cpp)
+target_link_libraries(ctrlavatar_bench_harness PUBLIC ctrlavatar_lib PRIVATE ctrlavatar_warnings)
+
+add_executable(bench_roofline roofline.cpp)
+target_link_libraries(bench_roofline PRIVATE ctrlavatar_bench_harness ctrlavatar_warnings Threads::Threads)
+target_compile_options(bench_roofline PRIVATE -O3 -march=native -ffp-contract=fast)
+
+if(CTRLAVATAR_BUILD_TESTS)
+  # A quick run checks that every row computes the right values (not its speed).
+  add_test(NAME bench_roofline_check COMMAND bench_roofline --quick)
+  set_tests_properties(bench_roofline_check PROPERTIES TIMEOUT 600)
+endif()
