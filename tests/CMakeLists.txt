@@ -14,3 +14,9 @@ function(ctrlavatar_add_test name)
 endfunction()
 
 add_subdirectory(host)
+# One folder per library part; each has its own CMakeLists.txt with ctrlavatar_add_test() calls.
+foreach(part nn geometry render)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${part}/CMakeLists.txt)
+    add_subdirectory(${part})
+  endif()
+endforeach()
