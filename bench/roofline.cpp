@@ -33,21 +33,23 @@ float fma_peak_expected(size_t gid, int iters, int vec) {
 }
 
 using f32x16 = float __attribute__((vector_size(64)));
+constexpr int kHostChains = 16;
 
-// Host FMA peak: per thread 8 chains of 16-lane FMAs (compiled to AVX-512 or 2×AVX2 FMAs).
+// Host FMA peak: per thread 16 chains of 16-lane FMAs (compiled to AVX-512 or 2×AVX2 FMAs); more
+// chains than the FMA latency × ports needs, so the loop is throughput-bound.
 double host_fma(int threads, long iters) {
   std::vector<std::thread> pool;
   std::vector<float> sink(threads);
   for (int t = 0; t < threads; ++t) {
     pool.emplace_back([t, iters, &sink] {
-      f32x16 x[8];
-      for (int k = 0; k < 8; ++k)
+      f32x16 x[kHostChains];
+      for (int k = 0; k < kHostChains; ++k)
         for (int l = 0; l < 16; ++l) x[k][l] = 0.1f * k + 1e-3f * l + t;
       const f32x16 a = f32x16{} + kA, b = f32x16{} + kB;
       for (long i = 0; i < iters; ++i)
-        for (int k = 0; k < 8; ++k) x[k] = x[k] * a + b;  // contracted to FMA (-ffp-contract=fast)
+        for (int k = 0; k < kHostChains; ++k) x[k] = x[k] * a + b;  // contracted to FMA (-ffp-contract=fast)
       float s = 0;
-      for (int k = 0; k < 8; ++k)
+      for (int k = 0; k < kHostChains; ++k)
         for (int l = 0; l < 16; ++l) s += x[k][l];
       sink[t] = s;
     });
@@ -83,7 +85,7 @@ int main(int argc, char** argv) {
     host_row.kernel = "host fma 16-lane";
     host_row.where = "host";
     host_row.size = std::to_string(threads) + " threads x " + std::to_string(host_iters) + " iters";
-    host_row.flops = 2.0 * 8 * 16 * host_iters * threads;
+    host_row.flops = 2.0 * kHostChains * 16 * host_iters * threads;
     host_row.ms = host_fma_ms;
     host_row.reference = "itself";
     host_row.reference_rate = host_row.gflops();
