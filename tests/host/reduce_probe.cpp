@@ -32,5 +32,7 @@ int main() {
   std::memcpy(&bm, &m, 4);
   std::memcpy(&bq, &q, 4);
   std::printf("sum=%08x max=%08x sumsq=%08x\n", bs, bm, bq);
+  // PoCL reports POCL_MAX_PTHREAD_COUNT as its compute units: lets the test see the setting took.
+  std::printf("compute_units=%u\n", ctx->device().compute_units);
   return 0;
 }

@@ -102,8 +102,14 @@ TEST_F(Reduce, BitIdenticalAcrossPoclThreadCounts) {
                                                 CTRLAVATAR_REDUCE_PROBE,
                                             out);
     ASSERT_EQ(status, 0) << out;
-    while (!out.empty() && out.back() == '\n') out.pop_back();
-    EXPECT_EQ(out, here) << "POCL_MAX_PTHREAD_COUNT=" << threads;
+    const auto newline = out.find('\n');
+    ASSERT_NE(newline, std::string::npos) << out;
+    EXPECT_EQ(out.substr(0, newline), here) << "POCL_MAX_PTHREAD_COUNT=" << threads;
+    if (ctx.device().platform_name.find("Portable Computing Language") != std::string::npos &&
+        ctx.device().compute_units >= 2) {
+      // The setting really changed PoCL's thread count (it reports it as compute units).
+      EXPECT_NE(out.find(std::string("compute_units=") + threads + "\n"), std::string::npos) << out;
+    }
   }
 }
 
