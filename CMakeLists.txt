@@ -50,7 +50,7 @@ target_compile_definitions(ctrlavatar_lib PUBLIC CL_TARGET_OPENCL_VERSION=120)
 target_link_libraries(ctrlavatar_lib
   PUBLIC OpenCL::OpenCL Eigen3::Eigen nlohmann_json::nlohmann_json
   PRIVATE ctrlavatar_warnings OpenSSL::Crypto clblast OpenImageIO::OpenImageIO
-          TinyGLTF::TinyGLTF PkgConfig::LIBZIP Threads::Threads)
+          TinyGLTF::TinyGLTF tinyobjloader::tinyobjloader PkgConfig::LIBZIP Threads::Threads)
 
 # ---- the command-line tool ----
 file(GLOB CTRLAVATAR_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/host/cli/*.cpp)

@@ -34,6 +34,10 @@ ctrlavatar_require(OPENSSL_FOUND "OpenSSL (SHA-256 for the program cache)" "libs
 find_package(TinyGLTF QUIET CONFIG)
 ctrlavatar_require(TinyGLTF_FOUND "tinygltf" "libtinygltf-dev")
 
+# Debian builds tinyobjloader as a shared library with a CMake package.
+find_package(tinyobjloader QUIET CONFIG)
+ctrlavatar_require(tinyobjloader_FOUND "tinyobjloader (OBJ scans)" "libtinyobjloader-dev")
+
 find_package(PkgConfig QUIET)
 ctrlavatar_require(PKG_CONFIG_FOUND "pkg-config" "pkg-config")
 pkg_check_modules(LIBZIP QUIET IMPORTED_TARGET libzip)

@@ -15,7 +15,7 @@ endfunction()
 
 add_subdirectory(host)
 # One folder per library part; each has its own CMakeLists.txt with ctrlavatar_add_test() calls.
-foreach(part nn geometry render)
+foreach(part nn geometry render dataset)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${part}/CMakeLists.txt)
     add_subdirectory(${part})
   endif()

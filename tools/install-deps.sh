@@ -10,7 +10,7 @@ PACKAGES=(
   # OpenCL: loader, headers, the PoCL CPU driver, and clinfo for diagnostics
   ocl-icd-opencl-dev opencl-headers opencl-clhpp-headers pocl-opencl-icd clinfo
   # numerics and assets
-  libclblast-dev libeigen3-dev libopenimageio-dev libtinygltf-dev
+  libclblast-dev libeigen3-dev libopenimageio-dev libtinygltf-dev libtinyobjloader-dev
   # CLI parsing (subcommands, --help on each) and SHA-256 for the program cache
   libcli11-dev libssl-dev
   # tests
