@@ -1,0 +1,1 @@
+ctrlavatar_add_test(test_mesh_io mesh_io_test.cpp)
