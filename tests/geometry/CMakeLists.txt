@@ -1,0 +1,29 @@
+# Geometry tests. SMPL-X-layout fixtures are generated at build time by make_smplx_fixtures.py
+# (numpy; Debian's /usr/bin/python3 has it) into the build tree: no binary fixture is committed.
+set(CTRLAVATAR_NUMPY_PYTHON /usr/bin/python3 CACHE FILEPATH "A Python 3 with numpy, for the geometry test fixtures")
+execute_process(COMMAND ${CTRLAVATAR_NUMPY_PYTHON} -c "import numpy"
+                RESULT_VARIABLE numpy_missing OUTPUT_QUIET ERROR_QUIET)
+set(fixture_dir ${CMAKE_CURRENT_BINARY_DIR}/fixtures)
+if(numpy_missing)
+  message(WARNING "ctrlavatar: ${CTRLAVATAR_NUMPY_PYTHON} has no numpy; the SMPL-X fixture tests will be skipped "
+                  "(apt-get install python3-numpy, or set CTRLAVATAR_NUMPY_PYTHON)")
+  set(fixture_dir "")
+else()
+  add_custom_command(
+    OUTPUT ${fixture_dir}/stamp
+    COMMAND ${CTRLAVATAR_NUMPY_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/make_smplx_fixtures.py ${fixture_dir}
+    COMMAND ${CMAKE_COMMAND} -E touch ${fixture_dir}/stamp
+    DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/make_smplx_fixtures.py
+    COMMENT "Generating SMPL-X-layout test fixtures with numpy")
+  add_custom_target(geometry_fixtures DEPENDS ${fixture_dir}/stamp)
+endif()
+
+function(ctrlavatar_add_geometry_test name)
+  ctrlavatar_add_test(${name} ${ARGN})
+  target_compile_definitions(${name} PRIVATE CTRLAVATAR_GEOMETRY_FIXTURES="${fixture_dir}")
+  if(TARGET geometry_fixtures)
+    add_dependencies(${name} geometry_fixtures)
+  endif()
+endfunction()
+
+ctrlavatar_add_geometry_test(test_geometry_npy npy_test.cpp)
