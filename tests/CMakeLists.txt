@@ -15,7 +15,8 @@ endfunction()
 
 add_subdirectory(host)
 # One folder per library part; each has its own CMakeLists.txt with ctrlavatar_add_test() calls.
-foreach(part nn geometry render dataset)
+set(CTRLAVATAR_TEST_PARTS "nn;geometry;render;dataset" CACHE STRING "test folders to build (subset for quick local runs)")
+foreach(part ${CTRLAVATAR_TEST_PARTS})
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${part}/CMakeLists.txt)
     add_subdirectory(${part})
   endif()

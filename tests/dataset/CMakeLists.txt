@@ -1,1 +1,3 @@
 ctrlavatar_add_test(test_mesh_io mesh_io_test.cpp)
+ctrlavatar_add_test(test_subject subject_test.cpp)
+add_dependencies(test_subject ctrlavatar)

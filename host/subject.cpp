@@ -1,0 +1,312 @@
+#include "host/subject.hpp"
+
+#include <cmath>
+#include <fstream>
+#include <functional>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <set>
+
+#include "geometry/load_error.hpp"
+#include "geometry/npz.hpp"
+#include "geometry/obj_io.hpp"
+#include "geometry/ply_io.hpp"
+#include "host/atomic_file.hpp"
+
+namespace ctrlavatar {
+namespace fs = std::filesystem;
+using geometry::LoadError;
+using json = nlohmann::json;
+
+namespace {
+
+// The SMPL-X per-frame parameters: key, allowed value counts (hands: full 45 or PCA 6..45).
+struct PoseKey {
+  const char* key;
+  std::vector<size_t> sizes;
+  bool required;
+};
+const std::vector<PoseKey>& pose_keys() {
+  static const std::vector<PoseKey> keys = {
+      {"global_orient", {3}, true},      {"transl", {3}, true},        {"body_pose", {63}, true},
+      {"jaw_pose", {3}, false},          {"leye_pose", {3}, false},    {"reye_pose", {3}, false},
+      {"left_hand_pose", {6, 12, 45}, false}, {"right_hand_pose", {6, 12, 45}, false},
+      {"expression", {10, 50, 100}, false},   {"betas", {10, 16, 300}, false}};
+  return keys;
+}
+
+std::string sizes_text(const std::vector<size_t>& s) {
+  std::string t;
+  for (size_t i = 0; i < s.size(); ++i) t += (i ? (i + 1 == s.size() ? " or " : ", ") : "") + std::to_string(s[i]);
+  return t;
+}
+
+json read_json(const fs::path& path) {
+  std::ifstream in(path);
+  if (!in) throw LoadError(path.string(), "", "cannot open the file");
+  try {
+    return json::parse(in);
+  } catch (const json::parse_error& e) {
+    throw LoadError(path.string(), "", std::string("not valid JSON: ") + e.what());
+  }
+}
+
+std::string get_string(const json& j, const char* key, const std::string& file, const std::string& fallback) {
+  if (!j.contains(key)) return fallback;
+  if (!j[key].is_string()) throw LoadError(file, key, "must be a string");
+  return j[key].get<std::string>();
+}
+
+std::vector<std::string> get_names(const json& j, const char* key, const std::string& file) {
+  std::vector<std::string> out;
+  if (!j.contains(key)) return out;
+  if (!j[key].is_array()) throw LoadError(file, std::string("split.") + key, "must be an array of frame names");
+  for (const auto& v : j[key]) {
+    if (!v.is_string()) throw LoadError(file, std::string("split.") + key, "must be an array of frame names");
+    out.push_back(v.get<std::string>());
+  }
+  return out;
+}
+
+// A LoadError as a problem: its what() is "file: field: problem"; keep the three apart.
+SubjectProblem from_load_error(const LoadError& e) {
+  std::string message = e.what();
+  const size_t prefix = e.file().size() + 2 + (e.field().empty() ? 0 : e.field().size() + 2);
+  if (message.size() > prefix) message = message.substr(prefix);
+  return {e.file(), e.field(), message};
+}
+
+}  // namespace
+
+std::string SubjectProblem::text() const {
+  return (warning ? "warning: " : "error: ") + file + (element.empty() ? "" : ": " + element) + ": " + message;
+}
+
+Subject read_subject(const fs::path& folder) {
+  const auto path = folder / kSubjectManifest;
+  const std::string file = path.string();
+  if (!fs::is_directory(folder)) throw LoadError(folder.string(), "", "is not a folder");
+  const json j = read_json(path);
+  if (!j.is_object()) throw LoadError(file, "", "the manifest must be a JSON object");
+  Subject s;
+  if (get_string(j, "format", file, "") != "ctrlavatar-subject")
+    throw LoadError(file, "format", "must be \"ctrlavatar-subject\"");
+  if (!j.contains("version") || !j["version"].is_number_integer())
+    throw LoadError(file, "version", "must be an integer");
+  s.version = j["version"].get<int>();
+  if (s.version < 1 || s.version > kSubjectFormatVersion)
+    throw LoadError(file, "version", std::to_string(s.version) + " is not supported (this build reads up to " +
+                                         std::to_string(kSubjectFormatVersion) + ")");
+  s.units = get_string(j, "units", file, "metres");
+  if (s.units != "metres") throw LoadError(file, "units", "'" + s.units + "' is not supported (use metres)");
+  s.up_axis = get_string(j, "up_axis", file, "y");
+  if (s.up_axis != "y" && s.up_axis != "z") throw LoadError(file, "up_axis", "must be \"y\" or \"z\"");
+
+  if (j.contains("body_model")) {
+    const auto& b = j["body_model"];
+    if (!b.is_object()) throw LoadError(file, "body_model", "must be an object");
+    s.body.type = get_string(b, "type", file, "builtin");
+    s.body.path = get_string(b, "path", file, "");
+    s.body.gender = get_string(b, "gender", file, "");
+    s.body.skin = get_string(b, "skin", file, "");
+    if (s.body.type != "builtin" && s.body.type != "smplx" && s.body.type != "gltf")
+      throw LoadError(file, "body_model.type", "'" + s.body.type + "' is not one of builtin, smplx, gltf");
+    if (s.body.type != "builtin" && s.body.path.empty())
+      throw LoadError(file, "body_model.path", "a " + s.body.type + " body model needs a path");
+    if (s.body.type == "smplx" && !s.body.gender.empty() && s.body.gender != "neutral" && s.body.gender != "male" &&
+        s.body.gender != "female")
+      throw LoadError(file, "body_model.gender", "must be neutral, male or female");
+  }
+  if (j.contains("betas")) {
+    if (!j["betas"].is_array()) throw LoadError(file, "betas", "must be an array of numbers");
+    for (size_t i = 0; i < j["betas"].size(); ++i) {
+      const auto& v = j["betas"][i];
+      if (!v.is_number() || !std::isfinite(v.get<double>()))
+        throw LoadError(file, "betas[" + std::to_string(i) + "]", "must be a finite number");
+      s.betas.push_back(v.get<double>());
+    }
+  }
+  if (!j.contains("frames") || !j["frames"].is_array() || j["frames"].empty())
+    throw LoadError(file, "frames", "must be a non-empty array");
+  for (size_t i = 0; i < j["frames"].size(); ++i) {
+    const auto& f = j["frames"][i];
+    const std::string where = "frames[" + std::to_string(i) + "]";
+    if (!f.is_object()) throw LoadError(file, where, "must be an object with name, scan and pose");
+    SubjectFrame fr;
+    fr.name = get_string(f, "name", file, "");
+    fr.scan = get_string(f, "scan", file, "");
+    fr.pose = get_string(f, "pose", file, "");
+    if (fr.name.empty() || fr.scan.empty() || fr.pose.empty())
+      throw LoadError(file, where, "needs non-empty \"name\", \"scan\" and \"pose\"");
+    s.frames.push_back(std::move(fr));
+  }
+  if (j.contains("split")) {
+    if (!j["split"].is_object()) throw LoadError(file, "split", "must be an object with train and test");
+    s.train = get_names(j["split"], "train", file);
+    s.test = get_names(j["split"], "test", file);
+  }
+  return s;
+}
+
+void write_subject(const fs::path& folder, const Subject& s) {
+  json j;
+  j["format"] = "ctrlavatar-subject";
+  j["version"] = s.version;
+  j["units"] = s.units;
+  j["up_axis"] = s.up_axis;
+  j["body_model"] = {{"type", s.body.type}};
+  if (!s.body.path.empty()) j["body_model"]["path"] = s.body.path;
+  if (!s.body.gender.empty()) j["body_model"]["gender"] = s.body.gender;
+  if (!s.body.skin.empty()) j["body_model"]["skin"] = s.body.skin;
+  j["betas"] = s.betas;
+  j["frames"] = json::array();
+  for (const auto& f : s.frames) j["frames"].push_back({{"name", f.name}, {"scan", f.scan}, {"pose", f.pose}});
+  j["split"] = {{"train", s.train}, {"test", s.test}};
+  write_file_atomically(folder / kSubjectManifest, j.dump(2) + "\n");
+}
+
+std::vector<SubjectProblem> check_pose_file(const fs::path& path) {
+  std::vector<SubjectProblem> out;
+  const std::string file = path.string();
+  auto problem = [&](std::string element, std::string message) { out.push_back({file, std::move(element), std::move(message)}); };
+  // key -> values, from whichever format the file is in
+  std::map<std::string, std::vector<double>> values;
+  std::set<std::string> unreadable;  // present but already reported
+  try {
+    if (!fs::exists(path)) {
+      problem("", "the pose file does not exist");
+      return out;
+    }
+    const auto ext = path.extension().string();
+    if (ext == ".json") {
+      const json j = read_json(path);
+      if (!j.is_object()) {
+        problem("", "a pose must be a JSON object of SMPL-X parameters");
+        return out;
+      }
+      for (const auto& [key, v] : j.items()) {
+        std::vector<double> flat;
+        bool ok = v.is_array() || v.is_number();
+        std::function<void(const json&)> collect = [&](const json& x) {
+          if (x.is_array()) {
+            for (const auto& y : x) collect(y);
+          } else if (x.is_number()) {
+            flat.push_back(x.get<double>());
+          } else {
+            ok = false;
+          }
+        };
+        collect(v);
+        if (!ok) {
+          problem(key, "must be numbers");
+          unreadable.insert(key);
+          continue;
+        }
+        values[key] = std::move(flat);
+      }
+    } else if (ext == ".npz") {
+      geometry::NpzArchive npz(path);
+      for (const auto& k : pose_keys()) {
+        if (!npz.has(k.key)) continue;
+        try {
+          const auto a = npz.read(k.key);
+          a.require_numeric();
+          values[k.key] = a.to_doubles();
+        } catch (const LoadError& e) {
+          out.push_back(from_load_error(e));
+          unreadable.insert(k.key);
+        }
+      }
+    } else {
+      problem("", "pose files must be .json or .npz, not '" + ext + "'");
+      return out;
+    }
+  } catch (const LoadError& e) {
+    out.push_back(from_load_error(e));
+    return out;
+  }
+  for (const auto& k : pose_keys()) {
+    const auto it = values.find(k.key);
+    if (it == values.end()) {
+      if (k.required && !unreadable.count(k.key)) problem(k.key, "is missing");
+      continue;
+    }
+    const size_t n = it->second.size();
+    bool size_ok = false;
+    for (size_t s : k.sizes) size_ok |= n == s;
+    if (!size_ok) {
+      problem(k.key, "has " + std::to_string(n) + " values; expected " + sizes_text(k.sizes));
+      continue;
+    }
+    for (size_t i = 0; i < n; ++i)
+      if (!std::isfinite(it->second[i])) {
+        problem(std::string(k.key) + "[" + std::to_string(i) + "]", "is not finite");
+        break;
+      }
+  }
+  return out;
+}
+
+std::vector<SubjectProblem> check_subject(const fs::path& folder, const CheckOptions& options) {
+  std::vector<SubjectProblem> out;
+  Subject s;
+  try {
+    s = read_subject(folder);
+  } catch (const LoadError& e) {
+    out.push_back(from_load_error(e));
+    return out;
+  }
+  const std::string manifest = (folder / kSubjectManifest).string();
+  if (s.body.type != "builtin" && !fs::exists(folder / s.body.path))
+    out.push_back({manifest, "body_model.path", "'" + s.body.path + "' does not exist"});
+
+  std::set<std::string> names;
+  for (size_t i = 0; i < s.frames.size(); ++i) {
+    const auto& f = s.frames[i];
+    const std::string where = "frame '" + f.name + "'";
+    if (!names.insert(f.name).second) out.push_back({manifest, where, "the frame name is used twice"});
+    const auto scan = folder / f.scan;
+    const auto ext = scan.extension().string();
+    if (!fs::exists(scan)) {
+      out.push_back({manifest, where, "scan '" + f.scan + "' does not exist (missing frame)"});
+    } else if (options.read_scans) {
+      try {
+        geometry::TriangleMesh mesh;
+        if (ext == ".ply") {
+          mesh = geometry::read_ply(scan);
+        } else if (ext == ".obj") {
+          mesh = geometry::read_obj(scan);
+        } else {
+          out.push_back({scan.string(), "", "scans must be .ply or .obj (glTF scans are not read yet)"});
+        }
+        if (mesh.vertex_count() > 0) {
+          for (const auto& p : geometry::structural_problems(mesh)) out.push_back({scan.string(), p.element, p.message});
+          const auto degenerate = geometry::degenerate_triangles(mesh);
+          if (!degenerate.empty())
+            out.push_back({scan.string(), "face " + std::to_string(degenerate.front()),
+                           std::to_string(degenerate.size()) + " degenerate face(s) (repeated vertex or zero area); "
+                                                               "they are dropped when the scan is used",
+                           true});
+        }
+      } catch (const LoadError& e) {
+        out.push_back(from_load_error(e));
+      }
+    }
+    if (!fs::exists(folder / f.pose)) {
+      out.push_back({manifest, where, "pose '" + f.pose + "' does not exist"});
+    } else {
+      for (auto& p : check_pose_file(folder / f.pose)) out.push_back(std::move(p));
+    }
+  }
+  for (const auto* list : {&s.train, &s.test})
+    for (const auto& n : *list)
+      if (!names.count(n))
+        out.push_back({manifest, list == &s.train ? "split.train" : "split.test",
+                       "names frame '" + n + "', which does not exist"});
+  for (const auto& n : s.train)
+    for (const auto& m : s.test)
+      if (n == m) out.push_back({manifest, "split", "frame '" + n + "' is in both train and test", true});
+  return out;
+}
+
+}  // namespace ctrlavatar
