@@ -54,6 +54,15 @@ Eigen::MatrixXd SkinningWeights::to_dense(size_t joint_count) const {
   return d;
 }
 
+void normalise_weights(SkinningWeights& w) {
+  for (size_t v = 0; v < w.vertex_count(); ++v) {
+    double sum = 0.0;
+    for (uint32_t k = w.offsets[v]; k < w.offsets[v + 1]; ++k) sum += w.weights[k];
+    if (sum > 0.0)
+      for (uint32_t k = w.offsets[v]; k < w.offsets[v + 1]; ++k) w.weights[k] /= sum;
+  }
+}
+
 int BodyModel::find_joint(const std::string& joint_name) const {
   for (size_t j = 0; j < joints.size(); ++j)
     if (joints[j].name == joint_name) return static_cast<int>(j);

@@ -60,6 +60,10 @@ struct SkinningWeights {
   Eigen::MatrixXd to_dense(size_t joint_count) const;  // vertices × joints
 };
 
+// Scales each vertex's weights to sum to exactly 1 (in double); loaders call it after validate()
+// has checked the sums are close, so rigid motions of all joints stay rigid.
+void normalise_weights(SkinningWeights& w);
+
 // Linear blend shapes: offsets = directions * coefficients, with directions (3·V) × K and row
 // 3·v + axis. Empty (K = 0) when the model has none.
 struct BlendShapes {

@@ -142,6 +142,7 @@ SmplxModel load_smplx(const std::filesystem::path& path, const SmplxLoadOptions&
   out.right_hand = read_hand(npz, "r");
 
   b.validate(1e-4);  // float32 weights sum to 1 within ~1e-6
+  normalise_weights(b.weights);  // exactly 1 in double, so rigid motions stay rigid
   // Fill rest translations and inverse binds from the regressed joints at mean shape.
   b = shaped_model(b, Eigen::VectorXd(), Eigen::VectorXd());
   b.part_labels = part_labels_from_weights(b);

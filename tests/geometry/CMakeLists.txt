@@ -27,3 +27,4 @@ function(ctrlavatar_add_geometry_test name)
 endfunction()
 
 ctrlavatar_add_geometry_test(test_geometry_npy npy_test.cpp)
+ctrlavatar_add_geometry_test(test_geometry_smplx smplx_model_test.cpp)

@@ -90,7 +90,10 @@ def expectations(model, betas, expression, pose, transl):
     A = G.copy()
     for j in range(NJ):
         A[j, :3, 3] -= G[j, :3, :3] @ J[j]
-    T = np.einsum("vj,jab->vab", model["weights"], A)
+    # The loader renormalises each vertex's weights in double precision (float32 files sum to 1
+    # only within ~1e-7), so the expectation does too.
+    w = model["weights"] / model["weights"].sum(axis=1, keepdims=True)
+    T = np.einsum("vj,jab->vab", w, A)
     verts = np.einsum("vab,vb->va", T[:, :3, :3], posed) + T[:, :3, 3] + transl
     joints_posed = G[:, :3, 3] + transl
     return shaped, J, verts, joints_posed
