@@ -261,6 +261,7 @@ TriangleMesh parse_ply(const void* data, size_t size, const std::string& file) {
   if (has_uvs) mesh.uvs.reserve(2 * vertex_el->count);
   std::vector<double> values;
   for (const auto& e : elements) {
+    if (e.properties.empty()) continue;  // nothing to read, whatever the count says
     const bool is_vertex = &e == vertex_el, is_face = &e == face_el;
     values.resize(e.properties.size());
     for (size_t i = 0; i < e.count; ++i) {

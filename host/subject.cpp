@@ -2,7 +2,6 @@
 
 #include <cmath>
 #include <fstream>
-#include <functional>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <set>
@@ -165,85 +164,107 @@ void write_subject(const fs::path& folder, const Subject& s) {
   write_file_atomically(folder / kSubjectManifest, j.dump(2) + "\n");
 }
 
-std::vector<SubjectProblem> check_pose_file(const fs::path& path) {
+namespace {
+
+// Checks the values found in a pose file against the SMPL-X layout; appends to `out`.
+void check_pose_values(const std::map<std::string, std::vector<double>>& values,
+                       const std::set<std::string>& unreadable, const std::string& file,
+                       std::vector<SubjectProblem>& out) {
+  for (const auto& k : pose_keys()) {
+    const auto it = values.find(k.key);
+    if (it == values.end()) {
+      if (k.required && !unreadable.count(k.key)) out.push_back({file, k.key, "is missing"});
+      continue;
+    }
+    const size_t n = it->second.size();
+    bool size_ok = false;
+    for (size_t sz : k.sizes) size_ok |= n == sz;
+    if (!size_ok) {
+      out.push_back({file, k.key, "has " + std::to_string(n) + " values; expected " + sizes_text(k.sizes)});
+      continue;
+    }
+    for (size_t i = 0; i < n; ++i)
+      if (!std::isfinite(it->second[i])) {
+        out.push_back({file, std::string(k.key) + "[" + std::to_string(i) + "]", "is not finite"});
+        break;
+      }
+  }
+}
+
+// Flattens nested arrays of numbers (at most 4 levels: a pose is at most joints x 3).
+bool flatten_numbers(const json& x, std::vector<double>& flat, int depth) {
+  if (x.is_number()) {
+    flat.push_back(x.get<double>());
+    return true;
+  }
+  if (!x.is_array() || depth > 4) return false;
+  for (const auto& y : x)
+    if (!flatten_numbers(y, flat, depth + 1)) return false;
+  return true;
+}
+
+}  // namespace
+
+std::vector<SubjectProblem> check_pose_json(const std::string& text, const std::string& file) {
   std::vector<SubjectProblem> out;
+  json j;
+  try {
+    j = json::parse(text);
+  } catch (const json::parse_error& e) {
+    out.push_back({file, "", std::string("not valid JSON: ") + e.what()});
+    return out;
+  }
+  if (!j.is_object()) {
+    out.push_back({file, "", "a pose must be a JSON object of SMPL-X parameters"});
+    return out;
+  }
+  std::map<std::string, std::vector<double>> values;
+  std::set<std::string> unreadable;
+  for (const auto& [key, v] : j.items()) {
+    std::vector<double> flat;
+    if (!flatten_numbers(v, flat, 0)) {
+      out.push_back({file, key, "must be numbers"});
+      unreadable.insert(key);
+      continue;
+    }
+    values[key] = std::move(flat);
+  }
+  check_pose_values(values, unreadable, file, out);
+  return out;
+}
+
+std::vector<SubjectProblem> check_pose_file(const fs::path& path) {
   const std::string file = path.string();
-  auto problem = [&](std::string element, std::string message) { out.push_back({file, std::move(element), std::move(message)}); };
-  // key -> values, from whichever format the file is in
+  const auto ext = path.extension().string();
+  if (!fs::exists(path)) return {{file, "", "the pose file does not exist"}};
+  if (ext == ".json") {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) return {{file, "", "cannot open the file"}};
+    const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    return check_pose_json(text, file);
+  }
+  if (ext != ".npz") return {{file, "", "pose files must be .json or .npz, not '" + ext + "'"}};
+  std::vector<SubjectProblem> out;
   std::map<std::string, std::vector<double>> values;
   std::set<std::string> unreadable;  // present but already reported
   try {
-    if (!fs::exists(path)) {
-      problem("", "the pose file does not exist");
-      return out;
-    }
-    const auto ext = path.extension().string();
-    if (ext == ".json") {
-      const json j = read_json(path);
-      if (!j.is_object()) {
-        problem("", "a pose must be a JSON object of SMPL-X parameters");
-        return out;
+    geometry::NpzArchive npz(path);
+    for (const auto& k : pose_keys()) {
+      if (!npz.has(k.key)) continue;
+      try {
+        const auto a = npz.read(k.key);
+        a.require_numeric();
+        values[k.key] = a.to_doubles();
+      } catch (const LoadError& e) {
+        out.push_back(from_load_error(e));
+        unreadable.insert(k.key);
       }
-      for (const auto& [key, v] : j.items()) {
-        std::vector<double> flat;
-        bool ok = v.is_array() || v.is_number();
-        std::function<void(const json&)> collect = [&](const json& x) {
-          if (x.is_array()) {
-            for (const auto& y : x) collect(y);
-          } else if (x.is_number()) {
-            flat.push_back(x.get<double>());
-          } else {
-            ok = false;
-          }
-        };
-        collect(v);
-        if (!ok) {
-          problem(key, "must be numbers");
-          unreadable.insert(key);
-          continue;
-        }
-        values[key] = std::move(flat);
-      }
-    } else if (ext == ".npz") {
-      geometry::NpzArchive npz(path);
-      for (const auto& k : pose_keys()) {
-        if (!npz.has(k.key)) continue;
-        try {
-          const auto a = npz.read(k.key);
-          a.require_numeric();
-          values[k.key] = a.to_doubles();
-        } catch (const LoadError& e) {
-          out.push_back(from_load_error(e));
-          unreadable.insert(k.key);
-        }
-      }
-    } else {
-      problem("", "pose files must be .json or .npz, not '" + ext + "'");
-      return out;
     }
   } catch (const LoadError& e) {
     out.push_back(from_load_error(e));
     return out;
   }
-  for (const auto& k : pose_keys()) {
-    const auto it = values.find(k.key);
-    if (it == values.end()) {
-      if (k.required && !unreadable.count(k.key)) problem(k.key, "is missing");
-      continue;
-    }
-    const size_t n = it->second.size();
-    bool size_ok = false;
-    for (size_t s : k.sizes) size_ok |= n == s;
-    if (!size_ok) {
-      problem(k.key, "has " + std::to_string(n) + " values; expected " + sizes_text(k.sizes));
-      continue;
-    }
-    for (size_t i = 0; i < n; ++i)
-      if (!std::isfinite(it->second[i])) {
-        problem(std::string(k.key) + "[" + std::to_string(i) + "]", "is not finite");
-        break;
-      }
-  }
+  check_pose_values(values, unreadable, file, out);
   return out;
 }
 

@@ -56,5 +56,7 @@ std::vector<SubjectProblem> check_subject(const std::filesystem::path& folder, c
 
 // The problems of one pose file in the SMPL-X layout (JSON or .npz), all at once.
 std::vector<SubjectProblem> check_pose_file(const std::filesystem::path& path);
+// The same for JSON text in memory; `file` names it in the problems.
+std::vector<SubjectProblem> check_pose_json(const std::string& text, const std::string& file);
 
 }  // namespace ctrlavatar

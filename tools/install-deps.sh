@@ -18,7 +18,7 @@ PACKAGES=(
   # what comes next: SMPL-X .npz (zip), JSON configs, CMU motion files, an independent glTF reader,
   # numpy test fixtures, fuzzing
   libzip-dev nlohmann-json3-dev assimp-testmodels libassimp-dev python3-numpy
-  clang libfuzzer-14-dev
+  clang libfuzzer-14-dev libclang-rt-14-dev
 )
 
 missing=()

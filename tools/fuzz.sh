@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# Builds the reader fuzzers (clang, libFuzzer, ASan + UBSan, leaks checked) and runs each for
+# SECONDS (default 600). New inputs that add coverage are merged into tests/fuzz/corpus/<target>,
+# which is kept in the repository. SECONDS=0 only replays the kept corpus (what CI does).
+#   bash tools/fuzz.sh [SECONDS] [TARGET ...]     targets: ply obj npy npz pose_json
+set -euo pipefail
+cd "$(dirname "$0")/.."
+build=${CTRLAVATAR_FUZZ_BUILD:-build-fuzz}  # where the fuzzers are built
+seconds=${1:-600}
+shift || true
+targets=("$@")
+[ ${#targets[@]} -gt 0 ] || targets=(ply obj npy npz pose_json)
+cmake -S tests/fuzz -B "$build" -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
+cmake --build "$build" -j "$(nproc)" >/dev/null
+export ASAN_OPTIONS=detect_leaks=1:allocator_may_return_null=1
+export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
+for t in "${targets[@]}"; do
+  corpus=tests/fuzz/corpus/$t
+  mkdir -p "$corpus"
+  if [ "$seconds" = 0 ]; then
+    echo "fuzz_$t: replaying $(ls "$corpus" | wc -l) corpus inputs"
+    "$build"/fuzz_$t -runs=0 -timeout=10 -rss_limit_mb=2048 "$corpus" 2>&1 | tail -n 2
+  else
+    work=$build/work/$t
+    mkdir -p "$work"
+    echo "fuzz_$t: fuzzing for ${seconds}s"
+    "$build"/fuzz_$t -max_total_time="$seconds" -timeout=10 -rss_limit_mb=2048 -max_len=65536 \
+      -print_final_stats=1 "$work" "$corpus" 2>&1 | grep -E "^#|stat::|ERROR|SUMMARY" | tail -n 6
+    "$build"/fuzz_$t -merge=1 "$corpus" "$work" 2>&1 | grep -E "MERGE-OUTER: [0-9]+ new files" || true
+  fi
+done
