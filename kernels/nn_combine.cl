@@ -1,0 +1,79 @@
+// Concatenation (and the skip connection cat(h, input)/√2) and the Hadamard product
+// (nn/layers.cpp). Concatenation is linear, so its tangent slabs are just more rows.
+#include "common.cl"
+
+// y[r,:] = scale·[a[r,:], b[r,:]] over `rows` rows (all slabs).
+__kernel void nn_concat_forward(__global const float* a, __global const float* b, __global float* y,
+                                const uint rows, const uint fa, const uint fb, const float scale) {
+  const uint gid = get_global_id(0);
+  const uint F = fa + fb;
+  if (gid >= rows * F) return;
+  const uint r = gid / F, c = gid - r * F;
+  y[gid] = scale * (c < fa ? a[(size_t)r * fa + c] : b[(size_t)r * fb + (c - fa)]);
+}
+
+// da = scale·dy[:, :fa] (written), db (+)= scale·dy[:, fa:]; one work-item per element of dy.
+__kernel void nn_concat_backward(__global const float* dy, __global float* da, __global float* db,
+                                 const uint rows, const uint fa, const uint fb, const float scale,
+                                 const int accumulate_b) {
+  const uint gid = get_global_id(0);
+  const uint F = fa + fb;
+  if (gid >= rows * F) return;
+  const uint r = gid / F, c = gid - r * F;
+  const float g = scale * dy[gid];
+  if (c < fa) {
+    da[(size_t)r * fa + c] = g;
+  } else {
+    __global float* t = db + (size_t)r * fb + (c - fa);
+    *t = accumulate_b ? *t + g : g;
+  }
+}
+
+// y = a ⊙ b; tangents ty_k = ta_k ⊙ b + a ⊙ tb_k. n = P·F primal elements.
+__kernel void nn_hadamard_forward(__global const float* a, __global const float* b, __global float* y,
+                                  const uint n, const uint slabs) {
+  const uint i = get_global_id(0);
+  if (i >= n) return;
+  const float a0 = a[i], b0 = b[i];
+  y[i] = a0 * b0;
+  for (uint k = 1; k < slabs; ++k) {
+    const size_t j = (size_t)k * n + i;
+    y[j] = fma(a[j], b0, a0 * b[j]);
+  }
+}
+
+// da = dy ⊙ b + Σ_k dty_k ⊙ tb_k, db = dy ⊙ a + Σ_k dty_k ⊙ ta_k; dta_k = dty_k ⊙ b, dtb_k = dty_k ⊙ a.
+__kernel void nn_hadamard_backward(__global const float* a, __global const float* b, __global const float* dy,
+                                   __global float* da, __global float* db, const uint n, const uint slabs) {
+  const uint i = get_global_id(0);
+  if (i >= n) return;
+  const float a0 = a[i], b0 = b[i];
+  float ga = dy[i] * b0, gb = dy[i] * a0;
+  for (uint k = 1; k < slabs; ++k) {
+    const size_t j = (size_t)k * n + i;
+    ga = fma(dy[j], b[j], ga);
+    gb = fma(dy[j], a[j], gb);
+    da[j] = dy[j] * b0;
+    db[j] = dy[j] * a0;
+  }
+  da[i] = ga;
+  db[i] = gb;
+}
+
+// y += x (gradients of a tensor used twice, e.g. a network input that also feeds a skip).
+__kernel void nn_add_inplace(__global float* y, __global const float* x, const uint n) {
+  const uint i = get_global_id(0);
+  if (i >= n) return;
+  y[i] += x[i];
+}
+
+// A value with unit tangents: y slab 0 = x (P×d); slab k (1..T) is e_{dims[k-1]} for every point,
+// so a forward pass yields the Jacobian columns ∂out/∂x_{dims[k-1]}. dims holds T input indices.
+__kernel void nn_unit_tangents(__global const float* x, __global float* y, __global const int* dims, const uint P,
+                               const uint d, const uint T) {
+  const uint gid = get_global_id(0);
+  if (gid >= P * d) return;
+  const uint j = gid % d;
+  y[gid] = x[gid];
+  for (uint k = 1; k <= T; ++k) y[(size_t)k * P * d + gid] = (dims[k - 1] == (int)j) ? 1.0f : 0.0f;
+}

@@ -1,0 +1,55 @@
+#include "nn/kernels.hpp"
+
+#include <atomic>
+
+namespace ctrlavatar::nn {
+
+namespace {
+std::atomic<Mutation> g_mutation{Mutation::None};
+}
+
+void set_mutation(Mutation m) { g_mutation = m; }
+Mutation mutation() { return g_mutation; }
+
+const ocl::Program& program(ocl::Context& ctx, const std::string& file) {
+  std::string options;
+  if (mutation() == Mutation::SoftplusSecondDerivative) options = "-DNN_MUTATE_SOFTPLUS_SECOND=1";
+  return ctx.program(file, options);
+}
+
+Abt::Abt(ocl::Context& ctx) : kernel(program(ctx, "nn_linear.cl"), "nn_abt") {}
+
+void Abt::run(ocl::Context& ctx, const ocl::Buffer<float>& A, size_t a_off, const ocl::Buffer<float>& B,
+              size_t b_off, ocl::Buffer<float>& C, size_t c_off, size_t M, size_t N, size_t K,
+              const ocl::Buffer<float>* bias, size_t bias_off, size_t bias_rows, bool accumulate) {
+  if (M * N == 0) return;
+  if (a_off + M * K > A.size() || b_off + N * K > B.size() || c_off + M * N > C.size())
+    throw ocl::Error("nn_abt: " + std::to_string(M) + "×" + std::to_string(N) + "×" + std::to_string(K) +
+                     " is out of range for " + A.describe() + ", " + B.describe() + " or " + C.describe());
+  const ocl::Buffer<float>& bb = bias ? *bias : B;  // a valid buffer that is never read
+  kernel.set_args(A, u32(a_off), B, u32(b_off), C, u32(c_off), u32(M), u32(N), u32(K), bb, u32(bias_off),
+                  u32(bias ? bias_rows : 0), cl_int(accumulate ? 1 : 0));
+  kernel.launch1d(ctx.queue(), M * N, kLocal);
+}
+
+Transpose::Transpose(ocl::Context& ctx) : kernel(program(ctx, "nn_linear.cl"), "nn_transpose") {}
+
+void Transpose::run(ocl::Context& ctx, const ocl::Buffer<float>& src, size_t src_off, ocl::Buffer<float>& dst,
+                    size_t rows, size_t cols) {
+  if (rows * cols == 0) return;
+  if (src_off + rows * cols > src.size() || rows * cols > dst.size())
+    throw ocl::Error("nn_transpose of " + std::to_string(rows) + "×" + std::to_string(cols) +
+                     " is out of range for " + src.describe() + " or " + dst.describe());
+  kernel.set_args(src, u32(src_off), dst, u32(rows), u32(cols));
+  kernel.launch1d(ctx.queue(), rows * cols, kLocal);
+}
+
+AddInPlace::AddInPlace(ocl::Context& ctx) : kernel(program(ctx, "nn_combine.cl"), "nn_add_inplace") {}
+
+void AddInPlace::run(ocl::Context& ctx, ocl::Buffer<float>& y, const ocl::Buffer<float>& x, size_t n) {
+  if (n == 0) return;
+  kernel.set_args(y, x, u32(n));
+  kernel.launch1d(ctx.queue(), n, kLocal);
+}
+
+}  // namespace ctrlavatar::nn

@@ -1,0 +1,276 @@
+#include "nn/layers.hpp"
+
+#include <cmath>
+
+#include "host/cl_error.hpp"
+
+namespace ctrlavatar::nn {
+
+namespace {
+
+void ensure(ocl::Buffer<float>& b, ocl::Context& ctx, size_t n, const std::string& label) {
+  if (b.size() < n || b.empty()) b = ocl::Buffer<float>(ctx, n == 0 ? 1 : n, label);
+}
+
+void require_features(const Tensor& t, size_t want, const std::string& who) {
+  if (t.features() != want)
+    throw ocl::Error(who + ": " + t.describe() + " has " + std::to_string(t.features()) + " features, expected " +
+                     std::to_string(want));
+}
+
+void require_same_shape(const Tensor& a, const Tensor& b, const std::string& who) {
+  if (a.points() != b.points() || a.features() != b.features() || a.slabs() != b.slabs())
+    throw ocl::Error(who + ": " + a.describe() + " and " + b.describe() + " differ in shape");
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------
+Linear::Linear(ocl::Context& ctx, ParameterStore& store, const std::string& name, size_t in, size_t out, bool bias,
+               bool weight_norm, int group)
+    : store_(store), name_(name), in_(in), out_(out), bias_(bias), weight_norm_(weight_norm), abt_(ctx),
+      transpose_(ctx),
+      wn_forward_(program(ctx, "nn_linear.cl"), "nn_weightnorm_forward"),
+      wn_backward_(program(ctx, "nn_linear.cl"), "nn_weightnorm_backward"),
+      row_sums_(program(ctx, "nn_linear.cl"), "nn_row_sums") {
+  if (in == 0 || out == 0) throw ocl::Error("linear '" + name + "' needs nonzero sizes");
+  if (weight_norm) {
+    w_off_ = store.declare(name + ".v", in * out, group);
+    g_off_ = store.declare(name + ".g", out, group);
+  } else {
+    w_off_ = store.declare(name + ".weight", in * out, group);
+  }
+  if (bias) b_off_ = store.declare(name + ".bias", out, group);
+}
+
+const Tensor& Linear::forward(ocl::Context& ctx, const Tensor& x) {
+  require_features(x, in_, "linear '" + name_ + "'");
+  input_ = &x;
+  auto& params = store_.params();
+  const ocl::Buffer<float>* W = &params;
+  size_t w_off = w_off_;
+  if (weight_norm_) {
+    ensure(w_eff_, ctx, in_ * out_, name_ + " effective weights");
+    wn_forward_.set_args(params, u32(w_off_), u32(g_off_), w_eff_, u32(in_), u32(out_));
+    wn_forward_.launch1d(ctx.queue(), out_, kLocal);
+    W = &w_eff_;
+    w_off = 0;
+  }
+  out_t_.reshape(ctx, x.points(), out_, x.slabs(), name_ + " output");
+  abt_.run(ctx, x.buffer(), 0, *W, w_off, out_t_.buffer(), 0, x.rows(), out_, in_, bias_ ? &params : nullptr,
+           b_off_, x.points(), false);
+  return out_t_;
+}
+
+const Tensor& Linear::backward(ocl::Context& ctx, const Tensor& dy) {
+  if (!input_) throw ocl::Error("linear '" + name_ + "': backward before forward");
+  const Tensor& x = *input_;
+  require_features(dy, out_, "linear '" + name_ + "' backward");
+  if (dy.points() != x.points() || dy.slabs() != x.slabs())
+    throw ocl::Error("linear '" + name_ + "' backward: " + dy.describe() + " does not match the input " +
+                     x.describe());
+  auto& params = store_.params();
+  auto& grads = store_.grads();
+  const ocl::Buffer<float>& W = weight_norm_ ? w_eff_ : params;
+  const size_t w_off = weight_norm_ ? 0 : w_off_;
+  const size_t rows = x.rows();
+
+  // Input gradient: dx = dy·W = dy·(Wᵀ)ᵀ.
+  ensure(w_t_, ctx, in_ * out_, name_ + " Wᵀ");
+  transpose_.run(ctx, W, w_off, w_t_, out_, in_);
+  d_in_.reshape(ctx, x.points(), in_, x.slabs(), name_ + " input gradient");
+  abt_.run(ctx, dy.buffer(), 0, w_t_, 0, d_in_.buffer(), 0, rows, in_, out_, nullptr, 0, 0, false);
+
+  // Weight gradient dW = dyᵀ·x over every row (tangent rows included: they carry the
+  // second-order terms of a loss on the Jacobian), bias gradient over the primal rows.
+  const size_t k = mutation() == Mutation::LinearWeightGradDropsLastPoint ? rows - 1 : rows;
+  ensure(dy_t_, ctx, out_ * rows, name_ + " dyᵀ");
+  ensure(x_t_, ctx, in_ * rows, name_ + " xᵀ");
+  transpose_.run(ctx, dy.buffer(), 0, dy_t_, k, out_);
+  transpose_.run(ctx, x.buffer(), 0, x_t_, k, in_);
+  if (weight_norm_) {
+    ensure(d_w_, ctx, in_ * out_, name_ + " dW");
+    abt_.run(ctx, dy_t_, 0, x_t_, 0, d_w_, 0, out_, in_, k, nullptr, 0, 0, false);
+    wn_backward_.set_args(params, u32(w_off_), u32(g_off_), d_w_, grads, u32(in_), u32(out_));
+    wn_backward_.launch1d(ctx.queue(), out_, kLocal);
+  } else {
+    abt_.run(ctx, dy_t_, 0, x_t_, 0, grads, w_off_, out_, in_, k, nullptr, 0, 0, true);
+  }
+  if (bias_) {
+    row_sums_.set_args(dy_t_, u32(k), u32(std::min(x.points(), k)), grads, u32(b_off_), u32(out_));
+    row_sums_.launch1d(ctx.queue(), out_, kLocal);
+  }
+  return d_in_;
+}
+
+// ---------------------------------------------------------------------------------------------
+ActivationKind activation_from_name(const std::string& name) {
+  if (name == "identity" || name == "none" || name == "linear") return ActivationKind::Identity;
+  if (name == "relu") return ActivationKind::ReLU;
+  if (name == "softplus") return ActivationKind::Softplus;
+  if (name == "sigmoid") return ActivationKind::Sigmoid;
+  if (name == "tanh") return ActivationKind::Tanh;
+  throw ocl::Error("unknown activation '" + name + "' (identity, relu, softplus, sigmoid, tanh)");
+}
+
+std::string activation_name(ActivationKind k) {
+  switch (k) {
+    case ActivationKind::Identity:
+      return "identity";
+    case ActivationKind::ReLU:
+      return "relu";
+    case ActivationKind::Softplus:
+      return "softplus";
+    case ActivationKind::Sigmoid:
+      return "sigmoid";
+    case ActivationKind::Tanh:
+      return "tanh";
+  }
+  return "identity";
+}
+
+Activation::Activation(ocl::Context& ctx, ActivationKind kind, size_t features, float beta)
+    : kind_(kind), features_(features), beta_(beta),
+      fwd_(program(ctx, "nn_activation.cl"), "nn_activation_forward"),
+      bwd_(program(ctx, "nn_activation.cl"), "nn_activation_backward") {
+  if (kind == ActivationKind::Softplus && !(beta > 0.0f)) throw ocl::Error("softplus needs β > 0");
+}
+
+const Tensor& Activation::forward(ocl::Context& ctx, const Tensor& z) {
+  require_features(z, features_, kind());
+  input_ = &z;
+  out_t_.reshape(ctx, z.points(), z.features(), z.slabs(), kind() + " output");
+  const size_t n = z.slab_size();
+  fwd_.set_args(z.buffer(), out_t_.buffer(), u32(n), u32(z.slabs()), cl_int(kind_), beta_);
+  fwd_.launch1d(ctx.queue(), n, kLocal);
+  return out_t_;
+}
+
+const Tensor& Activation::backward(ocl::Context& ctx, const Tensor& dy) {
+  if (!input_) throw ocl::Error(kind() + ": backward before forward");
+  require_same_shape(*input_, dy, kind() + " backward");
+  d_in_.reshape(ctx, dy.points(), dy.features(), dy.slabs(), kind() + " input gradient");
+  const size_t n = dy.slab_size();
+  bwd_.set_args(input_->buffer(), dy.buffer(), d_in_.buffer(), u32(n), u32(dy.slabs()), cl_int(kind_), beta_);
+  bwd_.launch1d(ctx.queue(), n, kLocal);
+  return d_in_;
+}
+
+// ---------------------------------------------------------------------------------------------
+FrequencyEncoding::FrequencyEncoding(ocl::Context& ctx, size_t inputs, size_t frequencies)
+    : d_(inputs), L_(frequencies),
+      fwd_(program(ctx, "nn_encoding.cl"), "nn_frequency_forward"),
+      bwd_(program(ctx, "nn_encoding.cl"), "nn_frequency_backward") {
+  if (inputs == 0) throw ocl::Error("frequency encoding of no inputs");
+  if (frequencies > 24) throw ocl::Error("frequency encoding: at most 24 frequencies");
+}
+
+const Tensor& FrequencyEncoding::forward(ocl::Context& ctx, const Tensor& x) {
+  require_features(x, d_, "frequency encoding");
+  input_ = &x;
+  out_t_.reshape(ctx, x.points(), output_features(), x.slabs(), "encoding output");
+  fwd_.set_args(x.buffer(), out_t_.buffer(), u32(x.points()), u32(d_), u32(L_), u32(x.slabs()));
+  fwd_.launch1d(ctx.queue(), x.points() * output_features(), kLocal);
+  return out_t_;
+}
+
+const Tensor& FrequencyEncoding::backward(ocl::Context& ctx, const Tensor& dy) {
+  if (!input_) throw ocl::Error("frequency encoding: backward before forward");
+  require_features(dy, output_features(), "frequency encoding backward");
+  d_in_.reshape(ctx, input_->points(), d_, input_->slabs(), "encoding input gradient");
+  bwd_.set_args(input_->buffer(), dy.buffer(), d_in_.buffer(), u32(input_->points()), u32(d_), u32(L_),
+                u32(input_->slabs()));
+  bwd_.launch1d(ctx.queue(), input_->points() * d_, kLocal);
+  return d_in_;
+}
+
+// ---------------------------------------------------------------------------------------------
+Concat::Concat(ocl::Context& ctx, size_t fa, size_t fb, float scale)
+    : fa_(fa), fb_(fb), scale_(scale),
+      fwd_(program(ctx, "nn_combine.cl"), "nn_concat_forward"),
+      bwd_(program(ctx, "nn_combine.cl"), "nn_concat_backward") {}
+
+float Concat::skip_scale() { return static_cast<float>(1.0 / std::sqrt(2.0)); }
+
+const Tensor& Concat::forward(ocl::Context& ctx, const Tensor& a, const Tensor& b) {
+  require_features(a, fa_, "concat (first)");
+  require_features(b, fb_, "concat (second)");
+  if (a.points() != b.points() || a.slabs() != b.slabs())
+    throw ocl::Error("concat: " + a.describe() + " and " + b.describe() + " differ in points or slabs");
+  rows_ = a.rows();
+  points_ = a.points();
+  slabs_ = a.slabs();
+  out_t_.reshape(ctx, a.points(), fa_ + fb_, a.slabs(), "concat output");
+  fwd_.set_args(a.buffer(), b.buffer(), out_t_.buffer(), u32(rows_), u32(fa_), u32(fb_), scale_);
+  fwd_.launch1d(ctx.queue(), rows_ * (fa_ + fb_), kLocal);
+  return out_t_;
+}
+
+void Concat::backward(ocl::Context& ctx, const Tensor& dy) {
+  d_b_.reshape(ctx, points_, fb_, slabs_, "concat gradient (second)");
+  backward_accumulate_b(ctx, dy, d_b_);  // into its own d_b_: written, not added
+}
+
+void Concat::backward_accumulate_b(ocl::Context& ctx, const Tensor& dy, Tensor& d_b_sum) {
+  require_features(dy, fa_ + fb_, "concat backward");
+  if (dy.rows() != rows_) throw ocl::Error("concat backward: " + dy.describe() + " does not match the forward");
+  d_a_.reshape(ctx, points_, fa_, slabs_, "concat gradient (first)");
+  const bool accumulate = &d_b_sum != &d_b_;
+  if (accumulate && d_b_sum.rows() * d_b_sum.features() != rows_ * fb_)
+    throw ocl::Error("concat backward: " + d_b_sum.describe() + " does not match the second input");
+  bwd_.set_args(dy.buffer(), d_a_.buffer(), d_b_sum.buffer(), u32(rows_), u32(fa_), u32(fb_), scale_,
+                cl_int(accumulate ? 1 : 0));
+  bwd_.launch1d(ctx.queue(), rows_ * (fa_ + fb_), kLocal);
+}
+
+// ---------------------------------------------------------------------------------------------
+Hadamard::Hadamard(ocl::Context& ctx)
+    : fwd_(program(ctx, "nn_combine.cl"), "nn_hadamard_forward"),
+      bwd_(program(ctx, "nn_combine.cl"), "nn_hadamard_backward") {}
+
+const Tensor& Hadamard::forward(ocl::Context& ctx, const Tensor& a, const Tensor& b) {
+  require_same_shape(a, b, "hadamard");
+  a_ = &a;
+  b_ = &b;
+  out_t_.reshape(ctx, a.points(), a.features(), a.slabs(), "hadamard output");
+  fwd_.set_args(a.buffer(), b.buffer(), out_t_.buffer(), u32(a.slab_size()), u32(a.slabs()));
+  fwd_.launch1d(ctx.queue(), a.slab_size(), kLocal);
+  return out_t_;
+}
+
+void Hadamard::backward(ocl::Context& ctx, const Tensor& dy) {
+  if (!a_) throw ocl::Error("hadamard: backward before forward");
+  require_same_shape(*a_, dy, "hadamard backward");
+  d_a_.reshape(ctx, dy.points(), dy.features(), dy.slabs(), "hadamard gradient (first)");
+  d_b_.reshape(ctx, dy.points(), dy.features(), dy.slabs(), "hadamard gradient (second)");
+  bwd_.set_args(a_->buffer(), b_->buffer(), dy.buffer(), d_a_.buffer(), d_b_.buffer(), u32(dy.slab_size()),
+                u32(dy.slabs()));
+  bwd_.launch1d(ctx.queue(), dy.slab_size(), kLocal);
+}
+
+// ---------------------------------------------------------------------------------------------
+UnitTangents::UnitTangents(ocl::Context& ctx, std::vector<int> dims)
+    : dims_(std::move(dims)), kernel_(program(ctx, "nn_combine.cl"), "nn_unit_tangents") {
+  if (dims_.empty()) throw ocl::Error("unit tangents: no input directions");
+  dims_buf_ = ocl::Buffer<int>(ctx, dims_, "tangent directions");
+}
+
+const Tensor& UnitTangents::seed(ocl::Context& ctx, const Tensor& x) {
+  if (x.slabs() != 1) throw ocl::Error("unit tangents: " + x.describe() + " already has tangents");
+  for (int j : dims_)
+    if (j < 0 || size_t(j) >= x.features())
+      throw ocl::Error("unit tangents: direction " + std::to_string(j) + " out of range for " + x.describe());
+  out_t_.reshape(ctx, x.points(), x.features(), 1 + dims_.size(), "seeded input");
+  kernel_.set_args(x.buffer(), out_t_.buffer(), dims_buf_, u32(x.points()), u32(x.features()), u32(dims_.size()));
+  kernel_.launch1d(ctx.queue(), x.points() * x.features(), kLocal);
+  return out_t_;
+}
+
+Tensor slab_copy(ocl::Context& ctx, const Tensor& t, size_t slab, const std::string& label) {
+  if (slab >= t.slabs()) throw ocl::Error("slab " + std::to_string(slab) + " of " + t.describe());
+  Tensor out(ctx, t.points(), t.features(), 1, label);
+  out.buffer().copy_from(ctx.queue(), t.buffer(), t.slab_size(), slab * t.slab_size(), 0);
+  return out;
+}
+
+}  // namespace ctrlavatar::nn
