@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <fstream>
 #include <limits>
@@ -136,6 +137,15 @@ class BodyReader {
   const std::string& file_;
 };
 
+// A value read from the file, for a message: integers as integers, anything else as %g
+// (a cast of NaN or 1e300 to an integer type would be undefined behaviour).
+std::string number_text(double v) {
+  if (std::isfinite(v) && std::fabs(v) < 9e15 && v == std::floor(v)) return std::to_string(static_cast<long long>(v));
+  char buf[32];
+  std::snprintf(buf, sizeof(buf), "%g", v);
+  return buf;
+}
+
 int find_property(const Element& e, std::initializer_list<const char*> names) {
   for (const char* n : names)
     for (size_t i = 0; i < e.properties.size(); ++i)
@@ -224,6 +234,8 @@ TriangleMesh parse_ply(const void* data, size_t size, const std::string& file) {
   const int ix = find_property(*vertex_el, {"x"}), iy = find_property(*vertex_el, {"y"}),
             iz = find_property(*vertex_el, {"z"});
   if (ix < 0 || iy < 0 || iz < 0) throw LoadError(file, "vertex", "needs scalar properties x, y and z");
+  if (vertex_el->count > std::numeric_limits<std::uint32_t>::max())
+    throw LoadError(file, "vertex", "more than 2^32 vertices are not supported");
   const int inx = find_property(*vertex_el, {"nx"}), iny = find_property(*vertex_el, {"ny"}),
             inz = find_property(*vertex_el, {"nz"});
   const int ir = find_property(*vertex_el, {"red", "r"}), ig = find_property(*vertex_el, {"green", "g"}),
@@ -273,7 +285,7 @@ TriangleMesh parse_ply(const void* data, size_t size, const std::string& file) {
           continue;
         }
         const double count_d = body.read(p.count_type, where);
-        if (count_d < 0 || count_d > 1e6) throw LoadError(file, where, "list length " + std::to_string(count_d) + " is invalid");
+        if (!(count_d >= 0 && count_d <= 1e6)) throw LoadError(file, where, "list length " + number_text(count_d) + " is invalid");
         const size_t count = static_cast<size_t>(count_d);
         if (is_face && static_cast<int>(k) == face_list) {
           if (count < 3) throw LoadError(file, where, "has " + std::to_string(count) + " vertices; a face needs at least 3");
@@ -281,7 +293,7 @@ TriangleMesh parse_ply(const void* data, size_t size, const std::string& file) {
           for (size_t j = 0; j < count; ++j) {
             const double idx = body.read(p.type, where);
             if (idx < 0 || idx >= double(vertex_el->count) || idx != std::floor(idx))
-              throw LoadError(file, where, "vertex index " + std::to_string(static_cast<long long>(idx)) +
+              throw LoadError(file, where, "vertex index " + number_text(idx) +
                                                 " is out of range (" + std::to_string(vertex_el->count) + " vertices)");
             const auto v = static_cast<std::uint32_t>(idx);
             if (j == 0) first = v;

@@ -11,3 +11,9 @@ if(CTRLAVATAR_CLANGXX)
   set_tests_properties(fuzz_corpus_replay PROPERTIES TIMEOUT 900
                        ENVIRONMENT "CTRLAVATAR_FUZZ_BUILD=${PROJECT_BINARY_DIR}/fuzz")
 endif()
+
+# The X-Humans / CustomHumans importer (Python + numpy) on synthetic trees, checked by the CLI.
+if(EXISTS /usr/bin/python3)
+  add_test(NAME test_import_subject COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/import_subject_test.py)
+  set_tests_properties(test_import_subject PROPERTIES TIMEOUT 300 ENVIRONMENT "CTRLAVATAR_CLI=$<TARGET_FILE:ctrlavatar>")
+endif()
