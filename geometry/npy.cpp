@@ -290,7 +290,11 @@ NpyArray parse_npy(const uint8_t* data, size_t size, const std::string& file, co
   std::optional<std::string> descr;
   std::optional<bool> fortran;
   std::optional<std::vector<size_t>> shape;
-  for (auto& [key, value] : parser.parse_dict()) {
+  for (auto& entry : parser.parse_dict()) {
+    // Named references, not a structured binding: lambdas cannot capture bindings before C++20
+    // (clang, which builds the fuzzers, rejects it).
+    const auto& key = entry.first;
+    auto& value = entry.second;
     using V = HeaderParser::Value;
     auto wrong = [&](const char* what) { return LoadError(file, field, "header key '" + key + "' must be " + what); };
     if (key == "descr") {

@@ -28,3 +28,13 @@ endfunction()
 
 ctrlavatar_add_geometry_test(test_geometry_npy npy_test.cpp)
 ctrlavatar_add_geometry_test(test_geometry_smplx smplx_model_test.cpp)
+
+# The glTF tests cross-check CesiumMan against assimp, an independent reader; only this test
+# links it, the library does not.
+find_package(assimp CONFIG QUIET)
+ctrlavatar_add_geometry_test(test_geometry_gltf gltf_skin_test.cpp)
+if(assimp_FOUND)
+  target_link_libraries(test_geometry_gltf PRIVATE assimp::assimp)
+else()
+  message(FATAL_ERROR "ctrlavatar: assimp not found (apt-get install libassimp-dev); the glTF test needs it")
+endif()
