@@ -12,9 +12,10 @@ else()
   add_custom_command(
     OUTPUT ${fixture_dir}/stamp
     COMMAND ${CTRLAVATAR_NUMPY_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/make_smplx_fixtures.py ${fixture_dir}
+    COMMAND ${CTRLAVATAR_NUMPY_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/make_gltf_fixtures.py ${fixture_dir}
     COMMAND ${CMAKE_COMMAND} -E touch ${fixture_dir}/stamp
-    DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/make_smplx_fixtures.py
-    COMMENT "Generating SMPL-X-layout test fixtures with numpy")
+    DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/make_smplx_fixtures.py ${CMAKE_CURRENT_SOURCE_DIR}/make_gltf_fixtures.py
+    COMMENT "Generating SMPL-X-layout and glTF test fixtures with numpy")
   add_custom_target(geometry_fixtures DEPENDS ${fixture_dir}/stamp)
 endif()
 
@@ -28,6 +29,7 @@ endfunction()
 
 ctrlavatar_add_geometry_test(test_geometry_npy npy_test.cpp)
 ctrlavatar_add_geometry_test(test_geometry_smplx smplx_model_test.cpp)
+ctrlavatar_add_geometry_test(test_geometry_gltf_fixtures gltf_fixture_test.cpp)
 
 # The glTF tests cross-check CesiumMan against assimp, an independent reader; only this test
 # links it, the library does not.
