@@ -119,6 +119,40 @@ def save(path, model, compressed):
     (np.savez_compressed if compressed else np.savez)(path, **model)
 
 
+def write_pose_fixtures(out, rng):
+    """AMASS-style and SMPL-X-parameter motion files, the same motion as JSON, and broken ones."""
+    import json
+    poses = rng.normal(0, 0.3, (5, 165))
+    trans = rng.normal(0, 1.0, (5, 3))
+    betas = rng.normal(0, 1.0, 16)
+    np.savez_compressed(os.path.join(out, "amass_smplx.npz"), poses=poses, trans=trans, betas=betas,
+                        mocap_frame_rate=np.array(120.0), gender=np.array("neutral"),
+                        surface_model_type=np.array("smplx"), root_orient=poses[:, :3])
+    with open(os.path.join(out, "amass_smplx.json"), "w") as f:
+        json.dump({"up": "Z", "fps": 120, "poses": poses.tolist(), "transl": trans.tolist(), "betas": betas.tolist()}, f)
+    smplh = rng.normal(0, 0.3, (4, 156)).astype(np.float32)
+    np.savez(os.path.join(out, "amass_smplh.npz"), poses=smplh, trans=np.zeros((4, 3), np.float32),
+             betas=np.zeros(16), mocap_framerate=np.array(60.0), gender=np.array("female"))
+    np.save(os.path.join(out, "amass_smplh_poses.npy"), smplh)
+    n = 3
+    params = {"global_orient": rng.normal(0, 0.3, (n, 3)), "body_pose": rng.normal(0, 0.3, (n, 63)),
+              "jaw_pose": rng.normal(0, 0.1, (1, 3)), "leye_pose": np.zeros((n, 3)), "reye_pose": np.zeros(3),
+              "left_hand_pose": rng.normal(0, 1, (n, 12)), "right_hand_pose": rng.normal(0, 1, (n, 12)),
+              "expression": rng.normal(0, 1, (n, 10)), "betas": rng.normal(0, 1, (1, 10)), "transl": rng.normal(0, 1, (n, 3))}
+    np.savez(os.path.join(out, "smplx_params.npz"), **params)
+    with open(os.path.join(out, "smplx_params.json"), "w") as f:
+        frames = [{k: (v[i] if v.ndim == 2 and v.shape[0] == n else v.reshape(-1)).tolist() for k, v in params.items()} for i in range(n)]
+        json.dump({"up": "Y", "fps": 30, "frames": frames}, f)
+    bad = poses.copy()
+    bad[2, 7] = np.nan
+    np.savez(os.path.join(out, "broken_amass_nan.npz"), poses=bad, trans=trans)
+    np.savez(os.path.join(out, "broken_amass_width.npz"), poses=poses[:, :100], trans=trans)
+    np.savez(os.path.join(out, "broken_amass_trans.npz"), poses=poses, trans=trans[:3])
+    mixed = dict(params)
+    mixed["right_hand_pose"] = rng.normal(0, 1, (n, 45))
+    np.savez(os.path.join(out, "broken_params_mixed_hands.npz"), **mixed)
+
+
 def main():
     out = sys.argv[1]
     os.makedirs(out, exist_ok=True)
@@ -209,6 +243,8 @@ def main():
             np.save(buf, a)
             raw = buf.getvalue()
             z.writestr(key + ".npy", raw[:-8] if key == "weights" else raw)
+
+    write_pose_fixtures(out, np.random.default_rng(99))
 
     # .npy files for the parser: versions 2.0 and 3.0, integer and boolean dtypes.
     from numpy.lib import format as npformat

@@ -1,0 +1,76 @@
+#include "geometry/skinning_grid.hpp"
+
+#include "geometry/nearest_point.hpp"
+#include "host/kernel.hpp"
+
+namespace ctrlavatar::geometry {
+
+Eigen::Vector3f GridSpec::node_position(size_t v) const {
+  const size_t ix = v % nx, iy = (v / nx) % ny, iz = v / (size_t(nx) * ny);
+  const Eigen::Vector3f f(float(ix) / float(nx - 1), float(iy) / float(ny - 1), float(iz) / float(nz - 1));
+  return lo + f.cwiseProduct(hi - lo);
+}
+
+GridSpec GridSpec::around(const Eigen::Vector3d& bmin, const Eigen::Vector3d& bmax, double padding, int nx, int ny,
+                          int nz) {
+  if (nx < 2 || ny < 2 || nz < 2) throw std::invalid_argument("a skinning grid needs at least 2 nodes per axis");
+  GridSpec s;
+  const Eigen::Vector3d c = 0.5 * (bmin + bmax), h = 0.5 * padding * (bmax - bmin);
+  s.lo = (c - h).cast<float>();
+  s.hi = (c + h).cast<float>();
+  s.nx = nx;
+  s.ny = ny;
+  s.nz = nz;
+  return s;
+}
+
+SkinningGrid::SkinningGrid(ocl::Context& ctx, GridSpec spec, size_t joints)
+    : ctx_(ctx), program_(ctx.program("skinning_grid.cl")), spec_(spec), joints_(joints),
+      weights_(ctx, spec.nodes() * joints, "skinning grid weights"),
+      transforms_(ctx, spec.nodes() * 12, "skinning grid transforms") {}
+
+void SkinningGrid::set_weights(const std::vector<float>& w) { weights_.upload(ctx_.queue(), w); }
+
+void SkinningGrid::set_weights_from_body(const BodyModel& model) {
+  if (model.joint_count() != joints_)
+    throw ocl::Error("skinning grid of " + std::to_string(joints_) + " joints given a body with " +
+                     std::to_string(model.joint_count()));
+  std::vector<float> nodes(3 * spec_.nodes()), verts(3 * model.vertex_count());
+  for (size_t v = 0; v < spec_.nodes(); ++v) {
+    const auto p = spec_.node_position(v);
+    for (int k = 0; k < 3; ++k) nodes[3 * v + k] = p[k];
+  }
+  for (size_t v = 0; v < model.vertex_count(); ++v)
+    for (int k = 0; k < 3; ++k) verts[3 * v + k] = static_cast<float>(model.template_vertices(v, k));
+  const auto nearest = nearest_points(ctx_, nodes, verts);
+  std::vector<float> w(spec_.nodes() * joints_, 0.0f);
+  for (size_t v = 0; v < spec_.nodes(); ++v) {
+    const size_t src = static_cast<size_t>(nearest.index[v]);
+    for (uint32_t e = model.weights.offsets[src]; e < model.weights.offsets[src + 1]; ++e)
+      w[v * joints_ + static_cast<size_t>(model.weights.joints[e])] += static_cast<float>(model.weights.weights[e]);
+  }
+  set_weights(w);
+}
+
+ocl::Event SkinningGrid::blend(const ocl::Buffer<float>& bone_transforms) {
+  if (bone_transforms.size() < 12 * joints_) throw ocl::Error("skinning grid blend: " + bone_transforms.describe() + " is too small");
+  ocl::Kernel k(program_, "grid_blend_forward");
+  k.set_args(weights_, bone_transforms, cl_uint(spec_.nodes()), cl_uint(joints_), transforms_);
+  return k.launch1d(ctx_.queue(), spec_.nodes(), 64);
+}
+
+ocl::Event SkinningGrid::blend_backward(const ocl::Buffer<float>& grad_transforms,
+                                        const ocl::Buffer<float>& bone_transforms, ocl::Buffer<float>& grad_weights) {
+  if (grad_weights.size() < spec_.nodes() * joints_) throw ocl::Error("skinning grid: " + grad_weights.describe() + " is too small");
+  ocl::Kernel k(program_, "grid_blend_backward");
+  k.set_args(grad_transforms, bone_transforms, cl_uint(spec_.nodes()), cl_uint(joints_), grad_weights);
+  return k.launch1d(ctx_.queue(), spec_.nodes(), 64);
+}
+
+ocl::Event SkinningGrid::forward(const ocl::Buffer<float>& x, size_t n, ocl::Buffer<float>& y) {
+  ocl::Kernel k(program_, "grid_lbs_forward");
+  k.set_args(x, transforms_, spec_.lo4(), spec_.hi4(), spec_.n4(), cl_uint(n), y);
+  return k.launch1d(ctx_.queue(), n, 64);
+}
+
+}  // namespace ctrlavatar::geometry
