@@ -12,8 +12,8 @@ void set_mutation(Mutation m) { g_mutation = m; }
 Mutation mutation() { return g_mutation; }
 
 const ocl::Program& program(ocl::Context& ctx, const std::string& file) {
-  std::string options;
-  if (mutation() == Mutation::SoftplusSecondDerivative) options = "-DNN_MUTATE_SOFTPLUS_SECOND=1";
+  std::string options = "-cl-denorms-are-zero";
+  if (mutation() == Mutation::SoftplusSecondDerivative) options += " -DNN_MUTATE_SOFTPLUS_SECOND=1";
   return ctx.program(file, options);
 }
 
@@ -29,7 +29,7 @@ void Abt::run(ocl::Context& ctx, const ocl::Buffer<float>& A, size_t a_off, cons
   const ocl::Buffer<float>& bb = bias ? *bias : B;  // a valid buffer that is never read
   kernel.set_args(A, u32(a_off), B, u32(b_off), C, u32(c_off), u32(M), u32(N), u32(K), bb, u32(bias_off),
                   u32(bias ? bias_rows : 0), cl_int(accumulate ? 1 : 0));
-  kernel.launch1d(ctx.queue(), M * N, kLocal);
+  kernel.launch1d(ctx.queue(), ((M + 1) / 2) * ((N + 3) / 4), kLocal);  // 2×4 tiles
 }
 
 Transpose::Transpose(ocl::Context& ctx) : kernel(program(ctx, "nn_linear.cl"), "nn_transpose") {}

@@ -142,7 +142,7 @@ const Tensor& Activation::forward(ocl::Context& ctx, const Tensor& z) {
   out_t_.reshape(ctx, z.points(), z.features(), z.slabs(), kind() + " output");
   const size_t n = z.slab_size();
   fwd_.set_args(z.buffer(), out_t_.buffer(), u32(n), u32(z.slabs()), cl_int(kind_), beta_);
-  fwd_.launch1d(ctx.queue(), n, kLocal);
+  fwd_.launch1d(ctx.queue(), (n + 7) / 8, kLocal);  // 8 elements per work-item
   return out_t_;
 }
 
@@ -152,7 +152,7 @@ const Tensor& Activation::backward(ocl::Context& ctx, const Tensor& dy) {
   d_in_.reshape(ctx, dy.points(), dy.features(), dy.slabs(), kind() + " input gradient");
   const size_t n = dy.slab_size();
   bwd_.set_args(input_->buffer(), dy.buffer(), d_in_.buffer(), u32(n), u32(dy.slabs()), cl_int(kind_), beta_);
-  bwd_.launch1d(ctx.queue(), n, kLocal);
+  bwd_.launch1d(ctx.queue(), (n + 7) / 8, kLocal);
   return d_in_;
 }
 
