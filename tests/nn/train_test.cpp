@@ -144,8 +144,8 @@ TEST(NnTraining, OccupancyMlpLearnsATorus) {
   const auto cfg = occupancy_128();
   ASSERT_EQ(cfg.layers, 8u);
   ASSERT_EQ(cfg.hidden, 128u);
-  Occupancy net(ctx, cfg, 42, 2e-3f);
-  const size_t kSteps = 300, kBatch = 1024;
+  const size_t kSteps = 200, kBatch = 1024;
+  Occupancy net(ctx, cfg, 42, 3e-3f);
   const auto t0 = std::chrono::steady_clock::now();
   float first = 0, last = 0;
   for (size_t s = 0; s < kSteps; ++s) {
@@ -185,4 +185,161 @@ TEST(NnTraining, OccupancyMlpLearnsATorus) {
   EXPECT_GE(iou, 0.9);
   EXPECT_LT(last, 0.5f * first);
 }
+
+// ---- Determinism and checkpoints -------------------------------------------------------------
+std::vector<float> train(Occupancy& net, size_t steps) {
+  auto& ctx = test::context();
+  for (size_t s = 0; s < steps; ++s) net.train_step(ctx, 11, 515);  // odd batch: every tail
+  return net.store.download_params(ctx.queue());
+}
+
+bool bit_identical(const std::vector<float>& a, const std::vector<float>& b) {
+  return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(float)) == 0;
+}
+
+nn::MlpConfig small_occupancy() {
+  auto j = occupancy_128().to_json();
+  j["hidden"] = 64;
+  j["layers"] = 4;
+  j["skip"] = {2};
+  return nn::MlpConfig::from_json(j);
+}
+
+TEST(NnTraining, TwoIdenticalRunsGiveBitIdenticalParameters) {
+  auto& ctx = test::context();
+  const auto cfg = occupancy_128();
+  Occupancy a(ctx, cfg, 42, 2e-3f), b(ctx, cfg, 42, 2e-3f);
+  const auto init = a.store.download_params(ctx.queue());
+  const auto pa = train(a, 12), pb = train(b, 12);
+  EXPECT_FALSE(bit_identical(init, pa)) << "training changed nothing";
+  EXPECT_TRUE(bit_identical(pa, pb));
+  // And the optimiser state too.
+  EXPECT_TRUE(bit_identical(a.adam->m().download(ctx.queue()), b.adam->m().download(ctx.queue())));
+  EXPECT_TRUE(bit_identical(a.adam->v().download(ctx.queue()), b.adam->v().download(ctx.queue())));
+}
+
+TEST(NnCheckpoint, SaveLoadContinueEqualsAnUninterruptedRun) {
+  auto& ctx = test::context();
+  const auto cfg = small_occupancy();
+  const auto dir = test::temp_dir("nn-ckpt");
+  const auto file = dir / "occ.ckpt";
+  Occupancy straight(ctx, cfg, 3, 2e-3f);
+  const auto want = train(straight, 16);
+  {
+    Occupancy first(ctx, cfg, 3, 2e-3f);
+    train(first, 8);
+    nn::save_checkpoint(ctx, file, first.store, *first.adam, cfg.to_json());
+  }
+  // Only the checkpoint is left in the directory: the temporary was renamed.
+  size_t entries = 0;
+  for (const auto& e : std::filesystem::directory_iterator(dir)) entries += e.path() == file ? 1 : 100;
+  EXPECT_EQ(entries, 1u);
+  Occupancy resumed(ctx, cfg, 999, 2e-3f);  // another init: everything must come from the file
+  EXPECT_EQ(nn::load_checkpoint(ctx, file, resumed.store, *resumed.adam, cfg.to_json()), 8u);
+  EXPECT_EQ(resumed.adam->steps(), 8u);
+  const auto got = train(resumed, 8);
+  EXPECT_TRUE(bit_identical(got, want));
+}
+
+TEST(NnCheckpoint, EveryCorruptOrMismatchedFileIsAClearError) {
+  auto& ctx = test::context();
+  auto& q = ctx.queue();
+  const auto cfg = small_occupancy();
+  const auto dir = test::temp_dir("nn-ckpt-bad");
+  const auto good = dir / "good.ckpt";
+  Occupancy net(ctx, cfg, 5, 1e-3f);
+  train(net, 2);
+  nn::save_checkpoint(ctx, good, net.store, *net.adam, cfg.to_json());
+  std::vector<char> bytes;
+  {
+    std::ifstream is(good, std::ios::binary);
+    bytes.assign(std::istreambuf_iterator<char>(is), std::istreambuf_iterator<char>());
+  }
+  ASSERT_GT(bytes.size(), 1000u);
+  std::uint64_t hsize = 0;
+  std::memcpy(&hsize, bytes.data() + 16, 8);
+
+  Occupancy target(ctx, cfg, 6, 1e-3f);
+  const auto before = target.store.download_params(q);
+  int n = 0;
+  auto expect_error = [&](const std::vector<char>& content, const std::string& needle, const nn::MlpConfig& c,
+                          nn::ParameterStore* store = nullptr, nn::Adam* adam = nullptr) {
+    const auto f = dir / ("bad" + std::to_string(n++) + ".ckpt");
+    {
+      std::ofstream os(f, std::ios::binary);
+      os.write(content.data(), std::streamsize(content.size()));
+    }
+    try {
+      nn::load_checkpoint(ctx, f, store ? *store : target.store, adam ? *adam : *target.adam, c.to_json());
+      ADD_FAILURE() << "loaded a bad file expecting '" << needle << "'";
+    } catch (const nn::CheckpointError& e) {
+      const std::string msg = e.what();
+      EXPECT_NE(msg.find(f.string()), std::string::npos) << "the error does not name the file: " << msg;
+      EXPECT_NE(msg.find(needle), std::string::npos) << msg;
+    }
+  };
+  // Truncations anywhere: inside the magic, the fixed header, the JSON, the payload, the digest.
+  for (size_t len : {size_t(0), size_t(5), size_t(20), size_t(24 + hsize / 2), size_t(24 + hsize + 100),
+                     bytes.size() - 33, bytes.size() - 1}) {
+    SCOPED_TRACE("truncated to " + std::to_string(len));
+    std::vector<char> cut(bytes.begin(), bytes.begin() + long(len));
+    expect_error(cut, "truncated", cfg);
+  }
+  auto flipped = bytes;
+  flipped[24 + hsize + 1234] ^= 0x10;  // a parameter bit
+  expect_error(flipped, "checksum", cfg);
+  flipped = bytes;
+  flipped[bytes.size() - 3] ^= 0x01;  // the digest
+  expect_error(flipped, "checksum", cfg);
+  auto wrong = bytes;
+  wrong[0] = 'X';
+  expect_error(wrong, "not a ctrlavatar checkpoint", cfg);
+  wrong = bytes;
+  wrong[8] = 2;
+  expect_error(wrong, "version 2", cfg);
+  auto header = bytes;
+  header[24] = '#';  // the JSON's opening brace
+  expect_error(header, "corrupt header", cfg);
+  auto longer = bytes;
+  longer.push_back(0);
+  expect_error(longer, "trailing bytes", cfg);
+  // A model with another config.
+  auto other = cfg;
+  other.beta = 50.0f;
+  expect_error(bytes, "config differs", other);
+  // A model whose tensors do not fit, given the file's own config: the tensor is named.
+  {
+    auto j = cfg.to_json();
+    j["hidden"] = 48;
+    const auto wider = nn::MlpConfig::from_json(j);
+    nn::ParameterStore store;
+    nn::Mlp mlp(ctx, store, wider);
+    store.allocate(ctx);
+    nn::Adam adam(ctx, store);
+    expect_error(bytes, "tensor 'l0.v' has 1728 elements in the file, the model needs 1296", cfg, &store, &adam);
+  }
+  {
+    nn::ParameterStore store;
+    nn::Mlp mlp(ctx, store, cfg);
+    store.declare("extra", 7);
+    store.allocate(ctx);
+    nn::Adam adam(ctx, store);
+    expect_error(bytes, "tensor 'extra' of the model is missing", cfg, &store, &adam);
+  }
+  {
+    const auto missing = dir / "does-not-exist.ckpt";
+    try {
+      nn::load_checkpoint(ctx, missing, target.store, *target.adam, cfg.to_json());
+      ADD_FAILURE() << "loaded a missing file";
+    } catch (const nn::CheckpointError& e) {
+      EXPECT_NE(std::string(e.what()).find(missing.string()), std::string::npos) << e.what();
+    }
+  }
+  // Failed loads changed nothing; the good file still loads.
+  EXPECT_TRUE(bit_identical(target.store.download_params(q), before));
+  EXPECT_EQ(target.adam->steps(), 0u);
+  EXPECT_EQ(nn::load_checkpoint(ctx, good, target.store, *target.adam, cfg.to_json()), 2u);
+  EXPECT_TRUE(bit_identical(target.store.download_params(q), net.store.download_params(q)));
+}
+
 }  // namespace
