@@ -52,15 +52,43 @@ inline void nn_hs_walk(__global const float* x, __global const int* order, __glo
   }
 }
 
+// Slabs 1..S-1 of logits are tangents t (∂x/∂input); their weights' tangents follow the walk in
+// forward mode:  ds_j = scale·s_j(1 − s_j)·t_gate,  dq_c = scale·q_c·(t_c − Σ_c' q_c'·t_c') (0 for
+// one child),  dm_c = dm_j·s_j·q_c + m_j·ds_j·q_c + m_j·s_j·dq_c,  dw_j = dm_j(1 − s_j) − m_j·ds_j.
 __kernel void nn_hsoftmax_forward(__global const float* logits, __global float* w, const uint P, const uint J,
-                                  const uint L, const float scale, __global const int* order,
+                                  const uint L, const uint slabs, const float scale, __global const int* order,
                                   __global const int* child_start, __global const int* children,
                                   __global const int* gate) {
   const uint p = get_global_id(0);
   if (p >= P) return;
-  float mass[NN_MAX_JOINTS], s[NN_MAX_JOINTS], q[NN_MAX_JOINTS];
+  float mass[NN_MAX_JOINTS], s[NN_MAX_JOINTS], q[NN_MAX_JOINTS], dm[NN_MAX_JOINTS];
   nn_hs_walk(logits + (size_t)p * L, order, child_start, children, gate, J, scale, mass, s, q);
   for (uint j = 0; j < J; ++j) w[(size_t)p * J + j] = mass[j] * (1.0f - s[j]);
+  for (uint k = 1; k < slabs; ++k) {
+    __global const float* t = logits + ((size_t)k * P + p) * L;
+    __global float* dw = w + ((size_t)k * P + p) * J;
+    dm[order[0]] = 0.0f;
+    for (uint i = 0; i < J; ++i) {
+      const int j = order[i];
+      const int g = gate[j];
+      const int c0 = child_start[j], c1 = child_start[j + 1];
+      if (g < 0 || c1 == c0) {
+        dw[j] = dm[j];
+        continue;
+      }
+      const float sj = s[j], mj = mass[j];
+      const float dsj = scale * sj * (1.0f - sj) * t[g];
+      dw[j] = dm[j] * (1.0f - sj) - mj * dsj;
+      float qt = 0.0f;
+      if (c1 - c0 > 1)
+        for (int c = c0; c < c1; ++c) qt = fma(q[children[c]], t[children[c]], qt);
+      for (int c = c0; c < c1; ++c) {
+        const int ch = children[c];
+        const float dq = c1 - c0 > 1 ? scale * q[ch] * (t[ch] - qt) : 0.0f;
+        dm[ch] = dm[j] * sj * q[ch] + mj * dsj * q[ch] + mj * sj * dq;
+      }
+    }
+  }
 }
 
 // Reverse walk: dm_j = dw_j(1 − s_j) + Σ_c dm_c·s_j·q_c;  ds_j = −dw_j·m_j + Σ_c dm_c·m_j·q_c;

@@ -74,17 +74,18 @@ const Tensor& HierarchicalSoftmax::forward(ocl::Context& ctx, const Tensor& x) {
   if (x.features() != tree_.logits())
     throw ocl::Error("hierarchical softmax: " + x.describe() + " has " + std::to_string(x.features()) +
                      " features, the tree needs " + std::to_string(tree_.logits()) + " logits");
-  if (x.slabs() != 1) throw ocl::Error("hierarchical softmax: tangent slabs are not supported");
   input_ = &x;
-  out_t_.reshape(ctx, x.points(), tree_.joints(), 1, "skinning weights");
-  fwd_.set_args(x.buffer(), out_t_.buffer(), u32(x.points()), u32(tree_.joints()), u32(tree_.logits()), scale_,
-                order_, child_start_, children_, gate_);
+  out_t_.reshape(ctx, x.points(), tree_.joints(), x.slabs(), "skinning weights");
+  fwd_.set_args(x.buffer(), out_t_.buffer(), u32(x.points()), u32(tree_.joints()), u32(tree_.logits()),
+                u32(x.slabs()), scale_, order_, child_start_, children_, gate_);
   fwd_.launch1d(ctx.queue(), x.points(), kLocal);
   return out_t_;
 }
 
 const Tensor& HierarchicalSoftmax::backward(ocl::Context& ctx, const Tensor& dw) {
   if (!input_) throw ocl::Error("hierarchical softmax: backward before forward");
+  if (input_->slabs() != 1)
+    throw ocl::Error("hierarchical softmax: backward through tangent slabs is not implemented (forward only)");
   if (dw.features() != tree_.joints() || dw.points() != input_->points() || dw.slabs() != 1)
     throw ocl::Error("hierarchical softmax backward: " + dw.describe() + " does not match the forward");
   d_in_.reshape(ctx, dw.points(), tree_.logits(), 1, "logit gradient");

@@ -332,6 +332,43 @@ TEST(NnMlpTangents, ParameterGradientOfALossOnTheJacobianMatchesFiniteDifference
   full_check(small(6, 3, 16, 2, {}, K::Tanh, 1.0f, true, 1, "default", K::Sigmoid), 3, 1210, {1, 4}, false);
 }
 
+TEST(NnMlpTangents, SkinningWeightsJacobianThroughTheHierarchicalSoftmax) {
+  // ∂w/∂x of the reference skinning network (for the deformer's ∂LBS/∂x): MLP tangents, then
+  // the softmax walk in forward mode, against finite differences of the float64 host chain.
+  auto& ctx = test::context();
+  auto& q = ctx.queue();
+  const auto cfg = nn::MlpConfig::load(config_path("skinning"));
+  nn::ParameterStore store;
+  nn::Mlp net(ctx, store, cfg);
+  store.allocate(ctx);
+  const auto params = test::random_floats(store.size(), 1400, -0.1f, 0.1f);
+  store.upload_params(q, params);
+  const auto tree = nn::KinematicTree::smplx();
+  nn::HierarchicalSoftmax hs(ctx, tree, 20.0f);
+  const size_t P = 3;
+  const auto xv = test::random_floats(P * 3, 1401);
+  nn::Tensor x(ctx, xv, P, 3, 1, "x");
+  nn::UnitTangents seeder(ctx, {0, 1, 2});
+  const auto w = hs.forward(ctx, net.forward(ctx, seeder.seed(ctx, x))).download(q);
+  ASSERT_EQ(w.size(), 4 * P * 55);
+  const auto theta = to_double(params);
+  std::vector<double> xs = to_double(xv), got, want;
+  for (size_t p = 0; p < P; ++p)
+    for (size_t k = 0; k < 3; ++k) {
+      const double keep = xs[p * 3 + k], h = 1e-6;
+      xs[p * 3 + k] = keep + h;
+      const HT up = hierarchical_softmax(nnref::mlp(cfg, theta, seeded_input(xs, P, 3, {})), tree.parents, 20.0);
+      xs[p * 3 + k] = keep - h;
+      const HT dn = hierarchical_softmax(nnref::mlp(cfg, theta, seeded_input(xs, P, 3, {})), tree.parents, 20.0);
+      xs[p * 3 + k] = keep;
+      for (size_t j = 0; j < 55; ++j) {
+        want.push_back((up.at(0, p, j) - dn.at(0, p, j)) / (2 * h));
+        got.push_back(w[((1 + k) * P + p) * 55 + j]);
+      }
+    }
+  EXPECT_GRAD_OK(compare(got, want, "∂w/∂x"));
+}
+
 // ---- Reference-size networks along random directions ----------------------------------------
 // Returns the number of directions off.
 size_t directional_check(const std::string& name, size_t P, unsigned seed, const std::vector<int>& dims,

@@ -346,6 +346,34 @@ TEST(NnHierarchicalSoftmax, MadeUpRigsGradientsMatchFiniteDifferences) {
   EXPECT_THROW(nn::KinematicTree({1, 0}), ocl::Error);       // no root
 }
 
+TEST(NnHierarchicalSoftmax, TangentsMatchFiniteDifferencesOfTheWeights) {
+  auto& ctx = test::context();
+  auto& q = ctx.queue();
+  for (const auto& parents : {nn::KinematicTree::smplx().parents, std::vector<int>{-1, 0, 0, 1, 1, 1, 2, 6, 6, 3}}) {
+    nn::HierarchicalSoftmax hs(ctx, nn::KinematicTree(parents), 20.0f);
+    const size_t P = 3, J = parents.size(), L = hs.input_features(), S = 3;
+    const auto xv = test::random_floats(P * L * S, 630, -0.25f, 0.25f);
+    nn::Tensor x(ctx, xv, P, L, S, "logits with tangents");
+    poison(hs.forward(ctx, x));
+    const auto w = hs.forward(ctx, x).download(q);
+    std::vector<double> got, want;
+    for (size_t k = 1; k < S; ++k) {
+      HT up(P, L), dn(P, L);
+      const double h = 1e-6;
+      for (size_t i = 0; i < P * L; ++i) {
+        up.v[i] = double(xv[i]) + h * xv[k * P * L + i];
+        dn.v[i] = double(xv[i]) - h * xv[k * P * L + i];
+      }
+      const HT wu = hierarchical_softmax(up, parents, 20.0), wd = hierarchical_softmax(dn, parents, 20.0);
+      for (size_t i = 0; i < P * J; ++i) {
+        want.push_back((wu.v[i] - wd.v[i]) / (2 * h));
+        got.push_back(w[k * P * J + i]);
+      }
+    }
+    EXPECT_GRAD_OK(compare(got, want, "∂w along the tangent"));
+  }
+}
+
 // ---- Losses ----------------------------------------------------------------------------------
 TEST(NnLoss, EveryKindWithMasksAndWeights) {
   auto& ctx = test::context();
