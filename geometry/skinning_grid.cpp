@@ -31,7 +31,7 @@ SkinningGrid::SkinningGrid(ocl::Context& ctx, GridSpec spec, size_t joints)
 
 void SkinningGrid::set_weights(const std::vector<float>& w) { weights_.upload(ctx_.queue(), w); }
 
-void SkinningGrid::set_weights_from_body(const BodyModel& model) {
+void SkinningGrid::set_weights_from_body(const BodyModel& model, int smoothing_passes) {
   if (model.joint_count() != joints_)
     throw ocl::Error("skinning grid of " + std::to_string(joints_) + " joints given a body with " +
                      std::to_string(model.joint_count()));
@@ -48,6 +48,31 @@ void SkinningGrid::set_weights_from_body(const BodyModel& model) {
     const size_t src = static_cast<size_t>(nearest.index[v]);
     for (uint32_t e = model.weights.offsets[src]; e < model.weights.offsets[src + 1]; ++e)
       w[v * joints_ + static_cast<size_t>(model.weights.joints[e])] += static_cast<float>(model.weights.weights[e]);
+  }
+  // Nearest-vertex weights jump where the nearest vertex changes part (between fingers, arm and
+  // torso); a few passes of 7-point averaging make the field smooth, as a fitted MLP is. Each pass
+  // keeps every node's weights summing to 1.
+  std::vector<float> next(w.size());
+  const size_t nx = size_t(spec_.nx), ny = size_t(spec_.ny), nz = size_t(spec_.nz);
+  for (int pass = 0; pass < smoothing_passes; ++pass) {
+    for (size_t z = 0; z < nz; ++z)
+      for (size_t y = 0; y < ny; ++y)
+        for (size_t x = 0; x < nx; ++x) {
+          const size_t v = (z * ny + y) * nx + x;
+          size_t nb[7] = {v, v, v, v, v, v, v};
+          if (x > 0) nb[1] = v - 1;
+          if (x + 1 < nx) nb[2] = v + 1;
+          if (y > 0) nb[3] = v - nx;
+          if (y + 1 < ny) nb[4] = v + nx;
+          if (z > 0) nb[5] = v - nx * ny;
+          if (z + 1 < nz) nb[6] = v + nx * ny;
+          for (size_t j = 0; j < joints_; ++j) {
+            float s = 0;
+            for (size_t k = 0; k < 7; ++k) s += w[nb[k] * joints_ + j];
+            next[v * joints_ + j] = s / 7.0f;
+          }
+        }
+    w.swap(next);
   }
   set_weights(w);
 }

@@ -38,8 +38,9 @@ class SkinningGrid {
   const ocl::Buffer<float>& transforms() const { return transforms_; }  // nodes x 12 (after blend)
   ocl::Buffer<float>& transforms() { return transforms_; }
 
-  // Weights of the nearest body vertex at every node (a simple, deterministic initial field).
-  void set_weights_from_body(const BodyModel& model);
+  // Weights of the nearest body vertex at every node, then `smoothing_passes` passes of
+  // neighbour averaging (a simple, deterministic field; training replaces it with the MLP's).
+  void set_weights_from_body(const BodyModel& model, int smoothing_passes = 0);
   void set_weights(const std::vector<float>& weights);
 
   // A_v = sum_j W_vj T_j for one pose (T: J x 12).
