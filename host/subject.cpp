@@ -45,7 +45,7 @@ json read_json(const fs::path& path) {
   if (!in) throw LoadError(path.string(), "", "cannot open the file");
   try {
     return json::parse(in);
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {  // parse_error, and out_of_range for overflowing numbers
     throw LoadError(path.string(), "", std::string("not valid JSON: ") + e.what());
   }
 }
@@ -210,7 +210,7 @@ std::vector<SubjectProblem> check_pose_json(const std::string& text, const std::
   json j;
   try {
     j = json::parse(text);
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {  // parse_error, and out_of_range for overflowing numbers
     out.push_back({file, "", std::string("not valid JSON: ") + e.what()});
     return out;
   }
