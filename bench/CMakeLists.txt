@@ -12,3 +12,12 @@ if(CTRLAVATAR_BUILD_TESTS)
   add_test(NAME bench_roofline_check COMMAND bench_roofline --quick)
   set_tests_properties(bench_roofline_check PROPERTIES TIMEOUT 600)
 endif()
+
+add_executable(bench_deformer deformer.cpp)
+target_link_libraries(bench_deformer PRIVATE ctrlavatar_bench_harness ctrlavatar_warnings Threads::Threads)
+# -Wno-maybe-uninitialized: GCC 12 warns inside its own AVX-512 headers when Eigen uses them.
+target_compile_options(bench_deformer PRIVATE -O3 -march=native -ffp-contract=fast -Wno-maybe-uninitialized)
+if(CTRLAVATAR_BUILD_TESTS)
+  add_test(NAME bench_deformer_check COMMAND bench_deformer --quick)
+  set_tests_properties(bench_deformer_check PROPERTIES TIMEOUT 600)
+endif()
