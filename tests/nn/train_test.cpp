@@ -11,6 +11,7 @@
 #include <random>
 
 #include "nn/checkpoint.hpp"
+#include "nn/jacobian.hpp"
 #include "nn/loss.hpp"
 #include "nn/mlp.hpp"
 #include "nn/optimizer.hpp"
@@ -184,6 +185,51 @@ TEST(NnTraining, OccupancyMlpLearnsATorus) {
               secs, first, last, iou);
   EXPECT_GE(iou, 0.9);
   EXPECT_LT(last, 0.5f * first);
+}
+
+TEST(NnTraining, ALossOnTheJacobianTrainsTheOccupancyNetwork) {
+  // Normal-style supervision only: MSE between ∂occ/∂x (the tangent pass) and the gradient of a
+  // target field, 1 − 4‖x − c‖², no loss on the value. It must train through the second-order
+  // path (Softplus(100) f'' and the tangent rows of every weight gradient).
+  auto& ctx = test::context();
+  auto& q = ctx.queue();
+  auto j = occupancy_128().to_json();
+  j["hidden"] = 32;
+  j["layers"] = 4;
+  j["skip"] = {2};
+  const auto cfg = nn::MlpConfig::from_json(j);
+  nn::ParameterStore store;
+  nn::Mlp mlp(ctx, store, cfg);
+  store.allocate(ctx);
+  mlp.initialize(ctx, 1);
+  nn::AdamOptions o;
+  o.lr = 3e-3f;
+  nn::Adam adam(ctx, store, o);
+  nn::Loss mse(ctx, nn::LossKind::MSE);
+  nn::UnitTangents seeder(ctx, {0, 1, 2});
+  const size_t P = 257;
+  const float c[3] = {0.2f, -0.1f, 0.15f};
+  nn::Tensor x(ctx, P, 3, 1, "x"), target(ctx, 3 * P, 1, 1, "target gradient"), value, jac, d_out;
+  float first = 0, last = 0;
+  for (int step = 0; step < 80; ++step) {
+    const auto xs = test::random_floats(P * 3, unsigned(2000 + step), -0.6f, 0.6f);
+    std::vector<float> g(3 * P);
+    for (size_t k = 0; k < 3; ++k)
+      for (size_t p = 0; p < P; ++p) g[k * P + p] = -8.0f * (xs[p * 3 + k] - c[k]);
+    x.upload(q, xs);
+    target.upload(q, g);
+    store.zero_grad(q);
+    const nn::Tensor& out = mlp.forward(ctx, seeder.seed(ctx, x));
+    nn::split_tangents(ctx, out, value, jac);
+    const float l = mse.forward(ctx, {&jac, &target, nullptr, nullptr});
+    nn::join_tangents(ctx, nullptr, mse.backward(ctx), P, d_out);
+    mlp.backward(ctx, d_out);
+    adam.step(ctx);
+    if (step == 0) first = l;
+    last = l;
+  }
+  std::printf("normal loss: MSE of ∂occ/∂x %.4f -> %.4f in 80 steps\n", first, last);
+  EXPECT_LT(last, 0.1f * first);
 }
 
 // ---- Determinism and checkpoints -------------------------------------------------------------
