@@ -91,9 +91,12 @@ TEST(PlyIo, BadInputIsAClearErrorNamingTheElement) {
   expect_ply_error(std::string(kHeader) + "0 0 0\n1 0 0\n0 1 0\n3 0 -1 2\n", "face 0: vertex index -1");
   expect_ply_error(std::string(kHeader) + "0 0 0\n1 0 0\n0 1 0\n2 0 1\n", "face 0: has 2 vertices");
   expect_ply_error(std::string(kHeader) + "0 0 0\n1 zero 0\n0 1 0\n3 0 1 2\n", "vertex 1: 'zero' is not a number");
-  expect_ply_error("ply\nformat ascii 1.0\nelement vertex 99999999999\nproperty float x\nproperty float y\n"
+  expect_ply_error("ply\nformat ascii 1.0\nelement vertex 999999999\nproperty float x\nproperty float y\n"
                    "property float z\nend_header\n0 0 0\n",
                    "too short");
+  expect_ply_error("ply\nformat ascii 1.0\nelement vertex 99999999999\nproperty float x\nproperty float y\n"
+                   "property float z\nend_header\n0 0 0\n",
+                   "more than 2^32 vertices");
 
   // Binary files cut anywhere after the header.
   const auto full = ply_bytes(tetrahedron(true), PlyFormat::BinaryLittleEndian);
