@@ -10,6 +10,7 @@
 #include <fstream>
 #include <random>
 
+#include "host/sha256.hpp"
 #include "nn/checkpoint.hpp"
 #include "nn/jacobian.hpp"
 #include "nn/loss.hpp"
@@ -262,6 +263,30 @@ TEST(NnTraining, TwoIdenticalRunsGiveBitIdenticalParameters) {
   // And the optimiser state too.
   EXPECT_TRUE(bit_identical(a.adam->m().download(ctx.queue()), b.adam->m().download(ctx.queue())));
   EXPECT_TRUE(bit_identical(a.adam->v().download(ctx.queue()), b.adam->v().download(ctx.queue())));
+}
+
+std::string trained_hash() {
+  Occupancy net(test::context(), occupancy_128(), 42, 2e-3f);
+  const auto p = train(net, 6);
+  return to_hex(sha256(p.data(), p.size() * sizeof(float)));
+}
+
+// Run in a child process by the next test (PoCL reads its thread count at start-up).
+TEST(NnTraining, DISABLED_ProbePrintsTheTrainedParameterHash) { std::printf("params-sha256=%s\n", trained_hash().c_str()); }
+
+TEST(NnTraining, BitIdenticalAcrossPoclThreadCounts) {
+  if (test::context().device().is_gpu()) GTEST_SKIP() << "PoCL thread counts only";
+  const std::string here = trained_hash();
+  const std::string self = std::filesystem::read_symlink("/proc/self/exe").string();
+  for (const char* threads : {"1", "2"}) {
+    std::string out;
+    const int status = test::run_command(std::string("POCL_MAX_PTHREAD_COUNT=") + threads + " '" + self +
+                                             "' --gtest_also_run_disabled_tests"
+                                             " --gtest_filter=NnTraining.DISABLED_ProbePrintsTheTrainedParameterHash",
+                                         out);
+    ASSERT_EQ(status, 0) << out;
+    EXPECT_NE(out.find("params-sha256=" + here), std::string::npos) << "POCL_MAX_PTHREAD_COUNT=" << threads << ": " << out;
+  }
 }
 
 TEST(NnCheckpoint, SaveLoadContinueEqualsAnUninterruptedRun) {
