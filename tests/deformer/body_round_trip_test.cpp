@@ -9,6 +9,7 @@
 #include "geometry/broyden_deformer.hpp"
 #include "geometry/device_kinematics.hpp"
 #include "geometry/gltf_skin.hpp"
+#include "geometry/initial_bones.hpp"
 #include "geometry/lbs.hpp"
 #include "geometry/nearest_point.hpp"
 #include "tests/support/test_context.hpp"
@@ -95,27 +96,8 @@ TEST(BodyRoundTrip, GridFieldRecoversCanonicalPoints) {
     lbs.forward(dr, dw, T, V, J, dp);
     posed = dp.download(q);
   }
-  const auto nearest = nearest_points(ctx, xd, posed);
   const size_t inits = 8;
-  std::vector<int> init(n * inits, -1);
-  for (size_t i = 0; i < n; ++i) {
-    std::vector<std::pair<double, int>> order;
-    for (size_t j = 0; j < J; ++j) order.emplace_back(-dense(nearest.index[i], j), int(j));
-    std::sort(order.begin(), order.end());
-    std::vector<int> chosen_bones;
-    auto add = [&](int b) {
-      if (b >= 0 && chosen_bones.size() < 8 && std::find(chosen_bones.begin(), chosen_bones.end(), b) == chosen_bones.end())
-        chosen_bones.push_back(b);
-    };
-    std::vector<int> top;
-    for (size_t a = 0; a < 4 && order[a].first < 0; ++a) top.push_back(order[a].second);
-    for (int b : top) add(b);
-    for (int b : top) add(body.joints[size_t(b)].parent);
-    for (int b : top)
-      for (size_t c = 0; c < J; ++c)
-        if (body.joints[c].parent == b) add(int(c));
-    for (size_t a = 0; a < chosen_bones.size(); ++a) init[i * inits + a] = chosen_bones[a];
-  }
+  const auto init = initial_bones_from_nearest_vertex(ctx, body, posed, xd, inits);
   BroydenOptions opt;
   opt.max_iterations = 50;
   opt.converged = 1e-5f;
@@ -146,6 +128,36 @@ TEST(BodyRoundTrip, GridFieldRecoversCanonicalPoints) {
             << "%) recovered within 1e-4 m; " << none_valid << " without any valid root; " << oversampled
             << " oversampled near bent joints\n";
   EXPECT_GE(fraction, 0.995);
+}
+
+}  // namespace
+
+namespace {
+
+TEST(InitialBones, SmplxListsFollowTheReference) {
+  EXPECT_EQ(smplx_initial_bones(BodyPart::Body), (std::vector<int>{0, 1, 2, 4, 5, 16, 17, 18, 19}));
+  EXPECT_EQ(smplx_initial_bones(BodyPart::Face), (std::vector<int>{12, 15, 22}));
+  for (auto part : {BodyPart::LeftHand, BodyPart::RightHand}) {
+    const auto& b = smplx_initial_bones(part);
+    ASSERT_EQ(b.size(), 16u);
+    EXPECT_EQ(b[0], part == BodyPart::LeftHand ? 20 : 21);  // the wrist, then its 15 finger joints
+    for (size_t k = 1; k < 16; ++k) EXPECT_EQ(b[k], (part == BodyPart::LeftHand ? 24 : 39) + int(k));
+  }
+}
+
+TEST(InitialBones, NearestVertexRuleTakesTopWeightsThenNeighbours) {
+  auto& ctx = test::context();
+  // A chain 0 <- 1 <- 2 <- 3 and two vertices: one weighted on joint 2 (0.7) and 1 (0.3).
+  BodyModel m;
+  m.joints.resize(4);
+  for (int j = 1; j < 4; ++j) m.joints[size_t(j)].parent = j - 1;
+  m.template_vertices.resize(2, 3);
+  m.template_vertices << 0, 0, 0, 5, 5, 5;
+  m.weights = SkinningWeights::from_dense((Eigen::MatrixXd(2, 4) << 0, 0.3, 0.7, 0, 1, 0, 0, 0).finished());
+  const std::vector<float> posed = {0, 0, 0, 5, 5, 5}, xd = {0.1f, 0, 0, 4.9f, 5, 5};
+  const auto b = initial_bones_from_nearest_vertex(ctx, m, posed, xd, 5, 4);
+  EXPECT_EQ(std::vector<int>(b.begin(), b.begin() + 5), (std::vector<int>{2, 1, 0, 3, -1}));  // top, parents, children
+  EXPECT_EQ(std::vector<int>(b.begin() + 5, b.end()), (std::vector<int>{0, 1, -1, -1, -1}));
 }
 
 }  // namespace
