@@ -77,3 +77,47 @@ __kernel void nn_unit_tangents(__global const float* x, __global float* y, __glo
   y[gid] = x[gid];
   for (uint k = 1; k <= T; ++k) y[(size_t)k * P * d + gid] = (dims[k - 1] == (int)j) ? 1.0f : 0.0f;
 }
+
+// Row-wise L2 normalisation (normals from gradients): y = x / max(‖x‖, eps) per row of F.
+// Backward: for ‖x‖ > eps, dx = (dy − y·(y·dy)) / ‖x‖; else dx = dy / eps. One work-item per row.
+__kernel void nn_normalize_forward(__global const float* x, __global float* y, const uint rows, const uint F,
+                                   const float eps) {
+  const uint r = get_global_id(0);
+  if (r >= rows) return;
+  __global const float* v = x + (size_t)r * F;
+  float ss = 0.0f;
+  for (uint f = 0; f < F; ++f) ss = fma(v[f], v[f], ss);
+  const float inv = 1.0f / fmax(sqrt(ss), eps);
+  for (uint f = 0; f < F; ++f) y[(size_t)r * F + f] = v[f] * inv;
+}
+
+__kernel void nn_normalize_backward(__global const float* x, __global const float* dy, __global float* dx,
+                                    const uint rows, const uint F, const float eps) {
+  const uint r = get_global_id(0);
+  if (r >= rows) return;
+  __global const float* v = x + (size_t)r * F;
+  __global const float* g = dy + (size_t)r * F;
+  float ss = 0.0f;
+  for (uint f = 0; f < F; ++f) ss = fma(v[f], v[f], ss);
+  const float norm = sqrt(ss);
+  if (norm <= eps) {
+    for (uint f = 0; f < F; ++f) dx[(size_t)r * F + f] = g[f] / eps;
+    return;
+  }
+  const float inv = 1.0f / norm;
+  float yg = 0.0f;
+  for (uint f = 0; f < F; ++f) yg = fma(v[f] * inv, g[f], yg);
+  for (uint f = 0; f < F; ++f) dx[(size_t)r * F + f] = (g[f] - v[f] * inv * yg) * inv;
+}
+
+// The Jacobian of a tangent pass, slab-major [k][p][f] (T slabs of P rows), as per-point rows
+// [p][k·F + f] and back (to_rows = 0). One work-item per element.
+__kernel void nn_slabs_rows(__global const float* in, __global float* out, const uint P, const uint T, const uint F,
+                            const int to_rows) {
+  const uint gid = get_global_id(0);
+  if (gid >= P * T * F) return;
+  const uint f = gid % F, kp = gid / F, p = kp % P, k = kp / P;  // gid indexes the slab-major layout
+  const size_t rows_index = ((size_t)p * T + k) * F + f;
+  if (to_rows) out[rows_index] = in[gid];
+  else out[gid] = in[rows_index];
+}

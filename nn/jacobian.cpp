@@ -1,6 +1,7 @@
 #include "nn/jacobian.hpp"
 
 #include "host/cl_error.hpp"
+#include "nn/kernels.hpp"
 
 namespace ctrlavatar::nn {
 
@@ -28,6 +29,57 @@ void join_tangents(ocl::Context& ctx, const Tensor* d_value, const Tensor& d_jac
     out.buffer().fill(q, 0.0f, 0, points * F);
   }
   out.buffer().copy_from(q, d_jacobian.buffer(), d_jacobian.size(), 0, points * F);
+}
+
+namespace {
+void permute(ocl::Context& ctx, const Tensor& in, Tensor& out, size_t P, size_t T, size_t F, bool to_rows) {
+  ocl::Kernel k(program(ctx, "nn_combine.cl"), "nn_slabs_rows");
+  k.set_args(in.buffer(), out.buffer(), u32(P), u32(T), u32(F), cl_int(to_rows ? 1 : 0));
+  k.launch1d(ctx.queue(), P * T * F, kLocal);
+}
+}  // namespace
+
+void slabs_to_rows(ocl::Context& ctx, const Tensor& jacobian, size_t points, Tensor& rows) {
+  if (points == 0 || jacobian.slabs() != 1 || jacobian.points() % points != 0)
+    throw ocl::Error("slabs_to_rows: " + jacobian.describe() + " is not a whole number of slabs of " +
+                     std::to_string(points) + " points");
+  const size_t T = jacobian.points() / points, F = jacobian.features();
+  rows.reshape(ctx, points, T * F, 1, "jacobian rows");
+  permute(ctx, jacobian, rows, points, T, F, true);
+}
+
+void rows_to_slabs(ocl::Context& ctx, const Tensor& rows, size_t slabs, Tensor& jacobian) {
+  if (slabs == 0 || rows.slabs() != 1 || rows.features() % slabs != 0)
+    throw ocl::Error("rows_to_slabs: " + rows.describe() + " does not split into " + std::to_string(slabs) +
+                     " slabs");
+  const size_t P = rows.points(), F = rows.features() / slabs;
+  jacobian.reshape(ctx, P * slabs, F, 1, "jacobian");
+  permute(ctx, rows, jacobian, P, slabs, F, false);
+}
+
+L2Normalize::L2Normalize(ocl::Context& ctx, size_t features, float eps)
+    : features_(features), eps_(eps), fwd_(program(ctx, "nn_combine.cl"), "nn_normalize_forward"),
+      bwd_(program(ctx, "nn_combine.cl"), "nn_normalize_backward") {}
+
+const Tensor& L2Normalize::forward(ocl::Context& ctx, const Tensor& x) {
+  if (x.features() != features_ || x.slabs() != 1)
+    throw ocl::Error("l2_normalize: " + x.describe() + " must have " + std::to_string(features_) +
+                     " features and no tangents");
+  input_ = &x;
+  out_t_.reshape(ctx, x.points(), features_, 1, "normalized");
+  fwd_.set_args(x.buffer(), out_t_.buffer(), u32(x.points()), u32(features_), eps_);
+  fwd_.launch1d(ctx.queue(), x.points(), kLocal);
+  return out_t_;
+}
+
+const Tensor& L2Normalize::backward(ocl::Context& ctx, const Tensor& dy) {
+  if (!input_) throw ocl::Error("l2_normalize: backward before forward");
+  if (dy.points() != input_->points() || dy.features() != features_ || dy.slabs() != 1)
+    throw ocl::Error("l2_normalize backward: " + dy.describe() + " does not match the forward");
+  d_in_.reshape(ctx, dy.points(), features_, 1, "normalize input gradient");
+  bwd_.set_args(input_->buffer(), dy.buffer(), d_in_.buffer(), u32(dy.points()), u32(features_), eps_);
+  bwd_.launch1d(ctx.queue(), dy.points(), kLocal);
+  return d_in_;
 }
 
 }  // namespace ctrlavatar::nn

@@ -8,6 +8,7 @@
 #include <cmath>
 
 #include "nn/hierarchical_softmax.hpp"
+#include "nn/jacobian.hpp"
 #include "nn/kernels.hpp"
 #include "nn/layers.hpp"
 #include "nn/loss.hpp"
@@ -274,6 +275,57 @@ TEST(NnHadamard, ProductGradientsWithTangents) {
   const auto fd = finite_differences(vars, 0, vars.size(), [&] { return dot(h(), rd); });
   EXPECT_GRAD_OK(compare(to_double(had.d_a().download(q)), slice(fd, 0, av.size()), "da"));
   EXPECT_GRAD_OK(compare(to_double(had.d_b().download(q)), slice(fd, av.size(), av.size()), "db"));
+}
+
+TEST(NnNormalize, RowNormalisationGradients) {
+  auto& ctx = test::context();
+  auto& q = ctx.queue();
+  for (auto [P, F] : {std::pair{size_t(7), size_t(3)}, {size_t(5), size_t(5)}}) {
+    nn::L2Normalize norm(ctx, F);
+    const auto xv = test::random_floats(P * F, unsigned(520 + F));
+    nn::Tensor x(ctx, xv, P, F, 1, "x");
+    const auto r = test::random_floats(P * F, 521);
+    nn::Tensor dy(ctx, r, P, F, 1, "dy");
+    poison(norm.forward(ctx, x));
+    poison(norm.backward(ctx, dy));
+    const auto y = norm.forward(ctx, x).download(q);
+    const auto dx = norm.backward(ctx, dy).download(q);
+    std::vector<double> vars = to_double(xv);
+    auto h = [&] {
+      HT t(P, F);
+      t.v = vars;
+      return normalize_rows(t);
+    };
+    const HT yref = h();
+    for (size_t i = 0; i < y.size(); ++i) ASSERT_NEAR(y[i], yref.v[i], 1e-6) << i;
+    const auto rd = to_double(r);
+    EXPECT_GRAD_OK(compare(to_double(dx), finite_differences(vars, 0, vars.size(), [&] { return dot(h(), rd); }), "dx"));
+  }
+}
+
+TEST(NnJacobian, SplitJoinAndPerPointRowsRoundTrip) {
+  auto& ctx = test::context();
+  auto& q = ctx.queue();
+  const size_t P = 5, F = 2, S = 4;
+  const auto v = test::random_floats(P * F * S, 530);
+  nn::Tensor t(ctx, v, P, F, S, "t"), value, jac, rows, back, joined;
+  nn::split_tangents(ctx, t, value, jac);
+  EXPECT_EQ(value.download(q), std::vector<float>(v.begin(), v.begin() + long(P * F)));
+  EXPECT_EQ(jac.points(), (S - 1) * P);
+  nn::slabs_to_rows(ctx, jac, P, rows);
+  ASSERT_EQ(rows.features(), (S - 1) * F);
+  const auto rv = rows.download(q);
+  for (size_t p = 0; p < P; ++p)
+    for (size_t k = 0; k < S - 1; ++k)
+      for (size_t f = 0; f < F; ++f)
+        ASSERT_EQ(rv[(p * (S - 1) + k) * F + f], v[((1 + k) * P + p) * F + f]) << p << "," << k << "," << f;
+  nn::rows_to_slabs(ctx, rows, S - 1, back);
+  EXPECT_EQ(back.download(q), jac.download(q));
+  nn::join_tangents(ctx, &value, back, P, joined);
+  EXPECT_EQ(joined.download(q), v);
+  nn::join_tangents(ctx, nullptr, back, P, joined);
+  const auto z = joined.download(q);
+  for (size_t i = 0; i < P * F; ++i) ASSERT_EQ(z[i], 0.0f);
 }
 
 // ---- Hierarchical softmax --------------------------------------------------------------------

@@ -147,6 +147,17 @@ inline HT hadamard(const HT& a, const HT& b) {
   return y;
 }
 
+inline HT normalize_rows(const HT& x, double eps = 1e-12) {
+  HT y(x.P, x.F);
+  for (size_t p = 0; p < x.P; ++p) {
+    double ss = 0;
+    for (size_t f = 0; f < x.F; ++f) ss += x.at(0, p, f) * x.at(0, p, f);
+    const double n = std::max(std::sqrt(ss), eps);
+    for (size_t f = 0; f < x.F; ++f) y.at(0, p, f) = x.at(0, p, f) / n;
+  }
+  return y;
+}
+
 // The hierarchical softmax straight from REFERENCE.md's words: a recursive walk from the root,
 // children found by scanning the parent array, gates assigned by counting branch points.
 inline HT hierarchical_softmax(const HT& x, const std::vector<int>& parents, double scale) {

@@ -233,6 +233,58 @@ TEST(NnTraining, ALossOnTheJacobianTrainsTheOccupancyNetwork) {
   EXPECT_LT(last, 0.1f * first);
 }
 
+TEST(NnTraining, ANormalLossTrainsTheOccupancyNetwork) {
+  // The reference's face-normal loss without the deformer: n = normalize(∇occ) from the tangent
+  // pass, MSE against the normals of a ball around c (occupancy falls outward, so ∇occ points in).
+  auto& ctx = test::context();
+  auto& q = ctx.queue();
+  auto j = occupancy_128().to_json();
+  j["hidden"] = 32;
+  j["layers"] = 4;
+  j["skip"] = {2};
+  const auto cfg = nn::MlpConfig::from_json(j);
+  nn::ParameterStore store;
+  nn::Mlp mlp(ctx, store, cfg);
+  store.allocate(ctx);
+  mlp.initialize(ctx, 1);
+  nn::AdamOptions o;
+  o.lr = 3e-3f;
+  nn::Adam adam(ctx, store, o);
+  nn::Loss mse(ctx, nn::LossKind::MSE);
+  nn::UnitTangents seeder(ctx, {0, 1, 2});
+  nn::L2Normalize normalize(ctx, 3);
+  const size_t P = 257;
+  const float c[3] = {0.3f, -0.2f, 0.1f};
+  nn::Tensor x(ctx, P, 3, 1, "x"), target(ctx, P, 3, 1, "target normals"), value, jac, grad, d_jac, d_out;
+  float first = 0, last = 0;
+  for (int step = 0; step < 100; ++step) {
+    const auto xs = test::random_floats(P * 3, unsigned(3000 + step), -0.7f, 0.7f);
+    std::vector<float> n(3 * P);
+    for (size_t p = 0; p < P; ++p) {
+      double d[3], len = 0;
+      for (int k = 0; k < 3; ++k) {
+        d[k] = xs[p * 3 + k] - c[k];
+        len += d[k] * d[k];
+      }
+      for (int k = 0; k < 3; ++k) n[p * 3 + k] = float(-d[k] / std::sqrt(len));
+    }
+    x.upload(q, xs);
+    target.upload(q, n);
+    store.zero_grad(q);
+    nn::split_tangents(ctx, mlp.forward(ctx, seeder.seed(ctx, x)), value, jac);
+    nn::slabs_to_rows(ctx, jac, P, grad);  // P × 3: ∇occ per point
+    const float l = mse.forward(ctx, {&normalize.forward(ctx, grad), &target, nullptr, nullptr});
+    nn::rows_to_slabs(ctx, normalize.backward(ctx, mse.backward(ctx)), 3, d_jac);
+    nn::join_tangents(ctx, nullptr, d_jac, P, d_out);
+    mlp.backward(ctx, d_out);
+    adam.step(ctx);
+    if (step == 0) first = l;
+    last = l;
+  }
+  std::printf("normal loss: MSE of normalize(∇occ) %.4f -> %.4f in 100 steps\n", first, last);
+  EXPECT_LT(last, 0.2f * first);
+}
+
 // ---- Determinism and checkpoints -------------------------------------------------------------
 std::vector<float> train(Occupancy& net, size_t steps) {
   auto& ctx = test::context();
