@@ -141,6 +141,10 @@ std::uint64_t load_checkpoint(ocl::Context& ctx, const std::filesystem::path& fi
     if (count != v.count)
       fail(file, "tensor '" + v.name + "' has " + std::to_string(count) + " elements in the file, the model needs " +
                      std::to_string(v.count));
+    const int group = found->value("group", 0);
+    if (group != v.group)
+      fail(file, "tensor '" + v.name + "' is in parameter group " + std::to_string(group) +
+                     " in the file, the model has group " + std::to_string(v.group));
     if (offset != v.offset)
       fail(file, "tensor '" + v.name + "' is at offset " + std::to_string(offset) + " in the file, the model has " +
                      std::to_string(v.offset));

@@ -443,6 +443,13 @@ TEST(NnCheckpoint, EveryCorruptOrMismatchedFileIsAClearError) {
   }
   {
     nn::ParameterStore store;
+    nn::Mlp mlp(ctx, store, cfg, "", /*group=*/1);
+    store.allocate(ctx);
+    nn::Adam adam(ctx, store);
+    expect_error(bytes, "tensor 'l0.v' is in parameter group 0 in the file, the model has group 1", cfg, &store, &adam);
+  }
+  {
+    nn::ParameterStore store;
     nn::Mlp mlp(ctx, store, cfg);
     store.declare("extra", 7);
     store.allocate(ctx);
