@@ -442,4 +442,91 @@ TEST(NnMutation, WholeNetworkChecksCatchAWrongBackward) {
   EXPECT_EQ(directional_check("occupancy", 2, 1320, {0, 1, 2}, false), 0u);
 }
 
+// ---- A composite: the Invertible Delta Network's forward path in one parameter store --------
+TEST(NnComposite, DeltaNetworkFromTwoMlpsAnEncodingAHadamardAndAConcat) {
+  // x_o = x_c + 0.1·f_delta([PE4(x) ⊙ f_cond(cond), f_cond(cond)]): two reference-size MLPs whose
+  // parameters share one flat buffer (views "f_cond.*", "f_delta.*"), gradients to both
+  // parameter sets, to x (full) and to the condition (full).
+  auto& ctx = test::context();
+  auto& q = ctx.queue();
+  const auto cfg_c = nn::MlpConfig::load(config_path("f_cond"));
+  const auto cfg_d = nn::MlpConfig::load(config_path("f_delta"));
+  nn::ParameterStore store;
+  nn::Mlp fcond(ctx, store, cfg_c, "f_cond.");
+  nn::Mlp fdelta(ctx, store, cfg_d, "f_delta.", 1);
+  store.allocate(ctx);
+  EXPECT_EQ(store.view("f_delta.l0.v").offset, fcond.parameter_count());
+  EXPECT_EQ(store.size(), fcond.parameter_count() + fdelta.parameter_count());
+  fcond.initialize(ctx, 1);
+  fdelta.initialize(ctx, 2);
+  auto params = store.download_params(q);
+  const auto noise = test::random_floats(params.size(), 1500, -0.01f, 0.01f);
+  for (size_t i = 0; i < params.size(); ++i) params[i] += noise[i];
+  store.upload_params(q, params);
+  nn::FrequencyEncoding pe(ctx, 3, 4);
+  nn::Hadamard fuse(ctx);
+  nn::Concat cat(ctx, 27, 27, 1.0f);
+  nn::AddInPlace add(ctx);
+  const size_t P = 3;
+  const auto xv = test::random_floats(P * 3, 1501), cv = test::random_floats(P * 73, 1502);
+  const auto r = test::random_floats(P * 3, 1503);
+  nn::Tensor x(ctx, xv, P, 3, 1, "x_c"), cond(ctx, cv, P, 73, 1, "cond"), dy(ctx, r, P, 3, 1, "dy"), d_cond;
+  store.zero_grad(q);
+  const nn::Tensor& e = pe.forward(ctx, x);
+  const nn::Tensor& c = fcond.forward(ctx, cond);
+  const nn::Tensor& y = fdelta.forward(ctx, cat.forward(ctx, fuse.forward(ctx, e, c), c));
+  const auto yv = y.download(q);
+  cat.backward(ctx, fdelta.backward(ctx, dy));
+  fuse.backward(ctx, cat.d_a());
+  d_cond.reshape(ctx, P, 27, 1, "d f_cond out");
+  d_cond.buffer().copy_from(q, cat.d_b().buffer(), P * 27);
+  add.run(ctx, d_cond.buffer(), fuse.d_b().buffer(), P * 27);
+  const auto dcv = fcond.backward(ctx, d_cond).download(q);
+  const auto dxv = pe.backward(ctx, fuse.d_a()).download(q);
+  const auto grads = store.download_grads(q);
+
+  const auto theta0 = to_double(params);
+  const size_t nc = fcond.parameter_count();
+  auto host = [&](const std::vector<double>& th, const std::vector<double>& xs, const std::vector<double>& cs) {
+    HT hx(P, 3), hc(P, 73);
+    hx.v = xs;
+    hc.v = cs;
+    const HT fc = nnref::mlp(cfg_c, std::vector<double>(th.begin(), th.begin() + long(nc)), hc);
+    const HT fused = concat(hadamard(frequency(hx, 4), fc), fc, 1.0);
+    return dot(nnref::mlp(cfg_d, std::vector<double>(th.begin() + long(nc), th.end()), fused), to_double(r));
+  };
+  HT hy;
+  {
+    HT hx(P, 3), hc(P, 73);
+    hx.v = to_double(xv);
+    hc.v = to_double(cv);
+    const HT fc = nnref::mlp(cfg_c, std::vector<double>(theta0.begin(), theta0.begin() + long(nc)), hc);
+    hy = nnref::mlp(cfg_d, std::vector<double>(theta0.begin() + long(nc), theta0.end()),
+                    concat(hadamard(frequency(hx, 4), fc), fc, 1.0));
+  }
+  for (size_t i = 0; i < yv.size(); ++i) EXPECT_NEAR(yv[i], hy.v[i], 1e-4 * (1 + std::fabs(hy.v[i])));
+  std::vector<double> xs = to_double(xv), cs = to_double(cv);
+  EXPECT_GRAD_OK(compare(to_double(dxv), finite_differences(xs, 0, xs.size(), [&] { return host(theta0, xs, cs); }),
+                         "d x_c"));
+  EXPECT_GRAD_OK(compare(to_double(dcv), finite_differences(cs, 0, cs.size(), [&] { return host(theta0, xs, cs); }),
+                         "d cond"));
+  // Each parameter set along random directions.
+  for (int part = 0; part < 2; ++part) {
+    const size_t begin = part ? nc : 0, end = part ? store.size() : nc;
+    const auto d = test::random_floats(end - begin, unsigned(1510 + part));
+    double g = 0, mag = 0;
+    for (size_t i = begin; i < end; ++i) {
+      g += double(grads[i]) * d[i - begin];
+      mag += std::fabs(double(grads[i]) * d[i - begin]);
+    }
+    const double h = 1e-6;
+    auto th = theta0;
+    for (size_t i = begin; i < end; ++i) th[i] = theta0[i] + h * d[i - begin];
+    const double up = host(th, xs, cs);
+    for (size_t i = begin; i < end; ++i) th[i] = theta0[i] - h * d[i - begin];
+    const double want = (up - host(th, xs, cs)) / (2 * h);
+    EXPECT_NEAR(g, want, 1e-3 * std::fabs(want) + 1e-5 * mag) << (part ? "f_delta" : "f_cond");
+  }
+}
+
 }  // namespace
