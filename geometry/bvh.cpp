@@ -1,5 +1,6 @@
 #include "geometry/bvh.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <fstream>
@@ -176,7 +177,7 @@ BvhMotion read_bvh(const std::filesystem::path& path) {
     std::string key;
     double n = -1;
     ls >> key >> n;
-    if (key != "Frames:" || n < 0 || n != std::floor(n)) throw LoadError(file, "Frames", "expected 'Frames: <count>', found '" + line + "'");
+    if (key != "Frames:" || n < 0 || n != std::floor(n) || n > 1e9) throw LoadError(file, "Frames", "expected 'Frames: <count>', found '" + line + "'");
     m.frame_count = static_cast<size_t>(n);
   }
   next_line("Frame Time");
@@ -188,7 +189,8 @@ BvhMotion read_bvh(const std::filesystem::path& path) {
     if (a != "Frame" || b != "Time:" || !(dt > 0)) throw LoadError(file, "Frame Time", "expected 'Frame Time: <seconds>' with a positive time, found '" + line + "'");
     m.frame_time = dt;
   }
-  m.values.reserve(m.frame_count * m.channel_count);
+  // Reserve what a sane file needs; a corrupt frame count fails on the missing lines instead.
+  m.values.reserve(std::min<size_t>(m.frame_count, size_t(1) << 20) * m.channel_count);
   for (size_t f = 0; f < m.frame_count; ++f) {
     const std::string field = "frame " + std::to_string(f);
     if (!std::getline(in, line))

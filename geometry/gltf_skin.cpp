@@ -16,6 +16,9 @@ namespace ctrlavatar::geometry {
 
 namespace {
 
+// More elements than any body model has: a count beyond it is corruption, not data.
+constexpr size_t kMaxElements = size_t(1) << 28;
+
 // Reads accessors with the bounds checks tinygltf leaves to its users.
 class AccessorReader {
  public:
@@ -35,6 +38,16 @@ class AccessorReader {
     if (require_normalized_ints && is_int && !a.normalized)
       throw LoadError(file_, field, "integer weights must be normalized (accessor " + std::to_string(index) + ")");
     const size_t nc = static_cast<size_t>(tinygltf::GetNumComponentsInType(static_cast<uint32_t>(a.type)));
+    // Bounds first, allocation after: a corrupt count must not ask for gigabytes.
+    if (a.count > kMaxElements / nc) throw LoadError(file_, field, "accessor " + std::to_string(index) + " count " + std::to_string(a.count) + " is implausibly large");
+    if (a.bufferView >= 0) check_bounds(a.bufferView, a.byteOffset, a.componentType, a.count, nc, field);
+    if (a.sparse.isSparse) {
+      if (a.sparse.count < 0 || static_cast<size_t>(a.sparse.count) > a.count) throw LoadError(file_, field, "sparse count out of range");
+      check_bounds(a.sparse.indices.bufferView, static_cast<size_t>(std::max(0, a.sparse.indices.byteOffset)), a.sparse.indices.componentType,
+                   static_cast<size_t>(a.sparse.count), 1, field + " (sparse indices)");
+      check_bounds(a.sparse.values.bufferView, static_cast<size_t>(std::max(0, a.sparse.values.byteOffset)), a.componentType,
+                   static_cast<size_t>(a.sparse.count), nc, field + " (sparse values)");
+    }
     std::vector<double> out(a.count * nc, 0.0);
     if (a.bufferView >= 0) fill(a.bufferView, a.byteOffset, a.componentType, a.normalized, a.count, nc, out, field);
     if (a.sparse.isSparse) {
@@ -83,21 +96,34 @@ class AccessorReader {
     }
   }
 
-  void fill(int view_index, size_t byte_offset, int component, bool normalized, size_t count, size_t nc,
-            std::vector<double>& out, const std::string& field) const {
+  // Throws unless `count` elements of `nc` components fit inside the bufferView and its buffer.
+  void check_bounds(int view_index, size_t byte_offset, int component, size_t count, size_t nc, const std::string& field) const {
     if (view_index < 0 || static_cast<size_t>(view_index) >= m_.bufferViews.size())
       throw LoadError(file_, field, "bufferView index " + std::to_string(view_index) + " out of range");
     const tinygltf::BufferView& v = m_.bufferViews[static_cast<size_t>(view_index)];
     if (v.buffer < 0 || static_cast<size_t>(v.buffer) >= m_.buffers.size())
       throw LoadError(file_, field, "buffer index " + std::to_string(v.buffer) + " out of range");
+    const size_t data_size = m_.buffers[static_cast<size_t>(v.buffer)].data.size();
+    const int csize_i = tinygltf::GetComponentSizeInBytes(static_cast<uint32_t>(component));
+    if (csize_i <= 0) throw LoadError(file_, field, "unknown component type " + std::to_string(component));
+    const size_t csize = static_cast<size_t>(csize_i);
+    const size_t stride = v.byteStride ? v.byteStride : csize * nc;
+    // Each term is bounded before the sum, so it cannot overflow.
+    const bool too_big = count > kMaxElements || stride > (size_t(1) << 20) || byte_offset > (size_t(1) << 40);
+    const size_t need = too_big || count == 0 ? 0 : byte_offset + stride * (count - 1) + csize * nc;
+    if (too_big || v.byteOffset > data_size || v.byteLength > data_size - v.byteOffset || need > v.byteLength)
+      throw LoadError(file_, field, "accessor data runs past the end of its buffer (truncated file?): needs " + std::to_string(need) +
+                                        " bytes of bufferView " + std::to_string(view_index) + ", which has " + std::to_string(v.byteLength) +
+                                        " of a " + std::to_string(data_size) + "-byte buffer");
+  }
+
+  void fill(int view_index, size_t byte_offset, int component, bool normalized, size_t count, size_t nc,
+            std::vector<double>& out, const std::string& field) const {
+    check_bounds(view_index, byte_offset, component, count, nc, field);
+    const tinygltf::BufferView& v = m_.bufferViews[static_cast<size_t>(view_index)];
     const std::vector<unsigned char>& data = m_.buffers[static_cast<size_t>(v.buffer)].data;
     const size_t csize = static_cast<size_t>(tinygltf::GetComponentSizeInBytes(static_cast<uint32_t>(component)));
     const size_t stride = v.byteStride ? v.byteStride : csize * nc;
-    const size_t need = count == 0 ? 0 : byte_offset + stride * (count - 1) + csize * nc;
-    if (v.byteOffset + v.byteLength > data.size() || need > v.byteLength)
-      throw LoadError(file_, field, "accessor data runs past the end of its buffer (truncated file?): needs " + std::to_string(need) +
-                                        " bytes of bufferView " + std::to_string(view_index) + ", which has " + std::to_string(v.byteLength) +
-                                        " of a " + std::to_string(data.size()) + "-byte buffer");
     const unsigned char* base = data.data() + v.byteOffset + byte_offset;
     for (size_t i = 0; i < count; ++i)
       for (size_t c = 0; c < nc; ++c) out[i * nc + c] = decode(base + i * stride + c * csize, component, normalized);

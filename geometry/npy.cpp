@@ -6,6 +6,7 @@
 #include <cstring>
 #include <fstream>
 #include <iterator>
+#include <limits>
 #include <optional>
 
 #include "geometry/load_error.hpp"
@@ -326,7 +327,14 @@ NpyArray parse_npy(const uint8_t* data, size_t size, const std::string& file, co
   if (a.is_object()) return a;  // pickled payload: kept as a placeholder, never unpickled
 
   const size_t payload = size - header_start - header_len;
-  const size_t need = a.size() * a.item_size;
+  // Element count and byte size, refusing shapes whose product overflows (a corrupt header must
+  // not wrap around to a small number).
+  size_t need = a.item_size;
+  for (size_t extent : a.shape) {
+    if (extent != 0 && need > std::numeric_limits<size_t>::max() / extent)
+      throw LoadError(file, field, "shape " + a.shape_string() + " is too large");
+    need *= extent;
+  }
   if (payload < need)
     throw LoadError(file, field, "truncated data: shape " + a.shape_string() + " of " + a.descr + " needs " +
                                      std::to_string(need) + " bytes, found " + std::to_string(payload));

@@ -54,6 +54,9 @@ NpyArray NpzArchive::read(const std::string& key) const {
       throw LoadError(path_, key, std::string("cannot stat entry: ") + zip_strerror(zip_->zip));
   }
   if (!(st.valid & ZIP_STAT_SIZE)) throw LoadError(path_, key, "entry has no size");
+  // The largest real entry (float64 SMPL-X shapedirs) is ~100 MB; a size past 2 GiB is a corrupt
+  // or hostile header, refused before allocating.
+  if (st.size > (zip_uint64_t(1) << 31)) throw LoadError(path_, key, "entry claims " + std::to_string(st.size) + " bytes uncompressed; refusing (corrupt archive?)");
   zip_file_t* f = zip_fopen(zip_->zip, entry.c_str(), 0);
   if (!f) throw LoadError(path_, key, std::string("cannot open entry: ") + zip_strerror(zip_->zip));
   std::vector<uint8_t> bytes(static_cast<size_t>(st.size));
