@@ -84,13 +84,11 @@ const Tensor& HierarchicalSoftmax::forward(ocl::Context& ctx, const Tensor& x) {
 
 const Tensor& HierarchicalSoftmax::backward(ocl::Context& ctx, const Tensor& dw) {
   if (!input_) throw ocl::Error("hierarchical softmax: backward before forward");
-  if (input_->slabs() != 1)
-    throw ocl::Error("hierarchical softmax: backward through tangent slabs is not implemented (forward only)");
-  if (dw.features() != tree_.joints() || dw.points() != input_->points() || dw.slabs() != 1)
+  if (dw.features() != tree_.joints() || dw.points() != input_->points() || dw.slabs() != input_->slabs())
     throw ocl::Error("hierarchical softmax backward: " + dw.describe() + " does not match the forward");
-  d_in_.reshape(ctx, dw.points(), tree_.logits(), 1, "logit gradient");
+  d_in_.reshape(ctx, dw.points(), tree_.logits(), dw.slabs(), "logit gradient");
   bwd_.set_args(input_->buffer(), dw.buffer(), d_in_.buffer(), u32(dw.points()), u32(tree_.joints()),
-                u32(tree_.logits()), scale_, order_, child_start_, children_, gate_);
+                u32(tree_.logits()), u32(dw.slabs()), scale_, order_, child_start_, children_, gate_);
   bwd_.launch1d(ctx.queue(), dw.points(), kLocal);
   return d_in_;
 }

@@ -34,8 +34,8 @@ class HierarchicalSoftmax : public Module {
   size_t output_features() const override { return tree_.joints(); }
   const KinematicTree& tree() const { return tree_; }
   float scale() const { return scale_; }
-  // Tangent slabs (∂logits/∂x) give the weights' tangents ∂w/∂x (for ∂LBS/∂x); the backward
-  // takes value-only inputs (the reverse mode of the tangent walk is not implemented).
+  // Tangent slabs (∂logits/∂x) give the weights' tangents ∂w/∂x (for ∂LBS/∂x), and the
+  // backward is the reverse mode of both (a loss on ∂w/∂x reaches the logits and their tangents).
   const Tensor& forward(ocl::Context& ctx, const Tensor& logits) override;
   const Tensor& backward(ocl::Context& ctx, const Tensor& d_weights) override;
 

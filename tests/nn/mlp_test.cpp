@@ -367,6 +367,31 @@ TEST(NnMlpTangents, SkinningWeightsJacobianThroughTheHierarchicalSoftmax) {
       }
     }
   EXPECT_GRAD_OK(compare(got, want, "∂w/∂x"));
+
+  // A loss on the weights and on ∂w/∂x reaches the skinning network's parameters (the reverse
+  // mode of the tangent walk, then of the MLP's tangent pass), along random directions.
+  const auto r = test::random_floats(4 * P * 55, 1402);
+  nn::Tensor dw(ctx, r, P, 55, 4, "d weights");
+  store.zero_grad(q);
+  net.backward(ctx, hs.backward(ctx, dw));
+  const auto grads = store.download_grads(q);
+  const auto rd = to_double(r);
+  const auto seeded = seeded_input(to_double(xv), P, 3, {0, 1, 2});
+  for (int dir = 0; dir < 3; ++dir) {
+    const auto d = test::random_floats(theta.size(), unsigned(1410 + dir));
+    double g = 0, mag = 0;
+    for (size_t i = 0; i < theta.size(); ++i) {
+      g += double(grads[i]) * d[i];
+      mag += std::fabs(double(grads[i]) * d[i]);
+    }
+    auto L = [&](double t) {
+      auto th = theta;
+      for (size_t i = 0; i < th.size(); ++i) th[i] += t * d[i];
+      return dot(hierarchical_softmax(nnref::mlp(cfg, th, seeded), tree.parents, 20.0), rd);
+    };
+    const double h = 1e-6, fdv = (L(h) - L(-h)) / (2 * h);
+    EXPECT_NEAR(g, fdv, 1e-3 * std::fabs(fdv) + 1e-5 * mag) << "direction " << dir;
+  }
 }
 
 // ---- Reference-size networks along random directions ----------------------------------------

@@ -329,22 +329,22 @@ TEST(NnJacobian, SplitJoinAndPerPointRowsRoundTrip) {
 }
 
 // ---- Hierarchical softmax --------------------------------------------------------------------
-void check_hsoftmax(const std::vector<int>& parents, size_t P, unsigned seed) {
+void check_hsoftmax(const std::vector<int>& parents, size_t P, unsigned seed, size_t S = 1) {
   auto& ctx = test::context();
   auto& q = ctx.queue();
   nn::HierarchicalSoftmax hs(ctx, nn::KinematicTree(parents), 20.0f);
   const size_t J = parents.size(), L = hs.input_features();
-  const auto xv = test::random_floats(P * L, seed, -0.25f, 0.25f);  // ×20: ±5
-  nn::Tensor x(ctx, xv, P, L, 1, "logits");
-  const auto r = test::random_floats(P * J, seed + 1);
-  nn::Tensor dw(ctx, r, P, J, 1, "dw");
+  const auto xv = test::random_floats(P * L * S, seed, -0.25f, 0.25f);  // ×20: ±5
+  nn::Tensor x(ctx, xv, P, L, S, "logits");
+  const auto r = test::random_floats(P * J * S, seed + 1);
+  nn::Tensor dw(ctx, r, P, J, S, "dw");
   poison(hs.forward(ctx, x));
   poison(hs.backward(ctx, dw));
   const auto w = hs.forward(ctx, x).download(q);
   const auto dx = hs.backward(ctx, dw).download(q);
   std::vector<double> vars = to_double(xv);
   auto h = [&] {
-    HT t(P, L);
+    HT t(P, L, S);
     t.v = vars;
     return hierarchical_softmax(t, parents, 20.0);
   };
@@ -358,6 +358,8 @@ void check_hsoftmax(const std::vector<int>& parents, size_t P, unsigned seed) {
     }
     EXPECT_NEAR(sum, 1.0, 1e-5) << "weights of point " << p;
   }
+  // Tangent slabs against the host's dual-number walk (itself checked against differences below).
+  for (size_t i = P * J; i < w.size(); ++i) ASSERT_NEAR(w[i], wref.v[i], 1e-4 * (1 + std::fabs(wref.v[i]))) << i;
   const auto rd = to_double(r);
   EXPECT_GRAD_OK(compare(to_double(dx), finite_differences(vars, 0, vars.size(), [&] { return dot(h(), rd); }), "dx"));
 }
@@ -396,6 +398,13 @@ TEST(NnHierarchicalSoftmax, MadeUpRigsGradientsMatchFiniteDifferences) {
   check_hsoftmax({-1, 0, 4, 1, 1, 2}, 3, 620);
   EXPECT_THROW(nn::KinematicTree({-1, 0, -1}), ocl::Error);  // two roots
   EXPECT_THROW(nn::KinematicTree({1, 0}), ocl::Error);       // no root
+}
+
+TEST(NnHierarchicalSoftmax, ReverseModeThroughTangentsMatchesFiniteDifferences) {
+  // A loss on the weights and on their tangents: gradients to the logits and to their tangents.
+  check_hsoftmax(nn::KinematicTree::smplx().parents, 3, 640, 3);
+  check_hsoftmax({-1, 0, 0, 1, 1, 1, 2, 6, 6, 3, 9, 4}, 5, 650, 4);
+  check_hsoftmax({-1, 0, 4, 1, 1, 2}, 3, 660, 2);
 }
 
 TEST(NnHierarchicalSoftmax, TangentsMatchFiniteDifferencesOfTheWeights) {

@@ -158,9 +158,26 @@ inline HT normalize_rows(const HT& x, double eps = 1e-12) {
   return y;
 }
 
+// A forward-mode dual number for the host references: value and derivative along one tangent.
+struct Dual {
+  double v = 0, d = 0;
+  Dual() = default;
+  Dual(double value, double deriv = 0) : v(value), d(deriv) {}
+};
+inline Dual operator+(Dual a, Dual b) { return {a.v + b.v, a.d + b.d}; }
+inline Dual operator-(Dual a, Dual b) { return {a.v - b.v, a.d - b.d}; }
+inline Dual operator*(Dual a, Dual b) { return {a.v * b.v, a.v * b.d + a.d * b.v}; }
+inline Dual operator/(Dual a, Dual b) { return {a.v / b.v, (a.d * b.v - a.v * b.d) / (b.v * b.v)}; }
+inline Dual exp(Dual a) { return {std::exp(a.v), std::exp(a.v) * a.d}; }
+inline double value_of(double x) { return x; }
+inline double value_of(Dual x) { return x.v; }
+
 // The hierarchical softmax straight from REFERENCE.md's words: a recursive walk from the root,
 // children found by scanning the parent array, gates assigned by counting branch points.
-inline HT hierarchical_softmax(const HT& x, const std::vector<int>& parents, double scale) {
+// T = double, or Dual for the tangent along a direction.
+template <class T>
+std::vector<T> hsoftmax_point(const std::vector<T>& x, const std::vector<int>& parents, double scale) {
+  using std::exp;
   const size_t J = parents.size();
   std::vector<std::vector<int>> kids(J);
   int root = -1;
@@ -172,29 +189,47 @@ inline HT hierarchical_softmax(const HT& x, const std::vector<int>& parents, dou
   int extra = int(J);
   for (size_t j = 0; j < J; ++j)
     if (kids[j].size() > 1 && int(j) != root) gate[j] = extra++;
-  HT w(x.P, J);
+  auto sig = [](T z) { return T(1.0) / (T(1.0) + exp(T(0.0) - z)); };
+  std::vector<T> w(J);
+  std::function<void(int, T)> walk = [&](int j, T mass) {
+    if (kids[j].empty()) {
+      w[j] = mass;
+      return;
+    }
+    if (kids[j].size() == 1) {
+      const int c = kids[j][0];
+      const T s = sig(T(scale) * x[c]);
+      w[j] = mass * (T(1.0) - s);
+      walk(c, mass * s);
+      return;
+    }
+    const T s = sig(T(scale) * x[j == root ? root : gate[j]]);
+    w[j] = mass * (T(1.0) - s);
+    double mx = -1e300;
+    for (int c : kids[j]) mx = std::max(mx, scale * value_of(x[c]));
+    T sum(0.0);
+    for (int c : kids[j]) sum = sum + exp(T(scale) * x[c] - T(mx));
+    for (int c : kids[j]) walk(c, mass * s * exp(T(scale) * x[c] - T(mx)) / sum);
+  };
+  walk(root, T(1.0));
+  return w;
+}
+
+// Value (slab 0) and, for tangent slabs of x, the tangents of the weights (forward mode).
+inline HT hierarchical_softmax(const HT& x, const std::vector<int>& parents, double scale) {
+  const size_t J = parents.size();
+  HT w(x.P, J, x.S);
   for (size_t p = 0; p < x.P; ++p) {
-    std::function<void(int, double)> walk = [&](int j, double mass) {
-      if (kids[j].empty()) {
-        w.at(0, p, j) = mass;
-        return;
-      }
-      if (kids[j].size() == 1) {
-        const int c = kids[j][0];
-        const double s = sigmoid(scale * x.at(0, p, c));
-        w.at(0, p, j) = mass * (1 - s);
-        walk(c, mass * s);
-        return;
-      }
-      const double g = scale * x.at(0, p, j == root ? root : gate[j]);
-      const double s = sigmoid(g);
-      w.at(0, p, j) = mass * (1 - s);
-      double mx = -1e300, sum = 0;
-      for (int c : kids[j]) mx = std::max(mx, scale * x.at(0, p, c));
-      for (int c : kids[j]) sum += std::exp(scale * x.at(0, p, c) - mx);
-      for (int c : kids[j]) walk(c, mass * s * std::exp(scale * x.at(0, p, c) - mx) / sum);
-    };
-    walk(root, 1.0);
+    std::vector<double> xv(x.F);
+    for (size_t l = 0; l < x.F; ++l) xv[l] = x.at(0, p, l);
+    const auto v = hsoftmax_point(xv, parents, scale);
+    for (size_t j = 0; j < J; ++j) w.at(0, p, j) = v[j];
+    for (size_t s = 1; s < x.S; ++s) {
+      std::vector<Dual> xd(x.F);
+      for (size_t l = 0; l < x.F; ++l) xd[l] = Dual(x.at(0, p, l), x.at(s, p, l));
+      const auto d = hsoftmax_point(xd, parents, scale);
+      for (size_t j = 0; j < J; ++j) w.at(s, p, j) = d[j].d;
+    }
   }
   return w;
 }
