@@ -1,0 +1,34 @@
+#pragma once
+// Everything `ctrlavatar view BODY [--pose FILE --frame N] --png OUT.png` does, as a library call:
+// load a body by its extension (.npz SMPL-X, .glb/.gltf skinned mesh), pose it (SMPL-X motion in
+// .npy/.npz/.json, or a .bvh retargeted to SMPL-X; a glTF body by its own animation at a time),
+// and draw the front/side preview.
+#include <filesystem>
+#include <optional>
+#include <string>
+
+#include "geometry/preview.hpp"
+
+namespace ctrlavatar::geometry {
+
+struct BodyViewRequest {
+  std::filesystem::path body;
+  std::filesystem::path pose;       // empty: rest pose
+  size_t frame = 0;                 // which frame of the pose file
+  std::optional<UpAxis> pose_up;    // capture frame for pose files that do not say (.npy)
+  bool flat_hand_mean = true;       // as the MHR/AMASS poses expect
+  double animation_time = -1.0;     // glTF bodies: seconds into their first animation; < 0: rest
+  std::string skin;                 // glTF: which skin (default: the first)
+  PreviewOptions image;
+};
+
+struct BodyView {
+  PreviewImage image;
+  std::string summary;  // one line: what was drawn
+};
+
+// Throws LoadError for unreadable inputs (naming file and field, e.g. a frame out of range) and
+// std::invalid_argument for requests that do not fit the body (a SMPL-X pose on a glTF body).
+BodyView render_body_view(const BodyViewRequest& request);
+
+}  // namespace ctrlavatar::geometry
