@@ -39,7 +39,7 @@ float Loss::scale(ocl::Context& ctx) const {
   return static_cast<float>(s * factor_);
 }
 
-float Loss::forward(ocl::Context& ctx, const LossInputs& in) {
+void Loss::queue_terms(ocl::Context& ctx, const LossInputs& in) {
   if (!in.prediction || !in.target) throw ocl::Error("loss: prediction and target are required");
   const Tensor& z = *in.prediction;
   const Tensor& y = *in.target;
@@ -57,7 +57,16 @@ float Loss::forward(ocl::Context& ctx, const LossInputs& in) {
                 terms_.buffer(), u32(P), u32(z.features()), cl_int(kind_), cl_int(in.weight ? 1 : 0),
                 cl_int(in.mask ? 1 : 0), scale_);
   fwd_.launch1d(ctx.queue(), z.size(), kLocal);
-  return reducer_.reduce(terms_.buffer(), ocl::ReduceOp::Sum, z.size());
+}
+
+float Loss::forward(ocl::Context& ctx, const LossInputs& in) {
+  queue_terms(ctx, in);
+  return reducer_.reduce(terms_.buffer(), ocl::ReduceOp::Sum, terms_.size());
+}
+
+void Loss::forward_into(ocl::Context& ctx, const LossInputs& in, ocl::Buffer<float>& result) {
+  queue_terms(ctx, in);
+  reducer_.reduce_into(terms_.buffer(), ocl::ReduceOp::Sum, result, terms_.size());
 }
 
 const Tensor& Loss::backward(ocl::Context& ctx) {

@@ -459,6 +459,10 @@ TEST(NnLoss, EveryKindWithMasksAndWeights) {
       nn::Loss loss(ctx, kind, red, 1.5f);
       const nn::LossInputs in{&z, &y, use_w ? &wb : nullptr, use_m ? &mb : nullptr};
       const float value = loss.forward(ctx, in);
+      ocl::Buffer<float> on_device(ctx, 1, "loss value");
+      on_device.poison(q);
+      loss.forward_into(ctx, in, on_device);
+      EXPECT_EQ(on_device.download(q)[0], value);
       poison(loss.backward(ctx));
       const auto dz = loss.backward(ctx).download(q);
       const double scale = 1.5 * (red == nn::Reduction::Sum ? 1.0
