@@ -14,6 +14,7 @@
 
 #include "geometry/bvh.hpp"
 #include "geometry/gltf_skin.hpp"
+#include "geometry/joint_map.hpp"
 #include "geometry/pose_io.hpp"
 #include "geometry/retarget.hpp"
 #include "geometry/rotation.hpp"
@@ -278,10 +279,8 @@ TEST(Retarget, SmplxPosesDriveMakeHumanWithRestCorrection) {
   const auto doc = makehuman_joints();
   const GltfSkinnedModel mh = load_gltf_skin(test::shared_data("bodies/makehuman-cc0.glb"));
   const SmplxModel smplx = smplx_skeleton_from_makehuman(true);  // T-pose source, A-pose target
-  std::vector<std::pair<std::string, std::string>> rig_from_smplx;
-  for (const auto& m : doc["smplx_to_joint"])
-    if (!m["joint"].is_null()) rig_from_smplx.emplace_back(m["smplx_name"], m["joint"]);
-  EXPECT_EQ(rig_from_smplx.size(), 52u);
+  const auto rig_from_smplx = read_smplx_joint_map(test::shared_data("bodies/makehuman-cc0.joints.json"));
+  EXPECT_EQ(rig_from_smplx.size(), 52u);  // jaw and eyes have no counterpart
 
   // The SMPL-X rest pose (T) puts the rig's arms horizontal, away from its own A-pose.
   const SkeletonPose rest = smplx_pose_to_rig(smplx, SmplxPose{}, mh.body, rig_from_smplx);
@@ -318,4 +317,21 @@ TEST(Retarget, SmplxPosesDriveMakeHumanWithRestCorrection) {
   }
   EXPECT_GE(worst, 0.95);
   RecordProperty("worst_bone_cosine", std::to_string(worst));
+}
+
+TEST(JointMap, FormsAndErrors) {
+  const auto dir = test::temp_dir("joint-map");
+  auto write_map = [&](const std::string& name, const std::string& text) {
+    std::ofstream(dir / name) << text;
+    return dir / name;
+  };
+  const auto plain = read_smplx_joint_map(write_map("plain.json", R"({"pelvis": "Hips", "jaw": null, "left_hip": "LeftUpLeg"})"));
+  ASSERT_EQ(plain.size(), 2u);
+  EXPECT_EQ(plain[0], (std::pair<std::string, std::string>("left_hip", "LeftUpLeg")));  // JSON objects iterate sorted
+  test::expect_load_error([&] { read_smplx_joint_map(write_map("a.json", R"({"pelvic": "Hips"})")); }, "a.json", "pelvic", "not a SMPL-X joint name");
+  test::expect_load_error([&] { read_smplx_joint_map(write_map("b.json", R"({"smplx_to_joint": [{"smplx_name": "head", "joint": "h"}, {"smplx_name": "head", "joint": "h2"}]})")); },
+                          "b.json", "smplx_to_joint[1]", "mapped twice");
+  test::expect_load_error([&] { read_smplx_joint_map(write_map("c.json", R"({"smplx_to_joint": [{"joint": "h"}]})")); }, "c.json", "smplx_to_joint[0]", "expected");
+  test::expect_load_error([&] { read_smplx_joint_map(write_map("d.json", R"({"jaw": null})")); }, "d.json", "", "maps no joint");
+  test::expect_load_error([&] { read_smplx_joint_map(write_map("e.json", R"({"head": 3})")); }, "e.json", "head", "a name or null");
 }
