@@ -17,16 +17,21 @@ std::string squash(const std::string& s) {  // lower case, letters and digits on
   return out;
 }
 
-bool one_of(const std::string& name, std::initializer_list<const char*> names) {
-  return std::any_of(names.begin(), names.end(), [&](const char* n) { return name == n; });
+bool ends_with_one_of(const std::string& name, std::initializer_list<const char*> suffixes) {
+  return std::any_of(suffixes.begin(), suffixes.end(), [&](const char* x) {
+    const std::string sfx = x;
+    return name.size() >= sfx.size() && name.compare(name.size() - sfx.size(), sfx.size(), sfx) == 0;
+  });
 }
 
-// The part a joint starts, if its name says so.
+// The part a joint starts, if its (squashed) name ends like a wrist or a head in the common rig
+// conventions: SMPL-X "left_wrist", Unreal/MPFB "hand_l", Mixamo "mixamorig:LeftHand", 3ds Max
+// "Bip01 L Hand", Blender "hand.L".
 std::optional<BodyPart> part_root(const std::string& raw) {
   const std::string n = squash(raw);
-  if (one_of(n, {"leftwrist", "lwrist", "wristl", "handl", "lefthand", "lhand", "mixamoriglefthand"})) return BodyPart::LeftHand;
-  if (one_of(n, {"rightwrist", "rwrist", "wristr", "handr", "righthand", "rhand", "mixamorigrighthand"})) return BodyPart::RightHand;
-  if (one_of(n, {"head", "mixamorighead", "headjoint"})) return BodyPart::Face;
+  if (ends_with_one_of(n, {"leftwrist", "lwrist", "wristl", "handl", "lefthand", "lhand"})) return BodyPart::LeftHand;
+  if (ends_with_one_of(n, {"rightwrist", "rwrist", "wristr", "handr", "righthand", "rhand"})) return BodyPart::RightHand;
+  if (ends_with_one_of(n, {"head"}) && !ends_with_one_of(n, {"forehead"})) return BodyPart::Face;
   return std::nullopt;
 }
 

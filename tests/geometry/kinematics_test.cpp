@@ -219,8 +219,19 @@ TEST(PartLabels, FromJointNamesAndWeights) {
   b.joints[4].name = "mixamorig:LeftHand";
   b.joints[6].name = "hand_r";
   b.joints[2].name = "Head";
-  const auto parts = joint_parts(b);
+  auto parts = joint_parts(b);
   EXPECT_EQ(parts[4], BodyPart::LeftHand);
   EXPECT_EQ(parts[6], BodyPart::RightHand);
   EXPECT_EQ(parts[2], BodyPart::Face);
+  // 3ds Max and Blender names; a forehead is not a head, a hand's end site stays in the hand.
+  b.joints[4].name = "Bip01 L Hand";
+  b.joints[6].name = "hand.R";
+  b.joints[2].name = "forehead";
+  b.joints[1].name = "Bip01 Head";  // spine renamed: its subtree (head, jaw, both hands' parents) becomes face
+  parts = joint_parts(b);
+  EXPECT_EQ(parts[4], BodyPart::LeftHand);
+  EXPECT_EQ(parts[6], BodyPart::RightHand);
+  EXPECT_EQ(parts[2], BodyPart::Face);  // under "Bip01 Head" now
+  EXPECT_EQ(parts[0], BodyPart::Body);
+  EXPECT_EQ(parts[7], BodyPart::RightHand);  // the nearest part root wins
 }
