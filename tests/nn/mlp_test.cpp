@@ -448,7 +448,11 @@ TEST(NnMutation, WholeNetworkChecksCatchAWrongBackward) {
   using K = nn::ActivationKind;
   // The full check of a small net and the directional check of the occupancy net with tangents
   // must both notice a Softplus backward that loses β in f'' (only the tangent path uses f'').
-  nn::set_mutation(nn::Mutation::SoftplusSecondDerivative);
+  struct Guard {
+    Guard() { nn::set_mutation(nn::Mutation::SoftplusSecondDerivative); }
+    ~Guard() { nn::set_mutation(nn::Mutation::None); }
+  };
+  auto guard = std::make_unique<Guard>();
   size_t off = 0;
   {
     ::testing::ScopedTrace t(__FILE__, __LINE__, "mutated: failures expected here and reported below");
@@ -461,7 +465,7 @@ TEST(NnMutation, WholeNetworkChecksCatchAWrongBackward) {
     EXPECT_GT(failures.size(), 0);
   }
   const size_t dirs = directional_check("occupancy", 2, 1320, {0, 1, 2}, false);
-  nn::set_mutation(nn::Mutation::None);
+  guard.reset();  // back to the correct kernels
   EXPECT_GT(off, 0u);
   EXPECT_GT(dirs, 0u);
   EXPECT_EQ(directional_check("occupancy", 2, 1320, {0, 1, 2}, false), 0u);
