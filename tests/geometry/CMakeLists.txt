@@ -31,19 +31,21 @@ ctrlavatar_add_geometry_test(test_geometry_npy npy_test.cpp)
 ctrlavatar_add_geometry_test(test_geometry_smplx smplx_model_test.cpp)
 ctrlavatar_add_geometry_test(test_geometry_gltf_fixtures gltf_fixture_test.cpp)
 
-# The glTF tests cross-check CesiumMan against assimp, an independent reader; only this test
-# links it, the library does not.
-find_package(assimp CONFIG QUIET)
-ctrlavatar_add_geometry_test(test_geometry_gltf gltf_skin_test.cpp)
-if(assimp_FOUND)
-  target_link_libraries(test_geometry_gltf PRIVATE assimp::assimp)
-else()
-  message(FATAL_ERROR "ctrlavatar: assimp not found (apt-get install libassimp-dev); the glTF test needs it")
-endif()
 ctrlavatar_add_geometry_test(test_geometry_kinematics kinematics_test.cpp)
 ctrlavatar_add_geometry_test(test_geometry_pose_io pose_io_test.cpp)
-ctrlavatar_add_geometry_test(test_geometry_bvh_retarget bvh_retarget_test.cpp)
-target_link_libraries(test_geometry_bvh_retarget PRIVATE assimp::assimp)
 ctrlavatar_add_geometry_test(test_geometry_preview preview_test.cpp)
 target_link_libraries(test_geometry_preview PRIVATE OpenImageIO::OpenImageIO)
 ctrlavatar_add_geometry_test(test_geometry_robustness robustness_test.cpp)
+
+# Two tests cross-check against assimp, an independent reader of glTF and BVH (CesiumMan's joint
+# matrices, CMU BVH forward kinematics); only they link it, the library does not.
+find_package(assimp CONFIG QUIET)
+if(assimp_FOUND)
+  ctrlavatar_add_geometry_test(test_geometry_gltf gltf_skin_test.cpp)
+  target_link_libraries(test_geometry_gltf PRIVATE assimp::assimp)
+  ctrlavatar_add_geometry_test(test_geometry_bvh_retarget bvh_retarget_test.cpp)
+  target_link_libraries(test_geometry_bvh_retarget PRIVATE assimp::assimp)
+else()
+  message(WARNING "ctrlavatar: assimp not found (apt-get install libassimp-dev): "
+                  "test_geometry_gltf and test_geometry_bvh_retarget are not built")
+endif()
