@@ -1,0 +1,175 @@
+// Inside/outside labels by generalised winding numbers: exact answers on closed analytic meshes
+// (sphere, torus), stable answers on a mesh with holes, the tree against the exact sum on random
+// points, and a real body mesh.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "geometry/gltf_skin.hpp"
+#include "geometry/kinematics.hpp"
+#include "geometry/winding_number.hpp"
+#include "tests/support/test_context.hpp"
+
+using namespace ctrlavatar;
+using namespace ctrlavatar::geometry;
+
+namespace {
+
+// A closed, outward-oriented UV sphere.
+TriangleMesh sphere(double radius, int rings, int segments) {
+  TriangleMesh m;
+  for (int i = 0; i <= rings; ++i)
+    for (int j = 0; j < segments; ++j) {
+      const double th = M_PI * i / rings, ph = 2 * M_PI * j / segments;
+      m.positions.insert(m.positions.end(), {float(radius * std::sin(th) * std::cos(ph)),
+                                             float(radius * std::sin(th) * std::sin(ph)), float(radius * std::cos(th))});
+    }
+  auto id = [&](int i, int j) { return uint32_t(i * segments + (j % segments)); };
+  for (int i = 0; i < rings; ++i)
+    for (int j = 0; j < segments; ++j) {
+      if (i > 0) m.triangles.insert(m.triangles.end(), {id(i, j), id(i + 1, j), id(i, j + 1)});
+      if (i + 1 < rings) m.triangles.insert(m.triangles.end(), {id(i, j + 1), id(i + 1, j), id(i + 1, j + 1)});
+    }
+  return m;
+}
+
+TriangleMesh torus(double R, double r, int nu, int nv) {
+  TriangleMesh m;
+  for (int i = 0; i < nu; ++i)
+    for (int j = 0; j < nv; ++j) {
+      const double u = 2 * M_PI * i / nu, v = 2 * M_PI * j / nv;
+      m.positions.insert(m.positions.end(), {float((R + r * std::cos(v)) * std::cos(u)),
+                                             float((R + r * std::cos(v)) * std::sin(u)), float(r * std::sin(v))});
+    }
+  auto id = [&](int i, int j) { return uint32_t((i % nu) * nv + (j % nv)); };
+  for (int i = 0; i < nu; ++i)
+    for (int j = 0; j < nv; ++j) {
+      m.triangles.insert(m.triangles.end(), {id(i, j), id(i + 1, j), id(i + 1, j + 1)});
+      m.triangles.insert(m.triangles.end(), {id(i, j), id(i + 1, j + 1), id(i, j + 1)});
+    }
+  return m;
+}
+
+std::vector<float> random_points(size_t n, double extent, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> u(-float(extent), float(extent));
+  std::vector<float> p(3 * n);
+  for (auto& v : p) v = u(rng);
+  return p;
+}
+
+TEST(WindingNumber, SphereIsOneInsideAndZeroOutside) {
+  auto& ctx = test::context();
+  WindingNumbers wn(ctx, sphere(1.0, 40, 80));
+  const auto q = random_points(4000, 1.6, 1);
+  const auto exact = wn.evaluate_exact(q), tree = wn.evaluate(q);
+  size_t tested = 0;
+  for (size_t i = 0; i < exact.size(); ++i) {
+    const double r = std::sqrt(q[3 * i] * q[3 * i] + q[3 * i + 1] * q[3 * i + 1] + q[3 * i + 2] * q[3 * i + 2]);
+    if (std::fabs(r - 1) < 0.03) continue;  // the polygon differs from the sphere there
+    ++tested;
+    const double want = r < 1 ? 1.0 : 0.0;
+    ASSERT_NEAR(exact[i], want, 2e-3) << "r = " << r;
+    ASSERT_NEAR(tree[i], want, 2e-2) << "r = " << r;
+  }
+  EXPECT_GT(tested, 3000u);
+}
+
+TEST(WindingNumber, TorusHoleIsOutside) {
+  auto& ctx = test::context();
+  WindingNumbers wn(ctx, torus(1.0, 0.3, 96, 32));
+  const auto q = random_points(4000, 1.5, 2);
+  const auto exact = wn.evaluate_exact(q), tree = wn.evaluate(q);
+  size_t inside = 0;
+  for (size_t i = 0; i < exact.size(); ++i) {
+    const double x = q[3 * i], y = q[3 * i + 1], z = q[3 * i + 2];
+    const double ring = std::sqrt(x * x + y * y) - 1.0, d = std::sqrt(ring * ring + z * z);
+    if (std::fabs(d - 0.3) < 0.03) continue;
+    const double want = d < 0.3 ? 1.0 : 0.0;
+    inside += d < 0.3;
+    ASSERT_NEAR(exact[i], want, 3e-3) << x << " " << y << " " << z;
+    ASSERT_NEAR(tree[i], want, 2e-2) << x << " " << y << " " << z;
+  }
+  EXPECT_GT(inside, 100u);
+  const auto centre = wn.evaluate_exact({0, 0, 0});  // the hole
+  EXPECT_NEAR(centre[0], 0.0, 1e-3);
+}
+
+TEST(WindingNumber, LabelsSurviveSmallHoles) {
+  auto& ctx = test::context();
+  auto m = sphere(1.0, 40, 80);
+  // Cut three small holes (about 1.5% of the area): drop the triangles near three directions.
+  const std::vector<Eigen::Vector3f> holes = {{1, 0, 0}, {0, -1, 0}, {0.577f, 0.577f, 0.577f}};
+  std::vector<uint32_t> kept;
+  size_t dropped = 0;
+  for (size_t t = 0; t < m.triangle_count(); ++t) {
+    Eigen::Vector3f c = Eigen::Vector3f::Zero();
+    for (int k = 0; k < 3; ++k) c += Eigen::Vector3f(&m.positions[3 * m.triangles[3 * t + k]]);
+    c /= 3;
+    bool cut = false;
+    for (const auto& h : holes) cut |= (c.normalized() - h.normalized()).norm() < 0.14f;
+    if (cut) {
+      ++dropped;
+      continue;
+    }
+    kept.insert(kept.end(), &m.triangles[3 * t], &m.triangles[3 * t] + 3);
+  }
+  m.triangles = kept;
+  ASSERT_GT(dropped, 20u);
+  WindingNumbers wn(ctx, m);
+  const auto q = random_points(3000, 1.6, 3);
+  const auto w = wn.evaluate(q);
+  const auto labels = inside_labels(w);
+  for (size_t i = 0; i < w.size(); ++i) {
+    const double r = std::sqrt(q[3 * i] * q[3 * i] + q[3 * i + 1] * q[3 * i + 1] + q[3 * i + 2] * q[3 * i + 2]);
+    if (std::fabs(r - 1) < 0.1) continue;
+    ASSERT_EQ(labels[i], r < 1 ? 1 : 0) << "r = " << r << ", w = " << w[i];
+  }
+}
+
+TEST(WindingNumber, TreeAgreesWithTheExactSumEverywhere) {
+  auto& ctx = test::context();
+  WindingNumbers wn(ctx, torus(0.8, 0.35, 128, 48));
+  EXPECT_GT(wn.node_count(), 1000u);
+  const auto q = random_points(5000, 1.4, 4);
+  const auto exact = wn.evaluate_exact(q), tree = wn.evaluate(q);
+  size_t disagree = 0;
+  double worst = 0;
+  for (size_t i = 0; i < q.size() / 3; ++i) {
+    worst = std::max(worst, double(std::fabs(exact[i] - tree[i])));
+    disagree += (exact[i] > 0.5f) != (tree[i] > 0.5f);
+  }
+  EXPECT_LT(worst, 0.02);
+  EXPECT_LE(disagree, 2u);
+}
+
+TEST(WindingNumber, RealBodyMesh) {
+  const auto glb = test::shared_dir() / "data" / "bodies" / "makehuman-cc0.glb";
+  if (!std::filesystem::exists(glb)) GTEST_SKIP() << "needs ../shared/data";
+  auto& ctx = test::context();
+  const auto body = load_gltf_skin(glb).body;
+  TriangleMesh m;
+  for (size_t v = 0; v < body.vertex_count(); ++v)
+    for (int k = 0; k < 3; ++k) m.positions.push_back(float(body.template_vertices(Eigen::Index(v), k)));
+  for (Eigen::Index t = 0; t < body.triangles.rows(); ++t)
+    for (int k = 0; k < 3; ++k) m.triangles.push_back(uint32_t(body.triangles(t, k)));
+  WindingNumbers wn(ctx, m);
+  // Joint heads (the centres of MakeHuman's joint cubes, inside the body) are inside; points in
+  // front of the chest, between the knees and above the head are outside.
+  std::vector<float> q;
+  for (const char* name : {"spine_02", "pelvis", "thigh_l", "head", "upperarm_r"}) {
+    const auto world = forward_kinematics(body, local_matrices(body, SkeletonPose::rest(body.joint_count())));
+    const int j = body.find_joint(name);
+    ASSERT_GE(j, 0) << name;
+    for (int k = 0; k < 3; ++k) q.push_back(float(world[size_t(j)](k, 3)));
+  }
+  q.insert(q.end(), {0, 1.35f, 0.6f, 0, 0.45f, 0.05f, 0, 1.9f, 0});
+  const auto w = wn.evaluate(q);
+  const auto e = wn.evaluate_exact(q);
+  const std::vector<std::uint8_t> want = {1, 1, 1, 1, 1, 0, 0, 0};
+  EXPECT_EQ(inside_labels(w), want);
+  EXPECT_EQ(inside_labels(e), want);
+}
+
+}  // namespace
