@@ -275,7 +275,10 @@ SmplxMotion read_json(const std::filesystem::path& path, const MotionReadOptions
     for (size_t f = 0; f < frames.size(); ++f) {
       if (!frames[f].is_object()) throw LoadError(file, "frames[" + std::to_string(f) + "]", "expected an object");
       std::map<std::string, Table> keys;
-      for (const auto& [name, value] : frames[f].items()) {
+      for (const auto& item : frames[f].items()) {
+        // Named copies, not a structured binding: lambdas cannot capture bindings before C++20.
+        const std::string name = item.key();
+        const Json& value = item.value();
         const bool known = std::any_of(std::begin(kParamKeys), std::end(kParamKeys), [&](const ParamKey& k) { return name == k.name; });
         if (!known) throw LoadError(file, "frames[" + std::to_string(f) + "]." + name, "unknown SMPL-X parameter");
         keys.emplace(name, table_from_json(value, file, "frames[" + std::to_string(f) + "]." + name));
@@ -324,7 +327,9 @@ GenericPose read_generic_pose_json(const std::filesystem::path& path) {
   p.frame.up = parse_up(doc["up"], file);
   if (doc.contains("metres_per_unit")) p.frame.metres_per_unit = doc["metres_per_unit"].get<double>();
   if (!doc.contains("joints") || !doc["joints"].is_object()) throw LoadError(file, "joints", "missing key (an object of joint name → pose)");
-  for (const auto& [name, j] : doc["joints"].items()) {
+  for (const auto& item : doc["joints"].items()) {
+    const std::string name = item.key();  // not a structured binding: the lambda below captures it
+    const Json& j = item.value();
     const std::string field = "joints." + name;
     auto vec = [&](const char* key, size_t n) {
       const Json& a = j[key];
