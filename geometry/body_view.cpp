@@ -2,7 +2,9 @@
 
 #include <stdexcept>
 
+#include "geometry/builtin_skeleton.hpp"
 #include "geometry/bvh.hpp"
+#include "geometry/joint_map.hpp"
 #include "geometry/gltf_skin.hpp"
 #include "geometry/kinematics.hpp"
 #include "geometry/load_error.hpp"
@@ -49,14 +51,30 @@ BodyView render_body_view(const BodyViewRequest& r) {
     return out;
   }
   if (ext == ".glb" || ext == ".gltf") {
-    if (!r.pose.empty())
-      throw std::invalid_argument("a pose file drives SMPL-X bodies; a glTF body is posed by its own animation (animation_time)");
+    if (!r.pose.empty() && r.joint_map.empty())
+      throw std::invalid_argument("posing a glTF body from a pose file needs a SMPL-X → rig joint map (joint_map); "
+                                  "or pose it by its own animation (animation_time)");
     GltfLoadOptions opt;
     opt.skin = r.skin;
     const GltfSkinnedModel g = load_gltf_skin(r.body, opt);
     SkeletonPose pose = SkeletonPose::rest(g.body.joint_count());
     std::string what = "rest pose";
-    if (r.animation_time >= 0) {
+    if (!r.pose.empty()) {
+      // SMPL-X motion on the built-in SMPL-X skeleton, carried over to the rig bone by bone.
+      const SmplxModel skeleton = builtin_smplx_skeleton();
+      SmplxPose sp;
+      if (r.pose.extension() == ".bvh") {
+        sp = pick_frame(retarget_bvh_to_smplx(read_bvh(r.pose), skeleton.body), r.frame, r.pose.string());
+      } else {
+        MotionReadOptions mo;
+        mo.up = r.pose_up;
+        sp = pick_frame(read_smplx_motion(r.pose, mo), r.frame, r.pose.string());
+      }
+      SmplxPoseOptions po;
+      po.flat_hand_mean = true;  // the skeleton has no hand PCA
+      pose = smplx_pose_to_rig(skeleton, sp, g.body, read_smplx_joint_map(r.joint_map), po);
+      what = r.pose.filename().string() + " frame " + std::to_string(r.frame) + " through " + r.joint_map.filename().string();
+    } else if (r.animation_time >= 0) {
       if (g.animations.empty()) throw LoadError(r.body.string(), "animations", "the file has no animation to sample");
       pose = g.animations[0].sample(g.body, r.animation_time);
       what = g.animations[0].name + " at " + std::to_string(r.animation_time) + " s";

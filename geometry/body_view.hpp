@@ -1,8 +1,9 @@
 #pragma once
 // Everything `ctrlavatar view BODY [--pose FILE --frame N] --png OUT.png` does, as a library call:
 // load a body by its extension (.npz SMPL-X, .glb/.gltf skinned mesh), pose it (SMPL-X motion in
-// .npy/.npz/.json, or a .bvh retargeted to SMPL-X; a glTF body by its own animation at a time),
-// and draw the front/side preview.
+// .npy/.npz/.json, or a .bvh retargeted to SMPL-X; a glTF body by its own animation at a time, or
+// by SMPL-X poses through a joint map, the built-in SMPL-X skeleton as the source), and draw the
+// front/side preview.
 #include <filesystem>
 #include <optional>
 #include <string>
@@ -19,6 +20,7 @@ struct BodyViewRequest {
   bool flat_hand_mean = true;       // as the MHR/AMASS poses expect
   double animation_time = -1.0;     // glTF bodies: seconds into their first animation; < 0: rest
   std::string skin;                 // glTF: which skin (default: the first)
+  std::filesystem::path joint_map;  // glTF + pose file: SMPL-X → rig joint names (read_smplx_joint_map)
   PreviewOptions image;
 };
 
@@ -28,7 +30,8 @@ struct BodyView {
 };
 
 // Throws LoadError for unreadable inputs (naming file and field, e.g. a frame out of range) and
-// std::invalid_argument for requests that do not fit the body (a SMPL-X pose on a glTF body).
+// std::invalid_argument for requests that do not fit the body (a pose file for a glTF body
+// without a joint map).
 BodyView render_body_view(const BodyViewRequest& request);
 
 }  // namespace ctrlavatar::geometry

@@ -12,6 +12,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "geometry/builtin_skeleton.hpp"
 #include "geometry/bvh.hpp"
 #include "geometry/gltf_skin.hpp"
 #include "geometry/joint_map.hpp"
@@ -334,4 +335,61 @@ TEST(JointMap, FormsAndErrors) {
   test::expect_load_error([&] { read_smplx_joint_map(write_map("c.json", R"({"smplx_to_joint": [{"joint": "h"}]})")); }, "c.json", "smplx_to_joint[0]", "expected");
   test::expect_load_error([&] { read_smplx_joint_map(write_map("d.json", R"({"jaw": null})")); }, "d.json", "", "maps no joint");
   test::expect_load_error([&] { read_smplx_joint_map(write_map("e.json", R"({"head": 3})")); }, "e.json", "head", "a name or null");
+}
+
+TEST(BuiltinSkeleton, SmplxLayoutTPoseAndMakeHumanProportions) {
+  const SmplxModel s = builtin_smplx_skeleton();
+  ASSERT_EQ(s.body.joint_count(), 55u);
+  for (size_t j = 0; j < 55; ++j) {
+    EXPECT_EQ(s.body.joints[j].name, smplx_joint_names()[j]);
+    EXPECT_EQ(s.body.joints[j].parent, kSmplxParents[j]);
+  }
+  const Matrices4 w = forward_kinematics(s.body, local_matrices(s.body, SkeletonPose{}));
+  for (size_t j = 0; j < 55; ++j) {
+    EXPECT_TRUE((w[j] * s.body.joints[j].inverse_bind).isIdentity(1e-12));  // T_j = I at rest
+    EXPECT_GT(w[j](1, 3), 0.0);                                              // above the floor
+  }
+  // Mirror symmetric, arms horizontal (T-pose).
+  for (size_t j = 0; j < 55; ++j) {
+    const std::string n = smplx_joint_names()[j];
+    if (n.rfind("left_", 0) != 0) continue;
+    const int r = s.body.find_joint("right_" + n.substr(5));
+    EXPECT_LT((position(w, static_cast<int>(j)) - Eigen::Vector3d(-1, 1, 1).asDiagonal() * position(w, r)).norm(), 1e-12) << n;
+  }
+  EXPECT_NEAR(position(w, 18).y(), position(w, 16).y(), 0.011);
+  EXPECT_NEAR(position(w, 20).y(), position(w, 16).y(), 0.011);
+  // Segment lengths within 15% of the MakeHuman body's (its joints.json heads, mapped to SMPL-X).
+  REQUIRE_SHARED("bodies/makehuman-cc0.joints.json");
+  const SmplxModel mh = smplx_skeleton_from_makehuman(false);
+  const Matrices4 m = forward_kinematics(mh.body, local_matrices(mh.body, SkeletonPose{}));
+  const std::pair<int, int> segments[] = {{1, 4}, {4, 7}, {7, 10}, {16, 18}, {18, 20}, {1, 2}, {16, 17}, {0, 12}, {12, 15}, {20, 28}};
+  for (const auto& [a, b] : segments) {
+    const double ours = (position(w, a) - position(w, b)).norm(), theirs = (position(m, a) - position(m, b)).norm();
+    EXPECT_NEAR(ours / theirs, 1.0, 0.15) << smplx_joint_names()[static_cast<size_t>(a)] << " → " << smplx_joint_names()[static_cast<size_t>(b)];
+  }
+}
+
+TEST(BuiltinSkeleton, CmuBvhRetargetsOntoIt) {
+  REQUIRE_CMU();
+  const BvhMotion bvh = read_bvh(kCmu);
+  const SmplxModel s = builtin_smplx_skeleton();
+  const SmplxMotion motion = retarget_bvh_to_smplx(bvh, s.body);
+  std::vector<std::pair<int, int>> map;
+  for (const auto& [sx, b] : smplx_from_cmu_bvh()) map.emplace_back(s.body.find_joint(sx), bvh.find_joint(b));
+  double worst = 1.0;
+  for (size_t f = 0; f < bvh.frame_count; f += 50) {
+    const Matrices4 ours = forward_kinematics(s.body, local_matrices(s.body, smplx_skeleton_pose(s, s.body, motion.frames[f], SmplxPoseOptions{true})));
+    const Matrices4 src = bvh.world_matrices(f);
+    for (const auto& [j, b] : map) {
+      const int parent = s.body.joints[static_cast<size_t>(j)].parent;
+      if (parent <= 0) continue;  // the pelvis offsets differ between the rigs (see above)
+      const auto it = std::find_if(map.begin(), map.end(), [&](const auto& e) { return e.first == parent; });
+      const Eigen::Vector3d want = position(src, b) - position(src, it->second), got = position(ours, j) - position(ours, parent);
+      if (want.norm() < 1e-6) continue;
+      worst = std::min(worst, want.normalized().dot(got.normalized()));
+    }
+    // Upright: the head above the pelvis.
+    EXPECT_GT(position(ours, 15).y(), position(ours, 0).y() + 0.4);
+  }
+  EXPECT_GE(worst, 0.95);
 }

@@ -144,8 +144,24 @@ TEST(BodyView, EveryKindOfRequest) {
   r.animation_time = 0.9;
   EXPECT_NE(render_body_view(r).summary.find("wave at 0.9"), std::string::npos);
   r.pose = test::geometry_fixture("amass_smplx.json");
-  EXPECT_THROW(render_body_view(r), std::invalid_argument);
+  EXPECT_THROW(render_body_view(r), std::invalid_argument);  // no joint map
   r = BodyViewRequest{};
   r.body = test::geometry_fixture("betas.npy");
   test::expect_load_error([&] { render_body_view(r); }, "betas.npy", "", "unknown body file type '.npy'");
+}
+
+TEST(BodyView, SmplxPosesOnTheMakeHumanRig) {
+  REQUIRE_SHARED("bodies/makehuman-cc0.glb");
+  BodyViewRequest r;
+  r.image.width = 300;
+  r.image.height = 200;
+  r.body = test::shared_data("bodies/makehuman-cc0.glb");
+  r.pose = test::shared_data("poses/example_smplx_poses.npy");
+  r.pose_up = UpAxis::Z;
+  r.frame = 3;
+  r.joint_map = test::shared_data("bodies/makehuman-cc0.joints.json");
+  const BodyView v = render_body_view(r);
+  EXPECT_NE(v.summary.find("example_smplx_poses.npy frame 3 through makehuman-cc0.joints.json"), std::string::npos) << v.summary;
+  r.pose.clear();
+  EXPECT_NE(render_body_view(r).image.rgb, v.image.rgb);  // the pose changed the picture
 }
