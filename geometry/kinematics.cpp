@@ -126,18 +126,20 @@ BodyModel shaped_model(const BodyModel& model, const Eigen::VectorXd& shape_coef
   return out;
 }
 
+Eigen::VectorXd pose_corrective_feature(const Matrices4& locals) {
+  Eigen::VectorXd feature(static_cast<Eigen::Index>(9 * (locals.empty() ? 0 : locals.size() - 1)));
+  for (size_t j = 1; j < locals.size(); ++j) {
+    const Eigen::Matrix3d r = locals[j].topLeftCorner<3, 3>() - Eigen::Matrix3d::Identity();
+    for (int a = 0; a < 3; ++a)
+      for (int b = 0; b < 3; ++b) feature(static_cast<Eigen::Index>(9 * (j - 1) + 3 * static_cast<size_t>(a) + static_cast<size_t>(b))) = r(a, b);
+  }
+  return feature;
+}
+
 PosedBody pose_body(const BodyModel& model, const SkeletonPose& pose) {
   const Matrices4 locals = local_matrices(model, pose);
   Vertices rest = model.template_vertices;
-  if (model.pose_correctives.count() != 0) {
-    Eigen::VectorXd feature(static_cast<Eigen::Index>(model.pose_correctives.count()));
-    for (size_t j = 1; j < model.joints.size(); ++j) {
-      const Eigen::Matrix3d r = locals[j].topLeftCorner<3, 3>() - Eigen::Matrix3d::Identity();
-      for (int a = 0; a < 3; ++a)
-        for (int b = 0; b < 3; ++b) feature(static_cast<Eigen::Index>(9 * (j - 1) + 3 * static_cast<size_t>(a) + static_cast<size_t>(b))) = r(a, b);
-    }
-    rest = apply_blend_shapes(rest, model.pose_correctives, feature);
-  }
+  if (model.pose_correctives.count() != 0) rest = apply_blend_shapes(rest, model.pose_correctives, pose_corrective_feature(locals));
   PosedBody out;
   Matrices4 world = forward_kinematics(model, locals);
   out.vertices = linear_blend_skinning(model, rest, skinning_transforms(model, world));

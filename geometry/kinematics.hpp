@@ -48,6 +48,10 @@ BodyModel shaped_model(const BodyModel& model, const Eigen::VectorXd& shape_coef
 // translations of the rest world matrices.
 Vertices rest_joint_positions(const BodyModel& model);
 
+// The pose-corrective feature of SMPL-X: (R_j − I) row-major for joints 1…J−1 (9 per joint), from
+// the rotation parts of the local matrices.
+Eigen::VectorXd pose_corrective_feature(const Matrices4& locals);
+
 struct PosedBody {
   Vertices vertices;
   Matrices4 joint_world;  // including pose.world

@@ -73,9 +73,26 @@ PosedBody pose_smplx(const SmplxModel& model, const SmplxPose& pose, const Smplx
   // Coefficients beyond what the model was loaded with are dropped (AMASS carries 16 betas; load
   // the model with shape_count = 16 to use them all).
   const auto head = [](const Eigen::VectorXd& v, size_t n) { return Eigen::VectorXd(v.head(std::min<Eigen::Index>(v.size(), static_cast<Eigen::Index>(n)))); };
-  const BodyModel shaped = shaped_model(model.body, head(pose.betas, model.body.shape.count()),
-                                        head(pose.expression, model.body.expression.count()));
-  return pose_body(shaped, smplx_skeleton_pose(model, shaped, pose, options));
+  // A lean copy — skeleton, weights, regressor, no blend-shape bases (a real model's posedirs alone
+  // are 120 MB) — shaped here, its joints regressed, the correctives added, then skinned.
+  const BodyModel& full = model.body;
+  BodyModel lean;
+  lean.name = full.name;
+  lean.source = full.source;
+  lean.joints = full.joints;
+  lean.weights = full.weights;
+  lean.joint_regressor = full.joint_regressor;
+  lean.up = full.up;
+  lean.metres_per_unit = full.metres_per_unit;
+  lean.model_to_scene = full.model_to_scene;
+  lean.template_vertices = apply_blend_shapes(full.template_vertices, full.shape, head(pose.betas, full.shape.count()));
+  lean.template_vertices = apply_blend_shapes(lean.template_vertices, full.expression, head(pose.expression, full.expression.count()));
+  BodyModel shaped = shaped_model(lean, Eigen::VectorXd(), Eigen::VectorXd());
+  const SkeletonPose sp = smplx_skeleton_pose(model, shaped, pose, options);
+  if (full.pose_correctives.count() != 0)
+    shaped.template_vertices = apply_blend_shapes(shaped.template_vertices, full.pose_correctives,
+                                                  pose_corrective_feature(local_matrices(shaped, sp)));
+  return pose_body(shaped, sp);
 }
 
 }  // namespace ctrlavatar::geometry
