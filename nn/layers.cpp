@@ -29,7 +29,7 @@ void require_same_shape(const Tensor& a, const Tensor& b, const std::string& who
 Linear::Linear(ocl::Context& ctx, ParameterStore& store, const std::string& name, size_t in, size_t out, bool bias,
                bool weight_norm, int group)
     : store_(store), name_(name), in_(in), out_(out), bias_(bias), weight_norm_(weight_norm), abt_(ctx),
-      transpose_(ctx),
+      transpose_(ctx), gemm_(ctx),
       wn_forward_(program(ctx, "nn_linear.cl"), "nn_weightnorm_forward"),
       wn_backward_(program(ctx, "nn_linear.cl"), "nn_weightnorm_backward"),
       row_sums_(program(ctx, "nn_linear.cl"), "nn_row_sums") {
@@ -57,6 +57,14 @@ const Tensor& Linear::forward(ocl::Context& ctx, const Tensor& x) {
     w_off = 0;
   }
   out_t_.reshape(ctx, x.points(), out_, x.slabs(), name_ + " output");
+  if (linear_path() == LinearPath::Tiled) {
+    // y = x·Wᵀ with Wᵀ (in × out) contiguous along the outputs: float16 across outputs.
+    ensure(w_t_, ctx, in_ * out_, name_ + " Wᵀ");
+    transpose_.run(ctx, *W, w_off, w_t_, out_, in_);
+    gemm_.run(ctx, x.buffer(), 0, in_, 1, w_t_, 0, out_t_.buffer(), 0, x.rows(), out_, in_,
+              bias_ ? &params : nullptr, b_off_, x.points(), false);
+    return out_t_;
+  }
   abt_.run(ctx, x.buffer(), 0, *W, w_off, out_t_.buffer(), 0, x.rows(), out_, in_, bias_ ? &params : nullptr,
            b_off_, x.points(), false);
   return out_t_;
@@ -74,6 +82,24 @@ const Tensor& Linear::backward(ocl::Context& ctx, const Tensor& dy) {
   const ocl::Buffer<float>& W = weight_norm_ ? w_eff_ : params;
   const size_t w_off = weight_norm_ ? 0 : w_off_;
   const size_t rows = x.rows();
+  const size_t k = mutation() == Mutation::LinearWeightGradDropsLastPoint ? rows - 1 : rows;
+
+  if (linear_path() == LinearPath::Tiled) {
+    // dx = dy·W (W is out × in, contiguous along the inputs), dW = dyᵀ·x split over the rows and
+    // reduced in a fixed order, the bias gradient as column sums of the primal rows of dy.
+    d_in_.reshape(ctx, x.points(), in_, x.slabs(), name_ + " input gradient");
+    gemm_.run(ctx, dy.buffer(), 0, out_, 1, W, w_off, d_in_.buffer(), 0, rows, in_, out_, nullptr, 0, 0, false);
+    if (weight_norm_) {
+      ensure(d_w_, ctx, in_ * out_, name_ + " dW");
+      gemm_.run_splitk(ctx, dy.buffer(), 1, out_, x.buffer(), d_w_, 0, out_, in_, k, false);
+      wn_backward_.set_args(params, u32(w_off_), u32(g_off_), d_w_, grads, u32(in_), u32(out_));
+      wn_backward_.launch1d(ctx.queue(), out_, kLocal);
+    } else {
+      gemm_.run_splitk(ctx, dy.buffer(), 1, out_, x.buffer(), grads, w_off_, out_, in_, k, true);
+    }
+    if (bias_) gemm_.column_sums(ctx, dy.buffer(), std::min(x.points(), k), out_, grads, b_off_, true);
+    return d_in_;
+  }
 
   // Input gradient: dx = dy·W = dy·(Wᵀ)ᵀ.
   ensure(w_t_, ctx, in_ * out_, name_ + " Wᵀ");
@@ -83,7 +109,6 @@ const Tensor& Linear::backward(ocl::Context& ctx, const Tensor& dy) {
 
   // Weight gradient dW = dyᵀ·x over every row (tangent rows included: they carry the
   // second-order terms of a loss on the Jacobian), bias gradient over the primal rows.
-  const size_t k = mutation() == Mutation::LinearWeightGradDropsLastPoint ? rows - 1 : rows;
   ensure(dy_t_, ctx, out_ * rows, name_ + " dyᵀ");
   ensure(x_t_, ctx, in_ * rows, name_ + " xᵀ");
   transpose_.run(ctx, dy.buffer(), 0, dy_t_, k, out_);

@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "host/kernel.hpp"
+#include "nn/gemm.hpp"
 #include "nn/kernels.hpp"
 #include "nn/module.hpp"
 #include "nn/parameters.hpp"
@@ -44,6 +45,7 @@ class Linear : public Module {
   ocl::Buffer<float> w_eff_, w_t_, dy_t_, x_t_, d_w_;
   Abt abt_;
   Transpose transpose_;
+  Gemm gemm_;  // the tiled path (nn/gemm.hpp), chosen by linear_path()
   ocl::Kernel wn_forward_, wn_backward_, row_sums_;
 };
 

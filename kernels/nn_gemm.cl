@@ -1,0 +1,258 @@
+// The fast path of the linear layers (nn/gemm.hpp): a register-blocked GEMM whose vectors run
+// across one contiguous operand row, and a deterministic split-K reduction for the weight
+// gradient. Every product of a linear layer has the one shape
+//
+//   C[m, n] = (accumulate ? C[m, n] : 0) + Σ_k A(m, k) · B[b_off + k·N + n]  (+ bias[n], m < bias_rows)
+//   A(m, k) = A[a_off + m·sam + k·sak]
+//
+//   forward          y  = x · Wᵀ     A = x  (sam = in, sak = 1),   B = Wᵀ (in × out)
+//   input gradient   dx = dy · W     A = dy (sam = out, sak = 1),  B = W  (out × in)
+//   weight gradient  dW = dyᵀ · x    A = dy (sam = 1, sak = out),  B = x  (rows × in), K = rows
+//
+// A work-item owns an RM × (16·VN) tile of C in RM·VN float16 accumulators (build options
+// -DNN_RM, -DNN_VN). Per k it loads VN float16 of row k of B once and broadcasts RM scalars of A:
+// 2·RM·VN FMAs per VN + RM loads, so the FMA units, not the loads, set the pace. PoCL does not
+// vectorise across work-items (../shared/spec/POCL.md): the vectors are explicit.
+// Tails: rows past M read row M−1 (valid memory) and are not stored; a column tile that
+// crosses N loads B element-wise with zeros past N and stores only n < N; any K.
+// The sum over k runs in ascending order in one accumulator per element: deterministic.
+#include "common.cl"
+
+#ifndef NN_RM
+#define NN_RM 8
+#endif
+#ifndef NN_VN
+#define NN_VN 2
+#endif
+#define NN_TN (16 * NN_VN)
+
+// Optional fused epilogue (forward only, one slab): z is stored in C and f(z) in Y.
+// act: 0 none, 2 Softplus(β) — the same formula as nn_activation.cl.
+inline float16 nn_gemm_softplus(const float16 z, const float beta) {
+  const float16 bz = beta * z;
+  const float16 a = fabs(bz);
+  const float16 e = select(exp(-fmin(a, (float16)(70.0f))), (float16)(0.0f), a > (float16)(69.0f));
+  return (fmax(bz, (float16)(0.0f)) + log1p(e)) / beta;
+}
+
+inline float nn_gemm_softplus1(const float z, const float beta) {
+  const float bz = beta * z;
+  const float a = fabs(bz);
+  const float e = a > 69.0f ? 0.0f : exp(-fmin(a, 70.0f));
+  return (fmax(bz, 0.0f) + log1p(e)) / beta;
+}
+
+__kernel void nn_gemm(__global const float* A, const uint a_off, const uint sam, const uint sak,
+                      __global const float* B, const uint b_off, __global float* C, const uint c_off,
+                      const uint M, const uint N, const uint K, __global const float* bias, const uint bias_off,
+                      const uint bias_rows, const int accumulate, __global float* Y, const int act,
+                      const float beta) {
+  const uint nt = (N + NN_TN - 1) / NN_TN;
+  const uint gid = get_global_id(0);
+  if (gid >= ((M + NN_RM - 1) / NN_RM) * nt) return;
+  const uint m0 = (gid / nt) * NN_RM, n0 = (gid % nt) * NN_TN;
+
+  __global const float* a[NN_RM];
+#pragma unroll
+  for (int r = 0; r < NN_RM; ++r) a[r] = A + a_off + (size_t)min(m0 + r, M - 1) * sam;
+  __global const float* b = B + b_off + n0;
+
+  float16 acc[NN_RM][NN_VN];
+#pragma unroll
+  for (int r = 0; r < NN_RM; ++r)
+#pragma unroll
+    for (int v = 0; v < NN_VN; ++v) acc[r][v] = (float16)(0.0f);
+
+  if (n0 + NN_TN <= N) {
+    for (uint k = 0; k < K; ++k) {
+      float16 bv[NN_VN];
+#pragma unroll
+      for (int v = 0; v < NN_VN; ++v) bv[v] = vload16(v, b + (size_t)k * N);
+      const size_t ak = (size_t)k * sak;
+#pragma unroll
+      for (int r = 0; r < NN_RM; ++r) {
+        const float16 s = (float16)(a[r][ak]);
+#pragma unroll
+        for (int v = 0; v < NN_VN; ++v) acc[r][v] = fma(s, bv[v], acc[r][v]);
+      }
+    }
+  } else {
+    const uint width = N - n0;  // < NN_TN
+    for (uint k = 0; k < K; ++k) {
+      float tmp[NN_TN];
+      for (uint j = 0; j < NN_TN; ++j) tmp[j] = j < width ? b[(size_t)k * N + j] : 0.0f;
+      float16 bv[NN_VN];
+#pragma unroll
+      for (int v = 0; v < NN_VN; ++v) bv[v] = vload16(v, tmp);
+      const size_t ak = (size_t)k * sak;
+#pragma unroll
+      for (int r = 0; r < NN_RM; ++r) {
+        const float16 s = (float16)(a[r][ak]);
+#pragma unroll
+        for (int v = 0; v < NN_VN; ++v) acc[r][v] = fma(s, bv[v], acc[r][v]);
+      }
+    }
+  }
+
+  // Epilogue: bias, accumulate, store (and the fused activation).
+  const int full = n0 + NN_TN <= N;
+  float16 bvec[NN_VN];
+#pragma unroll
+  for (int v = 0; v < NN_VN; ++v) bvec[v] = (float16)(0.0f);
+  if (bias_rows > 0) {
+    if (full) {
+#pragma unroll
+      for (int v = 0; v < NN_VN; ++v) bvec[v] = vload16(v, bias + bias_off + n0);
+    } else {
+      float tmp[NN_TN];
+      for (uint j = 0; j < NN_TN; ++j) tmp[j] = n0 + j < N ? bias[bias_off + n0 + j] : 0.0f;
+#pragma unroll
+      for (int v = 0; v < NN_VN; ++v) bvec[v] = vload16(v, tmp);
+    }
+  }
+#pragma unroll
+  for (int r = 0; r < NN_RM; ++r) {
+    const uint m = m0 + r;
+    if (m >= M) break;
+    __global float* c = C + c_off + (size_t)m * N + n0;
+    __global float* y = Y + (size_t)m * N + n0;
+    const int add_bias = m < bias_rows;
+    if (full) {
+#pragma unroll
+      for (int v = 0; v < NN_VN; ++v) {
+        float16 z = acc[r][v];
+        if (add_bias) z += bvec[v];
+        if (accumulate) z += vload16(v, c);
+        vstore16(z, v, c);
+        if (act == 2) vstore16(nn_gemm_softplus(z, beta), v, y);
+      }
+    } else {
+      float tmp[NN_TN];
+#pragma unroll
+      for (int v = 0; v < NN_VN; ++v) vstore16(add_bias ? acc[r][v] + bvec[v] : acc[r][v], v, tmp);
+      for (uint j = 0; n0 + j < N; ++j) {
+        const float z = accumulate ? c[j] + tmp[j] : tmp[j];
+        c[j] = z;
+        if (act == 2) y[j] = nn_gemm_softplus1(z, beta);
+      }
+    }
+  }
+}
+
+// The weight gradient, split over k. Launched 2-D: dimension 0 the tiles (rounded up to the
+// work-group size), dimension 1 the chunks. Chunk c sums k in [c·len, min((c+1)·len, K)) into its
+// own slab of `partial` (chunks × M × N); nn_gemm_reduce then adds the slabs in ascending order.
+// K is the point count, so A and B are far larger than the caches: the work-group walks its chunk
+// in blocks of `sub` rows with a barrier between blocks, so that all its tiles consume a block
+// while it is in cache (PoCL runs the work-items of a group one after another between barriers).
+// Items past the last tile compute on clamped indices (they must reach every barrier) and store
+// nothing.
+__kernel void nn_gemm_splitk(__global const float* A, const uint a_off, const uint sam, const uint sak,
+                             __global const float* B, const uint b_off, __global float* partial, const uint M,
+                             const uint N, const uint K, const uint len, const uint sub) {
+  const uint nt = (N + NN_TN - 1) / NN_TN;
+  const uint tiles = ((M + NN_RM - 1) / NN_RM) * nt;
+  const uint tile_raw = get_global_id(0), chunk = get_global_id(1);
+  const int valid = tile_raw < tiles;
+  const uint tile = min(tile_raw, tiles - 1);
+  const uint m0 = (tile / nt) * NN_RM, n0 = (tile % nt) * NN_TN;
+  const uint k0 = min(chunk * len, K), k1 = min(k0 + len, K);
+
+  __global const float* a[NN_RM];
+#pragma unroll
+  for (int r = 0; r < NN_RM; ++r) a[r] = A + a_off + (size_t)min(m0 + r, M - 1) * sam;
+  __global const float* b = B + b_off + n0;
+  const int full = n0 + NN_TN <= N;
+  const uint width = N - n0;
+
+  float16 acc[NN_RM][NN_VN];
+#pragma unroll
+  for (int r = 0; r < NN_RM; ++r)
+#pragma unroll
+    for (int v = 0; v < NN_VN; ++v) acc[r][v] = (float16)(0.0f);
+
+  for (uint s = k0; s < k1; s += sub) {
+    const uint e = min(s + sub, k1);
+    if (full) {
+      for (uint k = s; k < e; ++k) {
+        float16 bv[NN_VN];
+#pragma unroll
+        for (int v = 0; v < NN_VN; ++v) bv[v] = vload16(v, b + (size_t)k * N);
+        const size_t ak = (size_t)k * sak;
+#pragma unroll
+        for (int r = 0; r < NN_RM; ++r) {
+          const float16 sc = (float16)(a[r][ak]);
+#pragma unroll
+          for (int v = 0; v < NN_VN; ++v) acc[r][v] = fma(sc, bv[v], acc[r][v]);
+        }
+      }
+    } else {
+      for (uint k = s; k < e; ++k) {
+        float tmp[NN_TN];
+        for (uint j = 0; j < NN_TN; ++j) tmp[j] = j < width ? b[(size_t)k * N + j] : 0.0f;
+        float16 bv[NN_VN];
+#pragma unroll
+        for (int v = 0; v < NN_VN; ++v) bv[v] = vload16(v, tmp);
+        const size_t ak = (size_t)k * sak;
+#pragma unroll
+        for (int r = 0; r < NN_RM; ++r) {
+          const float16 sc = (float16)(a[r][ak]);
+#pragma unroll
+          for (int v = 0; v < NN_VN; ++v) acc[r][v] = fma(sc, bv[v], acc[r][v]);
+        }
+      }
+    }
+    barrier(CLK_LOCAL_MEM_FENCE);
+  }
+
+  if (!valid) return;
+  __global float* p = partial + (size_t)chunk * M * N;
+#pragma unroll
+  for (int r = 0; r < NN_RM; ++r) {
+    const uint m = m0 + r;
+    if (m >= M) break;
+    __global float* c = p + (size_t)m * N + n0;
+    if (full) {
+#pragma unroll
+      for (int v = 0; v < NN_VN; ++v) vstore16(acc[r][v], v, c);
+    } else {
+      float tmp[NN_TN];
+#pragma unroll
+      for (int v = 0; v < NN_VN; ++v) vstore16(acc[r][v], v, tmp);
+      for (uint j = 0; n0 + j < N; ++j) c[j] = tmp[j];
+    }
+  }
+}
+
+// Column sums of a rows × N matrix over rows [0, rows), split like nn_gemm_splitk: chunk c
+// writes partial[c·N + n] = Σ_{r in chunk} X[r·N + n]. One item per (chunk, column).
+__kernel void nn_colsum_splitk(__global const float* X, __global float* partial, const uint rows, const uint N,
+                               const uint len, const uint chunks) {
+  const uint gid = get_global_id(0);
+  if (gid >= N * chunks) return;
+  const uint chunk = gid / N, n = gid - chunk * N;
+  const uint r0 = chunk * len, r1 = min(r0 + len, rows);
+  float s = 0.0f;
+  for (uint r = r0; r < r1; ++r) s += X[(size_t)r * N + n];
+  partial[gid] = s;
+}
+
+// out[off + i] = (accumulate ? out[off + i] : 0) + Σ_{c = 0..chunks−1} partial[c·n + i], in
+// ascending c: the same bits on every run and every thread count. Eight elements per item.
+__kernel void nn_gemm_reduce(__global const float* partial, const uint chunks, const uint n, __global float* out,
+                             const uint off, const int accumulate) {
+  const uint i0 = get_global_id(0) * 8;
+  if (i0 >= n) return;
+  if (i0 + 8 <= n) {
+    float8 s = vload8(0, partial + i0);
+    for (uint c = 1; c < chunks; ++c) s += vload8(0, partial + (size_t)c * n + i0);
+    if (accumulate) s += vload8(0, out + off + i0);
+    vstore8(s, 0, out + off + i0);
+    return;
+  }
+  for (uint i = i0; i < n; ++i) {
+    float s = partial[i];
+    for (uint c = 1; c < chunks; ++c) s += partial[(size_t)c * n + i];
+    out[off + i] = accumulate ? out[off + i] + s : s;
+  }
+}

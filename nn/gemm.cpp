@@ -1,0 +1,155 @@
+#include "nn/gemm.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+
+#include "host/cl_error.hpp"
+#include "nn/kernels.hpp"
+
+namespace ctrlavatar::nn {
+
+namespace {
+
+LinearPath path_from_env() {
+  const char* e = std::getenv("CTRLAVATAR_NN_PATH");
+  if (!e || !*e) return LinearPath::Tiled;
+  if (std::strcmp(e, "reference") == 0) return LinearPath::Reference;
+  if (std::strcmp(e, "tiled") == 0) return LinearPath::Tiled;
+  throw ocl::Error(std::string("CTRLAVATAR_NN_PATH='") + e + "' (reference, tiled)");
+}
+
+std::atomic<int>& path_override() {
+  static std::atomic<int> p{-1};
+  return p;
+}
+
+size_t ceil_div(size_t a, size_t b) { return (a + b - 1) / b; }
+
+}  // namespace
+
+LinearPath linear_path() {
+  const int o = path_override();
+  if (o >= 0) return static_cast<LinearPath>(o);
+  static const LinearPath env = path_from_env();
+  return env;
+}
+void set_linear_path(LinearPath p) { path_override() = static_cast<int>(p); }
+std::string linear_path_name(LinearPath p) { return p == LinearPath::Reference ? "reference" : "tiled"; }
+
+GemmTile choose_tile(size_t M, size_t N, size_t K) {
+  (void)K;
+  if (const char* e = std::getenv("CTRLAVATAR_NN_TILE"); e && *e) {
+    GemmTile t;
+    if (std::sscanf(e, "%dx%d", &t.rm, &t.vn) != 2 || t.rm < 1 || t.rm > 16 || t.vn < 1 || t.vn > 4)
+      throw ocl::Error(std::string("CTRLAVATAR_NN_TILE='") + e + "' (RMxVN, RM 1..16, VN 1..4)");
+    return t;
+  }
+  // Measured on the CI device (docs/performance.md, ## nn): narrow outputs waste lanes of a
+  // second vector, so they take one vector and more rows.
+  if (N <= 16) return {8, 1};
+  if (M < 8) return {4, 2};
+  return {8, 2};
+}
+
+Gemm::Gemm(ocl::Context& ctx) : ctx_(ctx) {}
+
+ocl::Kernel& Gemm::kernel(const std::string& name, GemmTile tile) {
+  for (auto& [key, k] : kernels_)
+    if (key.first == name && !(key.second < tile) && !(tile < key.second)) return *k;
+  const std::string options = "-cl-denorms-are-zero -DNN_RM=" + std::to_string(tile.rm) +
+                              " -DNN_VN=" + std::to_string(tile.vn);
+  const auto& prog = ctx_.program("nn_gemm.cl", options);
+  kernels_.emplace_back(std::make_pair(name, tile), std::make_unique<ocl::Kernel>(prog, name));
+  return *kernels_.back().second;
+}
+
+void Gemm::run(ocl::Context& ctx, const ocl::Buffer<float>& A, size_t a_off, size_t sam, size_t sak,
+               const ocl::Buffer<float>& B, size_t b_off, ocl::Buffer<float>& C, size_t c_off, size_t M, size_t N,
+               size_t K, const ocl::Buffer<float>* bias, size_t bias_off, size_t bias_rows, bool accumulate,
+               ocl::Buffer<float>* Y, float softplus_beta, GemmTile tile) {
+  if (M * N == 0) return;
+  if (tile.rm == 0) tile = choose_tile(M, N, K);
+  const size_t a_last = K == 0 ? 0 : (M - 1) * sam + (K - 1) * sak + 1;
+  if (a_off + a_last > A.size() || b_off + K * N > B.size() || c_off + M * N > C.size() ||
+      (bias && bias_rows > 0 && bias_off + N > bias->size()) || (Y && M * N > Y->size()))
+    throw ocl::Error("nn_gemm: " + std::to_string(M) + "×" + std::to_string(N) + "×" + std::to_string(K) +
+                     " is out of range for " + A.describe() + ", " + B.describe() + " or " + C.describe());
+  if (Y && accumulate) throw ocl::Error("nn_gemm: a fused activation needs accumulate = false");
+  const size_t tn = 16 * size_t(tile.vn);
+  const size_t items = ceil_div(M, tile.rm) * ceil_div(N, tn);
+  u32(items);
+  u32(a_off + a_last);
+  u32(c_off + M * N);
+  const ocl::Buffer<float>& bb = bias ? *bias : B;  // a valid buffer, never read without bias
+  ocl::Buffer<float>& yy = Y ? *Y : C;              // never written without the activation
+  auto& k = kernel("nn_gemm", tile);
+  k.set_args(A, u32(a_off), u32(sam), u32(sak), B, u32(b_off), C, u32(c_off), u32(M), u32(N), u32(K), bb,
+             u32(bias_off), u32(bias ? bias_rows : 0), cl_int(accumulate ? 1 : 0), yy,
+             cl_int(Y && softplus_beta > 0 ? 2 : 0), softplus_beta);
+  k.launch1d(ctx.queue(), items, kLocal);
+}
+
+std::pair<size_t, size_t> Gemm::split(size_t M, size_t N, size_t K) {
+  const GemmTile t = choose_tile(M, N, K);
+  const size_t tiles = ceil_div(M, t.rm) * ceil_div(N, 16 * size_t(t.vn));
+  const size_t groups = ceil_div(tiles, kLocal);
+  size_t chunks = std::min(ceil_div(K, 4096), std::max<size_t>(2, ceil_div(16, groups)));
+  chunks = std::min(chunks, std::max<size_t>(1, (size_t(4) << 20) / (M * N)));
+  chunks = std::max<size_t>(chunks, 1);
+  const size_t len = ceil_div(K, chunks);
+  return {ceil_div(K, len), len};
+}
+
+void Gemm::reduce(ocl::Context& ctx, size_t chunks, size_t n, ocl::Buffer<float>& out, size_t off,
+                  bool accumulate) {
+  auto& k = kernel("nn_gemm_reduce", {1, 1});
+  k.set_args(partial_, u32(chunks), u32(n), out, u32(off), cl_int(accumulate ? 1 : 0));
+  k.launch1d(ctx.queue(), ceil_div(n, 8), kLocal);
+}
+
+void Gemm::run_splitk(ocl::Context& ctx, const ocl::Buffer<float>& A, size_t sam, size_t sak,
+                      const ocl::Buffer<float>& B, ocl::Buffer<float>& out, size_t off, size_t M, size_t N, size_t K,
+                      bool accumulate, GemmTile tile) {
+  if (M * N == 0) return;
+  if (off + M * N > out.size()) throw ocl::Error("nn_gemm_splitk: output out of range for " + out.describe());
+  if (K == 0) {
+    if (!accumulate) out.fill(ctx.queue(), 0.0f, off, M * N);
+    return;
+  }
+  if ((M - 1) * sam + (K - 1) * sak + 1 > A.size() || K * N > B.size())
+    throw ocl::Error("nn_gemm_splitk: " + std::to_string(M) + "×" + std::to_string(N) + "×" + std::to_string(K) +
+                     " is out of range for " + A.describe() + " or " + B.describe());
+  if (tile.rm == 0) tile = choose_tile(M, N, K);
+  const auto [chunks, len] = split(M, N, K);
+  if (partial_.size() < chunks * M * N || partial_.empty())
+    partial_ = ocl::Buffer<float>(ctx, chunks * M * N, "weight-gradient partial sums");
+  const size_t tiles = ceil_div(M, tile.rm) * ceil_div(N, 16 * size_t(tile.vn));
+  const size_t sub = std::clamp<size_t>((size_t(128) << 10) / (M + N), 16, 1024);
+  u32((M - 1) * sam + (K - 1) * sak + 1);
+  u32(K * N);
+  auto& k = kernel("nn_gemm_splitk", tile);
+  k.set_args(A, u32(0), u32(sam), u32(sak), B, u32(0), partial_, u32(M), u32(N), u32(K), u32(len), u32(sub));
+  k.launch(ctx.queue(), ocl::NDRange(ocl::round_up(tiles, kLocal), chunks), ocl::NDRange(kLocal, 1));
+  reduce(ctx, chunks, M * N, out, off, accumulate);
+}
+
+void Gemm::column_sums(ocl::Context& ctx, const ocl::Buffer<float>& X, size_t rows, size_t N,
+                       ocl::Buffer<float>& out, size_t off, bool accumulate) {
+  if (N == 0) return;
+  if (off + N > out.size() || rows * N > X.size())
+    throw ocl::Error("nn_colsum: out of range for " + X.describe() + " or " + out.describe());
+  const size_t chunks = std::clamp<size_t>(ceil_div(rows, 2048), 1, 64);
+  const size_t len = rows == 0 ? 1 : ceil_div(rows, chunks);
+  if (partial_.size() < chunks * N || partial_.empty())
+    partial_ = ocl::Buffer<float>(ctx, std::max(chunks * N, partial_.size()), "weight-gradient partial sums");
+  u32(rows * N);
+  auto& k = kernel("nn_colsum_splitk", {1, 1});
+  k.set_args(X, partial_, u32(rows), u32(N), u32(len), u32(chunks));
+  k.launch1d(ctx.queue(), chunks * N, kLocal);
+  reduce(ctx, chunks, N, out, off, accumulate);
+}
+
+}  // namespace ctrlavatar::nn

@@ -1,0 +1,69 @@
+#pragma once
+// The fast path of nn/'s linear layers (kernels/nn_gemm.cl): a register-blocked GEMM with float16
+// vectors along one contiguous operand row, a cache-blocked split-K weight gradient reduced
+// deterministically (no atomics: the same bits every run), column sums for the bias gradient, and
+// the choice of path.
+//
+// Paths: Tiled (this file) or Reference (nn_abt + transposes, nn/kernels.hpp). The default is
+// Tiled; the environment variable CTRLAVATAR_NN_PATH=reference|tiled forces one (read once), and
+// set_linear_path overrides both (tests compare the paths in one process). Modules read the path
+// at every call, so a switch applies to the next forward/backward.
+#include <memory>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "host/buffer.hpp"
+#include "host/context.hpp"
+#include "host/kernel.hpp"
+
+namespace ctrlavatar::nn {
+
+enum class LinearPath { Reference, Tiled };
+LinearPath linear_path();
+void set_linear_path(LinearPath p);
+std::string linear_path_name(LinearPath p);
+
+// A register tile: RM rows × 16·VN columns of C per work-item.
+struct GemmTile {
+  int rm = 8, vn = 2;
+  bool operator<(const GemmTile& o) const { return rm != o.rm ? rm < o.rm : vn < o.vn; }
+};
+// The tile for an M×N×K product (a choice table measured on the CI device, docs/performance.md);
+// CTRLAVATAR_NN_TILE=RMxVN (e.g. 8x2) forces one for every shape.
+GemmTile choose_tile(size_t M, size_t N, size_t K);
+
+class Gemm {
+ public:
+  explicit Gemm(ocl::Context& ctx);
+
+  // C[c_off + m·N + n] = (accumulate ? C : 0) + Σ_k A[a_off + m·sam + k·sak]·B[b_off + k·N + n]
+  //                      + (m < bias_rows ? bias[bias_off + n] : 0);
+  // with softplus_beta > 0 (and not accumulate) also Y[m·N + n] = Softplus_β(C[m, n]).
+  void run(ocl::Context& ctx, const ocl::Buffer<float>& A, size_t a_off, size_t sam, size_t sak,
+           const ocl::Buffer<float>& B, size_t b_off, ocl::Buffer<float>& C, size_t c_off, size_t M, size_t N,
+           size_t K, const ocl::Buffer<float>* bias, size_t bias_off, size_t bias_rows, bool accumulate,
+           ocl::Buffer<float>* Y = nullptr, float softplus_beta = 0.0f, GemmTile tile = {0, 0});
+
+  // out[off + m·N + n] = (accumulate ? out : 0) + Σ_{k<K} A[m·sam + k·sak]·B[k·N + n], split over k
+  // in fixed chunks (a function of M, N and K only) and summed in ascending chunk order.
+  void run_splitk(ocl::Context& ctx, const ocl::Buffer<float>& A, size_t sam, size_t sak,
+                  const ocl::Buffer<float>& B, ocl::Buffer<float>& out, size_t off, size_t M, size_t N, size_t K,
+                  bool accumulate, GemmTile tile = {0, 0});
+
+  // out[off + n] = (accumulate ? out : 0) + Σ_{r<rows} X[r·N + n], split and summed alike.
+  void column_sums(ocl::Context& ctx, const ocl::Buffer<float>& X, size_t rows, size_t N, ocl::Buffer<float>& out,
+                   size_t off, bool accumulate);
+
+  // How run_splitk splits K (chunks, rows per chunk).
+  static std::pair<size_t, size_t> split(size_t M, size_t N, size_t K);
+
+ private:
+  ocl::Kernel& kernel(const std::string& name, GemmTile tile);
+  void reduce(ocl::Context& ctx, size_t chunks, size_t n, ocl::Buffer<float>& out, size_t off, bool accumulate);
+  ocl::Context& ctx_;
+  std::vector<std::pair<std::pair<std::string, GemmTile>, std::unique_ptr<ocl::Kernel>>> kernels_;
+  ocl::Buffer<float> partial_;
+};
+
+}  // namespace ctrlavatar::nn
