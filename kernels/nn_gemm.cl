@@ -256,3 +256,11 @@ __kernel void nn_gemm_reduce(__global const float* partial, const uint chunks, c
     out[off + i] = accumulate ? out[off + i] + s : s;
   }
 }
+
+// The bias of the CLBlast path: C[c_off + m·N + n] += bias[off + n] for m < rows.
+__kernel void nn_add_bias(__global float* C, const uint c_off, const uint rows, const uint N,
+                          __global const float* bias, const uint off) {
+  const uint gid = get_global_id(0);
+  if (gid >= rows * N) return;
+  C[c_off + gid] += bias[off + gid % N];
+}

@@ -6,6 +6,8 @@
 #include <cstdlib>
 #include <cstring>
 
+#include <clblast.h>
+
 #include "host/cl_error.hpp"
 #include "nn/kernels.hpp"
 
@@ -18,7 +20,8 @@ LinearPath path_from_env() {
   if (!e || !*e) return LinearPath::Tiled;
   if (std::strcmp(e, "reference") == 0) return LinearPath::Reference;
   if (std::strcmp(e, "tiled") == 0) return LinearPath::Tiled;
-  throw ocl::Error(std::string("CTRLAVATAR_NN_PATH='") + e + "' (reference, tiled)");
+  if (std::strcmp(e, "clblast") == 0) return LinearPath::Clblast;
+  throw ocl::Error(std::string("CTRLAVATAR_NN_PATH='") + e + "' (reference, tiled, clblast)");
 }
 
 std::atomic<int>& path_override() {
@@ -37,7 +40,9 @@ LinearPath linear_path() {
   return env;
 }
 void set_linear_path(LinearPath p) { path_override() = static_cast<int>(p); }
-std::string linear_path_name(LinearPath p) { return p == LinearPath::Reference ? "reference" : "tiled"; }
+std::string linear_path_name(LinearPath p) {
+  return p == LinearPath::Reference ? "reference" : p == LinearPath::Clblast ? "clblast" : "tiled";
+}
 
 GemmTile choose_tile(size_t M, size_t N, size_t K) {
   (void)K;
@@ -150,6 +155,29 @@ void Gemm::column_sums(ocl::Context& ctx, const ocl::Buffer<float>& X, size_t ro
   k.set_args(X, partial_, u32(rows), u32(N), u32(len), u32(chunks));
   k.launch1d(ctx.queue(), chunks * N, kLocal);
   reduce(ctx, chunks, N, out, off, accumulate);
+}
+
+void Gemm::clblast(ocl::Context& ctx, bool trans_a, bool trans_b, size_t M, size_t N, size_t K,
+                   const ocl::Buffer<float>& A, size_t a_off, size_t lda, const ocl::Buffer<float>& B, size_t b_off,
+                   size_t ldb, ocl::Buffer<float>& C, size_t c_off, bool accumulate) {
+  if (M * N == 0) return;
+  cl_command_queue q = ctx.queue().get();
+  const auto status = clblast::Gemm<float>(
+      clblast::Layout::kRowMajor, trans_a ? clblast::Transpose::kYes : clblast::Transpose::kNo,
+      trans_b ? clblast::Transpose::kYes : clblast::Transpose::kNo, M, N, K, 1.0f, A.get(), a_off, lda, B.get(),
+      b_off, ldb, accumulate ? 1.0f : 0.0f, C.get(), c_off, N, &q, nullptr);
+  if (status != clblast::StatusCode::kSuccess)
+    throw ocl::Error("CLBlast SGEMM " + std::to_string(M) + "×" + std::to_string(N) + "×" + std::to_string(K) +
+                     " failed with status " + std::to_string(static_cast<int>(status)));
+}
+
+void Gemm::add_bias(ocl::Context& ctx, ocl::Buffer<float>& C, size_t c_off, size_t rows, size_t N,
+                    const ocl::Buffer<float>& bias, size_t off) {
+  if (rows * N == 0) return;
+  u32(c_off + rows * N);
+  auto& k = kernel("nn_add_bias", {1, 1});
+  k.set_args(C, u32(c_off), u32(rows), u32(N), bias, u32(off));
+  k.launch1d(ctx.queue(), rows * N, kLocal);
 }
 
 }  // namespace ctrlavatar::nn

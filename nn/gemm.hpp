@@ -4,8 +4,10 @@
 // deterministically (no atomics: the same bits every run), column sums for the bias gradient, and
 // the choice of path.
 //
-// Paths: Tiled (this file) or Reference (nn_abt + transposes, nn/kernels.hpp). The default is
-// Tiled; the environment variable CTRLAVATAR_NN_PATH=reference|tiled forces one (read once), and
+// Paths: Tiled (this file), Reference (nn_abt + transposes, nn/kernels.hpp) or Clblast (CLBlast's
+// untuned SGEMM per product, the same bias, weight-norm and column-sum kernels; a peer for the
+// benchmark). The default is Tiled, measured fastest on every reference shape of the CI device
+// (docs/performance.md); CTRLAVATAR_NN_PATH=reference|tiled|clblast forces one (read once), and
 // set_linear_path overrides both (tests compare the paths in one process). Modules read the path
 // at every call, so a switch applies to the next forward/backward.
 #include <memory>
@@ -19,7 +21,7 @@
 
 namespace ctrlavatar::nn {
 
-enum class LinearPath { Reference, Tiled };
+enum class LinearPath { Reference, Tiled, Clblast };
 LinearPath linear_path();
 void set_linear_path(LinearPath p);
 std::string linear_path_name(LinearPath p);
@@ -54,6 +56,15 @@ class Gemm {
   // out[off + n] = (accumulate ? out : 0) + Σ_{r<rows} X[r·N + n], split and summed alike.
   void column_sums(ocl::Context& ctx, const ocl::Buffer<float>& X, size_t rows, size_t N, ocl::Buffer<float>& out,
                    size_t off, bool accumulate);
+
+  // The same products through CLBlast (row-major SGEMM): C = (accumulate ? C : 0) + op(A)·op(B),
+  // op(X) = Xᵀ where the flag says so; A is M×K after op, B is K×N after op.
+  static void clblast(ocl::Context& ctx, bool trans_a, bool trans_b, size_t M, size_t N, size_t K,
+                      const ocl::Buffer<float>& A, size_t a_off, size_t lda, const ocl::Buffer<float>& B,
+                      size_t b_off, size_t ldb, ocl::Buffer<float>& C, size_t c_off, bool accumulate);
+  // C[c_off + m·N + n] += bias[off + n] for m < rows.
+  void add_bias(ocl::Context& ctx, ocl::Buffer<float>& C, size_t c_off, size_t rows, size_t N,
+                const ocl::Buffer<float>& bias, size_t off);
 
   // How run_splitk splits K (chunks, rows per chunk).
   static std::pair<size_t, size_t> split(size_t M, size_t N, size_t K);

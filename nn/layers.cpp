@@ -65,6 +65,12 @@ const Tensor& Linear::forward(ocl::Context& ctx, const Tensor& x) {
               bias_ ? &params : nullptr, b_off_, x.points(), false);
     return out_t_;
   }
+  if (linear_path() == LinearPath::Clblast) {
+    Gemm::clblast(ctx, false, true, x.rows(), out_, in_, x.buffer(), 0, in_, *W, w_off, in_, out_t_.buffer(), 0,
+                  false);
+    if (bias_) gemm_.add_bias(ctx, out_t_.buffer(), 0, x.points(), out_, params, b_off_);
+    return out_t_;
+  }
   abt_.run(ctx, x.buffer(), 0, *W, w_off, out_t_.buffer(), 0, x.rows(), out_, in_, bias_ ? &params : nullptr,
            b_off_, x.points(), false);
   return out_t_;
@@ -84,6 +90,20 @@ const Tensor& Linear::backward(ocl::Context& ctx, const Tensor& dy) {
   const size_t rows = x.rows();
   const size_t k = mutation() == Mutation::LinearWeightGradDropsLastPoint ? rows - 1 : rows;
 
+  if (linear_path() == LinearPath::Clblast) {
+    d_in_.reshape(ctx, x.points(), in_, x.slabs(), name_ + " input gradient");
+    Gemm::clblast(ctx, false, false, rows, in_, out_, dy.buffer(), 0, out_, W, w_off, in_, d_in_.buffer(), 0, false);
+    if (weight_norm_) {
+      ensure(d_w_, ctx, in_ * out_, name_ + " dW");
+      Gemm::clblast(ctx, true, false, out_, in_, k, dy.buffer(), 0, out_, x.buffer(), 0, in_, d_w_, 0, false);
+      wn_backward_.set_args(params, u32(w_off_), u32(g_off_), d_w_, grads, u32(in_), u32(out_));
+      wn_backward_.launch1d(ctx.queue(), out_, kLocal);
+    } else {
+      Gemm::clblast(ctx, true, false, out_, in_, k, dy.buffer(), 0, out_, x.buffer(), 0, in_, grads, w_off_, true);
+    }
+    if (bias_) gemm_.column_sums(ctx, dy.buffer(), std::min(x.points(), k), out_, grads, b_off_, true);
+    return d_in_;
+  }
   if (linear_path() == LinearPath::Tiled) {
     // dx = dy·W (W is out × in, contiguous along the inputs), dW = dyᵀ·x split over the rows and
     // reduced in a fixed order, the bias gradient as column sums of the primal rows of dy.
