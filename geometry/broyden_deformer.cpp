@@ -40,9 +40,13 @@ void BroydenDeformer::solve(const SkinningGrid& grid, const ocl::Buffer<float>& 
              cl_uint(inits), cl_int(options_.max_iterations), options_.converged, options_.diverged,
              cl_int(options_.exact_initial_jacobian ? 1 : 0), r.x, r.residual, r.valid, r.iterations);
   k.launch1d(ctx_.queue(), total, 64);
-  ocl::Kernel dedup(program_, "roots_dedup");
-  dedup.set_args(r.x, r.valid, cl_uint(count), cl_uint(inits), options_.duplicate_distance);
-  dedup.launch1d(ctx_.queue(), count, 64);
+  dedup(r);
+}
+
+void BroydenDeformer::dedup(DeformerRoots& r) {
+  ocl::Kernel k(program_, "roots_dedup");
+  k.set_args(r.x, r.valid, cl_uint(r.count), cl_uint(r.inits), options_.duplicate_distance);
+  k.launch1d(ctx_.queue(), r.count, 64);
 }
 
 void BroydenDeformer::choose(const DeformerRoots& r, const ocl::Buffer<float>& score, ocl::Buffer<float>& x,

@@ -41,6 +41,9 @@ class BroydenDeformer {
   // inverse_bones: J x 12, the inverses of the bone transforms the grid was blended with.
   void solve(const SkinningGrid& grid, const ocl::Buffer<float>& x_d, size_t count, const ocl::Buffer<int>& init_bones,
              size_t inits, const ocl::Buffer<float>& inverse_bones, DeformerRoots& roots);
+  // Drops valid roots closer than options().duplicate_distance to an earlier root of the point
+  // (solve() does this; other solvers filling DeformerRoots call it themselves).
+  void dedup(DeformerRoots& roots);
   // Per point, the valid root with the highest score (count x inits); chosen[i] = -1 if none.
   void choose(const DeformerRoots& roots, const ocl::Buffer<float>& score, ocl::Buffer<float>& x,
               ocl::Buffer<int>& chosen);

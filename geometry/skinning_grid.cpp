@@ -1,6 +1,7 @@
 #include "geometry/skinning_grid.hpp"
 
 #include "geometry/nearest_point.hpp"
+#include "geometry/skinning_field.hpp"
 #include "host/kernel.hpp"
 
 namespace ctrlavatar::geometry {
@@ -75,6 +76,31 @@ void SkinningGrid::set_weights_from_body(const BodyModel& model, int smoothing_p
     w.swap(next);
   }
   set_weights(w);
+}
+
+const nn::Tensor& SkinningGrid::node_positions() {
+  if (nodes_.points() != spec_.nodes()) {
+    std::vector<float> p(3 * spec_.nodes());
+    for (size_t v = 0; v < spec_.nodes(); ++v) {
+      const auto x = spec_.node_position(v);
+      for (int k = 0; k < 3; ++k) p[3 * v + size_t(k)] = x[k];
+    }
+    nodes_ = nn::Tensor(ctx_, p, spec_.nodes(), 3, 1, "skinning grid nodes");
+  }
+  return nodes_;
+}
+
+void SkinningGrid::set_weights_from_field(SkinningField& field) {
+  if (field.joints() != joints_) throw ocl::Error("skinning grid: the field has " + std::to_string(field.joints()) + " joints");
+  const nn::Tensor& w = field.evaluate(ctx_, node_positions());
+  weights_.copy_from(ctx_.queue(), w.buffer(), spec_.nodes() * joints_);
+}
+
+void SkinningGrid::field_backward(SkinningField& field, const ocl::Buffer<float>& grad_weights) {
+  field.evaluate(ctx_, node_positions());
+  d_weights_.reshape(ctx_, spec_.nodes(), joints_, 1, "skinning grid dL/dW");
+  d_weights_.buffer().copy_from(ctx_.queue(), grad_weights, spec_.nodes() * joints_);
+  field.backward(ctx_, d_weights_);
 }
 
 ocl::Event SkinningGrid::blend(const ocl::Buffer<float>& bone_transforms) {

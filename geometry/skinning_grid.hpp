@@ -8,10 +8,13 @@
 #include <vector>
 
 #include "geometry/body_model.hpp"
+#include "nn/tensor.hpp"
 #include "host/buffer.hpp"
 #include "host/context.hpp"
 
 namespace ctrlavatar::geometry {
+
+class SkinningField;
 
 struct GridSpec {
   Eigen::Vector3f lo = Eigen::Vector3f::Constant(-1), hi = Eigen::Vector3f::Constant(1);
@@ -42,6 +45,10 @@ class SkinningGrid {
   // neighbour averaging (a simple, deterministic field; training replaces it with the MLP's).
   void set_weights_from_body(const BodyModel& model, int smoothing_passes = 0);
   void set_weights(const std::vector<float>& weights);
+  // W = the field's weights at the nodes (the production path: the MLP sampled on the grid).
+  void set_weights_from_field(SkinningField& field);
+  // Adds dL/dtheta of the field's parameters from dL/dW (re-evaluates the field at the nodes).
+  void field_backward(SkinningField& field, const ocl::Buffer<float>& grad_weights);
 
   // A_v = sum_j W_vj T_j for one pose (T: J x 12).
   ocl::Event blend(const ocl::Buffer<float>& bone_transforms);
@@ -57,6 +64,8 @@ class SkinningGrid {
   GridSpec spec_;
   size_t joints_;
   ocl::Buffer<float> weights_, transforms_;
+  nn::Tensor nodes_, d_weights_;
+  const nn::Tensor& node_positions();
 };
 
 }  // namespace ctrlavatar::geometry

@@ -5,6 +5,7 @@
 // trilinear, clamped to the box (the derivative is zero outside). The deformer inverts
 // LBS_grid(x) = A(x) [x; 1] per point and per initial bone by Broyden's ("good") method.
 #include "common.cl"
+#include "small_linalg.cl"
 
 #ifndef CTRLAVATAR_MUTATE_BACKWARD
 #define CTRLAVATAR_MUTATE_BACKWARD 0
@@ -59,11 +60,6 @@ inline void grid_transform(__global const float* grid, const GridCell* c, float 
   }
 }
 
-inline float3 affine3(const float a[12], const float3 p) {
-  return (float3)(a[0] * p.x + a[1] * p.y + a[2] * p.z + a[3], a[4] * p.x + a[5] * p.y + a[6] * p.z + a[7],
-                  a[8] * p.x + a[9] * p.y + a[10] * p.z + a[11]);
-}
-
 // y = A(x) [x; 1] and its Jacobian J (row-major 3x3): J = A[:, :3] + (dA/dx_m) [x; 1] per column m.
 inline float3 grid_lbs_eval(__global const float* grid, const float3 x, const float4 lo, const float4 hi, const int4 n,
                             float J[9], int* inside) {
@@ -75,28 +71,6 @@ inline float3 grid_lbs_eval(__global const float* grid, const float3 x, const fl
       J[3 * r + m] = a[4 * r + m] + da[m][4 * r] * x.x + da[m][4 * r + 1] * x.y + da[m][4 * r + 2] * x.z + da[m][4 * r + 3];
   *inside = c.inside;
   return affine3(a, x);
-}
-
-inline int invert3(const float m[9], float inv[9]) {
-  const float c0 = m[4] * m[8] - m[5] * m[7], c1 = m[5] * m[6] - m[3] * m[8], c2 = m[3] * m[7] - m[4] * m[6];
-  const float det = m[0] * c0 + m[1] * c1 + m[2] * c2;
-  if (!(fabs(det) > 1e-20f)) return 0;
-  const float id = 1.0f / det;
-  inv[0] = c0 * id;
-  inv[1] = (m[2] * m[7] - m[1] * m[8]) * id;
-  inv[2] = (m[1] * m[5] - m[2] * m[4]) * id;
-  inv[3] = c1 * id;
-  inv[4] = (m[0] * m[8] - m[2] * m[6]) * id;
-  inv[5] = (m[2] * m[3] - m[0] * m[5]) * id;
-  inv[6] = c2 * id;
-  inv[7] = (m[1] * m[6] - m[0] * m[7]) * id;
-  inv[8] = (m[0] * m[4] - m[1] * m[3]) * id;
-  return 1;
-}
-
-inline float3 mat3_vec(const float m[9], const float3 v) {
-  return (float3)(m[0] * v.x + m[1] * v.y + m[2] * v.z, m[3] * v.x + m[4] * v.y + m[5] * v.z,
-                  m[6] * v.x + m[7] * v.y + m[8] * v.z);
 }
 
 // ---- precompute: A_v = sum_j W_vj T_j, and its backward to W ----
@@ -184,19 +158,7 @@ __kernel void broyden_grid(__global const float* xd, __global const int* init_bo
       best = x1;
     }
     if (!(n1 < diverge)) break;
-    const float3 dg = g1 - g;
-    const float3 jdg = mat3_vec(Jinv, dg);
-    const float denom = dot(dx, jdg);
-    if (fabs(denom) > 1e-30f) {
-      // J^-1 += (dx - J^-1 dg) (dx^T J^-1) / (dx^T J^-1 dg)
-      const float3 u = (dx - jdg) / denom;
-      const float3 vt = (float3)(dx.x * Jinv[0] + dx.y * Jinv[3] + dx.z * Jinv[6],
-                                 dx.x * Jinv[1] + dx.y * Jinv[4] + dx.z * Jinv[7],
-                                 dx.x * Jinv[2] + dx.y * Jinv[5] + dx.z * Jinv[8]);
-      Jinv[0] += u.x * vt.x; Jinv[1] += u.x * vt.y; Jinv[2] += u.x * vt.z;
-      Jinv[3] += u.y * vt.x; Jinv[4] += u.y * vt.y; Jinv[5] += u.y * vt.z;
-      Jinv[6] += u.z * vt.x; Jinv[7] += u.z * vt.y; Jinv[8] += u.z * vt.z;
-    }
+    broyden_update(Jinv, dx, g1 - g);
     x = x1;
     g = g1;
   }

@@ -1,4 +1,4 @@
 # Device kinematics, LBS, the skinning grid and the Broyden deformer, each against float64 host
 # references; one executable (one process: the kernels build once).
 ctrlavatar_add_test(test_deformer kinematics_test.cpp lbs_test.cpp skinning_grid_test.cpp broyden_test.cpp
-                    body_round_trip_test.cpp)
+                    body_round_trip_test.cpp mlp_field_test.cpp)
