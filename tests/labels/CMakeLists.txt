@@ -1,1 +1,1 @@
-ctrlavatar_add_test(test_labels winding_number_test.cpp)
+ctrlavatar_add_test(test_labels winding_number_test.cpp point_sampling_test.cpp)
