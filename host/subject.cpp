@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 #include <set>
 
+#include "geometry/gltf_scan_io.hpp"
 #include "geometry/load_error.hpp"
 #include "geometry/npz.hpp"
 #include "geometry/obj_io.hpp"
@@ -297,8 +298,10 @@ std::vector<SubjectProblem> check_subject(const fs::path& folder, const CheckOpt
           mesh = geometry::read_ply(scan);
         } else if (ext == ".obj") {
           mesh = geometry::read_obj(scan);
+        } else if (ext == ".glb" || ext == ".gltf") {
+          mesh = geometry::read_gltf_scan(scan);
         } else {
-          out.push_back({scan.string(), "", "scans must be .ply or .obj (glTF scans are not read yet)"});
+          out.push_back({scan.string(), "", "scans must be .ply, .obj, .glb or .gltf, not '" + ext + "'"});
         }
         if (mesh.vertex_count() > 0) {
           for (const auto& p : geometry::structural_problems(mesh)) out.push_back({scan.string(), p.element, p.message});

@@ -1,4 +1,4 @@
-ctrlavatar_add_test(test_mesh_io mesh_io_test.cpp)
+ctrlavatar_add_test(test_mesh_io mesh_io_test.cpp gltf_scan_test.cpp)
 ctrlavatar_add_test(test_subject subject_test.cpp)
 add_dependencies(test_subject ctrlavatar)
 
