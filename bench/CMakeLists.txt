@@ -29,3 +29,15 @@ if(CTRLAVATAR_BUILD_TESTS)
   add_test(NAME bench_labels_check COMMAND bench_labels --quick)
   set_tests_properties(bench_labels_check PROPERTIES TIMEOUT 600)
 endif()
+
+# nn/: the reference MLPs on the tiled and CLBlast paths beside an Eigen MLP, PyTorch (its JSON
+# from bench/peers/torch_mlp.py, when present) and the FMA peak of the same run.
+add_executable(bench_nn nn.cpp)
+target_link_libraries(bench_nn PRIVATE ctrlavatar_bench_harness ctrlavatar_warnings Threads::Threads)
+# -Wno-uninitialized: GCC 12 flags _mm512_undefined_epi32 in its own headers (Eigen's vector exp/sin).
+target_compile_options(bench_nn PRIVATE -O3 -march=native -ffp-contract=fast -Wno-maybe-uninitialized -Wno-uninitialized)
+target_compile_definitions(bench_nn PRIVATE CTRLAVATAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+if(CTRLAVATAR_BUILD_TESTS)
+  add_test(NAME bench_nn_check COMMAND bench_nn --quick)
+  set_tests_properties(bench_nn_check PROPERTIES TIMEOUT 600)
+endif()

@@ -31,6 +31,8 @@ std::atomic<int>& path_override() {
 
 size_t ceil_div(size_t a, size_t b) { return (a + b - 1) / b; }
 
+constexpr size_t kSplitGroup = 1024;  // the largest work-group of nn_gemm_splitk
+
 }  // namespace
 
 LinearPath linear_path() {
@@ -100,7 +102,7 @@ void Gemm::run(ocl::Context& ctx, const ocl::Buffer<float>& A, size_t a_off, siz
 std::pair<size_t, size_t> Gemm::split(size_t M, size_t N, size_t K) {
   const GemmTile t = choose_tile(M, N, K);
   const size_t tiles = ceil_div(M, t.rm) * ceil_div(N, 16 * size_t(t.vn));
-  const size_t groups = ceil_div(tiles, kLocal);
+  const size_t groups = ceil_div(tiles, kSplitGroup);
   size_t chunks = std::min(ceil_div(K, 4096), std::max<size_t>(2, ceil_div(16, groups)));
   chunks = std::min(chunks, std::max<size_t>(1, (size_t(4) << 20) / (M * N)));
   chunks = std::max<size_t>(chunks, 1);
@@ -132,12 +134,16 @@ void Gemm::run_splitk(ocl::Context& ctx, const ocl::Buffer<float>& A, size_t sam
   if (partial_.size() < chunks * M * N || partial_.empty())
     partial_ = ocl::Buffer<float>(ctx, chunks * M * N, "weight-gradient partial sums");
   const size_t tiles = ceil_div(M, tile.rm) * ceil_div(N, 16 * size_t(tile.vn));
-  const size_t sub = std::clamp<size_t>((size_t(128) << 10) / (M + N), 16, 1024);
+  const size_t sub = std::clamp<size_t>((size_t(64) << 10) / (M + N), 16, 1024);
   u32((M - 1) * sam + (K - 1) * sak + 1);
   u32(K * N);
   auto& k = kernel("nn_gemm_splitk", tile);
   k.set_args(A, u32(0), u32(sam), u32(sak), B, u32(0), partial_, u32(M), u32(N), u32(K), u32(len), u32(sub));
-  k.launch(ctx.queue(), ocl::NDRange(ocl::round_up(tiles, kLocal), chunks), ocl::NDRange(kLocal, 1));
+  // One work-group holds every tile (up to kSplitGroup): then each block of `sub` rows is read
+  // from memory once per chunk and served from cache to all tiles. Narrower groups re-read the
+  // whole chunk once per group (measured 3× slower at 512 × 512).
+  const size_t local = std::min(ocl::round_up(tiles, kLocal), kSplitGroup);
+  k.launch(ctx.queue(), ocl::NDRange(ocl::round_up(tiles, local), chunks), ocl::NDRange(local, 1));
   reduce(ctx, chunks, M * N, out, off, accumulate);
 }
 
