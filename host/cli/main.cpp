@@ -19,6 +19,7 @@ int main(int argc, char** argv) {
   add_devices_command(app, g, action);
   add_smoke_command(app, g, action);
   add_check_command(app, g, action);
+  add_view_command(app, g, action);
 
   try {
     app.parse(argc, argv);

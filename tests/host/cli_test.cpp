@@ -2,6 +2,7 @@
 // the program cache seen from processes.
 #include <gtest/gtest.h>
 
+#include <fstream>
 #include <future>
 
 #include "tests/support/test_context.hpp"
@@ -15,7 +16,7 @@ std::string cli() { return CTRLAVATAR_CLI; }
 TEST(Cli, HelpOnEverySubcommand) {
   std::string out;
   ASSERT_EQ(test::run_command(cli() + " --help", out), 0) << out;
-  for (const char* sub : {"devices", "smoke"}) {
+  for (const char* sub : {"devices", "smoke", "check", "view"}) {
     EXPECT_NE(out.find(sub), std::string::npos) << out;
     std::string sub_out;
     EXPECT_EQ(test::run_command(cli() + " " + sub + " --help", sub_out), 0) << sub_out;
@@ -63,6 +64,34 @@ TEST(Cli, SmokeFillsAFreshCacheThenHitsIt) {
   ASSERT_EQ(test::run_command(env + cli() + " --no-cache smoke -n 100000", out), 0) << out;
   EXPECT_NE(out.find("(compiled)"), std::string::npos) << out;
   EXPECT_NE(out.find("program cache: off"), std::string::npos) << out;
+}
+
+}  // namespace
+
+namespace {
+
+TEST(Cli, ViewDrawsABodyInAPose) {
+  const auto shared = test::shared_dir();
+  std::string out;
+  EXPECT_NE(test::run_command(cli() + " view /no/such/body.glb --png /tmp/x.png", out), 0);
+  EXPECT_NE(out.find("/no/such/body.glb"), std::string::npos) << out;
+  if (shared.empty()) GTEST_SKIP() << "needs ../shared/data";
+  const auto png = test::temp_dir("view") / "body.png";
+  const std::string body = (shared / "data" / "bodies" / "makehuman-cc0.glb").string();
+  const std::string pose = (shared / "data" / "poses" / "example_smplx_poses.npy").string();
+  const std::string map = (shared / "data" / "bodies" / "makehuman-cc0.joints.json").string();
+  ASSERT_EQ(test::run_command(cli() + " view " + body + " --pose " + pose + " --up Z --frame 2 --map " + map +
+                                  " --size 320x240 --png " + png.string(),
+                              out),
+            0)
+      << out;
+  EXPECT_NE(out.find("frame 2"), std::string::npos) << out;
+  ASSERT_TRUE(std::filesystem::exists(png));
+  std::ifstream f(png, std::ios::binary);
+  char sig[8];
+  f.read(sig, 8);
+  EXPECT_EQ(std::string(sig + 1, 3), "PNG");
+  EXPECT_NE(test::run_command(cli() + " view " + body + " --size 3x3 --png " + png.string(), out), 0);
 }
 
 }  // namespace
