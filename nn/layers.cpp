@@ -76,6 +76,30 @@ const Tensor& Linear::forward(ocl::Context& ctx, const Tensor& x) {
   return out_t_;
 }
 
+const Tensor* Linear::forward_softplus(ocl::Context& ctx, const Tensor& x, Activation& act) {
+  if (linear_path() != LinearPath::Tiled || x.slabs() != 1 || act.activation() != ActivationKind::Softplus ||
+      act.input_features() != out_ || x.features() != in_)
+    return nullptr;
+  input_ = &x;
+  auto& params = store_.params();
+  const ocl::Buffer<float>* W = &params;
+  size_t w_off = w_off_;
+  if (weight_norm_) {
+    ensure(w_eff_, ctx, in_ * out_, name_ + " effective weights");
+    wn_forward_.set_args(params, u32(w_off_), u32(g_off_), w_eff_, u32(in_), u32(out_));
+    wn_forward_.launch1d(ctx.queue(), out_, kLocal);
+    W = &w_eff_;
+    w_off = 0;
+  }
+  out_t_.reshape(ctx, x.points(), out_, 1, name_ + " output");
+  Tensor& y = act.adopt_input(ctx, out_t_);
+  ensure(w_t_, ctx, in_ * out_, name_ + " Wᵀ");
+  transpose_.run(ctx, *W, w_off, w_t_, out_, in_);
+  gemm_.run(ctx, x.buffer(), 0, in_, 1, w_t_, 0, out_t_.buffer(), 0, x.rows(), out_, in_, bias_ ? &params : nullptr,
+            b_off_, x.points(), false, &y.buffer(), act.beta());
+  return &y;
+}
+
 const Tensor& Linear::backward(ocl::Context& ctx, const Tensor& dy) {
   if (!input_) throw ocl::Error("linear '" + name_ + "': backward before forward");
   const Tensor& x = *input_;
@@ -188,6 +212,13 @@ const Tensor& Activation::forward(ocl::Context& ctx, const Tensor& z) {
   const size_t n = z.slab_size();
   fwd_.set_args(z.buffer(), out_t_.buffer(), u32(n), u32(z.slabs()), cl_int(kind_), beta_);
   fwd_.launch1d(ctx.queue(), (n + 7) / 8, kLocal);  // 8 elements per work-item
+  return out_t_;
+}
+
+Tensor& Activation::adopt_input(ocl::Context& ctx, const Tensor& z) {
+  require_features(z, features_, kind());
+  input_ = &z;
+  out_t_.reshape(ctx, z.points(), z.features(), z.slabs(), kind() + " output");
   return out_t_;
 }
 

@@ -13,6 +13,8 @@
 
 namespace ctrlavatar::nn {
 
+class Activation;
+
 // y = x·Wᵀ + b over every row (bias on slab 0 only: tangents have none). With weight
 // normalisation the parameters are v (out × in), g (out) and b, and W[o,:] = g[o]·v[o,:]/‖v[o,:]‖;
 // else W (out × in) and b. Views: <name>.weight or <name>.v + <name>.g, and <name>.bias.
@@ -25,6 +27,12 @@ class Linear : public Module {
   size_t output_features() const override { return out_; }
   const Tensor& forward(ocl::Context& ctx, const Tensor& input) override;
   const Tensor& backward(ocl::Context& ctx, const Tensor& d_output) override;
+
+  // forward() and, fused into the same kernel, Softplus_β of the output into `act` (which then
+  // holds z as its input for its own backward). Only on the tiled path for one slab; returns
+  // the activation's output, or nullptr (having done nothing) where the fusion does not apply, so
+  // the caller runs the two separately.
+  const Tensor* forward_softplus(ocl::Context& ctx, const Tensor& input, Activation& act);
 
   bool weight_norm() const { return weight_norm_; }
   bool has_bias() const { return bias_; }
@@ -63,6 +71,9 @@ class Activation : public Module {
   const Tensor& forward(ocl::Context& ctx, const Tensor& input) override;
   const Tensor& backward(ocl::Context& ctx, const Tensor& d_output) override;
   ActivationKind activation() const { return kind_; }
+  // For a kernel that computes f(z) itself (Linear::forward_softplus): records z as the input of
+  // backward and returns the output tensor, shaped like z, for the caller to fill.
+  Tensor& adopt_input(ocl::Context& ctx, const Tensor& z);
   float beta() const { return beta_; }
 
  private:

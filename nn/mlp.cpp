@@ -218,6 +218,13 @@ const Tensor& Mlp::forward(ocl::Context& ctx, const Tensor& x) {
   const Tensor* h = encoded_;
   for (size_t l = 0; l < linears_.size(); ++l) {
     if (skips_[l]) h = &skips_[l]->forward(ctx, *h, *encoded_);
+    // Linear + Softplus in one kernel where the tiled path allows (nn/gemm.hpp); else apart.
+    if (l < activations_.size()) {
+      if (const Tensor* y = linears_[l]->forward_softplus(ctx, *h, *activations_[l])) {
+        h = y;
+        continue;
+      }
+    }
     h = &linears_[l]->forward(ctx, *h);
     if (l < activations_.size()) h = &activations_[l]->forward(ctx, *h);
   }
