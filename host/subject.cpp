@@ -10,6 +10,7 @@
 #include "geometry/load_error.hpp"
 #include "geometry/npz.hpp"
 #include "geometry/obj_io.hpp"
+#include "geometry/pose_io.hpp"
 #include "geometry/ply_io.hpp"
 #include "host/atomic_file.hpp"
 
@@ -242,6 +243,20 @@ std::vector<SubjectProblem> check_pose_file(const fs::path& path) {
     std::ifstream in(path, std::ios::binary);
     if (!in) return {{file, "", "cannot open the file"}};
     const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    // The generic per-joint form (rigs other than SMPL-X) has a "joints" object.
+    if (text.find("\"joints\"") != std::string::npos) {
+      try {
+        const auto j = json::parse(text);
+        if (j.is_object() && j.contains("joints") && !j.contains("body_pose")) {
+          geometry::read_generic_pose_json(path);
+          return {};
+        }
+      } catch (const LoadError& e) {
+        return {from_load_error(e)};
+      } catch (const json::exception&) {
+        // not JSON at all: check_pose_json says so below
+      }
+    }
     return check_pose_json(text, file);
   }
   if (ext != ".npz") return {{file, "", "pose files must be .json or .npz, not '" + ext + "'"}};

@@ -188,3 +188,20 @@ TEST(Subject, NpzPosesAreChecked) {
 }
 
 }  // namespace
+
+namespace {
+
+TEST(Subject, GenericPerJointPosesAreChecked) {
+  const auto dir = make_subject();
+  std::ofstream(dir / "poses" / "f0.json")
+      << R"({"up": "Y", "joints": {"hips": {"axis_angle": [0, 0.3, 0]}, "knee": {"rotation": [0, 0, 0, 1]}}})";
+  auto problems = check_subject(dir);
+  EXPECT_TRUE(problems.empty()) << all_text(problems);
+  std::ofstream(dir / "poses" / "f0.json") << R"({"up": "Y", "joints": {"hips": {"axis_angle": [0, 0.3]}}})";
+  problems = check_subject(dir);
+  ASSERT_EQ(problems.size(), 1u) << all_text(problems);
+  EXPECT_NE(problems[0].text().find("f0.json"), std::string::npos) << problems[0].text();
+  EXPECT_NE(problems[0].text().find("hips"), std::string::npos) << problems[0].text();
+}
+
+}  // namespace

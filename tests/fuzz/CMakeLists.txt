@@ -21,6 +21,8 @@ add_library(fuzzed_readers STATIC
   ${ROOT}/geometry/ply_io.cpp ${ROOT}/geometry/obj_io.cpp ${ROOT}/geometry/triangle_mesh.cpp
   ${ROOT}/geometry/load_error.cpp ${ROOT}/geometry/npy.cpp ${ROOT}/geometry/npz.cpp
   ${ROOT}/geometry/gltf_model.cpp ${ROOT}/geometry/gltf_scan_io.cpp ${ROOT}/geometry/body_model.cpp
+  ${ROOT}/geometry/pose_io.cpp ${ROOT}/geometry/smplx_pose.cpp ${ROOT}/geometry/rotation.cpp ${ROOT}/geometry/kinematics.cpp
+  ${ROOT}/geometry/bvh.cpp
   ${ROOT}/host/atomic_file.cpp ${ROOT}/host/subject.cpp)
 target_include_directories(fuzzed_readers PUBLIC ${ROOT})
 target_compile_options(fuzzed_readers PUBLIC ${SANITIZE} -fsanitize=fuzzer-no-link)
@@ -29,7 +31,7 @@ find_package(TinyGLTF REQUIRED CONFIG)
 find_package(Eigen3 REQUIRED CONFIG)
 target_link_libraries(fuzzed_readers PUBLIC nlohmann_json::nlohmann_json tinyobjloader::tinyobjloader PkgConfig::LIBZIP TinyGLTF::TinyGLTF Eigen3::Eigen)
 
-foreach(target ply obj npy npz pose_json gltf_scan)
+foreach(target ply obj npy npz pose_json gltf_scan bvh)
   add_executable(fuzz_${target} fuzz_${target}.cpp)
   target_link_libraries(fuzz_${target} PRIVATE fuzzed_readers)
   target_link_options(fuzz_${target} PRIVATE -fsanitize=fuzzer)
