@@ -106,3 +106,41 @@ TEST(DeviceKinematics, MakeHumanRestPoseIsIdentity) {
 }
 
 }  // namespace
+
+#include "geometry/builtin_skeleton.hpp"
+#include "geometry/canonical_pose.hpp"
+
+namespace {
+
+TEST(CanonicalPose, RelativeTransformsAreIdentityInTheCanonicalPoseAndComposeToThePosedOnes) {
+  auto& ctx = test::context();
+  const auto model = builtin_smplx_skeleton().body;
+  ASSERT_EQ(model.joint_count(), 55u);
+  DeviceSkeleton skel(ctx, model);
+  const auto canon = smplx_canonical_axis_angles();
+  EXPECT_NEAR(canon[3 * 1 + 2], M_PI / 6, 1e-6);
+  EXPECT_NEAR(canon[3 * 2 + 2], -M_PI / 6, 1e-6);
+  EXPECT_NEAR(canon[3 * 22], 0.2, 1e-6);
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> u(-0.6f, 0.6f);
+  std::vector<float> posed(55 * 3);
+  for (auto& v : posed) v = u(rng);
+  ocl::Buffer<float> a(ctx, canon, "canonical"), b(ctx, posed, "posed"), none(ctx, 0, "no world"), Tc(ctx, 55 * 12, "Tc"),
+      Tp(ctx, 55 * 12, "Tp"), JW(ctx, 55 * 12, "JW");
+  skel.skinning_transforms(a, none, 1, Tc, JW);
+  skel.skinning_transforms(b, none, 1, Tp, JW);
+  const auto tc = Tc.download(ctx.queue()), tp = Tp.download(ctx.queue());
+  const auto self = relative_transforms(tc, tc), rel = relative_transforms(tp, tc);
+  // The canonical pose really opens the legs: the hips' transforms are not the identity.
+  EXPECT_GT((from_affine12(&tc[12]) - Eigen::Matrix4d::Identity()).norm(), 0.1);
+  for (size_t j = 0; j < 55; ++j) {
+    EXPECT_LT((from_affine12(&self[12 * j]) - Eigen::Matrix4d::Identity()).cwiseAbs().maxCoeff(), 1e-5) << j;
+    EXPECT_LT((from_affine12(&rel[12 * j]) * from_affine12(&tc[12 * j]) - from_affine12(&tp[12 * j])).cwiseAbs().maxCoeff(), 1e-5) << j;
+  }
+  // Another rig: its rest pose with a named joint opened; an unknown name is an error.
+  const auto m = canonical_axis_angles(model, {{"left_hip", Eigen::Vector3d(0, 0, 0.4)}});
+  EXPECT_FLOAT_EQ(m[3 * 1 + 2], 0.4f);
+  EXPECT_THROW(canonical_axis_angles(model, {{"no_such_joint", Eigen::Vector3d::Zero()}}), std::invalid_argument);
+}
+
+}  // namespace
