@@ -17,6 +17,7 @@ add_executable(bench_deformer deformer.cpp)
 target_link_libraries(bench_deformer PRIVATE ctrlavatar_bench_harness ctrlavatar_warnings Threads::Threads)
 # -Wno-maybe-uninitialized: GCC 12 warns inside its own AVX-512 headers when Eigen uses them.
 target_compile_options(bench_deformer PRIVATE -O3 -march=native -ffp-contract=fast -Wno-maybe-uninitialized)
+target_compile_definitions(bench_deformer PRIVATE CTRLAVATAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 if(CTRLAVATAR_BUILD_TESTS)
   add_test(NAME bench_deformer_check COMMAND bench_deformer --quick)
   set_tests_properties(bench_deformer_check PROPERTIES TIMEOUT 600)

@@ -5,6 +5,7 @@
 #include <Eigen/Dense>
 
 #include <cmath>
+#include <filesystem>
 #include <iostream>
 #include <random>
 #include <thread>
@@ -12,6 +13,8 @@
 #include "bench/harness.hpp"
 #include "geometry/broyden_deformer.hpp"
 #include "geometry/lbs.hpp"
+#include "geometry/mlp_deformer.hpp"
+#include "geometry/skinning_field.hpp"
 #include "geometry/skinning_grid.hpp"
 #include "host/kernel.hpp"
 
@@ -292,6 +295,55 @@ int main(int argc, char** argv) {
               << double(m * inits) / (host_broyden_ms * 1e-3) * 1e-6 << " M on the host), " << it_sum / double(m * inits)
               << " iterations per solve; " << 100.0 * double(conv) / double(m) << "% of points have a valid root ("
               << 100.0 * double(hconv) / double(m) << "% on the host)\n";
+
+    // ---- Broyden with the skinning MLP in the loop (5 x 128, the reference size) on the same rig ----
+    // The field is freshly initialised, not fitted: a speed row (the round trip is tested in
+    // tests/deformer); a few percent of points diverge on such a random field.
+    {
+      nn::KinematicTree tree([&] {
+        std::vector<int> parents(rig.J);
+        for (size_t j = 0; j < rig.J; ++j) parents[j] = int(j) - 1;
+        return parents;
+      }());
+      auto config = nn::MlpConfig::load(std::filesystem::path(CTRLAVATAR_SOURCE_DIR) / "nn" / "configs" / "skinning.json");
+      config.output = tree.logits();
+      nn::ParameterStore store;
+      SkinningField field(*ctx, store, config, tree);
+      store.allocate(*ctx);
+      field.initialize(*ctx, 1);
+      const size_t mm = opt.quick ? 512 : 8192;
+      nn::Tensor txc(*ctx, std::vector<float>(xc.begin(), xc.begin() + std::ptrdiff_t(3 * mm)), mm, 3, 1, "x_c");
+      const auto& wc = field.evaluate(*ctx, txc);
+      ocl::Buffer<float> mxd(*ctx, 3 * mm, "x_d (MLP)");
+      LinearBlendSkinning(*ctx).forward(txc.buffer(), wc.buffer(), cT, mm, rig.J, mxd);
+      ocl::Buffer<int> minit(*ctx, std::vector<int>(init.begin(), init.begin() + std::ptrdiff_t(mm * inits)), "init bones");
+      BroydenOptions mo;
+      mo.max_iterations = 50;
+      mo.diverged = 1.0f;
+      MlpDeformer mlp(*ctx, mo);
+      DeformerRoots mroots;
+      bench::Row mrow{"broyden mlp (5x128, <=50 it)", std::to_string(mm) + " points x 3 bones", "device", 0, 0, 0,
+                      "broyden grid (10 it)", 0, false};
+      mrow.ms = bench::median_host_ms([&] {
+        mlp.solve(field, cT, inv, mxd, mm, minit, inits, mroots);
+        q.finish();
+      }, opt.warmup, std::min(opt.repeats, 3));
+      const auto mval = mroots.valid.download(q);
+      size_t mconv = 0;
+      for (size_t i = 0; i < mm; ++i) {
+        bool any = false;
+        for (size_t a = 0; a < inits; ++a) any |= mval[i * inits + a] != 0;
+        mconv += any;
+      }
+      if (mconv < mm * 90 / 100) throw std::runtime_error("broyden mlp: only " + std::to_string(mconv) + " of " + std::to_string(mm) + " points have a root");
+      mrow.checked = true;
+      // Compared by solves per second with the grid deformer (rates as "GB/s" columns would mislead).
+      const double grid_solves = double(m * inits) / (rrow.ms * 1e-3), mlp_solves = double(mm * inits) / (mrow.ms * 1e-3);
+      report.add(mrow);
+      std::cout << "broyden mlp: " << mlp_solves * 1e-3 << " k solves/s (" << mlp.last_evaluations()
+                << " field evaluations), " << grid_solves / mlp_solves << "x slower than the grid; "
+                << 100.0 * double(mconv) / double(mm) << "% of points have a valid root\n";
+    }
 
     report.print(std::cout);
     if (!opt.json.empty()) report.write_json(opt.json);
