@@ -50,8 +50,9 @@ TEST(EmbeddedKernels, EveryEmbeddedFileBuildsOnTheDevice) {
   auto& ctx = test::context();
   for (const auto& k : kernels::embedded_kernels()) {
     const auto& prog = ctx.program(k.name);
-    if (k.name == "common.cl") continue;  // helpers only
-    EXPECT_FALSE(prog.kernel_names().empty()) << k.name;
+    // Files of shared helpers (common.cl, small_linalg.cl) build but define no kernel.
+    const bool defines_kernels = k.source.find("__kernel") != std::string_view::npos;
+    EXPECT_EQ(!prog.kernel_names().empty(), defines_kernels) << k.name;
   }
 }
 
