@@ -6,6 +6,7 @@
 #include <thread>
 
 #include "bench/harness.hpp"
+#include "geometry/analytic_meshes.hpp"
 #include "geometry/winding_number.hpp"
 
 using namespace ctrlavatar;
@@ -13,22 +14,6 @@ using namespace ctrlavatar::geometry;
 
 namespace {
 
-TriangleMesh torus(double R, double r, int nu, int nv) {
-  TriangleMesh m;
-  for (int i = 0; i < nu; ++i)
-    for (int j = 0; j < nv; ++j) {
-      const double u = 2 * M_PI * i / nu, v = 2 * M_PI * j / nv;
-      m.positions.insert(m.positions.end(), {float((R + r * std::cos(v)) * std::cos(u)),
-                                             float((R + r * std::cos(v)) * std::sin(u)), float(r * std::sin(v))});
-    }
-  auto id = [&](int i, int j) { return uint32_t((i % nu) * nv + (j % nv)); };
-  for (int i = 0; i < nu; ++i)
-    for (int j = 0; j < nv; ++j) {
-      m.triangles.insert(m.triangles.end(), {id(i, j), id(i + 1, j), id(i + 1, j + 1)});
-      m.triangles.insert(m.triangles.end(), {id(i, j), id(i + 1, j + 1), id(i, j + 1)});
-    }
-  return m;
-}
 
 float host_triangle_winding(const float* q, const float* v0, const float* v1, const float* v2) {
   float a[3], b[3], c[3];

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <fstream>
 
+#include "geometry/analytic_meshes.hpp"
 #include "geometry/point_sampling.hpp"
 #include "tests/support/test_context.hpp"
 
@@ -13,30 +14,10 @@ using namespace ctrlavatar::geometry;
 
 namespace {
 
-TriangleMesh sphere(double radius, int rings, int segments, bool attributes) {
-  TriangleMesh m;
-  for (int i = 0; i <= rings; ++i)
-    for (int j = 0; j < segments; ++j) {
-      const double th = M_PI * i / rings, ph = 2 * M_PI * j / segments;
-      const double x = std::sin(th) * std::cos(ph), y = std::sin(th) * std::sin(ph), z = std::cos(th);
-      m.positions.insert(m.positions.end(), {float(radius * x), float(radius * y), float(radius * z)});
-      if (attributes) {
-        m.normals.insert(m.normals.end(), {float(x), float(y), float(z)});
-        m.colors.insert(m.colors.end(), {std::uint8_t(127.5 * (x + 1)), std::uint8_t(127.5 * (y + 1)), 200});
-      }
-    }
-  auto id = [&](int i, int j) { return uint32_t(i * segments + (j % segments)); };
-  for (int i = 0; i < rings; ++i)
-    for (int j = 0; j < segments; ++j) {
-      if (i > 0) m.triangles.insert(m.triangles.end(), {id(i, j), id(i + 1, j), id(i, j + 1)});
-      if (i + 1 < rings) m.triangles.insert(m.triangles.end(), {id(i, j + 1), id(i + 1, j), id(i + 1, j + 1)});
-    }
-  return m;
-}
 
 // A "body fit" inside the scan: face on top (z > 0.6), hands at both x extremes.
 BodyFit fit_sphere() {
-  const auto m = sphere(0.98, 40, 80, false);
+  const auto m = uv_sphere(0.98, 40, 80, false);
   BodyFit f{m.positions, m.triangles, {}};
   for (size_t v = 0; v < m.vertex_count(); ++v) {
     const float x = m.positions[3 * v] / 0.98f, z = m.positions[3 * v + 2] / 0.98f;
@@ -51,7 +32,7 @@ double radius(const std::vector<float>& p, size_t i) {
 
 TEST(PointSampling, CountsLabelsNoiseAndSurfaceSamples) {
   auto& ctx = test::context();
-  const auto scan = sphere(1.0, 40, 80, true);
+  const auto scan = uv_sphere(1.0, 40, 80, true);
   const auto fit = fit_sphere();
   SamplingSettings st;
   const auto s = sample_frame(ctx, scan, fit, st, 3);
@@ -106,7 +87,7 @@ TEST(PointSampling, CountsLabelsNoiseAndSurfaceSamples) {
 
 TEST(PointSampling, DeterministicFromTheSeed) {
   auto& ctx = test::context();
-  const auto scan = sphere(1.0, 20, 40, true);
+  const auto scan = uv_sphere(1.0, 20, 40, true);
   const auto fit = fit_sphere();
   SamplingSettings st;
   st.body = 300;
@@ -124,7 +105,7 @@ TEST(PointSampling, DeterministicFromTheSeed) {
 
 TEST(PointSampling, CacheHitsMissesAndSurvivesDamage) {
   auto& ctx = test::context();
-  const auto scan = sphere(1.0, 20, 40, true);
+  const auto scan = uv_sphere(1.0, 20, 40, true);
   const auto fit = fit_sphere();
   SamplingSettings st;
   st.body = 200;

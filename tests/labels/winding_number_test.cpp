@@ -6,6 +6,7 @@
 #include <cmath>
 #include <random>
 
+#include "geometry/analytic_meshes.hpp"
 #include "geometry/gltf_skin.hpp"
 #include "geometry/kinematics.hpp"
 #include "geometry/winding_number.hpp"
@@ -16,40 +17,7 @@ using namespace ctrlavatar::geometry;
 
 namespace {
 
-// A closed, outward-oriented UV sphere.
-TriangleMesh sphere(double radius, int rings, int segments) {
-  TriangleMesh m;
-  for (int i = 0; i <= rings; ++i)
-    for (int j = 0; j < segments; ++j) {
-      const double th = M_PI * i / rings, ph = 2 * M_PI * j / segments;
-      m.positions.insert(m.positions.end(), {float(radius * std::sin(th) * std::cos(ph)),
-                                             float(radius * std::sin(th) * std::sin(ph)), float(radius * std::cos(th))});
-    }
-  auto id = [&](int i, int j) { return uint32_t(i * segments + (j % segments)); };
-  for (int i = 0; i < rings; ++i)
-    for (int j = 0; j < segments; ++j) {
-      if (i > 0) m.triangles.insert(m.triangles.end(), {id(i, j), id(i + 1, j), id(i, j + 1)});
-      if (i + 1 < rings) m.triangles.insert(m.triangles.end(), {id(i, j + 1), id(i + 1, j), id(i + 1, j + 1)});
-    }
-  return m;
-}
 
-TriangleMesh torus(double R, double r, int nu, int nv) {
-  TriangleMesh m;
-  for (int i = 0; i < nu; ++i)
-    for (int j = 0; j < nv; ++j) {
-      const double u = 2 * M_PI * i / nu, v = 2 * M_PI * j / nv;
-      m.positions.insert(m.positions.end(), {float((R + r * std::cos(v)) * std::cos(u)),
-                                             float((R + r * std::cos(v)) * std::sin(u)), float(r * std::sin(v))});
-    }
-  auto id = [&](int i, int j) { return uint32_t((i % nu) * nv + (j % nv)); };
-  for (int i = 0; i < nu; ++i)
-    for (int j = 0; j < nv; ++j) {
-      m.triangles.insert(m.triangles.end(), {id(i, j), id(i + 1, j), id(i + 1, j + 1)});
-      m.triangles.insert(m.triangles.end(), {id(i, j), id(i + 1, j + 1), id(i, j + 1)});
-    }
-  return m;
-}
 
 std::vector<float> random_points(size_t n, double extent, unsigned seed) {
   std::mt19937 rng(seed);
@@ -61,7 +29,7 @@ std::vector<float> random_points(size_t n, double extent, unsigned seed) {
 
 TEST(WindingNumber, SphereIsOneInsideAndZeroOutside) {
   auto& ctx = test::context();
-  WindingNumbers wn(ctx, sphere(1.0, 40, 80));
+  WindingNumbers wn(ctx, uv_sphere(1.0, 40, 80));
   const auto q = random_points(4000, 1.6, 1);
   const auto exact = wn.evaluate_exact(q), tree = wn.evaluate(q);
   size_t tested = 0;
@@ -98,7 +66,7 @@ TEST(WindingNumber, TorusHoleIsOutside) {
 
 TEST(WindingNumber, LabelsSurviveSmallHoles) {
   auto& ctx = test::context();
-  auto m = sphere(1.0, 40, 80);
+  auto m = uv_sphere(1.0, 40, 80);
   // Cut three small holes (about 1.5% of the area): drop the triangles near three directions.
   const std::vector<Eigen::Vector3f> holes = {{1, 0, 0}, {0, -1, 0}, {0.577f, 0.577f, 0.577f}};
   std::vector<uint32_t> kept;
@@ -170,6 +138,49 @@ TEST(WindingNumber, RealBodyMesh) {
   const std::vector<std::uint8_t> want = {1, 1, 1, 1, 1, 0, 0, 0};
   EXPECT_EQ(inside_labels(w), want);
   EXPECT_EQ(inside_labels(e), want);
+}
+
+}  // namespace
+
+#include <map>
+
+namespace {
+
+// V - E + F, and whether every edge is shared by exactly two faces in opposite directions.
+std::pair<long, bool> euler_and_closed(const TriangleMesh& m) {
+  std::map<std::pair<uint32_t, uint32_t>, int> directed;
+  for (size_t f = 0; f < m.triangle_count(); ++f)
+    for (int k = 0; k < 3; ++k) ++directed[{m.triangles[3 * f + size_t(k)], m.triangles[3 * f + size_t((k + 1) % 3)]}];
+  bool closed = true;
+  for (const auto& [e, n] : directed) closed &= n == 1 && directed.count({e.second, e.first}) == 1;
+  const long edges = long(directed.size()) / 2;
+  return {long(m.vertex_count()) - edges + long(m.triangle_count()), closed};
+}
+
+double signed_volume(const TriangleMesh& m) {
+  double v = 0;
+  for (size_t f = 0; f < m.triangle_count(); ++f) {
+    const float* a = &m.positions[3 * m.triangles[3 * f]];
+    const float* b = &m.positions[3 * m.triangles[3 * f + 1]];
+    const float* c = &m.positions[3 * m.triangles[3 * f + 2]];
+    v += (double(a[0]) * (double(b[1]) * c[2] - double(b[2]) * c[1]) - double(a[1]) * (double(b[0]) * c[2] - double(b[2]) * c[0]) +
+          double(a[2]) * (double(b[0]) * c[1] - double(b[1]) * c[0])) / 6.0;
+  }
+  return v;
+}
+
+TEST(AnalyticMeshes, AreClosedOutwardManifolds) {
+  const auto s = uv_sphere(1.0, 12, 24);
+  const auto [chi_s, closed_s] = euler_and_closed(s);
+  EXPECT_TRUE(closed_s);
+  EXPECT_EQ(chi_s, 2);
+  EXPECT_NEAR(signed_volume(s), 4.0 / 3.0 * M_PI, 0.15);
+  EXPECT_TRUE(degenerate_triangles(s).empty());
+  const auto t = torus(1.0, 0.3, 24, 12);
+  const auto [chi_t, closed_t] = euler_and_closed(t);
+  EXPECT_TRUE(closed_t);
+  EXPECT_EQ(chi_t, 0);
+  EXPECT_NEAR(signed_volume(t), 2 * M_PI * M_PI * 1.0 * 0.09, 0.1);
 }
 
 }  // namespace
