@@ -7,19 +7,25 @@ namespace ctrlavatar::geometry {
 
 TriangleMesh uv_sphere(double radius, int rings, int segments, bool with_attributes) {
   TriangleMesh m;
-  // rings + 1 latitude circles of `segments` vertices; the poles' circles collapse to a point, so
-  // their triangles touching the pole are the only ones emitted there (no degenerate faces).
-  for (int i = 0; i <= rings; ++i)
-    for (int j = 0; j < segments; ++j) {
-      const double th = M_PI * i / rings, ph = 2 * M_PI * j / segments;
-      const double x = std::sin(th) * std::cos(ph), y = std::sin(th) * std::sin(ph), z = std::cos(th);
-      m.positions.insert(m.positions.end(), {float(radius * x), float(radius * y), float(radius * z)});
-      if (with_attributes) {
-        m.normals.insert(m.normals.end(), {float(x), float(y), float(z)});
-        m.colors.insert(m.colors.end(), {std::uint8_t(127.5 * (x + 1)), std::uint8_t(127.5 * (y + 1)), 200});
-      }
+  // One vertex at each pole, `segments` on each of the rings - 1 latitude circles between.
+  auto add = [&](double th, double ph) {
+    const double x = std::sin(th) * std::cos(ph), y = std::sin(th) * std::sin(ph), z = std::cos(th);
+    m.positions.insert(m.positions.end(), {float(radius * x), float(radius * y), float(radius * z)});
+    if (with_attributes) {
+      m.normals.insert(m.normals.end(), {float(x), float(y), float(z)});
+      m.colors.insert(m.colors.end(), {std::uint8_t(127.5 * (x + 1)), std::uint8_t(127.5 * (y + 1)), 200});
     }
-  auto id = [&](int i, int j) { return std::uint32_t(i * segments + (j % segments)); };
+  };
+  add(0, 0);
+  for (int i = 1; i < rings; ++i)
+    for (int j = 0; j < segments; ++j) add(M_PI * i / rings, 2 * M_PI * j / segments);
+  add(M_PI, 0);
+  const auto south = std::uint32_t(m.vertex_count() - 1);
+  auto id = [&](int i, int j) {
+    if (i == 0) return std::uint32_t(0);
+    if (i == rings) return south;
+    return std::uint32_t(1 + (i - 1) * segments + (j % segments));
+  };
   for (int i = 0; i < rings; ++i)
     for (int j = 0; j < segments; ++j) {
       if (i > 0) m.triangles.insert(m.triangles.end(), {id(i, j), id(i + 1, j), id(i, j + 1)});
