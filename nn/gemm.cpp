@@ -142,7 +142,11 @@ void Gemm::run_splitk(ocl::Context& ctx, const ocl::Buffer<float>& A, size_t sam
   // One work-group holds every tile (up to kSplitGroup): then each block of `sub` rows is read
   // from memory once per chunk and served from cache to all tiles. Narrower groups re-read the
   // whole chunk once per group (measured 3× slower at 512 × 512).
-  const size_t local = std::min(ocl::round_up(tiles, kLocal), kSplitGroup);
+  // (Bounded by the device's largest work-group: GPUs often allow 256.)
+  const size_t device_max = ctx.device().max_work_group_size;
+  const size_t cap = device_max >= kLocal ? std::min(kSplitGroup, device_max / kLocal * kLocal)
+                                         : std::max<size_t>(device_max, 1);
+  const size_t local = std::min(ocl::round_up(tiles, kLocal), cap);
   k.launch(ctx.queue(), ocl::NDRange(ocl::round_up(tiles, local), chunks), ocl::NDRange(local, 1));
   reduce(ctx, chunks, M * N, out, off, accumulate);
 }
