@@ -13,8 +13,9 @@
 // -DNN_RM, -DNN_VN). Per k it loads VN float16 of row k of B once and broadcasts RM scalars of A:
 // 2·RM·VN FMAs per VN + RM loads, so the FMA units, not the loads, set the pace. PoCL does not
 // vectorise across work-items (../shared/spec/POCL.md): the vectors are explicit.
-// Tails: rows past M read row M−1 (valid memory) and are not stored; a column tile that
-// crosses N loads B element-wise with zeros past N and stores only n < N; any K.
+// Tails: rows past M read row M−1 (valid memory) and are not stored; the column tile that crosses
+// N moves left to end at N and stores only its new columns (N ≥ 16·VN), else it loads B
+// element-wise with zeros past N and stores only n < N; any K.
 // The sum over k runs in ascending order in one accumulator per element: deterministic.
 #include "common.cl"
 
@@ -50,7 +51,15 @@ __kernel void nn_gemm(__global const float* A, const uint a_off, const uint sam,
   const uint nt = (N + NN_TN - 1) / NN_TN;
   const uint gid = get_global_id(0);
   if (gid >= ((M + NN_RM - 1) / NN_RM) * nt) return;
-  const uint m0 = (gid / nt) * NN_RM, n0 = (gid % nt) * NN_TN;
+  const uint m0 = (gid / nt) * NN_RM;
+  uint n0 = (gid % nt) * NN_TN;
+  // A last column tile that crosses N moves left to end at N (when N ≥ the tile width) and runs
+  // the vector path; it stores only its columns ≥ `shift` (the others belong to the tile before).
+  uint shift = 0;
+  if (n0 + NN_TN > N && N >= NN_TN) {
+    shift = n0 + NN_TN - N;
+    n0 -= shift;
+  }
 
   __global const float* a[NN_RM];
 #pragma unroll
@@ -95,12 +104,12 @@ __kernel void nn_gemm(__global const float* A, const uint a_off, const uint sam,
   }
 
   // Epilogue: bias, accumulate, store (and the fused activation).
-  const int full = n0 + NN_TN <= N;
+  const int full = n0 + NN_TN <= N && shift == 0;
   float16 bvec[NN_VN];
 #pragma unroll
   for (int v = 0; v < NN_VN; ++v) bvec[v] = (float16)(0.0f);
   if (bias_rows > 0) {
-    if (full) {
+    if (n0 + NN_TN <= N) {
 #pragma unroll
       for (int v = 0; v < NN_VN; ++v) bvec[v] = vload16(v, bias + bias_off + n0);
     } else {
@@ -130,7 +139,7 @@ __kernel void nn_gemm(__global const float* A, const uint a_off, const uint sam,
       float tmp[NN_TN];
 #pragma unroll
       for (int v = 0; v < NN_VN; ++v) vstore16(add_bias ? acc[r][v] + bvec[v] : acc[r][v], v, tmp);
-      for (uint j = 0; n0 + j < N; ++j) {
+      for (uint j = shift; n0 + j < N; ++j) {
         const float z = accumulate ? c[j] + tmp[j] : tmp[j];
         c[j] = z;
         if (act == 2) y[j] = nn_gemm_softplus1(z, beta);
@@ -155,7 +164,13 @@ __kernel void nn_gemm_splitk(__global const float* A, const uint a_off, const ui
   const uint tile_raw = get_global_id(0), chunk = get_global_id(1);
   const int valid = tile_raw < tiles;
   const uint tile = min(tile_raw, tiles - 1);
-  const uint m0 = (tile / nt) * NN_RM, n0 = (tile % nt) * NN_TN;
+  const uint m0 = (tile / nt) * NN_RM;
+  uint n0 = (tile % nt) * NN_TN;
+  uint shift = 0;  // the last column tile moves left as in nn_gemm
+  if (n0 + NN_TN > N && N >= NN_TN) {
+    shift = n0 + NN_TN - N;
+    n0 -= shift;
+  }
   const uint k0 = min(chunk * len, K), k1 = min(k0 + len, K);
 
   __global const float* a[NN_RM];
@@ -212,14 +227,14 @@ __kernel void nn_gemm_splitk(__global const float* A, const uint a_off, const ui
     const uint m = m0 + r;
     if (m >= M) break;
     __global float* c = p + (size_t)m * N + n0;
-    if (full) {
+    if (full && shift == 0) {
 #pragma unroll
       for (int v = 0; v < NN_VN; ++v) vstore16(acc[r][v], v, c);
     } else {
       float tmp[NN_TN];
 #pragma unroll
       for (int v = 0; v < NN_VN; ++v) vstore16(acc[r][v], v, tmp);
-      for (uint j = 0; n0 + j < N; ++j) c[j] = tmp[j];
+      for (uint j = shift; n0 + j < N; ++j) c[j] = tmp[j];
     }
   }
 }

@@ -56,7 +56,7 @@ GemmTile choose_tile(size_t M, size_t N, size_t K) {
   }
   // Measured on the CI device (docs/performance.md, ## nn): narrow outputs waste lanes of a
   // second vector, so they take one vector and more rows.
-  if (N <= 16) return {8, 1};
+  if (N < 32) return {8, 1};  // 17..31: one vector tile and a shifted one, not a gathered tail
   if (M < 8) return {4, 2};
   return {8, 2};
 }
