@@ -7,6 +7,8 @@
 #include <set>
 
 #include "geometry/gltf_scan_io.hpp"
+#include "geometry/gltf_skin.hpp"
+#include "geometry/smplx_model.hpp"
 #include "geometry/load_error.hpp"
 #include "geometry/npz.hpp"
 #include "geometry/obj_io.hpp"
@@ -294,8 +296,24 @@ std::vector<SubjectProblem> check_subject(const fs::path& folder, const CheckOpt
     return out;
   }
   const std::string manifest = (folder / kSubjectManifest).string();
-  if (s.body.type != "builtin" && !fs::exists(folder / s.body.path))
-    out.push_back({manifest, "body_model.path", "'" + s.body.path + "' does not exist"});
+  if (s.body.type != "builtin") {
+    const auto body_path = folder / s.body.path;  // an absolute path stays itself
+    if (!fs::exists(body_path)) {
+      out.push_back({manifest, "body_model.path", "'" + s.body.path + "' does not exist"});
+    } else {
+      try {  // the model must load, with the skin the manifest names
+        if (s.body.type == "smplx") {
+          geometry::load_smplx(body_path);
+        } else {
+          geometry::GltfLoadOptions load;
+          load.skin = s.body.skin;
+          geometry::load_gltf_skin(body_path, load);
+        }
+      } catch (const LoadError& e) {
+        out.push_back(from_load_error(e));
+      }
+    }
+  }
 
   std::set<std::string> names;
   for (size_t i = 0; i < s.frames.size(); ++i) {

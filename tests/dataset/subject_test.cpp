@@ -205,3 +205,31 @@ TEST(Subject, GenericPerJointPosesAreChecked) {
 }
 
 }  // namespace
+
+namespace {
+
+TEST(Subject, TheBodyModelMustLoad) {
+  const auto dir = make_subject();
+  auto s = read_subject(dir);
+  s.body.type = "gltf";
+  s.body.path = "body.glb";
+  write_subject(dir, s);
+  std::ofstream(dir / "body.glb") << "not a glb";
+  auto problems = check_subject(dir, CheckOptions{false});
+  ASSERT_EQ(problems.size(), 1u) << all_text(problems);
+  EXPECT_NE(problems[0].text().find("body.glb"), std::string::npos) << problems[0].text();
+  const auto glb = test::shared_dir() / "data" / "bodies" / "makehuman-cc0.glb";
+  if (!std::filesystem::exists(glb)) GTEST_SKIP() << "needs ../shared/data";
+  s.body.path = glb.string();
+  s.body.skin = "no such skin";
+  write_subject(dir, s);
+  problems = check_subject(dir, CheckOptions{false});
+  ASSERT_EQ(problems.size(), 1u) << all_text(problems);
+  EXPECT_NE(problems[0].text().find("no such skin"), std::string::npos) << problems[0].text();
+  s.body.skin.clear();
+  write_subject(dir, s);
+  problems = check_subject(dir, CheckOptions{false});
+  EXPECT_TRUE(problems.empty()) << all_text(problems);
+}
+
+}  // namespace

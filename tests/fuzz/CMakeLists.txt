@@ -22,7 +22,8 @@ add_library(fuzzed_readers STATIC
   ${ROOT}/geometry/load_error.cpp ${ROOT}/geometry/npy.cpp ${ROOT}/geometry/npz.cpp
   ${ROOT}/geometry/gltf_model.cpp ${ROOT}/geometry/gltf_scan_io.cpp ${ROOT}/geometry/body_model.cpp
   ${ROOT}/geometry/pose_io.cpp ${ROOT}/geometry/smplx_pose.cpp ${ROOT}/geometry/rotation.cpp ${ROOT}/geometry/kinematics.cpp
-  ${ROOT}/geometry/bvh.cpp
+  ${ROOT}/geometry/bvh.cpp ${ROOT}/geometry/smplx_model.cpp ${ROOT}/geometry/gltf_skin.cpp ${ROOT}/geometry/gltf_animation.cpp
+  ${ROOT}/geometry/part_labels.cpp
   ${ROOT}/host/atomic_file.cpp ${ROOT}/host/subject.cpp)
 target_include_directories(fuzzed_readers PUBLIC ${ROOT})
 target_compile_options(fuzzed_readers PUBLIC ${SANITIZE} -fsanitize=fuzzer-no-link)
