@@ -39,7 +39,9 @@ struct Reader {
     int color_channels = 3;
     if (auto it = p.attributes.find("NORMAL"); it != p.attributes.end()) nrm = acc.read(it->second, TINYGLTF_TYPE_VEC3, kFloatOnly, where + ".NORMAL");
     if (auto it = p.attributes.find("COLOR_0"); it != p.attributes.end()) {
-      color_channels = m.accessors.at(size_t(it->second)).type == TINYGLTF_TYPE_VEC4 ? 4 : 3;
+      if (it->second < 0 || size_t(it->second) >= m.accessors.size())
+        throw LoadError(file, where + ".COLOR_0", "accessor index " + std::to_string(it->second) + " out of range");
+      color_channels = m.accessors[size_t(it->second)].type == TINYGLTF_TYPE_VEC4 ? 4 : 3;
       col = acc.read(it->second, color_channels == 4 ? TINYGLTF_TYPE_VEC4 : TINYGLTF_TYPE_VEC3, kColorTypes, where + ".COLOR_0");
     }
     if (auto it = p.attributes.find("TEXCOORD_0"); it != p.attributes.end()) uv = acc.read(it->second, TINYGLTF_TYPE_VEC2, kColorTypes, where + ".TEXCOORD_0");
