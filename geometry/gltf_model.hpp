@@ -71,7 +71,11 @@ class AccessorReader {
     return out;
   }
 
-  size_t count(int index) const { return m_.accessors.at(static_cast<size_t>(index)).count; }
+  size_t count(int index) const {
+    if (index < 0 || static_cast<size_t>(index) >= m_.accessors.size())
+      throw LoadError(file_, "accessors", "accessor index " + std::to_string(index) + " out of range");
+    return m_.accessors[static_cast<size_t>(index)].count;
+  }
 
  private:
   static std::string type_name(int t) {
