@@ -3,6 +3,7 @@
 // MLP's parameters through a root (implicit differentiation) and through the skinning grid.
 #include <gtest/gtest.h>
 
+#include <functional>
 #include <random>
 
 #include "geometry/device_kinematics.hpp"
@@ -131,6 +132,26 @@ TEST(MlpField, FitsTheBodyAndInvertsItsOwnDeformation) {
   EXPECT_GE(double(recovered) / double(n), 0.995);
 }
 
+// The gradient already in the store's gradients, dotted with a random parameter direction v, and
+// the central difference of `loss` along v; the parameters are restored afterwards.
+std::pair<double, double> directional_derivatives(ocl::Queue& q, nn::ParameterStore& store, std::mt19937& rng,
+                                                  const std::function<double()>& loss, float h = 1e-3f) {
+  std::uniform_real_distribution<float> u(-1, 1);
+  const auto grad = store.download_grads(q);
+  const auto theta = store.download_params(q);
+  std::vector<float> v(theta.size());
+  for (auto& e : v) e = u(rng);
+  auto at = [&](float s) {
+    std::vector<float> t(theta);
+    for (size_t k = 0; k < t.size(); ++k) t[k] += s * v[k];
+    store.upload_params(q, t);
+    return loss();
+  };
+  const double numeric = (at(h) - at(-h)) / (2.0 * h);
+  store.upload_params(q, theta);
+  return {dot(grad, v), numeric};
+}
+
 // A small rig and field for the gradient checks: a 3-joint chain bent at two joints.
 struct SmallProblem {
   nn::KinematicTree tree{std::vector<int>{-1, 0, 1}};
@@ -227,21 +248,8 @@ double implicit_gradient_error(bool mutate) {
   ocl::Buffer<int> chosen(ctx, std::vector<int>(n, 0), "chosen");
   p.store.zero_grad(q);
   d.backward(*p.field, T, dxc, chosen, gx, n);
-  const auto grad = p.store.download_grads(q);
-  // numeric: along a random direction v
-  const auto theta = p.store.download_params(q);
-  std::vector<float> v(theta.size());
-  for (auto& e : v) e = u(rng);
-  const double analytic = dot(grad, v);
-  const float h = 1e-3f;
-  auto at = [&](float s) {
-    std::vector<float> t(theta);
-    for (size_t k = 0; k < t.size(); ++k) t[k] += s * v[k];
-    p.store.upload_params(q, t);
-    return root_loss(ctx, p, hxd, c, nullptr, &base);
-  };
-  const double numeric = (at(h) - at(-h)) / (2.0 * h);
-  p.store.upload_params(q, theta);
+  const auto [analytic, numeric] =
+      directional_derivatives(q, p.store, rng, [&] { return root_loss(ctx, p, hxd, c, nullptr, &base); });
   std::cout << "implicit gradient along a random direction: analytic " << analytic << ", finite difference " << numeric
             << (mutate ? " (mutated backward)" : "") << "\n";
   return std::fabs(analytic - numeric) / std::max(1e-6, std::fabs(numeric));
@@ -277,19 +285,7 @@ TEST(MlpField, GridGradientReachesTheParameters) {
   grid.blend_backward(dG, T, dW);
   p.store.zero_grad(q);
   grid.field_backward(*p.field, dW);
-  const auto grad = p.store.download_grads(q);
-  const auto theta = p.store.download_params(q);
-  std::vector<float> v(theta.size());
-  for (auto& e : v) e = u(rng);
-  const double analytic = dot(grad, v);
-  const float h = 1e-3f;
-  auto at = [&](float s) {
-    std::vector<float> t(theta);
-    for (size_t k = 0; k < t.size(); ++k) t[k] += s * v[k];
-    p.store.upload_params(q, t);
-    return loss();
-  };
-  const double numeric = (at(h) - at(-h)) / (2.0 * h);
+  const auto [analytic, numeric] = directional_derivatives(q, p.store, rng, loss);
   EXPECT_NEAR(analytic, numeric, 1e-2 * std::fabs(numeric)) << "analytic " << analytic << ", numeric " << numeric;
 }
 
