@@ -49,3 +49,7 @@ else()
   message(WARNING "ctrlavatar: assimp not found (apt-get install libassimp-dev): "
                   "test_geometry_gltf and test_geometry_bvh_retarget are not built")
 endif()
+
+# Host mesh toolkit for generated meshes: marching tetrahedra, topology checks, decimation.
+ctrlavatar_add_geometry_test(test_geometry_isosurface isosurface_test.cpp)
+ctrlavatar_add_geometry_test(test_geometry_mesh_topology mesh_topology_test.cpp)
