@@ -8,10 +8,13 @@
 //
 // Every size is processed in batches of kBatch points (forward: one after another; training:
 // gradients accumulated over the batches, then one Adam step), the same for every peer.
+// --profile: instead of the table, one training step (2^16 points, forward + backward + Adam) per
+// network with every nn launch's device time (nn/profile.hpp), summed per kind of work.
 // --quick: 2^11 points, few repeats; the device outputs and parameter gradients are checked
 // against the Eigen implementation (the check CTest runs).
 #include <Eigen/Dense>
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -35,6 +38,7 @@
 #include "nn/gemm.hpp"
 #include "nn/mlp.hpp"
 #include "nn/optimizer.hpp"
+#include "nn/profile.hpp"
 
 using namespace ctrlavatar;
 
@@ -319,15 +323,120 @@ std::string pow2(size_t n) {
   return (size_t(1) << e) == n ? "2^" + std::to_string(e) : std::to_string(n);
 }
 
+// One training step per network with per-kernel device times: where the time goes.
+int run_profile(ocl::Context& ctx, const std::vector<std::string>& nets, size_t P) {
+  auto& q = ctx.queue();
+  struct Cat {
+    int launches = 0;
+    double ms = 0, flops = 0, bytes = 0;
+  };
+  std::ostringstream summary;
+  summary << std::fixed;
+  std::map<std::string, std::map<std::string, double>> share;  // category → net → % of kernel time
+  std::vector<std::string> order;
+  for (const auto& name : nets) {
+    const auto cfg =
+        nn::MlpConfig::load(std::filesystem::path(CTRLAVATAR_SOURCE_DIR) / "nn" / "configs" / (name + ".json"));
+    nn::ParameterStore store;
+    nn::Mlp mlp(ctx, store, cfg);
+    store.allocate(ctx);
+    mlp.initialize(ctx, 42);
+    nn::Adam adam(ctx, store);
+    const size_t B = std::min(P, kBatch);
+    const auto xh = uniform(P * cfg.input, 7, -1.0f, 1.0f);
+    const auto dyh = uniform(B * cfg.output, 8, -1e-3f, 1e-3f);
+    DeviceRunner dev{ctx, mlp, store, adam, {}, nn::Tensor(ctx, dyh, B, cfg.output, 1, "dy")};
+    for (size_t b0 = 0; b0 < P; b0 += B)
+      dev.xs.emplace_back(ctx, std::vector<float>(xh.begin() + long(b0 * cfg.input), xh.begin() + long((b0 + B) * cfg.input)),
+                          B, cfg.input, 1, "x batch");
+    dev.train(true);  // warm-up: builds, first launches
+    q.finish();
+    std::vector<double> walls;
+    std::vector<std::vector<nn::profile::Record>> runs;
+    for (int r = 0; r < 3; ++r) {  // the run of median wall time is reported
+      nn::profile::enable(true);
+      const auto t0 = std::chrono::steady_clock::now();
+      dev.train(true);
+      q.finish();
+      walls.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+      nn::profile::enable(false);
+      runs.push_back(nn::profile::take());
+    }
+    std::vector<size_t> idx = {0, 1, 2};
+    std::sort(idx.begin(), idx.end(), [&](size_t a, size_t b) { return walls[a] < walls[b]; });
+    const auto& recs = runs[idx[1]];
+    const double wall = walls[idx[1]];
+    std::map<std::string, Cat> cats;
+    std::vector<std::string> seen;
+    double total = 0, gemm_ms = 0, gemm_flops = 0;
+    for (const auto& r : recs) {
+      if (!cats.count(r.category)) seen.push_back(r.category);
+      auto& c = cats[r.category];
+      ++c.launches;
+      c.ms += r.ms;
+      c.flops += r.flops;
+      c.bytes += r.bytes;
+      total += r.ms;
+      if (r.category.rfind("gemm", 0) == 0) gemm_ms += r.ms, gemm_flops += r.flops;
+    }
+    const double model_flops = nn::mlp_flops(cfg).forward_backward() * double(P);
+    std::cout << "\n" << name << ": one training step of " << pow2(P) << " points (" << P / B << " x " << pow2(B)
+              << "), " << recs.size() << " launches, wall " << std::fixed << std::setprecision(1) << wall
+              << " ms, kernels " << total << " ms (" << std::setprecision(0) << 100.0 * total / wall
+              << "% of wall); step " << model_flops / (wall * 1e6) << " GFLOP/s, GEMMs alone "
+              << gemm_flops / (gemm_ms * 1e6) << " GFLOP/s\n"
+              << "| kernel | launches | ms | % of kernel time | GFLOP/s | GB/s |\n|---|---|---|---|---|---|\n";
+    for (const auto& k : seen) {
+      const auto& c = cats[k];
+      std::cout << "| " << k << " | " << c.launches << " | " << std::setprecision(2) << c.ms << " | "
+                << std::setprecision(1) << 100.0 * c.ms / total << "% | " << std::setprecision(1)
+                << c.flops / (c.ms * 1e6) << " | " << c.bytes / (c.ms * 1e6) << " |\n";
+      if (!share.count(k)) order.push_back(k);
+      share[k][name] = 100.0 * c.ms / wall;
+    }
+    share["(host: wall − kernels)"][name] = 100.0 * (wall - total) / wall;
+    summary << "| " << name << " | " << std::setprecision(1) << wall << " | " << total << " | " << recs.size()
+            << " | " << std::setprecision(0) << model_flops / (wall * 1e6) << " | "
+            << gemm_flops / (gemm_ms * 1e6) << " |\n";
+  }
+  order.push_back("(host: wall − kernels)");
+  std::cout << "\n| network | wall ms | kernel ms | launches | step GFLOP/s | GEMM GFLOP/s |\n|---|---|---|---|---|---|\n"
+            << summary.str() << "\n| % of the step's wall time |";
+  for (const auto& n : nets) std::cout << " " << n << " |";
+  std::cout << "\n|---|";
+  for (size_t i = 0; i < nets.size(); ++i) std::cout << "---|";
+  std::cout << "\n";
+  for (const auto& k : order) {
+    std::cout << "| " << k << " |";
+    for (const auto& n : nets) {
+      const auto it = share[k].find(n);
+      if (it == share[k].end()) std::cout << " – |";
+      else std::cout << " " << std::setprecision(1) << it->second << " |";
+    }
+    std::cout << "\n";
+  }
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
+  bool profile_mode = false;
+  std::vector<char*> args;
+  for (int i = 0; i < argc; ++i) {
+    if (std::string(argv[i]) == "--profile") profile_mode = true;
+    else args.push_back(argv[i]);
+  }
+  argc = int(args.size());
+  argv = args.data();
   auto opt = bench::parse_options(argc, argv,
                                   "bench_nn: the reference MLPs forward and forward+backward+Adam on the device "
                                   "(tiled and CLBlast paths) beside an Eigen MLP, PyTorch and the FMA peak");
   try {
     auto ctx = ocl::Context::create(opt.device);
     auto& q = ctx->queue();
+    const std::vector<std::string> nets = {"skinning", "occupancy", "f_delta", "colour", "f_cond"};
+    if (profile_mode) return run_profile(*ctx, nets, opt.quick ? size_t(1) << 11 : size_t(1) << 16);
     bench::Report report("bench_nn", ctx->device());
     // Whole networks at 2^18 points take seconds per call: one warm-up and at most 3 timed calls.
     opt.repeats = std::min(opt.repeats, 3);
@@ -366,7 +475,6 @@ int main(int argc, char** argv) {
       }
     }
 
-    const std::vector<std::string> nets = {"skinning", "occupancy", "f_delta", "colour", "f_cond"};
     const std::vector<size_t> sizes = opt.quick ? std::vector<size_t>{size_t(1) << 11}
                                                 : std::vector<size_t>{size_t(1) << 16, size_t(1) << 18};
     struct Summary {

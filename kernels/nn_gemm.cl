@@ -27,8 +27,8 @@
 #endif
 #define NN_TN (16 * NN_VN)
 
-// Optional fused epilogue (forward only, one slab): z is stored in C and f(z) in Y.
-// act: 0 none, 2 Softplus(β) — the same formula as nn_activation.cl.
+// Optional fused epilogues (one slab): act 2, forward: z is stored in C and Softplus_β(z) in Y
+// (the same formula as nn_activation.cl); act 3, input gradient: nn_gemm_gated_store below.
 inline float16 nn_gemm_softplus(const float16 z, const float beta) {
   const float16 bz = beta * z;
   const float16 a = fabs(bz);
@@ -43,11 +43,63 @@ inline float nn_gemm_softplus1(const float z, const float beta) {
   return (fmax(bz, 0.0f) + log1p(e)) / beta;
 }
 
+// σ(β·z), as nn_activation.cl computes f' of Softplus(β): e = exp(−|βz|) (0 past 69), p = 1/(1 + e).
+inline float16 nn_gemm_softplus_d1(const float16 z, const float beta) {
+  const float16 bz = beta * z;
+  const float16 a = fabs(bz);
+  const float16 e = select(exp(-fmin(a, (float16)(70.0f))), (float16)(0.0f), a > (float16)(69.0f));
+  const float16 p = (float16)(1.0f) / ((float16)(1.0f) + e);
+  return select(e * p, p, bz >= (float16)(0.0f));
+}
+
+// The input-gradient epilogue of a layer that follows a Softplus (act = 3), one slab: with
+// g = gscale·acc (gscale = 1, or the skip's 1/√2),
+//   column n < ga:  C[c_off + m·ga + n] = σ(β·G[m·ga + n])·g    (the Softplus backward; G = its z)
+//   column n ≥ ga:  Y[m·(N − ga) + n − ga] = (y_accumulate ? Y : 0) + g   (the skip's encoded part)
+// so a linear backward, the skip split and the activation backward are one pass.
+inline void nn_gemm_gated_store(float16 acc[NN_RM][NN_VN], const uint m0, const uint n0, const uint shift,
+                                const uint M, const uint N, __global float* C, const uint c_off,
+                                __global const float* G, const uint ga, const float gscale, const float beta,
+                                __global float* Y, const int y_accumulate) {
+  const uint nb = N - ga;
+  const int vector_gate = n0 + NN_TN <= ga && shift == 0;
+#pragma unroll
+  for (int r = 0; r < NN_RM; ++r) {
+    const uint m = m0 + r;
+    if (m >= M) break;
+    if (vector_gate) {
+#pragma unroll
+      for (int v = 0; v < NN_VN; ++v) {
+        const float16 d1 = nn_gemm_softplus_d1(vload16(v, G + (size_t)m * ga + n0), beta);
+        vstore16(d1 * (gscale * acc[r][v]), v, C + c_off + (size_t)m * ga + n0);
+      }
+      continue;
+    }
+    float tmp[NN_TN];
+#pragma unroll
+    for (int v = 0; v < NN_VN; ++v) vstore16(gscale * acc[r][v], v, tmp);
+    for (uint j = shift; j < NN_TN && n0 + j < N; ++j) {
+      const uint n = n0 + j;
+      if (n < ga) {
+        const float bz = beta * G[(size_t)m * ga + n];
+        const float a = fabs(bz);
+        const float e = a > 69.0f ? 0.0f : exp(-fmin(a, 70.0f));
+        const float p = 1.0f / (1.0f + e);
+        C[c_off + (size_t)m * ga + n] = (bz >= 0.0f ? p : e * p) * tmp[j];
+      } else {
+        __global float* y = Y + (size_t)m * nb + (n - ga);
+        *y = y_accumulate ? *y + tmp[j] : tmp[j];
+      }
+    }
+  }
+}
+
 __kernel void nn_gemm(__global const float* A, const uint a_off, const uint sam, const uint sak,
                       __global const float* B, const uint b_off, __global float* C, const uint c_off,
                       const uint M, const uint N, const uint K, __global const float* bias, const uint bias_off,
                       const uint bias_rows, const int accumulate, __global float* Y, const int act,
-                      const float beta) {
+                      const float beta, __global const float* G, const uint ga, const float gscale,
+                      const int y_accumulate) {
   const uint nt = (N + NN_TN - 1) / NN_TN;
   const uint gid = get_global_id(0);
   if (gid >= ((M + NN_RM - 1) / NN_RM) * nt) return;
@@ -103,6 +155,11 @@ __kernel void nn_gemm(__global const float* A, const uint a_off, const uint sam,
     }
   }
 
+  if (act == 3) {
+    nn_gemm_gated_store(acc, m0, n0, shift, M, N, C, c_off, G, ga, gscale, beta, Y, y_accumulate);
+    return;
+  }
+
   // Epilogue: bias, accumulate, store (and the fused activation).
   const int full = n0 + NN_TN <= N && shift == 0;
   float16 bvec[NN_VN];
@@ -155,10 +212,11 @@ __kernel void nn_gemm(__global const float* A, const uint a_off, const uint sam,
 // in blocks of `sub` rows with a barrier between blocks, so that all its tiles consume a block
 // while it is in cache (PoCL runs the work-items of a group one after another between barriers).
 // Items past the last tile compute on clamped indices (they must reach every barrier) and store
-// nothing.
+// nothing. With kb > 0 the tiles of the first column tile also sum A(m, k) over k < kb (the bias
+// gradient, Σ over the primal rows of dy) into partial[chunks·M·N + chunk·M + m].
 __kernel void nn_gemm_splitk(__global const float* A, const uint a_off, const uint sam, const uint sak,
                              __global const float* B, const uint b_off, __global float* partial, const uint M,
-                             const uint N, const uint K, const uint len, const uint sub) {
+                             const uint N, const uint K, const uint len, const uint sub, const uint kb) {
   const uint nt = (N + NN_TN - 1) / NN_TN;
   const uint tiles = ((M + NN_RM - 1) / NN_RM) * nt;
   const uint tile_raw = get_global_id(0), chunk = get_global_id(1);
@@ -185,9 +243,23 @@ __kernel void nn_gemm_splitk(__global const float* A, const uint a_off, const ui
   for (int r = 0; r < NN_RM; ++r)
 #pragma unroll
     for (int v = 0; v < NN_VN; ++v) acc[r][v] = (float16)(0.0f);
+  // The bias gradient Σ_{k < kb} A(m, k), fused: the tiles of the first column also sum their
+  // rows of A over each block (in cache, just read), in ascending k.
+  const int with_bias = kb > 0 && valid && tile % nt == 0;
+  float bsum[NN_RM];
+#pragma unroll
+  for (int r = 0; r < NN_RM; ++r) bsum[r] = 0.0f;
 
   for (uint s = k0; s < k1; s += sub) {
     const uint e = min(s + sub, k1);
+    if (with_bias) {
+      const uint eb = min(e, kb);
+      for (uint k = s; k < eb; ++k) {
+        const size_t ak = (size_t)k * sak;
+#pragma unroll
+        for (int r = 0; r < NN_RM; ++r) bsum[r] += a[r][ak];
+      }
+    }
     if (full) {
       for (uint k = s; k < e; ++k) {
         float16 bv[NN_VN];
@@ -221,6 +293,12 @@ __kernel void nn_gemm_splitk(__global const float* A, const uint a_off, const ui
   }
 
   if (!valid) return;
+  if (with_bias) {
+    __global float* pb = partial + (size_t)get_global_size(1) * M * N + (size_t)chunk * M;
+#pragma unroll
+    for (int r = 0; r < NN_RM; ++r)
+      if (m0 + r < M) pb[m0 + r] = bsum[r];
+  }
   __global float* p = partial + (size_t)chunk * M * N;
 #pragma unroll
   for (int r = 0; r < NN_RM; ++r) {
@@ -254,8 +332,9 @@ __kernel void nn_colsum_splitk(__global const float* X, __global float* partial,
 
 // out[off + i] = (accumulate ? out[off + i] : 0) + Σ_{c = 0..chunks−1} partial[c·n + i], in
 // ascending c: the same bits on every run and every thread count. Eight elements per item.
-__kernel void nn_gemm_reduce(__global const float* partial, const uint chunks, const uint n, __global float* out,
-                             const uint off, const int accumulate) {
+__kernel void nn_gemm_reduce(__global const float* partial_base, const uint p_off, const uint chunks, const uint n,
+                             __global float* out, const uint off, const int accumulate) {
+  __global const float* partial = partial_base + p_off;
   const uint i0 = get_global_id(0) * 8;
   if (i0 >= n) return;
   if (i0 + 8 <= n) {

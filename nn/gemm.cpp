@@ -10,6 +10,7 @@
 
 #include "host/cl_error.hpp"
 #include "nn/kernels.hpp"
+#include "nn/profile.hpp"
 
 namespace ctrlavatar::nn {
 
@@ -76,7 +77,7 @@ ocl::Kernel& Gemm::kernel(const std::string& name, GemmTile tile) {
 void Gemm::run(ocl::Context& ctx, const ocl::Buffer<float>& A, size_t a_off, size_t sam, size_t sak,
                const ocl::Buffer<float>& B, size_t b_off, ocl::Buffer<float>& C, size_t c_off, size_t M, size_t N,
                size_t K, const ocl::Buffer<float>* bias, size_t bias_off, size_t bias_rows, bool accumulate,
-               ocl::Buffer<float>* Y, float softplus_beta, GemmTile tile) {
+               ocl::Buffer<float>* Y, float softplus_beta, GemmTile tile, const char* what) {
   if (M * N == 0) return;
   if (tile.rm == 0) tile = choose_tile(M, N, K);
   const size_t a_last = K == 0 ? 0 : (M - 1) * sam + (K - 1) * sak + 1;
@@ -95,8 +96,34 @@ void Gemm::run(ocl::Context& ctx, const ocl::Buffer<float>& A, size_t a_off, siz
   auto& k = kernel("nn_gemm", tile);
   k.set_args(A, u32(a_off), u32(sam), u32(sak), B, u32(b_off), C, u32(c_off), u32(M), u32(N), u32(K), bb,
              u32(bias_off), u32(bias ? bias_rows : 0), cl_int(accumulate ? 1 : 0), yy,
-             cl_int(Y && softplus_beta > 0 ? 2 : 0), softplus_beta);
-  k.launch1d(ctx.queue(), items, kLocal);
+             cl_int(Y && softplus_beta > 0 ? 2 : 0), softplus_beta, B, u32(0), 1.0f, cl_int(0));
+  profile::record(k.launch1d(ctx.queue(), items, kLocal), what, 2.0 * double(M) * double(N) * double(K),
+                  4.0 * (double(M) * K + double(K) * N + double(M) * N * (1 + accumulate + (Y != nullptr))));
+}
+
+void Gemm::run_gated(ocl::Context& ctx, const ocl::Buffer<float>& A, size_t sam, size_t sak,
+                     const ocl::Buffer<float>& B, size_t b_off, ocl::Buffer<float>& dz, size_t M, size_t N, size_t K,
+                     const ocl::Buffer<float>& z, size_t ga, float beta, float gscale, ocl::Buffer<float>* de,
+                     bool accumulate_de, GemmTile tile) {
+  if (M * N == 0) return;
+  if (tile.rm == 0) tile = choose_tile(M, N, K);
+  const size_t a_last = K == 0 ? 0 : (M - 1) * sam + (K - 1) * sak + 1;
+  if (ga > N || (ga < N && !de) || a_last > A.size() || b_off + K * N > B.size() || M * ga > dz.size() ||
+      M * ga > z.size() || (de && M * (N - ga) > de->size()))
+    throw ocl::Error("nn_gemm (gated): " + std::to_string(M) + "×" + std::to_string(N) + "×" + std::to_string(K) +
+                     " with " + std::to_string(ga) + " gated columns is out of range for " + A.describe() + ", " +
+                     B.describe() + ", " + dz.describe() + " or " + z.describe());
+  const size_t items = ceil_div(M, tile.rm) * ceil_div(N, 16 * size_t(tile.vn));
+  u32(items);
+  u32(a_last);
+  u32(M * N);
+  ocl::Buffer<float>& dd = de ? *de : dz;  // never written when ga = N
+  auto& k = kernel("nn_gemm", tile);
+  k.set_args(A, u32(0), u32(sam), u32(sak), B, u32(b_off), dz, u32(0), u32(M), u32(N), u32(K), B, u32(0), u32(0),
+             cl_int(0), dd, cl_int(3), beta, z, u32(ga), gscale, cl_int(accumulate_de ? 1 : 0));
+  profile::record(k.launch1d(ctx.queue(), items, kLocal), "gemm input gradient + softplus backward",
+                  2.0 * double(M) * double(N) * double(K),
+                  4.0 * (double(M) * K + double(K) * N + double(M) * ga * 2 + double(M) * (N - ga) * (1 + accumulate_de)));
 }
 
 std::pair<size_t, size_t> Gemm::split(size_t M, size_t N, size_t K) {
@@ -110,18 +137,23 @@ std::pair<size_t, size_t> Gemm::split(size_t M, size_t N, size_t K) {
   return {ceil_div(K, len), len};
 }
 
-void Gemm::reduce(ocl::Context& ctx, size_t chunks, size_t n, ocl::Buffer<float>& out, size_t off,
+void Gemm::reduce(ocl::Context& ctx, size_t p_off, size_t chunks, size_t n, ocl::Buffer<float>& out, size_t off,
                   bool accumulate) {
   auto& k = kernel("nn_gemm_reduce", {1, 1});
-  k.set_args(partial_, u32(chunks), u32(n), out, u32(off), cl_int(accumulate ? 1 : 0));
-  k.launch1d(ctx.queue(), ceil_div(n, 8), kLocal);
+  k.set_args(partial_, u32(p_off), u32(chunks), u32(n), out, u32(off), cl_int(accumulate ? 1 : 0));
+  profile::record(k.launch1d(ctx.queue(), ceil_div(n, 8), kLocal), "split-K reduce", double(chunks) * n,
+                  4.0 * double(n) * (chunks + 1 + accumulate));
 }
 
 void Gemm::run_splitk(ocl::Context& ctx, const ocl::Buffer<float>& A, size_t sam, size_t sak,
                       const ocl::Buffer<float>& B, ocl::Buffer<float>& out, size_t off, size_t M, size_t N, size_t K,
-                      bool accumulate, GemmTile tile) {
+                      bool accumulate, GemmTile tile, ocl::Buffer<float>* bias_out, size_t bias_off,
+                      size_t bias_rows) {
   if (M * N == 0) return;
   if (off + M * N > out.size()) throw ocl::Error("nn_gemm_splitk: output out of range for " + out.describe());
+  if (bias_out && bias_off + M > bias_out->size())
+    throw ocl::Error("nn_gemm_splitk: bias gradient out of range for " + bias_out->describe());
+  if (!bias_out || bias_rows > K) bias_rows = bias_out ? K : 0;
   if (K == 0) {
     if (!accumulate) out.fill(ctx.queue(), 0.0f, off, M * N);
     return;
@@ -131,14 +163,15 @@ void Gemm::run_splitk(ocl::Context& ctx, const ocl::Buffer<float>& A, size_t sam
                      " is out of range for " + A.describe() + " or " + B.describe());
   if (tile.rm == 0) tile = choose_tile(M, N, K);
   const auto [chunks, len] = split(M, N, K);
-  if (partial_.size() < chunks * M * N || partial_.empty())
-    partial_ = ocl::Buffer<float>(ctx, chunks * M * N, "weight-gradient partial sums");
+  if (partial_.size() < chunks * (M * N + M) || partial_.empty())
+    partial_ = ocl::Buffer<float>(ctx, chunks * (M * N + M), "weight-gradient partial sums");
   const size_t tiles = ceil_div(M, tile.rm) * ceil_div(N, 16 * size_t(tile.vn));
   const size_t sub = std::clamp<size_t>((size_t(64) << 10) / (M + N), 16, 1024);
   u32((M - 1) * sam + (K - 1) * sak + 1);
   u32(K * N);
   auto& k = kernel("nn_gemm_splitk", tile);
-  k.set_args(A, u32(0), u32(sam), u32(sak), B, u32(0), partial_, u32(M), u32(N), u32(K), u32(len), u32(sub));
+  k.set_args(A, u32(0), u32(sam), u32(sak), B, u32(0), partial_, u32(M), u32(N), u32(K), u32(len), u32(sub),
+             u32(bias_rows));
   // One work-group holds every tile (up to kSplitGroup): then each block of `sub` rows is read
   // from memory once per chunk and served from cache to all tiles. Narrower groups re-read the
   // whole chunk once per group (measured 3× slower at 512 × 512).
@@ -147,8 +180,11 @@ void Gemm::run_splitk(ocl::Context& ctx, const ocl::Buffer<float>& A, size_t sam
   const size_t cap = device_max >= kLocal ? std::min(kSplitGroup, device_max / kLocal * kLocal)
                                          : std::max<size_t>(device_max, 1);
   const size_t local = std::min(ocl::round_up(tiles, kLocal), cap);
-  k.launch(ctx.queue(), ocl::NDRange(ocl::round_up(tiles, local), chunks), ocl::NDRange(local, 1));
-  reduce(ctx, chunks, M * N, out, off, accumulate);
+  profile::record(k.launch(ctx.queue(), ocl::NDRange(ocl::round_up(tiles, local), chunks), ocl::NDRange(local, 1)),
+                  "gemm weight gradient (split-K)", 2.0 * double(M) * double(N) * double(K),
+                  4.0 * (double(M) * K + double(K) * N + double(chunks) * M * N));
+  reduce(ctx, 0, chunks, M * N, out, off, accumulate);
+  if (bias_rows > 0) reduce(ctx, chunks * M * N, chunks, M, *bias_out, bias_off, true);
 }
 
 void Gemm::column_sums(ocl::Context& ctx, const ocl::Buffer<float>& X, size_t rows, size_t N,
@@ -163,8 +199,9 @@ void Gemm::column_sums(ocl::Context& ctx, const ocl::Buffer<float>& X, size_t ro
   u32(rows * N);
   auto& k = kernel("nn_colsum_splitk", {1, 1});
   k.set_args(X, partial_, u32(rows), u32(N), u32(len), u32(chunks));
-  k.launch1d(ctx.queue(), chunks * N, kLocal);
-  reduce(ctx, chunks, N, out, off, accumulate);
+  profile::record(k.launch1d(ctx.queue(), chunks * N, kLocal), "bias gradient (column sums)", double(rows) * N,
+                  4.0 * double(rows) * N);
+  reduce(ctx, 0, chunks, N, out, off, accumulate);
 }
 
 void Gemm::clblast(ocl::Context& ctx, bool trans_a, bool trans_b, size_t M, size_t N, size_t K,
@@ -172,13 +209,16 @@ void Gemm::clblast(ocl::Context& ctx, bool trans_a, bool trans_b, size_t M, size
                    size_t ldb, ocl::Buffer<float>& C, size_t c_off, bool accumulate) {
   if (M * N == 0) return;
   cl_command_queue q = ctx.queue().get();
+  cl_event event = nullptr;
   const auto status = clblast::Gemm<float>(
       clblast::Layout::kRowMajor, trans_a ? clblast::Transpose::kYes : clblast::Transpose::kNo,
       trans_b ? clblast::Transpose::kYes : clblast::Transpose::kNo, M, N, K, 1.0f, A.get(), a_off, lda, B.get(),
-      b_off, ldb, accumulate ? 1.0f : 0.0f, C.get(), c_off, N, &q, nullptr);
+      b_off, ldb, accumulate ? 1.0f : 0.0f, C.get(), c_off, N, &q, &event);
   if (status != clblast::StatusCode::kSuccess)
     throw ocl::Error("CLBlast SGEMM " + std::to_string(M) + "×" + std::to_string(N) + "×" + std::to_string(K) +
                      " failed with status " + std::to_string(static_cast<int>(status)));
+  profile::record(ocl::Event(event), "CLBlast SGEMM", 2.0 * double(M) * double(N) * double(K),
+                  4.0 * (double(M) * K + double(K) * N + double(M) * N * (1 + accumulate)));
 }
 
 void Gemm::add_bias(ocl::Context& ctx, ocl::Buffer<float>& C, size_t c_off, size_t rows, size_t N,
@@ -187,7 +227,8 @@ void Gemm::add_bias(ocl::Context& ctx, ocl::Buffer<float>& C, size_t c_off, size
   u32(c_off + rows * N);
   auto& k = kernel("nn_add_bias", {1, 1});
   k.set_args(C, u32(c_off), u32(rows), u32(N), bias, u32(off));
-  k.launch1d(ctx.queue(), rows * N, kLocal);
+  profile::record(k.launch1d(ctx.queue(), rows * N, kLocal), "bias (CLBlast path)", double(rows) * N,
+                  8.0 * double(rows) * N);
 }
 
 }  // namespace ctrlavatar::nn

@@ -45,13 +45,27 @@ class Gemm {
   void run(ocl::Context& ctx, const ocl::Buffer<float>& A, size_t a_off, size_t sam, size_t sak,
            const ocl::Buffer<float>& B, size_t b_off, ocl::Buffer<float>& C, size_t c_off, size_t M, size_t N,
            size_t K, const ocl::Buffer<float>* bias, size_t bias_off, size_t bias_rows, bool accumulate,
-           ocl::Buffer<float>* Y = nullptr, float softplus_beta = 0.0f, GemmTile tile = {0, 0});
+           ocl::Buffer<float>* Y = nullptr, float softplus_beta = 0.0f, GemmTile tile = {0, 0},
+           const char* what = "gemm");
+
+  // The input gradient of a layer whose input is gscale·[Softplus_β(z), e] (e: ga ≤ N columns
+  // wide z, the rest the skip's encoded input; ga = N without a skip), one slab, in one pass:
+  //   g[m, n] = gscale·Σ_k dy[m·sam + k·sak]·B[k·N + n]
+  //   dz[m·ga + n] = σ(β·z[m·ga + n])·g[m, n]          (n < ga)
+  //   de[m·(N−ga) + n − ga] = (accumulate ? de : 0) + g[m, n]   (n ≥ ga)
+  void run_gated(ocl::Context& ctx, const ocl::Buffer<float>& A, size_t sam, size_t sak, const ocl::Buffer<float>& B,
+                 size_t b_off, ocl::Buffer<float>& dz, size_t M, size_t N, size_t K, const ocl::Buffer<float>& z,
+                 size_t ga, float beta, float gscale, ocl::Buffer<float>* de, bool accumulate_de,
+                 GemmTile tile = {0, 0});
 
   // out[off + m·N + n] = (accumulate ? out : 0) + Σ_{k<K} A[m·sam + k·sak]·B[k·N + n], split over k
-  // in fixed chunks (a function of M, N and K only) and summed in ascending chunk order.
+  // in fixed chunks (a function of M, N and K only) and summed in ascending chunk order. With
+  // bias_out, also bias_out[bias_off + m] += Σ_{k < bias_rows} A[m·sam + k·sak] (the bias
+  // gradient, in the same pass over A), split and summed alike.
   void run_splitk(ocl::Context& ctx, const ocl::Buffer<float>& A, size_t sam, size_t sak,
                   const ocl::Buffer<float>& B, ocl::Buffer<float>& out, size_t off, size_t M, size_t N, size_t K,
-                  bool accumulate, GemmTile tile = {0, 0});
+                  bool accumulate, GemmTile tile = {0, 0}, ocl::Buffer<float>* bias_out = nullptr,
+                  size_t bias_off = 0, size_t bias_rows = 0);
 
   // out[off + n] = (accumulate ? out : 0) + Σ_{r<rows} X[r·N + n], split and summed alike.
   void column_sums(ocl::Context& ctx, const ocl::Buffer<float>& X, size_t rows, size_t N, ocl::Buffer<float>& out,
@@ -71,7 +85,8 @@ class Gemm {
 
  private:
   ocl::Kernel& kernel(const std::string& name, GemmTile tile);
-  void reduce(ocl::Context& ctx, size_t chunks, size_t n, ocl::Buffer<float>& out, size_t off, bool accumulate);
+  void reduce(ocl::Context& ctx, size_t p_off, size_t chunks, size_t n, ocl::Buffer<float>& out, size_t off,
+              bool accumulate);
   ocl::Context& ctx_;
   std::vector<std::pair<std::pair<std::string, GemmTile>, std::unique_ptr<ocl::Kernel>>> kernels_;
   ocl::Buffer<float> partial_;

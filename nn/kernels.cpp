@@ -2,6 +2,8 @@
 
 #include <atomic>
 
+#include "nn/profile.hpp"
+
 namespace ctrlavatar::nn {
 
 namespace {
@@ -35,7 +37,8 @@ void Abt::run(ocl::Context& ctx, const ocl::Buffer<float>& A, size_t a_off, cons
   const ocl::Buffer<float>& bb = bias ? *bias : B;  // a valid buffer that is never read
   kernel.set_args(A, u32(a_off), B, u32(b_off), C, u32(c_off), u32(M), u32(N), u32(K), bb, u32(bias_off),
                   u32(bias ? bias_rows : 0), cl_int(accumulate ? 1 : 0));
-  kernel.launch1d(ctx.queue(), ((M + 1) / 2) * ((N + 3) / 4), kLocal);  // 2×4 tiles
+  profile::record(kernel.launch1d(ctx.queue(), ((M + 1) / 2) * ((N + 3) / 4), kLocal), "nn_abt (reference)",
+                  2.0 * double(M) * double(N) * double(K), 4.0 * (double(M) * K + double(N) * K + double(M) * N));
 }
 
 Transpose::Transpose(ocl::Context& ctx) : kernel(program(ctx, "nn_linear.cl"), "nn_transpose") {}
@@ -48,7 +51,7 @@ void Transpose::run(ocl::Context& ctx, const ocl::Buffer<float>& src, size_t src
                      " is out of range for " + src.describe() + " or " + dst.describe());
   u32(rows * cols);
   kernel.set_args(src, u32(src_off), dst, u32(rows), u32(cols));
-  kernel.launch1d(ctx.queue(), rows * cols, kLocal);
+  profile::record(kernel.launch1d(ctx.queue(), rows * cols, kLocal), "transpose", 0.0, 8.0 * rows * cols);
 }
 
 AddInPlace::AddInPlace(ocl::Context& ctx) : kernel(program(ctx, "nn_combine.cl"), "nn_add_inplace") {}
@@ -56,7 +59,7 @@ AddInPlace::AddInPlace(ocl::Context& ctx) : kernel(program(ctx, "nn_combine.cl")
 void AddInPlace::run(ocl::Context& ctx, ocl::Buffer<float>& y, const ocl::Buffer<float>& x, size_t n) {
   if (n == 0) return;
   kernel.set_args(y, x, u32(n));
-  kernel.launch1d(ctx.queue(), n, kLocal);
+  profile::record(kernel.launch1d(ctx.queue(), n, kLocal), "add (skip gradients)", double(n), 12.0 * n);
 }
 
 }  // namespace ctrlavatar::nn

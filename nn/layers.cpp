@@ -3,6 +3,7 @@
 #include <cmath>
 
 #include "host/cl_error.hpp"
+#include "nn/profile.hpp"
 
 namespace ctrlavatar::nn {
 
@@ -52,7 +53,8 @@ const Tensor& Linear::forward(ocl::Context& ctx, const Tensor& x) {
   if (weight_norm_) {
     ensure(w_eff_, ctx, in_ * out_, name_ + " effective weights");
     wn_forward_.set_args(params, u32(w_off_), u32(g_off_), w_eff_, u32(in_), u32(out_));
-    wn_forward_.launch1d(ctx.queue(), out_, kLocal);
+    profile::record(wn_forward_.launch1d(ctx.queue(), out_, kLocal), "weight norm forward", 3.0 * in_ * out_,
+                    8.0 * in_ * out_);
     W = &w_eff_;
     w_off = 0;
   }
@@ -62,7 +64,7 @@ const Tensor& Linear::forward(ocl::Context& ctx, const Tensor& x) {
     ensure(w_t_, ctx, in_ * out_, name_ + " Wᵀ");
     transpose_.run(ctx, *W, w_off, w_t_, out_, in_);
     gemm_.run(ctx, x.buffer(), 0, in_, 1, w_t_, 0, out_t_.buffer(), 0, x.rows(), out_, in_,
-              bias_ ? &params : nullptr, b_off_, x.points(), false);
+              bias_ ? &params : nullptr, b_off_, x.points(), false, nullptr, 0.0f, {0, 0}, "gemm forward");
     return out_t_;
   }
   if (linear_path() == LinearPath::Clblast) {
@@ -87,7 +89,8 @@ const Tensor* Linear::forward_softplus(ocl::Context& ctx, const Tensor& x, Activ
   if (weight_norm_) {
     ensure(w_eff_, ctx, in_ * out_, name_ + " effective weights");
     wn_forward_.set_args(params, u32(w_off_), u32(g_off_), w_eff_, u32(in_), u32(out_));
-    wn_forward_.launch1d(ctx.queue(), out_, kLocal);
+    profile::record(wn_forward_.launch1d(ctx.queue(), out_, kLocal), "weight norm forward", 3.0 * in_ * out_,
+                    8.0 * in_ * out_);
     W = &w_eff_;
     w_off = 0;
   }
@@ -96,7 +99,7 @@ const Tensor* Linear::forward_softplus(ocl::Context& ctx, const Tensor& x, Activ
   ensure(w_t_, ctx, in_ * out_, name_ + " Wᵀ");
   transpose_.run(ctx, *W, w_off, w_t_, out_, in_);
   gemm_.run(ctx, x.buffer(), 0, in_, 1, w_t_, 0, out_t_.buffer(), 0, x.rows(), out_, in_, bias_ ? &params : nullptr,
-            b_off_, x.points(), false, &y.buffer(), act.beta());
+            b_off_, x.points(), false, &y.buffer(), act.beta(), {0, 0}, "gemm forward + softplus");
   return &y;
 }
 
@@ -121,7 +124,8 @@ const Tensor& Linear::backward(ocl::Context& ctx, const Tensor& dy) {
       ensure(d_w_, ctx, in_ * out_, name_ + " dW");
       Gemm::clblast(ctx, true, false, out_, in_, k, dy.buffer(), 0, out_, x.buffer(), 0, in_, d_w_, 0, false);
       wn_backward_.set_args(params, u32(w_off_), u32(g_off_), d_w_, grads, u32(in_), u32(out_));
-      wn_backward_.launch1d(ctx.queue(), out_, kLocal);
+      profile::record(wn_backward_.launch1d(ctx.queue(), out_, kLocal), "weight norm backward", 6.0 * in_ * out_,
+                      16.0 * in_ * out_);
     } else {
       Gemm::clblast(ctx, true, false, out_, in_, k, dy.buffer(), 0, out_, x.buffer(), 0, in_, grads, w_off_, true);
     }
@@ -129,19 +133,11 @@ const Tensor& Linear::backward(ocl::Context& ctx, const Tensor& dy) {
     return d_in_;
   }
   if (linear_path() == LinearPath::Tiled) {
-    // dx = dy·W (W is out × in, contiguous along the inputs), dW = dyᵀ·x split over the rows and
-    // reduced in a fixed order, the bias gradient as column sums of the primal rows of dy.
+    // dx = dy·W (W is out × in, contiguous along the inputs), then dW and the bias gradient.
     d_in_.reshape(ctx, x.points(), in_, x.slabs(), name_ + " input gradient");
-    gemm_.run(ctx, dy.buffer(), 0, out_, 1, W, w_off, d_in_.buffer(), 0, rows, in_, out_, nullptr, 0, 0, false);
-    if (weight_norm_) {
-      ensure(d_w_, ctx, in_ * out_, name_ + " dW");
-      gemm_.run_splitk(ctx, dy.buffer(), 1, out_, x.buffer(), d_w_, 0, out_, in_, k, false);
-      wn_backward_.set_args(params, u32(w_off_), u32(g_off_), d_w_, grads, u32(in_), u32(out_));
-      wn_backward_.launch1d(ctx.queue(), out_, kLocal);
-    } else {
-      gemm_.run_splitk(ctx, dy.buffer(), 1, out_, x.buffer(), grads, w_off_, out_, in_, k, true);
-    }
-    if (bias_) gemm_.column_sums(ctx, dy.buffer(), std::min(x.points(), k), out_, grads, b_off_, true);
+    gemm_.run(ctx, dy.buffer(), 0, out_, 1, W, w_off, d_in_.buffer(), 0, rows, in_, out_, nullptr, 0, 0, false,
+              nullptr, 0.0f, {0, 0}, "gemm input gradient");
+    weight_gradient_tiled(ctx, dy, k);
     return d_in_;
   }
 
@@ -161,7 +157,8 @@ const Tensor& Linear::backward(ocl::Context& ctx, const Tensor& dy) {
     ensure(d_w_, ctx, in_ * out_, name_ + " dW");
     abt_.run(ctx, dy_t_, 0, x_t_, 0, d_w_, 0, out_, in_, k, nullptr, 0, 0, false);
     wn_backward_.set_args(params, u32(w_off_), u32(g_off_), d_w_, grads, u32(in_), u32(out_));
-    wn_backward_.launch1d(ctx.queue(), out_, kLocal);
+    profile::record(wn_backward_.launch1d(ctx.queue(), out_, kLocal), "weight norm backward", 6.0 * in_ * out_,
+                    16.0 * in_ * out_);
   } else {
     abt_.run(ctx, dy_t_, 0, x_t_, 0, grads, w_off_, out_, in_, k, nullptr, 0, 0, true);
   }
@@ -170,6 +167,51 @@ const Tensor& Linear::backward(ocl::Context& ctx, const Tensor& dy) {
     row_sums_.launch1d(ctx.queue(), out_, kLocal);
   }
   return d_in_;
+}
+
+void Linear::weight_gradient_tiled(ocl::Context& ctx, const Tensor& dy, size_t k) {
+  // dW = dyᵀ·x split over the rows and reduced in a fixed order; the bias gradient (column sums
+  // of the primal rows of dy) in the same pass.
+  const Tensor& x = *input_;
+  auto& params = store_.params();
+  auto& grads = store_.grads();
+  ocl::Buffer<float>* bias_out = bias_ ? &grads : nullptr;
+  const size_t bias_rows = std::min(x.points(), k);
+  if (weight_norm_) {
+    ensure(d_w_, ctx, in_ * out_, name_ + " dW");
+    gemm_.run_splitk(ctx, dy.buffer(), 1, out_, x.buffer(), d_w_, 0, out_, in_, k, false, {0, 0}, bias_out, b_off_,
+                     bias_rows);
+    wn_backward_.set_args(params, u32(w_off_), u32(g_off_), d_w_, grads, u32(in_), u32(out_));
+    profile::record(wn_backward_.launch1d(ctx.queue(), out_, kLocal), "weight norm backward", 6.0 * in_ * out_,
+                    16.0 * in_ * out_);
+  } else {
+    gemm_.run_splitk(ctx, dy.buffer(), 1, out_, x.buffer(), grads, w_off_, out_, in_, k, true, {0, 0}, bias_out,
+                     b_off_, bias_rows);
+  }
+}
+
+Tensor* Linear::backward_softplus(ocl::Context& ctx, const Tensor& dy, Activation& act, const Concat* skip,
+                                  Tensor* d_encoded, bool accumulate_encoded) {
+  if (!input_) throw ocl::Error("linear '" + name_ + "': backward before forward");
+  const Tensor& x = *input_;
+  const Tensor* z = act.input();
+  if (linear_path() != LinearPath::Tiled || x.slabs() != 1 || act.activation() != ActivationKind::Softplus || !z ||
+      z->slabs() != 1 || dy.slabs() != 1 || dy.points() != x.points() || dy.features() != out_)
+    return nullptr;
+  const size_t ga = skip ? skip->first_features() : in_;
+  if (z->features() != ga || z->points() != x.points() || (skip && (!d_encoded || ga + skip->second_features() != in_ ||
+                                                                     d_encoded->rows() * d_encoded->features() !=
+                                                                         x.points() * (in_ - ga))))
+    return nullptr;
+  const ocl::Buffer<float>& W = weight_norm_ ? w_eff_ : store_.params();
+  const size_t w_off = weight_norm_ ? 0 : w_off_;
+  const size_t rows = x.rows();
+  const size_t k = mutation() == Mutation::LinearWeightGradDropsLastPoint ? rows - 1 : rows;
+  Tensor& dz = act.adopt_gradient(ctx, *z);
+  gemm_.run_gated(ctx, dy.buffer(), out_, 1, W, w_off, dz.buffer(), rows, in_, out_, z->buffer(), ga, act.beta(),
+                  skip ? skip->scale() : 1.0f, skip ? &d_encoded->buffer() : nullptr, accumulate_encoded);
+  weight_gradient_tiled(ctx, dy, k);
+  return &dz;
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -211,8 +253,15 @@ const Tensor& Activation::forward(ocl::Context& ctx, const Tensor& z) {
   out_t_.reshape(ctx, z.points(), z.features(), z.slabs(), kind() + " output");
   const size_t n = z.slab_size();
   fwd_.set_args(z.buffer(), out_t_.buffer(), u32(n), u32(z.slabs()), cl_int(kind_), beta_);
-  fwd_.launch1d(ctx.queue(), (n + 7) / 8, kLocal);  // 8 elements per work-item
+  profile::record(fwd_.launch1d(ctx.queue(), (n + 7) / 8, kLocal), "activation forward", double(z.size()),
+                  8.0 * z.size());  // 8 elements per work-item
   return out_t_;
+}
+
+Tensor& Activation::adopt_gradient(ocl::Context& ctx, const Tensor& z) {
+  require_same_shape(*input_, z, kind() + " fused backward");
+  d_in_.reshape(ctx, z.points(), z.features(), z.slabs(), kind() + " input gradient");
+  return d_in_;
 }
 
 Tensor& Activation::adopt_input(ocl::Context& ctx, const Tensor& z) {
@@ -228,7 +277,8 @@ const Tensor& Activation::backward(ocl::Context& ctx, const Tensor& dy) {
   d_in_.reshape(ctx, dy.points(), dy.features(), dy.slabs(), kind() + " input gradient");
   const size_t n = dy.slab_size();
   bwd_.set_args(input_->buffer(), dy.buffer(), d_in_.buffer(), u32(n), u32(dy.slabs()), cl_int(kind_), beta_);
-  bwd_.launch1d(ctx.queue(), (n + 7) / 8, kLocal);
+  profile::record(bwd_.launch1d(ctx.queue(), (n + 7) / 8, kLocal), "activation backward", double(dy.size()),
+                  12.0 * dy.size());
   return d_in_;
 }
 
@@ -246,7 +296,8 @@ const Tensor& FrequencyEncoding::forward(ocl::Context& ctx, const Tensor& x) {
   input_ = &x;
   out_t_.reshape(ctx, x.points(), output_features(), x.slabs(), "encoding output");
   fwd_.set_args(x.buffer(), out_t_.buffer(), u32(x.points()), u32(d_), u32(L_), u32(x.slabs()));
-  fwd_.launch1d(ctx.queue(), x.points() * output_features(), kLocal);
+  profile::record(fwd_.launch1d(ctx.queue(), (x.points() + 15) / 16 * d_, kLocal), "encoding forward",
+                  double(out_t_.size()), 4.0 * (x.size() + out_t_.size()));
   return out_t_;
 }
 
@@ -256,7 +307,8 @@ const Tensor& FrequencyEncoding::backward(ocl::Context& ctx, const Tensor& dy) {
   d_in_.reshape(ctx, input_->points(), d_, input_->slabs(), "encoding input gradient");
   bwd_.set_args(input_->buffer(), dy.buffer(), d_in_.buffer(), u32(input_->points()), u32(d_), u32(L_),
                 u32(input_->slabs()));
-  bwd_.launch1d(ctx.queue(), input_->points() * d_, kLocal);
+  profile::record(bwd_.launch1d(ctx.queue(), (input_->points() + 15) / 16 * d_, kLocal), "encoding backward",
+                  double(dy.size()), 4.0 * (dy.size() + 2 * d_in_.size()));
   return d_in_;
 }
 
@@ -278,7 +330,8 @@ const Tensor& Concat::forward(ocl::Context& ctx, const Tensor& a, const Tensor& 
   slabs_ = a.slabs();
   out_t_.reshape(ctx, a.points(), fa_ + fb_, a.slabs(), "concat output");
   fwd_.set_args(a.buffer(), b.buffer(), out_t_.buffer(), u32(rows_), u32(fa_), u32(fb_), scale_);
-  fwd_.launch1d(ctx.queue(), rows_ * (fa_ + fb_), kLocal);
+  profile::record(fwd_.launch1d(ctx.queue(), rows_ * (fa_ + fb_), kLocal), "skip concat forward",
+                  double(rows_ * (fa_ + fb_)), 8.0 * rows_ * (fa_ + fb_));
   return out_t_;
 }
 
@@ -296,7 +349,8 @@ void Concat::backward_accumulate_b(ocl::Context& ctx, const Tensor& dy, Tensor& 
     throw ocl::Error("concat backward: " + d_b_sum.describe() + " does not match the second input");
   bwd_.set_args(dy.buffer(), d_a_.buffer(), d_b_sum.buffer(), u32(rows_), u32(fa_), u32(fb_), scale_,
                 cl_int(accumulate ? 1 : 0));
-  bwd_.launch1d(ctx.queue(), rows_ * (fa_ + fb_), kLocal);
+  profile::record(bwd_.launch1d(ctx.queue(), rows_ * (fa_ + fb_), kLocal), "skip concat backward",
+                  double(rows_ * (fa_ + fb_)), 4.0 * rows_ * (2 * fa_ + 3 * fb_));
 }
 
 // ---------------------------------------------------------------------------------------------

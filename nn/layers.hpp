@@ -14,6 +14,7 @@
 namespace ctrlavatar::nn {
 
 class Activation;
+class Concat;
 
 // y = x·Wᵀ + b over every row (bias on slab 0 only: tangents have none). With weight
 // normalisation the parameters are v (out × in), g (out) and b, and W[o,:] = g[o]·v[o,:]/‖v[o,:]‖;
@@ -34,6 +35,14 @@ class Linear : public Module {
   // the caller runs the two separately.
   const Tensor* forward_softplus(ocl::Context& ctx, const Tensor& input, Activation& act);
 
+  // backward() and, in the input-gradient kernel's epilogue, the backward of the Softplus `act`
+  // that produced this layer's input — through the skip concatenation `skip` when not null
+  // (input = skip_scale·[Softplus(z), encoded]: the encoded part's gradient goes to `d_encoded`,
+  // added when accumulate_encoded). Returns act's input gradient (dL/dz, owned by act), or nullptr
+  // (having done nothing) where the fusion does not apply: not the tiled path, tangent slabs.
+  Tensor* backward_softplus(ocl::Context& ctx, const Tensor& d_output, Activation& act, const Concat* skip,
+                            Tensor* d_encoded, bool accumulate_encoded);
+
   bool weight_norm() const { return weight_norm_; }
   bool has_bias() const { return bias_; }
   const std::string& name() const { return name_; }
@@ -43,6 +52,7 @@ class Linear : public Module {
   size_t bias_offset() const { return b_off_; }
 
  private:
+  void weight_gradient_tiled(ocl::Context& ctx, const Tensor& dy, size_t k);
   ParameterStore& store_;
   std::string name_;
   size_t in_, out_;
@@ -74,6 +84,10 @@ class Activation : public Module {
   // For a kernel that computes f(z) itself (Linear::forward_softplus): records z as the input of
   // backward and returns the output tensor, shaped like z, for the caller to fill.
   Tensor& adopt_input(ocl::Context& ctx, const Tensor& z);
+  // For a kernel that computes this activation's backward itself (Linear::backward_softplus):
+  // the input-gradient tensor, shaped like the input z of the last forward, for it to fill.
+  Tensor& adopt_gradient(ocl::Context& ctx, const Tensor& z);
+  const Tensor* input() const { return input_; }  // z of the last forward (null before one)
   float beta() const { return beta_; }
 
  private:
@@ -117,6 +131,9 @@ class Concat : public BinaryModule {
   const Tensor& d_a() const override { return d_a_; }
   const Tensor& d_b() const override { return d_b_; }
   size_t output_features() const { return fa_ + fb_; }
+  size_t first_features() const { return fa_; }
+  size_t second_features() const { return fb_; }
+  float scale() const { return scale_; }
 
  private:
   size_t fa_, fb_;

@@ -5,6 +5,7 @@
 #include <random>
 
 #include "host/cl_error.hpp"
+#include "nn/profile.hpp"
 
 namespace ctrlavatar::nn {
 
@@ -238,11 +239,29 @@ const Tensor& Mlp::backward(ocl::Context& ctx, const Tensor& dy) {
   if (output_activation_) d = &output_activation_->backward(ctx, *d);
   bool any_skip = false;
   for (size_t l = linears_.size(); l-- > 0;) {
+    // Linear backward + skip split + Softplus backward in one kernel where the tiled path allows
+    // (one slab); the encoded input's gradient is then added into d_skip_ by that kernel.
+    if (l > 0 && (!skips_[l] || encoded_->slabs() == 1)) {
+      if (skips_[l] && !any_skip) {
+        d_skip_.reshape(ctx, encoded_->points(), encoded_->features(), encoded_->slabs(), "skip input gradient");
+        any_skip = true;
+        if (Tensor* dz = linears_[l]->backward_softplus(ctx, *d, *activations_[l - 1], skips_[l].get(), &d_skip_,
+                                                        false)) {
+          d = dz;
+          continue;
+        }
+        profile::record(d_skip_.buffer().fill(ctx.queue(), 0.0f), "fill", 0.0, 4.0 * d_skip_.size());
+      } else if (Tensor* dz = linears_[l]->backward_softplus(ctx, *d, *activations_[l - 1], skips_[l].get(),
+                                                             skips_[l] ? &d_skip_ : nullptr, true)) {
+        d = dz;
+        continue;
+      }
+    }
     d = &linears_[l]->backward(ctx, *d);
     if (skips_[l]) {
       if (!any_skip) {
         d_skip_.reshape(ctx, encoded_->points(), encoded_->features(), encoded_->slabs(), "skip input gradient");
-        d_skip_.buffer().fill(ctx.queue(), 0.0f);
+        profile::record(d_skip_.buffer().fill(ctx.queue(), 0.0f), "fill", 0.0, 4.0 * d_skip_.size());
         any_skip = true;
       }
       skips_[l]->backward_accumulate_b(ctx, *d, d_skip_);

@@ -3,6 +3,7 @@
 #include <cmath>
 
 #include "nn/kernels.hpp"
+#include "nn/profile.hpp"
 
 namespace ctrlavatar::nn {
 
@@ -24,11 +25,13 @@ void Adam::step(ocl::Context& ctx) {
   const double t = double(step_);
   const float bc1 = float(1.0 - std::pow(double(options_.beta1), t));
   const float bc2 = float(1.0 - std::pow(double(options_.beta2), t));
-  reducer_.reduce_into(store_.grads(), ocl::ReduceOp::SumOfSquares, sumsq_);
+  profile::record(reducer_.reduce_into(store_.grads(), ocl::ReduceOp::SumOfSquares, sumsq_),
+                  "adam (gradient norm)", 2.0 * store_.size(), 4.0 * store_.size());
   for (const auto& view : store_.views()) {
     kernel_.set_args(store_.params(), store_.grads(), m_, v_, sumsq_, u32(view.offset), u32(view.count),
                      lr(view.group), options_.beta1, options_.beta2, options_.eps, bc1, bc2, options_.clip_norm);
-    kernel_.launch1d(ctx.queue(), view.count, kLocal);
+    profile::record(kernel_.launch1d(ctx.queue(), view.count, kLocal), "adam step", 10.0 * view.count,
+                    28.0 * view.count);
   }
 }
 

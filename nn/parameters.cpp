@@ -1,6 +1,7 @@
 #include "nn/parameters.hpp"
 
 #include "host/cl_error.hpp"
+#include "nn/profile.hpp"
 
 namespace ctrlavatar::nn {
 
@@ -52,7 +53,9 @@ const ocl::Buffer<float>& ParameterStore::grads() const {
   return grads_;
 }
 
-void ParameterStore::zero_grad(ocl::Queue& q) { grads().fill(q, 0.0f); }
+void ParameterStore::zero_grad(ocl::Queue& q) {
+  profile::record(grads().fill(q, 0.0f), "fill", 0.0, 4.0 * size_);
+}
 
 std::vector<float> ParameterStore::download_params(ocl::Queue& q) const { return params().download(q); }
 std::vector<float> ParameterStore::download_grads(ocl::Queue& q) const { return grads().download(q); }

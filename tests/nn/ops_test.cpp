@@ -172,7 +172,9 @@ TEST(NnActivation, SoftplusIsStableForLargeBetaTimesX) {
 TEST(NnFrequencyEncoding, ValuesLayoutAndGradientsWithTangents) {
   auto& ctx = test::context();
   auto& q = ctx.queue();
-  for (auto [P, d, L, S] : {std::tuple{size_t(5), size_t(3), size_t(4), size_t(4)}, {7, 6, 10, 1}, {3, 2, 1, 3}}) {
+  // P past one 16-point group of the kernel, with a tail (37 = 2·16 + 5).
+  for (auto [P, d, L, S] :
+       {std::tuple{size_t(5), size_t(3), size_t(4), size_t(4)}, {7, 6, 10, 1}, {3, 2, 1, 3}, {37, 3, 3, 2}}) {
     SCOPED_TRACE("P " + std::to_string(P) + " d " + std::to_string(d) + " L " + std::to_string(L));
     nn::FrequencyEncoding enc(ctx, d, L);
     EXPECT_EQ(enc.output_features(), d * (1 + 2 * L));
