@@ -443,23 +443,26 @@ int main(int argc, char** argv) {
     opt.warmup = 1;
 
     // ---- the FMA peak of this device, measured now (as bench/roofline.cpp does) ----
-    double peak = 0;
-    {
-      const size_t items = 1024 * std::max<size_t>(ctx->device().compute_units, 1) * 2;
-      const int iters = opt.quick ? 64 : 4096;
-      ocl::Kernel k(ctx->program("roofline.cl", "-DVEC=16"), "fma_peak");
-      ocl::Buffer<float> out(*ctx, items, "fma_peak out");
-      k.set_args(out, 0.9999f, 0.0001f, iters);
+    // The machine is shared (other builds come and go), so the peak is measured again beside each
+    // network's rows ("local peak"); the start-of-run peak is the headline figure.
+    const size_t peak_items = 1024 * std::max<size_t>(ctx->device().compute_units, 1) * 2;
+    const int peak_iters = opt.quick ? 64 : 4096;
+    ocl::Kernel peak_kernel(ctx->program("roofline.cl", "-DVEC=16"), "fma_peak");
+    ocl::Buffer<float> peak_out(*ctx, peak_items, "fma_peak out");
+    auto measure_peak = [&](const std::string& label) {
+      peak_kernel.set_args(peak_out, 0.9999f, 0.0001f, peak_iters);
       bench::Row row;
-      row.kernel = "fma float16 (peak)";
-      row.size = std::to_string(items) + " work-items x " + std::to_string(iters) + " iters";
-      row.flops = 2.0 * 8 * 16 * double(iters) * double(items);
-      row.ms = bench::median_device_ms([&] { return k.launch1d(q, items, 64); }, opt.warmup, opt.repeats);
+      row.kernel = label;
+      row.size = std::to_string(peak_items) + " work-items x " + std::to_string(peak_iters) + " iters";
+      row.flops = 2.0 * 8 * 16 * double(peak_iters) * double(peak_items);
+      row.ms = bench::median_device_ms([&] { return peak_kernel.launch1d(q, peak_items, 64); }, opt.warmup,
+                                       opt.repeats);
       row.reference = "itself";
       row.reference_rate = row.gflops();
       row.checked = true;
-      peak = report.add(row).gflops();
-    }
+      return report.add(row).gflops();
+    };
+    const double peak = measure_peak("fma float16 (peak)");
 
     // PyTorch rows, when bench/peers/torch_mlp.py has written them.
     std::map<std::string, double> torch_ms;
@@ -479,7 +482,7 @@ int main(int argc, char** argv) {
                                                 : std::vector<size_t>{size_t(1) << 16, size_t(1) << 18};
     struct Summary {
       std::string net, size, phase;
-      double flops_per_point, points, tiled_ms, clblast_ms, eigen_ms, torch_ms;
+      double flops_per_point, points, tiled_ms, clblast_ms, eigen_ms, torch_ms, local_peak;
     };
     std::vector<Summary> summary;
 
@@ -494,6 +497,7 @@ int main(int argc, char** argv) {
       nn::Adam adam(*ctx, store);
       const auto params0 = store.download_params(q);
       EigenMlp emlp(mlp);
+      double local_peak = 0;
 
       for (size_t P : sizes) {
         const size_t B = std::min(P, kBatch);
@@ -543,9 +547,10 @@ int main(int argc, char** argv) {
             tm = it->second;
             report.add({name + " " + phase + " torch", size, "host", flops, 0, tm, e.kernel, e.gflops(), false});
           }
-          summary.push_back({name, pow2(P), phase, fpp, double(P), tiled, blas, eigen, tm});
+          summary.push_back({name, pow2(P), phase, fpp, double(P), tiled, blas, eigen, tm, local_peak});
         };
 
+        local_peak = measure_peak("fma float16 (peak, before " + name + " " + pow2(P) + ")");
         // Forward: interleaved, each peer's median over the same repeats.
         auto time_device = [&](nn::LinearPath path, const std::function<void()>& f) {
           nn::set_linear_path(path);
@@ -582,15 +587,16 @@ int main(int argc, char** argv) {
     // The summary the docs publish: points/s, GFLOP/s and every ratio, measured in this run.
     std::ostringstream md;
     md << std::fixed;
-    md << "| network | points | phase | MFLOP/pt | tiled Mpt/s | tiled GFLOP/s | % peak | ×Eigen | ×CLBlast | ×PyTorch |\n"
-       << "|---|---|---|---|---|---|---|---|---|---|\n";
+    md << "| network | points | phase | MFLOP/pt | tiled Mpt/s | tiled GFLOP/s | % peak | % local peak | ×Eigen | ×CLBlast | "
+          "×PyTorch |\n"
+       << "|---|---|---|---|---|---|---|---|---|---|---|\n";
     nlohmann::json js = nlohmann::json::array();
     for (const auto& s : summary) {
       const double gf = s.flops_per_point * s.points / (s.tiled_ms * 1e6);
       md << "| " << s.net << " | " << s.size << " | " << (s.phase == "train" ? "fwd+bwd+Adam" : "forward") << " | "
          << std::setprecision(3) << s.flops_per_point * 1e-6 << " | " << std::setprecision(2)
          << s.points / (s.tiled_ms * 1e3) << " | " << std::setprecision(0) << gf << " | " << 100.0 * gf / peak
-         << "% | " << std::setprecision(2) << s.eigen_ms / s.tiled_ms << " | ";
+         << "% | " << 100.0 * gf / s.local_peak << "% | " << std::setprecision(2) << s.eigen_ms / s.tiled_ms << " | ";
       if (s.clblast_ms > 0) md << s.clblast_ms / s.tiled_ms << " | ";
       else md << "– | ";
       if (s.torch_ms > 0) md << s.torch_ms / s.tiled_ms;
@@ -599,7 +605,8 @@ int main(int argc, char** argv) {
       js.push_back({{"network", s.net}, {"points", s.points}, {"phase", s.phase},
                     {"flops_per_point", s.flops_per_point}, {"tiled_ms", s.tiled_ms}, {"clblast_ms", s.clblast_ms},
                     {"eigen_ms", s.eigen_ms}, {"torch_ms", s.torch_ms}, {"peak_gflops", peak},
-                    {"tiled_gflops", gf}, {"fraction_of_peak", gf / peak}});
+                    {"local_peak_gflops", s.local_peak}, {"tiled_gflops", gf}, {"fraction_of_peak", gf / peak},
+                    {"fraction_of_local_peak", gf / s.local_peak}});
     }
     std::cout << "\nFMA peak (same run): " << std::setprecision(0) << peak << " GFLOP/s; Eigen: " << kThreads
               << " std::threads, Eigen " << EIGEN_WORLD_VERSION << "." << EIGEN_MAJOR_VERSION << "."
