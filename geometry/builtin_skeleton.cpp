@@ -21,11 +21,12 @@ const Placed kLeftAndCentre[] = {
     {"left_collar", 0.03, 1.36, 0.03}, {"head", 0, 1.53, 0.01},        {"left_shoulder", 0.17, 1.37, 0},
     {"left_elbow", 0.42, 1.37, -0.01}, {"left_wrist", 0.66, 1.37, 0},  {"jaw", 0, 1.49, 0.05},
     {"left_eye", 0.032, 1.58, 0.08},
-    // Fingers: knuckle (1), middle (2) and end (3) joints.
-    {"left_index1", 0.750, 1.370, 0.025},  {"left_index2", 0.790, 1.368, 0.026},  {"left_index3", 0.815, 1.366, 0.027},
-    {"left_middle1", 0.755, 1.370, 0.005}, {"left_middle2", 0.800, 1.368, 0.005}, {"left_middle3", 0.828, 1.366, 0.005},
-    {"left_pinky1", 0.740, 1.368, -0.033}, {"left_pinky2", 0.772, 1.366, -0.035}, {"left_pinky3", 0.792, 1.364, -0.036},
-    {"left_ring1", 0.750, 1.369, -0.015},  {"left_ring2", 0.792, 1.367, -0.016},  {"left_ring3", 0.818, 1.365, -0.017},
+    // Fingers: knuckle (1), middle (2) and end (3) joints, 2.2–2.3 cm apart and fanning out slightly, so
+    // the built-in body's 1.6 cm fingers keep 6–7 mm gaps.
+    {"left_index1", 0.750, 1.370, 0.033},  {"left_index2", 0.790, 1.368, 0.035},  {"left_index3", 0.815, 1.366, 0.036},
+    {"left_middle1", 0.755, 1.370, 0.010}, {"left_middle2", 0.800, 1.368, 0.0105}, {"left_middle3", 0.828, 1.366, 0.011},
+    {"left_pinky1", 0.740, 1.368, -0.035}, {"left_pinky2", 0.772, 1.366, -0.038}, {"left_pinky3", 0.792, 1.364, -0.040},
+    {"left_ring1", 0.750, 1.369, -0.013},  {"left_ring2", 0.792, 1.367, -0.0145}, {"left_ring3", 0.818, 1.365, -0.016},
     {"left_thumb1", 0.685, 1.360, 0.030},  {"left_thumb2", 0.710, 1.358, 0.055},  {"left_thumb3", 0.731, 1.356, 0.076},
 };
 
