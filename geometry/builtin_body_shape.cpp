@@ -215,8 +215,8 @@ void add_limbs(PartList& L, const std::vector<V3>& J, const std::vector<V3>& end
   }
   // Leg: thigh with the quadriceps, knee, shank with the calf.
   const V3 H = j(kLeftHip), K = j(kLeftKnee), A = j(kLeftAnkle), B = j(kLeftFoot);
-  L.cone(H + V3(0.0, 0.02, -0.005), K, 0.086, 0.056, 0.03);
-  L.ellipsoid(H + 0.38 * (K - H) + V3(0.004, 0, 0.014), V3(0.072, 0.16, 0.068), 0.03);
+  L.cone(H + V3(-0.004, 0.02, -0.005), K, 0.076, 0.056, 0.03);
+  L.ellipsoid(H + 0.42 * (K - H) + V3(0.0, 0, 0.012), V3(0.076, 0.17, 0.074), 0.03);
   L.ellipsoid(K + V3(0, 0, 0.012), V3(0.05, 0.055, 0.05), 0.02);
   L.cone(K, A, 0.052, 0.034, 0.02);
   L.ellipsoid(K + 0.33 * (A - K) + V3(0, 0, -0.02), V3(0.046, 0.11, 0.048), 0.03);
@@ -265,9 +265,9 @@ BuiltinBodyField::BuiltinBodyField(const std::vector<V3>& J) {
   PartList L;
   auto ty = [&](double y) { return J[kPelvis].y() + (y - 0.90) * (J[kNeck].y() - J[kPelvis].y()) / 0.52; };
   // Trunk: hips, abdomen, chest and the upper chest, each wider (x) than deep (z).
-  L.cone(V3(0, ty(0.86), -0.005), V3(0, ty(0.97), -0.005), 0.142, 0.135, kMaxBlend, V3::UnitZ(), 0.76);
-  L.cone(V3(0, ty(0.97), -0.005), V3(0, ty(1.09), 0.0), 0.135, 0.122, 0.03, V3::UnitZ(), 0.70);
-  L.cone(V3(0, ty(1.10), 0.0), V3(0, ty(1.29), 0.0), 0.122, 0.165, 0.03, V3::UnitZ(), 0.68);
+  L.cone(V3(0, ty(0.86), -0.005), V3(0, ty(0.96), -0.005), 0.145, 0.148, kMaxBlend, V3::UnitZ(), 0.74);
+  L.cone(V3(0, ty(0.96), -0.005), V3(0, ty(1.09), 0.0), 0.148, 0.118, 0.03, V3::UnitZ(), 0.70);
+  L.cone(V3(0, ty(1.10), 0.0), V3(0, ty(1.29), 0.0), 0.118, 0.165, 0.03, V3::UnitZ(), 0.68);
   L.cone(V3(0, ty(1.29), -0.005), V3(0, ty(1.36), -0.015), 0.162, 0.11, 0.03, V3::UnitZ(), 0.60);
   for (int side = 0; side < 2; ++side) {  // buttocks
     const double s = side == 0 ? 1.0 : -1.0;
