@@ -15,7 +15,7 @@ endfunction()
 
 add_subdirectory(host)
 # One folder per library part; each has its own CMakeLists.txt with ctrlavatar_add_test() calls.
-set(CTRLAVATAR_TEST_PARTS "nn;geometry;render;dataset;deformer;labels" CACHE STRING "test folders to build (subset for quick local runs)")
+set(CTRLAVATAR_TEST_PARTS "nn;geometry;render;dataset;deformer;labels;synth" CACHE STRING "test folders to build (subset for quick local runs)")
 foreach(part ${CTRLAVATAR_TEST_PARTS})
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${part}/CMakeLists.txt)
     add_subdirectory(${part})

@@ -20,6 +20,7 @@ int main(int argc, char** argv) {
   add_smoke_command(app, g, action);
   add_check_command(app, g, action);
   add_view_command(app, g, action);
+  add_synth_command(app, g, action);
 
   try {
     app.parse(argc, argv);

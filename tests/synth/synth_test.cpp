@@ -1,0 +1,165 @@
+// The synthesizer's measurable promises on the CC0 MakeHuman body: folds that LBS cannot explain,
+// growing with the bend; garments outside the body; expression moving the face only.
+#include <gtest/gtest.h>
+
+#include <unistd.h>
+
+#include <cmath>
+#include <fstream>
+#include <map>
+#include <sstream>
+
+#include "host/synth.hpp"
+#include "host/synth_motion.hpp"
+#include "tests/support/test_context.hpp"
+
+using namespace ctrlavatar;
+using geometry::SmplxPose;
+
+namespace {
+
+constexpr double kDeg = 3.14159265358979323846 / 180.0;
+
+const SynthBody* makehuman() {
+  static std::unique_ptr<SynthBody> body;
+  if (!body && !test::shared_dir().empty())
+    body = std::make_unique<SynthBody>(load_synth_body(test::shared_dir() / "data/bodies/makehuman-cc0.glb"));
+  return body.get();
+}
+
+size_t hinge(const SubjectSynthesizer& s, const std::string& name) {
+  const auto b = s.pose(SmplxPose{}).bends;
+  for (size_t i = 0; i < b.size(); ++i)
+    if (b[i].name == name) return i;
+  ADD_FAILURE() << "no hinge " << name;
+  return 0;
+}
+
+}  // namespace
+
+TEST(Synth, LbsUnexplainedDistanceGrowsWithElbowBend) {
+  if (!makehuman()) GTEST_SKIP() << "needs ../shared/data";
+  const SubjectSynthesizer synth(*makehuman(), {}, synth_preset("tiny"), 1);
+  const size_t elbow = hinge(synth, "left_elbow");
+  std::vector<double> mm;
+  for (double deg : {0.0, 45.0, 90.0, 120.0}) {
+    SmplxPose p;
+    p.body.row(17) << 0, -deg * kDeg, 0;  // left elbow (SMPL-X joint 18) flexes forward
+    const SynthFrame f = synth.pose(p);
+    mm.push_back(1000 * lbs_unexplained_near_hinges(synth, f)[elbow]);
+    std::printf("elbow %5.1f° (measured bend %5.1f°): LBS-unexplained %.2f mm\n", deg, f.bends[elbow].radians / kDeg, mm.back());
+  }
+  EXPECT_LT(mm[0], 0.5) << "an unbent elbow is LBS";
+  for (size_t i = 1; i < mm.size(); ++i) EXPECT_GT(mm[i], mm[i - 1] + 0.5) << "the fold must deepen with the bend";
+  // The bounds docs/formats.md states (measured 4.7, 8.3, 9.3 mm).
+  EXPECT_GT(mm[1], 4.0);
+  EXPECT_GT(mm[2], 7.0);
+  EXPECT_GT(mm[3], 8.5);
+}
+
+TEST(Synth, ExpressionMovesTheFaceOnly) {
+  if (!makehuman()) GTEST_SKIP() << "needs ../shared/data";
+  const SubjectSynthesizer synth(*makehuman(), {}, synth_preset("tiny"), 1);
+  ASSERT_NE(synth.expression_source(), "none");
+  SmplxPose closed, open;
+  open.jaw << 0.3, 0, 0;
+  open.expression = Eigen::VectorXd::Constant(10, 1.0);
+  const SynthFrame a = synth.pose(closed), b = synth.pose(open);
+  double face = 0, elsewhere = 0;
+  for (Eigen::Index v = 0; v < a.scan.rows(); ++v) {
+    const double d = (a.scan.row(v) - b.scan.row(v)).norm();
+    if (synth.surface_regions()[static_cast<size_t>(v)] == geometry::SurfaceRegion::SkinHead) face = std::max(face, d);
+    else if (synth.surface().layer[static_cast<size_t>(v)] != 0) elsewhere = std::max(elsewhere, d);
+  }
+  std::printf("expression: face vertices move up to %.2f mm, garments %.3g mm\n", 1000 * face, 1000 * elsewhere);
+  EXPECT_GT(face, 0.002);
+  EXPECT_LT(elsewhere, 1e-9);
+  // And the LBS of the canonical surface does not see it: the move is part of the unexplained residual.
+  EXPECT_LT((a.lbs - b.lbs).cwiseAbs().maxCoeff(), 1e-12);
+}
+
+TEST(Synth, RestPoseIsTheCanonicalSurface) {
+  if (!makehuman()) GTEST_SKIP() << "needs ../shared/data";
+  const SubjectSynthesizer synth(*makehuman(), {}, synth_preset("tiny"), 1);
+  const SynthFrame f = synth.pose(SmplxPose{});
+  EXPECT_LT((f.lbs - synth.surface().canonical).cwiseAbs().maxCoeff(), 1e-9);
+  EXPECT_LT((f.scan - synth.surface().canonical).cwiseAbs().maxCoeff(), 1e-9);
+  for (const auto& b : f.bends) EXPECT_LT(b.radians, 1e-6) << b.name;
+}
+
+namespace {
+
+std::map<std::string, std::string> folder_bytes(const std::filesystem::path& dir) {
+  std::map<std::string, std::string> out;
+  for (const auto& e : std::filesystem::recursive_directory_iterator(dir))
+    if (e.is_regular_file()) {
+      std::ifstream in(e.path(), std::ios::binary);
+      std::ostringstream ss;
+      ss << in.rdbuf();
+      out[std::filesystem::relative(e.path(), dir).string()] = ss.str();
+    }
+  return out;
+}
+
+}  // namespace
+
+// Same seed, same bytes; another seed, other bytes; `check` clean. (Unmeasured, for speed: the
+// CLI test runs the measured stage.)
+TEST(Synth, TinySubjectIsDeterministicAndChecked) {
+  if (!makehuman()) GTEST_SKIP() << "needs ../shared/data";
+  const auto dir = test::temp_dir("synth");
+  SynthRequest r;
+  r.body = test::shared_dir() / "data/bodies/makehuman-cc0.glb";
+  r.seed = 7;
+  std::ostringstream log;
+  for (const char* name : {"a", "b"}) {
+    r.out = dir / name;
+    synthesize(r, nullptr, log);
+  }
+  r.seed = 8;
+  r.out = dir / "c";
+  synthesize(r, nullptr, log);
+  std::printf("%s", log.str().c_str());
+
+  const auto a = folder_bytes(dir / "a"), b = folder_bytes(dir / "b"), c = folder_bytes(dir / "c");
+  ASSERT_GE(a.size(), 15u);  // subject.json, 4 scans, 4 poses, mtl, atlas, 3 ground truth, contact sheet, 2 models
+  EXPECT_EQ(a.size(), b.size());
+  for (const auto& [name, bytes] : a) {
+    ASSERT_TRUE(b.count(name)) << name;
+    EXPECT_TRUE(bytes == b.at(name)) << name << " differs between two runs with the same seed";
+  }
+  for (const char* name : {"scans/atlas.png", "scans/f0003.obj", "poses/f0002.json", "ground_truth/canonical.obj", "contact_sheet.png"})
+    EXPECT_FALSE(a.at(name) == c.at(name)) << name << " is the same for another seed";
+  EXPECT_FALSE(std::filesystem::exists(dir / (".a.tmp-" + std::to_string(::getpid())))) << "temporary folder left behind";
+
+  const auto problems = check_subject(dir / "a");
+  for (const auto& p : problems) ADD_FAILURE() << p.text();
+  const Subject subject = read_subject(dir / "a");
+  EXPECT_EQ(subject.frames.size(), 4u);
+  EXPECT_EQ(subject.body.type, "gltf");
+
+  // Asking again without --overwrite is refused and leaves the subject alone.
+  r.out = dir / "a";
+  EXPECT_THROW(synthesize(r, nullptr, log), std::invalid_argument);
+  EXPECT_TRUE(folder_bytes(dir / "a") == a);
+}
+
+// The stated bound (docs/formats.md): at most 2% of garment vertices inside the posed body while
+// hips and knees bend less than 60°; beyond, at most 2% more than the body's own self-overlap
+// (deep squats, where LBS pushes the thighs into the belly and the calves into the thighs).
+TEST(Synth, GarmentsStayOutsideTheBody) {
+  if (!makehuman()) GTEST_SKIP() << "needs ../shared/data";
+  const SubjectSynthesizer synth(*makehuman(), {}, synth_preset("tiny"), 1);
+  const auto motion = builtin_motion(4, 1, makehuman()->skeleton);
+  for (size_t i = 0; i < motion.frames.size(); ++i) {
+    const SynthFrame f = synth.pose(motion.frames[i]);
+    double legs = 0;
+    for (const auto& h : f.bends)
+      if (h.name.find("knee") != std::string::npos || h.name.find("hip") != std::string::npos) legs = std::max(legs, h.radians);
+    const InsideMeasure in = garment_inside_fraction(test::context(), synth, f);
+    std::printf("frame %zu: legs bent %.0f°, garment inside the body %.2f%%, body inside itself %.2f%%\n", i, legs / kDeg,
+                100 * in.garment, 100 * in.body_overlap);
+    EXPECT_GE(in.garment, 0.0);
+    EXPECT_LT(in.garment, legs < 60 * kDeg ? 0.02 : 0.02 + in.body_overlap) << "frame " << i;
+  }
+}
