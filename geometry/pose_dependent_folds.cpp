@@ -27,24 +27,26 @@ PoseDependentFolds::PoseDependentFolds(const BodyRegions& regions, const Vertice
   const int trunk = regions.has(spine1) ? spine1 : spine3;
   struct Spec {
     const char* name;
-    int a, j, c;
+    int a0, a1, j, c;  // parent direction a1 − a0, centre j, child direction c − j
     std::vector<Segment> segments;
     Side side;
   };
   const std::vector<Spec> specs = {
-      {"left_elbow", left_shoulder, left_elbow, left_wrist, {Segment::UpperArm, Segment::Forearm}, Side::Left},
-      {"right_elbow", right_shoulder, right_elbow, right_wrist, {Segment::UpperArm, Segment::Forearm}, Side::Right},
-      {"left_knee", left_hip, left_knee, left_ankle, {Segment::Thigh, Segment::Shin}, Side::Left},
-      {"right_knee", right_hip, right_knee, right_ankle, {Segment::Thigh, Segment::Shin}, Side::Right},
-      {"left_hip", trunk, left_hip, left_knee, {Segment::Pelvis, Segment::Thigh}, Side::Left},
-      {"right_hip", trunk, right_hip, right_knee, {Segment::Pelvis, Segment::Thigh}, Side::Right},
-      {"left_shoulder", left_top, left_shoulder, left_elbow, {Segment::Torso, Segment::UpperArm}, Side::Left},
-      {"right_shoulder", right_top, right_shoulder, right_elbow, {Segment::Torso, Segment::UpperArm}, Side::Right},
+      {"left_elbow", left_shoulder, left_elbow, left_elbow, left_wrist, {Segment::UpperArm, Segment::Forearm}, Side::Left},
+      {"right_elbow", right_shoulder, right_elbow, right_elbow, right_wrist, {Segment::UpperArm, Segment::Forearm}, Side::Right},
+      {"left_knee", left_hip, left_knee, left_knee, left_ankle, {Segment::Thigh, Segment::Shin}, Side::Left},
+      {"right_knee", right_hip, right_knee, right_knee, right_ankle, {Segment::Thigh, Segment::Shin}, Side::Right},
+      // The hips bend against the trunk's axis (down the spine), not against the pelvis bone.
+      {"left_hip", trunk, pelvis, left_hip, left_knee, {Segment::Pelvis, Segment::Thigh}, Side::Left},
+      {"right_hip", trunk, pelvis, right_hip, right_knee, {Segment::Pelvis, Segment::Thigh}, Side::Right},
+      {"left_shoulder", left_top, left_shoulder, left_shoulder, left_elbow, {Segment::Torso, Segment::UpperArm}, Side::Left},
+      {"right_shoulder", right_top, right_shoulder, right_shoulder, right_elbow, {Segment::Torso, Segment::UpperArm}, Side::Right},
   };
   for (size_t i = 0; i < specs.size(); ++i) {
     Hinge h;
     h.name = specs[i].name;
-    h.a = specs[i].a;
+    h.a0 = specs[i].a0;
+    h.a1 = specs[i].a1;
     h.j = specs[i].j;
     h.c = specs[i].c;
     h.member = membership(regions, weights, specs[i].segments, specs[i].side);
@@ -82,8 +84,8 @@ PoseDependentFolds::PoseDependentFolds(const BodyRegions& regions, const Vertice
 }
 
 double PoseDependentFolds::angle(const Hinge& h, const Matrices4& world) const {
-  const Eigen::Vector3d a = regions_.posed_position(h.a, world), j = regions_.posed_position(h.j, world), c = regions_.posed_position(h.c, world);
-  return angle_between(j - a, c - j);
+  const Eigen::Vector3d p = regions_.posed_position(h.a1, world) - regions_.posed_position(h.a0, world);
+  return angle_between(p, regions_.posed_position(h.c, world) - regions_.posed_position(h.j, world));
 }
 
 std::vector<HingeBend> PoseDependentFolds::bends(const Matrices4& world) const {
@@ -108,8 +110,9 @@ std::vector<double> PoseDependentFolds::displacement(const Matrices4& world, con
     const Hinge& h = hinges_[hi];
     const double theta = bend[hi].radians;
     if (theta <= 0) continue;
-    const Eigen::Vector3d a = regions_.posed_position(h.a, world), j = regions_.posed_position(h.j, world), c = regions_.posed_position(h.c, world);
-    const Eigen::Vector3d inner_raw = (c - j).normalized() - (j - a).normalized();
+    const Eigen::Vector3d j = regions_.posed_position(h.j, world), c = regions_.posed_position(h.c, world);
+    const Eigen::Vector3d p = regions_.posed_position(h.a1, world) - regions_.posed_position(h.a0, world);
+    const Eigen::Vector3d inner_raw = (c - j).normalized() - p.normalized();
     if (inner_raw.norm() < 1e-9) continue;
     const Eigen::Vector3d u = inner_raw.normalized();
     const double depth = settings_.depth_per_radian * s * theta;

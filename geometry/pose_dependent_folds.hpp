@@ -4,7 +4,8 @@
 // bend, and a hem whose drape (outward flare) follows the leg angles. All displacements are
 // along the posed vertex normal and never negative, so a garment only moves away from the body.
 //
-// Per hinge (parent point A, joint J, child point C, all posed), p = |J − A|, c = |C − J|:
+// Per hinge (parent direction A1 − A0, joint J, child point C, all posed; A1 = J except at the hips,
+// which bend against the trunk's axis spine1 → pelvis), p = |A1 − A0|, c = |C − J|:
 //   bend θ = |∠(p, c) − ∠_rest(p, c)|, inner direction u = |c − p| (into the angle),
 //   m_h(x) = depth · θ · member_h(x) · (½ + ½ max(0, n·u)) · exp(−r²/2σ²) · (½ + ½ cos(2π r/λ + φ_h)),
 //   r = |x − J|,
@@ -55,7 +56,7 @@ class PoseDependentFolds {
  private:
   struct Hinge {
     std::string name;
-    int a, j, c;  // SMPL-X joints
+    int a0, a1, j, c;  // SMPL-X joints: parent direction a1 − a0, centre j, child direction c − j
     std::vector<double> member;
     double rest_angle = 0;
     double phase = 0;

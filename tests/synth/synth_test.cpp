@@ -163,3 +163,26 @@ TEST(Synth, GarmentsStayOutsideTheBody) {
     EXPECT_LT(in.garment, legs < 60 * kDeg ? 0.02 : 0.02 + in.body_overlap) << "frame " << i;
   }
 }
+
+TEST(Synth, HemDrapesWithTheLegs) {
+  if (!makehuman()) GTEST_SKIP() << "needs ../shared/data";
+  const SubjectSynthesizer synth(*makehuman(), {}, synth_preset("tiny"), 1);
+  const auto& band = synth.folds().hem_band();
+  size_t in_band = 0;
+  for (double b : band) in_band += b > 0.5;
+  ASSERT_GT(in_band, 50u) << "the top's hem must be found";
+  std::vector<double> mm;
+  for (double deg : {0.0, 30.0, 60.0}) {
+    SmplxPose p;
+    p.body.row(0) << -deg * kDeg, 0, 0;  // left hip flexes: the thigh swings forward
+    const SynthFrame f = synth.pose(p);
+    double moved = 0;
+    for (Eigen::Index v = 0; v < f.scan.rows(); ++v)
+      if (band[static_cast<size_t>(v)] > 0.5) moved = std::max(moved, (f.scan.row(v) - f.lbs.row(v)).norm());
+    mm.push_back(1000 * moved);
+    std::printf("left hip %2.0f°: hem band moves up to %.1f mm beyond LBS\n", deg, mm.back());
+  }
+  EXPECT_LT(mm[0], 1e-6);
+  EXPECT_GT(mm[1], 3.0);  // measured 4.3 and 17.7 mm
+  EXPECT_GT(mm[2], mm[1] + 5.0);
+}
