@@ -43,9 +43,9 @@ SynthPreset synth_preset(const std::string& name) {
     p.tile_height = 220;
   } else if (name == "demo") {
     p.frames = 16;
-    p.garment_subdivisions = 2;
+    p.garment_subdivisions = 1;
     p.subdivisions = 1;
-    p.max_vertices = 100000;  // a coarse body gets denser; MakeHuman's 13k are dense enough
+    p.max_vertices = 80000;  // a coarse body (under 20,000 surface vertices) gets denser; MakeHuman's is dense enough
     p.atlas_cell = 10;
     p.tile_width = 240;
     p.tile_height = 260;
@@ -343,7 +343,7 @@ std::string scan_obj(const Vertices& v, const std::vector<uint8_t>& colours, con
     const auto c = static_cast<size_t>(3 * i);
     append(s, "v %.6f %.6f %.6f %.4f %.4f %.4f\n", v(i, 0), v(i, 1), v(i, 2), colours[c] / 255.0, colours[c + 1] / 255.0, colours[c + 2] / 255.0);
   }
-  for (size_t k = 0; k + 1 < uv.size(); k += 2) append(s, "vt %.7f %.7f\n", uv[k], uv[k + 1]);
+  for (size_t k = 0; k + 1 < uv.size(); k += 2) append(s, "vt %.6f %.6f\n", uv[k], uv[k + 1]);
   for (Eigen::Index f = 0; f < t.rows(); ++f)
     append(s, "f %d/%lld %d/%lld %d/%lld\n", t(f, 0) + 1, 3LL * f + 1, t(f, 1) + 1, 3LL * f + 2, t(f, 2) + 1, 3LL * f + 3);
   return s;
