@@ -61,7 +61,7 @@ TextureStyle TextureStyle::from_seed(uint64_t seed) {
   s.stripe = pick({rgb(245, 245, 240), rgb(25, 25, 35), rgb(250, 140, 20)});
   s.sleeve = 0.75 * s.top + 0.25 * s.stripe;
   s.dots = pick({rgb(250, 250, 250), rgb(20, 20, 20), rgb(255, 220, 0)});
-  s.logo = pick({rgb(20, 20, 20), rgb(250, 250, 250), rgb(220, 30, 120)});
+  s.logo = pick({rgb(20, 20, 20), rgb(200, 20, 60), rgb(20, 60, 160)});  // dark on the light badge
   s.bottom = pick({rgb(40, 60, 110), rgb(60, 60, 64), rgb(110, 90, 60)});
   s.side_stripe = pick({rgb(240, 240, 240), rgb(230, 60, 40)});
   s.tartan_a = pick({rgb(160, 30, 40), rgb(30, 80, 60), rgb(40, 50, 120)});
@@ -100,12 +100,15 @@ SyntheticTexture::SyntheticTexture(const BodyModel& body, const BodyRegions& reg
   Eigen::Vector3d sum = Eigen::Vector3d::Zero();
   double count = 0;
   crown_ = -1e300;
+  double nose_front = -1e300;
+  nose_ = regions.rest_position(head);
   for (size_t v = 0; v < body.vertex_count(); ++v) {
     if (seg(static_cast<Eigen::Index>(v), static_cast<int>(Segment::Head)) < 0.5) continue;
     const Eigen::Vector3d p = body.template_vertices.row(static_cast<Eigen::Index>(v)).transpose();
     sum += p;
     count += 1;
     crown_ = std::max(crown_, regions.height_of(p));
+    if (p.dot(regions.front) > nose_front) nose_front = p.dot(regions.front), nose_ = p;
   }
   head_centre_ = count > 0 ? Eigen::Vector3d(sum / count) : regions.rest_position(head);
   if (count == 0) crown_ = regions.height_of(head_centre_) + 0.12 * regions.scale;
@@ -123,8 +126,20 @@ Eigen::Vector3d SyntheticTexture::colour(const Eigen::Vector3d& p, const Eigen::
     case SurfaceRegion::SkinHead: {
       const Eigen::Vector3d d = p - head_centre_;
       const bool cap = h > crown_ - 0.075 * s;
-      const bool back = d.dot(r.front) < -0.015 * s && h > crown_ - 0.19 * s;
+      const bool ear = std::abs(d.dot(r.left)) > 0.06 * s && h < crown_ - 0.11 * s;
+      const bool back = d.dot(r.front) < -0.015 * s && h > crown_ - 0.19 * s && !ear;
       if (cap || back) return style_.hair * (0.8 + 0.4 * value_noise(Eigen::Vector3d(q.x() * 300, q.y() * 30, q.z() * 300)));
+      const Eigen::Vector3d f = p - nose_;
+      if (n.dot(r.front) > 0.2 && f.dot(r.front) > -0.06 * s) {
+        const double a = f.dot(r.left) / s, b = f.dot(r.up) / s;
+        auto ellipse = [&](double ca, double cb, double ra, double rb) { return std::pow((a - ca) / ra, 2) + std::pow((b - cb) / rb, 2) < 1; };
+        if (ellipse(0, -0.032, 0.024, 0.008)) return 0.6 * style_.skin + Eigen::Vector3d(0.3, 0.05, 0.07);  // lips
+        for (double side : {-1.0, 1.0}) {
+          if (ellipse(side * 0.032, 0.036, 0.006, 0.005)) return Eigen::Vector3d(0.08, 0.06, 0.05);  // pupils
+          if (ellipse(side * 0.032, 0.036, 0.014, 0.0065)) return Eigen::Vector3d(0.95, 0.95, 0.93);  // eyes
+          if (ellipse(side * 0.032, 0.053, 0.017, 0.0035)) return style_.hair;                        // brows
+        }
+      }
       [[fallthrough]];
     }
     case SurfaceRegion::Skin:

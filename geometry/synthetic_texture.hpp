@@ -1,6 +1,7 @@
 #pragma once
 // Procedural colours with detail worth fitting, defined on the canonical clothed surface: skin
-// (a tone with soft blotches), hair (cap and back of the head), a striped top with a logo on the
+// (a tone with soft blotches), hair (cap and back of the head), eyes, brows and lips placed from
+// the nose tip (the head's front-most point), a striped top with a logo on the
 // chest and printed dots on the sleeves, denim trousers (twill and a side stripe), a tartan for
 // garments from files. The same function gives vertex colours and a UV atlas (one square cell per
 // pair of consecutive triangles: triangle 2k fills the cell's lower-left half, 2k+1 the
@@ -36,7 +37,7 @@ class SyntheticTexture {
  private:
   const BodyRegions& regions_;
   TextureStyle style_;
-  Eigen::Vector3d head_centre_, chest_, pelvis_;
+  Eigen::Vector3d head_centre_, nose_, chest_, pelvis_;
   double crown_ = 0;
 };
 
