@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "host/synth.hpp"
+#include "geometry/kinematics.hpp"
 #include "host/synth_motion.hpp"
 #include "tests/support/test_context.hpp"
 
@@ -185,4 +186,23 @@ TEST(Synth, HemDrapesWithTheLegs) {
   EXPECT_LT(mm[0], 1e-6);
   EXPECT_GT(mm[1], 3.0);  // measured 4.3 and 17.7 mm
   EXPECT_GT(mm[2], mm[1] + 5.0);
+}
+
+// A Z-up capture (the MHR poses) comes out Y-up: the same pose drives the body upright.
+TEST(Synth, MotionFilesComeOutYUp) {
+  if (!makehuman()) GTEST_SKIP() << "needs ../shared/data";
+  const auto& skel = makehuman()->skeleton;
+  const auto m = load_motion(test::shared_dir() / "data/poses/example_smplx_poses.npy", geometry::UpAxis::Z, skel);
+  ASSERT_EQ(m.frames.size(), 8u);
+  geometry::SmplxPoseOptions o;
+  o.flat_hand_mean = true;
+  for (const auto& p : m.frames) {
+    EXPECT_EQ(p.frame.up, geometry::UpAxis::Y);
+    const auto world = geometry::forward_kinematics(skel.body, geometry::local_matrices(skel.body, geometry::smplx_skeleton_pose(skel, skel.body, p, o)));
+    const Eigen::Vector3d up = world[15].topRightCorner<3, 1>() - world[0].topRightCorner<3, 1>();  // pelvis → head
+    EXPECT_GT(up.normalized().y(), 0.5) << "the body must stand, not lie";
+  }
+  const auto picked = pick_frames(m, 3);
+  ASSERT_EQ(picked.frames.size(), 3u);
+  EXPECT_TRUE(picked.frames[2].body.isApprox(m.frames[7].body));
 }
