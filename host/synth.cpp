@@ -233,7 +233,11 @@ double point_triangle_distance(const Eigen::Vector3d& p, const Eigen::Vector3d& 
 std::vector<double> distance_to_mesh(const Vertices& points, const Vertices& mv, const Triangles& mt, double cap) {
   std::vector<double> out(static_cast<size_t>(points.rows()), cap);
   if (points.rows() == 0 || mt.rows() == 0) return out;
-  const double h = cap;
+  // Cells about the size of a face; a point searches shells of cells outwards and stops once the
+  // best distance found is no more than the shell's inner distance (or the cap is reached).
+  double edge = 0;
+  for (Eigen::Index f = 0; f < mt.rows(); ++f) edge += (mv.row(mt(f, 0)) - mv.row(mt(f, 1))).norm();
+  const double h = std::max(std::min(cap, 2.0 * edge / static_cast<double>(mt.rows())), cap / 64);
   auto cell = [&](double x) { return static_cast<int64_t>(std::floor(x / h)); };
   auto key = [](int64_t x, int64_t y, int64_t z) {
     return (static_cast<uint64_t>(x + (1 << 20)) << 42) | (static_cast<uint64_t>(y + (1 << 20)) << 21) | static_cast<uint64_t>(z + (1 << 20));
@@ -248,18 +252,24 @@ std::vector<double> distance_to_mesh(const Vertices& points, const Vertices& mv,
       for (int64_t y = cell(lo.y()); y <= cell(hi.y()); ++y)
         for (int64_t z = cell(lo.z()); z <= cell(hi.z()); ++z) grid[key(x, y, z)].push_back(static_cast<int>(f));
   }
+  const auto max_ring = static_cast<int64_t>(std::ceil(cap / h)) + 1;
   for (Eigen::Index i = 0; i < points.rows(); ++i) {
     const Eigen::Vector3d p = points.row(i).transpose();
     double best = cap;
     const int64_t cx = cell(p.x()), cy = cell(p.y()), cz = cell(p.z());
-    for (int64_t x = cx - 1; x <= cx + 1; ++x)
-      for (int64_t y = cy - 1; y <= cy + 1; ++y)
-        for (int64_t z = cz - 1; z <= cz + 1; ++z) {
-          const auto it = grid.find(key(x, y, z));
-          if (it == grid.end()) continue;
-          for (int f : it->second)
-            best = std::min(best, point_triangle_distance(p, mv.row(mt(f, 0)).transpose(), mv.row(mt(f, 1)).transpose(), mv.row(mt(f, 2)).transpose()));
-        }
+    for (int64_t r = 0; r <= max_ring; ++r) {
+      for (int64_t x = cx - r; x <= cx + r; ++x)
+        for (int64_t y = cy - r; y <= cy + r; ++y)
+          for (int64_t z = cz - r; z <= cz + r; ++z) {
+            if (std::max({std::abs(x - cx), std::abs(y - cy), std::abs(z - cz)}) != r) continue;  // the shell only
+            const auto it = grid.find(key(x, y, z));
+            if (it == grid.end()) continue;
+            for (int f : it->second)
+              best = std::min(best, point_triangle_distance(p, mv.row(mt(f, 0)).transpose(), mv.row(mt(f, 1)).transpose(),
+                                                            mv.row(mt(f, 2)).transpose()));
+          }
+      if (best <= static_cast<double>(r) * h) break;  // every unvisited cell is at least r·h away
+    }
     out[static_cast<size_t>(i)] = best;
   }
   return out;
