@@ -36,6 +36,7 @@ ctrlavatar_add_geometry_test(test_geometry_pose_io pose_io_test.cpp)
 ctrlavatar_add_geometry_test(test_geometry_preview preview_test.cpp)
 target_link_libraries(test_geometry_preview PRIVATE OpenImageIO::OpenImageIO)
 ctrlavatar_add_geometry_test(test_geometry_robustness robustness_test.cpp)
+ctrlavatar_add_geometry_test(test_geometry_builtin_body builtin_body_test.cpp)
 
 # Two tests cross-check against assimp, an independent reader of glTF and BVH (CesiumMan's joint
 # matrices, CMU BVH forward kinematics); only they link it, the library does not.
@@ -53,3 +54,4 @@ endif()
 # Host mesh toolkit for generated meshes: marching tetrahedra, topology checks, decimation.
 ctrlavatar_add_geometry_test(test_geometry_isosurface isosurface_test.cpp)
 ctrlavatar_add_geometry_test(test_geometry_mesh_topology mesh_topology_test.cpp)
+ctrlavatar_add_geometry_test(test_geometry_mesh_decimation mesh_decimation_test.cpp)
