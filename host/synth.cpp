@@ -37,15 +37,15 @@ SynthPreset synth_preset(const std::string& name) {
   p.name = name;
   if (name == "tiny") {
     p.frames = 4;
-    p.garment_subdivisions = 1;
+    p.garment_edge = 0.015;
+    p.skin_edge = 0.03;
     p.atlas_cell = 6;
     p.tile_width = 200;
     p.tile_height = 220;
   } else if (name == "demo") {
     p.frames = 16;
-    p.garment_subdivisions = 1;
-    p.subdivisions = 1;
-    p.max_vertices = 80000;  // a coarse body (under 20,000 surface vertices) gets denser; MakeHuman's is dense enough
+    p.garment_edge = 0.012;
+    p.skin_edge = 0.015;
     p.atlas_cell = 10;
     p.tile_width = 240;
     p.tile_height = 260;
@@ -133,6 +133,22 @@ SynthBody load_synth_body(const fs::path& path, const fs::path& joint_map) {
 
 // ---- the synthesizer ----
 
+namespace {
+
+// The mean edge length of the garment layers' faces (or the skin's).
+double mean_edge(const geometry::ClothedSurface& s, bool garments) {
+  double sum = 0;
+  size_t n = 0;
+  for (Eigen::Index f = 0; f < s.triangles.rows(); ++f) {
+    if ((s.layer[static_cast<size_t>(s.triangles(f, 0))] != 0) != garments) continue;
+    for (int k = 0; k < 3; ++k) sum += (s.canonical.row(s.triangles(f, k)) - s.canonical.row(s.triangles(f, (k + 1) % 3))).norm();
+    n += 3;
+  }
+  return n ? sum / static_cast<double>(n) : 0.0;
+}
+
+}  // namespace
+
 SubjectSynthesizer::SubjectSynthesizer(const SynthBody& body, std::vector<geometry::GarmentLayer> garments, const SynthPreset& density,
                                        uint64_t seed)
     : body_(body), regions_(geometry::body_regions(body.body, body.joint_map)), garments_(std::move(garments)) {
@@ -142,11 +158,9 @@ SubjectSynthesizer::SubjectSynthesizer(const SynthBody& body, std::vector<geomet
     garments_.push_back(geometry::make_procedural_garment(model, regions_, geometry::GarmentKind::LongSleeveTop));
   }
   surface_ = geometry::assemble_clothed_surface(model, garments_);
-  for (int i = 0; i < density.garment_subdivisions; ++i) surface_ = geometry::subdivide(surface_, true);
-  for (int i = 0; i < density.subdivisions; ++i) {
-    if (density.max_vertices > 0 && 4 * surface_.vertex_count() > density.max_vertices) break;
-    surface_ = geometry::subdivide(surface_);
-  }
+  const double unit = 1.0 / model.metres_per_unit;
+  for (int i = 0; i < 2 && mean_edge(surface_, true) > density.garment_edge * unit; ++i) surface_ = geometry::subdivide(surface_, true);
+  for (int i = 0; i < 2 && mean_edge(surface_, false) > density.skin_edge * unit; ++i) surface_ = geometry::subdivide(surface_);
   weights_ = geometry::anchored_weights(surface_, model.weights);
   geometry::FoldSettings fs;
   uint64_t st = seed * 0x9E3779B97F4A7C15ull + 7;
@@ -413,8 +427,11 @@ SynthReport synthesize(const SynthRequest& req, ocl::Context* ctx, std::ostream&
   const auto& surface = synth.surface();
   progress << "synth: garments";
   for (const auto& g : synth.garments()) progress << ' ' << g.name << " (" << g.vertex_count() << " vertices)";
-  progress << "; clothed surface " << surface.vertex_count() << " vertices, " << surface.triangles.rows() << " faces; expression: "
-           << synth.expression_source() << '\n';
+  char edges[96];
+  std::snprintf(edges, sizeof edges, " (mean edge: garments %.1f mm, skin %.1f mm)", 1000 * model.metres_per_unit * mean_edge(surface, true),
+                1000 * model.metres_per_unit * mean_edge(surface, false));
+  progress << "; clothed surface " << surface.vertex_count() << " vertices, " << surface.triangles.rows() << " faces" << edges
+           << "; expression: " << synth.expression_source() << '\n';
 
   const size_t frame_count = req.frames > 0 ? req.frames : preset.frames;
   geometry::SmplxMotion motion = req.motion.empty() ? builtin_motion(frame_count, req.seed, body.skeleton)

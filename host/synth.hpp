@@ -34,13 +34,15 @@ namespace ctrlavatar {
 struct SynthPreset {
   std::string name;
   size_t frames = 4;
-  int garment_subdivisions = 1;  // midpoint subdivisions of the garment layers (prints need the density)
-  int subdivisions = 0;          // then of the whole surface, skipped when it would pass max_vertices
-  size_t max_vertices = 0;
+  // Midpoint subdivision (at most twice each) of the garment layers while their mean edge is longer
+  // than garment_edge (prints need the density), then of the whole surface while the skin's is
+  // longer than skin_edge; metres.
+  double garment_edge = 0.015;
+  double skin_edge = 0.03;
   int atlas_cell = 6;        // pixels per triangle pair in the UV atlas
   int tile_width = 160, tile_height = 240;
 };
-// "tiny" (tests: 4 frames, garments subdivided once, seconds) or "demo" (16 frames, denser); throws
+// "tiny" (tests: 4 frames, edges ≤ 1.5 cm on garments, seconds) or "demo" (16 frames, ≤ 1 cm); throws
 // std::invalid_argument for another name.
 SynthPreset synth_preset(const std::string& name);
 
