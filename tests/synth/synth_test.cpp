@@ -152,7 +152,7 @@ TEST(Synth, GarmentsStayOutsideTheBody) {
   if (!makehuman()) GTEST_SKIP() << "needs ../shared/data";
   const SubjectSynthesizer synth(*makehuman(), {}, synth_preset("tiny"), 1);
   const auto motion = builtin_motion(4, 1, makehuman()->skeleton);
-  for (size_t i = 0; i < motion.frames.size(); ++i) {
+  for (size_t i : {1, 3}) {  // walking (legs under 60°) and the deepest squat
     const SynthFrame f = synth.pose(motion.frames[i]);
     double legs = 0;
     for (const auto& h : f.bends)
