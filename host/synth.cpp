@@ -420,7 +420,7 @@ SynthReport synthesize(const SynthRequest& req, ocl::Context* ctx, std::ostream&
 
   const SynthBody body = load_synth_body(req.body, req.joint_map);
   const auto& model = body.body;
-  progress << "synth: body " << model.name << " (" << model.vertex_count() << " vertices, " << model.joint_count() << " joints)\n";
+  progress << "synth: body " << model.name << " (" << model.vertex_count() << " vertices, " << model.joint_count() << " joints)" << std::endl;
   std::vector<geometry::GarmentLayer> garments;
   for (const auto& g : req.garments) garments.push_back(geometry::read_garment_binding(g));
   const SubjectSynthesizer synth(body, garments, preset, req.seed);
@@ -431,14 +431,14 @@ SynthReport synthesize(const SynthRequest& req, ocl::Context* ctx, std::ostream&
   std::snprintf(edges, sizeof edges, " (mean edge: garments %.1f mm, skin %.1f mm)", 1000 * model.metres_per_unit * mean_edge(surface, true),
                 1000 * model.metres_per_unit * mean_edge(surface, false));
   progress << "; clothed surface " << surface.vertex_count() << " vertices, " << surface.triangles.rows() << " faces" << edges
-           << "; expression: " << synth.expression_source() << '\n';
+           << "; expression: " << synth.expression_source() << std::endl;
 
   const size_t frame_count = req.frames > 0 ? req.frames : preset.frames;
   geometry::SmplxMotion motion = req.motion.empty() ? builtin_motion(frame_count, req.seed, body.skeleton)
                                                     : pick_frames(load_motion(req.motion, req.motion_up, body.skeleton), frame_count);
   if (motion.frames.empty()) throw geometry::LoadError(req.motion.string(), "frames", "the motion has no frames");
   progress << "synth: motion " << (req.motion.empty() ? motion.source : req.motion.filename().string()) << ", " << motion.frames.size()
-           << " frames\n";
+           << " frames" << std::endl;
 
   TempFolder tmp;
   tmp.path = out.parent_path() / ("." + out.filename().string() + ".tmp-" + std::to_string(::getpid()));
@@ -455,7 +455,7 @@ SynthReport synthesize(const SynthRequest& req, ocl::Context* ctx, std::ostream&
   atlas_img.rgb = atlas.rgb;
   geometry::write_png(atlas_img, tmp.path / "scans" / "atlas.png");
   write_file_atomically(tmp.path / "scans" / "synth.mtl", "newmtl synth\nKd 1 1 1\nmap_Kd atlas.png\n");
-  progress << "synth: texture atlas " << atlas.width << "x" << atlas.height << " (" << preset.atlas_cell << " px per face pair)\n";
+  progress << "synth: texture atlas " << atlas.width << "x" << atlas.height << " (" << preset.atlas_cell << " px per face pair)" << std::endl;
 
   Subject subject;
   subject.up_axis = "y";
