@@ -11,6 +11,7 @@
 
 #include "host/synth.hpp"
 #include "geometry/kinematics.hpp"
+#include "geometry/obj_io.hpp"
 #include "host/synth_motion.hpp"
 #include "tests/support/test_context.hpp"
 
@@ -135,6 +136,11 @@ TEST(Synth, TinySubjectIsDeterministicAndChecked) {
 
   const auto problems = check_subject(dir / "a");
   for (const auto& p : problems) ADD_FAILURE() << p.text();
+  // Scans carry both textures: vertex colours and the atlas through their uvs.
+  const geometry::TriangleMesh scan = geometry::read_obj(dir / "a/scans/f0001.obj");
+  EXPECT_EQ(scan.colors.size(), 3 * scan.vertex_count());
+  EXPECT_EQ(scan.uvs.size(), 2 * scan.vertex_count());
+  EXPECT_TRUE(std::filesystem::exists(scan.texture_path)) << scan.texture_path;
   const Subject subject = read_subject(dir / "a");
   EXPECT_EQ(subject.frames.size(), 4u);
   EXPECT_EQ(subject.body.type, "gltf");
