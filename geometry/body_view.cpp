@@ -2,6 +2,7 @@
 
 #include <stdexcept>
 
+#include "geometry/builtin_body.hpp"
 #include "geometry/builtin_skeleton.hpp"
 #include "geometry/bvh.hpp"
 #include "geometry/joint_map.hpp"
@@ -28,8 +29,9 @@ SmplxPose pick_frame(const SmplxMotion& m, size_t frame, const std::string& file
 BodyView render_body_view(const BodyViewRequest& r) {
   const std::string ext = r.body.extension().string();
   BodyView out;
-  if (ext == ".npz") {
-    const SmplxModel model = load_smplx(r.body);
+  if (ext == ".npz" || r.body == "builtin") {
+    const SmplxModel loaded = ext == ".npz" ? load_smplx(r.body) : SmplxModel{};
+    const SmplxModel& model = ext == ".npz" ? loaded : builtin_body();
     SmplxPose pose;
     std::string what = "rest pose";
     if (!r.pose.empty()) {

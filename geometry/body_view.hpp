@@ -1,7 +1,8 @@
 #pragma once
 // Everything `ctrlavatar view BODY [--pose FILE --frame N] --png OUT.png` does, as a library call:
-// load a body by its extension (.npz SMPL-X, .glb/.gltf skinned mesh), pose it (SMPL-X motion in
-// .npy/.npz/.json, or a .bvh retargeted to SMPL-X; a glTF body by its own animation at a time, or
+// load a body by its extension (.npz SMPL-X, .glb/.gltf skinned mesh) or the built-in body (the
+// path "builtin"), pose it (SMPL-X motion in .npy/.npz/.json, or a .bvh retargeted to SMPL-X; a
+// glTF body by its own animation at a time, or
 // by SMPL-X poses through a joint map, the built-in SMPL-X skeleton as the source), and draw the
 // front/side preview.
 #include <filesystem>

@@ -7,6 +7,7 @@
 #include <set>
 
 #include "geometry/gltf_scan_io.hpp"
+#include "geometry/builtin_body.hpp"
 #include "geometry/gltf_skin.hpp"
 #include "geometry/smplx_model.hpp"
 #include "geometry/load_error.hpp"
@@ -313,6 +314,8 @@ std::vector<SubjectProblem> check_subject(const fs::path& folder, const CheckOpt
         out.push_back(from_load_error(e));
       }
     }
+  } else {
+    geometry::builtin_body();  // generated in code (validated there); built once per process
   }
 
   std::set<std::string> names;

@@ -8,10 +8,10 @@
 namespace ctrlavatar::cli {
 
 void add_view_command(CLI::App& app, const GlobalOptions&, Action& action) {
-  auto* cmd = app.add_subcommand("view", "draw a body model (SMPL-X .npz, skinned .glb/.gltf) in a pose as a PNG");
+  auto* cmd = app.add_subcommand("view", "draw a body model (SMPL-X .npz, skinned .glb/.gltf, or builtin) in a pose as a PNG");
   static geometry::BodyViewRequest request;
   static std::string png, size = "800x600", up;
-  cmd->add_option("BODY", request.body, "the body model: SMPL-X .npz or a skinned .glb/.gltf")->required();
+  cmd->add_option("BODY", request.body, "the body model: SMPL-X .npz, a skinned .glb/.gltf, or builtin (the built-in body)")->required();
   cmd->add_option("--pose", request.pose, "SMPL-X motion (.npy, .npz, .json) or a .bvh retargeted to SMPL-X");
   cmd->add_option("--frame", request.frame, "which frame of the pose file (default 0)");
   cmd->add_option("--up", up, "the capture frame of a pose file that does not say (.npy): Y or Z")
