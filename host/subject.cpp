@@ -7,7 +7,6 @@
 #include <set>
 
 #include "geometry/gltf_scan_io.hpp"
-#include "geometry/builtin_body.hpp"
 #include "geometry/gltf_skin.hpp"
 #include "geometry/smplx_model.hpp"
 #include "geometry/load_error.hpp"
@@ -314,9 +313,10 @@ std::vector<SubjectProblem> check_subject(const fs::path& folder, const CheckOpt
         out.push_back(from_load_error(e));
       }
     }
-  } else {
-    geometry::builtin_body();  // generated in code (validated there); built once per process
   }
+  // type "builtin": the built-in body needs no file and is generated deterministically in code
+  // (geometry/builtin_body, tested there), so there is nothing of the subject's to check; building
+  // it here would add its generation time (seconds) to every `ctrlavatar check`.
 
   std::set<std::string> names;
   for (size_t i = 0; i < s.frames.size(); ++i) {
