@@ -51,7 +51,8 @@ else()
                   "test_geometry_gltf and test_geometry_bvh_retarget are not built")
 endif()
 
-# Host mesh toolkit for generated meshes: marching tetrahedra, topology checks, decimation.
+# Host mesh toolkit for generated meshes: marching tetrahedra, topology checks, decimation, relaxation.
 ctrlavatar_add_geometry_test(test_geometry_isosurface isosurface_test.cpp)
 ctrlavatar_add_geometry_test(test_geometry_mesh_topology mesh_topology_test.cpp)
 ctrlavatar_add_geometry_test(test_geometry_mesh_decimation mesh_decimation_test.cpp)
+ctrlavatar_add_geometry_test(test_geometry_mesh_relaxation mesh_relaxation_test.cpp)
