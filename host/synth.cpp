@@ -11,6 +11,7 @@
 #include <stdexcept>
 #include <unordered_map>
 
+#include "geometry/builtin_body.hpp"
 #include "geometry/builtin_skeleton.hpp"
 #include "geometry/gltf_skin.hpp"
 #include "geometry/joint_map.hpp"
@@ -94,9 +95,13 @@ SynthBody load_synth_body(const fs::path& path, const fs::path& joint_map) {
   SynthBody b;
   const std::string ext = path.extension().string();
   if (path.empty() || path == "builtin") {
-    throw std::invalid_argument(
-        "the built-in body is not available in this build yet: give --body (a SMPL-X .npz, or a skinned .glb/.gltf with its "
-        "SMPL-X joint map, e.g. ../shared/data/bodies/makehuman-cc0.glb)");
+    static const auto builtin = std::make_shared<const geometry::SmplxModel>(geometry::builtin_body());
+    b.body = builtin->body;
+    b.rig = builtin->body;
+    b.skeleton = *builtin;
+    b.smplx = builtin;
+    b.ref.type = "builtin";
+    return b;
   }
   if (!fs::exists(path)) throw geometry::LoadError(path.string(), "", "the body file does not exist");
   b.file = path;

@@ -66,7 +66,8 @@ struct SynthBody {
 };
 
 // .npz (SMPL-X), .glb/.gltf (joint map: `joint_map`, else BODY.joints.json beside a glTF body)
-// or empty / "builtin" for the built-in body. Throws LoadError / std::invalid_argument.
+// or empty / "builtin" for the built-in body (geometry/builtin_body.hpp, made once per process).
+// Throws LoadError / std::invalid_argument.
 SynthBody load_synth_body(const std::filesystem::path& body, const std::filesystem::path& joint_map = {});
 
 struct SynthFrame {

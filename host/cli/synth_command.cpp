@@ -17,7 +17,8 @@ void add_synth_command(CLI::App& app, const GlobalOptions& g, Action& action) {
   cmd->add_option("--preset", request.preset, "tiny (a few frames, seconds; for tests) or demo (default tiny)")
       ->check(CLI::IsMember({"tiny", "demo"}));
   cmd->add_option("--body", request.body,
-                  "body model: a SMPL-X .npz or a skinned .glb/.gltf (with --map, or BODY.joints.json beside it)");
+                  "body model: a SMPL-X .npz or a skinned .glb/.gltf (with --map, or BODY.joints.json beside it); "
+                  "default: the built-in body");
   cmd->add_option("--map", request.joint_map, "glTF body: the SMPL-X to rig joint map (as makehuman-cc0.joints.json)");
   cmd->add_option("--motion", request.motion, "motion: .bvh, or SMPL-X poses (.npy/.npz/.json); default: the built-in sequence");
   cmd->add_option("--motion-up", up, "the capture frame of a motion file that does not say (.npy): Y or Z")

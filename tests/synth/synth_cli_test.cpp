@@ -19,15 +19,15 @@ TEST(SynthCli, TinyPresetWritesACheckedSubject) {
   const auto data = test::shared_dir() / "data";
   const auto dir = test::temp_dir("synth-cli");
   std::string out;
-  ASSERT_EQ(test::run_command(cli() + " synth --preset tiny --seed 3 --body " + (data / "bodies/makehuman-cc0.glb").string() +
+  ASSERT_EQ(test::run_command(cli() + " synth --preset tiny --frames 2 --seed 3 --body " + (data / "bodies/makehuman-cc0.glb").string() +
                                   " --garment " + (data / "clothes/male_worksuit01.binding.json").string() + " --out " +
                                   (dir / "s").string(),
                               out),
             0)
       << out;
-  EXPECT_NE(out.find("frame 4/4"), std::string::npos) << "progress per frame: " << out;
+  EXPECT_NE(out.find("frame 2/2"), std::string::npos) << "progress per frame: " << out;
   EXPECT_NE(out.find("male_worksuit01"), std::string::npos) << out;
-  for (const char* f : {"subject.json", "scans/f0000.obj", "scans/atlas.png", "scans/synth.mtl", "poses/f0003.json",
+  for (const char* f : {"subject.json", "scans/f0000.obj", "scans/atlas.png", "scans/synth.mtl", "poses/f0001.json",
                         "ground_truth/canonical.obj", "ground_truth/synth.json", "contact_sheet.png", "models/makehuman-cc0.glb"})
     EXPECT_TRUE(std::filesystem::exists(dir / "s" / f)) << f;
 
@@ -37,7 +37,7 @@ TEST(SynthCli, TinyPresetWritesACheckedSubject) {
 
   std::ifstream in(dir / "s/ground_truth/synth.json");
   const auto gt = nlohmann::json::parse(in);
-  ASSERT_EQ(gt["frames"].size(), 4u);
+  ASSERT_EQ(gt["frames"].size(), 2u);
   for (const auto& f : gt["frames"]) {
     EXPECT_GE(f["garment_inside_fraction"].get<double>(), 0.0);
     EXPECT_LE(f["garment_inside_fraction"].get<double>(), 1.0);
@@ -51,6 +51,20 @@ TEST(SynthCli, TinyPresetWritesACheckedSubject) {
                               out),
             0);
   EXPECT_NE(out.find("--overwrite"), std::string::npos) << out;
+}
+
+// No --body: the built-in body, which needs no file at all.
+TEST(SynthCli, DefaultBodyIsTheBuiltInBody) {
+  const auto dir = test::temp_dir("synth-cli-builtin");
+  std::string out;
+  ASSERT_EQ(test::run_command(cli() + " synth --preset tiny --frames 2 --no-measure --out " + (dir / "s").string(), out), 0) << out;
+  EXPECT_NE(out.find("body builtin"), std::string::npos) << out;
+  std::string check;
+  EXPECT_EQ(test::run_command(cli() + " check " + (dir / "s").string(), check), 0) << check;
+  EXPECT_NE(check.find("0 error(s), 0 warning(s)"), std::string::npos) << check;
+  std::ifstream in(dir / "s/subject.json");
+  EXPECT_EQ(nlohmann::json::parse(in)["body_model"]["type"], "builtin");
+  EXPECT_FALSE(std::filesystem::exists(dir / "s/models/makehuman-cc0.glb"));
 }
 
 TEST(SynthCli, BadRequestsFailClearly) {

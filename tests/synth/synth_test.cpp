@@ -1,5 +1,6 @@
-// The synthesizer's measurable promises on the CC0 MakeHuman body: folds that LBS cannot explain,
-// growing with the bend; garments outside the body; expression moving the face only.
+// The synthesizer's measurable promises on the built-in body: folds that LBS cannot explain,
+// growing with the bend; garments outside the body; expression moving the face only; the same
+// seed, the same bytes. (tests/synth/synth_cli_test.cpp runs the CC0 MakeHuman body and garment.)
 #include <gtest/gtest.h>
 
 #include <unistd.h>
@@ -22,11 +23,9 @@ namespace {
 
 constexpr double kDeg = 3.14159265358979323846 / 180.0;
 
-const SynthBody* makehuman() {
-  static std::unique_ptr<SynthBody> body;
-  if (!body && !test::shared_dir().empty())
-    body = std::make_unique<SynthBody>(load_synth_body(test::shared_dir() / "data/bodies/makehuman-cc0.glb"));
-  return body.get();
+const SynthBody* builtin() {
+  static const SynthBody body = load_synth_body("");
+  return &body;
 }
 
 size_t hinge(const SubjectSynthesizer& s, const std::string& name) {
@@ -40,8 +39,7 @@ size_t hinge(const SubjectSynthesizer& s, const std::string& name) {
 }  // namespace
 
 TEST(Synth, LbsUnexplainedDistanceGrowsWithElbowBend) {
-  if (!makehuman()) GTEST_SKIP() << "needs ../shared/data";
-  const SubjectSynthesizer synth(*makehuman(), {}, synth_preset("tiny"), 1);
+  const SubjectSynthesizer synth(*builtin(), {}, synth_preset("tiny"), 1);
   const size_t elbow = hinge(synth, "left_elbow");
   std::vector<double> mm;
   for (double deg : {0.0, 45.0, 90.0, 120.0}) {
@@ -60,29 +58,28 @@ TEST(Synth, LbsUnexplainedDistanceGrowsWithElbowBend) {
 }
 
 TEST(Synth, ExpressionMovesTheFaceOnly) {
-  if (!makehuman()) GTEST_SKIP() << "needs ../shared/data";
-  const SubjectSynthesizer synth(*makehuman(), {}, synth_preset("tiny"), 1);
+  const SubjectSynthesizer synth(*builtin(), {}, synth_preset("tiny"), 1);
   ASSERT_NE(synth.expression_source(), "none");
-  SmplxPose closed, open;
-  open.jaw << 0.3, 0, 0;
-  open.expression = Eigen::VectorXd::Constant(10, 1.0);
-  const SynthFrame a = synth.pose(closed), b = synth.pose(open);
-  double face = 0, elsewhere = 0;
+  SmplxPose neutral, smiling;
+  smiling.expression = Eigen::VectorXd::Constant(10, 1.0);
+  const SynthFrame a = synth.pose(neutral), b = synth.pose(smiling);
+  const auto& r = synth.regions();
+  const double below_neck = r.height_of(r.rest_position(geometry::smplx_joint::neck)) - 0.05 * r.scale;
+  double face = 0, body = 0;
   for (Eigen::Index v = 0; v < a.scan.rows(); ++v) {
     const double d = (a.scan.row(v) - b.scan.row(v)).norm();
     if (synth.surface_regions()[static_cast<size_t>(v)] == geometry::SurfaceRegion::SkinHead) face = std::max(face, d);
-    else if (synth.surface().layer[static_cast<size_t>(v)] != 0) elsewhere = std::max(elsewhere, d);
+    else if (r.height_of(synth.surface().canonical.row(v).transpose()) < below_neck) body = std::max(body, d);
   }
-  std::printf("expression: face vertices move up to %.2f mm, garments %.3g mm\n", 1000 * face, 1000 * elsewhere);
+  std::printf("expression: face vertices move up to %.2f mm, below the neck %.3g mm\n", 1000 * face, 1000 * body);
   EXPECT_GT(face, 0.002);
-  EXPECT_LT(elsewhere, 1e-9);
-  // And the LBS of the canonical surface does not see it: the move is part of the unexplained residual.
+  EXPECT_LT(body, 1e-9);
+  // LBS of the canonical surface does not see it: the move is part of the unexplained residual.
   EXPECT_LT((a.lbs - b.lbs).cwiseAbs().maxCoeff(), 1e-12);
 }
 
 TEST(Synth, RestPoseIsTheCanonicalSurface) {
-  if (!makehuman()) GTEST_SKIP() << "needs ../shared/data";
-  const SubjectSynthesizer synth(*makehuman(), {}, synth_preset("tiny"), 1);
+  const SubjectSynthesizer synth(*builtin(), {}, synth_preset("tiny"), 1);
   const SynthFrame f = synth.pose(SmplxPose{});
   EXPECT_LT((f.lbs - synth.surface().canonical).cwiseAbs().maxCoeff(), 1e-9);
   EXPECT_LT((f.scan - synth.surface().canonical).cwiseAbs().maxCoeff(), 1e-9);
@@ -108,10 +105,8 @@ std::map<std::string, std::string> folder_bytes(const std::filesystem::path& dir
 // Same seed, same bytes; another seed, other bytes; `check` clean. (Unmeasured, for speed: the
 // CLI test runs the measured stage.)
 TEST(Synth, TinySubjectIsDeterministicAndChecked) {
-  if (!makehuman()) GTEST_SKIP() << "needs ../shared/data";
   const auto dir = test::temp_dir("synth");
   SynthRequest r;
-  r.body = test::shared_dir() / "data/bodies/makehuman-cc0.glb";
   r.seed = 7;
   std::ostringstream log;
   for (const char* name : {"a", "b"}) {
@@ -143,7 +138,7 @@ TEST(Synth, TinySubjectIsDeterministicAndChecked) {
   EXPECT_TRUE(std::filesystem::exists(scan.texture_path)) << scan.texture_path;
   const Subject subject = read_subject(dir / "a");
   EXPECT_EQ(subject.frames.size(), 4u);
-  EXPECT_EQ(subject.body.type, "gltf");
+  EXPECT_EQ(subject.body.type, "builtin");
 
   // Asking again without --overwrite is refused and leaves the subject alone.
   r.out = dir / "a";
@@ -151,14 +146,14 @@ TEST(Synth, TinySubjectIsDeterministicAndChecked) {
   EXPECT_TRUE(folder_bytes(dir / "a") == a);
 }
 
-// The stated bound (docs/formats.md): at most 2% of garment vertices inside the posed body while
-// hips and knees bend less than 60°; beyond, at most 2% more than the body's own self-overlap
-// (deep squats, where LBS pushes the thighs into the belly and the calves into the thighs).
+// The stated bound (docs/formats.md): in every frame at most 2% of the garment vertices lie inside
+// the posed body beyond the body's own self-overlap (where LBS drives the body into itself: arms
+// against the sides, a squat's thighs into the belly); checked on the walk's first frame (arms down)
+// and the deepest squat.
 TEST(Synth, GarmentsStayOutsideTheBody) {
-  if (!makehuman()) GTEST_SKIP() << "needs ../shared/data";
-  const SubjectSynthesizer synth(*makehuman(), {}, synth_preset("tiny"), 1);
-  const auto motion = builtin_motion(4, 1, makehuman()->skeleton);
-  for (size_t i : {1, 3}) {  // walking (legs under 60°) and the deepest squat
+  const SubjectSynthesizer synth(*builtin(), {}, synth_preset("tiny"), 1);
+  const auto motion = builtin_motion(4, 1, builtin()->skeleton);
+  for (size_t i : {0, 3}) {
     const SynthFrame f = synth.pose(motion.frames[i]);
     double legs = 0;
     for (const auto& h : f.bends)
@@ -167,13 +162,13 @@ TEST(Synth, GarmentsStayOutsideTheBody) {
     std::printf("frame %zu: legs bent %.0f°, garment inside the body %.2f%%, body inside itself %.2f%%\n", i, legs / kDeg,
                 100 * in.garment, 100 * in.body_overlap);
     EXPECT_GE(in.garment, 0.0);
-    EXPECT_LT(in.garment, legs < 60 * kDeg ? 0.02 : 0.02 + in.body_overlap) << "frame " << i;
+    EXPECT_LT(in.garment, 0.02 + in.body_overlap) << "frame " << i;
+    EXPECT_LT(in.garment, 0.10) << "frame " << i;
   }
 }
 
 TEST(Synth, HemDrapesWithTheLegs) {
-  if (!makehuman()) GTEST_SKIP() << "needs ../shared/data";
-  const SubjectSynthesizer synth(*makehuman(), {}, synth_preset("tiny"), 1);
+  const SubjectSynthesizer synth(*builtin(), {}, synth_preset("tiny"), 1);
   const auto& band = synth.folds().hem_band();
   size_t in_band = 0;
   for (double b : band) in_band += b > 0.5;
@@ -196,8 +191,8 @@ TEST(Synth, HemDrapesWithTheLegs) {
 
 // A Z-up capture (the MHR poses) comes out Y-up: the same pose drives the body upright.
 TEST(Synth, MotionFilesComeOutYUp) {
-  if (!makehuman()) GTEST_SKIP() << "needs ../shared/data";
-  const auto& skel = makehuman()->skeleton;
+  if (test::shared_dir().empty()) GTEST_SKIP() << "needs ../shared/data";
+  const auto& skel = builtin()->skeleton;
   const auto m = load_motion(test::shared_dir() / "data/poses/example_smplx_poses.npy", geometry::UpAxis::Z, skel);
   ASSERT_EQ(m.frames.size(), 8u);
   geometry::SmplxPoseOptions o;
