@@ -10,6 +10,7 @@
 #include "geometry/isosurface.hpp"
 #include "geometry/kinematics.hpp"
 #include "geometry/mesh_decimation.hpp"
+#include "geometry/mesh_relaxation.hpp"
 #include "geometry/part_labels.hpp"
 
 namespace ctrlavatar::geometry {
@@ -293,7 +294,8 @@ SmplxModel make_builtin_body() {
   iso.upper = field.bounds().max();
   iso.cell_size = kCellSize;
   iso.coarse_levels = 3;
-  IsosurfaceMesh mesh = extract_isosurface([&](const double* xyz, size_t count, double* values) { field.evaluate(xyz, count, values); }, iso);
+  const ScalarField sdf = [&field](const double* xyz, size_t count, double* values) { field.evaluate(xyz, count, values); };
+  IsosurfaceMesh mesh = extract_isosurface(sdf, iso);
 
   DecimationOptions dec;
   dec.target_vertices = kTargetVertices;
@@ -305,6 +307,10 @@ SmplxModel make_builtin_body() {
     return 1.0;
   };
   decimate(mesh.vertices, mesh.triangles, dec);
+  // Even out the long thin triangles quadric collapse leaves, staying on the surface.
+  RelaxationOptions relax;
+  relax.field = sdf;
+  relax_mesh(mesh.vertices, mesh.triangles, relax);
   body.template_vertices = std::move(mesh.vertices);
   body.triangles = std::move(mesh.triangles);
 

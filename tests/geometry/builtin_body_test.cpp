@@ -249,7 +249,7 @@ TEST(BuiltinBody, SkinningWeightsConvexAndSmooth) {
   // transitions, between finger phalanges, at the mouth line and around the eyeballs, need about
   // that — and away from the joints (edge midpoints farther than 6 cm from every joint, body part
   // only: trunk, limbs) by more than kFarSlope per metre.
-  const double kMaxSlope = 250.0, kFarSlope = 50.0;
+  const double kMaxSlope = 200.0, kFarSlope = 40.0;
   const Eigen::MatrixXd dense = w.to_dense(b.joint_count());
   const Vertices joints = rest_joint_positions(b);
   double worst = 0, worst_far = 0;
