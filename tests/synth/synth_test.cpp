@@ -12,6 +12,7 @@
 
 #include "host/synth.hpp"
 #include "geometry/kinematics.hpp"
+#include "geometry/garment_binding_io.hpp"
 #include "geometry/obj_io.hpp"
 #include "host/synth_motion.hpp"
 #include "tests/support/test_context.hpp"
@@ -206,4 +207,16 @@ TEST(Synth, MotionFilesComeOutYUp) {
   const auto picked = pick_frames(m, 3);
   ASSERT_EQ(picked.frames.size(), 3u);
   EXPECT_TRUE(picked.frames[2].body.isApprox(m.frames[7].body));
+}
+
+// A binding belongs to the body it was made on: the MakeHuman garments do not fit the built-in body.
+TEST(Synth, ForeignGarmentBindingIsRefused) {
+  if (test::shared_dir().empty()) GTEST_SKIP() << "needs ../shared/data";
+  std::vector<geometry::GarmentLayer> g{geometry::read_garment_binding(test::shared_dir() / "data/clothes/male_casualsuit02.binding.json")};
+  try {
+    SubjectSynthesizer s(*builtin(), g, synth_preset("tiny"), 1);
+    ADD_FAILURE() << "a garment bound to 13380 vertices must not fit the built-in body";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("13380"), std::string::npos) << e.what();
+  }
 }
