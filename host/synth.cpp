@@ -549,6 +549,9 @@ SynthReport synthesize(const SynthRequest& req, ocl::Context* ctx, std::ostream&
                      {"atlas", {{"image", "scans/atlas.png"}, {"layout", "triangle pairs"}, {"cell_pixels", atlas.cell}}}};
   gt["frames"] = per_frame;
   write_file_atomically(tmp.path / "ground_truth" / "synth.json", gt.dump(1) + "\n");
+  // Which layer each canonical (and scan) vertex belongs to, in vertex order.
+  json layer_of = {{"layer_names", surface.layer_names}, {"layer", surface.layer}};
+  write_file_atomically(tmp.path / "ground_truth" / "canonical_layers.json", layer_of.dump() + "\n");
 
   if (!body.file.empty()) fs::copy_file(body.file, tmp.path / body.ref.path);
   if (!body.joint_map_file.empty()) fs::copy_file(body.joint_map_file, tmp.path / "models" / body.joint_map_file.filename());
