@@ -27,8 +27,7 @@ double triangle_quality(const V3& a, const V3& b, const V3& c) {
 struct Candidate {
   double cost;
   int32_t lo, hi;
-  uint32_t stamp_lo, stamp_hi;
-  V3 position;
+  uint32_t stamp_lo, stamp_hi;  // the position is recomputed when popped: a small entry keeps the heap in cache
 };
 // The cheapest first; equal costs by (lo, hi), so the order never depends on the heap's history.
 struct Costlier {
@@ -120,11 +119,13 @@ class Decimator {
       const Candidate c = queue_.top();
       queue_.pop();
       if (!current(c)) continue;
-      if (!admissible(c.lo, c.hi, c.position)) {
+      V3 target;
+      placement(c.lo, c.hi, target);
+      if (!admissible(c.lo, c.hi, target)) {
         refused.push_back({c, touched_[static_cast<size_t>(c.lo)], touched_[static_cast<size_t>(c.hi)]});
         continue;
       }
-      collapse(c.lo, c.hi, c.position);
+      collapse(c.lo, c.hi, target);
       ++result.collapses;
     }
     result.reached_target = live_vertices_ <= options_.target_vertices;
@@ -159,6 +160,12 @@ class Decimator {
 
   void push(int32_t u, int32_t w) {
     const int32_t lo = std::min(u, w), hi = std::max(u, w);
+    V3 unused;
+    queue_.push({placement(lo, hi, unused), lo, hi, stamps_[static_cast<size_t>(lo)], stamps_[static_cast<size_t>(hi)]});
+  }
+
+  // Where the collapse of edge lo-hi puts the vertex, and the quadric error there.
+  double placement(int32_t lo, int32_t hi, V3& best) const {
     const Eigen::Matrix4d q = quadrics_[static_cast<size_t>(lo)] + quadrics_[static_cast<size_t>(hi)];
     auto cost = [&](const V3& p) {
       Eigen::Vector4d h;
@@ -170,7 +177,7 @@ class Decimator {
     // else the best of the endpoints and the midpoint.
     const Eigen::Matrix3d a = q.topLeftCorner<3, 3>();
     const double scale = a.trace() / 3;
-    V3 best = mid;
+    best = mid;
     double best_cost = cost(mid);
     bool optimal = false;
     if (scale > 0 && std::abs(a.determinant()) > 1e-9 * scale * scale * scale) {
@@ -189,7 +196,7 @@ class Decimator {
           best = p;
         }
       }
-    queue_.push({best_cost, lo, hi, stamps_[static_cast<size_t>(lo)], stamps_[static_cast<size_t>(hi)], best});
+    return best_cost;
   }
 
   void fill_queue() {
