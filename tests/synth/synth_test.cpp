@@ -220,3 +220,59 @@ TEST(Synth, ForeignGarmentBindingIsRefused) {
     EXPECT_NE(std::string(e.what()).find("13380"), std::string::npos) << e.what();
   }
 }
+
+// The residual measure against an exact answer: a square grid of faces in z = 0 over [0, 1]², whose
+// distance from any point is the distance to the square.
+TEST(Synth, DistanceToMeshIsExactBelowTheCap) {
+  const int n = 7;
+  geometry::Vertices v((n + 1) * (n + 1), 3);
+  for (int i = 0; i <= n; ++i)
+    for (int j = 0; j <= n; ++j) v.row(i * (n + 1) + j) << static_cast<double>(i) / n, static_cast<double>(j) / n, 0;
+  geometry::Triangles t(2 * n * n, 3);
+  for (int i = 0, f = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j) {
+      const int a = i * (n + 1) + j, b = a + n + 1;
+      t.row(f++) << a, b, b + 1;
+      t.row(f++) << a, b + 1, a + 1;
+    }
+  const auto r = test::random_floats(3 * 400, 5, -0.4f, 1.4f);
+  geometry::Vertices p(400, 3);
+  for (int k = 0; k < 400; ++k) p.row(k) << r[3 * k], r[3 * k + 1], 0.5 * r[3 * k + 2];
+  const double cap = 0.3;
+  const auto d = distance_to_mesh(p, v, t, cap);
+  int capped = 0;
+  for (int k = 0; k < 400; ++k) {
+    const double dx = std::max(0.0, std::abs(p(k, 0) - 0.5) - 0.5), dy = std::max(0.0, std::abs(p(k, 1) - 0.5) - 0.5);
+    const double exact = std::sqrt(dx * dx + dy * dy + p(k, 2) * p(k, 2));
+    EXPECT_NEAR(d[static_cast<size_t>(k)], std::min(exact, cap), 1e-12) << "point " << k;
+    capped += exact >= cap;
+  }
+  EXPECT_GT(capped, 10) << "some points must lie beyond the cap";
+}
+
+// Midpoint subdivision keeps the shape and the anchors: 4× the faces, each new vertex halfway and
+// anchored by halves, borders still open, anchor weights summing to 1.
+TEST(Synth, SubdivisionKeepsShapeAndAnchors) {
+  const SubjectSynthesizer synth(*builtin(), {}, synth_preset("tiny"), 1);
+  const auto& s = synth.surface();
+  const geometry::ClothedSurface fine = geometry::subdivide(s, true);
+  size_t garment_faces = 0;
+  for (Eigen::Index f = 0; f < s.triangles.rows(); ++f) garment_faces += s.layer[static_cast<size_t>(s.triangles(f, 0))] != 0;
+  EXPECT_EQ(static_cast<size_t>(fine.triangles.rows()), static_cast<size_t>(s.triangles.rows()) + 3 * garment_faces);
+  EXPECT_TRUE(fine.canonical.topRows(s.canonical.rows()).isApprox(s.canonical));
+  for (size_t v = 0; v < fine.vertex_count(); ++v) {
+    double sum = 0;
+    for (uint32_t k = fine.anchor_offsets[v]; k < fine.anchor_offsets[v + 1]; ++k) sum += fine.anchor_weight[k];
+    ASSERT_NEAR(sum, 1.0, 1e-12) << "vertex " << v;
+  }
+  // The anchored rest positions of the body reproduce skin vertices exactly.
+  const geometry::Vertices at_body = geometry::anchored_values(fine, synth.body().body.template_vertices);
+  for (size_t v = 0; v < fine.vertex_count(); ++v)
+    if (fine.layer[v] == 0) {
+      ASSERT_LT((at_body.row(static_cast<Eigen::Index>(v)) - fine.canonical.row(static_cast<Eigen::Index>(v))).norm(), 1e-12);
+    }
+  const auto border = geometry::border_vertices(fine.triangles, fine.vertex_count());
+  size_t garment_border = 0;
+  for (size_t v = 0; v < border.size(); ++v) garment_border += border[v] && fine.layer[v] != 0;
+  EXPECT_GT(garment_border, 100u) << "neckline, cuffs, hem, waist and ankles stay open";
+}
