@@ -19,10 +19,10 @@ namespace {
 
 using V3 = Eigen::Vector3d;
 
-// Isosurface grid: fine enough to keep the 6–7 mm finger gaps open (checked by the test), coarse
-// enough that decimation (the slow step, linear in its input: ~470k vertices here, 840k at 3 mm)
-// stays affordable.
-constexpr double kCellSize = 0.004;
+// Isosurface grid: fine enough to keep the 6–7 mm finger gaps open (checked by the test; 3 and
+// 4 mm pass too), coarse enough that decimation, the slow step and linear in its input (~300k
+// vertices here, 470k at 4 mm, 840k at 3 mm), stays affordable.
+constexpr double kCellSize = 0.005;
 constexpr size_t kTargetVertices = 20000;  // after decimation
 constexpr int kWeightDiffusion = 8;        // Laplacian smoothing passes over the skinning weights
 constexpr size_t kMaxInfluences = 8;
