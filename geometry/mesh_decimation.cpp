@@ -7,7 +7,6 @@
 #include <array>
 #include <cmath>
 #include <iterator>
-#include <queue>
 #include <stdexcept>
 #include <string>
 #include <tuple>
@@ -79,7 +78,8 @@ class Decimator {
     double edge_sum = 0;
     for (size_t f = 0; f < faces_.size(); ++f)
       for (int c = 0; c < 3; ++c) edge_sum += (position(faces_[f][c]) - position(faces_[f][(c + 1) % 3])).norm();
-    weld_length_ = faces_.empty() ? 0 : 1e-4 * edge_sum / (3.0 * static_cast<double>(faces_.size()));
+    mean_edge_ = faces_.empty() ? 0 : edge_sum / (3.0 * static_cast<double>(faces_.size()));
+    weld_length_ = 1e-4 * mean_edge_;
     for (size_t v = 0; v < vertex_faces_.size(); ++v) {
       if (vertex_faces_[v].empty()) continue;
       ++live_vertices_;
@@ -99,25 +99,26 @@ class Decimator {
     size_t collapses_at_requeue = 0;
     while (live_vertices_ > options_.target_vertices) {
       const bool progressed = result.collapses > collapses_at_requeue;  // else the refused would be refused again
-      const bool dry = queue_.empty();
-      if (dry || (!refused.empty() && progressed && queue_.top().cost > 2 * requeued_at)) {
+      const bool dry = heap_.empty();
+      if (dry || (!refused.empty() && progressed && heap_.front().cost > 2 * requeued_at)) {
         if (refused.empty() || !progressed) break;
-        requeued_at = dry ? 0 : queue_.top().cost;
+        requeued_at = dry ? 0 : heap_.front().cost;
         collapses_at_requeue = result.collapses;
         // Only those whose fans changed since: the others would be refused again.
         size_t waiting = 0;
         for (const Refused& r : refused) {
           if (!current(r.candidate)) continue;
           if (touched_[static_cast<size_t>(r.candidate.lo)] != r.touched_lo || touched_[static_cast<size_t>(r.candidate.hi)] != r.touched_hi)
-            queue_.push(r.candidate);
+            enqueue(r.candidate);
           else
             refused[waiting++] = r;
         }
         refused.resize(waiting);
         continue;
       }
-      const Candidate c = queue_.top();
-      queue_.pop();
+      std::pop_heap(heap_.begin(), heap_.end(), Costlier());
+      const Candidate c = heap_.back();
+      heap_.pop_back();
       if (!current(c)) continue;
       V3 target;
       placement(c.lo, c.hi, target);
@@ -161,7 +162,20 @@ class Decimator {
   void push(int32_t u, int32_t w) {
     const int32_t lo = std::min(u, w), hi = std::max(u, w);
     V3 unused;
-    queue_.push({placement(lo, hi, unused), lo, hi, stamps_[static_cast<size_t>(lo)], stamps_[static_cast<size_t>(hi)]});
+    enqueue({placement(lo, hi, unused), lo, hi, stamps_[static_cast<size_t>(lo)], stamps_[static_cast<size_t>(hi)]});
+  }
+
+  // Most entries go stale (an endpoint changed) before they are popped; when they outnumber the
+  // live edges several times, they are dropped in one sweep so the heap stays small.
+  void enqueue(const Candidate& c) {
+    heap_.push_back(c);
+    std::push_heap(heap_.begin(), heap_.end(), Costlier());
+    // (At least live_vertices_ pushes between sweeps, so a sweep costs O(1) per push.)
+    if (heap_.size() > 4 * live_vertices_ && heap_.size() > 1024 + swept_size_ + live_vertices_) {
+      heap_.erase(std::remove_if(heap_.begin(), heap_.end(), [&](const Candidate& e) { return !current(e); }), heap_.end());
+      std::make_heap(heap_.begin(), heap_.end(), Costlier());
+      swept_size_ = heap_.size();
+    }
   }
 
   // Where the collapse of edge lo-hi puts the vertex, and the quadric error there.
@@ -180,7 +194,8 @@ class Decimator {
     best = mid;
     double best_cost = cost(mid);
     bool optimal = false;
-    if (scale > 0 && std::abs(a.determinant()) > 1e-9 * scale * scale * scale) {
+    const double det = a.determinant();
+    if (scale > 0 && std::abs(det) > 1e-9 * scale * scale * scale) {
       const V3 p = a.ldlt().solve(-q.topRightCorner<3, 1>());
       if (p.allFinite() && (p - mid).norm() <= (ph - pl).norm()) {
         best = p;
@@ -230,16 +245,14 @@ class Decimator {
     // Valence >= 3 everywhere afterwards (a tetrahedron is not collapsed into a flat pair): the
     // merged vertex has the union of both neighbourhoods less the two of them.
     if (scratch_lo_.size() + scratch_hi_.size() < common_.size() + 2 + 3) return false;
-    for (int32_t x : shared_) {
-      neighbours(x, scratch_x_);
-      if (scratch_x_.size() < 4) return false;
-    }
+    for (int32_t x : shared_)
+      if (faces_of(x).size() < 4) return false;  // on a manifold fan, faces = neighbours
     // The faces that survive, moved: no flip, no sharp turn, and no sliver worse than the worst
     // triangle around the edge before (so collapses that remove the input's slivers stay
     // possible). An edge far shorter than the mesh's edges (a cluster of vertices around a node
-    // where the extracted field was zero) is welded without these tests: the move is negligible
-    // and the tiny faces' normals say nothing about the surface.
-    if ((position(lo) - position(hi)).norm() < weld_length_) return true;
+    // where the extracted field was zero) is welded with only the flip test, and that only for
+    // faces that are not tiny: the move is negligible and tiny faces' normals say nothing.
+    const bool weld = (position(lo) - position(hi)).norm() < weld_length_;
     double worst_before = 1, worst_after = 1;
     for (int32_t v : {lo, hi})
       for (int32_t f : faces_of(v)) {
@@ -256,11 +269,15 @@ class Decimator {
         const V3 n0 = (before[1] - before[0]).cross(before[2] - before[0]);
         const V3 n1 = (after[1] - after[0]).cross(after[2] - after[0]);
         const double l0 = n0.norm(), l1 = n1.norm();
+        if (weld) {
+          if (l0 > weld_length_ * mean_edge_ && n0.dot(n1) < 0) return false;
+          continue;
+        }
         if (l1 == 0) return false;
         if (l0 > 0 && n0.dot(n1) < cos_max_turn_ * l0 * l1) return false;
         worst_after = std::min(worst_after, triangle_quality(after[0], after[1], after[2]));
       }
-    return worst_after >= options_.min_triangle_quality || worst_after >= worst_before;
+    return weld || worst_after >= options_.min_triangle_quality || worst_after >= worst_before;
   }
 
   void collapse(int32_t lo, int32_t hi, const V3& p) {
@@ -314,6 +331,7 @@ class Decimator {
   Triangles& triangles_;
   const DecimationOptions& options_;
   double cos_max_turn_ = 0.5;
+  double mean_edge_ = 0;
   double weld_length_ = 0;
   std::vector<std::array<int32_t, 3>> faces_;
   std::vector<bool> face_alive_;
@@ -322,8 +340,9 @@ class Decimator {
   std::vector<uint32_t> stamps_;   // bumped when a vertex's quadric or position changes
   std::vector<uint32_t> touched_;  // bumped when any face around a vertex changes
   size_t live_vertices_ = 0;
-  std::priority_queue<Candidate, std::vector<Candidate>, Costlier> queue_;
-  std::vector<int32_t> scratch_lo_, scratch_hi_, scratch_x_, shared_, common_;
+  std::vector<Candidate> heap_;  // a binary heap, cheapest first
+  size_t swept_size_ = 0;
+  std::vector<int32_t> scratch_lo_, scratch_hi_, shared_, common_;
 };
 
 }  // namespace
