@@ -17,6 +17,7 @@
 #include "geometry/joint_map.hpp"
 #include "geometry/kinematics.hpp"
 #include "geometry/load_error.hpp"
+#include "geometry/ply_io.hpp"
 #include "geometry/preview.hpp"
 #include "geometry/retarget.hpp"
 #include "geometry/garment_binding_io.hpp"
@@ -362,7 +363,28 @@ void append(std::string& out, const char* fmt, ...) {
   out.append(buf, static_cast<size_t>(std::max(0, std::min(n, static_cast<int>(sizeof buf) - 1))));
 }
 
-// OBJ with `v x y z r g b` colours and one texture coordinate per face corner (the pair atlas).
+// A scan as binary PLY: welded (one vertex per canonical vertex, so connectivity survives the
+// round trip), with posed normals and vertex colours. ~6× smaller than the textured OBJ; the
+// atlas lives with the canonical ground truth, whose vertices and faces the scans share.
+std::string scan_ply(const Vertices& v, const std::vector<uint8_t>& colours, const Triangles& t) {
+  geometry::TriangleMesh m;
+  const Vertices n = geometry::vertex_normals(v, t);
+  m.positions.resize(static_cast<size_t>(v.size()));
+  m.normals.resize(static_cast<size_t>(v.size()));
+  for (Eigen::Index i = 0; i < v.rows(); ++i)
+    for (int c = 0; c < 3; ++c) {
+      m.positions[static_cast<size_t>(3 * i + c)] = static_cast<float>(v(i, c));
+      m.normals[static_cast<size_t>(3 * i + c)] = static_cast<float>(n(i, c));
+    }
+  m.colors = colours;
+  m.triangles.resize(static_cast<size_t>(t.size()));
+  for (Eigen::Index f = 0; f < t.rows(); ++f)
+    for (int c = 0; c < 3; ++c) m.triangles[static_cast<size_t>(3 * f + c)] = static_cast<uint32_t>(t(f, c));
+  return geometry::ply_bytes(m);
+}
+
+// The canonical ground truth as OBJ with `v x y z r g b` colours and one texture coordinate per face
+// corner (the pair atlas), for tools that want the texture.
 std::string scan_obj(const Vertices& v, const std::vector<uint8_t>& colours, const Triangles& t, const std::vector<float>& uv,
                      const std::string& mtl, const std::string& comment) {
   std::string s;
@@ -458,8 +480,7 @@ SynthReport synthesize(const SynthRequest& req, ocl::Context* ctx, std::ostream&
   atlas_img.width = atlas.width;
   atlas_img.height = atlas.height;
   atlas_img.rgb = atlas.rgb;
-  geometry::write_png(atlas_img, tmp.path / "scans" / "atlas.png");
-  write_file_atomically(tmp.path / "scans" / "synth.mtl", "newmtl synth\nKd 1 1 1\nmap_Kd atlas.png\n");
+  geometry::write_png(atlas_img, tmp.path / "ground_truth" / "atlas.png");
   progress << "synth: texture atlas " << atlas.width << "x" << atlas.height << " (" << preset.atlas_cell << " px per face pair)" << std::endl;
 
   Subject subject;
@@ -486,11 +507,9 @@ SynthReport synthesize(const SynthRequest& req, ocl::Context* ctx, std::ostream&
       st.inside_fraction = in.garment;
       st.body_overlap = in.body_overlap;
     }
-    write_file_atomically(tmp.path / "scans" / (st.name + ".obj"),
-                          scan_obj(f.scan, synth.colours(), surface.triangles, atlas.corner_uv, "synth.mtl",
-                                   "ctrlavatar synth scan " + st.name + " (seed " + std::to_string(req.seed) + ")"));
+    write_file_atomically(tmp.path / "scans" / (st.name + ".ply"), scan_ply(f.scan, synth.colours(), surface.triangles));
     write_file_atomically(tmp.path / "poses" / (st.name + ".json"), pose_json(motion.frames[i]).dump(1) + "\n");
-    subject.frames.push_back({st.name, "scans/" + st.name + ".obj", "poses/" + st.name + ".json"});
+    subject.frames.push_back({st.name, "scans/" + st.name + ".ply", "poses/" + st.name + ".json"});
     ((i % 4 == 3) ? subject.test : subject.train).push_back(st.name);
     tiles.push_back({f.scan, surface.triangles, synth.colours()});
 
@@ -527,7 +546,8 @@ SynthReport synthesize(const SynthRequest& req, ocl::Context* ctx, std::ostream&
   }
 
   // Ground truth: the canonical clothed surface with the same colours, faces and atlas.
-  write_file_atomically(tmp.path / "ground_truth" / "canonical.mtl", "newmtl synth\nKd 1 1 1\nmap_Kd ../scans/atlas.png\n");
+  write_file_atomically(tmp.path / "ground_truth" / "canonical.ply", scan_ply(surface.canonical, synth.colours(), surface.triangles));
+  write_file_atomically(tmp.path / "ground_truth" / "canonical.mtl", "newmtl synth\nKd 1 1 1\nmap_Kd atlas.png\n");
   write_file_atomically(tmp.path / "ground_truth" / "canonical.obj",
                         scan_obj(surface.canonical, synth.colours(), surface.triangles, atlas.corner_uv, "canonical.mtl",
                                  "ctrlavatar synth ground truth: the canonical clothed surface (rest pose, neutral face, no folds)"));
@@ -544,9 +564,9 @@ SynthReport synthesize(const SynthRequest& req, ocl::Context* ctx, std::ostream&
     const auto n = static_cast<size_t>(std::count(surface.layer.begin(), surface.layer.end(), static_cast<uint8_t>(l)));
     layers.push_back({{"name", surface.layer_names[l]}, {"vertices", n}});
   }
-  gt["canonical"] = {{"mesh", "ground_truth/canonical.obj"}, {"vertices", surface.vertex_count()}, {"faces", surface.triangles.rows()},
+  gt["canonical"] = {{"mesh", "ground_truth/canonical.obj"}, {"welded_mesh", "ground_truth/canonical.ply"}, {"vertices", surface.vertex_count()}, {"faces", surface.triangles.rows()},
                      {"layers", layers}, {"expression", synth.expression_source()},
-                     {"atlas", {{"image", "scans/atlas.png"}, {"layout", "triangle pairs"}, {"cell_pixels", atlas.cell}}}};
+                     {"atlas", {{"image", "ground_truth/atlas.png"}, {"layout", "triangle pairs"}, {"cell_pixels", atlas.cell}}}};
   gt["frames"] = per_frame;
   write_file_atomically(tmp.path / "ground_truth" / "synth.json", gt.dump(1) + "\n");
   // Which layer each canonical (and scan) vertex belongs to, in vertex order.

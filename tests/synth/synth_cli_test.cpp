@@ -27,7 +27,7 @@ TEST(SynthCli, TinyPresetWritesACheckedSubject) {
       << out;
   EXPECT_NE(out.find("frame 2/2"), std::string::npos) << "progress per frame: " << out;
   EXPECT_NE(out.find("male_worksuit01"), std::string::npos) << out;
-  for (const char* f : {"subject.json", "scans/f0000.obj", "scans/atlas.png", "scans/synth.mtl", "poses/f0001.json",
+  for (const char* f : {"subject.json", "scans/f0000.ply", "ground_truth/atlas.png", "ground_truth/canonical.mtl", "ground_truth/canonical.ply", "poses/f0001.json",
                         "ground_truth/canonical.obj", "ground_truth/synth.json", "ground_truth/canonical_layers.json", "contact_sheet.png", "models/makehuman-cc0.glb"})
     EXPECT_TRUE(std::filesystem::exists(dir / "s" / f)) << f;
 

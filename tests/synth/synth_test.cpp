@@ -14,6 +14,7 @@
 #include "geometry/kinematics.hpp"
 #include "geometry/garment_binding_io.hpp"
 #include "geometry/obj_io.hpp"
+#include "geometry/ply_io.hpp"
 #include "host/synth_motion.hpp"
 #include "tests/support/test_context.hpp"
 
@@ -120,23 +121,35 @@ TEST(Synth, TinySubjectIsDeterministicAndChecked) {
   std::printf("%s", log.str().c_str());
 
   const auto a = folder_bytes(dir / "a"), b = folder_bytes(dir / "b"), c = folder_bytes(dir / "c");
-  ASSERT_GE(a.size(), 15u);  // subject.json, 4 scans, 4 poses, mtl, atlas, 3 ground truth, contact sheet, 2 models
+  ASSERT_GE(a.size(), 15u);  // subject.json, 4 scans, 4 poses, 6 ground truth (atlas, mtl, obj, ply, 2 json), contact sheet
   EXPECT_EQ(a.size(), b.size());
   for (const auto& [name, bytes] : a) {
     ASSERT_TRUE(b.count(name)) << name;
     EXPECT_TRUE(bytes == b.at(name)) << name << " differs between two runs with the same seed";
   }
-  for (const char* name : {"scans/atlas.png", "scans/f0003.obj", "poses/f0002.json", "ground_truth/canonical.obj", "contact_sheet.png"})
+  for (const char* name : {"ground_truth/atlas.png", "scans/f0003.ply", "poses/f0002.json", "ground_truth/canonical.obj", "contact_sheet.png"})
     EXPECT_FALSE(a.at(name) == c.at(name)) << name << " is the same for another seed";
   EXPECT_FALSE(std::filesystem::exists(dir / (".a.tmp-" + std::to_string(::getpid())))) << "temporary folder left behind";
 
   const auto problems = check_subject(dir / "a");
   for (const auto& p : problems) ADD_FAILURE() << p.text();
-  // Scans carry both textures: vertex colours and the atlas through their uvs.
-  const geometry::TriangleMesh scan = geometry::read_obj(dir / "a/scans/f0001.obj");
+  // Scans are welded binary PLY with posed normals and vertex colours, on the canonical surface's
+  // vertices and faces; the ground truth carries the atlas through its per-corner uvs.
+  const geometry::TriangleMesh scan = geometry::read_ply(dir / "a/scans/f0001.ply");
+  const geometry::TriangleMesh canonical = geometry::read_ply(dir / "a/ground_truth/canonical.ply");
+  EXPECT_EQ(scan.vertex_count(), canonical.vertex_count());
+  EXPECT_EQ(scan.triangles, canonical.triangles);
+  EXPECT_EQ(scan.colors, canonical.colors);
   EXPECT_EQ(scan.colors.size(), 3 * scan.vertex_count());
-  EXPECT_EQ(scan.uvs.size(), 2 * scan.vertex_count());
-  EXPECT_TRUE(std::filesystem::exists(scan.texture_path)) << scan.texture_path;
+  ASSERT_EQ(scan.normals.size(), 3 * scan.vertex_count());
+  for (size_t i = 0; i < scan.vertex_count(); i += 97) {
+    const double len = std::hypot(scan.normals[3 * i], scan.normals[3 * i + 1], scan.normals[3 * i + 2]);
+    EXPECT_NEAR(len, 1.0, 1e-4) << "normal of vertex " << i;
+  }
+  const geometry::TriangleMesh textured = geometry::read_obj(dir / "a/ground_truth/canonical.obj");
+  EXPECT_EQ(textured.triangle_count(), canonical.triangle_count());
+  EXPECT_EQ(textured.uvs.size(), 2 * textured.vertex_count());
+  EXPECT_TRUE(std::filesystem::exists(textured.texture_path)) << textured.texture_path;
   const Subject subject = read_subject(dir / "a");
   EXPECT_EQ(subject.frames.size(), 4u);
   EXPECT_EQ(subject.body.type, "builtin");
