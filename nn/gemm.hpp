@@ -42,6 +42,7 @@ class Gemm {
   // C[c_off + m·N + n] = (accumulate ? C : 0) + Σ_k A[a_off + m·sam + k·sak]·B[b_off + k·N + n]
   //                      + (m < bias_rows ? bias[bias_off + n] : 0);
   // with softplus_beta > 0 (and not accumulate) also Y[m·N + n] = Softplus_β(C[m, n]).
+  // `what` names the launch in the per-kernel profile (nn/profile.hpp).
   void run(ocl::Context& ctx, const ocl::Buffer<float>& A, size_t a_off, size_t sam, size_t sak,
            const ocl::Buffer<float>& B, size_t b_off, ocl::Buffer<float>& C, size_t c_off, size_t M, size_t N,
            size_t K, const ocl::Buffer<float>* bias, size_t bias_off, size_t bias_rows, bool accumulate,

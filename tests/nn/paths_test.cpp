@@ -106,6 +106,46 @@ TEST(NnGemm, ForwardAndInputGradientShapesWithTailsEveryTile) {
   }
 }
 
+// The input-gradient epilogue of a layer after a Softplus (and a skip): against float64.
+TEST(NnGemm, GatedInputGradientIsSoftplusBackwardAndTheSkipSplit) {
+  auto& ctx = test::context();
+  auto& q = ctx.queue();
+  nn::Gemm gemm(ctx);
+  struct Shape { size_t M, N, K, ga; };
+  // ga = N (no skip), a skip split inside a vector tile and at a tile edge, tails everywhere.
+  for (const Shape s : {Shape{37, 59, 27, 59}, Shape{70, 128, 64, 101}, Shape{9, 64, 5, 32}, Shape{5, 7, 3, 4}}) {
+    for (const auto tile : {nn::GemmTile{8, 2}, nn::GemmTile{4, 1}, nn::GemmTile{0, 0}}) {
+      SCOPED_TRACE(std::to_string(s.M) + "x" + std::to_string(s.N) + "x" + std::to_string(s.K) + " ga " +
+                   std::to_string(s.ga) + " tile " + std::to_string(tile.rm) + "x" + std::to_string(tile.vn));
+      const unsigned seed = unsigned(s.M * 7 + s.N * 3 + s.K + s.ga + tile.rm);
+      const auto Ah = test::random_floats(s.M * s.K, seed);
+      const auto Bh = test::random_floats(s.K * s.N, seed + 1);
+      const auto zh = test::random_floats(s.M * s.ga, seed + 2, -0.05f, 0.05f);  // βz across ±5
+      const size_t nb = s.N - s.ga;
+      const auto e0 = test::random_floats(std::max<size_t>(s.M * nb, 1), seed + 3);
+      ocl::Buffer<float> A(ctx, Ah, "dy"), B(ctx, Bh, "W"), Z(ctx, zh, "z"), Dz(ctx, s.M * s.ga, "dz");
+      ocl::Buffer<float> De(ctx, e0, "de");
+      const double beta = 100.0, gs = s.ga < s.N ? 1.0 / std::sqrt(2.0) : 1.0;
+      const auto g = host_gemm(Ah, s.K, 1, Bh, nullptr, nullptr, 0, s.M, s.N, s.K);
+      std::vector<double> want_dz(s.M * s.ga), want_de(s.M * nb);
+      for (size_t m = 0; m < s.M; ++m)
+        for (size_t n = 0; n < s.N; ++n) {
+          const double v = gs * g[m * s.N + n];
+          if (n < s.ga) want_dz[m * s.ga + n] = v / (1.0 + std::exp(-beta * zh[m * s.ga + n]));
+          else want_de[m * nb + n - s.ga] = e0[m * nb + n - s.ga] + v;
+        }
+      Dz.poison(q);
+      gemm.run_gated(ctx, A, s.K, 1, B, 0, Dz, s.M, s.N, s.K, Z, s.ga, float(beta), float(gs),
+                     nb ? &De : nullptr, true, tile);
+      expect_close(Dz.download(q), want_dz, 1e-5, "dz (poisoned output)");
+      if (nb) {
+        const auto de = De.download(q);
+        expect_close(std::vector<float>(de.begin(), de.begin() + long(s.M * nb)), want_de, 1e-5, "de +=");
+      }
+    }
+  }
+}
+
 TEST(NnGemm, SplitKWeightGradientAndColumnSumsAreRightAndBitIdenticalAcrossRuns) {
   auto& ctx = test::context();
   auto& q = ctx.queue();
@@ -142,6 +182,31 @@ TEST(NnGemm, SplitKWeightGradientAndColumnSumsAreRightAndBitIdenticalAcrossRuns)
       for (size_t i = 0; i < want.size(); ++i) acc[i] = want[i] + G0[3 + i];
       expect_close(std::vector<float>(got.begin() + 3, got.end()), acc, tol, "dW += ");
       EXPECT_EQ(got[0], G0[0]);  // nothing before the offset is touched
+      // The bias gradient fused into the same pass: column sums of dy over the first rows (< K),
+      // added to what is there; dW unchanged; bit-identical on a rerun.
+      {
+        const size_t brows = s.K - s.K / 3;
+        const auto b0 = test::random_floats(s.M + 2, seed + 5);
+        ocl::Buffer<float> Bias(ctx, b0, "bias grad");
+        G.poison(q);
+        gemm.run_splitk(ctx, Dy, 1, s.M, X, G, 3, s.M, s.N, s.K, false, tile, &Bias, 2, brows);
+        const auto gb = Bias.download(q);
+        std::vector<double> wantb(s.M);
+        for (size_t n = 0; n < s.M; ++n) {
+          wantb[n] = b0[2 + n];
+          for (size_t r = 0; r < brows; ++r) wantb[n] += dy[r * s.M + n];
+        }
+        expect_close(std::vector<float>(gb.begin() + 2, gb.end()), wantb, 1e-5 * std::sqrt(double(s.K)),
+                     "fused bias gradient");
+        EXPECT_EQ(gb[0], b0[0]);
+        EXPECT_EQ(gb[1], b0[1]);
+        const auto gw = G.download(q);
+        expect_close(std::vector<float>(gw.begin() + 3, gw.end()), want, 1e-5 * std::sqrt(double(s.K)),
+                     "dW beside the fused bias gradient");
+        Bias.upload(q, b0.data(), b0.size(), 0);
+        gemm.run_splitk(ctx, Dy, 1, s.M, X, G, 3, s.M, s.N, s.K, false, tile, &Bias, 2, brows);
+        EXPECT_EQ(0, std::memcmp(gb.data(), Bias.download(q).data(), gb.size() * sizeof(float))) << "run to run";
+      }
     }
     // Column sums of dy over the first rows (the bias gradient).
     const size_t rows = s.K - s.K / 3;
