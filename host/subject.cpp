@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 #include <set>
 
+#include "geometry/joint_map.hpp"
 #include "geometry/gltf_scan_io.hpp"
 #include "geometry/gltf_skin.hpp"
 #include "geometry/smplx_model.hpp"
@@ -112,10 +113,13 @@ Subject read_subject(const fs::path& folder) {
     s.body.path = get_string(b, "path", file, "");
     s.body.gender = get_string(b, "gender", file, "");
     s.body.skin = get_string(b, "skin", file, "");
+    s.body.joint_map = get_string(b, "joint_map", file, "");
     if (s.body.type != "builtin" && s.body.type != "smplx" && s.body.type != "gltf")
       throw LoadError(file, "body_model.type", "'" + s.body.type + "' is not one of builtin, smplx, gltf");
     if (s.body.type != "builtin" && s.body.path.empty())
       throw LoadError(file, "body_model.path", "a " + s.body.type + " body model needs a path");
+    if (s.body.type != "gltf" && !s.body.joint_map.empty())
+      throw LoadError(file, "body_model.joint_map", "only a gltf body model takes a joint map");
     if (s.body.type == "smplx" && !s.body.gender.empty() && s.body.gender != "neutral" && s.body.gender != "male" &&
         s.body.gender != "female")
       throw LoadError(file, "body_model.gender", "must be neutral, male or female");
@@ -161,6 +165,7 @@ void write_subject(const fs::path& folder, const Subject& s) {
   if (!s.body.path.empty()) j["body_model"]["path"] = s.body.path;
   if (!s.body.gender.empty()) j["body_model"]["gender"] = s.body.gender;
   if (!s.body.skin.empty()) j["body_model"]["skin"] = s.body.skin;
+  if (!s.body.joint_map.empty()) j["body_model"]["joint_map"] = s.body.joint_map;
   j["betas"] = s.betas;
   j["frames"] = json::array();
   for (const auto& f : s.frames) j["frames"].push_back({{"name", f.name}, {"scan", f.scan}, {"pose", f.pose}});
@@ -312,6 +317,13 @@ std::vector<SubjectProblem> check_subject(const fs::path& folder, const CheckOpt
       } catch (const LoadError& e) {
         out.push_back(from_load_error(e));
       }
+    }
+  }
+  if (!s.body.joint_map.empty()) {
+    try {
+      geometry::read_smplx_joint_map(folder / s.body.joint_map);
+    } catch (const LoadError& e) {
+      out.push_back(from_load_error(e));
     }
   }
   // type "builtin": the built-in body needs no file and is generated deterministically in code

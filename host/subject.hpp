@@ -15,6 +15,8 @@ struct BodyModelRef {
   std::string path;              // model file, relative to the subject folder (smplx, gltf)
   std::string gender;            // smplx: "neutral", "male" or "female"
   std::string skin;              // gltf: which skin, when the file has several
+  std::string joint_map;         // gltf: SMPL-X → rig joint names (read_smplx_joint_map), relative to the
+                                 // subject folder; needed when the frames' poses are in the SMPL-X layout
 };
 
 struct SubjectFrame {

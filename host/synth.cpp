@@ -128,6 +128,7 @@ SynthBody load_synth_body(const fs::path& path, const fs::path& joint_map) {
       b.joint_map_file = beside;
     }
     b.joint_map = geometry::read_smplx_joint_map(b.joint_map_file);
+    b.ref.joint_map = "models/" + b.joint_map_file.filename().string();
     b.skeleton = geometry::builtin_smplx_skeleton();
     rest_at_smplx_zero_pose(b);
   } else {

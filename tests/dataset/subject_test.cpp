@@ -164,6 +164,8 @@ TEST(Subject, ManifestErrorsNameTheField) {
   expect_error("body_model.type");
   edit([](auto& j) { j["body_model"] = {{"type", "smplx"}}; });
   expect_error("body_model.path");
+  edit([](auto& j) { j["body_model"] = {{"type", "builtin"}, {"joint_map", "map.json"}}; });
+  expect_error("body_model.joint_map: only a gltf body model takes a joint map");
   fs::remove(dir / kSubjectManifest);
   EXPECT_THROW(read_subject(dir), geometry::LoadError);
 }
@@ -228,6 +230,18 @@ TEST(Subject, TheBodyModelMustLoad) {
   EXPECT_NE(problems[0].text().find("no such skin"), std::string::npos) << problems[0].text();
   s.body.skin.clear();
   write_subject(dir, s);
+  problems = check_subject(dir, CheckOptions{false});
+  EXPECT_TRUE(problems.empty()) << all_text(problems);
+
+  // The joint map that lets the SMPL-X-layout poses drive the rig: written, read back, checked.
+  s.body.joint_map = "models/body.joints.json";
+  write_subject(dir, s);
+  EXPECT_EQ(read_subject(dir).body.joint_map, "models/body.joints.json");
+  problems = check_subject(dir, CheckOptions{false});
+  ASSERT_EQ(problems.size(), 1u) << all_text(problems);
+  EXPECT_NE(problems[0].text().find("body.joints.json"), std::string::npos) << problems[0].text();
+  fs::create_directories(dir / "models");
+  fs::copy_file(test::shared_dir() / "data" / "bodies" / "makehuman-cc0.joints.json", dir / "models" / "body.joints.json");
   problems = check_subject(dir, CheckOptions{false});
   EXPECT_TRUE(problems.empty()) << all_text(problems);
 }

@@ -6,6 +6,7 @@
 
 #include <fstream>
 
+#include "host/subject.hpp"
 #include "tests/support/test_context.hpp"
 
 using namespace ctrlavatar;
@@ -44,6 +45,8 @@ TEST(SynthCli, TinyPresetWritesACheckedSubject) {
     EXPECT_EQ(f["lbs_unexplained_mm_near_joint"].size(), 8u);
   }
   EXPECT_EQ(gt["seed"], 3);
+  // The subject says which joint map lets its SMPL-X-layout poses drive the glTF rig.
+  EXPECT_EQ(ctrlavatar::read_subject(dir / "s").body.joint_map, "models/makehuman-cc0.joints.json");
 
   // The output exists now: refused without --overwrite, replaced with it.
   EXPECT_NE(test::run_command(cli() + " synth --no-measure --body " + (data / "bodies/makehuman-cc0.glb").string() + " --out " +
