@@ -290,7 +290,10 @@ SmplxModel make_builtin_body() {
 
   const BuiltinBodyField field(J);
   IsosurfaceOptions iso;
-  iso.lower = field.bounds().min();
+  // Shifted by an odd fraction of a cell so that no row of grid nodes lies exactly on a flat or
+  // axis-aligned part of the surface (the soles are cut at y = 0): nodes on the surface are nudged
+  // and leave near-coincident vertices that decimation has to weld.
+  iso.lower = field.bounds().min() - V3::Constant(0.37 * kCellSize);
   iso.upper = field.bounds().max();
   iso.cell_size = kCellSize;
   iso.coarse_levels = 3;
