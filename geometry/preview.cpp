@@ -48,25 +48,9 @@ void draw_view(const Vertices& v, const Triangles& t, const std::vector<BodyPart
     Eigen::Vector3d colour = Eigen::Vector3d::Zero();
     for (int k = 0; k < 3; ++k)
       colour += part_colour(labels.empty() ? BodyPart::Body : labels[static_cast<size_t>(t(f, k))], tint) / 3.0;
-    const double area = (b.x() - a.x()) * (c.y() - a.y()) - (b.y() - a.y()) * (c.x() - a.x());
-    if (std::abs(area) < 1e-12) continue;
-    const int xmin = std::max(x0, static_cast<int>(std::floor(std::min({a.x(), b.x(), c.x()}))));
-    const int xmax = std::min(x0 + w - 1, static_cast<int>(std::ceil(std::max({a.x(), b.x(), c.x()}))));
-    const int ymin = std::max(0, static_cast<int>(std::floor(std::min({a.y(), b.y(), c.y()}))));
-    const int ymax = std::min(h - 1, static_cast<int>(std::ceil(std::max({a.y(), b.y(), c.y()}))));
-    for (int y = ymin; y <= ymax; ++y)
-      for (int x = xmin; x <= xmax; ++x) {
-        const double px = x + 0.5, py = y + 0.5;
-        const double w0 = ((b.x() - px) * (c.y() - py) - (b.y() - py) * (c.x() - px)) / area;
-        const double w1 = ((c.x() - px) * (a.y() - py) - (c.y() - py) * (a.x() - px)) / area;
-        const double w2 = 1.0 - w0 - w1;
-        if (w0 < 0 || w1 < 0 || w2 < 0) continue;
-        const double z = w0 * a.z() + w1 * b.z() + w2 * c.z();
-        const size_t idx = static_cast<size_t>(y) * static_cast<size_t>(img.width) + static_cast<size_t>(x);
-        if (z <= depth[idx]) continue;
-        depth[idx] = z;
-        for (int ch = 0; ch < 3; ++ch) img.rgb[idx * 3 + static_cast<size_t>(ch)] = static_cast<uint8_t>(std::clamp(255.0 * shade * colour[ch], 0.0, 255.0));
-      }
+    fill_triangle(a, b, c, x0, x0 + w, 0, h, img.width, depth, [&](size_t idx, double, double, double) {
+      for (int ch = 0; ch < 3; ++ch) img.rgb[idx * 3 + static_cast<size_t>(ch)] = static_cast<uint8_t>(std::clamp(255.0 * shade * colour[ch], 0.0, 255.0));
+    });
   }
 }
 

@@ -4,19 +4,14 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "geometry/seeded_random.hpp"
+
 namespace ctrlavatar::geometry {
 
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-uint64_t splitmix(uint64_t& state) {
-  uint64_t z = (state += 0x9E3779B97F4A7C15ull);
-  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-  return z ^ (z >> 31);
-}
-double uniform(uint64_t& state) { return static_cast<double>(splitmix(state) >> 11) * (1.0 / 9007199254740992.0); }
 
 Eigen::Vector3d rgb(int r, int g, int b) { return Eigen::Vector3d(r, g, b) / 255.0; }
 
@@ -24,7 +19,7 @@ Eigen::Vector3d rgb(int r, int g, int b) { return Eigen::Vector3d(r, g, b) / 255
 double lattice(int64_t x, int64_t y, int64_t z) {
   uint64_t s = static_cast<uint64_t>(x) * 0x9E3779B185EBCA87ull ^ static_cast<uint64_t>(y) * 0xC2B2AE3D27D4EB4Full ^
                static_cast<uint64_t>(z) * 0x165667B19E3779F9ull;
-  return uniform(s);
+  return splitmix64_uniform(s);
 }
 double value_noise(const Eigen::Vector3d& p) {
   const Eigen::Vector3d f = p.array().floor();
@@ -52,7 +47,7 @@ double fract(double x) { return x - std::floor(x); }
 TextureStyle TextureStyle::from_seed(uint64_t seed) {
   uint64_t st = seed ^ 0x5EED5EED5EEDull;
   auto pick = [&](const std::vector<Eigen::Vector3d>& options) {
-    return options[static_cast<size_t>(splitmix(st) % options.size())];
+    return options[static_cast<size_t>(splitmix64_next(st) % options.size())];
   };
   TextureStyle s;
   s.skin = pick({rgb(236, 196, 166), rgb(214, 164, 128), rgb(170, 118, 84), rgb(118, 78, 54)});
@@ -66,10 +61,10 @@ TextureStyle TextureStyle::from_seed(uint64_t seed) {
   s.side_stripe = pick({rgb(240, 240, 240), rgb(230, 60, 40)});
   s.tartan_a = pick({rgb(160, 30, 40), rgb(30, 80, 60), rgb(40, 50, 120)});
   s.tartan_b = pick({rgb(240, 200, 60), rgb(230, 230, 230), rgb(20, 20, 20)});
-  s.stripe_period = 0.035 + 0.03 * uniform(st);
-  s.stripe_phase = uniform(st);
-  s.dot_spacing = 0.025 + 0.015 * uniform(st);
-  s.twill_period = 0.005 + 0.003 * uniform(st);
+  s.stripe_period = 0.035 + 0.03 * splitmix64_uniform(st);
+  s.stripe_phase = splitmix64_uniform(st);
+  s.dot_spacing = 0.025 + 0.015 * splitmix64_uniform(st);
+  s.twill_period = 0.005 + 0.003 * splitmix64_uniform(st);
   return s;
 }
 

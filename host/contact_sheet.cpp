@@ -52,29 +52,14 @@ geometry::PreviewImage contact_sheet(const std::vector<SheetTile>& tiles, const 
       if (n.norm() == 0) continue;
       n.normalize();
       const double shade = 0.3 + 0.7 * std::abs(n.dot(light));
-      const double area = (b.x() - a.x()) * (c.y() - a.y()) - (b.y() - a.y()) * (c.x() - a.x());
-      if (std::abs(area) < 1e-12) continue;
-      const int xmin = std::max(x0, static_cast<int>(std::floor(std::min({a.x(), b.x(), c.x()}))));
-      const int xmax = std::min(x0 + L.tile_width - 1, static_cast<int>(std::ceil(std::max({a.x(), b.x(), c.x()}))));
-      const int ymin = std::max(y0, static_cast<int>(std::floor(std::min({a.y(), b.y(), c.y()}))));
-      const int ymax = std::min(y0 + L.tile_height - 1, static_cast<int>(std::ceil(std::max({a.y(), b.y(), c.y()}))));
-      for (int y = ymin; y <= ymax; ++y)
-        for (int x = xmin; x <= xmax; ++x) {
-          const double qx = x + 0.5, qy = y + 0.5;
-          const double w0 = ((b.x() - qx) * (c.y() - qy) - (b.y() - qy) * (c.x() - qx)) / area;
-          const double w1 = ((c.x() - qx) * (a.y() - qy) - (c.y() - qy) * (a.x() - qx)) / area;
-          const double w2 = 1.0 - w0 - w1;
-          if (w0 < 0 || w1 < 0 || w2 < 0) continue;
-          const double z = w0 * a.z() + w1 * b.z() + w2 * c.z();
-          const size_t idx = static_cast<size_t>(y) * static_cast<size_t>(img.width) + static_cast<size_t>(x);
-          if (z <= depth[idx]) continue;
-          depth[idx] = z;
-          for (int ch = 0; ch < 3; ++ch) {
-            const double col = w0 * t.colours[3 * i0 + static_cast<size_t>(ch)] + w1 * t.colours[3 * i1 + static_cast<size_t>(ch)] +
-                               w2 * t.colours[3 * i2 + static_cast<size_t>(ch)];
-            img.rgb[idx * 3 + static_cast<size_t>(ch)] = static_cast<uint8_t>(std::clamp(shade * col, 0.0, 255.0));
-          }
-        }
+      geometry::fill_triangle(a, b, c, x0, x0 + L.tile_width, y0, y0 + L.tile_height, img.width, depth,
+                              [&](size_t idx, double w0, double w1, double w2) {
+                                for (int ch = 0; ch < 3; ++ch) {
+                                  const auto k = static_cast<size_t>(ch);
+                                  const double col = w0 * t.colours[3 * i0 + k] + w1 * t.colours[3 * i1 + k] + w2 * t.colours[3 * i2 + k];
+                                  img.rgb[idx * 3 + k] = static_cast<uint8_t>(std::clamp(shade * col, 0.0, 255.0));
+                                }
+                              });
     }
   }
   return img;

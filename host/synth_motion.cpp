@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "geometry/seeded_random.hpp"
 #include "geometry/bvh.hpp"
 #include "geometry/kinematics.hpp"
 #include "geometry/pose_io.hpp"
@@ -19,13 +20,6 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-uint64_t splitmix(uint64_t& state) {
-  uint64_t z = (state += 0x9E3779B97F4A7C15ull);
-  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-  return z ^ (z >> 31);
-}
-double uniform(uint64_t& state) { return static_cast<double>(splitmix(state) >> 11) * (1.0 / 9007199254740992.0); }
 
 double smoothstep(double a, double b, double x) {
   const double t = std::clamp((x - a) / (b - a), 0.0, 1.0);
@@ -54,8 +48,8 @@ double lowest_ankle(const SmplxModel& skel, const SmplxPose& pose) {
 SmplxMotion builtin_motion(size_t frames, uint64_t seed, const SmplxModel& skel) {
   uint64_t st = seed ^ 0xC0FFEEull;
   double amp[8], phase[12];
-  for (double& a : amp) a = 1.0 + 0.1 * (2 * uniform(st) - 1);
-  for (double& p : phase) p = 2 * kPi * uniform(st);
+  for (double& a : amp) a = 1.0 + 0.1 * (2 * geometry::splitmix64_uniform(st) - 1);
+  for (double& p : phase) p = 2 * kPi * geometry::splitmix64_uniform(st);
   SmplxMotion m;
   m.fps = 10.0;
   m.source = "built-in sequence (walk, arm raise, squat)";
