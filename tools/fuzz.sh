@@ -2,14 +2,14 @@
 # Builds the reader fuzzers (clang, libFuzzer, ASan + UBSan, leaks checked) and runs each for
 # SECONDS (default 600). New inputs that add coverage are merged into tests/fuzz/corpus/<target>,
 # which is kept in the repository. SECONDS=0 only replays the kept corpus (what CI does).
-#   bash tools/fuzz.sh [SECONDS] [TARGET ...]     targets: ply obj npy npz pose_json gltf_scan bvh
+#   bash tools/fuzz.sh [SECONDS] [TARGET ...]     targets: ply obj npy npz pose_json gltf_scan bvh garment_binding
 set -euo pipefail
 cd "$(dirname "$0")/.."
 build=${CTRLAVATAR_FUZZ_BUILD:-build-fuzz}  # where the fuzzers are built
 seconds=${1:-600}
 shift || true
 targets=("$@")
-[ ${#targets[@]} -gt 0 ] || targets=(ply obj npy npz pose_json gltf_scan bvh)
+[ ${#targets[@]} -gt 0 ] || targets=(ply obj npy npz pose_json gltf_scan bvh garment_binding)
 cmake -S tests/fuzz -B "$build" -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
 cmake --build "$build" -j "$(nproc)" >/dev/null
 export ASAN_OPTIONS=detect_leaks=1:allocator_may_return_null=1

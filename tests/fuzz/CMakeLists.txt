@@ -23,7 +23,7 @@ add_library(fuzzed_readers STATIC
   ${ROOT}/geometry/gltf_model.cpp ${ROOT}/geometry/gltf_scan_io.cpp ${ROOT}/geometry/body_model.cpp
   ${ROOT}/geometry/pose_io.cpp ${ROOT}/geometry/smplx_pose.cpp ${ROOT}/geometry/rotation.cpp ${ROOT}/geometry/kinematics.cpp
   ${ROOT}/geometry/bvh.cpp ${ROOT}/geometry/smplx_model.cpp ${ROOT}/geometry/gltf_skin.cpp ${ROOT}/geometry/gltf_animation.cpp
-  ${ROOT}/geometry/part_labels.cpp
+  ${ROOT}/geometry/part_labels.cpp ${ROOT}/geometry/joint_map.cpp ${ROOT}/geometry/garment_binding_io.cpp
   ${ROOT}/host/atomic_file.cpp ${ROOT}/host/subject.cpp)
 target_include_directories(fuzzed_readers PUBLIC ${ROOT})
 target_compile_options(fuzzed_readers PUBLIC ${SANITIZE} -fsanitize=fuzzer-no-link)
@@ -32,7 +32,7 @@ find_package(TinyGLTF REQUIRED CONFIG)
 find_package(Eigen3 REQUIRED CONFIG)
 target_link_libraries(fuzzed_readers PUBLIC nlohmann_json::nlohmann_json tinyobjloader::tinyobjloader PkgConfig::LIBZIP TinyGLTF::TinyGLTF Eigen3::Eigen)
 
-foreach(target ply obj npy npz pose_json gltf_scan bvh)
+foreach(target ply obj npy npz pose_json gltf_scan bvh garment_binding)
   add_executable(fuzz_${target} fuzz_${target}.cpp)
   target_link_libraries(fuzz_${target} PRIVATE fuzzed_readers)
   target_link_options(fuzz_${target} PRIVATE -fsanitize=fuzzer)
