@@ -1,6 +1,7 @@
 #include "nn/layers.hpp"
 
 #include <cmath>
+#include <utility>
 
 #include "host/cl_error.hpp"
 #include "nn/profile.hpp"
@@ -44,20 +45,23 @@ Linear::Linear(ocl::Context& ctx, ParameterStore& store, const std::string& name
   if (bias) b_off_ = store.declare(name + ".bias", out, group);
 }
 
+// The weights the product reads: the parameters themselves, or with weight norm w = g·v/|v|
+// materialised into w_eff_ (one launch; ≤ 0.1% of a step by the profile).
+std::pair<const ocl::Buffer<float>*, size_t> Linear::effective_weights(ocl::Context& ctx) {
+  auto& params = store_.params();
+  if (!weight_norm_) return {&params, w_off_};
+  ensure(w_eff_, ctx, in_ * out_, name_ + " effective weights");
+  wn_forward_.set_args(params, u32(w_off_), u32(g_off_), w_eff_, u32(in_), u32(out_));
+  profile::record(wn_forward_.launch1d(ctx.queue(), out_, kLocal), "weight norm forward", 3.0 * in_ * out_,
+                  8.0 * in_ * out_);
+  return {&w_eff_, 0};
+}
+
 const Tensor& Linear::forward(ocl::Context& ctx, const Tensor& x) {
   require_features(x, in_, "linear '" + name_ + "'");
   input_ = &x;
   auto& params = store_.params();
-  const ocl::Buffer<float>* W = &params;
-  size_t w_off = w_off_;
-  if (weight_norm_) {
-    ensure(w_eff_, ctx, in_ * out_, name_ + " effective weights");
-    wn_forward_.set_args(params, u32(w_off_), u32(g_off_), w_eff_, u32(in_), u32(out_));
-    profile::record(wn_forward_.launch1d(ctx.queue(), out_, kLocal), "weight norm forward", 3.0 * in_ * out_,
-                    8.0 * in_ * out_);
-    W = &w_eff_;
-    w_off = 0;
-  }
+  const auto [W, w_off] = effective_weights(ctx);
   out_t_.reshape(ctx, x.points(), out_, x.slabs(), name_ + " output");
   if (linear_path() == LinearPath::Tiled) {
     // y = x·Wᵀ with Wᵀ (in × out) contiguous along the outputs: float16 across outputs.
@@ -84,16 +88,7 @@ const Tensor* Linear::forward_softplus(ocl::Context& ctx, const Tensor& x, Activ
     return nullptr;
   input_ = &x;
   auto& params = store_.params();
-  const ocl::Buffer<float>* W = &params;
-  size_t w_off = w_off_;
-  if (weight_norm_) {
-    ensure(w_eff_, ctx, in_ * out_, name_ + " effective weights");
-    wn_forward_.set_args(params, u32(w_off_), u32(g_off_), w_eff_, u32(in_), u32(out_));
-    profile::record(wn_forward_.launch1d(ctx.queue(), out_, kLocal), "weight norm forward", 3.0 * in_ * out_,
-                    8.0 * in_ * out_);
-    W = &w_eff_;
-    w_off = 0;
-  }
+  const auto [W, w_off] = effective_weights(ctx);
   out_t_.reshape(ctx, x.points(), out_, 1, name_ + " output");
   Tensor& y = act.adopt_input(ctx, out_t_);
   ensure(w_t_, ctx, in_ * out_, name_ + " Wᵀ");

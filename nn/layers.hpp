@@ -3,6 +3,7 @@
 // with its kernels in kernels/nn_<family>.cl and its math in docs/kernels.md (## nn/).
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "host/kernel.hpp"
@@ -52,6 +53,7 @@ class Linear : public Module {
   size_t bias_offset() const { return b_off_; }
 
  private:
+  std::pair<const ocl::Buffer<float>*, size_t> effective_weights(ocl::Context& ctx);
   void weight_gradient_tiled(ocl::Context& ctx, const Tensor& dy, size_t k);
   ParameterStore& store_;
   std::string name_;
