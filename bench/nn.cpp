@@ -231,6 +231,14 @@ struct EigenRunner {
   size_t input, output;
   std::vector<EigenMlp::Cache> caches = std::vector<EigenMlp::Cache>(kThreads);
 
+  // Rows [0, n) split evenly over kThreads threads: f(thread, lo, hi) on each, joined.
+  template <class F>
+  static void on_thread_slices(size_t n, F&& f) {
+    std::vector<std::thread> pool;
+    for (int t = 0; t < kThreads; ++t)
+      pool.emplace_back([&, t] { f(t, n * t / kThreads, n * (t + 1) / kThreads); });
+    for (auto& th : pool) th.join();
+  }
   Mat slice(const std::vector<float>& v, size_t row0, size_t rows, size_t cols) const {
     return Eigen::Map<const Mat>(v.data() + row0 * cols, rows, cols);
   }
@@ -239,13 +247,7 @@ struct EigenRunner {
     Mat first;
     for (size_t b0 = 0; b0 < P; b0 += kBatch) {
       const size_t n = std::min(kBatch, P - b0);
-      std::vector<std::thread> pool;
-      for (int t = 0; t < kThreads; ++t)
-        pool.emplace_back([&, t] {
-          const size_t lo = n * t / kThreads, hi = n * (t + 1) / kThreads;
-          net.forward(slice(x, b0 + lo, hi - lo, input), caches[t]);
-        });
-      for (auto& th : pool) th.join();
+      on_thread_slices(n, [&](int t, size_t lo, size_t hi) { net.forward(slice(x, b0 + lo, hi - lo, input), caches[t]); });
       if (b0 == 0) {
         first.resize(n, output);
         size_t r = 0;
@@ -264,14 +266,10 @@ struct EigenRunner {
     for (int t = 0; t < kThreads; ++t) dW[t] = net.zero_dW(), db[t] = net.zero_db();
     for (size_t b0 = 0; b0 < P; b0 += kBatch) {
       const size_t n = std::min(kBatch, P - b0);
-      std::vector<std::thread> pool;
-      for (int t = 0; t < kThreads; ++t)
-        pool.emplace_back([&, t] {
-          const size_t lo = n * t / kThreads, hi = n * (t + 1) / kThreads;
-          net.forward(slice(x, b0 + lo, hi - lo, input), caches[t]);
-          net.backward(caches[t], slice(dy, lo, hi - lo, output), dW[t], db[t]);
-        });
-      for (auto& th : pool) th.join();
+      on_thread_slices(n, [&](int t, size_t lo, size_t hi) {
+        net.forward(slice(x, b0 + lo, hi - lo, input), caches[t]);
+        net.backward(caches[t], slice(dy, lo, hi - lo, output), dW[t], db[t]);
+      });
     }
     for (int t = 1; t < kThreads; ++t)
       for (size_t l = 0; l < dW[0].size(); ++l) dW[0][l] += dW[t][l], db[0][l] += db[t][l];
