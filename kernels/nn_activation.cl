@@ -7,6 +7,7 @@
 // Each work-item handles 8 consecutive elements in float8 (PoCL does not vectorise across
 // work-items by itself), the last one the scalar tail; the math is branch-free per element.
 #include "common.cl"
+#include "nn_softplus.cl"
 
 #define NN_ACT_IDENTITY 0
 #define NN_ACT_RELU 1
@@ -20,22 +21,10 @@
 #define NN_SOFTPLUS_F2_FACTOR beta
 #endif
 
-// f, f' and f'' at z, for T = float and float8 (TI: the comparison result type).
-// σ(z) stably: e = exp(−|z|), p = 1/(1 + e), σ = p for z ≥ 0, else e·p.
+// f, f' and f'' at z, for T = float and float8. Softplus and σ come from nn_softplus.cl (FMA-only
+// exp and log1p, flushed below 1e-30 so no denormal enters; shared with the GEMM epilogues).
 // Softplus(β): f = (max(βz, 0) + log1p(exp(−|βz|)))/β, f' = σ(βz), f'' = β·σ(βz)(1 − σ(βz)).
-// exp(−|z|) is flushed to 0 for |z| > 69 (below 1e−30: the absolute error is smaller), and no
-// denormal ever enters the arithmetic, which on CPUs runs ~100× slower (a trained Softplus(100)
-// network sends most pre-activations there, so without this a training step slows 6× as it learns).
 #define NN_DEFINE_ACT_EVAL(T)                                                                    \
-  inline T nn_exp_neg_abs_##T(T z) {                                                             \
-    const T a = fabs(z);                                                                         \
-    return select(exp(-fmin(a, (T)(70.0f))), (T)(0.0f), a > (T)(69.0f));                         \
-  }                                                                                              \
-  inline T nn_sigmoid_##T(T z) {                                                                 \
-    const T e = nn_exp_neg_abs_##T(z);                                                           \
-    const T p = (T)(1.0f) / ((T)(1.0f) + e);                                                     \
-    return select(e * p, p, z >= (T)(0.0f));                                                     \
-  }                                                                                              \
   inline void nn_act_eval_##T(const int kind, const T z, const float beta, T* f, T* d1, T* d2) { \
     if (kind == NN_ACT_RELU) {                                                                   \
       const T one = (T)(1.0f) - step(z, (T)(0.0f)); /* 1 where z > 0 */                          \
@@ -44,7 +33,7 @@
       *d2 = (T)(0.0f);                                                                           \
     } else if (kind == NN_ACT_SOFTPLUS) {                                                        \
       const T bz = beta * z;                                                                     \
-      *f = (fmax(bz, (T)(0.0f)) + log1p(nn_exp_neg_abs_##T(bz))) / beta;                         \
+      *f = nn_softplus_##T(z, beta);                                                              \
       const T s = nn_sigmoid_##T(bz);                                                            \
       *d1 = s;                                                                                   \
       *d2 = NN_SOFTPLUS_F2_FACTOR * s * ((T)(1.0f) - s);                                         \

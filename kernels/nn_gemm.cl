@@ -18,6 +18,7 @@
 // element-wise with zeros past N and stores only n < N; any K.
 // The sum over k runs in ascending order in one accumulator per element: deterministic.
 #include "common.cl"
+#include "nn_softplus.cl"
 
 #ifndef NN_RM
 #define NN_RM 8
@@ -27,30 +28,9 @@
 #endif
 #define NN_TN (16 * NN_VN)
 
-// Optional fused epilogues (one slab): act 2, forward: z is stored in C and Softplus_β(z) in Y
-// (the same formula as nn_activation.cl); act 3, input gradient: nn_gemm_gated_store below.
-inline float16 nn_gemm_softplus(const float16 z, const float beta) {
-  const float16 bz = beta * z;
-  const float16 a = fabs(bz);
-  const float16 e = select(exp(-fmin(a, (float16)(70.0f))), (float16)(0.0f), a > (float16)(69.0f));
-  return (fmax(bz, (float16)(0.0f)) + log1p(e)) / beta;
-}
-
-inline float nn_gemm_softplus1(const float z, const float beta) {
-  const float bz = beta * z;
-  const float a = fabs(bz);
-  const float e = a > 69.0f ? 0.0f : exp(-fmin(a, 70.0f));
-  return (fmax(bz, 0.0f) + log1p(e)) / beta;
-}
-
-// σ(β·z), as nn_activation.cl computes f' of Softplus(β): e = exp(−|βz|) (0 past 69), p = 1/(1 + e).
-inline float16 nn_gemm_softplus_d1(const float16 z, const float beta) {
-  const float16 bz = beta * z;
-  const float16 a = fabs(bz);
-  const float16 e = select(exp(-fmin(a, (float16)(70.0f))), (float16)(0.0f), a > (float16)(69.0f));
-  const float16 p = (float16)(1.0f) / ((float16)(1.0f) + e);
-  return select(e * p, p, bz >= (float16)(0.0f));
-}
+// Optional fused epilogues (one slab): act 2, forward: z is stored in C and Softplus_β(z) in Y;
+// act 3, input gradient: nn_gemm_gated_store below. The math is nn_softplus.cl's, the same as the
+// unfused activation's.
 
 // The input-gradient epilogue of a layer that follows a Softplus (act = 3), one slab: with
 // g = gscale·acc (gscale = 1, or the skip's 1/√2),
@@ -70,7 +50,7 @@ inline void nn_gemm_gated_store(float16 acc[NN_RM][NN_VN], const uint m0, const 
     if (vector_gate) {
 #pragma unroll
       for (int v = 0; v < NN_VN; ++v) {
-        const float16 d1 = nn_gemm_softplus_d1(vload16(v, G + (size_t)m * ga + n0), beta);
+        const float16 d1 = nn_sigmoid_float16(beta * vload16(v, G + (size_t)m * ga + n0));
         vstore16(d1 * (gscale * acc[r][v]), v, C + c_off + (size_t)m * ga + n0);
       }
       continue;
@@ -81,11 +61,7 @@ inline void nn_gemm_gated_store(float16 acc[NN_RM][NN_VN], const uint m0, const 
     for (uint j = shift; j < NN_TN && n0 + j < N; ++j) {
       const uint n = n0 + j;
       if (n < ga) {
-        const float bz = beta * G[(size_t)m * ga + n];
-        const float a = fabs(bz);
-        const float e = a > 69.0f ? 0.0f : exp(-fmin(a, 70.0f));
-        const float p = 1.0f / (1.0f + e);
-        C[c_off + (size_t)m * ga + n] = (bz >= 0.0f ? p : e * p) * tmp[j];
+        C[c_off + (size_t)m * ga + n] = nn_sigmoid_float(beta * G[(size_t)m * ga + n]) * tmp[j];
       } else {
         __global float* y = Y + (size_t)m * nb + (n - ga);
         *y = y_accumulate ? *y + tmp[j] : tmp[j];
@@ -190,7 +166,7 @@ __kernel void nn_gemm(__global const float* A, const uint a_off, const uint sam,
         if (add_bias) z += bvec[v];
         if (accumulate) z += vload16(v, c);
         vstore16(z, v, c);
-        if (act == 2) vstore16(nn_gemm_softplus(z, beta), v, y);
+        if (act == 2) vstore16(nn_softplus_float16(z, beta), v, y);
       }
     } else {
       float tmp[NN_TN];
@@ -199,7 +175,7 @@ __kernel void nn_gemm(__global const float* A, const uint a_off, const uint sam,
       for (uint j = shift; n0 + j < N; ++j) {
         const float z = accumulate ? c[j] + tmp[j] : tmp[j];
         c[j] = z;
-        if (act == 2) y[j] = nn_gemm_softplus1(z, beta);
+        if (act == 2) y[j] = nn_softplus_float(z, beta);
       }
     }
   }

@@ -168,6 +168,42 @@ TEST(NnActivation, SoftplusIsStableForLargeBetaTimesX) {
   EXPECT_GE(y[0], 0.0f);
 }
 
+// kernels/nn_softplus.cl replaces the builtin exp and log1p by polynomials: Softplus and σ must
+// keep float accuracy relative to their own value over the whole range, tiny values included
+// (log1p(e)/e interpolated, not log(1 + e)), and flush only below the stated 1e-30.
+TEST(NnActivation, SoftplusPolynomialsKeepRelativeAccuracyOverTheWholeRange) {
+  auto& ctx = test::context();
+  auto& q = ctx.queue();
+  for (const float beta : {1.0f, 100.0f}) {
+    std::vector<float> z;
+    for (int i = 0; i <= 30001; ++i) z.push_back((-75.0f + 150.0f * float(i) / 30001.0f) / beta);  // odd count: tail
+    for (const float t : {1e-7f, -1e-7f, 1e-20f, -1e-20f, 0.0f}) z.push_back(t);
+    const size_t n = z.size();
+    std::vector<float> zz = z;
+    zz.insert(zz.end(), n, 1.0f);  // unit tangents: slab 1 carries σ(βz)
+    nn::Activation act(ctx, nn::ActivationKind::Softplus, n, beta);
+    const auto y = act.forward(ctx, nn::Tensor(ctx, zz, 1, n, 2, "z")).download(q);
+    double worst_f = 0, worst_d = 0;
+    for (size_t i = 0; i < n; ++i) {
+      // The reference at the float product βz the kernel forms (its rounding, up to 4e-6
+      // relative in exp(−|βz|) at |βz| = 70, is the input's, not the polynomials').
+      const double bz = double(beta * z[i]);
+      const double f = (std::max(bz, 0.0) + std::log1p(std::exp(-std::fabs(bz)))) / beta;
+      const double d = bz >= 0 ? 1.0 / (1.0 + std::exp(-bz)) : std::exp(bz) / (1.0 + std::exp(bz));
+      if (bz < -69.0) {  // flushed: absolute error below e^-69/β
+        EXPECT_LE(std::fabs(y[i] - f), 1.1e-30) << bz;
+        EXPECT_LE(std::fabs(y[n + i] - d), 1.1e-30) << bz;
+        continue;
+      }
+      worst_f = std::max(worst_f, std::fabs(y[i] - f) / f);
+      worst_d = std::max(worst_d, std::fabs(y[n + i] - d) / d);
+    }
+    EXPECT_LT(worst_f, 1.5e-6) << "beta " << beta;  // measured 1.7–1.9e-7 (1.4 ulp)
+    EXPECT_LT(worst_d, 1.5e-6) << "beta " << beta;
+    std::cout << "Softplus(" << beta << "): worst relative error f " << worst_f << ", sigma " << worst_d << "\n";
+  }
+}
+
 // ---- Frequency encoding ----------------------------------------------------------------------
 TEST(NnFrequencyEncoding, ValuesLayoutAndGradientsWithTangents) {
   auto& ctx = test::context();
