@@ -293,6 +293,130 @@ __kernel void nn_gemm_splitk(__global const float* A, const uint a_off, const ui
   }
 }
 
+// The weight gradient on CPU devices, split over k with one work-item per chunk (launched with
+// exactly `chunks` items, local size 1). Chunk c sums k in [c·len, min((c+1)·len, K)) into its own
+// slab of `partial` (chunks × M × N), then nn_gemm_reduce adds the slabs in ascending order. The
+// chunk is walked in blocks of `sub` rows, and every block is consumed by all tiles of C (rows of
+// tiles outer, column tiles inner) while it sits in L2: a tile's accumulators are loaded from the
+// slab, advanced over the block in ascending k, and stored back (2·RM·VN vector moves per
+// sub·RM·VN FMAs). The same arithmetic, in the same order per element, as nn_gemm_splitk, without
+// relying on how a device runs a work-group between barriers — on PoCL that kernel kept half the
+// FMA rate; this one is 1.5–2× faster (docs/performance.md). With kb > 0 the first column tile
+// of each row tile also sums A(m, k) over k < kb into partial[chunks·M·N + chunk·M + m].
+inline void nn_gemm_tile_load(float16 acc[NN_RM][NN_VN], __global const float* p, const uint m0, const uint n0,
+                              const uint M, const uint N, const int zero) {
+#pragma unroll
+  for (int r = 0; r < NN_RM; ++r) {
+    if (zero || m0 + r >= M) {
+#pragma unroll
+      for (int v = 0; v < NN_VN; ++v) acc[r][v] = (float16)(0.0f);
+    } else if (n0 + NN_TN <= N) {
+#pragma unroll
+      for (int v = 0; v < NN_VN; ++v) acc[r][v] = vload16(v, p + (size_t)(m0 + r) * N + n0);
+    } else {
+      float tmp[NN_TN];
+      for (uint j = 0; j < NN_TN; ++j) tmp[j] = n0 + j < N ? p[(size_t)(m0 + r) * N + n0 + j] : 0.0f;
+#pragma unroll
+      for (int v = 0; v < NN_VN; ++v) acc[r][v] = vload16(v, tmp);
+    }
+  }
+}
+
+inline void nn_gemm_tile_store(float16 acc[NN_RM][NN_VN], __global float* p, const uint m0, const uint n0,
+                               const uint shift, const uint M, const uint N) {
+#pragma unroll
+  for (int r = 0; r < NN_RM; ++r) {
+    const uint m = m0 + r;
+    if (m >= M) break;
+    __global float* c = p + (size_t)m * N + n0;
+    if (n0 + NN_TN <= N && shift == 0) {
+#pragma unroll
+      for (int v = 0; v < NN_VN; ++v) vstore16(acc[r][v], v, c);
+    } else {
+      float tmp[NN_TN];
+#pragma unroll
+      for (int v = 0; v < NN_VN; ++v) vstore16(acc[r][v], v, tmp);
+      for (uint j = shift; j < NN_TN && n0 + j < N; ++j) c[j] = tmp[j];
+    }
+  }
+}
+
+__kernel void nn_gemm_wgrad(__global const float* A, const uint a_off, const uint sam, const uint sak,
+                            __global const float* B, const uint b_off, __global float* partial, const uint M,
+                            const uint N, const uint K, const uint len, const uint sub, const uint kb,
+                            const uint chunks) {
+  const uint chunk = get_global_id(0);
+  if (chunk >= chunks) return;
+  const uint k0 = min(chunk * len, K), k1 = min(k0 + len, K);
+  __global float* slab = partial + (size_t)chunk * M * N;
+  __global float* bias_slab = partial + (size_t)chunks * M * N + (size_t)chunk * M;
+  const uint nt = (N + NN_TN - 1) / NN_TN;
+
+  for (uint s = k0; s < k1; s += sub) {
+    const uint e = min(s + sub, k1);
+    for (uint m0 = 0; m0 < M; m0 += NN_RM) {
+      __global const float* a[NN_RM];
+#pragma unroll
+      for (int r = 0; r < NN_RM; ++r) a[r] = A + a_off + (size_t)min(m0 + r, M - 1) * sam;
+      if (kb > 0) {  // the bias gradient of these rows over the block, in ascending k
+        float bsum[NN_RM];
+#pragma unroll
+        for (int r = 0; r < NN_RM; ++r) bsum[r] = s == k0 || m0 + r >= M ? 0.0f : bias_slab[m0 + r];
+        const uint eb = min(e, kb);
+        for (uint k = s; k < eb; ++k) {
+          const size_t ak = (size_t)k * sak;
+#pragma unroll
+          for (int r = 0; r < NN_RM; ++r) bsum[r] += a[r][ak];
+        }
+#pragma unroll
+        for (int r = 0; r < NN_RM; ++r)
+          if (m0 + r < M) bias_slab[m0 + r] = bsum[r];
+      }
+      for (uint t = 0; t < nt; ++t) {
+        uint n0 = t * NN_TN, shift = 0;  // the last column tile moves left as in nn_gemm
+        if (n0 + NN_TN > N && N >= NN_TN) {
+          shift = n0 + NN_TN - N;
+          n0 -= shift;
+        }
+        float16 acc[NN_RM][NN_VN];
+        nn_gemm_tile_load(acc, slab, m0, n0, M, N, s == k0);
+        __global const float* b = B + b_off + n0;
+        if (n0 + NN_TN <= N) {
+          for (uint k = s; k < e; ++k) {
+            float16 bv[NN_VN];
+#pragma unroll
+            for (int v = 0; v < NN_VN; ++v) bv[v] = vload16(v, b + (size_t)k * N);
+            const size_t ak = (size_t)k * sak;
+#pragma unroll
+            for (int r = 0; r < NN_RM; ++r) {
+              const float16 sc = (float16)(a[r][ak]);
+#pragma unroll
+              for (int v = 0; v < NN_VN; ++v) acc[r][v] = fma(sc, bv[v], acc[r][v]);
+            }
+          }
+        } else {
+          const uint width = N - n0;  // N < the tile width
+          for (uint k = s; k < e; ++k) {
+            float tmp[NN_TN];
+            for (uint j = 0; j < NN_TN; ++j) tmp[j] = j < width ? b[(size_t)k * N + j] : 0.0f;
+            float16 bv[NN_VN];
+#pragma unroll
+            for (int v = 0; v < NN_VN; ++v) bv[v] = vload16(v, tmp);
+            const size_t ak = (size_t)k * sak;
+#pragma unroll
+            for (int r = 0; r < NN_RM; ++r) {
+              const float16 sc = (float16)(a[r][ak]);
+#pragma unroll
+              for (int v = 0; v < NN_VN; ++v) acc[r][v] = fma(sc, bv[v], acc[r][v]);
+            }
+          }
+        }
+        nn_gemm_tile_store(acc, slab, m0, n0, shift, M, N);
+      }
+    }
+  }
+}
+
 // Column sums of a rows × N matrix over rows [0, rows), split like nn_gemm_splitk: chunk c
 // writes partial[c·N + n] = Σ_{r in chunk} X[r·N + n]. One item per (chunk, column).
 __kernel void nn_colsum_splitk(__global const float* X, __global float* partial, const uint rows, const uint N,

@@ -6,7 +6,7 @@
 // GEMM's epilogue they doubled a 128-wide layer (4.2 → 8.0 ms for 32768 × 128 × 128, measured).
 // These take ~25 vector operations, one of them a division only in σ.
 //
-//   e(a) = exp(−a), a ≥ 0: n = rint(a·log₂e), r = n·ln2 − a in two parts (Cody–Waite, |r| ≤ ln2/2),
+//   e(a) = exp(−a), a ≥ 0: n = round(a·log₂e) (by the 1.5·2²³ shift), r = n·ln2 − a in two parts (Cody–Waite, |r| ≤ ln2/2),
 //          exp(r) by its Taylor series to r⁷ (remainder < 5e-9), times 2⁻ⁿ built from the exponent
 //          bits. Flushed to 0 for a > 69 (below 1e-30; the absolute error is smaller), so no
 //          denormal ever enters the arithmetic (CPUs run those ~100× slower; a trained Softplus(100)
@@ -21,7 +21,9 @@
 #define NN_DEFINE_SOFTPLUS(T, TI)                                                                 \
   inline T nn_exp_neg_##T(const T a) {                                                            \
     const T x = fmin(a, (T)(70.0f));                                                              \
-    const T n = rint(x * 1.44269504088896341f);                                                   \
+    /* n = rint(x·log₂e) by the 1.5·2²³ shift (exact for |t| < 2²²); PoCL's rint is ~15 ops */   \
+    const T shifted = fma(x, (T)(1.44269504088896341f), (T)(12582912.0f));                        \
+    const T n = shifted - 12582912.0f;                                                            \
     T r = fma(n, (T)(0.693145751953125f), -x); /* ln2 = 0.693145751953125 + 1.4286068e-6 */       \
     r = fma(n, (T)(1.428606765330187045e-06f), r);                                                \
     T p = (T)(1.0f / 5040.0f);                                                                    \
@@ -32,7 +34,8 @@
     p = fma(p, r, (T)(0.5f));                                                                     \
     p = fma(p, r, (T)(1.0f));                                                                     \
     p = fma(p, r, (T)(1.0f));                                                                     \
-    const T scale = as_##T(((TI)(127) - convert_##TI(n)) << 23); /* 2^−n, n ≤ 101: normal */        \
+    /* 2^−n from the exponent bits: n sits in the low mantissa bits of `shifted`; n ≤ 101 */     \
+    const T scale = as_##T(((TI)(127 + 0x4B400000) - as_##TI(shifted)) << 23);                    \
     return select(p * scale, (T)(0.0f), a > (T)(69.0f));                                          \
   }                                                                                               \
   inline T nn_log1p01_##T(const T e) {                                                            \

@@ -30,6 +30,19 @@ std::atomic<int>& path_override() {
   return p;
 }
 
+std::atomic<int>& wgrad_override() {
+  static std::atomic<int> k{-1};
+  return k;
+}
+
+int wgrad_from_env() {
+  const char* e = std::getenv("CTRLAVATAR_NN_WGRAD");
+  if (!e || !*e) return -1;
+  if (std::strcmp(e, "grouped") == 0) return static_cast<int>(WeightGradientKernel::Grouped);
+  if (std::strcmp(e, "chunked") == 0) return static_cast<int>(WeightGradientKernel::Chunked);
+  throw ocl::Error(std::string("CTRLAVATAR_NN_WGRAD='") + e + "' (grouped, chunked)");
+}
+
 size_t ceil_div(size_t a, size_t b) { return (a + b - 1) / b; }
 
 constexpr size_t kSplitGroup = 1024;  // the largest work-group of nn_gemm_splitk
@@ -45,6 +58,17 @@ LinearPath linear_path() {
 void set_linear_path(LinearPath p) { path_override() = static_cast<int>(p); }
 std::string linear_path_name(LinearPath p) {
   return p == LinearPath::Reference ? "reference" : p == LinearPath::Clblast ? "clblast" : "tiled";
+}
+
+WeightGradientKernel weight_gradient_kernel(const ocl::DeviceInfo& device) {
+  if (const int o = wgrad_override(); o >= 0) return static_cast<WeightGradientKernel>(o);
+  static const int env = wgrad_from_env();
+  if (env >= 0) return static_cast<WeightGradientKernel>(env);
+  return device.is_cpu() ? WeightGradientKernel::Chunked : WeightGradientKernel::Grouped;
+}
+void set_weight_gradient_kernel(int kernel) { wgrad_override() = kernel; }
+std::string weight_gradient_kernel_name(WeightGradientKernel k) {
+  return k == WeightGradientKernel::Chunked ? "chunked" : "grouped";
 }
 
 GemmTile choose_tile(size_t M, size_t N, size_t K) {
@@ -137,6 +161,15 @@ std::pair<size_t, size_t> Gemm::split(size_t M, size_t N, size_t K) {
   return {ceil_div(K, len), len};
 }
 
+std::pair<size_t, size_t> Gemm::split_chunked(size_t M, size_t N, size_t K) {
+  // 32 chunks of ≥ 1024 rows: enough work-items to balance a many-core CPU, few enough slabs
+  // (≤ 4M floats) that the final reduction stays small.
+  size_t chunks = std::clamp<size_t>(ceil_div(K, 1024), 1, 32);
+  chunks = std::min(chunks, std::max<size_t>(1, (size_t(4) << 20) / (M * N)));
+  const size_t len = ceil_div(K, chunks);
+  return {ceil_div(K, len), len};
+}
+
 void Gemm::reduce(ocl::Context& ctx, size_t p_off, size_t chunks, size_t n, ocl::Buffer<float>& out, size_t off,
                   bool accumulate) {
   auto& k = kernel("nn_gemm_reduce", {1, 1});
@@ -162,27 +195,40 @@ void Gemm::run_splitk(ocl::Context& ctx, const ocl::Buffer<float>& A, size_t sam
     throw ocl::Error("nn_gemm_splitk: " + std::to_string(M) + "×" + std::to_string(N) + "×" + std::to_string(K) +
                      " is out of range for " + A.describe() + " or " + B.describe());
   if (tile.rm == 0) tile = choose_tile(M, N, K);
-  const auto [chunks, len] = split(M, N, K);
+  const bool chunked = weight_gradient_kernel(ctx.device()) == WeightGradientKernel::Chunked;
+  const auto [chunks, len] = chunked ? split_chunked(M, N, K) : split(M, N, K);
   if (partial_.size() < chunks * (M * N + M) || partial_.empty())
     partial_ = ocl::Buffer<float>(ctx, chunks * (M * N + M), "weight-gradient partial sums");
-  const size_t tiles = ceil_div(M, tile.rm) * ceil_div(N, 16 * size_t(tile.vn));
-  const size_t sub = std::clamp<size_t>((size_t(64) << 10) / (M + N), 16, 1024);
   u32((M - 1) * sam + (K - 1) * sak + 1);
   u32(K * N);
-  auto& k = kernel("nn_gemm_splitk", tile);
-  k.set_args(A, u32(0), u32(sam), u32(sak), B, u32(0), partial_, u32(M), u32(N), u32(K), u32(len), u32(sub),
-             u32(bias_rows));
-  // One work-group holds every tile (up to kSplitGroup): then each block of `sub` rows is read
-  // from memory once per chunk and served from cache to all tiles. Narrower groups re-read the
-  // whole chunk once per group (measured 3× slower at 512 × 512).
-  // (Bounded by the device's largest work-group: GPUs often allow 256.)
-  const size_t device_max = ctx.device().max_work_group_size;
-  const size_t cap = device_max >= kLocal ? std::min(kSplitGroup, device_max / kLocal * kLocal)
-                                         : std::max<size_t>(device_max, 1);
-  const size_t local = std::min(ocl::round_up(tiles, kLocal), cap);
-  profile::record(k.launch(ctx.queue(), ocl::NDRange(ocl::round_up(tiles, local), chunks), ocl::NDRange(local, 1)),
-                  "gemm weight gradient (split-K)", 2.0 * double(M) * double(N) * double(K),
-                  4.0 * (double(M) * K + double(K) * N + double(chunks) * M * N));
+  const double flops = 2.0 * double(M) * double(N) * double(K),
+               bytes = 4.0 * (double(M) * K + double(K) * N + double(chunks) * M * N);
+  if (chunked) {
+    // Blocks of rows that, with the slab, stay in L2 (measured best: 128 rows at 128 + 128
+    // features, 64 at 256 + 256, 32 at 512 + 512).
+    const size_t sub = std::clamp<size_t>((size_t(32) << 10) / (M + N), 16, 256);
+    auto& k = kernel("nn_gemm_wgrad", tile);
+    k.set_args(A, u32(0), u32(sam), u32(sak), B, u32(0), partial_, u32(M), u32(N), u32(K), u32(len), u32(sub),
+               u32(bias_rows), u32(chunks));
+    profile::record(k.launch(ctx.queue(), ocl::NDRange(chunks), ocl::NDRange(1)), "gemm weight gradient (chunked)",
+                    flops, bytes);
+  } else {
+    const size_t tiles = ceil_div(M, tile.rm) * ceil_div(N, 16 * size_t(tile.vn));
+    const size_t sub = std::clamp<size_t>((size_t(64) << 10) / (M + N), 16, 1024);
+    auto& k = kernel("nn_gemm_splitk", tile);
+    k.set_args(A, u32(0), u32(sam), u32(sak), B, u32(0), partial_, u32(M), u32(N), u32(K), u32(len), u32(sub),
+               u32(bias_rows));
+    // One work-group holds every tile (up to kSplitGroup): then each block of `sub` rows is read
+    // from memory once per chunk and served from cache to all tiles. Narrower groups re-read the
+    // whole chunk once per group (measured 3× slower at 512 × 512).
+    // (Bounded by the device's largest work-group: GPUs often allow 256.)
+    const size_t device_max = ctx.device().max_work_group_size;
+    const size_t cap = device_max >= kLocal ? std::min(kSplitGroup, device_max / kLocal * kLocal)
+                                           : std::max<size_t>(device_max, 1);
+    const size_t local = std::min(ocl::round_up(tiles, kLocal), cap);
+    profile::record(k.launch(ctx.queue(), ocl::NDRange(ocl::round_up(tiles, local), chunks), ocl::NDRange(local, 1)),
+                    "gemm weight gradient (split-K)", flops, bytes);
+  }
   reduce(ctx, 0, chunks, M * N, out, off, accumulate);
   if (bias_rows > 0) reduce(ctx, chunks * M * N, chunks, M, *bias_out, bias_off, true);
 }

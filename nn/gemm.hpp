@@ -26,6 +26,16 @@ LinearPath linear_path();
 void set_linear_path(LinearPath p);
 std::string linear_path_name(LinearPath p);
 
+// The weight-gradient kernel of run_splitk: Grouped (nn_gemm_splitk: every tile in one work-group,
+// blocks of rows shared between barriers; many work-items, for GPUs) or Chunked (nn_gemm_wgrad:
+// one work-item per chunk walking all tiles; for CPUs, where it measured 1.5–2× faster). The
+// default follows the device type; CTRLAVATAR_NN_WGRAD=grouped|chunked forces one (read once) and
+// set_weight_gradient_kernel overrides both (tests run both). -1 clears the override.
+enum class WeightGradientKernel { Grouped, Chunked };
+WeightGradientKernel weight_gradient_kernel(const ocl::DeviceInfo& device);
+void set_weight_gradient_kernel(int kernel);
+std::string weight_gradient_kernel_name(WeightGradientKernel k);
+
 // A register tile: RM rows × 16·VN columns of C per work-item.
 struct GemmTile {
   int rm = 8, vn = 2;
@@ -81,8 +91,10 @@ class Gemm {
   void add_bias(ocl::Context& ctx, ocl::Buffer<float>& C, size_t c_off, size_t rows, size_t N,
                 const ocl::Buffer<float>& bias, size_t off);
 
-  // How run_splitk splits K (chunks, rows per chunk).
+  // How run_splitk splits K (chunks, rows per chunk), per kernel: a function of the shape only,
+  // so the bits do not depend on the device's thread count.
   static std::pair<size_t, size_t> split(size_t M, size_t N, size_t K);
+  static std::pair<size_t, size_t> split_chunked(size_t M, size_t N, size_t K);
 
  private:
   ocl::Kernel& kernel(const std::string& name, GemmTile tile);

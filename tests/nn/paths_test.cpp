@@ -1,3 +1,4 @@
+#include <chrono>
 // The fast paths of nn/ (nn/gemm.hpp, kernels/nn_gemm.cl) against float64 host products, over
 // odd sizes and tails, every tile, NaN-poisoned outputs; the weight gradient bit-identical across
 // runs; and whole networks on the tiled and CLBlast paths against the reference path (forward,
@@ -152,11 +153,15 @@ TEST(NnGemm, SplitKWeightGradientAndColumnSumsAreRightAndBitIdenticalAcrossRuns)
   nn::Gemm gemm(ctx);
   struct Shape { size_t M, N, K; };
   // K past one chunk (4096) and not a multiple of the block; M, N with tails; K = 1.
+  // Both weight-gradient kernels (the grouped one for GPUs, the chunked one for CPUs).
+  for (const auto kernel : {nn::WeightGradientKernel::Grouped, nn::WeightGradientKernel::Chunked})
   for (const Shape s : {Shape{3, 27, 1}, Shape{59, 128, 9001}, Shape{17, 33, 4097}, Shape{1, 1, 100},
-                        Shape{64, 48, 20000}}) {
-    for (const auto tile : {nn::GemmTile{8, 2}, nn::GemmTile{4, 1}, nn::GemmTile{0, 0}}) {
-      SCOPED_TRACE(std::to_string(s.M) + "x" + std::to_string(s.N) + "x" + std::to_string(s.K) + " tile " +
-                   std::to_string(tile.rm) + "x" + std::to_string(tile.vn));
+                        Shape{64, 48, 20000}, Shape{20, 40, 70000}}) {
+    nn::set_weight_gradient_kernel(static_cast<int>(kernel));
+    const auto t0 = std::chrono::steady_clock::now();
+    for (const auto tile : {nn::GemmTile{8, 2}, nn::GemmTile{4, 1}, nn::GemmTile{4, 4}, nn::GemmTile{0, 0}}) {
+      SCOPED_TRACE(nn::weight_gradient_kernel_name(kernel) + " " + std::to_string(s.M) + "x" + std::to_string(s.N) +
+                   "x" + std::to_string(s.K) + " tile " + std::to_string(tile.rm) + "x" + std::to_string(tile.vn));
       const unsigned seed = unsigned(s.M * 17 + s.N * 5 + s.K + tile.rm);
       auto dy = test::random_floats(s.K * s.M, seed);  // K rows × M outputs
       auto x = test::random_floats(s.K * s.N, seed + 1);
@@ -218,7 +223,9 @@ TEST(NnGemm, SplitKWeightGradientAndColumnSumsAreRightAndBitIdenticalAcrossRuns)
     for (size_t r = 0; r < rows; ++r)
       for (size_t n = 0; n < s.M; ++n) want[n] += dy[r * s.M + n];
     expect_close(out.download(q), want, 1e-5 * std::sqrt(double(s.K)), "column sums");
+    std::cout << "TIMING " << s.M << "x" << s.N << "x" << s.K << " " << int(kernel) << " " << std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() << "\n";
   }
+  nn::set_weight_gradient_kernel(-1);
 }
 
 namespace {
