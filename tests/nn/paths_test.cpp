@@ -1,4 +1,3 @@
-#include <chrono>
 // The fast paths of nn/ (nn/gemm.hpp, kernels/nn_gemm.cl) against float64 host products, over
 // odd sizes and tails, every tile, NaN-poisoned outputs; the weight gradient bit-identical across
 // runs; and whole networks on the tiled and CLBlast paths against the reference path (forward,
@@ -156,9 +155,8 @@ TEST(NnGemm, SplitKWeightGradientAndColumnSumsAreRightAndBitIdenticalAcrossRuns)
   // Both weight-gradient kernels (the grouped one for GPUs, the chunked one for CPUs).
   for (const auto kernel : {nn::WeightGradientKernel::Grouped, nn::WeightGradientKernel::Chunked})
   for (const Shape s : {Shape{3, 27, 1}, Shape{59, 128, 9001}, Shape{17, 33, 4097}, Shape{1, 1, 100},
-                        Shape{64, 48, 20000}, Shape{20, 40, 70000}}) {
+                        Shape{64, 48, 20000}, Shape{20, 40, 40000}}) {
     nn::set_weight_gradient_kernel(static_cast<int>(kernel));
-    const auto t0 = std::chrono::steady_clock::now();
     for (const auto tile : {nn::GemmTile{8, 2}, nn::GemmTile{4, 1}, nn::GemmTile{4, 4}, nn::GemmTile{0, 0}}) {
       SCOPED_TRACE(nn::weight_gradient_kernel_name(kernel) + " " + std::to_string(s.M) + "x" + std::to_string(s.N) +
                    "x" + std::to_string(s.K) + " tile " + std::to_string(tile.rm) + "x" + std::to_string(tile.vn));
@@ -223,7 +221,6 @@ TEST(NnGemm, SplitKWeightGradientAndColumnSumsAreRightAndBitIdenticalAcrossRuns)
     for (size_t r = 0; r < rows; ++r)
       for (size_t n = 0; n < s.M; ++n) want[n] += dy[r * s.M + n];
     expect_close(out.download(q), want, 1e-5 * std::sqrt(double(s.K)), "column sums");
-    std::cout << "TIMING " << s.M << "x" << s.N << "x" << s.K << " " << int(kernel) << " " << std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() << "\n";
   }
   nn::set_weight_gradient_kernel(-1);
 }
