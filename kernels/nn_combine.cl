@@ -2,17 +2,23 @@
 // (nn/layers.cpp). Concatenation is linear, so its tangent slabs are just more rows.
 #include "common.cl"
 
-// y[r,:] = scale·[a[r,:], b[r,:]] over `rows` rows (all slabs).
-__kernel void nn_concat_forward(__global const float* a, __global const float* b, __global float* y,
-                                const uint rows, const uint fa, const uint fb, const float scale) {
-  const uint gid = get_global_id(0);
-  const uint F = fa + fb;
-  if (gid >= rows * F) return;
-  const uint r = gid / F, c = gid - r * F;
-  y[gid] = scale * (c < fa ? a[(size_t)r * fa + c] : b[(size_t)r * fb + (c - fa)]);
+// y[r,:] = scale·[a[r,:], b[r,:]] over `rows` rows (all slabs): one work-item per row, `float16`
+// copies with a scalar tail (one item per element, with its division by F, ran at 0.8 GB/s).
+inline void nn_scaled_copy(__global const float* src, __global float* dst, const uint n, const float scale) {
+  uint c = 0;
+  for (; c + 16 <= n; c += 16) vstore16(scale * vload16(0, src + c), 0, dst + c);
+  for (; c < n; ++c) dst[c] = scale * src[c];
 }
 
-// da = scale·dy[:, :fa] (written), db (+)= scale·dy[:, fa:]; one work-item per element of dy.
+__kernel void nn_concat_forward(__global const float* a, __global const float* b, __global float* y,
+                                const uint rows, const uint fa, const uint fb, const float scale) {
+  const uint r = get_global_id(0);
+  if (r >= rows) return;
+  __global float* yr = y + (size_t)r * (fa + fb);
+  nn_scaled_copy(a + (size_t)r * fa, yr, fa, scale);
+  nn_scaled_copy(b + (size_t)r * fb, yr + fa, fb, scale);
+}
+
 __kernel void nn_concat_backward(__global const float* dy, __global float* da, __global float* db,
                                  const uint rows, const uint fa, const uint fb, const float scale,
                                  const int accumulate_b) {

@@ -325,7 +325,7 @@ const Tensor& Concat::forward(ocl::Context& ctx, const Tensor& a, const Tensor& 
   slabs_ = a.slabs();
   out_t_.reshape(ctx, a.points(), fa_ + fb_, a.slabs(), "concat output");
   fwd_.set_args(a.buffer(), b.buffer(), out_t_.buffer(), u32(rows_), u32(fa_), u32(fb_), scale_);
-  profile::record(fwd_.launch1d(ctx.queue(), rows_ * (fa_ + fb_), kLocal), "skip concat forward",
+  profile::record(fwd_.launch1d(ctx.queue(), rows_, kLocal), "skip concat forward",
                   double(rows_ * (fa_ + fb_)), 8.0 * rows_ * (fa_ + fb_));
   return out_t_;
 }
