@@ -80,12 +80,13 @@ GemmTile choose_tile(size_t M, size_t N, size_t K) {
     return t;
   }
   // Measured on the CI device (docs/performance.md, ## nn): narrow outputs waste lanes of a
-  // second vector, so they take one vector and more rows; from 64 columns on, 6 × 64 (24
-  // accumulators, 4 B vectors and a broadcast in 29 of the 32 zmm registers) beat 8 × 32 by
-  // 10–25% at 256 and 512 columns, 4 × 64 in between.
+  // second vector, so they take one vector and more rows; 64 columns per tile from 64 on —
+  // 4 × 64 (16 accumulators) up to 191 columns, 6 × 64 (24 accumulators, 4 B vectors and a
+  // broadcast in 29 of the 32 zmm registers) from 192: each 10–30% over 8 × 32 where it is chosen.
   if (N < 32) return {8, 1};  // 17..31: one vector tile and a shifted one, not a gathered tail
   if (M < 8) return {4, 2};
   if (N < 64) return {8, 2};
+  if (N < 192) return {4, 4};
   return {6, 4};
 }
 
