@@ -35,6 +35,7 @@
 #include "host/context.hpp"
 #include "host/kernel.hpp"
 #include "nn/flops.hpp"
+#include "nn/fused_mlp.hpp"
 #include "nn/gemm.hpp"
 #include "nn/mlp.hpp"
 #include "nn/optimizer.hpp"
@@ -531,8 +532,9 @@ int main(int argc, char** argv) {
           check_close(store.download_grads(q), eg, 5e-3, name + " gradients (" + nn::linear_path_name(path) + ")");
         }
 
-        auto add = [&](const std::string& phase, double fpp, double tiled, double blas, double eigen) {
-          const std::string key = name + " " + phase + " " + pow2(P);
+        auto add = [&](const std::string& phase, double fpp, double tiled, double blas, double eigen,
+                       const std::string& torch_phase = "") {
+          const std::string key = name + " " + (torch_phase.empty() ? phase : torch_phase) + " " + pow2(P);
           const double flops = fpp * double(P);
           bench::Row e{name + " " + phase + " eigen", size, "host", flops, 0, eigen, "itself", 0, checked};
           e.reference_rate = e.gflops();
@@ -560,6 +562,20 @@ int main(int argc, char** argv) {
         const double f_eigen = bench::median_host_ms([&] { eig.forward(P); }, opt.warmup, opt.repeats);
         const double f_blas = time_device(nn::LinearPath::Clblast, [&] { dev.forward(); });
         add("forward", fl.forward(), f_tiled, f_blas, f_eigen);
+        // The fused forward of the narrow nets (nn/fused_mlp.hpp), checked against Eigen, then timed.
+        if (nn::FusedMlpForward::supports(mlp)) {
+          store.upload_params(q, params0);
+          nn::FusedMlpForward fused(*ctx, mlp);
+          check_close(fused.forward(*ctx, dev.xs[0]).download(q), std::vector<float>(ey.data(), ey.data() + ey.size()),
+                      2e-3, name + " forward (fused)");
+          const double f_fused = bench::median_host_ms(
+              [&] {
+                for (const auto& xb : dev.xs) fused.forward(*ctx, xb);
+                q.finish();
+              },
+              opt.warmup, opt.repeats);
+          add("forward fused", fl.forward(), f_fused, 0, f_eigen, "forward");
+        }
 
         // Forward + backward + Adam (parameters move; every peer starts from the same ones).
         store.upload_params(q, params0);
@@ -591,7 +607,7 @@ int main(int argc, char** argv) {
     nlohmann::json js = nlohmann::json::array();
     for (const auto& s : summary) {
       const double gf = s.flops_per_point * s.points / (s.tiled_ms * 1e6);
-      md << "| " << s.net << " | " << s.size << " | " << (s.phase == "train" ? "fwd+bwd+Adam" : "forward") << " | "
+      md << "| " << s.net << " | " << s.size << " | " << (s.phase == "train" ? std::string("fwd+bwd+Adam") : s.phase) << " | "
          << std::setprecision(3) << s.flops_per_point * 1e-6 << " | " << std::setprecision(2)
          << s.points / (s.tiled_ms * 1e3) << " | " << std::setprecision(0) << gf << " | " << 100.0 * gf / peak
          << "% | " << 100.0 * gf / s.local_peak << "% | " << std::setprecision(2) << s.eigen_ms / s.tiled_ms << " | ";

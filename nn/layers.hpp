@@ -52,8 +52,11 @@ class Linear : public Module {
   size_t g_offset() const { return g_off_; }
   size_t bias_offset() const { return b_off_; }
 
- private:
+  // The weights the forward uses (out × in, row-major) and their offset in the returned buffer:
+  // the store's W, or with weight normalisation g·v/‖v‖ computed now into a buffer of its own.
   std::pair<const ocl::Buffer<float>*, size_t> effective_weights(ocl::Context& ctx);
+
+ private:
   void weight_gradient_tiled(ocl::Context& ctx, const Tensor& dy, size_t k);
   ParameterStore& store_;
   std::string name_;

@@ -61,6 +61,7 @@ class Mlp : public Module {
   size_t parameter_count() const { return count_; }
   size_t parameter_offset() const { return offset_; }
   const std::vector<std::unique_ptr<Linear>>& linears() const { return linears_; }
+  ParameterStore& store() const { return store_; }
 
   // Writes the initial parameters (deterministic from the seed) into the store.
   void initialize(ocl::Context& ctx, std::uint64_t seed);
