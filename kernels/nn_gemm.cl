@@ -17,6 +17,9 @@
 // N moves left to end at N and stores only its new columns (N ≥ 16·VN), else it loads B
 // element-wise with zeros past N and stores only n < N; any K.
 // The sum over k runs in ascending order in one accumulator per element: deterministic.
+// The k loop is written out in each kernel on purpose: as one inline function taking the
+// accumulator array (and the row pointers) it compiled on PoCL 3.1 to a step 1.6–1.8× slower on
+// the 256/512-wide nets (measured 2026-12-13, profiled steps), so the copies stay.
 #include "common.cl"
 #include "nn_softplus.cl"
 
