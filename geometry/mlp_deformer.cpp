@@ -48,7 +48,9 @@ void MlpDeformer::solve(SkinningField& field, const ocl::Buffer<float>& bones, c
   std::vector<int> state(rows);
   for (int it = 0; it <= options_.max_iterations; ++it) {
     const bool first = it == 0;
-    const nn::Tensor& w = field.evaluate(ctx_, x_, first && options_.exact_initial_jacobian);
+    // The exact first Jacobian needs the tangent pass; every other step only the weights.
+    const nn::Tensor& w = first && options_.exact_initial_jacobian ? field.evaluate(ctx_, x_, true)
+                                                                     : field.weights(ctx_, x_);
     ++evaluations_;
     step.set_args(x_d, bones, w.buffer(), cl_int(first ? 1 : 0), cl_int(options_.exact_initial_jacobian ? 1 : 0),
                   cl_uint(count), cl_uint(inits), cl_uint(J), options_.converged, options_.diverged, x_.buffer(),

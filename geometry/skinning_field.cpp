@@ -29,6 +29,15 @@ const nn::Tensor& SkinningField::evaluate(ocl::Context& ctx, const nn::Tensor& x
   return softmax_->forward(ctx, mlp_->forward(ctx, in));
 }
 
+const nn::Tensor& SkinningField::weights(ocl::Context& ctx, const nn::Tensor& x) {
+  if (!fused_checked_) {
+    fused_checked_ = true;
+    if (nn::FusedMlpForward::supports(*mlp_)) fused_ = std::make_unique<nn::FusedMlpForward>(ctx, *mlp_);
+  }
+  if (!fused_ || x.slabs() != 1) return evaluate(ctx, x, false);
+  return softmax_->forward(ctx, fused_->forward(ctx, x));
+}
+
 void SkinningField::backward(ocl::Context& ctx, const nn::Tensor& d_weights) {
   mlp_->backward(ctx, softmax_->backward(ctx, d_weights));
 }

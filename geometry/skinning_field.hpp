@@ -8,6 +8,7 @@
 #include <memory>
 
 #include "geometry/body_model.hpp"
+#include "nn/fused_mlp.hpp"
 #include "nn/hierarchical_softmax.hpp"
 #include "nn/layers.hpp"
 #include "nn/mlp.hpp"
@@ -32,12 +33,19 @@ class SkinningField {
   // Weights at x (points x 3): points x J, one slab; with_jacobian: 4 slabs (w, dw/dx, dw/dy, dw/dz).
   // x must stay alive and unchanged until backward.
   const nn::Tensor& evaluate(ocl::Context& ctx, const nn::Tensor& x, bool with_jacobian = false);
+  // Weights at x (points x 3, one slab) for inference: no backward may follow. Runs the MLP as one
+  // fused kernel where its config allows (nn/fused_mlp.hpp: the reference 5 x 128 does), else the
+  // layer-by-layer forward; the same values within float rounding. The Broyden steps after the
+  // first use it.
+  const nn::Tensor& weights(ocl::Context& ctx, const nn::Tensor& x);
   // Adds d(loss)/d(parameters) for the last evaluate(); d_weights has its shape (slabs included).
   void backward(ocl::Context& ctx, const nn::Tensor& d_weights);
 
  private:
   std::unique_ptr<nn::Mlp> mlp_;
   std::unique_ptr<nn::HierarchicalSoftmax> softmax_;
+  std::unique_ptr<nn::FusedMlpForward> fused_;  // made on the first weights() where supported
+  bool fused_checked_ = false;
   nn::UnitTangents tangents_;
 };
 

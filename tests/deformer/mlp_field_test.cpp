@@ -259,6 +259,32 @@ TEST(MlpField, ImplicitGradientReachesTheParameters) { EXPECT_LT(implicit_gradie
 
 TEST(MlpField, ABrokenImplicitGradientFailsTheCheck) { EXPECT_GT(implicit_gradient_error(true), 3e-3); }
 
+// weights() (inference: the fused MLP forward where the config allows) gives the weights of
+// evaluate() — on the reference 5 × 128 (fused) and on a 256-wide field (the fallback).
+TEST(MlpField, InferenceWeightsMatchTheTrainingPath) {
+  auto& ctx = test::context();
+  auto& q = ctx.queue();
+  const auto tree = nn::KinematicTree::smplx();
+  for (const size_t hidden : {size_t(128), size_t(256)}) {
+    SCOPED_TRACE("hidden " + std::to_string(hidden));
+    nn::ParameterStore store;
+    SkinningField field(ctx, store, skinning_config(tree.logits(), hidden, hidden == 128 ? 5 : 2), tree);
+    store.allocate(ctx);
+    field.initialize(ctx, 5);
+    EXPECT_EQ(nn::FusedMlpForward::supports(field.mlp()), hidden == 128);
+    const size_t P = 777;
+    const auto xs = test::random_floats(3 * P, 21, -0.9f, 0.9f);
+    const nn::Tensor x(ctx, xs, P, 3, 1, "x");
+    const auto want = field.evaluate(ctx, x, false).download(q);
+    const auto got = field.weights(ctx, x).download(q);
+    ASSERT_EQ(got.size(), want.size());
+    size_t bad = 0;
+    for (size_t i = 0; i < want.size(); ++i)
+      if (!(std::fabs(got[i] - want[i]) <= 1e-5)) ++bad;
+    EXPECT_EQ(bad, 0u);
+  }
+}
+
 TEST(MlpField, GridGradientReachesTheParameters) {
   auto& ctx = test::context();
   auto& q = ctx.queue();
