@@ -302,9 +302,9 @@ __kernel void nn_gemm_splitk(__global const float* A, const uint a_off, const ui
 // chunk is walked in blocks of `sub` rows, and every block is consumed by all tiles of C (rows of
 // tiles outer, column tiles inner) while it sits in L2: a tile's accumulators are loaded from the
 // slab, advanced over the block in ascending k, and stored back (2·RM·VN vector moves per
-// sub·RM·VN FMAs). The same arithmetic, in the same order per element, as nn_gemm_splitk, without
-// relying on how a device runs a work-group between barriers — on PoCL that kernel kept half the
-// FMA rate; this one is 1.5–2× faster (docs/performance.md). With kb > 0 the first column tile
+// sub·RM·VN FMAs). Within a chunk the same arithmetic in the same order as nn_gemm_splitk (the
+// chunks differ: Gemm::split_chunked), without relying on how a device runs a work-group between
+// barriers; on PoCL 1.05–1.29× faster per step (docs/performance.md). With kb > 0 the first column tile
 // of each row tile also sums A(m, k) over k < kb into partial[chunks·M·N + chunk·M + m].
 inline void nn_gemm_tile_load(float16 acc[NN_RM][NN_VN], __global const float* p, const uint m0, const uint n0,
                               const uint M, const uint N, const int zero) {

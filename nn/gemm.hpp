@@ -28,7 +28,7 @@ std::string linear_path_name(LinearPath p);
 
 // The weight-gradient kernel of run_splitk: Grouped (nn_gemm_splitk: every tile in one work-group,
 // blocks of rows shared between barriers; many work-items, for GPUs) or Chunked (nn_gemm_wgrad:
-// one work-item per chunk walking all tiles; for CPUs, where it measured 1.5–2× faster). The
+// one work-item per chunk walking all tiles; for CPUs, where it measured 1.05–1.29× faster). The
 // default follows the device type; CTRLAVATAR_NN_WGRAD=grouped|chunked forces one (read once) and
 // set_weight_gradient_kernel overrides both (tests run both). -1 clears the override.
 enum class WeightGradientKernel { Grouped, Chunked };
