@@ -140,6 +140,7 @@ class EigenMlp {
       if (l + 1 < layers_.size()) d = (d.array() * dact(c.Z[l]).array()).matrix();
       dW[l].noalias() += d.transpose() * c.H[l];
       db[l] += d.colwise().sum();
+      if (l == 0) break;  // parameter gradients only, as every peer: no gradient of the network input
       Mat dh = d * W_[l];
       if (L.skip) {
         dE += r2 * dh.rightCols(d0_);
@@ -147,8 +148,7 @@ class EigenMlp {
       }
       d = std::move(dh);
     }
-    dE += d;
-    (void)dE;  // the encoding's input gradient is not needed for the parameter gradients
+    (void)dE;  // the skips' share of the encoded input's gradient: not needed for the parameters
   }
 
   // Store-layout gradients from the effective-weight gradients.
@@ -338,6 +338,7 @@ int run_profile(ocl::Context& ctx, const std::vector<std::string>& nets, size_t 
         nn::MlpConfig::load(std::filesystem::path(CTRLAVATAR_SOURCE_DIR) / "nn" / "configs" / (name + ".json"));
     nn::ParameterStore store;
     nn::Mlp mlp(ctx, store, cfg);
+    mlp.set_input_gradient(false);  // parameter gradients only, as PyTorch and the Eigen peer
     store.allocate(ctx);
     mlp.initialize(ctx, 42);
     nn::Adam adam(ctx, store);
@@ -491,6 +492,7 @@ int main(int argc, char** argv) {
       const auto fl = nn::mlp_flops(cfg);
       nn::ParameterStore store;
       nn::Mlp mlp(*ctx, store, cfg);
+      mlp.set_input_gradient(false);  // parameter gradients only, as PyTorch and the Eigen peer
       store.allocate(*ctx);
       mlp.initialize(*ctx, 42);
       nn::Adam adam(*ctx, store);

@@ -112,9 +112,11 @@ const Tensor& Linear::backward(ocl::Context& ctx, const Tensor& dy) {
   const size_t rows = x.rows();
   const size_t k = mutation() == Mutation::LinearWeightGradDropsLastPoint ? rows - 1 : rows;
 
+  // Without the input gradient (set_input_gradient(false)) the result is an empty tensor.
+  d_in_.reshape(ctx, input_gradient_ ? x.points() : 0, in_, x.slabs(), name_ + " input gradient");
   if (linear_path() == LinearPath::Clblast) {
-    d_in_.reshape(ctx, x.points(), in_, x.slabs(), name_ + " input gradient");
-    Gemm::clblast(ctx, false, false, rows, in_, out_, dy.buffer(), 0, out_, W, w_off, in_, d_in_.buffer(), 0, false);
+    if (input_gradient_)
+      Gemm::clblast(ctx, false, false, rows, in_, out_, dy.buffer(), 0, out_, W, w_off, in_, d_in_.buffer(), 0, false);
     if (weight_norm_) {
       ensure(d_w_, ctx, in_ * out_, name_ + " dW");
       Gemm::clblast(ctx, true, false, out_, in_, k, dy.buffer(), 0, out_, x.buffer(), 0, in_, d_w_, 0, false);
@@ -129,18 +131,19 @@ const Tensor& Linear::backward(ocl::Context& ctx, const Tensor& dy) {
   }
   if (linear_path() == LinearPath::Tiled) {
     // dx = dy·W (W is out × in, contiguous along the inputs), then dW and the bias gradient.
-    d_in_.reshape(ctx, x.points(), in_, x.slabs(), name_ + " input gradient");
-    gemm_.run(ctx, dy.buffer(), 0, out_, 1, W, w_off, d_in_.buffer(), 0, rows, in_, out_, nullptr, 0, 0, false,
-              nullptr, 0.0f, {0, 0}, "gemm input gradient");
+    if (input_gradient_)
+      gemm_.run(ctx, dy.buffer(), 0, out_, 1, W, w_off, d_in_.buffer(), 0, rows, in_, out_, nullptr, 0, 0, false,
+                nullptr, 0.0f, {0, 0}, "gemm input gradient");
     weight_gradient_tiled(ctx, dy, k);
     return d_in_;
   }
 
   // Input gradient: dx = dy·W = dy·(Wᵀ)ᵀ.
-  ensure(w_t_, ctx, in_ * out_, name_ + " Wᵀ");
-  transpose_.run(ctx, W, w_off, w_t_, out_, in_);
-  d_in_.reshape(ctx, x.points(), in_, x.slabs(), name_ + " input gradient");
-  abt_.run(ctx, dy.buffer(), 0, w_t_, 0, d_in_.buffer(), 0, rows, in_, out_, nullptr, 0, 0, false);
+  if (input_gradient_) {
+    ensure(w_t_, ctx, in_ * out_, name_ + " Wᵀ");
+    transpose_.run(ctx, W, w_off, w_t_, out_, in_);
+    abt_.run(ctx, dy.buffer(), 0, w_t_, 0, d_in_.buffer(), 0, rows, in_, out_, nullptr, 0, 0, false);
+  }
 
   // Weight gradient dW = dyᵀ·x over every row (tangent rows included: they carry the
   // second-order terms of a loss on the Jacobian), bias gradient over the primal rows.

@@ -44,6 +44,9 @@ class Linear : public Module {
   Tensor* backward_softplus(ocl::Context& ctx, const Tensor& d_output, Activation& act, const Concat* skip,
                             Tensor* d_encoded, bool accumulate_encoded);
 
+  // Whether backward() computes dL/dx (default on). Off: parameter gradients only, and backward()
+  // returns an empty tensor (0 points) — for a first layer whose input needs no gradient.
+  void set_input_gradient(bool on) { input_gradient_ = on; }
   bool weight_norm() const { return weight_norm_; }
   bool has_bias() const { return bias_; }
   const std::string& name() const { return name_; }
@@ -62,6 +65,7 @@ class Linear : public Module {
   std::string name_;
   size_t in_, out_;
   bool bias_, weight_norm_;
+  bool input_gradient_ = true;
   size_t w_off_ = 0, g_off_ = 0, b_off_ = 0;
   const Tensor* input_ = nullptr;
   Tensor out_t_, d_in_;

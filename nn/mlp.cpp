@@ -269,12 +269,18 @@ const Tensor& Mlp::backward(ocl::Context& ctx, const Tensor& dy) {
     }
     if (l > 0) d = &activations_[l - 1]->backward(ctx, *d);
   }
+  if (!input_gradient_) return *d;  // the first layer's empty input gradient
   if (any_skip) {
     add_.run(ctx, d_skip_.buffer(), d->buffer(), d_skip_.size());
     d = &d_skip_;
   }
   if (encoding_) d = &encoding_->backward(ctx, *d);
   return *d;
+}
+
+void Mlp::set_input_gradient(bool on) {
+  input_gradient_ = on;
+  linears_.front()->set_input_gradient(on);
 }
 
 }  // namespace ctrlavatar::nn

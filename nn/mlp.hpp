@@ -71,7 +71,15 @@ class Mlp : public Module {
   const Tensor& forward(ocl::Context& ctx, const Tensor& input) override;
   const Tensor& backward(ocl::Context& ctx, const Tensor& d_output) override;
 
+  // Whether backward() computes the input gradient (default on). Off: parameter gradients only
+  // (the first layer's dL/dx, the skip and encoding backward are not run; for f_cond that is a
+  // tenth of a training step) and backward() returns an empty tensor — as PyTorch does for an
+  // input that does not require grad.
+  void set_input_gradient(bool on);
+  bool input_gradient() const { return input_gradient_; }
+
  private:
+  bool input_gradient_ = true;
   ParameterStore& store_;
   MlpConfig config_;
   size_t offset_ = 0, count_ = 0;

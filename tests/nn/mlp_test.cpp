@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 #include <numeric>
 
 #include "nn/hierarchical_softmax.hpp"
@@ -559,3 +560,42 @@ TEST(NnComposite, DeltaNetworkFromTwoMlpsAnEncodingAHadamardAndAConcat) {
 }
 
 }  // namespace
+
+// set_input_gradient(false): the same parameter gradients, bit for bit, without the input
+// gradient (an empty tensor back), on a net with encoding, skip and weight norm, with and without
+// tangent slabs; switched back on, the input gradient returns.
+TEST(NnMlp, ParameterGradientsOnlyAreTheFullBackwardsBits) {
+  auto& ctx = test::context();
+  auto& q = ctx.queue();
+  const auto cfg = nn::MlpConfig::from_json({{"input", 3}, {"output", 2}, {"hidden", 24}, {"layers", 4},
+                                             {"skip", {2}}, {"weight_norm", true},
+                                             {"activation", {{"type", "softplus"}, {"beta", 100}}},
+                                             {"encoding", {{"type", "frequency"}, {"frequencies", 2}}}});
+  for (const size_t S : {size_t(1), size_t(2)}) {
+    SCOPED_TRACE("slabs " + std::to_string(S));
+    nn::ParameterStore store;
+    nn::Mlp mlp(ctx, store, cfg);
+    store.allocate(ctx);
+    store.upload_params(q, test::random_floats(store.size(), 3, -0.6f, 0.6f));
+    const size_t P = 37;
+    const nn::Tensor x(ctx, test::random_floats(P * 3 * S, 4, -1.0f, 1.0f), P, 3, S, "x");
+    const nn::Tensor dy(ctx, test::random_floats(P * 2 * S, 5), P, 2, S, "dy");
+    auto grads = [&](bool input_gradient, size_t* dx_points) {
+      mlp.set_input_gradient(input_gradient);
+      store.zero_grad(q);
+      mlp.forward(ctx, x);
+      *dx_points = mlp.backward(ctx, dy).points();
+      return store.download_grads(q);
+    };
+    size_t full_points = 0, none_points = 1, again_points = 0;
+    const auto full = grads(true, &full_points);
+    const auto only = grads(false, &none_points);
+    const auto again = grads(true, &again_points);
+    EXPECT_EQ(full_points, P);
+    EXPECT_EQ(none_points, 0u);
+    EXPECT_EQ(again_points, P);
+    ASSERT_EQ(full.size(), only.size());
+    EXPECT_EQ(0, std::memcmp(full.data(), only.data(), full.size() * sizeof(float)));
+    EXPECT_EQ(0, std::memcmp(full.data(), again.data(), full.size() * sizeof(float)));
+  }
+}
