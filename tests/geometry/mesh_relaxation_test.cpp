@@ -62,12 +62,17 @@ TEST(Relaxation, DecimatedFingersGetBetterTrianglesAndKeepTheirShape) {
   EXPECT_LE(max_abs_sdf(mesh.vertices, sdf), 1.05 * error_before);
 }
 
-TEST(Relaxation, WithoutAFieldATorusKeepsItsGenusAndVolume) {
+// A torus (R 0.5, r 0.15) extracted at 2 cm: the mesh both torus tests relax.
+IsosurfaceMesh torus_mesh() {
   IsosurfaceOptions o;
   o.lower = Point::Constant(-0.8);
   o.upper = Point::Constant(0.8);
   o.cell_size = 0.02;
-  IsosurfaceMesh mesh = extract_isosurface(batched(torus_sdf(0.5, 0.15)), o);
+  return extract_isosurface(batched(torus_sdf(0.5, 0.15)), o);
+}
+
+TEST(Relaxation, WithoutAFieldATorusKeepsItsGenusAndVolume) {
+  IsosurfaceMesh mesh = torus_mesh();
   const double volume = signed_volume(mesh.vertices, mesh.triangles);
   const double worst = qualities(mesh.vertices, mesh.triangles).front();
   IsosurfaceMesh again = mesh;
@@ -89,11 +94,7 @@ TEST(Relaxation, WithoutAFieldATorusKeepsItsGenusAndVolume) {
 TEST(Relaxation, TheGuardsHoldAgainstAnOvershootingStep) {
   // Moving 1.8 times the way to the centroid would fold triangles (over a thousand intersecting
   // pairs here without the guards); the guards refuse those moves.
-  IsosurfaceOptions o;
-  o.lower = Point::Constant(-0.8);
-  o.upper = Point::Constant(0.8);
-  o.cell_size = 0.02;
-  IsosurfaceMesh mesh = extract_isosurface(batched(torus_sdf(0.5, 0.15)), o);
+  IsosurfaceMesh mesh = torus_mesh();
   const double worst = qualities(mesh.vertices, mesh.triangles).front();
   RelaxationOptions options;
   options.step = 1.8;
