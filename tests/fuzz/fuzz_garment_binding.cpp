@@ -6,12 +6,10 @@
 
 #include "geometry/garment_binding_io.hpp"
 #include "geometry/load_error.hpp"
+#include "tests/fuzz/split_at_nul.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
-  const std::string input(reinterpret_cast<const char*>(data), size);
-  const size_t split = input.find('\0');
-  const std::string json = input.substr(0, split);
-  const std::string obj = split == std::string::npos ? std::string() : input.substr(split + 1);
+  const auto [json, obj] = ctrlavatar::fuzz::split_at_nul(data, size);
   try {
     (void)ctrlavatar::geometry::parse_garment_binding(json, "fuzz.binding.json", obj, "fuzz.obj");
   } catch (const ctrlavatar::geometry::LoadError&) {

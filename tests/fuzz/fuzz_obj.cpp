@@ -5,12 +5,10 @@
 
 #include "geometry/load_error.hpp"
 #include "geometry/obj_io.hpp"
+#include "tests/fuzz/split_at_nul.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
-  const std::string all(reinterpret_cast<const char*>(data), size);
-  const size_t split = all.find('\0');
-  const std::string obj = all.substr(0, split);
-  const std::string mtl = split == std::string::npos ? std::string() : all.substr(split + 1);
+  const auto [obj, mtl] = ctrlavatar::fuzz::split_at_nul(data, size);
   try {
     const auto mesh = ctrlavatar::geometry::parse_obj(obj, mtl, "fuzz.obj");
     (void)ctrlavatar::geometry::structural_problems(mesh);
