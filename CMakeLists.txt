@@ -30,27 +30,48 @@ ctrlavatar_embed_kernels(
   KERNEL_DIR ${CMAKE_CURRENT_SOURCE_DIR}/kernels
   SOURCES ${CTRLAVATAR_KERNEL_FILES})
 
-# ---- the library ----
-file(GLOB CTRLAVATAR_HOST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/host/*.cpp)
-file(GLOB CTRLAVATAR_NN_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/nn/*.cpp)
-file(GLOB CTRLAVATAR_GEOMETRY_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/geometry/*.cpp)
-file(GLOB CTRLAVATAR_RENDER_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/render/*.cpp)
+# ---- the libraries: one per layer, each linking only the layers before it ----
+# host/base → host/ocl → nn → geometry → render → host/stages → host/cli. A layer that reaches
+# up fails to link (its tests link only their own layer), and tools/check_layering.py, run by
+# CTest, fails on an include that points up.
+function(ctrlavatar_layer name)
+  cmake_parse_arguments(L "" "" "FOLDERS;EXTRA" ${ARGN})
+  set(sources)
+  foreach(folder ${L_FOLDERS})
+    file(GLOB found CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${folder}/*.cpp)
+    list(APPEND sources ${found})
+  endforeach()
+  add_library(${name} STATIC ${sources} ${L_EXTRA})
+  set_target_properties(${name} PROPERTIES POSITION_INDEPENDENT_CODE ON)
+  target_include_directories(${name} PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+  target_link_libraries(${name} PRIVATE ctrlavatar_warnings)
+endfunction()
 
-add_library(ctrlavatar_lib STATIC
-  ${CTRLAVATAR_HOST_SOURCES}
-  ${CTRLAVATAR_NN_SOURCES}
-  ${CTRLAVATAR_GEOMETRY_SOURCES}
-  ${CTRLAVATAR_RENDER_SOURCES}
-  ${CMAKE_CURRENT_BINARY_DIR}/generated/embedded_kernels.cpp)
-# The library is called ctrlavatar (libctrlavatar.a); the target name differs from the CLI's.
-set_target_properties(ctrlavatar_lib PROPERTIES OUTPUT_NAME ctrlavatar POSITION_INDEPENDENT_CODE ON)
+ctrlavatar_layer(ctrlavatar_base FOLDERS host/base)
+target_link_libraries(ctrlavatar_base PRIVATE OpenSSL::Crypto)
+
+ctrlavatar_layer(ctrlavatar_ocl FOLDERS host/ocl EXTRA ${CMAKE_CURRENT_BINARY_DIR}/generated/embedded_kernels.cpp)
+target_compile_definitions(ctrlavatar_ocl PUBLIC CL_TARGET_OPENCL_VERSION=120)
+target_link_libraries(ctrlavatar_ocl PUBLIC ctrlavatar_base OpenCL::OpenCL)
+
+ctrlavatar_layer(ctrlavatar_nn FOLDERS nn)
+target_link_libraries(ctrlavatar_nn PUBLIC ctrlavatar_ocl Eigen3::Eigen nlohmann_json::nlohmann_json PRIVATE clblast)
+
+ctrlavatar_layer(ctrlavatar_geometry FOLDERS geometry/mesh geometry/io geometry/body geometry/fields geometry/deform
+                                             geometry/dataset geometry/avatar geometry/synth)
+target_link_libraries(ctrlavatar_geometry PUBLIC ctrlavatar_nn
+  PRIVATE OpenImageIO::OpenImageIO TinyGLTF::TinyGLTF tinyobjloader::tinyobjloader PkgConfig::LIBZIP Threads::Threads)
+
+ctrlavatar_layer(ctrlavatar_render FOLDERS render)
+target_link_libraries(ctrlavatar_render PUBLIC ctrlavatar_geometry PRIVATE OpenImageIO::OpenImageIO)
+
+ctrlavatar_layer(ctrlavatar_stages FOLDERS host/stages)
+target_link_libraries(ctrlavatar_stages PUBLIC ctrlavatar_render)
+
+# Everything (the CLI, the benches): the top layer, which brings the rest.
+add_library(ctrlavatar_lib INTERFACE)
+target_link_libraries(ctrlavatar_lib INTERFACE ctrlavatar_stages)
 add_library(ctrlavatar::ctrlavatar ALIAS ctrlavatar_lib)
-target_include_directories(ctrlavatar_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_compile_definitions(ctrlavatar_lib PUBLIC CL_TARGET_OPENCL_VERSION=120)
-target_link_libraries(ctrlavatar_lib
-  PUBLIC OpenCL::OpenCL Eigen3::Eigen nlohmann_json::nlohmann_json
-  PRIVATE ctrlavatar_warnings OpenSSL::Crypto clblast OpenImageIO::OpenImageIO
-          TinyGLTF::TinyGLTF tinyobjloader::tinyobjloader PkgConfig::LIBZIP Threads::Threads)
 
 # ---- the command-line tool ----
 file(GLOB CTRLAVATAR_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/host/cli/*.cpp)

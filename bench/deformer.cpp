@@ -11,12 +11,12 @@
 #include <thread>
 
 #include "bench/harness.hpp"
-#include "geometry/broyden_deformer.hpp"
-#include "geometry/lbs.hpp"
-#include "geometry/mlp_deformer.hpp"
-#include "geometry/skinning_field.hpp"
-#include "geometry/skinning_grid.hpp"
-#include "host/kernel.hpp"
+#include "geometry/deform/broyden_deformer.hpp"
+#include "geometry/deform/lbs.hpp"
+#include "geometry/deform/mlp_deformer.hpp"
+#include "geometry/fields/skinning_field.hpp"
+#include "geometry/deform/skinning_grid.hpp"
+#include "host/ocl/kernel.hpp"
 
 using namespace ctrlavatar;
 using namespace ctrlavatar::geometry;

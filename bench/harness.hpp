@@ -7,15 +7,15 @@
 #include <string>
 #include <vector>
 
-#include "host/device.hpp"
-#include "host/event.hpp"
+#include "host/ocl/device.hpp"
+#include "host/ocl/event.hpp"
 
 namespace ctrlavatar::bench {
 
 struct Options {
   bool quick = false;     // small sizes, few repeats: checks that every row computes the right thing
   std::string json;       // write the rows here
-  std::string device;     // device spec (see host/device.hpp)
+  std::string device;     // device spec (see host/ocl/device.hpp)
   int warmup = 2;
   int repeats = 7;
 };

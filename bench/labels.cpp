@@ -6,8 +6,8 @@
 #include <thread>
 
 #include "bench/harness.hpp"
-#include "geometry/analytic_meshes.hpp"
-#include "geometry/winding_number.hpp"
+#include "geometry/mesh/analytic_meshes.hpp"
+#include "geometry/mesh/winding_number.hpp"
 
 using namespace ctrlavatar;
 using namespace ctrlavatar::geometry;

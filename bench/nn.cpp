@@ -31,9 +31,9 @@
 #include <nlohmann/json.hpp>
 
 #include "bench/harness.hpp"
-#include "host/buffer.hpp"
-#include "host/context.hpp"
-#include "host/kernel.hpp"
+#include "host/ocl/buffer.hpp"
+#include "host/ocl/context.hpp"
+#include "host/ocl/kernel.hpp"
 #include "nn/flops.hpp"
 #include "nn/fused_mlp.hpp"
 #include "nn/gemm.hpp"

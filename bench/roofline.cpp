@@ -9,9 +9,9 @@
 #include <vector>
 
 #include "bench/harness.hpp"
-#include "host/buffer.hpp"
-#include "host/context.hpp"
-#include "host/kernel.hpp"
+#include "host/ocl/buffer.hpp"
+#include "host/ocl/context.hpp"
+#include "host/ocl/kernel.hpp"
 
 using namespace ctrlavatar;
 

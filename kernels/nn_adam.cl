@@ -1,7 +1,7 @@
 // Adam with bias correction and global gradient-norm clipping (nn/optimizer.cpp).
 //
 // The clip factor is computed on the device from the deterministic sum of squares of all
-// gradients (host/reduce.hpp), so a step needs no host round trip:
+// gradients (host/ocl/reduce.hpp), so a step needs no host round trip:
 //   c = max_norm > 0 ? min(1, max_norm / (sqrt(sumsq) + 1e-6)) : 1,   g = c·grad
 //   m = β1·m + (1−β1)·g,  v = β2·v + (1−β2)·g²
 //   p −= lr · (m / bc1) / (sqrt(v / bc2) + ε),   bc1 = 1 − β1^t, bc2 = 1 − β2^t

@@ -1,7 +1,7 @@
 // Deterministic reductions of float arrays (no float atomics: PoCL has none).
 //
 // One pass: work-item g reduces the contiguous chunk [g*chunk, min(n, (g+1)*chunk)) into out[g].
-// The partition depends only on n (chosen by host/reduce.cpp), never on the device, the
+// The partition depends only on n (chosen by host/ocl/reduce.cpp), never on the device, the
 // work-group size or the number of threads, so the result is bit-identical across runs and
 // thread counts. Sums use Kahan compensation in 16 float lanes, so the error stays near
 // 2·eps·Σ|x| rather than growing with the chunk length. The host repeats passes until one

@@ -33,7 +33,7 @@ __kernel void winding_number_exact(__global const float* queries, __global const
   w[i] = s;
 }
 
-// Tree nodes (16 floats + 4 ints each, see geometry/winding_number.cpp):
+// Tree nodes (16 floats + 4 ints each, see geometry/mesh/winding_number.cpp):
 //   node_f[16k..16k+15] = centre (3), radius, area vector N (3), C (9, row-major)
 //   node_i[4k..4k+3]  = left child or -1 for a leaf, right child, first triangle, triangle count
 // Triangles are stored in tree order. A node is "far" when |q - centre| > beta * radius.

@@ -7,7 +7,7 @@
 #include <random>
 #include <vector>
 
-#include "host/sha256.hpp"
+#include "host/base/sha256.hpp"
 
 namespace ctrlavatar::nn {
 

@@ -15,7 +15,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "host/context.hpp"
+#include "host/ocl/context.hpp"
 #include "nn/optimizer.hpp"
 #include "nn/parameters.hpp"
 

@@ -2,7 +2,7 @@
 
 #include <vector>
 
-#include "host/cl_error.hpp"
+#include "host/ocl/cl_error.hpp"
 #include "nn/profile.hpp"
 
 namespace ctrlavatar::nn {

@@ -11,9 +11,9 @@
 // training.
 #include <string>
 
-#include "host/buffer.hpp"
-#include "host/context.hpp"
-#include "host/kernel.hpp"
+#include "host/ocl/buffer.hpp"
+#include "host/ocl/context.hpp"
+#include "host/ocl/kernel.hpp"
 #include "nn/kernels.hpp"
 #include "nn/mlp.hpp"
 #include "nn/tensor.hpp"

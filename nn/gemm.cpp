@@ -8,7 +8,7 @@
 
 #include <clblast.h>
 
-#include "host/cl_error.hpp"
+#include "host/ocl/cl_error.hpp"
 #include "nn/kernels.hpp"
 #include "nn/profile.hpp"
 

@@ -15,9 +15,9 @@
 #include <utility>
 #include <vector>
 
-#include "host/buffer.hpp"
-#include "host/context.hpp"
-#include "host/kernel.hpp"
+#include "host/ocl/buffer.hpp"
+#include "host/ocl/context.hpp"
+#include "host/ocl/kernel.hpp"
 
 namespace ctrlavatar::nn {
 

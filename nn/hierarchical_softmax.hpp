@@ -5,7 +5,7 @@
 // root, in increasing joint order. All logits are multiplied by `scale` (20 in the reference).
 #include <vector>
 
-#include "host/kernel.hpp"
+#include "host/ocl/kernel.hpp"
 #include "nn/module.hpp"
 
 namespace ctrlavatar::nn {

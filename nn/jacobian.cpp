@@ -1,6 +1,6 @@
 #include "nn/jacobian.hpp"
 
-#include "host/cl_error.hpp"
+#include "host/ocl/cl_error.hpp"
 #include "nn/kernels.hpp"
 
 namespace ctrlavatar::nn {

@@ -3,7 +3,7 @@
 // network output into its value and its Jacobian, and assemble the gradient of the whole from
 // the gradients of the parts, so any loss (nn/loss.hpp) can act on a Jacobian, e.g. on the
 // normals ∂occ/∂x of the occupancy network.
-#include "host/kernel.hpp"
+#include "host/ocl/kernel.hpp"
 #include "nn/module.hpp"
 #include "nn/tensor.hpp"
 

@@ -2,8 +2,8 @@
 // How nn/ gets its programs and launches its shared kernels, and the test-only mutation switch.
 #include <string>
 
-#include "host/context.hpp"
-#include "host/kernel.hpp"
+#include "host/ocl/context.hpp"
+#include "host/ocl/kernel.hpp"
 #include "nn/tensor.hpp"
 
 namespace ctrlavatar::nn {

@@ -3,7 +3,7 @@
 #include <cmath>
 #include <utility>
 
-#include "host/cl_error.hpp"
+#include "host/ocl/cl_error.hpp"
 #include "nn/profile.hpp"
 
 namespace ctrlavatar::nn {

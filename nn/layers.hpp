@@ -6,7 +6,7 @@
 #include <utility>
 #include <vector>
 
-#include "host/kernel.hpp"
+#include "host/ocl/kernel.hpp"
 #include "nn/gemm.hpp"
 #include "nn/kernels.hpp"
 #include "nn/module.hpp"

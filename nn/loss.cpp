@@ -2,7 +2,7 @@
 
 #include <numeric>
 
-#include "host/cl_error.hpp"
+#include "host/ocl/cl_error.hpp"
 #include "nn/kernels.hpp"
 
 namespace ctrlavatar::nn {

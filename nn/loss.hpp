@@ -7,9 +7,9 @@
 #include <cstdint>
 #include <string>
 
-#include "host/buffer.hpp"
-#include "host/kernel.hpp"
-#include "host/reduce.hpp"
+#include "host/ocl/buffer.hpp"
+#include "host/ocl/kernel.hpp"
+#include "host/ocl/reduce.hpp"
 #include "nn/tensor.hpp"
 
 namespace ctrlavatar::nn {

@@ -4,7 +4,7 @@
 #include <fstream>
 #include <random>
 
-#include "host/cl_error.hpp"
+#include "host/ocl/cl_error.hpp"
 #include "nn/profile.hpp"
 
 namespace ctrlavatar::nn {

@@ -13,7 +13,7 @@
 // Returned tensors are owned by the module and overwritten by its next call.
 #include <string>
 
-#include "host/context.hpp"
+#include "host/ocl/context.hpp"
 #include "nn/tensor.hpp"
 
 namespace ctrlavatar::nn {

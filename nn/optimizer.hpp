@@ -6,8 +6,8 @@
 #include <cstdint>
 #include <map>
 
-#include "host/kernel.hpp"
-#include "host/reduce.hpp"
+#include "host/ocl/kernel.hpp"
+#include "host/ocl/reduce.hpp"
 #include "nn/parameters.hpp"
 
 namespace ctrlavatar::nn {

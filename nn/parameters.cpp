@@ -1,6 +1,6 @@
 #include "nn/parameters.hpp"
 
-#include "host/cl_error.hpp"
+#include "host/ocl/cl_error.hpp"
 #include "nn/profile.hpp"
 
 namespace ctrlavatar::nn {

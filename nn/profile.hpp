@@ -7,7 +7,7 @@
 #include <string>
 #include <vector>
 
-#include "host/event.hpp"
+#include "host/ocl/event.hpp"
 
 namespace ctrlavatar::nn::profile {
 

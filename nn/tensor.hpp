@@ -8,8 +8,8 @@
 #include <string>
 #include <vector>
 
-#include "host/buffer.hpp"
-#include "host/context.hpp"
+#include "host/ocl/buffer.hpp"
+#include "host/ocl/context.hpp"
 
 namespace ctrlavatar::nn {
 

@@ -1,4 +1,4 @@
-#include "host/contact_sheet.hpp"
+#include "render/contact_sheet.hpp"
 
 #include <algorithm>
 #include <cmath>

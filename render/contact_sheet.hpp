@@ -6,8 +6,8 @@
 #include <string>
 #include <vector>
 
-#include "geometry/body_model.hpp"
-#include "geometry/preview.hpp"
+#include "geometry/body/body_model.hpp"
+#include "render/preview.hpp"
 
 namespace ctrlavatar {
 

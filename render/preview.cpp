@@ -1,4 +1,4 @@
-#include "geometry/preview.hpp"
+#include "render/preview.hpp"
 
 #include <OpenImageIO/imageio.h>
 
@@ -7,7 +7,7 @@
 #include <limits>
 #include <stdexcept>
 
-#include "geometry/rotation.hpp"
+#include "geometry/body/rotation.hpp"
 
 namespace ctrlavatar::geometry {
 

@@ -8,7 +8,7 @@
 #include <filesystem>
 #include <vector>
 
-#include "geometry/body_model.hpp"
+#include "geometry/body/body_model.hpp"
 
 namespace ctrlavatar::geometry {
 

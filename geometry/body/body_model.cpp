@@ -1,8 +1,8 @@
-#include "geometry/body_model.hpp"
+#include "geometry/body/body_model.hpp"
 
 #include <cmath>
 
-#include "geometry/load_error.hpp"
+#include "geometry/io/load_error.hpp"
 
 namespace ctrlavatar::geometry {
 

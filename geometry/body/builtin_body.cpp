@@ -1,17 +1,17 @@
-#include "geometry/builtin_body.hpp"
+#include "geometry/body/builtin_body.hpp"
 
 #include <algorithm>
 #include <array>
 #include <cmath>
 #include <numeric>
 
-#include "geometry/builtin_body_shape.hpp"
-#include "geometry/builtin_skeleton.hpp"
-#include "geometry/isosurface.hpp"
-#include "geometry/kinematics.hpp"
-#include "geometry/mesh_decimation.hpp"
-#include "geometry/mesh_relaxation.hpp"
-#include "geometry/part_labels.hpp"
+#include "geometry/body/builtin_body_shape.hpp"
+#include "geometry/body/builtin_skeleton.hpp"
+#include "geometry/mesh/isosurface.hpp"
+#include "geometry/body/kinematics.hpp"
+#include "geometry/mesh/mesh_decimation.hpp"
+#include "geometry/mesh/mesh_relaxation.hpp"
+#include "geometry/body/part_labels.hpp"
 
 namespace ctrlavatar::geometry {
 

@@ -5,7 +5,7 @@
 // Built from a smooth implicit body (geometry/builtin_body_shape) by extract_isosurface and
 // decimate; skinning weights, part labels, shape directions, expression blend shapes and a joint
 // regressor are derived in code. The demo's and synth's default body.
-#include "geometry/smplx_model.hpp"
+#include "geometry/body/smplx_model.hpp"
 
 namespace ctrlavatar::geometry {
 

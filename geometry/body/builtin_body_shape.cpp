@@ -1,4 +1,4 @@
-#include "geometry/builtin_body_shape.hpp"
+#include "geometry/body/builtin_body_shape.hpp"
 
 #include <algorithm>
 #include <cmath>

@@ -1,4 +1,4 @@
-#include "geometry/builtin_skeleton.hpp"
+#include "geometry/body/builtin_skeleton.hpp"
 
 #include <algorithm>
 #include <array>

@@ -3,7 +3,7 @@
 // positions of an adult of 1.70 m in SMPL-X's T-pose (Y-up, facing +Z, left on +X, metres, soles on
 // y = 0), needing no file. It has no mesh yet (the built-in body of issue 5 will skin one to it);
 // it serves as the SMPL-X side of retargeting: BVH → SMPL-X motion, SMPL-X poses → any rig.
-#include "geometry/smplx_model.hpp"
+#include "geometry/body/smplx_model.hpp"
 
 namespace ctrlavatar::geometry {
 

@@ -9,7 +9,7 @@
 #include <string>
 #include <vector>
 
-#include "geometry/kinematics.hpp"
+#include "geometry/body/kinematics.hpp"
 
 namespace ctrlavatar::geometry {
 

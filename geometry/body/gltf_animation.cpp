@@ -1,4 +1,4 @@
-#include "geometry/gltf_animation.hpp"
+#include "geometry/body/gltf_animation.hpp"
 
 #include <algorithm>
 #include <cmath>

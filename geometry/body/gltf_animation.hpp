@@ -4,8 +4,8 @@
 #include <string>
 #include <vector>
 
-#include "geometry/body_model.hpp"
-#include "geometry/kinematics.hpp"
+#include "geometry/body/body_model.hpp"
+#include "geometry/body/kinematics.hpp"
 
 namespace ctrlavatar::geometry {
 

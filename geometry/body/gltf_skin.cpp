@@ -1,4 +1,4 @@
-#include "geometry/gltf_skin.hpp"
+#include "geometry/body/gltf_skin.hpp"
 
 #include <tiny_gltf.h>
 
@@ -9,9 +9,9 @@
 #include <map>
 #include <set>
 
-#include "geometry/gltf_model.hpp"
-#include "geometry/load_error.hpp"
-#include "geometry/part_labels.hpp"
+#include "geometry/io/gltf_model.hpp"
+#include "geometry/io/load_error.hpp"
+#include "geometry/body/part_labels.hpp"
 
 namespace ctrlavatar::geometry {
 

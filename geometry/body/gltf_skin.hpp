@@ -11,8 +11,8 @@
 #include <string>
 #include <vector>
 
-#include "geometry/body_model.hpp"
-#include "geometry/gltf_animation.hpp"
+#include "geometry/body/body_model.hpp"
+#include "geometry/body/gltf_animation.hpp"
 
 namespace ctrlavatar::geometry {
 

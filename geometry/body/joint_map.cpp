@@ -1,4 +1,4 @@
-#include "geometry/joint_map.hpp"
+#include "geometry/body/joint_map.hpp"
 
 #include <algorithm>
 #include <fstream>
@@ -6,8 +6,8 @@
 
 #include <nlohmann/json.hpp>
 
-#include "geometry/load_error.hpp"
-#include "geometry/smplx_model.hpp"
+#include "geometry/io/load_error.hpp"
+#include "geometry/body/smplx_model.hpp"
 
 namespace ctrlavatar::geometry {
 

@@ -1,8 +1,8 @@
-#include "geometry/kinematics.hpp"
+#include "geometry/body/kinematics.hpp"
 
 #include <stdexcept>
 
-#include "geometry/load_error.hpp"
+#include "geometry/io/load_error.hpp"
 
 namespace ctrlavatar::geometry {
 

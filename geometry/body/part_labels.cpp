@@ -1,4 +1,4 @@
-#include "geometry/part_labels.hpp"
+#include "geometry/body/part_labels.hpp"
 
 #include <algorithm>
 #include <array>

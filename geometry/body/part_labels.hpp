@@ -5,7 +5,7 @@
 // takes the part that carries most of its skinning weight.
 #include <vector>
 
-#include "geometry/body_model.hpp"
+#include "geometry/body/body_model.hpp"
 
 namespace ctrlavatar::geometry {
 

@@ -1,14 +1,14 @@
-#include "geometry/pose_io.hpp"
+#include "geometry/body/pose_io.hpp"
 
 #include <cmath>
 #include <fstream>
 
 #include <nlohmann/json.hpp>
 
-#include "geometry/load_error.hpp"
-#include "geometry/npy.hpp"
-#include "geometry/npz.hpp"
-#include "geometry/rotation.hpp"
+#include "geometry/io/load_error.hpp"
+#include "geometry/io/npy.hpp"
+#include "geometry/io/npz.hpp"
+#include "geometry/body/rotation.hpp"
 
 namespace ctrlavatar::geometry {
 

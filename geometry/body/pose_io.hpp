@@ -18,8 +18,8 @@
 #include <optional>
 #include <string>
 
-#include "geometry/kinematics.hpp"
-#include "geometry/smplx_pose.hpp"
+#include "geometry/body/kinematics.hpp"
+#include "geometry/body/smplx_pose.hpp"
 
 namespace ctrlavatar::geometry {
 

@@ -1,4 +1,4 @@
-#include "geometry/retarget.hpp"
+#include "geometry/body/retarget.hpp"
 
 #include <Eigen/SVD>
 
@@ -6,8 +6,8 @@
 #include <cmath>
 #include <limits>
 
-#include "geometry/load_error.hpp"
-#include "geometry/rotation.hpp"
+#include "geometry/io/load_error.hpp"
+#include "geometry/body/rotation.hpp"
 
 namespace ctrlavatar::geometry {
 

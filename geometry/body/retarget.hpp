@@ -14,11 +14,11 @@
 #include <utility>
 #include <vector>
 
-#include "geometry/body_model.hpp"
-#include "geometry/bvh.hpp"
-#include "geometry/kinematics.hpp"
-#include "geometry/smplx_model.hpp"
-#include "geometry/smplx_pose.hpp"
+#include "geometry/body/body_model.hpp"
+#include "geometry/body/bvh.hpp"
+#include "geometry/body/kinematics.hpp"
+#include "geometry/body/smplx_model.hpp"
+#include "geometry/body/smplx_pose.hpp"
 
 namespace ctrlavatar::geometry {
 

@@ -1,4 +1,4 @@
-#include "geometry/rotation.hpp"
+#include "geometry/body/rotation.hpp"
 
 #include <cmath>
 

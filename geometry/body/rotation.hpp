@@ -3,7 +3,7 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
-#include "geometry/body_model.hpp"
+#include "geometry/body/body_model.hpp"
 
 namespace ctrlavatar::geometry {
 

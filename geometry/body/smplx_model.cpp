@@ -1,11 +1,11 @@
-#include "geometry/smplx_model.hpp"
+#include "geometry/body/smplx_model.hpp"
 
 #include <cmath>
 
-#include "geometry/kinematics.hpp"
-#include "geometry/load_error.hpp"
-#include "geometry/npz.hpp"
-#include "geometry/part_labels.hpp"
+#include "geometry/body/kinematics.hpp"
+#include "geometry/io/load_error.hpp"
+#include "geometry/io/npz.hpp"
+#include "geometry/body/part_labels.hpp"
 
 namespace ctrlavatar::geometry {
 

@@ -9,7 +9,7 @@
 #include <string>
 #include <vector>
 
-#include "geometry/body_model.hpp"
+#include "geometry/body/body_model.hpp"
 
 namespace ctrlavatar::geometry {
 

@@ -1,9 +1,9 @@
-#include "geometry/smplx_pose.hpp"
+#include "geometry/body/smplx_pose.hpp"
 
 #include <algorithm>
 #include <stdexcept>
 
-#include "geometry/rotation.hpp"
+#include "geometry/body/rotation.hpp"
 
 namespace ctrlavatar::geometry {
 

@@ -7,9 +7,9 @@
 #include <string>
 #include <vector>
 
-#include "geometry/body_model.hpp"
-#include "geometry/kinematics.hpp"
-#include "geometry/smplx_model.hpp"
+#include "geometry/body/body_model.hpp"
+#include "geometry/body/kinematics.hpp"
+#include "geometry/body/smplx_model.hpp"
 
 namespace ctrlavatar::geometry {
 

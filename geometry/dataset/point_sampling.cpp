@@ -1,4 +1,4 @@
-#include "geometry/point_sampling.hpp"
+#include "geometry/dataset/point_sampling.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -7,10 +7,10 @@
 #include <random>
 #include <sstream>
 
-#include "geometry/nearest_point.hpp"
-#include "geometry/winding_number.hpp"
-#include "host/atomic_file.hpp"
-#include "host/sha256.hpp"
+#include "geometry/mesh/nearest_point.hpp"
+#include "geometry/mesh/winding_number.hpp"
+#include "host/base/atomic_file.hpp"
+#include "host/base/sha256.hpp"
 
 namespace ctrlavatar::geometry {
 namespace {

@@ -3,7 +3,7 @@
 // points on the scan pushed off it by N(0, 1 cm), split by the part of the nearest body-model
 // vertex (body, face), points on the hands of the body fit labelled against the fit (scans are
 // poor at fingers), uniform points in the box around the scan, inside/outside labels by winding
-// numbers (geometry/winding_number.hpp), and surface samples with normals and colours for the
+// numbers (geometry/mesh/winding_number.hpp), and surface samples with normals and colours for the
 // surface losses. Deterministic from the seed; cached on disk by content (SampleCache).
 #include <cstdint>
 #include <filesystem>
@@ -11,9 +11,9 @@
 #include <string>
 #include <vector>
 
-#include "geometry/body_model.hpp"
-#include "geometry/triangle_mesh.hpp"
-#include "host/context.hpp"
+#include "geometry/body/body_model.hpp"
+#include "geometry/mesh/triangle_mesh.hpp"
+#include "host/ocl/context.hpp"
 
 namespace ctrlavatar::geometry {
 

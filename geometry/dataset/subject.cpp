@@ -1,4 +1,4 @@
-#include "host/subject.hpp"
+#include "geometry/dataset/subject.hpp"
 
 #include <cmath>
 #include <fstream>
@@ -6,16 +6,16 @@
 #include <nlohmann/json.hpp>
 #include <set>
 
-#include "geometry/joint_map.hpp"
-#include "geometry/gltf_scan_io.hpp"
-#include "geometry/gltf_skin.hpp"
-#include "geometry/smplx_model.hpp"
-#include "geometry/load_error.hpp"
-#include "geometry/npz.hpp"
-#include "geometry/obj_io.hpp"
-#include "geometry/pose_io.hpp"
-#include "geometry/ply_io.hpp"
-#include "host/atomic_file.hpp"
+#include "geometry/body/joint_map.hpp"
+#include "geometry/io/gltf_scan_io.hpp"
+#include "geometry/body/gltf_skin.hpp"
+#include "geometry/body/smplx_model.hpp"
+#include "geometry/io/load_error.hpp"
+#include "geometry/io/npz.hpp"
+#include "geometry/io/obj_io.hpp"
+#include "geometry/body/pose_io.hpp"
+#include "geometry/io/ply_io.hpp"
+#include "host/base/atomic_file.hpp"
 
 namespace ctrlavatar {
 namespace fs = std::filesystem;

@@ -1,9 +1,9 @@
-#include "geometry/broyden_deformer.hpp"
+#include "geometry/deform/broyden_deformer.hpp"
 
 #include <Eigen/LU>
 
-#include "geometry/lbs.hpp"
-#include "host/kernel.hpp"
+#include "geometry/deform/lbs.hpp"
+#include "host/ocl/kernel.hpp"
 
 namespace ctrlavatar::geometry {
 

@@ -6,9 +6,9 @@
 // differentiation: dL/dA = -(J^-T dL/dx_c) (d LBS / dA).
 #include <vector>
 
-#include "geometry/skinning_grid.hpp"
-#include "host/buffer.hpp"
-#include "host/context.hpp"
+#include "geometry/deform/skinning_grid.hpp"
+#include "host/ocl/buffer.hpp"
+#include "host/ocl/context.hpp"
 
 namespace ctrlavatar::geometry {
 

@@ -1,11 +1,11 @@
-#include "geometry/canonical_pose.hpp"
+#include "geometry/deform/canonical_pose.hpp"
 
 #include <Eigen/LU>
 #include <cmath>
 #include <stdexcept>
 
-#include "geometry/device_kinematics.hpp"
-#include "geometry/lbs.hpp"
+#include "geometry/deform/device_kinematics.hpp"
+#include "geometry/deform/lbs.hpp"
 
 namespace ctrlavatar::geometry {
 

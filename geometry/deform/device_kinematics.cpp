@@ -1,9 +1,9 @@
-#include "geometry/device_kinematics.hpp"
+#include "geometry/deform/device_kinematics.hpp"
 
-#include "geometry/kinematics.hpp"
-#include "geometry/lbs.hpp"
-#include "geometry/rotation.hpp"
-#include "host/kernel.hpp"
+#include "geometry/body/kinematics.hpp"
+#include "geometry/deform/lbs.hpp"
+#include "geometry/body/rotation.hpp"
+#include "host/ocl/kernel.hpp"
 
 namespace ctrlavatar::geometry {
 

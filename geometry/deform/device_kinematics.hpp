@@ -1,12 +1,12 @@
 #pragma once
 // Forward kinematics on the device (kernels/kinematics.cl): per pose, local rotations by
 // Rodrigues, the joint chain, and the skinning transforms T_j = world · world_j · inverse_bind_j
-// that LBS and the skinning grid consume. The host reference is geometry/kinematics.hpp.
+// that LBS and the skinning grid consume. The host reference is geometry/body/kinematics.hpp.
 #include <vector>
 
-#include "geometry/body_model.hpp"
-#include "host/buffer.hpp"
-#include "host/context.hpp"
+#include "geometry/body/body_model.hpp"
+#include "host/ocl/buffer.hpp"
+#include "host/ocl/context.hpp"
 
 namespace ctrlavatar::geometry {
 

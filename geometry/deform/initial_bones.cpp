@@ -1,8 +1,8 @@
-#include "geometry/initial_bones.hpp"
+#include "geometry/deform/initial_bones.hpp"
 
 #include <algorithm>
 
-#include "geometry/nearest_point.hpp"
+#include "geometry/mesh/nearest_point.hpp"
 
 namespace ctrlavatar::geometry {
 

@@ -7,8 +7,8 @@
 //     parents and children, up to a limit.
 #include <vector>
 
-#include "geometry/body_model.hpp"
-#include "host/context.hpp"
+#include "geometry/body/body_model.hpp"
+#include "host/ocl/context.hpp"
 
 namespace ctrlavatar::geometry {
 

@@ -1,8 +1,8 @@
-#include "geometry/lbs.hpp"
+#include "geometry/deform/lbs.hpp"
 
 #include <algorithm>
 
-#include "host/kernel.hpp"
+#include "host/ocl/kernel.hpp"
 
 namespace ctrlavatar::geometry {
 

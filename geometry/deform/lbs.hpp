@@ -7,8 +7,8 @@
 
 #include <vector>
 
-#include "host/buffer.hpp"
-#include "host/context.hpp"
+#include "host/ocl/buffer.hpp"
+#include "host/ocl/context.hpp"
 
 namespace ctrlavatar::geometry {
 

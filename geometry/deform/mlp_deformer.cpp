@@ -1,8 +1,8 @@
-#include "geometry/mlp_deformer.hpp"
+#include "geometry/deform/mlp_deformer.hpp"
 
 #include <algorithm>
 
-#include "host/kernel.hpp"
+#include "host/ocl/kernel.hpp"
 
 namespace ctrlavatar::geometry {
 

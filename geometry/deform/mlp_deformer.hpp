@@ -6,8 +6,8 @@
 // accuracy reference, and the path of evaluation. Roots come out as the grid deformer's
 // (DeformerRoots: dedup, choice by score), and the gradient flows back through the root into the
 // MLP's parameters by implicit differentiation.
-#include "geometry/broyden_deformer.hpp"
-#include "geometry/skinning_field.hpp"
+#include "geometry/deform/broyden_deformer.hpp"
+#include "geometry/fields/skinning_field.hpp"
 
 namespace ctrlavatar::geometry {
 

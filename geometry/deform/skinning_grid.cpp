@@ -1,8 +1,8 @@
-#include "geometry/skinning_grid.hpp"
+#include "geometry/deform/skinning_grid.hpp"
 
-#include "geometry/nearest_point.hpp"
-#include "geometry/skinning_field.hpp"
-#include "host/kernel.hpp"
+#include "geometry/mesh/nearest_point.hpp"
+#include "geometry/fields/skinning_field.hpp"
+#include "host/ocl/kernel.hpp"
 
 namespace ctrlavatar::geometry {
 

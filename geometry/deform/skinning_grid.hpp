@@ -7,10 +7,10 @@
 
 #include <vector>
 
-#include "geometry/body_model.hpp"
+#include "geometry/body/body_model.hpp"
 #include "nn/tensor.hpp"
-#include "host/buffer.hpp"
-#include "host/context.hpp"
+#include "host/ocl/buffer.hpp"
+#include "host/ocl/context.hpp"
 
 namespace ctrlavatar::geometry {
 

@@ -1,4 +1,4 @@
-#include "geometry/skinning_field.hpp"
+#include "geometry/fields/skinning_field.hpp"
 
 #include <chrono>
 #include <random>

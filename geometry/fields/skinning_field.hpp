@@ -7,7 +7,7 @@
 #include <cstdint>
 #include <memory>
 
-#include "geometry/body_model.hpp"
+#include "geometry/body/body_model.hpp"
 #include "nn/fused_mlp.hpp"
 #include "nn/hierarchical_softmax.hpp"
 #include "nn/layers.hpp"

@@ -1,4 +1,4 @@
-#include "geometry/gltf_model.hpp"
+#include "geometry/io/gltf_model.hpp"
 
 #include <fstream>
 

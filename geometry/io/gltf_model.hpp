@@ -11,8 +11,8 @@
 #include <string>
 #include <vector>
 
-#include "geometry/body_model.hpp"
-#include "geometry/load_error.hpp"
+#include "geometry/body/body_model.hpp"
+#include "geometry/io/load_error.hpp"
 
 namespace ctrlavatar::geometry::gltf {
 

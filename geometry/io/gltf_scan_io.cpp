@@ -1,8 +1,8 @@
-#include "geometry/gltf_scan_io.hpp"
+#include "geometry/io/gltf_scan_io.hpp"
 
 #include <Eigen/Dense>
 
-#include "geometry/gltf_model.hpp"
+#include "geometry/io/gltf_model.hpp"
 
 namespace ctrlavatar::geometry {
 namespace {

@@ -6,7 +6,7 @@
 // embedded in the file is not extracted yet (the mesh then has uvs and no texture path).
 #include <filesystem>
 
-#include "geometry/triangle_mesh.hpp"
+#include "geometry/mesh/triangle_mesh.hpp"
 
 namespace ctrlavatar::geometry {
 

@@ -1,4 +1,4 @@
-#include "geometry/load_error.hpp"
+#include "geometry/io/load_error.hpp"
 
 namespace ctrlavatar::geometry {
 

@@ -1,4 +1,4 @@
-#include "geometry/npy.hpp"
+#include "geometry/io/npy.hpp"
 
 #include <algorithm>
 #include <cctype>
@@ -9,7 +9,7 @@
 #include <limits>
 #include <optional>
 
-#include "geometry/load_error.hpp"
+#include "geometry/io/load_error.hpp"
 
 static_assert(__BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__, "the .npy reader assumes a little-endian host");
 

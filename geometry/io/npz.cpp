@@ -1,10 +1,10 @@
-#include "geometry/npz.hpp"
+#include "geometry/io/npz.hpp"
 
 #include <zip.h>
 
 #include <algorithm>
 
-#include "geometry/load_error.hpp"
+#include "geometry/io/load_error.hpp"
 
 namespace ctrlavatar::geometry {
 

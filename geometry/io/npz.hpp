@@ -7,7 +7,7 @@
 #include <string>
 #include <vector>
 
-#include "geometry/npy.hpp"
+#include "geometry/io/npy.hpp"
 
 namespace ctrlavatar::geometry {
 

@@ -1,4 +1,4 @@
-#include "geometry/obj_io.hpp"
+#include "geometry/io/obj_io.hpp"
 
 #include <tiny_obj_loader.h>
 
@@ -8,7 +8,7 @@
 #include <sstream>
 #include <unordered_map>
 
-#include "geometry/load_error.hpp"
+#include "geometry/io/load_error.hpp"
 
 namespace ctrlavatar::geometry {
 namespace {

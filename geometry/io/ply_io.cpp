@@ -1,4 +1,4 @@
-#include "geometry/ply_io.hpp"
+#include "geometry/io/ply_io.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -8,8 +8,8 @@
 #include <limits>
 #include <sstream>
 
-#include "host/atomic_file.hpp"
-#include "geometry/load_error.hpp"
+#include "host/base/atomic_file.hpp"
+#include "geometry/io/load_error.hpp"
 
 namespace ctrlavatar::geometry {
 namespace {

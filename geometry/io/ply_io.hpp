@@ -5,7 +5,7 @@
 #include <filesystem>
 #include <string>
 
-#include "geometry/triangle_mesh.hpp"
+#include "geometry/mesh/triangle_mesh.hpp"
 
 namespace ctrlavatar::geometry {
 

@@ -1,4 +1,4 @@
-#include "geometry/analytic_meshes.hpp"
+#include "geometry/mesh/analytic_meshes.hpp"
 
 #include <cmath>
 #include <cstdint>

@@ -1,7 +1,7 @@
 #pragma once
 // Closed, outward-oriented meshes of analytic shapes with known insides: for tests, benchmarks and
 // synthetic subjects. Counter-clockwise seen from outside; no duplicate vertices.
-#include "geometry/triangle_mesh.hpp"
+#include "geometry/mesh/triangle_mesh.hpp"
 
 namespace ctrlavatar::geometry {
 

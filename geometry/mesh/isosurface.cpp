@@ -1,5 +1,5 @@
 // Marching tetrahedra over a narrow band found coarse-to-fine. See isosurface.hpp.
-#include "geometry/isosurface.hpp"
+#include "geometry/mesh/isosurface.hpp"
 
 #include <algorithm>
 #include <cmath>

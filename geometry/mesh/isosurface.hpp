@@ -10,7 +10,7 @@
 
 #include <functional>
 
-#include "geometry/body_model.hpp"
+#include "geometry/body/body_model.hpp"
 
 namespace ctrlavatar::geometry {
 

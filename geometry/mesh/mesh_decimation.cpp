@@ -1,5 +1,5 @@
 // Garland–Heckbert quadric edge collapse with topology and shape guards. See mesh_decimation.hpp.
-#include "geometry/mesh_decimation.hpp"
+#include "geometry/mesh/mesh_decimation.hpp"
 
 #include <Eigen/Dense>
 

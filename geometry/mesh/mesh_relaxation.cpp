@@ -1,5 +1,5 @@
 // Edge flips and tangential relaxation with validity guards. See mesh_relaxation.hpp.
-#include "geometry/mesh_relaxation.hpp"
+#include "geometry/mesh/mesh_relaxation.hpp"
 
 #include <algorithm>
 #include <array>

@@ -12,8 +12,8 @@
 // still bring two parts of a surface closer: check count_self_intersections where gaps are thin.
 #include <functional>
 
-#include "geometry/body_model.hpp"
-#include "geometry/isosurface.hpp"
+#include "geometry/body/body_model.hpp"
+#include "geometry/mesh/isosurface.hpp"
 
 namespace ctrlavatar::geometry {
 

@@ -1,5 +1,5 @@
 // Manifoldness, components and self-intersections of indexed triangle meshes. See mesh_topology.hpp.
-#include "geometry/mesh_topology.hpp"
+#include "geometry/mesh/mesh_topology.hpp"
 
 #include <algorithm>
 #include <array>

@@ -4,7 +4,7 @@
 #include <cstdint>
 #include <vector>
 
-#include "geometry/body_model.hpp"
+#include "geometry/body/body_model.hpp"
 
 namespace ctrlavatar::geometry {
 

@@ -1,6 +1,6 @@
-#include "geometry/nearest_point.hpp"
+#include "geometry/mesh/nearest_point.hpp"
 
-#include "host/kernel.hpp"
+#include "host/ocl/kernel.hpp"
 
 namespace ctrlavatar::geometry {
 

@@ -3,8 +3,8 @@
 // the closest of a set of points and the squared distance. Deterministic (ties: lowest index).
 #include <vector>
 
-#include "host/buffer.hpp"
-#include "host/context.hpp"
+#include "host/ocl/buffer.hpp"
+#include "host/ocl/context.hpp"
 
 namespace ctrlavatar::geometry {
 

@@ -1,4 +1,4 @@
-#include "geometry/triangle_mesh.hpp"
+#include "geometry/mesh/triangle_mesh.hpp"
 
 #include <algorithm>
 #include <cmath>

@@ -1,4 +1,4 @@
-#include "geometry/winding_number.hpp"
+#include "geometry/mesh/winding_number.hpp"
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
@@ -7,7 +7,7 @@
 #include <numeric>
 #include <stdexcept>
 
-#include "host/kernel.hpp"
+#include "host/ocl/kernel.hpp"
 
 namespace ctrlavatar::geometry {
 namespace {

@@ -7,9 +7,9 @@
 #include <cstdint>
 #include <vector>
 
-#include "geometry/triangle_mesh.hpp"
-#include "host/buffer.hpp"
-#include "host/context.hpp"
+#include "geometry/mesh/triangle_mesh.hpp"
+#include "host/ocl/buffer.hpp"
+#include "host/ocl/context.hpp"
 
 namespace ctrlavatar::geometry {
 

@@ -1,9 +1,9 @@
-#include "geometry/body_regions.hpp"
+#include "geometry/synth/body_regions.hpp"
 
 #include <stdexcept>
 
-#include "geometry/rotation.hpp"
-#include "geometry/smplx_model.hpp"
+#include "geometry/body/rotation.hpp"
+#include "geometry/body/smplx_model.hpp"
 
 namespace ctrlavatar::geometry {
 

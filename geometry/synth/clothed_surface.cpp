@@ -1,4 +1,4 @@
-#include "geometry/clothed_surface.hpp"
+#include "geometry/synth/clothed_surface.hpp"
 
 #include <algorithm>
 #include <array>

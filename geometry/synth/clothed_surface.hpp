@@ -6,9 +6,9 @@
 #include <string>
 #include <vector>
 
-#include "geometry/body_model.hpp"
-#include "geometry/garment.hpp"
-#include "geometry/kinematics.hpp"
+#include "geometry/body/body_model.hpp"
+#include "geometry/synth/garment.hpp"
+#include "geometry/body/kinematics.hpp"
 
 namespace ctrlavatar::geometry {
 

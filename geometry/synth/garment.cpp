@@ -1,4 +1,4 @@
-#include "geometry/garment.hpp"
+#include "geometry/synth/garment.hpp"
 
 #include <stdexcept>
 

@@ -5,15 +5,15 @@
 // and re-posed from a posed body by the triangle's own frame
 //   p = Σ_k bary_k · v_k + a·t + b·(n × t) + c·n,  t = |v1 − v0|, n = |(v1 − v0) × (v2 − v0)|
 // with (a, b, c) = offset_local. This is the binding of the CC0 MakeHuman garments
-// (geometry/garment_binding_io.hpp, docs/formats.md) and of the procedural garments below, which
-// are cut from the body's own triangles by segment (geometry/body_regions.hpp) and pushed out
+// (geometry/synth/garment_binding_io.hpp, docs/formats.md) and of the procedural garments below, which
+// are cut from the body's own triangles by segment (geometry/synth/body_regions.hpp) and pushed out
 // along the vertex normals, with open borders at the neck, cuffs, hem, waist and ankles.
 #include <array>
 #include <string>
 #include <vector>
 
-#include "geometry/body_model.hpp"
-#include "geometry/body_regions.hpp"
+#include "geometry/body/body_model.hpp"
+#include "geometry/synth/body_regions.hpp"
 
 namespace ctrlavatar::geometry {
 

@@ -1,4 +1,4 @@
-#include "geometry/garment_binding_io.hpp"
+#include "geometry/synth/garment_binding_io.hpp"
 
 #include <nlohmann/json.hpp>
 
@@ -7,7 +7,7 @@
 #include <limits>
 #include <sstream>
 
-#include "geometry/load_error.hpp"
+#include "geometry/io/load_error.hpp"
 
 namespace ctrlavatar::geometry {
 

@@ -6,7 +6,7 @@
 #include <filesystem>
 #include <string>
 
-#include "geometry/garment.hpp"
+#include "geometry/synth/garment.hpp"
 
 namespace ctrlavatar::geometry {
 

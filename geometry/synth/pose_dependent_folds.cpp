@@ -1,10 +1,10 @@
-#include "geometry/pose_dependent_folds.hpp"
+#include "geometry/synth/pose_dependent_folds.hpp"
 
 #include <algorithm>
 #include <cmath>
 
-#include "geometry/clothed_surface.hpp"
-#include "geometry/smplx_model.hpp"
+#include "geometry/synth/clothed_surface.hpp"
+#include "geometry/body/smplx_model.hpp"
 
 namespace ctrlavatar::geometry {
 

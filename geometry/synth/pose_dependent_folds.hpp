@@ -15,9 +15,9 @@
 #include <string>
 #include <vector>
 
-#include "geometry/body_model.hpp"
-#include "geometry/body_regions.hpp"
-#include "geometry/kinematics.hpp"
+#include "geometry/body/body_model.hpp"
+#include "geometry/synth/body_regions.hpp"
+#include "geometry/body/kinematics.hpp"
 
 namespace ctrlavatar::geometry {
 

@@ -1,14 +1,14 @@
-#include "host/synth_motion.hpp"
+#include "geometry/synth/synth_motion.hpp"
 
 #include <algorithm>
 #include <cmath>
 
-#include "geometry/seeded_random.hpp"
-#include "geometry/bvh.hpp"
-#include "geometry/kinematics.hpp"
-#include "geometry/pose_io.hpp"
-#include "geometry/retarget.hpp"
-#include "geometry/rotation.hpp"
+#include "geometry/synth/seeded_random.hpp"
+#include "geometry/body/bvh.hpp"
+#include "geometry/body/kinematics.hpp"
+#include "geometry/body/pose_io.hpp"
+#include "geometry/body/retarget.hpp"
+#include "geometry/body/rotation.hpp"
 
 namespace ctrlavatar {
 

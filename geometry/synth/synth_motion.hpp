@@ -5,8 +5,8 @@
 #include <filesystem>
 #include <optional>
 
-#include "geometry/smplx_model.hpp"
-#include "geometry/smplx_pose.hpp"
+#include "geometry/body/smplx_model.hpp"
+#include "geometry/body/smplx_pose.hpp"
 
 namespace ctrlavatar {
 

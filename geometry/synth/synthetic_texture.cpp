@@ -1,10 +1,10 @@
-#include "geometry/synthetic_texture.hpp"
+#include "geometry/synth/synthetic_texture.hpp"
 
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
 
-#include "geometry/seeded_random.hpp"
+#include "geometry/synth/seeded_random.hpp"
 
 namespace ctrlavatar::geometry {
 

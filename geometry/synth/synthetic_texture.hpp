@@ -10,9 +10,9 @@
 #include <cstdint>
 #include <vector>
 
-#include "geometry/body_model.hpp"
-#include "geometry/body_regions.hpp"
-#include "geometry/clothed_surface.hpp"
+#include "geometry/body/body_model.hpp"
+#include "geometry/synth/body_regions.hpp"
+#include "geometry/synth/clothed_surface.hpp"
 
 namespace ctrlavatar::geometry {
 

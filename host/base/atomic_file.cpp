@@ -1,4 +1,4 @@
-#include "host/atomic_file.hpp"
+#include "host/base/atomic_file.hpp"
 
 #include <unistd.h>
 

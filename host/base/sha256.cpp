@@ -1,4 +1,4 @@
-#include "host/sha256.hpp"
+#include "host/base/sha256.hpp"
 
 #include <openssl/evp.h>
 

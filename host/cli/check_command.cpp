@@ -2,7 +2,7 @@
 #include <iostream>
 
 #include "host/cli/commands.hpp"
-#include "host/subject.hpp"
+#include "geometry/dataset/subject.hpp"
 
 namespace ctrlavatar::cli {
 

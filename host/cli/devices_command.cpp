@@ -2,7 +2,7 @@
 #include <iostream>
 
 #include "host/cli/commands.hpp"
-#include "host/device.hpp"
+#include "host/ocl/device.hpp"
 
 namespace ctrlavatar::cli {
 

@@ -7,11 +7,11 @@
 #include <random>
 #include <vector>
 
-#include "host/buffer.hpp"
+#include "host/ocl/buffer.hpp"
 #include "host/cli/commands.hpp"
-#include "host/context.hpp"
-#include "host/program_cache.hpp"
-#include "host/reduce.hpp"
+#include "host/ocl/context.hpp"
+#include "host/ocl/program_cache.hpp"
+#include "host/ocl/reduce.hpp"
 
 namespace ctrlavatar::cli {
 

@@ -1,11 +1,11 @@
 // `ctrlavatar synth [--preset tiny|demo] [--body BODY] [--motion FILE] [--seed N] --out DIR`: a
-// clothed, textured synthetic subject with its ground truth (host/synth.hpp, docs/formats.md).
+// clothed, textured synthetic subject with its ground truth (host/stages/synth.hpp, docs/formats.md).
 #include <iostream>
 #include <memory>
 
 #include "host/cli/commands.hpp"
-#include "host/context.hpp"
-#include "host/synth.hpp"
+#include "host/ocl/context.hpp"
+#include "host/stages/synth.hpp"
 
 namespace ctrlavatar::cli {
 

@@ -1,8 +1,8 @@
 // `ctrlavatar view BODY [--pose FILE --frame N] --png OUT.png`: a front and side picture of a body
-// model in a pose, for checking a load or a retarget by eye (geometry/body_view.hpp).
+// model in a pose, for checking a load or a retarget by eye (host/stages/view.hpp).
 #include <iostream>
 
-#include "geometry/body_view.hpp"
+#include "host/stages/view.hpp"
 #include "host/cli/commands.hpp"
 
 namespace ctrlavatar::cli {

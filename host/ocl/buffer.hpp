@@ -10,9 +10,9 @@
 #include <type_traits>
 #include <vector>
 
-#include "host/cl_error.hpp"
-#include "host/context.hpp"
-#include "host/event.hpp"
+#include "host/ocl/cl_error.hpp"
+#include "host/ocl/context.hpp"
+#include "host/ocl/event.hpp"
 
 namespace ctrlavatar::ocl {
 

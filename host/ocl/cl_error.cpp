@@ -1,4 +1,4 @@
-#include "host/cl_error.hpp"
+#include "host/ocl/cl_error.hpp"
 
 namespace ctrlavatar::ocl {
 

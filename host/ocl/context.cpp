@@ -1,8 +1,8 @@
-#include "host/context.hpp"
+#include "host/ocl/context.hpp"
 
-#include "host/cl_error.hpp"
-#include "host/kernel_sources.hpp"
-#include "host/program_cache.hpp"
+#include "host/ocl/cl_error.hpp"
+#include "host/ocl/kernel_sources.hpp"
+#include "host/ocl/program_cache.hpp"
 
 namespace ctrlavatar::ocl {
 

@@ -11,9 +11,9 @@
 #include <string_view>
 #include <utility>
 
-#include "host/device.hpp"
-#include "host/program.hpp"
-#include "host/queue.hpp"
+#include "host/ocl/device.hpp"
+#include "host/ocl/program.hpp"
+#include "host/ocl/queue.hpp"
 
 namespace ctrlavatar::ocl {
 

@@ -1,4 +1,4 @@
-#include "host/device.hpp"
+#include "host/ocl/device.hpp"
 
 #include <algorithm>
 #include <cctype>
@@ -6,7 +6,7 @@
 #include <iomanip>
 #include <sstream>
 
-#include "host/cl_error.hpp"
+#include "host/ocl/cl_error.hpp"
 
 namespace ctrlavatar::ocl {
 namespace {

@@ -1,6 +1,6 @@
-#include "host/event.hpp"
+#include "host/ocl/event.hpp"
 
-#include "host/cl_error.hpp"
+#include "host/ocl/cl_error.hpp"
 
 namespace ctrlavatar::ocl {
 

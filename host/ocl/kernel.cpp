@@ -1,6 +1,6 @@
-#include "host/kernel.hpp"
+#include "host/ocl/kernel.hpp"
 
-#include "host/cl_error.hpp"
+#include "host/ocl/cl_error.hpp"
 
 namespace ctrlavatar::ocl {
 

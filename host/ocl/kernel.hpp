@@ -10,10 +10,10 @@
 #include <type_traits>
 #include <vector>
 
-#include "host/buffer.hpp"
-#include "host/event.hpp"
-#include "host/program.hpp"
-#include "host/queue.hpp"
+#include "host/ocl/buffer.hpp"
+#include "host/ocl/event.hpp"
+#include "host/ocl/program.hpp"
+#include "host/ocl/queue.hpp"
 
 namespace ctrlavatar::ocl {
 

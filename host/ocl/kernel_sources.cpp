@@ -1,4 +1,4 @@
-#include "host/kernel_sources.hpp"
+#include "host/ocl/kernel_sources.hpp"
 
 #include <stdexcept>
 

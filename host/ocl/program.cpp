@@ -1,11 +1,11 @@
-#include "host/program.hpp"
+#include "host/ocl/program.hpp"
 
 #include <chrono>
 #include <sstream>
 
-#include "host/cl_error.hpp"
-#include "host/context.hpp"
-#include "host/program_cache.hpp"
+#include "host/ocl/cl_error.hpp"
+#include "host/ocl/context.hpp"
+#include "host/ocl/program_cache.hpp"
 
 namespace ctrlavatar::ocl {
 namespace {

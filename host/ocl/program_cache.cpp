@@ -1,4 +1,4 @@
-#include "host/program_cache.hpp"
+#include "host/ocl/program_cache.hpp"
 
 #include <unistd.h>
 
@@ -8,7 +8,7 @@
 #include <random>
 #include <sstream>
 
-#include "host/sha256.hpp"
+#include "host/base/sha256.hpp"
 
 namespace ctrlavatar::ocl {
 namespace {

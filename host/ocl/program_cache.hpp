@@ -14,7 +14,7 @@
 #include <string_view>
 #include <vector>
 
-#include "host/device.hpp"
+#include "host/ocl/device.hpp"
 
 namespace ctrlavatar::ocl {
 

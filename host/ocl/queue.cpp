@@ -1,6 +1,6 @@
-#include "host/queue.hpp"
+#include "host/ocl/queue.hpp"
 
-#include "host/cl_error.hpp"
+#include "host/ocl/cl_error.hpp"
 
 namespace ctrlavatar::ocl {
 

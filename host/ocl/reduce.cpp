@@ -1,8 +1,8 @@
-#include "host/reduce.hpp"
+#include "host/ocl/reduce.hpp"
 
 #include <algorithm>
 
-#include "host/kernel.hpp"
+#include "host/ocl/kernel.hpp"
 
 namespace ctrlavatar::ocl {
 namespace {

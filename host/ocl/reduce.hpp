@@ -5,8 +5,8 @@
 #include <cstddef>
 #include <memory>
 
-#include "host/buffer.hpp"
-#include "host/context.hpp"
+#include "host/ocl/buffer.hpp"
+#include "host/ocl/context.hpp"
 
 namespace ctrlavatar::ocl {
 

@@ -1,4 +1,4 @@
-#include "host/synth.hpp"
+#include "host/stages/synth.hpp"
 
 #include <nlohmann/json.hpp>
 #include <unistd.h>
@@ -11,20 +11,20 @@
 #include <stdexcept>
 #include <unordered_map>
 
-#include "geometry/builtin_body.hpp"
-#include "geometry/builtin_skeleton.hpp"
-#include "geometry/gltf_skin.hpp"
-#include "geometry/joint_map.hpp"
-#include "geometry/kinematics.hpp"
-#include "geometry/load_error.hpp"
-#include "geometry/ply_io.hpp"
-#include "geometry/preview.hpp"
-#include "geometry/retarget.hpp"
-#include "geometry/garment_binding_io.hpp"
-#include "geometry/winding_number.hpp"
-#include "host/atomic_file.hpp"
-#include "host/contact_sheet.hpp"
-#include "host/synth_motion.hpp"
+#include "geometry/body/builtin_body.hpp"
+#include "geometry/body/builtin_skeleton.hpp"
+#include "geometry/body/gltf_skin.hpp"
+#include "geometry/body/joint_map.hpp"
+#include "geometry/body/kinematics.hpp"
+#include "geometry/io/load_error.hpp"
+#include "geometry/io/ply_io.hpp"
+#include "render/preview.hpp"
+#include "geometry/body/retarget.hpp"
+#include "geometry/synth/garment_binding_io.hpp"
+#include "geometry/mesh/winding_number.hpp"
+#include "host/base/atomic_file.hpp"
+#include "render/contact_sheet.hpp"
+#include "geometry/synth/synth_motion.hpp"
 
 namespace ctrlavatar {
 

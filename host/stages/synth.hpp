@@ -7,7 +7,7 @@
 //
 // Stages: load the body (SMPL-X .npz, skinned glTF with a SMPL-X joint map, or the built-in body)
 // → garments (procedural top and trousers, or CC0 binding files) → the clothed surface
-// (geometry/clothed_surface.hpp, subdivided per preset) → texture (vertex colours and a UV atlas)
+// (geometry/synth/clothed_surface.hpp, subdivided per preset) → texture (vertex colours and a UV atlas)
 // → per frame: pose, folds, expression, scan, pose file, measurements → subject.json, ground
 // truth, contact sheet, all into a temporary folder renamed to the output at the end.
 #include <cstdint>
@@ -19,15 +19,15 @@
 #include <utility>
 #include <vector>
 
-#include "geometry/body_regions.hpp"
-#include "geometry/clothed_surface.hpp"
-#include "geometry/garment.hpp"
-#include "geometry/pose_dependent_folds.hpp"
-#include "geometry/smplx_model.hpp"
-#include "geometry/smplx_pose.hpp"
-#include "geometry/synthetic_texture.hpp"
-#include "host/context.hpp"
-#include "host/subject.hpp"
+#include "geometry/synth/body_regions.hpp"
+#include "geometry/synth/clothed_surface.hpp"
+#include "geometry/synth/garment.hpp"
+#include "geometry/synth/pose_dependent_folds.hpp"
+#include "geometry/body/smplx_model.hpp"
+#include "geometry/body/smplx_pose.hpp"
+#include "geometry/synth/synthetic_texture.hpp"
+#include "host/ocl/context.hpp"
+#include "geometry/dataset/subject.hpp"
 
 namespace ctrlavatar {
 
@@ -47,7 +47,7 @@ struct SynthPreset {
 SynthPreset synth_preset(const std::string& name);
 
 // A body that SMPL-X poses drive: an SMPL-X-layout model (built-in, .npz) directly, any other rig
-// through a joint map and the built-in SMPL-X skeleton (geometry/retarget.hpp). The canonical
+// through a joint map and the built-in SMPL-X skeleton (geometry/body/retarget.hpp). The canonical
 // pose is SMPL-X's zero pose: for other rigs (MakeHuman's A-pose with bent elbows) the rig is
 // re-rested there (template = the rig skinned into the retargeted zero pose, inverse binds = that
 // pose's inverse joint matrices), so "no bend" means the same thing on every body.
@@ -66,7 +66,7 @@ struct SynthBody {
 };
 
 // .npz (SMPL-X), .glb/.gltf (joint map: `joint_map`, else BODY.joints.json beside a glTF body)
-// or empty / "builtin" for the built-in body (geometry/builtin_body.hpp, made once per process).
+// or empty / "builtin" for the built-in body (geometry/body/builtin_body.hpp, made once per process).
 // Throws LoadError / std::invalid_argument.
 SynthBody load_synth_body(const std::filesystem::path& body, const std::filesystem::path& joint_map = {});
 

@@ -1,18 +1,18 @@
-#include "geometry/body_view.hpp"
+#include "host/stages/view.hpp"
 
 #include <stdexcept>
 
-#include "geometry/builtin_body.hpp"
-#include "geometry/builtin_skeleton.hpp"
-#include "geometry/bvh.hpp"
-#include "geometry/joint_map.hpp"
-#include "geometry/gltf_skin.hpp"
-#include "geometry/kinematics.hpp"
-#include "geometry/load_error.hpp"
-#include "geometry/pose_io.hpp"
-#include "geometry/retarget.hpp"
-#include "geometry/smplx_model.hpp"
-#include "geometry/smplx_pose.hpp"
+#include "geometry/body/builtin_body.hpp"
+#include "geometry/body/builtin_skeleton.hpp"
+#include "geometry/body/bvh.hpp"
+#include "geometry/body/joint_map.hpp"
+#include "geometry/body/gltf_skin.hpp"
+#include "geometry/body/kinematics.hpp"
+#include "geometry/io/load_error.hpp"
+#include "geometry/body/pose_io.hpp"
+#include "geometry/body/retarget.hpp"
+#include "geometry/body/smplx_model.hpp"
+#include "geometry/body/smplx_pose.hpp"
 
 namespace ctrlavatar::geometry {
 

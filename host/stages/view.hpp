@@ -9,7 +9,7 @@
 #include <optional>
 #include <string>
 
-#include "geometry/preview.hpp"
+#include "render/preview.hpp"
 
 namespace ctrlavatar::geometry {
 

@@ -16,15 +16,17 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(LIBZIP REQUIRED IMPORTED_TARGET libzip)
 
 set(SANITIZE -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer -g -O1)
-# Only the readers (no OpenCL): what a user's file reaches.
-add_library(fuzzed_readers STATIC
-  ${ROOT}/geometry/ply_io.cpp ${ROOT}/geometry/obj_io.cpp ${ROOT}/geometry/triangle_mesh.cpp
-  ${ROOT}/geometry/load_error.cpp ${ROOT}/geometry/npy.cpp ${ROOT}/geometry/npz.cpp
-  ${ROOT}/geometry/gltf_model.cpp ${ROOT}/geometry/gltf_scan_io.cpp ${ROOT}/geometry/body_model.cpp
-  ${ROOT}/geometry/pose_io.cpp ${ROOT}/geometry/smplx_pose.cpp ${ROOT}/geometry/rotation.cpp ${ROOT}/geometry/kinematics.cpp
-  ${ROOT}/geometry/bvh.cpp ${ROOT}/geometry/smplx_model.cpp ${ROOT}/geometry/gltf_skin.cpp ${ROOT}/geometry/gltf_animation.cpp
-  ${ROOT}/geometry/part_labels.cpp ${ROOT}/geometry/joint_map.cpp ${ROOT}/geometry/garment_binding_io.cpp
-  ${ROOT}/host/atomic_file.cpp ${ROOT}/host/subject.cpp)
+# The readers' folders, whole: host code with no device work of its own. A static library, so a
+# fuzzer links only the objects its reader reaches (the device-side files in geometry/mesh are
+# compiled, never linked: no OpenCL runtime here).
+set(READER_FOLDERS host/base geometry/mesh geometry/io geometry/body geometry/dataset geometry/synth)
+set(READER_SOURCES)
+foreach(folder ${READER_FOLDERS})
+  file(GLOB found CONFIGURE_DEPENDS ${ROOT}/${folder}/*.cpp)
+  list(APPEND READER_SOURCES ${found})
+endforeach()
+add_library(fuzzed_readers STATIC ${READER_SOURCES})
+target_compile_definitions(fuzzed_readers PUBLIC CL_TARGET_OPENCL_VERSION=120)
 target_include_directories(fuzzed_readers PUBLIC ${ROOT})
 target_compile_options(fuzzed_readers PUBLIC ${SANITIZE} -fsanitize=fuzzer-no-link)
 target_link_options(fuzzed_readers PUBLIC -fsanitize=address,undefined)

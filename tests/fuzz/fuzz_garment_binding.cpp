@@ -4,8 +4,8 @@
 #include <cstdint>
 #include <string>
 
-#include "geometry/garment_binding_io.hpp"
-#include "geometry/load_error.hpp"
+#include "geometry/synth/garment_binding_io.hpp"
+#include "geometry/io/load_error.hpp"
 #include "tests/fuzz/split_at_nul.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {

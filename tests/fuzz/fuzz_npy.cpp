@@ -2,8 +2,8 @@
 #include <cstddef>
 #include <cstdint>
 
-#include "geometry/load_error.hpp"
-#include "geometry/npy.hpp"
+#include "geometry/io/load_error.hpp"
+#include "geometry/io/npy.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   try {

@@ -6,8 +6,8 @@
 #include <fstream>
 #include <string>
 
-#include "geometry/load_error.hpp"
-#include "geometry/npz.hpp"
+#include "geometry/io/load_error.hpp"
+#include "geometry/io/npz.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   static const std::string path = "/tmp/ctrlavatar-fuzz-" + std::to_string(::getpid()) + ".npz";

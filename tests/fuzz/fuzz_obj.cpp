@@ -3,8 +3,8 @@
 #include <cstdint>
 #include <string>
 
-#include "geometry/load_error.hpp"
-#include "geometry/obj_io.hpp"
+#include "geometry/io/load_error.hpp"
+#include "geometry/io/obj_io.hpp"
 #include "tests/fuzz/split_at_nul.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {

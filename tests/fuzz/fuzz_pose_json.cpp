@@ -3,7 +3,7 @@
 #include <cstdint>
 #include <string>
 
-#include "host/subject.hpp"
+#include "geometry/dataset/subject.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   (void)ctrlavatar::check_pose_json(std::string(reinterpret_cast<const char*>(data), size), "fuzz.json");

@@ -1,3 +1,4 @@
+set(CTRLAVATAR_TEST_LAYER ctrlavatar_nn)
 # nn/: gradient checks of every op (+ mutation tests), whole networks (configs, MLPs, tangents),
 # training (Adam, fitting, determinism, checkpoints). Three processes: each pays its kernel builds.
 ctrlavatar_add_test(test_nn_ops ops_test.cpp)

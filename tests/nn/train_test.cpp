@@ -10,7 +10,7 @@
 #include <fstream>
 #include <random>
 
-#include "host/sha256.hpp"
+#include "host/base/sha256.hpp"
 #include "nn/checkpoint.hpp"
 #include "nn/jacobian.hpp"
 #include "nn/loss.hpp"

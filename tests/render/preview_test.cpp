@@ -3,11 +3,10 @@
 
 #include <OpenImageIO/imageio.h>
 
-#include "geometry/body_view.hpp"
-#include "geometry/gltf_skin.hpp"
-#include "geometry/kinematics.hpp"
-#include "geometry/preview.hpp"
-#include "tests/geometry/fixtures.hpp"
+#include "geometry/body/gltf_skin.hpp"
+#include "geometry/body/kinematics.hpp"
+#include "render/preview.hpp"
+#include "tests/support/fixtures.hpp"
 
 using namespace ctrlavatar;
 using namespace ctrlavatar::geometry;
@@ -108,60 +107,4 @@ TEST(Preview, EmptyAndBadInput) {
   PreviewOptions tiny;
   tiny.width = 1;
   EXPECT_THROW(render_preview(v, t, UpAxis::Y, {}, tiny), std::invalid_argument);
-}
-
-TEST(BodyView, EveryKindOfRequest) {
-  REQUIRE_GEOMETRY_FIXTURES();
-  BodyViewRequest r;
-  r.image.width = 200;
-  r.image.height = 150;
-  // SMPL-X fixture at rest and posed from .npy (needs the frame), .json and .bvh.
-  r.body = test::geometry_fixture("smplx_f64_fortran_stored.npz");
-  const BodyView rest = render_body_view(r);
-  EXPECT_NE(rest.summary.find("110 vertices), rest pose"), std::string::npos) << rest.summary;
-  r.pose = test::geometry_fixture("amass_smplh_poses.npy");
-  r.frame = 2;
-  test::expect_load_error([&] { render_body_view(r); }, "amass_smplh_poses.npy", "up", "does not say");
-  r.pose_up = UpAxis::Z;
-  const BodyView posed = render_body_view(r);
-  EXPECT_NE(posed.image.rgb, rest.image.rgb);
-  r.frame = 4;
-  test::expect_load_error([&] { render_body_view(r); }, "amass_smplh_poses.npy", "frame", "frame 4 requested, the file has 4");
-  r.frame = 0;
-  r.pose = test::geometry_fixture("amass_smplx.json");
-  EXPECT_NO_THROW(render_body_view(r));
-  if (std::filesystem::exists("/usr/share/assimp/models/BVH/01_01.bvh")) {
-    r.pose = "/usr/share/assimp/models/BVH/01_01.bvh";
-    r.frame = 100;
-    EXPECT_NE(render_body_view(r).summary.find("01_01.bvh frame 100"), std::string::npos);
-  }
-  // glTF: rest, its own animation, and a refused SMPL-X pose.
-  r = BodyViewRequest{};
-  r.image.width = 200;
-  r.image.height = 150;
-  r.body = test::geometry_fixture("skinned.glb");
-  EXPECT_NE(render_body_view(r).summary.find("body (18 vertices), rest pose"), std::string::npos);
-  r.animation_time = 0.9;
-  EXPECT_NE(render_body_view(r).summary.find("wave at 0.9"), std::string::npos);
-  r.pose = test::geometry_fixture("amass_smplx.json");
-  EXPECT_THROW(render_body_view(r), std::invalid_argument);  // no joint map
-  r = BodyViewRequest{};
-  r.body = test::geometry_fixture("betas.npy");
-  test::expect_load_error([&] { render_body_view(r); }, "betas.npy", "", "unknown body file type '.npy'");
-}
-
-TEST(BodyView, SmplxPosesOnTheMakeHumanRig) {
-  REQUIRE_SHARED("bodies/makehuman-cc0.glb");
-  BodyViewRequest r;
-  r.image.width = 300;
-  r.image.height = 200;
-  r.body = test::shared_data("bodies/makehuman-cc0.glb");
-  r.pose = test::shared_data("poses/example_smplx_poses.npy");
-  r.pose_up = UpAxis::Z;
-  r.frame = 3;
-  r.joint_map = test::shared_data("bodies/makehuman-cc0.joints.json");
-  const BodyView v = render_body_view(r);
-  EXPECT_NE(v.summary.find("example_smplx_poses.npy frame 3 through makehuman-cc0.joints.json"), std::string::npos) << v.summary;
-  r.pose.clear();
-  EXPECT_NE(render_body_view(r).image.rgb, v.image.rgb);  // the pose changed the picture
 }

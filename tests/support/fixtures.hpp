@@ -26,7 +26,7 @@ inline std::filesystem::path shared_data(const std::string& relative) {
   if (ctrlavatar::test::shared_data(path).empty() || !std::filesystem::exists(ctrlavatar::test::shared_data(path))) \
   GTEST_SKIP() << "../shared/data/" << path << " is absent"
 
-#include "geometry/load_error.hpp"
+#include "geometry/io/load_error.hpp"
 
 namespace ctrlavatar::test {
 

@@ -4,7 +4,7 @@ influences (JOINTS_0/1 + WEIGHTS_0/1), normalised unsigned byte and short weight
 joints, indexed and non-indexed primitives, dense and sparse morph targets, a joint given by a
 matrix, non-joint ancestors, two skins, and LINEAR/STEP/CUBICSPLINE animation channels. The
 expected skinned vertices and animated joint matrices are computed here with numpy straight from
-the glTF 2.0 specification, for tests/geometry/gltf_fixture_test.cpp. Broken variants carry one
+the glTF 2.0 specification, for tests/geometry/body/gltf_fixture_test.cpp. Broken variants carry one
 defect each.
 
 Usage: /usr/bin/python3 make_gltf_fixtures.py OUTPUT_DIR

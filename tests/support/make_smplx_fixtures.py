@@ -1,6 +1,6 @@
 #!/usr/bin/python3
 """Writes small SMPL-X v1.1-layout .npz fixtures (the real model files are licensed and absent)
-plus closed-form expectations computed here with numpy, for tests/geometry/smplx_model_test.cpp.
+plus closed-form expectations computed here with numpy, for tests/geometry/body/smplx_model_test.cpp.
 
 Usage: /usr/bin/python3 make_smplx_fixtures.py OUTPUT_DIR
 

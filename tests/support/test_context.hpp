@@ -5,7 +5,7 @@
 #include <string>
 #include <vector>
 
-#include "host/context.hpp"
+#include "host/ocl/context.hpp"
 
 namespace ctrlavatar::test {
 

@@ -7,14 +7,14 @@
 #include <cmath>
 #include <set>
 
-#include "geometry/builtin_body.hpp"
-#include "geometry/builtin_skeleton.hpp"
-#include "geometry/gltf_skin.hpp"
-#include "geometry/kinematics.hpp"
-#include "geometry/mesh_topology.hpp"
-#include "geometry/pose_io.hpp"
-#include "geometry/smplx_pose.hpp"
-#include "tests/geometry/fixtures.hpp"
+#include "geometry/body/builtin_body.hpp"
+#include "geometry/body/builtin_skeleton.hpp"
+#include "geometry/body/gltf_skin.hpp"
+#include "geometry/body/kinematics.hpp"
+#include "geometry/mesh/mesh_topology.hpp"
+#include "geometry/body/pose_io.hpp"
+#include "geometry/body/smplx_pose.hpp"
+#include "tests/support/fixtures.hpp"
 
 using namespace ctrlavatar;
 using namespace ctrlavatar::geometry;

@@ -12,15 +12,15 @@
 
 #include <nlohmann/json.hpp>
 
-#include "geometry/builtin_skeleton.hpp"
-#include "geometry/bvh.hpp"
-#include "geometry/gltf_skin.hpp"
-#include "geometry/joint_map.hpp"
-#include "geometry/pose_io.hpp"
-#include "geometry/retarget.hpp"
-#include "geometry/rotation.hpp"
-#include "geometry/smplx_model.hpp"
-#include "tests/geometry/fixtures.hpp"
+#include "geometry/body/builtin_skeleton.hpp"
+#include "geometry/body/bvh.hpp"
+#include "geometry/body/gltf_skin.hpp"
+#include "geometry/body/joint_map.hpp"
+#include "geometry/body/pose_io.hpp"
+#include "geometry/body/retarget.hpp"
+#include "geometry/body/rotation.hpp"
+#include "geometry/body/smplx_model.hpp"
+#include "tests/support/fixtures.hpp"
 
 using namespace ctrlavatar;
 using namespace ctrlavatar::geometry;

@@ -9,9 +9,9 @@
 
 #include <nlohmann/json.hpp>
 
-#include "geometry/gltf_skin.hpp"
-#include "geometry/kinematics.hpp"
-#include "tests/geometry/fixtures.hpp"
+#include "geometry/body/gltf_skin.hpp"
+#include "geometry/body/kinematics.hpp"
+#include "tests/support/fixtures.hpp"
 
 using namespace ctrlavatar;
 using namespace ctrlavatar::geometry;

@@ -4,10 +4,10 @@
 #include <cmath>
 #include <random>
 
-#include "geometry/kinematics.hpp"
-#include "geometry/part_labels.hpp"
-#include "geometry/rotation.hpp"
-#include "tests/geometry/fixtures.hpp"
+#include "geometry/body/kinematics.hpp"
+#include "geometry/body/part_labels.hpp"
+#include "geometry/body/rotation.hpp"
+#include "tests/support/fixtures.hpp"
 
 using namespace ctrlavatar;
 using namespace ctrlavatar::geometry;

@@ -4,11 +4,11 @@
 
 #include <fstream>
 
-#include "geometry/npy.hpp"
-#include "geometry/npz.hpp"
-#include "geometry/pose_io.hpp"
-#include "geometry/rotation.hpp"
-#include "tests/geometry/fixtures.hpp"
+#include "geometry/io/npy.hpp"
+#include "geometry/io/npz.hpp"
+#include "geometry/body/pose_io.hpp"
+#include "geometry/body/rotation.hpp"
+#include "tests/support/fixtures.hpp"
 
 using namespace ctrlavatar;
 using namespace ctrlavatar::geometry;

@@ -6,12 +6,12 @@
 #include <iterator>
 #include <random>
 
-#include "geometry/bvh.hpp"
-#include "geometry/gltf_skin.hpp"
-#include "geometry/npy.hpp"
-#include "geometry/pose_io.hpp"
-#include "geometry/smplx_model.hpp"
-#include "tests/geometry/fixtures.hpp"
+#include "geometry/body/bvh.hpp"
+#include "geometry/body/gltf_skin.hpp"
+#include "geometry/io/npy.hpp"
+#include "geometry/body/pose_io.hpp"
+#include "geometry/body/smplx_model.hpp"
+#include "tests/support/fixtures.hpp"
 
 using namespace ctrlavatar;
 using namespace ctrlavatar::geometry;

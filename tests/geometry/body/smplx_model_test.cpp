@@ -1,11 +1,11 @@
 #include <gtest/gtest.h>
 
-#include "geometry/kinematics.hpp"
-#include "geometry/npy.hpp"
-#include "geometry/rotation.hpp"
-#include "geometry/smplx_model.hpp"
-#include "geometry/smplx_pose.hpp"
-#include "tests/geometry/fixtures.hpp"
+#include "geometry/body/kinematics.hpp"
+#include "geometry/io/npy.hpp"
+#include "geometry/body/rotation.hpp"
+#include "geometry/body/smplx_model.hpp"
+#include "geometry/body/smplx_pose.hpp"
+#include "tests/support/fixtures.hpp"
 
 using namespace ctrlavatar;
 using namespace ctrlavatar::geometry;

@@ -5,8 +5,8 @@
 #include <cmath>
 #include <fstream>
 
-#include "geometry/analytic_meshes.hpp"
-#include "geometry/point_sampling.hpp"
+#include "geometry/mesh/analytic_meshes.hpp"
+#include "geometry/dataset/point_sampling.hpp"
 #include "tests/support/test_context.hpp"
 
 using namespace ctrlavatar;

@@ -5,9 +5,9 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 
-#include "geometry/load_error.hpp"
-#include "geometry/ply_io.hpp"
-#include "host/subject.hpp"
+#include "geometry/io/load_error.hpp"
+#include "geometry/io/ply_io.hpp"
+#include "geometry/dataset/subject.hpp"
 #include "tests/support/test_context.hpp"
 
 using namespace ctrlavatar;

@@ -6,12 +6,12 @@
 
 #include <random>
 
-#include "geometry/broyden_deformer.hpp"
-#include "geometry/device_kinematics.hpp"
-#include "geometry/gltf_skin.hpp"
-#include "geometry/initial_bones.hpp"
-#include "geometry/lbs.hpp"
-#include "geometry/nearest_point.hpp"
+#include "geometry/deform/broyden_deformer.hpp"
+#include "geometry/deform/device_kinematics.hpp"
+#include "geometry/body/gltf_skin.hpp"
+#include "geometry/deform/initial_bones.hpp"
+#include "geometry/deform/lbs.hpp"
+#include "geometry/mesh/nearest_point.hpp"
 #include "tests/support/test_context.hpp"
 
 using namespace ctrlavatar;

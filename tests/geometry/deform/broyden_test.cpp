@@ -5,10 +5,10 @@
 
 #include <random>
 
-#include "geometry/broyden_deformer.hpp"
-#include "geometry/lbs.hpp"
-#include "tests/deformer/grad_check.hpp"
-#include "tests/deformer/grid_reference.hpp"
+#include "geometry/deform/broyden_deformer.hpp"
+#include "geometry/deform/lbs.hpp"
+#include "tests/geometry/deform/grad_check.hpp"
+#include "tests/geometry/deform/grid_reference.hpp"
 #include "tests/support/test_context.hpp"
 
 using namespace ctrlavatar;

@@ -6,7 +6,7 @@
 #include <cmath>
 #include <vector>
 
-#include "geometry/skinning_grid.hpp"
+#include "geometry/deform/skinning_grid.hpp"
 
 namespace ctrlavatar::test {
 

@@ -1,13 +1,13 @@
-// Device forward kinematics against the float64 host reference (geometry/kinematics.hpp).
+// Device forward kinematics against the float64 host reference (geometry/body/kinematics.hpp).
 #include <gtest/gtest.h>
 
 #include <random>
 
-#include "geometry/device_kinematics.hpp"
-#include "geometry/gltf_skin.hpp"
-#include "geometry/kinematics.hpp"
-#include "geometry/lbs.hpp"
-#include "geometry/rotation.hpp"
+#include "geometry/deform/device_kinematics.hpp"
+#include "geometry/body/gltf_skin.hpp"
+#include "geometry/body/kinematics.hpp"
+#include "geometry/deform/lbs.hpp"
+#include "geometry/body/rotation.hpp"
 #include "tests/support/test_context.hpp"
 
 using namespace ctrlavatar;
@@ -107,8 +107,8 @@ TEST(DeviceKinematics, MakeHumanRestPoseIsIdentity) {
 
 }  // namespace
 
-#include "geometry/builtin_skeleton.hpp"
-#include "geometry/canonical_pose.hpp"
+#include "geometry/body/builtin_skeleton.hpp"
+#include "geometry/deform/canonical_pose.hpp"
 
 namespace {
 

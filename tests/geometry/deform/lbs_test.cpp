@@ -3,8 +3,8 @@
 
 #include <random>
 
-#include "geometry/lbs.hpp"
-#include "tests/deformer/grad_check.hpp"
+#include "geometry/deform/lbs.hpp"
+#include "tests/geometry/deform/grad_check.hpp"
 #include "tests/support/test_context.hpp"
 
 using namespace ctrlavatar;

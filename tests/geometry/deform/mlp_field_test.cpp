@@ -6,13 +6,13 @@
 #include <functional>
 #include <random>
 
-#include "geometry/device_kinematics.hpp"
-#include "geometry/gltf_skin.hpp"
-#include "geometry/initial_bones.hpp"
-#include "geometry/lbs.hpp"
-#include "geometry/mlp_deformer.hpp"
-#include "geometry/skinning_field.hpp"
-#include "geometry/skinning_grid.hpp"
+#include "geometry/deform/device_kinematics.hpp"
+#include "geometry/body/gltf_skin.hpp"
+#include "geometry/deform/initial_bones.hpp"
+#include "geometry/deform/lbs.hpp"
+#include "geometry/deform/mlp_deformer.hpp"
+#include "geometry/fields/skinning_field.hpp"
+#include "geometry/deform/skinning_grid.hpp"
 #include "tests/support/test_context.hpp"
 
 using namespace ctrlavatar;

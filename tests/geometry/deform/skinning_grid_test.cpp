@@ -3,9 +3,9 @@
 
 #include <random>
 
-#include "geometry/skinning_grid.hpp"
-#include "tests/deformer/grad_check.hpp"
-#include "tests/deformer/grid_reference.hpp"
+#include "geometry/deform/skinning_grid.hpp"
+#include "tests/geometry/deform/grad_check.hpp"
+#include "tests/geometry/deform/grid_reference.hpp"
 #include "tests/support/test_context.hpp"
 
 using namespace ctrlavatar;

@@ -4,8 +4,8 @@
 
 #include <fstream>
 
-#include "geometry/gltf_scan_io.hpp"
-#include "geometry/load_error.hpp"
+#include "geometry/io/gltf_scan_io.hpp"
+#include "geometry/io/load_error.hpp"
 #include "tests/support/test_context.hpp"
 
 using namespace ctrlavatar;

@@ -3,9 +3,9 @@
 #include <cmath>
 #include <fstream>
 
-#include "geometry/load_error.hpp"
-#include "geometry/obj_io.hpp"
-#include "geometry/ply_io.hpp"
+#include "geometry/io/load_error.hpp"
+#include "geometry/io/obj_io.hpp"
+#include "geometry/io/ply_io.hpp"
 #include "tests/support/test_context.hpp"
 
 using namespace ctrlavatar;

@@ -4,9 +4,9 @@
 #include <cstring>
 #include <fstream>
 
-#include "geometry/npy.hpp"
-#include "geometry/npz.hpp"
-#include "tests/geometry/fixtures.hpp"
+#include "geometry/io/npy.hpp"
+#include "geometry/io/npz.hpp"
+#include "tests/support/fixtures.hpp"
 
 using namespace ctrlavatar;
 using geometry::NpyArray;

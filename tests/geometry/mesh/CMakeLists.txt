@@ -1,1 +1,7 @@
-ctrlavatar_add_test(test_labels winding_number_test.cpp point_sampling_test.cpp)
+# geometry/mesh: marching tetrahedra, topology checks, decimation, relaxation, winding numbers.
+set(CTRLAVATAR_TEST_LAYER ctrlavatar_geometry)
+ctrlavatar_add_test(test_geometry_isosurface isosurface_test.cpp)
+ctrlavatar_add_test(test_geometry_mesh_topology mesh_topology_test.cpp)
+ctrlavatar_add_test(test_geometry_mesh_decimation mesh_decimation_test.cpp)
+ctrlavatar_add_test(test_geometry_mesh_relaxation mesh_relaxation_test.cpp)
+ctrlavatar_add_test(test_winding_number winding_number_test.cpp)

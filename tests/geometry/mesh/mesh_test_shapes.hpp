@@ -9,7 +9,7 @@
 #include <functional>
 #include <vector>
 
-#include "geometry/isosurface.hpp"
+#include "geometry/mesh/isosurface.hpp"
 
 namespace ctrlavatar::test {
 

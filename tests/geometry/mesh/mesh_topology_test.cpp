@@ -3,9 +3,9 @@
 
 #include <stdexcept>
 
-#include "geometry/isosurface.hpp"
-#include "geometry/mesh_topology.hpp"
-#include "tests/geometry/mesh_test_shapes.hpp"
+#include "geometry/mesh/isosurface.hpp"
+#include "geometry/mesh/mesh_topology.hpp"
+#include "tests/geometry/mesh/mesh_test_shapes.hpp"
 
 using namespace ctrlavatar;
 using namespace ctrlavatar::geometry;

@@ -6,10 +6,10 @@
 #include <cmath>
 #include <random>
 
-#include "geometry/analytic_meshes.hpp"
-#include "geometry/gltf_skin.hpp"
-#include "geometry/kinematics.hpp"
-#include "geometry/winding_number.hpp"
+#include "geometry/mesh/analytic_meshes.hpp"
+#include "geometry/body/gltf_skin.hpp"
+#include "geometry/body/kinematics.hpp"
+#include "geometry/mesh/winding_number.hpp"
 #include "tests/support/test_context.hpp"
 
 using namespace ctrlavatar;

@@ -8,10 +8,10 @@
 #include <fstream>
 #include <sstream>
 
-#include "geometry/garment.hpp"
-#include "geometry/garment_binding_io.hpp"
-#include "geometry/gltf_skin.hpp"
-#include "geometry/load_error.hpp"
+#include "geometry/synth/garment.hpp"
+#include "geometry/synth/garment_binding_io.hpp"
+#include "geometry/body/gltf_skin.hpp"
+#include "geometry/io/load_error.hpp"
 #include "tests/support/test_context.hpp"
 
 using namespace ctrlavatar;

@@ -6,7 +6,7 @@
 
 #include <fstream>
 
-#include "host/subject.hpp"
+#include "geometry/dataset/subject.hpp"
 #include "tests/support/test_context.hpp"
 
 using namespace ctrlavatar;

@@ -3,7 +3,7 @@
 #include <cmath>
 #include <cstdint>
 
-#include "host/buffer.hpp"
+#include "host/ocl/buffer.hpp"
 #include "tests/support/test_context.hpp"
 
 using namespace ctrlavatar;

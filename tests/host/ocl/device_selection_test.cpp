@@ -2,8 +2,8 @@
 
 #include <cstdlib>
 
-#include "host/cl_error.hpp"
-#include "host/device.hpp"
+#include "host/ocl/cl_error.hpp"
+#include "host/ocl/device.hpp"
 
 using namespace ctrlavatar::ocl;
 

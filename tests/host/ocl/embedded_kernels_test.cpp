@@ -3,7 +3,7 @@
 #include <fstream>
 #include <sstream>
 
-#include "host/kernel_sources.hpp"
+#include "host/ocl/kernel_sources.hpp"
 #include "tests/support/test_context.hpp"
 
 using namespace ctrlavatar;

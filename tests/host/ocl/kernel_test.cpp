@@ -1,9 +1,9 @@
 #include <gtest/gtest.h>
 
-#include "host/buffer.hpp"
-#include "host/cl_error.hpp"
-#include "host/kernel.hpp"
-#include "host/program_cache.hpp"
+#include "host/ocl/buffer.hpp"
+#include "host/ocl/cl_error.hpp"
+#include "host/ocl/kernel.hpp"
+#include "host/ocl/program_cache.hpp"
 #include "tests/support/test_context.hpp"
 
 using namespace ctrlavatar;

@@ -4,9 +4,9 @@
 #include <fstream>
 #include <thread>
 
-#include "host/buffer.hpp"
-#include "host/kernel.hpp"
-#include "host/program_cache.hpp"
+#include "host/ocl/buffer.hpp"
+#include "host/ocl/kernel.hpp"
+#include "host/ocl/program_cache.hpp"
 #include "tests/support/test_context.hpp"
 
 using namespace ctrlavatar;

@@ -6,7 +6,7 @@
 #include <random>
 #include <vector>
 
-#include "host/reduce.hpp"
+#include "host/ocl/reduce.hpp"
 
 std::vector<float> reduce_test_data(size_t n, unsigned seed) {
   std::mt19937 rng(seed);

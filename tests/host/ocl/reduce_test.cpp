@@ -5,7 +5,7 @@
 #include <cstring>
 #include <random>
 
-#include "host/reduce.hpp"
+#include "host/ocl/reduce.hpp"
 #include "tests/support/test_context.hpp"
 
 using namespace ctrlavatar;

@@ -1,6 +1,6 @@
 // The synthesizer's measurable promises on the built-in body: folds that LBS cannot explain,
 // growing with the bend; garments outside the body; expression moving the face only; the same
-// seed, the same bytes. (tests/synth/synth_cli_test.cpp runs the CC0 MakeHuman body and garment.)
+// seed, the same bytes. (tests/host/cli/synth_cli_test.cpp runs the CC0 MakeHuman body and garment.)
 #include <gtest/gtest.h>
 
 #include <unistd.h>
@@ -10,12 +10,12 @@
 #include <map>
 #include <sstream>
 
-#include "host/synth.hpp"
-#include "geometry/kinematics.hpp"
-#include "geometry/garment_binding_io.hpp"
-#include "geometry/obj_io.hpp"
-#include "geometry/ply_io.hpp"
-#include "host/synth_motion.hpp"
+#include "host/stages/synth.hpp"
+#include "geometry/body/kinematics.hpp"
+#include "geometry/synth/garment_binding_io.hpp"
+#include "geometry/io/obj_io.hpp"
+#include "geometry/io/ply_io.hpp"
+#include "geometry/synth/synth_motion.hpp"
 #include "tests/support/test_context.hpp"
 
 using namespace ctrlavatar;
