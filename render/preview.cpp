@@ -1,6 +1,5 @@
 #include "render/preview.hpp"
 
-#include <OpenImageIO/imageio.h>
 
 #include <algorithm>
 #include <cmath>
@@ -88,14 +87,6 @@ PreviewImage render_preview(const BodyModel& model, const Vertices& posed_vertic
   const Eigen::Matrix3d r = model.model_to_scene.topLeftCorner<3, 3>();
   const Vertices scene = posed_vertices * r.transpose();  // translation does not change the picture
   return render_preview(scene, model.triangles, UpAxis::Y, model.part_labels, options);
-}
-
-void write_png(const PreviewImage& image, const std::filesystem::path& path) {
-  auto out = OIIO::ImageOutput::create(path.string());
-  if (!out) throw std::runtime_error(path.string() + ": cannot create an image writer: " + OIIO::geterror());
-  const OIIO::ImageSpec spec(image.width, image.height, 3, OIIO::TypeDesc::UINT8);
-  if (!out->open(path.string(), spec) || !out->write_image(OIIO::TypeDesc::UINT8, image.rgb.data()) || !out->close())
-    throw std::runtime_error(path.string() + ": cannot write the image: " + out->geterror());
 }
 
 }  // namespace ctrlavatar::geometry

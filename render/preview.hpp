@@ -1,7 +1,7 @@
 #pragma once
 // A picture of a body: front and side orthographic views of a (posed) mesh, side by side, by a
 // small host rasterizer (z-buffer, Lambert shading, parts tinted), written as PNG through
-// OpenImageIO. For people checking a load or a retarget by eye; not the method's renderer.
+// geometry/io/image_io. For people checking a load or a retarget by eye; not the method's renderer.
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "geometry/body/body_model.hpp"
+#include "geometry/io/image_io.hpp"
 
 namespace ctrlavatar::geometry {
 
@@ -18,11 +19,8 @@ struct PreviewOptions {
   bool tint_parts = true;  // colour face and hands apart from the body
 };
 
-struct PreviewImage {
-  int width = 0, height = 0;
-  std::vector<uint8_t> rgb;  // row-major, top row first
-  uint8_t at(int x, int y, int c) const { return rgb[(static_cast<size_t>(y) * static_cast<size_t>(width) + static_cast<size_t>(x)) * 3 + static_cast<size_t>(c)]; }
-};
+// The preview is an 8-bit RGB image (geometry/io/image_io.hpp writes it as PNG).
+using PreviewImage = RgbImage;
 
 // Left half: seen from the front (+Z towards the camera, after converting `up` to Y-up); right
 // half: from the body's left side (+X towards the camera). Both share one scale. White background.
@@ -60,7 +58,5 @@ void fill_triangle(const Eigen::Vector3d& a, const Eigen::Vector3d& b, const Eig
     }
 }
 
-// Throws std::runtime_error naming the file if OpenImageIO cannot write it.
-void write_png(const PreviewImage& image, const std::filesystem::path& path);
 
 }  // namespace ctrlavatar::geometry

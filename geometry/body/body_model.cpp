@@ -18,13 +18,6 @@ const char* body_part_name(BodyPart p) {
   return "?";
 }
 
-Eigen::Matrix4d RestTransform::matrix() const {
-  Eigen::Matrix4d m = Eigen::Matrix4d::Identity();
-  m.topLeftCorner<3, 3>() = rotation.normalized().toRotationMatrix() * scale.asDiagonal();
-  m.topRightCorner<3, 1>() = translation;
-  return m;
-}
-
 size_t SkinningWeights::max_influences() const {
   size_t m = 0;
   for (size_t v = 0; v + 1 < offsets.size(); ++v) m = std::max<size_t>(m, offsets[v + 1] - offsets[v]);

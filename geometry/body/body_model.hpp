@@ -16,10 +16,10 @@
 #include <string>
 #include <vector>
 
-namespace ctrlavatar::geometry {
+#include "geometry/io/node_transform.hpp"
+#include "geometry/mesh/mesh.hpp"
 
-using Vertices = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
-using Triangles = Eigen::Matrix<int32_t, Eigen::Dynamic, 3, Eigen::RowMajor>;
+namespace ctrlavatar::geometry {
 
 enum class UpAxis { Y, Z };
 const char* up_axis_name(UpAxis up);  // "Y" / "Z"
@@ -29,12 +29,7 @@ const char* body_part_name(BodyPart p);
 
 // A joint's local transform, kept as translation, rotation and scale so a pose can replace one
 // component (an animation channel, a SMPL-X rotation) and keep the others.
-struct RestTransform {
-  Eigen::Vector3d translation = Eigen::Vector3d::Zero();
-  Eigen::Quaterniond rotation = Eigen::Quaterniond::Identity();
-  Eigen::Vector3d scale = Eigen::Vector3d::Ones();
-  Eigen::Matrix4d matrix() const;  // T * R * S
-};
+using RestTransform = NodeTransform;
 
 struct Joint {
   std::string name;

@@ -4,8 +4,8 @@
 
 namespace ctrlavatar::geometry::gltf {
 
-RestTransform node_transform(const tinygltf::Node& n, const std::string& file, const std::string& field) {
-  RestTransform r;
+NodeTransform node_transform(const tinygltf::Node& n, const std::string& file, const std::string& field) {
+  NodeTransform r;
   if (n.matrix.size() == 16) {
     Eigen::Matrix4d m;
     for (int c = 0; c < 4; ++c)

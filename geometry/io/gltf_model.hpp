@@ -11,7 +11,7 @@
 #include <string>
 #include <vector>
 
-#include "geometry/body/body_model.hpp"
+#include "geometry/io/node_transform.hpp"
 #include "geometry/io/load_error.hpp"
 
 namespace ctrlavatar::geometry::gltf {
@@ -151,7 +151,7 @@ class AccessorReader {
 
 
 // A node's local transform as T·R·S (a matrix is decomposed; shear is an error).
-RestTransform node_transform(const tinygltf::Node& n, const std::string& file, const std::string& field);
+NodeTransform node_transform(const tinygltf::Node& n, const std::string& file, const std::string& field);
 
 // Loads a .gltf or .glb; `decode_images` false skips image decoding (bodies need none).
 tinygltf::Model read_model(const std::filesystem::path& path, bool decode_images = false);

@@ -10,7 +10,7 @@
 
 #include <functional>
 
-#include "geometry/body/body_model.hpp"
+#include "geometry/mesh/mesh.hpp"
 
 namespace ctrlavatar::geometry {
 

@@ -17,12 +17,6 @@ namespace {
 
 using V3 = Eigen::Vector3d;
 
-double triangle_quality(const V3& a, const V3& b, const V3& c) {
-  const double edges = (b - a).squaredNorm() + (c - b).squaredNorm() + (a - c).squaredNorm();
-  if (edges == 0) return 0;
-  return 2 * std::sqrt(3.0) * (b - a).cross(c - a).norm() / edges;  // 4 sqrt(3) area / sum
-}
-
 struct Candidate {
   double cost;
   int32_t lo, hi;

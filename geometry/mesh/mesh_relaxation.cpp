@@ -13,11 +13,6 @@ namespace {
 
 using V3 = Eigen::Vector3d;
 
-double quality(const V3& a, const V3& b, const V3& c) {
-  const double edges = (b - a).squaredNorm() + (c - b).squaredNorm() + (a - c).squaredNorm();
-  return edges == 0 ? 0 : 2 * std::sqrt(3.0) * (b - a).cross(c - a).norm() / edges;
-}
-
 class Relaxer {
  public:
   Relaxer(Vertices& vertices, Triangles& triangles, const RelaxationOptions& options)
@@ -89,8 +84,8 @@ class Relaxer {
         if (g < 0 || d == c || adjacent(c, d)) continue;
         if (vertex_faces_[static_cast<size_t>(a)].size() < 4 || vertex_faces_[static_cast<size_t>(b)].size() < 4) continue;
         const V3 pa = position(a), pb = position(b), pc = position(c), pd = position(d);
-        const double before = std::min(quality(pa, pb, pc), quality(pb, pa, pd));
-        const double after = std::min(quality(pa, pd, pc), quality(pd, pb, pc));
+        const double before = std::min(triangle_quality(pa, pb, pc), triangle_quality(pb, pa, pd));
+        const double after = std::min(triangle_quality(pa, pd, pc), triangle_quality(pd, pb, pc));
         if (after <= before + 1e-3) continue;
         const V3 n_f = (pb - pa).cross(pc - pa), n_g = (pa - pb).cross(pd - pb);
         const V3 n1 = (pd - pa).cross(pc - pa), n2 = (pb - pd).cross(pc - pd);
@@ -163,8 +158,8 @@ class Relaxer {
           before[c] = position(triangles_(f, c));
           after[c] = triangles_(f, c) == v ? moved : before[c];
         }
-        worst_before = std::min(worst_before, quality(before[0], before[1], before[2]));
-        worst_after = std::min(worst_after, quality(after[0], after[1], after[2]));
+        worst_before = std::min(worst_before, triangle_quality(before[0], before[1], before[2]));
+        worst_after = std::min(worst_after, triangle_quality(after[0], after[1], after[2]));
         if (turned((before[1] - before[0]).cross(before[2] - before[0]), (after[1] - after[0]).cross(after[2] - after[0]))) ok = false;
       }
       if (!ok || worst_after < worst_before || (moved - old).norm() == 0) continue;

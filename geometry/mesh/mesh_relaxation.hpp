@@ -12,7 +12,7 @@
 // still bring two parts of a surface closer: check count_self_intersections where gaps are thin.
 #include <functional>
 
-#include "geometry/body/body_model.hpp"
+#include "geometry/mesh/mesh.hpp"
 #include "geometry/mesh/isosurface.hpp"
 
 namespace ctrlavatar::geometry {

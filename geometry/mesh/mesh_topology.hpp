@@ -4,7 +4,7 @@
 #include <cstdint>
 #include <vector>
 
-#include "geometry/body/body_model.hpp"
+#include "geometry/mesh/mesh.hpp"
 
 namespace ctrlavatar::geometry {
 

@@ -55,7 +55,5 @@ Eigen::MatrixXd segment_weights(const BodyRegions& regions, const SkinningWeight
 std::vector<double> membership(const BodyRegions& regions, const SkinningWeights& weights, const std::vector<Segment>& segments,
                                Side side);
 
-// Area-weighted vertex normals of a triangle mesh (zero for unused vertices).
-Vertices vertex_normals(const Vertices& vertices, const Triangles& triangles);
 
 }  // namespace ctrlavatar::geometry
