@@ -78,7 +78,7 @@ int main(int argc, char** argv) {
     // ---- triad bandwidth: the roofline's memory ceiling, measured here so ratios are same-run ----
     const size_t nt = opt.quick ? (1 << 20) : (1 << 24);
     ocl::Buffer<float> ta(*ctx, nt, "a"), tb(*ctx, std::vector<float>(nt, 1.0f), "b"), tc(*ctx, std::vector<float>(nt, 2.0f), "c");
-    ocl::Kernel triad(ctx->program("roofline.cl"), "stream_triad");
+    ocl::Kernel triad(ctx->program("bench_roofline.cl"), "stream_triad");
     triad.set_args(ta, tb, tc, 0.5f, cl_uint(nt / 16));
     bench::Row trow{"stream triad float16", std::to_string(nt) + " floats", "device", 0, 12.0 * nt, 0, "itself", 0, true};
     trow.ms = bench::median_device_ms([&] { return triad.launch1d(q, nt / 16, 64); }, opt.warmup, opt.repeats);

@@ -2,7 +2,7 @@
 // the device, on the tiled path (nn/gemm.hpp) and the CLBlast-per-layer path, beside an Eigen
 // implementation of the same MLP on the host (same encoding, weight norm, Softplus(100), skips,
 // Adam; 2 std::threads over the points, Eigen single-threaded inside each), the in-project FMA
-// peak measured in the same run (roofline.cl fma_peak, -DVEC=16), and PyTorch when its JSON
+// peak measured in the same run (bench_roofline.cl fma_peak, -DVEC=16), and PyTorch when its JSON
 // (bench/peers/torch_mlp.py) is found. FLOPs by nn/flops.hpp: 2·in·out per Linear per point,
 // forward + backward = 3 × forward, elementwise work not counted.
 //
@@ -447,7 +447,7 @@ int main(int argc, char** argv) {
     // network's rows ("local peak"); the start-of-run peak is the headline figure.
     const size_t peak_items = 1024 * std::max<size_t>(ctx->device().compute_units, 1) * 2;
     const int peak_iters = opt.quick ? 64 : 4096;
-    ocl::Kernel peak_kernel(ctx->program("roofline.cl", "-DVEC=16"), "fma_peak");
+    ocl::Kernel peak_kernel(ctx->program("bench_roofline.cl", "-DVEC=16"), "fma_peak");
     ocl::Buffer<float> peak_out(*ctx, peak_items, "fma_peak out");
     auto measure_peak = [&](const std::string& label) {
       peak_kernel.set_args(peak_out, 0.9999f, 0.0001f, peak_iters);

@@ -96,7 +96,7 @@ int main(int argc, char** argv) {
     const size_t items = 1024 * std::max<size_t>(ctx->device().compute_units, 1) * (ctx->device().is_gpu() ? 64 : 2);
     for (int vec : {1, 4, 8, 16}) {
       const int iters = (opt.quick ? 64 : 4096) * 16 / vec;
-      const auto& prog = ctx->program("roofline.cl", "-DVEC=" + std::to_string(vec));
+      const auto& prog = ctx->program("bench_roofline.cl", "-DVEC=" + std::to_string(vec));
       ocl::Kernel k(prog, "fma_peak");
       ocl::Buffer<float> out(*ctx, items, "fma_peak out");
       out.poison(q);
@@ -150,7 +150,7 @@ int main(int argc, char** argv) {
     const double host_triad_gbps = htriad.gbps();
     report.add(htriad);
 
-    const auto& prog = ctx->program("roofline.cl");
+    const auto& prog = ctx->program("bench_roofline.cl");
     ocl::Kernel copy(prog, "stream_copy");
     copy.set_args(b, a, n16);
     a.poison(q);

@@ -15,7 +15,7 @@ std::vector<float> invert_affine12(const std::vector<float>& t) {
 
 BroydenDeformer::BroydenDeformer(ocl::Context& ctx, BroydenOptions options)
     : ctx_(ctx), options_(options),
-      program_(ctx.program("skinning_grid.cl", options.mutate_backward ? "-DCTRLAVATAR_MUTATE_BACKWARD=1" : "")) {}
+      program_(ctx.program("deform_skinning_grid.cl", options.mutate_backward ? "-DCTRLAVATAR_MUTATE_BACKWARD=1" : "")) {}
 
 void BroydenDeformer::solve(const SkinningGrid& grid, const ocl::Buffer<float>& x_d, size_t count,
                             const ocl::Buffer<int>& init_bones, size_t inits, const ocl::Buffer<float>& inverse_bones,

@@ -1,5 +1,5 @@
 #pragma once
-// Per-point inversion of forward skinning through the skinning grid (kernels/skinning_grid.cl):
+// Per-point inversion of forward skinning through the skinning grid (kernels/deform_skinning_grid.cl):
 // for each deformed point x_d and each of its initial bones b, Broyden's method from
 // x0 = T_b^-1 x_d on g(x) = A(x)[x; 1] - x_d; then duplicate roots are dropped, the best-scoring
 // valid root is chosen, and the gradient flows back through the root by implicit

@@ -16,7 +16,7 @@ std::vector<float> pack_affine(const std::vector<Joint>& joints, bool root_frame
 }  // namespace
 
 DeviceSkeleton::DeviceSkeleton(ocl::Context& ctx, const BodyModel& model)
-    : ctx_(ctx), program_(ctx.program("kinematics.cl")), joints_(model.joint_count()) {
+    : ctx_(ctx), program_(ctx.program("deform_kinematics.cl")), joints_(model.joint_count()) {
   if (joints_ == 0) throw ocl::Error("DeviceSkeleton: the model '" + model.name + "' has no joints");
   std::vector<float> t(3 * joints_), s(3 * joints_);
   std::vector<int> parents(joints_);

@@ -1,5 +1,5 @@
 #pragma once
-// Forward kinematics on the device (kernels/kinematics.cl): per pose, local rotations by
+// Forward kinematics on the device (kernels/deform_kinematics.cl): per pose, local rotations by
 // Rodrigues, the joint chain, and the skinning transforms T_j = world · world_j · inverse_bind_j
 // that LBS and the skinning grid consume. The host reference is geometry/body/kinematics.hpp.
 #include <vector>

@@ -1,6 +1,6 @@
 #pragma once
 // Initial bones for the deformer's root finding: per deformed point, the bones whose inverse
-// transforms give Broyden its starting guesses x0 = T_b^-1 x_d (docs/kernels.md, skinning_grid.cl).
+// transforms give Broyden its starting guesses x0 = T_b^-1 x_d (docs/kernels.md, deform_skinning_grid.cl).
 //   - SMPL-X (REFERENCE.md): fixed lists per body part, 9 bones for the body, 3 for the face and
 //     16 (wrist + 15 finger joints) per hand;
 //   - any other rig: the largest skinning weights of the nearest posed body vertex, then their

@@ -27,7 +27,7 @@ void require(const ocl::Buffer<float>& b, size_t count, const char* what) {
 }  // namespace
 
 LinearBlendSkinning::LinearBlendSkinning(ocl::Context& ctx, LbsOptions options)
-    : ctx_(ctx), program_(ctx.program("lbs.cl", options.mutate_backward ? "-DCTRLAVATAR_MUTATE_BACKWARD=1" : "")) {}
+    : ctx_(ctx), program_(ctx.program("deform_lbs.cl", options.mutate_backward ? "-DCTRLAVATAR_MUTATE_BACKWARD=1" : "")) {}
 
 ocl::Event LinearBlendSkinning::forward(const ocl::Buffer<float>& x, const ocl::Buffer<float>& weights,
                                         const ocl::Buffer<float>& transforms, size_t n, size_t joints,

@@ -1,5 +1,5 @@
 #pragma once
-// Linear blend skinning on the device (kernels/lbs.cl), forward and backward.
+// Linear blend skinning on the device (kernels/deform_lbs.cl), forward and backward.
 //   forward:  y_i = (sum_j w_ij T_j) [x_i; 1]
 //   backward: dL/dx, dL/dw per point; dL/dT per joint (a deterministic reduction over points)
 // Points are n x 3 floats, weights n x J (dense), transforms J x 12 (3x4 row-major affine).

@@ -8,7 +8,7 @@ namespace ctrlavatar::geometry {
 
 MlpDeformer::MlpDeformer(ocl::Context& ctx, BroydenOptions options)
     : ctx_(ctx), options_(options),
-      program_(ctx.program("deformer_mlp.cl", options.mutate_backward ? "-DCTRLAVATAR_MUTATE_BACKWARD=1" : "")),
+      program_(ctx.program("deform_mlp.cl", options.mutate_backward ? "-DCTRLAVATAR_MUTATE_BACKWARD=1" : "")),
       grid_ops_(ctx, options) {}
 
 void MlpDeformer::solve(SkinningField& field, const ocl::Buffer<float>& bones, const ocl::Buffer<float>& inverse_bones,

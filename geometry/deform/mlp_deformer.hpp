@@ -1,5 +1,5 @@
 #pragma once
-// The deformer with the skinning MLP in the loop (kernels/deformer_mlp.cl): per (point, initial
+// The deformer with the skinning MLP in the loop (kernels/deform_mlp.cl): per (point, initial
 // bone), Broyden on g(x) = LBS(x; w(x)) - x_d, the host alternating one field evaluation of every
 // row (with dw/dx on the first step, for the exact initial Jacobian) and one update kernel. Slower
 // than the grid (a network evaluation per iteration) and exact where the grid interpolates: the

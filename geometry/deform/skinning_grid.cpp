@@ -26,7 +26,7 @@ GridSpec GridSpec::around(const Eigen::Vector3d& bmin, const Eigen::Vector3d& bm
 }
 
 SkinningGrid::SkinningGrid(ocl::Context& ctx, GridSpec spec, size_t joints)
-    : ctx_(ctx), program_(ctx.program("skinning_grid.cl")), spec_(spec), joints_(joints),
+    : ctx_(ctx), program_(ctx.program("deform_skinning_grid.cl")), spec_(spec), joints_(joints),
       weights_(ctx, spec.nodes() * joints, "skinning grid weights"),
       transforms_(ctx, spec.nodes() * 12, "skinning grid transforms") {}
 

@@ -1,5 +1,5 @@
 #pragma once
-// The Fast-SNARF skinning grid (kernels/skinning_grid.cl): skinning weights sampled at the nodes
+// The Fast-SNARF skinning grid (kernels/deform_skinning_grid.cl): skinning weights sampled at the nodes
 // of a box around the canonical body (W, nodes x J, pose-independent), and per pose the blended
 // 3x4 transform of every node, A_v = sum_j W_vj T_j, looked up trilinearly inside the deformer.
 // The grid is the production skinning field in training; the MLP is the accuracy reference.

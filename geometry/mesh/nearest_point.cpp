@@ -12,7 +12,7 @@ NearestResult nearest_points(ocl::Context& ctx, const std::vector<float>& querie
   ocl::Buffer<float> q(ctx, queries, "nearest queries"), p(ctx, points, "nearest points");
   ocl::Buffer<int> idx(ctx, nq, "nearest index");
   ocl::Buffer<float> d2(ctx, nq, "nearest distance2");
-  ocl::Kernel k(ctx.program("nearest.cl"), "nearest_point");
+  ocl::Kernel k(ctx.program("mesh_nearest.cl"), "nearest_point");
   k.set_args(q, p, cl_uint(nq), cl_uint(np), idx, d2);
   k.launch1d(ctx.queue(), nq, 64);
   r.index = idx.download(ctx.queue());

@@ -1,5 +1,5 @@
 #pragma once
-// Nearest point queries on the device (kernels/nearest.cl): for each query point, the index of
+// Nearest point queries on the device (kernels/mesh_nearest.cl): for each query point, the index of
 // the closest of a set of points and the squared distance. Deterministic (ties: lowest index).
 #include <vector>
 

@@ -75,7 +75,7 @@ struct TreeBuilder {
 }  // namespace
 
 WindingNumbers::WindingNumbers(ocl::Context& ctx, const TriangleMesh& mesh, size_t leaf_size)
-    : ctx_(ctx), program_(ctx.program("winding_number.cl")), triangles_(mesh.triangle_count()) {
+    : ctx_(ctx), program_(ctx.program("mesh_winding_number.cl")), triangles_(mesh.triangle_count()) {
   const auto problems = structural_problems(mesh);
   if (!problems.empty())
     throw std::invalid_argument("winding numbers: " + problems.front().element + ": " + problems.front().message);

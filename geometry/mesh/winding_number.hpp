@@ -1,6 +1,6 @@
 #pragma once
 // Inside/outside labels against scans that need not be watertight, by generalised winding numbers
-// on the device (kernels/winding_number.cl): ~1 inside, ~0 outside, degrading gracefully across
+// on the device (kernels/mesh_winding_number.cl): ~1 inside, ~0 outside, degrading gracefully across
 // holes (a ray-parity test flips the label of whole regions behind one hole). Two evaluators:
 // the exact sum over all triangles, and a Barnes-Hut tree (far nodes by a second-order expansion) that is
 // O(log F) per query; docs/kernels.md has the math and docs/performance.md the measurements.

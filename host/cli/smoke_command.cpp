@@ -24,8 +24,8 @@ int run_smoke(const GlobalOptions& g, size_t n) {
   const auto& cache = ctx->cache();
   std::cout << "program cache: " << (cache.enabled() ? cache.directory().string() : "off") << '\n';
 
-  const ocl::Program& prog = ctx->program("reduce.cl");
-  std::cout << "built reduce.cl in " << std::fixed << std::setprecision(1) << prog.build_ms() << " ms ("
+  const ocl::Program& prog = ctx->program("ocl_reduce.cl");
+  std::cout << "built ocl_reduce.cl in " << std::fixed << std::setprecision(1) << prog.build_ms() << " ms ("
             << (prog.origin() == ocl::ProgramOrigin::DiskCache ? "from the cache" : "compiled") << ")\n";
 
   std::mt19937 rng(1234);

@@ -7,7 +7,7 @@
 namespace ctrlavatar::kernels {
 
 struct EmbeddedKernel {
-  std::string_view name;    // file name in kernels/, e.g. "reduce.cl"
+  std::string_view name;    // file name in kernels/, e.g. "ocl_reduce.cl"
   std::string_view source;  // expanded source, with #line directives naming the original files
 };
 

@@ -21,7 +21,7 @@ class Program {
   // (the gradient checks need IEEE float), and a define naming the device type for tuning.
   static std::string base_options(const Context& ctx);
 
-  // `name` identifies the program in messages (the kernel file, e.g. "reduce.cl").
+  // `name` identifies the program in messages (the kernel file, e.g. "ocl_reduce.cl").
   static Program build(const Context& ctx, std::string name, std::string_view source, const std::string& options,
                        ProgramCache& cache);
 

@@ -52,7 +52,7 @@ Event Reducer::reduce_into(const Buffer<float>& x, ReduceOp op, Buffer<float>& r
     if (op == ReduceOp::Max) throw Error("max of an empty range of " + x.describe());
     return result.fill(ctx_.queue(), 0.0f, 0, 1);
   }
-  const Program& program = ctx_.program("reduce.cl");
+  const Program& program = ctx_.program("ocl_reduce.cl");
   Queue& q = ctx_.queue();
   const Buffer<float>* in = &x;
   size_t count = n;

@@ -1,5 +1,5 @@
 #pragma once
-// Deterministic device reductions of float buffers (kernels/reduce.cl): sum, sum of squares,
+// Deterministic device reductions of float buffers (kernels/ocl_reduce.cl): sum, sum of squares,
 // sum of absolute values, max. The partition of the data depends only on the element count, so
 // the same input gives the same bits on every run and at every thread count.
 #include <cstddef>

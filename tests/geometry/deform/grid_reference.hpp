@@ -1,6 +1,6 @@
 #pragma once
 // A float64 host reference of the skinning grid's trilinear LBS (same conventions as
-// kernels/skinning_grid.cl) and a Newton root solver on it, for the deformer tests.
+// kernels/deform_skinning_grid.cl) and a Newton root solver on it, for the deformer tests.
 #include <Eigen/Dense>
 
 #include <cmath>

@@ -18,19 +18,19 @@ TEST(EmbeddedKernels, EveryKernelFileIsEmbeddedWithIncludesExpanded) {
     // The embedded text starts at the original file and line.
     EXPECT_EQ(k.source.rfind("#line 1 \"" + std::string(k.name) + "\"", 0), 0u) << k.name;
   }
-  const auto reduce = kernels::source("reduce.cl");
-  EXPECT_NE(reduce.find("inline float hsum16"), std::string_view::npos) << "common.cl not expanded into reduce.cl";
+  const auto reduce = kernels::source("ocl_reduce.cl");
+  EXPECT_NE(reduce.find("inline float hsum16"), std::string_view::npos) << "common.cl not expanded into ocl_reduce.cl";
   EXPECT_NE(reduce.find("#line 1 \"common.cl\""), std::string_view::npos);
 }
 
 TEST(EmbeddedKernels, EmbeddedTextMatchesTheFileOnDisk) {
-  // What was embedded is the current kernels/reduce.cl (the build re-embeds on every change).
-  std::ifstream in(std::string(CTRLAVATAR_SOURCE_DIR) + "/kernels/reduce.cl");
+  // What was embedded is the current kernels/ocl_reduce.cl (the build re-embeds on every change).
+  std::ifstream in(std::string(CTRLAVATAR_SOURCE_DIR) + "/kernels/ocl_reduce.cl");
   std::stringstream ss;
   ss << in.rdbuf();
   std::string line;
   std::istringstream file(ss.str());
-  const auto embedded = std::string(kernels::source("reduce.cl"));
+  const auto embedded = std::string(kernels::source("ocl_reduce.cl"));
   while (std::getline(file, line)) {
     if (line.rfind("#include", 0) == 0) continue;
     EXPECT_NE(embedded.find(line), std::string::npos) << line;
@@ -42,7 +42,7 @@ TEST(EmbeddedKernels, UnknownFileNamesTheKnownOnes) {
     kernels::source("nope.cl");
     FAIL();
   } catch (const std::runtime_error& e) {
-    EXPECT_NE(std::string(e.what()).find("reduce.cl"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("ocl_reduce.cl"), std::string::npos) << e.what();
   }
 }
 
@@ -50,7 +50,7 @@ TEST(EmbeddedKernels, EveryEmbeddedFileBuildsOnTheDevice) {
   auto& ctx = test::context();
   for (const auto& k : kernels::embedded_kernels()) {
     const auto& prog = ctx.program(k.name);
-    // Files of shared helpers (common.cl, small_linalg.cl) build but define no kernel.
+    // Files of shared helpers (common.cl, deform_small_linalg.cl) build but define no kernel.
     const bool defines_kernels = k.source.find("__kernel") != std::string_view::npos;
     EXPECT_EQ(!prog.kernel_names().empty(), defines_kernels) << k.name;
   }

@@ -123,13 +123,13 @@ TEST(Kernel, ErrorNamesAreReadable) {
 TEST(Kernel, ProgramsAreBuiltOncePerContextAndShared) {
   auto& ctx = test::context();
   const size_t before = ctx.programs_loaded();
-  const auto& a = ctx.program("reduce.cl");
-  const auto& b = ctx.program("reduce.cl");
+  const auto& a = ctx.program("ocl_reduce.cl");
+  const auto& b = ctx.program("ocl_reduce.cl");
   EXPECT_EQ(&a, &b);
-  const auto& c = ctx.program("roofline.cl", "-DVEC=4");
-  const auto& d = ctx.program("roofline.cl", "-DVEC=8");
+  const auto& c = ctx.program("bench_roofline.cl", "-DVEC=4");
+  const auto& d = ctx.program("bench_roofline.cl", "-DVEC=8");
   EXPECT_NE(&c, &d);
-  EXPECT_EQ(&c, &ctx.program("roofline.cl", "-DVEC=4"));
+  EXPECT_EQ(&c, &ctx.program("bench_roofline.cl", "-DVEC=4"));
   EXPECT_LE(ctx.programs_loaded(), before + 3);
   EXPECT_NE(c.options().find("-DVEC=4"), std::string::npos);
   EXPECT_NE(c.options().find("-cl-std=CL1.2"), std::string::npos);

@@ -6,7 +6,7 @@
 // dw/dz (rows x J each) when present. LBS(x) = A(x) [x; 1] with A = sum_j w_j(x) T_j, so
 //   J(x) = A[:, :3] + sum_j (T_j [x; 1]) (dw_j/dx)^T.
 #include "common.cl"
-#include "small_linalg.cl"
+#include "deform_small_linalg.cl"
 
 #define ROW_ACTIVE 0
 #define ROW_CONVERGED 1
@@ -105,7 +105,7 @@ __kernel void broyden_mlp_step(__global const float* xd, __global const float* T
   iterations[r] += 1;
 }
 
-// Roots in the deformer's common form (roots_dedup / roots_choose in skinning_grid.cl).
+// Roots in the deformer's common form (roots_dedup / roots_choose in deform_skinning_grid.cl).
 __kernel void broyden_mlp_finish(__global const float* best, __global const float* best_norm, const uint rows,
                                  const float tol, __global float* roots, __global float* residual, __global int* valid) {
   const uint r = get_global_id(0);

@@ -1,11 +1,11 @@
 // The Fast-SNARF skinning grid and the Broyden deformer.
 //
 // Grid: nodes at lo + i/(n-1) * (hi - lo) per axis, node v = (iz * ny + iy) * nx + ix, each node
-// holding a blended 3x4 transform A_v = sum_j W_vj T_j (12 floats, as in lbs.cl). Lookups are
+// holding a blended 3x4 transform A_v = sum_j W_vj T_j (12 floats, as in deform_lbs.cl). Lookups are
 // trilinear, clamped to the box (the derivative is zero outside). The deformer inverts
 // LBS_grid(x) = A(x) [x; 1] per point and per initial bone by Broyden's ("good") method.
 #include "common.cl"
-#include "small_linalg.cl"
+#include "deform_small_linalg.cl"
 
 #ifndef CTRLAVATAR_MUTATE_BACKWARD
 #define CTRLAVATAR_MUTATE_BACKWARD 0
