@@ -23,34 +23,72 @@ Eigen::Vector3d part_colour(BodyPart p, bool tint) {
   return {0.80, 0.72, 0.64};
 }
 
-// Rasterizes one view into the [x0, x0 + w) columns. `view` maps Y-up model coordinates to
-// camera coordinates: x right, y up, z towards the camera.
+// Z-buffered fill of one screen-space triangle (x right, y down, in pixels; larger z is nearer)
+// clipped to the viewport: `shade_pixel(index, w0, w1, w2)` colours pixel `index` (row-major) from
+// the barycentric weights of a, b, c wherever the triangle is nearer than `depth`.
+template <class ShadePixel>
+void fill_triangle(const Eigen::Vector3d& a, const Eigen::Vector3d& b, const Eigen::Vector3d& c, const PreviewViewport& vp,
+                   int image_width, std::vector<double>& depth, ShadePixel&& shade_pixel) {
+  const double area = (b.x() - a.x()) * (c.y() - a.y()) - (b.y() - a.y()) * (c.x() - a.x());
+  if (std::abs(area) < 1e-12) return;
+  const int xmin = std::max(vp.x0, static_cast<int>(std::floor(std::min({a.x(), b.x(), c.x()}))));
+  const int xmax = std::min(vp.x1 - 1, static_cast<int>(std::ceil(std::max({a.x(), b.x(), c.x()}))));
+  const int ymin = std::max(vp.y0, static_cast<int>(std::floor(std::min({a.y(), b.y(), c.y()}))));
+  const int ymax = std::min(vp.y1 - 1, static_cast<int>(std::ceil(std::max({a.y(), b.y(), c.y()}))));
+  for (int y = ymin; y <= ymax; ++y)
+    for (int x = xmin; x <= xmax; ++x) {
+      const double px = x + 0.5, py = y + 0.5;
+      const double w0 = ((b.x() - px) * (c.y() - py) - (b.y() - py) * (c.x() - px)) / area;
+      const double w1 = ((c.x() - px) * (a.y() - py) - (c.y() - py) * (a.x() - px)) / area;
+      const double w2 = 1.0 - w0 - w1;
+      if (w0 < 0 || w1 < 0 || w2 < 0) continue;
+      const double z = w0 * a.z() + w1 * b.z() + w2 * c.z();
+      const size_t idx = static_cast<size_t>(y) * static_cast<size_t>(image_width) + static_cast<size_t>(x);
+      if (z <= depth[idx]) continue;
+      depth[idx] = z;
+      shade_pixel(idx, w0, w1, w2);
+    }
+}
+
+}  // namespace
+
+void draw_preview_mesh(const std::vector<Eigen::Vector3d>& cam, const Triangles& t, const std::vector<Eigen::Vector3d>& colours,
+                       const PreviewViewport& vp, const PreviewShading& shading, std::vector<double>& depth, PreviewImage& img) {
+  if (colours.size() != cam.size()) throw std::invalid_argument("draw_preview_mesh: one colour per vertex needed");
+  if (depth.size() != static_cast<size_t>(img.width) * static_cast<size_t>(img.height))
+    throw std::invalid_argument("draw_preview_mesh: the depth buffer does not match the image");
+  std::vector<Eigen::Vector3d> px(cam.size());
+  for (size_t i = 0; i < cam.size(); ++i) px[i] = Eigen::Vector3d(vp.origin_x + cam[i].x() * vp.scale, vp.origin_y - cam[i].y() * vp.scale, cam[i].z());
+  for (Eigen::Index f = 0; f < t.rows(); ++f) {
+    const auto i0 = static_cast<size_t>(t(f, 0)), i1 = static_cast<size_t>(t(f, 1)), i2 = static_cast<size_t>(t(f, 2));
+    Eigen::Vector3d n = (cam[i1] - cam[i0]).cross(cam[i2] - cam[i0]);
+    if (n.norm() == 0) continue;
+    n.normalize();
+    const double shade = shading.ambient + (1.0 - shading.ambient) * std::abs(n.dot(shading.light));  // two-sided: open meshes still read
+    const Eigen::Vector3d face = (colours[i0] + colours[i1] + colours[i2]) / 3.0;
+    fill_triangle(px[i0], px[i1], px[i2], vp, img.width, depth, [&](size_t idx, double w0, double w1, double w2) {
+      const Eigen::Vector3d c = shading.interpolate_colours ? Eigen::Vector3d(w0 * colours[i0] + w1 * colours[i1] + w2 * colours[i2]) : face;
+      for (int ch = 0; ch < 3; ++ch) img.rgb[idx * 3 + static_cast<size_t>(ch)] = static_cast<uint8_t>(std::clamp(shade * c[ch], 0.0, 255.0));
+    });
+  }
+}
+
+namespace {
+
+// One view into the [x0, x0 + w) columns. `view` maps Y-up model coordinates to camera
+// coordinates: x right, y up, z towards the camera.
 void draw_view(const Vertices& v, const Triangles& t, const std::vector<BodyPart>& labels, const Eigen::Matrix3d& view,
                const Eigen::Vector3d& centre, double pixels_per_metre, int x0, int w, int h, bool tint, std::vector<double>& depth,
                PreviewImage& img) {
-  std::vector<Eigen::Vector3d> p(static_cast<size_t>(v.rows()));
+  std::vector<Eigen::Vector3d> cam(static_cast<size_t>(v.rows())), colours(cam.size());
   for (Eigen::Index i = 0; i < v.rows(); ++i) {
-    const Eigen::Vector3d c = view * (v.row(i).transpose() - centre);
-    p[static_cast<size_t>(i)] = Eigen::Vector3d(x0 + 0.5 * w + c.x() * pixels_per_metre, 0.5 * h - c.y() * pixels_per_metre, c.z());
+    cam[static_cast<size_t>(i)] = view * (v.row(i).transpose() - centre);
+    colours[static_cast<size_t>(i)] = 255.0 * part_colour(labels.empty() ? BodyPart::Body : labels[static_cast<size_t>(i)], tint);
   }
-  const Eigen::Vector3d light = Eigen::Vector3d(0.3, 0.5, 1.0).normalized();
-  for (Eigen::Index f = 0; f < t.rows(); ++f) {
-    const Eigen::Vector3d& a = p[static_cast<size_t>(t(f, 0))];
-    const Eigen::Vector3d& b = p[static_cast<size_t>(t(f, 1))];
-    const Eigen::Vector3d& c = p[static_cast<size_t>(t(f, 2))];
-    // Normal in camera space (screen y points down, so flip it back).
-    const Eigen::Vector3d ca = view * (v.row(t(f, 0)).transpose()), cb = view * (v.row(t(f, 1)).transpose()), cc = view * (v.row(t(f, 2)).transpose());
-    Eigen::Vector3d n = (cb - ca).cross(cc - ca);
-    if (n.norm() == 0) continue;
-    n.normalize();
-    const double shade = 0.25 + 0.75 * std::abs(n.dot(light));  // two-sided: open meshes still read
-    Eigen::Vector3d colour = Eigen::Vector3d::Zero();
-    for (int k = 0; k < 3; ++k)
-      colour += part_colour(labels.empty() ? BodyPart::Body : labels[static_cast<size_t>(t(f, k))], tint) / 3.0;
-    fill_triangle(a, b, c, x0, x0 + w, 0, h, img.width, depth, [&](size_t idx, double, double, double) {
-      for (int ch = 0; ch < 3; ++ch) img.rgb[idx * 3 + static_cast<size_t>(ch)] = static_cast<uint8_t>(std::clamp(255.0 * shade * colour[ch], 0.0, 255.0));
-    });
-  }
+  PreviewViewport vp;
+  vp.x0 = x0, vp.x1 = x0 + w, vp.y0 = 0, vp.y1 = h;
+  vp.origin_x = x0 + 0.5 * w, vp.origin_y = 0.5 * h, vp.scale = pixels_per_metre;
+  draw_preview_mesh(cam, t, colours, vp, PreviewShading{}, depth, img);
 }
 
 }  // namespace

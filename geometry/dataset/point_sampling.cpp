@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "geometry/mesh/nearest_point.hpp"
+#include "host/base/cache_dir.hpp"
 #include "geometry/mesh/winding_number.hpp"
 #include "host/base/atomic_file.hpp"
 #include "host/base/sha256.hpp"
@@ -206,10 +207,8 @@ bool get_vec(const std::string& s, size_t& at, std::vector<T>& v) {
 SampleCache::SampleCache(std::filesystem::path directory) : directory_(std::move(directory)) {}
 
 std::filesystem::path SampleCache::default_directory() {
-  if (const char* xdg = std::getenv("XDG_CACHE_HOME"); xdg && *xdg) return std::filesystem::path(xdg) / "ctrlavatar" / "samples";
-  if (const char* home = std::getenv("HOME"); home && *home)
-    return std::filesystem::path(home) / ".cache" / "ctrlavatar" / "samples";
-  return std::filesystem::temp_directory_path() / "ctrlavatar-samples";
+  const std::filesystem::path root = cache_root();
+  return root.empty() ? std::filesystem::temp_directory_path() / "ctrlavatar-samples" : root / "samples";
 }
 
 std::filesystem::path SampleCache::entry_path(const TriangleMesh& scan, const BodyFit& fit,

@@ -2,7 +2,7 @@
 #include <iostream>
 
 #include "host/cli/commands.hpp"
-#include "geometry/dataset/subject.hpp"
+#include "host/stages/check.hpp"
 
 namespace ctrlavatar::cli {
 
@@ -16,16 +16,14 @@ void add_check_command(CLI::App& app, const GlobalOptions&, Action& action) {
   cmd->add_flag("--strict", strict, "treat warnings (such as degenerate faces) as errors");
   cmd->callback([&action] {
     action = [] {
-      CheckOptions options;
-      options.read_scans = !no_scans;
-      const auto problems = check_subject(folder, options);
-      size_t errors = 0, warnings = 0;
-      for (const auto& p : problems) {
-        std::cout << p.text() << '\n';
-        (p.warning ? warnings : errors) += 1;
-      }
-      std::cout << folder << ": " << errors << " error(s), " << warnings << " warning(s)\n";
-      return (errors > 0 || (strict && warnings > 0)) ? 1 : 0;
+      CheckRequest request;
+      request.folder = folder;
+      request.read_scans = !no_scans;
+      request.strict = strict;
+      const CheckReport report = check_dataset(request);
+      for (const auto& p : report.problems) std::cout << p.text() << '\n';
+      std::cout << folder << ": " << report.errors << " error(s), " << report.warnings << " warning(s)\n";
+      return report.exit_status();
     };
   });
 }

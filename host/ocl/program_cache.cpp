@@ -8,6 +8,7 @@
 #include <random>
 #include <sstream>
 
+#include "host/base/cache_dir.hpp"
 #include "host/base/sha256.hpp"
 
 namespace ctrlavatar::ocl {
@@ -31,10 +32,7 @@ ProgramCache::ProgramCache(std::filesystem::path directory) : directory_(std::mo
 
 std::filesystem::path ProgramCache::default_directory() {
   if (const char* off = std::getenv("CTRLAVATAR_NO_CACHE"); off && *off && std::string(off) != "0") return {};
-  if (const char* xdg = std::getenv("XDG_CACHE_HOME"); xdg && *xdg) return std::filesystem::path(xdg) / "ctrlavatar";
-  if (const char* home = std::getenv("HOME"); home && *home)
-    return std::filesystem::path(home) / ".cache" / "ctrlavatar";
-  return {};
+  return cache_root();
 }
 
 ProgramCache& ProgramCache::process_default() {

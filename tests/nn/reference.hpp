@@ -1,5 +1,5 @@
 #pragma once
-// Float64 host references of every nn/ op, and the finite-difference gradient check.
+// Float64 host references of every nn/ op (the finite-difference check: tests/support/grad_check.hpp).
 //
 // A host tensor mirrors nn::Tensor: slabs × points × features, slab 0 the value, the others
 // forward-mode tangents. Each reference computes value and tangents in double precision the
@@ -19,6 +19,7 @@
 #include "nn/loss.hpp"
 #include "nn/mlp.hpp"
 #include "nn/tensor.hpp"
+#include "tests/support/grad_check.hpp"
 #include "tests/support/test_context.hpp"
 
 namespace ctrlavatar::nnref {
@@ -37,7 +38,7 @@ inline HT from_floats(const std::vector<float>& f, size_t P, size_t F, size_t S 
   for (size_t i = 0; i < f.size(); ++i) t.v[i] = f[i];
   return t;
 }
-inline std::vector<double> to_double(const std::vector<float>& f) { return {f.begin(), f.end()}; }
+using test::to_double;
 
 // y = x·Wᵀ + b (bias on slab 0 only). W is out × in.
 inline HT linear(const HT& x, const double* W, const double* b, size_t out) {
@@ -284,61 +285,10 @@ inline double dot(const HT& a, const std::vector<double>& r) {
   return s;
 }
 
-// Central differences of f at vars[i] for every i in [begin, end), in double precision.
-inline std::vector<double> finite_differences(std::vector<double>& vars, size_t begin, size_t end,
-                                              const std::function<double()>& f, double h = 1e-5) {
-  std::vector<double> g(end - begin);
-  for (size_t i = begin; i < end; ++i) {
-    const double keep = vars[i];
-    const double step = h * std::max(1.0, std::fabs(keep));
-    vars[i] = keep + step;
-    const double fp = f();
-    vars[i] = keep - step;
-    const double fm = f();
-    vars[i] = keep;
-    g[i - begin] = (fp - fm) / (2 * step);
-  }
-  return g;
-}
-
-struct Check {
-  size_t checked = 0, failed = 0;
-  double worst = 0;  // the largest |got − want| / bound
-  std::string first;
-};
-
-// Per element: |got − want| ≤ 1e−3·|want| + floor, floor = floor_rel·max|want| + 1e−7
-// (an absolute floor suited to fp32: accumulation error scales with the largest gradients).
-inline Check compare(const std::vector<double>& got, const std::vector<double>& want, const std::string& what,
-                     double floor_rel = 1e-5) {
-  Check c;
-  double mx = 0;
-  for (double w : want) mx = std::max(mx, std::fabs(w));
-  const double floor = floor_rel * mx + 1e-7;
-  for (size_t i = 0; i < want.size(); ++i) {
-    const double bound = 1e-3 * std::fabs(want[i]) + floor;
-    const double err = std::fabs(got[i] - want[i]);
-    ++c.checked;
-    c.worst = std::max(c.worst, std::isfinite(err) ? err / bound : 1e300);
-    if (!(err <= bound)) {
-      if (c.failed == 0) {
-        std::ostringstream s;
-        s << what << "[" << i << "]: got " << got[i] << ", finite differences " << want[i] << " (bound " << bound
-          << ")";
-        c.first = s.str();
-      }
-      ++c.failed;
-    }
-  }
-  return c;
-}
-
-#define EXPECT_GRAD_OK(check)                                                                            \
-  do {                                                                                                   \
-    const auto& c_ = (check);                                                                            \
-    EXPECT_GT(c_.checked, 0u);                                                                           \
-    EXPECT_EQ(c_.failed, 0u) << c_.failed << " of " << c_.checked << " elements off; first: " << c_.first; \
-  } while (0)
+// The checker itself is shared by every suite (tests/support/grad_check.hpp).
+using test::Check;
+using test::compare;
+using test::finite_differences;
 
 // A Tensor's buffer poisoned with NaN (the modules own their outputs; tests poison them between
 // runs to prove every element is written).

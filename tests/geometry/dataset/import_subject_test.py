@@ -10,7 +10,7 @@ import unittest
 
 import numpy as np
 
-ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", ".."))
+ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", "..", ".."))
 TOOL = os.path.join(ROOT, "tools", "import_subject.py")
 CLI = os.environ.get("CTRLAVATAR_CLI", os.path.join(ROOT, "build", "ctrlavatar"))
 

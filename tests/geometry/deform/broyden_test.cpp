@@ -7,7 +7,7 @@
 
 #include "geometry/deform/broyden_deformer.hpp"
 #include "geometry/deform/lbs.hpp"
-#include "tests/geometry/deform/grad_check.hpp"
+#include "tests/support/grad_check.hpp"
 #include "tests/geometry/deform/grid_reference.hpp"
 #include "tests/support/test_context.hpp"
 

@@ -4,7 +4,7 @@
 #include <random>
 
 #include "geometry/deform/lbs.hpp"
-#include "tests/geometry/deform/grad_check.hpp"
+#include "tests/support/grad_check.hpp"
 #include "tests/support/test_context.hpp"
 
 using namespace ctrlavatar;

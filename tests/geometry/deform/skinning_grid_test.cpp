@@ -4,7 +4,7 @@
 #include <random>
 
 #include "geometry/deform/skinning_grid.hpp"
-#include "tests/geometry/deform/grad_check.hpp"
+#include "tests/support/grad_check.hpp"
 #include "tests/geometry/deform/grid_reference.hpp"
 #include "tests/support/test_context.hpp"
 

@@ -1,14 +1,14 @@
 // Inside/outside labels by generalised winding numbers: exact answers on closed analytic meshes
 // (sphere, torus), stable answers on a mesh with holes, the tree against the exact sum on random
-// points, and a real body mesh.
+// points (a real body mesh: tests/geometry/dataset/point_sampling_test.cpp).
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <random>
 
+#include <Eigen/Core>
+
 #include "geometry/mesh/analytic_meshes.hpp"
-#include "geometry/body/gltf_skin.hpp"
-#include "geometry/body/kinematics.hpp"
 #include "geometry/mesh/winding_number.hpp"
 #include "tests/support/test_context.hpp"
 
@@ -110,34 +110,6 @@ TEST(WindingNumber, TreeAgreesWithTheExactSumEverywhere) {
   }
   EXPECT_LT(worst, 0.02);
   EXPECT_LE(disagree, 2u);
-}
-
-TEST(WindingNumber, RealBodyMesh) {
-  const auto glb = test::shared_dir() / "data" / "bodies" / "makehuman-cc0.glb";
-  if (!std::filesystem::exists(glb)) GTEST_SKIP() << "needs ../shared/data";
-  auto& ctx = test::context();
-  const auto body = load_gltf_skin(glb).body;
-  TriangleMesh m;
-  for (size_t v = 0; v < body.vertex_count(); ++v)
-    for (int k = 0; k < 3; ++k) m.positions.push_back(float(body.template_vertices(Eigen::Index(v), k)));
-  for (Eigen::Index t = 0; t < body.triangles.rows(); ++t)
-    for (int k = 0; k < 3; ++k) m.triangles.push_back(uint32_t(body.triangles(t, k)));
-  WindingNumbers wn(ctx, m);
-  // Joint heads (the centres of MakeHuman's joint cubes, inside the body) are inside; points in
-  // front of the chest, between the knees and above the head are outside.
-  std::vector<float> q;
-  for (const char* name : {"spine_02", "pelvis", "thigh_l", "head", "upperarm_r"}) {
-    const auto world = forward_kinematics(body, local_matrices(body, SkeletonPose::rest(body.joint_count())));
-    const int j = body.find_joint(name);
-    ASSERT_GE(j, 0) << name;
-    for (int k = 0; k < 3; ++k) q.push_back(float(world[size_t(j)](k, 3)));
-  }
-  q.insert(q.end(), {0, 1.35f, 0.6f, 0, 0.45f, 0.05f, 0, 1.9f, 0});
-  const auto w = wn.evaluate(q);
-  const auto e = wn.evaluate_exact(q);
-  const std::vector<std::uint8_t> want = {1, 1, 1, 1, 1, 0, 0, 0};
-  EXPECT_EQ(inside_labels(w), want);
-  EXPECT_EQ(inside_labels(e), want);
 }
 
 }  // namespace

@@ -10,6 +10,7 @@
 #include <map>
 #include <sstream>
 
+#include "host/stages/check.hpp"
 #include "host/stages/synth.hpp"
 #include "geometry/body/kinematics.hpp"
 #include "geometry/synth/garment_binding_io.hpp"
@@ -158,6 +159,38 @@ TEST(Synth, TinySubjectIsDeterministicAndChecked) {
   r.out = dir / "a";
   EXPECT_THROW(synthesize(r, nullptr, log), std::invalid_argument);
   EXPECT_TRUE(folder_bytes(dir / "a") == a);
+
+  // The check stage: the subject is clean; with a scan gone it names the file and fails, and a
+  // scan that is only degenerate is a warning, an error under strict.
+  CheckRequest check;
+  check.folder = dir / "b";
+  CheckReport clean = check_dataset(check);
+  EXPECT_EQ(clean.errors, 0u);
+  EXPECT_EQ(clean.exit_status(), 0);
+  std::filesystem::remove(dir / "b/scans/f0002.ply");
+  const CheckReport missing = check_dataset(check);
+  EXPECT_GE(missing.errors, 1u);
+  EXPECT_EQ(missing.exit_status(), 1);
+  bool named = false;
+  for (const auto& p : missing.problems) named |= p.text().find("f0002.ply") != std::string::npos;
+  EXPECT_TRUE(named) << "no problem names the missing scan";
+  {
+    std::ofstream garbage(dir / "b/scans/f0002.ply", std::ios::binary);
+    garbage << "ply\nformat nonsense\n";
+  }
+  EXPECT_GE(check_dataset(check).errors, 1u);
+  check.read_scans = false;  // the manifest and poses alone: the scan exists, it is not parsed
+  EXPECT_EQ(check_dataset(check).errors, 0u);
+  geometry::TriangleMesh degenerate = geometry::read_ply(dir / "b/scans/f0001.ply");
+  degenerate.triangles.insert(degenerate.triangles.end(), {0, 0, 1});
+  geometry::write_ply(dir / "b/scans/f0002.ply", degenerate);
+  check.read_scans = true;
+  const CheckReport warned = check_dataset(check);
+  EXPECT_EQ(warned.errors, 0u);
+  EXPECT_GE(warned.warnings, 1u);
+  EXPECT_EQ(warned.exit_status(), 0);
+  check.strict = true;
+  EXPECT_EQ(check_dataset(check).exit_status(), 1);
 }
 
 // The stated bound (docs/formats.md): in every frame at most 2% of the garment vertices lie inside
