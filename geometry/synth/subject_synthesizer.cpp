@@ -1,0 +1,340 @@
+#include "geometry/synth/subject_synthesizer.hpp"
+
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <unordered_map>
+
+#include "geometry/body/builtin_body.hpp"
+#include "geometry/body/builtin_skeleton.hpp"
+#include "geometry/body/gltf_skin.hpp"
+#include "geometry/body/joint_map.hpp"
+#include "geometry/body/kinematics.hpp"
+#include "geometry/io/load_error.hpp"
+#include "geometry/body/retarget.hpp"
+#include "geometry/synth/garment_binding_io.hpp"
+#include "geometry/mesh/winding_number.hpp"
+#include "geometry/synth/synth_motion.hpp"
+
+namespace ctrlavatar {
+
+namespace fs = std::filesystem;
+using geometry::Matrices4;
+using geometry::Triangles;
+using geometry::Vertices;
+
+SynthPreset synth_preset(const std::string& name) {
+  SynthPreset p;
+  p.name = name;
+  if (name == "tiny") {
+    p.frames = 4;
+    p.garment_edge = 0.015;
+    p.skin_edge = 0.03;
+    p.atlas_cell = 6;
+    p.tile_width = 200;
+    p.tile_height = 220;
+  } else if (name == "demo") {
+    p.frames = 16;
+    p.garment_edge = 0.012;
+    p.skin_edge = 0.015;
+    p.atlas_cell = 10;
+    p.tile_width = 240;
+    p.tile_height = 260;
+  } else {
+    throw std::invalid_argument("unknown preset '" + name + "' (tiny or demo)");
+  }
+  return p;
+}
+
+// ---- bodies ----
+
+Matrices4 SynthBody::joint_world(const geometry::SmplxPose& pose) const {
+  geometry::SmplxPoseOptions o;
+  o.flat_hand_mean = true;  // hands are written as full axis-angle from a flat hand
+  const geometry::SkeletonPose sp =
+      smplx ? geometry::smplx_skeleton_pose(*smplx, rig, pose, o) : geometry::smplx_pose_to_rig(skeleton, pose, rig, joint_map, o);
+  Matrices4 world = geometry::forward_kinematics(rig, geometry::local_matrices(rig, sp));
+  for (auto& w : world) w = sp.world * w;
+  return world;
+}
+
+namespace {
+
+// The rig re-rested at the retargeted SMPL-X zero pose (see SynthBody).
+void rest_at_smplx_zero_pose(SynthBody& b) {
+  geometry::SmplxPoseOptions o;
+  o.flat_hand_mean = true;
+  const geometry::SkeletonPose sp = geometry::smplx_pose_to_rig(b.skeleton, geometry::SmplxPose{}, b.rig, b.joint_map, o);
+  const Matrices4 locals = geometry::local_matrices(b.rig, sp);
+  const Matrices4 world = b.joint_world(geometry::SmplxPose{});
+  b.body = b.rig;
+  b.body.template_vertices = geometry::linear_blend_skinning(b.rig, b.rig.template_vertices, geometry::skinning_transforms(b.rig, world));
+  for (size_t j = 0; j < b.body.joint_count(); ++j) {
+    auto& jt = b.body.joints[j];
+    const Eigen::Matrix3d m = locals[j].topLeftCorner<3, 3>();
+    jt.rest.translation = locals[j].topRightCorner<3, 1>();
+    jt.rest.scale = m.colwise().norm().transpose();
+    jt.rest.rotation = Eigen::Quaterniond(Eigen::Matrix3d(m.array().rowwise() / jt.rest.scale.transpose().array())).normalized();
+    jt.inverse_bind = world[j].inverse();
+  }
+}
+
+}  // namespace
+
+SynthBody load_synth_body(const fs::path& path, const fs::path& joint_map) {
+  SynthBody b;
+  const std::string ext = path.extension().string();
+  if (path.empty() || path == "builtin") {
+    static const auto builtin = std::make_shared<const geometry::SmplxModel>(geometry::builtin_body());
+    b.body = builtin->body;
+    b.rig = builtin->body;
+    b.skeleton = *builtin;
+    b.smplx = builtin;
+    b.ref.type = "builtin";
+    return b;
+  }
+  if (!fs::exists(path)) throw geometry::LoadError(path.string(), "", "the body file does not exist");
+  b.file = path;
+  if (ext == ".npz") {
+    auto model = std::make_shared<geometry::SmplxModel>(geometry::load_smplx(path));
+    b.body = model->body;
+    b.rig = model->body;
+    b.skeleton = *model;
+    b.smplx = model;
+    b.ref.type = "smplx";
+    const std::string stem = path.stem().string();
+    std::string lower;
+    for (char c : stem) lower += static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    b.ref.gender = lower.find("female") != std::string::npos ? "female" : lower.find("male") != std::string::npos ? "male" : "neutral";
+  } else if (ext == ".glb" || ext == ".gltf") {
+    b.rig = geometry::load_gltf_skin(path).body;
+    b.ref.type = "gltf";
+    b.joint_map_file = joint_map;
+    if (b.joint_map_file.empty()) {
+      const fs::path beside = path.parent_path() / (path.stem().string() + ".joints.json");
+      if (!fs::exists(beside))
+        throw std::invalid_argument("a glTF body needs a SMPL-X joint map (--map), and there is no " + beside.string());
+      b.joint_map_file = beside;
+    }
+    b.joint_map = geometry::read_smplx_joint_map(b.joint_map_file);
+    b.ref.joint_map = "models/" + b.joint_map_file.filename().string();
+    b.skeleton = geometry::builtin_smplx_skeleton();
+    rest_at_smplx_zero_pose(b);
+  } else {
+    throw geometry::LoadError(path.string(), "", "unknown body file type '" + ext + "' (expected .npz, .glb or .gltf)");
+  }
+  b.ref.path = "models/" + path.filename().string();
+  return b;
+}
+
+// ---- the synthesizer ----
+
+double mean_edge(const geometry::ClothedSurface& s, bool garments) {
+  double sum = 0;
+  size_t n = 0;
+  for (Eigen::Index f = 0; f < s.triangles.rows(); ++f) {
+    if ((s.layer[static_cast<size_t>(s.triangles(f, 0))] != 0) != garments) continue;
+    for (int k = 0; k < 3; ++k) sum += (s.canonical.row(s.triangles(f, k)) - s.canonical.row(s.triangles(f, (k + 1) % 3))).norm();
+    n += 3;
+  }
+  return n ? sum / static_cast<double>(n) : 0.0;
+}
+
+
+SubjectSynthesizer::SubjectSynthesizer(const SynthBody& body, std::vector<geometry::GarmentLayer> garments, const SynthPreset& density,
+                                       uint64_t seed)
+    : body_(body), regions_(geometry::body_regions(body.body, body.joint_map)), garments_(std::move(garments)) {
+  const auto& model = body.body;
+  if (garments_.empty()) {
+    garments_.push_back(geometry::make_procedural_garment(model, regions_, geometry::GarmentKind::Trousers));
+    garments_.push_back(geometry::make_procedural_garment(model, regions_, geometry::GarmentKind::LongSleeveTop));
+  }
+  surface_ = geometry::assemble_clothed_surface(model, garments_);
+  const double unit = 1.0 / model.metres_per_unit;
+  for (int i = 0; i < 2 && mean_edge(surface_, true) > density.garment_edge * unit; ++i) surface_ = geometry::subdivide(surface_, true);
+  for (int i = 0; i < 2 && mean_edge(surface_, false) > density.skin_edge * unit; ++i) surface_ = geometry::subdivide(surface_);
+  weights_ = geometry::anchored_weights(surface_, model.weights);
+  geometry::FoldSettings fs;
+  uint64_t st = seed * 0x9E3779B97F4A7C15ull + 7;
+  fs.phase = static_cast<double>((st ^ (st >> 29)) % 6283) / 1000.0;
+  folds_ = std::make_unique<geometry::PoseDependentFolds>(regions_, surface_.canonical, surface_.triangles, weights_, surface_.layer, fs);
+  texture_ = std::make_unique<geometry::SyntheticTexture>(model, regions_, geometry::TextureStyle::from_seed(seed));
+  surface_regions_ = geometry::surface_regions(surface_, regions_, weights_);
+  colours_ = geometry::vertex_colours(*texture_, surface_.canonical, geometry::vertex_normals(surface_.canonical, surface_.triangles),
+                                      surface_regions_);
+  if (model.expression.count() > 0) {
+    expression_source_ = "expression blend shapes";
+  } else {
+    for (size_t k = 0; k < model.shape.names.size(); ++k)
+      if (model.shape.names[k] == "mouth_open") mouth_open_shape_ = static_cast<int>(k);
+    if (mouth_open_shape_ >= 0) expression_source_ = "jaw angle drives the mouth_open shape";
+  }
+}
+
+std::vector<char> SubjectSynthesizer::garment_mask() const {
+  std::vector<char> m(surface_.vertex_count());
+  for (size_t v = 0; v < m.size(); ++v) m[v] = surface_.layer[v] != 0;
+  return m;
+}
+
+Vertices SubjectSynthesizer::expression_offsets(const geometry::SmplxPose& pose) const {
+  const auto& model = body_.body;
+  const Vertices zero = Vertices::Zero(static_cast<Eigen::Index>(model.vertex_count()), 3);
+  if (model.expression.count() > 0 && pose.expression.size() > 0) {
+    const Eigen::VectorXd c = pose.expression.head(std::min<Eigen::Index>(pose.expression.size(), static_cast<Eigen::Index>(model.expression.count())));
+    return geometry::apply_blend_shapes(zero, model.expression, c);
+  }
+  if (mouth_open_shape_ >= 0) {
+    Eigen::VectorXd c = Eigen::VectorXd::Zero(mouth_open_shape_ + 1);
+    c[mouth_open_shape_] = std::clamp(pose.jaw.norm() / 0.3, 0.0, 1.0);
+    return geometry::apply_blend_shapes(zero, model.shape, c);
+  }
+  return zero;
+}
+
+SynthFrame SubjectSynthesizer::pose(const geometry::SmplxPose& pose) const {
+  const auto& model = body_.body;
+  SynthFrame f;
+  f.joint_world = body_.joint_world(pose);
+  const Matrices4 t = geometry::skinning_transforms(model, f.joint_world);
+  const Vertices expr = expression_offsets(pose);
+  f.posed_body = geometry::skin_with(model.template_vertices + expr, model.weights, t);
+  f.lbs = geometry::skin_with(surface_.canonical, weights_, t);
+  const Vertices with_face = geometry::skin_with(surface_.canonical + geometry::anchored_values(surface_, expr), weights_, t);
+  const Vertices normals = geometry::vertex_normals(with_face, surface_.triangles);
+  const std::vector<double> m = folds_->displacement(f.joint_world, with_face, normals);
+  f.scan = with_face;
+  for (Eigen::Index v = 0; v < f.scan.rows(); ++v) f.scan.row(v) += m[static_cast<size_t>(v)] * normals.row(v);
+  f.bends = folds_->bends(f.joint_world);
+  return f;
+}
+
+// ---- measurements ----
+
+namespace {
+
+// Closest point on triangle (a, b, c) to p (Ericson, Real-Time Collision Detection 5.1.5).
+double point_triangle_distance(const Eigen::Vector3d& p, const Eigen::Vector3d& a, const Eigen::Vector3d& b, const Eigen::Vector3d& c) {
+  const Eigen::Vector3d ab = b - a, ac = c - a, ap = p - a;
+  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
+  if (d1 <= 0 && d2 <= 0) return ap.norm();
+  const Eigen::Vector3d bp = p - b;
+  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
+  if (d3 >= 0 && d4 <= d3) return bp.norm();
+  const double vc = d1 * d4 - d3 * d2;
+  if (vc <= 0 && d1 >= 0 && d3 <= 0) return (p - (a + d1 / (d1 - d3) * ab)).norm();
+  const Eigen::Vector3d cp = p - c;
+  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
+  if (d6 >= 0 && d5 <= d6) return cp.norm();
+  const double vb = d5 * d2 - d1 * d6;
+  if (vb <= 0 && d2 >= 0 && d6 <= 0) return (p - (a + d2 / (d2 - d6) * ac)).norm();
+  const double va = d3 * d6 - d5 * d4;
+  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) return (p - (b + (d4 - d3) / ((d4 - d3) + (d5 - d6)) * (c - b))).norm();
+  const double denom = 1.0 / (va + vb + vc);
+  return (p - (a + ab * (vb * denom) + ac * (vc * denom))).norm();
+}
+
+}  // namespace
+
+std::vector<double> distance_to_mesh(const Vertices& points, const Vertices& mv, const Triangles& mt, double cap) {
+  std::vector<double> out(static_cast<size_t>(points.rows()), cap);
+  if (points.rows() == 0 || mt.rows() == 0) return out;
+  // Cells about the size of a face; a point searches shells of cells outwards and stops once the
+  // best distance found is no more than the shell's inner distance (or the cap is reached).
+  double edge = 0;
+  for (Eigen::Index f = 0; f < mt.rows(); ++f) edge += (mv.row(mt(f, 0)) - mv.row(mt(f, 1))).norm();
+  const double h = std::max(std::min(cap, 2.0 * edge / static_cast<double>(mt.rows())), cap / 64);
+  auto cell = [&](double x) { return static_cast<int64_t>(std::floor(x / h)); };
+  auto key = [](int64_t x, int64_t y, int64_t z) {
+    return (static_cast<uint64_t>(x + (1 << 20)) << 42) | (static_cast<uint64_t>(y + (1 << 20)) << 21) | static_cast<uint64_t>(z + (1 << 20));
+  };
+  const Eigen::Vector3d plo = points.colwise().minCoeff().transpose().array() - cap, phi = points.colwise().maxCoeff().transpose().array() + cap;
+  std::unordered_map<uint64_t, std::vector<int>> grid;
+  for (Eigen::Index f = 0; f < mt.rows(); ++f) {
+    Eigen::Vector3d lo = mv.row(mt(f, 0)).transpose(), hi = lo;
+    for (int k = 1; k < 3; ++k) lo = lo.cwiseMin(mv.row(mt(f, k)).transpose()), hi = hi.cwiseMax(mv.row(mt(f, k)).transpose());
+    if ((hi.array() < plo.array()).any() || (lo.array() > phi.array()).any()) continue;
+    for (int64_t x = cell(lo.x()); x <= cell(hi.x()); ++x)
+      for (int64_t y = cell(lo.y()); y <= cell(hi.y()); ++y)
+        for (int64_t z = cell(lo.z()); z <= cell(hi.z()); ++z) grid[key(x, y, z)].push_back(static_cast<int>(f));
+  }
+  const auto max_ring = static_cast<int64_t>(std::ceil(cap / h)) + 1;
+  for (Eigen::Index i = 0; i < points.rows(); ++i) {
+    const Eigen::Vector3d p = points.row(i).transpose();
+    double best = cap;
+    const int64_t cx = cell(p.x()), cy = cell(p.y()), cz = cell(p.z());
+    for (int64_t r = 0; r <= max_ring; ++r) {
+      for (int64_t x = cx - r; x <= cx + r; ++x)
+        for (int64_t y = cy - r; y <= cy + r; ++y)
+          for (int64_t z = cz - r; z <= cz + r; ++z) {
+            if (std::max({std::abs(x - cx), std::abs(y - cy), std::abs(z - cz)}) != r) continue;  // the shell only
+            const auto it = grid.find(key(x, y, z));
+            if (it == grid.end()) continue;
+            for (int f : it->second)
+              best = std::min(best, point_triangle_distance(p, mv.row(mt(f, 0)).transpose(), mv.row(mt(f, 1)).transpose(),
+                                                            mv.row(mt(f, 2)).transpose()));
+          }
+      if (best <= static_cast<double>(r) * h) break;  // every unvisited cell is at least r·h away
+    }
+    out[static_cast<size_t>(i)] = best;
+  }
+  return out;
+}
+
+std::vector<double> lbs_unexplained_near_hinges(const SubjectSynthesizer& synth, const SynthFrame& frame) {
+  const auto centres = synth.folds().hinge_centres();
+  const double radius = 1.5 * synth.folds().envelope(), cap = 0.1 * synth.regions().scale;
+  const auto& s = synth.surface();
+  std::vector<double> out;
+  for (int j : centres) {
+    const Eigen::Vector3d c = synth.regions().posed_position(j, frame.joint_world);
+    std::vector<Eigen::Index> pick;
+    for (Eigen::Index v = 0; v < frame.lbs.rows(); ++v)
+      if (s.layer[static_cast<size_t>(v)] != 0 && (frame.lbs.row(v).transpose() - c).norm() < radius) pick.push_back(v);
+    Vertices pts(static_cast<Eigen::Index>(pick.size()), 3);
+    for (size_t i = 0; i < pick.size(); ++i) pts.row(static_cast<Eigen::Index>(i)) = frame.scan.row(pick[i]);
+    std::vector<int> near;
+    for (Eigen::Index f = 0; f < s.triangles.rows(); ++f)
+      if ((frame.lbs.row(s.triangles(f, 0)).transpose() - c).norm() < radius + cap) near.push_back(static_cast<int>(f));
+    Triangles tris(static_cast<Eigen::Index>(near.size()), 3);
+    for (size_t i = 0; i < near.size(); ++i) tris.row(static_cast<Eigen::Index>(i)) = s.triangles.row(near[i]);
+    const auto d = distance_to_mesh(pts, frame.lbs, tris, cap);
+    out.push_back(d.empty() ? 0.0 : *std::max_element(d.begin(), d.end()));
+  }
+  return out;
+}
+
+InsideMeasure garment_inside_fraction(ocl::Context& ctx, const SubjectSynthesizer& synth, const SynthFrame& frame) {
+  const auto& body = synth.body().body;
+  geometry::TriangleMesh mesh;
+  for (Eigen::Index v = 0; v < frame.posed_body.rows(); ++v)
+    for (int k = 0; k < 3; ++k) mesh.positions.push_back(static_cast<float>(frame.posed_body(v, k)));
+  for (Eigen::Index f = 0; f < body.triangles.rows(); ++f)
+    for (int k = 0; k < 3; ++k) mesh.triangles.push_back(static_cast<uint32_t>(body.triangles(f, k)));
+  std::vector<float> q;
+  const auto& layer = synth.surface().layer;
+  for (Eigen::Index v = 0; v < frame.scan.rows(); ++v)
+    if (layer[static_cast<size_t>(v)] != 0)
+      for (int k = 0; k < 3; ++k) q.push_back(static_cast<float>(frame.scan(v, k)));
+  geometry::WindingNumbers wn(ctx, mesh);
+  InsideMeasure m;
+  auto fraction_inside = [&](const std::vector<float>& points) {
+    if (points.empty()) return 0.0;
+    const auto w = wn.evaluate(points);
+    size_t inside = 0;
+    for (float x : w) inside += x > 0.5f;
+    return static_cast<double>(inside) / static_cast<double>(w.size());
+  };
+  m.garment = fraction_inside(q);
+  const Vertices n = geometry::vertex_normals(frame.posed_body, body.triangles);
+  const double out = 0.005 / body.metres_per_unit;
+  q.clear();
+  for (Eigen::Index v = 0; v < frame.posed_body.rows(); ++v)
+    for (int k = 0; k < 3; ++k) q.push_back(static_cast<float>(frame.posed_body(v, k) + out * n(v, k)));
+  m.body_overlap = fraction_inside(q);
+  return m;
+}
+
+
+}  // namespace ctrlavatar
