@@ -298,7 +298,7 @@ int main(int argc, char** argv) {
 
     // ---- Broyden with the skinning MLP in the loop (5 x 128, the reference size) on the same rig ----
     // The field is freshly initialised, not fitted: a speed row (the round trip is tested in
-    // tests/deformer); a few percent of points diverge on such a random field.
+    // tests/geometry/deform); a few percent of points diverge on such a random field.
     {
       nn::KinematicTree tree([&] {
         std::vector<int> parents(rig.J);
