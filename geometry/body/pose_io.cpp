@@ -1,5 +1,6 @@
 #include "geometry/body/pose_io.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 
@@ -9,6 +10,7 @@
 #include "geometry/io/npy.hpp"
 #include "geometry/io/npz.hpp"
 #include "geometry/body/rotation.hpp"
+#include "geometry/body/smplx_pose_schema.hpp"
 
 namespace ctrlavatar::geometry {
 
@@ -114,30 +116,20 @@ SmplxPose pose_from_row(const double* v, size_t cols) {
   return SmplxPose::from_full_pose(full.data());
 }
 
-// SMPL-X parameter keys and their allowed widths (hands: 45 axis-angle or PCA coefficients).
-struct ParamKey {
-  const char* name;
-  size_t width;  // 0: any
-};
-const ParamKey kParamKeys[] = {{"global_orient", 3}, {"body_pose", 63}, {"jaw_pose", 3}, {"leye_pose", 3},
-                               {"reye_pose", 3}, {"left_hand_pose", 0}, {"right_hand_pose", 0}, {"expression", 0},
-                               {"betas", 0}, {"transl", 3}};
-
-SmplxMotion motion_from_params(const std::map<std::string, Table>& keys, const std::string& file, const PoseFrame& frame) {
+// Parameters by name (geometry/body/smplx_pose_schema.hpp: the same rules `check` applies) into
+// frames; `prefix` names where they stand in the file ("frames[3]." for one frame object).
+SmplxMotion motion_from_params(const std::map<std::string, Table>& keys, const std::string& file, const PoseFrame& frame,
+                               const std::string& prefix = "") {
+  std::map<std::string, size_t> widths;
+  for (const auto& [name, t] : keys) widths[name] = t.cols;
+  const auto problems = check_smplx_parameters(widths, PoseUse::MotionFrame);
+  if (!problems.empty()) throw LoadError(file, prefix + problems[0].field, problems[0].message);
   std::vector<std::pair<std::string, const Table*>> all;
-  for (const auto& k : kParamKeys) {
-    const auto it = keys.find(k.name);
-    if (it == keys.end()) continue;
-    if (k.width) require_cols(it->second, {k.width}, file, k.name);
-    if (std::string(k.name) != "betas") all.emplace_back(k.name, &it->second);
-  }
-  if (!keys.count("global_orient") && !keys.count("body_pose"))
-    throw LoadError(file, "body_pose", "missing key (need at least global_orient or body_pose)");
+  for (const auto& [name, t] : keys)
+    if (name != "betas") all.emplace_back(name, &t);
   const Table* lh = keys.count("left_hand_pose") ? &keys.at("left_hand_pose") : nullptr;
   const Table* rh = keys.count("right_hand_pose") ? &keys.at("right_hand_pose") : nullptr;
   const bool pca = (lh && lh->cols != 45) || (rh && rh->cols != 45);
-  if (lh && rh && (lh->cols == 45) != (rh->cols == 45))
-    throw LoadError(file, "right_hand_pose", "one hand is PCA and the other axis-angle (" + std::to_string(lh->cols) + " vs " + std::to_string(rh->cols) + " values)");
   const size_t n = frame_count(all, file);
   SmplxMotion m;
   m.source = file;
@@ -213,7 +205,7 @@ SmplxMotion read_npz(const std::filesystem::path& path, const MotionReadOptions&
     return m;
   }
   std::map<std::string, Table> keys;
-  for (const auto& k : kParamKeys)
+  for (const auto& k : smplx_parameters())
     if (npz.has(k.name)) keys.emplace(k.name, table_from_npy(npz.read(k.name)));
   return motion_from_params(keys, file, resolve_frame(std::nullopt, std::nullopt, o, file, "an SMPL-X parameter .npz"));
 }
@@ -278,17 +270,31 @@ SmplxMotion read_json(const std::filesystem::path& path, const MotionReadOptions
       for (const auto& item : frames[f].items()) {
         // Named copies, not a structured binding: lambdas cannot capture bindings before C++20.
         const std::string name = item.key();
-        const Json& value = item.value();
-        const bool known = std::any_of(std::begin(kParamKeys), std::end(kParamKeys), [&](const ParamKey& k) { return name == k.name; });
-        if (!known) throw LoadError(file, "frames[" + std::to_string(f) + "]." + name, "unknown SMPL-X parameter");
-        keys.emplace(name, table_from_json(value, file, "frames[" + std::to_string(f) + "]." + name));
+        const std::string field = "frames[" + std::to_string(f) + "]." + name;
+        if (is_pose_metadata_key(name)) throw LoadError(file, field, "belongs at the top level of the file, not in a frame");
+        keys.emplace(name, table_from_json(item.value(), file, field));
       }
-      SmplxMotion one = motion_from_params(keys, file, frame);
+      SmplxMotion one = motion_from_params(keys, file, frame, "frames[" + std::to_string(f) + "].");
       if (one.frames.size() != 1) throw LoadError(file, "frames[" + std::to_string(f) + "]", "each frame object holds one frame");
       m.frames.push_back(std::move(one.frames[0]));
     }
+  } else if (std::any_of(doc.items().begin(), doc.items().end(), [](const auto& item) { return !is_pose_metadata_key(item.key()); })) {
+    // One pose (a subject's poses/fNNNN.json, as `synth` writes it): a one-frame motion. Nested
+    // lists flatten (body_pose as 21 × 3 is the same 63 values), as `check` reads them.
+    std::map<std::string, Table> keys;
+    for (const auto& item : doc.items()) {
+      if (is_pose_metadata_key(item.key())) continue;
+      Table t;
+      if (!flatten_pose_values(item.value(), t.v)) throw LoadError(file, item.key(), "must be a list of numbers (or of lists of numbers)");
+      for (size_t i = 0; i < t.v.size(); ++i)
+        if (!std::isfinite(t.v[i])) throw LoadError(file, item.key(), "value " + std::to_string(i) + " is not finite");
+      t.rows = 1;
+      t.cols = t.v.size();
+      keys.emplace(item.key(), std::move(t));
+    }
+    m = motion_from_params(keys, file, frame);
   } else {
-    throw LoadError(file, "poses", "missing key (expected \"poses\" or \"frames\")");
+    throw LoadError(file, "poses", "missing key (expected \"poses\", \"frames\" or the SMPL-X parameters of one pose)");
   }
   m.source = file;
   if (doc.contains("fps")) {

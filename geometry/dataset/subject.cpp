@@ -10,6 +10,7 @@
 #include "geometry/io/gltf_scan_io.hpp"
 #include "geometry/body/gltf_skin.hpp"
 #include "geometry/body/smplx_model.hpp"
+#include "geometry/body/smplx_pose_schema.hpp"
 #include "geometry/io/load_error.hpp"
 #include "geometry/io/npz.hpp"
 #include "geometry/io/obj_io.hpp"
@@ -23,27 +24,6 @@ using geometry::LoadError;
 using json = nlohmann::json;
 
 namespace {
-
-// The SMPL-X per-frame parameters: key, allowed value counts (hands: full 45 or PCA 6..45).
-struct PoseKey {
-  const char* key;
-  std::vector<size_t> sizes;
-  bool required;
-};
-const std::vector<PoseKey>& pose_keys() {
-  static const std::vector<PoseKey> keys = {
-      {"global_orient", {3}, true},      {"transl", {3}, true},        {"body_pose", {63}, true},
-      {"jaw_pose", {3}, false},          {"leye_pose", {3}, false},    {"reye_pose", {3}, false},
-      {"left_hand_pose", {6, 12, 45}, false}, {"right_hand_pose", {6, 12, 45}, false},
-      {"expression", {10, 50, 100}, false},   {"betas", {10, 16, 300}, false}};
-  return keys;
-}
-
-std::string sizes_text(const std::vector<size_t>& s) {
-  std::string t;
-  for (size_t i = 0; i < s.size(); ++i) t += (i ? (i + 1 == s.size() ? " or " : ", ") : "") + std::to_string(s[i]);
-  return t;
-}
 
 json read_json(const fs::path& path) {
   std::ifstream in(path);
@@ -175,41 +155,21 @@ void write_subject(const fs::path& folder, const Subject& s) {
 
 namespace {
 
-// Checks the values found in a pose file against the SMPL-X layout; appends to `out`.
-void check_pose_values(const std::map<std::string, std::vector<double>>& values,
-                       const std::set<std::string>& unreadable, const std::string& file,
-                       std::vector<SubjectProblem>& out) {
-  for (const auto& k : pose_keys()) {
-    const auto it = values.find(k.key);
-    if (it == values.end()) {
-      if (k.required && !unreadable.count(k.key)) out.push_back({file, k.key, "is missing"});
-      continue;
-    }
-    const size_t n = it->second.size();
-    bool size_ok = false;
-    for (size_t sz : k.sizes) size_ok |= n == sz;
-    if (!size_ok) {
-      out.push_back({file, k.key, "has " + std::to_string(n) + " values; expected " + sizes_text(k.sizes)});
-      continue;
-    }
-    for (size_t i = 0; i < n; ++i)
-      if (!std::isfinite(it->second[i])) {
-        out.push_back({file, std::string(k.key) + "[" + std::to_string(i) + "]", "is not finite"});
+// Checks the values found in a pose file against the one SMPL-X pose schema
+// (geometry/body/smplx_pose_schema.hpp, as the reader applies it, with a subject's required
+// parameters); appends to `out`.
+void check_pose_values(const std::map<std::string, std::vector<double>>& values, const std::set<std::string>& unreadable,
+                       const std::string& file, std::vector<SubjectProblem>& out) {
+  std::map<std::string, size_t> widths;
+  for (const auto& [key, v] : values) widths[key] = v.size();
+  for (const auto& p : geometry::check_smplx_parameters(widths, geometry::PoseUse::SubjectFrame, {unreadable.begin(), unreadable.end()}))
+    out.push_back({file, p.field, p.message});
+  for (const auto& [key, v] : values)
+    for (size_t i = 0; i < v.size(); ++i)
+      if (!std::isfinite(v[i])) {
+        out.push_back({file, key + "[" + std::to_string(i) + "]", "is not finite"});
         break;
       }
-  }
-}
-
-// Flattens nested arrays of numbers (at most 4 levels: a pose is at most joints x 3).
-bool flatten_numbers(const json& x, std::vector<double>& flat, int depth) {
-  if (x.is_number()) {
-    flat.push_back(x.get<double>());
-    return true;
-  }
-  if (!x.is_array() || depth > 4) return false;
-  for (const auto& y : x)
-    if (!flatten_numbers(y, flat, depth + 1)) return false;
-  return true;
 }
 
 }  // namespace
@@ -230,9 +190,10 @@ std::vector<SubjectProblem> check_pose_json(const std::string& text, const std::
   std::map<std::string, std::vector<double>> values;
   std::set<std::string> unreadable;
   for (const auto& [key, v] : j.items()) {
+    if (geometry::is_pose_metadata_key(key)) continue;
     std::vector<double> flat;
-    if (!flatten_numbers(v, flat, 0)) {
-      out.push_back({file, key, "must be numbers"});
+    if (!geometry::flatten_pose_values(v, flat)) {
+      out.push_back({file, key, "must be a list of numbers (or of lists of numbers)"});
       unreadable.insert(key);
       continue;
     }
@@ -272,15 +233,15 @@ std::vector<SubjectProblem> check_pose_file(const fs::path& path) {
   std::set<std::string> unreadable;  // present but already reported
   try {
     geometry::NpzArchive npz(path);
-    for (const auto& k : pose_keys()) {
-      if (!npz.has(k.key)) continue;
+    for (const auto& k : geometry::smplx_parameters()) {
+      if (!npz.has(k.name)) continue;
       try {
-        const auto a = npz.read(k.key);
+        const auto a = npz.read(k.name);
         a.require_numeric();
-        values[k.key] = a.to_doubles();
+        values[k.name] = a.to_doubles();
       } catch (const LoadError& e) {
         out.push_back(from_load_error(e));
-        unreadable.insert(k.key);
+        unreadable.insert(k.name);
       }
     }
   } catch (const LoadError& e) {

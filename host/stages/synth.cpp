@@ -11,6 +11,7 @@
 #include <stdexcept>
 
 #include "geometry/body/kinematics.hpp"
+#include "geometry/body/smplx_pose_schema.hpp"
 #include "geometry/io/image_io.hpp"
 #include "geometry/io/load_error.hpp"
 #include "geometry/io/ply_io.hpp"
@@ -74,30 +75,6 @@ std::string scan_obj(const Vertices& v, const std::vector<uint8_t>& colours, con
   for (Eigen::Index f = 0; f < t.rows(); ++f)
     append(s, "f %d/%lld %d/%lld %d/%lld\n", t(f, 0) + 1, 3LL * f + 1, t(f, 1) + 1, 3LL * f + 2, t(f, 2) + 1, 3LL * f + 3);
   return s;
-}
-
-json vec(const Eigen::VectorXd& v) {
-  json a = json::array();
-  for (Eigen::Index i = 0; i < v.size(); ++i) a.push_back(v[i]);
-  return a;
-}
-
-json pose_json(const geometry::SmplxPose& p) {
-  json j;
-  j["global_orient"] = vec(p.global_orient);
-  j["transl"] = vec(p.transl);
-  json body = json::array();
-  for (int r = 0; r < 21; ++r)
-    for (int c = 0; c < 3; ++c) body.push_back(p.body(r, c));
-  j["body_pose"] = body;
-  j["jaw_pose"] = vec(p.jaw);
-  j["leye_pose"] = vec(p.left_eye);
-  j["reye_pose"] = vec(p.right_eye);
-  j["left_hand_pose"] = vec(p.left_hand);
-  j["right_hand_pose"] = vec(p.right_hand);
-  j["expression"] = vec(p.expression.size() ? p.expression : Eigen::VectorXd::Zero(10));
-  j["betas"] = vec(p.betas.size() ? p.betas : Eigen::VectorXd::Zero(10));
-  return j;
 }
 
 // Removes the temporary folder unless released.
@@ -184,7 +161,7 @@ SynthReport synthesize(const SynthRequest& req, ocl::Context* ctx, std::ostream&
       st.body_overlap = in.body_overlap;
     }
     write_file_atomically(tmp.path / "scans" / (st.name + ".ply"), scan_ply(f.scan, synth.colours(), surface.triangles));
-    write_file_atomically(tmp.path / "poses" / (st.name + ".json"), pose_json(motion.frames[i]).dump(1) + "\n");
+    write_file_atomically(tmp.path / "poses" / (st.name + ".json"), geometry::smplx_pose_to_json(motion.frames[i]).dump(1) + "\n");
     subject.frames.push_back({st.name, "scans/" + st.name + ".ply", "poses/" + st.name + ".json"});
     ((i % 4 == 3) ? subject.test : subject.train).push_back(st.name);
     tiles.push_back({f.scan, surface.triangles, synth.colours()});

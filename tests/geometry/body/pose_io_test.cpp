@@ -174,7 +174,7 @@ TEST(PoseIo, BrokenMotionFiles) {
   test::expect_load_error([] { read_smplx_motion(write("f.json", "{\"up\": \"Y\", \"frames\": [{\"bodypose\": [0]}]}")); }, "f.json",
                           "frames[0].bodypose", "unknown SMPL-X parameter");
   test::expect_load_error([] { read_smplx_motion(write("g.json", "{\"up\": \"Y\", \"frames\": [{\"body_pose\": [0, 1]}]}")); }, "g.json",
-                          "body_pose", "2 values per frame, expected 63");
+                          "frames[0].body_pose", "has 2 values; expected 63");
   test::expect_load_error([] { read_smplx_motion(write("h.json", "{\"up\": \"Y\", \"poses\": [[0, 1, 2]], \"layout\": {\"body_pose\": [0, 5]}}")); },
                           "h.json", "layout.body_pose", "outside the 3 values");
   test::expect_load_error([] { read_smplx_motion(write("i.bvh", "")); }, "i.bvh", "", "unknown pose file type '.bvh'");

@@ -107,12 +107,12 @@ TEST(Subject, MissingFramesPosesAndNonFiniteValues) {
   const auto text = all_text(problems);
   EXPECT_EQ(problems.size(), 2u) << text;
   EXPECT_NE(text.find("frame 'f1': scan 'scans/f1.ply' does not exist (missing frame)"), std::string::npos) << text;
-  EXPECT_NE(text.find("f0.json: transl: must be numbers"), std::string::npos) << text;
+  EXPECT_NE(text.find("f0.json: transl: must be a list of numbers"), std::string::npos) << text;
 
   std::ofstream(dir / "poses" / "f0.json") << "{\"global_orient\": [0, 0, 0], \"body_pose\": []}";
   const auto text2 = all_text(check_subject(dir));
   EXPECT_NE(text2.find("f0.json: transl: is missing"), std::string::npos) << text2;
-  EXPECT_NE(text2.find("f0.json: body_pose: has 0 values"), std::string::npos) << text2;
+  EXPECT_NE(text2.find("f0.json: body_pose: must be a list of numbers"), std::string::npos) << text2;
   std::ofstream(dir / "poses" / "f0.json") << "{\"global_orient\": [0, 0, 0";
   EXPECT_NE(all_text(check_subject(dir)).find("f0.json: not valid JSON"), std::string::npos);
 }
@@ -178,14 +178,14 @@ TEST(Subject, NpzPosesAreChecked) {
   const std::string script =
       "import numpy as np; np.savez('" + (dir / "poses" / "f0.npz").string() +
       "', global_orient=np.zeros(3), transl=np.ones((1,3),np.float32), body_pose=np.full(63, np.nan), "
-      "left_hand_pose=np.zeros(44))";
+      "left_hand_pose=np.zeros(46))";
   ASSERT_EQ(test::run_command(py + " -c \"" + script + "\"", out), 0) << out;
   auto s = read_subject(dir);
   s.frames[0].pose = "poses/f0.npz";
   write_subject(dir, s);
   const auto text = all_text(check_subject(dir));
   EXPECT_NE(text.find("f0.npz: body_pose[0]: is not finite"), std::string::npos) << text;
-  EXPECT_NE(text.find("f0.npz: left_hand_pose: has 44 values"), std::string::npos) << text;
+  EXPECT_NE(text.find("f0.npz: left_hand_pose: has 46 values; expected 1 to 45"), std::string::npos) << text;
   EXPECT_EQ(text.find("transl"), std::string::npos) << "a (1, 3) transl is fine: " << text;
 }
 

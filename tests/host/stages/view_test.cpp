@@ -1,6 +1,11 @@
 // `ctrlavatar view` as a library call: every kind of body and pose file, and the errors it names.
 #include <gtest/gtest.h>
 
+#include <fstream>
+
+#include <nlohmann/json.hpp>
+
+#include "geometry/body/smplx_pose_schema.hpp"
 #include "host/stages/view.hpp"
 #include "tests/support/fixtures.hpp"
 
@@ -61,4 +66,26 @@ TEST(BodyView, SmplxPosesOnTheMakeHumanRig) {
   EXPECT_NE(v.summary.find("example_smplx_poses.npy frame 3 through makehuman-cc0.joints.json"), std::string::npos) << v.summary;
   r.pose.clear();
   EXPECT_NE(render_body_view(r).image.rgb, v.image.rgb);  // the pose changed the picture
+}
+
+// A subject's own pose file (poses/fNNNN.json, as synth writes it) is a one-frame motion; its up
+// axis comes from the caller (the subject's, or --up), and the pose moves the body.
+TEST(BodyView, ASubjectPoseFileIsAOneFrameMotion) {
+  SmplxPose pose;
+  pose.body(17, 2) = 1.2;  // right elbow
+  pose.transl = Eigen::Vector3d(0.1, 0, 0);
+  const auto path = test::temp_dir("view-pose") / "f0000.json";
+  std::ofstream(path) << smplx_pose_to_json(pose).dump(1);
+  BodyViewRequest r;
+  r.body = "builtin";
+  r.pose = path;
+  test::expect_load_error([&] { render_body_view(r); }, "f0000.json", "up", "does not say");
+  r.pose_up = UpAxis::Y;
+  const BodyView posed = render_body_view(r);
+  EXPECT_NE(posed.summary.find("f0000.json frame 0"), std::string::npos) << posed.summary;
+  r.pose.clear();
+  EXPECT_NE(render_body_view(r).image.rgb, posed.image.rgb) << "the pose changed nothing";
+  r.pose = path;
+  r.frame = 1;
+  test::expect_load_error([&] { render_body_view(r); }, "f0000.json", "frame", "the file has 1");
 }
