@@ -9,7 +9,6 @@
 #include <cstdarg>
 #include <cstdio>
 #include <stdexcept>
-#include <unordered_map>
 
 #include "geometry/body/builtin_body.hpp"
 #include "geometry/body/builtin_skeleton.hpp"
@@ -21,6 +20,7 @@
 #include "render/preview.hpp"
 #include "geometry/body/retarget.hpp"
 #include "geometry/synth/garment_binding_io.hpp"
+#include "geometry/mesh/mesh_distance.hpp"
 #include "geometry/mesh/winding_number.hpp"
 #include "host/base/atomic_file.hpp"
 #include "render/contact_sheet.hpp"
@@ -29,6 +29,7 @@
 namespace ctrlavatar {
 
 namespace fs = std::filesystem;
+using geometry::distance_to_mesh;
 using geometry::Matrices4;
 using geometry::Triangles;
 using geometry::Vertices;
@@ -225,76 +226,6 @@ SynthFrame SubjectSynthesizer::pose(const geometry::SmplxPose& pose) const {
 }
 
 // ---- measurements ----
-
-namespace {
-
-// Closest point on triangle (a, b, c) to p (Ericson, Real-Time Collision Detection 5.1.5).
-double point_triangle_distance(const Eigen::Vector3d& p, const Eigen::Vector3d& a, const Eigen::Vector3d& b, const Eigen::Vector3d& c) {
-  const Eigen::Vector3d ab = b - a, ac = c - a, ap = p - a;
-  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
-  if (d1 <= 0 && d2 <= 0) return ap.norm();
-  const Eigen::Vector3d bp = p - b;
-  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
-  if (d3 >= 0 && d4 <= d3) return bp.norm();
-  const double vc = d1 * d4 - d3 * d2;
-  if (vc <= 0 && d1 >= 0 && d3 <= 0) return (p - (a + d1 / (d1 - d3) * ab)).norm();
-  const Eigen::Vector3d cp = p - c;
-  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
-  if (d6 >= 0 && d5 <= d6) return cp.norm();
-  const double vb = d5 * d2 - d1 * d6;
-  if (vb <= 0 && d2 >= 0 && d6 <= 0) return (p - (a + d2 / (d2 - d6) * ac)).norm();
-  const double va = d3 * d6 - d5 * d4;
-  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) return (p - (b + (d4 - d3) / ((d4 - d3) + (d5 - d6)) * (c - b))).norm();
-  const double denom = 1.0 / (va + vb + vc);
-  return (p - (a + ab * (vb * denom) + ac * (vc * denom))).norm();
-}
-
-}  // namespace
-
-std::vector<double> distance_to_mesh(const Vertices& points, const Vertices& mv, const Triangles& mt, double cap) {
-  std::vector<double> out(static_cast<size_t>(points.rows()), cap);
-  if (points.rows() == 0 || mt.rows() == 0) return out;
-  // Cells about the size of a face; a point searches shells of cells outwards and stops once the
-  // best distance found is no more than the shell's inner distance (or the cap is reached).
-  double edge = 0;
-  for (Eigen::Index f = 0; f < mt.rows(); ++f) edge += (mv.row(mt(f, 0)) - mv.row(mt(f, 1))).norm();
-  const double h = std::max(std::min(cap, 2.0 * edge / static_cast<double>(mt.rows())), cap / 64);
-  auto cell = [&](double x) { return static_cast<int64_t>(std::floor(x / h)); };
-  auto key = [](int64_t x, int64_t y, int64_t z) {
-    return (static_cast<uint64_t>(x + (1 << 20)) << 42) | (static_cast<uint64_t>(y + (1 << 20)) << 21) | static_cast<uint64_t>(z + (1 << 20));
-  };
-  const Eigen::Vector3d plo = points.colwise().minCoeff().transpose().array() - cap, phi = points.colwise().maxCoeff().transpose().array() + cap;
-  std::unordered_map<uint64_t, std::vector<int>> grid;
-  for (Eigen::Index f = 0; f < mt.rows(); ++f) {
-    Eigen::Vector3d lo = mv.row(mt(f, 0)).transpose(), hi = lo;
-    for (int k = 1; k < 3; ++k) lo = lo.cwiseMin(mv.row(mt(f, k)).transpose()), hi = hi.cwiseMax(mv.row(mt(f, k)).transpose());
-    if ((hi.array() < plo.array()).any() || (lo.array() > phi.array()).any()) continue;
-    for (int64_t x = cell(lo.x()); x <= cell(hi.x()); ++x)
-      for (int64_t y = cell(lo.y()); y <= cell(hi.y()); ++y)
-        for (int64_t z = cell(lo.z()); z <= cell(hi.z()); ++z) grid[key(x, y, z)].push_back(static_cast<int>(f));
-  }
-  const auto max_ring = static_cast<int64_t>(std::ceil(cap / h)) + 1;
-  for (Eigen::Index i = 0; i < points.rows(); ++i) {
-    const Eigen::Vector3d p = points.row(i).transpose();
-    double best = cap;
-    const int64_t cx = cell(p.x()), cy = cell(p.y()), cz = cell(p.z());
-    for (int64_t r = 0; r <= max_ring; ++r) {
-      for (int64_t x = cx - r; x <= cx + r; ++x)
-        for (int64_t y = cy - r; y <= cy + r; ++y)
-          for (int64_t z = cz - r; z <= cz + r; ++z) {
-            if (std::max({std::abs(x - cx), std::abs(y - cy), std::abs(z - cz)}) != r) continue;  // the shell only
-            const auto it = grid.find(key(x, y, z));
-            if (it == grid.end()) continue;
-            for (int f : it->second)
-              best = std::min(best, point_triangle_distance(p, mv.row(mt(f, 0)).transpose(), mv.row(mt(f, 1)).transpose(),
-                                                            mv.row(mt(f, 2)).transpose()));
-          }
-      if (best <= static_cast<double>(r) * h) break;  // every unvisited cell is at least r·h away
-    }
-    out[static_cast<size_t>(i)] = best;
-  }
-  return out;
-}
 
 std::vector<double> lbs_unexplained_near_hinges(const SubjectSynthesizer& synth, const SynthFrame& frame) {
   const auto centres = synth.folds().hinge_centres();

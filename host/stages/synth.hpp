@@ -115,9 +115,6 @@ class SubjectSynthesizer {
   int mouth_open_shape_ = -1;
 };
 
-// Distance from each point to a triangle mesh, capped at `cap` (exact below it), by a uniform grid.
-std::vector<double> distance_to_mesh(const geometry::Vertices& points, const geometry::Vertices& mesh_vertices,
-                                     const geometry::Triangles& mesh_triangles, double cap);
 // Per hinge: the largest distance from a scan garment vertex within 1.5σ of the posed joint to
 // the LBS-posed canonical surface (model units; the LBS-unexplained part near that joint).
 std::vector<double> lbs_unexplained_near_hinges(const SubjectSynthesizer& synth, const SynthFrame& frame);

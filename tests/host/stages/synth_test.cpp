@@ -11,6 +11,7 @@
 #include <sstream>
 
 #include "host/stages/synth.hpp"
+#include "geometry/mesh/mesh_distance.hpp"
 #include "geometry/body/kinematics.hpp"
 #include "geometry/synth/garment_binding_io.hpp"
 #include "geometry/io/obj_io.hpp"
@@ -252,7 +253,7 @@ TEST(Synth, DistanceToMeshIsExactBelowTheCap) {
   geometry::Vertices p(400, 3);
   for (int k = 0; k < 400; ++k) p.row(k) << r[3 * k], r[3 * k + 1], 0.5 * r[3 * k + 2];
   const double cap = 0.3;
-  const auto d = distance_to_mesh(p, v, t, cap);
+  const auto d = geometry::distance_to_mesh(p, v, t, cap);
   int capped = 0;
   for (int k = 0; k < 400; ++k) {
     const double dx = std::max(0.0, std::abs(p(k, 0) - 0.5) - 0.5), dy = std::max(0.0, std::abs(p(k, 1) - 0.5) - 0.5);
