@@ -1,0 +1,37 @@
+// `ctrlavatar compare A B [--samples N] [--out m.json]`: CD, CD-MAX (mm), NC and IoU between two
+// meshes (host/stages/compare.hpp), as a short table and optionally JSON.
+#include <iostream>
+
+#include "host/cli/commands.hpp"
+#include "host/stages/compare.hpp"
+
+namespace ctrlavatar::cli {
+
+void add_compare_command(CLI::App& app, const GlobalOptions& g, Action& action) {
+  auto* cmd = app.add_subcommand("compare", "geometry metrics between two meshes (.ply/.obj, metres): CD, CD-MAX, NC, IoU");
+  static CompareRequest request;
+  static std::string distances = "auto";
+  cmd->add_option("A", request.a, "the first mesh (e.g. a reconstruction), .ply or .obj")->required();
+  cmd->add_option("B", request.b, "the second mesh (e.g. the ground truth), .ply or .obj")->required();
+  cmd->add_option("--samples", request.options.samples, "surface samples per mesh (default 10000)")->check(CLI::Range(1, 100000000));
+  cmd->add_option("--seed", request.options.seed, "seed of the surface samples (default 1)");
+  cmd->add_option("--volume-samples", request.options.volume_samples,
+                  "grid points in the union of the boxes for the volume IoU (default 200000; 0: skip)");
+  cmd->add_option("--distances", distances, "where to compute distances: auto, host, device (default auto)")
+      ->check(CLI::IsMember({"auto", "host", "device"}));
+  cmd->add_option("--out", request.out, "write the metrics as JSON here");
+  cmd->callback([&action, &g] {
+    action = [&g] {
+      request.options.distances = distances == "host"     ? geometry::DistanceBackend::Host
+                                  : distances == "device" ? geometry::DistanceBackend::Device
+                                                          : geometry::DistanceBackend::Automatic;
+      const auto ctx = ocl::Context::create(g.device);
+      const auto report = compare_mesh_files(request, ctx.get());
+      std::cout << report.table;
+      if (!request.out.empty()) std::cout << "wrote " << request.out.string() << '\n';
+      return 0;
+    };
+  });
+}
+
+}  // namespace ctrlavatar::cli
