@@ -1,4 +1,4 @@
-// `ctrlavatar compare A B [--samples N] [--out m.json]`: CD, CD-MAX (mm), NC and IoU between two
+// `ctrlavatar compare A B [--samples N] [--labels-a L.npy] [--out m.json]`: CD, CD-MAX (mm), NC and IoU between two
 // meshes (host/stages/compare.hpp), as a short table and optionally JSON.
 #include <iostream>
 
@@ -19,6 +19,8 @@ void add_compare_command(CLI::App& app, const GlobalOptions& g, Action& action) 
                   "grid points in the union of the boxes for the volume IoU (default 200000; 0: skip)");
   cmd->add_option("--distances", distances, "where to compute distances: auto, host, device (default auto)")
       ->check(CLI::IsMember({"auto", "host", "device"}));
+  cmd->add_option("--labels-a", request.labels_a, "per-vertex body parts of A (.npy: 0 body, 1 face, 2/3 hands) for the hands and face rows");
+  cmd->add_option("--labels-b", request.labels_b, "per-vertex body parts of B (.npy), as --labels-a");
   cmd->add_option("--out", request.out, "write the metrics as JSON here");
   cmd->callback([&action, &g] {
     action = [&g] {

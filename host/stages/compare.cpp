@@ -9,6 +9,7 @@
 #include <cstdio>
 
 #include "geometry/io/load_error.hpp"
+#include "geometry/io/npy.hpp"
 #include "geometry/io/obj_io.hpp"
 #include "geometry/io/ply_io.hpp"
 #include "host/base/atomic_file.hpp"
@@ -35,6 +36,22 @@ geometry::TriangleMesh read_mesh(const std::filesystem::path& file) {
   return m;
 }
 
+std::vector<std::uint8_t> read_labels(const std::filesystem::path& file, size_t vertices) {
+  if (file.empty()) return {};
+  const geometry::NpyArray a = geometry::read_npy(file);
+  a.require_numeric();
+  a.require_shape({static_cast<long>(vertices)});
+  std::vector<std::uint8_t> out(vertices);
+  for (size_t i = 0; i < vertices; ++i) {
+    const double x = a.flat(i);
+    if (!(x >= 0 && x <= 3 && x == std::floor(x)))
+      throw geometry::LoadError(file.string(), a.field, "label " + std::to_string(x) + " of vertex " + std::to_string(i) +
+                                                           " is not a body part (0 body, 1 face, 2 left hand, 3 right hand)");
+    out[i] = static_cast<std::uint8_t>(x);
+  }
+  return out;
+}
+
 // NaN (nothing to measure) is null in JSON.
 nlohmann::json number(double x) { return std::isfinite(x) ? nlohmann::json(x) : nlohmann::json(nullptr); }
 
@@ -48,7 +65,8 @@ CompareReport compare_mesh_files(const CompareRequest& r, ocl::Context* ctx) {
   rep.triangles_a = a.triangle_count();
   rep.vertices_b = b.vertex_count();
   rep.triangles_b = b.triangle_count();
-  rep.metrics = geometry::compare_meshes(a, b, r.options, ctx);
+  rep.metrics = geometry::compare_meshes(a, b, r.options, ctx, read_labels(r.labels_a, a.vertex_count()),
+                                         read_labels(r.labels_b, b.vertex_count()));
   rep.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 
   nlohmann::json j;

@@ -15,6 +15,10 @@ struct CompareRequest {
   std::filesystem::path a, b;          // .ply or .obj
   geometry::MetricsOptions options;    // samples, seed, volume samples, distance backend
   std::filesystem::path out;           // empty: no JSON
+  // Optional per-vertex body-part labels (.npy, one integer per vertex: 0 body, 1 face, 2 left hand,
+  // 3 right hand, as geometry/body/body_model.hpp), for the hands and face rows; either one suffices
+  // (the other mesh's samples take the label of their closest triangle).
+  std::filesystem::path labels_a, labels_b;
 };
 
 struct CompareReport {
@@ -26,7 +30,7 @@ struct CompareReport {
 };
 
 // Throws geometry::LoadError naming the file for unreadable meshes, meshes with bad indices or
-// coordinates, without triangles or without area; std::runtime_error naming `out` when it cannot
+// coordinates, without triangles or without area, and label files of the wrong length or values; std::runtime_error naming `out` when it cannot
 // be written. `ctx` nullptr: no volume IoU, distances on the host.
 CompareReport compare_mesh_files(const CompareRequest& request, ocl::Context* ctx);
 
