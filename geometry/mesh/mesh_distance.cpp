@@ -114,6 +114,8 @@ TriangleTree::TriangleTree(const Vertices& vertices, const Triangles& triangles,
   std::iota(order_.begin(), order_.end(), 0);
   nodes_.reserve(4 * centroid.size() / static_cast<size_t>(leaf_size_) + 2);
   build(0, static_cast<int>(triangles_.rows()), 1, centroid);
+  // Median splits keep the depth at ⌈log2(F / leaf)⌉ + 1, far below the stack; checked all the same.
+  if (depth_ + 2 > kDeviceStack) throw std::invalid_argument("triangle tree: depth " + std::to_string(depth_) + " exceeds the search stack");
 }
 
 int TriangleTree::build(int first, int count, int depth, const std::vector<Eigen::Vector3d>& centroid) {
@@ -193,7 +195,6 @@ double TriangleTree::closest(const Eigen::Vector3d& p, int& triangle, Eigen::Vec
 }
 
 ClosestHits TriangleTree::closest(const Vertices& points) const {
-  if (depth_ + 2 > kDeviceStack) throw std::invalid_argument("triangle tree: depth " + std::to_string(depth_) + " exceeds the stack");
   ClosestHits h;
   const auto n = static_cast<size_t>(points.rows());
   h.distance.resize(n);
@@ -211,8 +212,6 @@ ClosestHits TriangleTree::closest(const Vertices& points) const {
 
 DeviceTriangleTree::DeviceTriangleTree(ocl::Context& ctx, const TriangleTree& tree)
     : ctx_(ctx), program_(ctx.program("mesh_distance.cl")) {
-  if (tree.depth_ + 2 > kDeviceStack)
-    throw std::invalid_argument("device triangle tree: depth " + std::to_string(tree.depth_) + " exceeds the kernel's stack");
   const auto nv = static_cast<size_t>(tree.vertices_.rows());
   std::vector<float> v(3 * nv);
   for (size_t i = 0; i < nv; ++i)

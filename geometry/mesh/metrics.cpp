@@ -215,11 +215,18 @@ MeshMetrics compare_meshes(const TriangleMesh& a, const TriangleMesh& b, const M
           }
       m.volume_points = q.size() / 3;
       WindingNumbers wa(*ctx, a), wb(*ctx, b);
-      const auto ia = inside_labels(wa.evaluate(q)), ib = inside_labels(wb.evaluate(q));
+      // Chunks by the device's memory: 3 floats in and 1 out per point, at most a quarter of it.
+      const size_t chunk = std::max<size_t>(1024, std::min(static_cast<size_t>(ctx->device().max_alloc_bytes) / 12,
+                                                             static_cast<size_t>(ctx->device().global_mem_bytes) / 4 / 16));
       size_t both = 0, either = 0;
-      for (size_t i = 0; i < ia.size(); ++i) {
-        both += ia[i] && ib[i];
-        either += ia[i] || ib[i];
+      for (size_t start = 0; start < m.volume_points; start += chunk) {
+        const size_t n = std::min(chunk, m.volume_points - start);
+        const std::vector<float> part(q.begin() + static_cast<std::ptrdiff_t>(3 * start), q.begin() + static_cast<std::ptrdiff_t>(3 * (start + n)));
+        const auto ia = inside_labels(wa.evaluate(part)), ib = inside_labels(wb.evaluate(part));
+        for (size_t i = 0; i < n; ++i) {
+          both += ia[i] && ib[i];
+          either += ia[i] || ib[i];
+        }
       }
       if (either > 0) m.volume_iou = static_cast<double>(both) / static_cast<double>(either);
     }

@@ -5,7 +5,9 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
+#include <functional>
 #include <random>
 
 #include "geometry/mesh/analytic_meshes.hpp"
@@ -139,7 +141,11 @@ TEST(MeshDistance, DeviceMatchesHostFloat64) {
     EXPECT_LE((dev.point.row(r) - host.point.row(r)).norm(), 1e-3) << "query " << i;
   }
   EXPECT_LE(worst, 2e-6);
-  std::printf("device vs host float64: worst |d| difference %.3g m over %zu queries\n", worst, host.distance.size());
+  // The hash lets runs under POCL_MAX_PTHREAD_COUNT=1 and =2 be compared by eye.
+  uint64_t hash = 1469598103934665603ull;
+  for (double x : dev.distance) hash = (hash ^ std::hash<double>{}(x)) * 1099511628211ull;
+  std::printf("device vs host float64: worst |d| difference %.3g m over %zu queries; device result hash %016llx\n", worst,
+              host.distance.size(), static_cast<unsigned long long>(hash));
   // Bit-identical reruns, in one chunk or in many.
   const ClosestHits again = device.closest(q);
   for (size_t i = 0; i < host.distance.size(); ++i) {
