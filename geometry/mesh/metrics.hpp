@@ -44,8 +44,8 @@ struct MetricsOptions {
   size_t samples = 10000;           // per mesh
   uint64_t seed = 1;
   size_t volume_samples = 200000;   // grid cells in the box of the union (those outside both boxes are dropped)
-  // Automatic: the device when a context is given and the work is large (samples × log triangles
-  // would take the host more than a few tenths of a second), else the host's float64 tree.
+  // Automatic: the device when a context is given and the work is large (≥ 100k samples or a mesh
+  // of ≥ 200k triangles), else the host's float64 tree (docs/performance.md has both timed).
   DistanceBackend distances = DistanceBackend::Automatic;
 };
 

@@ -1,4 +1,5 @@
-# geometry/mesh: marching tetrahedra, topology checks, decimation, relaxation, winding numbers.
+# geometry/mesh: marching tetrahedra, topology checks, decimation, relaxation, winding numbers,
+# point-to-mesh distances and the geometry metrics.
 set(CTRLAVATAR_TEST_LAYER ctrlavatar_geometry)
 ctrlavatar_add_test(test_geometry_isosurface isosurface_test.cpp)
 ctrlavatar_add_test(test_geometry_mesh_topology mesh_topology_test.cpp)
