@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 #include <set>
 
+#include "geometry/body/body_loader.hpp"
 #include "geometry/body/joint_map.hpp"
 #include "geometry/io/gltf_scan_io.hpp"
 #include "geometry/body/gltf_skin.hpp"
@@ -262,25 +263,28 @@ std::vector<SubjectProblem> check_subject(const fs::path& folder, const CheckOpt
     return out;
   }
   const std::string manifest = (folder / kSubjectManifest).string();
+  bool joint_map_checked = false;
   if (s.body.type != "builtin") {
     const auto body_path = folder / s.body.path;  // an absolute path stays itself
     if (!fs::exists(body_path)) {
       out.push_back({manifest, "body_model.path", "'" + s.body.path + "' does not exist"});
     } else {
-      try {  // the model must load, with the skin the manifest names
-        if (s.body.type == "smplx") {
-          geometry::load_smplx(body_path);
-        } else {
-          geometry::GltfLoadOptions load;
-          load.skin = s.body.skin;
-          geometry::load_gltf_skin(body_path, load);
-        }
+      // The model must load as the stages load it: with the skin the manifest names, and with its
+      // joint map, whose every rig joint must be in the rig.
+      geometry::BodyLoadOptions load;
+      load.skin = s.body.skin;
+      if (!s.body.joint_map.empty()) load.joint_map = folder / s.body.joint_map;
+      joint_map_checked = !s.body.joint_map.empty();
+      try {
+        geometry::load_body(body_path, load);
       } catch (const LoadError& e) {
         out.push_back(from_load_error(e));
+      } catch (const std::invalid_argument& e) {
+        out.push_back({manifest, "body_model", e.what()});
       }
     }
   }
-  if (!s.body.joint_map.empty()) {
+  if (!s.body.joint_map.empty() && !joint_map_checked) {
     try {
       geometry::read_smplx_joint_map(folder / s.body.joint_map);
     } catch (const LoadError& e) {

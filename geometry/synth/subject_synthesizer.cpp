@@ -5,7 +5,7 @@
 #include <cmath>
 #include <stdexcept>
 
-#include "geometry/body/builtin_body.hpp"
+#include "geometry/body/body_loader.hpp"
 #include "geometry/body/builtin_skeleton.hpp"
 #include "geometry/body/gltf_skin.hpp"
 #include "geometry/body/joint_map.hpp"
@@ -84,46 +84,32 @@ void rest_at_smplx_zero_pose(SynthBody& b) {
 }  // namespace
 
 SynthBody load_synth_body(const fs::path& path, const fs::path& joint_map) {
-  SynthBody b;
+  geometry::BodyLoadOptions options;
+  options.joint_map = joint_map;
+  options.joint_map_beside = true;  // a glTF body's SMPL-X map defaults to BODY.joints.json beside it
   const std::string ext = path.extension().string();
-  if (path.empty() || path == "builtin") {
-    static const auto builtin = std::make_shared<const geometry::SmplxModel>(geometry::builtin_body());
-    b.body = builtin->body;
-    b.rig = builtin->body;
-    b.skeleton = *builtin;
-    b.smplx = builtin;
-    b.ref.type = "builtin";
-    return b;
-  }
-  if (!fs::exists(path)) throw geometry::LoadError(path.string(), "", "the body file does not exist");
-  b.file = path;
-  if (ext == ".npz") {
-    auto model = std::make_shared<geometry::SmplxModel>(geometry::load_smplx(path));
-    b.body = model->body;
-    b.rig = model->body;
-    b.skeleton = *model;
-    b.smplx = model;
-    b.ref.type = "smplx";
+  if (!joint_map.empty() && ext != ".glb" && ext != ".gltf") options.joint_map.clear();  // only a rig takes one
+  geometry::LoadedBody loaded = geometry::load_body(path, options);
+  SynthBody b;
+  b.file = loaded.file;
+  b.ref.type = geometry::body_kind_name(loaded.kind);
+  if (loaded.smplx_layout()) {
+    b.body = loaded.body;
+    b.rig = loaded.body;
+    b.skeleton = *loaded.smplx;
+    b.smplx = loaded.smplx;
+    if (loaded.kind == geometry::BodyKind::Builtin) return b;
     const std::string stem = path.stem().string();
     std::string lower;
     for (char c : stem) lower += static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
     b.ref.gender = lower.find("female") != std::string::npos ? "female" : lower.find("male") != std::string::npos ? "male" : "neutral";
-  } else if (ext == ".glb" || ext == ".gltf") {
-    b.rig = geometry::load_gltf_skin(path).body;
-    b.ref.type = "gltf";
-    b.joint_map_file = joint_map;
-    if (b.joint_map_file.empty()) {
-      const fs::path beside = path.parent_path() / (path.stem().string() + ".joints.json");
-      if (!fs::exists(beside))
-        throw std::invalid_argument("a glTF body needs a SMPL-X joint map (--map), and there is no " + beside.string());
-      b.joint_map_file = beside;
-    }
-    b.joint_map = geometry::read_smplx_joint_map(b.joint_map_file);
+  } else {
+    b.rig = std::move(loaded.body);
+    b.joint_map_file = loaded.joint_map_file;
+    b.joint_map = std::move(loaded.joint_map);
     b.ref.joint_map = "models/" + b.joint_map_file.filename().string();
     b.skeleton = geometry::builtin_smplx_skeleton();
     rest_at_smplx_zero_pose(b);
-  } else {
-    throw geometry::LoadError(path.string(), "", "unknown body file type '" + ext + "' (expected .npz, .glb or .gltf)");
   }
   b.ref.path = "models/" + path.filename().string();
   return b;

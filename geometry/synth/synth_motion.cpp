@@ -4,9 +4,8 @@
 #include <cmath>
 
 #include "geometry/synth/seeded_random.hpp"
-#include "geometry/body/bvh.hpp"
+#include "geometry/body/body_loader.hpp"
 #include "geometry/body/kinematics.hpp"
-#include "geometry/body/pose_io.hpp"
 #include "geometry/body/retarget.hpp"
 #include "geometry/body/rotation.hpp"
 
@@ -99,14 +98,9 @@ SmplxMotion builtin_motion(size_t frames, uint64_t seed, const SmplxModel& skel)
 }
 
 SmplxMotion load_motion(const std::filesystem::path& path, std::optional<geometry::UpAxis> up, const SmplxModel& skel) {
-  SmplxMotion m;
-  if (path.extension() == ".bvh") {
-    m = geometry::retarget_bvh_to_smplx(geometry::read_bvh(path), skel.body);
-  } else {
-    geometry::MotionReadOptions o;
-    o.up = up;
-    m = geometry::read_smplx_motion(path, o);
-  }
+  geometry::MotionLoadOptions o;
+  o.up = up;
+  SmplxMotion m = geometry::load_smplx_motion(path, skel, o);
   // To Y-up metres about the rest pelvis J0: C·(R(x − J0) + J0 + t) = (C·R)(x − J0) + J0 + t'.
   const Eigen::Vector3d j0 = skel.body.joints[0].rest.translation * skel.body.metres_per_unit;
   for (auto& p : m.frames) {

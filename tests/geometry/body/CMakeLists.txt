@@ -20,3 +20,4 @@ else()
   message(WARNING "ctrlavatar: assimp not found (apt-get install libassimp-dev): "
                   "test_geometry_gltf and test_geometry_bvh_retarget are not built")
 endif()
+ctrlavatar_add_test(test_body_loader body_loader_test.cpp)

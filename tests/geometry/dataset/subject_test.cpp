@@ -244,6 +244,12 @@ TEST(Subject, TheBodyModelMustLoad) {
   fs::copy_file(test::shared_dir() / "data" / "bodies" / "makehuman-cc0.joints.json", dir / "models" / "body.joints.json");
   problems = check_subject(dir, CheckOptions{false});
   EXPECT_TRUE(problems.empty()) << all_text(problems);
+  // A map naming a rig joint the body does not have would fail only when posing: check says so.
+  std::ofstream(dir / "models" / "body.joints.json") << R"({"pelvis": "pelvis", "head": "no_such_head"})";
+  problems = check_subject(dir, CheckOptions{false});
+  ASSERT_EQ(problems.size(), 1u) << all_text(problems);
+  EXPECT_NE(problems[0].text().find("body.joints.json"), std::string::npos) << problems[0].text();
+  EXPECT_NE(problems[0].text().find("'no_such_head'"), std::string::npos) << problems[0].text();
 }
 
 }  // namespace
