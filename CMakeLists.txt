@@ -73,10 +73,14 @@ add_library(ctrlavatar_lib INTERFACE)
 target_link_libraries(ctrlavatar_lib INTERFACE ctrlavatar_stages)
 add_library(ctrlavatar::ctrlavatar ALIAS ctrlavatar_lib)
 
-# ---- the command-line tool ----
-file(GLOB CTRLAVATAR_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/host/cli/*.cpp)
-add_executable(ctrlavatar ${CTRLAVATAR_CLI_SOURCES})
-target_link_libraries(ctrlavatar PRIVATE ctrlavatar_lib ctrlavatar_warnings CLI11::CLI11)
+# ---- the command-line tool: the commands as a library (tests run them in-process), main() apart ----
+ctrlavatar_layer(ctrlavatar_cli FOLDERS host/cli)
+get_target_property(cli_sources ctrlavatar_cli SOURCES)
+list(FILTER cli_sources EXCLUDE REGEX "/host/cli/main\\.cpp$")
+set_property(TARGET ctrlavatar_cli PROPERTY SOURCES ${cli_sources})
+target_link_libraries(ctrlavatar_cli PUBLIC ctrlavatar_stages CLI11::CLI11)
+add_executable(ctrlavatar ${CMAKE_CURRENT_SOURCE_DIR}/host/cli/main.cpp)
+target_link_libraries(ctrlavatar PRIVATE ctrlavatar_cli ctrlavatar_warnings)
 
 if(CTRLAVATAR_BUILD_TESTS)
   enable_testing()

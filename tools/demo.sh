@@ -12,7 +12,7 @@ out=${CTRLAVATAR_DEMO_OUT:-demo-output}
 mkdir -p "$out"
 ./build/ctrlavatar devices
 ./build/ctrlavatar smoke
-./build/ctrlavatar view builtin --png "$out/builtin-body.png"
+./build/ctrlavatar view builtin --out "$out/builtin-body.png"
 ./build/ctrlavatar synth --preset demo --seed 1 --overwrite --out "$out/subject"
 ./build/ctrlavatar check "$out/subject"
 echo "demo: pictures in $out/: builtin-body.png (the built-in body), subject/contact_sheet.png (every frame)"

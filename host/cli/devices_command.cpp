@@ -6,21 +6,18 @@
 
 namespace ctrlavatar::cli {
 
-void add_devices_command(CLI::App& app, const GlobalOptions& g, Action& action) {
-  auto* cmd = app.add_subcommand("devices", "list every OpenCL platform and device and the one that would be chosen");
-  cmd->callback([&g, &action] {
-    action = [&g] {
-      const auto devices = ocl::list_devices();
-      if (devices.empty()) {
-        std::cout << "No OpenCL device found. On Debian 12: apt-get install pocl-opencl-icd\n";
-        return 1;
-      }
-      for (const auto& d : devices) std::cout << ocl::describe(d) << '\n';
-      const auto chosen = ocl::select_device(devices, g.device);
-      std::cout << "selected: [" << chosen.index << "] " << chosen.name << '\n';
-      return 0;
-    };
-  });
+Run add_devices(CLI::App&) {
+  return [](const GlobalOptions& g) {
+    const auto devices = ocl::list_devices();
+    if (devices.empty()) {
+      std::cout << "No OpenCL device found. On Debian 12: apt-get install pocl-opencl-icd\n";
+      return 1;
+    }
+    for (const auto& d : devices) std::cout << ocl::describe(d) << '\n';
+    const auto chosen = ocl::select_device(devices, g.device);
+    std::cout << "selected: [" << chosen.index << "] " << chosen.name << '\n';
+    return 0;
+  };
 }
 
 }  // namespace ctrlavatar::cli

@@ -18,7 +18,7 @@ namespace ctrlavatar::cli {
 namespace {
 
 int run_smoke(const GlobalOptions& g, size_t n) {
-  auto ctx = ocl::Context::create(g.device);
+  auto ctx = g.context();
   std::cout << "device: [" << ctx->device().index << "] " << ctx->device().name << " ("
             << ctx->device().platform_name << ")\n";
   const auto& cache = ctx->cache();
@@ -57,11 +57,10 @@ int run_smoke(const GlobalOptions& g, size_t n) {
 
 }  // namespace
 
-void add_smoke_command(CLI::App& app, const GlobalOptions& g, Action& action) {
-  auto* cmd = app.add_subcommand("smoke", "build a kernel on the chosen device and check it against the host");
-  static size_t n = 1 << 22;
-  cmd->add_option("-n,--count", n, "number of random floats to reduce")->check(CLI::PositiveNumber);
-  cmd->callback([&g, &action] { action = [&g] { return run_smoke(g, n); }; });
+Run add_smoke(CLI::App& cmd) {
+  auto count = std::make_shared<size_t>(size_t(1) << 22);
+  cmd.add_option("-n,--count", *count, "number of random floats to reduce")->check(CLI::PositiveNumber);
+  return [count](const GlobalOptions& g) { return run_smoke(g, *count); };
 }
 
 }  // namespace ctrlavatar::cli

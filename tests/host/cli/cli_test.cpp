@@ -80,8 +80,8 @@ TEST(Cli, ViewDrawsABodyInAPose) {
   const std::string body = (shared / "data" / "bodies" / "makehuman-cc0.glb").string();
   const std::string pose = (shared / "data" / "poses" / "example_smplx_poses.npy").string();
   const std::string map = (shared / "data" / "bodies" / "makehuman-cc0.joints.json").string();
-  ASSERT_EQ(test::run_command(cli() + " view " + body + " --pose " + pose + " --up Z --frame 2 --map " + map +
-                                  " --size 320x240 --png " + png.string(),
+  ASSERT_EQ(test::run_command(cli() + " view " + body + " --motion " + pose + " --motion-up Z --frame 2 --map " + map +
+                                  " --size 320x240 --out " + png.string(),
                               out),
             0)
       << out;
