@@ -20,5 +20,6 @@ void add_smoke_command(CLI::App& app, const GlobalOptions& g, Action& action);
 void add_check_command(CLI::App& app, const GlobalOptions& g, Action& action);
 void add_view_command(CLI::App& app, const GlobalOptions& g, Action& action);
 void add_synth_command(CLI::App& app, const GlobalOptions& g, Action& action);
+void add_extract_command(CLI::App& app, const GlobalOptions& g, Action& action);
 
 }  // namespace ctrlavatar::cli

@@ -21,6 +21,7 @@ int main(int argc, char** argv) {
   add_check_command(app, g, action);
   add_view_command(app, g, action);
   add_synth_command(app, g, action);
+  add_extract_command(app, g, action);
 
   try {
     app.parse(argc, argv);

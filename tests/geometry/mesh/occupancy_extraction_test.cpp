@@ -246,12 +246,12 @@ TEST(OccupancyExtraction, EmptyAndNonFiniteFieldsFailNamingTheCount) {
 }
 
 // ---- a network: 3 → 8 (Softplus β = 10) → 1 with set weights: six units ±x, ±y, ±z make a
-// rounded octahedron 0.6 − Σ sp(±x_a), two more units tilt it.
+// rounded octahedron 0.9 − Σ sp(±x_a), two more units tilt it.
 constexpr float kBeta = 10.0f;
 const float kW0[8][3] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}, {0.3f, 0.2f, -0.1f}, {-0.2f, 0.1f, 0.4f}};
 const float kB0[8] = {0, 0, 0, 0, 0, 0, 0.1f, -0.05f};
 const float kW1[8] = {-1, -1, -1, -1, -1, -1, 0.05f, -0.05f};
-const float kB1 = 0.6f;
+const float kB1 = 0.9f;
 
 double sp(double z) { return (std::max(kBeta * z, 0.0) + std::log1p(std::exp(-std::abs(kBeta * z)))) / kBeta; }
 double sig(double z) { return 1.0 / (1.0 + std::exp(-kBeta * z)); }
@@ -289,15 +289,16 @@ TEST(OccupancyExtraction, NetworkBlobIsClosedAccurateAndChunkIndependent) {
   auto& ctx = test::context();
   Net net;
   NetworkField field(ctx, *net.mlp);
-  // |∇f| ≤ Σ |w1|·|w0| < 6.1: the margin that makes refinement safe.
+  // |∇f| ≤ √3 (the six axis units: one per axis at a time contributes, |σ(βx) − σ(−βx)| ≤ 1) +
+  // 0.05 (|w0_6| + |w0_7|) < 1.8: the margin that makes refinement safe.
   const Extraction dense = extract(field, options(64, 64));
-  const Extraction hier = extract(field, options(8, 64, 6.1));
+  const Extraction hier = extract(field, options(8, 64, 1.8));
   expect_closed(hier.mesh, 2);
   expect_same(dense, hier);
-  expect_same(extract(field, options(8, 64, 6.1)), hier);  // rerun: same bits
+  expect_same(extract(field, options(8, 64, 1.8)), hier);  // rerun: same bits
   MemoryBudget small;
   small.max_alloc_bytes = small.total_bytes = size_t{1} << 20;
-  const Extraction chunked = extract(field, options(8, 64, 6.1), false, small);
+  const Extraction chunked = extract(field, options(8, 64, 1.8), false, small);
   expect_same(chunked, hier);
   EXPECT_GT(chunked.log.chunks, hier.log.chunks);
   EXPECT_LE(chunked.log.largest_buffer_bytes, small.max_alloc_bytes);

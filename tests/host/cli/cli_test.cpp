@@ -16,7 +16,7 @@ std::string cli() { return CTRLAVATAR_CLI; }
 TEST(Cli, HelpOnEverySubcommand) {
   std::string out;
   ASSERT_EQ(test::run_command(cli() + " --help", out), 0) << out;
-  for (const char* sub : {"devices", "smoke", "check", "view", "synth"}) {
+  for (const char* sub : {"devices", "smoke", "check", "view", "synth", "extract"}) {
     EXPECT_NE(out.find(sub), std::string::npos) << out;
     std::string sub_out;
     EXPECT_EQ(test::run_command(cli() + " " + sub + " --help", sub_out), 0) << sub_out;

@@ -1,0 +1,33 @@
+// `ctrlavatar extract NETWORK [--resolution 256] [--out mesh.ply]`: the surface of an occupancy
+// network as a binary PLY (host/stages/extract.hpp; NETWORK is the small JSON described there until
+// the geometry stage writes avatar folders).
+#include <iostream>
+
+#include "host/cli/commands.hpp"
+#include "host/stages/extract.hpp"
+
+namespace ctrlavatar::cli {
+
+void add_extract_command(CLI::App& app, const GlobalOptions& g, Action& action) {
+  auto* cmd = app.add_subcommand("extract", "extract the surface of an occupancy network as a binary PLY");
+  static geometry::ExtractRequest request;
+  request.out = "mesh.ply";
+  cmd->add_option("NETWORK", request.network,
+                  "the network: a JSON file {config, checkpoint, box, level?, inside?, margin?} (see host/stages/extract.hpp)")
+      ->required();
+  cmd->add_option("--resolution", request.resolution, "final grid cells a side: base · 2^k, at most 512 (default 256)");
+  cmd->add_option("--base-resolution", request.base_resolution,
+                  "the first level's cells a side (default 32; equal to --resolution: dense evaluation)");
+  cmd->add_option("--out", request.out, "the PLY to write (default mesh.ply)");
+  cmd->add_flag("--all-components", request.all_components, "keep every connected component (default: the largest)");
+  cmd->callback([&action, &g] {
+    action = [&g] {
+      auto ctx = ocl::Context::create(g.device);
+      const auto report = geometry::extract_mesh(*ctx, request, std::cout);
+      std::cout << report.summary << "\nwrote " << request.out.string() << '\n';
+      return 0;
+    };
+  });
+}
+
+}  // namespace ctrlavatar::cli
