@@ -24,3 +24,9 @@ ctrlavatar_add_bench(labels labels.cpp)
 # nn/: the reference MLPs on the tiled and CLBlast paths beside an Eigen MLP, PyTorch (its JSON
 # from bench/peers/torch_mlp.py, when present) and the FMA peak of the same run.
 ctrlavatar_add_bench(nn nn.cpp)
+# geometry/mesh extraction: hierarchical vs dense points on a stick figure, device marching, the
+# reference occupancy network's forward.
+ctrlavatar_add_bench(extract extract.cpp)
+# It holds Eigen matrices the library allocated: built for the library's target (not -march=native), so
+# Eigen's alignment and inline code match on both sides.
+target_compile_options(bench_extract PRIVATE -march=x86-64)

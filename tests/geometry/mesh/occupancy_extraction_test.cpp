@@ -317,6 +317,44 @@ TEST(OccupancyExtraction, NetworkBlobIsClosedAccurateAndChunkIndependent) {
   EXPECT_LT(worst_angle, kNormalDegrees);
 }
 
+// The reference network's shape in small: frequency encoding, a skip, weight normalisation,
+// geometric init (a sphere-like logit, positive inside). Normals from the tangent pass must match
+// central differences of the same network's values; hierarchical = dense.
+TEST(OccupancyExtraction, EncodedSkipNetworkNormalsMatchFiniteDifferences) {
+  auto& ctx = test::context();
+  const auto cfg = nn::MlpConfig::from_json(nlohmann::json::parse(R"({"input": 3, "output": 1, "hidden": 32, "layers": 4,
+      "skip": [2], "activation": {"type": "softplus", "beta": 100}, "weight_norm": true, "init": "geometric", "bias": 0.5,
+      "encoding": {"type": "frequency", "frequencies": 2}})"));
+  nn::ParameterStore store;
+  nn::Mlp mlp(ctx, store, cfg);
+  store.allocate(ctx);
+  mlp.initialize(ctx, 7);
+  NetworkField field(ctx, mlp);
+  EXPECT_FALSE(field.fused()) << "encoding and skip: the layer-by-layer path";
+  const Extraction dense = extract(field, options(32, 32));
+  const Extraction hier = extract(field, options(8, 32));
+  expect_closed(hier.mesh, 2);
+  expect_same(dense, hier);
+  const Eigen::Index V = hier.mesh.vertices.rows();
+  const double e = 1e-3;
+  std::vector<float> xyz(18 * static_cast<size_t>(V)), f(6 * static_cast<size_t>(V));
+  for (Eigen::Index v = 0; v < V; ++v)
+    for (int a = 0; a < 3; ++a)
+      for (int s = 0; s < 2; ++s)
+        for (int b = 0; b < 3; ++b)
+          xyz[static_cast<size_t>(3 * (6 * v + 2 * a + s) + b)] = static_cast<float>(hier.mesh.vertices(v, b) + (a == b ? (s ? -e : e) : 0.0));
+  AllocationLog log;
+  field.values(ctx, xyz.data(), f.size(), f.size(), f.data(), log);
+  double worst = 0;
+  for (Eigen::Index v = 0; v < V; ++v) {
+    Eigen::Vector3d g;
+    for (int a = 0; a < 3; ++a) g[a] = (f[static_cast<size_t>(6 * v + 2 * a)] - f[static_cast<size_t>(6 * v + 2 * a + 1)]) / (2 * e);
+    worst = std::max(worst, angle_degrees(hier.mesh.normals.row(v), -g));
+  }
+  std::printf("encoded network: %ld vertices, worst normal vs finite differences %.3f°\n", long(V), worst);
+  EXPECT_LT(worst, kNormalDegrees);
+}
+
 TEST(OccupancyExtraction, At512UnderSixtyFourMiBNoBufferExceedsTheBudget) {
   ASSERT_EQ(setenv("CTRLAVATAR_MAX_ALLOC_MB", "64", 1), 0);
   const MemoryBudget budget = MemoryBudget::for_device(test::context().device());

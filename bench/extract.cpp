@@ -1,0 +1,137 @@
+// Extraction (geometry/mesh/occupancy_grid + marching_cubes): points evaluated by the hierarchical
+// grid against dense evaluation (counted, not run densely), on a body-like field — a stick figure
+// of 20 capsules, ten of them fingers 1.6 cm thick, in a 2 m box (Lipschitz 1, so margin 1 is the
+// guaranteed-safe rule and margin 0 is sign changes + one-cell dilation) — at 256³ and 512³; the
+// device marching alone; and the reference occupancy network's forward per point (8 × 512, PE4,
+// skip), whose GFLOP/s times the points gives the network's share of an extraction.
+// Checked: hierarchical = dense at 128³ (same triangles), the network rows' shapes.
+#include <chrono>
+#include <cmath>
+#include <iostream>
+
+#include "bench/harness.hpp"
+#include "geometry/mesh/marching_cubes.hpp"
+#include "geometry/mesh/occupancy_grid.hpp"
+#include "nn/mlp.hpp"
+#include "nn/tensor.hpp"
+
+using namespace ctrlavatar;
+using namespace ctrlavatar::geometry;
+
+namespace {
+
+struct Capsule {
+  Eigen::Vector3d a, b;
+  double r;
+};
+
+std::vector<Capsule> stick_figure() {
+  std::vector<Capsule> c = {
+      {{0, 0.1, 0}, {0, 0.55, 0}, 0.14},       // torso
+      {{0, 0.72, 0}, {0, 0.8, 0}, 0.1},        // head
+      {{-0.09, 0.05, 0}, {-0.12, -0.85, 0}, 0.07}, {{0.09, 0.05, 0}, {0.12, -0.85, 0}, 0.07},  // legs
+      {{-0.2, 0.5, 0}, {-0.62, 0.2, 0}, 0.045}, {{0.2, 0.5, 0}, {0.62, 0.2, 0}, 0.045},      // arms
+      {{-0.62, 0.2, 0}, {-0.68, 0.14, 0}, 0.035}, {{0.62, 0.2, 0}, {0.68, 0.14, 0}, 0.035},  // palms
+  };
+  for (int side = -1; side <= 1; side += 2)
+    for (int f = 0; f < 5; ++f) {  // fingers: 8 mm radius, 2 cm apart
+      const Eigen::Vector3d base(side * 0.68, 0.14, -0.04 + 0.02 * f);
+      c.push_back({base, base + Eigen::Vector3d(side * 0.07, -0.05, 0), 0.008});
+    }
+  return c;
+}
+
+CallbackField figure_field() {
+  const auto caps = stick_figure();
+  return CallbackField([caps](const double* p, size_t n, double* out) {
+    for (size_t i = 0; i < n; ++i) {
+      const Eigen::Vector3d x(p[3 * i], p[3 * i + 1], p[3 * i + 2]);
+      double best = -1e9;
+      for (const auto& c : caps) {
+        const Eigen::Vector3d ab = c.b - c.a;
+        const double t = std::clamp((x - c.a).dot(ab) / ab.squaredNorm(), 0.0, 1.0);
+        best = std::max(best, c.r - (x - (c.a + t * ab)).norm());
+      }
+      out[i] = best;
+    }
+  });
+}
+
+OccupancyGridOptions grid_options(int resolution, double margin) {
+  OccupancyGridOptions o;
+  o.box.lower = Eigen::Vector3d(-1, -1, -1);
+  o.box.upper = Eigen::Vector3d(1, 1, 1);
+  o.base_resolution = 32;
+  o.resolution = resolution;
+  o.lipschitz_margin = margin;
+  return o;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const auto opt = bench::parse_options(argc, argv, "bench_extract: hierarchical occupancy grid, device marching, occupancy network forward");
+  try {
+    auto ctx = ocl::Context::create(opt.device);
+    bench::Report report("bench_extract", ctx->device());
+    const MemoryBudget budget = MemoryBudget::for_device(ctx->device());
+
+    // Check: hierarchical = dense at 128³.
+    {
+      auto field = figure_field();
+      AllocationLog log;
+      auto dense_grid = evaluate_occupancy_grid(*ctx, field, [] { auto o = grid_options(128, 1.0); o.base_resolution = 128; return o; }(), budget, log);
+      auto hier_grid = evaluate_occupancy_grid(*ctx, field, grid_options(128, 1.0), budget, log);
+      MarchingOptions all;
+      all.keep_all_components = true;
+      const auto a = march_occupancy_grid(*ctx, dense_grid, nullptr, all, budget, log);
+      const auto b = march_occupancy_grid(*ctx, hier_grid, nullptr, all, budget, log);
+      if (a.triangles != b.triangles || a.vertices != b.vertices) throw std::runtime_error("hierarchical ≠ dense at 128³");
+    }
+    for (int resolution : opt.quick ? std::vector<int>{128} : std::vector<int>{256, 512})
+      for (double margin : {0.0, 1.0}) {
+        auto field = figure_field();
+        AllocationLog log;
+        OccupancyGrid grid;
+        const double ms = bench::median_host_ms([&] { grid = evaluate_occupancy_grid(*ctx, field, grid_options(resolution, margin), budget, log); }, 0, 1);
+        const double ratio = double(grid.dense_points()) / double(grid.points_evaluated);
+        const std::string size = std::to_string(resolution) + "³, margin " + std::to_string(int(margin)) + ": " +
+                                 std::to_string(grid.points_evaluated) + " points of " + std::to_string(grid.dense_points()) +
+                                 " dense (1/" + std::to_string(int(ratio)) + "), " + std::to_string(grid.cells.size()) + " cells";
+        // Bytes: 4 per point evaluated (the value) — the grid's traffic; no FLOPs (the field is the host's).
+        report.add(bench::Row{"hierarchical grid (stick figure)", size, "host", 0, 4.0 * double(grid.points_evaluated), ms, "itself", 0, true});
+        MarchingOptions marching;
+        MarchedMesh mesh;
+        const double mc_ms = bench::median_host_ms([&] { mesh = march_occupancy_grid(*ctx, grid, nullptr, marching, budget, log); }, 1, 3);
+        // Bytes: 32 per cell read (corners) + 12 per triangle corner key written.
+        report.add(bench::Row{"marching (device kernels + host scan/sort)",
+                              std::to_string(grid.cells.size()) + " cells → " + std::to_string(mesh.triangles.rows()) + " triangles",
+                              "device", 0, 32.0 * double(grid.cells.size()) + 36.0 * double(mesh.triangles.rows()), mc_ms, "itself", 0, true});
+      }
+
+    // The reference occupancy network: forward of P points (value only, the grid's pass).
+    const auto cfg = nn::MlpConfig::load(std::filesystem::path(CTRLAVATAR_SOURCE_DIR) / "nn/configs/occupancy.json");
+    nn::ParameterStore store;
+    nn::Mlp mlp(*ctx, store, cfg);
+    store.allocate(*ctx);
+    mlp.initialize(*ctx, 1);
+    NetworkField net(*ctx, mlp);
+    const size_t P = opt.quick ? 1024 : 4096;
+    std::vector<float> xyz(3 * P), values(P);
+    for (size_t i = 0; i < 3 * P; ++i) xyz[i] = float(std::sin(double(i) * 0.37));
+    AllocationLog log;
+    double flops = 0;
+    for (const auto& [in, out] : cfg.layer_shapes()) flops += 2.0 * double(P) * double(in) * double(out);
+    const double ms = bench::median_host_ms([&] { net.values(*ctx, xyz.data(), P, P, values.data(), log); }, 1, 3);
+    for (float v : values)
+      if (!std::isfinite(v)) throw std::runtime_error("occupancy network: non-finite value");
+    report.add(bench::Row{"occupancy network forward (8×512, PE4, skip)", std::to_string(P) + " points", "device", flops,
+                          4.0 * double(P) * 4, ms, "itself", 0, true});
+    report.print(std::cout);
+    if (!opt.json.empty()) report.write_json(opt.json);
+  } catch (const std::exception& e) {
+    std::cerr << "bench_extract: " << e.what() << '\n';
+    return 1;
+  }
+  return 0;
+}
