@@ -4,10 +4,12 @@
 // guaranteed-safe rule and margin 0 is sign changes + one-cell dilation) — at 256³ and 512³; the
 // device marching alone; and the reference occupancy network's forward per point (8 × 512, PE4,
 // skip), whose GFLOP/s times the points gives the network's share of an extraction.
-// Checked: hierarchical = dense at 128³ (same triangles), the network rows' shapes.
+// Checked: hierarchical = dense at 128³ and 256³ (no crossing cell missed, the same triangles), both
+// margins; the network's values finite.
 #include <chrono>
 #include <cmath>
 #include <iostream>
+#include <map>
 
 #include "bench/harness.hpp"
 #include "geometry/mesh/marching_cubes.hpp"
@@ -76,17 +78,28 @@ int main(int argc, char** argv) {
     bench::Report report("bench_extract", ctx->device());
     const MemoryBudget budget = MemoryBudget::for_device(ctx->device());
 
-    // Check: hierarchical = dense at 128³.
-    {
+    // Check: hierarchical = dense at 128³ (quick) or 256³, both margins: the crossing cells dense
+    // evaluation finds that the refinement missed (must be none), and the same triangles.
+    std::map<std::pair<int, int>, std::string> versus_dense;
+    for (int resolution : opt.quick ? std::vector<int>{128} : std::vector<int>{128, 256}) {
       auto field = figure_field();
       AllocationLog log;
-      auto dense_grid = evaluate_occupancy_grid(*ctx, field, [] { auto o = grid_options(128, 1.0); o.base_resolution = 128; return o; }(), budget, log);
-      auto hier_grid = evaluate_occupancy_grid(*ctx, field, grid_options(128, 1.0), budget, log);
+      auto dense_options = grid_options(resolution, 0.0);
+      dense_options.base_resolution = resolution;
+      const auto dense_grid = evaluate_occupancy_grid(*ctx, field, dense_options, budget, log);
       MarchingOptions all;
       all.keep_all_components = true;
-      const auto a = march_occupancy_grid(*ctx, dense_grid, nullptr, all, budget, log);
-      const auto b = march_occupancy_grid(*ctx, hier_grid, nullptr, all, budget, log);
-      if (a.triangles != b.triangles || a.vertices != b.vertices) throw std::runtime_error("hierarchical ≠ dense at 128³");
+      const auto dense_mesh = march_occupancy_grid(*ctx, dense_grid, nullptr, all, budget, log);
+      for (int margin : {0, 1}) {
+        const auto hier_grid = evaluate_occupancy_grid(*ctx, field, grid_options(resolution, margin), budget, log);
+        size_t missed = 0;
+        for (std::uint32_t c : dense_grid.cells) missed += !std::binary_search(hier_grid.cells.begin(), hier_grid.cells.end(), c);
+        const auto mesh = march_occupancy_grid(*ctx, hier_grid, nullptr, all, budget, log);
+        const bool same = mesh.triangles == dense_mesh.triangles && mesh.vertices == dense_mesh.vertices;
+        if (!same || missed) throw std::runtime_error("hierarchical ≠ dense at " + std::to_string(resolution) + "³, margin " + std::to_string(margin));
+        versus_dense[{resolution, margin}] = "; vs dense: " + std::to_string(missed) + " of " + std::to_string(dense_grid.cells.size()) +
+                                             " crossing cells missed, same triangles";
+      }
     }
     for (int resolution : opt.quick ? std::vector<int>{128} : std::vector<int>{256, 512})
       for (double margin : {0.0, 1.0}) {
@@ -97,7 +110,8 @@ int main(int argc, char** argv) {
         const double ratio = double(grid.dense_points()) / double(grid.points_evaluated);
         const std::string size = std::to_string(resolution) + "³, margin " + std::to_string(int(margin)) + ": " +
                                  std::to_string(grid.points_evaluated) + " points of " + std::to_string(grid.dense_points()) +
-                                 " dense (1/" + std::to_string(int(ratio)) + "), " + std::to_string(grid.cells.size()) + " cells";
+                                 " dense (1/" + std::to_string(int(ratio)) + "), " + std::to_string(grid.cells.size()) + " cells" +
+                                 versus_dense[{resolution, int(margin)}];
         // Bytes: 4 per point evaluated (the value) — the grid's traffic; no FLOPs (the field is the host's).
         report.add(bench::Row{"hierarchical grid (stick figure)", size, "host", 0, 4.0 * double(grid.points_evaluated), ms, "itself", 0, true});
         MarchingOptions marching;
