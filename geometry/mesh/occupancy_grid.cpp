@@ -48,10 +48,12 @@ void AllocationLog::note_buffer(size_t bytes, const std::string& label) {
 void AllocationLog::note_pass(size_t bytes) { peak_pass_bytes = std::max(peak_pass_bytes, bytes); }
 
 size_t chunk_points(const MemoryBudget& budget, size_t bytes_per_point, size_t largest_per_point) {
-  // 12 bytes of coordinates and 4 of values per point travel with every chunk.
+  // 12 bytes of coordinates and 4 of values per point travel with every chunk. An eighth of the
+  // budget is left for what the counts from layer shapes do not see (a GEMM rounding its rows up to
+  // a tile, the weights, small scratch), so no allocation can exceed CL_DEVICE_MAX_MEM_ALLOC_SIZE.
   const size_t largest = std::max<size_t>(largest_per_point, 12);
   const size_t total = bytes_per_point + 16;
-  size_t n = std::min(budget.max_alloc_bytes / largest, budget.total_bytes / total);
+  size_t n = std::min(budget.max_alloc_bytes / 8 * 7 / largest, budget.total_bytes / 8 * 7 / total);
   return std::max<size_t>(n, 1);
 }
 

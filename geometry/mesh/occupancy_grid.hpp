@@ -179,8 +179,8 @@ OccupancyGrid evaluate_occupancy_grid(ocl::Context& ctx, GridField& field, const
                                       const MemoryBudget& budget, AllocationLog& log,
                                       const std::function<void(const GridLevelStats&)>& progress = {});
 
-// Points per device chunk for a field pass: the most that keeps each buffer under max_alloc and the
-// pass under total (with the 16 bytes per point of coordinates and values), at least 1.
+// Points per device chunk for a field pass: the most that keeps each buffer under 7/8 of max_alloc
+// and the pass under 7/8 of total (with the 16 bytes per point of coordinates and values), at least 1.
 size_t chunk_points(const MemoryBudget& budget, size_t bytes_per_point, size_t largest_per_point);
 
 }  // namespace ctrlavatar::geometry
