@@ -24,6 +24,10 @@
 // order. No atomics, so the output is the same bits on every run and thread count.
 #include "common.cl"
 
+#ifndef CTRLAVATAR_MUTATE_WINDING
+#define CTRLAVATAR_MUTATE_WINDING 0
+#endif
+
 __constant int kTet[6][4] = {{0, 1, 3, 7}, {0, 1, 5, 7}, {0, 2, 3, 7}, {0, 2, 6, 7}, {0, 4, 5, 7}, {0, 4, 6, 7}};
 __constant int kOrientation[6] = {1, -1, -1, 1, 1, -1};
 
@@ -83,6 +87,9 @@ inline uint mc_polygonize(const float v[8], const uint origin, const uint N, con
           if (q != order[0]) order[r++] = q;
         int swap = kOrientation[t] * mc_parity(order) < 0;
         if (!lone_inside) swap = !swap;
+#if CTRLAVATAR_MUTATE_WINDING
+        if (t == 5) swap = !swap;  // tests only: one tetrahedron's lone triangles wound inward
+#endif
         if (swap) {
           const int x = order[2];
           order[2] = order[3];

@@ -42,7 +42,7 @@ MarchedMesh march_occupancy_grid(ocl::Context& ctx, const OccupancyGrid& grid, G
   auto& q = ctx.queue();
   const std::uint32_t R = u32(static_cast<size_t>(grid.resolution)), N = R + 1;
   const Eigen::Vector3d h = grid.spacing();
-  const auto& program = ctx.program("mesh_marching_cubes.cl");
+  const auto& program = ctx.program("mesh_marching_cubes.cl", options.kernel_options);
   ocl::Kernel count_k(program, "mesh_mc_count"), write_k(program, "mesh_mc_write"), vertex_k(program, "mesh_mc_vertices");
 
   // ---- triangles as edge keys, chunk by chunk of cells

@@ -14,6 +14,7 @@
 // gradient (a network: its input Jacobian, by the tangent pass); where ∇f is zero or not finite,
 // the area-weighted face normal instead (counted in the report).
 #include <cstddef>
+#include <string>
 
 #include "geometry/mesh/mesh.hpp"
 #include "geometry/mesh/occupancy_grid.hpp"
@@ -22,6 +23,7 @@ namespace ctrlavatar::geometry {
 
 struct MarchingOptions {
   bool keep_all_components = false;  // false: the component of largest area only
+  std::string kernel_options;        // extra build options (tests: -DCTRLAVATAR_MUTATE_WINDING=1)
 };
 
 struct MarchedMesh {

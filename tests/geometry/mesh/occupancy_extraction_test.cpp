@@ -7,6 +7,7 @@
 //     true normal;
 //   - hierarchical = dense: the same vertices and triangles, bit for bit; reruns bit-identical; a
 //     network chunked under a 1 MiB budget gives the same mesh as unchunked;
+//   - a kernel mutated to wind some triangles inward fails the manifold check;
 //   - two spheres two voxels apart stay two components; a plate one voxel thick is found with the
 //     Lipschitz margin (and lost without it: the margin matters); a surface reaching the box is closed
 //     and reported; empty and NaN fields fail naming the count;
@@ -149,6 +150,20 @@ TEST(OccupancyExtraction, SphereIsClosedAccurateAndHierarchicalEqualsDense) {
   EXPECT_EQ(hier.grid.boundary_inside_nodes, 0u);
   EXPECT_NEAR(hier.mesh.area, 4 * M_PI * r * r, 0.01 * 4 * M_PI * r * r);
   EXPECT_EQ(hier.mesh.area_discarded, 0.0);
+}
+
+// The checks above can fail: a kernel that winds one tetrahedron's lone triangles inward gives
+// edges used twice in the same direction.
+TEST(OccupancyExtraction, MutatedWindingIsCaughtByTheManifoldCheck) {
+  auto f = callback([](double x, double y, double z) { return sphere(x, y, z, 0.6); });
+  AllocationLog log;
+  const auto grid = evaluate_occupancy_grid(test::context(), f, options(8, 32), unlimited(), log);
+  MarchingOptions mutated;
+  mutated.kernel_options = "-DCTRLAVATAR_MUTATE_WINDING=1";
+  const MeshTopology bad = mesh_topology(march_occupancy_grid(test::context(), grid, nullptr, mutated, unlimited(), log).triangles);
+  EXPECT_GT(bad.non_manifold_edges + bad.boundary_edges, 0u);
+  const MeshTopology good = mesh_topology(march_occupancy_grid(test::context(), grid, nullptr, {}, unlimited(), log).triangles);
+  EXPECT_TRUE(good.closed_manifold());
 }
 
 TEST(OccupancyExtraction, TorusHasEulerCharacteristicZero) {
