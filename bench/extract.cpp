@@ -8,6 +8,8 @@
 // margins; the network's values finite.
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
+#include <fstream>
 #include <iostream>
 #include <map>
 
@@ -16,6 +18,8 @@
 #include "geometry/mesh/occupancy_grid.hpp"
 #include "nn/mlp.hpp"
 #include "nn/tensor.hpp"
+
+#include <nlohmann/json.hpp>
 
 using namespace ctrlavatar;
 using namespace ctrlavatar::geometry;
@@ -122,6 +126,46 @@ int main(int argc, char** argv) {
                               std::to_string(grid.cells.size()) + " cells → " + std::to_string(mesh.triangles.rows()) + " triangles",
                               "device", 0, 32.0 * double(grid.cells.size()) + 36.0 * double(mesh.triangles.rows()), mc_ms, "itself", 0, true});
       }
+
+    // Marching alone on a dense grid: the sphere 0.6 − |x| at 256³ (the same grid
+    // bench/peers/skimage_marching.py gives scikit-image). Bytes: the 4·(R+1)³ of the grid a dense
+    // marcher reads, for both rows, so their GB/s ratio is the speed ratio (ours reads the crossing
+    // cells only: the grid evaluation already classified the cells).
+    {
+      const int R = opt.quick ? 64 : 256;
+      CallbackField sphere([](const double* p, size_t n, double* out) {
+        for (size_t i = 0; i < n; ++i) out[i] = 0.6 - std::sqrt(p[3 * i] * p[3 * i] + p[3 * i + 1] * p[3 * i + 1] + p[3 * i + 2] * p[3 * i + 2]);
+      });
+      auto o = grid_options(R, 0.0);
+      o.base_resolution = R;
+      AllocationLog log;
+      const auto grid = evaluate_occupancy_grid(*ctx, sphere, o, budget, log);
+      MarchingOptions marching;
+      MarchedMesh mesh;
+      const double ms = bench::median_host_ms([&] { mesh = march_occupancy_grid(*ctx, grid, nullptr, marching, budget, log); }, 1, 3);
+      const double bytes = 4.0 * std::pow(double(R + 1), 3);
+      std::string reference = "itself";
+      double reference_rate = 0;
+      const char* env = std::getenv("CTRLAVATAR_EXTRACT_SKIMAGE_JSON");
+      const auto peer = env ? std::filesystem::path(env) : std::filesystem::path(CTRLAVATAR_SOURCE_DIR) / "bench/results/extract_skimage.json";
+      if (std::filesystem::exists(peer)) {
+        std::ifstream in(peer);
+        const auto j = nlohmann::json::parse(in);
+        for (const auto& r : j.at("rows"))
+          if (r.at("key") == "marching " + std::to_string(R)) {
+            bench::Row row{"scikit-image " + j.value("skimage", std::string("?")) + " marching_cubes (peer)",
+                           std::to_string(R) + "³ dense sphere → " + std::to_string(r.at("triangles").get<long>()) + " triangles", "host", 0,
+                           bytes, r.at("ms").get<double>(), "itself", 0, false};
+            reference = row.kernel;
+            reference_rate = row.gbps();
+            report.add(row);
+          }
+      }
+      report.add(bench::Row{"marching alone (tetrahedral split)",
+                            std::to_string(R) + "³ dense sphere, " + std::to_string(grid.cells.size()) + " crossing cells → " +
+                                std::to_string(mesh.triangles.rows()) + " triangles",
+                            "device", 0, bytes, ms, reference, reference_rate, true});
+    }
 
     // The reference occupancy network: forward of P points (value only, the grid's pass).
     const auto cfg = nn::MlpConfig::load(std::filesystem::path(CTRLAVATAR_SOURCE_DIR) / "nn/configs/occupancy.json");

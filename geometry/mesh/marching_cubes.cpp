@@ -8,7 +8,6 @@
 #include <string>
 #include <vector>
 
-#include "geometry/mesh/mesh_topology.hpp"
 #include "host/ocl/buffer.hpp"
 #include "host/ocl/kernel.hpp"
 
@@ -55,9 +54,16 @@ MarchedMesh march_occupancy_grid(ocl::Context& ctx, const OccupancyGrid& grid, G
     for (size_t c = 0; c < n; ++c) {
       const std::uint32_t cell = grid.cells[begin + c];
       const std::uint32_t i = cell % R, j = (cell / R) % R, k = cell / (R * R), origin = i + N * (j + N * k);
-      for (int b = 0; b < 8; ++b)
-        corners[8 * c + static_cast<size_t>(b)] =
-            grid.value(origin + static_cast<std::uint32_t>(b & 1) + N * (static_cast<std::uint32_t>((b >> 1) & 1) + N * static_cast<std::uint32_t>((b >> 2) & 1)));
+      // Corners in x-pairs (n, n + 1): the second is almost always the next node in the list.
+      for (int b = 0; b < 8; b += 2) {
+        const std::uint32_t n0 = origin + N * (static_cast<std::uint32_t>((b >> 1) & 1) + N * static_cast<std::uint32_t>((b >> 2) & 1));
+        const auto it = std::lower_bound(grid.nodes.begin(), grid.nodes.end(), n0);
+        if (it == grid.nodes.end() || *it != n0 || it + 1 == grid.nodes.end() || it[1] != n0 + 1)
+          throw std::logic_error("marching cubes: a corner of cell " + std::to_string(cell) + " was not evaluated");
+        const size_t at = static_cast<size_t>(it - grid.nodes.begin());
+        corners[8 * c + static_cast<size_t>(b)] = grid.values[at];
+        corners[8 * c + static_cast<size_t>(b) + 1] = grid.values[at + 1];
+      }
     }
     size_t pass = 0;
     auto corners_d = make_buffer<float>(ctx, 8 * n, "marching corners", log, pass);
@@ -92,11 +98,34 @@ MarchedMesh march_occupancy_grid(ocl::Context& ctx, const OccupancyGrid& grid, G
     ++log.chunks;
   }
 
-  // ---- vertices: one per distinct key, in key order
-  std::vector<std::uint32_t> vertex_keys(tri_keys);
-  std::sort(vertex_keys.begin(), vertex_keys.end());
-  vertex_keys.erase(std::unique(vertex_keys.begin(), vertex_keys.end()), vertex_keys.end());
-  const size_t V = vertex_keys.size(), T = tri_keys.size() / 3;
+  // ---- vertices: one per distinct key, in key order. An LSD radix sort of (key, corner) pairs on
+  // the key (keys < 2^31: three 11-bit passes) gives both the distinct keys and each corner's vertex
+  // in one scan — no comparison sort, no search.
+  const size_t T = tri_keys.size() / 3;
+  std::vector<std::uint64_t> pairs(tri_keys.size()), scratch(tri_keys.size());
+  for (size_t i = 0; i < tri_keys.size(); ++i) pairs[i] = (std::uint64_t{tri_keys[i]} << 32) | i;
+  for (int pass = 0; pass < 3; ++pass) {
+    const int shift = 32 + 11 * pass;
+    std::vector<size_t> bucket(2049, 0);
+    for (std::uint64_t p : pairs) ++bucket[((p >> shift) & 2047) + 1];
+    for (size_t b = 1; b < bucket.size(); ++b) bucket[b] += bucket[b - 1];
+    for (std::uint64_t p : pairs) scratch[bucket[(p >> shift) & 2047]++] = p;
+    pairs.swap(scratch);
+  }
+  std::vector<std::uint32_t> vertex_keys;
+  std::vector<int32_t> corner_vertex(tri_keys.size());
+  for (size_t i = 0; i < pairs.size(); ++i) {
+    const std::uint32_t key = static_cast<std::uint32_t>(pairs[i] >> 32);
+    if (vertex_keys.empty() || vertex_keys.back() != key) {
+      if (vertex_keys.size() >= static_cast<size_t>(std::numeric_limits<int32_t>::max()))
+        throw std::length_error("marching cubes: over 2^31 vertices");
+      vertex_keys.push_back(key);
+    }
+    corner_vertex[static_cast<size_t>(pairs[i] & 0xFFFFFFFFu)] = static_cast<int32_t>(vertex_keys.size() - 1);
+  }
+  std::vector<std::uint64_t>().swap(pairs);
+  std::vector<std::uint64_t>().swap(scratch);
+  const size_t V = vertex_keys.size();
   std::vector<float> positions(3 * V);
   const size_t vertex_chunk = std::max<size_t>(1, std::min(budget.max_alloc_bytes / kLargestPerVertex, budget.total_bytes / kBytesPerVertex));
   for (size_t begin = 0; begin < V; begin += vertex_chunk) {
@@ -125,16 +154,32 @@ MarchedMesh march_occupancy_grid(ocl::Context& ctx, const OccupancyGrid& grid, G
 
   Triangles all(static_cast<Eigen::Index>(T), 3);
   for (size_t t = 0; t < T; ++t)
-    for (int a = 0; a < 3; ++a) {
-      const std::uint32_t key = tri_keys[3 * t + static_cast<size_t>(a)];
-      all(static_cast<Eigen::Index>(t), a) =
-          static_cast<int32_t>(std::lower_bound(vertex_keys.begin(), vertex_keys.end(), key) - vertex_keys.begin());
-    }
+    for (int a = 0; a < 3; ++a) all(static_cast<Eigen::Index>(t), a) = corner_vertex[3 * t + static_cast<size_t>(a)];
 
-  // ---- the largest component (by area; ties: the first in triangle order)
+  // ---- the largest component (by area; ties: the first in triangle order). Components by shared
+  // vertices, with a union-find: each vertex lies on one grid edge and the output is vertex-manifold,
+  // so two triangles share a vertex only within one surface (the same components as by edges).
   MarchedMesh mesh;
+  std::vector<std::uint32_t> parent(V);
+  for (size_t v = 0; v < V; ++v) parent[v] = static_cast<std::uint32_t>(v);
+  auto find = [&](std::uint32_t v) {
+    while (parent[v] != v) v = parent[v] = parent[parent[v]];
+    return v;
+  };
+  for (size_t t = 0; t < T; ++t) {
+    const Eigen::Index r = static_cast<Eigen::Index>(t);
+    for (int a = 1; a < 3; ++a) {
+      std::uint32_t x = find(static_cast<std::uint32_t>(all(r, 0))), y = find(static_cast<std::uint32_t>(all(r, a)));
+      if (x != y) parent[std::max(x, y)] = std::min(x, y);  // the root is the smallest vertex: deterministic
+    }
+  }
+  std::vector<int> root_component(V, -1), component(T);
   int count = 0;
-  const std::vector<int> component = triangle_components(all, std::vector<bool>(T, true), count);
+  for (size_t t = 0; t < T; ++t) {
+    const std::uint32_t root = find(static_cast<std::uint32_t>(all(static_cast<Eigen::Index>(t), 0)));
+    if (root_component[root] < 0) root_component[root] = count++;
+    component[t] = root_component[root];
+  }
   std::vector<double> area(static_cast<size_t>(count), 0.0), tri_area(T);
   auto pos = [&](int32_t v) {
     const size_t i = static_cast<size_t>(v);
