@@ -7,8 +7,8 @@
 // tetrahedron order; vertices in increasing edge key 8·(lower node) + direction. The per-cell
 // counts and triangle keys come from the device in chunks sized by the memory budget (at most
 // 32 + 4 + 4 + 4 + 144 bytes a cell: corners, cell, count, first triangle, up to 12 triangles of
-// keys); the exclusive scan of the counts, the sort of the keys into vertices and the
-// largest-component filter are on the host.
+// keys); the exclusive scan of the counts, the radix sort of the keys into vertices and the
+// largest-component filter (union-find) are on the host.
 //
 // Normals: n = ∓∇f / |∇f| at the final vertices (− when inside_positive), from the field's
 // gradient (a network: its input Jacobian, by the tangent pass); where ∇f is zero or not finite,
