@@ -371,6 +371,8 @@ TEST(OccupancyExtraction, EncodedSkipNetworkNormalsMatchFiniteDifferences) {
 }
 
 TEST(OccupancyExtraction, At512UnderSixtyFourMiBNoBufferExceedsTheBudget) {
+  ASSERT_EQ(setenv("CTRLAVATAR_MAX_ALLOC_MB", "64MB", 1), 0);
+  EXPECT_THROW(MemoryBudget::for_device(test::context().device()), std::invalid_argument) << "not a number";
   ASSERT_EQ(setenv("CTRLAVATAR_MAX_ALLOC_MB", "64", 1), 0);
   const MemoryBudget budget = MemoryBudget::for_device(test::context().device());
   unsetenv("CTRLAVATAR_MAX_ALLOC_MB");
