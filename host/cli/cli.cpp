@@ -19,6 +19,7 @@ const std::vector<Command>& command_table() {
       {"view", "draw a body model (SMPL-X .npz, skinned .glb/.gltf, or builtin) in a pose as a PNG", add_view},
       {"synth", "write a synthetic clothed, textured subject (scans, poses, ground truth, contact sheet)", add_synth},
       {"compare", "geometry metrics between two meshes (.ply/.obj, metres): CD, CD-MAX, NC, IoU", add_compare},
+      {"extract", "extract the surface of an occupancy network as a binary PLY", add_extract},
   };
   return table;
 }
