@@ -196,7 +196,7 @@ VggOps::Conv VggOps::upload(const VggConvWeights& w) {
 size_t VggOps::chunk_rows(size_t K) const {
   // A fixed budget (so the chunking, and with it the bits of col2im's sums, do not depend on the
   // device), capped by half the largest allocation the device allows.
-  size_t bytes = kIm2colBudgetBytes;
+  size_t bytes = budget_;
   if (ctx_.device().max_alloc_bytes > 0) bytes = std::min<size_t>(bytes, ctx_.device().max_alloc_bytes / 2);
   return std::max<size_t>(1, bytes / (4 * K));
 }

@@ -102,12 +102,17 @@ class VggOps {
 
   // Pixel rows per im2col chunk for K = 9·cin columns.
   size_t chunk_rows(size_t K) const;
+  // The im2col budget in bytes (default kIm2colBudgetBytes); tests make it small so that several
+  // chunks and their seams are exercised. The chunking changes col2im's summation grouping only
+  // through which chunk adds a tap, so results agree to rounding, not bit for bit.
+  void set_im2col_budget(size_t bytes) { budget_ = bytes; }
 
  private:
   ocl::Context& ctx_;
   nn::Gemm gemm_;
   ocl::Kernel prepare_, prepare_backward_, im2col_, col2im_, relu_, relu_backward_, pool_, pool_backward_;
   ocl::Buffer<float> mean_, inv_std_, col_;
+  size_t budget_ = kIm2colBudgetBytes;
 };
 
 class VggPerceptual {
@@ -128,6 +133,7 @@ class VggPerceptual {
   // backward to the input costs the same again.
   double conv_flops(const ImageShape& shape) const;
   const std::string& source() const { return source_; }
+  VggOps& ops() { return ops_; }
 
  private:
   struct Activations {

@@ -139,13 +139,13 @@ TEST(Ssim, GradientMatchesFiniteDifferencesAndAMutationIsCaught) {
   ImageLosses losses(test::context());
   const auto r = run_device(losses, Loss::Ssim, p);
   const double err = gradient_error(Loss::Ssim, p, r.grad, 60, 1e-5);
-  EXPECT_LT(err, 2e-3);
+  EXPECT_LT(err, 1e-4);
   for (float v : r.grad) ASSERT_TRUE(std::isfinite(v));
 
   ImageLosses mutated(test::context(), "-DCTRLAVATAR_MUTATE_BACKWARD=1");
   const auto m = run_device(mutated, Loss::Ssim, p);
   EXPECT_EQ(m.value, r.value);  // the forward is untouched
-  EXPECT_GT(gradient_error(Loss::Ssim, p, m.grad, 60, 1e-5), 20 * 2e-3) << "the mutated backward passed the check";
+  EXPECT_GT(gradient_error(Loss::Ssim, p, m.grad, 60, 1e-5), 1e-2) << "the mutated backward passed the check";
 }
 
 TEST(L1, ValueAndGradientMatchTheHostAndAMutationIsCaught) {
