@@ -24,3 +24,5 @@ ctrlavatar_add_bench(labels labels.cpp)
 # nn/: the reference MLPs on the tiled and CLBlast paths beside an Eigen MLP, PyTorch (its JSON
 # from bench/peers/torch_mlp.py, when present) and the FMA peak of the same run.
 ctrlavatar_add_bench(nn nn.cpp)
+# render/: SSIM and the VGG16 perceptual loss, forward and backward, beside the FMA peak.
+ctrlavatar_add_bench(losses losses.cpp)
