@@ -108,6 +108,50 @@ __kernel void render_vgg_col2im(__global const float* dcol, const uint H, const 
   dx[i] += acc;
 }
 
+// The same two kernels for Cin a multiple of 16 (every VGG16 layer but conv1_1): a work-item per
+// (pixel, tap, 16 channels) in float16, 16× fewer work-items and index computations (PoCL does not
+// vectorise across work-items). n counts float16 vectors; C16 = Cin/16.
+__kernel void render_vgg_im2col16(__global const float* x, const uint H, const uint W, const uint C16,
+                                  const uint p0, const uint n, __global float* col) {
+  const uint e = get_global_id(0);
+  if (e >= n) return;
+  const uint v = e % C16, t = e / C16;
+  const uint tap = t % 9, p = p0 + t / 9;
+  const int xx = (int)(p % W) + (int)(tap % 3) - 1;
+  const uint r = p / W;
+  const int yy = (int)(r % H) + (int)(tap / 3) - 1;
+  const uint b = r / H;
+  float16 val = (float16)(0.0f);
+  if (xx >= 0 && yy >= 0 && xx < (int)W && yy < (int)H)
+    val = vload16((((size_t)b * H + (uint)yy) * W + (uint)xx) * C16 + v, x);
+  vstore16(val, e, col);  // col row (p − p0)·9·C16 + tap·C16 + v, in vectors: exactly e
+}
+
+__kernel void render_vgg_col2im16(__global const float* dcol, const uint H, const uint W, const uint C16,
+                                  const uint p0, const uint rows, const uint q0, const uint n, __global float* dx) {
+  const uint e = get_global_id(0);
+  if (e >= n) return;
+  const uint v = e % C16, q = q0 + e / C16;
+  const int x = (int)(q % W);
+  const uint r = q / W;
+  const int y = (int)(r % H);
+  const uint b = r / H;
+  float16 acc = (float16)(0.0f);
+#if CTRLAVATAR_MUTATE_BACKWARD
+  for (int tap = 0; tap < 8; ++tap) {
+#else
+  for (int tap = 0; tap < 9; ++tap) {
+#endif
+    const int ox = x - (tap % 3) + 1, oy = y - (tap / 3) + 1;
+    if (ox < 0 || oy < 0 || ox >= (int)W || oy >= (int)H) continue;
+    const uint p = (b * H + (uint)oy) * W + (uint)ox;
+    if (p < p0 || p >= p0 + rows) continue;
+    acc += vload16(((size_t)(p - p0) * 9 + (uint)tap) * C16 + v, dcol);
+  }
+  const size_t i = (size_t)q * C16 + v;
+  vstore16(vload16(i, dx) + acc, i, dx);
+}
+
 // In place: z = max(z, 0), written so that a NaN (an element nobody wrote) stays NaN.
 __kernel void render_vgg_relu(__global float* z, const uint n) {
   const uint i = get_global_id(0);

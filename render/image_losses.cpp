@@ -107,6 +107,11 @@ float ImageLosses::ssim(const ocl::Buffer<float>& a, const ocl::Buffer<float>& b
   return sum / static_cast<float>(n);
 }
 
+void ImageLosses::poison_scratch() {
+  for (auto* b : {&diff_, &moments_, &map_, &coef_, &coef_h_})
+    if (!b->empty()) b->poison(ctx_.queue());
+}
+
 double ImageLosses::ssim_flops(const ImageShape& shape, bool backward) {
   const double n = static_cast<double>(shape.elements());
   // forward: 5 moments × 11 taps × 2 passes × 2 flops + the map (~25 flops)

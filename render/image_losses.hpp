@@ -50,6 +50,9 @@ class ImageLosses {
              ocl::Buffer<float>* grad = nullptr, float grad_scale = 1.0f, bool accumulate = false,
              float data_range = 1.0f);
 
+  // Fills the internal scratch with NaN (tests: nothing may read what was not written).
+  void poison_scratch();
+
   // Floating-point operations of one call (forward; forward + backward), for the benchmark.
   static double ssim_flops(const ImageShape& shape, bool backward);
 

@@ -160,6 +160,8 @@ VggOps::VggOps(ocl::Context& ctx, const std::string& options)
       prepare_backward_(ctx.program("render_vgg.cl", options), "render_vgg_prepare_backward"),
       im2col_(ctx.program("render_vgg.cl", options), "render_vgg_im2col"),
       col2im_(ctx.program("render_vgg.cl", options), "render_vgg_col2im"),
+      im2col16_(ctx.program("render_vgg.cl", options), "render_vgg_im2col16"),
+      col2im16_(ctx.program("render_vgg.cl", options), "render_vgg_col2im16"),
       relu_(ctx.program("render_vgg.cl", options), "render_vgg_relu"),
       relu_backward_(ctx.program("render_vgg.cl", options), "render_vgg_relu_backward"),
       pool_(ctx.program("render_vgg.cl", options), "render_vgg_maxpool"),
@@ -207,15 +209,20 @@ void VggOps::conv_forward(const Conv& c, const ocl::Buffer<float>& x, const Imag
   const size_t M = in.count * in.height * in.width, K = 9 * c.cin, N = c.cout;
   need_size(x, M * c.cin, "conv input");
   need_size(y, M * N, "conv output");
-  u32(M * std::max(K, N), "conv size");
+  u32(M * std::max(N, c.cin), "conv map size");
   const size_t rows = std::min(M, chunk_rows(K));
   if (col_.size() < rows * K) col_ = ocl::Buffer<float>(ctx_, rows * K, "vgg im2col");
   auto& q = ctx_.queue();
   for (size_t p0 = 0; p0 < M; p0 += rows) {
     const size_t r = std::min(rows, M - p0);
-    im2col_.set_args(x, u32(in.height, "h"), u32(in.width, "w"), u32(c.cin, "cin"), u32(p0, "p0"), u32(r * K, "n"),
-                     col_)
-        .launch1d(q, r * K);
+    if (c.cin % 16 == 0)
+      im2col16_.set_args(x, u32(in.height, "h"), u32(in.width, "w"), u32(c.cin / 16, "cin/16"), u32(p0, "p0"),
+                         u32(r * K / 16, "n"), col_)
+          .launch1d(q, r * K / 16);
+    else
+      im2col_.set_args(x, u32(in.height, "h"), u32(in.width, "w"), u32(c.cin, "cin"), u32(p0, "p0"), u32(r * K, "n"),
+                       col_)
+          .launch1d(q, r * K);
     gemm_.run(ctx_, col_, 0, K, 1, c.wt, 0, y, p0 * N, r, N, K, &c.bias, 0, r, false, nullptr, 0.0f, {0, 0},
               "vgg conv forward");
   }
@@ -241,9 +248,14 @@ void VggOps::conv_backward(const Conv& c, ocl::Buffer<float>& dy, const ocl::Buf
     // The input pixels these output rows read: one image row and one pixel either side.
     const size_t q0 = p0 > in.width + 1 ? p0 - in.width - 1 : 0;
     const size_t q1 = std::min(M, p0 + r + in.width + 1);
-    col2im_.set_args(col_, u32(in.height, "h"), u32(in.width, "w"), u32(c.cin, "cin"), u32(p0, "p0"), u32(r, "rows"),
-                     u32(q0, "q0"), u32((q1 - q0) * c.cin, "n"), dx)
-        .launch1d(q, (q1 - q0) * c.cin);
+    if (c.cin % 16 == 0)
+      col2im16_.set_args(col_, u32(in.height, "h"), u32(in.width, "w"), u32(c.cin / 16, "cin/16"), u32(p0, "p0"),
+                         u32(r, "rows"), u32(q0, "q0"), u32((q1 - q0) * c.cin / 16, "n"), dx)
+          .launch1d(q, (q1 - q0) * c.cin / 16);
+    else
+      col2im_.set_args(col_, u32(in.height, "h"), u32(in.width, "w"), u32(c.cin, "cin"), u32(p0, "p0"),
+                       u32(r, "rows"), u32(q0, "q0"), u32((q1 - q0) * c.cin, "n"), dx)
+          .launch1d(q, (q1 - q0) * c.cin);
   }
 }
 
@@ -408,6 +420,25 @@ std::vector<std::vector<float>> VggPerceptual::features(const ocl::Buffer<float>
       if (shapes) shapes->push_back(o);
     }
   return out;
+}
+
+void VggPerceptual::poison_scratch() {
+  auto& q = ctx_.queue();
+  for (Activations* act : {&act_a_, &act_b_}) {
+    if (!act->input.empty()) act->input.poison(q);
+    for (auto& b : act->y)
+      if (!b.empty()) b.poison(q);
+    for (auto& b : act->pooled)
+      if (!b.empty()) b.poison(q);
+  }
+  for (auto& b : grad_)
+    if (!b.empty()) b.poison(q);
+  ops_.poison_scratch();
+  losses_.poison_scratch();
+}
+
+void VggOps::poison_scratch() {
+  if (!col_.empty()) col_.poison(ctx_.queue());
 }
 
 double VggPerceptual::conv_flops(const ImageShape& shape) const {

@@ -106,11 +106,13 @@ class VggOps {
   // chunks and their seams are exercised. The chunking changes col2im's summation grouping only
   // through which chunk adds a tap, so results agree to rounding, not bit for bit.
   void set_im2col_budget(size_t bytes) { budget_ = bytes; }
+  // Fills the internal scratch with NaN (tests: nothing may read what was not written).
+  void poison_scratch();
 
  private:
   ocl::Context& ctx_;
   nn::Gemm gemm_;
-  ocl::Kernel prepare_, prepare_backward_, im2col_, col2im_, relu_, relu_backward_, pool_, pool_backward_;
+  ocl::Kernel prepare_, prepare_backward_, im2col_, col2im_, im2col16_, col2im16_, relu_, relu_backward_, pool_, pool_backward_;
   ocl::Buffer<float> mean_, inv_std_, col_;
   size_t budget_ = kIm2colBudgetBytes;
 };
@@ -134,6 +136,9 @@ class VggPerceptual {
   double conv_flops(const ImageShape& shape) const;
   const std::string& source() const { return source_; }
   VggOps& ops() { return ops_; }
+  // Fills every internal buffer (activations, gradients, im2col, the L1 scratch) with NaN, so a
+  // test sees a kernel that reads what nobody wrote.
+  void poison_scratch();
 
  private:
   struct Activations {

@@ -59,6 +59,7 @@ DeviceResult run_device(ImageLosses& losses, Loss which, const Pair& p, float sc
   auto& ctx = test::context();
   ocl::Buffer<float> a(ctx, p.a, "a"), b(ctx, p.b, "b"), g(ctx, p.a.size(), "grad");
   g.poison(ctx.queue());
+  losses.poison_scratch();  // scratch left from an earlier call must not be read either
   DeviceResult r;
   r.value = which == Loss::L1 ? losses.l1(a, b, p.s, &g, scale) : losses.ssim(a, b, p.s, &g, scale);
   r.grad = g.download(ctx.queue());

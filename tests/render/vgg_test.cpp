@@ -42,7 +42,7 @@ render::VggConvWeights random_conv(size_t cin, size_t cout, unsigned seed) {
 
 // A VGG16 with few channels and the same structure.
 render::VggWeights small_vgg(unsigned seed) {
-  const std::vector<size_t> ch{3, 4, 5, 6, 6, 7, 8, 7, 6, 8, 5};
+  const std::vector<size_t> ch{3, 4, 5, 6, 6, 7, 16, 7, 6, 8, 5};  // conv3_3 → 16: conv4_1 takes the float16 path
   render::VggWeights w;
   w.source = "random";
   for (size_t l = 0; l < render::kVggConvs; ++l) w.convs.push_back(random_conv(ch[l], ch[l + 1], seed + 7 * l));
@@ -115,6 +115,7 @@ double check_conv(const ConvCase& cc, const std::string& options, unsigned seed)
   const auto W = dbl(w.weight), B = dbl(w.bias);
   const Map want = lossref::conv_relu(Map{cc.in, dbl(x)}, W, B, cc.cout);
   EXPECT_LT(max_rel_diff(y.download(q), want.v), 1e-5);
+  ops.poison_scratch();
   ops.conv_backward(conv, dy, y, cc.in, dx);
   const auto R = dbl(r);
   return fd_error([&](const std::vector<double>& xv) { return dot(R, lossref::conv_relu(Map{cc.in, xv}, W, B, cc.cout).v); },
@@ -128,10 +129,13 @@ TEST(VggConv, ForwardAndGradientMatchTheHostAcrossIm2colChunks) {
   EXPECT_LT(check_conv({{2, 9, 7, 5}, 6, 6 * 45 * 4}, "", 101), 1e-5);
   // one chunk, RGB input, 17 output channels (a GEMM column tail)
   EXPECT_LT(check_conv({{1, 6, 11, 3}, 17, size_t(64) << 20}, "", 102), 1e-5);
+  // 32 input channels: the float16 im2col / col2im, 5 pixel rows per chunk
+  EXPECT_LT(check_conv({{2, 7, 9, 32}, 5, 5 * 9 * 32 * 4}, "", 103), 1e-5);
 }
 
 TEST(VggConv, AMutatedCol2imIsCaught) {
   EXPECT_GT(check_conv({{2, 9, 7, 5}, 6, 6 * 45 * 4}, "-DCTRLAVATAR_MUTATE_BACKWARD=1", 101), 1e-2);
+  EXPECT_GT(check_conv({{2, 7, 9, 32}, 5, 5 * 9 * 32 * 4}, "-DCTRLAVATAR_MUTATE_BACKWARD=1", 103), 1e-2);
 }
 
 TEST(VggPool, ForwardAndGradientMatchTheHostWithOddSizes) {
@@ -230,6 +234,7 @@ TEST(VggPerceptual, RandomWeightFileMatchesTheHostForwardAndGradient) {
   EXPECT_EQ(shapes[3].height, 2u);  // 21 → 10 → 5 → 2
 
   g.poison(q);
+  vgg->poison_scratch();
   const float value = vgg->loss(da, db, s, &g, 5.0f);
   const Map mb{s, dbl(b)};
   EXPECT_NEAR(value, lossref::perceptual(Map{s, dbl(a)}, mb, read), 1e-5);
@@ -242,6 +247,7 @@ TEST(VggPerceptual, RandomWeightFileMatchesTheHostForwardAndGradient) {
   // the same bits on a rerun, after poisoning again
   const auto first = g.download(q);
   g.poison(q);
+  vgg->poison_scratch();
   const float again = vgg->loss(da, db, s, &g, 5.0f);
   EXPECT_EQ(std::memcmp(&value, &again, sizeof(float)), 0);
   const auto second = g.download(q);
