@@ -12,6 +12,7 @@
 #include <cmath>
 #include <cstdio>
 #include <iostream>
+#include <map>
 #include <random>
 #include <stdexcept>
 #include <vector>
@@ -20,6 +21,7 @@
 #include "host/ocl/buffer.hpp"
 #include "host/ocl/context.hpp"
 #include "host/ocl/kernel.hpp"
+#include "nn/profile.hpp"
 #include "render/image_losses.hpp"
 #include "render/vgg.hpp"
 
@@ -166,6 +168,27 @@ int main(int argc, char** argv) {
       report.add(r);
     }
     report.print(std::cout);
+
+    // Where the VGG time goes: one forward(a, b) + backward(a) with every launch's device time.
+    nn::profile::enable(true);
+    vgg.loss(dva, dvb, img, &vg);
+    q.finish();
+    const auto records = nn::profile::take();
+    nn::profile::enable(false);
+    std::map<std::string, std::pair<double, double>> by;  // category → (ms, flops)
+    double total_ms = 0;
+    for (const auto& r : records) {
+      by[r.category].first += r.ms;
+      by[r.category].second += r.flops;
+      total_ms += r.ms;
+    }
+    std::cout << "\nVGG16 fwd(a,b)+bwd(a) " << dims(img) << ", device time by kernel (sum " << total_ms << " ms):\n";
+    for (const auto& [cat, v] : by) {
+      char line[160];
+      std::snprintf(line, sizeof line, "  %-28s %10.1f ms %5.1f%%  %7.1f GFLOP/s\n", cat.c_str(), v.first,
+                    100.0 * v.first / total_ms, v.first > 0 ? v.second / (v.first * 1e6) : 0.0);
+      std::cout << line;
+    }
     if (!opt.json.empty()) report.write_json(opt.json);
     return ssim_ok ? 0 : 1;
   } catch (const std::exception& e) {

@@ -11,6 +11,7 @@
 
 #include "geometry/io/load_error.hpp"
 #include "host/base/atomic_file.hpp"
+#include "nn/profile.hpp"
 
 namespace ctrlavatar::render {
 
@@ -215,18 +216,20 @@ void VggOps::conv_forward(const Conv& c, const ocl::Buffer<float>& x, const Imag
   auto& q = ctx_.queue();
   for (size_t p0 = 0; p0 < M; p0 += rows) {
     const size_t r = std::min(rows, M - p0);
-    if (c.cin % 16 == 0)
-      im2col16_.set_args(x, u32(in.height, "h"), u32(in.width, "w"), u32(c.cin / 16, "cin/16"), u32(p0, "p0"),
-                         u32(r * K / 16, "n"), col_)
-          .launch1d(q, r * K / 16);
-    else
-      im2col_.set_args(x, u32(in.height, "h"), u32(in.width, "w"), u32(c.cin, "cin"), u32(p0, "p0"), u32(r * K, "n"),
-                       col_)
-          .launch1d(q, r * K);
+    ocl::Event e =
+        c.cin % 16 == 0
+            ? im2col16_.set_args(x, u32(in.height, "h"), u32(in.width, "w"), u32(c.cin / 16, "cin/16"), u32(p0, "p0"),
+                                 u32(r * K / 16, "n"), col_)
+                  .launch1d(q, r * K / 16)
+            : im2col_.set_args(x, u32(in.height, "h"), u32(in.width, "w"), u32(c.cin, "cin"), u32(p0, "p0"),
+                               u32(r * K, "n"), col_)
+                  .launch1d(q, r * K);
+    nn::profile::record(std::move(e), "vgg im2col", 0.0, 8.0 * double(r * K));
     gemm_.run(ctx_, col_, 0, K, 1, c.wt, 0, y, p0 * N, r, N, K, &c.bias, 0, r, false, nullptr, 0.0f, {0, 0},
               "vgg conv forward");
   }
-  relu_.set_args(y, u32(M * N, "n")).launch1d(q, M * N);
+  nn::profile::record(relu_.set_args(y, u32(M * N, "n")).launch1d(q, M * N), "vgg relu", double(M * N),
+                      8.0 * double(M * N));
 }
 
 void VggOps::conv_backward(const Conv& c, ocl::Buffer<float>& dy, const ocl::Buffer<float>& y, const ImageShape& in,
@@ -236,7 +239,8 @@ void VggOps::conv_backward(const Conv& c, ocl::Buffer<float>& dy, const ocl::Buf
   need_size(y, M * N, "conv output");
   need_size(dx, M * c.cin, "conv input gradient");
   auto& q = ctx_.queue();
-  relu_backward_.set_args(dy, y, u32(M * N, "n")).launch1d(q, M * N);
+  nn::profile::record(relu_backward_.set_args(dy, y, u32(M * N, "n")).launch1d(q, M * N), "vgg relu backward",
+                      double(M * N), 12.0 * double(M * N));
   dx.fill(q, 0.0f, 0, M * c.cin);
   const size_t rows = std::min(M, chunk_rows(K));
   if (col_.size() < rows * K) col_ = ocl::Buffer<float>(ctx_, rows * K, "vgg im2col");
@@ -248,14 +252,15 @@ void VggOps::conv_backward(const Conv& c, ocl::Buffer<float>& dy, const ocl::Buf
     // The input pixels these output rows read: one image row and one pixel either side.
     const size_t q0 = p0 > in.width + 1 ? p0 - in.width - 1 : 0;
     const size_t q1 = std::min(M, p0 + r + in.width + 1);
-    if (c.cin % 16 == 0)
-      col2im16_.set_args(col_, u32(in.height, "h"), u32(in.width, "w"), u32(c.cin / 16, "cin/16"), u32(p0, "p0"),
-                         u32(r, "rows"), u32(q0, "q0"), u32((q1 - q0) * c.cin / 16, "n"), dx)
-          .launch1d(q, (q1 - q0) * c.cin / 16);
-    else
-      col2im_.set_args(col_, u32(in.height, "h"), u32(in.width, "w"), u32(c.cin, "cin"), u32(p0, "p0"),
-                       u32(r, "rows"), u32(q0, "q0"), u32((q1 - q0) * c.cin, "n"), dx)
-          .launch1d(q, (q1 - q0) * c.cin);
+    ocl::Event e =
+        c.cin % 16 == 0
+            ? col2im16_.set_args(col_, u32(in.height, "h"), u32(in.width, "w"), u32(c.cin / 16, "cin/16"),
+                                 u32(p0, "p0"), u32(r, "rows"), u32(q0, "q0"), u32((q1 - q0) * c.cin / 16, "n"), dx)
+                  .launch1d(q, (q1 - q0) * c.cin / 16)
+            : col2im_.set_args(col_, u32(in.height, "h"), u32(in.width, "w"), u32(c.cin, "cin"), u32(p0, "p0"),
+                               u32(r, "rows"), u32(q0, "q0"), u32((q1 - q0) * c.cin, "n"), dx)
+                  .launch1d(q, (q1 - q0) * c.cin);
+    nn::profile::record(std::move(e), "vgg col2im", 9.0 * double(r * c.cin), 4.0 * double(r * K + 2 * r * c.cin));
   }
 }
 
@@ -268,9 +273,10 @@ void VggOps::pool_forward(const ocl::Buffer<float>& x, const ImageShape& in, ocl
                                 " map is too small to pool (the image is too small for VGG16's 3 pools)");
   need_size(x, in.elements(), "pool input");
   need_size(y, out.elements(), "pool output");
-  pool_.set_args(x, u32(in.height, "h"), u32(in.width, "w"), u32(in.channels, "c"), u32(out.height, "ho"),
-                 u32(out.width, "wo"), u32(out.elements(), "n"), y)
-      .launch1d(ctx_.queue(), out.elements());
+  nn::profile::record(pool_.set_args(x, u32(in.height, "h"), u32(in.width, "w"), u32(in.channels, "c"),
+                                     u32(out.height, "ho"), u32(out.width, "wo"), u32(out.elements(), "n"), y)
+                          .launch1d(ctx_.queue(), out.elements()),
+                      "vgg pool", 3.0 * double(out.elements()), 4.0 * double(in.elements() + out.elements()));
 }
 
 void VggOps::pool_backward(const ocl::Buffer<float>& dy, const ocl::Buffer<float>& x, const ImageShape& in,
@@ -281,9 +287,12 @@ void VggOps::pool_backward(const ocl::Buffer<float>& dy, const ocl::Buffer<float
   need_size(dy, out.elements(), "pool output gradient");
   need_size(x, in.elements(), "pool input");
   need_size(dx, in.elements(), "pool input gradient");
-  pool_backward_.set_args(dy, x, u32(in.height, "h"), u32(in.width, "w"), u32(in.channels, "c"),
-                          u32(out.height, "ho"), u32(out.width, "wo"), u32(in.elements(), "n"), dx)
-      .launch1d(ctx_.queue(), in.elements());
+  nn::profile::record(pool_backward_.set_args(dy, x, u32(in.height, "h"), u32(in.width, "w"), u32(in.channels, "c"),
+                                              u32(out.height, "ho"), u32(out.width, "wo"), u32(in.elements(), "n"),
+                                              dx)
+                          .launch1d(ctx_.queue(), in.elements()),
+                      "vgg pool backward", 3.0 * double(in.elements()),
+                      4.0 * double(2 * in.elements() + out.elements()));
 }
 
 ImageShape VggOps::prepared_shape(const ImageShape& in) {
