@@ -94,15 +94,16 @@ float ImageLosses::ssim(const ocl::Buffer<float>& a, const ocl::Buffer<float>& b
   auto& S = scratch(map_, n, "ssim map");
   auto& coef = scratch(coef_, grad ? 3 * size_t(n) : 1, "ssim derivatives");
   auto& q = ctx_.queue();
-  hblur_.set_args(a, b, W, C, n, gauss_, h).launch1d(q, n);
+  const size_t vectors = (size_t(n) + 15) / 16;  // the SSIM passes run 16 elements per work-item
+  hblur_.set_args(a, b, W, C, n, gauss_, h).launch1d(q, vectors);
   const float scale = grad_scale / static_cast<float>(n);
   vblur_map_.set_args(h, H, W, C, n, gauss_, C1, C2, scale, static_cast<cl_uint>(grad != nullptr), S, coef)
-      .launch1d(q, n);
+      .launch1d(q, vectors);
   const float sum = reducer_.reduce(S, ocl::ReduceOp::Sum, n);
   if (grad) {
     auto& h3 = scratch(coef_h_, 3 * size_t(n), "ssim derivatives, horizontal");
-    hblur3_.set_args(coef, W, C, n, gauss_, h3).launch1d(q, n);
-    vblur_grad_.set_args(h3, a, b, H, W, C, n, gauss_, static_cast<cl_uint>(accumulate), *grad).launch1d(q, n);
+    hblur3_.set_args(coef, W, C, n, gauss_, h3).launch1d(q, vectors);
+    vblur_grad_.set_args(h3, a, b, H, W, C, n, gauss_, static_cast<cl_uint>(accumulate), *grad).launch1d(q, vectors);
   }
   return sum / static_cast<float>(n);
 }
