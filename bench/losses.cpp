@@ -167,6 +167,25 @@ int main(int argc, char** argv) {
       r.checked = false;
       report.add(r);
     }
+    {  // the texture step's case: the targets' features kept, the render's forward + backward only
+      vgg.set_target(dvb, img);
+      bench::Row r;
+      r.kernel = "vgg16 fwd(a)+bwd(a), kept target";
+      char gf[32];
+      std::snprintf(gf, sizeof gf, " (%.1f GFLOP/fwd)", fwd / 1e9);
+      r.size = dims(img) + gf;
+      r.flops = 2.0 * fwd;
+      r.ms = bench::median_host_ms(
+          [&] {
+            vgg.loss_to_target(dva, img, &vg);
+            q.finish();
+          },
+          1, vgg_repeats);
+      r.reference = peak.kernel;
+      r.reference_rate = peak_rate;
+      r.checked = false;
+      report.add(r);
+    }
     report.print(std::cout);
 
     // Where the VGG time goes: one forward(a, b) + backward(a) with every launch's device time.

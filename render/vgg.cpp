@@ -379,8 +379,26 @@ float VggPerceptual::loss(const ocl::Buffer<float>& a, const ocl::Buffer<float>&
                           ocl::Buffer<float>* grad, float grad_scale, bool accumulate) {
   if (grad && grad->size() < shape.elements())
     throw std::invalid_argument("VGG perceptual loss: gradient (" + grad->describe() + ") is smaller than the batch");
-  run_forward(a, shape, act_a_);
+  set_target(b, shape);
+  return loss_to_target(a, shape, grad, grad_scale, accumulate);
+}
+
+void VggPerceptual::set_target(const ocl::Buffer<float>& b, const ImageShape& shape) {
+  has_target_ = false;
   run_forward(b, shape, act_b_);
+  target_shape_ = shape;
+  has_target_ = true;
+}
+
+float VggPerceptual::loss_to_target(const ocl::Buffer<float>& a, const ImageShape& shape, ocl::Buffer<float>* grad,
+                                    float grad_scale, bool accumulate) {
+  if (!has_target_) throw std::logic_error("VGG perceptual loss: no target set (set_target or loss first)");
+  const ImageShape& t = target_shape_;
+  if (shape.count != t.count || shape.height != t.height || shape.width != t.width || shape.channels != t.channels)
+    throw std::logic_error("VGG perceptual loss: the image batch's shape differs from the target's");
+  if (grad && grad->size() < shape.elements())
+    throw std::invalid_argument("VGG perceptual loss: gradient (" + grad->describe() + ") is smaller than the batch");
+  run_forward(a, shape, act_a_);
   auto out_shape = [&](size_t l) {
     ImageShape o = act_a_.in_shape[l];
     o.channels = convs_[l].cout;
@@ -433,6 +451,7 @@ std::vector<std::vector<float>> VggPerceptual::features(const ocl::Buffer<float>
 
 void VggPerceptual::poison_scratch() {
   auto& q = ctx_.queue();
+  has_target_ = false;  // the target's features are poisoned with the rest
   for (Activations* act : {&act_a_, &act_b_}) {
     if (!act->input.empty()) act->input.poison(q);
     for (auto& b : act->y)

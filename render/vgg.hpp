@@ -127,6 +127,15 @@ class VggPerceptual {
   float loss(const ocl::Buffer<float>& a, const ocl::Buffer<float>& b, const ImageShape& shape,
              ocl::Buffer<float>* grad = nullptr, float grad_scale = 1.0f, bool accumulate = false);
 
+  // The texture stage compares renders with fixed target photos: set_target keeps the target's
+  // features, loss_to_target then runs only the render's forward (and backward), a third less
+  // work than loss(). loss() replaces the kept target with its b; poison_scratch() drops it.
+  void set_target(const ocl::Buffer<float>& b, const ImageShape& shape);
+  bool has_target() const { return has_target_; }
+  // Throws std::logic_error without a target or with a shape other than the target's.
+  float loss_to_target(const ocl::Buffer<float>& a, const ImageShape& shape, ocl::Buffer<float>* grad = nullptr,
+                       float grad_scale = 1.0f, bool accumulate = false);
+
   // The four feature maps of a batch (relu1_2, relu2_2, relu3_3, relu4_3), downloaded, and their shapes.
   std::vector<std::vector<float>> features(const ocl::Buffer<float>& image, const ImageShape& shape,
                                            std::vector<ImageShape>* shapes = nullptr);
@@ -155,7 +164,9 @@ class VggPerceptual {
   ImageLosses losses_;
   std::vector<VggOps::Conv> convs_;
   std::string source_;
-  Activations act_a_, act_b_;
+  Activations act_a_, act_b_;  // act_b_: the target's
+  ImageShape target_shape_;
+  bool has_target_ = false;
   ocl::Buffer<float> grad_[2];
 };
 

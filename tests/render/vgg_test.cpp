@@ -258,6 +258,19 @@ TEST(VggPerceptual, RandomWeightFileMatchesTheHostForwardAndGradient) {
   const auto doubled = g.download(q);
   for (size_t i = 0; i < doubled.size(); ++i) ASSERT_EQ(doubled[i], first[i] + first[i]) << i;
 
+  // a kept target gives the same bits without its forward
+  vgg->set_target(db, s);
+  EXPECT_TRUE(vgg->has_target());
+  g.poison(q);
+  const float to_target = vgg->loss_to_target(da, s, &g, 5.0f);
+  EXPECT_EQ(std::memcmp(&value, &to_target, sizeof(float)), 0);
+  const auto third = g.download(q);
+  EXPECT_EQ(std::memcmp(first.data(), third.data(), first.size() * sizeof(float)), 0);
+  EXPECT_THROW(vgg->loss_to_target(da, ImageShape{1, 21, 18, 3}, &g), std::logic_error);
+  vgg->poison_scratch();
+  EXPECT_FALSE(vgg->has_target());
+  EXPECT_THROW(vgg->loss_to_target(da, s, &g), std::logic_error);
+
   // the mutated col2im is caught through the whole network
   render::VggPerceptual mutated(ctx, read, "-DCTRLAVATAR_MUTATE_BACKWARD=1");
   g.poison(q);
