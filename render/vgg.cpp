@@ -347,8 +347,31 @@ ocl::Buffer<float>& VggPerceptual::ensure(ocl::Context& ctx, ocl::Buffer<float>&
   return b;
 }
 
+size_t VggPerceptual::activation_bytes(const ImageShape& shape) const {
+  ImageShape s = VggOps::prepared_shape(shape);
+  size_t floats = s.elements(), biggest = s.elements();
+  for (size_t l = 0; l < kVggConvs; ++l) {
+    const size_t y = s.count * s.height * s.width * convs_[l].cout;
+    floats += y;
+    biggest = std::max(biggest, y);
+    if (vgg_block_end(l)) {
+      s.height /= 2;
+      s.width /= 2;
+      floats += s.count * s.height * s.width * convs_[l].cout;
+    }
+  }
+  return 4 * (2 * floats + 2 * biggest);  // render and target, two gradient buffers
+}
+
 void VggPerceptual::run_forward(const ocl::Buffer<float>& image, const ImageShape& shape, Activations& act) {
   shape.validate("VGG perceptual loss");
+  const size_t need = activation_bytes(shape) + kIm2colBudgetBytes;
+  if (ctx_.device().global_mem_bytes > 0 && need > ctx_.device().global_mem_bytes / 10 * 9)
+    throw std::invalid_argument("VGG perceptual loss: " + std::to_string(shape.count) + " images of " +
+                                std::to_string(shape.height) + "×" + std::to_string(shape.width) + " need " +
+                                std::to_string(need >> 20) + " MiB of activations, the device has " +
+                                std::to_string(ctx_.device().global_mem_bytes >> 20) +
+                                " MiB: pass fewer views per call");
   ImageShape s = VggOps::prepared_shape(shape);
   act.y.resize(kVggConvs);
   act.pooled.resize(kVggConvs);

@@ -143,6 +143,10 @@ class VggPerceptual {
   // Floating-point operations of the convolutions (2 per multiply-add) for one forward; the
   // backward to the input costs the same again.
   double conv_flops(const ImageShape& shape) const;
+  // Device memory a call on this batch keeps (activations of render and target, gradients;
+  // about 0.45 GB per 400² view with torchvision's channels). run_forward refuses a batch whose
+  // need exceeds 90 % of the device's memory, with a message to pass fewer views per call.
+  size_t activation_bytes(const ImageShape& shape) const;
   const std::string& source() const { return source_; }
   VggOps& ops() { return ops_; }
   // Fills every internal buffer (activations, gradients, im2col, the L1 scratch) with NaN, so a

@@ -280,6 +280,33 @@ TEST(VggPerceptual, RandomWeightFileMatchesTheHostForwardAndGradient) {
             1e-2);
 }
 
+TEST(VggPerceptual, RefusesABatchBeyondTheDeviceMemory) {
+  auto& ctx = test::context();
+  render::VggWeights w;  // torchvision's channel counts (the values do not matter here)
+  const auto ch = render::vgg16_channels();
+  for (size_t l = 0; l < render::kVggConvs; ++l) {
+    render::VggConvWeights c;
+    c.cin = ch[l];
+    c.cout = ch[l + 1];
+    c.weight.assign(c.cout * c.cin * 9, 0.01f);
+    c.bias.assign(c.cout, 0.0f);
+    w.convs.push_back(std::move(c));
+  }
+  render::VggPerceptual vgg(ctx, w);
+  const double per_view = double(vgg.activation_bytes({1, 400, 400, 3}));
+  EXPECT_GT(per_view, 0.4e9);  // about 0.45 GB per 400² view
+  EXPECT_LT(per_view, 0.5e9);
+  // 1700 views of 400² (816 M elements, within the 32-bit index limit) need ~770 GB
+  ocl::Buffer<float> a(ctx, 48, "a");
+  a.fill(ctx.queue(), 0.5f);
+  try {
+    vgg.loss(a, a, ImageShape{1700, 400, 400, 3});
+    ADD_FAILURE() << "no error";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("fewer views"), std::string::npos) << e.what();
+  }
+}
+
 TEST(VggPerceptual, WithoutAFileTheTermIsOffAndSaysSo) {
   std::string message;
   EXPECT_FALSE(render::make_perceptual_loss(test::context(), {}, message));
