@@ -427,10 +427,20 @@ float VggPerceptual::loss_to_target(const ocl::Buffer<float>& a, const ImageShap
     o.channels = convs_[l].cout;
     return o;
   };
-  float total = 0.0f;
-  for (size_t l = 0; l < kVggConvs; ++l)
-    if (vgg_block_end(l)) total += losses_.l1(act_a_.y[l], act_b_.y[l], out_shape(l));
-  if (!grad) return total;
+  // Each block's mean |φ(a) − φ(b)|, summed in ascending layer order whether or not the gradient
+  // is wanted (with it, the values come from the backward's own L1 calls: no second pass).
+  float value[kVggConvs] = {};
+  auto total = [&] {
+    float sum = 0.0f;
+    for (size_t l = 0; l < kVggConvs; ++l)
+      if (vgg_block_end(l)) sum += value[l];
+    return sum;
+  };
+  if (!grad) {
+    for (size_t l = 0; l < kVggConvs; ++l)
+      if (vgg_block_end(l)) value[l] = losses_.l1(act_a_.y[l], act_b_.y[l], out_shape(l));
+    return total();
+  }
 
   size_t biggest = 0;
   for (size_t l = 0; l < kVggConvs; ++l)
@@ -446,13 +456,13 @@ float VggPerceptual::loss_to_target(const ocl::Buffer<float>& a, const ImageShap
         ops_.pool_backward(grad_[cur], act_a_.y[l], o, grad_[1 - cur]);
         cur = 1 - cur;
       }
-      losses_.l1(act_a_.y[l], act_b_.y[l], o, &grad_[cur], grad_scale, !top);
+      value[l] = losses_.l1(act_a_.y[l], act_b_.y[l], o, &grad_[cur], grad_scale, !top);
     }
     ops_.conv_backward(convs_[l], grad_[cur], act_a_.y[l], act_a_.in_shape[l], grad_[1 - cur]);
     cur = 1 - cur;
   }
   ops_.prepare_backward(grad_[cur], shape, *grad, accumulate);
-  return total;
+  return total();
 }
 
 std::vector<std::vector<float>> VggPerceptual::features(const ocl::Buffer<float>& image, const ImageShape& shape,

@@ -258,6 +258,10 @@ TEST(VggPerceptual, RandomWeightFileMatchesTheHostForwardAndGradient) {
   const auto doubled = g.download(q);
   for (size_t i = 0; i < doubled.size(); ++i) ASSERT_EQ(doubled[i], first[i] + first[i]) << i;
 
+  // the value does not depend on whether the gradient was asked for
+  const float no_grad = vgg->loss(da, db, s);
+  EXPECT_EQ(std::memcmp(&value, &no_grad, sizeof(float)), 0);
+
   // a kept target gives the same bits without its forward
   vgg->set_target(db, s);
   EXPECT_TRUE(vgg->has_target());
