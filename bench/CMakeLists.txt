@@ -30,3 +30,5 @@ ctrlavatar_add_bench(extract extract.cpp)
 # It holds Eigen matrices the library allocated: built for the library's target (not -march=native), so
 # Eigen's alignment and inline code match on both sides.
 target_compile_options(bench_extract PRIVATE -march=x86-64)
+# render/: SSIM and the VGG16 perceptual loss, forward and backward, beside the FMA peak.
+ctrlavatar_add_bench(losses losses.cpp)
