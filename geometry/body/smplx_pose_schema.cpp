@@ -51,6 +51,32 @@ std::vector<PoseSchemaProblem> check_smplx_parameters(const std::map<std::string
   return out;
 }
 
+std::vector<PoseSchemaProblem> check_hand_convention(const std::map<std::string, size_t>& widths, const HandConvention& hands) {
+  std::vector<PoseSchemaProblem> out;
+  const size_t want = hands.pca_components > 0 ? static_cast<size_t>(hands.pca_components) : 45;
+  for (const char* name : {"left_hand_pose", "right_hand_pose"}) {
+    const auto it = widths.find(name);
+    if (it == widths.end() || it->second == want) continue;
+    out.push_back({name, "has " + std::to_string(it->second) + " values; the subject's hands are " +
+                             (hands.pca_components > 0 ? std::to_string(want) + " PCA coefficients" : std::string("45 axis-angle values")) +
+                             " (body_model.hands)"});
+  }
+  return out;
+}
+
+std::string hand_convention_unsupported(const HandConvention& hands, size_t pca_rows, bool has_mean_hand) {
+  if (hands.pca_components < 0 || hands.pca_components > 45)
+    return "pca_components is " + std::to_string(hands.pca_components) + "; expected 0 (axis-angle) to 45";
+  if (hands.pca_components > 0 && static_cast<size_t>(hands.pca_components) > pca_rows)
+    return "the hands are " + std::to_string(hands.pca_components) + " PCA coefficients but the body has " +
+           (pca_rows ? std::to_string(pca_rows) + " hand PCA components" : std::string("no hand PCA space")) +
+           " (an SMPL-X model file has one; the built-in body does not)";
+  if (!hands.flat_hand_mean && !has_mean_hand)
+    return "the hands are relative to the mean hand (flat_hand_mean false) but the body has no mean hand "
+           "(an SMPL-X model file has one; the built-in body does not): posing them as flat hands would be wrong";
+  return "";
+}
+
 bool flatten_pose_values(const nlohmann::json& value, std::vector<double>& out) {
   out.clear();
   if (!value.is_array() || value.empty()) return false;

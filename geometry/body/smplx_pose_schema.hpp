@@ -13,6 +13,11 @@
 //   betas            1–300 (what the body has: SMPL-X 10–300, a glTF body its morph targets)
 // Metadata that may stand beside them in a JSON pose: "up" ("Y" | "Z"), "metres_per_unit", "fps".
 // Any other key is an error (a misspelt "body_poses" must not pass as the rest pose).
+//
+// The hand convention (HandConvention: a subject states it in subject.json's body_model.hands)
+// says what the hand values mean, as smplx's use_pca / num_pca_comps / flat_hand_mean do:
+//   full 45-value hand pose = (flat_hand_mean ? 0 : hands_mean) + (PCA ? coeffs · components[:n] : values)
+// so a subject's hands need the body's PCA space (n > 0) or mean hand (flat_hand_mean false).
 #include <map>
 #include <string>
 #include <vector>
@@ -47,6 +52,21 @@ struct PoseSchemaProblem {
 // hands of different kinds.
 std::vector<PoseSchemaProblem> check_smplx_parameters(const std::map<std::string, size_t>& widths, PoseUse use,
                                                       const std::vector<std::string>& unreadable = {});
+
+// What the hand values of a set of poses mean (smplx's flat_hand_mean and num_pca_comps).
+struct HandConvention {
+  bool flat_hand_mean = false;  // false (the smplx default): the values are relative to the mean hand
+  int pca_components = 0;       // 0: 45 axis-angle values per hand; 1–45: that many PCA coefficients
+};
+
+// Problems of the hand widths against a stated convention: 45 values per hand for axis-angle,
+// exactly `pca_components` for PCA (a missing hand is fine: it is the convention's zero).
+std::vector<PoseSchemaProblem> check_hand_convention(const std::map<std::string, size_t>& widths, const HandConvention& hands);
+
+// Why a body cannot pose hands in this convention ("" when it can): `pca_rows` is how many PCA
+// components the body has per hand (0: none), `has_mean_hand` whether it has a mean hand. The
+// built-in body and glTF rigs have neither.
+std::string hand_convention_unsupported(const HandConvention& hands, size_t pca_rows, bool has_mean_hand);
 
 // The values of one parameter in a one-pose JSON: a list of numbers, or a list of lists of numbers
 // (body_pose as 21 × 3), flattened in order; false for anything else (a string, an object, deeper

@@ -1,5 +1,6 @@
 #include "geometry/dataset/subject.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <map>
@@ -101,6 +102,22 @@ Subject read_subject(const fs::path& folder) {
       throw LoadError(file, "body_model.path", "a " + s.body.type + " body model needs a path");
     if (s.body.type != "gltf" && !s.body.joint_map.empty())
       throw LoadError(file, "body_model.joint_map", "only a gltf body model takes a joint map");
+    if (b.contains("hands")) {
+      const auto& h = b["hands"];
+      if (!h.is_object() || !h.contains("flat_hand_mean") || !h["flat_hand_mean"].is_boolean())
+        throw LoadError(file, "body_model.hands", "must be an object with a boolean \"flat_hand_mean\" (and \"pca_components\")");
+      geometry::HandConvention c;
+      c.flat_hand_mean = h["flat_hand_mean"].get<bool>();
+      if (h.contains("pca_components")) {
+        if (!h["pca_components"].is_number_integer() || h["pca_components"].get<long long>() < 0 || h["pca_components"].get<long long>() > 45)
+          throw LoadError(file, "body_model.hands.pca_components", "must be an integer from 0 (axis-angle) to 45");
+        c.pca_components = h["pca_components"].get<int>();
+      }
+      for (const auto& item : h.items())
+        if (item.key() != "flat_hand_mean" && item.key() != "pca_components")
+          throw LoadError(file, "body_model.hands." + item.key(), "unknown key (expected flat_hand_mean, pca_components)");
+      s.body.hands = c;
+    }
     if (s.body.type == "smplx" && !s.body.gender.empty() && s.body.gender != "neutral" && s.body.gender != "male" &&
         s.body.gender != "female")
       throw LoadError(file, "body_model.gender", "must be neutral, male or female");
@@ -147,6 +164,8 @@ void write_subject(const fs::path& folder, const Subject& s) {
   if (!s.body.gender.empty()) j["body_model"]["gender"] = s.body.gender;
   if (!s.body.skin.empty()) j["body_model"]["skin"] = s.body.skin;
   if (!s.body.joint_map.empty()) j["body_model"]["joint_map"] = s.body.joint_map;
+  if (s.body.hands)
+    j["body_model"]["hands"] = {{"flat_hand_mean", s.body.hands->flat_hand_mean}, {"pca_components", s.body.hands->pca_components}};
   j["betas"] = s.betas;
   j["frames"] = json::array();
   for (const auto& f : s.frames) j["frames"].push_back({{"name", f.name}, {"scan", f.scan}, {"pose", f.pose}});
@@ -160,11 +179,14 @@ namespace {
 // (geometry/body/smplx_pose_schema.hpp, as the reader applies it, with a subject's required
 // parameters); appends to `out`.
 void check_pose_values(const std::map<std::string, std::vector<double>>& values, const std::set<std::string>& unreadable,
-                       const std::string& file, std::vector<SubjectProblem>& out) {
+                       const std::string& file, const std::optional<geometry::HandConvention>& hands,
+                       std::vector<SubjectProblem>& out) {
   std::map<std::string, size_t> widths;
   for (const auto& [key, v] : values) widths[key] = v.size();
   for (const auto& p : geometry::check_smplx_parameters(widths, geometry::PoseUse::SubjectFrame, {unreadable.begin(), unreadable.end()}))
     out.push_back({file, p.field, p.message});
+  if (hands)
+    for (const auto& p : geometry::check_hand_convention(widths, *hands)) out.push_back({file, p.field, p.message});
   for (const auto& [key, v] : values)
     for (size_t i = 0; i < v.size(); ++i)
       if (!std::isfinite(v[i])) {
@@ -175,7 +197,8 @@ void check_pose_values(const std::map<std::string, std::vector<double>>& values,
 
 }  // namespace
 
-std::vector<SubjectProblem> check_pose_json(const std::string& text, const std::string& file) {
+std::vector<SubjectProblem> check_pose_json(const std::string& text, const std::string& file,
+                                            const std::optional<geometry::HandConvention>& hands) {
   std::vector<SubjectProblem> out;
   json j;
   try {
@@ -200,11 +223,11 @@ std::vector<SubjectProblem> check_pose_json(const std::string& text, const std::
     }
     values[key] = std::move(flat);
   }
-  check_pose_values(values, unreadable, file, out);
+  check_pose_values(values, unreadable, file, hands, out);
   return out;
 }
 
-std::vector<SubjectProblem> check_pose_file(const fs::path& path) {
+std::vector<SubjectProblem> check_pose_file(const fs::path& path, const std::optional<geometry::HandConvention>& hands) {
   const std::string file = path.string();
   const auto ext = path.extension().string();
   if (!fs::exists(path)) return {{file, "", "the pose file does not exist"}};
@@ -226,7 +249,7 @@ std::vector<SubjectProblem> check_pose_file(const fs::path& path) {
         // not JSON at all: check_pose_json says so below
       }
     }
-    return check_pose_json(text, file);
+    return check_pose_json(text, file, hands);
   }
   if (ext != ".npz") return {{file, "", "pose files must be .json or .npz, not '" + ext + "'"}};
   std::vector<SubjectProblem> out;
@@ -249,7 +272,7 @@ std::vector<SubjectProblem> check_pose_file(const fs::path& path) {
     out.push_back(from_load_error(e));
     return out;
   }
-  check_pose_values(values, unreadable, file, out);
+  check_pose_values(values, unreadable, file, hands, out);
   return out;
 }
 
@@ -276,7 +299,16 @@ std::vector<SubjectProblem> check_subject(const fs::path& folder, const CheckOpt
       if (!s.body.joint_map.empty()) load.joint_map = folder / s.body.joint_map;
       joint_map_checked = !s.body.joint_map.empty();
       try {
-        geometry::load_body(body_path, load);
+        const auto body = geometry::load_body(body_path, load);
+        if (s.body.hands) {
+          // A body that loaded is the one that poses the hands: its PCA space and mean hand.
+          const size_t rows = body.smplx ? static_cast<size_t>(std::min(body.smplx->left_hand.components.rows(),
+                                                                        body.smplx->right_hand.components.rows()))
+                                         : 0;
+          const bool mean = body.smplx && body.smplx->left_hand.mean.size() == 45 && body.smplx->right_hand.mean.size() == 45;
+          const auto why = geometry::hand_convention_unsupported(*s.body.hands, rows, mean);
+          if (!why.empty()) out.push_back({manifest, "body_model.hands", why});
+        }
       } catch (const LoadError& e) {
         out.push_back(from_load_error(e));
       } catch (const std::invalid_argument& e) {
@@ -290,6 +322,10 @@ std::vector<SubjectProblem> check_subject(const fs::path& folder, const CheckOpt
     } catch (const LoadError& e) {
       out.push_back(from_load_error(e));
     }
+  }
+  if (s.body.type == "builtin" && s.body.hands) {
+    const auto why = geometry::hand_convention_unsupported(*s.body.hands, 0, false);
+    if (!why.empty()) out.push_back({manifest, "body_model.hands", why});
   }
   // type "builtin": the built-in body needs no file and is generated deterministically in code
   // (geometry/builtin_body, tested there), so there is nothing of the subject's to check; building
@@ -332,7 +368,7 @@ std::vector<SubjectProblem> check_subject(const fs::path& folder, const CheckOpt
     if (!fs::exists(folder / f.pose)) {
       out.push_back({manifest, where, "pose '" + f.pose + "' does not exist"});
     } else {
-      for (auto& p : check_pose_file(folder / f.pose)) out.push_back(std::move(p));
+      for (auto& p : check_pose_file(folder / f.pose, s.body.hands)) out.push_back(std::move(p));
     }
   }
   for (const auto* list : {&s.train, &s.test})

@@ -2,8 +2,11 @@
 // A subject on disk: a folder with `subject.json` (the manifest) and, per frame, a scan and the
 // body-model pose fitted to it. The format is documented in docs/formats.md.
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <vector>
+
+#include "geometry/body/smplx_pose_schema.hpp"
 
 namespace ctrlavatar {
 
@@ -17,6 +20,10 @@ struct BodyModelRef {
   std::string skin;              // gltf: which skin, when the file has several
   std::string joint_map;         // gltf: SMPL-X → rig joint names (read_smplx_joint_map), relative to the
                                  // subject folder; needed when the frames' poses are in the SMPL-X layout
+  // body_model.hands: what the frames' hand values mean ({"flat_hand_mean": bool, "pca_components":
+  // 0–45}); absent = not stated (45 axis-angle values, posed as given). `check` refuses a stated
+  // convention the body cannot pose (PCA or a mean hand on the built-in body).
+  std::optional<geometry::HandConvention> hands;
 };
 
 struct SubjectFrame {
@@ -57,8 +64,11 @@ struct CheckOptions {
 std::vector<SubjectProblem> check_subject(const std::filesystem::path& folder, const CheckOptions& options = {});
 
 // The problems of one pose file in the SMPL-X layout (JSON or .npz), all at once.
-std::vector<SubjectProblem> check_pose_file(const std::filesystem::path& path);
+// With `hands`, the hand widths must also match that convention.
+std::vector<SubjectProblem> check_pose_file(const std::filesystem::path& path,
+                                            const std::optional<geometry::HandConvention>& hands = std::nullopt);
 // The same for JSON text in memory; `file` names it in the problems.
-std::vector<SubjectProblem> check_pose_json(const std::string& text, const std::string& file);
+std::vector<SubjectProblem> check_pose_json(const std::string& text, const std::string& file,
+                                            const std::optional<geometry::HandConvention>& hands = std::nullopt);
 
 }  // namespace ctrlavatar

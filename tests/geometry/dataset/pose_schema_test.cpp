@@ -173,3 +173,67 @@ TEST(PoseSchema, CheckAcceptsOnlyWhatLoadsAndReportsWhatDoesNot) {
   ASSERT_EQ(check_pose_file(path).size(), 1u);
   EXPECT_EQ(check_pose_file(path)[0].element, "transl");
 }
+
+// The hand convention a subject states (body_model.hands): widths must match it, a body without a
+// PCA space or mean hand refuses what it cannot pose, and under a stated convention every pose
+// check accepts still loads (the convention only narrows what the reader takes).
+TEST(PoseSchema, HandConventionNarrowsTheHandsAndNamesWhatABodyLacks) {
+  HandConvention pca12{true, 12}, axis_mean{false, 0}, axis_flat{true, 0};
+  const std::map<std::string, size_t> twelve = {{"left_hand_pose", 12}, {"right_hand_pose", 12}};
+  const std::map<std::string, size_t> full = {{"left_hand_pose", 45}, {"right_hand_pose", 45}};
+  EXPECT_TRUE(check_hand_convention(twelve, pca12).empty());
+  EXPECT_TRUE(check_hand_convention(full, axis_mean).empty());
+  ASSERT_EQ(check_hand_convention(full, pca12).size(), 2u);
+  EXPECT_NE(check_hand_convention(full, pca12)[0].message.find("12 PCA coefficients"), std::string::npos);
+  ASSERT_EQ(check_hand_convention(twelve, axis_mean).size(), 2u);
+  EXPECT_NE(check_hand_convention(twelve, axis_mean)[1].message.find("45 axis-angle"), std::string::npos);
+  EXPECT_EQ(check_hand_convention({{"left_hand_pose", 6}}, pca12).size(), 1u);
+
+  // The built-in body (no PCA space, no mean hand) poses only flat-mean axis-angle hands.
+  EXPECT_EQ(hand_convention_unsupported(axis_flat, 0, false), "");
+  EXPECT_NE(hand_convention_unsupported(pca12, 0, false).find("no hand PCA space"), std::string::npos);
+  EXPECT_NE(hand_convention_unsupported(axis_mean, 0, false).find("no mean hand"), std::string::npos);
+  EXPECT_EQ(hand_convention_unsupported(pca12, 45, true), "");
+  EXPECT_NE(hand_convention_unsupported(pca12, 6, true).find("has 6 hand PCA components"), std::string::npos);
+  EXPECT_EQ(hand_convention_unsupported(axis_mean, 0, true), "");
+
+  // Files: a 12-coefficient pose passes under PCA-12, fails under axis-angle; one that passes loads.
+  json pose = smplx_pose_to_json(random_pose(11, 12, 10, 10));
+  pose["up"] = "Y";
+  const auto path = write("pca12.json", pose);
+  EXPECT_TRUE(check_pose_file(path, pca12).empty());
+  const auto wrong = check_pose_file(path, axis_mean);
+  ASSERT_EQ(wrong.size(), 2u);
+  EXPECT_EQ(wrong[0].element, "left_hand_pose");
+  const auto m = read_smplx_motion(path, y_up());
+  ASSERT_EQ(m.frames.size(), 1u);
+  EXPECT_TRUE(m.frames[0].hands_pca);
+  EXPECT_EQ(m.frames[0].left_hand.size(), 12);
+  EXPECT_TRUE(check_pose_file(path, std::nullopt).empty()) << "without a stated convention PCA widths are the schema's";
+}
+
+TEST(PoseSchema, SubjectManifestCarriesTheHandConvention) {
+  const auto dir = test::temp_dir("pose-schema-hands");
+  Subject s;
+  s.body.type = "builtin";
+  s.body.hands = HandConvention{true, 12};
+  s.frames.push_back({"a", "scans/a.obj", "poses/a.json"});
+  write_subject(dir, s);
+  const Subject back = read_subject(dir);
+  ASSERT_TRUE(back.body.hands.has_value());
+  EXPECT_TRUE(back.body.hands->flat_hand_mean);
+  EXPECT_EQ(back.body.hands->pca_components, 12);
+  // The built-in body cannot pose PCA hands: check says so (beside the missing scan and pose).
+  const auto problems = check_subject(dir);
+  bool named = false;
+  for (const auto& p : problems) named |= p.element == "body_model.hands" && p.message.find("no hand PCA space") != std::string::npos;
+  EXPECT_TRUE(named);
+  // A malformed convention is refused by the reader, naming the field.
+  for (const char* bad : {R"({"pca_components": 12})", R"({"flat_hand_mean": true, "pca_components": 46})",
+                          R"({"flat_hand_mean": true, "use_pca": true})"}) {
+    json j = json::parse(std::ifstream(dir / "subject.json"));
+    j["body_model"]["hands"] = json::parse(bad);
+    std::ofstream(dir / "subject.json") << j.dump();
+    EXPECT_THROW(read_subject(dir), LoadError) << bad;
+  }
+}
