@@ -190,6 +190,14 @@ def atlas_image(atlas, path):
     return np.flipud(a)
 
 
+def warn_model_gender(path, gender, why, warn):
+    """The model file's name usually says its gender (SMPLX_FEMALE.npz): a different one is likely a mistake."""
+    base = os.path.basename(path).lower()
+    named = "female" if "female" in base else "male" if "male" in base else "neutral" if "neutral" in base else None
+    if named is not None and named != gender:
+        warn(f"{path}: the file name says {named}, but {why}")
+
+
 def read_gender(src):
     gpath = os.path.join(src, "gender.txt")
     if not os.path.exists(gpath):
@@ -237,6 +245,7 @@ def xhumans(src, out, every, model, warn):
                   "axis-angle values relative to SMPL-X's mean hand (flat_hand_mean false), which the built-in "
                   "body does not have")
     gender = read_gender(src)
+    warn_model_gender(model, gender, f"gender.txt says {gender}", warn)
     mpath = os.path.join(src, "mean_shape_smplx.npy")
     if not os.path.exists(mpath):
         fail(mpath, "missing (the dataset's shape: X-Avatar uses it instead of the per-frame betas)")
@@ -437,9 +446,7 @@ def customhumans(src, out, model_path, list_path, warn):
         fail(src, "CustomHumans needs --smplx-model (the male SMPL-X .npz the dataset was fitted with): its JSON has "
                   "no global_orient or transl, and the dataset's code places the pelvis at the origin "
                   "(transl = -J_pelvis(betas)), which needs the model's v_template, shapedirs and J_regressor")
-    base = os.path.basename(model_path).lower()
-    if "female" in base or "neutral" in base:
-        warn(f"{model_path}: the name says it is not the male model; CustomHumans was fitted with the male SMPL-X model")
+    warn_model_gender(model_path, "male", "CustomHumans was fitted with the male SMPL-X model", warn)
     model = SmplxShape(model_path)
     wanted = None
     if list_path:
@@ -450,10 +457,10 @@ def customhumans(src, out, model_path, list_path, warn):
             fail(list_path, f"cannot read the id list: {e}")
         if not isinstance(wanted, list) or not all(isinstance(i, str) for i in wanted):
             fail(list_path, "expected a JSON array of scan ids (as data/Custom_train.json)")
-    people = {}
+    people, skipped = {}, []
     for pid, folders in scan_folders(src):
         if wanted is not None and pid not in wanted:
-            warn(f"scans not in {list_path} are not imported")
+            skipped.append(os.path.basename(folders[0]))
             continue
         files = sorted({e for d in folders for e in os.listdir(d)})
         stems = [e[:-5] for e in files if e.endswith(".json")]
@@ -468,6 +475,8 @@ def customhumans(src, out, model_path, list_path, warn):
             if obj is None:
                 fail(find(folders, f"{stem}.json"), f"no scan {stem}.obj beside it")
             people.setdefault(pid, []).append((os.path.basename(folders[0]), stem, obj, find(folders, f"{stem}.json")))
+    if skipped:
+        warn(f"scans not in {list_path} are not imported: {', '.join(skipped)}")
     if wanted is not None:
         missing = [i for i in wanted if i not in people]
         if missing:

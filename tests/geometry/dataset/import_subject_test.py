@@ -165,6 +165,7 @@ class XHumans(unittest.TestCase):
             out = os.path.join(tmp, "subject")
             r = run("xhumans", person, out, "--smplx-model", model)
             self.assertEqual(r.returncode, 0, r.stderr)
+            self.assertNotIn("the file name says", r.stderr)  # SMPLX_FEMALE.npz for a female person
             # What is dropped is said: the eye poses and the per-frame betas.
             self.assertIn("warning: X-Avatar zeroes the eye poses", r.stderr)
             self.assertIn("warning: per-frame betas differ from mean_shape_smplx.npy and are not used", r.stderr)
@@ -347,6 +348,7 @@ class CustomHumans(unittest.TestCase):
             self.assertEqual(r.returncode, 0, r.stderr)
             self.assertEqual(sorted(os.listdir(out)), ["0003", "0007", "import.json"])
             self.assertIn("warning: scans not in", r.stderr)
+            self.assertIn("are not imported: 0011_c", r.stderr)
             index = json.loads(read(os.path.join(out, "import.json")))["subjects"]
             self.assertEqual(index["0003"][0]["scan"], os.path.join(src, "mesh", "0003_a", "mesh-f00021.obj"))
             self.assertIn("0003/mesh-f00021", r.stdout)
@@ -390,6 +392,11 @@ class CustomHumans(unittest.TestCase):
             self.assertIn("needs --smplx-model", r.stderr)
             self.assertIn("J_pelvis", r.stderr)
             self.assertFalse(os.path.exists(out))
+            female = os.path.join(tmp, "SMPLX_FEMALE.npz")
+            write_model(female)
+            r = run("customhumans", src, os.path.join(tmp, "female"), "--smplx-model", female)
+            self.assertEqual(r.returncode, 0, r.stderr)
+            self.assertIn("the file name says female, but CustomHumans was fitted with the male SMPL-X model", r.stderr)
             model_path = os.path.join(tmp, "SMPLX_MALE.npz")
             write_model(model_path)
             listed = os.path.join(tmp, "list.json")
