@@ -408,11 +408,13 @@ def find(folders, filename):
     return None
 
 
-def copy_scan(obj, dest_dir, stem):
+def copy_scan(obj, dest_dir, stem, warn):
     """The scan with its material and texture, renamed to `stem`; fails naming a missing file."""
     src_dir = os.path.dirname(obj)
     with open(obj) as f:
         lines = f.readlines()
+    if not any(line.startswith("mtllib") for line in lines):
+        warn("a CustomHumans scan names no material (mtllib): imported without texture")
     out_lines = []
     for line in lines:
         if line.startswith("mtllib"):
@@ -496,7 +498,7 @@ def customhumans(src, out, model_path, list_path, warn):
                 betas = b
             elif len(b) != len(betas) or np.max(np.abs(b - betas)) > 1e-6:
                 fail(jpath, f"betas differ from the other scans of person {pid}: one subject has one shape")
-            copy_scan(obj, os.path.join(sdir, "scans"), name)
+            copy_scan(obj, os.path.join(sdir, "scans"), name, warn)
             np.savez(os.path.join(sdir, "poses", f"{name}.npz"), **pose)
             frames.append({"name": name, "scan": f"scans/{name}.obj", "pose": f"poses/{name}.npz"})
             index.setdefault(pid, []).append({"frame": name, "scan": os.path.abspath(obj), "params": os.path.abspath(jpath)})
