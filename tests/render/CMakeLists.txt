@@ -1,4 +1,12 @@
-# render/: the host preview rasterizer and PNG output.
+# render/: the host preview, cameras, the device rasterizer.
 set(CTRLAVATAR_TEST_LAYER ctrlavatar_render)
 ctrlavatar_add_test(test_geometry_preview preview_test.cpp)
 target_link_libraries(test_geometry_preview PRIVATE OpenImageIO::OpenImageIO)
+ctrlavatar_add_test(test_camera camera_test.cpp)
+
+# The rasterizer test re-runs this probe under POCL_MAX_PTHREAD_COUNT=1 and =2 (one process each).
+add_executable(raster_probe raster_probe.cpp)
+target_link_libraries(raster_probe PRIVATE ctrlavatar_render ctrlavatar_warnings)
+ctrlavatar_add_test(test_rasterizer raster_test.cpp)
+target_compile_definitions(test_rasterizer PRIVATE CTRLAVATAR_RASTER_PROBE="$<TARGET_FILE:raster_probe>")
+add_dependencies(test_rasterizer raster_probe)
