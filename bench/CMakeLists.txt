@@ -24,3 +24,5 @@ ctrlavatar_add_bench(labels labels.cpp)
 # nn/: the reference MLPs on the tiled and CLBlast paths beside an Eigen MLP, PyTorch (its JSON
 # from bench/peers/torch_mlp.py, when present) and the FMA peak of the same run.
 ctrlavatar_add_bench(nn nn.cpp)
+# render/: the rasterizer forward and backward beside a host rasterizer on the same cores.
+ctrlavatar_add_bench(render render.cpp)

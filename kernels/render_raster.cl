@@ -16,9 +16,10 @@
 //   exactly one. It is exact because the neighbour's coefficients are -c_i bit for bit (no fp
 //   contraction in this file) and e_i is evaluated by the same expression. Depth z = sum b_i z_i
 //   must be >= near: this clips triangles that cross the camera plane without splitting them.
-//   raster_chunk_bounds / raster_bin_count / (host scan) / raster_bin_fill: each 8x8 tile gets the
-//                    list of triangles whose boxes meet it, in triangle order, sized by a count pass
-//                    first (no fixed capacity, nothing dropped).
+//   raster_bin_count / (host scan) / raster_bin_fill / raster_bin_sort: each 8x8 tile gets the
+//                    list of triangles whose boxes meet it, sized by a count pass first (no fixed
+//                    capacity, nothing dropped), filled through integer atomic slots and then sorted
+//                    into triangle order (unique, so deterministic whatever the atomics' order).
 //   raster_pixels    per pixel, over its tile's list: nearest z wins, ties keep the lower triangle id
 //                    (strict < over an ascending list). Outputs: triangle id (-1 = background),
 //                    (b1, b2), depth.
@@ -41,8 +42,8 @@
 
 #define RASTER_CAMERA_FLOATS 20  // R (9, row-major), t (3), fx, fy, cx, cy, near, orthographic, 2 unused
 #define RASTER_TILE 8
-#define RASTER_CHUNK 64
 #define RASTER_CHANNEL_BLOCK 16
+#define RASTER_BOX_SLACK 0.015625f  // 1/64 px
 #define RASTER_SETUP_FLOATS 18  // h0, h1, h2, z0, z1, z2, (d e_i/du, d e_i/dv) for i = 0..2
 
 __kernel void raster_project(__global const float* positions, const uint n_vertices, const uint n_views,
@@ -94,7 +95,16 @@ __kernel void raster_setup(__global const float4* camera_points, __global const 
     // Clip to z >= near (Sutherland-Hodgman, up to 4 vertices), project, take the bounds.
     float umin = INFINITY, umax = -INFINITY, vmin = INFINITY, vmax = -INFINITY;
     int n = 0;
-    for (int k = 0; k < 3; ++k) {
+    const int unclipped = p[0].z >= near && p[1].z >= near && p[2].z >= near;
+    if (unclipped) {  // nothing to clip (the common case): the same numbers as the loop below
+      for (int k = 0; k < 3; ++k) {
+        const float w = ortho ? 1.0f : p[k].z;
+        const float u = c[12] * p[k].x / w + c[14], v = c[13] * p[k].y / w + c[15];
+        umin = fmin(umin, u), umax = fmax(umax, u), vmin = fmin(vmin, v), vmax = fmax(vmax, v);
+      }
+      n = 3;
+    }
+    for (int k = 0; k < 3 && !unclipped; ++k) {
       const float4 a = p[k], b = p[(k + 1) % 3];
       const float da = a.z - near, db = b.z - near;
       float4 q[2];
@@ -109,9 +119,11 @@ __kernel void raster_setup(__global const float4* camera_points, __global const 
       }
     }
     if (n > 0) {
-      // One pixel of margin: the edge test decides, the box only has to contain it.
-      umin = clamp(floor(umin) - 1.0f, -1.0f, (float)width), umax = clamp(ceil(umax) + 1.0f, -1.0f, (float)width);
-      vmin = clamp(floor(vmin) - 1.0f, -1.0f, (float)height), vmax = clamp(ceil(vmax) + 1.0f, -1.0f, (float)height);
+      // The pixel centres (integers) within 1/64 px of the bounds: the edge test decides, the box
+      // only has to contain what it can accept (its rounding is far below 1/64 px). A triangle
+      // between pixel centres gets an empty box and is culled here.
+      umin = clamp(ceil(umin - RASTER_BOX_SLACK), -1.0f, (float)width), umax = clamp(floor(umax + RASTER_BOX_SLACK), -1.0f, (float)width);
+      vmin = clamp(ceil(vmin - RASTER_BOX_SLACK), -1.0f, (float)height), vmax = clamp(floor(vmax + RASTER_BOX_SLACK), -1.0f, (float)height);
       box = (int4)(max((int)umin, 0), max((int)vmin, 0), min((int)umax, width - 1), min((int)vmax, height - 1));
       if (box.x > box.z || box.y > box.w) box = (int4)(1, 1, 0, 0);
     }
@@ -119,69 +131,72 @@ __kernel void raster_setup(__global const float4* camera_points, __global const 
   boxes[o] = box;
 }
 
-// Bounds of each run of RASTER_CHUNK triangles (a coarse test before the per-triangle one).
-__kernel void raster_chunk_bounds(__global const int4* boxes, const uint n_triangles, const uint n_chunks,
-                                  const uint n_views, __global int4* chunk_boxes) {
-  const uint k = get_global_id(0), view = get_global_id(1);
-  if (k >= n_chunks || view >= n_views) return;
-  int4 u = (int4)(INT_MAX, INT_MAX, INT_MIN, INT_MIN);
-  const uint end = min(n_triangles, (k + 1) * RASTER_CHUNK);
-  for (uint t = k * RASTER_CHUNK; t < end; ++t) {
-    const int4 b = boxes[(size_t)view * n_triangles + t];
-    if (b.x > b.z) continue;
-    u = (int4)(min(u.x, b.x), min(u.y, b.y), max(u.z, b.z), max(u.w, b.w));
-  }
-  chunk_boxes[(size_t)view * n_chunks + k] = u;
+// Per (triangle, view): +1 for each tile its box meets (integer atomics: the counts are exact in
+// any order). `counts` is zeroed by the host first.
+__kernel void raster_bin_count(__global const int4* boxes, const uint n_triangles, const uint n_views,
+                               const int tiles_x, const int tiles_y, __global volatile uint* counts) {
+  const uint t = get_global_id(0), view = get_global_id(1);
+  if (t >= n_triangles || view >= n_views) return;
+  const int4 b = boxes[(size_t)view * n_triangles + t];
+  if (b.x > b.z) return;
+  __global volatile uint* c = counts + (size_t)view * tiles_x * tiles_y;
+  for (int ty = b.y / RASTER_TILE; ty <= b.w / RASTER_TILE; ++ty)
+    for (int tx = b.x / RASTER_TILE; tx <= b.z / RASTER_TILE; ++tx) atomic_inc(c + ty * tiles_x + tx);
 }
 
-inline int raster_meets(const int4 b, const int4 r) { return b.x <= r.z && b.z >= r.x && b.y <= r.w && b.w >= r.y; }
+// Per (triangle, view): its id into each of its tiles' lists at a slot taken from the tile's
+// cursor (set to the tile's offset by the host). The order within a list is arbitrary here;
+// raster_bin_sort makes it triangle order, so the lists are the same bits on every run.
+__kernel void raster_bin_fill(__global const int4* boxes, const uint n_triangles, const uint n_views,
+                              const int tiles_x, const int tiles_y, __global volatile uint* cursors,
+                              __global uint* lists) {
+  const uint t = get_global_id(0), view = get_global_id(1);
+  if (t >= n_triangles || view >= n_views) return;
+  const int4 b = boxes[(size_t)view * n_triangles + t];
+  if (b.x > b.z) return;
+  __global volatile uint* c = cursors + (size_t)view * tiles_x * tiles_y;
+  for (int ty = b.y / RASTER_TILE; ty <= b.w / RASTER_TILE; ++ty)
+    for (int tx = b.x / RASTER_TILE; tx <= b.z / RASTER_TILE; ++tx) lists[atomic_inc(c + ty * tiles_x + tx)] = t;
+}
 
-// Counts (FILL == 0) or writes in triangle order (FILL == 1) each tile's triangles.
-inline void raster_bin(__global const int4* boxes, __global const int4* chunk_boxes, const uint n_triangles,
-                       const uint n_chunks, const uint view, const int4 rect, const int fill,
-                       __global uint* out, uint* count) {
-  uint n = 0;
-  for (uint k = 0; k < n_chunks; ++k) {
-    if (!raster_meets(chunk_boxes[(size_t)view * n_chunks + k], rect)) continue;
-    const uint end = min(n_triangles, (k + 1) * RASTER_CHUNK);
-    for (uint t = k * RASTER_CHUNK; t < end; ++t) {
-      const int4 b = boxes[(size_t)view * n_triangles + t];
-      if (b.x > b.z || !raster_meets(b, rect)) continue;
-      if (fill) out[n] = t;
-      ++n;
+inline void raster_sift(__global uint* a, uint root, const uint end) {
+  while (2 * root + 1 < end) {
+    uint child = 2 * root + 1;
+    if (child + 1 < end && a[child] < a[child + 1]) ++child;
+    if (!(a[root] < a[child])) return;
+    const uint s = a[root];
+    a[root] = a[child], a[child] = s;
+    root = child;
+  }
+}
+
+// Sorts each tile's list ascending (ids are unique in a list, so the result is unique):
+// insertion sort for short lists, heapsort (in place, O(n log n)) for long ones.
+__kernel void raster_bin_sort(__global const ulong* offsets, __global const uint* counts, const uint n_tiles,
+                              __global uint* lists) {
+  const uint tile = get_global_id(0);
+  if (tile >= n_tiles) return;
+  __global uint* a = lists + offsets[tile];
+  const uint n = counts[tile];
+  if (n <= 32) {
+    for (uint i = 1; i < n; ++i) {
+      const uint v = a[i];
+      uint j = i;
+      for (; j > 0 && a[j - 1] > v; --j) a[j] = a[j - 1];
+      a[j] = v;
     }
+    return;
   }
-  *count = n;
-}
-
-__kernel void raster_bin_count(__global const int4* boxes, __global const int4* chunk_boxes, const uint n_triangles,
-                               const uint n_chunks, const uint n_views, const int tiles_x, const int tiles_y,
-                               __global uint* counts) {
-  const uint tile = get_global_id(0), view = get_global_id(1);
-  if (tile >= (uint)(tiles_x * tiles_y) || view >= n_views) return;
-  const int tx = tile % tiles_x, ty = tile / tiles_x;
-  const int4 rect = (int4)(tx * RASTER_TILE, ty * RASTER_TILE, tx * RASTER_TILE + RASTER_TILE - 1,
-                           ty * RASTER_TILE + RASTER_TILE - 1);
-  uint n;
-  raster_bin(boxes, chunk_boxes, n_triangles, n_chunks, view, rect, 0, counts, &n);
-  counts[(size_t)view * tiles_x * tiles_y + tile] = n;
-}
-
-__kernel void raster_bin_fill(__global const int4* boxes, __global const int4* chunk_boxes, const uint n_triangles,
-                              const uint n_chunks, const uint n_views, const int tiles_x, const int tiles_y,
-                              __global const ulong* offsets, __global uint* lists) {
-  const uint tile = get_global_id(0), view = get_global_id(1);
-  if (tile >= (uint)(tiles_x * tiles_y) || view >= n_views) return;
-  const int tx = tile % tiles_x, ty = tile / tiles_x;
-  const int4 rect = (int4)(tx * RASTER_TILE, ty * RASTER_TILE, tx * RASTER_TILE + RASTER_TILE - 1,
-                           ty * RASTER_TILE + RASTER_TILE - 1);
-  uint n;
-  raster_bin(boxes, chunk_boxes, n_triangles, n_chunks, view, rect, 1,
-             lists + offsets[(size_t)view * tiles_x * tiles_y + tile], &n);
+  for (uint start = n / 2; start-- > 0;) raster_sift(a, start, n);
+  for (uint end = n - 1; end > 0; --end) {
+    const uint s = a[0];
+    a[0] = a[end], a[end] = s;
+    raster_sift(a, 0, end);
+  }
 }
 
 // The coverage test (see the file top). Returns 1 and the barycentrics and depth when covered.
-inline int raster_cover(__global const float* s, const float px, const float py, const float near, float* b1,
+inline int raster_cover(const float* s, const float px, const float py, const float near, float* b1,
                         float* b2, float* z) {
   // e_i = det(h_j, h_k, p) as the 2-D cross product of a_j = h_j - w_j p and a_k: exactly 0 at
   // an orthographic vertex on a pixel centre, exactly negated for the neighbour across an edge.
@@ -208,6 +223,7 @@ inline int raster_cover(__global const float* s, const float px, const float py,
 }
 
 // One work-item per pixel, one 8x8 work-group per tile; global (tiles_x*8, tiles_y*8, views).
+// (The GPU path: wide and uniform within a group.)
 __kernel void raster_pixels(__global const float* setup, __global const int4* boxes, __global const ulong* offsets,
                             __global const uint* counts, __global const uint* lists, __global const float* cameras,
                             const uint n_triangles, const int width, const int height, const int tiles_x,
@@ -227,13 +243,60 @@ __kernel void raster_pixels(__global const float* setup, __global const int4* bo
     const size_t o = (size_t)view * n_triangles + t;
     const int4 b = boxes[o];
     if (x < b.x || x > b.z || y < b.y || y > b.w) continue;
+    float s[RASTER_SETUP_FLOATS];
+    for (int j = 0; j < RASTER_SETUP_FLOATS; ++j) s[j] = setup[o * RASTER_SETUP_FLOATS + j];
     float b1, b2, z;
-    if (raster_cover(setup + o * RASTER_SETUP_FLOATS, px, py, near, &b1, &b2, &z) && z < best) best = z, bb1 = b1, bb2 = b2, id = (int)t;
+    if (raster_cover(s, px, py, near, &b1, &b2, &z) && z < best) best = z, bb1 = b1, bb2 = b2, id = (int)t;
   }
   const size_t p = ((size_t)view * height + y) * width + x;
   ids[p] = id;
   barys[p] = (float2)(bb1, bb2);
   depths[p] = best;
+}
+
+// The same result with one work-item per tile: each triangle of the list over the pixels of its
+// box within the tile (the CPU path: short inner loops over contiguous pixels, no divergence).
+// Each pixel sees the same triangles in the same order with the same test, so the bits are equal.
+__kernel void raster_tiles(__global const float* setup, __global const int4* boxes, __global const ulong* offsets,
+                           __global const uint* counts, __global const uint* lists, __global const float* cameras,
+                           const uint n_triangles, const int width, const int height, const int tiles_x,
+                           const int tiles_y, const uint n_views, __global int* ids, __global float2* barys,
+                           __global float* depths) {
+  const uint tile_i = get_global_id(0), view = get_global_id(1);
+  if (tile_i >= (uint)(tiles_x * tiles_y) || view >= n_views) return;
+  __global const float* c = cameras + view * RASTER_CAMERA_FLOATS;
+  const float cx = c[14], cy = c[15], near = c[16];
+  const int x0 = (tile_i % tiles_x) * RASTER_TILE, y0 = (tile_i / tiles_x) * RASTER_TILE;
+  float best[RASTER_TILE * RASTER_TILE], bb1[RASTER_TILE * RASTER_TILE], bb2[RASTER_TILE * RASTER_TILE];
+  int id[RASTER_TILE * RASTER_TILE];
+  for (int i = 0; i < RASTER_TILE * RASTER_TILE; ++i) best[i] = INFINITY, bb1[i] = 0.0f, bb2[i] = 0.0f, id[i] = -1;
+  const size_t tile = (size_t)view * tiles_x * tiles_y + tile_i;
+  __global const uint* list = lists + offsets[tile];
+  const uint n = counts[tile];
+  for (uint k = 0; k < n; ++k) {
+    const uint t = list[k];
+    const size_t o = (size_t)view * n_triangles + t;
+    const int4 b = boxes[o];
+    const int xa = max(b.x, x0), xb = min(b.z, x0 + RASTER_TILE - 1);
+    const int ya = max(b.y, y0), yb = min(b.w, y0 + RASTER_TILE - 1);
+    float s[RASTER_SETUP_FLOATS];
+    for (int j = 0; j < RASTER_SETUP_FLOATS; ++j) s[j] = setup[o * RASTER_SETUP_FLOATS + j];
+    for (int y = ya; y <= yb; ++y)
+      for (int x = xa; x <= xb; ++x) {
+        float b1, b2, z;
+        const int i = (y - y0) * RASTER_TILE + (x - x0);
+        if (raster_cover(s, (float)x - cx, (float)y - cy, near, &b1, &b2, &z) && z < best[i])
+          best[i] = z, bb1[i] = b1, bb2[i] = b2, id[i] = (int)t;
+      }
+  }
+  for (int ty = 0; ty < RASTER_TILE && y0 + ty < height; ++ty)
+    for (int tx = 0; tx < RASTER_TILE && x0 + tx < width; ++tx) {
+      const int i = ty * RASTER_TILE + tx;
+      const size_t p = ((size_t)view * height + y0 + ty) * width + x0 + tx;
+      ids[p] = id[i];
+      barys[p] = (float2)(bb1[i], bb2[i]);
+      depths[p] = best[i];
+    }
 }
 
 // Bilinear texture taps at uv (v up: v = 0 is the image's last row), clamp to edge.

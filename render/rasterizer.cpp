@@ -14,8 +14,7 @@ namespace ctrlavatar::render {
 
 namespace {
 
-constexpr int kTile = 8;    // RASTER_TILE
-constexpr int kChunk = 64;  // RASTER_CHUNK
+constexpr int kTile = 8;  // RASTER_TILE
 constexpr int kSetupFloats = 18;  // RASTER_SETUP_FLOATS
 
 void bad(const std::string& field, const std::string& problem) {
@@ -68,7 +67,7 @@ std::array<float, kRasterCameraFloats> pack_camera(const Camera& c) {
 }
 
 Rasterizer::Rasterizer(ocl::Context& ctx, const std::string& build_options)
-    : ctx_(ctx), program_(&ctx.program("render_raster.cl", build_options)) {}
+    : per_pixel_kernel(ctx.device().is_gpu()), ctx_(ctx), program_(&ctx.program("render_raster.cl", build_options)) {}
 
 void Rasterizer::set_mesh(const RasterMesh& mesh) {
   mesh.validate();
@@ -133,7 +132,6 @@ RasterImages Rasterizer::render(const std::vector<Camera>& cameras, const std::v
   auto& q = ctx_.queue();
   const uint32_t views = static_cast<uint32_t>(cameras.size());
   const uint32_t V = static_cast<uint32_t>(mesh_.vertex_count()), T = static_cast<uint32_t>(mesh_.triangle_count());
-  const uint32_t chunks = (T + kChunk - 1) / kChunk;
   const int tiles_x = (W + kTile - 1) / kTile, tiles_y = (H + kTile - 1) / kTile;
   const size_t tiles = static_cast<size_t>(tiles_x) * tiles_y * views;
   const size_t pixels = static_cast<size_t>(W) * H * views;
@@ -149,10 +147,9 @@ RasterImages Rasterizer::render(const std::vector<Camera>& cameras, const std::v
   camera_points_ = ocl::Buffer<cl_float4>(ctx_, VT, "raster camera points");
   setup_ = ocl::Buffer<float>(ctx_, TT * kSetupFloats, "raster setup");
   boxes_ = ocl::Buffer<cl_int4>(ctx_, TT, "raster boxes");
-  chunk_boxes_ = ocl::Buffer<cl_int4>(ctx_, static_cast<size_t>(std::max(chunks, 1u)) * views, "raster chunk boxes");
   counts_ = ocl::Buffer<uint32_t>(ctx_, tiles, "raster tile counts");
   if (poison_outputs) {
-    camera_points_.poison(q), setup_.poison(q), boxes_.poison(q), chunk_boxes_.poison(q), counts_.poison(q);
+    camera_points_.poison(q), setup_.poison(q), boxes_.poison(q);
   }
   std::vector<ocl::Event> ev;
 
@@ -162,44 +159,54 @@ RasterImages Rasterizer::render(const std::vector<Camera>& cameras, const std::v
   ocl::Kernel setup(*program_, "raster_setup");
   setup.set_args(camera_points_, triangles_, V, T, views, cameras_, W, H, setup_, boxes_);
   ev.push_back(setup.launch(q, ocl::NDRange(T, views), ocl::NDRange(64, 1)));
-  ocl::Kernel bounds(*program_, "raster_chunk_bounds");
-  bounds.set_args(boxes_, T, chunks, views, chunk_boxes_);
-  ev.push_back(bounds.launch(q, ocl::NDRange(chunks, views), ocl::NDRange(16, 1)));
+  ev.push_back(counts_.fill(q, 0u));
   ocl::Kernel count(*program_, "raster_bin_count");
-  count.set_args(boxes_, chunk_boxes_, T, chunks, views, tiles_x, tiles_y, counts_);
-  ev.push_back(count.launch(q, ocl::NDRange(static_cast<size_t>(tiles_x) * tiles_y, views), ocl::NDRange(16, 1)));
+  count.set_args(boxes_, T, views, tiles_x, tiles_y, counts_);
+  ev.push_back(count.launch(q, ocl::NDRange(T, views), ocl::NDRange(64, 1)));
 
   // Exclusive scan of the counts: the lists are sized exactly, so no triangle is ever dropped.
   const std::vector<uint32_t> counts = counts_.download(q);
   std::vector<cl_ulong> offsets(tiles + 1, 0);
   for (size_t i = 0; i < tiles; ++i) offsets[i + 1] = offsets[i] + counts[i];
   list_entries_ = offsets[tiles];
-  if (list_entries_ * sizeof(uint32_t) > ctx_.device().max_alloc_bytes)
+  if (list_entries_ * sizeof(uint32_t) > ctx_.device().max_alloc_bytes || list_entries_ > 0xFFFFFFFFull)
     throw std::invalid_argument("rasterizer: " + std::to_string(list_entries_) +
                                 " (triangle, tile) pairs exceed the device's largest buffer: render fewer views per call");
   offsets_ = ocl::Buffer<cl_ulong>(ctx_, offsets, "raster tile offsets");
+  const std::vector<uint32_t> cursors(offsets.begin(), offsets.end() - 1);
+  ocl::Buffer<uint32_t> cursor(ctx_, cursors, "raster tile cursors");
   lists_ = ocl::Buffer<uint32_t>(ctx_, std::max<size_t>(list_entries_, 1), "raster tile lists");
   if (poison_outputs) lists_.poison(q);
   ocl::Kernel fill(*program_, "raster_bin_fill");
-  fill.set_args(boxes_, chunk_boxes_, T, chunks, views, tiles_x, tiles_y, offsets_, lists_);
-  ev.push_back(fill.launch(q, ocl::NDRange(static_cast<size_t>(tiles_x) * tiles_y, views), ocl::NDRange(16, 1)));
+  fill.set_args(boxes_, T, views, tiles_x, tiles_y, cursor, lists_);
+  ev.push_back(fill.launch(q, ocl::NDRange(T, views), ocl::NDRange(64, 1)));
+  ocl::Kernel sort(*program_, "raster_bin_sort");
+  sort.set_args(offsets_, counts_, static_cast<uint32_t>(tiles), lists_);
+  ev.push_back(sort.launch1d(q, tiles, 16));
 
   ids_ = ocl::Buffer<int32_t>(ctx_, pixels, "raster ids");
   barys_ = ocl::Buffer<cl_float2>(ctx_, pixels, "raster barycentrics");
   depth_ = ocl::Buffer<float>(ctx_, pixels, "raster depth");
   image_ = ocl::Buffer<float>(ctx_, pixels * std::max(CO, 1), "raster image");
   if (poison_outputs) ids_.poison(q), barys_.poison(q), depth_.poison(q), image_.poison(q);
-  ocl::Kernel raster(*program_, "raster_pixels");
-  raster.set_args(setup_, boxes_, offsets_, counts_, lists_, cameras_, T, W, H, tiles_x, tiles_y, ids_, barys_,
-                  depth_);
-  ev.push_back(raster.launch(q, ocl::NDRange(static_cast<size_t>(tiles_x) * kTile, static_cast<size_t>(tiles_y) * kTile,
-                                             views),
-                             ocl::NDRange(kTile, kTile, 1)));
+  if (per_pixel_kernel) {
+    ocl::Kernel raster(*program_, "raster_pixels");
+    raster.set_args(setup_, boxes_, offsets_, counts_, lists_, cameras_, T, W, H, tiles_x, tiles_y, ids_, barys_,
+                    depth_);
+    ev.push_back(raster.launch(
+        q, ocl::NDRange(static_cast<size_t>(tiles_x) * kTile, static_cast<size_t>(tiles_y) * kTile, views),
+        ocl::NDRange(kTile, kTile, 1)));
+  } else {
+    ocl::Kernel raster(*program_, "raster_tiles");
+    raster.set_args(setup_, boxes_, offsets_, counts_, lists_, cameras_, T, W, H, tiles_x, tiles_y, views, ids_,
+                    barys_, depth_);
+    ev.push_back(raster.launch(q, ocl::NDRange(static_cast<size_t>(tiles_x) * tiles_y, views), ocl::NDRange(16, 1)));
+  }
   if (CO > 0) {
     ocl::Kernel shade(*program_, "raster_shade");
     shade.set_args(ids_, barys_, triangles_, attributes_, mesh_.channels, uvs_, texture_buf_, texture_.width,
                    texture_.height, CT, background_, static_cast<uint32_t>(pixels), image_);
-    ev.push_back(shade.launch1d(q, pixels, 64));
+    ev.push_back(shade.launch1d(q, pixels, 256));
   }
   RasterImages out;
   out.views = static_cast<int>(views), out.width = W, out.height = H, out.channels = CO;
@@ -315,10 +322,11 @@ HostTri host_setup(const float* cam, const float p[3][3], int W, int H) {
   }
   if (n == 0) return r;
   auto clampf = [](float x, float lo, float hi) { return std::fmin(std::fmax(x, lo), hi); };
-  umin = clampf(std::floor(umin) - 1.0f, -1.0f, static_cast<float>(W));
-  umax = clampf(std::ceil(umax) + 1.0f, -1.0f, static_cast<float>(W));
-  vmin = clampf(std::floor(vmin) - 1.0f, -1.0f, static_cast<float>(H));
-  vmax = clampf(std::ceil(vmax) + 1.0f, -1.0f, static_cast<float>(H));
+  const float slack = 0.015625f;  // RASTER_BOX_SLACK
+  umin = clampf(std::ceil(umin - slack), -1.0f, static_cast<float>(W));
+  umax = clampf(std::floor(umax + slack), -1.0f, static_cast<float>(W));
+  vmin = clampf(std::ceil(vmin - slack), -1.0f, static_cast<float>(H));
+  vmax = clampf(std::floor(vmax + slack), -1.0f, static_cast<float>(H));
   int b[4] = {std::max(static_cast<int>(umin), 0), std::max(static_cast<int>(vmin), 0),
               std::min(static_cast<int>(umax), W - 1), std::min(static_cast<int>(vmax), H - 1)};
   if (b[0] > b[2] || b[1] > b[3]) return r;

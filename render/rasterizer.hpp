@@ -75,6 +75,9 @@ class Rasterizer {
   // Tests: fill every output buffer with NaN / 0xA5 before the kernels run, so a pixel a kernel
   // forgot shows.
   bool poison_outputs = false;
+  // Which visibility kernel runs: a work-item per pixel (GPUs, the default there) or per 8x8 tile
+  // (CPUs). Both give the same bits (tests/render/raster_test.cpp compares them).
+  bool per_pixel_kernel = false;
 
   // Tile-list entries (triangle, tile) of the last render: every one is kept, however many.
   size_t last_list_entries() const { return list_entries_; }
@@ -93,7 +96,7 @@ class Rasterizer {
   int views_ = 0, width_ = 0, height_ = 0;
   ocl::Buffer<cl_float4> camera_points_;
   ocl::Buffer<float> setup_;
-  ocl::Buffer<cl_int4> boxes_, chunk_boxes_;
+  ocl::Buffer<cl_int4> boxes_;
   ocl::Buffer<uint32_t> counts_, lists_;
   ocl::Buffer<cl_ulong> offsets_;
   ocl::Buffer<int32_t> ids_;

@@ -216,6 +216,12 @@ TEST(Rasterizer, WholeImagesMatchTheHostRasterizer) {
   EXPECT_GT(covered, dev.ids.size() / 4);
   // Triangles from the near-clipped view made it in, and some pixels show the background.
   EXPECT_LT(covered, dev.ids.size());
+  // The other visibility kernel (per pixel on GPUs, per tile on CPUs) gives the same bits.
+  r.per_pixel_kernel = !r.per_pixel_kernel;
+  const auto other = r.render(cams, bg);
+  EXPECT_EQ(other.ids, dev.ids);
+  EXPECT_EQ(test::fnv(other.image, test::fnv(other.barys, test::fnv(other.depth))),
+            test::fnv(dev.image, test::fnv(dev.barys, test::fnv(dev.depth))));
 }
 
 TEST(Rasterizer, SameBitsOnRerunsAndInAnyTriangleOrder) {
