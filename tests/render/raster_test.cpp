@@ -328,6 +328,12 @@ TEST(Rasterizer, DegenerateOffscreenAndBehindTrianglesDrawNothing) {
   r.set_mesh(mesh_of({30, 30, 0, 31, 30, 0, 30, 31, 0}, {0, 1, 2}, 1));
   const auto empty = r.render({cam}, {0.75f});
   for (size_t p = 0; p < empty.ids.size(); ++p) EXPECT_TRUE(empty.ids[p] == -1 && empty.image[p] == 0.75f);
+  RasterMesh none;
+  none.channels = 1;
+  r.set_mesh(none);
+  const auto blank = r.render({cam}, {0.5f});
+  for (size_t p = 0; p < blank.ids.size(); ++p) EXPECT_TRUE(blank.ids[p] == -1 && blank.image[p] == 0.5f);
+  EXPECT_TRUE(r.backward(std::vector<float>(blank.image.size(), 1.0f)).attributes.empty());
   // Bad input names the field.
   RasterMesh bad = m;
   bad.triangles[4] = 99;
