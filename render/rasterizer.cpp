@@ -250,12 +250,12 @@ RasterGradients Rasterizer::backward(const std::vector<float>& grad_image) {
   }
   if (CT > 0) {
     // P fixed pixel ranges, each with its own copy of the texture gradient. Zeroing and summing
-    // the copies costs P·texels, so P stays near 4·pixels/texels (2 to 16), and within memory.
+    // the copies costs P·texels, so P stays near pixels/texels (2 to 16), and within memory.
     // It depends only on the sizes, never on the thread count: the same bits everywhere.
     const size_t n_tex = texture_.texels.size();
     const size_t budget = std::min<size_t>(ctx_.device().max_alloc_bytes, ctx_.device().global_mem_bytes / 4);
     const size_t by_memory = std::max<size_t>(budget / (n_tex * sizeof(float)), 1);
-    const size_t by_work = std::clamp<size_t>(4 * pixels * CT / n_tex, 2, 16);
+    const size_t by_work = std::clamp<size_t>(pixels * CT / n_tex, 2, 16);
     const uint32_t parts = static_cast<uint32_t>(std::min(by_memory, by_work));
     const uint32_t chunk = static_cast<uint32_t>((pixels + parts - 1) / parts);
     ocl::Buffer<float> partial(ctx_, n_tex * parts, "raster texture partials");
