@@ -117,4 +117,71 @@ std::vector<Camera> turntable(const Eigen::Vector3d& centre, const TurntableOpti
   return out;
 }
 
+nlohmann::json camera_to_json(const Camera& c) {
+  nlohmann::json j;
+  j["name"] = c.name;
+  j["projection"] = c.projection == Projection::Perspective ? "perspective" : "orthographic";
+  j["width"] = c.width, j["height"] = c.height;
+  j["fx"] = c.fx, j["fy"] = c.fy, j["cx"] = c.cx, j["cy"] = c.cy;
+  j["R"] = std::vector<double>{c.R(0, 0), c.R(0, 1), c.R(0, 2), c.R(1, 0), c.R(1, 1), c.R(1, 2), c.R(2, 0), c.R(2, 1), c.R(2, 2)};
+  j["t"] = std::vector<double>{c.t.x(), c.t.y(), c.t.z()};
+  j["near"] = c.near;
+  return j;
+}
+
+Camera camera_from_json(const nlohmann::json& j, const std::string& where) {
+  auto field = [&](const char* key) -> const nlohmann::json& {
+    if (!j.is_object() || !j.contains(key))
+      throw std::invalid_argument(where + ": " + key + ": missing");
+    return j.at(key);
+  };
+  auto number = [&](const char* key) {
+    const auto& v = field(key);
+    if (!v.is_number()) throw std::invalid_argument(where + ": " + key + ": not a number");
+    return v.get<double>();
+  };
+  auto numbers = [&](const char* key, size_t n) {
+    const auto& v = field(key);
+    if (!v.is_array() || v.size() != n)
+      throw std::invalid_argument(where + ": " + key + ": not an array of " + std::to_string(n) + " numbers");
+    std::vector<double> out;
+    for (const auto& x : v) {
+      if (!x.is_number()) throw std::invalid_argument(where + ": " + key + ": not an array of numbers");
+      out.push_back(x.get<double>());
+    }
+    return out;
+  };
+  auto integer = [&](const char* key) {
+    const auto& v = field(key);
+    if (!v.is_number_integer()) throw std::invalid_argument(where + ": " + key + ": not an integer");
+    return v.get<int>();
+  };
+  Camera c;
+  if (j.is_object() && j.contains("name")) {
+    if (!j.at("name").is_string()) throw std::invalid_argument(where + ": name: not a string");
+    c.name = j.at("name").get<std::string>();
+  }
+  const auto& proj = field("projection");
+  if (proj == "perspective") {
+    c.projection = Projection::Perspective;
+  } else if (proj == "orthographic") {
+    c.projection = Projection::Orthographic;
+  } else {
+    throw std::invalid_argument(where + ": projection: not \"perspective\" or \"orthographic\"");
+  }
+  c.width = integer("width"), c.height = integer("height");
+  c.fx = number("fx"), c.fy = number("fy"), c.cx = number("cx"), c.cy = number("cy");
+  const auto R = numbers("R", 9), t = numbers("t", 3);
+  for (int r = 0; r < 3; ++r)
+    for (int k = 0; k < 3; ++k) c.R(r, k) = R[3 * r + k];
+  c.t = Eigen::Vector3d(t[0], t[1], t[2]);
+  c.near = number("near");
+  try {
+    c.validate();
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(where + ": " + e.what());
+  }
+  return c;
+}
+
 }  // namespace ctrlavatar::render

@@ -13,6 +13,7 @@
 // views look at the subject's centre from +Z (front), -Z (back), +X (the subject's left) and -X
 // (its right), orthographic with a window of ±half_window metres around the centre.
 #include <Eigen/Core>
+#include <nlohmann/json.hpp>
 
 #include <string>
 #include <vector>
@@ -73,5 +74,12 @@ struct TurntableOptions {
 // N views about the vertical axis through `centre`; view k at azimuth 360°·k/N from the front (+Z)
 // towards the subject's left (+X), so N = 4 gives front, left, back, right.
 std::vector<Camera> turntable(const Eigen::Vector3d& centre, const TurntableOptions& options);
+
+// JSON for the CLI, the stages' requests and the reports:
+//   {"name": "front", "projection": "orthographic" | "perspective", "width": 800, "height": 800,
+//    "fx": .., "fy": .., "cx": .., "cy": .., "R": [9 numbers, row-major], "t": [3], "near": ..}
+nlohmann::json camera_to_json(const Camera& camera);
+// Throws std::invalid_argument "WHERE: FIELD: problem" for a missing or wrong field, then validates.
+Camera camera_from_json(const nlohmann::json& j, const std::string& where);
 
 }  // namespace ctrlavatar::render

@@ -111,7 +111,7 @@ void Rasterizer::set_texture(const RasterTexture& texture) {
 
 RasterImages Rasterizer::render(const std::vector<Camera>& cameras, const std::vector<float>& background) {
   if (cameras.empty()) throw std::invalid_argument("rasterizer: no cameras");
-  if (mesh_.positions.empty() && mesh_.triangles.empty() && positions_.empty())
+  if (positions_.empty())  // set_mesh always allocates
     throw std::invalid_argument("rasterizer: set_mesh before render");
   const int W = cameras[0].width, H = cameras[0].height;
   std::vector<float> packed;

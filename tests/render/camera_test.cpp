@@ -101,3 +101,40 @@ TEST(Camera, BadCamerasSayWhatIsWrong) {
   EXPECT_THROW(c.validate(), std::invalid_argument);
   EXPECT_THROW(look_at_rotation(Vector3d(0, 3, 0), Vector3d::Zero(), Vector3d::UnitY()), std::invalid_argument);
 }
+
+TEST(Camera, JsonRoundTripAndErrorsNameTheField) {
+  for (const Camera& c : {reference_views(Vector3d(0, 1, 0), 800)[2],
+                          perspective_camera(97, 83, 47.0, Vector3d(0.3, 1.2, 2.0), Vector3d(0, 1, 0))}) {
+    const Camera back = camera_from_json(camera_to_json(c), "cams.json");
+    EXPECT_EQ(back.name, c.name);
+    EXPECT_EQ(back.projection, c.projection);
+    EXPECT_EQ(back.width, c.width);
+    EXPECT_EQ(back.height, c.height);
+    EXPECT_EQ(back.fx, c.fx);
+    EXPECT_EQ(back.cy, c.cy);
+    EXPECT_EQ(back.R, c.R);
+    EXPECT_EQ(back.t, c.t);
+    EXPECT_EQ(back.near, c.near);
+  }
+  auto j = camera_to_json(reference_views(Vector3d::Zero(), 64)[0]);
+  auto message = [](const nlohmann::json& x) {
+    try {
+      camera_from_json(x, "cams.json[0]");
+    } catch (const std::invalid_argument& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  auto bad = j;
+  bad.erase("fx");
+  EXPECT_EQ(message(bad), "cams.json[0]: fx: missing");
+  bad = j;
+  bad["R"] = {1, 0, 0};
+  EXPECT_EQ(message(bad), "cams.json[0]: R: not an array of 9 numbers");
+  bad = j;
+  bad["projection"] = "fisheye";
+  EXPECT_NE(message(bad).find("cams.json[0]: projection"), std::string::npos);
+  bad = j;
+  bad["width"] = -4;
+  EXPECT_NE(message(bad).find("cams.json[0]: camera 'front': size"), std::string::npos) << message(bad);
+}
