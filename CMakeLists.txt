@@ -64,6 +64,9 @@ target_link_libraries(ctrlavatar_geometry PUBLIC ctrlavatar_nn
 
 ctrlavatar_layer(ctrlavatar_render FOLDERS render)
 target_link_libraries(ctrlavatar_render PUBLIC ctrlavatar_geometry PRIVATE OpenImageIO::OpenImageIO)
+# The host rasterizer repeats the kernels' float arithmetic bit for bit (kernels/render_raster.cl
+# turns contraction off too): no fused multiply-adds even where the flags allow them.
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/render/rasterizer.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 
 ctrlavatar_layer(ctrlavatar_stages FOLDERS host/stages)
 target_link_libraries(ctrlavatar_stages PUBLIC ctrlavatar_render)

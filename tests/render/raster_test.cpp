@@ -12,6 +12,7 @@
 #include <numeric>
 #include <random>
 
+#include "render/raster_inputs.hpp"
 #include "tests/render/raster_scenes.hpp"
 #include "tests/support/test_context.hpp"
 
@@ -462,4 +463,32 @@ TEST(Rasterizer, BitIdenticalAcrossPoclThreadCounts) {
       EXPECT_NE(out.find(std::string("compute_units=") + threads + "\n"), std::string::npos) << out;
     }
   }
+}
+
+TEST(Rasterizer, AScanQuadShowsItsTextureTheRightWayUp) {
+  // A quad over the whole front view with uv (0,0) at the bottom left, and a 4 x 2 image whose
+  // top-left texel is red: that texel must appear at the top left of the render (v up, row 0 top).
+  geometry::TriangleMesh quad;
+  quad.positions = {-1, -1, 0, 1, -1, 0, 1, 1, 0, -1, 1, 0};
+  quad.uvs = {0, 0, 1, 0, 1, 1, 0, 1};
+  quad.triangles = {0, 1, 2, 0, 2, 3};
+  quad.colors = {255, 0, 0, 0, 255, 0, 0, 0, 255, 255, 255, 255};
+  geometry::RgbImage image;
+  image.width = 4, image.height = 2;
+  image.rgb.assign(4 * 2 * 3, 0);
+  image.rgb[0] = 255;                  // (0, 0): top left, red
+  image.rgb[(1 * 4 + 3) * 3 + 2] = 255;  // (3, 1): bottom right, blue
+  Rasterizer r(test::context());
+  r.set_mesh(raster_mesh(quad));
+  r.set_texture(raster_texture(image));
+  const auto img = r.render({reference_views(Vector3d::Zero(), 64)[0]}, std::vector<float>(6, 0.5f));
+  ASSERT_EQ(img.channels, 6);
+  auto at = [&](int x, int y, int k) { return img.image[img.pixel(0, x, y) * 6 + k]; };
+  EXPECT_NEAR(at(2, 2, 3), 1.0f, 1e-6);   // top left: red texel (clamped at the border)
+  EXPECT_NEAR(at(2, 2, 5), 0.0f, 1e-6);
+  EXPECT_NEAR(at(61, 61, 5), 1.0f, 1e-6);  // bottom right: blue texel
+  EXPECT_NEAR(at(61, 61, 3), 0.0f, 1e-6);
+  // Vertex colours: the bottom-left corner (vertex 0) is red, the top-right (vertex 2) blue.
+  EXPECT_NEAR(at(0, 63, 0), 1.0f, 0.05f);
+  EXPECT_NEAR(at(63, 0, 2), 1.0f, 0.05f);
 }
