@@ -70,6 +70,23 @@ inline float3 raster_cross(const float3 a, const float3 b) {
 
 // Per (triangle, view): setup = h0, h1, h2, z0, z1, z2, then the (x, y) parts of c0, c1, c2; box = x0, y0, x1, y1
 // (inclusive pixels; x0 > x1 when the triangle is culled: degenerate, behind near, off-screen).
+// Widens the bounds by the projection of camera-space point q (w = z clamped to near, or 1).
+inline void raster_extend(const float4 q, __global const float* c, const int ortho, const float near, float4* bounds) {
+  const float w = ortho ? 1.0f : fmax(q.z, near);
+  const float u = c[12] * q.x / w + c[14], v = c[13] * q.y / w + c[15];
+  *bounds = (float4)(fmin(bounds->x, u), fmin(bounds->y, v), fmax(bounds->z, u), fmax(bounds->w, v));
+}
+
+// One edge a -> b of Sutherland-Hodgman against z >= near: a if it is kept, and the crossing.
+inline int raster_clip_edge(const float4 a, const float4 b, __global const float* c, const int ortho, const float near,
+                            float4* bounds) {
+  const float da = a.z - near, db = b.z - near;
+  int n = 0;
+  if (da >= 0.0f) raster_extend(a, c, ortho, near, bounds), ++n;
+  if ((da >= 0.0f) != (db >= 0.0f)) raster_extend(a + (da / (da - db)) * (b - a), c, ortho, near, bounds), ++n;
+  return n;
+}
+
 __kernel void raster_setup(__global const float4* camera_points, __global const uint* triangles,
                            const uint n_vertices, const uint n_triangles, const uint n_views,
                            __global const float* cameras, const int width, const int height,
@@ -79,51 +96,31 @@ __kernel void raster_setup(__global const float4* camera_points, __global const 
   __global const float* c = cameras + view * RASTER_CAMERA_FLOATS;
   const size_t o = (size_t)view * n_triangles + t;
   __global const float4* P = camera_points + (size_t)view * n_vertices;
-  const uint i0 = triangles[3 * t], i1 = triangles[3 * t + 1], i2 = triangles[3 * t + 2];
-  const float4 p[3] = {P[i0], P[i1], P[i2]};
-  const float3 h0 = raster_homogeneous(p[0], c), h1 = raster_homogeneous(p[1], c), h2 = raster_homogeneous(p[2], c);
+  const float4 p0 = P[triangles[3 * t]], p1 = P[triangles[3 * t + 1]], p2 = P[triangles[3 * t + 2]];
+  const float3 h0 = raster_homogeneous(p0, c), h1 = raster_homogeneous(p1, c), h2 = raster_homogeneous(p2, c);
   const float3 c0 = raster_cross(h1, h2), c1 = raster_cross(h2, h0), c2 = raster_cross(h0, h1);
   __global float* s = setup + o * RASTER_SETUP_FLOATS;
   s[0] = h0.x, s[1] = h0.y, s[2] = h0.z, s[3] = h1.x, s[4] = h1.y, s[5] = h1.z;
-  s[6] = h2.x, s[7] = h2.y, s[8] = h2.z, s[9] = p[0].z, s[10] = p[1].z, s[11] = p[2].z;
+  s[6] = h2.x, s[7] = h2.y, s[8] = h2.z, s[9] = p0.z, s[10] = p1.z, s[11] = p2.z;
   s[12] = c0.x, s[13] = c0.y, s[14] = c1.x, s[15] = c1.y, s[16] = c2.x, s[17] = c2.y;
   const float near = c[16];
   const int ortho = c[17] != 0.0f;
   const float det = h0.x * c0.x + h0.y * c0.y + h0.z * c0.z;
   int4 box = (int4)(1, 1, 0, 0);
   if (det != 0.0f && isfinite(det)) {
-    // Clip to z >= near (Sutherland-Hodgman, up to 4 vertices), project, take the bounds.
-    float umin = INFINITY, umax = -INFINITY, vmin = INFINITY, vmax = -INFINITY;
-    int n = 0;
-    const int unclipped = p[0].z >= near && p[1].z >= near && p[2].z >= near;
-    if (unclipped) {  // nothing to clip (the common case): the same numbers as the loop below
-      for (int k = 0; k < 3; ++k) {
-        const float w = ortho ? 1.0f : p[k].z;
-        const float u = c[12] * p[k].x / w + c[14], v = c[13] * p[k].y / w + c[15];
-        umin = fmin(umin, u), umax = fmax(umax, u), vmin = fmin(vmin, v), vmax = fmax(vmax, v);
-      }
-      n = 3;
-    }
-    for (int k = 0; k < 3 && !unclipped; ++k) {
-      const float4 a = p[k], b = p[(k + 1) % 3];
-      const float da = a.z - near, db = b.z - near;
-      float4 q[2];
-      int m = 0;
-      if (da >= 0.0f) q[m++] = a;
-      if ((da >= 0.0f) != (db >= 0.0f)) q[m++] = a + (da / (da - db)) * (b - a);
-      for (int j = 0; j < m; ++j) {
-        const float w = ortho ? 1.0f : fmax(q[j].z, near);
-        const float u = c[12] * q[j].x / w + c[14], v = c[13] * q[j].y / w + c[15];
-        umin = fmin(umin, u), umax = fmax(umax, u), vmin = fmin(vmin, v), vmax = fmax(vmax, v);
-        ++n;
-      }
-    }
+    // Clip to z >= near (Sutherland-Hodgman, up to 4 vertices), project, take the bounds
+    // (umin, vmin, umax, vmax).
+    float4 bounds = (float4)(INFINITY, INFINITY, -INFINITY, -INFINITY);
+    const int n = raster_clip_edge(p0, p1, c, ortho, near, &bounds) + raster_clip_edge(p1, p2, c, ortho, near, &bounds) +
+                  raster_clip_edge(p2, p0, c, ortho, near, &bounds);
     if (n > 0) {
       // The pixel centres (integers) within 1/64 px of the bounds: the edge test decides, the box
       // only has to contain what it can accept (its rounding is far below 1/64 px). A triangle
       // between pixel centres gets an empty box and is culled here.
-      umin = clamp(ceil(umin - RASTER_BOX_SLACK), -1.0f, (float)width), umax = clamp(floor(umax + RASTER_BOX_SLACK), -1.0f, (float)width);
-      vmin = clamp(ceil(vmin - RASTER_BOX_SLACK), -1.0f, (float)height), vmax = clamp(floor(vmax + RASTER_BOX_SLACK), -1.0f, (float)height);
+      const float umin = clamp(ceil(bounds.x - RASTER_BOX_SLACK), -1.0f, (float)width);
+      const float umax = clamp(floor(bounds.z + RASTER_BOX_SLACK), -1.0f, (float)width);
+      const float vmin = clamp(ceil(bounds.y - RASTER_BOX_SLACK), -1.0f, (float)height);
+      const float vmax = clamp(floor(bounds.w + RASTER_BOX_SLACK), -1.0f, (float)height);
       box = (int4)(max((int)umin, 0), max((int)vmin, 0), min((int)umax, width - 1), min((int)vmax, height - 1));
       if (box.x > box.z || box.y > box.w) box = (int4)(1, 1, 0, 0);
     }

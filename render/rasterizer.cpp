@@ -21,6 +21,14 @@ void bad(const std::string& field, const std::string& problem) {
   throw std::invalid_argument("raster mesh: " + field + ": " + problem);
 }
 
+// Reuses `b` when it already holds `count` elements (at least `count` when `at_least`), so
+// repeated calls of one size (a texture step) allocate nothing; else allocates anew.
+template <class T>
+ocl::Buffer<T>& ensure(ocl::Context& ctx, ocl::Buffer<T>& b, size_t count, const char* label, bool at_least = false) {
+  if (at_least ? b.size() < count : b.size() != count) b = ocl::Buffer<T>(ctx, count, label);
+  return b;
+}
+
 double total_ms(const std::vector<ocl::Event>& events) {
   double ms = 0;
   for (const auto& e : events)
@@ -140,14 +148,14 @@ RasterImages Rasterizer::render(const std::vector<Camera>& cameras, const std::v
                                 std::to_string(H) + "x" + std::to_string(CO) +
                                 " exceed the device's largest buffer: render fewer views per call");
   views_ = static_cast<int>(views), width_ = W, height_ = H;
-  cameras_ = ocl::Buffer<float>(ctx_, packed, "raster cameras");
-  background_ = ocl::Buffer<float>(ctx_, std::max<size_t>(background.size(), 1), "raster background");
+  ensure(ctx_, cameras_, packed.size(), "raster cameras").upload(q, packed);
+  ensure(ctx_, background_, std::max<size_t>(background.size(), 1), "raster background");
   background_.upload(q, background.data(), background.size());
   const size_t VT = static_cast<size_t>(std::max(V, 1u)) * views, TT = static_cast<size_t>(std::max(T, 1u)) * views;
-  camera_points_ = ocl::Buffer<cl_float4>(ctx_, VT, "raster camera points");
-  setup_ = ocl::Buffer<float>(ctx_, TT * kSetupFloats, "raster setup");
-  boxes_ = ocl::Buffer<cl_int4>(ctx_, TT, "raster boxes");
-  counts_ = ocl::Buffer<uint32_t>(ctx_, tiles, "raster tile counts");
+  ensure(ctx_, camera_points_, VT, "raster camera points");
+  ensure(ctx_, setup_, TT * kSetupFloats, "raster setup");
+  ensure(ctx_, boxes_, TT, "raster boxes");
+  ensure(ctx_, counts_, tiles, "raster tile counts");
   if (poison_outputs) {
     camera_points_.poison(q), setup_.poison(q), boxes_.poison(q);
   }
@@ -172,22 +180,22 @@ RasterImages Rasterizer::render(const std::vector<Camera>& cameras, const std::v
   if (list_entries_ * sizeof(uint32_t) > ctx_.device().max_alloc_bytes || list_entries_ > 0xFFFFFFFFull)
     throw std::invalid_argument("rasterizer: " + std::to_string(list_entries_) +
                                 " (triangle, tile) pairs exceed the device's largest buffer: render fewer views per call");
-  offsets_ = ocl::Buffer<cl_ulong>(ctx_, offsets, "raster tile offsets");
+  ensure(ctx_, offsets_, offsets.size(), "raster tile offsets").upload(q, offsets);
   const std::vector<uint32_t> cursors(offsets.begin(), offsets.end() - 1);
-  ocl::Buffer<uint32_t> cursor(ctx_, cursors, "raster tile cursors");
-  lists_ = ocl::Buffer<uint32_t>(ctx_, std::max<size_t>(list_entries_, 1), "raster tile lists");
+  ensure(ctx_, cursors_, cursors.size(), "raster tile cursors").upload(q, cursors);
+  ensure(ctx_, lists_, std::max<size_t>(list_entries_, 1), "raster tile lists", true);
   if (poison_outputs) lists_.poison(q);
   ocl::Kernel fill(*program_, "raster_bin_fill");
-  fill.set_args(boxes_, T, views, tiles_x, tiles_y, cursor, lists_);
+  fill.set_args(boxes_, T, views, tiles_x, tiles_y, cursors_, lists_);
   ev.push_back(fill.launch(q, ocl::NDRange(T, views), ocl::NDRange(64, 1)));
   ocl::Kernel sort(*program_, "raster_bin_sort");
   sort.set_args(offsets_, counts_, static_cast<uint32_t>(tiles), lists_);
   ev.push_back(sort.launch1d(q, tiles, 16));
 
-  ids_ = ocl::Buffer<int32_t>(ctx_, pixels, "raster ids");
-  barys_ = ocl::Buffer<cl_float2>(ctx_, pixels, "raster barycentrics");
-  depth_ = ocl::Buffer<float>(ctx_, pixels, "raster depth");
-  image_ = ocl::Buffer<float>(ctx_, pixels * std::max(CO, 1), "raster image");
+  ensure(ctx_, ids_, pixels, "raster ids");
+  ensure(ctx_, barys_, pixels, "raster barycentrics");
+  ensure(ctx_, depth_, pixels, "raster depth");
+  ensure(ctx_, image_, pixels * std::max(CO, 1), "raster image");
   if (poison_outputs) ids_.poison(q), barys_.poison(q), depth_.poison(q), image_.poison(q);
   if (per_pixel_kernel) {
     ocl::Kernel raster(*program_, "raster_pixels");
@@ -230,13 +238,13 @@ RasterGradients Rasterizer::backward(const std::vector<float>& grad_image) {
   auto& q = ctx_.queue();
   const uint32_t V = static_cast<uint32_t>(mesh_.vertex_count()), T = static_cast<uint32_t>(mesh_.triangle_count());
   const uint32_t views = static_cast<uint32_t>(views_);
-  ocl::Buffer<float> g(ctx_, std::max<size_t>(grad_image.size(), 1), "raster grad image");
+  ocl::Buffer<float>& g = ensure(ctx_, grad_image_, std::max<size_t>(grad_image.size(), 1), "raster grad image");
   g.upload(q, grad_image.data(), grad_image.size());
   std::vector<ocl::Event> ev;
   RasterGradients out;
   if (C > 0 && T > 0) {
-    ocl::Buffer<float> corners(ctx_, static_cast<size_t>(T) * 3 * C * views, "raster grad corners");
-    ocl::Buffer<float> ga(ctx_, static_cast<size_t>(V) * C, "raster grad attributes");
+    ocl::Buffer<float>& corners = ensure(ctx_, grad_corners_, static_cast<size_t>(T) * 3 * C * views, "raster grad corners");
+    ocl::Buffer<float>& ga = ensure(ctx_, grad_attributes_, static_cast<size_t>(V) * C, "raster grad attributes");
     if (poison_outputs) corners.poison(q), ga.poison(q);
     ocl::Kernel k1(*program_, "raster_grad_corners");
     k1.set_args(ids_, barys_, boxes_, g, C, CO, T, views, width_, height_, corners);
@@ -258,8 +266,8 @@ RasterGradients Rasterizer::backward(const std::vector<float>& grad_image) {
     const size_t by_work = std::clamp<size_t>(pixels * CT / n_tex, 2, 16);
     const uint32_t parts = static_cast<uint32_t>(std::min(by_memory, by_work));
     const uint32_t chunk = static_cast<uint32_t>((pixels + parts - 1) / parts);
-    ocl::Buffer<float> partial(ctx_, n_tex * parts, "raster texture partials");
-    ocl::Buffer<float> gt(ctx_, n_tex, "raster grad texture");
+    ocl::Buffer<float>& partial = ensure(ctx_, texture_partials_, n_tex * parts, "raster texture partials");
+    ocl::Buffer<float>& gt = ensure(ctx_, grad_texture_, n_tex, "raster grad texture");
     if (poison_outputs) partial.poison(q), gt.poison(q);
     ocl::Kernel k1(*program_, "raster_grad_texture_partial");
     k1.set_args(ids_, barys_, triangles_, uvs_, g, C, CT, texture_.width, texture_.height,

@@ -92,16 +92,18 @@ class Rasterizer {
   RasterTexture texture_;
   ocl::Buffer<float> positions_, attributes_, uvs_, texture_buf_, cameras_, background_;
   ocl::Buffer<uint32_t> triangles_, corner_start_, corners_;
-  // Per render:
+  // Per render (kept between calls of the same sizes):
   int views_ = 0, width_ = 0, height_ = 0;
   ocl::Buffer<cl_float4> camera_points_;
   ocl::Buffer<float> setup_;
   ocl::Buffer<cl_int4> boxes_;
-  ocl::Buffer<uint32_t> counts_, lists_;
+  ocl::Buffer<uint32_t> counts_, cursors_, lists_;
   ocl::Buffer<cl_ulong> offsets_;
   ocl::Buffer<int32_t> ids_;
   ocl::Buffer<cl_float2> barys_;
   ocl::Buffer<float> depth_, image_;
+  // Per backward:
+  ocl::Buffer<float> grad_image_, grad_corners_, grad_attributes_, texture_partials_, grad_texture_;
   size_t list_entries_ = 0;
   double forward_ms_ = 0, backward_ms_ = 0;
 };
