@@ -5,8 +5,8 @@
 //   raster_project   x_c = R X + t per vertex.
 //   raster_setup     per triangle: homogeneous screen vertices h_i = (fx x, fy y, w) with w = z
 //                    (perspective) or 1 (orthographic), relative to the principal point; edge
-//                    coefficients c_i = h_j x h_k ((i,j,k) cyclic); a conservative pixel box of the
-//                    triangle clipped to z >= near.
+//                    coefficients c_i = h_j x h_k ((i,j,k) cyclic); the box of pixel centres of the
+//                    triangle clipped to z >= near (empty: culled).
 //   For a pixel p = (u - cx, v - cy, 1): e_i = det(h_j, h_k, p) = c_i . p (linear in u, v; evaluated
 //   as a 2-D cross product relative to p, see raster_cover) and the perspective-correct
 //   barycentrics are b_i = e_i / (e_0 + e_1 + e_2) (the ray meets the triangle's plane at
@@ -20,9 +20,10 @@
 //                    list of triangles whose boxes meet it, sized by a count pass first (no fixed
 //                    capacity, nothing dropped), filled through integer atomic slots and then sorted
 //                    into triangle order (unique, so deterministic whatever the atomics' order).
-//   raster_pixels    per pixel, over its tile's list: nearest z wins, ties keep the lower triangle id
-//                    (strict < over an ascending list). Outputs: triangle id (-1 = background),
-//                    (b1, b2), depth.
+//   raster_tiles (CPUs: a work-item per tile) / raster_pixels (GPUs: a work-item per pixel), the
+//                    same bits: over the tile's list, nearest z wins, ties keep the lower triangle
+//                    id (strict < over an ascending list). Outputs: triangle id (-1 = background),
+//                    (b1, b2), depth (+inf = background).
 //   raster_shade     a_c = b0 A_0c + b1 A_1c + b2 A_2c with b0 = 1 - b1 - b2, then the texture at
 //                    uv = sum b_i uv_i, bilinear, clamp to edge; the background colour elsewhere.
 // Backward (to attributes and texels; not to positions, the b_i are constants here):
