@@ -118,6 +118,21 @@ void Rasterizer::set_texture(const RasterTexture& texture) {
 }
 
 RasterImages Rasterizer::render(const std::vector<Camera>& cameras, const std::vector<float>& background) {
+  render_on_device(cameras, background);
+  auto& q = ctx_.queue();
+  const size_t pixels = static_cast<size_t>(width_) * height_ * views_;
+  RasterImages out;
+  out.views = views_, out.width = width_, out.height = height_, out.channels = channels_;
+  out.ids = ids_.download(q);
+  const auto b = barys_.download(q);
+  out.barys.resize(2 * pixels);
+  for (size_t i = 0; i < pixels; ++i) out.barys[2 * i] = b[i].s[0], out.barys[2 * i + 1] = b[i].s[1];
+  out.depth = depth_.download(q);
+  if (channels_ > 0) out.image = image_.download(q);
+  return out;
+}
+
+void Rasterizer::render_on_device(const std::vector<Camera>& cameras, const std::vector<float>& background) {
   if (cameras.empty()) throw std::invalid_argument("rasterizer: no cameras");
   if (positions_.empty())  // set_mesh always allocates
     throw std::invalid_argument("rasterizer: set_mesh before render");
@@ -147,7 +162,8 @@ RasterImages Rasterizer::render(const std::vector<Camera>& cameras, const std::v
     throw std::invalid_argument("rasterizer: " + std::to_string(views) + " views of " + std::to_string(W) + "x" +
                                 std::to_string(H) + "x" + std::to_string(CO) +
                                 " exceed the device's largest buffer: render fewer views per call");
-  views_ = static_cast<int>(views), width_ = W, height_ = H;
+  views_ = 0;  // until this render has run
+
   ensure(ctx_, cameras_, packed.size(), "raster cameras").upload(q, packed);
   ensure(ctx_, background_, std::max<size_t>(background.size(), 1), "raster background");
   background_.upload(q, background.data(), background.size());
@@ -216,35 +232,42 @@ RasterImages Rasterizer::render(const std::vector<Camera>& cameras, const std::v
                    texture_.height, CT, background_, static_cast<uint32_t>(pixels), image_);
     ev.push_back(shade.launch1d(q, pixels, 256));
   }
-  RasterImages out;
-  out.views = static_cast<int>(views), out.width = W, out.height = H, out.channels = CO;
-  out.ids = ids_.download(q);
-  const auto b = barys_.download(q);
-  out.barys.resize(2 * pixels);
-  for (size_t i = 0; i < pixels; ++i) out.barys[2 * i] = b[i].s[0], out.barys[2 * i + 1] = b[i].s[1];
-  out.depth = depth_.download(q);
-  if (CO > 0) out.image = image_.download(q);
+  views_ = static_cast<int>(views), width_ = W, height_ = H, channels_ = CO;
   forward_ms_ = total_ms(ev);
-  return out;
 }
 
 RasterGradients Rasterizer::backward(const std::vector<float>& grad_image) {
   if (views_ == 0) throw std::invalid_argument("rasterizer backward: no render of this mesh and texture before it");
+  const size_t n = static_cast<size_t>(width_) * height_ * views_ * channels_;
+  if (grad_image.size() != n)
+    throw std::invalid_argument("rasterizer backward: grad_image has " + std::to_string(grad_image.size()) +
+                                " values, the last render has " + std::to_string(n));
+  auto& q = ctx_.queue();
+  ensure(ctx_, grad_image_, std::max<size_t>(n, 1), "raster grad image").upload(q, grad_image.data(), n);
+  backward_on_device(grad_image_);
+  RasterGradients out;
+  const size_t na = mesh_.vertex_count() * static_cast<size_t>(mesh_.channels);
+  out.attributes.resize(na);
+  grad_attributes_.download(q, out.attributes.data(), na);
+  if (!texture_.empty()) out.texture = grad_texture_.download(q);
+  return out;
+}
+
+void Rasterizer::backward_on_device(const ocl::Buffer<float>& g) {
+  if (views_ == 0) throw std::invalid_argument("rasterizer backward: no render of this mesh and texture before it");
   const int C = mesh_.channels, CT = texture_.empty() ? 0 : texture_.channels, CO = C + CT;
   const size_t pixels = static_cast<size_t>(width_) * height_ * views_;
-  if (grad_image.size() != pixels * CO)
-    throw std::invalid_argument("rasterizer backward: grad_image has " + std::to_string(grad_image.size()) +
-                                " values, the last render has " + std::to_string(pixels * CO));
+  if (g.size() < pixels * CO)
+    throw std::invalid_argument("rasterizer backward: " + g.describe() + " is smaller than the last render's " +
+                                std::to_string(pixels * CO) + " values");
   auto& q = ctx_.queue();
   const uint32_t V = static_cast<uint32_t>(mesh_.vertex_count()), T = static_cast<uint32_t>(mesh_.triangle_count());
   const uint32_t views = static_cast<uint32_t>(views_);
-  ocl::Buffer<float>& g = ensure(ctx_, grad_image_, std::max<size_t>(grad_image.size(), 1), "raster grad image");
-  g.upload(q, grad_image.data(), grad_image.size());
   std::vector<ocl::Event> ev;
-  RasterGradients out;
+  ocl::Buffer<float>& ga =
+      ensure(ctx_, grad_attributes_, std::max<size_t>(static_cast<size_t>(V) * C, 1), "raster grad attributes");
   if (C > 0 && T > 0) {
     ocl::Buffer<float>& corners = ensure(ctx_, grad_corners_, static_cast<size_t>(T) * 3 * C * views, "raster grad corners");
-    ocl::Buffer<float>& ga = ensure(ctx_, grad_attributes_, static_cast<size_t>(V) * C, "raster grad attributes");
     if (poison_outputs) corners.poison(q), ga.poison(q);
     ocl::Kernel k1(*program_, "raster_grad_corners");
     k1.set_args(ids_, barys_, boxes_, g, C, CO, T, views, width_, height_, corners);
@@ -252,9 +275,8 @@ RasterGradients Rasterizer::backward(const std::vector<float>& grad_image) {
     ocl::Kernel k2(*program_, "raster_grad_vertices");
     k2.set_args(corners, corner_start_, corners_, C, V, T, views, ga);
     ev.push_back(k2.launch1d(q, V, 64));
-    out.attributes = ga.download(q);
   } else {
-    out.attributes.assign(static_cast<size_t>(V) * C, 0.0f);
+    ev.push_back(ga.fill(q, 0.0f));  // no channels, or nothing drawn from
   }
   if (CT > 0) {
     // P fixed pixel ranges, each with its own copy of the texture gradient. Zeroing and summing
@@ -276,10 +298,8 @@ RasterGradients Rasterizer::backward(const std::vector<float>& grad_image) {
     ocl::Kernel k2(*program_, "raster_grad_texture_reduce");
     k2.set_args(partial, static_cast<uint32_t>(n_tex), parts, gt);
     ev.push_back(k2.launch1d(q, n_tex, 64));
-    out.texture = gt.download(q);
   }
   backward_ms_ = total_ms(ev);
-  return out;
 }
 
 // ---- the host rasterizer: the kernels' arithmetic, statement for statement, in plain loops ----

@@ -72,6 +72,19 @@ class Rasterizer {
   // Gradients of a loss given dL/d(image) of the last render (views×H×W×(C+CT)).
   RasterGradients backward(const std::vector<float>& grad_image);
 
+  // The same without host copies, for losses on the device: render_on_device leaves the outputs in
+  // the buffers below (valid until the next render); backward_on_device reads dL/d(image) from a
+  // device buffer (at least views×H×W×(C+CT) floats) and leaves the gradients in
+  // grad_attributes_buffer() (V×C) and grad_texture_buffer() (Ht×Wt×CT).
+  void render_on_device(const std::vector<Camera>& cameras, const std::vector<float>& background);
+  void backward_on_device(const ocl::Buffer<float>& grad_image);
+  const ocl::Buffer<float>& image_buffer() const { return image_; }
+  const ocl::Buffer<int32_t>& ids_buffer() const { return ids_; }
+  const ocl::Buffer<cl_float2>& barycentrics_buffer() const { return barys_; }
+  const ocl::Buffer<float>& depth_buffer() const { return depth_; }
+  const ocl::Buffer<float>& grad_attributes_buffer() const { return grad_attributes_; }
+  const ocl::Buffer<float>& grad_texture_buffer() const { return grad_texture_; }
+
   // Tests: fill every output buffer with NaN / 0xA5 before the kernels run, so a pixel a kernel
   // forgot shows.
   bool poison_outputs = false;
@@ -93,7 +106,7 @@ class Rasterizer {
   ocl::Buffer<float> positions_, attributes_, uvs_, texture_buf_, cameras_, background_;
   ocl::Buffer<uint32_t> triangles_, corner_start_, corners_;
   // Per render (kept between calls of the same sizes):
-  int views_ = 0, width_ = 0, height_ = 0;
+  int views_ = 0, width_ = 0, height_ = 0, channels_ = 0;
   ocl::Buffer<cl_float4> camera_points_;
   ocl::Buffer<float> setup_;
   ocl::Buffer<cl_int4> boxes_;

@@ -243,6 +243,13 @@ TEST(Rasterizer, SameBitsOnRerunsAndInAnyTriangleOrder) {
   EXPECT_EQ(test::fnv(a.barys, test::fnv(a.depth)), test::fnv(b.barys, test::fnv(b.depth)));
   EXPECT_EQ(test::fnv(ga.attributes), test::fnv(gb.attributes));
   EXPECT_EQ(test::fnv(ga.texture), test::fnv(gb.texture));
+  // The device-resident path: the same bits without host copies in between.
+  r.render_on_device(cams, bg);
+  ocl::Buffer<float> gdev(test::context(), g, "test grad image");
+  r.backward_on_device(gdev);
+  EXPECT_EQ(test::fnv(r.image_buffer().download(test::context().queue())), test::fnv(a.image));
+  EXPECT_EQ(test::fnv(r.grad_attributes_buffer().download(test::context().queue())), test::fnv(ga.attributes));
+  EXPECT_EQ(test::fnv(r.grad_texture_buffer().download(test::context().queue())), test::fnv(ga.texture));
   // Reversed triangle order (depths differ almost surely): the same picture, ids renamed.
   RasterMesh rev = m;
   const size_t T = m.triangle_count();
