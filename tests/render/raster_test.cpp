@@ -106,8 +106,13 @@ TEST(Rasterizer, EdgeThroughPixelCentresIsCoveredOnceTopLeftRule) {
   }
   for (int k = 2; k <= 40; ++k) diagonal += a[k * 48 + k] + b[k * 48 + k];
   EXPECT_EQ(overlap, 0u);
-  // Top-left: of the square's 39 x 39 centres, one of each pair of opposite sides is kept.
+  // Top-left (y down): of the square's 39 x 39 centres, the left column and the top row are
+  // kept, the right column and the bottom row are not.
   EXPECT_EQ(na + nb, 38u * 38u);
+  EXPECT_EQ(both[20 * 48 + 2], 1);   // left edge
+  EXPECT_EQ(both[20 * 48 + 40], 0);  // right edge
+  EXPECT_EQ(both[2 * 48 + 20], 1);   // top edge
+  EXPECT_EQ(both[40 * 48 + 20], 0);  // bottom edge
   // The diagonal's pixel centres go to exactly one of the two (except the excluded corner).
   EXPECT_EQ(diagonal, 38u);
   // The same pair seen in perspective from an oblique camera: still no overlap, no gap.
