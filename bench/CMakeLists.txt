@@ -32,3 +32,5 @@ ctrlavatar_add_bench(extract extract.cpp)
 target_compile_options(bench_extract PRIVATE -march=x86-64)
 # render/: SSIM and the VGG16 perceptual loss, forward and backward, beside the FMA peak.
 ctrlavatar_add_bench(losses losses.cpp)
+# render/: the rasterizer forward and backward beside a host rasterizer on the same cores.
+ctrlavatar_add_bench(render render.cpp)
