@@ -3,12 +3,12 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdlib>
-#include <filesystem>
-#include <fstream>
 #include <iomanip>
 #include <iostream>
 #include <nlohmann/json.hpp>
 #include <sstream>
+
+#include "host/base/atomic_file.hpp"
 
 namespace ctrlavatar::bench {
 
@@ -102,13 +102,8 @@ void Report::write_json(const std::string& path) const {
                          {"ratio", r.ratio()},
                          {"checked", r.checked}});
   }
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream out(tmp);
-    out << j.dump(2) << '\n';
-    if (!out) throw std::runtime_error("cannot write " + tmp);
-  }
-  std::filesystem::rename(tmp, path);
+  // A unique temporary name per process and call: two benches writing one path never collide.
+  write_file_atomically(path, j.dump(2) + "\n");
 }
 
 namespace {

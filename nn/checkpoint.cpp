@@ -1,12 +1,12 @@
 #include "nn/checkpoint.hpp"
 
-#include <unistd.h>
-
 #include <cstring>
 #include <fstream>
-#include <random>
+#include <string_view>
 #include <vector>
 
+#include "host/base/atomic_file.hpp"
+#include "host/base/json_depth.hpp"
 #include "host/base/sha256.hpp"
 
 namespace ctrlavatar::nn {
@@ -68,24 +68,10 @@ void save_checkpoint(ocl::Context& ctx, const std::filesystem::path& file, const
   const auto digest = sha256(out.data(), out.size());
   out.insert(out.end(), digest.begin(), digest.end());
 
-  std::random_device rd;
-  const auto tmp = file.string() + ".tmp-" + std::to_string(::getpid()) + "-" + std::to_string(rd());
-  {
-    std::ofstream os(tmp, std::ios::binary | std::ios::trunc);
-    if (!os) fail(file, "cannot create the temporary file " + tmp);
-    os.write(reinterpret_cast<const char*>(out.data()), std::streamsize(out.size()));
-    os.flush();
-    if (!os) {
-      std::error_code ec;
-      std::filesystem::remove(tmp, ec);
-      fail(file, "writing " + tmp + " failed");
-    }
-  }
-  std::error_code ec;
-  std::filesystem::rename(tmp, file, ec);
-  if (ec) {
-    std::filesystem::remove(tmp, ec);
-    fail(file, "renaming " + tmp + " failed: " + ec.message());
+  try {
+    write_file_atomically(file, std::string_view(reinterpret_cast<const char*>(out.data()), out.size()));
+  } catch (const std::runtime_error& e) {
+    fail(file, e.what());
   }
 }
 
@@ -108,8 +94,11 @@ std::uint64_t load_checkpoint(ocl::Context& ctx, const std::filesystem::path& fi
     fail(file, "truncated: the header claims " + std::to_string(hsize) + " bytes, the file has " +
                    std::to_string(in.size()));
   nlohmann::json header;
+  const std::string_view header_text(reinterpret_cast<const char*>(in.data()) + kFixedHeader, hsize);
+  if (scan_json_nesting(header_text).too_deep())
+    fail(file, "corrupt header: JSON nests deeper than " + std::to_string(kMaxJsonDepth) + " levels");
   try {
-    header = nlohmann::json::parse(in.begin() + kFixedHeader, in.begin() + kFixedHeader + long(hsize));
+    header = nlohmann::json::parse(header_text);
   } catch (const nlohmann::json::exception& e) {
     fail(file, std::string("corrupt header: ") + e.what());
   }

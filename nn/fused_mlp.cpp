@@ -2,6 +2,7 @@
 
 #include <vector>
 
+#include "host/base/errors.hpp"
 #include "host/ocl/cl_error.hpp"
 #include "nn/profile.hpp"
 
@@ -29,7 +30,7 @@ bool FusedMlpForward::supports(const Mlp& mlp, std::string* why) {
 namespace {
 const Mlp& checked(const Mlp& mlp) {
   std::string why;
-  if (!FusedMlpForward::supports(mlp, &why)) throw ocl::Error("fused MLP forward: not for this network: " + why);
+  if (!FusedMlpForward::supports(mlp, &why)) throw ArgumentError("fused MLP forward: not for this network: " + why);
   return mlp;
 }
 }  // namespace
@@ -57,7 +58,7 @@ FusedMlpForward::FusedMlpForward(ocl::Context& ctx, Mlp& mlp)
 const Tensor& FusedMlpForward::forward(ocl::Context& ctx, const Tensor& x) {
   const auto& c = mlp_.config();
   if (x.features() != c.input || x.slabs() != 1)
-    throw ocl::Error("fused MLP forward: needs one slab of " + std::to_string(c.input) + " features, got " +
+    throw ArgumentError("fused MLP forward: needs one slab of " + std::to_string(c.input) + " features, got " +
                      x.describe());
   // Wᵀ of every layer, packed (in × out each), from the current parameters.
   size_t off = 0;

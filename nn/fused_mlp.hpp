@@ -26,7 +26,7 @@ class FusedMlpForward {
   // Whether `mlp` can run fused; if not and `why` is given, the reason.
   static bool supports(const Mlp& mlp, std::string* why = nullptr);
 
-  FusedMlpForward(ocl::Context& ctx, Mlp& mlp);  // throws ocl::Error naming the reason if not supported
+  FusedMlpForward(ocl::Context& ctx, Mlp& mlp);  // throws ArgumentError naming the reason if not supported
 
   // y = mlp(x) for x of one slab, P × input; the result (P × output) is owned by this object.
   const Tensor& forward(ocl::Context& ctx, const Tensor& x);

@@ -8,6 +8,7 @@
 
 #include <clblast.h>
 
+#include "host/base/errors.hpp"
 #include "host/ocl/cl_error.hpp"
 #include "nn/kernels.hpp"
 #include "nn/profile.hpp"
@@ -22,7 +23,7 @@ LinearPath path_from_env() {
   if (std::strcmp(e, "reference") == 0) return LinearPath::Reference;
   if (std::strcmp(e, "tiled") == 0) return LinearPath::Tiled;
   if (std::strcmp(e, "clblast") == 0) return LinearPath::Clblast;
-  throw ocl::Error(std::string("CTRLAVATAR_NN_PATH='") + e + "' (reference, tiled, clblast)");
+  throw ArgumentError(std::string("CTRLAVATAR_NN_PATH='") + e + "' (reference, tiled, clblast)");
 }
 
 std::atomic<int>& path_override() {
@@ -40,7 +41,7 @@ int wgrad_from_env() {
   if (!e || !*e) return -1;
   if (std::strcmp(e, "grouped") == 0) return static_cast<int>(WeightGradientKernel::Grouped);
   if (std::strcmp(e, "chunked") == 0) return static_cast<int>(WeightGradientKernel::Chunked);
-  throw ocl::Error(std::string("CTRLAVATAR_NN_WGRAD='") + e + "' (grouped, chunked)");
+  throw ArgumentError(std::string("CTRLAVATAR_NN_WGRAD='") + e + "' (grouped, chunked)");
 }
 
 size_t ceil_div(size_t a, size_t b) { return (a + b - 1) / b; }
@@ -76,7 +77,7 @@ GemmTile choose_tile(size_t M, size_t N, size_t K) {
   if (const char* e = std::getenv("CTRLAVATAR_NN_TILE"); e && *e) {
     GemmTile t;
     if (std::sscanf(e, "%dx%d", &t.rm, &t.vn) != 2 || t.rm < 1 || t.rm > 16 || t.vn < 1 || t.vn > 4)
-      throw ocl::Error(std::string("CTRLAVATAR_NN_TILE='") + e + "' (RMxVN, RM 1..16, VN 1..4)");
+      throw ArgumentError(std::string("CTRLAVATAR_NN_TILE='") + e + "' (RMxVN, RM 1..16, VN 1..4)");
     return t;
   }
   // Measured on the CI device (docs/performance.md, ## nn): narrow outputs waste lanes of a
@@ -111,9 +112,9 @@ void Gemm::run(ocl::Context& ctx, const ocl::Buffer<float>& A, size_t a_off, siz
   const size_t a_last = K == 0 ? 0 : (M - 1) * sam + (K - 1) * sak + 1;
   if (a_off + a_last > A.size() || b_off + K * N > B.size() || c_off + M * N > C.size() ||
       (bias && bias_rows > 0 && bias_off + N > bias->size()) || (Y && M * N > Y->size()))
-    throw ocl::Error("nn_gemm: " + std::to_string(M) + "×" + std::to_string(N) + "×" + std::to_string(K) +
+    throw ArgumentError("nn_gemm: " + std::to_string(M) + "×" + std::to_string(N) + "×" + std::to_string(K) +
                      " is out of range for " + A.describe() + ", " + B.describe() + " or " + C.describe());
-  if (Y && accumulate) throw ocl::Error("nn_gemm: a fused activation needs accumulate = false");
+  if (Y && accumulate) throw ArgumentError("nn_gemm: a fused activation needs accumulate = false");
   const size_t tn = 16 * size_t(tile.vn);
   const size_t items = ceil_div(M, tile.rm) * ceil_div(N, tn);
   u32(items);
@@ -138,7 +139,7 @@ void Gemm::run_gated(ocl::Context& ctx, const ocl::Buffer<float>& A, size_t sam,
   const size_t a_last = K == 0 ? 0 : (M - 1) * sam + (K - 1) * sak + 1;
   if (ga > N || (ga < N && !de) || a_last > A.size() || b_off + K * N > B.size() || M * ga > dz.size() ||
       M * ga > z.size() || (de && M * (N - ga) > de->size()))
-    throw ocl::Error("nn_gemm (gated): " + std::to_string(M) + "×" + std::to_string(N) + "×" + std::to_string(K) +
+    throw ArgumentError("nn_gemm (gated): " + std::to_string(M) + "×" + std::to_string(N) + "×" + std::to_string(K) +
                      " with " + std::to_string(ga) + " gated columns is out of range for " + A.describe() + ", " +
                      B.describe() + ", " + dz.describe() + " or " + z.describe());
   const size_t items = ceil_div(M, tile.rm) * ceil_div(N, 16 * size_t(tile.vn));
@@ -187,16 +188,16 @@ void Gemm::run_splitk(ocl::Context& ctx, const ocl::Buffer<float>& A, size_t sam
                       bool accumulate, GemmTile tile, ocl::Buffer<float>* bias_out, size_t bias_off,
                       size_t bias_rows) {
   if (M * N == 0) return;
-  if (off + M * N > out.size()) throw ocl::Error("nn_gemm_splitk: output out of range for " + out.describe());
+  if (off + M * N > out.size()) throw ArgumentError("nn_gemm_splitk: output out of range for " + out.describe());
   if (bias_out && bias_off + M > bias_out->size())
-    throw ocl::Error("nn_gemm_splitk: bias gradient out of range for " + bias_out->describe());
+    throw ArgumentError("nn_gemm_splitk: bias gradient out of range for " + bias_out->describe());
   if (!bias_out || bias_rows > K) bias_rows = bias_out ? K : 0;
   if (K == 0) {
     if (!accumulate) out.fill(ctx.queue(), 0.0f, off, M * N);
     return;
   }
   if ((M - 1) * sam + (K - 1) * sak + 1 > A.size() || K * N > B.size())
-    throw ocl::Error("nn_gemm_splitk: " + std::to_string(M) + "×" + std::to_string(N) + "×" + std::to_string(K) +
+    throw ArgumentError("nn_gemm_splitk: " + std::to_string(M) + "×" + std::to_string(N) + "×" + std::to_string(K) +
                      " is out of range for " + A.describe() + " or " + B.describe());
   if (tile.rm == 0) tile = choose_tile(M, N, K);
   const bool chunked = weight_gradient_kernel(ctx.device()) == WeightGradientKernel::Chunked;
@@ -241,7 +242,7 @@ void Gemm::column_sums(ocl::Context& ctx, const ocl::Buffer<float>& X, size_t ro
                        ocl::Buffer<float>& out, size_t off, bool accumulate) {
   if (N == 0) return;
   if (off + N > out.size() || rows * N > X.size())
-    throw ocl::Error("nn_colsum: out of range for " + X.describe() + " or " + out.describe());
+    throw ArgumentError("nn_colsum: out of range for " + X.describe() + " or " + out.describe());
   const size_t chunks = std::clamp<size_t>(ceil_div(rows, 2048), 1, 64);
   const size_t len = rows == 0 ? 1 : ceil_div(rows, chunks);
   if (partial_.size() < chunks * N || partial_.empty())

@@ -2,6 +2,7 @@
 
 #include <deque>
 
+#include "host/base/errors.hpp"
 #include "host/ocl/cl_error.hpp"
 #include "nn/kernels.hpp"
 
@@ -13,23 +14,23 @@ constexpr size_t kMaxJoints = 128;  // NN_MAX_JOINTS in kernels/nn_softmax.cl
 
 KinematicTree::KinematicTree(std::vector<int> p) : parents(std::move(p)) {
   const int J = static_cast<int>(parents.size());
-  if (J == 0) throw ocl::Error("kinematic tree without joints");
-  if (parents.size() > kMaxJoints) throw ocl::Error("kinematic tree: at most 128 joints");
+  if (J == 0) throw ArgumentError("kinematic tree without joints");
+  if (parents.size() > kMaxJoints) throw ArgumentError("kinematic tree: at most 128 joints");
   int root = -1;
   std::vector<std::vector<int>> kids(J);
   for (int j = 0; j < J; ++j) {
     if (parents[j] < 0) {
-      if (root >= 0) throw ocl::Error("kinematic tree: joints " + std::to_string(root) + " and " + std::to_string(j) +
+      if (root >= 0) throw ArgumentError("kinematic tree: joints " + std::to_string(root) + " and " + std::to_string(j) +
                                       " are both roots");
       root = j;
     } else if (parents[j] >= J || parents[j] == j) {
-      throw ocl::Error("kinematic tree: joint " + std::to_string(j) + " has invalid parent " +
+      throw ArgumentError("kinematic tree: joint " + std::to_string(j) + " has invalid parent " +
                        std::to_string(parents[j]));
     } else {
       kids[parents[j]].push_back(j);
     }
   }
-  if (root < 0) throw ocl::Error("kinematic tree without a root");
+  if (root < 0) throw ArgumentError("kinematic tree without a root");
   std::deque<int> queue{root};
   while (!queue.empty()) {
     const int j = queue.front();
@@ -37,7 +38,7 @@ KinematicTree::KinematicTree(std::vector<int> p) : parents(std::move(p)) {
     order.push_back(j);
     for (int c : kids[j]) queue.push_back(c);
   }
-  if (static_cast<int>(order.size()) != J) throw ocl::Error("kinematic tree: a cycle or an unreachable joint");
+  if (static_cast<int>(order.size()) != J) throw ArgumentError("kinematic tree: a cycle or an unreachable joint");
   child_start.assign(J + 1, 0);
   for (int j = 0; j < J; ++j) {
     child_start[j + 1] = child_start[j] + static_cast<int>(kids[j].size());
@@ -72,7 +73,7 @@ HierarchicalSoftmax::HierarchicalSoftmax(ocl::Context& ctx, KinematicTree tree, 
 
 const Tensor& HierarchicalSoftmax::forward(ocl::Context& ctx, const Tensor& x) {
   if (x.features() != tree_.logits())
-    throw ocl::Error("hierarchical softmax: " + x.describe() + " has " + std::to_string(x.features()) +
+    throw ArgumentError("hierarchical softmax: " + x.describe() + " has " + std::to_string(x.features()) +
                      " features, the tree needs " + std::to_string(tree_.logits()) + " logits");
   input_ = &x;
   out_t_.reshape(ctx, x.points(), tree_.joints(), x.slabs(), "skinning weights");
@@ -83,9 +84,9 @@ const Tensor& HierarchicalSoftmax::forward(ocl::Context& ctx, const Tensor& x) {
 }
 
 const Tensor& HierarchicalSoftmax::backward(ocl::Context& ctx, const Tensor& dw) {
-  if (!input_) throw ocl::Error("hierarchical softmax: backward before forward");
+  if (!input_) throw ArgumentError("hierarchical softmax: backward before forward");
   if (dw.features() != tree_.joints() || dw.points() != input_->points() || dw.slabs() != input_->slabs())
-    throw ocl::Error("hierarchical softmax backward: " + dw.describe() + " does not match the forward");
+    throw ArgumentError("hierarchical softmax backward: " + dw.describe() + " does not match the forward");
   d_in_.reshape(ctx, dw.points(), tree_.logits(), dw.slabs(), "logit gradient");
   bwd_.set_args(input_->buffer(), dw.buffer(), d_in_.buffer(), u32(dw.points()), u32(tree_.joints()),
                 u32(tree_.logits()), u32(dw.slabs()), scale_, order_, child_start_, children_, gate_);

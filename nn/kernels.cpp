@@ -2,6 +2,7 @@
 
 #include <atomic>
 
+#include "host/base/errors.hpp"
 #include "nn/profile.hpp"
 
 namespace ctrlavatar::nn {
@@ -30,7 +31,7 @@ void Abt::run(ocl::Context& ctx, const ocl::Buffer<float>& A, size_t a_off, cons
               const ocl::Buffer<float>* bias, size_t bias_off, size_t bias_rows, bool accumulate) {
   if (M * N == 0) return;
   if (a_off + M * K > A.size() || b_off + N * K > B.size() || c_off + M * N > C.size())
-    throw ocl::Error("nn_abt: " + std::to_string(M) + "×" + std::to_string(N) + "×" + std::to_string(K) +
+    throw ArgumentError("nn_abt: " + std::to_string(M) + "×" + std::to_string(N) + "×" + std::to_string(K) +
                      " is out of range for " + A.describe() + ", " + B.describe() + " or " + C.describe());
   u32(((M + 1) / 2) * ((N + 3) / 4));  // the kernel indexes tiles, rows and columns in 32 bits
   u32(M * N);
@@ -47,7 +48,7 @@ void Transpose::run(ocl::Context& ctx, const ocl::Buffer<float>& src, size_t src
                     size_t rows, size_t cols) {
   if (rows * cols == 0) return;
   if (src_off + rows * cols > src.size() || rows * cols > dst.size())
-    throw ocl::Error("nn_transpose of " + std::to_string(rows) + "×" + std::to_string(cols) +
+    throw ArgumentError("nn_transpose of " + std::to_string(rows) + "×" + std::to_string(cols) +
                      " is out of range for " + src.describe() + " or " + dst.describe());
   u32(rows * cols);
   kernel.set_args(src, u32(src_off), dst, u32(rows), u32(cols));

@@ -2,6 +2,7 @@
 // How nn/ gets its programs and launches its shared kernels, and the test-only mutation switch.
 #include <string>
 
+#include "host/base/errors.hpp"
 #include "host/ocl/context.hpp"
 #include "host/ocl/kernel.hpp"
 #include "nn/tensor.hpp"
@@ -51,7 +52,7 @@ struct AddInPlace {
 constexpr size_t kLocal = 64;
 
 inline cl_uint u32(size_t v) {
-  if (v > 0xffffffffull) throw ocl::Error("nn: size " + std::to_string(v) + " does not fit 32 bits");
+  if (v > 0xffffffffull) throw ArgumentError("nn: size " + std::to_string(v) + " does not fit 32 bits");
   return static_cast<cl_uint>(v);
 }
 

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <utility>
 
+#include "host/base/errors.hpp"
 #include "host/ocl/cl_error.hpp"
 #include "nn/profile.hpp"
 
@@ -16,13 +17,13 @@ void ensure(ocl::Buffer<float>& b, ocl::Context& ctx, size_t n, const std::strin
 
 void require_features(const Tensor& t, size_t want, const std::string& who) {
   if (t.features() != want)
-    throw ocl::Error(who + ": " + t.describe() + " has " + std::to_string(t.features()) + " features, expected " +
+    throw ArgumentError(who + ": " + t.describe() + " has " + std::to_string(t.features()) + " features, expected " +
                      std::to_string(want));
 }
 
 void require_same_shape(const Tensor& a, const Tensor& b, const std::string& who) {
   if (a.points() != b.points() || a.features() != b.features() || a.slabs() != b.slabs())
-    throw ocl::Error(who + ": " + a.describe() + " and " + b.describe() + " differ in shape");
+    throw ArgumentError(who + ": " + a.describe() + " and " + b.describe() + " differ in shape");
 }
 
 }  // namespace
@@ -35,7 +36,7 @@ Linear::Linear(ocl::Context& ctx, ParameterStore& store, const std::string& name
       wn_forward_(program(ctx, "nn_linear.cl"), "nn_weightnorm_forward"),
       wn_backward_(program(ctx, "nn_linear.cl"), "nn_weightnorm_backward"),
       row_sums_(program(ctx, "nn_linear.cl"), "nn_row_sums") {
-  if (in == 0 || out == 0) throw ocl::Error("linear '" + name + "' needs nonzero sizes");
+  if (in == 0 || out == 0) throw ArgumentError("linear '" + name + "' needs nonzero sizes");
   if (weight_norm) {
     w_off_ = store.declare(name + ".v", in * out, group);
     g_off_ = store.declare(name + ".g", out, group);
@@ -99,11 +100,11 @@ const Tensor* Linear::forward_softplus(ocl::Context& ctx, const Tensor& x, Activ
 }
 
 const Tensor& Linear::backward(ocl::Context& ctx, const Tensor& dy) {
-  if (!input_) throw ocl::Error("linear '" + name_ + "': backward before forward");
+  if (!input_) throw ArgumentError("linear '" + name_ + "': backward before forward");
   const Tensor& x = *input_;
   require_features(dy, out_, "linear '" + name_ + "' backward");
   if (dy.points() != x.points() || dy.slabs() != x.slabs())
-    throw ocl::Error("linear '" + name_ + "' backward: " + dy.describe() + " does not match the input " +
+    throw ArgumentError("linear '" + name_ + "' backward: " + dy.describe() + " does not match the input " +
                      x.describe());
   auto& params = store_.params();
   auto& grads = store_.grads();
@@ -190,7 +191,7 @@ void Linear::weight_gradient_tiled(ocl::Context& ctx, const Tensor& dy, size_t k
 
 Tensor* Linear::backward_softplus(ocl::Context& ctx, const Tensor& dy, Activation& act, const Concat* skip,
                                   Tensor* d_encoded, bool accumulate_encoded) {
-  if (!input_) throw ocl::Error("linear '" + name_ + "': backward before forward");
+  if (!input_) throw ArgumentError("linear '" + name_ + "': backward before forward");
   const Tensor& x = *input_;
   const Tensor* z = act.input();
   if (linear_path() != LinearPath::Tiled || x.slabs() != 1 || act.activation() != ActivationKind::Softplus || !z ||
@@ -219,7 +220,7 @@ ActivationKind activation_from_name(const std::string& name) {
   if (name == "softplus") return ActivationKind::Softplus;
   if (name == "sigmoid") return ActivationKind::Sigmoid;
   if (name == "tanh") return ActivationKind::Tanh;
-  throw ocl::Error("unknown activation '" + name + "' (identity, relu, softplus, sigmoid, tanh)");
+  throw ArgumentError("unknown activation '" + name + "' (identity, relu, softplus, sigmoid, tanh)");
 }
 
 std::string activation_name(ActivationKind k) {
@@ -242,7 +243,7 @@ Activation::Activation(ocl::Context& ctx, ActivationKind kind, size_t features, 
     : kind_(kind), features_(features), beta_(beta),
       fwd_(program(ctx, "nn_activation.cl"), "nn_activation_forward"),
       bwd_(program(ctx, "nn_activation.cl"), "nn_activation_backward") {
-  if (kind == ActivationKind::Softplus && !(beta > 0.0f)) throw ocl::Error("softplus needs β > 0");
+  if (kind == ActivationKind::Softplus && !(beta > 0.0f)) throw ArgumentError("softplus needs β > 0");
 }
 
 const Tensor& Activation::forward(ocl::Context& ctx, const Tensor& z) {
@@ -270,7 +271,7 @@ Tensor& Activation::adopt_input(ocl::Context& ctx, const Tensor& z) {
 }
 
 const Tensor& Activation::backward(ocl::Context& ctx, const Tensor& dy) {
-  if (!input_) throw ocl::Error(kind() + ": backward before forward");
+  if (!input_) throw ArgumentError(kind() + ": backward before forward");
   require_same_shape(*input_, dy, kind() + " backward");
   d_in_.reshape(ctx, dy.points(), dy.features(), dy.slabs(), kind() + " input gradient");
   const size_t n = dy.slab_size();
@@ -285,8 +286,8 @@ FrequencyEncoding::FrequencyEncoding(ocl::Context& ctx, size_t inputs, size_t fr
     : d_(inputs), L_(frequencies),
       fwd_(program(ctx, "nn_encoding.cl"), "nn_frequency_forward"),
       bwd_(program(ctx, "nn_encoding.cl"), "nn_frequency_backward") {
-  if (inputs == 0) throw ocl::Error("frequency encoding of no inputs");
-  if (frequencies > 24) throw ocl::Error("frequency encoding: at most 24 frequencies");
+  if (inputs == 0) throw ArgumentError("frequency encoding of no inputs");
+  if (frequencies > 24) throw ArgumentError("frequency encoding: at most 24 frequencies");
 }
 
 const Tensor& FrequencyEncoding::forward(ocl::Context& ctx, const Tensor& x) {
@@ -300,7 +301,7 @@ const Tensor& FrequencyEncoding::forward(ocl::Context& ctx, const Tensor& x) {
 }
 
 const Tensor& FrequencyEncoding::backward(ocl::Context& ctx, const Tensor& dy) {
-  if (!input_) throw ocl::Error("frequency encoding: backward before forward");
+  if (!input_) throw ArgumentError("frequency encoding: backward before forward");
   require_features(dy, output_features(), "frequency encoding backward");
   d_in_.reshape(ctx, input_->points(), d_, input_->slabs(), "encoding input gradient");
   bwd_.set_args(input_->buffer(), dy.buffer(), d_in_.buffer(), u32(input_->points()), u32(d_), u32(L_),
@@ -322,7 +323,7 @@ const Tensor& Concat::forward(ocl::Context& ctx, const Tensor& a, const Tensor& 
   require_features(a, fa_, "concat (first)");
   require_features(b, fb_, "concat (second)");
   if (a.points() != b.points() || a.slabs() != b.slabs())
-    throw ocl::Error("concat: " + a.describe() + " and " + b.describe() + " differ in points or slabs");
+    throw ArgumentError("concat: " + a.describe() + " and " + b.describe() + " differ in points or slabs");
   rows_ = a.rows();
   points_ = a.points();
   slabs_ = a.slabs();
@@ -340,11 +341,11 @@ void Concat::backward(ocl::Context& ctx, const Tensor& dy) {
 
 void Concat::backward_accumulate_b(ocl::Context& ctx, const Tensor& dy, Tensor& d_b_sum) {
   require_features(dy, fa_ + fb_, "concat backward");
-  if (dy.rows() != rows_) throw ocl::Error("concat backward: " + dy.describe() + " does not match the forward");
+  if (dy.rows() != rows_) throw ArgumentError("concat backward: " + dy.describe() + " does not match the forward");
   d_a_.reshape(ctx, points_, fa_, slabs_, "concat gradient (first)");
   const bool accumulate = &d_b_sum != &d_b_;
   if (accumulate && d_b_sum.rows() * d_b_sum.features() != rows_ * fb_)
-    throw ocl::Error("concat backward: " + d_b_sum.describe() + " does not match the second input");
+    throw ArgumentError("concat backward: " + d_b_sum.describe() + " does not match the second input");
   bwd_.set_args(dy.buffer(), d_a_.buffer(), d_b_sum.buffer(), u32(rows_), u32(fa_), u32(fb_), scale_,
                 cl_int(accumulate ? 1 : 0));
   profile::record(bwd_.launch1d(ctx.queue(), rows_ * (fa_ + fb_), kLocal), "skip concat backward",
@@ -367,7 +368,7 @@ const Tensor& Hadamard::forward(ocl::Context& ctx, const Tensor& a, const Tensor
 }
 
 void Hadamard::backward(ocl::Context& ctx, const Tensor& dy) {
-  if (!a_) throw ocl::Error("hadamard: backward before forward");
+  if (!a_) throw ArgumentError("hadamard: backward before forward");
   require_same_shape(*a_, dy, "hadamard backward");
   d_a_.reshape(ctx, dy.points(), dy.features(), dy.slabs(), "hadamard gradient (first)");
   d_b_.reshape(ctx, dy.points(), dy.features(), dy.slabs(), "hadamard gradient (second)");
@@ -379,15 +380,15 @@ void Hadamard::backward(ocl::Context& ctx, const Tensor& dy) {
 // ---------------------------------------------------------------------------------------------
 UnitTangents::UnitTangents(ocl::Context& ctx, std::vector<int> dims)
     : dims_(std::move(dims)), kernel_(program(ctx, "nn_combine.cl"), "nn_unit_tangents") {
-  if (dims_.empty()) throw ocl::Error("unit tangents: no input directions");
+  if (dims_.empty()) throw ArgumentError("unit tangents: no input directions");
   dims_buf_ = ocl::Buffer<int>(ctx, dims_, "tangent directions");
 }
 
 const Tensor& UnitTangents::seed(ocl::Context& ctx, const Tensor& x) {
-  if (x.slabs() != 1) throw ocl::Error("unit tangents: " + x.describe() + " already has tangents");
+  if (x.slabs() != 1) throw ArgumentError("unit tangents: " + x.describe() + " already has tangents");
   for (int j : dims_)
     if (j < 0 || size_t(j) >= x.features())
-      throw ocl::Error("unit tangents: direction " + std::to_string(j) + " out of range for " + x.describe());
+      throw ArgumentError("unit tangents: direction " + std::to_string(j) + " out of range for " + x.describe());
   out_t_.reshape(ctx, x.points(), x.features(), 1 + dims_.size(), "seeded input");
   kernel_.set_args(x.buffer(), out_t_.buffer(), dims_buf_, u32(x.points()), u32(x.features()), u32(dims_.size()));
   kernel_.launch1d(ctx.queue(), x.points() * x.features(), kLocal);
@@ -395,7 +396,7 @@ const Tensor& UnitTangents::seed(ocl::Context& ctx, const Tensor& x) {
 }
 
 Tensor slab_copy(ocl::Context& ctx, const Tensor& t, size_t slab, const std::string& label) {
-  if (slab >= t.slabs()) throw ocl::Error("slab " + std::to_string(slab) + " of " + t.describe());
+  if (slab >= t.slabs()) throw ArgumentError("slab " + std::to_string(slab) + " of " + t.describe());
   Tensor out(ctx, t.points(), t.features(), 1, label);
   out.buffer().copy_from(ctx.queue(), t.buffer(), t.slab_size(), slab * t.slab_size(), 0);
   return out;

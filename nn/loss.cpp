@@ -2,6 +2,7 @@
 
 #include <numeric>
 
+#include "host/base/errors.hpp"
 #include "host/ocl/cl_error.hpp"
 #include "nn/kernels.hpp"
 
@@ -11,7 +12,7 @@ LossKind loss_from_name(const std::string& name) {
   if (name == "bce" || name == "bce_with_logits") return LossKind::BCEWithLogits;
   if (name == "mse") return LossKind::MSE;
   if (name == "l1") return LossKind::L1;
-  throw ocl::Error("unknown loss '" + name + "' (bce, mse, l1)");
+  throw ArgumentError("unknown loss '" + name + "' (bce, mse, l1)");
 }
 
 Loss::Loss(ocl::Context& ctx, LossKind kind, Reduction reduction, float factor)
@@ -40,16 +41,16 @@ float Loss::scale(ocl::Context& ctx) const {
 }
 
 void Loss::queue_terms(ocl::Context& ctx, const LossInputs& in) {
-  if (!in.prediction || !in.target) throw ocl::Error("loss: prediction and target are required");
+  if (!in.prediction || !in.target) throw ArgumentError("loss: prediction and target are required");
   const Tensor& z = *in.prediction;
   const Tensor& y = *in.target;
   if (z.slabs() != 1 || y.slabs() != 1 || z.points() != y.points() || z.features() != y.features())
-    throw ocl::Error("loss: prediction " + z.describe() + " and target " + y.describe() + " differ in shape");
+    throw ArgumentError("loss: prediction " + z.describe() + " and target " + y.describe() + " differ in shape");
   const size_t P = z.points();
   if (in.weight && in.weight->size() < P)
-    throw ocl::Error("loss: weight " + in.weight->describe() + " has fewer than " + std::to_string(P) + " points");
+    throw ArgumentError("loss: weight " + in.weight->describe() + " has fewer than " + std::to_string(P) + " points");
   if (in.mask && in.mask->size() < P)
-    throw ocl::Error("loss: mask " + in.mask->describe() + " has fewer than " + std::to_string(P) + " points");
+    throw ArgumentError("loss: mask " + in.mask->describe() + " has fewer than " + std::to_string(P) + " points");
   in_ = in;
   scale_ = scale(ctx);
   terms_.reshape(ctx, P, z.features(), 1, "loss terms");
@@ -70,7 +71,7 @@ void Loss::forward_into(ocl::Context& ctx, const LossInputs& in, ocl::Buffer<flo
 }
 
 const Tensor& Loss::backward(ocl::Context& ctx) {
-  if (!in_.prediction) throw ocl::Error("loss: backward before forward");
+  if (!in_.prediction) throw ArgumentError("loss: backward before forward");
   const Tensor& z = *in_.prediction;
   grad_.reshape(ctx, z.points(), z.features(), 1, "loss gradient");
   bwd_.set_args(z.buffer(), in_.target->buffer(), in_.weight ? *in_.weight : dummy_f_,

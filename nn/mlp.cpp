@@ -2,8 +2,11 @@
 
 #include <cmath>
 #include <fstream>
+#include <iterator>
 #include <random>
 
+#include "host/base/errors.hpp"
+#include "host/base/json_depth.hpp"
 #include "host/ocl/cl_error.hpp"
 #include "nn/profile.hpp"
 
@@ -15,14 +18,14 @@ using nlohmann::json;
 
 void reject_unknown(const json& j, const std::set<std::string>& known, const std::string& where) {
   for (auto it = j.begin(); it != j.end(); ++it)
-    if (!known.count(it.key())) throw ocl::Error("MLP config: unknown key '" + it.key() + "' in " + where);
+    if (!known.count(it.key())) throw ArgumentError("MLP config: unknown key '" + it.key() + "' in " + where);
 }
 
 size_t positive(const json& j, const char* key) {
-  if (!j.contains(key)) throw ocl::Error(std::string("MLP config: missing '") + key + "'");
+  if (!j.contains(key)) throw ArgumentError(std::string("MLP config: missing '") + key + "'");
   const auto& v = j.at(key);
   if (!v.is_number_integer() || v.get<long long>() <= 0)
-    throw ocl::Error(std::string("MLP config: '") + key + "' must be a positive integer");
+    throw ArgumentError(std::string("MLP config: '") + key + "' must be a positive integer");
   return v.get<size_t>();
 }
 
@@ -41,7 +44,7 @@ struct Rng {
 }  // namespace
 
 MlpConfig MlpConfig::from_json(const json& j) {
-  if (!j.is_object()) throw ocl::Error("MLP config: not a JSON object");
+  if (!j.is_object()) throw ArgumentError("MLP config: not a JSON object");
   reject_unknown(j,
                  {"input", "output", "hidden", "layers", "skip", "activation", "output_activation", "weight_norm",
                   "init", "bias", "encoding", "name", "comment"},
@@ -53,10 +56,10 @@ MlpConfig MlpConfig::from_json(const json& j) {
   c.layers = positive(j, "layers");
   if (j.contains("skip")) {
     for (const auto& s : j.at("skip")) {
-      if (!s.is_number_integer()) throw ocl::Error("MLP config: 'skip' holds layer indices");
+      if (!s.is_number_integer()) throw ArgumentError("MLP config: 'skip' holds layer indices");
       const long long l = s.get<long long>();
       if (l < 1 || size_t(l) > c.layers)
-        throw ocl::Error("MLP config: skip layer " + std::to_string(l) + " out of range 1.." + std::to_string(c.layers));
+        throw ArgumentError("MLP config: skip layer " + std::to_string(l) + " out of range 1.." + std::to_string(c.layers));
       c.skip.push_back(size_t(l));
     }
   }
@@ -74,7 +77,7 @@ MlpConfig MlpConfig::from_json(const json& j) {
   if (j.contains("weight_norm")) c.weight_norm = j.at("weight_norm").get<bool>();
   if (j.contains("init")) c.init = j.at("init").get<std::string>();
   if (c.init != "default" && c.init != "geometric")
-    throw ocl::Error("MLP config: init '" + c.init + "' (default, geometric)");
+    throw ArgumentError("MLP config: init '" + c.init + "' (default, geometric)");
   if (j.contains("bias")) c.bias = j.at("bias").get<float>();
   if (j.contains("encoding")) {
     const auto& e = j.at("encoding");
@@ -83,25 +86,29 @@ MlpConfig MlpConfig::from_json(const json& j) {
     if (type == "frequency") {
       c.frequencies = positive(e, "frequencies");
     } else if (type != "identity" && type != "none") {
-      throw ocl::Error("MLP config: encoding '" + type + "' (frequency, identity)");
+      throw ArgumentError("MLP config: encoding '" + type + "' (frequency, identity)");
     }
   }
   for (size_t l : c.skip)
     if (c.hidden <= c.encoded_input())
-      throw ocl::Error("MLP config: skip at layer " + std::to_string(l) + " needs hidden > the encoded input (" +
+      throw ArgumentError("MLP config: skip at layer " + std::to_string(l) + " needs hidden > the encoded input (" +
                        std::to_string(c.encoded_input()) + ")");
   return c;
 }
 
 MlpConfig MlpConfig::load(const std::filesystem::path& file) {
   std::ifstream in(file);
-  if (!in) throw ocl::Error("cannot open MLP config " + file.string());
+  if (!in) throw ArgumentError("cannot open MLP config " + file.string());
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (const JsonNesting n = scan_json_nesting(text); n.too_deep())
+    throw ArgumentError("MLP config " + file.string() + ": line " + std::to_string(n.line) + ": JSON nests deeper than " +
+                        std::to_string(kMaxJsonDepth) + " levels");
   try {
-    return from_json(json::parse(in));
+    return from_json(json::parse(text));
   } catch (const json::exception& e) {
-    throw ocl::Error("MLP config " + file.string() + ": " + e.what());
-  } catch (const ocl::Error& e) {
-    throw ocl::Error(file.string() + ": " + e.what());
+    throw ArgumentError("MLP config " + file.string() + ": " + e.what());
+  } catch (const ArgumentError& e) {
+    throw ArgumentError(file.string() + ": " + e.what());
   }
 }
 
@@ -201,7 +208,7 @@ std::vector<float> Mlp::initial_parameters(std::uint64_t seed) const {
     }
     for (double v : b) out.push_back(float(v));
   }
-  if (out.size() != count_) throw ocl::Error("MLP init: produced " + std::to_string(out.size()) + " of " +
+  if (out.size() != count_) throw ArgumentError("MLP init: produced " + std::to_string(out.size()) + " of " +
                                              std::to_string(count_) + " parameters");
   return out;
 }
@@ -213,7 +220,7 @@ void Mlp::initialize(ocl::Context& ctx, std::uint64_t seed) {
 
 const Tensor& Mlp::forward(ocl::Context& ctx, const Tensor& x) {
   if (x.features() != config_.input)
-    throw ocl::Error("MLP: " + x.describe() + " has " + std::to_string(x.features()) + " features, expected " +
+    throw ArgumentError("MLP: " + x.describe() + " has " + std::to_string(x.features()) + " features, expected " +
                      std::to_string(config_.input));
   encoded_ = encoding_ ? &encoding_->forward(ctx, x) : &x;
   const Tensor* h = encoded_;
@@ -234,7 +241,7 @@ const Tensor& Mlp::forward(ocl::Context& ctx, const Tensor& x) {
 }
 
 const Tensor& Mlp::backward(ocl::Context& ctx, const Tensor& dy) {
-  if (!encoded_) throw ocl::Error("MLP: backward before forward");
+  if (!encoded_) throw ArgumentError("MLP: backward before forward");
   const Tensor* d = &dy;
   if (output_activation_) d = &output_activation_->backward(ctx, *d);
   bool any_skip = false;

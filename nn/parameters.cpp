@@ -1,23 +1,24 @@
 #include "nn/parameters.hpp"
 
+#include "host/base/errors.hpp"
 #include "host/ocl/cl_error.hpp"
 #include "nn/profile.hpp"
 
 namespace ctrlavatar::nn {
 
 size_t ParameterStore::declare(const std::string& name, size_t count, int group) {
-  if (allocated()) throw ocl::Error("parameter '" + name + "' declared after the parameter store was allocated");
+  if (allocated()) throw ArgumentError("parameter '" + name + "' declared after the parameter store was allocated");
   for (const auto& v : views_)
-    if (v.name == name) throw ocl::Error("parameter '" + name + "' declared twice");
-  if (count == 0) throw ocl::Error("parameter '" + name + "' has no elements");
+    if (v.name == name) throw ArgumentError("parameter '" + name + "' declared twice");
+  if (count == 0) throw ArgumentError("parameter '" + name + "' has no elements");
   views_.push_back({name, size_, count, group});
   size_ += count;
   return size_ - count;
 }
 
 void ParameterStore::allocate(ocl::Context& ctx) {
-  if (allocated()) throw ocl::Error("parameter store allocated twice");
-  if (size_ == 0) throw ocl::Error("parameter store has no parameters");
+  if (allocated()) throw ArgumentError("parameter store allocated twice");
+  if (size_ == 0) throw ArgumentError("parameter store has no parameters");
   params_ = ocl::Buffer<float>(ctx, size_, "parameters");
   grads_ = ocl::Buffer<float>(ctx, size_, "gradients");
   params_.fill(ctx.queue(), 0.0f);
@@ -29,11 +30,11 @@ const ParamView& ParameterStore::view(const std::string& name) const {
     if (v.name == name) return v;
   std::string known;
   for (const auto& v : views_) known += " " + v.name;
-  throw ocl::Error("no parameter '" + name + "'; the store has:" + known);
+  throw ArgumentError("no parameter '" + name + "'; the store has:" + known);
 }
 
 void ParameterStore::require_allocated(const char* what) const {
-  if (!allocated()) throw ocl::Error(std::string(what) + ": the parameter store is not allocated yet");
+  if (!allocated()) throw ArgumentError(std::string(what) + ": the parameter store is not allocated yet");
 }
 
 ocl::Buffer<float>& ParameterStore::params() {
@@ -71,7 +72,7 @@ std::vector<float> ParameterStore::values(ocl::Queue& q, const std::string& name
 void ParameterStore::set_values(ocl::Queue& q, const std::string& name, const std::vector<float>& values) {
   const auto& v = view(name);
   if (values.size() != v.count)
-    throw ocl::Error("parameter '" + name + "' has " + std::to_string(v.count) + " elements, " +
+    throw ArgumentError("parameter '" + name + "' has " + std::to_string(v.count) + " elements, " +
                      std::to_string(values.size()) + " given");
   params().upload(q, values.data(), v.count, v.offset);
 }

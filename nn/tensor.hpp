@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "host/base/errors.hpp"
 #include "host/ocl/buffer.hpp"
 #include "host/ocl/context.hpp"
 
@@ -55,7 +56,7 @@ class Tensor {
 
   void upload(ocl::Queue& q, const std::vector<float>& data) {
     if (data.size() != size())
-      throw ocl::Error("upload to " + describe() + ": host data has " + std::to_string(data.size()) + " elements");
+      throw ArgumentError("upload to " + describe() + ": host data has " + std::to_string(data.size()) + " elements");
     buffer_.upload(q, data.data(), data.size(), 0);
   }
   std::vector<float> download(ocl::Queue& q) const {

@@ -1,6 +1,8 @@
 #include "geometry/body/body_model.hpp"
 
 #include <cmath>
+#include <cstdint>
+#include <vector>
 
 #include "geometry/io/load_error.hpp"
 
@@ -62,6 +64,44 @@ int BodyModel::find_joint(const std::string& joint_name) const {
   return -1;
 }
 
+std::vector<size_t> BodyModel::joint_depths() const {
+  const size_t n = joints.size();
+  auto field = [&](size_t j) { return "joint " + std::to_string(j) + " (" + joints[j].name + ")"; };
+  for (size_t j = 0; j < n; ++j) {
+    const int p = joints[j].parent;
+    if (p < -1 || p >= static_cast<long>(n) || p == static_cast<long>(j))
+      throw LoadError(source, field(j), "parent index " + std::to_string(p) + " out of range [-1, " + std::to_string(n) + ")" +
+                                            (p == static_cast<long>(j) ? " (its own parent)" : ""));
+  }
+  // Walk up from each joint until a joint of known depth or a root, then write the depths down the
+  // path. `on_path` marks the walk in progress: meeting it again is a cycle. Every joint is walked
+  // over once.
+  std::vector<size_t> depth(n, 0);
+  std::vector<size_t> on_path(n, SIZE_MAX);
+  std::vector<size_t> path;
+  for (size_t j = 0; j < n; ++j) {
+    if (depth[j]) continue;
+    path.clear();
+    size_t base = 0;  // depth above the path's top
+    for (long a = static_cast<long>(j); a >= 0; a = joints[static_cast<size_t>(a)].parent) {
+      const size_t u = static_cast<size_t>(a);
+      if (depth[u]) {
+        base = depth[u];
+        break;
+      }
+      if (on_path[u] == j) throw LoadError(source, field(u), "the parent links form a cycle through this joint");
+      on_path[u] = j;
+      path.push_back(u);
+    }
+    for (size_t k = path.size(); k-- > 0;) {
+      depth[path[k]] = base + (path.size() - k);
+      if (depth[path[k]] > kMaxJointDepth)
+        throw LoadError(source, field(path[k]), "the skeleton is deeper than " + std::to_string(kMaxJointDepth) + " joints");
+    }
+  }
+  return depth;
+}
+
 void BodyModel::validate(double weight_tolerance) const {
   const std::string& f = source;
   const long nj = static_cast<long>(joints.size());
@@ -69,15 +109,10 @@ void BodyModel::validate(double weight_tolerance) const {
   if (nj == 0) throw LoadError(f, "joints", "the model has no joints");
   if (nv == 0) throw LoadError(f, "vertices", "the model has no vertices");
   if (!template_vertices.allFinite()) throw LoadError(f, "vertices", "template vertices contain NaN or infinity");
+  joint_depths();  // parents in range, no cycle, no runaway chain
   for (long j = 0; j < nj; ++j) {
     const Joint& jt = joints[static_cast<size_t>(j)];
     const std::string field = "joint " + std::to_string(j) + " (" + jt.name + ")";
-    if (jt.parent < -1 || jt.parent >= nj || jt.parent == j)
-      throw LoadError(f, field, "parent index " + std::to_string(jt.parent) + " out of range [-1, " + std::to_string(nj) + ")");
-    // Walking up must reach a root within nj steps, else the parents form a cycle.
-    long steps = 0;
-    for (int p = jt.parent; p >= 0; p = joints[static_cast<size_t>(p)].parent)
-      if (++steps > nj) throw LoadError(f, field, "the parent chain forms a cycle");
     if (!jt.rest.translation.allFinite() || !jt.rest.rotation.coeffs().allFinite() || !jt.rest.scale.allFinite() ||
         !jt.inverse_bind.allFinite() || !jt.root_frame.allFinite())
       throw LoadError(f, field, "rest transform or inverse bind matrix is not finite");

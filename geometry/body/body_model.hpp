@@ -67,6 +67,10 @@ struct BlendShapes {
   size_t count() const { return static_cast<size_t>(directions.cols()); }
 };
 
+// Joints on one root-to-leaf chain. Body rigs nest ~25 deep (SMPL-X: 21 to a fingertip); a
+// deeper chain is refused by name, so that no walk up or down a skeleton can run away.
+constexpr size_t kMaxJointDepth = 1024;
+
 struct BodyModel {
   std::string name;    // "smplx-neutral", the glTF skin name, "builtin"
   std::string source;  // the file it came from (empty for the built-in body)
@@ -91,9 +95,13 @@ struct BodyModel {
   // Index of the joint with this name, or -1.
   int find_joint(const std::string& joint_name) const;
   // Throws LoadError (file = source, field = the offending part) if any part is inconsistent:
-  // sizes, parent indices and cycles, triangle and influence indices, non-finite values, weights
+  // sizes, parent indices, cycles and chains deeper than kMaxJointDepth, triangle and influence indices, non-finite values, weights
   // that do not sum to 1 within `weight_tolerance`.
   void validate(double weight_tolerance = 1e-3) const;
+  // Every joint's depth (a root is 1), in O(joints) without recursion. Throws LoadError (file =
+  // source) for a parent out of range, a cycle in the parent links, or a chain deeper than
+  // kMaxJointDepth.
+  std::vector<size_t> joint_depths() const;
 };
 
 }  // namespace ctrlavatar::geometry

@@ -64,7 +64,9 @@ BvhChannel parse_channel(const std::string& s, const std::string& file, size_t l
   throw LoadError(file, "joint " + joint + " (line " + std::to_string(line) + ")", "unknown channel '" + s + "'");
 }
 
-void parse_joint(Tokens& t, BvhMotion& m, int parent, const std::string& name, bool end_site, const std::string& file) {
+// One joint's header: "{", OFFSET and (for a joint) CHANNELS; appends the joint and returns its
+// index. Its children and the closing "}" are read by parse_hierarchy.
+int parse_joint_header(Tokens& t, BvhMotion& m, int parent, const std::string& name, bool end_site, const std::string& file) {
   BvhJoint j;
   j.name = end_site ? m.joints[static_cast<size_t>(parent)].name + "/end" : name;
   j.parent = parent;
@@ -87,19 +89,32 @@ void parse_joint(Tokens& t, BvhMotion& m, int parent, const std::string& name, b
   }
   j.first_channel = m.channel_count;
   m.channel_count += j.channels.size();
-  const int self = static_cast<int>(m.joints.size());
   m.joints.push_back(j);
-  while (true) {
+  return static_cast<int>(m.joints.size()) - 1;
+}
+
+// The hierarchy below ROOT, without recursion: `open` holds the joints whose "}" is still to come,
+// so a hostile nesting costs heap, not stack, and stops at kMaxBvhDepth.
+void parse_hierarchy(Tokens& t, BvhMotion& m, const std::string& root_name, const std::string& file) {
+  std::vector<int> open{parse_joint_header(t, m, -1, root_name, false, file)};
+  while (!open.empty()) {
+    const int self = open.back();
     const std::string k = t.next("JOINT, End Site or '}'");
-    if (k == "}") break;
-    if (end_site) throw LoadError(file, "line " + std::to_string(t.line()), "an End Site has no children");
-    if (k == "JOINT") {
-      parse_joint(t, m, self, t.next("joint name"), false, file);
-    } else if (k == "End") {
-      t.expect("Site");
-      parse_joint(t, m, self, "", true, file);
-    } else {
+    if (k == "}") {
+      open.pop_back();
+      continue;
+    }
+    if (m.joints[static_cast<size_t>(self)].end_site) throw LoadError(file, "line " + std::to_string(t.line()), "an End Site has no children");
+    if (k != "JOINT" && k != "End")
       throw LoadError(file, "joint " + m.joints[static_cast<size_t>(self)].name, "unexpected '" + k + "'");
+    if (open.size() >= kMaxBvhDepth)
+      throw LoadError(file, "joint " + m.joints[static_cast<size_t>(self)].name + " (line " + std::to_string(t.line()) + ")",
+                      "the hierarchy nests deeper than " + std::to_string(kMaxBvhDepth) + " joints");
+    if (k == "JOINT") {
+      open.push_back(parse_joint_header(t, m, self, t.next("joint name"), false, file));
+    } else {
+      t.expect("Site");
+      open.push_back(parse_joint_header(t, m, self, "", true, file));
     }
   }
 }
@@ -157,7 +172,7 @@ BvhMotion read_bvh(const std::filesystem::path& path) {
   Tokens t(in, file);
   t.expect("HIERARCHY");
   t.expect("ROOT");
-  parse_joint(t, m, -1, t.next("root name"), false, file);
+  parse_hierarchy(t, m, t.next("root name"), file);
   if (t.peek() == "ROOT") throw LoadError(file, "line " + std::to_string(t.line()), "several ROOT hierarchies are not supported");
   t.expect("MOTION");
 

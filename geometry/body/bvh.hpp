@@ -13,6 +13,10 @@
 
 namespace ctrlavatar::geometry {
 
+// Joints on one root-to-leaf chain, end sites included. Motion-capture rigs nest ~10 deep (fingers
+// ~25); a file nesting deeper is refused by name rather than walked.
+constexpr size_t kMaxBvhDepth = 1024;
+
 enum class BvhChannel { Xposition, Yposition, Zposition, Xrotation, Yrotation, Zrotation };
 
 struct BvhJoint {
@@ -38,8 +42,8 @@ struct BvhMotion {
   Matrices4 world_matrices(size_t frame) const;
 };
 
-// Throws LoadError naming the file and the line or joint for malformed hierarchies, unknown or
-// missing channels, frames with too few or too many values, and non-numbers.
+// Throws LoadError naming the file and the line or joint for malformed hierarchies (nesting deeper
+// than kMaxBvhDepth included), unknown or missing channels, frames with too few or too many values, and non-numbers.
 BvhMotion read_bvh(const std::filesystem::path& path);
 
 }  // namespace ctrlavatar::geometry

@@ -5,7 +5,6 @@
 #include <cmath>
 #include <cstring>
 #include <fstream>
-#include <functional>
 #include <map>
 #include <set>
 
@@ -18,7 +17,9 @@ namespace ctrlavatar::geometry {
 namespace {
 
 using gltf::AccessorReader;
+using gltf::node_forest;
 using gltf::node_transform;
+using gltf::NodeForest;
 using gltf::read_model;
 
 const std::vector<int> kFloat = {TINYGLTF_COMPONENT_TYPE_FLOAT};
@@ -53,26 +54,15 @@ GltfSkinnedModel load_gltf_skin(const std::filesystem::path& path, const GltfLoa
 
   // Scene graph: parents and rest world matrices of every node.
   const size_t n_nodes = m.nodes.size();
-  std::vector<int> parent(n_nodes, -1);
-  for (size_t i = 0; i < n_nodes; ++i)
-    for (int c : m.nodes[i].children) {
-      if (c < 0 || static_cast<size_t>(c) >= n_nodes) throw LoadError(file, "nodes[" + std::to_string(i) + "]", "child index out of range");
-      if (parent[static_cast<size_t>(c)] >= 0) throw LoadError(file, "nodes[" + std::to_string(c) + "]", "node has two parents");
-      parent[static_cast<size_t>(c)] = static_cast<int>(i);
-    }
+  const NodeForest forest = node_forest(m, file);  // refuses cycles, two parents and excess depth
+  const std::vector<int>& parent = forest.parent;
   std::vector<RestTransform> node_rest(n_nodes);
   for (size_t i = 0; i < n_nodes; ++i) node_rest[i] = node_transform(m.nodes[i], file, "nodes[" + std::to_string(i) + "] (" + m.nodes[i].name + ")");
   std::vector<Eigen::Matrix4d> node_world(n_nodes);
-  std::vector<char> done(n_nodes, 0);
-  std::function<const Eigen::Matrix4d&(size_t, size_t)> world_of = [&](size_t i, size_t depth) -> const Eigen::Matrix4d& {
-    if (depth > n_nodes) throw LoadError(file, "nodes", "the node hierarchy has a cycle");
-    if (!done[i]) {
-      node_world[i] = parent[i] < 0 ? node_rest[i].matrix() : world_of(static_cast<size_t>(parent[i]), depth + 1) * node_rest[i].matrix();
-      done[i] = 1;
-    }
-    return node_world[i];
-  };
-  for (size_t i = 0; i < n_nodes; ++i) world_of(i, 0);
+  for (int i : forest.parents_first) {
+    const size_t u = static_cast<size_t>(i);
+    node_world[u] = parent[u] < 0 ? node_rest[u].matrix() : Eigen::Matrix4d(node_world[static_cast<size_t>(parent[u])] * node_rest[u].matrix());
+  }
 
   // The mesh node(s) bound to this skin: the first one defines the model frame.
   int mesh_node = -1;

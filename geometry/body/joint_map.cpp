@@ -8,6 +8,7 @@
 
 #include "geometry/io/load_error.hpp"
 #include "geometry/body/smplx_model.hpp"
+#include "geometry/io/json_text.hpp"
 
 namespace ctrlavatar::geometry {
 
@@ -17,7 +18,7 @@ std::vector<std::pair<std::string, std::string>> read_smplx_joint_map(const std:
   if (!in) throw LoadError(file, "", "cannot open file");
   nlohmann::json doc;
   try {
-    doc = nlohmann::json::parse(in);
+    doc = nlohmann::json::parse(read_json_text(in, file));
   } catch (const nlohmann::json::exception& e) {
     throw LoadError(file, "", std::string("invalid JSON: ") + e.what());
   }

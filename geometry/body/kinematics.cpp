@@ -18,8 +18,10 @@ std::vector<int> parents_first_order(const BodyModel& model) {
   const int n = static_cast<int>(model.joints.size());
   std::vector<int> order;
   order.reserve(static_cast<size_t>(n));
+  model.joint_depths();  // refuses bad parents, cycles and runaway chains, so the sweeps below end
   std::vector<char> placed(static_cast<size_t>(n), 0);
-  // Repeated sweeps; a sweep that places nothing means a cycle or a bad parent.
+  // Repeated sweeps in index order (at most kMaxJointDepth of them); a sweep that places nothing
+  // would mean a cycle, which joint_depths has refused.
   while (static_cast<int>(order.size()) < n) {
     const size_t before = order.size();
     for (int j = 0; j < n; ++j) {

@@ -9,6 +9,7 @@
 #include "geometry/io/npy.hpp"
 #include "geometry/io/npz.hpp"
 #include "geometry/body/rotation.hpp"
+#include "geometry/io/json_text.hpp"
 
 namespace ctrlavatar::geometry {
 
@@ -224,7 +225,7 @@ SmplxMotion read_json(const std::filesystem::path& path, const MotionReadOptions
   if (!in) throw LoadError(file, "", "cannot open file");
   Json doc;
   try {
-    doc = Json::parse(in);
+    doc = Json::parse(read_json_text(in, file));
   } catch (const Json::exception& e) {
     throw LoadError(file, "", std::string("invalid JSON: ") + e.what());
   }
@@ -318,7 +319,7 @@ GenericPose read_generic_pose_json(const std::filesystem::path& path) {
   if (!in) throw LoadError(file, "", "cannot open file");
   Json doc;
   try {
-    doc = Json::parse(in);
+    doc = Json::parse(read_json_text(in, file));
   } catch (const Json::exception& e) {
     throw LoadError(file, "", std::string("invalid JSON: ") + e.what());
   }

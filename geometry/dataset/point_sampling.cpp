@@ -207,8 +207,9 @@ bool get_vec(const std::string& s, size_t& at, std::vector<T>& v) {
 SampleCache::SampleCache(std::filesystem::path directory) : directory_(std::move(directory)) {}
 
 std::filesystem::path SampleCache::default_directory() {
-  const std::filesystem::path root = cache_root();
-  return root.empty() ? std::filesystem::temp_directory_path() / "ctrlavatar-samples" : root / "samples";
+  if (caching_disabled()) return {};  // the one rule for every cache (host/base/cache_dir.hpp)
+  const std::filesystem::path dir = cache_directory("samples");
+  return dir.empty() ? std::filesystem::temp_directory_path() / "ctrlavatar-samples" : dir;
 }
 
 std::filesystem::path SampleCache::entry_path(const TriangleMesh& scan, const BodyFit& fit,
@@ -226,8 +227,9 @@ std::filesystem::path SampleCache::entry_path(const TriangleMesh& scan, const Bo
 
 FrameSamples SampleCache::get(ocl::Context& ctx, const TriangleMesh& scan, const BodyFit& fit,
                               const SamplingSettings& settings, std::uint64_t frame_index, bool* hit) {
-  const auto path = entry_path(scan, fit, settings, frame_index);
   if (hit) *hit = false;
+  if (directory_.empty()) return sample_frame(ctx, scan, fit, settings, frame_index);  // caching is off
+  const auto path = entry_path(scan, fit, settings, frame_index);
   std::ifstream in(path, std::ios::binary);
   if (in) {
     const std::string data((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());

@@ -55,8 +55,10 @@ FrameSamples sample_frame(ocl::Context& ctx, const TriangleMesh& scan, const Bod
 // atomically and checksummed; a damaged entry is recomputed.
 class SampleCache {
  public:
+  // An empty directory caches nothing: get() samples every time and writes no file.
   explicit SampleCache(std::filesystem::path directory);
-  // $XDG_CACHE_HOME/ctrlavatar/samples (else ~/.cache/ctrlavatar/samples).
+  // $XDG_CACHE_HOME/ctrlavatar/samples (else ~/.cache/ctrlavatar/samples, else a folder in the
+  // temporary directory); empty when CTRLAVATAR_NO_CACHE (or --no-cache) turns caching off.
   static std::filesystem::path default_directory();
 
   // The cached samples, or sample_frame's (then stored). `hit` says which.

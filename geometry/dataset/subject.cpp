@@ -16,6 +16,7 @@
 #include "geometry/body/pose_io.hpp"
 #include "geometry/io/ply_io.hpp"
 #include "host/base/atomic_file.hpp"
+#include "geometry/io/json_text.hpp"
 
 namespace ctrlavatar {
 namespace fs = std::filesystem;
@@ -49,7 +50,7 @@ json read_json(const fs::path& path) {
   std::ifstream in(path);
   if (!in) throw LoadError(path.string(), "", "cannot open the file");
   try {
-    return json::parse(in);
+    return json::parse(geometry::read_json_text(in, path.string()));
   } catch (const json::exception& e) {  // parse_error, and out_of_range for overflowing numbers
     throw LoadError(path.string(), "", std::string("not valid JSON: ") + e.what());
   }
@@ -218,7 +219,11 @@ std::vector<SubjectProblem> check_pose_json(const std::string& text, const std::
   std::vector<SubjectProblem> out;
   json j;
   try {
+    geometry::check_json_nesting(text, file);
     j = json::parse(text);
+  } catch (const LoadError& e) {
+    out.push_back(from_load_error(e));
+    return out;
   } catch (const json::exception& e) {  // parse_error, and out_of_range for overflowing numbers
     out.push_back({file, "", std::string("not valid JSON: ") + e.what()});
     return out;
@@ -250,6 +255,11 @@ std::vector<SubjectProblem> check_pose_file(const fs::path& path) {
     std::ifstream in(path, std::ios::binary);
     if (!in) return {{file, "", "cannot open the file"}};
     const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    try {
+      geometry::check_json_nesting(text, file);
+    } catch (const LoadError& e) {
+      return {from_load_error(e)};
+    }
     // The generic per-joint form (rigs other than SMPL-X) has a "joints" object.
     if (text.find("\"joints\"") != std::string::npos) {
       try {

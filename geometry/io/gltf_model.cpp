@@ -1,6 +1,11 @@
 #include "geometry/io/gltf_model.hpp"
 
+#include <cstdint>
 #include <fstream>
+#include <iterator>
+#include <string_view>
+
+#include "geometry/io/json_text.hpp"
 
 namespace ctrlavatar::geometry::gltf {
 
@@ -34,6 +39,42 @@ NodeTransform node_transform(const tinygltf::Node& n, const std::string& file, c
   return r;
 }
 
+NodeForest node_forest(const tinygltf::Model& m, const std::string& file) {
+  const size_t n = m.nodes.size();
+  NodeForest f;
+  f.parent.assign(n, -1);
+  for (size_t i = 0; i < n; ++i)
+    for (int c : m.nodes[i].children) {
+      const std::string field = "nodes[" + std::to_string(i) + "]";
+      if (c < 0 || static_cast<size_t>(c) >= n) throw LoadError(file, field, "child index " + std::to_string(c) + " out of range");
+      if (static_cast<size_t>(c) == i) throw LoadError(file, field, "the node is its own child (a cycle)");
+      if (f.parent[static_cast<size_t>(c)] >= 0) throw LoadError(file, "nodes[" + std::to_string(c) + "]", "node has two parents");
+      f.parent[static_cast<size_t>(c)] = static_cast<int>(i);
+    }
+  // With one parent each, the nodes reachable from the roots form trees; a node left over sits on a
+  // cycle (or below one). Breadth-first from the roots, counting depth.
+  std::vector<size_t> depth(n, 0);
+  f.parents_first.reserve(n);
+  for (size_t i = 0; i < n; ++i)
+    if (f.parent[i] < 0) {
+      f.parents_first.push_back(static_cast<int>(i));
+      depth[i] = 1;
+    }
+  for (size_t k = 0; k < f.parents_first.size(); ++k) {
+    const size_t i = static_cast<size_t>(f.parents_first[k]);
+    for (int c : m.nodes[i].children) {
+      depth[static_cast<size_t>(c)] = depth[i] + 1;
+      if (depth[static_cast<size_t>(c)] > kMaxNodeDepth)
+        throw LoadError(file, "nodes[" + std::to_string(c) + "]", "the node hierarchy is deeper than " + std::to_string(kMaxNodeDepth) + " levels");
+      f.parents_first.push_back(c);
+    }
+  }
+  if (f.parents_first.size() != n)
+    for (size_t i = 0; i < n; ++i)
+      if (depth[i] == 0) throw LoadError(file, "nodes[" + std::to_string(i) + "]", "the node hierarchy has a cycle through this node");
+  return f;
+}
+
 tinygltf::Model read_model(const std::filesystem::path& path, bool decode_images) {
   tinygltf::TinyGLTF loader;
   // Images are irrelevant to the body model: skip decoding them.
@@ -43,9 +84,18 @@ tinygltf::Model read_model(const std::filesystem::path& path, bool decode_images
   tinygltf::Model model;
   std::string err, warn;
   if (!std::filesystem::exists(path)) throw LoadError(path.string(), "", "cannot open file");
-  char magic[4] = {};
-  std::ifstream(path, std::ios::binary).read(magic, 4);
-  const bool binary = std::memcmp(magic, "glTF", 4) == 0;
+  // tinygltf converts extras and extensions recursively: refuse a deeply nested JSON part first.
+  std::ifstream in(path, std::ios::binary);
+  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const bool binary = bytes.size() >= 4 && std::memcmp(bytes.data(), "glTF", 4) == 0;
+  if (!binary) {
+    check_json_nesting(bytes, path.string());
+  } else if (bytes.size() >= 20) {
+    // GLB: 12-byte header, then the first chunk (length, type "JSON", data).
+    std::uint32_t length = 0;
+    std::memcpy(&length, bytes.data() + 12, 4);
+    check_json_nesting(std::string_view(bytes).substr(20, length), path.string());
+  }
   const bool ok = binary ? loader.LoadBinaryFromFile(&model, &err, &warn, path.string())
                          : loader.LoadASCIIFromFile(&model, &err, &warn, path.string());
   if (!ok) throw LoadError(path.string(), "", "not a readable glTF 2.0 file: " + (err.empty() ? warn : err));

@@ -150,6 +150,20 @@ class AccessorReader {
 };
 
 
+// Nodes on one root-to-leaf path of a glTF scene graph. Rigs nest ~30 deep; deeper is refused by
+// name instead of walked.
+constexpr size_t kMaxNodeDepth = 1024;
+
+// The scene graph as glTF requires it: a forest (every node has at most one parent, no cycles, no
+// node its own ancestor), at most kMaxNodeDepth deep. Returns each node's parent (-1 for roots) and
+// an order that lists every parent before its children; found without recursion. Throws LoadError
+// naming the node for an out-of-range child, a node with two parents, a cycle, or excess depth.
+struct NodeForest {
+  std::vector<int> parent;
+  std::vector<int> parents_first;
+};
+NodeForest node_forest(const tinygltf::Model& m, const std::string& file);
+
 // A node's local transform as T·R·S (a matrix is decomposed; shear is an error).
 NodeTransform node_transform(const tinygltf::Node& n, const std::string& file, const std::string& field);
 

@@ -90,18 +90,24 @@ struct Reader {
     }
   }
 
-  void visit(int node, const Eigen::Matrix4d& parent, int depth) {
-    if (node < 0 || size_t(node) >= m.nodes.size()) throw LoadError(file, "nodes", "node index " + std::to_string(node) + " out of range");
-    if (depth > 256) throw LoadError(file, "nodes", "the node hierarchy is deeper than 256 (a cycle?)");
-    const auto& n = m.nodes[size_t(node)];
-    const Eigen::Matrix4d world = parent * gltf::node_transform(n, file, "nodes[" + std::to_string(node) + "]").matrix();
-    if (n.mesh >= 0) {
-      if (size_t(n.mesh) >= m.meshes.size()) throw LoadError(file, "nodes[" + std::to_string(node) + "]", "mesh index out of range");
-      const auto& mesh = m.meshes[size_t(n.mesh)];
-      for (size_t p = 0; p < mesh.primitives.size(); ++p)
-        add_primitive(mesh.primitives[p], world, "meshes[" + std::to_string(n.mesh) + "].primitives[" + std::to_string(p) + "]");
+  // The tree below a scene root, depth first in file order, without recursion (node_forest has
+  // refused cycles, shared children and excess depth).
+  void visit(int root) {
+    if (root < 0 || size_t(root) >= m.nodes.size()) throw LoadError(file, "scenes", "node index " + std::to_string(root) + " out of range");
+    std::vector<std::pair<int, Eigen::Matrix4d>> todo{{root, Eigen::Matrix4d::Identity()}};
+    while (!todo.empty()) {
+      const auto [node, parent] = todo.back();
+      todo.pop_back();
+      const auto& n = m.nodes[size_t(node)];
+      const Eigen::Matrix4d world = parent * gltf::node_transform(n, file, "nodes[" + std::to_string(node) + "]").matrix();
+      if (n.mesh >= 0) {
+        if (size_t(n.mesh) >= m.meshes.size()) throw LoadError(file, "nodes[" + std::to_string(node) + "]", "mesh index out of range");
+        const auto& mesh = m.meshes[size_t(n.mesh)];
+        for (size_t p = 0; p < mesh.primitives.size(); ++p)
+          add_primitive(mesh.primitives[p], world, "meshes[" + std::to_string(n.mesh) + "].primitives[" + std::to_string(p) + "]");
+      }
+      for (auto c = n.children.rbegin(); c != n.children.rend(); ++c) todo.emplace_back(*c, world);
     }
-    for (int c : n.children) visit(c, world, depth + 1);
   }
 };
 
@@ -113,7 +119,15 @@ TriangleMesh read_gltf_scan(const std::filesystem::path& path) {
   Reader r{m, file, path.parent_path(), gltf::AccessorReader(m, file), {}, false, false, false, {}, {}, {}};
   if (!m.scenes.empty()) {
     const size_t scene = m.defaultScene >= 0 && size_t(m.defaultScene) < m.scenes.size() ? size_t(m.defaultScene) : 0;
-    for (int n : m.scenes[scene].nodes) r.visit(n, Eigen::Matrix4d::Identity(), 0);
+    const gltf::NodeForest forest = gltf::node_forest(m, file);
+    std::vector<char> listed(m.nodes.size(), 0);
+    const std::string field = "scenes[" + std::to_string(scene) + "]";
+    for (int n : m.scenes[scene].nodes) {
+      if (n < 0 || size_t(n) >= m.nodes.size()) throw LoadError(file, field, "node index " + std::to_string(n) + " out of range");
+      if (forest.parent[size_t(n)] >= 0) throw LoadError(file, field, "lists node " + std::to_string(n) + ", which is not a root");
+      if (listed[size_t(n)]++) throw LoadError(file, field, "lists node " + std::to_string(n) + " twice");
+      r.visit(n);
+    }
   } else {
     for (size_t mi = 0; mi < m.meshes.size(); ++mi)
       for (size_t p = 0; p < m.meshes[mi].primitives.size(); ++p)

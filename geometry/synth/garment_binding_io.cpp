@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "geometry/io/load_error.hpp"
+#include "geometry/io/json_text.hpp"
 
 namespace ctrlavatar::geometry {
 
@@ -86,6 +87,7 @@ void read_obj_faces(const std::string& text, const std::string& file, size_t& ve
 }  // namespace
 
 GarmentLayer parse_garment_binding(const std::string& text, const std::string& file, const std::string& obj_text, const std::string& obj_file) {
+  check_json_nesting(text, file);
   json j;
   try {
     j = json::parse(text);
@@ -163,6 +165,7 @@ GarmentLayer read_garment_binding(const std::filesystem::path& path) {
   const std::string file = path.string();
   const std::string text = read_text(path);
   std::string obj_name = path.stem().stem().string() + ".obj";  // x.binding.json → x.obj
+  check_json_nesting(text, file);
   try {
     const json j = json::parse(text);
     if (j.is_object() && j.contains("obj")) {

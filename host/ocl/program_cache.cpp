@@ -1,13 +1,11 @@
 #include "host/ocl/program_cache.hpp"
 
-#include <unistd.h>
-
 #include <cstdlib>
 #include <cstring>
 #include <fstream>
-#include <random>
 #include <sstream>
 
+#include "host/base/atomic_file.hpp"
 #include "host/base/cache_dir.hpp"
 #include "host/base/sha256.hpp"
 
@@ -31,8 +29,7 @@ static_assert(sizeof(EntryHeader) == 56, "cache entry header must have a fixed l
 ProgramCache::ProgramCache(std::filesystem::path directory) : directory_(std::move(directory)) {}
 
 std::filesystem::path ProgramCache::default_directory() {
-  if (const char* off = std::getenv("CTRLAVATAR_NO_CACHE"); off && *off && std::string(off) != "0") return {};
-  return cache_root();
+  return caching_disabled() ? std::filesystem::path() : cache_root();  // host/base/cache_dir.hpp: the one rule
 }
 
 ProgramCache& ProgramCache::process_default() {
@@ -97,23 +94,13 @@ void ProgramCache::store(const std::string& key, const std::vector<unsigned char
   const auto digest = sha256(binary.data(), binary.size());
   std::memcpy(h.payload_sha256, digest.data(), digest.size());
 
-  std::random_device rd;
-  const auto final_path = entry_path(key);
-  const auto tmp = final_path.string() + ".tmp." + std::to_string(::getpid()) + "." + std::to_string(rd());
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    out.write(reinterpret_cast<const char*>(&h), sizeof(h));
-    out.write(reinterpret_cast<const char*>(binary.data()), static_cast<std::streamsize>(binary.size()));
-    out.flush();
-    if (!out) {
-      out.close();
-      std::filesystem::remove(tmp, ec);
-      return;
-    }
-  }
-  std::filesystem::rename(tmp, final_path, ec);  // atomic on POSIX: readers see old or new, never half
-  if (ec) {
-    std::filesystem::remove(tmp, ec);
+  // A failed store is not an error: the program was built, only the next process rebuilds it.
+  try {
+    write_file_atomically(entry_path(key), [&](std::ostream& out) {
+      out.write(reinterpret_cast<const char*>(&h), sizeof(h));
+      out.write(reinterpret_cast<const char*>(binary.data()), static_cast<std::streamsize>(binary.size()));
+    });
+  } catch (const std::exception&) {
     return;
   }
   ++stores_;

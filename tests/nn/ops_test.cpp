@@ -7,6 +7,8 @@
 
 #include <cmath>
 
+#include "host/base/errors.hpp"
+#include "host/ocl/cl_error.hpp"
 #include "nn/hierarchical_softmax.hpp"
 #include "nn/jacobian.hpp"
 #include "nn/kernels.hpp"
@@ -434,8 +436,27 @@ TEST(NnHierarchicalSoftmax, MadeUpRigsGradientsMatchFiniteDifferences) {
   check_hsoftmax({-1, 0, 0, 1, 1, 1, 2, 6, 6, 3, 9, 4}, 9, 610);
   // A root with a single child (its own logit is then unused) and a parent listed after its child.
   check_hsoftmax({-1, 0, 4, 1, 1, 2}, 3, 620);
-  EXPECT_THROW(nn::KinematicTree({-1, 0, -1}), ocl::Error);  // two roots
-  EXPECT_THROW(nn::KinematicTree({1, 0}), ocl::Error);       // no root
+  EXPECT_THROW(nn::KinematicTree({-1, 0, -1}), ArgumentError);  // two roots
+  EXPECT_THROW(nn::KinematicTree({1, 0}), ArgumentError);       // no root
+}
+
+// Shape faults are ArgumentError (a std::invalid_argument), not ocl::Error (reserved for failed
+// OpenCL calls): existing catch sites of std::invalid_argument see them.
+TEST(NnErrors, ShapeFaultsAreArgumentErrorsNotOpenClErrors) {
+  auto& ctx = test::context();
+  nn::Concat concat(ctx, 3, 3);
+  nn::Tensor a(ctx, 5, 3, 1, "a"), bad(ctx, 6, 3, 1, "bad");
+  try {
+    (void)concat.forward(ctx, a, bad);
+    ADD_FAILURE() << "concat of 5 and 6 points did not throw";
+  } catch (const ocl::Error& e) {
+    ADD_FAILURE() << "a shape fault threw ocl::Error: " << e.what();
+  } catch (const ArgumentError& e) {
+    EXPECT_NE(std::string(e.what()).find("concat"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(nn::KinematicTree({}), std::invalid_argument);
+  nn::ParameterStore store;
+  EXPECT_THROW(nn::Linear(ctx, store, "zero", 0, 3), std::invalid_argument);
 }
 
 TEST(NnHierarchicalSoftmax, ReverseModeThroughTangentsMatchesFiniteDifferences) {

@@ -6,6 +6,7 @@ ctrlavatar_add_test(test_geometry_gltf_fixtures gltf_fixture_test.cpp)
 ctrlavatar_add_test(test_geometry_kinematics kinematics_test.cpp)
 ctrlavatar_add_test(test_geometry_pose_io pose_io_test.cpp)
 ctrlavatar_add_test(test_geometry_robustness robustness_test.cpp)
+ctrlavatar_add_test(test_geometry_hostile_input hostile_input_test.cpp)
 ctrlavatar_add_test(test_geometry_builtin_body builtin_body_test.cpp)
 
 # Two tests cross-check against assimp, an independent reader of glTF and BVH (CesiumMan's joint
