@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdlib>
+#include <filesystem>
 #include <fstream>
 
 #include "geometry/mesh/analytic_meshes.hpp"
@@ -143,6 +145,40 @@ TEST(PointSampling, CacheHitsMissesAndSurvivesDamage) {
   EXPECT_EQ(again.points, first.points);
   cache.get(ctx, scan, fit, st, 0, &hit);
   EXPECT_TRUE(hit);
+}
+
+// The sample cache follows the one rule of host/base/cache_dir: CTRLAVATAR_NO_CACHE (--no-cache)
+// turns it off as it does the program cache; off, it samples every time and writes nothing.
+TEST(PointSampling, NoCacheSwitchTurnsTheSampleCacheOff) {
+  setenv("XDG_CACHE_HOME", "/tmp/xdg-samples-test", 1);
+  unsetenv("CTRLAVATAR_NO_CACHE");
+  EXPECT_EQ(SampleCache::default_directory(), std::filesystem::path("/tmp/xdg-samples-test/ctrlavatar/samples"));
+  setenv("CTRLAVATAR_NO_CACHE", "1", 1);
+  EXPECT_TRUE(SampleCache::default_directory().empty());
+  unsetenv("CTRLAVATAR_NO_CACHE");
+  unsetenv("XDG_CACHE_HOME");
+
+  auto& ctx = test::context();
+  const auto scan = uv_sphere(1.0, 12, 24, true);
+  const auto fit = fit_sphere();
+  SamplingSettings st;
+  st.body = 100;
+  st.face = 20;
+  st.hand_each = 10;
+  st.surface = 20;
+  const auto dir = test::temp_dir("no-sample-cache");
+  const auto cwd = std::filesystem::current_path();
+  std::filesystem::current_path(dir);  // an empty directory must not mean "the current folder"
+  SampleCache off{std::filesystem::path()};
+  bool hit = true;
+  const auto a = off.get(ctx, scan, fit, st, 0, &hit);
+  EXPECT_FALSE(hit);
+  const auto b = off.get(ctx, scan, fit, st, 0, &hit);
+  EXPECT_FALSE(hit) << "nothing was cached";
+  EXPECT_EQ(a.points, b.points);
+  EXPECT_EQ(a.points, sample_frame(ctx, scan, fit, st, 0).points);
+  EXPECT_TRUE(std::filesystem::is_empty(dir)) << "a disabled cache wrote a file";
+  std::filesystem::current_path(cwd);
 }
 
 }  // namespace
