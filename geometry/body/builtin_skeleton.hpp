@@ -1,8 +1,8 @@
 #pragma once
 // The built-in SMPL-X skeleton: the 55 SMPL-X joints (names, hierarchy, parameter layout) at the
 // positions of an adult of 1.70 m in SMPL-X's T-pose (Y-up, facing +Z, left on +X, metres, soles on
-// y = 0), needing no file. It has no mesh yet (the built-in body of issue 5 will skin one to it);
-// it serves as the SMPL-X side of retargeting: BVH → SMPL-X motion, SMPL-X poses → any rig.
+// y = 0), needing no file. It has no mesh (geometry/body/builtin_body skins one to it); it serves
+// as the SMPL-X side of retargeting: BVH → SMPL-X motion, SMPL-X poses → any rig.
 #include "geometry/body/smplx_model.hpp"
 
 namespace ctrlavatar::geometry {

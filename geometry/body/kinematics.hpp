@@ -1,6 +1,7 @@
 #pragma once
 // Host reference forward kinematics and linear blend skinning, in double precision. The device
-// kernels of a later issue are checked against these.
+// kernels (geometry/deform/device_kinematics, kernels/deform_lbs.cl) are checked against these
+// (tests/geometry/deform/kinematics_test.cpp, lbs_test.cpp).
 #include <Eigen/Core>
 #include <Eigen/StdVector>
 
