@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <fstream>
 
 #include "host/base/errors.hpp"
 #include "host/ocl/cl_error.hpp"
@@ -14,6 +15,7 @@
 #include "nn/kernels.hpp"
 #include "nn/layers.hpp"
 #include "nn/loss.hpp"
+#include "nn/mlp.hpp"
 #include "tests/nn/reference.hpp"
 #include "tests/support/test_context.hpp"
 
@@ -457,6 +459,18 @@ TEST(NnErrors, ShapeFaultsAreArgumentErrorsNotOpenClErrors) {
   EXPECT_THROW(nn::KinematicTree({}), std::invalid_argument);
   nn::ParameterStore store;
   EXPECT_THROW(nn::Linear(ctx, store, "zero", 0, 3), std::invalid_argument);
+}
+
+// An MLP config nested 10⁵ deep is refused before nlohmann::json parses (and would recurse on) it.
+TEST(NnErrors, DeeplyNestedMlpConfigIsRefusedByName) {
+  const auto path = test::temp_dir("nn-config") / "deep.json";
+  std::ofstream(path) << R"({"hidden": )" << std::string(100000, '[') << std::string(100000, ']') << "}";
+  try {
+    (void)nn::MlpConfig::load(path);
+    ADD_FAILURE() << "a config nested 10^5 deep loaded";
+  } catch (const ArgumentError& e) {
+    EXPECT_NE(std::string(e.what()).find("deep.json: line 1: JSON nests deeper than 512 levels"), std::string::npos) << e.what();
+  }
 }
 
 TEST(NnHierarchicalSoftmax, ReverseModeThroughTangentsMatchesFiniteDifferences) {

@@ -125,7 +125,7 @@ TEST(Kinematics, JointOrderNeedNotBeParentsFirst) {
   const PosedBody p = pose_body(b, pose);
   EXPECT_LT((p.vertices.row(1) - Eigen::RowVector3d(-1.5, 1, 0)).norm(), 1e-15);
   b.joints[2].parent = 0;  // hand → elbow → root → hand
-  test::expect_load_error([&] { parents_first_order(b); }, "arm", "joints", "cycle");
+  test::expect_load_error([&] { parents_first_order(b); }, "arm", "joint 0 (hand)", "cycle");  // validate and the order name the same joint
   test::expect_load_error([&] { b.validate(); }, "arm", "joint 0 (hand)", "cycle");
 }
 

@@ -116,3 +116,46 @@ TEST(GltfScan, RealFiles) {
 }
 
 }  // namespace
+
+// Node trees from hostile files: walked without recursion, refused by name past 1024 levels, with a
+// cycle, with a shared child (which a recursive walk visits exponentially often), or with a scene
+// that lists a node twice or a node that is not a root.
+TEST(GltfScan, HostileNodeTreesAreRefusedByName) {
+  const auto dir = test::temp_dir("gltf-hostile");
+  auto error_of = [&](const std::string& name, const std::string& nodes, const std::string& scene = "[0]") {
+    const auto p = dir / name;
+    std::ofstream(p) << R"({"asset":{"version":"2.0"},"scenes":[{"nodes":)" << scene << R"(}],"nodes":[)" << nodes << "]}";
+    try {
+      read_gltf_scan(p);
+    } catch (const LoadError& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  std::string chain;
+  for (int i = 0; i < 100000; ++i) chain += R"({"children":[)" + std::to_string(i + 1) + "]},";
+  chain += "{}";
+  std::string e = error_of("chain.gltf", chain);
+  EXPECT_NE(e.find("deeper than 1024 levels"), std::string::npos) << e;
+  e = error_of("cycle.gltf", R"({"children":[1]},{"children":[2]},{"children":[1]})");
+  EXPECT_NE(e.find("two parents"), std::string::npos) << e;
+  e = error_of("ring.gltf", R"({},{"children":[2]},{"children":[1]})");
+  EXPECT_NE(e.find("has a cycle"), std::string::npos) << e;
+  std::string doubling;  // node i has node i+1 twice: 2⁴⁰ visits for a recursive walk
+  for (int i = 0; i < 40; ++i) doubling += R"({"children":[)" + std::to_string(i + 1) + "," + std::to_string(i + 1) + "]},";
+  doubling += "{}";
+  e = error_of("shared.gltf", doubling);
+  EXPECT_NE(e.find("two parents"), std::string::npos) << e;
+  e = error_of("twice.gltf", R"({"children":[1]},{})", "[0,0]");
+  EXPECT_NE(e.find("lists node 0 twice"), std::string::npos) << e;
+  e = error_of("inner.gltf", R"({"children":[1]},{})", "[1]");
+  EXPECT_NE(e.find("not a root"), std::string::npos) << e;
+  std::string deep_extras = R"({"asset":{"version":"2.0"},"extras":)" + std::string(100000, '[') + std::string(100000, ']') + "}";
+  std::ofstream(dir / "extras.gltf") << deep_extras;
+  try {
+    read_gltf_scan(dir / "extras.gltf");
+    ADD_FAILURE() << "JSON nested 10^5 deep was read";
+  } catch (const LoadError& err) {
+    EXPECT_NE(std::string(err.what()).find("JSON nests deeper than 512 levels"), std::string::npos) << err.what();
+  }
+}
