@@ -7,6 +7,7 @@
 #include <stdexcept>
 
 #include "geometry/body/rotation.hpp"
+#include "host/base/errors.hpp"
 
 namespace ctrlavatar::geometry {
 
@@ -54,9 +55,9 @@ void fill_triangle(const Eigen::Vector3d& a, const Eigen::Vector3d& b, const Eig
 
 void draw_preview_mesh(const std::vector<Eigen::Vector3d>& cam, const Triangles& t, const std::vector<Eigen::Vector3d>& colours,
                        const PreviewViewport& vp, const PreviewShading& shading, std::vector<double>& depth, PreviewImage& img) {
-  if (colours.size() != cam.size()) throw std::invalid_argument("draw_preview_mesh: one colour per vertex needed");
+  if (colours.size() != cam.size()) throw ArgumentError("draw_preview_mesh: one colour per vertex needed");
   if (depth.size() != static_cast<size_t>(img.width) * static_cast<size_t>(img.height))
-    throw std::invalid_argument("draw_preview_mesh: the depth buffer does not match the image");
+    throw ArgumentError("draw_preview_mesh: the depth buffer does not match the image");
   std::vector<Eigen::Vector3d> px(cam.size());
   for (size_t i = 0; i < cam.size(); ++i) px[i] = Eigen::Vector3d(vp.origin_x + cam[i].x() * vp.scale, vp.origin_y - cam[i].y() * vp.scale, cam[i].z());
   for (Eigen::Index f = 0; f < t.rows(); ++f) {
@@ -95,9 +96,9 @@ void draw_view(const Vertices& v, const Triangles& t, const std::vector<BodyPart
 
 PreviewImage render_preview(const Vertices& vertices, const Triangles& triangles, UpAxis up, const std::vector<BodyPart>& part_labels,
                             const PreviewOptions& options) {
-  if (options.width < 2 || options.height < 1) throw std::invalid_argument("render_preview: the image needs at least 2×1 pixels");
+  if (options.width < 2 || options.height < 1) throw ArgumentError("render_preview: the image needs at least 2×1 pixels");
   if (!part_labels.empty() && part_labels.size() != static_cast<size_t>(vertices.rows()))
-    throw std::invalid_argument("render_preview: one part label per vertex needed");
+    throw ArgumentError("render_preview: one part label per vertex needed");
   PreviewImage img;
   img.width = options.width;
   img.height = options.height;

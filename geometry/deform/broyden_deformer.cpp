@@ -3,6 +3,7 @@
 #include <Eigen/LU>
 
 #include "geometry/deform/lbs.hpp"
+#include "host/base/errors.hpp"
 #include "host/ocl/kernel.hpp"
 
 namespace ctrlavatar::geometry {
@@ -21,10 +22,10 @@ void BroydenDeformer::solve(const SkinningGrid& grid, const ocl::Buffer<float>& 
                             const ocl::Buffer<int>& init_bones, size_t inits, const ocl::Buffer<float>& inverse_bones,
                             DeformerRoots& r) {
   if (x_d.size() < 3 * count || init_bones.size() < count * inits)
-    throw ocl::Error("deformer: " + x_d.describe() + " / " + init_bones.describe() + " hold fewer than " +
+    throw ArgumentError("deformer: " + x_d.describe() + " / " + init_bones.describe() + " hold fewer than " +
                      std::to_string(count) + " points");
   if (inverse_bones.size() < 12 * grid.joints())
-    throw ocl::Error("deformer: " + inverse_bones.describe() + " needs " + std::to_string(grid.joints()) + " transforms");
+    throw ArgumentError("deformer: " + inverse_bones.describe() + " needs " + std::to_string(grid.joints()) + " transforms");
   const size_t total = count * inits;
   if (r.x.size() < 3 * total) {
     r.x = ocl::Buffer<float>(ctx_, 3 * total, "deformer roots");
@@ -52,7 +53,7 @@ void BroydenDeformer::dedup(DeformerRoots& r) {
 void BroydenDeformer::choose(const DeformerRoots& r, const ocl::Buffer<float>& score, ocl::Buffer<float>& x,
                              ocl::Buffer<int>& chosen) {
   if (score.size() < r.count * r.inits || x.size() < 3 * r.count || chosen.size() < r.count)
-    throw ocl::Error("deformer choose: score, x or chosen buffer too small for " + std::to_string(r.count) + " points");
+    throw ArgumentError("deformer choose: score, x or chosen buffer too small for " + std::to_string(r.count) + " points");
   ocl::Kernel k(program_, "roots_choose");
   k.set_args(r.x, r.valid, score, cl_uint(r.count), cl_uint(r.inits), x, chosen);
   k.launch1d(ctx_.queue(), r.count, 64);
@@ -61,7 +62,7 @@ void BroydenDeformer::choose(const DeformerRoots& r, const ocl::Buffer<float>& s
 void BroydenDeformer::backward(const SkinningGrid& grid, const ocl::Buffer<float>& x, const ocl::Buffer<int>& chosen,
                                const ocl::Buffer<float>& grad_x, size_t count, ocl::Buffer<float>& grad_grid) {
   const size_t V = grid.spec().nodes();
-  if (grad_grid.size() < 12 * V) throw ocl::Error("deformer backward: " + grad_grid.describe() + " is too small");
+  if (grad_grid.size() < 12 * V) throw ArgumentError("deformer backward: " + grad_grid.describe() + " is too small");
   if (count == 0) {
     grad_grid.fill(ctx_.queue(), 0.0f);
     return;

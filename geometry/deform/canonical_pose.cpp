@@ -6,6 +6,7 @@
 
 #include "geometry/deform/device_kinematics.hpp"
 #include "geometry/deform/lbs.hpp"
+#include "host/base/errors.hpp"
 
 namespace ctrlavatar::geometry {
 
@@ -22,7 +23,7 @@ std::vector<float> canonical_axis_angles(const BodyModel& model, const std::map<
   std::vector<float> aa = DeviceSkeleton::rest_axis_angles(model);
   for (const auto& [name, r] : opened) {
     const int j = model.find_joint(name);
-    if (j < 0) throw std::invalid_argument("canonical pose: the rig '" + model.name + "' has no joint '" + name + "'");
+    if (j < 0) throw ArgumentError("canonical pose: the rig '" + model.name + "' has no joint '" + name + "'");
     for (int k = 0; k < 3; ++k) aa[3 * size_t(j) + size_t(k)] = float(r[k]);
   }
   return aa;
@@ -30,7 +31,7 @@ std::vector<float> canonical_axis_angles(const BodyModel& model, const std::map<
 
 std::vector<float> relative_transforms(const std::vector<float>& posed, const std::vector<float>& canonical) {
   if (posed.size() != canonical.size() || posed.size() % 12 != 0)
-    throw std::invalid_argument("relative transforms: " + std::to_string(posed.size()) + " and " +
+    throw ArgumentError("relative transforms: " + std::to_string(posed.size()) + " and " +
                                 std::to_string(canonical.size()) + " values are not matching 3x4 transforms");
   std::vector<float> out(posed.size());
   for (size_t j = 0; j < posed.size() / 12; ++j)

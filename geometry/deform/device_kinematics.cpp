@@ -3,6 +3,7 @@
 #include "geometry/body/kinematics.hpp"
 #include "geometry/deform/lbs.hpp"
 #include "geometry/body/rotation.hpp"
+#include "host/base/errors.hpp"
 #include "host/ocl/kernel.hpp"
 
 namespace ctrlavatar::geometry {
@@ -17,7 +18,7 @@ std::vector<float> pack_affine(const std::vector<Joint>& joints, bool root_frame
 
 DeviceSkeleton::DeviceSkeleton(ocl::Context& ctx, const BodyModel& model)
     : ctx_(ctx), program_(ctx.program("deform_kinematics.cl")), joints_(model.joint_count()) {
-  if (joints_ == 0) throw ocl::Error("DeviceSkeleton: the model '" + model.name + "' has no joints");
+  if (joints_ == 0) throw ArgumentError("DeviceSkeleton: the model '" + model.name + "' has no joints");
   std::vector<float> t(3 * joints_), s(3 * joints_);
   std::vector<int> parents(joints_);
   for (size_t j = 0; j < joints_; ++j) {
@@ -49,10 +50,10 @@ ocl::Event DeviceSkeleton::skinning_transforms(const ocl::Buffer<float>& axis_an
                                                size_t poses, ocl::Buffer<float>& transforms,
                                                ocl::Buffer<float>& joint_world) {
   if (axis_angle.size() < poses * joints_ * 3)
-    throw ocl::Error("DeviceSkeleton: " + axis_angle.describe() + " holds fewer than " + std::to_string(poses) +
+    throw ArgumentError("DeviceSkeleton: " + axis_angle.describe() + " holds fewer than " + std::to_string(poses) +
                      " poses of " + std::to_string(joints_) + " joints x 3");
   if (transforms.size() < poses * joints_ * 12 || joint_world.size() < poses * joints_ * 12)
-    throw ocl::Error("DeviceSkeleton: output buffers need " + std::to_string(poses * joints_ * 12) + " floats");
+    throw ArgumentError("DeviceSkeleton: output buffers need " + std::to_string(poses * joints_ * 12) + " floats");
   const ocl::Buffer<float>* w = &world;
   if (world.empty()) {
     if (identity_world_.size() < 12 * poses) {
@@ -62,7 +63,7 @@ ocl::Event DeviceSkeleton::skinning_transforms(const ocl::Buffer<float>& axis_an
     }
     w = &identity_world_;
   } else if (world.size() < 12 * poses) {
-    throw ocl::Error("DeviceSkeleton: " + world.describe() + " holds fewer than " + std::to_string(poses) + " 3x4 matrices");
+    throw ArgumentError("DeviceSkeleton: " + world.describe() + " holds fewer than " + std::to_string(poses) + " 3x4 matrices");
   }
   ocl::Kernel k(program_, "fk_skinning_transforms");
   k.set_args(axis_angle, rest_translation_, rest_scale_, parents_, order_, root_frame_, inverse_bind_, *w,

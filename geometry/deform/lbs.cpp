@@ -2,6 +2,7 @@
 
 #include <algorithm>
 
+#include "host/base/errors.hpp"
 #include "host/ocl/kernel.hpp"
 
 namespace ctrlavatar::geometry {
@@ -21,7 +22,7 @@ Eigen::Matrix4d from_affine12(const float* a) {
 namespace {
 void require(const ocl::Buffer<float>& b, size_t count, const char* what) {
   if (b.size() < count)
-    throw ocl::Error(std::string("LBS: ") + what + " " + b.describe() + " is smaller than the " + std::to_string(count) +
+    throw ArgumentError(std::string("LBS: ") + what + " " + b.describe() + " is smaller than the " + std::to_string(count) +
                      " values needed");
 }
 }  // namespace

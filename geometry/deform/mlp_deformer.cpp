@@ -2,6 +2,7 @@
 
 #include <algorithm>
 
+#include "host/base/errors.hpp"
 #include "host/ocl/kernel.hpp"
 
 namespace ctrlavatar::geometry {
@@ -16,10 +17,10 @@ void MlpDeformer::solve(SkinningField& field, const ocl::Buffer<float>& bones, c
                         DeformerRoots& r) {
   const size_t rows = count * inits, J = field.joints();
   if (x_d.size() < 3 * count || init_bones.size() < rows)
-    throw ocl::Error("MLP deformer: " + x_d.describe() + " / " + init_bones.describe() + " hold fewer than " +
+    throw ArgumentError("MLP deformer: " + x_d.describe() + " / " + init_bones.describe() + " hold fewer than " +
                      std::to_string(count) + " points");
   if (bones.size() < 12 * J || inverse_bones.size() < 12 * J)
-    throw ocl::Error("MLP deformer: bone transforms for " + std::to_string(J) + " joints needed");
+    throw ArgumentError("MLP deformer: bone transforms for " + std::to_string(J) + " joints needed");
   auto& q = ctx_.queue();
   if (x_prev_.size() < 3 * rows) {
     x_prev_ = ocl::Buffer<float>(ctx_, 3 * rows, "MLP deformer previous x");

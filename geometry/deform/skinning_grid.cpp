@@ -2,6 +2,7 @@
 
 #include "geometry/mesh/nearest_point.hpp"
 #include "geometry/fields/skinning_field.hpp"
+#include "host/base/errors.hpp"
 #include "host/ocl/kernel.hpp"
 
 namespace ctrlavatar::geometry {
@@ -14,7 +15,7 @@ Eigen::Vector3f GridSpec::node_position(size_t v) const {
 
 GridSpec GridSpec::around(const Eigen::Vector3d& bmin, const Eigen::Vector3d& bmax, double padding, int nx, int ny,
                           int nz) {
-  if (nx < 2 || ny < 2 || nz < 2) throw std::invalid_argument("a skinning grid needs at least 2 nodes per axis");
+  if (nx < 2 || ny < 2 || nz < 2) throw ArgumentError("a skinning grid needs at least 2 nodes per axis");
   GridSpec s;
   const Eigen::Vector3d c = 0.5 * (bmin + bmax), h = 0.5 * padding * (bmax - bmin);
   s.lo = (c - h).cast<float>();
@@ -34,7 +35,7 @@ void SkinningGrid::set_weights(const std::vector<float>& w) { weights_.upload(ct
 
 void SkinningGrid::set_weights_from_body(const BodyModel& model, int smoothing_passes) {
   if (model.joint_count() != joints_)
-    throw ocl::Error("skinning grid of " + std::to_string(joints_) + " joints given a body with " +
+    throw ArgumentError("skinning grid of " + std::to_string(joints_) + " joints given a body with " +
                      std::to_string(model.joint_count()));
   std::vector<float> nodes(3 * spec_.nodes()), verts(3 * model.vertex_count());
   for (size_t v = 0; v < spec_.nodes(); ++v) {
@@ -91,7 +92,7 @@ const nn::Tensor& SkinningGrid::node_positions() {
 }
 
 void SkinningGrid::set_weights_from_field(SkinningField& field) {
-  if (field.joints() != joints_) throw ocl::Error("skinning grid: the field has " + std::to_string(field.joints()) + " joints");
+  if (field.joints() != joints_) throw ArgumentError("skinning grid: the field has " + std::to_string(field.joints()) + " joints");
   const nn::Tensor& w = field.evaluate(ctx_, node_positions());
   weights_.copy_from(ctx_.queue(), w.buffer(), spec_.nodes() * joints_);
 }
@@ -104,7 +105,7 @@ void SkinningGrid::field_backward(SkinningField& field, const ocl::Buffer<float>
 }
 
 ocl::Event SkinningGrid::blend(const ocl::Buffer<float>& bone_transforms) {
-  if (bone_transforms.size() < 12 * joints_) throw ocl::Error("skinning grid blend: " + bone_transforms.describe() + " is too small");
+  if (bone_transforms.size() < 12 * joints_) throw ArgumentError("skinning grid blend: " + bone_transforms.describe() + " is too small");
   ocl::Kernel k(program_, "grid_blend_forward");
   k.set_args(weights_, bone_transforms, cl_uint(spec_.nodes()), cl_uint(joints_), transforms_);
   return k.launch1d(ctx_.queue(), spec_.nodes(), 64);
@@ -112,7 +113,7 @@ ocl::Event SkinningGrid::blend(const ocl::Buffer<float>& bone_transforms) {
 
 ocl::Event SkinningGrid::blend_backward(const ocl::Buffer<float>& grad_transforms,
                                         const ocl::Buffer<float>& bone_transforms, ocl::Buffer<float>& grad_weights) {
-  if (grad_weights.size() < spec_.nodes() * joints_) throw ocl::Error("skinning grid: " + grad_weights.describe() + " is too small");
+  if (grad_weights.size() < spec_.nodes() * joints_) throw ArgumentError("skinning grid: " + grad_weights.describe() + " is too small");
   ocl::Kernel k(program_, "grid_blend_backward");
   k.set_args(grad_transforms, bone_transforms, cl_uint(spec_.nodes()), cl_uint(joints_), grad_weights);
   return k.launch1d(ctx_.queue(), spec_.nodes(), 64);

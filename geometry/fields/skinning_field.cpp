@@ -3,6 +3,7 @@
 #include <chrono>
 #include <random>
 
+#include "host/base/errors.hpp"
 #include "nn/loss.hpp"
 #include "nn/optimizer.hpp"
 
@@ -18,7 +19,7 @@ SkinningField::SkinningField(ocl::Context& ctx, nn::ParameterStore& store, const
                              nn::KinematicTree tree, const std::string& prefix)
     : tangents_(ctx, {0, 1, 2}) {
   if (config.input != 3 || config.output != tree.logits())
-    throw std::invalid_argument("skinning field: the MLP maps " + std::to_string(config.input) + " -> " +
+    throw ArgumentError("skinning field: the MLP maps " + std::to_string(config.input) + " -> " +
                                 std::to_string(config.output) + ", the rig needs 3 -> " + std::to_string(tree.logits()));
   mlp_ = std::make_unique<nn::Mlp>(ctx, store, config, prefix);
   softmax_ = std::make_unique<nn::HierarchicalSoftmax>(ctx, std::move(tree));
@@ -47,7 +48,7 @@ SkinningFitReport fit_to_body(ocl::Context& ctx, SkinningField& field, nn::Param
                               std::uint64_t seed) {
   const auto t0 = std::chrono::steady_clock::now();
   const size_t V = model.vertex_count(), J = model.joint_count();
-  if (field.joints() != J) throw std::invalid_argument("skinning fit: the field and the body have different joints");
+  if (field.joints() != J) throw ArgumentError("skinning fit: the field and the body have different joints");
   const Eigen::MatrixXd dense = model.weights.to_dense(J);
   std::mt19937_64 rng(seed);
   std::normal_distribution<float> noise(0.0f, jitter);
