@@ -426,6 +426,17 @@ TEST(NnCheckpoint, EveryCorruptOrMismatchedFileIsAClearError) {
   auto longer = bytes;
   longer.push_back(0);
   expect_error(longer, "trailing bytes", cfg);
+  {
+    // A header nested 10⁵ deep is refused before it is parsed (comparing it would recurse).
+    const std::string deep = std::string(100000, '[') + std::string(100000, ']');
+    std::vector<char> nested(bytes.begin(), bytes.begin() + 16);
+    const std::uint64_t deep_size = deep.size();
+    nested.resize(24);
+    std::memcpy(nested.data() + 16, &deep_size, 8);
+    nested.insert(nested.end(), deep.begin(), deep.end());
+    nested.resize(nested.size() + 32, 0);  // a digest
+    expect_error(nested, "JSON nests deeper than 512 levels", cfg);
+  }
   // A model with another config.
   auto other = cfg;
   other.beta = 50.0f;
