@@ -1,0 +1,26 @@
+// The avatar model's own element-wise steps (geometry/avatar/avatar_model.cpp); everything else
+// in the model is nn/ layers. The IDN's output x_o = x_c + s·f_delta (s = 0.1) acts on every slab
+// alike (slab 0 the value, slabs 1..3 the tangents ∂/∂x_c: e_k + s·∂f_delta/∂x_k), so one axpy
+// over the whole tensor is the forward of value and Jacobian; its backward is dL/df_delta = s·dL/dx_o
+// (avatar_scale) and dL/dx_c = dL/dx_o + (the encoding path's gradient), an nn add.
+#include "common.cl"
+
+// out = a + s·b over n elements (all slabs).
+__kernel void avatar_axpy(__global const float* a, __global const float* b, __global float* out, const float s,
+                          const uint n) {
+  const uint i = get_global_id(0);
+  if (i >= n) return;
+  out[i] = fma(s, b[i], a[i]);
+}
+
+// out = s·b over n elements: the backward of the delta scale. The test-only mutation doubles it,
+// so the model's gradient check must fail (tests/geometry/avatar/avatar_model_test.cpp).
+__kernel void avatar_scale(__global const float* b, __global float* out, const float s, const uint n) {
+  const uint i = get_global_id(0);
+  if (i >= n) return;
+#ifdef CTRLAVATAR_MUTATE_BACKWARD
+  out[i] = 2.0f * s * b[i];
+#else
+  out[i] = s * b[i];
+#endif
+}
