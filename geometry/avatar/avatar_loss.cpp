@@ -1,5 +1,6 @@
 #include "geometry/avatar/avatar_loss.hpp"
 
+#include <algorithm>
 #include <stdexcept>
 #include <string>
 
@@ -20,6 +21,17 @@ ocl::Buffer<T> upload(ocl::Context& ctx, const std::vector<T>& v, const char* la
   return ocl::Buffer<T>(ctx, v, label);
 }
 }  // namespace
+
+std::vector<int> part_initial_bones(const std::vector<BodyPart>& parts, size_t& inits) {
+  inits = 0;
+  for (BodyPart p : parts) inits = std::max(inits, smplx_initial_bones(p).size());
+  std::vector<int> out(parts.size() * inits, -1);
+  for (size_t i = 0; i < parts.size(); ++i) {
+    const auto& list = smplx_initial_bones(parts[i]);
+    std::copy(list.begin(), list.end(), out.begin() + long(i * inits));
+  }
+  return out;
+}
 
 BroydenOptions training_broyden_options() {
   BroydenOptions o;

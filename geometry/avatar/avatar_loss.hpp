@@ -25,6 +25,8 @@
 #include <vector>
 
 #include "geometry/avatar/avatar_model.hpp"
+#include "geometry/body/body_model.hpp"
+#include "geometry/deform/initial_bones.hpp"
 #include "geometry/deform/mlp_deformer.hpp"
 #include "host/ocl/kernel.hpp"
 #include "nn/loss.hpp"
@@ -56,6 +58,11 @@ struct GeometryFrame {
   std::vector<int> joint_index;                         // their joints (K)
   std::vector<float> surface_x_c, surface_weights;      // body-model vertices (V x 3) and weights (V x J)
 };
+
+// The part-aware initial bones of SMPL-X training (REFERENCE.md; geometry/deform/initial_bones.hpp):
+// per point the list of its part (body 9, face 3, each hand 16), padded with −1 to the longest list
+// present; `inits` receives that width (GeometryFrame::inits).
+std::vector<int> part_initial_bones(const std::vector<BodyPart>& parts, size_t& inits);
 
 // Training Broyden options (REFERENCE.md: 50 iterations, converged 1e−5, diverged 1, exact J⁻¹ init).
 BroydenOptions training_broyden_options();

@@ -426,6 +426,38 @@ TEST(AvatarLoss, AMutatedNormalAndImplicitGradientFailTheCheck) {
   EXPECT_GT(o.occupancy, 5e-2);
 }
 
+TEST(AvatarLoss, PartAwareInitialBonesArePaddedLists) {
+  size_t inits = 0;
+  const auto b = part_initial_bones({BodyPart::Face, BodyPart::Body}, inits);
+  EXPECT_EQ(inits, 9u);
+  EXPECT_EQ(b, (std::vector<int>{12, 15, 22, -1, -1, -1, -1, -1, -1, 0, 1, 2, 4, 5, 16, 17, 18, 19}));
+  const auto h = part_initial_bones({BodyPart::Face, BodyPart::RightHand}, inits);
+  EXPECT_EQ(inits, 16u);
+  EXPECT_EQ(h[16], 21);
+  EXPECT_EQ(h[31], 54);
+  EXPECT_EQ(h[3], -1);
+}
+
+// Unused (−1) initial-bone slots are skipped by the path: the same choice with padding.
+TEST(AvatarLoss, PaddedInitialBonesGiveTheSameLoss) {
+  auto& ctx = test::context();
+  Problem s = make_setup(ctx);
+  GeometryLoss loss(ctx);
+  const LossTerms a = loss.evaluate(ctx, *s.model, s.frame, false);
+  GeometryFrame padded = s.frame;
+  padded.inits = 5;
+  auto pad = [](const std::vector<int>& in) {
+    std::vector<int> out;
+    for (size_t i = 0; i < in.size(); i += 3) out.insert(out.end(), {in[i], -1, in[i + 1], in[i + 2], -1});
+    return out;
+  };
+  padded.init_bones = pad(s.frame.init_bones);
+  padded.normal_init_bones = pad(s.frame.normal_init_bones);
+  const LossTerms b = loss.evaluate(ctx, *s.model, padded, false);
+  EXPECT_NEAR(a.occupancy, b.occupancy, 1e-6);
+  EXPECT_NEAR(a.normal, b.normal, 1e-6);
+}
+
 TEST(AvatarLoss, MismatchedFrameIsNamed) {
   auto& ctx = test::context();
   Problem s = make_setup(ctx);
