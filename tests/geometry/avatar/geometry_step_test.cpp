@@ -6,6 +6,7 @@
 
 #include <Eigen/Geometry>
 
+#include <chrono>
 #include <cmath>
 #include <random>
 
@@ -139,6 +140,65 @@ TEST(GeometryStep, ANonFiniteLossStopsTheStepNamingTheTerm) {
   }
   step.step(ctx, frame);  // and the clean frame still steps
   EXPECT_EQ(step.adam().steps(), 1u);
+}
+
+// The reference sizes (nn/configs as shipped, SMPL-X's 55 joints and 59 logits, part-aware
+// initial bones up to 16 slots with padding) through one step: every term finite and positive, every
+// network moved. Identity bones (the frame in the canonical pose) keep the roots trivial; the point
+// is that the full-size networks and the padded bone lists run together.
+TEST(GeometryStep, TheReferenceSizesRunOneStep) {
+  auto& ctx = test::context();
+  auto& q = ctx.queue();
+  const nn::KinematicTree tree = nn::KinematicTree::smplx();
+  AvatarModel model(ctx, AvatarConfig::load(std::filesystem::path(CTRLAVATAR_SOURCE_DIR) / "nn" / "configs", tree),
+                    tree);
+  model.initialize(ctx, 42);
+  GeometryFrame f;
+  const size_t J = 55;
+  f.bones.assign(12 * J, 0.0f);
+  for (size_t j = 0; j < J; ++j) f.bones[12 * j] = f.bones[12 * j + 5] = f.bones[12 * j + 10] = 1.0f;
+  f.condition = pose_condition(test::random_floats(kBodyPoseWidth, 2, -0.5f, 0.5f), test::random_floats(kExpressionWidth, 3));
+  const size_t P = 97, N = 31;
+  f.x_d = test::random_floats(3 * P, 4, -0.8f, 0.8f);
+  std::vector<BodyPart> parts;
+  for (size_t p = 0; p < P; ++p) {
+    f.inside.push_back(float(p % 2));
+    parts.push_back(BodyPart(p % 4));
+  }
+  f.init_bones = part_initial_bones(parts, f.inits);
+  f.normal_x_d = test::random_floats(3 * N, 5, -0.3f, 0.3f);
+  for (size_t p = 0; p < N; ++p) f.normal_target.insert(f.normal_target.end(), {0.0f, 0.6f, 0.8f});
+  std::vector<BodyPart> face(N, BodyPart::Face);
+  size_t face_inits = 0;
+  const auto face_bones = part_initial_bones(face, face_inits);
+  for (size_t p = 0; p < N; ++p) {  // padded to the frame's width
+    for (size_t a = 0; a < f.inits; ++a) f.normal_init_bones.push_back(a < face_inits ? face_bones[p * face_inits + a] : -1);
+  }
+  f.bone_x_c = test::random_floats(3 * 16, 6, -0.2f, 0.2f);
+  f.joint_x_c = test::random_floats(3 * J, 7, -0.6f, 0.6f);
+  for (size_t j = 0; j < J; ++j) f.joint_index.push_back(int(j));
+  f.surface_x_c = test::random_floats(3 * 33, 8, -0.6f, 0.6f);
+  f.surface_weights.assign(33 * J, 1.0f / float(J));
+  GeometryStep step(ctx, model);
+  const auto before = model.store().download_params(q);
+  const auto t0 = std::chrono::steady_clock::now();
+  const LossTerms t = step.step(ctx, f);
+  q.finish();
+  const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  std::cout << "reference sizes, one step on " << P << " + " << N << " samples (identity bones): " << ms
+            << " ms; terms " << t.occupancy << ", " << t.normal << ", " << t.bone << ", " << t.joint << ", " << t.surface
+            << "\n";
+  for (double v : {t.occupancy, t.normal, t.bone, t.joint, t.surface}) {
+    EXPECT_TRUE(std::isfinite(v));
+    EXPECT_GT(v, 0.0);
+  }
+  const auto after = model.store().download_params(q);
+  for (const nn::Mlp* m : {&model.skinning().mlp(), &model.occupancy(), model.f_cond(), model.f_delta()}) {
+    double moved = 0;
+    for (size_t k = m->parameter_offset(); k < m->parameter_offset() + m->parameter_count(); ++k)
+      moved = std::max(moved, double(std::fabs(after[k] - before[k])));
+    EXPECT_GT(moved, 1e-5);
+  }
 }
 
 }  // namespace
