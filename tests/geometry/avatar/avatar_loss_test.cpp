@@ -18,6 +18,7 @@
 
 #include "geometry/avatar/avatar_loss.hpp"
 #include "geometry/deform/lbs.hpp"
+#include "tests/geometry/avatar/small_avatar.hpp"
 #include "tests/nn/reference.hpp"
 #include "tests/support/test_context.hpp"
 
@@ -27,52 +28,16 @@ using nnref::HT;
 
 namespace {
 
-const std::vector<int> kParents{-1, 0, 1};
-constexpr size_t kJ = 3;
+const std::vector<int>& kParents = test::kChainParents;
+constexpr size_t kJ = test::kChainJoints;
 
-AvatarConfig small_config() {
-  const nn::KinematicTree tree(kParents);
-  AvatarConfig c = AvatarConfig::load(std::filesystem::path(CTRLAVATAR_SOURCE_DIR) / "nn" / "configs", tree, true);
-  c.skinning.hidden = 16;
-  c.skinning.layers = 2;
-  c.occupancy.hidden = 32;
-  c.occupancy.layers = 3;
-  c.occupancy.skip = {2};
-  c.f_cond.hidden = 8;
-  c.f_delta.hidden = 58;
-  c.f_delta.layers = 2;
-  c.f_delta.skip = {1};
-  return c;
-}
 
-// The chain of SmallProblem in tests/geometry/deform/mlp_field_test.cpp.
-std::vector<float> chain_bones() {
-  std::vector<float> bones(12 * kJ);
-  Eigen::Matrix4d t = Eigen::Matrix4d::Identity();
-  to_affine12(t, &bones[0]);
-  for (int j = 1; j < 3; ++j) {
-    Eigen::Matrix4d to = Eigen::Matrix4d::Identity(), back = Eigen::Matrix4d::Identity(), rot = Eigen::Matrix4d::Identity();
-    to(0, 3) = 0.3 * j;
-    back(0, 3) = -0.3 * j;
-    rot.block<3, 3>(0, 0) = Eigen::AngleAxisd(0.5, Eigen::Vector3d(0.2, 0.3, 1).normalized()).toRotationMatrix();
-    t = t * to * rot * back;
-    to_affine12(t, &bones[size_t(12 * j)]);
-  }
-  return bones;
-}
 
-struct Range {
-  size_t offset = 0, count = 0;
-};
-Range range_of(const nn::Mlp& m) { return {m.parameter_offset(), m.parameter_count()}; }
-std::vector<double> slice(const std::vector<double>& theta, Range r) {
-  return {theta.begin() + long(r.offset), theta.begin() + long(r.offset + r.count)};
-}
 
 // The whole model and loss in float64.
 struct Host {
   AvatarConfig config;
-  Range skin, occ, cond, delta;
+  test::ParameterRange skin, occ, cond, delta;
   std::vector<double> bones;
   LossWeights weights;
 
@@ -85,7 +50,7 @@ struct Host {
         in.at(0, p, k) = x[3 * p + k];
         for (size_t s = 1; s < S; ++s) in.at(s, p, k) = s - 1 == k ? 1.0 : 0.0;
       }
-    return nnref::hierarchical_softmax(nnref::mlp(config.skinning, slice(th, skin), in), kParents, 20.0);
+    return nnref::hierarchical_softmax(nnref::mlp(config.skinning, test::slice(th, skin), in), kParents, 20.0);
   }
   HT occupancy(const std::vector<double>& th, const std::vector<double>& xc, const std::vector<float>& condition,
                bool with_gradient) const {
@@ -99,12 +64,12 @@ struct Host {
     HT c(P, kConditionWidth, S);
     for (size_t p = 0; p < P; ++p)
       for (size_t k = 0; k < kConditionWidth; ++k) c.at(0, p, k) = condition[k];
-    const HT fc = nnref::mlp(config.f_cond, slice(th, cond), c);
+    const HT fc = nnref::mlp(config.f_cond, test::slice(th, cond), c);
     const HT u = nnref::concat(nnref::hadamard(nnref::frequency(x, config.fusion_frequencies), fc), fc, 1.0);
-    const HT d = nnref::mlp(config.f_delta, slice(th, delta), u);
+    const HT d = nnref::mlp(config.f_delta, test::slice(th, delta), u);
     HT xo = x;
     for (size_t i = 0; i < xo.v.size(); ++i) xo.v[i] += double(config.delta_scale) * d.v[i];
-    return nnref::mlp(config.occupancy, slice(th, occ), xo);
+    return nnref::mlp(config.occupancy, test::slice(th, occ), xo);
   }
   // LBS(x) and its Jacobian at one point from the weights with tangents.
   void lbs(const HT& w4, size_t p, const Eigen::Vector3d& x, Eigen::Vector3d& y, Eigen::Matrix3d& Jm) const {
@@ -205,23 +170,23 @@ struct Problem {
 // Canonical points along the chain; their deformed images by the model's own skinning (host, double).
 Problem make_setup(ocl::Context& ctx) {
   Problem s;
-  s.model = std::make_unique<AvatarModel>(ctx, small_config(), nn::KinematicTree(kParents));
+  s.model = std::make_unique<AvatarModel>(ctx, test::small_avatar_config(), nn::KinematicTree(kParents));
   s.model->initialize(ctx, 7);
   auto& q = ctx.queue();
   std::vector<float> th = s.model->store().download_params(q);
   const auto noise = test::random_floats(th.size(), 3, -0.15f, 0.15f);
-  const Range skin = range_of(s.model->skinning().mlp());
+  const test::ParameterRange skin = test::range_of(s.model->skinning().mlp());
   for (size_t i = 0; i < th.size(); ++i)
     if (i < skin.offset || i >= skin.offset + skin.count) th[i] += noise[i];  // the skinning field as initialised
   s.model->store().upload_params(q, th);
   s.theta = test::to_double(th);
   s.host.config = s.model->config();
   s.host.skin = skin;
-  s.host.occ = range_of(s.model->occupancy());
-  s.host.cond = range_of(*s.model->f_cond());
-  s.host.delta = range_of(*s.model->f_delta());
+  s.host.occ = test::range_of(s.model->occupancy());
+  s.host.cond = test::range_of(*s.model->f_cond());
+  s.host.delta = test::range_of(*s.model->f_delta());
   auto& f = s.frame;
-  f.bones = chain_bones();
+  f.bones = test::chain_bones(0.5, Eigen::Vector3d(0.2, 0.3, 1));  // the chain of tests/geometry/deform/mlp_field_test.cpp
   s.host.bones = test::to_double(f.bones);
   f.condition = pose_condition(test::random_floats(kBodyPoseWidth, 5, -1.2f, 1.2f),
                                test::random_floats(kExpressionWidth, 6, -1.0f, 1.0f));
@@ -373,7 +338,7 @@ GradOutcome check_loss(bool mutate, LossWeights weights = {}) {
 
   std::mt19937 rng(31);
   std::uniform_real_distribution<double> u(-1, 1);
-  auto directional = [&](Range r) {
+  auto directional = [&](test::ParameterRange r) {
     double worst = 0;
     for (int dir = 0; dir < 2; ++dir) {
       std::vector<double> v(s.theta.size(), 0.0);

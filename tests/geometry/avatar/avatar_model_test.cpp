@@ -10,6 +10,7 @@
 
 #include "geometry/avatar/avatar_model.hpp"
 #include "tests/nn/reference.hpp"
+#include "tests/geometry/avatar/small_avatar.hpp"
 #include "tests/support/test_context.hpp"
 
 using namespace ctrlavatar;
@@ -18,7 +19,7 @@ using nnref::HT;
 
 namespace {
 
-const std::vector<int> kParents{-1, 0, 1};
+const std::vector<int>& kParents = test::kChainParents;
 
 // The reference configs, narrowed: every structural feature kept (encodings, skips, weight norm,
 // geometric init), widths and depths small so the float64 reference and the checks are quick.
@@ -38,17 +39,10 @@ AvatarConfig small_config(bool idn, bool mutate = false) {
   return c;
 }
 
-struct Range {
-  size_t offset = 0, count = 0;
-};
-Range range_of(const nn::Mlp& m) { return {m.parameter_offset(), m.parameter_count()}; }
-std::vector<double> slice(const std::vector<double>& theta, Range r) {
-  return {theta.begin() + long(r.offset), theta.begin() + long(r.offset + r.count)};
-}
 
 struct HostModel {
   AvatarConfig config;
-  Range occ, cond, delta;
+  test::ParameterRange occ, cond, delta;
   // occupancy logits (and with_gradient: ∂occ/∂x_c in slabs 1..3) in float64.
   HT occupancy(const std::vector<double>& theta, const std::vector<double>& xc, const std::vector<float>& condition,
                bool with_gradient) const {
@@ -59,16 +53,16 @@ struct HostModel {
         x.at(0, p, k) = xc[3 * p + k];
         for (size_t s = 1; s < S; ++s) x.at(s, p, k) = (s - 1 == k) ? 1.0 : 0.0;
       }
-    if (!config.idn) return nnref::mlp(config.occupancy, slice(theta, occ), x);
+    if (!config.idn) return nnref::mlp(config.occupancy, test::slice(theta, occ), x);
     HT c(P, kConditionWidth, S);
     for (size_t p = 0; p < P; ++p)
       for (size_t k = 0; k < kConditionWidth; ++k) c.at(0, p, k) = condition[k];
-    const HT fc = nnref::mlp(config.f_cond, slice(theta, cond), c);
+    const HT fc = nnref::mlp(config.f_cond, test::slice(theta, cond), c);
     const HT u = nnref::concat(nnref::hadamard(nnref::frequency(x, config.fusion_frequencies), fc), fc, 1.0);
-    const HT d = nnref::mlp(config.f_delta, slice(theta, delta), u);
+    const HT d = nnref::mlp(config.f_delta, test::slice(theta, delta), u);
     HT xo = x;
     for (size_t i = 0; i < xo.v.size(); ++i) xo.v[i] += double(config.delta_scale) * d.v[i];
-    return nnref::mlp(config.occupancy, slice(theta, occ), xo);
+    return nnref::mlp(config.occupancy, test::slice(theta, occ), xo);
   }
 };
 
@@ -97,10 +91,10 @@ Outcome run_check(bool idn, bool mutate, bool with_gradient) {
   model.store().upload_params(q, theta_f);
   const std::vector<double> theta = test::to_double(theta_f);
 
-  HostModel host{model.config(), range_of(model.occupancy()), {}, {}};
+  HostModel host{model.config(), test::range_of(model.occupancy()), {}, {}};
   if (idn) {
-    host.cond = range_of(*model.f_cond());
-    host.delta = range_of(*model.f_delta());
+    host.cond = test::range_of(*model.f_cond());
+    host.delta = test::range_of(*model.f_delta());
   }
   const size_t P = 37;  // odd: tails of every kernel
   const auto xc_f = test::random_floats(3 * P, 11, -0.9f, 0.9f);
@@ -140,7 +134,7 @@ Outcome run_check(bool idn, bool mutate, bool with_gradient) {
   std::mt19937 rng(23);
   std::uniform_real_distribution<double> u(-1, 1);
   // Directional derivative over one network's parameters, three random directions.
-  auto check = [&](Range range) {
+  auto check = [&](test::ParameterRange range) {
     double worst = 0;
     for (int dir = 0; dir < 3; ++dir) {
       std::vector<double> v(theta.size(), 0.0);

@@ -12,6 +12,7 @@
 
 #include "geometry/avatar/geometry_step.hpp"
 #include "geometry/deform/lbs.hpp"
+#include "tests/geometry/avatar/small_avatar.hpp"
 #include "tests/support/test_context.hpp"
 
 using namespace ctrlavatar;
@@ -19,43 +20,15 @@ using namespace ctrlavatar::geometry;
 
 namespace {
 
-const std::vector<int> kParents{-1, 0, 1};
+const std::vector<int>& kParents = test::kChainParents;
 
-AvatarConfig tiny_config() {
-  const nn::KinematicTree tree(kParents);
-  AvatarConfig c = AvatarConfig::load(std::filesystem::path(CTRLAVATAR_SOURCE_DIR) / "nn" / "configs", tree, true);
-  c.skinning.hidden = 16;
-  c.skinning.layers = 2;
-  c.occupancy.hidden = 32;
-  c.occupancy.layers = 3;
-  c.occupancy.skip = {2};
-  c.f_cond.hidden = 8;
-  c.f_delta.hidden = 58;
-  c.f_delta.layers = 2;
-  c.f_delta.skip = {1};
-  return c;
-}
 
-std::vector<float> chain_bones() {
-  std::vector<float> bones(36);
-  Eigen::Matrix4d t = Eigen::Matrix4d::Identity();
-  to_affine12(t, &bones[0]);
-  for (int j = 1; j < 3; ++j) {
-    Eigen::Matrix4d to = Eigen::Matrix4d::Identity(), back = Eigen::Matrix4d::Identity(), rot = Eigen::Matrix4d::Identity();
-    to(0, 3) = 0.3 * j;
-    back(0, 3) = -0.3 * j;
-    rot.block<3, 3>(0, 0) = Eigen::AngleAxisd(0.4, Eigen::Vector3d(0, 0, 1)).toRotationMatrix();
-    t = t * to * rot * back;
-    to_affine12(t, &bones[size_t(12 * j)]);
-  }
-  return bones;
-}
 
 // The subject: a ball of radius 0.2 about (0.3, 0, 0) in canonical space, samples in a box around
 // it, deformed by the model's own (initial) skinning so every sample has a root.
 GeometryFrame sphere_frame(ocl::Context& ctx, AvatarModel& model) {
   GeometryFrame f;
-  f.bones = chain_bones();
+  f.bones = test::chain_bones(0.4, Eigen::Vector3d::UnitZ());
   f.condition = pose_condition(test::random_floats(kBodyPoseWidth, 1, -0.5f, 0.5f), std::vector<float>(kExpressionWidth, 0.1f));
   f.inits = 3;
   std::mt19937 rng(4);
@@ -84,7 +57,7 @@ GeometryFrame sphere_frame(ocl::Context& ctx, AvatarModel& model) {
 TEST(GeometryStep, AFewDozenStepsLowerTheLoss) {
   auto& ctx = test::context();
   auto& q = ctx.queue();
-  AvatarModel model(ctx, tiny_config(), nn::KinematicTree(kParents));
+  AvatarModel model(ctx, test::small_avatar_config(), nn::KinematicTree(kParents));
   model.initialize(ctx, 42);
   const GeometryFrame frame = sphere_frame(ctx, model);
   GeometryStep step(ctx, model);
@@ -113,7 +86,7 @@ TEST(GeometryStep, AFewDozenStepsLowerTheLoss) {
 TEST(GeometryStep, ANonFiniteLossStopsTheStepNamingTheTerm) {
   auto& ctx = test::context();
   auto& q = ctx.queue();
-  AvatarModel model(ctx, tiny_config(), nn::KinematicTree(kParents));
+  AvatarModel model(ctx, test::small_avatar_config(), nn::KinematicTree(kParents));
   model.initialize(ctx, 42);
   GeometryFrame frame = sphere_frame(ctx, model);
   GeometryStep step(ctx, model);
