@@ -11,6 +11,10 @@
 //   - two spheres two voxels apart stay two components; a plate one voxel thick is found with the
 //     Lipschitz margin (and lost without it: the margin matters); a surface reaching the box is closed
 //     and reported; empty and NaN fields fail naming the count;
+//   - a network actually fitted (geometry/mesh/occupancy_fit.hpp, 4 × 32, PE4, skip, 1000 Adam steps)
+//     to a thin torus (tube 3.2 voxels across at 64³): hierarchical = dense at 64³ and 128³ (no
+//     crossing cell missed, the same triangles) with margin 0, the fit's torus closed with Euler
+//     characteristic 0 and within a stated CD of the mesh it was fitted to;
 //   - 512³ under CTRLAVATAR_MAX_ALLOC_MB=64: no buffer, and no pass, over 64 MiB, several chunks.
 #include <gtest/gtest.h>
 
@@ -19,8 +23,11 @@
 #include <functional>
 #include <string>
 
+#include "geometry/mesh/analytic_meshes.hpp"
 #include "geometry/mesh/marching_cubes.hpp"
+#include "geometry/mesh/metrics.hpp"
 #include "geometry/mesh/mesh_topology.hpp"
+#include "geometry/mesh/occupancy_fit.hpp"
 #include "geometry/mesh/occupancy_grid.hpp"
 #include "nn/mlp.hpp"
 #include "tests/support/test_context.hpp"
@@ -368,6 +375,71 @@ TEST(OccupancyExtraction, EncodedSkipNetworkNormalsMatchFiniteDifferences) {
   }
   std::printf("encoded network: %ld vertices, worst normal vs finite differences %.3f°\n", long(V), worst);
   EXPECT_LT(worst, kNormalDegrees);
+}
+
+// A network fitted to a thin shape: nothing set by hand, so the refinement meets a field whose
+// Lipschitz bound nobody knows. Margin 0 (sign changes + the one-cell dilation, the extract
+// default) must still find every crossing dense evaluation finds.
+TEST(OccupancyExtraction, FittedThinTorusHierarchicalEqualsDense) {
+  auto& ctx = test::context();
+  const double R = 0.5, r = 0.05;  // tube 0.1 across: 3.2 voxels at 64³, 6.4 at 128³
+  const TriangleMesh target = torus(R, r, 96, 24);
+  const auto cfg = nn::MlpConfig::from_json(nlohmann::json::parse(R"({"input": 3, "output": 1, "hidden": 32, "layers": 4,
+      "skip": [2], "activation": {"type": "softplus", "beta": 100}, "weight_norm": true, "init": "geometric", "bias": 0.5,
+      "encoding": {"type": "frequency", "frequencies": 4}})"));
+  nn::ParameterStore store;
+  nn::Mlp mlp(ctx, store, cfg);
+  store.allocate(ctx);
+  mlp.initialize(ctx, 3);
+  OccupancyFitOptions fit;
+  fit.pool_points = 1 << 16;
+  fit.sigmas = {0.005, 0.02, 0.1};
+  fit.batch = 2048;
+  fit.steps = 1000;
+  fit.lr = 3e-3f;
+  fit.seed = 11;
+  const OccupancyFitReport report = fit_occupancy(ctx, mlp, store, target, fit);
+  std::printf("fitted torus: %zu steps in %.2f s, BCE %.4f -> %.4f, pool accuracy %.4f, inside %.3f\n", report.steps,
+              report.seconds, report.first_loss, report.final_loss, report.pool_accuracy, report.inside_fraction);
+  EXPECT_GT(report.pool_accuracy, 0.97) << "the network learnt the torus";
+  NetworkField field(ctx, mlp);
+  for (int resolution : {64, 128}) {
+    SCOPED_TRACE(std::to_string(resolution) + "³");
+    const Extraction dense = extract(field, options(resolution, resolution), true);
+    const Extraction hier = extract(field, options(8, resolution), true);
+    size_t missed = 0;
+    for (std::uint32_t c : dense.grid.cells) missed += !std::binary_search(hier.grid.cells.begin(), hier.grid.cells.end(), c);
+    EXPECT_EQ(missed, 0u) << "of " << dense.grid.cells.size() << " crossing cells";
+    EXPECT_EQ(hier.grid.cells, dense.grid.cells);
+    expect_same(dense, hier);
+    EXPECT_LT(hier.grid.points_evaluated * 4, dense.grid.points_evaluated);
+    const Extraction largest = extract(field, options(8, resolution));
+    expect_closed(largest.mesh, 0);
+    // The fit's distance to the torus it was fitted to (CD, metres as box units: 1 unit = 1000 "mm"):
+    // within 0.4 voxels (12.5 mm at 64³, 6.25 at 128³) — the fit's error plus the grid's (linear
+    // interpolation of a logit, not of a distance), a thin shape kept thin.
+    TriangleMesh extracted;
+    for (Eigen::Index v = 0; v < largest.mesh.vertices.rows(); ++v)
+      for (int a = 0; a < 3; ++a) extracted.positions.push_back(static_cast<float>(largest.mesh.vertices(v, a)));
+    for (Eigen::Index t = 0; t < largest.mesh.triangles.rows(); ++t)
+      for (int a = 0; a < 3; ++a) extracted.triangles.push_back(static_cast<std::uint32_t>(largest.mesh.triangles(t, a)));
+    MetricsOptions m;
+    m.samples = 5000;
+    const MeshMetrics metrics = compare_meshes(extracted, target, m, nullptr);
+    std::printf("fitted torus %d³: %zu of %zu points evaluated, %zu crossing cells, CD %.2f mm, CD-MAX %.2f mm\n", resolution,
+                hier.grid.points_evaluated, hier.grid.dense_points(), hier.grid.cells.size(), metrics.regions[0].cd_mm,
+                metrics.regions[0].cd_max_mm);
+    EXPECT_LT(metrics.regions[0].cd_mm, 0.4 * 2.0 / resolution * 1000.0);
+    // The comparison has teeth: without the dilation, refinement from 8³ loses crossings here.
+    OccupancyGridOptions bare = options(8, resolution);
+    bare.dilation = 0;
+    AllocationLog log;
+    const OccupancyGrid undilated = evaluate_occupancy_grid(ctx, field, bare, unlimited(), log);
+    size_t lost = 0;
+    for (std::uint32_t c : dense.grid.cells) lost += !std::binary_search(undilated.cells.begin(), undilated.cells.end(), c);
+    std::printf("  without dilation: %zu crossing cells lost\n", lost);
+    EXPECT_GT(lost, 0u);
+  }
 }
 
 TEST(OccupancyExtraction, At512UnderSixtyFourMiBNoBufferExceedsTheBudget) {
