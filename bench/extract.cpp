@@ -6,6 +6,13 @@
 // skip), whose GFLOP/s times the points gives the network's share of an extraction.
 // Checked: hierarchical = dense at 128³ and 256³ (no crossing cell missed, the same triangles), both
 // margins; the network's values finite.
+// Then a network fitted to the built-in body (geometry/mesh/occupancy_fit.hpp: winding-number
+// labels, BCE + Adam, fixed steps): the fit's CD to the body (all and hands), hierarchical vs dense
+// at 128³ and 256³ (crossings missed, same triangles: a failure is an error), points at 256³ and
+// 512³, time per stage (levels, of which the network; marching; normals) and the network's GFLOP/s
+// in the grid beside the FMA peak measured in the same run. The reference 8 × 512 is too slow to fit
+// on this CPU in a bench (one Adam step of it is timed and the fit's projected time printed): the
+// fitted network keeps the reference's depth, skip and encoding at width kBodyHidden.
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
@@ -14,8 +21,12 @@
 #include <map>
 
 #include "bench/harness.hpp"
+#include "geometry/body/builtin_body.hpp"
 #include "geometry/mesh/marching_cubes.hpp"
+#include "geometry/mesh/metrics.hpp"
+#include "geometry/mesh/occupancy_fit.hpp"
 #include "geometry/mesh/occupancy_grid.hpp"
+#include "nn/flops.hpp"
 #include "nn/mlp.hpp"
 #include "nn/tensor.hpp"
 
@@ -72,6 +83,47 @@ OccupancyGridOptions grid_options(int resolution, double margin) {
   o.lipschitz_margin = margin;
   return o;
 }
+
+// Counts the time and points of the network passes inside the grid (values only).
+class TimedField : public GridField {
+ public:
+  explicit TimedField(GridField& inner) : inner_(inner) {}
+  size_t value_bytes_per_point() const override { return inner_.value_bytes_per_point(); }
+  size_t value_largest_bytes_per_point() const override { return inner_.value_largest_bytes_per_point(); }
+  size_t gradient_bytes_per_point() const override { return inner_.gradient_bytes_per_point(); }
+  size_t gradient_largest_bytes_per_point() const override { return inner_.gradient_largest_bytes_per_point(); }
+  void values(ocl::Context& ctx, const float* xyz, size_t n, size_t capacity, float* values, AllocationLog& log) override {
+    const auto t0 = std::chrono::steady_clock::now();
+    inner_.values(ctx, xyz, n, capacity, values, log);
+    seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    points += n;
+  }
+  void gradients(ocl::Context& ctx, const float* xyz, size_t n, size_t capacity, float* gradients, AllocationLog& log) override {
+    inner_.gradients(ctx, xyz, n, capacity, gradients, log);
+  }
+  double seconds = 0;
+  size_t points = 0;
+
+ private:
+  GridField& inner_;
+};
+
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+TriangleMesh to_triangle_mesh(const Vertices& v, const Triangles& t) {
+  TriangleMesh m;
+  for (Eigen::Index i = 0; i < v.rows(); ++i)
+    for (int a = 0; a < 3; ++a) m.positions.push_back(static_cast<float>(v(i, a)));
+  for (Eigen::Index i = 0; i < t.rows(); ++i)
+    for (int a = 0; a < 3; ++a) m.triangles.push_back(static_cast<std::uint32_t>(t(i, a)));
+  return m;
+}
+
+// The fitted network's width (the reference's depth 8, skip at 4, PE4, Softplus(100), weight norm,
+// geometric init): 512 would take hours to fit here (see the reference-step row).
+constexpr size_t kBodyHidden = 64;
 
 }  // namespace
 
@@ -185,6 +237,171 @@ int main(int argc, char** argv) {
       if (!std::isfinite(v)) throw std::runtime_error("occupancy network: non-finite value");
     report.add(bench::Row{"occupancy network forward (8×512, PE4, skip)", std::to_string(P) + " points", "device", flops,
                           4.0 * double(P) * 4, ms, "itself", 0, true});
+    // ---- the FMA peak of this run (as bench/nn.cpp measures it) ----
+    auto& q = ctx->queue();
+    const size_t peak_items = 1024 * std::max<size_t>(ctx->device().compute_units, 1) * 2;
+    const int peak_iters = opt.quick ? 64 : 4096;
+    ocl::Kernel peak_kernel(ctx->program("bench_roofline.cl", "-DVEC=16"), "fma_peak");
+    ocl::Buffer<float> peak_out(*ctx, peak_items, "fma_peak out");
+    double peak = 0;
+    {
+      peak_kernel.set_args(peak_out, 0.9999f, 0.0001f, peak_iters);
+      bench::Row row;
+      row.kernel = "fma float16 (peak)";
+      row.size = std::to_string(peak_items) + " work-items x " + std::to_string(peak_iters) + " iters";
+      row.flops = 2.0 * 8 * 16 * double(peak_iters) * double(peak_items);
+      row.ms = bench::median_device_ms([&] { return peak_kernel.launch1d(q, peak_items, 64); }, opt.quick ? 1 : opt.warmup,
+                                       opt.quick ? 1 : opt.repeats);
+      row.reference = "itself";
+      row.reference_rate = row.gflops();
+      row.checked = true;
+      peak = report.add(row).gflops();
+    }
+
+    // ---- a network fitted to the built-in body ----
+    {
+      const auto& body = builtin_body().body;
+      // Centred on its box (the network's frequencies see coordinates about 0); a cube 5 cm larger
+      // than the body on every side.
+      const Eigen::RowVector3d lo = body.template_vertices.colwise().minCoeff(), hi = body.template_vertices.colwise().maxCoeff();
+      const Eigen::RowVector3d centre = 0.5 * (lo + hi);
+      const double half = 0.5 * (hi - lo).maxCoeff() + 0.05;
+      const Vertices centred = body.template_vertices.rowwise() - centre;
+      const TriangleMesh body_mesh = to_triangle_mesh(centred, body.triangles);
+      std::vector<std::uint8_t> body_labels;
+      for (auto p : body.part_labels) body_labels.push_back(static_cast<std::uint8_t>(p));
+      GridBox box;
+      box.lower = Eigen::Vector3d::Constant(-half);
+      box.upper = Eigen::Vector3d::Constant(half);
+
+      auto reference_json = nn::MlpConfig::load(std::filesystem::path(CTRLAVATAR_SOURCE_DIR) / "nn/configs/occupancy.json").to_json();
+      auto body_json = reference_json;
+      body_json["hidden"] = opt.quick ? 32 : kBodyHidden;
+      if (opt.quick) {
+        body_json["layers"] = 4;
+        body_json["skip"] = {2};
+      }
+      body_json["bias"] = 0.5;  // geometric init: a sphere of radius 0.5 m to start from
+      const auto body_cfg = nn::MlpConfig::from_json(body_json);
+      OccupancyFitOptions fit;
+      fit.box = box;
+      fit.seed = 5;
+      fit.pool_points = opt.quick ? (size_t{1} << 14) : (size_t{1} << 19);
+      fit.batch = opt.quick ? 1024 : 8192;
+      fit.steps = opt.quick ? 60 : 2000;
+      fit.lr = 2e-3f;
+      fit.sigmas = {0.003, 0.01, 0.05};
+
+      // One Adam step of the reference 8 × 512 on the same data (the fit it would need: fit.steps of them).
+      if (!opt.quick) {
+        auto ref_cfg = nn::MlpConfig::from_json(reference_json);
+        nn::ParameterStore ref_store;
+        nn::Mlp ref_mlp(*ctx, ref_store, ref_cfg);
+        ref_store.allocate(*ctx);
+        ref_mlp.initialize(*ctx, 1);
+        OccupancyFitOptions one = fit;
+        one.pool_points = one.batch;
+        one.steps = 2;
+        one.accuracy_points = 0;
+        const auto r = fit_occupancy(*ctx, ref_mlp, ref_store, body_mesh, one);
+        const double step_ms = 1e3 * r.seconds / double(r.steps);
+        report.add(bench::Row{"reference 8×512 fit: one Adam step (not fitted here)",
+                              std::to_string(fit.batch) + " points; " + std::to_string(fit.steps) + " steps would take " +
+                                  std::to_string(int(step_ms * double(fit.steps) / 60000.0)) + " min",
+                              "device", 3.0 * nn::mlp_flops(ref_cfg).linear_forward * double(fit.batch), 0, step_ms,
+                              "fma float16 (peak)", peak, false});
+      }
+
+      nn::ParameterStore body_store;
+      nn::Mlp body_mlp(*ctx, body_store, body_cfg);
+      body_store.allocate(*ctx);
+      body_mlp.initialize(*ctx, 1);
+      const auto fitted = fit_occupancy(*ctx, body_mlp, body_store, body_mesh, fit);
+      const double fwd_flops = nn::mlp_flops(body_cfg).linear_forward;
+      const std::string net_name = std::to_string(body_cfg.layers) + "×" + std::to_string(body_cfg.hidden) + " PE4 skip";
+      std::cout << "body fit (" << net_name << "): " << fitted.steps << " steps of " << fit.batch << " points in " << fitted.seconds
+                << " s, BCE " << fitted.first_loss << " -> " << fitted.final_loss << ", pool accuracy " << fitted.pool_accuracy << '\n';
+      report.add(bench::Row{"fit to the built-in body (" + net_name + ")",
+                            std::to_string(fitted.steps) + " Adam steps × " + std::to_string(fit.batch) + " points, BCE " +
+                                std::to_string(fitted.first_loss) + " → " + std::to_string(fitted.final_loss) + ", accuracy " +
+                                std::to_string(fitted.pool_accuracy),
+                            "device", 3.0 * fwd_flops * double(fit.batch) * double(fitted.steps), 0, 1e3 * fitted.seconds,
+                            "fma float16 (peak)", peak, false});
+
+      NetworkField network(*ctx, body_mlp);
+      auto body_grid = [&](int resolution, int base) {
+        OccupancyGridOptions o;
+        o.box = box;
+        o.base_resolution = base;
+        o.resolution = resolution;
+        o.lipschitz_margin = 0.0;  // the extract default: sign changes + the one-cell dilation
+        return o;
+      };
+      MarchingOptions all;
+      all.keep_all_components = true;
+      // Hierarchical = dense on the fitted network (dense is affordable for this width).
+      std::map<int, std::string> body_vs_dense;
+      for (int resolution : opt.quick ? std::vector<int>{64} : std::vector<int>{128, 256}) {
+        AllocationLog body_log;
+        const auto dense = evaluate_occupancy_grid(*ctx, network, body_grid(resolution, resolution), budget, body_log);
+        const auto hier = evaluate_occupancy_grid(*ctx, network, body_grid(resolution, 32), budget, body_log);
+        size_t missed = 0;
+        for (std::uint32_t c : dense.cells) missed += !std::binary_search(hier.cells.begin(), hier.cells.end(), c);
+        const auto dm = march_occupancy_grid(*ctx, dense, nullptr, all, budget, body_log);
+        const auto hm = march_occupancy_grid(*ctx, hier, nullptr, all, budget, body_log);
+        const bool same = dm.triangles == hm.triangles && dm.vertices == hm.vertices;
+        body_vs_dense[resolution] = "; vs dense: " + std::to_string(missed) + " of " + std::to_string(dense.cells.size()) +
+                                    " crossing cells missed, " + (same ? "same triangles" : "DIFFERENT triangles");
+        std::cout << "fitted body " << resolution << "³" << body_vs_dense[resolution] << '\n';
+        if (missed || !same) throw std::runtime_error("fitted body: hierarchical ≠ dense at " + std::to_string(resolution) + "³");
+      }
+      for (int resolution : opt.quick ? std::vector<int>{64} : std::vector<int>{256, 512}) {
+        TimedField timed(network);
+        AllocationLog body_log;
+        const auto t0 = std::chrono::steady_clock::now();
+        const auto grid = evaluate_occupancy_grid(*ctx, timed, body_grid(resolution, 32), budget, body_log);
+        const double grid_s = seconds_since(t0);
+        const auto t1 = std::chrono::steady_clock::now();
+        MarchingOptions largest;
+        const auto bare = march_occupancy_grid(*ctx, grid, nullptr, largest, budget, body_log);
+        const double march_s = seconds_since(t1);
+        const auto t2 = std::chrono::steady_clock::now();
+        const auto mesh = march_occupancy_grid(*ctx, grid, &network, largest, budget, body_log);
+        const double normals_s = seconds_since(t2) - march_s;
+        MetricsOptions mo;
+        const auto metrics = compare_meshes(to_triangle_mesh(mesh.vertices, mesh.triangles), body_mesh, mo, ctx.get(), {}, body_labels);
+        std::string cd;
+        for (const auto& r : metrics.regions) {
+          char b[128];
+          std::snprintf(b, sizeof b, "%s%s CD %.2f mm (CD-MAX %.1f)", cd.empty() ? "" : ", ", r.region.c_str(), r.cd_mm, r.cd_max_mm);
+          cd += b;
+        }
+        if (metrics.regions.size() < 3) cd += ", hands: no sample of the extraction lies nearest the hands";
+        std::string levels;
+        for (const auto& l : grid.levels) {
+          char b[96];
+          std::snprintf(b, sizeof b, "%s%d³ %zu pts %.2f s", levels.empty() ? "" : "; ", l.resolution, l.points_evaluated, l.seconds);
+          levels += b;
+        }
+        const double ratio = double(grid.dense_points()) / double(grid.points_evaluated);
+        const std::string size = std::to_string(resolution) + "³, margin 0: " + std::to_string(grid.points_evaluated) + " of " +
+                                 std::to_string(grid.dense_points()) + " dense (1/" + std::to_string(int(ratio)) + "), " +
+                                 std::to_string(mesh.triangles.rows()) + " triangles; " + cd + body_vs_dense[resolution];
+        std::cout << "fitted body " << size << "\n  levels: " << levels << "\n  stages: grid " << grid_s << " s (network "
+                  << timed.seconds << " s), marching " << march_s << " s, normals " << normals_s << " s\n";
+        report.add(bench::Row{"extraction of the fitted body (" + net_name + "): grid", size, "device",
+                              fwd_flops * double(grid.points_evaluated), 4.0 * double(grid.points_evaluated), 1e3 * grid_s,
+                              "fma float16 (peak)", peak, true});
+        report.add(bench::Row{"  of which the network (" + net_name + ")", std::to_string(timed.points) + " points", "device",
+                              fwd_flops * double(timed.points), 16.0 * double(timed.points), 1e3 * timed.seconds,
+                              "fma float16 (peak)", peak, true});
+        report.add(bench::Row{"  marching (fitted body)", std::to_string(grid.cells.size()) + " cells", "device", 0,
+                              32.0 * double(grid.cells.size()) + 36.0 * double(bare.triangles.rows()), 1e3 * march_s, "itself", 0, true});
+        report.add(bench::Row{"  normals (input Jacobian at the vertices)", std::to_string(mesh.vertices.rows()) + " vertices", "device",
+                              4.0 * fwd_flops * double(mesh.vertices.rows()), 0, 1e3 * normals_s, "fma float16 (peak)", peak, true});
+      }
+    }
+
     report.print(std::cout);
     if (!opt.json.empty()) report.write_json(opt.json);
   } catch (const std::exception& e) {
