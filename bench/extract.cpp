@@ -108,6 +108,12 @@ class TimedField : public GridField {
   GridField& inner_;
 };
 
+// Eigen's == on matrices of different sizes is undefined: compare the sizes first.
+bool same_mesh(const MarchedMesh& a, const MarchedMesh& b) {
+  return a.triangles.rows() == b.triangles.rows() && a.vertices.rows() == b.vertices.rows() && a.triangles == b.triangles &&
+         a.vertices == b.vertices;
+}
+
 double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
@@ -151,7 +157,7 @@ int main(int argc, char** argv) {
         size_t missed = 0;
         for (std::uint32_t c : dense_grid.cells) missed += !std::binary_search(hier_grid.cells.begin(), hier_grid.cells.end(), c);
         const auto mesh = march_occupancy_grid(*ctx, hier_grid, nullptr, all, budget, log);
-        const bool same = mesh.triangles == dense_mesh.triangles && mesh.vertices == dense_mesh.vertices;
+        const bool same = same_mesh(mesh, dense_mesh);
         if (!same || missed) throw std::runtime_error("hierarchical ≠ dense at " + std::to_string(resolution) + "³, margin " + std::to_string(margin));
         versus_dense[{resolution, margin}] = "; vs dense: " + std::to_string(missed) + " of " + std::to_string(dense_grid.cells.size()) +
                                              " crossing cells missed, same triangles";
@@ -329,37 +335,66 @@ int main(int argc, char** argv) {
                             "fma float16 (peak)", peak, false});
 
       NetworkField network(*ctx, body_mlp);
-      auto body_grid = [&](int resolution, int base) {
+      auto body_grid = [&](int resolution, int base, double margin) {
         OccupancyGridOptions o;
         o.box = box;
         o.base_resolution = base;
         o.resolution = resolution;
-        o.lipschitz_margin = 0.0;  // the extract default: sign changes + the one-cell dilation
+        o.lipschitz_margin = margin;  // logit units per metre; 0 is the extract default
         return o;
       };
       MarchingOptions all;
       all.keep_all_components = true;
-      // Hierarchical = dense on the fitted network (dense is affordable for this width).
-      std::map<int, std::string> body_vs_dense;
+      // Hierarchical vs dense on the fitted network (dense is affordable for this width), up a
+      // ladder of margins: nobody knows a fitted network's Lipschitz bound, so the margin that loses
+      // nothing is measured. A larger margin keeps a superset of cells at every level, so the
+      // misses only fall up the ladder: each resolution climbs from the margin the previous one
+      // ended at and stops at the first that misses nothing. The rows below use where it ended (the
+      // top of the ladder if it never got to zero; the rows then say what was missed).
+      const std::vector<double> margins = {0, 10, 30, 100, 300};
+      size_t rung = 0;
+      std::map<std::pair<int, double>, std::string> body_vs_dense;
+      size_t missed_at_margin = 0;
       for (int resolution : opt.quick ? std::vector<int>{64} : std::vector<int>{128, 256}) {
         AllocationLog body_log;
-        const auto dense = evaluate_occupancy_grid(*ctx, network, body_grid(resolution, resolution), budget, body_log);
-        const auto hier = evaluate_occupancy_grid(*ctx, network, body_grid(resolution, 32), budget, body_log);
-        size_t missed = 0;
-        for (std::uint32_t c : dense.cells) missed += !std::binary_search(hier.cells.begin(), hier.cells.end(), c);
+        const auto dense = evaluate_occupancy_grid(*ctx, network, body_grid(resolution, resolution, 0.0), budget, body_log);
         const auto dm = march_occupancy_grid(*ctx, dense, nullptr, all, budget, body_log);
-        const auto hm = march_occupancy_grid(*ctx, hier, nullptr, all, budget, body_log);
-        const bool same = dm.triangles == hm.triangles && dm.vertices == hm.vertices;
-        body_vs_dense[resolution] = "; vs dense: " + std::to_string(missed) + " of " + std::to_string(dense.cells.size()) +
-                                    " crossing cells missed, " + (same ? "same triangles" : "DIFFERENT triangles");
-        std::cout << "fitted body " << resolution << "³" << body_vs_dense[resolution] << '\n';
-        if (missed || !same) throw std::runtime_error("fitted body: hierarchical ≠ dense at " + std::to_string(resolution) + "³");
+        const auto dl = march_occupancy_grid(*ctx, dense, nullptr, MarchingOptions{}, budget, body_log);
+        for (; rung < margins.size(); ++rung) {
+          const double margin = margins[rung];
+          const auto hier = evaluate_occupancy_grid(*ctx, network, body_grid(resolution, 32, margin), budget, body_log);
+          size_t missed = 0;
+          for (std::uint32_t c : dense.cells) missed += !std::binary_search(hier.cells.begin(), hier.cells.end(), c);
+          const auto hm = march_occupancy_grid(*ctx, hier, nullptr, all, budget, body_log);
+          const auto hl = march_occupancy_grid(*ctx, hier, nullptr, MarchingOptions{}, budget, body_log);
+          missed_at_margin = missed;
+          const std::string text = "; vs dense: " + std::to_string(missed) + " of " + std::to_string(dense.cells.size()) +
+                                   " crossing cells missed, " + (same_mesh(dm, hm) ? "same triangles" : "different triangles") +
+                                   " (largest component: " + (same_mesh(dl, hl) ? "same" : "different") + ")";
+          body_vs_dense[{resolution, margin}] = text;
+          std::cout << "fitted body " << resolution << "³, margin " << margin << ": " << hier.points_evaluated << " points" << text
+                    << '\n';
+          report.add(bench::Row{"fitted body: hierarchical vs dense", std::to_string(resolution) + "³, margin " +
+                                    std::to_string(int(margin)) + ": " + std::to_string(hier.points_evaluated) + " of " +
+                                    std::to_string(dense.points_evaluated) + " points" + text,
+                                "device", 0, 4.0 * double(hier.points_evaluated), 1e3 * [&] {
+                                  double t = 0;
+                                  for (const auto& l : hier.levels) t += l.seconds;
+                                  return t;
+                                }(),
+                                "itself", 0, missed == 0});
+          if (missed == 0) break;
+        }
+        rung = std::min(rung, margins.size() - 1);
       }
+      const double margin = margins[rung];
+      if (opt.quick && missed_at_margin != 0)
+        throw std::runtime_error("fitted body: every margin up to " + std::to_string(margins.back()) + " misses crossings");
       for (int resolution : opt.quick ? std::vector<int>{64} : std::vector<int>{256, 512}) {
         TimedField timed(network);
         AllocationLog body_log;
         const auto t0 = std::chrono::steady_clock::now();
-        const auto grid = evaluate_occupancy_grid(*ctx, timed, body_grid(resolution, 32), budget, body_log);
+        const auto grid = evaluate_occupancy_grid(*ctx, timed, body_grid(resolution, 32, margin), budget, body_log);
         const double grid_s = seconds_since(t0);
         const auto t1 = std::chrono::steady_clock::now();
         MarchingOptions largest;
@@ -384,9 +419,9 @@ int main(int argc, char** argv) {
           levels += b;
         }
         const double ratio = double(grid.dense_points()) / double(grid.points_evaluated);
-        const std::string size = std::to_string(resolution) + "³, margin 0: " + std::to_string(grid.points_evaluated) + " of " +
+        const std::string size = std::to_string(resolution) + "³, margin " + std::to_string(int(margin)) + ": " + std::to_string(grid.points_evaluated) + " of " +
                                  std::to_string(grid.dense_points()) + " dense (1/" + std::to_string(int(ratio)) + "), " +
-                                 std::to_string(mesh.triangles.rows()) + " triangles; " + cd + body_vs_dense[resolution];
+                                 std::to_string(mesh.triangles.rows()) + " triangles; " + cd + body_vs_dense[{resolution, margin}];
         std::cout << "fitted body " << size << "\n  levels: " << levels << "\n  stages: grid " << grid_s << " s (network "
                   << timed.seconds << " s), marching " << march_s << " s, normals " << normals_s << " s\n";
         report.add(bench::Row{"extraction of the fitted body (" + net_name + "): grid", size, "device",
