@@ -25,7 +25,8 @@ ctrlavatar_add_bench(labels labels.cpp)
 # from bench/peers/torch_mlp.py, when present) and the FMA peak of the same run.
 ctrlavatar_add_bench(nn nn.cpp)
 # geometry/mesh extraction: hierarchical vs dense points on a stick figure, device marching, the
-# reference occupancy network's forward.
+# reference occupancy network's forward, and a network fitted to the built-in body (its CD, its
+# margin measured against dense, points and stage times at 256³/512³ beside the FMA peak).
 ctrlavatar_add_bench(extract extract.cpp)
 # It holds Eigen matrices the library allocated: built for the library's target (not -march=native), so
 # Eigen's alignment and inline code match on both sides.

@@ -15,6 +15,7 @@
 //     to a thin torus (tube 3.2 voxels across at 64³): hierarchical = dense at 64³ and 128³ (no
 //     crossing cell missed, the same triangles) with margin 0, the fit's torus closed with Euler
 //     characteristic 0 and within a stated CD of the mesh it was fitted to;
+//   - the fit itself: the same parameters from two runs, bad options named;
 //   - 512³ under CTRLAVATAR_MAX_ALLOC_MB=64: no buffer, and no pass, over 64 MiB, several chunks.
 #include <gtest/gtest.h>
 
@@ -440,6 +441,54 @@ TEST(OccupancyExtraction, FittedThinTorusHierarchicalEqualsDense) {
     std::printf("  without dilation: %zu crossing cells lost\n", lost);
     EXPECT_GT(lost, 0u);
   }
+}
+
+// The fit is a function of its seeds and step count: two runs give the same parameters, bit for bit;
+// options that cannot train are errors naming the option.
+TEST(OccupancyExtraction, FitIsDeterministicAndRejectsBadOptions) {
+  auto& ctx = test::context();
+  const TriangleMesh target = uv_sphere(0.5, 12, 24);
+  const auto cfg = nn::MlpConfig::from_json(nlohmann::json::parse(
+      R"({"input": 3, "output": 1, "hidden": 16, "layers": 2, "activation": {"type": "softplus", "beta": 100}, "init": "geometric", "bias": 0.5})"));
+  OccupancyFitOptions fit;
+  fit.pool_points = 4096;
+  fit.batch = 512;
+  fit.steps = 30;
+  fit.accuracy_points = 1024;
+  std::vector<std::vector<float>> params;
+  for (int run = 0; run < 2; ++run) {
+    nn::ParameterStore store;
+    nn::Mlp mlp(ctx, store, cfg);
+    store.allocate(ctx);
+    mlp.initialize(ctx, 2);
+    const auto initial = store.download_params(ctx.queue());
+    const OccupancyFitReport r = fit_occupancy(ctx, mlp, store, target, fit);
+    params.push_back(store.download_params(ctx.queue()));
+    EXPECT_NE(params.back(), initial) << "training moved the parameters";
+    EXPECT_LT(r.final_loss, r.first_loss);
+  }
+  EXPECT_EQ(params[0], params[1]);
+  nn::ParameterStore store;
+  nn::Mlp mlp(ctx, store, cfg);
+  store.allocate(ctx);
+  mlp.initialize(ctx, 2);
+  auto expect_error = [&](OccupancyFitOptions o, const std::string& option) {
+    try {
+      fit_occupancy(ctx, mlp, store, target, o);
+      ADD_FAILURE() << "no error for " << option;
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(option), std::string::npos) << e.what();
+    }
+  };
+  OccupancyFitOptions o = fit;
+  o.steps = 0;
+  expect_error(o, "steps");
+  o = fit;
+  o.pool_points = 100;
+  expect_error(o, "pool_points");
+  o = fit;
+  o.box.upper.x() = -2;
+  expect_error(o, "box");
 }
 
 TEST(OccupancyExtraction, At512UnderSixtyFourMiBNoBufferExceedsTheBudget) {
