@@ -19,6 +19,12 @@
 namespace ctrlavatar::geometry {
 namespace {
 
+// The keep rule's margin (logits per unit of the box) when the NETWORK file gives none: on a network
+// fitted to the built-in body, 0, 10 and 30 missed crossing cells that dense evaluation finds at 128³
+// and 100 missed none at 128³ and 256³ (bench_extract, docs/performance.md), at 1/35 of the dense
+// points at 256³.
+constexpr double kDefaultNetworkMargin = 100.0;
+
 struct NetworkFile {
   std::filesystem::path config, checkpoint;
   GridBox box;
@@ -70,7 +76,7 @@ NetworkFile read_network_file(const std::filesystem::path& file) {
     return j[key].get<double>();
   };
   n.level = number("level", 0.0);
-  n.margin = number("margin", 0.0);
+  n.margin = number("margin", kDefaultNetworkMargin);
   if (!(n.margin >= 0)) throw LoadError(name, "margin", "must be ≥ 0");
   if (j.contains("inside")) {
     const auto& s = j["inside"];

@@ -11,8 +11,9 @@
 //    "box": [[x0, y0, z0], [x1, y1, z1]], the region to extract, in the network's input units
 //    "level": 0,                          optional: the iso-level (default 0)
 //    "inside": "positive",                optional: "positive" (logits, default) or "negative" (SDF)
-//    "margin": 0}                         optional: the keep rule's Lipschitz margin (default 0:
-//                                         sign changes, with the one-cell dilation)
+//    "margin": 100}                       optional: the keep rule's Lipschitz margin in logits per
+//                                         unit (default 100, measured on a fitted body; 0: sign
+//                                         changes only, with the one-cell dilation)
 // Unknown keys are errors.
 #include <cstddef>
 #include <filesystem>
