@@ -15,12 +15,15 @@
 //          (relative error 2.0e-7 in float arithmetic, measured against float64 on 400,001 points;
 //          exact 0 at e = 0, relative accuracy kept for tiny e, where log(1 + e) would lose it).
 //   Softplus_β(z) = (max(βz, 0) + log1p(e(|βz|)))·(1/β),  σ(x) = p for x ≥ 0, e·p for x < 0, p = 1/(1 + e(|x|)).
+//   A NaN input stays NaN in both (e(NaN) = NaN), so a NaN in training is seen in the loss, not
+//   hidden as a 0; ±∞ give Softplus ∞ / 0 and σ 1 / 0.
 #ifndef CTRLAVATAR_NN_SOFTPLUS_CL
 #define CTRLAVATAR_NN_SOFTPLUS_CL
 
 #define NN_DEFINE_SOFTPLUS(T, TI)                                                                 \
   inline T nn_exp_neg_##T(const T a) {                                                            \
-    const T x = fmin(a, (T)(70.0f));                                                              \
+    /* select, not fmin: fmin(NaN, 70) is 70, which would turn a NaN into a finite value */     \
+    const T x = select(a, (T)(70.0f), a > (T)(70.0f));                                            \
     /* n = rint(x·log₂e) by the 1.5·2²³ shift (exact for |t| < 2²²); PoCL's rint is ~15 ops */   \
     const T shifted = fma(x, (T)(1.44269504088896341f), (T)(12582912.0f));                        \
     const T n = shifted - 12582912.0f;                                                            \

@@ -5,6 +5,10 @@
 // backward makes the same checks fail.
 #include <gtest/gtest.h>
 
+#include <filesystem>
+
+#include <limits>
+
 #include <cmath>
 #include <fstream>
 
@@ -170,6 +174,46 @@ TEST(NnActivation, SoftplusIsStableForLargeBetaTimesX) {
   }
   EXPECT_EQ(y[6], 1e4f);
   EXPECT_GE(y[0], 0.0f);
+}
+
+// A NaN pre-activation stays NaN through Softplus and σ (a min/max that drops NaN would make it a
+// finite 0 and hide it from the loss), in the activation and in a network's fused GEMM epilogues;
+// ±∞ give Softplus ∞ / 0 and σ 1 / 0. Lanes beside a NaN are untouched.
+TEST(NnActivation, SoftplusAndSigmaKeepNaNAndInfinities) {
+  auto& ctx = test::context();
+  auto& q = ctx.queue();
+  const float nan = std::numeric_limits<float>::quiet_NaN(), inf = std::numeric_limits<float>::infinity();
+  std::vector<float> z(37, 0.25f);  // past one 16-lane group, with a tail
+  z[3] = nan, z[17] = nan, z[36] = nan, z[5] = inf, z[6] = -inf;
+  std::vector<float> zz = z;
+  zz.insert(zz.end(), z.size(), 1.0f);  // unit tangents: slab 1 carries σ(βz)
+  nn::Activation act(ctx, nn::ActivationKind::Softplus, z.size(), 100.0f);
+  const auto y = act.forward(ctx, nn::Tensor(ctx, zz, 1, z.size(), 2, "z")).download(q);
+  const size_t n = z.size();
+  for (size_t i : {size_t(3), size_t(17), size_t(36)}) {
+    EXPECT_TRUE(std::isnan(y[i])) << "Softplus(NaN) at " << i << " is " << y[i];
+    EXPECT_TRUE(std::isnan(y[n + i])) << "σ(NaN) at " << i << " is " << y[n + i];
+  }
+  EXPECT_EQ(y[5], inf);
+  EXPECT_EQ(y[n + 5], 1.0f);
+  EXPECT_EQ(y[6], 0.0f);
+  EXPECT_EQ(y[n + 6], 0.0f);
+  for (size_t i : {size_t(0), size_t(4), size_t(16), size_t(18), size_t(35)}) {
+    EXPECT_TRUE(std::isfinite(y[i]) && y[i] > 0) << i;
+    EXPECT_TRUE(std::isfinite(y[n + i])) << i;
+  }
+
+  // Through a network: the reference occupancy MLP (Softplus(100) in its GEMM epilogues).
+  const auto cfg = nn::MlpConfig::load(std::filesystem::path(CTRLAVATAR_SOURCE_DIR) / "nn" / "configs" / "occupancy.json");
+  nn::ParameterStore store;
+  nn::Mlp mlp(ctx, store, cfg);
+  store.allocate(ctx);
+  mlp.initialize(ctx, 7);
+  nn::Tensor x(ctx, {0.01f, 0.02f, -0.01f, nan, 0.1f, 0.2f, 0.3f, 0.2f, 0.1f}, 3, 3, 1, "x");
+  const auto out = mlp.forward(ctx, x).download(q);
+  EXPECT_TRUE(std::isfinite(out[0])) << out[0];
+  EXPECT_TRUE(std::isnan(out[1])) << "a NaN input came out as " << out[1];
+  EXPECT_TRUE(std::isfinite(out[2])) << out[2];
 }
 
 // kernels/nn_softplus.cl replaces the builtin exp and log1p by polynomials: Softplus and σ must
