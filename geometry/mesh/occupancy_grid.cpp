@@ -129,17 +129,21 @@ size_t NetworkField::bytes_per_point(size_t slabs) const {
   return 4 * slabs * floats * 5 / 4;
 }
 
-void NetworkField::values(ocl::Context& ctx, const float* xyz, size_t n, size_t capacity, float* values,
-                          AllocationLog& log) {
-  if (n == 0) return;
-  if (n > capacity) throw std::logic_error("NetworkField: chunk larger than its capacity");
-  // Pad to the capacity with the last point, so the tensors keep one size from chunk to chunk.
+// Pads the chunk to the capacity with its last point, so the tensors keep one size from chunk to chunk.
+void NetworkField::upload_padded(ocl::Context& ctx, const float* xyz, size_t n, size_t capacity) {
   std::vector<float> host(3 * capacity);
   std::copy(xyz, xyz + 3 * n, host.begin());
   for (size_t i = n; i < capacity; ++i)
     for (int a = 0; a < 3; ++a) host[3 * i + a] = xyz[3 * (n - 1) + a];
   impl_->x.reshape(ctx, capacity, 3, 1, "extraction points");
   impl_->x.upload(ctx.queue(), host);
+}
+
+void NetworkField::values(ocl::Context& ctx, const float* xyz, size_t n, size_t capacity, float* values,
+                          AllocationLog& log) {
+  if (n == 0) return;
+  if (n > capacity) throw std::logic_error("NetworkField: chunk larger than its capacity");
+  upload_padded(ctx, xyz, n, capacity);
   const nn::Tensor& y = impl_->fused ? impl_->fused->forward(ctx, impl_->x) : mlp_.forward(ctx, impl_->x);
   y.buffer().download(ctx.queue(), values, n, 0);
   log.note_buffer(capacity * value_largest_bytes_per_point(), "network activations (" + std::to_string(capacity) + " points)");
@@ -151,12 +155,7 @@ void NetworkField::gradients(ocl::Context& ctx, const float* xyz, size_t n, size
                              AllocationLog& log) {
   if (n == 0) return;
   if (n > capacity) throw std::logic_error("NetworkField: chunk larger than its capacity");
-  std::vector<float> host(3 * capacity);
-  std::copy(xyz, xyz + 3 * n, host.begin());
-  for (size_t i = n; i < capacity; ++i)
-    for (int a = 0; a < 3; ++a) host[3 * i + a] = xyz[3 * (n - 1) + a];
-  impl_->x.reshape(ctx, capacity, 3, 1, "extraction points");
-  impl_->x.upload(ctx.queue(), host);
+  upload_padded(ctx, xyz, n, capacity);
   const nn::Tensor& y = mlp_.forward(ctx, impl_->tangents.seed(ctx, impl_->x));
   // Slab k (1..3) holds ∂f/∂x_{k−1} for every point.
   std::vector<float> slab(n);

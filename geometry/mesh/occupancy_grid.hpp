@@ -122,6 +122,7 @@ class NetworkField : public GridField {
  private:
   size_t bytes_per_point(size_t slabs) const;
   size_t largest_per_point(size_t slabs) const;
+  void upload_padded(ocl::Context& ctx, const float* xyz, size_t n, size_t capacity);
   struct Impl;
   nn::Mlp& mlp_;
   std::unique_ptr<Impl> impl_;
