@@ -108,18 +108,30 @@ ExtractReport extract_mesh(ocl::Context& ctx, const ExtractRequest& request, std
   store.allocate(ctx);
   nn::Adam adam(ctx, store);
   nn::load_checkpoint(ctx, net.checkpoint, store, adam, cfg.to_json());
-  NetworkField field(ctx, mlp);
+  FieldSurface surface;
+  surface.box = net.box;
+  surface.level = net.level;
+  surface.inside_positive = net.inside_positive;
+  surface.margin = net.margin;
+  ExtractReport report = extract_network_mesh(ctx, mlp, surface, request, progress);
+  report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return report;
+}
 
+ExtractReport extract_network_mesh(ocl::Context& ctx, nn::Mlp& mlp, const FieldSurface& surface, const ExtractRequest& request,
+                                   std::ostream& progress) {
+  const auto start = std::chrono::steady_clock::now();
+  NetworkField field(ctx, mlp);
   ExtractReport report;
   report.fused_forward = field.fused();
   report.budget = MemoryBudget::for_device(ctx.device());
   OccupancyGridOptions options;
-  options.box = net.box;
+  options.box = surface.box;
   options.base_resolution = std::min(request.base_resolution, request.resolution);
   options.resolution = request.resolution;
-  options.level = net.level;
-  options.inside_positive = net.inside_positive;
-  options.lipschitz_margin = net.margin;
+  options.level = surface.level;
+  options.inside_positive = surface.inside_positive;
+  options.lipschitz_margin = surface.margin;
   const OccupancyGrid grid = evaluate_occupancy_grid(ctx, field, options, report.budget, report.allocations, [&](const GridLevelStats& s) {
     progress << "level " << s.resolution << "³: " << s.cells << " cells, " << s.cells_kept << " kept, "
              << s.points_evaluated << " points evaluated, " << fixed(s.seconds, 3) << " s\n";

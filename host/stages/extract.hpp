@@ -24,6 +24,7 @@
 #include "geometry/mesh/marching_cubes.hpp"
 #include "geometry/mesh/occupancy_grid.hpp"
 #include "host/ocl/context.hpp"
+#include "nn/mlp.hpp"
 
 namespace ctrlavatar::geometry {
 
@@ -50,6 +51,19 @@ struct ExtractReport {
   std::vector<std::string> warnings;
   std::string summary;  // one line
 };
+
+// Where a network's surface lies: the box to search, the level and which side is inside.
+struct FieldSurface {
+  GridBox box;
+  double level = 0;
+  bool inside_positive = true;
+  double margin = 100;  // logits per unit (occupancy_grid.hpp)
+};
+
+// The same for a network already on the device (an avatar's occupancy field): request.network is
+// not read.
+ExtractReport extract_network_mesh(ocl::Context& ctx, nn::Mlp& mlp, const FieldSurface& surface, const ExtractRequest& request,
+                                   std::ostream& progress);
 
 // Writes request.out; progress gets one line per level (cells, cells kept, points, time) and one per
 // warning. Throws LoadError naming the file and field for a bad NETWORK file, nn::CheckpointError for a

@@ -1,0 +1,57 @@
+#pragma once
+// The geometry stage's settings: one JSON file (a preset shipped with the program, or a copy of one
+// edited and passed with --config) holds everything a run depends on — the four networks' configs,
+// the training samples per frame, the loss weights, the optimizer, Broyden and the extraction — with
+// fixed step and point counts (never a wall-clock stop). Its hash (SHA-256 of the canonical JSON) is
+// recorded in the avatar, so a result names exactly the settings it was trained with.
+//
+// Samples. Each training frame has `sampling.pools` sample sets (the same settings, seeds
+// seed + 0, 1, …; cached by geometry/dataset's SampleCache); step s trains frame s mod F on pool
+// (s / F) mod pools and, when training.points_per_step > 0, on that many of its occupancy points
+// drawn without replacement (deterministic from the seed and the step).
+#include <cstdint>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "geometry/avatar/avatar_model.hpp"
+#include "geometry/avatar/training_data.hpp"
+#include "geometry/dataset/point_sampling.hpp"
+
+namespace ctrlavatar::geometry {
+
+struct ExtractionSettings {
+  int resolution = 256, base_resolution = 32;
+  float padding = 0.1f;  // metres around the canonical body's box
+  double margin = 100;   // the keep rule's Lipschitz margin, logits per metre (occupancy_grid.hpp)
+};
+
+struct GeometryPreset {
+  std::string name, description;
+  nlohmann::json networks;  // {"skinning", "occupancy", "f_cond", "f_delta"}: nn::MlpConfig JSON
+  SamplingSettings sampling;
+  size_t pools = 1;
+  FrameSettings frame;
+  size_t steps = 0, points_per_step = 0, checkpoint_every = 100, log_every = 10;
+  float lr = 1e-3f, clip = 0.1f;
+  BroydenOptions broyden;
+  LossWeights weights;
+  ExtractionSettings extraction;
+
+  nlohmann::json to_json() const;
+  // Every key is required and checked; an unknown key is an error (LoadError naming `file`).
+  static GeometryPreset from_json(const nlohmann::json& j, const std::string& file);
+  std::string hash() const;  // SHA-256 hex of to_json().dump()
+  // The networks for a rig with this kinematic tree; the skinning output is set to the tree's logits.
+  AvatarConfig avatar_config(const nn::KinematicTree& tree, bool idn) const;
+};
+
+std::vector<std::string> geometry_preset_names();  // the shipped presets: "cpu", "paper"
+// A shipped preset by name (std::invalid_argument listing the names for an unknown one) or its JSON text.
+GeometryPreset geometry_preset(const std::string& name);
+const std::string& geometry_preset_text(const std::string& name);
+GeometryPreset load_geometry_preset(const std::filesystem::path& file);
+
+}  // namespace ctrlavatar::geometry

@@ -1,0 +1,202 @@
+// The geometry stage (host/stages/train_geometry.hpp) on a tiny synthetic subject with a tiny
+// preset: presets parse and refuse bad keys; --resume gives the same bits as an uninterrupted run;
+// an injected NaN stops the run naming the step and leaves the last good checkpoint loadable; the
+// finished avatar loads through the one avatar loader with its canonical mesh.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <fstream>
+#include <sstream>
+
+#include "geometry/avatar/avatar_folder.hpp"
+#include "geometry/avatar/geometry_step.hpp"
+#include "geometry/io/load_error.hpp"
+#include "host/stages/synth.hpp"
+#include "host/stages/train_geometry.hpp"
+#include "tests/support/fixtures.hpp"
+#include "tests/support/test_context.hpp"
+
+namespace {
+using namespace ctrlavatar;
+using namespace ctrlavatar::geometry;
+namespace fs = std::filesystem;
+
+std::string bytes_of(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+// Small enough that a step takes a fraction of a second on two cores.
+nlohmann::json tiny_preset() {
+  nlohmann::json p = nlohmann::json::parse(geometry_preset_text("cpu"));
+  p["name"] = "test-tiny";
+  auto& n = p["networks"];
+  n["skinning"]["hidden"] = 32;
+  n["skinning"]["layers"] = 2;
+  n["occupancy"]["hidden"] = 48;
+  n["occupancy"]["layers"] = 3;
+  n["occupancy"]["skip"] = {2};
+  n["f_cond"]["hidden"] = 16;
+  n["f_delta"]["hidden"] = 64;
+  n["f_delta"]["layers"] = 2;
+  n["f_delta"]["skip"] = {1};
+  p["sampling"] = {{"body", 300}, {"face", 100}, {"hand_each", 40}, {"uniform", 40}, {"surface", 200},
+                   {"noise", 0.01}, {"padding", 0.2}, {"pools", 2}};
+  p["frame"] = {{"normal_points", 40}, {"bone_points_per_bone", 1}, {"surface_vertices", 100}};
+  p["training"]["steps"] = 6;
+  p["training"]["points_per_step"] = 200;
+  p["training"]["checkpoint_every"] = 2;
+  p["training"]["log_every"] = 1;
+  p["extraction"] = {{"resolution", 32}, {"base_resolution", 16}, {"padding", 0.1}, {"margin", 100}};
+  return p;
+}
+
+class TrainGeometry : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new fs::path(test::temp_dir("train-geometry"));
+    SynthRequest r;
+    r.frames = 2;
+    r.seed = 5;
+    r.out = *dir_ / "subject";
+    std::ostringstream log;
+    synthesize(r, nullptr, log);
+    std::ofstream(*dir_ / "tiny.json") << tiny_preset().dump(2);
+  }
+  static void TearDownTestSuite() { delete dir_; }
+
+  static TrainGeometryRequest request(const std::string& out) {
+    TrainGeometryRequest r;
+    r.dataset = *dir_ / "subject";
+    r.out = *dir_ / out;
+    r.config = *dir_ / "tiny.json";
+    r.finish = false;
+    return r;
+  }
+  static fs::path* dir_;
+};
+fs::path* TrainGeometry::dir_ = nullptr;
+
+TEST(GeometryPresets, ShippedPresetsParseRoundTripAndRefuseBadKeys) {
+  ASSERT_EQ(geometry_preset_names(), (std::vector<std::string>{"cpu", "paper"}));
+  for (const auto& name : geometry_preset_names()) {
+    const GeometryPreset p = geometry_preset(name);
+    EXPECT_EQ(p.name, name);
+    EXPECT_GT(p.steps, 0u);
+    EXPECT_EQ(GeometryPreset::from_json(p.to_json(), "round trip").hash(), p.hash()) << name;
+    EXPECT_EQ(p.hash().size(), 64u);
+    // The networks build for SMPL-X's tree.
+    EXPECT_NO_THROW(p.avatar_config(nn::KinematicTree::smplx(), true)) << name;
+  }
+  // The paper preset is the reference's schedule and sizes.
+  const GeometryPreset paper = geometry_preset("paper");
+  EXPECT_EQ(paper.steps, 8000u);
+  EXPECT_EQ(paper.broyden.max_iterations, 50);
+  EXPECT_EQ(paper.networks["occupancy"]["hidden"], 512);
+  EXPECT_NE(geometry_preset("cpu").hash(), paper.hash());
+
+  nlohmann::json j = geometry_preset("cpu").to_json();
+  j["training"]["stepz"] = 3;
+  test::expect_load_error([&] { GeometryPreset::from_json(j, "bad.json"); }, "bad.json", "training.stepz", "unknown key");
+  j = geometry_preset("cpu").to_json();
+  j["sampling"].erase("noise");
+  test::expect_load_error([&] { GeometryPreset::from_json(j, "bad.json"); }, "bad.json", "sampling.noise", "missing");
+  j = geometry_preset("cpu").to_json();
+  j["training"]["lr"] = -1;
+  test::expect_load_error([&] { GeometryPreset::from_json(j, "bad.json"); }, "bad.json", "training.lr", "must be a number");
+  EXPECT_THROW(geometry_preset("gpu"), std::invalid_argument);
+}
+
+TEST_F(TrainGeometry, ResumeGivesTheBitsOfAnUninterruptedRun) {
+  auto& ctx = test::context();
+  std::ostringstream log;
+  TrainGeometryRequest whole = request("whole");
+  const auto a = train_geometry(ctx, whole, log);
+  EXPECT_EQ(a.steps_done, 6u);
+  EXPECT_TRUE(a.complete);
+
+  TrainGeometryRequest part = request("parts");
+  part.stop_after = 3;  // stops between checkpoints: the stop itself is checkpointed
+  const auto b1 = train_geometry(ctx, part, log);
+  EXPECT_EQ(b1.steps_done, 3u);
+  EXPECT_FALSE(b1.complete);
+  EXPECT_EQ(read_avatar_manifest(part.out).training.checkpoint, "checkpoints/step-0000003.ckpt");
+  part.stop_after = 0;
+  part.resume = true;
+  const auto b2 = train_geometry(ctx, part, log);
+  EXPECT_EQ(b2.steps_done, 6u);
+  EXPECT_EQ(b2.steps_this_run, 3u);
+
+  const std::string final_a = bytes_of(whole.out / "checkpoints/step-0000006.ckpt");
+  ASSERT_GT(final_a.size(), 1000u);
+  EXPECT_TRUE(final_a == bytes_of(part.out / "checkpoints/step-0000006.ckpt")) << "resumed parameters differ from the uninterrupted run's";
+  // The loss record holds each step once.
+  std::ifstream in(part.out / "loss.jsonl");
+  std::string line;
+  std::vector<size_t> steps;
+  while (std::getline(in, line)) steps.push_back(nlohmann::json::parse(line)["step"].get<size_t>());
+  EXPECT_EQ(steps, (std::vector<size_t>{0, 1, 2, 3, 4, 5}));
+  // Only the last two checkpoints are kept.
+  size_t files = 0;
+  for (const auto& e : fs::directory_iterator(part.out / "checkpoints")) files += e.path().extension() == ".ckpt";
+  EXPECT_EQ(files, 2u);
+  // An existing avatar is not overwritten by accident.
+  EXPECT_THROW(train_geometry(ctx, request("whole"), log), std::runtime_error);
+}
+
+TEST_F(TrainGeometry, AnInjectedNanStopsTheRunAndKeepsTheLastGoodCheckpoint) {
+  auto& ctx = test::context();
+  std::ostringstream log;
+  TrainGeometryRequest r = request("nan");
+  r.inject_nan_at = 3;
+  try {
+    train_geometry(ctx, r, log);
+    FAIL() << "a NaN parameter did not stop the run";
+  } catch (const NonFiniteLoss& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("step 3"), std::string::npos) << what;
+    EXPECT_NE(what.find("step-0000002.ckpt"), std::string::npos) << what;
+  }
+  const AvatarManifest m = read_avatar_manifest(r.out);
+  EXPECT_EQ(m.training.steps_done, 2u);
+  EXPECT_EQ(m.training.checkpoint, "checkpoints/step-0000002.ckpt");
+  LoadedAvatar a = load_avatar(ctx, r.out);
+  for (float v : a.model->store().params().download(ctx.queue())) ASSERT_TRUE(std::isfinite(v));
+  // Resuming from it (without the NaN) completes.
+  r.inject_nan_at = -1;
+  r.resume = true;
+  EXPECT_TRUE(train_geometry(ctx, r, log).complete);
+}
+
+TEST_F(TrainGeometry, AFinishedAvatarHasItsMeshAndLoadsAlone) {
+  auto& ctx = test::context();
+  std::ostringstream log;
+  TrainGeometryRequest r = request("finished");
+  r.finish = true;
+  const auto report = train_geometry(ctx, r, log);
+  ASSERT_TRUE(report.extraction.has_value()) << log.str();
+  ASSERT_TRUE(report.accuracy.has_value());
+  EXPECT_GT(report.accuracy_points, 100u);
+  LoadedAvatar a = load_avatar(ctx, r.out, true);
+  EXPECT_EQ(a.manifest.preset.name, "test-tiny");
+  EXPECT_EQ(a.manifest.preset_hash, a.manifest.preset.hash());
+  EXPECT_EQ(a.manifest.joint_names.size(), 55u);
+  EXPECT_GT(a.canonical.vertex_count(), 100u);
+  EXPECT_TRUE(a.manifest.results.contains("accuracy"));
+  EXPECT_TRUE(fs::exists(r.out / "train.log"));
+
+  // A damaged manifest is refused by name.
+  fs::copy(r.out, *dir_ / "damaged", fs::copy_options::recursive);
+  nlohmann::json j = nlohmann::json::parse(bytes_of(*dir_ / "damaged" / "avatar.json"));
+  j["preset"]["training"]["steps"] = 7;  // the hash no longer matches
+  std::ofstream(*dir_ / "damaged" / "avatar.json") << j.dump();
+  test::expect_load_error([&] { load_avatar(ctx, *dir_ / "damaged"); }, "avatar.json", "preset_hash", "does not match");
+  fs::remove(*dir_ / "damaged" / "checkpoints" / "step-0000006.ckpt");
+  j["preset"]["training"]["steps"] = 6;
+  std::ofstream(*dir_ / "damaged" / "avatar.json") << j.dump();
+  test::expect_load_error([&] { load_avatar(ctx, *dir_ / "damaged"); }, "avatar.json", "training.checkpoint", "does not exist");
+}
+
+}  // namespace
