@@ -77,7 +77,7 @@ json GeometryPreset::to_json() const {
             {"weights", {{"occupancy", weights.occupancy}, {"normal", weights.normal}, {"bone", weights.bone},
                          {"joint", weights.joint}, {"surface", weights.surface}}}}},
           {"extraction",
-           {{"resolution", extraction.resolution}, {"base_resolution", extraction.base_resolution},
+           {{"resolution", size_t(extraction.resolution)}, {"base_resolution", size_t(extraction.base_resolution)},
             {"padding", extraction.padding}, {"margin", extraction.margin}}}};
 }
 
