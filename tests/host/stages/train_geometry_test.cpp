@@ -6,10 +6,12 @@
 
 #include <cmath>
 #include <fstream>
+#include <numeric>
 #include <sstream>
 
 #include "geometry/avatar/avatar_folder.hpp"
 #include "geometry/avatar/geometry_step.hpp"
+#include "geometry/deform/lbs.hpp"
 #include "geometry/io/load_error.hpp"
 #include "host/stages/synth.hpp"
 #include "host/stages/train_geometry.hpp"
@@ -107,6 +109,65 @@ TEST(GeometryPresets, ShippedPresetsParseRoundTripAndRefuseBadKeys) {
   j["training"]["lr"] = -1;
   test::expect_load_error([&] { GeometryPreset::from_json(j, "bad.json"); }, "bad.json", "training.lr", "must be a number");
   EXPECT_THROW(geometry_preset("gpu"), std::invalid_argument);
+}
+
+// The training frames' spaces agree: LBS of the canonical body with a frame's relative bones and the
+// body's own weights is the body fitted to that frame (the built-in body has no pose correctives, so
+// only the expression differs), and the scan lies around that fit.
+TEST_F(TrainGeometry, FramesBonesTakeTheCanonicalBodyOntoTheFit) {
+  auto& ctx = test::context();
+  const TrainingSubject s = prepare_training_subject(*dir_ / "subject");
+  ASSERT_EQ(s.train.size() + s.test.size(), 2u);
+  const CanonicalBody& b = s.body;
+  const size_t J = b.joint_count(), V = b.shaped.vertex_count();
+  const Eigen::MatrixXd w = b.shaped.weights.to_dense(J);
+  for (const auto& frame : s.train) {
+    SmplxPose neutral = frame.pose;
+    neutral.expression = Eigen::VectorXd();
+    const auto fit = pose_smplx(*b.body.smplx, neutral, b.pose_options);
+    const auto bones = b.relative_bones(frame.pose);
+    double worst = 0, total = 0;
+    size_t far = 0;
+    for (size_t v = 0; v < V; ++v) {
+      Eigen::Matrix4d t = Eigen::Matrix4d::Zero();
+      for (size_t j = 0; j < J; ++j)
+        if (w(Eigen::Index(v), Eigen::Index(j)) != 0) t += w(Eigen::Index(v), Eigen::Index(j)) * from_affine12(&bones[12 * j]);
+      const Eigen::Vector4d x(b.canonical_vertices[3 * v], b.canonical_vertices[3 * v + 1], b.canonical_vertices[3 * v + 2], 1.0);
+      const double d = ((t * x).head<3>() - fit.vertices.row(Eigen::Index(v)).transpose()).norm();
+      worst = std::max(worst, d);
+      total += d;
+      far += d > 0.005 ? 1 : 0;
+    }
+    // Skinning the already-skinned canonical body blends twice where weights mix (the hips the Da
+    // pose opens): the method's approximation, which the learned skinning field absorbs. Elsewhere
+    // the two agree; a wrong bone (a frame or order mistake) would move whole limbs by decimetres.
+    std::printf("%s: canonical LBS vs fit: mean %.2f mm, max %.1f mm, %zu of %zu vertices beyond 5 mm\n", frame.name.c_str(),
+                1e3 * total / double(V), 1e3 * worst, far, V);
+    EXPECT_LT(total / double(V), 1e-3) << frame.name;
+    EXPECT_LT(worst, 0.05) << frame.name;
+    EXPECT_LT(double(far), 0.05 * double(V)) << frame.name;
+    // The frame's samples: occupancy points and labels, initial bones of the right width.
+    SamplingSettings st;
+    st.body = 200;
+    st.face = 100;
+    st.hand_each = 30;
+    st.uniform = 30;
+    st.surface = 200;
+    SampleCache none{fs::path()};
+    FrameBuildReport built;
+    const GeometryFrame f = make_geometry_frame(ctx, s, frame, 0, st, FrameSettings{}, none, &built);
+    EXPECT_EQ(f.x_d.size(), 3 * f.inside.size());
+    EXPECT_EQ(f.init_bones.size(), f.inits * f.inside.size());
+    EXPECT_EQ(f.inits, 16u);  // the hands' lists are the longest
+    EXPECT_GT(built.normal, 10u);
+    EXPECT_EQ(f.normal_init_bones.size(), f.inits * built.normal);
+    EXPECT_EQ(built.joint, J);
+    EXPECT_EQ(built.bone, 3 * (J - 1));
+    EXPECT_EQ(f.surface_weights.size(), built.surface * J);
+    const double inside = std::accumulate(f.inside.begin(), f.inside.end(), 0.0) / double(f.inside.size());
+    EXPECT_GT(inside, 0.3);
+    EXPECT_LT(inside, 0.7);
+  }
 }
 
 TEST_F(TrainGeometry, ResumeGivesTheBitsOfAnUninterruptedRun) {
