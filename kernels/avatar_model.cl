@@ -24,3 +24,12 @@ __kernel void avatar_scale(__global const float* b, __global float* out, const f
   out[i] = s * b[i];
 #endif
 }
+
+// out (S slabs of P × F) = the row (F values) in every point of slab 0, zeros in the tangent slabs:
+// f_cond's output for one pose condition, which does not depend on x_c (AvatarModel::delta_forward).
+__kernel void avatar_broadcast_row(__global const float* row, __global float* out, const uint F, const uint P,
+                                   const uint n) {
+  const uint i = get_global_id(0);
+  if (i >= n) return;
+  out[i] = i < F * P ? row[i % F] : 0.0f;
+}

@@ -67,7 +67,9 @@ AvatarModel::AvatarModel(ocl::Context& ctx, AvatarConfig config, nn::KinematicTr
       axpy_(ctx.program("avatar_model.cl", config_.mutate_backward ? "-DCTRLAVATAR_MUTATE_BACKWARD=1" : ""),
             "avatar_axpy"),
       scale_(ctx.program("avatar_model.cl", config_.mutate_backward ? "-DCTRLAVATAR_MUTATE_BACKWARD=1" : ""),
-             "avatar_scale") {
+             "avatar_scale"),
+      broadcast_(ctx.program("avatar_model.cl", config_.mutate_backward ? "-DCTRLAVATAR_MUTATE_BACKWARD=1" : ""),
+                 "avatar_broadcast_row") {
   config_.validate(tree);
   skinning_ = std::make_unique<SkinningField>(ctx, store_, config_.skinning, std::move(tree), "skinning.");
   occupancy_ = std::make_unique<nn::Mlp>(ctx, store_, config_.occupancy, "occupancy.");
@@ -112,15 +114,7 @@ const nn::Tensor& AvatarModel::occupancy_forward(ocl::Context& ctx, const nn::Te
   condition_.reshape(ctx, P, kConditionWidth, S, "avatar condition");
   condition_.upload(ctx.queue(), host);
 
-  const nn::Tensor& c = f_cond_->forward(ctx, condition_);
-  const nn::Tensor& pe = encoding_->forward(ctx, x);
-  const nn::Tensor& fused = fusion_->forward(ctx, hadamard_->forward(ctx, pe, c), c);
-  const nn::Tensor& delta = f_delta_->forward(ctx, fused);
-  x_o_t_.reshape(ctx, P, 3, S, "avatar x_o");
-  const size_t n = x_o_t_.size();
-  axpy_.set_args(x.buffer(), delta.buffer(), x_o_t_.buffer(), config_.delta_scale, nn::u32(n));
-  axpy_.launch1d(ctx.queue(), n, nn::kLocal);
-  x_o_ = &x_o_t_;
+  x_o_ = &idn_x_o(ctx, x, f_cond_->forward(ctx, condition_));
   return occupancy_->forward(ctx, x_o_t_);
 }
 
@@ -147,6 +141,45 @@ const nn::Tensor& AvatarModel::occupancy_backward(ocl::Context& ctx, const nn::T
   const nn::Tensor& d_pe = encoding_->backward(ctx, hadamard_->d_a());
   add_.run(ctx, d_x_c_.buffer(), d_pe.buffer(), n);
   return d_x_c_;
+}
+
+// x_o = x + s·f_delta([PE(x) ⊙ c, c]) for a (seeded) x and f_cond's output c of the same shape:
+// the part of the IDN that occupancy_forward and delta_forward share.
+const nn::Tensor& AvatarModel::idn_x_o(ocl::Context& ctx, const nn::Tensor& x, const nn::Tensor& c) {
+  const nn::Tensor& pe = encoding_->forward(ctx, x);
+  const nn::Tensor& fused = fusion_->forward(ctx, hadamard_->forward(ctx, pe, c), c);
+  const nn::Tensor& delta = f_delta_->forward(ctx, fused);
+  x_o_t_.reshape(ctx, x.points(), 3, x.slabs(), "avatar x_o");
+  const size_t n = x_o_t_.size();
+  axpy_.set_args(x.buffer(), delta.buffer(), x_o_t_.buffer(), config_.delta_scale, nn::u32(n));
+  axpy_.launch1d(ctx.queue(), n, nn::kLocal);
+  return x_o_t_;
+}
+
+const nn::Tensor& AvatarModel::delta_forward(ocl::Context& ctx, const nn::Tensor& x_c,
+                                             const std::vector<float>& condition, bool with_jacobian) {
+  if (x_c.features() != 3 || x_c.slabs() != 1)
+    throw std::invalid_argument("avatar delta: x_c must be points x 3 with one slab, got " + x_c.describe());
+  x_c_ = nullptr;  // the layers' state is this call's now: no occupancy_backward may follow
+  const nn::Tensor& x = with_jacobian ? tangents_.seed(ctx, x_c) : x_c;
+  if (!config_.idn) {
+    x_o_ = &x;
+    return x;
+  }
+  if (condition.size() != kConditionWidth)
+    throw std::invalid_argument("avatar delta: the pose condition has " + std::to_string(condition.size()) +
+                                " values, expected " + std::to_string(kConditionWidth));
+  // f_cond does not depend on x_c: one row per call (not cached: the parameters may have changed),
+  // broadcast to every point with zero tangents.
+  cond_row_in_.reshape(ctx, 1, kConditionWidth, 1, "avatar condition row");
+  cond_row_in_.upload(ctx.queue(), condition);
+  const nn::Tensor& c1 = f_cond_->forward(ctx, cond_row_in_);
+  const size_t P = x.points(), S = x.slabs(), F = c1.features();
+  cond_rows_.reshape(ctx, P, F, S, "avatar f_cond rows");
+  broadcast_.set_args(c1.buffer(), cond_rows_.buffer(), nn::u32(F), nn::u32(P), nn::u32(cond_rows_.size()));
+  broadcast_.launch1d(ctx.queue(), cond_rows_.size(), nn::kLocal);
+  x_o_ = &idn_x_o(ctx, x, cond_rows_);
+  return *x_o_;
 }
 
 }  // namespace ctrlavatar::geometry

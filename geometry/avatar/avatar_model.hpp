@@ -12,7 +12,8 @@
 // the normal loss differentiates (REFERENCE.md defect 5: the reference's normal ignored the delta).
 // backward() is the reverse mode of value and tangents: a loss on the logit and on its gradient
 // reaches every parameter of occupancy, f_delta and f_cond, and returns dL/dx_c (for the implicit
-// gradient of the deformer's roots). Math: docs/kernels.md "## geometry/avatar".
+// gradient of the deformer's roots). delta_forward evaluates x_o = x_c + 0.1·f_delta alone (with its
+// Jacobian columns), for posing by IDN⁻¹ (avatar_posing.hpp). Math: docs/kernels.md "## geometry/avatar".
 #include <cstdint>
 #include <filesystem>
 #include <memory>
@@ -83,6 +84,20 @@ class AvatarModel {
   const nn::Tensor* x_c_ = nullptr;  // the (seeded) input of the last forward
   const nn::Tensor* x_o_ = nullptr;
   nn::Tensor condition_, x_o_t_, d_delta_, d_cond_, d_x_c_;
+
+ public:
+  // x_o = x_c + s·f_delta(x_c; condition) alone (the IDN forward, for posing by IDN⁻¹: see
+  // avatar_posing.hpp), x_c P × 3 one slab; with_jacobian: 4 slabs (x_o, then the columns
+  // ∂x_o/∂x_k = e_k + s·∂f_delta/∂x_k). Without the IDN the result is x_c itself (seeded: identity
+  // columns). f_cond runs once on the condition and is broadcast, not once per point. Inference
+  // only: it overwrites the layers' state, so no occupancy_backward may follow (it throws).
+  const nn::Tensor& delta_forward(ocl::Context& ctx, const nn::Tensor& x_c, const std::vector<float>& condition,
+                                  bool with_jacobian);
+
+ private:
+  const nn::Tensor& idn_x_o(ocl::Context& ctx, const nn::Tensor& x, const nn::Tensor& c);
+  ocl::Kernel broadcast_;
+  nn::Tensor cond_row_in_, cond_rows_;
 };
 
 }  // namespace ctrlavatar::geometry

@@ -2,3 +2,5 @@ set(CTRLAVATAR_TEST_LAYER ctrlavatar_geometry)
 # The avatar model and its losses against float64 host references; one executable (one process:
 # the kernels build once).
 ctrlavatar_add_test(test_avatar avatar_model_test.cpp avatar_loss_test.cpp geometry_step_test.cpp)
+# Posing by IDN⁻¹ (fixed point, Newton fallback, weights, LBS) against float64 host solves.
+ctrlavatar_add_test(test_avatar_posing avatar_posing_test.cpp)
