@@ -35,3 +35,7 @@ target_compile_options(bench_extract PRIVATE -march=x86-64)
 ctrlavatar_add_bench(losses losses.cpp)
 # render/: the rasterizer forward and backward beside a host rasterizer on the same cores.
 ctrlavatar_add_bench(render render.cpp)
+# geometry/avatar: a new pose of a 50k-vertex avatar (IDN⁻¹ fixed point, weights, LBS) with the
+# reference-size networks, beside an Eigen host implementation and the FMA peak. No Eigen object
+# crosses into the library (bones and points are plain floats), so -march=native is safe here.
+ctrlavatar_add_bench(posing posing.cpp)

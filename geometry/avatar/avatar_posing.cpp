@@ -141,6 +141,7 @@ PosedAvatar AvatarPoser::pose(ocl::Context& ctx, AvatarModel& model, const std::
       for (;; ++k) {
         const nn::Tensor& y = model.delta_forward(ctx, xc_t, condition, false);
         ++rep.idn_evaluations;
+        rep.fixed_point_point_evaluations += P;
         fixed_point_.set_args(xo_t.buffer(), y.buffer(), xc_t.buffer(), x_prev, r_prev, status, err, err_ref, k, max_k,
                               tol, rho, nn::u32(P));
         fixed_point_.launch1d(q, P, nn::kLocal);
@@ -184,6 +185,7 @@ PosedAvatar AvatarPoser::pose(ocl::Context& ctx, AvatarModel& model, const std::
         for (; it < max_newton; ++it) {
           const nn::Tensor& y = model.delta_forward(ctx, xn, condition, true);
           ++rep.idn_evaluations;
+          rep.newton_point_evaluations += M;
           newton_.set_args(xo_n, y.buffer(), xn.buffer(), x_best, d, r_best, lambda, status_n, err_n, it, max_newton,
                            tol, nn::u32(M));
           newton_.launch1d(q, M, nn::kLocal);

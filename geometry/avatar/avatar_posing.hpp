@@ -62,6 +62,8 @@ struct PosingReport {
   // Wall time (device work included: the queue is drained at each boundary), seconds.
   double idn_seconds = 0;       // the fixed point and Newton, all chunks
   int idn_evaluations = 0;      // delta evaluations over all chunks (fixed point: iterations + 1 per chunk)
+  size_t fixed_point_point_evaluations = 0;  // Σ points over the fixed-point evaluations (FLOP counts)
+  size_t newton_point_evaluations = 0;       // Σ points over the Newton evaluations (4 slabs each)
   double newton_seconds = 0;    // of which the Newton fallback
   double weights_seconds = 0, lbs_seconds = 0, total_seconds = 0;
   double idn_seconds_per_iteration() const { return idn_evaluations > 0 ? idn_seconds / idn_evaluations : 0; }

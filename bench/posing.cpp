@@ -1,0 +1,347 @@
+// A new pose of an avatar (geometry/avatar/avatar_posing.hpp): per vertex IDN⁻¹ by the fixed point
+// (Newton where it does not contract), skinning weights at x_c, forward LBS; 50k vertices (--quick:
+// 2k), the reference-size networks (nn/configs: f_cond 73 → 2 × 128 → 27, f_delta 54 → 4 × 256
+// with a skip → 3, skinning 3 → 5 × 128 → 59 with the SMPL-X hierarchical softmax), SMPL-X's 55
+// joints. Parameters: the initial ones moved by a fixed random perturbation so that the IDN bends
+// space (the one step is off by millimetres and the fixed point needs several iterations, as a
+// trained IDN does); the iteration count is printed with the times.
+//
+// FLOPs (nn/flops.hpp convention: 2·in·out per Linear per point; elementwise work not counted):
+//   IDN⁻¹  Σ over fixed-point evaluations of P·F_delta + Σ over Newton evaluations of 4·M·F_delta
+//          (value + 3 tangent slabs), F_delta = Σ 2·in·out of f_delta (f_cond: one row per pose, 0.06
+//          MFLOP, counted once per evaluation);
+//   weights V·F_skinning;   LBS V·(24·J + 24) (as bench/deformer.cpp counts it).
+// Beside it a plain C++/Eigen host implementation of the same computation on all host threads
+// (-O3 -march=native): the same fixed point (every point evaluated per iteration, the same
+// tolerance, iterations and one-row f_cond), Eigen GEMMs for the layers, the hierarchical softmax
+// per point, LBS as a GEMM of weights and transforms. It has no Newton fallback: the bench fails if
+// the device needed one, so both sides did the same work. Checked: host and device posed vertices
+// agree to 1e-4 m, and both report every vertex converged.
+#include <Eigen/Dense>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <iomanip>
+#include <iostream>
+#include <random>
+#include <thread>
+
+#include "bench/harness.hpp"
+#include "geometry/avatar/avatar_posing.hpp"
+#include "host/ocl/kernel.hpp"
+#include "nn/flops.hpp"
+
+using namespace ctrlavatar;
+using namespace ctrlavatar::geometry;
+
+namespace {
+
+using Mat = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+
+// The perturbation of f_delta's initial parameters (uniform ±): how far the IDN bends space.
+const float kDeltaGain = std::getenv("POSING_DELTA_GAIN") ? float(std::atof(std::getenv("POSING_DELTA_GAIN"))) : 3.0f;
+const float kDeltaNoise = std::getenv("POSING_DELTA_NOISE") ? float(std::atof(std::getenv("POSING_DELTA_NOISE"))) : 0.05f;
+
+template <class F>
+void parallel_for(size_t n, F f) {
+  const size_t threads = std::max(1u, std::thread::hardware_concurrency());
+  std::vector<std::thread> pool;
+  for (size_t t = 0; t < threads; ++t) pool.emplace_back([=] { f(n * t / threads, n * (t + 1) / threads); });
+  for (auto& th : pool) th.join();
+}
+
+// The forward of an nn::Mlp (value only) in Eigen, on the parameters of the store, the same layout.
+class EigenMlp {
+ public:
+  EigenMlp(const nn::Mlp& mlp, const std::vector<float>& p) : cfg_(mlp.config()) {
+    const auto shapes = cfg_.layer_shapes();
+    for (size_t l = 0; l < shapes.size(); ++l) {
+      const auto& lin = *mlp.linears()[l];
+      const size_t in = shapes[l].first, out = shapes[l].second;
+      Mat W = Eigen::Map<const Mat>(p.data() + lin.weight_offset(), Eigen::Index(out), Eigen::Index(in));
+      if (cfg_.weight_norm)
+        for (size_t o = 0; o < out; ++o) W.row(Eigen::Index(o)) *= p[lin.g_offset() + o] / W.row(Eigen::Index(o)).norm();
+      Wt_.push_back(W.transpose());
+      b_.push_back(Eigen::Map<const Eigen::RowVectorXf>(p.data() + lin.bias_offset(), Eigen::Index(out)));
+      skip_.push_back(cfg_.is_skip(l));
+    }
+  }
+  // X: P × input (no encoding: f_delta's input is the fusion, skinning's raw xyz).
+  Mat forward(const Mat& X) const {
+    const float r2 = 1.0f / std::sqrt(2.0f), b = cfg_.beta;
+    Mat h = X;
+    for (size_t l = 0; l < Wt_.size(); ++l) {
+      if (skip_[l]) {
+        Mat cat(h.rows(), h.cols() + X.cols());
+        cat << r2 * h, r2 * X;
+        h = std::move(cat);
+      }
+      Mat z = h * Wt_[l];
+      z.rowwise() += b_[l];
+      if (l + 1 < Wt_.size())
+        h = ((b * z.array()).max(0.0f) + (-(b * z.array()).abs()).exp().log1p()).matrix() / b;
+      else
+        h = std::move(z);
+    }
+    return h;
+  }
+
+ private:
+  nn::MlpConfig cfg_;
+  std::vector<Mat> Wt_;
+  std::vector<Eigen::RowVectorXf> b_;
+  std::vector<bool> skip_;
+};
+
+// The host peer of AvatarPoser::pose (no Newton: see the top).
+struct HostPoser {
+  EigenMlp f_cond, f_delta, skin;
+  nn::KinematicTree tree;
+  float s, tol;
+  int max_iterations;
+  size_t L;
+  int iterations = 0;
+  size_t not_converged = 0;
+
+  std::vector<float> pose(const std::vector<float>& xo, const std::vector<float>& condition,
+                          const std::vector<float>& bones) {
+    const size_t V = xo.size() / 3, J = tree.joints(), threads = std::max(1u, std::thread::hardware_concurrency());
+    const Mat c = f_cond.forward(Eigen::Map<const Mat>(condition.data(), 1, Eigen::Index(condition.size())));
+    std::vector<float> xc = xo, posed(3 * V);
+    std::vector<int> iters(threads, 0);
+    std::vector<size_t> failed(threads, 0);
+    Eigen::Map<const Mat> T(bones.data(), Eigen::Index(J), 12);
+    parallel_for(V, [&](size_t lo, size_t hi) {
+      const size_t t = lo * threads / std::max<size_t>(V, 1);
+      const Eigen::Index P = Eigen::Index(hi - lo), pe = Eigen::Index(3 * (1 + 2 * L));
+      Eigen::Map<const Mat> Xo(xo.data() + 3 * lo, P, 3);
+      Eigen::Map<Mat> X(xc.data() + 3 * lo, P, 3);
+      Mat U(P, 2 * pe), R(P, 3);
+      std::vector<char> done(size_t(P), 0);
+      for (int k = 0;; ++k) {
+        // u = [PE₄(x) ⊙ c, c], then r = x + s·f_delta(u) − x_o.
+        U.leftCols(3) = X;
+        for (size_t f = 0; f < L; ++f) {
+          const float w = float(1u << f);
+          U.middleCols(Eigen::Index((1 + 2 * f) * 3), 3) = (w * X.array()).sin().matrix();
+          U.middleCols(Eigen::Index((2 + 2 * f) * 3), 3) = (w * X.array()).cos().matrix();
+        }
+        U.leftCols(pe) = (U.leftCols(pe).array().rowwise() * c.row(0).array()).matrix();
+        U.rightCols(pe).rowwise() = c.row(0);
+        R = X + s * f_delta.forward(U) - Xo;
+        bool active = false;
+        for (Eigen::Index p = 0; p < P; ++p) {
+          if (done[size_t(p)]) continue;
+          if (k >= 1 && R.row(p).norm() < tol) done[size_t(p)] = 1;
+          else if (k >= max_iterations) done[size_t(p)] = 2;
+          else {
+            X.row(p) -= R.row(p);
+            active = true;
+          }
+        }
+        if (!active) {
+          iters[t] = k;
+          failed[t] = size_t(std::count(done.begin(), done.end(), 2));
+          break;
+        }
+      }
+      // weights at x_c, LBS.
+      const Mat logits = 20.0f * skin.forward(X);
+      Mat W(P, Eigen::Index(J));
+      std::vector<float> mass(J);
+      for (Eigen::Index p = 0; p < P; ++p) {
+        auto sig = [&](int l) { return 1.0f / (1.0f + std::exp(-logits(p, l))); };
+        mass[size_t(tree.order[0])] = 1.0f;
+        for (int j : tree.order) {
+          const int c0 = tree.child_start[size_t(j)], c1 = tree.child_start[size_t(j) + 1];
+          if (c0 == c1) {
+            W(p, j) = mass[size_t(j)];
+            continue;
+          }
+          const float g = sig(tree.gate[size_t(j)]);
+          W(p, j) = mass[size_t(j)] * (1.0f - g);
+          if (c1 - c0 == 1) {
+            mass[size_t(tree.children[size_t(c0)])] = mass[size_t(j)] * g;
+            continue;
+          }
+          float mx = -1e30f, sum = 0;
+          for (int q = c0; q < c1; ++q) mx = std::max(mx, logits(p, tree.children[size_t(q)]));
+          for (int q = c0; q < c1; ++q) sum += std::exp(logits(p, tree.children[size_t(q)]) - mx);
+          for (int q = c0; q < c1; ++q)
+            mass[size_t(tree.children[size_t(q)])] = mass[size_t(j)] * g * std::exp(logits(p, tree.children[size_t(q)]) - mx) / sum;
+        }
+      }
+      const Mat A = W * T;
+      for (Eigen::Index p = 0; p < P; ++p)
+        for (int r = 0; r < 3; ++r)
+          posed[3 * (lo + size_t(p)) + size_t(r)] =
+              A(p, 4 * r) * X(p, 0) + A(p, 4 * r + 1) * X(p, 1) + A(p, 4 * r + 2) * X(p, 2) + A(p, 4 * r + 3);
+    });
+    iterations = *std::max_element(iters.begin(), iters.end());
+    not_converged = 0;
+    for (size_t f : failed) not_converged += f;
+    return posed;
+  }
+};
+
+// J rigid bone transforms: rotations up to 0.4 rad about random axes, translations up to 5 cm.
+std::vector<float> random_bones(size_t J, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(-1, 1);
+  std::vector<float> b(12 * J);
+  for (size_t j = 0; j < J; ++j) {
+    Eigen::Vector3d axis(u(rng), u(rng), u(rng));
+    const Eigen::Matrix3d R = Eigen::AngleAxisd(0.4 * u(rng), axis.normalized()).toRotationMatrix();
+    for (int r = 0; r < 3; ++r) {
+      for (int c = 0; c < 3; ++c) b[12 * j + size_t(4 * r + c)] = float(R(r, c));
+      b[12 * j + size_t(4 * r + 3)] = float(0.05 * u(rng));
+    }
+  }
+  return b;
+}
+
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const auto opt = bench::parse_options(argc, argv,
+                                        "bench_posing: a new pose of an avatar (IDN⁻¹ fixed point, weights, LBS) with "
+                                        "the reference-size networks, beside an Eigen host implementation and the FMA peak");
+  try {
+    auto ctx = ocl::Context::create(opt.device);
+    auto& q = ctx->queue();
+    bench::Report report("bench_posing", ctx->device());
+    const size_t V = opt.quick ? 2000 : 50000;
+    const int repeats = opt.quick ? 1 : std::max(1, std::min(opt.repeats, 3));
+
+    // ---- the FMA peak of this run (as bench/nn.cpp measures it) ----
+    const size_t peak_items = 1024 * std::max<size_t>(ctx->device().compute_units, 1) * 2;
+    const int peak_iters = opt.quick ? 64 : 4096;
+    ocl::Kernel peak_kernel(ctx->program("bench_roofline.cl", "-DVEC=16"), "fma_peak");
+    ocl::Buffer<float> peak_out(*ctx, peak_items, "fma_peak out");
+    peak_kernel.set_args(peak_out, 0.9999f, 0.0001f, peak_iters);
+    bench::Row prow{"fma float16 (peak)",
+                    std::to_string(peak_items) + " work-items x " + std::to_string(peak_iters) + " iters",
+                    "device", 2.0 * 8 * 16 * double(peak_iters) * double(peak_items), 0, 0, "itself", 0, true};
+    prow.ms = bench::median_device_ms([&] { return peak_kernel.launch1d(q, peak_items, 64); }, opt.quick ? 1 : opt.warmup,
+                                      opt.quick ? 1 : opt.repeats);
+    prow.reference_rate = prow.gflops();
+    const double peak = report.add(prow).gflops();
+
+    // ---- the avatar ----
+    const nn::KinematicTree tree = nn::KinematicTree::smplx();
+    const AvatarConfig cfg = AvatarConfig::load(std::filesystem::path(CTRLAVATAR_SOURCE_DIR) / "nn" / "configs", tree, true);
+    AvatarModel model(*ctx, cfg, tree);
+    model.initialize(*ctx, 42);
+    std::vector<float> theta = model.store().download_params(q);
+    {
+      std::mt19937 rng(7);
+      std::uniform_real_distribution<float> u(-kDeltaNoise, kDeltaNoise);
+      const size_t off = model.f_delta()->parameter_offset(), n = model.f_delta()->parameter_count();
+      for (size_t i = off; i < off + n; ++i) theta[i] += u(rng);
+      // and its weight-norm gains g scaled: the Lipschitz constant of f_delta grows by kDeltaGain per layer.
+      const auto shapes = cfg.f_delta.layer_shapes();
+      for (size_t l = 0; l < shapes.size(); ++l)
+        for (size_t o = 0; o < shapes[l].second; ++o) theta[model.f_delta()->linears()[l]->g_offset() + o] *= kDeltaGain;
+      model.store().upload_params(q, theta);
+    }
+    std::mt19937 rng(3);
+    std::uniform_real_distribution<float> u(-1, 1);
+    std::vector<float> xo(3 * V);
+    for (size_t i = 0; i < V; ++i) {  // a body-sized box: 0.9 × 1.8 × 0.4 m
+      xo[3 * i] = 0.45f * u(rng);
+      xo[3 * i + 1] = 0.9f * u(rng);
+      xo[3 * i + 2] = 0.2f * u(rng);
+    }
+    std::vector<float> body_pose(kBodyPoseWidth), expr(kExpressionWidth);
+    for (auto& v : body_pose) v = 0.6f * u(rng);
+    for (auto& v : expr) v = u(rng);
+    const std::vector<float> condition = pose_condition(body_pose, expr);
+    const std::vector<float> bones = random_bones(tree.joints(), 5);
+
+    // ---- device ----
+    PosingOptions po;
+    AvatarPoser poser(*ctx, po);
+    PosedAvatar dev = poser.pose(*ctx, model, xo, condition, bones);  // warm-up (kernel builds)
+    std::vector<double> t_total, t_idn, t_w, t_lbs;
+    for (int r = 0; r < repeats; ++r) {
+      dev = poser.pose(*ctx, model, xo, condition, bones);
+      t_total.push_back(dev.report.total_seconds);
+      t_idn.push_back(dev.report.idn_seconds);
+      t_w.push_back(dev.report.weights_seconds);
+      t_lbs.push_back(dev.report.lbs_seconds);
+    }
+    const PosingReport& rep = dev.report;
+    if (rep.newton_vertices > 0)
+      throw std::runtime_error("bench_posing: " + std::to_string(rep.newton_vertices) +
+                               " vertices needed the Newton fallback, which the host peer does not have");
+    if (rep.not_converged > 0)
+      throw std::runtime_error("bench_posing: " + std::to_string(rep.not_converged) + " vertices did not converge");
+
+    const double f_delta = nn::mlp_flops(cfg.f_delta).forward(), f_cond = nn::mlp_flops(cfg.f_cond).forward(),
+                 f_skin = nn::mlp_flops(cfg.skinning).forward(), J = double(tree.joints());
+    const double idn_flops = double(rep.fixed_point_point_evaluations) * f_delta +
+                             4.0 * double(rep.newton_point_evaluations) * f_delta + rep.idn_evaluations * f_cond;
+    const double w_flops = double(V) * f_skin, lbs_flops = double(V) * (24.0 * J + 24.0);
+    const double total_flops = idn_flops + w_flops + lbs_flops;
+    const std::string size = std::to_string(V) + " vertices, " + std::to_string(rep.iterations) + " iterations";
+
+    // ---- host ----
+    HostPoser host{EigenMlp(*model.f_cond(), theta), EigenMlp(*model.f_delta(), theta),
+                   EigenMlp(model.skinning().mlp(), theta), tree, cfg.delta_scale, po.tolerance_m, po.max_iterations,
+                   cfg.fusion_frequencies};
+    std::vector<float> host_posed;
+    std::vector<double> t_host;
+    for (int r = 0; r < repeats + 1; ++r) {  // the first is the warm-up
+      const auto t0 = std::chrono::steady_clock::now();
+      host_posed = host.pose(xo, condition, bones);
+      if (r > 0) t_host.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    }
+    double worst = 0;
+    for (size_t i = 0; i < 3 * V; ++i) worst = std::max(worst, double(std::fabs(host_posed[i] - dev.posed[i])));
+    const bool agree = worst < 1e-4 && host.not_converged == 0;
+    if (!agree)
+      throw std::runtime_error("bench_posing: host and device posed vertices differ by " + std::to_string(worst) +
+                               " m (host not converged: " + std::to_string(host.not_converged) + ")");
+    // The host's FLOPs: its own iteration count (every point evaluated each time, as on the device).
+    const double host_flops = double(V) * (double(host.iterations + 1) * f_delta + f_skin + 24.0 * J + 24.0) +
+                              double(host.iterations + 1) * f_cond;
+
+    const double ms_total = 1e3 * median(t_total), ms_host = 1e3 * median(t_host);
+    report.add(bench::Row{"pose: IDN⁻¹ fixed point", size, "device", idn_flops, 0, 1e3 * median(t_idn),
+                          "fma float16 (peak)", peak, true});
+    report.add(bench::Row{"pose: weights w(x_c)", std::to_string(V) + " vertices", "device", w_flops, 0, 1e3 * median(t_w),
+                          "fma float16 (peak)", peak, true});
+    report.add(bench::Row{"pose: LBS (J=55)", std::to_string(V) + " vertices", "device", lbs_flops,
+                          double(V) * (3 + 3 + J) * 4.0, 1e3 * median(t_lbs), "fma float16 (peak)", peak, true});
+    const double dev_rate = report.add(bench::Row{"pose: total", size, "device", total_flops, 0, ms_total,
+                                                  "fma float16 (peak)", peak, true})
+                                .gflops();
+    report.add(bench::Row{"pose: total, Eigen host", std::to_string(V) + " vertices, " + std::to_string(host.iterations) +
+                              " iterations, " + std::to_string(std::thread::hardware_concurrency()) + " threads",
+                          "host", host_flops, 0, ms_host, "pose: total", dev_rate, true});
+    report.print(std::cout);
+    std::cout << std::defaultfloat << std::setprecision(4) << "\nper pose: device " << ms_total << " ms (" << double(V) / (ms_total * 1e-3)
+              << " vertices/s), IDN⁻¹ " << 1e3 * median(t_idn) / std::max(rep.idn_evaluations, 1)
+              << " ms per evaluation over " << rep.idn_evaluations << " evaluations (" << rep.iterations
+              << " iterations, tolerance " << po.tolerance_m << " m), weights " << 1e3 * median(t_w) << " ms, LBS "
+              << 1e3 * median(t_lbs) << " ms; host " << ms_host << " ms (" << double(V) / (ms_host * 1e-3)
+              << " vertices/s)\nround trip: exact max " << rep.max_error_m << " m mean " << rep.mean_error_m
+              << " m; the reference's one step max " << rep.max_reference_error_m << " m mean "
+              << rep.mean_reference_error_m << " m; not converged " << rep.not_converged << ", Newton "
+              << rep.newton_vertices << ", chunks " << rep.chunks << "; host-device posed max diff " << worst
+              << " m\nGFLOP/s device " << dev_rate << " (" << 100.0 * dev_rate / peak << "% of the FMA peak " << peak
+              << "), host " << host_flops / (ms_host * 1e6) << "\n";
+    if (!opt.json.empty()) report.write_json(opt.json);
+  } catch (const std::exception& e) {
+    std::cerr << "bench_posing: " << e.what() << "\n";
+    return 1;
+  }
+  return 0;
+}
