@@ -16,7 +16,8 @@
 // tolerance, iterations and one-row f_cond), Eigen GEMMs for the layers, the hierarchical softmax
 // per point, LBS as a GEMM of weights and transforms. It has no Newton fallback: the bench fails if
 // the device needed one, so both sides did the same work. Checked: host and device posed vertices
-// agree to 1e-4 m, and both report every vertex converged.
+// agree to 1e-4 m, and both report every vertex converged. POSING_PROFILE=1: the device time of nn/'s
+// launches in one more pose, by category (nn/profile.hpp).
 #include <Eigen/Dense>
 
 #include <algorithm>
@@ -25,6 +26,7 @@
 #include <filesystem>
 #include <iomanip>
 #include <iostream>
+#include <map>
 #include <random>
 #include <thread>
 
@@ -32,6 +34,7 @@
 #include "geometry/avatar/avatar_posing.hpp"
 #include "host/ocl/kernel.hpp"
 #include "nn/flops.hpp"
+#include "nn/profile.hpp"
 
 using namespace ctrlavatar;
 using namespace ctrlavatar::geometry;
@@ -276,6 +279,24 @@ int main(int argc, char** argv) {
       t_idn.push_back(dev.report.idn_seconds);
       t_w.push_back(dev.report.weights_seconds);
       t_lbs.push_back(dev.report.lbs_seconds);
+    }
+    if (std::getenv("POSING_PROFILE")) {  // device time of nn/'s launches in one more pose, by category
+      nn::profile::enable(true);
+      poser.pose(*ctx, model, xo, condition, bones);
+      nn::profile::enable(false);
+      std::map<std::string, std::pair<double, double>> by;  // ms, flops
+      double all = 0;
+      for (const auto& r : nn::profile::take()) {
+        by[r.category].first += r.ms;
+        by[r.category].second += r.flops;
+        all += r.ms;
+      }
+      std::cout << "nn/ launches of one pose (device ms, GFLOP/s):\n";
+      for (const auto& [k, v] : by)
+        std::cout << "  " << std::left << std::setw(28) << k << std::right << std::setw(10) << std::fixed
+                  << std::setprecision(1) << v.first << std::setw(8) << (v.first > 0 ? v.second / (v.first * 1e6) : 0.0)
+                  << "\n";
+      std::cout << "  total " << all << " ms\n";
     }
     const PosingReport& rep = dev.report;
     if (rep.newton_vertices > 0)
