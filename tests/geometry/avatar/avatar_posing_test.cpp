@@ -12,6 +12,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <cstdlib>
 #include <cstring>
 
 #include "geometry/avatar/avatar_posing.hpp"
@@ -336,6 +337,36 @@ TEST(AvatarPosing, MutatedStepIsCaught) {
   // ... and the float64 round trip shows it is not (the check the first test makes).
   const std::vector<double> host_err = s.host.round_trip(test::to_double(r.canonical), s.xo);
   EXPECT_GT(*std::max_element(host_err.begin(), host_err.end()), 100.0 * o.tolerance_m);
+}
+
+// The chunk follows the device memory the code believes (CTRLAVATAR_MAX_ALLOC_MB), not a fixed count;
+// a chunked pose equals the unchunked one within float rounding.
+TEST(AvatarPosing, ChunksFollowTheDeviceMemory) {
+  Scene s = make_scene(true, 0.1f, 0.8f);
+  auto& ctx = test::context();
+  AvatarPoser poser(ctx);
+  const size_t unlimited = poser.chunk_points(ctx, *s.model);
+  struct Limit {  // unset again however the test leaves
+    Limit() { setenv("CTRLAVATAR_MAX_ALLOC_MB", "1", 1); }
+    ~Limit() { unsetenv("CTRLAVATAR_MAX_ALLOC_MB"); }
+  };
+  auto limit = std::make_unique<Limit>();
+  const size_t small = poser.chunk_points(ctx, *s.model);
+  ASSERT_LT(small, unlimited);
+  ASSERT_GT(small, 0u);
+  // 3 chunks and a tail, against the same vertices in one chunk.
+  const size_t V = 3 * small + 5;
+  s.xo = test::random_floats(3 * V, 12, -0.9f, 0.9f);
+  const PosedAvatar chunked = poser.pose(ctx, *s.model, s.xo, s.host.condition, s.bones);
+  limit.reset();
+  const PosedAvatar whole = poser.pose(ctx, *s.model, s.xo, s.host.condition, s.bones);
+  EXPECT_EQ(chunked.report.chunks, 4u);
+  EXPECT_EQ(whole.report.chunks, 1u);
+  EXPECT_EQ(chunked.report.not_converged, 0u);
+  double worst = 0;
+  for (size_t i = 0; i < 3 * V; ++i) worst = std::max(worst, double(std::fabs(chunked.posed[i] - whole.posed[i])));
+  EXPECT_LT(worst, 2e-5);
+  std::printf("chunk under 1 MiB: %zu points (unlimited %zu)\n", small, unlimited);
 }
 
 TEST(AvatarPosing, BadArgumentsAreNamed) {
