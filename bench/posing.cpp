@@ -12,7 +12,7 @@
 //          MFLOP, counted once per evaluation);
 //   weights V·F_skinning;   LBS V·(24·J + 24) (as bench/deformer.cpp counts it).
 // Beside it a plain C++/Eigen host implementation of the same computation on all host threads
-// (-O3 -march=native): the same fixed point (every point evaluated per iteration, the same
+// (-O3 -march=native): the same fixed point (each pass over the still-iterating points, the same
 // tolerance, iterations and one-row f_cond), Eigen GEMMs for the layers, the hierarchical softmax
 // per point, LBS as a GEMM of weights and transforms. It has no Newton fallback: the bench fails if
 // the device needed one, so both sides did the same work. Checked: host and device posed vertices
@@ -107,6 +107,7 @@ struct HostPoser {
   size_t L;
   int iterations = 0;
   size_t not_converged = 0;
+  size_t point_evaluations = 0;  // Σ points over the passes (FLOPs)
 
   std::vector<float> pose(const std::vector<float>& xo, const std::vector<float>& condition,
                           const std::vector<float>& bones) {
@@ -114,41 +115,54 @@ struct HostPoser {
     const Mat c = f_cond.forward(Eigen::Map<const Mat>(condition.data(), 1, Eigen::Index(condition.size())));
     std::vector<float> xc = xo, posed(3 * V);
     std::vector<int> iters(threads, 0);
-    std::vector<size_t> failed(threads, 0);
+    std::vector<size_t> failed(threads, 0), evals(threads, 0);
     Eigen::Map<const Mat> T(bones.data(), Eigen::Index(J), 12);
     parallel_for(V, [&](size_t lo, size_t hi) {
       const size_t t = lo * threads / std::max<size_t>(V, 1);
       const Eigen::Index P = Eigen::Index(hi - lo), pe = Eigen::Index(3 * (1 + 2 * L));
       Eigen::Map<const Mat> Xo(xo.data() + 3 * lo, P, 3);
       Eigen::Map<Mat> X(xc.data() + 3 * lo, P, 3);
-      Mat U(P, 2 * pe), R(P, 3);
-      std::vector<char> done(size_t(P), 0);
+      // As on the device: each pass evaluates the still-iterating points only.
+      std::vector<Eigen::Index> act(static_cast<size_t>(P));
+      for (Eigen::Index p = 0; p < P; ++p) act[size_t(p)] = p;
+      size_t evaluated = 0;
       for (int k = 0;; ++k) {
+        const Eigen::Index n = Eigen::Index(act.size());
+        Mat Xa(n, 3), U(n, 2 * pe);
+        for (Eigen::Index a = 0; a < n; ++a) Xa.row(a) = X.row(act[size_t(a)]);
         // u = [PE₄(x) ⊙ c, c], then r = x + s·f_delta(u) − x_o.
-        U.leftCols(3) = X;
+        U.leftCols(3) = Xa;
         for (size_t f = 0; f < L; ++f) {
           const float w = float(1u << f);
-          U.middleCols(Eigen::Index((1 + 2 * f) * 3), 3) = (w * X.array()).sin().matrix();
-          U.middleCols(Eigen::Index((2 + 2 * f) * 3), 3) = (w * X.array()).cos().matrix();
+          U.middleCols(Eigen::Index((1 + 2 * f) * 3), 3) = (w * Xa.array()).sin().matrix();
+          U.middleCols(Eigen::Index((2 + 2 * f) * 3), 3) = (w * Xa.array()).cos().matrix();
         }
         U.leftCols(pe) = (U.leftCols(pe).array().rowwise() * c.row(0).array()).matrix();
         U.rightCols(pe).rowwise() = c.row(0);
-        R = X + s * f_delta.forward(U) - Xo;
-        bool active = false;
-        for (Eigen::Index p = 0; p < P; ++p) {
-          if (done[size_t(p)]) continue;
-          if (k >= 1 && R.row(p).norm() < tol) done[size_t(p)] = 1;
-          else if (k >= max_iterations) done[size_t(p)] = 2;
-          else {
-            X.row(p) -= R.row(p);
-            active = true;
+        const Mat D = Xa + s * f_delta.forward(U);
+        evaluated += size_t(n);
+        std::vector<Eigen::Index> next;
+        for (Eigen::Index a = 0; a < n; ++a) {
+          const Eigen::Index p = act[size_t(a)];
+          float r[3], rr = 0;  // plain floats: GCC 12 warns falsely on a fixed-size Eigen row here
+          for (int d = 0; d < 3; ++d) {
+            r[d] = D(a, d) - Xo(p, d);
+            rr += r[d] * r[d];
           }
+          if (k >= 1 && std::sqrt(rr) < tol) continue;
+          if (k >= max_iterations) {
+            ++failed[t];
+            continue;
+          }
+          for (int d = 0; d < 3; ++d) X(p, d) -= r[d];
+          next.push_back(p);
         }
-        if (!active) {
+        if (next.empty()) {
           iters[t] = k;
-          failed[t] = size_t(std::count(done.begin(), done.end(), 2));
+          evals[t] = evaluated;
           break;
         }
+        act.swap(next);
       }
       // weights at x_c, LBS.
       const Mat logits = 20.0f * skin.forward(X);
@@ -184,7 +198,9 @@ struct HostPoser {
     });
     iterations = *std::max_element(iters.begin(), iters.end());
     not_converged = 0;
+    point_evaluations = 0;
     for (size_t f : failed) not_converged += f;
+    for (size_t e : evals) point_evaluations += e;
     return posed;
   }
 };
@@ -330,8 +346,8 @@ int main(int argc, char** argv) {
     if (!agree)
       throw std::runtime_error("bench_posing: host and device posed vertices differ by " + std::to_string(worst) +
                                " m (host not converged: " + std::to_string(host.not_converged) + ")");
-    // The host's FLOPs: its own iteration count (every point evaluated each time, as on the device).
-    const double host_flops = double(V) * (double(host.iterations + 1) * f_delta + f_skin + 24.0 * J + 24.0) +
+    // The host's FLOPs: its own point evaluations (the still-iterating points per pass, as on the device).
+    const double host_flops = double(host.point_evaluations) * f_delta + double(V) * (f_skin + 24.0 * J + 24.0) +
                               double(host.iterations + 1) * f_cond;
 
     const double ms_total = 1e3 * median(t_total), ms_host = 1e3 * median(t_host);
@@ -356,7 +372,9 @@ int main(int argc, char** argv) {
               << " vertices/s)\nround trip: exact max " << rep.max_error_m << " m mean " << rep.mean_error_m
               << " m; the reference's one step max " << rep.max_reference_error_m << " m mean "
               << rep.mean_reference_error_m << " m; not converged " << rep.not_converged << ", Newton "
-              << rep.newton_vertices << ", chunks " << rep.chunks << "; host-device posed max diff " << worst
+              << rep.newton_vertices << ", chunks " << rep.chunks << "; points evaluated " << rep.fixed_point_point_evaluations
+              << " (device), " << host.point_evaluations << " (host) = " << double(rep.fixed_point_point_evaluations) / double(V)
+              << " × V" << "; host-device posed max diff " << worst
               << " m\nGFLOP/s device " << dev_rate << " (" << 100.0 * dev_rate / peak << "% of the FMA peak " << peak
               << "), host " << host_flops / (ms_host * 1e6) << "\n";
     if (!opt.json.empty()) report.write_json(opt.json);

@@ -2,7 +2,8 @@
 // evaluations. D(x) = x + s·f_delta(x) is evaluated by nn/ layers (AvatarModel::delta_forward);
 // here, per vertex, the round-trip residual r = D(x) − x_o and
 //   posing_fixed_point: the test (converged ‖r‖ < tol; not contracting ‖r_k‖ > ρ‖r_{k−1}‖ → Newton)
-//                       and the step x_{k+1} = x_k − r_k = x_o − s·f_delta(x_k);
+//                       and the step x_{k+1} = x_k − r_k = x_o − s·f_delta(x_k), over the still-active
+//                       vertices only (an index list; posing_gather3 compacts them);
 //   posing_newton:      on the gathered non-contracting vertices, with the tangent slabs of D
 //                       (columns ∂D/∂x_k), the step x ← x_best − λ·(∂D/∂x)⁻¹ r (3 × 3 by Cramer's
 //                       rule), λ halved while the residual does not decrease below the best.
@@ -33,44 +34,57 @@ inline float3 round_trip(const float3 y, const float3 x, const float3 xo) {
 
 inline float norm3(const float3 r) { return sqrt(r.x * r.x + r.y * r.y + r.z * r.z); }
 
-// One fixed-point pass over n vertices after D(x_c) was evaluated into y. Iteration k ≥ 0; the
-// update at k = 0 is unconditional (x_1 is the reference's one step, its residual err_ref is
-// measured at k = 1). At k == max_k an active vertex stops unconverged (no update after the last
+// One fixed-point pass over the m evaluated vertices after D was evaluated at x_e (m × 3, compact)
+// into y: vertex i of the pass is vertex idx[i] of the chunk, whose state (x_c, x_prev, r_prev,
+// status, err, err_ref) is indexed by the chunk. x_e and x_c are updated together, so a pass over
+// fewer vertices (the still-active ones, gathered by posing_gather3) needs no scatter. Iteration
+// k ≥ 0; the update at k = 0 is unconditional (x_1 is the reference's one step, its residual err_ref
+// is measured at k = 1). At k == max_k an active vertex stops unconverged (no update after the last
 // evaluation: the returned x_c always has a measured residual).
-__kernel void posing_fixed_point(__global const float* x_o, __global const float* y, __global float* x_c,
-                                 __global float* x_prev, __global float* r_prev, __global int* status,
-                                 __global float* err, __global float* err_ref, const int k, const int max_k,
-                                 const float tol, const float rho, const uint n) {
+__kernel void posing_fixed_point(__global const uint* idx, __global const float* x_o, __global const float* y,
+                                 __global float* x_e, __global float* x_c, __global float* x_prev,
+                                 __global float* r_prev, __global int* status, __global float* err,
+                                 __global float* err_ref, const int k, const int max_k, const float tol,
+                                 const float rho, const uint m) {
   const uint i = get_global_id(0);
-  if (i >= n) return;
-  if (status[i] != POSE_ACTIVE) return;
-  const float3 xo = vload3(i, x_o), x = vload3(i, x_c);
+  if (i >= m) return;
+  const uint v = idx[i];
+  if (status[v] != POSE_ACTIVE) return;
+  const float3 xo = vload3(v, x_o), x = vload3(i, x_e);
   const float3 r = round_trip(vload3(i, y), x, xo);
   const float e = norm3(r);
-  if (k == 1) err_ref[i] = e;
-  err[i] = e;
+  if (k == 1) err_ref[v] = e;
+  err[v] = e;
   if (k >= 1) {
     if (e < tol) {
-      status[i] = POSE_CONVERGED;
+      status[v] = POSE_CONVERGED;
       return;
     }
-    const float ep = r_prev[i];
+    const float ep = r_prev[v];
     if (!(e <= rho * ep)) {  // not contracting, or not finite: Newton from the better of the two
-      status[i] = POSE_NEWTON;
+      status[v] = POSE_NEWTON;
       if (!(e < ep)) {
-        vstore3(vload3(i, x_prev), i, x_c);
-        err[i] = ep;
+        vstore3(vload3(v, x_prev), v, x_c);
+        err[v] = ep;
       }
       return;
     }
   }
   if (k >= max_k) {
-    status[i] = POSE_FAILED;
+    status[v] = POSE_FAILED;
     return;
   }
-  vstore3(x, i, x_prev);
-  r_prev[i] = e;
-  vstore3(x - r, i, x_c);
+  vstore3(x, v, x_prev);
+  r_prev[v] = e;
+  vstore3(x - r, i, x_e);
+  vstore3(x - r, v, x_c);
+}
+
+// dst[i] = src[idx[i]] for 3-vectors: the still-active vertices' x_c into a smaller evaluation.
+__kernel void posing_gather3(__global const uint* idx, __global const float* src, __global float* dst, const uint m) {
+  const uint i = get_global_id(0);
+  if (i >= m) return;
+  vstore3(vload3(idx[i], src), i, dst);
 }
 
 // One Newton pass over m gathered vertices after D(x) and its tangents were evaluated into y

@@ -43,7 +43,9 @@ AvatarPoser::AvatarPoser(ocl::Context& ctx, PosingOptions options)
       fixed_point_(ctx.program("avatar_posing.cl", options.mutate_step ? "-DCTRLAVATAR_MUTATE_STEP=1" : ""),
                    "posing_fixed_point"),
       newton_(ctx.program("avatar_posing.cl", options.mutate_step ? "-DCTRLAVATAR_MUTATE_STEP=1" : ""),
-              "posing_newton") {
+              "posing_newton"),
+      gather_(ctx.program("avatar_posing.cl", options.mutate_step ? "-DCTRLAVATAR_MUTATE_STEP=1" : ""),
+              "posing_gather3") {
   if (options_.max_iterations < 1)
     throw ArgumentError("posing: max_iterations must be at least 1 (1 is the reference's one step), got " +
                         std::to_string(options_.max_iterations));
@@ -126,7 +128,6 @@ PosedAvatar AvatarPoser::pose(ocl::Context& ctx, AvatarModel& model, const std::
     // ---- IDN⁻¹: the fixed point, then Newton where it does not contract ----
     const auto t_idn = std::chrono::steady_clock::now();
     if (cfg.idn) {
-      xc_t.upload(q, xo_h);
       ocl::Buffer<float> x_prev(ctx, 3 * P, "posing x_prev"), r_prev(ctx, P, "posing r_prev"),
           err(ctx, P, "posing error"), err_ref(ctx, P, "posing reference error");
       ocl::Buffer<int> status(ctx, P, "posing status");
@@ -137,17 +138,34 @@ PosedAvatar AvatarPoser::pose(ocl::Context& ctx, AvatarModel& model, const std::
         err_ref.poison(q);
       }
       status.fill(q, kActive);
+      // The evaluated vertices: all at first, then only the still-active ones, gathered when fewer
+      // than 3/4 of the last evaluation remain (a pass's cost is its point count).
+      std::vector<cl_uint> active(P);
+      for (size_t i = 0; i < P; ++i) active[i] = cl_uint(i);
+      ocl::Buffer<cl_uint> active_d(ctx, active, "posing active vertices");
+      nn::Tensor xe(ctx, xo_h, P, 3, 1, "posing evaluated x_c");
+      size_t n_eval = P;
       int k = 0;
       for (;; ++k) {
-        const nn::Tensor& y = model.delta_forward(ctx, xc_t, condition, false);
+        const nn::Tensor& y = model.delta_forward(ctx, xe, condition, false);
         ++rep.idn_evaluations;
-        rep.fixed_point_point_evaluations += P;
-        fixed_point_.set_args(xo_t.buffer(), y.buffer(), xc_t.buffer(), x_prev, r_prev, status, err, err_ref, k, max_k,
-                              tol, rho, nn::u32(P));
-        fixed_point_.launch1d(q, P, nn::kLocal);
+        rep.fixed_point_point_evaluations += n_eval;
+        fixed_point_.set_args(active_d, xo_t.buffer(), y.buffer(), xe.buffer(), xc_t.buffer(), x_prev, r_prev, status, err,
+                              err_ref, k, max_k, tol, rho, nn::u32(n_eval));
+        fixed_point_.launch1d(q, n_eval, nn::kLocal);
         if (k == 0) continue;  // nothing can have stopped at k = 0
         status.download(q, status_h.data(), P);
-        if (std::none_of(status_h.begin(), status_h.end(), [](int s) { return s == kActive; })) break;
+        active.clear();
+        for (size_t i = 0; i < P; ++i)
+          if (status_h[i] == kActive) active.push_back(cl_uint(i));
+        if (active.empty()) break;
+        if (4 * active.size() < 3 * n_eval) {
+          n_eval = active.size();
+          active_d.upload(q, active.data(), n_eval);
+          xe.reshape(ctx, n_eval, 3, 1);
+          gather_.set_args(active_d, xc_t.buffer(), xe.buffer(), nn::u32(n_eval));
+          gather_.launch1d(q, n_eval, nn::kLocal);
+        }
       }
       rep.iterations = std::max(rep.iterations, k);
       xc_t.buffer().download(q, xc_h.data(), 3 * P);

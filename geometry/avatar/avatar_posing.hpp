@@ -8,7 +8,8 @@
 // IDN⁻¹ is solved, not approximated. The reference takes one step at the wrong point,
 // x_c ≈ x_o − s·f_delta(x_o); here that is only the first iterate of the fixed point
 //     x_{k+1} = x_o − s·f_delta(x_k) = x_k − r_k,     r_k = D(x_k) − x_o (the round-trip residual),
-// from x_0 = x_o, iterated per vertex until ‖r_k‖ < tolerance_m. The map contracts where
+// from x_0 = x_o, iterated per vertex until ‖r_k‖ < tolerance_m (each pass evaluates only the
+// vertices still iterating, gathered when fewer than 3/4 of the last pass remain). The map contracts where
 // s·‖∂f_delta/∂x‖ < 1; a vertex whose residual does not shrink by `contraction` per step
 // (‖r_k‖ > contraction·‖r_{k−1}‖, or a non-finite residual) leaves the iteration for Newton on D
 // with the exact Jacobian ∂D/∂x = I + s·∂f_delta/∂x from the forward-mode tangents of nn/:
@@ -97,7 +98,7 @@ class AvatarPoser {
  private:
   PosingOptions options_;
   LinearBlendSkinning lbs_;
-  ocl::Kernel fixed_point_, newton_;
+  ocl::Kernel fixed_point_, newton_, gather_;
 };
 
 }  // namespace ctrlavatar::geometry

@@ -279,6 +279,9 @@ TEST(AvatarPosing, NonContractingReachesNewtonAndIsCounted) {
   EXPECT_GT(newton_ok, 0u) << "the plain iteration should not contract everywhere at this scale";
   EXPECT_GE(rep.newton_vertices, newton_ok);
   EXPECT_EQ(rep.not_converged, failed);
+  // Vertices that stopped iterating were not evaluated again (the pass compacts the active ones).
+  EXPECT_LT(rep.fixed_point_point_evaluations, size_t(rep.iterations + 1) * kP);
+  EXPECT_GT(rep.newton_point_evaluations, 0u);
   // Every status tells the truth, measured in float64.
   const std::vector<double> host_err = s.host.round_trip(test::to_double(r.canonical), s.xo);
   for (size_t p = 0; p < kP; ++p) {
