@@ -262,8 +262,10 @@ TEST(AvatarPosing, FixedPointMatchesFloat64Solve) {
   const PosedAvatar again = run(s, o);
   EXPECT_EQ(again.canonical, r.canonical);
   EXPECT_EQ(again.posed, r.posed);
-  std::printf("fixed point: %d iterations, max error %.3g m (one step %.3g m), newton %zu, bits %016llx\n",
-              rep.iterations, rep.max_error_m, rep.max_reference_error_m, rep.newton_vertices, bits_hash(r.posed));
+  std::printf("fixed point: %d iterations, %zu point evaluations, max error %.3g m (one step %.3g m), newton %zu, "
+              "bits %016llx\n",
+              rep.iterations, rep.fixed_point_point_evaluations, rep.max_error_m, rep.max_reference_error_m,
+              rep.newton_vertices, bits_hash(r.posed));
 }
 
 TEST(AvatarPosing, NonContractingReachesNewtonAndIsCounted) {
