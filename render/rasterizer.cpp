@@ -302,6 +302,26 @@ void Rasterizer::backward_on_device(const ocl::Buffer<float>& g) {
   backward_ms_ = total_ms(ev);
 }
 
+void Rasterizer::set_positions(const std::vector<float>& positions) {
+  if (positions.size() != mesh_.positions.size())
+    bad("positions", "size " + std::to_string(positions.size()) + ", the mesh of set_mesh has " +
+                         std::to_string(mesh_.positions.size()));
+  for (float v : positions)
+    if (!std::isfinite(v)) bad("positions", "not finite");
+  mesh_.positions = positions;
+  positions_.upload(ctx_.queue(), positions.data(), positions.size());
+  views_ = 0;
+}
+
+void Rasterizer::set_attributes(const ocl::Buffer<float>& attributes) {
+  const size_t n = mesh_.vertex_count() * static_cast<size_t>(mesh_.channels);
+  if (attributes.size() < n)
+    bad("attributes", attributes.describe() + " is smaller than vertices x channels = " + std::to_string(n));
+  // The host copy is no longer the truth; only its size is used from here on.
+  attributes_.copy_from(ctx_.queue(), attributes, n);
+  views_ = 0;
+}
+
 // ---- the host rasterizer: the kernels' arithmetic, statement for statement, in plain loops ----
 
 namespace {

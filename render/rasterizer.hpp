@@ -119,6 +119,14 @@ class Rasterizer {
   ocl::Buffer<float> grad_image_, grad_corners_, grad_attributes_, texture_partials_, grad_texture_;
   size_t list_entries_ = 0;
   double forward_ms_ = 0, backward_ms_ = 0;
+
+ public:
+  // The texture step's per-step updates of the mesh of the last set_mesh, without rebuilding its
+  // triangle and corner lists: new positions (the same vertex count: the mesh in another pose;
+  // throws std::invalid_argument on a size mismatch or a non-finite value), and the vertex
+  // channels from a device buffer (V×C floats, copied on the device: colours computed there).
+  void set_positions(const std::vector<float>& positions);
+  void set_attributes(const ocl::Buffer<float>& attributes);
 };
 
 // The same images by a plain C++ loop over triangles and their pixel boxes on the host, with the
