@@ -1,0 +1,262 @@
+// One texture step (render/texture_step.hpp) end to end against float64 references: the colours of
+// the field (tests/nn/reference.hpp), the image as the barycentric blend of the posed mesh's
+// pixels (the coverage and barycentrics taken from the device render: they do not depend on the
+// colours), 100·L1 + 50·(1 − SSIM) (tests/render/loss_reference.hpp); its parameter gradient
+// against central differences; mutated field and rasterizer backwards that the check catches;
+// bit-identical reruns; a NaN that stops the step with a named error; the schedule; the ground
+// truth helper on vertex colours and on a texture.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <vector>
+
+#include "geometry/mesh/analytic_meshes.hpp"
+#include "geometry/mesh/mesh.hpp"
+#include "render/ground_truth.hpp"
+#include "render/texture_step.hpp"
+#include "tests/nn/reference.hpp"
+#include "tests/render/loss_reference.hpp"
+#include "tests/support/test_context.hpp"
+
+using namespace ctrlavatar;
+using render::ColourField;
+using render::TextureFrame;
+using render::TextureStep;
+
+namespace {
+
+nn::MlpConfig small_config() {
+  nn::MlpConfig c = ColourField::load_config(CTRLAVATAR_SOURCE_DIR "/nn/configs/colour.json");
+  c.hidden = 40;
+  c.frequencies = 2;
+  return c;
+}
+
+struct Scene {
+  std::vector<float> x, n, posed;
+  std::vector<uint32_t> tris;
+  TextureFrame frame;
+};
+
+// A small sphere, "posed" by a rotation and a shift; 4 odd-sized views; random targets.
+Scene make_scene(int resolution = 19) {
+  Scene s;
+  const auto m = geometry::uv_sphere(0.45, 7, 11);
+  s.x = m.positions;
+  s.tris = m.triangles;
+  geometry::Vertices V(long(m.vertex_count()), 3);
+  geometry::Triangles T(long(m.triangle_count()), 3);
+  for (size_t i = 0; i < m.vertex_count(); ++i)
+    for (int k = 0; k < 3; ++k) V(long(i), k) = m.positions[3 * i + k];
+  for (size_t i = 0; i < m.triangle_count(); ++i)
+    for (int k = 0; k < 3; ++k) T(long(i), k) = int32_t(m.triangles[3 * i + k]);
+  const auto N = geometry::vertex_normals(V, T);
+  const double a = 0.4;
+  for (size_t i = 0; i < m.vertex_count(); ++i) {
+    for (int k = 0; k < 3; ++k) s.n.push_back(float(N(long(i), k)));
+    const double px = V(long(i), 0), py = V(long(i), 1), pz = V(long(i), 2);
+    s.posed.insert(s.posed.end(), {float(std::cos(a) * px + std::sin(a) * pz + 0.05), float(py - 0.03),
+                                   float(-std::sin(a) * px + std::cos(a) * pz)});
+  }
+  const float lo[3] = {-0.5f, -0.5f, -0.5f}, hi[3] = {0.5f, 0.5f, 0.5f};
+  s.frame.cameras = render::texture_views(lo, hi, resolution);
+  s.frame.positions = s.posed;
+  s.frame.images = test::random_floats(4 * size_t(resolution) * resolution * 3, 5, 0.02f, 0.98f);
+  s.frame.name = "random";
+  return s;
+}
+
+// The float64 loss of parameters θ given the device's coverage.
+struct HostLoss {
+  nn::MlpConfig c;
+  nnref::HT in;
+  std::vector<uint32_t> tris;
+  std::vector<int32_t> ids;
+  std::vector<float> barys;  // (b1, b2) per pixel
+  std::vector<double> target;
+  render::ImageShape shape;
+  double operator()(const std::vector<double>& params) const {
+    const auto col = nnref::mlp(c, params, in);
+    const size_t P = ids.size();
+    std::vector<double> img(3 * P, 1.0);
+    for (size_t p = 0; p < P; ++p) {
+      if (ids[p] < 0) continue;
+      const double b1 = barys[2 * p], b2 = barys[2 * p + 1], b0 = 1.0 - b1 - b2;
+      const uint32_t* t = &tris[3 * size_t(ids[p])];
+      for (int k = 0; k < 3; ++k)
+        img[3 * p + k] = b0 * col.at(0, t[0], k) + b1 * col.at(0, t[1], k) + b2 * col.at(0, t[2], k);
+    }
+    return 100.0 * lossref::l1(img, target) + 50.0 * (1.0 - lossref::ssim(img, target, shape));
+  }
+};
+
+struct StepCheck {
+  test::Check grad;
+  double device_loss = 0, host_loss = 0;
+};
+
+StepCheck check_step(const std::string& field_options, const std::string& raster_options) {
+  auto& ctx = test::context();
+  Scene s = make_scene();
+  ColourField f(ctx, small_config(), field_options);
+  f.initialize(ctx, 21);
+  render::TextureStepOptions o;
+  o.raster_options = raster_options;
+  TextureStep step(ctx, f, s.x, s.n, s.tris, o);
+  f.store().grads().poison(ctx.queue());  // the loss must zero them itself
+  const auto terms = step.loss(ctx, s.frame, true);
+  const auto grads = f.store().download_grads(ctx.queue());
+  HostLoss h;
+  h.c = f.config();
+  h.in = nnref::HT(s.x.size() / 3, 6);
+  for (size_t v = 0; v < s.x.size() / 3; ++v)
+    for (int k = 0; k < 3; ++k) h.in.at(0, v, k) = s.x[3 * v + k], h.in.at(0, v, 3 + k) = s.n[3 * v + k];
+  h.tris = s.tris;
+  h.ids = step.last_ids(ctx);
+  const auto b = step.rasterizer().barycentrics_buffer().download(ctx.queue());
+  for (size_t p = 0; p < h.ids.size(); ++p) h.barys.push_back(b[p].s[0]), h.barys.push_back(b[p].s[1]);
+  h.target = test::to_double(s.frame.images);
+  h.shape = {4, size_t(s.frame.cameras[0].height), size_t(s.frame.cameras[0].width), 3};
+  auto params = test::to_double(f.store().download_params(ctx.queue()));
+  StepCheck out;
+  out.device_loss = terms.total;
+  out.host_loss = h(params);
+  std::vector<size_t> idx;
+  for (const auto& v : f.store().views()) {
+    const size_t stride = std::max<size_t>(1, v.count / 12);
+    for (size_t k = stride / 2; k < v.count; k += stride) idx.push_back(v.offset + k);
+  }
+  std::vector<double> got, want;
+  for (size_t i : idx) {
+    got.push_back(grads[i]);
+    want.push_back(test::finite_differences(params, i, i + 1, [&] { return h(params); })[0]);
+  }
+  out.grad = test::compare(got, want, "texture step dL/dθ", 1e-4);
+  return out;
+}
+
+}  // namespace
+
+TEST(TextureStep, LossAndGradientMatchTheFloat64Reference) {
+  const auto c = check_step("", "");
+  EXPECT_NEAR(c.device_loss, c.host_loss, 1e-4 * std::fabs(c.host_loss));
+  EXPECT_GRAD_OK(c.grad);
+}
+
+TEST(TextureStep, MutatedFieldBackwardIsCaught) {
+  const auto c = check_step("-DCTRLAVATAR_MUTATE_BACKWARD=1", "");
+  EXPECT_GT(c.grad.failed, 0u) << "a field backward without the blue channel passed the check";
+}
+
+TEST(TextureStep, MutatedRasterBackwardIsCaught) {
+  const auto c = check_step("", "-DCTRLAVATAR_MUTATE_BACKWARD=1");
+  EXPECT_GT(c.grad.failed, 0u) << "a broken rasterizer backward passed the check";
+}
+
+TEST(TextureStep, StepsLowerTheLossAndRerunBitIdentically) {
+  auto& ctx = test::context();
+  std::vector<std::vector<float>> params;
+  for (int run = 0; run < 2; ++run) {
+    Scene s = make_scene();
+    ColourField f(ctx, small_config());
+    f.initialize(ctx, 4);
+    TextureStep step(ctx, f, s.x, s.n, s.tris);
+    EXPECT_FALSE(step.perceptual_on());
+    EXPECT_NE(step.perceptual_message().find("off"), std::string::npos) << step.perceptual_message();
+    const double first = step.step(ctx, s.frame).total;
+    render::TextureTerms last;
+    for (int i = 0; i < 15; ++i) last = step.step(ctx, s.frame);
+    EXPECT_LT(last.total, first);
+    EXPECT_GT(last.ms.total(), 0.0);
+    EXPECT_EQ(step.adam().steps(), 16u);
+    params.push_back(f.store().download_params(ctx.queue()));
+  }
+  EXPECT_EQ(params[0], params[1]);
+}
+
+TEST(TextureStep, NonFiniteStopsWithANamedErrorAndKeepsTheParameters) {
+  auto& ctx = test::context();
+  Scene s = make_scene();
+  ColourField f(ctx, small_config());
+  f.initialize(ctx, 4);
+  TextureStep step(ctx, f, s.x, s.n, s.tris);
+  step.step(ctx, s.frame);
+  // A NaN in one weight of the output layer: the colours are NaN, so is the loss.
+  auto p = f.store().download_params(ctx.queue());
+  const auto& view = f.store().view("colour.l6.bias");
+  p[view.offset] = NAN;
+  f.store().upload_params(ctx.queue(), p);
+  try {
+    step.step(ctx, s.frame);
+    FAIL() << "a NaN parameter went through the step";
+  } catch (const render::NonFiniteTextureLoss& e) {
+    EXPECT_NE(std::string(e.what()).find("texture step 2 on frame 'random'"), std::string::npos) << e.what();
+  }
+  const auto after = f.store().download_params(ctx.queue());
+  for (size_t i = 0; i < p.size(); ++i) {
+    if (i == view.offset) continue;
+    ASSERT_EQ(after[i], p[i]) << "parameter " << i << " changed";
+  }
+  EXPECT_EQ(step.adam().steps(), 1u);
+}
+
+TEST(TextureStep, BadFramesAreNamed) {
+  auto& ctx = test::context();
+  Scene s = make_scene();
+  ColourField f(ctx, small_config());
+  TextureStep step(ctx, f, s.x, s.n, s.tris);
+  TextureFrame bad = s.frame;
+  bad.images.pop_back();
+  bad.name = "frame_7";
+  try {
+    step.step(ctx, bad);
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("texture frame 'frame_7': images"), std::string::npos) << e.what();
+  }
+  bad = s.frame;
+  bad.positions.resize(6);
+  EXPECT_THROW(step.step(ctx, bad), std::invalid_argument);
+}
+
+TEST(TextureStep, ScheduleIsTheReferencesScaled) {
+  const auto full = render::texture_schedule(4, 1.0);
+  EXPECT_EQ(full.size(), 200u + 500u * 4u);
+  EXPECT_EQ(full[199], 0u);
+  EXPECT_EQ(full[200 + 4 * 499 + 3], 3u);
+  const auto small = render::texture_schedule(3, 0.01);  // 2 on frame 0, then 5 epochs
+  EXPECT_EQ(small.size(), 2u + 15u);
+  EXPECT_TRUE(render::texture_schedule(3, 0.0).empty());
+  EXPECT_THROW(render::texture_schedule(0, 1.0), std::invalid_argument);
+}
+
+TEST(GroundTruth, RendersVertexColoursAndTexturesFromFourViews) {
+  auto& ctx = test::context();
+  auto scan = geometry::uv_sphere(0.4, 8, 12, true);  // colours follow the position
+  float lo[3], hi[3];
+  geometry::bounds(scan, lo, hi);
+  const auto cams = render::texture_views(lo, hi, 33);
+  ASSERT_EQ(cams.size(), 4u);
+  EXPECT_EQ(cams[0].name, "front");
+  const auto gt = render::render_scan(ctx, scan, cams);
+  ASSERT_EQ(gt.images.size(), 4u * 33 * 33 * 3);
+  // The centre pixel of every view is on the sphere, the corners are white background.
+  for (int v = 0; v < 4; ++v) {
+    EXPECT_GE(gt.ids[size_t(v) * 33 * 33 + 16 * 33 + 16], 0) << cams[size_t(v)].name;
+    EXPECT_EQ(gt.ids[size_t(v) * 33 * 33], -1);
+    EXPECT_EQ(gt.images[size_t(v) * 33 * 33 * 3], 1.0f);
+  }
+  // Blue is 200/255 everywhere on the sphere.
+  const size_t c = (16 * 33 + 16) * 3;
+  EXPECT_NEAR(gt.images[c + 2], 200.0 / 255.0, 1e-5);
+  // A texture instead: a constant one gives a constant image where covered.
+  for (size_t i = 0; i < scan.vertex_count(); ++i) scan.uvs.insert(scan.uvs.end(), {0.5f, 0.5f});
+  render::RasterTexture tex;
+  tex.width = tex.height = 4, tex.channels = 3;
+  tex.texels.assign(48, 0.25f);
+  const auto gt2 = render::render_scan(ctx, scan, cams, tex);
+  EXPECT_NEAR(gt2.images[c], 0.25f, 1e-6);
+  EXPECT_EQ(gt2.ids, gt.ids);
+  scan.colors.clear();
+  EXPECT_THROW(render::render_scan(ctx, scan, cams), std::invalid_argument);
+}
