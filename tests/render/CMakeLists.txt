@@ -18,3 +18,4 @@ ctrlavatar_add_test(test_render_vgg vgg_test.cpp)
 # fitting the colour MLP to renders of a small textured subject.
 ctrlavatar_add_test(test_render_color_field color_field_test.cpp)
 ctrlavatar_add_test(test_render_texture_step texture_step_test.cpp)
+ctrlavatar_add_test(test_render_metrics metrics_test.cpp)
