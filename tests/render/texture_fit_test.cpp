@@ -129,10 +129,10 @@ std::vector<render::Camera> held_out_views(int resolution, double half_window) {
 
 TEST(TextureFit, ColourMlpReaches30DbOnHeldOutViewsOfHeldOutPoses) {
   auto& ctx = test::context();
-  // Defaults sized for CI (~15 s on 2 cores); FIT_RES / FIT_STEPS / FIT_RINGS override them for
+  // Defaults sized for CI (~6 s of CPU on 2 cores); FIT_RES / FIT_STEPS / FIT_RINGS override them for
   // measurements (docs/performance.md). One step (FIT_STEPS=1) gives ~14 dB: the bound has teeth.
   auto knob = [](const char* name, int value) { return std::getenv(name) ? std::atoi(std::getenv(name)) : value; };
-  const int kResolution = knob("FIT_RES", 64), kSteps = knob("FIT_STEPS", 150), kRings = knob("FIT_RINGS", 24);
+  const int kResolution = knob("FIT_RES", 56), kSteps = knob("FIT_STEPS", 100), kRings = knob("FIT_RINGS", 20);
   const Limb limb = make_limb(kRings, kRings + 4);
   const double half_window = 0.85;
   const float lo[3] = {-0.3f, -0.75f, -0.3f}, hi[3] = {0.3f, 0.75f, 0.3f};
