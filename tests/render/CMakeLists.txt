@@ -17,6 +17,11 @@ ctrlavatar_add_test(test_render_vgg vgg_test.cpp)
 # The texture stage's parts: the colour field, one texture step, the appearance metrics, and
 # fitting the colour MLP to renders of a small textured subject.
 ctrlavatar_add_test(test_render_color_field color_field_test.cpp)
+# The texture step test re-runs this probe under POCL_MAX_PTHREAD_COUNT=1 and =2 (one process each).
+add_executable(texture_probe texture_probe.cpp)
+target_link_libraries(texture_probe PRIVATE ctrlavatar_render ctrlavatar_test_support ctrlavatar_warnings)
 ctrlavatar_add_test(test_render_texture_step texture_step_test.cpp)
+target_compile_definitions(test_render_texture_step PRIVATE CTRLAVATAR_TEXTURE_PROBE="$<TARGET_FILE:texture_probe>")
+add_dependencies(test_render_texture_step texture_probe)
 ctrlavatar_add_test(test_render_metrics metrics_test.cpp)
 ctrlavatar_add_test(test_render_texture_fit texture_fit_test.cpp)

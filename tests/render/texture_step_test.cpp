@@ -8,6 +8,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
+#include <string>
 #include <vector>
 
 #include "geometry/mesh/analytic_meshes.hpp"
@@ -16,55 +18,19 @@
 #include "render/texture_step.hpp"
 #include "tests/nn/reference.hpp"
 #include "tests/render/loss_reference.hpp"
+#include "tests/render/raster_scenes.hpp"
+#include "tests/render/texture_scene.hpp"
 #include "tests/support/test_context.hpp"
 
 using namespace ctrlavatar;
 using render::ColourField;
 using render::TextureFrame;
 using render::TextureStep;
+using test::make_scene;
+using test::Scene;
+using test::small_config;
 
 namespace {
-
-nn::MlpConfig small_config() {
-  nn::MlpConfig c = ColourField::load_config(CTRLAVATAR_SOURCE_DIR "/nn/configs/colour.json");
-  c.hidden = 40;
-  c.frequencies = 2;
-  return c;
-}
-
-struct Scene {
-  std::vector<float> x, n, posed;
-  std::vector<uint32_t> tris;
-  TextureFrame frame;
-};
-
-// A small sphere, "posed" by a rotation and a shift; 4 odd-sized views; random targets.
-Scene make_scene(int resolution = 19) {
-  Scene s;
-  const auto m = geometry::uv_sphere(0.45, 7, 11);
-  s.x = m.positions;
-  s.tris = m.triangles;
-  geometry::Vertices V(long(m.vertex_count()), 3);
-  geometry::Triangles T(long(m.triangle_count()), 3);
-  for (size_t i = 0; i < m.vertex_count(); ++i)
-    for (int k = 0; k < 3; ++k) V(long(i), k) = m.positions[3 * i + k];
-  for (size_t i = 0; i < m.triangle_count(); ++i)
-    for (int k = 0; k < 3; ++k) T(long(i), k) = int32_t(m.triangles[3 * i + k]);
-  const auto N = geometry::vertex_normals(V, T);
-  const double a = 0.4;
-  for (size_t i = 0; i < m.vertex_count(); ++i) {
-    for (int k = 0; k < 3; ++k) s.n.push_back(float(N(long(i), k)));
-    const double px = V(long(i), 0), py = V(long(i), 1), pz = V(long(i), 2);
-    s.posed.insert(s.posed.end(), {float(std::cos(a) * px + std::sin(a) * pz + 0.05), float(py - 0.03),
-                                   float(-std::sin(a) * px + std::cos(a) * pz)});
-  }
-  const float lo[3] = {-0.5f, -0.5f, -0.5f}, hi[3] = {0.5f, 0.5f, 0.5f};
-  s.frame.cameras = render::texture_views(lo, hi, resolution);
-  s.frame.positions = s.posed;
-  s.frame.images = test::random_floats(4 * size_t(resolution) * resolution * 3, 5, 0.02f, 0.98f);
-  s.frame.name = "random";
-  return s;
-}
 
 // The float64 loss of parameters θ given the device's coverage.
 struct HostLoss {
@@ -172,6 +138,25 @@ TEST(TextureStep, StepsLowerTheLossAndRerunBitIdentically) {
     params.push_back(f.store().download_params(ctx.queue()));
   }
   EXPECT_EQ(params[0], params[1]);
+}
+
+TEST(TextureStep, SameBitsOnOneAndTwoPoclThreads) {
+  auto& ctx = test::context();
+  Scene s = make_scene();
+  ColourField f(ctx, small_config());
+  f.initialize(ctx, 4);
+  TextureStep step(ctx, f, s.x, s.n, s.tris);
+  for (int i = 0; i < 5; ++i) step.step(ctx, s.frame);
+  char here[80];
+  std::snprintf(here, sizeof here, "params=%016llx image=%016llx",
+                static_cast<unsigned long long>(test::fnv(f.store().download_params(ctx.queue()))),
+                static_cast<unsigned long long>(test::fnv(step.last_images(ctx))));
+  for (const char* threads : {"1", "2"}) {
+    std::string out;
+    const int status = test::run_command(std::string("POCL_MAX_PTHREAD_COUNT=") + threads + " " + CTRLAVATAR_TEXTURE_PROBE, out);
+    ASSERT_EQ(status, 0) << out;
+    EXPECT_EQ(out.substr(0, out.find('\n')), std::string(here)) << "POCL_MAX_PTHREAD_COUNT=" << threads;
+  }
 }
 
 TEST(TextureStep, NonFiniteStopsWithANamedErrorAndKeepsTheParameters) {
