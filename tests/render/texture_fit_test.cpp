@@ -129,7 +129,7 @@ std::vector<render::Camera> held_out_views(int resolution, double half_window) {
 
 TEST(TextureFit, ColourMlpReaches30DbOnHeldOutViewsOfHeldOutPoses) {
   auto& ctx = test::context();
-  // Defaults sized for CI (~6 s of CPU on 2 cores); FIT_RES / FIT_STEPS / FIT_RINGS override them for
+  // Defaults sized for CI (~6 s of CPU on 2 cores); FIT_RES / FIT_STEPS / FIT_RINGS (and FIT_VGG, a VGG16 weights file) override them for
   // measurements (docs/performance.md). One step (FIT_STEPS=1) gives ~14 dB: the bound has teeth.
   auto knob = [](const char* name, int value) { return std::getenv(name) ? std::atoi(std::getenv(name)) : value; };
   const int kResolution = knob("FIT_RES", 56), kSteps = knob("FIT_STEPS", 100), kRings = knob("FIT_RINGS", 20);
@@ -151,7 +151,9 @@ TEST(TextureFit, ColourMlpReaches30DbOnHeldOutViewsOfHeldOutPoses) {
 
   render::ColourField field(ctx, render::ColourField::load_config(CTRLAVATAR_SOURCE_DIR "/nn/configs/colour.json"));
   field.initialize(ctx, 42);
-  render::TextureStep step(ctx, field, limb.x, limb.n, limb.tris);
+  render::TextureStepOptions options;
+  if (std::getenv("FIT_VGG")) options.vgg_weights = std::getenv("FIT_VGG");  // timing the perceptual term
+  render::TextureStep step(ctx, field, limb.x, limb.n, limb.tris, options);
   std::printf("%s\n", step.perceptual_message().c_str());
   render::TextureTimings sum;
   const auto t0 = std::chrono::steady_clock::now();

@@ -204,6 +204,26 @@ TEST(TextureStep, BadFramesAreNamed) {
   EXPECT_THROW(step.step(ctx, bad), std::invalid_argument);
 }
 
+TEST(TextureStep, RasterizerUpdatesEqualAFreshMesh) {
+  // set_positions + set_attributes (the step's per-step path) render the same bits as set_mesh.
+  auto& ctx = test::context();
+  Scene s = make_scene(23);
+  const auto colours = test::random_floats(s.x.size(), 31, 0.0f, 1.0f);
+  render::RasterMesh m;
+  m.positions = s.x, m.triangles = s.tris, m.channels = 3, m.attributes.assign(s.x.size(), 0.5f);
+  render::Rasterizer updated(ctx), fresh(ctx);
+  updated.set_mesh(m);
+  updated.set_positions(s.posed);
+  updated.set_attributes(ocl::Buffer<float>(ctx, colours, "colours"));
+  m.positions = s.posed, m.attributes = colours;
+  fresh.set_mesh(m);
+  const auto a = updated.render(s.frame.cameras, {1, 1, 1}), b = fresh.render(s.frame.cameras, {1, 1, 1});
+  EXPECT_EQ(a.image, b.image);
+  EXPECT_EQ(a.ids, b.ids);
+  EXPECT_THROW(updated.set_positions(std::vector<float>(6, 0.0f)), std::invalid_argument);
+  EXPECT_THROW(updated.set_attributes(ocl::Buffer<float>(ctx, 5, "short")), std::invalid_argument);
+}
+
 TEST(TextureStep, ScheduleIsTheReferencesScaled) {
   const auto full = render::texture_schedule(4, 1.0);
   EXPECT_EQ(full.size(), 200u + 500u * 4u);
