@@ -41,6 +41,7 @@ struct HostLoss {
   std::vector<float> barys;  // (b1, b2) per pixel
   std::vector<double> target;
   render::ImageShape shape;
+  const render::VggWeights* vgg = nullptr;  // the perceptual term, when on
   double operator()(const std::vector<double>& params) const {
     const auto col = nnref::mlp(c, params, in);
     const size_t P = ids.size();
@@ -52,7 +53,9 @@ struct HostLoss {
       for (int k = 0; k < 3; ++k)
         img[3 * p + k] = b0 * col.at(0, t[0], k) + b1 * col.at(0, t[1], k) + b2 * col.at(0, t[2], k);
     }
-    return 100.0 * lossref::l1(img, target) + 50.0 * (1.0 - lossref::ssim(img, target, shape));
+    double loss = 100.0 * lossref::l1(img, target) + 50.0 * (1.0 - lossref::ssim(img, target, shape));
+    if (vgg) loss += 5.0 * lossref::perceptual({shape, img}, {shape, target}, *vgg);
+    return loss;
   }
 };
 
@@ -61,14 +64,36 @@ struct StepCheck {
   double device_loss = 0, host_loss = 0;
 };
 
-StepCheck check_step(const std::string& field_options, const std::string& raster_options) {
+// A VGG16 of the same structure with few channels (as tests/render/vgg_test.cpp's), He-scaled.
+render::VggWeights small_vgg(unsigned seed) {
+  const std::vector<size_t> ch{3, 4, 5, 6, 6, 7, 8, 7, 6, 8, 5};
+  render::VggWeights w;
+  w.source = "random";
+  for (size_t l = 0; l < render::kVggConvs; ++l) {
+    render::VggConvWeights c;
+    c.cin = ch[l], c.cout = ch[l + 1];
+    const float sc = std::sqrt(2.0f / float(9 * c.cin));
+    c.weight = test::random_floats(c.cout * c.cin * 9, seed + 7 * unsigned(l), -1.7f * sc, 1.7f * sc);
+    c.bias = test::random_floats(c.cout, seed + 7 * unsigned(l) + 1, -0.1f, 0.1f);
+    w.convs.push_back(c);
+  }
+  return w;
+}
+
+StepCheck check_step(const std::string& field_options, const std::string& raster_options,
+                     const render::VggWeights* vgg = nullptr) {
   auto& ctx = test::context();
   Scene s = make_scene();
   ColourField f(ctx, small_config(), field_options);
   f.initialize(ctx, 21);
   render::TextureStepOptions o;
   o.raster_options = raster_options;
+  if (vgg) {
+    o.vgg_weights = test::temp_dir("texture_vgg") / "vgg.bin";
+    render::write_vgg_weights(o.vgg_weights, *vgg);
+  }
   TextureStep step(ctx, f, s.x, s.n, s.tris, o);
+  EXPECT_EQ(step.perceptual_on(), vgg != nullptr) << step.perceptual_message();
   f.store().grads().poison(ctx.queue());  // the loss must zero them itself
   const auto terms = step.loss(ctx, s.frame, true);
   const auto grads = f.store().download_grads(ctx.queue());
@@ -83,6 +108,7 @@ StepCheck check_step(const std::string& field_options, const std::string& raster
   for (size_t p = 0; p < h.ids.size(); ++p) h.barys.push_back(b[p].s[0]), h.barys.push_back(b[p].s[1]);
   h.target = test::to_double(s.frame.images);
   h.shape = {4, size_t(s.frame.cameras[0].height), size_t(s.frame.cameras[0].width), 3};
+  h.vgg = vgg;
   auto params = test::to_double(f.store().download_params(ctx.queue()));
   StepCheck out;
   out.device_loss = terms.total;
@@ -107,6 +133,16 @@ TEST(TextureStep, LossAndGradientMatchTheFloat64Reference) {
   const auto c = check_step("", "");
   EXPECT_NEAR(c.device_loss, c.host_loss, 1e-4 * std::fabs(c.host_loss));
   EXPECT_GRAD_OK(c.grad);
+}
+
+TEST(TextureStep, WithThePerceptualTermToo) {
+  const auto w = small_vgg(60);
+  const auto c = check_step("", "", &w);
+  EXPECT_NEAR(c.device_loss, c.host_loss, 1e-4 * std::fabs(c.host_loss));
+  EXPECT_GRAD_OK(c.grad);
+  // The term weighs in (else the check above would say nothing about it).
+  const auto plain = check_step("", "");
+  EXPECT_GT(c.device_loss - plain.device_loss, 0.05 * plain.device_loss) << c.device_loss << " vs " << plain.device_loss;
 }
 
 TEST(TextureStep, MutatedFieldBackwardIsCaught) {
