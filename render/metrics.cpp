@@ -3,10 +3,12 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <memory>
 #include <stdexcept>
 
 #include "geometry/io/image_io.hpp"
 #include "host/base/atomic_file.hpp"
+#include "render/lpips.hpp"
 
 namespace ctrlavatar::render {
 
@@ -39,7 +41,7 @@ nlohmann::json AppearanceMetrics::to_json() const {
   j["views"] = nlohmann::json::array();
   for (const auto& v : views)
     j["views"].push_back({{"view", v.view}, {"psnr", num(v.psnr)}, {"ssim", num(v.ssim)},
-                          {"lpips", lpips ? nlohmann::json(*lpips) : nlohmann::json(nullptr)},
+                          {"lpips", v.lpips ? nlohmann::json(*v.lpips) : nlohmann::json(nullptr)},
                           {"covered_pixels", v.covered_pixels}});
   j["psnr"] = num(psnr);
   j["ssim"] = num(ssim);
@@ -52,9 +54,6 @@ AppearanceMetrics appearance_metrics(ocl::Context& ctx, const std::vector<Camera
                                      const std::vector<float>& ours, const std::vector<int32_t>& ours_ids,
                                      const std::vector<float>& truth, const std::vector<int32_t>& truth_ids,
                                      const std::filesystem::path& lpips_weights) {
-  if (!lpips_weights.empty())
-    throw std::invalid_argument(lpips_weights.string() +
-                                ": LPIPS is not implemented yet; leave the weights out (the column stays empty)");
   if (cameras.empty()) throw std::invalid_argument("appearance metrics: no views");
   const size_t W = size_t(cameras[0].width), H = size_t(cameras[0].height), V = cameras.size();
   const size_t pixels = W * H;
@@ -73,7 +72,14 @@ AppearanceMetrics appearance_metrics(ocl::Context& ctx, const std::vector<Camera
       throw std::invalid_argument("appearance metrics: view '" + c.name + "' has another size than the first");
 
   AppearanceMetrics m;
-  m.lpips_note = "LPIPS: no weights (not implemented in this build)";
+  std::unique_ptr<Lpips> lpips;
+  if (lpips_weights.empty()) {
+    m.lpips_note = "LPIPS: no weights file given (docs/formats.md \"LPIPS weights\" converts the lpips package's)";
+  } else {
+    lpips = std::make_unique<Lpips>(ctx, read_lpips_weights(lpips_weights));
+    m.lpips_note = "LPIPS (VGG, inputs in [-1, 1]) with weights " + lpips_weights.string();
+    m.lpips = 0.0;
+  }
   ImageLosses losses(ctx);
   const ImageShape one{1, H, W, 3};
   ocl::Buffer<float> a(ctx, pixels * 3, "metrics ours"), b(ctx, pixels * 3, "metrics truth");
@@ -85,6 +91,10 @@ AppearanceMetrics appearance_metrics(ocl::Context& ctx, const std::vector<Camera
     a.upload(ctx.queue(), &ours[v * pixels * 3], pixels * 3);
     b.upload(ctx.queue(), &truth[v * pixels * 3], pixels * 3);
     r.ssim = losses.ssim(a, b, one);
+    if (lpips) {
+      r.lpips = lpips->distance(&ours[v * pixels * 3], &truth[v * pixels * 3], H, W);
+      *m.lpips += *r.lpips / double(V);
+    }
     m.psnr += r.psnr / double(V);
     m.ssim += r.ssim / double(V);
     m.views.push_back(r);

@@ -6,9 +6,8 @@
 // REFERENCE.md defect 3). A pixel counts when either image has the subject there (ids ≥ 0), so a
 // silhouette error costs and an empty background does not dilute. Identical images: +∞.
 //   SSIM = the reference's (render/image_losses.hpp: Gaussian 11, σ 1.5) of each whole view.
-// Overall values are the means over views. LPIPS has no implementation here yet: the column is
-// empty and its note says why (no weights file; with a weights path the call refuses rather than
-// report a number it cannot compute — when it exists its input must be in [−1, 1]: defect 4).
+// Overall values are the means over views. LPIPS (render/lpips.hpp, inputs scaled to [−1, 1]:
+// defect 4) when a weights file is given; without one the column is empty and its note says why.
 #include <cstdint>
 #include <filesystem>
 #include <optional>
@@ -31,6 +30,7 @@ double psnr_covered(const float* a, const float* b, const int32_t* ids_a, const 
 struct ViewMetrics {
   std::string view;
   double psnr = 0, ssim = 0;
+  std::optional<double> lpips;  // empty without LPIPS weights
   size_t covered_pixels = 0;
 };
 
@@ -45,8 +45,8 @@ struct AppearanceMetrics {
 };
 
 // Both image sets are views×H×W×3 in [0, 1] with their coverage ids (views×H×W) from the
-// rasterizer, for `cameras` (names, sizes). Throws std::invalid_argument on mismatched sizes, and
-// when lpips_weights is given (not implemented yet).
+// rasterizer, for `cameras` (names, sizes). Throws std::invalid_argument on mismatched sizes;
+// an LPIPS weights file that cannot be read throws geometry::LoadError naming it.
 AppearanceMetrics appearance_metrics(ocl::Context& ctx, const std::vector<Camera>& cameras,
                                      const std::vector<float>& ours, const std::vector<int32_t>& ours_ids,
                                      const std::vector<float>& truth, const std::vector<int32_t>& truth_ids,

@@ -25,3 +25,4 @@ target_compile_definitions(test_render_texture_step PRIVATE CTRLAVATAR_TEXTURE_P
 add_dependencies(test_render_texture_step texture_probe)
 ctrlavatar_add_test(test_render_metrics metrics_test.cpp)
 ctrlavatar_add_test(test_render_texture_fit texture_fit_test.cpp)
+ctrlavatar_add_test(test_render_lpips lpips_test.cpp)

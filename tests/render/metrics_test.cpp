@@ -109,12 +109,12 @@ TEST(AppearanceMetrics, PerViewAndOverallSsimOfIdenticalViewsIsOne) {
   EXPECT_EQ(m.views[1].covered_pixels, want_covered);
   EXPECT_NEAR(m.ssim, (m.views[0].ssim + m.views[1].ssim + m.views[2].ssim) / 3, 1e-12);
   EXPECT_FALSE(m.lpips.has_value());
-  EXPECT_NE(m.lpips_note.find("no weights"), std::string::npos);
+  EXPECT_NE(m.lpips_note.find("no weights file"), std::string::npos) << m.lpips_note;
   const auto j = m.to_json();
   EXPECT_EQ(j["views"][0]["psnr"], "inf");
   EXPECT_TRUE(j["lpips"].is_null());
   EXPECT_EQ(j["views"][1]["view"], "view1");
-  EXPECT_THROW(render::appearance_metrics(ctx, cams, other, ids, img, ids, "lpips.bin"), std::invalid_argument);
+  EXPECT_THROW(render::appearance_metrics(ctx, cams, other, ids, img, ids, "no-such-lpips.bin"), std::exception);
   EXPECT_THROW(render::appearance_metrics(ctx, cams, std::vector<float>(5), ids, img, ids), std::invalid_argument);
 }
 
