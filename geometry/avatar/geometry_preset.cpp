@@ -78,7 +78,10 @@ json GeometryPreset::to_json() const {
                          {"joint", weights.joint}, {"surface", weights.surface}}}}},
           {"extraction",
            {{"resolution", size_t(extraction.resolution)}, {"base_resolution", size_t(extraction.base_resolution)},
-            {"padding", extraction.padding}, {"margin", extraction.margin}}}};
+            {"padding", extraction.padding}, {"margin", extraction.margin}}},
+          {"prior",
+           {{"occupancy_steps", prior.occupancy_steps}, {"skinning_steps", prior.skinning_steps}, {"batch", prior.batch},
+            {"lr", prior.lr}}}};
 }
 
 GeometryPreset GeometryPreset::from_json(const json& j, const std::string& file) {
@@ -152,6 +155,15 @@ GeometryPreset GeometryPreset::from_json(const json& j, const std::string& file)
     if (p.extraction.resolution < 8 || p.extraction.base_resolution < 2)
       throw LoadError(file, "extraction.resolution", "must be at least 8 (base_resolution at least 2)");
     e.done();
+  }
+  {
+    Fields pr(top.get("prior"), file, "prior");
+    p.prior.occupancy_steps = pr.count("occupancy_steps", 1000000);
+    p.prior.skinning_steps = pr.count("skinning_steps", 1000000);
+    p.prior.batch = pr.count("batch", size_t(1) << 24);
+    if (p.prior.batch == 0) throw LoadError(file, "prior.batch", "must be at least 1");
+    p.prior.lr = float(pr.number("lr", 0, 1));
+    pr.done();
   }
   top.done();
   return p;

@@ -28,6 +28,17 @@ struct ExtractionSettings {
   double margin = 100;   // the keep rule's Lipschitz margin, logits per metre (occupancy_grid.hpp)
 };
 
+// Our addition to the reference (off in `paper`): start from the body instead of a sphere and
+// uniform weights. Before the first step, the occupancy field is fitted to the canonical body
+// model's inside (geometry/mesh/occupancy_fit.hpp) and the skinning field to the body's weights at
+// its canonical vertices, each with an optimizer of its own; training then only has to learn what
+// the clothing adds. Both happen before checkpoint 0, so resuming never repeats them.
+struct PriorSettings {
+  size_t occupancy_steps = 0, skinning_steps = 0;
+  size_t batch = 2048;
+  float lr = 1e-3f;
+};
+
 struct GeometryPreset {
   std::string name, description;
   nlohmann::json networks;  // {"skinning", "occupancy", "f_cond", "f_delta"}: nn::MlpConfig JSON
@@ -39,6 +50,7 @@ struct GeometryPreset {
   BroydenOptions broyden;
   LossWeights weights;
   ExtractionSettings extraction;
+  PriorSettings prior;
 
   nlohmann::json to_json() const;
   // Every key is required and checked; an unknown key is an error (LoadError naming `file`).

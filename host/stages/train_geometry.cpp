@@ -11,6 +11,7 @@
 #include <sstream>
 
 #include "geometry/avatar/avatar_folder.hpp"
+#include "geometry/avatar/body_prior.hpp"
 #include "geometry/avatar/geometry_step.hpp"
 #include "geometry/avatar/occupancy_accuracy.hpp"
 #include "geometry/deform/canonical_pose.hpp"
@@ -251,7 +252,23 @@ TrainGeometryReport train_geometry(ocl::Context& ctx, const TrainGeometryRequest
   double train_seconds = 0;
   size_t points_this_run = 0;
   const auto loop_start = Clock::now();
-  if (step == 0 && !request.resume) save(0, 0);
+  if (step == 0 && !request.resume) {
+    if (preset.prior.occupancy_steps > 0 || preset.prior.skinning_steps > 0) {
+      GridBox box;
+      box.lower = Eigen::Vector3d(manifest.box_lower[0], manifest.box_lower[1], manifest.box_lower[2]);
+      box.upper = Eigen::Vector3d(manifest.box_upper[0], manifest.box_upper[1], manifest.box_upper[2]);
+      const BodyPriorReport prior = fit_body_prior(ctx, model, body, box, preset.prior, seed);
+      std::ostringstream line;
+      line << "body prior: occupancy " << preset.prior.occupancy_steps << " steps (accuracy " << std::setprecision(4)
+           << prior.occupancy_accuracy << "), skinning " << preset.prior.skinning_steps << " steps (MSE " << prior.skinning_first
+           << " → " << prior.skinning_last << "), " << std::fixed << std::setprecision(1) << prior.seconds << " s";
+      say(line.str());
+      progress << line.str() << std::endl;
+      manifest.results["prior"] = {{"occupancy_accuracy", prior.occupancy_accuracy}, {"skinning_mse", prior.skinning_last},
+                                   {"seconds", prior.seconds}};
+    }
+    save(0, 0);
+  }
   while (step < preset.steps) {
     if (request.stop_after > 0 && report.steps_this_run >= request.stop_after) break;
     const GeometryFrame& full = frame_for(step);
