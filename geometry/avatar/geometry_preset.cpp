@@ -1,6 +1,7 @@
 #include "geometry/avatar/geometry_preset.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <fstream>
 #include <map>
 #include <set>
@@ -72,6 +73,7 @@ json GeometryPreset::to_json() const {
           {"frame", frame.to_json()},
           {"training",
            {{"steps", steps}, {"points_per_step", points_per_step}, {"lr", lr}, {"clip", clip},
+            {"warmup_steps", warmup_steps}, {"final_lr_fraction", final_lr_fraction},
             {"checkpoint_every", checkpoint_every}, {"log_every", log_every},
             {"broyden", {{"max_iterations", size_t(std::max(0, broyden.max_iterations))}, {"converged", broyden.converged}, {"diverged", broyden.diverged}}},
             {"weights", {{"occupancy", weights.occupancy}, {"normal", weights.normal}, {"bone", weights.bone},
@@ -124,6 +126,8 @@ GeometryPreset GeometryPreset::from_json(const json& j, const std::string& file)
     p.points_per_step = t.count("points_per_step");
     p.lr = float(t.number("lr", 0, 1));
     p.clip = float(t.number("clip", 0, 1e6));
+    p.warmup_steps = t.count("warmup_steps");
+    p.final_lr_fraction = float(t.number("final_lr_fraction", 0, 1));
     p.checkpoint_every = t.count("checkpoint_every");
     if (p.checkpoint_every == 0) throw LoadError(file, "training.checkpoint_every", "must be at least 1");
     p.log_every = std::max<size_t>(1, t.count("log_every"));
@@ -167,6 +171,14 @@ GeometryPreset GeometryPreset::from_json(const json& j, const std::string& file)
   }
   top.done();
   return p;
+}
+
+float GeometryPreset::lr_at(size_t step) const {
+  if (step < warmup_steps) return lr * float(step + 1) / float(warmup_steps + 1);
+  const size_t span = steps > warmup_steps + 1 ? steps - warmup_steps - 1 : 1;
+  const double t = std::min(1.0, double(step - warmup_steps) / double(span));
+  const double pi = 3.14159265358979323846;
+  return float(double(lr) * (final_lr_fraction + (1.0 - final_lr_fraction) * 0.5 * (1.0 + std::cos(pi * t))));
 }
 
 std::string GeometryPreset::hash() const { return to_hex(sha256(to_json().dump())); }

@@ -47,6 +47,11 @@ struct GeometryPreset {
   FrameSettings frame;
   size_t steps = 0, points_per_step = 0, checkpoint_every = 100, log_every = 10;
   float lr = 1e-3f, clip = 0.1f;
+  // The rate at step s: linear warm-up from 0 over warmup_steps, then a cosine from lr down to
+  // lr·final_lr_fraction at the last step (1: constant, the reference's).
+  size_t warmup_steps = 0;
+  float final_lr_fraction = 1.0f;
+  float lr_at(size_t step) const;
   BroydenOptions broyden;
   LossWeights weights;
   ExtractionSettings extraction;

@@ -277,6 +277,7 @@ TrainGeometryReport train_geometry(ocl::Context& ctx, const TrainGeometryRequest
       const float nan = std::nanf("");
       model.store().params().upload(ctx.queue(), &nan, 1, 0);
     }
+    step_runner.adam().set_group_lr(0, preset.lr_at(step));
     const auto t0 = Clock::now();
     LossTerms terms;
     try {

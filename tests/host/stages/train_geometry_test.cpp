@@ -10,8 +10,12 @@
 #include <sstream>
 
 #include "geometry/avatar/avatar_folder.hpp"
+#include "geometry/avatar/body_prior.hpp"
+#include "geometry/avatar/occupancy_accuracy.hpp"
 #include "geometry/avatar/geometry_step.hpp"
+#include "geometry/deform/broyden_deformer.hpp"
 #include "geometry/deform/lbs.hpp"
+#include "geometry/mesh/nearest_point.hpp"
 #include "geometry/io/load_error.hpp"
 #include "host/stages/synth.hpp"
 #include "host/stages/train_geometry.hpp"
@@ -146,6 +150,19 @@ TEST_F(TrainGeometry, FramesBonesTakeTheCanonicalBodyOntoTheFit) {
     EXPECT_LT(total / double(V), 1e-3) << frame.name;
     EXPECT_LT(worst, 0.05) << frame.name;
     EXPECT_LT(double(far), 0.05 * double(V)) << frame.name;
+    // The scan lies on the fit: clothes are millimetres to centimetres off the body.
+    {
+      const TriangleMesh scan = read_training_scan(s, frame.scan);
+      std::vector<float> fv;
+      for (Eigen::Index v = 0; v < fit.vertices.rows(); ++v)
+        for (int a = 0; a < 3; ++a) fv.push_back(float(fit.vertices(v, a)));
+      const NearestResult near = nearest_points(ctx, scan.positions, fv);
+      double mean = 0;
+      for (float d2 : near.distance2) mean += std::sqrt(double(d2));
+      mean /= double(near.distance2.size());
+      std::printf("%s: scan to fit: mean %.1f mm\n", frame.name.c_str(), 1e3 * mean);
+      EXPECT_LT(mean, 0.02) << frame.name;
+    }
     // The frame's samples: occupancy points and labels, initial bones of the right width.
     SamplingSettings st;
     st.body = 200;
@@ -168,6 +185,106 @@ TEST_F(TrainGeometry, FramesBonesTakeTheCanonicalBodyOntoTheFit) {
     EXPECT_GT(inside, 0.3);
     EXPECT_LT(inside, 0.7);
   }
+}
+
+// The body prior makes the occupancy field the canonical body: points 1 cm inside the canonical
+// body's surface and on its bones are inside, points 2 cm outside are outside.
+TEST_F(TrainGeometry, TheBodyPriorPutsTheCanonicalBodyInside) {
+  auto& ctx = test::context();
+  const TrainingSubject s = prepare_training_subject(*dir_ / "subject");
+  const CanonicalBody& b = s.body;
+  GeometryPreset preset = geometry_preset("cpu");
+  AvatarModel model(ctx, preset.avatar_config(b.tree(), false), b.tree());
+  model.initialize(ctx, 3);
+  float lo[3], hi[3];
+  b.canonical_box(0.1f, lo, hi);
+  GridBox box;
+  box.lower = Eigen::Vector3d(lo[0], lo[1], lo[2]);
+  box.upper = Eigen::Vector3d(hi[0], hi[1], hi[2]);
+  const BodyPriorReport r = fit_body_prior(ctx, model, b, box, preset.prior, 3);
+  std::printf("prior: pool accuracy %.4f, skinning MSE %.5f -> %.5f, %.1f s\n", r.occupancy_accuracy, r.skinning_first, r.skinning_last, r.seconds);
+  EXPECT_GT(r.occupancy_accuracy, 0.9);
+  EXPECT_LT(r.skinning_last, 0.2 * r.skinning_first);
+  // Offset points along the canonical body's normals.
+  Vertices cv(Eigen::Index(b.canonical_vertices.size() / 3), 3);
+  for (Eigen::Index v = 0; v < cv.rows(); ++v)
+    for (int a = 0; a < 3; ++a) cv(v, a) = b.canonical_vertices[3 * size_t(v) + size_t(a)];
+  const Vertices n = vertex_normals(cv, b.shaped.triangles);
+  auto inside_fraction = [&](const std::vector<float>& pts) {
+    nn::Tensor x(ctx, pts, pts.size() / 3, 3, 1, "probe");
+    const auto occ = model.occupancy_forward(ctx, x, std::vector<float>(kConditionWidth, 0.0f), false).download(ctx.queue());
+    size_t in = 0;
+    for (float o : occ) in += o > 0 ? 1 : 0;
+    return double(in) / double(occ.size());
+  };
+  std::vector<float> inner, outer;
+  for (Eigen::Index v = 0; v < cv.rows(); v += 7)
+    for (int a = 0; a < 3; ++a) {
+      inner.push_back(float(cv(v, a) - 0.01 * n(v, a)));
+      outer.push_back(float(cv(v, a) + 0.02 * n(v, a)));
+    }
+  std::vector<float> bones;
+  for (size_t j = 0; j < b.joint_count(); ++j)
+    if (b.shaped.joints[j].parent >= 0)
+      for (int a = 0; a < 3; ++a)
+        bones.push_back(0.5f * (b.canonical_joints[3 * j + size_t(a)] + b.canonical_joints[3 * size_t(b.shaped.joints[j].parent) + size_t(a)]));
+  const double fi = inside_fraction(inner), fo = inside_fraction(outer), fb = inside_fraction(bones);
+  std::printf("inside: 1 cm in %.3f, 2 cm out %.3f, bone midpoints %.3f\n", fi, fo, fb);
+  EXPECT_GT(fi, 0.8);
+  EXPECT_LT(fo, 0.2);
+  EXPECT_GT(fb, 0.5);  // the fingers' bones are thinner than the prior's detail
+
+  // Through the training path: the same points posed to a frame by the body's own LBS, found again
+  // by Broyden through the fitted skinning field, keep their side.
+  const TrainingFrame& frame = s.train[0];
+  const auto T = b.relative_bones(frame.pose);
+  const Eigen::MatrixXd w = b.shaped.weights.to_dense(b.joint_count());
+  std::vector<float> x_d, truth;
+  std::vector<BodyPart> parts;
+  for (int side = 0; side < 2; ++side) {
+    const std::vector<float>& src = side == 0 ? inner : outer;
+    for (size_t k = 0; k < src.size() / 3; ++k) {
+      const Eigen::Index v = Eigen::Index(7 * k);
+      Eigen::Matrix4d t = Eigen::Matrix4d::Zero();
+      for (size_t j = 0; j < b.joint_count(); ++j)
+        if (w(v, Eigen::Index(j)) != 0) t += w(v, Eigen::Index(j)) * from_affine12(&T[12 * j]);
+      const Eigen::Vector4d x(src[3 * k], src[3 * k + 1], src[3 * k + 2], 1.0);
+      const Eigen::Vector3d y = (t * x).head<3>();
+      for (int a = 0; a < 3; ++a) x_d.push_back(float(y[a]));
+      truth.insert(truth.end(), &src[3 * k], &src[3 * k] + 3);
+      parts.push_back(b.shaped.part_labels[size_t(v)]);
+    }
+  }
+  size_t inits = 0;
+  const auto init = part_initial_bones(parts, inits);
+  OccupancyPath path(ctx, preset.broyden);
+  ocl::Buffer<float> bones_buf(ctx, T, "bones"), inv(ctx, invert_affine12(T), "inverse"), xd(ctx, x_d, "x_d");
+  ocl::Buffer<int> ib(ctx, init, "init");
+  const size_t P = x_d.size() / 3, half = inner.size() / 3;
+  const auto logits = path.forward(ctx, model, bones_buf, inv, xd, P, ib, inits, std::vector<float>(kConditionWidth, 0.0f), false)
+                          .download(ctx.queue());
+  const auto roots = path.roots().download(ctx.queue());
+  size_t in_ok = 0, out_ok = 0, none = 0, near = 0;
+  for (size_t p = 0; p < P; ++p) {
+    if (logits[p] <= -99) ++none;
+    const bool in = logits[p] > 0;
+    (p < half ? in_ok : out_ok) += (p < half) == in ? 1 : 0;
+    double d = 0;
+    for (int a = 0; a < 3; ++a) d += std::pow(double(roots[3 * p + size_t(a)]) - truth[3 * p + size_t(a)], 2);
+    near += std::sqrt(d) < 0.01 ? 1 : 0;
+  }
+  std::printf("posed: inside kept %.3f, outside kept %.3f, no root %zu, chosen root within 1 cm of the truth %.3f\n",
+              double(in_ok) / double(half), double(out_ok) / double(P - half), none, double(near) / double(P));
+  {
+    AccuracyOptions ao;
+    ao.broyden = preset.broyden;
+    const auto acc = occupancy_accuracy(ctx, model, s, s.train, ao);
+    std::printf("accuracy on the scan: balanced %.3f, inside %.3f of %zu, outside %.3f of %zu, no root %zu\n", acc.balanced,
+                acc.inside_rate, acc.inside, acc.outside_rate, acc.outside, acc.no_root);
+  }
+  EXPECT_GT(double(near) / double(P), 0.8);
+  EXPECT_GT(double(in_ok) / double(half), 0.7);
+  EXPECT_GT(double(out_ok) / double(P - half), 0.7);
 }
 
 TEST_F(TrainGeometry, ResumeGivesTheBitsOfAnUninterruptedRun) {
