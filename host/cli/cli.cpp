@@ -20,6 +20,7 @@ const std::vector<Command>& command_table() {
       {"synth", "write a synthetic clothed, textured subject (scans, poses, ground truth, contact sheet)", add_synth},
       {"compare", "geometry metrics between two meshes (.ply/.obj, metres): CD, CD-MAX, NC, IoU", add_compare},
       {"extract", "extract the surface of an occupancy network as a binary PLY", add_extract},
+      {"export", "write a body (builtin or SMPL-X .npz) playing a motion as an engine-ready skinned glTF binary (.glb)", add_export},
   };
   return table;
 }

@@ -1,0 +1,42 @@
+// `ctrlavatar export BODY [--motion FILE] [--max-vertices N] --out body.glb`: an engine-ready skinned
+// glTF 2.0 binary of a body (builtin or an SMPL-X .npz; an avatar folder later) playing a motion
+// (host/stages/export.hpp). Prints the top-4 truncation cost and the played-back distance per K.
+#include <iostream>
+
+#include "host/cli/commands.hpp"
+#include "host/stages/export.hpp"
+
+namespace ctrlavatar::cli {
+
+namespace {
+
+struct ExportOptions {
+  geometry::ExportRequest request;
+  double mean_mm = 1.0, max_mm = 5.0;
+};
+
+}  // namespace
+
+Run add_export(CLI::App& cmd) {
+  auto o = std::make_shared<ExportOptions>();
+  auto& r = o->request;
+  cmd.add_option("BODY", r.body, "what to export: builtin (the built-in body) or an SMPL-X .npz body")->required();
+  cmd.add_option("--motion", r.motion, "SMPL-X motion (.npy, .npz, .json), a single pose file, or a .bvh retargeted to SMPL-X (default: the rest pose)");
+  add_up_axis_option(cmd, "--motion-up", r.motion_up, "the capture frame of a motion that does not say (.npy): Y or Z");
+  cmd.add_option("--max-vertices", r.max_vertices, "decimate to at most this many vertices for real-time use (default: keep all)");
+  cmd.add_option("--fps", r.fps, "frames per second when the motion does not say (default 30)")->check(CLI::PositiveNumber);
+  cmd.add_option("--max-morphs", r.morph.max_targets, "at most this many corrective morph targets (default 8, the most players blend)")
+      ->check(CLI::Range(0, 8));
+  cmd.add_option("--tolerance-mean-mm", o->mean_mm, "mean played-back distance to our posing that picks K (default 1 mm)")->check(CLI::PositiveNumber);
+  cmd.add_option("--tolerance-max-mm", o->max_mm, "largest played-back distance that picks K (default 5 mm)")->check(CLI::PositiveNumber);
+  cmd.add_option("--out", r.out, "the glTF binary to write (.glb)")->required();
+  return [o](const GlobalOptions&) {
+    o->request.morph.mean_tolerance = o->mean_mm * 1e-3;
+    o->request.morph.max_tolerance = o->max_mm * 1e-3;
+    const auto report = geometry::export_body_glb(o->request);
+    std::cout << report.summary << "\nwrote " << o->request.out.string() << '\n';
+    return 0;
+  };
+}
+
+}  // namespace ctrlavatar::cli

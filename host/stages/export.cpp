@@ -1,0 +1,291 @@
+// The export stage: a body and a motion as an engine-ready skinned .glb. See export.hpp.
+#include "host/stages/export.hpp"
+
+#include <Eigen/Dense>
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+#include <stdexcept>
+
+#include "geometry/body/body_loader.hpp"
+#include "geometry/body/kinematics.hpp"
+#include "geometry/body/smplx_pose.hpp"
+#include "geometry/io/load_error.hpp"
+#include "geometry/mesh/mesh_decimation.hpp"
+
+namespace ctrlavatar::geometry {
+
+namespace {
+
+// A vertex colour per body part (linear RGB): skin, a lighter face, the hands a little darker.
+Eigen::RowVector3d part_colour(BodyPart p) {
+  switch (p) {
+    case BodyPart::Face: return {0.80, 0.60, 0.50};
+    case BodyPart::LeftHand:
+    case BodyPart::RightHand: return {0.62, 0.42, 0.33};
+    default: return {0.72, 0.52, 0.42};
+  }
+}
+
+// For each of `queries`, the index of the nearest of `points` (brute force; ties: lowest index).
+std::vector<int> nearest_vertices(const Vertices& queries, const Vertices& points) {
+  std::vector<int> out(static_cast<size_t>(queries.rows()));
+  for (Eigen::Index q = 0; q < queries.rows(); ++q) {
+    double best = INFINITY;
+    Eigen::Index arg = 0;
+    for (Eigen::Index p = 0; p < points.rows(); ++p) {
+      const double d = (points.row(p) - queries.row(q)).squaredNorm();
+      if (d < best) best = d, arg = p;
+    }
+    out[static_cast<size_t>(q)] = static_cast<int>(arg);
+  }
+  return out;
+}
+
+// Σ_j w_vj T_j (as a 3 × 4 affine) for one vertex.
+Eigen::Matrix<double, 3, 4> blend(const SkinningWeights& w, size_t v, const Matrices4& transforms) {
+  Eigen::Matrix<double, 3, 4> a = Eigen::Matrix<double, 3, 4>::Zero();
+  for (uint32_t i = w.offsets[v]; i < w.offsets[v + 1]; ++i) a += w.weights[i] * transforms[static_cast<size_t>(w.joints[i])].topRows<3>();
+  return a;
+}
+
+SkinningWeights gather_weights(const SkinningWeights& w, const std::vector<int>& source) {
+  SkinningWeights out;
+  for (int s : source) {
+    for (uint32_t i = w.offsets[static_cast<size_t>(s)]; i < w.offsets[static_cast<size_t>(s) + 1]; ++i) {
+      out.joints.push_back(w.joints[i]);
+      out.weights.push_back(w.weights[i]);
+    }
+    out.offsets.push_back(static_cast<uint32_t>(out.joints.size()));
+  }
+  return out;
+}
+
+double mm(double metres) { return metres * 1e3; }
+
+}  // namespace
+
+BodyExport prepare_body_export(const ExportRequest& r) {
+  const LoadedBody loaded = load_body(r.body);
+  if (!loaded.smplx_layout())
+    throw std::invalid_argument("export: " + r.body.string() + " is a glTF rig; exporting is supported for the built-in body and SMPL-X .npz bodies");
+  const SmplxModel& model = *loaded.smplx;
+
+  SmplxMotion motion;
+  if (r.motion.empty()) {
+    motion.frames.resize(1);
+    motion.source = "rest pose";
+  } else {
+    MotionLoadOptions mo;
+    mo.up = r.motion_up;
+    motion = load_smplx_motion(r.motion, model, mo);
+    if (motion.frames.empty()) throw LoadError(r.motion.string(), "frames", "the motion has no frames");
+  }
+  const Eigen::VectorXd betas = motion.frames[0].betas;
+  for (size_t f = 1; f < motion.frames.size(); ++f)
+    if (motion.frames[f].betas.size() != betas.size() || motion.frames[f].betas != betas)
+      throw std::invalid_argument("export: " + r.motion.string() + ": frame " + std::to_string(f) +
+                                  " has other betas than frame 0; an export has one rest shape");
+  SmplxPoseOptions po;
+  po.flat_hand_mean = r.flat_hand_mean;
+
+  // The rest body: the motion's shape, neutral expression, no pose (a lean copy, as pose_smplx makes).
+  BodyModel lean;
+  lean.name = model.body.name;
+  lean.joints = model.body.joints;
+  lean.weights = model.body.weights;
+  lean.joint_regressor = model.body.joint_regressor;
+  lean.up = model.body.up;
+  lean.metres_per_unit = model.body.metres_per_unit;
+  lean.triangles = model.body.triangles;
+  const auto head = [](const Eigen::VectorXd& v, size_t n) { return Eigen::VectorXd(v.head(std::min<Eigen::Index>(v.size(), static_cast<Eigen::Index>(n)))); };
+  lean.template_vertices = apply_blend_shapes(model.body.template_vertices, model.body.shape, head(betas, model.body.shape.count()));
+  const BodyModel rest = shaped_model(lean, Eigen::VectorXd(), Eigen::VectorXd());
+  const size_t nj = rest.joint_count(), nf = motion.frames.size();
+  for (const auto& j : rest.joints)
+    if (!j.root_frame.isIdentity()) throw std::invalid_argument("export: joint '" + j.name + "' has a root frame; not supported");
+  if (std::abs(rest.metres_per_unit - 1.0) > 1e-12) throw std::invalid_argument("export: the body is not in metres");
+
+  BodyExport out;
+  SkinnedMeshExport& e = out.glb;
+  ExportReport& rep = out.report;
+  e.name = model.body.name.empty() ? "body" : model.body.name;
+  e.generator = "ctrlavatar 0.1.0 (export)";
+  e.rest_pose_note = "the body model's canonical rest pose: SMPL-X zero pose (T-pose), identity joint rotations, the motion's betas, neutral expression";
+  for (const auto& j : rest.joints) {
+    e.joint_names.push_back(j.name);
+    e.parents.push_back(j.parent);
+    e.rest_local.push_back(j.rest);
+    e.inverse_bind.push_back(j.inverse_bind);
+  }
+
+  // The exported vertices: the rest mesh, or its decimation with each new vertex taking the
+  // attributes (weights, offsets, colour) of its nearest original vertex.
+  Vertices x = rest.template_vertices;
+  Triangles tris = rest.triangles;
+  std::vector<int> source(static_cast<size_t>(x.rows()));
+  for (size_t v = 0; v < source.size(); ++v) source[v] = static_cast<int>(v);
+  if (r.max_vertices > 0 && r.max_vertices < static_cast<size_t>(x.rows())) {
+    DecimationOptions d;
+    d.target_vertices = r.max_vertices;
+    decimate(x, tris, d);
+    source = nearest_vertices(x, rest.template_vertices);
+    rep.decimated = true;
+  }
+  const size_t nv = static_cast<size_t>(x.rows());
+  const SkinningWeights full = gather_weights(rest.weights, source);
+  const TopInfluences top = top_influences(full);
+  const SkinningWeights four = to_skinning_weights(top);
+  e.vertices = x;
+  e.triangles = tris;
+  e.normals = vertex_normals(x, tris);
+  e.skin_joints = top.joints;
+  e.skin_weights = top.weights;
+  if (!model.body.part_labels.empty()) {
+    e.colours.resize(static_cast<Eigen::Index>(nv), 3);
+    for (size_t v = 0; v < nv; ++v) e.colours.row(static_cast<Eigen::Index>(v)) = part_colour(model.body.part_labels[static_cast<size_t>(source[v])]);
+  }
+
+  GltfAnimationExport anim;
+  anim.name = motion.source.empty() ? "motion" : std::filesystem::path(motion.source).stem().string();
+  anim.fps = motion.fps > 0 ? motion.fps : r.fps;
+  anim.frames = nf;
+  // Which joints move their offset (the root always; the expression can move face joints).
+  std::vector<Matrices4> worlds(nf);
+  out.runtime.resize(nf);
+  Eigen::MatrixXd offsets(static_cast<Eigen::Index>(nf), static_cast<Eigen::Index>(3 * nv));
+  double trunc_sum = 0.0, trunc_max = 0.0;
+  for (size_t f = 0; f < nf; ++f) {
+    SmplxPose pose = motion.frames[f];
+    const PosedBody posed = pose_smplx(model, pose, po);
+    worlds[f] = posed.joint_world;
+    Matrices4 t(nj);
+    for (size_t j = 0; j < nj; ++j) t[j] = posed.joint_world[j] * rest.joints[j].inverse_bind;
+    // The reference at the exported vertices.
+    Vertices y(static_cast<Eigen::Index>(nv), 3);
+    Vertices extra;
+    if (r.synthetic_offsets) {
+      extra = r.synthetic_offsets(f, rest.template_vertices);
+      if (extra.rows() != rest.template_vertices.rows()) throw std::invalid_argument("export: synthetic offsets have the wrong row count");
+    }
+    for (size_t v = 0; v < nv; ++v) {
+      const auto vi = static_cast<Eigen::Index>(v);
+      const auto s = static_cast<size_t>(source[v]);
+      const Eigen::Matrix<double, 3, 4> a = blend(full, v, t);
+      if (!rep.decimated) {
+        y.row(vi) = posed.vertices.row(static_cast<Eigen::Index>(s));
+      } else {
+        // The source vertex's runtime offset (unskinned with its full weights), carried to the new position.
+        const Eigen::Matrix<double, 3, 4> as = blend(rest.weights, s, t);
+        const Eigen::Vector3d pre = Eigen::Matrix3d(as.leftCols<3>()).lu().solve(posed.vertices.row(static_cast<Eigen::Index>(s)).transpose() - as.col(3));
+        const Eigen::Vector3d off = pre - rest.template_vertices.row(static_cast<Eigen::Index>(s)).transpose();
+        y.row(vi) = (a.leftCols<3>() * (x.row(vi).transpose() + off) + a.col(3)).transpose();
+      }
+      if (extra.size()) y.row(vi) += (a.leftCols<3>() * extra.row(static_cast<Eigen::Index>(s)).transpose()).transpose();
+      // What the 4-weight skin misses, in the rest frame.
+      const Eigen::Matrix<double, 3, 4> a4 = blend(four, v, t);
+      const Eigen::Vector3d d = Eigen::Matrix3d(a4.leftCols<3>()).lu().solve(y.row(vi).transpose() - a4.col(3)) - x.row(vi).transpose();
+      offsets.block<1, 3>(static_cast<Eigen::Index>(f), 3 * vi) = d.transpose();
+      // Truncation cost alone: 4 weights vs all, the rest vertex, no offsets.
+      const Eigen::Vector4d xh(x(vi, 0), x(vi, 1), x(vi, 2), 1.0);
+      const double tc = ((a - a4) * xh).norm();
+      trunc_sum += tc;
+      trunc_max = std::max(trunc_max, tc);
+    }
+    out.runtime[f] = std::move(y);
+  }
+  rep.truncation_mean = trunc_sum / static_cast<double>(nf * nv);
+  rep.truncation_max = trunc_max;
+  rep.offset_max = 0.0;
+  for (Eigen::Index f = 0; f < offsets.rows(); ++f)
+    for (Eigen::Index v = 0; v < static_cast<Eigen::Index>(nv); ++v) rep.offset_max = std::max(rep.offset_max, offsets.block<1, 3>(f, 3 * v).norm());
+
+  // Joint locals per frame from the runtime's world matrices.
+  std::vector<int> translated{-1};
+  for (size_t j = 0; j < nj; ++j)
+    if (rest.joints[j].parent < 0) translated[0] = static_cast<int>(j);
+  std::vector<std::vector<Eigen::Matrix4d, Eigen::aligned_allocator<Eigen::Matrix4d>>> locals(nf);
+  std::vector<bool> moves(nj, false);
+  for (size_t f = 0; f < nf; ++f) {
+    locals[f].resize(nj);
+    for (size_t j = 0; j < nj; ++j) {
+      const int p = rest.joints[j].parent;
+      locals[f][j] = p < 0 ? worlds[f][j] : Eigen::Matrix4d(worlds[f][static_cast<size_t>(p)].inverse() * worlds[f][j]);
+      const Eigen::Matrix3d lin = locals[f][j].topLeftCorner<3, 3>();
+      if ((lin.transpose() * lin - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff() > 1e-6 || lin.determinant() < 0)
+        throw std::invalid_argument("export: joint '" + rest.joints[j].name + "' is scaled or sheared at frame " + std::to_string(f));
+      if (p >= 0 && (locals[f][j].topRightCorner<3, 1>() - rest.joints[j].rest.translation).norm() > 1e-7) moves[j] = true;
+    }
+  }
+  for (size_t j = 0; j < nj; ++j)
+    if (moves[j]) translated.push_back(static_cast<int>(j));
+  anim.translated_joints = translated;
+  for (size_t f = 0; f < nf; ++f) {
+    for (size_t j = 0; j < nj; ++j) anim.rotations.push_back(Eigen::Quaterniond(Eigen::Matrix3d(locals[f][j].topLeftCorner<3, 3>())).normalized());
+    for (int j : translated) anim.translations.push_back(locals[f][static_cast<size_t>(j)].topRightCorner<3, 1>());
+  }
+  e.animations.push_back(std::move(anim));
+
+  // Morph levels, each played back against the runtime; K by the tolerance on the played-back distance.
+  rep.vertices = nv;
+  rep.triangles = static_cast<size_t>(tris.rows());
+  rep.joints = nj;
+  rep.frames = nf;
+  rep.fps = e.animations[0].fps;
+  const MorphCompression mc = rep.offset_max > 1e-7 ? compress_morphs(offsets, r.morph) : MorphCompression{{MorphLevel{}}, 0, true};
+  rep.chosen = mc.levels.size() - 1;
+  rep.met_tolerance = false;
+  for (size_t l = 0; l < mc.levels.size(); ++l) {
+    const MorphLevel& level = mc.levels[l];
+    e.morph_targets = level.targets.cols() ? level.targets : Eigen::MatrixXd();
+    e.morph_weights = level.targets.cols() ? level.weights : Eigen::MatrixXd();
+    e.morph_names = level.names;
+    ExportLevelReport lr;
+    lr.targets = level.target_count();
+    lr.rest_mean = level.mean_error;
+    lr.rest_max = level.max_error;
+    double sum = 0.0;
+    for (size_t f = 0; f < nf; ++f) {
+      const Vertices played = pose_gltf_like(e, f);
+      for (size_t v = 0; v < nv; ++v) {
+        const double d = (played.row(static_cast<Eigen::Index>(v)) - out.runtime[f].row(static_cast<Eigen::Index>(v))).norm();
+        sum += d;
+        lr.posed_max = std::max(lr.posed_max, d);
+      }
+    }
+    lr.posed_mean = sum / static_cast<double>(nf * nv);
+    rep.levels.push_back(lr);
+    if (!rep.met_tolerance && lr.posed_mean <= r.morph.mean_tolerance && lr.posed_max <= r.morph.max_tolerance) {
+      rep.chosen = l;
+      rep.met_tolerance = true;
+    }
+  }
+  const MorphLevel& chosen = mc.levels[rep.chosen];
+  e.morph_targets = chosen.targets.cols() ? chosen.targets : Eigen::MatrixXd();
+  e.morph_weights = chosen.targets.cols() ? chosen.weights : Eigen::MatrixXd();
+  e.morph_names = chosen.names;
+
+  std::ostringstream s;
+  s.setf(std::ios::fixed);
+  s.precision(3);
+  s << e.name << ": " << nv << " vertices" << (rep.decimated ? " (decimated)" : "") << ", " << rep.triangles << " triangles, " << nj << " joints, "
+    << nf << " frames at " << rep.fps << " fps\n";
+  s << "top-4 weights cost " << mm(rep.truncation_mean) << " mm mean, " << mm(rep.truncation_max) << " mm max on the motion (no morphs)\n";
+  for (size_t l = 0; l < rep.levels.size(); ++l)
+    s << "K=" << rep.levels[l].targets << ": played back vs runtime " << mm(rep.levels[l].posed_mean) << " mm mean, " << mm(rep.levels[l].posed_max)
+      << " mm max" << (l == rep.chosen ? "  <- chosen" : "") << '\n';
+  s << (rep.met_tolerance ? "meets" : "does NOT meet") << " the tolerance (" << mm(r.morph.mean_tolerance) << " mm mean, " << mm(r.morph.max_tolerance)
+    << " mm max)";
+  rep.summary = s.str();
+  return out;
+}
+
+ExportReport export_body_glb(const ExportRequest& r) {
+  if (r.out.empty()) throw std::invalid_argument("export: no output path (--out)");
+  BodyExport b = prepare_body_export(r);
+  write_glb(r.out, b.glb);
+  return b.report;
+}
+
+}  // namespace ctrlavatar::geometry

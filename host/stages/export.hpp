@@ -1,0 +1,79 @@
+#pragma once
+// Everything `ctrlavatar export BODY [--motion FILE] [--max-vertices N] --out body.glb` does, as a
+// library call: an engine-ready skinned glTF 2.0 binary (geometry/io/gltf_writer.hpp) of a body
+// (the built-in body or an SMPL-X .npz; the avatar folder comes later) and a motion.
+//
+// Rest pose: the body's own rest — SMPL-X's zero pose (the built-in body's T-pose), at the motion's
+// betas (frame 0; every frame must share them), neutral expression — with identity rest rotations,
+// so the exported rest pose is the body model's canonical pose (docs/formats.md).
+//
+// The runtime ("our posing") is pose_smplx per frame. The file reproduces it as:
+//   joint locals  from the runtime's joint world matrices: L_root = G_root, L_j = G_parent⁻¹ G_j
+//   skin          the body's weights, top 4 renormalised (geometry/deform/skin_export.hpp)
+//   morphs        what the skeleton and the 4-weight skin miss, unskinned into the rest frame:
+//                   d_fv = A_fv⁻¹ (y_fv − t_fv) − x_v,  A_fv, t_fv = Σ_i w'_vi T_f,j_vi  (linear, translation)
+//                 (the SMPL-X pose correctives, the expression, the truncation's error, later the IDN's
+//                 offsets), compressed to K ≤ 8 targets with weights in [0, 1]
+// and K is the smallest whose played-back distance to the runtime (pose_gltf_like vs pose_smplx, every
+// frame and vertex) meets the tolerance: mean ≤ 1 mm and max ≤ 5 mm by default.
+#include <Eigen/Core>
+
+#include <filesystem>
+#include <functional>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "geometry/body/body_model.hpp"
+#include "geometry/deform/skin_export.hpp"
+#include "geometry/io/gltf_writer.hpp"
+
+namespace ctrlavatar::geometry {
+
+struct ExportRequest {
+  std::filesystem::path body = "builtin";  // builtin or an SMPL-X .npz
+  std::filesystem::path motion;            // empty: one frame in the rest pose
+  std::optional<UpAxis> motion_up;         // the capture frame of a motion that does not say
+  bool flat_hand_mean = true;              // as the MHR/AMASS poses expect
+  size_t max_vertices = 0;                 // 0: keep every vertex; else decimate to at most this many
+  double fps = 30.0;                       // when the motion does not say
+  MorphCompressionOptions morph;           // K ≤ 8, the tolerances
+  std::filesystem::path out;               // the .glb (empty: build only, write nothing)
+  // Test hook standing in for the IDN: rest-frame offsets added to the runtime's frame before
+  // skinning (frame index, rest vertices) → V × 3. Empty: none.
+  std::function<Vertices(size_t, const Vertices&)> synthetic_offsets;
+};
+
+struct ExportLevelReport {
+  size_t targets = 0;                       // K
+  double rest_mean = 0.0, rest_max = 0.0;   // compression error in the rest frame, metres
+  double posed_mean = 0.0, posed_max = 0.0; // played back vs the runtime, every frame and vertex, metres
+};
+
+struct ExportReport {
+  size_t vertices = 0, triangles = 0, joints = 0, frames = 0;
+  double fps = 0.0;
+  bool decimated = false;
+  double truncation_mean = 0.0, truncation_max = 0.0;  // top-4 vs all weights, no morphs, metres
+  double offset_max = 0.0;                             // largest |d_fv|, metres
+  std::vector<ExportLevelReport> levels;
+  size_t chosen = 0;        // index into levels
+  bool met_tolerance = false;
+  std::string summary;      // a few lines for the command line
+};
+
+struct BodyExport {
+  SkinnedMeshExport glb;          // with the chosen level's morph targets
+  std::vector<Vertices> runtime;  // per frame: our posing at the exported vertices (the reference)
+  ExportReport report;
+};
+
+// Builds the export and measures it; writes nothing. Throws LoadError for unreadable inputs and
+// std::invalid_argument for a body the export does not support yet (a glTF rig) or a motion
+// whose frames have different betas.
+BodyExport prepare_body_export(const ExportRequest& request);
+
+// prepare_body_export, then write_glb to request.out (required).
+ExportReport export_body_glb(const ExportRequest& request);
+
+}  // namespace ctrlavatar::geometry
