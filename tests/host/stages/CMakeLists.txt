@@ -2,3 +2,5 @@
 set(CTRLAVATAR_TEST_LAYER ctrlavatar_stages)
 ctrlavatar_add_test(test_synth synth_test.cpp)
 ctrlavatar_add_test(test_view view_test.cpp)
+# The engine-ready glb export: compression, playback, an independent reader (< 30 s).
+ctrlavatar_add_test(test_export export_test.cpp)
