@@ -4,3 +4,5 @@ ctrlavatar_add_test(test_synth synth_test.cpp)
 ctrlavatar_add_test(test_view view_test.cpp)
 # The engine-ready glb export: compression, playback, an independent reader (< 30 s).
 ctrlavatar_add_test(test_export export_test.cpp)
+# Blender imports the exported glb and evaluates it at three frames (needs `blender`; fails without).
+ctrlavatar_add_test(test_export_blender export_blender_test.cpp)
