@@ -19,6 +19,8 @@ PACKAGES=(
   # numpy test fixtures, fuzzing
   libzip-dev nlohmann-json3-dev assimp-testmodels libassimp-dev python3-numpy
   clang libfuzzer-14-dev libclang-rt-14-dev
+  # a real glTF client for the export tests (tests/host/stages/export_blender_test.cpp: headless import)
+  blender
 )
 
 missing=()
