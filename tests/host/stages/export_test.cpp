@@ -10,6 +10,7 @@
 #include "geometry/body/kinematics.hpp"
 #include "host/stages/export.hpp"
 #include "tests/host/stages/export_fixture.hpp"
+#include "tests/support/fixtures.hpp"
 #include "tests/support/test_context.hpp"
 
 using namespace ctrlavatar;
@@ -115,4 +116,21 @@ TEST(Export, RefusesWhatItCannotExport) {
   r.body = dir / "missing.npz";
   EXPECT_ANY_THROW(export_body_glb(r));
   EXPECT_FALSE(std::filesystem::exists(r.out));
+}
+
+TEST(Export, SmplxBodyPoseCorrectivesBecomeMorphs) {
+  REQUIRE_GEOMETRY_FIXTURES();
+  // An SMPL-X-layout model file (random posedirs): the pose correctives are offsets the skeleton
+  // cannot carry, so they go into the morph targets, and the played-back file follows pose_smplx.
+  ExportRequest r;
+  r.body = test::geometry_fixture("smplx_f64_fortran_stored.npz");
+  r.motion = test::geometry_fixture("amass_smplx.json");
+  const BodyExport b = prepare_body_export(r);
+  EXPECT_EQ(b.report.vertices, 110u);
+  EXPECT_GT(b.report.offset_max, 0.0);
+  ASSERT_GE(b.report.levels.size(), 2u);
+  const auto& chosen = b.report.levels[b.report.chosen];
+  EXPECT_LT(chosen.posed_max, b.report.levels[0].posed_max);
+  EXPECT_LE(b.glb.morph_count(), 8u);
+  for (size_t f = 0; f < b.report.frames; ++f) EXPECT_LE(max_distance(pose_gltf_like(b.glb, f), b.runtime[f]), chosen.posed_max + 1e-12);
 }
