@@ -75,6 +75,40 @@ void measure(const Eigen::MatrixXd& offsets, MorphLevel& level) {
 
 }  // namespace
 
+namespace {
+
+// Box-constrained alternating least squares on W (F × K, entries in [0, 1]) with the targets
+// eliminated: T(W) = (WᵀW)⁻¹ Wᵀ D is the least-squares optimum for fixed W, and with the Gram
+// matrix G = D Dᵀ everything the W-step needs is F × F sized:
+//   T Tᵀ = A Wᵀ G W A,   T D ᵀ = A Wᵀ G,   A = (WᵀW + εI)⁻¹
+// The W-step is a per-frame convex QP min ||d_f − Tᵀ w||² over the box, solved by projected
+// coordinate descent from the current w (never increasing the error), so the error never rises.
+Eigen::MatrixXd refine_weights(const Eigen::MatrixXd& gram, Eigen::MatrixXd w, size_t iterations) {
+  const Eigen::Index nf = w.rows(), nk = w.cols();
+  for (size_t it = 0; it < iterations; ++it) {
+    Eigen::MatrixXd wtw = w.transpose() * w;
+    wtw.diagonal().array() += 1e-12 * std::max(1.0, wtw.trace());
+    const Eigen::MatrixXd a = wtw.ldlt().solve(Eigen::MatrixXd::Identity(nk, nk));
+    const Eigen::MatrixXd wg = w.transpose() * gram;  // K × F
+    const Eigen::MatrixXd h = a * wg * w * a;         // T Tᵀ
+    const Eigen::MatrixXd g = a * wg;                 // T Dᵀ: column f is T d_f
+    double change = 0.0;
+    for (Eigen::Index f = 0; f < nf; ++f)
+      for (int sweep = 0; sweep < 3; ++sweep)
+        for (Eigen::Index k = 0; k < nk; ++k) {
+          if (!(h(k, k) > 0.0)) continue;
+          const double grad = g(k, f) - h.row(k).dot(w.row(f));
+          const double next = std::clamp(w(f, k) + grad / h(k, k), 0.0, 1.0);
+          change = std::max(change, std::abs(next - w(f, k)));
+          w(f, k) = next;
+        }
+    if (change < 1e-12) break;
+  }
+  return w;
+}
+
+}  // namespace
+
 MorphCompression compress_morphs(const Eigen::MatrixXd& offsets, const MorphCompressionOptions& options) {
   if (offsets.rows() == 0 || offsets.cols() == 0 || offsets.cols() % 3)
     throw std::invalid_argument("compress_morphs: offsets must be frames × 3V, not " + std::to_string(offsets.rows()) + " × " + std::to_string(offsets.cols()));
@@ -87,13 +121,11 @@ MorphCompression compress_morphs(const Eigen::MatrixXd& offsets, const MorphComp
   const double top = std::max(0.0, eig.eigenvalues()(nf - 1));
   constexpr double kNegligible = 1e-7;  // metres: a target side that moves nothing by more is dropped
 
-  MorphCompression out;
-  MorphLevel level;
-  level.targets.resize(n3, 0);
-  level.weights.resize(nf, 0);
-  measure(offsets, level);
-  out.levels.push_back(level);
-  for (Eigen::Index i = 0; i < nf; ++i) {
+  // The ± pair targets of the leading components, in order, up to the budget.
+  Eigen::MatrixXd pair_w(nf, 0);
+  std::vector<std::string> pair_names;
+  std::vector<size_t> pair_component;
+  for (Eigen::Index i = 0; i < nf && static_cast<size_t>(pair_w.cols()) < options.max_targets; ++i) {
     const double lambda = eig.eigenvalues()(nf - 1 - i);
     if (!(lambda > 1e-24 * top) || top == 0.0) break;  // rank exhausted
     Eigen::VectorXd u = eig.eigenvectors().col(nf - 1 - i);
@@ -101,25 +133,32 @@ MorphCompression compress_morphs(const Eigen::MatrixXd& offsets, const MorphComp
     Eigen::Index arg = 0;
     u.cwiseAbs().maxCoeff(&arg);
     if (u(arg) < 0) u = -u;
-    const Eigen::VectorXd b = offsets.transpose() * u;
-    const double bmax = b.cwiseAbs().maxCoeff();
-    std::vector<std::pair<double, std::string>> sides;
-    if (u.maxCoeff() * bmax > kNegligible) sides.emplace_back(u.maxCoeff(), "_pos");
-    if (-u.minCoeff() * bmax > kNegligible) sides.emplace_back(u.minCoeff(), "_neg");
-    if (level.target_count() + sides.size() > options.max_targets) break;
-    MorphLevel next = level;
-    next.components = static_cast<size_t>(i + 1);
-    for (const auto& [c, suffix] : sides) {
-      const Eigen::Index k = next.targets.cols();
-      next.targets.conservativeResize(Eigen::NoChange, k + 1);
-      next.weights.conservativeResize(Eigen::NoChange, k + 1);
-      next.targets.col(k) = c * b;
-      for (Eigen::Index f = 0; f < nf; ++f) next.weights(f, k) = std::clamp(std::max(0.0, u(f) / c), 0.0, 1.0);
-      next.names.push_back("corrective_" + std::to_string(i) + suffix);
+    const double bmax = (offsets.transpose() * u).cwiseAbs().maxCoeff();
+    for (const auto& [c, suffix] : {std::pair<double, const char*>{u.maxCoeff(), "_pos"}, std::pair<double, const char*>{u.minCoeff(), "_neg"}}) {
+      if (!(std::abs(c) * bmax > kNegligible) || static_cast<size_t>(pair_w.cols()) >= options.max_targets) continue;
+      pair_w.conservativeResize(Eigen::NoChange, pair_w.cols() + 1);
+      for (Eigen::Index f = 0; f < nf; ++f) pair_w(f, pair_w.cols() - 1) = std::clamp(std::max(0.0, u(f) / c), 0.0, 1.0);
+      pair_names.push_back("corrective_" + std::to_string(i) + suffix);
+      pair_component.push_back(static_cast<size_t>(i + 1));
     }
-    measure(offsets, next);
-    out.levels.push_back(next);
-    level = std::move(next);
+  }
+
+  MorphCompression out;
+  MorphLevel none;
+  none.targets.resize(n3, 0);
+  none.weights.resize(nf, 0);
+  measure(offsets, none);
+  out.levels.push_back(none);
+  for (Eigen::Index k = 1; k <= pair_w.cols(); ++k) {
+    MorphLevel level;
+    level.components = pair_component[static_cast<size_t>(k - 1)];
+    level.names.assign(pair_names.begin(), pair_names.begin() + k);
+    level.weights = refine_weights(gram, pair_w.leftCols(k), options.refine_iterations);
+    Eigen::MatrixXd wtw = level.weights.transpose() * level.weights;
+    wtw.diagonal().array() += 1e-12 * std::max(1.0, wtw.trace());
+    level.targets = (wtw.ldlt().solve(level.weights.transpose() * offsets)).transpose();  // (3V) × K
+    measure(offsets, level);
+    out.levels.push_back(std::move(level));
   }
   out.chosen = out.levels.size() - 1;
   for (size_t l = 0; l < out.levels.size(); ++l)

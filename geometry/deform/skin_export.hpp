@@ -15,9 +15,13 @@
 //   c⁺ = max_f u_fi > 0:  target  c⁺ b_i,  weight_f = max(0, u_fi) / c⁺
 //   c⁻ = min_f u_fi < 0:  target  c⁻ b_i,  weight_f = max(0, −u_fi) / (−c⁻)
 // (a side that moves no vertex by more than 1e-7 m is dropped). weight⁺·target⁺ + weight⁻·target⁻
-// = u_fi b_i exactly, so a level of r components reproduces the rank-r reconstruction. Levels are
-// r = 0, 1, … while their target count K stays ≤ max_targets; the chosen level is the smallest
-// whose per-vertex rest-frame error |d_fv − d̂_fv| has mean ≤ mean_tolerance and max ≤ max_tolerance.
+// = u_fi b_i exactly, so r full pairs reproduce the rank-r reconstruction. The level with K targets
+// starts from the first K pair weights W (F × K) and refines them by box-constrained alternating
+// least squares, min ||D − W T||² over W ∈ [0, 1]^{F×K} and free targets T (K × 3V), which never
+// does worse than its start and lets K targets do what a PCA needs more ± pairs for (a zonotope,
+// not a pair of half-axes, per component). Levels are K = 0, 1, …, ≤ max_targets; the chosen level
+// is the smallest whose per-vertex rest-frame error |d_fv − d̂_fv| has mean ≤ mean_tolerance and
+// max ≤ max_tolerance.
 #include <Eigen/Core>
 
 #include <string>
@@ -43,10 +47,11 @@ struct MorphCompressionOptions {
   size_t max_targets = 8;        // three.js r111 blends at most 8 (4 with morphed normals)
   double mean_tolerance = 1e-3;  // metres
   double max_tolerance = 5e-3;   // metres
+  size_t refine_iterations = 200; // alternating least squares passes per level (0: the ± pair weights, least-squares targets)
 };
 
 struct MorphLevel {
-  size_t components = 0;
+  size_t components = 0;  // PCA components its starting ± pair weights came from
   Eigen::MatrixXd targets;  // (3V) × K
   Eigen::MatrixXd weights;  // F × K, in [0, 1]
   std::vector<std::string> names;

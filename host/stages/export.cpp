@@ -67,6 +67,8 @@ double mm(double metres) { return metres * 1e3; }
 }  // namespace
 
 BodyExport prepare_body_export(const ExportRequest& r) {
+  // A missing motion is named before the body is built (the built-in body takes seconds).
+  if (!r.motion.empty() && !std::filesystem::is_regular_file(r.motion)) throw LoadError(r.motion.string(), "", "no such file");
   const LoadedBody loaded = load_body(r.body);
   if (!loaded.smplx_layout())
     throw std::invalid_argument("export: " + r.body.string() + " is a glTF rig; exporting is supported for the built-in body and SMPL-X .npz bodies");
@@ -106,6 +108,7 @@ BodyExport prepare_body_export(const ExportRequest& r) {
   for (const auto& j : rest.joints)
     if (!j.root_frame.isIdentity()) throw std::invalid_argument("export: joint '" + j.name + "' has a root frame; not supported");
   if (std::abs(rest.metres_per_unit - 1.0) > 1e-12) throw std::invalid_argument("export: the body is not in metres");
+  if (rest.up != UpAxis::Y) throw std::invalid_argument("export: the body is Z-up; glTF is +Y up and the export does not convert yet");
 
   BodyExport out;
   SkinnedMeshExport& e = out.glb;

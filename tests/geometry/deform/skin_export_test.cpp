@@ -69,13 +69,26 @@ TEST(MorphCompression, MeetsItsToleranceWithAtMostEightTargetsInZeroOne) {
   EXPECT_GE(l.weights.minCoeff(), 0.0);
   EXPECT_LE(l.weights.maxCoeff(), 1.0);
   EXPECT_EQ(l.names.size(), l.target_count());
-  // Three sign-changing components: exact with three ± pairs (6 targets), and not with fewer.
-  EXPECT_EQ(l.components, 3u);
-  EXPECT_EQ(l.target_count(), 6u);
-  EXPECT_LT(l.max_error, 1e-9);
+  // Three sign-changing components: three ± pairs (6 targets) are exact; the refinement does it
+  // with fewer, and without it (the ± pair weights, least-squares targets) it takes all six.
+  ASSERT_GE(c.levels.size(), 7u);
+  EXPECT_LT(c.levels[6].max_error, 1e-9);
+  EXPECT_LE(l.target_count(), 4u);
+  MorphCompressionOptions plain = o;
+  plain.refine_iterations = 0;
+  const MorphCompression p = compress_morphs(d, plain);
+  ASSERT_TRUE(p.met_tolerance);
+  EXPECT_EQ(p.levels[p.chosen].target_count(), 6u);
+  EXPECT_EQ(p.levels[p.chosen].components, 3u);
+  // The refinement minimises the squared error: never above its start's at any K.
+  const auto squared = [&d](const MorphLevel& level) {
+    double sum = 0;
+    for (Eigen::Index f = 0; f < d.rows(); ++f) sum += (d.row(f).transpose() - level.offsets(static_cast<size_t>(f))).squaredNorm();
+    return sum;
+  };
+  for (size_t k = 1; k < std::min(p.levels.size(), c.levels.size()); ++k) EXPECT_LE(squared(c.levels[k]), squared(p.levels[k]) * (1 + 1e-9) + 1e-18) << "K=" << k;  // + rounding at an exact fit
   for (size_t i = 0; i < c.chosen; ++i) EXPECT_TRUE(c.levels[i].mean_error > 1e-4 || c.levels[i].max_error > 5e-4);
-  // Levels get better as they grow, and their reported error is what their targets reproduce.
-  for (size_t i = 1; i < c.levels.size(); ++i) EXPECT_LE(c.levels[i].mean_error, c.levels[i - 1].mean_error + 1e-15);
+  // Their reported error is what their targets reproduce.
   double worst = 0;
   for (Eigen::Index f = 0; f < d.rows(); ++f) {
     const Eigen::VectorXd r = d.row(f).transpose() - l.offsets(static_cast<size_t>(f));
