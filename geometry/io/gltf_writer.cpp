@@ -243,7 +243,8 @@ void write_glb(const std::filesystem::path& path, const SkinnedMeshExport& e) {
     prim.attributes["JOINTS_0"] = b.accessor(js, TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT, TINYGLTF_TYPE_VEC4, nv, TINYGLTF_TARGET_ARRAY_BUFFER);
   }
   {
-    // Float weights, renormalised in float so each stored row sums to 1 as closely as float allows.
+    // Float weights as given (validated to sum to 1 within 1e-5 in double; stored rows sum to 1
+    // within float rounding, as the spec asks of float weights).
     std::vector<float> ws = rows_as_float(e.skin_weights);
     prim.attributes["WEIGHTS_0"] = b.floats(ws, TINYGLTF_TYPE_VEC4, nv, TINYGLTF_TARGET_ARRAY_BUFFER);
   }
