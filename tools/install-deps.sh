@@ -19,8 +19,9 @@ PACKAGES=(
   # numpy test fixtures, fuzzing
   libzip-dev nlohmann-json3-dev assimp-testmodels libassimp-dev python3-numpy
   clang libfuzzer-14-dev libclang-rt-14-dev
-  # a real glTF client for the export tests (tests/host/stages/export_blender_test.cpp: headless import)
-  blender
+  # real glTF clients for the export tests (tests/host/stages/export_clients_test.cpp): Blender's
+  # importer, headless; three.js r111's GLTFLoader in headless Chromium
+  blender chromium libjs-three
 )
 
 missing=()

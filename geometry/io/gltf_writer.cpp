@@ -130,6 +130,7 @@ void validate_export(const SkinnedMeshExport& e) {
       if (!(std::abs(e.normals.row(v).norm() - 1.0) < 1e-3)) bad("normals", "normal " + std::to_string(v) + " is not unit length");
   }
   if (nj == 0) bad("joint_names", "the skeleton has no joints");
+  if (e.name.empty()) bad("name", "the export has no name");
   if (e.parents.size() != nj || e.rest_local.size() != nj || e.inverse_bind.size() != nj)
     bad("parents", "parents (" + std::to_string(e.parents.size()) + "), rest_local (" + std::to_string(e.rest_local.size()) + ") and inverse_bind (" +
                        std::to_string(e.inverse_bind.size()) + ") must have one entry per joint (" + std::to_string(nj) + ")");
@@ -138,6 +139,7 @@ void validate_export(const SkinnedMeshExport& e) {
   for (size_t j = 0; j < nj; ++j) {
     if (e.joint_names[j].empty()) bad("joint_names", "joint " + std::to_string(j) + " has no name");
     if (!names.insert(e.joint_names[j]).second) bad("joint_names", "'" + e.joint_names[j] + "' appears twice");
+    if (e.joint_names[j] == e.name) bad("joint_names", "'" + e.name + "' is both a joint and the mesh node (animation tracks bind by name)");
     if (e.parents[j] < -1 || e.parents[j] >= static_cast<int>(nj) || e.parents[j] == static_cast<int>(j))
       bad("parents", "joint " + std::to_string(j) + " has parent " + std::to_string(e.parents[j]));
     roots += e.parents[j] < 0;
@@ -254,7 +256,7 @@ void write_glb(const std::filesystem::path& path, const SkinnedMeshExport& e) {
     prim.indices = b.accessor(idx, TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT, TINYGLTF_TYPE_SCALAR, idx.size(), TINYGLTF_TARGET_ELEMENT_ARRAY_BUFFER);
   }
   tinygltf::Mesh mesh;
-  mesh.name = e.name;
+  mesh.name = e.name + "_mesh";
   tinygltf::Value::Array target_names;
   for (size_t k = 0; k < nk; ++k) {
     const Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>> d(e.morph_targets.col(static_cast<Eigen::Index>(k)).data(),
@@ -274,7 +276,7 @@ void write_glb(const std::filesystem::path& path, const SkinnedMeshExport& e) {
 
   // The skin.
   tinygltf::Skin skin;
-  skin.name = e.name;
+  skin.name = e.name + "_skin";
   skin.skeleton = root;
   for (size_t j = 0; j < nj; ++j) skin.joints.push_back(static_cast<int>(j));
   {
@@ -334,7 +336,9 @@ void write_glb(const std::filesystem::path& path, const SkinnedMeshExport& e) {
   }
 
   tinygltf::Scene scene;
-  scene.name = e.name;
+  // Players bind animation tracks by node name (three.js: "<name>.morphTargetInfluences"), so the
+  // mesh node's name must be the only object of that name: the scene, mesh and skin get suffixes.
+  scene.name = e.name + "_scene";
   scene.nodes = {root, mesh_node_index};
   m.scenes.push_back(scene);
   m.defaultScene = 0;

@@ -4,7 +4,9 @@
 //
 // What the file holds (docs/formats.md, "The exported glb"):
 //   nodes 0..J-1   the joints, in the struct's order, each with its rest local T·R·S; roots in the scene
-//   node J         the skinned mesh node (identity transform, as the spec asks of a skinned mesh)
+//   node J         the skinned mesh node, named `name` (identity transform, as the spec asks of a
+//                  skinned mesh); the scene, mesh and skin are `name`_scene/_mesh/_skin, so a player
+//                  binding the morph weights track by node name finds only this node
 //   mesh           one TRIANGLES primitive: POSITION (rest pose, with min/max), NORMAL, COLOR_0,
 //                  JOINTS_0 / WEIGHTS_0 (top 4, sum 1), and K morph targets (POSITION offsets only,
 //                  so three.js r111 can blend all 8) named in mesh.extras.targetNames
@@ -49,7 +51,7 @@ struct GltfAnimationExport {
 };
 
 struct SkinnedMeshExport {
-  std::string name = "avatar";             // the mesh, skin and scene name
+  std::string name = "avatar";             // the mesh node's name (unique in the file)
   std::string generator = "ctrlavatar";    // asset.generator
   std::string rest_pose_note;              // asset.extras.rest_pose: what the rest pose is
   Vertices vertices;                       // V × 3, rest pose, metres, +Y up

@@ -163,6 +163,11 @@ TEST(GltfWriter, ValidForPlayers) {
   // The skinned mesh node sits at the identity (the spec ignores its transform).
   EXPECT_TRUE(m.nodes[3].translation.empty() && m.nodes[3].rotation.empty() && m.nodes[3].matrix.empty());
   EXPECT_EQ(m.nodes[3].skin, 0);
+  // Tracks bind by node name: the mesh node's name is the only object of that name.
+  EXPECT_EQ(m.nodes[3].name, "tube");
+  EXPECT_NE(m.scenes[0].name, "tube");
+  EXPECT_NE(m.meshes[0].name, "tube");
+  EXPECT_NE(m.skins[0].name, "tube");
 }
 
 TEST(GltfWriter, PlayerFollowsTheSpec) {
@@ -218,6 +223,7 @@ TEST(GltfWriter, RefusesBadInputByField) {
   expect_refused(e, [](auto& x) { x.vertices(0, 0) = NAN; }, "vertices");
   expect_refused(e, [](auto& x) { x.triangles(0, 0) = 1000; }, "triangles");
   expect_refused(e, [](auto& x) { x.joint_names[2] = "root"; }, "joint_names");
+  expect_refused(e, [](auto& x) { x.joint_names[2] = "tube"; }, "joint_names");  // the mesh node's name
   expect_refused(e, [](auto& x) { x.animations[0].rotations[4].coeffs() *= 2; }, "rotations");
   expect_refused(e, [](auto& x) { x.animations[0].translations.pop_back(); }, "translations");
   expect_refused(e, [](auto& x) { x.morph_targets.conservativeResize(30, Eigen::NoChange); }, "morph_targets");

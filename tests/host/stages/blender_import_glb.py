@@ -1,4 +1,4 @@
-# Run by tests/host/stages/export_blender_test.cpp as
+# Run by tests/host/stages/export_clients_test.cpp as
 #   blender -b --factory-startup --python blender_import_glb.py -- FILE.glb OUT.json FPS FRAME [FRAME ...]
 # Imports the glb with Blender's own glTF importer and writes what a user of the file would see:
 # the armature's bone count, the action, the shape keys, whether colours came through, and the
