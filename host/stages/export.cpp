@@ -137,6 +137,11 @@ BodyExport prepare_body_export(const ExportRequest& r) {
     rep.decimated = true;
   }
   const size_t nv = static_cast<size_t>(x.rows());
+  // The offsets and the runtime's posed vertices are held for every frame (2 × F × 3V doubles).
+  constexpr size_t kMaxFrameValues = size_t(1) << 26;  // 512 MiB each
+  if (nf * 3 * nv > kMaxFrameValues)
+    throw std::invalid_argument("export: " + std::to_string(nf) + " frames × " + std::to_string(nv) + " vertices is more than the export holds (" +
+                                std::to_string(kMaxFrameValues / 3) + " vertex-frames); use --max-vertices or a shorter motion");
   const SkinningWeights full = gather_weights(rest.weights, source);
   const TopInfluences top = top_influences(full);
   const SkinningWeights four = to_skinning_weights(top);
