@@ -11,3 +11,6 @@ ctrlavatar_add_test(test_extract_cli extract_cli_test.cpp)
 ctrlavatar_uses_cli(test_extract_cli)
 ctrlavatar_add_test(test_export_cli export_cli_test.cpp)
 ctrlavatar_uses_cli(test_export_cli)
+# train-geometry as a process: kill -9 at random moments, resume to the same bits; NaN exit status.
+ctrlavatar_add_test(test_train_geometry_cli train_geometry_cli_test.cpp)
+ctrlavatar_uses_cli(test_train_geometry_cli)
