@@ -13,3 +13,4 @@ add_dependencies(test_rasterizer raster_probe)
 
 ctrlavatar_add_test(test_render_image_losses image_losses_test.cpp)
 ctrlavatar_add_test(test_render_vgg vgg_test.cpp)
+ctrlavatar_add_test(test_render_plot plot_test.cpp)
