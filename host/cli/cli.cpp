@@ -20,6 +20,7 @@ const std::vector<Command>& command_table() {
       {"synth", "write a synthetic clothed, textured subject (scans, poses, ground truth, contact sheet)", add_synth},
       {"compare", "geometry metrics between two meshes (.ply/.obj, metres): CD, CD-MAX, NC, IoU", add_compare},
       {"extract", "extract the surface of an occupancy network as a binary PLY", add_extract},
+      {"report", "write DIR/report.md and DIR/report.html from a demo folder (what is missing is named, with the stage that makes it)", add_report},
   };
   return table;
 }
