@@ -19,6 +19,8 @@ PACKAGES=(
   # numpy test fixtures, fuzzing
   libzip-dev nlohmann-json3-dev assimp-testmodels libassimp-dev python3-numpy
   clang libfuzzer-14-dev libclang-rt-14-dev
+  # the report: three.js for its glb viewer; headless Chromium for the viewer's test
+  libjs-three chromium
 )
 
 missing=()

@@ -513,20 +513,36 @@ std::string escape(const std::string& s) {
 // The viewer: three.js r111 (global THREE; GLTFLoader from examples/js). The glb comes from the
 // base64 text of <script id="avatar-glb">. Camera framing: the model's bounding box at rest, seen
 // from +Z (the subject faces +Z) with a 35° vertical field of view, 1.4× the distance that fits it.
+// Before three.js loads: every error, uncaught exception and console.error/warn (three.js's own
+// complaints) is also logged with a marker, because headless Chromium logs every console level
+// alike, and shown on the page.
+constexpr const char* kViewerGuard = R"JS(
+(function () {
+  const status = document.getElementById('viewer-status');
+  window.ctrlavatarViewerFail = function (what) {
+    console.log('CTRLAVATAR_VIEWER_ERROR ' + what);
+    status.textContent = 'viewer error: ' + what;
+  };
+  window.addEventListener('error', function (e) { window.ctrlavatarViewerFail(e.message || String(e)); });
+  window.addEventListener('unhandledrejection', function (e) { window.ctrlavatarViewerFail('unhandled rejection: ' + e.reason); });
+  const error = console.error.bind(console), warn = console.warn.bind(console);
+  console.error = function () { error.apply(null, arguments); console.log('CTRLAVATAR_VIEWER_ERROR ' + Array.from(arguments).join(' ')); };
+  console.warn = function () { warn.apply(null, arguments); console.log('CTRLAVATAR_VIEWER_WARNING ' + Array.from(arguments).join(' ')); };
+})();
+)JS";
+
 constexpr const char* kViewerScript = R"JS(
 (function () {
   const params = new URLSearchParams(window.location.search);
   const fixedTime = params.has('t') ? parseFloat(params.get('t')) : null;
   const freeze = params.get('freeze') === '1';
   const status = document.getElementById('viewer-status');
-  function fail(what) {
-    console.log('CTRLAVATAR_VIEWER_ERROR ' + what);
-    status.textContent = 'viewer error: ' + what;
-  }
-  window.addEventListener('error', function (e) { fail(e.message || String(e)); });
+  const fail = window.ctrlavatarViewerFail;
   if (params.get('viewer') === 'only') document.body.classList.add('viewer-only');
   if (typeof THREE === 'undefined' || typeof THREE.GLTFLoader === 'undefined') { fail('three.js did not load'); return; }
   const canvas = document.getElementById('viewer');
+  const size = /^(\d+)x(\d+)$/.exec(params.get('size') || '');  // a fixed canvas size (stills, tests)
+  if (size) { canvas.style.width = size[1] + 'px'; canvas.style.height = size[2] + 'px'; }
   const width = canvas.clientWidth, height = canvas.clientHeight;
   const renderer = new THREE.WebGLRenderer({canvas: canvas, antialias: !freeze, preserveDrawingBuffer: true});
   renderer.setPixelRatio(freeze ? 1 : (window.devicePixelRatio || 1));
@@ -576,6 +592,12 @@ constexpr const char* kViewerScript = R"JS(
     console.log('CTRLAVATAR_VIEWER_READY');
     if (freeze) return;
     // Drag to turn, wheel to zoom, space to pause.
+    window.addEventListener('resize', function () {
+      const w = canvas.clientWidth, h = canvas.clientHeight;
+      renderer.setSize(w, h, false);
+      camera.aspect = w / h;
+      camera.updateProjectionMatrix();
+    });
     let playing = true, dragging = false, lastX = 0, lastY = 0;
     canvas.addEventListener('pointerdown', function (e) { dragging = true; lastX = e.clientX; lastY = e.clientY; });
     window.addEventListener('pointerup', function () { dragging = false; });
@@ -651,8 +673,8 @@ std::string to_html(const Document& doc) {
     }
   }
   if (viewer)
-    out << "<script src=\"report_assets/three.min.js\"></script>\n<script src=\"report_assets/GLTFLoader.js\"></script>\n<script>"
-        << kViewerScript << "</script>\n";
+    out << "<script>" << kViewerGuard << "</script>\n<script src=\"report_assets/three.min.js\"></script>\n"
+        << "<script src=\"report_assets/GLTFLoader.js\"></script>\n<script>" << kViewerScript << "</script>\n";
   out << "</body></html>\n";
   return out.str();
 }

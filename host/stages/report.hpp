@@ -15,10 +15,12 @@
 //   ?t=SECONDS   pose the first animation at this time (default: play from 0)
 //   &freeze=1    render that one frame and stop (no antialiasing, pixel ratio 1)
 //   &viewer=only the viewer alone, filling the window (the rest of the page hidden)
+//   &size=WxH    the canvas exactly W×H CSS pixels (headless browsers size the window late)
 // Once the frame is drawn it logs one console line
 //   CTRLAVATAR_VIEWER_CAMERA {"width", "height", "projection": [16], "view": [16], "time", ...}
 // (three.js's column-major projection and world-to-camera matrices), then CTRLAVATAR_VIEWER_READY;
-// any failure is logged as CTRLAVATAR_VIEWER_ERROR <what> and shown on the page.
+// any failure (and any console.error) is logged as CTRLAVATAR_VIEWER_ERROR <what> and shown on the
+// page; a console.warn as CTRLAVATAR_VIEWER_WARNING <what>.
 #include <filesystem>
 #include <string>
 #include <vector>

@@ -3,3 +3,7 @@ set(CTRLAVATAR_TEST_LAYER ctrlavatar_stages)
 ctrlavatar_add_test(test_synth synth_test.cpp)
 ctrlavatar_add_test(test_view view_test.cpp)
 ctrlavatar_add_test(test_report report_test.cpp)
+# The report's viewer in headless Chromium against our rasterizer (needs chromium and libjs-three:
+# tools/install-deps.sh); the glb is written with tinygltf directly.
+ctrlavatar_add_test(test_report_browser report_browser_test.cpp)
+target_link_libraries(test_report_browser PRIVATE TinyGLTF::TinyGLTF)
