@@ -5,11 +5,15 @@
 add_library(ctrlavatar_bench_harness STATIC harness.cpp)
 target_link_libraries(ctrlavatar_bench_harness PUBLIC ctrlavatar_lib PRIVATE ctrlavatar_warnings)
 
+# The benches' target CPU: native here; tools/device-check.sh builds them for x86-64-v3 (AVX2 + FMA),
+# so a pack built on this machine runs on another machine's CPU.
+set(CTRLAVATAR_BENCH_MARCH native CACHE STRING "-march= for the benches (native, or e.g. x86-64-v3 for a portable build)")
+
 function(ctrlavatar_add_bench name source)
   add_executable(bench_${name} ${source})
   target_link_libraries(bench_${name} PRIVATE ctrlavatar_bench_harness ctrlavatar_warnings Threads::Threads)
   # -Wno-(maybe-)uninitialized: GCC 12 warns inside its own AVX-512 headers when Eigen uses them.
-  target_compile_options(bench_${name} PRIVATE -O3 -march=native -ffp-contract=fast -Wno-maybe-uninitialized
+  target_compile_options(bench_${name} PRIVATE -O3 -march=${CTRLAVATAR_BENCH_MARCH} -ffp-contract=fast -Wno-maybe-uninitialized
                                                -Wno-uninitialized)
   target_compile_definitions(bench_${name} PRIVATE CTRLAVATAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   if(CTRLAVATAR_BUILD_TESTS)

@@ -9,7 +9,10 @@ as batches of 2^15 with the gradients accumulated, then one Adam step, as bench_
 Writes JSON rows {"key": "<net> <forward|train> 2^k", "ms": median} that bench_nn reads from
 bench/results/nn_torch.json (or $CTRLAVATAR_NN_TORCH_JSON) and puts beside its own rows.
 
-  python3 bench/peers/torch_mlp.py [--threads 2] [--quick] [--repeats 3] [--out FILE]
+  python3 bench/peers/torch_mlp.py [--threads 2] [--quick] [--repeats 3] [--device cpu|cuda] [--out FILE]
+
+--device cuda runs the same networks on the GPU (tools/device-check.sh: the MLP peer there); each
+timed call ends with torch.cuda.synchronize(), so the times are the GPU's work, not its queueing.
 
 torch from PyPI (pip install torch) or Debian's python3-torch with libopenblas0-pthread.
 """
@@ -87,6 +90,7 @@ def main():
     ap.add_argument("--warmup", type=int, default=1)
     ap.add_argument("--out", default=os.path.join(ROOT, "bench", "results", "nn_torch.json"))
     ap.add_argument("--nets", default=",".join(NETS))
+    ap.add_argument("--device", default="cpu", help="cpu or cuda")
     args = ap.parse_args()
     try:
         import torch
@@ -96,29 +100,36 @@ def main():
         return 2
     torch.set_num_threads(args.threads)
     torch.manual_seed(42)
+    device = torch.device(args.device)
+    if device.type == "cuda" and not torch.cuda.is_available():
+        print("torch_mlp.py: --device cuda but torch sees no CUDA device", file=sys.stderr)
+        return 2
+    sync = torch.cuda.synchronize if device.type == "cuda" else (lambda: None)
     sizes = [1 << 12] if args.quick else [1 << 16, 1 << 18]
     rows = []
     for name in args.nets.split(","):
         with open(os.path.join(ROOT, "nn", "configs", name + ".json")) as f:
             cfg = json.load(f)
-        net = build(torch, cfg)
+        net = build(torch, cfg).to(device)
         opt = torch.optim.Adam(net.parameters(), lr=1e-3)
         for P in sizes:
             B = min(P, BATCH)
             g = torch.Generator().manual_seed(7)
-            xs = [torch.rand(B, cfg["input"], generator=g) * 2 - 1 for _ in range(P // B)]
-            dy = (torch.rand(B, cfg["output"], generator=g) * 2 - 1) * 1e-3
+            xs = [(torch.rand(B, cfg["input"], generator=g) * 2 - 1).to(device) for _ in range(P // B)]
+            dy = ((torch.rand(B, cfg["output"], generator=g) * 2 - 1) * 1e-3).to(device)
 
             def fwd():
                 with torch.no_grad():
                     for x in xs:
                         net(x)
+                sync()
 
             def train():
                 opt.zero_grad(set_to_none=False)
                 for x in xs:
                     net(x).backward(dy)
                 opt.step()
+                sync()
 
             k = int(math.log2(P))
             # Every size runs the same batch shape: the first size warms up the later ones.
@@ -128,7 +139,8 @@ def main():
             rows.append({"key": f"{name} forward 2^{k}", "ms": f_ms})
             rows.append({"key": f"{name} train 2^{k}", "ms": t_ms})
             print(f"{name:10s} 2^{k}: forward {f_ms:9.2f} ms  fwd+bwd+Adam {t_ms:9.2f} ms", flush=True)
-    out = {"torch": torch.__version__, "threads": torch.get_num_threads(), "batch": BATCH,
+    out = {"torch": torch.__version__, "threads": torch.get_num_threads(), "batch": BATCH, "device": str(device),
+           "device_name": torch.cuda.get_device_name(device) if device.type == "cuda" else "cpu",
            "blas": torch.__config__.show().splitlines()[0] if hasattr(torch, "__config__") else "", "rows": rows}
     os.makedirs(os.path.dirname(args.out), exist_ok=True)
     tmp = args.out + ".tmp"
