@@ -14,7 +14,11 @@
 #                                            writing OUT/device-check.json and OUT/*.log as it goes
 #                                            (OUT defaults to $OUT, else device-check-out/). Under
 #                                            5 minutes in all; without NVIDIA's OpenCL library it
-#                                            says so and stops within seconds (exit status 3).
+#                                            says so and stops within seconds (exit status 3);
+#                                            exit status 1 when the devices, a test or the demo failed.
+#
+# Through the device tool of these sessions: run(command='bash tools/device-check.sh run build-pack
+# "$OUT"', carry=["build-pack"], timeout_s=330): build-pack is git-ignored, so it must be carried.
 #
 # Rehearsal on a machine without NVIDIA (the run half end to end on PoCL, on a few tests):
 #   CTRLAVATAR_NVIDIA_LIB_DIRS=DIR (a folder with libnvidia-opencl.so.1 → libpocl.so.2) CTRLAVATAR_DEVICE=cpu
@@ -166,7 +170,12 @@ PY
   have=$(ldd --version 2>/dev/null | head -1 | grep -o '[0-9]*\.[0-9]*$' || true)
   note glibc "{\"needed\": \"$need\", \"here\": \"$have\"}"
   if [ -n "$need" ] && [ -n "$have" ] && [ "$(printf '%s\n%s\n' "$need" "$have" | sort -V | head -1)" != "$need" ]; then
-    echo "device-check: warning: the pack needs glibc >= $need, this machine has $have: executables may not start" | tee -a "$out/device-check.log"
+    # Debian 12's libstdc++ is what asks for 2.36 (our own executables for 2.35): the machine's own
+    # libstdc++ (gcc 12 or newer has every GLIBCXX version we use) is tried in its place.
+    mkdir -p "$unpacked/lib-set-aside"
+    mv "$unpacked/lib/libstdc++.so.6" "$unpacked/lib-set-aside/" 2>/dev/null || true
+    echo "device-check: warning: the pack needs glibc >= $need, this machine has $have: using this machine's libstdc++" \
+         "instead of the packed one; executables may still not start" | tee -a "$out/device-check.log"
   fi
 
   mkdir -p "$out/icd"
@@ -187,6 +196,8 @@ PY
   # 1. the devices.
   local t0=$SECONDS
   timeout 30 "$cli" devices > "$out/devices.log" 2>&1 && rc=0 || rc=$?
+  local failed=0
+  [ "$rc" -eq 0 ] || failed=1
   note devices "{\"rc\": $rc, \"seconds\": $((SECONDS - t0)), \"selected\": $(sed -n 's/^selected: //p' "$out/devices.log" | head -1 | python3 -c 'import json,sys; print(json.dumps(sys.stdin.read().strip()))')}"
   echo "device-check: devices rc=$rc ($(sed -n 's/^selected: //p' "$out/devices.log" | head -1))" | tee -a "$out/device-check.log"
 
@@ -232,6 +243,7 @@ for t in doc.get("tests", []):
     json.dump(results, open(os.path.join(out, "tests.json"), "w"), indent=1)
 sys.exit(0 if all(r["status"] == "passed" or r["status"].startswith("skipped") for r in results) else 1)
 PY
+  [ "$rc" -eq 0 ] || failed=1
   note tests "{\"rc\": $rc, \"results\": \"tests.json\"}"
   echo "device-check: tests rc=$rc ($(grep -c '"passed"' "$out/tests.json" 2>/dev/null || echo 0) passed)" | tee -a "$out/device-check.log"
 
@@ -272,10 +284,12 @@ PY
   else
     rc=124
   fi
+  [ "$rc" -eq 0 ] || failed=1
   note demo "{\"rc\": $rc, \"seconds\": $((SECONDS - t0))}"
   note status '"done"'
   note seconds "$((SECONDS - started))"
   echo "device-check: done in $((SECONDS - started)) s; results in $out" | tee -a "$out/device-check.log"
+  return "$failed"  # 1 when the devices, a test or the demo failed (bench rows carry their own rc)
 }
 
 case "$mode" in
