@@ -22,6 +22,7 @@ const std::vector<Command>& command_table() {
       {"extract", "extract the surface of an occupancy network as a binary PLY", add_extract},
       {"train-geometry", "train an avatar's geometry (skinning, occupancy, IDN) from a subject; resumable", add_train_geometry},
       {"export", "write a body (builtin or SMPL-X .npz) playing a motion as an engine-ready skinned glTF binary (.glb)", add_export},
+      {"report", "write DIR/report.md and DIR/report.html from a demo folder (what is missing is named, with the stage that makes it)", add_report},
   };
   return table;
 }

@@ -14,3 +14,5 @@ ctrlavatar_uses_cli(test_export_cli)
 # train-geometry as a process: kill -9 at random moments, resume to the same bits; NaN exit status.
 ctrlavatar_add_test(test_train_geometry_cli train_geometry_cli_test.cpp)
 ctrlavatar_uses_cli(test_train_geometry_cli)
+ctrlavatar_add_test(test_report_cli report_cli_test.cpp)
+ctrlavatar_uses_cli(test_report_cli)

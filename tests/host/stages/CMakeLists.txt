@@ -8,3 +8,8 @@ ctrlavatar_add_test(test_export export_test.cpp)
 # Blender and three.js r111 (in Chromium) play the exported glb at three frames (need `blender`,
 # `chromium` and `libjs-three`; fail without them).
 ctrlavatar_add_test(test_export_clients export_clients_test.cpp)
+ctrlavatar_add_test(test_report report_test.cpp)
+# The report's viewer in headless Chromium against our rasterizer (needs chromium and libjs-three:
+# tools/install-deps.sh); the glb is written with tinygltf directly.
+ctrlavatar_add_test(test_report_browser report_browser_test.cpp)
+target_link_libraries(test_report_browser PRIVATE TinyGLTF::TinyGLTF)
