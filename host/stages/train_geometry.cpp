@@ -18,6 +18,7 @@
 #include "geometry/io/load_error.hpp"
 #include "host/base/atomic_file.hpp"
 #include "nn/checkpoint.hpp"
+#include "render/plot.hpp"
 
 namespace ctrlavatar::geometry {
 namespace fs = std::filesystem;
@@ -300,7 +301,7 @@ TrainGeometryReport train_geometry(ocl::Context& ctx, const TrainGeometryRequest
     json line = terms_json(terms);
     line["step"] = step - 1;
     line["frame"] = subject.train[(step - 1) % subject.train.size()].name;
-    line["seconds"] = dt;
+    line["timing"] = {{"seconds", dt}};  // nested: the plot draws the top-level numbers only
     loss_log << line.dump() << "\n";
     loss_log.flush();
 
@@ -327,6 +328,14 @@ TrainGeometryReport train_geometry(ocl::Context& ctx, const TrainGeometryRequest
   report.complete = step >= preset.steps;
   report.points_per_second = train_seconds > 0 ? double(points_this_run) / train_seconds : 0;
 
+  if (request.finish && fs::exists(out / "loss.jsonl")) {
+    loss_log.close();
+    try {
+      render::write_loss_plot_png(out / "loss.jsonl", out / "loss.png", "geometry stage: " + manifest.name + " (" + preset.name + ")");
+    } catch (const std::exception& e) {
+      say(std::string("loss.png not drawn: ") + e.what());
+    }
+  }
   if (report.complete && request.finish) {
     // The canonical mesh: the occupancy field's surface in canonical (x_o) space.
     ExtractRequest er;
