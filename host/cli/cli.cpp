@@ -21,6 +21,7 @@ const std::vector<Command>& command_table() {
       {"compare", "geometry metrics between two meshes (.ply/.obj, metres): CD, CD-MAX, NC, IoU", add_compare},
       {"extract", "extract the surface of an occupancy network as a binary PLY", add_extract},
       {"train-geometry", "train an avatar's geometry (skinning, occupancy, IDN) from a subject; resumable", add_train_geometry},
+      {"demo", "the whole pipeline on the built-in subject into one folder with its report; exit 1 if the avatar misses a threshold", add_demo},
       {"export", "write a body (builtin or SMPL-X .npz) playing a motion as an engine-ready skinned glTF binary (.glb)", add_export},
       {"report", "write DIR/report.md and DIR/report.html from a demo folder (what is missing is named, with the stage that makes it)", add_report},
   };

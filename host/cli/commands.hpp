@@ -48,6 +48,7 @@ Run add_synth(CLI::App& command);
 Run add_compare(CLI::App& command);
 Run add_extract(CLI::App& command);
 Run add_train_geometry(CLI::App& command);
+Run add_demo(CLI::App& command);
 Run add_export(CLI::App& command);
 Run add_report(CLI::App& command);
 

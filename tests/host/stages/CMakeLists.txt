@@ -13,3 +13,5 @@ ctrlavatar_add_test(test_report report_test.cpp)
 # tools/install-deps.sh); the glb is written with tinygltf directly.
 ctrlavatar_add_test(test_report_browser report_browser_test.cpp)
 target_link_libraries(test_report_browser PRIVATE TinyGLTF::TinyGLTF)
+# The demo stage on a tiny subject: one folder with its report; honest failure; resumable.
+ctrlavatar_add_test(test_demo demo_test.cpp)

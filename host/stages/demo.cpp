@@ -1,0 +1,143 @@
+#include "host/stages/demo.hpp"
+
+#include <chrono>
+#include <fstream>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+
+#include "geometry/avatar/avatar_folder.hpp"
+#include "host/base/atomic_file.hpp"
+#include "host/stages/report.hpp"
+#include "host/stages/synth.hpp"
+#include "host/stages/train_geometry.hpp"
+
+namespace ctrlavatar {
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+
+std::string cpu_model() {
+  std::ifstream in("/proc/cpuinfo");
+  std::string line;
+  while (std::getline(in, line))
+    if (line.rfind("model name", 0) == 0) return line.substr(line.find(':') + 2);
+  return "unknown CPU";
+}
+
+// A trained avatar whose steps are all done and whose mesh exists.
+bool avatar_complete(const fs::path& dir) {
+  if (!fs::exists(dir / geometry::kAvatarManifest)) return false;
+  try {
+    const auto m = geometry::read_avatar_manifest(dir);
+    return m.training.complete() && !m.canonical_mesh.empty() && fs::exists(dir / m.canonical_mesh);
+  } catch (const std::exception&) {
+    return false;
+  }
+}
+
+}  // namespace
+
+DemoReport run_demo(ocl::Context& ctx, const DemoRequest& request, std::ostream& progress) {
+  DemoReport report;
+  const fs::path out = request.out;
+  fs::create_directories(out);
+  auto timed = [&](const std::string& name, bool done, const std::function<void()>& run) {
+    DemoStageTime t{name, 0, done && !request.force};
+    if (t.skipped) {
+      progress << "demo: " << name << ": done by an earlier run (--force redoes it)" << std::endl;
+    } else {
+      progress << "demo: " << name << " ..." << std::endl;
+      const auto start = Clock::now();
+      run();
+      t.seconds = std::chrono::duration<double>(Clock::now() - start).count();
+      progress << "demo: " << name << ": " << t.seconds << " s" << std::endl;
+    }
+    report.stages.push_back(t);
+  };
+
+  // 1. The subject.
+  const fs::path subject = out / "subject";
+  timed("synth", fs::exists(subject / "subject.json"), [&] {
+    SynthRequest r;
+    r.preset = request.synth_preset;
+    r.seed = request.seed;
+    r.out = subject;
+    r.overwrite = true;
+    synthesize(r, &ctx, progress);
+  });
+
+  // 2. The avatar (and the ablation): resumed where a run was cut short.
+  auto train = [&](const std::string& stage, const fs::path& dir, bool idn) {
+    timed(stage, avatar_complete(dir), [&] {
+      geometry::TrainGeometryRequest r;
+      r.dataset = subject;
+      r.out = dir;
+      r.preset = request.geometry_preset;
+      r.config = request.geometry_config;
+      r.steps = request.geometry_steps;
+      r.idn = idn;
+      r.terminal = request.terminal;
+      const bool partial = fs::exists(dir / geometry::kAvatarManifest);
+      r.resume = partial && !request.force;
+      r.force = request.force;
+      const auto t = geometry::train_geometry(ctx, r, progress);
+      progress << stage << ": " << t.summary << std::endl;
+    });
+  };
+  train("train-geometry", out / "avatar", true);
+  if (request.baseline) train("train-geometry --no-idn", out / "avatar_no_idn", false);
+
+  // The avatar's own acceptance: held-out inside/outside accuracy near the scans.
+  try {
+    const auto m = geometry::read_avatar_manifest(out / "avatar");
+    if (m.results.contains("accuracy")) {
+      const double a = m.results["accuracy"]["balanced"].get<double>();
+      if (a < request.min_accuracy) {
+        std::ostringstream s;
+        s << "held-out balanced accuracy " << a << " < " << request.min_accuracy;
+        report.failures.push_back(s.str());
+      }
+    }
+  } catch (const std::exception& e) {
+    report.failures.push_back(std::string("avatar: ") + e.what());
+  }
+
+  // 3. Timings, the device, the report.
+  nlohmann::json stages = nlohmann::json::object();
+  double total = 0;
+  for (const auto& s : report.stages) {
+    stages[s.stage] = {{"seconds", s.seconds}, {"skipped", s.skipped}};
+    total += s.seconds;
+  }
+  write_file_atomically(out / "timings.json", nlohmann::json{{"stages", stages}, {"total_seconds", total}}.dump(2) + "\n");
+  const auto& d = ctx.device();
+  write_file_atomically(out / "device.json",
+                        nlohmann::json{{"device", d.name},
+                                       {"type", d.type_name()},
+                                       {"platform", d.platform_name},
+                                       {"compute_units", d.compute_units},
+                                       {"global_memory_gib", double(d.global_mem_bytes) / double(1ull << 30)},
+                                       {"cpu", cpu_model()}}
+                                .dump(2) + "\n");
+  ReportRequest rr;
+  rr.dir = out;
+  const ReportSummary summary = write_report(rr);
+  for (const auto& c : summary.checks)
+    if (!c.pass) {
+      std::ostringstream s;
+      s << c.name << " " << c.value << " (must be " << c.relation << " " << c.threshold << ")";
+      report.failures.push_back(s.str());
+    }
+  for (const auto& p : summary.problems) report.failures.push_back(p);
+  std::ostringstream s;
+  s << "demo: " << out.string() << "/report.html; stages ";
+  for (const auto& st : report.stages) s << st.stage << (st.skipped ? " (done before)" : "") << ", ";
+  s << "total " << total << " s";
+  if (!summary.not_built.empty()) s << "; not built yet: " << summary.not_built.size() << " part(s), named in the report";
+  report.summary = s.str();
+  return report;
+}
+
+}  // namespace ctrlavatar

@@ -1,0 +1,63 @@
+// The demo stage on a tiny subject with a tiny geometry preset: every part lands in one folder with
+// its report, timings and device facts; an avatar that misses the accuracy threshold fails the demo
+// by name (an honest failure); a second run reuses what the first finished.
+#include <gtest/gtest.h>
+
+#include <fstream>
+
+#include <nlohmann/json.hpp>
+
+#include "geometry/avatar/geometry_preset.hpp"
+#include "host/stages/demo.hpp"
+#include "tests/support/test_context.hpp"
+
+namespace {
+using namespace ctrlavatar;
+namespace fs = std::filesystem;
+
+TEST(Demo, RunsThePipelineIntoOneFolderFailsHonestlyAndResumes) {
+  auto& ctx = test::context();
+  const fs::path dir = test::temp_dir("demo");
+  nlohmann::json p = nlohmann::json::parse(geometry::geometry_preset_text("cpu"));
+  p["name"] = "test-demo";
+  p["networks"]["skinning"]["hidden"] = 32;
+  p["networks"]["skinning"]["layers"] = 2;
+  p["networks"]["occupancy"]["hidden"] = 48;
+  p["networks"]["occupancy"]["layers"] = 3;
+  p["networks"]["occupancy"]["skip"] = {2};
+  p["networks"]["f_delta"]["hidden"] = 64;
+  p["networks"]["f_delta"]["layers"] = 2;
+  p["networks"]["f_delta"]["skip"] = {1};
+  p["sampling"] = {{"body", 300}, {"face", 100}, {"hand_each", 40}, {"uniform", 40}, {"surface", 200},
+                   {"noise", 0.01}, {"padding", 0.2}, {"pools", 1}};
+  p["training"]["steps"] = 3;
+  p["training"]["points_per_step"] = 200;
+  p["prior"] = {{"occupancy_steps", 10}, {"skinning_steps", 10}, {"batch", 512}, {"lr", 0.001}};
+  p["extraction"] = {{"resolution", 32}, {"base_resolution", 16}, {"padding", 0.1}, {"margin", 100}};
+  std::ofstream(dir / "tiny.json") << p.dump();
+
+  DemoRequest r;
+  r.out = dir / "demo";
+  r.synth_preset = "tiny";
+  r.geometry_config = dir / "tiny.json";
+  std::ostringstream log;
+  const DemoReport first = run_demo(ctx, r, log);
+  for (const char* f : {"subject/subject.json", "avatar/avatar.json", "avatar/canonical.ply", "avatar/loss.png", "report.html",
+                        "report.md", "timings.json", "device.json"})
+    EXPECT_TRUE(fs::exists(r.out / f)) << f << "\n" << log.str();
+  // Three steps cannot reach the held-out accuracy: the demo says so instead of passing.
+  EXPECT_FALSE(first.ok());
+  bool named = false;
+  for (const auto& f : first.failures) named = named || f.find("accuracy") != std::string::npos;
+  EXPECT_TRUE(named) << first.summary;
+  const auto timings = nlohmann::json::parse(std::ifstream(r.out / "timings.json"));
+  EXPECT_GT(timings["stages"]["train-geometry"]["seconds"].get<double>(), 0.0);
+  EXPECT_TRUE(nlohmann::json::parse(std::ifstream(r.out / "device.json")).contains("cpu"));
+
+  const DemoReport second = run_demo(ctx, r, log);
+  ASSERT_GE(second.stages.size(), 2u);
+  EXPECT_TRUE(second.stages[0].skipped);
+  EXPECT_TRUE(second.stages[1].skipped);
+}
+
+}  // namespace
