@@ -21,6 +21,7 @@ const std::vector<Command>& command_table() {
       {"compare", "geometry metrics between two meshes (.ply/.obj, metres): CD, CD-MAX, NC, IoU", add_compare},
       {"extract", "extract the surface of an occupancy network as a binary PLY", add_extract},
       {"train-geometry", "train an avatar's geometry (skinning, occupancy, IDN) from a subject; resumable", add_train_geometry},
+      {"train-texture", "train an avatar's colour field on its canonical mesh from the subject's scans; resumable", add_train_texture},
       {"export", "write a body (builtin or SMPL-X .npz) playing a motion as an engine-ready skinned glTF binary (.glb)", add_export},
   };
   return table;

@@ -48,6 +48,7 @@ Run add_synth(CLI::App& command);
 Run add_compare(CLI::App& command);
 Run add_extract(CLI::App& command);
 Run add_train_geometry(CLI::App& command);
+Run add_train_texture(CLI::App& command);
 Run add_export(CLI::App& command);
 
 // Shared option types: an up axis (Y or Z, either case; empty: not given) and an image size (WxH).

@@ -8,3 +8,5 @@ ctrlavatar_add_test(test_export export_test.cpp)
 # Blender and three.js r111 (in Chromium) play the exported glb at three frames (need `blender`,
 # `chromium` and `libjs-three`; fail without them).
 ctrlavatar_add_test(test_export_clients export_clients_test.cpp)
+# The texture stage on a tiny avatar trained in the fixture (< 60 s).
+ctrlavatar_add_test(test_train_texture train_texture_test.cpp)

@@ -1,0 +1,251 @@
+// The texture stage (host/stages/train_texture.hpp) on a tiny synthetic subject and a tiny avatar
+// trained here: presets parse and refuse bad keys; a full run writes the field, the coloured
+// canonical mesh, renders and metrics (the loss falls, ours beats a constant grey); the lbs-only
+// run lands beside it in metrics.json; --resume gives the same checkpoint bytes as an
+// uninterrupted run; an injected NaN stops the run naming the step.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <fstream>
+#include <sstream>
+
+#include "geometry/avatar/avatar_folder.hpp"
+#include "geometry/avatar/geometry_preset.hpp"
+#include "geometry/io/ply_io.hpp"
+#include "host/stages/synth.hpp"
+#include "host/stages/train_geometry.hpp"
+#include "host/stages/train_texture.hpp"
+#include "render/texture_step.hpp"
+#include "tests/support/fixtures.hpp"
+#include "tests/support/test_context.hpp"
+
+namespace {
+using namespace ctrlavatar;
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+std::string bytes_of(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+// tests/host/stages/train_geometry_test.cpp's tiny geometry preset.
+json tiny_geometry_preset() {
+  json p = json::parse(geometry::geometry_preset_text("cpu"));
+  p["name"] = "test-tiny";
+  auto& n = p["networks"];
+  n["skinning"]["hidden"] = 32;
+  n["skinning"]["layers"] = 2;
+  n["occupancy"]["hidden"] = 48;
+  n["occupancy"]["layers"] = 3;
+  n["occupancy"]["skip"] = {2};
+  n["f_cond"]["hidden"] = 16;
+  n["f_delta"]["hidden"] = 64;
+  n["f_delta"]["layers"] = 2;
+  n["f_delta"]["skip"] = {1};
+  p["sampling"] = {{"body", 300}, {"face", 100}, {"hand_each", 40}, {"uniform", 40}, {"surface", 200},
+                   {"noise", 0.01}, {"padding", 0.2}, {"pools", 2}};
+  p["frame"] = {{"normal_points", 40}, {"bone_points_per_bone", 1}, {"surface_vertices", 100}};
+  p["training"]["steps"] = 6;
+  p["training"]["points_per_step"] = 200;
+  p["training"]["checkpoint_every"] = 2;
+  p["training"]["log_every"] = 1;
+  p["extraction"] = {{"resolution", 32}, {"base_resolution", 16}, {"padding", 0.1}, {"margin", 100}};
+  return p;
+}
+
+// A small colour field and small views: 4 + 10·frames steps.
+json tiny_texture_preset() {
+  json p = json::parse(render::texture_preset_text("cpu"));
+  p["name"] = "test-tiny";
+  p["resolution"] = 40;
+  p["scale"] = 0.02;
+  p["checkpoint_every"] = 3;
+  p["log_every"] = 1;
+  p["network"]["hidden"] = 64;
+  p["network"]["layers"] = 3;
+  p["network"]["skip"] = json::array();
+  return p;
+}
+
+std::vector<json> loss_lines(const fs::path& file) {
+  std::ifstream in(file);
+  std::vector<json> lines;
+  std::string line;
+  while (std::getline(in, line)) lines.push_back(json::parse(line));
+  return lines;
+}
+
+class TrainTexture : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new fs::path(test::temp_dir("train-texture"));
+    SynthRequest s;
+    s.frames = 2;
+    s.seed = 5;
+    s.out = *dir_ / "subject";
+    std::ostringstream log;
+    synthesize(s, nullptr, log);
+    std::ofstream(*dir_ / "geometry.json") << tiny_geometry_preset().dump(2);
+    std::ofstream(*dir_ / "texture.json") << tiny_texture_preset().dump(2);
+    geometry::TrainGeometryRequest g;
+    g.dataset = *dir_ / "subject";
+    g.out = *dir_ / "avatar";
+    g.config = *dir_ / "geometry.json";
+    g.finish = true;
+    geometry::train_geometry(test::context(), g, log);
+  }
+  static void TearDownTestSuite() { delete dir_; }
+
+  // A fresh copy of the avatar, so each test has its own texture/.
+  static fs::path avatar_copy(const std::string& name) {
+    const fs::path to = *dir_ / name;
+    fs::copy(*dir_ / "avatar", to, fs::copy_options::recursive);
+    return to;
+  }
+  static render::TrainTextureRequest request(const fs::path& avatar) {
+    render::TrainTextureRequest r;
+    r.dataset = *dir_ / "subject";
+    r.avatar = avatar;
+    r.config = *dir_ / "texture.json";
+    return r;
+  }
+  static fs::path* dir_;
+};
+fs::path* TrainTexture::dir_ = nullptr;
+
+TEST(TexturePresets, ShippedPresetsParseRoundTripAndRefuseBadKeys) {
+  ASSERT_EQ(render::texture_preset_names(), (std::vector<std::string>{"cpu", "paper"}));
+  for (const auto& name : render::texture_preset_names()) {
+    const render::TexturePreset p = render::texture_preset(name);
+    EXPECT_EQ(p.name, name);
+    EXPECT_EQ(render::TexturePreset::from_json(p.to_json(), "round trip").hash(), p.hash());
+  }
+  const render::TexturePreset paper = render::texture_preset("paper");
+  EXPECT_EQ(paper.resolution, 800);
+  EXPECT_EQ(paper.scale, 1.0);
+  EXPECT_EQ(render::texture_schedule(3, paper.scale).size(), 200u + 500u * 3u);
+  EXPECT_NE(render::texture_preset("cpu").hash(), paper.hash());
+
+  json j = render::texture_preset("cpu").to_json();
+  j["resolutoin"] = 3;
+  test::expect_load_error([&] { render::TexturePreset::from_json(j, "bad.json"); }, "bad.json", "resolutoin", "unknown key");
+  j = render::texture_preset("cpu").to_json();
+  j.erase("scale");
+  test::expect_load_error([&] { render::TexturePreset::from_json(j, "bad.json"); }, "bad.json", "scale", "missing");
+  j = render::texture_preset("cpu").to_json();
+  j["network"]["output"] = 4;
+  test::expect_load_error([&] { render::TexturePreset::from_json(j, "bad.json"); }, "bad.json", "network", "");
+  EXPECT_THROW(render::texture_preset("gpu"), std::invalid_argument);
+}
+
+TEST_F(TrainTexture, AFullRunWritesColoursMetricsAndRendersAndBeatsGrey) {
+  auto& ctx = test::context();
+  const fs::path avatar = avatar_copy("full");
+  std::ostringstream log;
+  const auto report = render::train_texture(ctx, request(avatar), log);
+  ASSERT_TRUE(report.complete) << log.str();
+  ASSERT_TRUE(report.ours && report.nearest && report.grey);
+
+  // The field, its record, the coloured canonical mesh and the renders.
+  const json manifest = json::parse(bytes_of(avatar / "texture" / "texture.json"));
+  EXPECT_EQ(manifest["mode"], "idn");
+  EXPECT_EQ(manifest["training"]["steps_done"], report.steps);
+  EXPECT_TRUE(fs::exists(avatar / "texture" / manifest["training"]["checkpoint"].get<std::string>()));
+  EXPECT_EQ(manifest["preset_hash"], render::load_texture_preset(*dir_ / "texture.json").hash());
+  const geometry::TriangleMesh coloured = geometry::read_ply(avatar / "canonical_colors.ply");
+  const geometry::LoadedAvatar loaded = geometry::load_avatar(ctx, avatar, true);
+  EXPECT_EQ(coloured.vertex_count(), loaded.canonical.vertex_count());
+  ASSERT_EQ(coloured.colors.size(), 3 * coloured.vertex_count());
+  EXPECT_EQ(coloured.triangles, loaded.canonical.triangles);
+  size_t renders = 0;
+  for (const auto& e : fs::directory_iterator(avatar / "texture" / "renders")) renders += e.path().extension() == ".png";
+  EXPECT_EQ(renders, 4 * report.ours->frames.size());
+
+  // metrics.json: ours and both baselines, per frame and view, finite.
+  const json m = json::parse(bytes_of(avatar / "texture" / "metrics.json"));
+  for (const char* key : {"ours", "nearest_scan_baseline", "grey"}) {
+    ASSERT_TRUE(m.contains(key)) << key;
+    EXPECT_TRUE(std::isfinite(m[key]["psnr"].get<double>())) << key;
+    EXPECT_GT(m[key]["ssim"].get<double>(), 0.0) << key;
+    ASSERT_GE(m[key]["frames"].size(), 1u);
+    EXPECT_EQ(m[key]["frames"][0]["views"].size(), 4u);
+  }
+  EXPECT_FALSE(m.contains("ours_lbs_only"));
+  EXPECT_GT(report.ours->psnr, report.grey->psnr + 1.0) << log.str();
+
+  // The loss falls: frame 0's last step below its first.
+  const auto lines = loss_lines(avatar / "texture" / "loss.jsonl");
+  ASSERT_EQ(lines.size(), report.steps);
+  double last0 = 0;
+  for (const auto& l : lines)
+    if (l["frame"] == lines.front()["frame"]) last0 = l["total"].get<double>();
+  EXPECT_LT(last0, 0.9 * lines.front()["total"].get<double>());
+
+  // The reference's way (LBS only) lands beside it.
+  render::TrainTextureRequest lbs = request(avatar);
+  lbs.lbs_only = true;
+  const auto lbs_report = render::train_texture(ctx, lbs, log);
+  ASSERT_TRUE(lbs_report.ours);
+  EXPECT_TRUE(fs::exists(avatar / "texture" / "lbs-only" / "texture.json"));
+  EXPECT_TRUE(fs::exists(avatar / "texture" / "lbs-only" / "canonical_colors.ply"));
+  const json m2 = json::parse(bytes_of(avatar / "texture" / "metrics.json"));
+  EXPECT_TRUE(m2.contains("ours") && m2.contains("ours_lbs_only"));
+  EXPECT_EQ(m2["ours"]["psnr"], m["ours"]["psnr"]);
+  std::printf("ours %.2f dB (lbs-only %.2f), nearest %.2f, grey %.2f; %.3f s/step\n", report.ours->psnr,
+              lbs_report.ours->psnr, report.nearest->psnr, report.grey->psnr, report.seconds_per_step);
+
+  // A second run without --resume or --force is refused.
+  EXPECT_THROW(render::train_texture(ctx, request(avatar), log), std::runtime_error);
+}
+
+TEST_F(TrainTexture, ResumeGivesTheSameCheckpointBytes) {
+  auto& ctx = test::context();
+  std::ostringstream log;
+  const fs::path whole = avatar_copy("whole"), halves = avatar_copy("halves");
+  render::TrainTextureRequest a = request(whole);
+  a.finish = false;
+  const auto ra = render::train_texture(ctx, a, log);
+  ASSERT_TRUE(ra.complete);
+  render::TrainTextureRequest b = request(halves);
+  b.finish = false;
+  b.stop_after = ra.steps / 2;
+  const auto rb = render::train_texture(ctx, b, log);
+  EXPECT_FALSE(rb.complete);
+  EXPECT_EQ(rb.steps_done, ra.steps / 2);
+  b.stop_after = 0;
+  b.resume = true;
+  const auto rc = render::train_texture(ctx, b, log);
+  ASSERT_TRUE(rc.complete) << log.str();
+  EXPECT_EQ(rc.steps_this_run, ra.steps - ra.steps / 2);
+  const json ja = json::parse(bytes_of(whole / "texture" / "texture.json"));
+  const json jb = json::parse(bytes_of(halves / "texture" / "texture.json"));
+  const std::string ckpt = ja["training"]["checkpoint"].get<std::string>();
+  EXPECT_EQ(ckpt, jb["training"]["checkpoint"].get<std::string>());
+  const std::string bytes_a = bytes_of(whole / "texture" / ckpt), bytes_b = bytes_of(halves / "texture" / ckpt);
+  ASSERT_FALSE(bytes_a.empty());
+  EXPECT_TRUE(bytes_a == bytes_b) << "the resumed run's parameters differ";
+  EXPECT_EQ(loss_lines(whole / "texture" / "loss.jsonl").size(), loss_lines(halves / "texture" / "loss.jsonl").size());
+}
+
+TEST_F(TrainTexture, ANanStopsTheRunNamingTheStep) {
+  auto& ctx = test::context();
+  std::ostringstream log;
+  const fs::path avatar = avatar_copy("nan");
+  render::TrainTextureRequest r = request(avatar);
+  r.inject_nan_at = 4;
+  try {
+    render::train_texture(ctx, r, log);
+    FAIL() << "a NaN parameter did not stop the run";
+  } catch (const render::NonFiniteTextureLoss& e) {
+    EXPECT_NE(std::string(e.what()).find("step 4"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("checkpoints/step-0000003.ckpt"), std::string::npos) << e.what();
+  }
+  // The last good checkpoint is still named and loads.
+  const json j = json::parse(bytes_of(avatar / "texture" / "texture.json"));
+  EXPECT_EQ(j["training"]["steps_done"], 3);
+}
+
+}  // namespace
