@@ -32,9 +32,12 @@ using geometry::LoadError;
 
 namespace {
 
-// The shipped presets. The network is the reference's colour MLP (nn/configs/colour.json) in both;
-// cpu: 128² views and scale 0.02 (4 steps on frame 0, then 10 epochs), no VGG (no weights shipped),
-// measured in docs/performance.md "train-texture"; paper: the reference's 800², 200 + 500 epochs.
+// The shipped presets. paper: the reference's colour MLP (nn/configs/colour.json: 6 × 256, skip at
+// 3), 800² views of ±1 m, 200 steps + 500 epochs, VGG when a weights file is named. cpu (measured,
+// docs/performance.md "train-texture"): 128² views fitted to the subject, scale 0.02 (4 steps on
+// frame 0, then 10 epochs: 34 steps for 3 training frames), a 4 × 128 MLP without the skip (the
+// field's forward and backward over every vertex are ~90% of a step; this is ~4× cheaper than the
+// reference's, for 0.4 dB on the demo subject), no VGG (no weights ship).
 constexpr const char* kCpuPreset = R"json({
   "name": "cpu",
   "resolution": 128,
@@ -46,7 +49,7 @@ constexpr const char* kCpuPreset = R"json({
   "log_every": 10,
   "seed": 42,
   "network": {
-    "input": 6, "output": 3, "hidden": 256, "layers": 6, "skip": [3],
+    "input": 6, "output": 3, "hidden": 128, "layers": 4, "skip": [],
     "activation": {"type": "softplus", "beta": 100}, "output_activation": "sigmoid",
     "weight_norm": true, "init": "default",
     "encoding": {"type": "frequency", "frequencies": 10}
@@ -419,7 +422,10 @@ TrainTextureReport train_texture(ocl::Context& ctx, const TrainTextureRequest& r
     if (report.steps_this_run == 0) report.first_loss = terms.total;
     report.last_loss = terms.total;
     json line = {{"step", step}, {"frame", frame.name}, {"total", terms.total}, {"l1", terms.l1}, {"ssim", terms.ssim},
-                 {"perceptual", terms.perceptual}, {"seconds", dt}};
+                 {"perceptual", terms.perceptual}, {"seconds", dt},
+                 {"ms", {{"upload", terms.ms.upload}, {"field_forward", terms.ms.field_forward}, {"raster", terms.ms.raster},
+                         {"loss", terms.ms.loss}, {"raster_backward", terms.ms.raster_backward},
+                         {"field_backward", terms.ms.field_backward}, {"adam", terms.ms.adam}}}};
     loss_log << line.dump() << "\n";
     loss_log.flush();
     ++step;
