@@ -175,6 +175,9 @@ TEST_F(TrainTexture, AFullRunWritesColoursMetricsAndRendersAndBeatsGrey) {
   }
   EXPECT_FALSE(m.contains("ours_lbs_only"));
   EXPECT_GT(report.ours->psnr, report.grey->psnr + 1.0) << log.str();
+  // The acceptance, here on the tiny fixture: ours beats the nearest-scan-vertex baseline.
+  EXPECT_GT(report.ours->psnr, report.nearest->psnr) << log.str();
+  EXPECT_GT(report.ours->ssim, report.nearest->ssim) << log.str();
 
   // The loss falls: frame 0's last step below its first.
   const auto lines = loss_lines(avatar / "texture" / "loss.jsonl");
