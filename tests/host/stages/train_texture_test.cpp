@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "geometry/avatar/avatar_folder.hpp"
+#include "geometry/avatar/frame_posing.hpp"
 #include "geometry/avatar/geometry_preset.hpp"
 #include "geometry/io/ply_io.hpp"
 #include "host/stages/synth.hpp"
@@ -249,6 +250,44 @@ TEST_F(TrainTexture, ANanStopsTheRunNamingTheStep) {
   // The last good checkpoint is still named and loads.
   const json j = json::parse(bytes_of(avatar / "texture" / "texture.json"));
   EXPECT_EQ(j["training"]["steps_done"], 3);
+}
+
+}  // namespace
+
+namespace {
+
+// The per-frame posing of geometry/avatar/frame_posing.hpp: the canonical pose's bones are the
+// identity, so LBS only gives x_o back (the weights sum to 1); in a training pose the LBS-only path
+// (no delta) and the IDN path differ, by less than the IDN's reach (0.1 · |f_delta|, a few cm).
+TEST_F(TrainTexture, LbsOnlyPosingIsTheIdnPathWithoutTheDelta) {
+  auto& ctx = test::context();
+  geometry::LoadedAvatar a = geometry::load_avatar(ctx, *dir_ / "avatar", true);
+  const geometry::TrainingSubject s = geometry::prepare_training_subject(*dir_ / "subject");
+  geometry::AvatarPoser poser(ctx);
+  const auto& x_o = a.canonical.positions;
+  const auto rest = geometry::pose_canonical_mesh(ctx, *a.model, poser, a.body, x_o, a.body.canonical_pose, true);
+  ASSERT_EQ(rest.size(), x_o.size());
+  double rest_err = 0;
+  for (size_t i = 0; i < x_o.size(); ++i) rest_err = std::max(rest_err, double(std::abs(rest[i] - x_o[i])));
+  EXPECT_LT(rest_err, 1e-5);
+
+  const auto& pose = s.train.front().pose;
+  const auto lbs = geometry::pose_canonical_mesh(ctx, *a.model, poser, a.body, x_o, pose, true);
+  geometry::PosingReport report;
+  const auto idn = geometry::pose_canonical_mesh(ctx, *a.model, poser, a.body, x_o, pose, false, &report);
+  EXPECT_EQ(report.vertices, x_o.size() / 3);
+  double max_d = 0;
+  for (size_t i = 0; i < lbs.size() / 3; ++i) {
+    double d2 = 0;
+    for (int k = 0; k < 3; ++k) d2 += std::pow(double(lbs[3 * i + size_t(k)]) - idn[3 * i + size_t(k)], 2);
+    max_d = std::max(max_d, std::sqrt(d2));
+  }
+  EXPECT_GT(max_d, 1e-5) << "the IDN changed nothing";
+  EXPECT_LT(max_d, 0.2);
+  // The condition is the one training used: body pose / π, then the expression.
+  const auto c = geometry::frame_condition(pose);
+  ASSERT_EQ(c.size(), geometry::kConditionWidth);
+  EXPECT_FLOAT_EQ(c[4], float(pose.body(1, 1) / M_PI));
 }
 
 }  // namespace
