@@ -371,6 +371,8 @@ TrainTextureReport train_texture(ocl::Context& ctx, const TrainTextureRequest& r
     manifest["training"]["frames"] = names;
   }
   manifest["mode"] = mode;
+  manifest["avatar_idn"] = avatar.manifest.idn;  // false (--no-idn geometry): both modes pose by LBS alone
+  if (!avatar.manifest.idn) say("note: the avatar was trained without the IDN (--no-idn): every pose is LBS of x_o", true);
   manifest["preset"] = preset.to_json();
   manifest["preset_hash"] = preset.hash();
   manifest["perceptual"] = stepper.perceptual_message();
