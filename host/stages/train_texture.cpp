@@ -37,7 +37,8 @@ namespace {
 // docs/performance.md "train-texture"): 128² views fitted to the subject, scale 0.02 (4 steps on
 // frame 0, then 10 epochs: 34 steps for 3 training frames), a 4 × 128 MLP without the skip (the
 // field's forward and backward over every vertex are ~90% of a step; this is ~4× cheaper than the
-// reference's, for 0.4 dB on the demo subject), no VGG (no weights ship).
+// reference's, for 0.4 dB on the demo subject; 3.95 s/step and 2 min 50 s in all for 124k vertices),
+// no VGG (no weights ship).
 constexpr const char* kCpuPreset = R"json({
   "name": "cpu",
   "resolution": 128,
