@@ -15,3 +15,5 @@ ctrlavatar_add_test(test_report_browser report_browser_test.cpp)
 target_link_libraries(test_report_browser PRIVATE TinyGLTF::TinyGLTF)
 # The demo stage on a tiny subject: one folder with its report; honest failure; resumable.
 ctrlavatar_add_test(test_demo demo_test.cpp)
+# The texture stage on a tiny avatar trained in the fixture (< 60 s).
+ctrlavatar_add_test(test_train_texture train_texture_test.cpp)
