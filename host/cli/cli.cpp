@@ -21,7 +21,8 @@ const std::vector<Command>& command_table() {
       {"compare", "geometry metrics between two meshes (.ply/.obj, metres): CD, CD-MAX, NC, IoU", add_compare},
       {"extract", "extract the surface of an occupancy network as a binary PLY", add_extract},
       {"train-geometry", "train an avatar's geometry (skinning, occupancy, IDN) from a subject; resumable", add_train_geometry},
-      {"export", "write a body (builtin or SMPL-X .npz) playing a motion as an engine-ready skinned glTF binary (.glb)", add_export},
+      {"export", "write a body (builtin or SMPL-X .npz) or an avatar folder playing a motion as an engine-ready skinned glTF binary (.glb)", add_export},
+      {"animate", "pose an avatar along a motion: a PLY and renders per frame, the glb, the time per pose", add_animate},
   };
   return table;
 }

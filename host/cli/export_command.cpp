@@ -1,5 +1,5 @@
-// `ctrlavatar export BODY [--motion FILE] [--max-vertices N] --out body.glb`: an engine-ready skinned
-// glTF 2.0 binary of a body (builtin or an SMPL-X .npz; an avatar folder later) playing a motion
+// `ctrlavatar export BODY|AVATAR [--motion FILE] [--max-vertices N] --out body.glb`: an engine-ready skinned
+// glTF 2.0 binary of a body (builtin or an SMPL-X .npz) or a trained avatar folder playing a motion
 // (host/stages/export.hpp). Prints the top-4 truncation cost and the played-back distance per K.
 #include <iostream>
 
@@ -20,7 +20,7 @@ struct ExportOptions {
 Run add_export(CLI::App& cmd) {
   auto o = std::make_shared<ExportOptions>();
   auto& r = o->request;
-  cmd.add_option("BODY", r.body, "what to export: builtin (the built-in body) or an SMPL-X .npz body")->required();
+  cmd.add_option("BODY", r.body, "what to export: builtin (the built-in body), an SMPL-X .npz body, or an avatar folder (with avatar.json)")->required();
   cmd.add_option("--motion", r.motion, "SMPL-X motion (.npy, .npz, .json), a single pose file, or a .bvh retargeted to SMPL-X (default: the rest pose)");
   add_up_axis_option(cmd, "--motion-up", r.motion_up, "the capture frame of a motion that does not say (.npy): Y or Z");
   cmd.add_option("--max-vertices", r.max_vertices, "decimate to at most this many vertices for real-time use (default: keep all)");
@@ -30,10 +30,12 @@ Run add_export(CLI::App& cmd) {
   cmd.add_option("--tolerance-mean-mm", o->mean_mm, "mean played-back distance to our posing that picks K (default 1 mm)")->check(CLI::PositiveNumber);
   cmd.add_option("--tolerance-max-mm", o->max_mm, "largest played-back distance that picks K (default 5 mm)")->check(CLI::PositiveNumber);
   cmd.add_option("--out", r.out, "the glTF binary to write (.glb)")->required();
-  return [o](const GlobalOptions&) {
+  return [o](const GlobalOptions& g) {
     o->request.morph.mean_tolerance = o->mean_mm * 1e-3;
     o->request.morph.max_tolerance = o->max_mm * 1e-3;
-    const auto report = geometry::export_body_glb(o->request);
+    // An avatar is posed on the device; a body on the host.
+    const auto report = geometry::is_avatar_folder(o->request.body) ? geometry::export_avatar_glb(*g.context(), o->request)
+                                                                   : geometry::export_body_glb(o->request);
     std::cout << report.summary << "\nwrote " << o->request.out.string() << '\n';
     return 0;
   };

@@ -8,10 +8,12 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "geometry/avatar/avatar_motion.hpp"
 #include "geometry/body/body_loader.hpp"
 #include "geometry/body/kinematics.hpp"
 #include "geometry/body/smplx_pose.hpp"
 #include "geometry/io/load_error.hpp"
+#include "geometry/io/ply_io.hpp"
 #include "geometry/mesh/mesh_decimation.hpp"
 
 namespace ctrlavatar::geometry {
@@ -64,6 +66,9 @@ SkinningWeights gather_weights(const SkinningWeights& w, const std::vector<int>&
 
 double mm(double metres) { return metres * 1e3; }
 
+// The offsets and the runtime's posed vertices are held for every frame (2 × F × 3V doubles).
+constexpr size_t kMaxFrameValues = size_t(1) << 26;  // 512 MiB each
+
 }  // namespace
 
 BodyExport prepare_body_export(const ExportRequest& r) {
@@ -114,6 +119,7 @@ BodyExport prepare_body_export(const ExportRequest& r) {
   SkinnedMeshExport& e = out.glb;
   ExportReport& rep = out.report;
   e.name = model.body.name.empty() ? "body" : model.body.name;
+  const std::string anim_name = motion.source.empty() ? "motion" : std::filesystem::path(motion.source).stem().string();
   e.generator = "ctrlavatar 0.1.0 (export)";
   e.rest_pose_note = "the body model's canonical rest pose: SMPL-X zero pose (T-pose), identity joint rotations, the motion's betas, neutral expression";
   for (const auto& j : rest.joints) {
@@ -137,40 +143,28 @@ BodyExport prepare_body_export(const ExportRequest& r) {
     rep.decimated = true;
   }
   const size_t nv = static_cast<size_t>(x.rows());
-  // The offsets and the runtime's posed vertices are held for every frame (2 × F × 3V doubles).
-  constexpr size_t kMaxFrameValues = size_t(1) << 26;  // 512 MiB each
+  // Refused before posing a frame (finish_skinned_export checks again).
   if (nf * 3 * nv > kMaxFrameValues)
     throw std::invalid_argument("export: " + std::to_string(nf) + " frames × " + std::to_string(nv) + " vertices is more than the export holds (" +
                                 std::to_string(kMaxFrameValues / 3) + " vertex-frames); use --max-vertices or a shorter motion");
   const SkinningWeights full = gather_weights(rest.weights, source);
-  const TopInfluences top = top_influences(full);
-  const SkinningWeights four = to_skinning_weights(top);
   e.vertices = x;
   e.triangles = tris;
   e.normals = vertex_normals(x, tris);
-  e.skin_joints = top.joints;
-  e.skin_weights = top.weights;
   if (!model.body.part_labels.empty()) {
     e.colours.resize(static_cast<Eigen::Index>(nv), 3);
     for (size_t v = 0; v < nv; ++v) e.colours.row(static_cast<Eigen::Index>(v)) = part_colour(model.body.part_labels[static_cast<size_t>(source[v])]);
   }
 
-  GltfAnimationExport anim;
-  anim.name = motion.source.empty() ? "motion" : std::filesystem::path(motion.source).stem().string();
-  anim.fps = motion.fps > 0 ? motion.fps : r.fps;
-  anim.frames = nf;
-  // Which joints move their offset (the root always; the expression can move face joints).
+  // The runtime per frame: pose_smplx at the exported vertices (+ the test's offsets).
   std::vector<Matrices4> worlds(nf);
   out.runtime.resize(nf);
-  Eigen::MatrixXd offsets(static_cast<Eigen::Index>(nf), static_cast<Eigen::Index>(3 * nv));
-  double trunc_sum = 0.0, trunc_max = 0.0;
   for (size_t f = 0; f < nf; ++f) {
     SmplxPose pose = motion.frames[f];
     const PosedBody posed = pose_smplx(model, pose, po);
     worlds[f] = posed.joint_world;
     Matrices4 t(nj);
     for (size_t j = 0; j < nj; ++j) t[j] = posed.joint_world[j] * rest.joints[j].inverse_bind;
-    // The reference at the exported vertices.
     Vertices y(static_cast<Eigen::Index>(nv), 3);
     Vertices extra;
     if (r.synthetic_offsets) {
@@ -191,6 +185,43 @@ BodyExport prepare_body_export(const ExportRequest& r) {
         y.row(vi) = (a.leftCols<3>() * (x.row(vi).transpose() + off) + a.col(3)).transpose();
       }
       if (extra.size()) y.row(vi) += (a.leftCols<3>() * extra.row(static_cast<Eigen::Index>(s)).transpose()).transpose();
+    }
+    out.runtime[f] = std::move(y);
+  }
+  finish_skinned_export(out, full, worlds, anim_name, motion.fps > 0 ? motion.fps : r.fps, r.morph);
+  return out;
+}
+
+void finish_skinned_export(BodyExport& out, const SkinningWeights& full, const std::vector<Matrices4>& worlds, const std::string& animation_name,
+                           double fps, const MorphCompressionOptions& morph) {
+  SkinnedMeshExport& e = out.glb;
+  ExportReport& rep = out.report;
+  const size_t nv = e.vertex_count(), nj = e.joint_count(), nf = worlds.size();
+  if (out.runtime.size() != nf || nf == 0 || full.offsets.size() != nv + 1 || e.inverse_bind.size() != nj || e.rest_local.size() != nj)
+    throw std::invalid_argument("export: inconsistent frames, weights or joints");
+  // The offsets and the runtime's posed vertices are held for every frame (2 × F × 3V doubles).
+  if (nf * 3 * nv > kMaxFrameValues)
+    throw std::invalid_argument("export: " + std::to_string(nf) + " frames × " + std::to_string(nv) + " vertices is more than the export holds (" +
+                                std::to_string(kMaxFrameValues / 3) + " vertex-frames); use --max-vertices or a shorter motion");
+  const TopInfluences top = top_influences(full);
+  const SkinningWeights four = to_skinning_weights(top);
+  e.skin_joints = top.joints;
+  e.skin_weights = top.weights;
+  const Eigen::MatrixXd& x = e.vertices;
+
+  GltfAnimationExport anim;
+  anim.name = animation_name;
+  anim.fps = fps;
+  anim.frames = nf;
+  Eigen::MatrixXd offsets(static_cast<Eigen::Index>(nf), static_cast<Eigen::Index>(3 * nv));
+  double trunc_sum = 0.0, trunc_max = 0.0;
+  for (size_t f = 0; f < nf; ++f) {
+    Matrices4 t(nj);
+    for (size_t j = 0; j < nj; ++j) t[j] = worlds[f][j] * e.inverse_bind[j];
+    const Vertices& y = out.runtime[f];
+    for (size_t v = 0; v < nv; ++v) {
+      const auto vi = static_cast<Eigen::Index>(v);
+      const Eigen::Matrix<double, 3, 4> a = blend(full, v, t);
       // What the 4-weight skin misses, in the rest frame.
       const Eigen::Matrix<double, 3, 4> a4 = blend(four, v, t);
       const Eigen::Vector3d d = Eigen::Matrix3d(a4.leftCols<3>()).lu().solve(y.row(vi).transpose() - a4.col(3)) - x.row(vi).transpose();
@@ -201,8 +232,8 @@ BodyExport prepare_body_export(const ExportRequest& r) {
       trunc_sum += tc;
       trunc_max = std::max(trunc_max, tc);
     }
-    out.runtime[f] = std::move(y);
   }
+  if (!offsets.allFinite()) throw std::invalid_argument("export: the runtime's posed vertices are not finite");
   rep.truncation_mean = trunc_sum / static_cast<double>(nf * nv);
   rep.truncation_max = trunc_max;
   rep.offset_max = 0.0;
@@ -212,18 +243,18 @@ BodyExport prepare_body_export(const ExportRequest& r) {
   // Joint locals per frame from the runtime's world matrices.
   std::vector<int> translated{-1};
   for (size_t j = 0; j < nj; ++j)
-    if (rest.joints[j].parent < 0) translated[0] = static_cast<int>(j);
+    if (e.parents[j] < 0) translated[0] = static_cast<int>(j);
   std::vector<std::vector<Eigen::Matrix4d, Eigen::aligned_allocator<Eigen::Matrix4d>>> locals(nf);
   std::vector<bool> moves(nj, false);
   for (size_t f = 0; f < nf; ++f) {
     locals[f].resize(nj);
     for (size_t j = 0; j < nj; ++j) {
-      const int p = rest.joints[j].parent;
+      const int p = e.parents[j];
       locals[f][j] = p < 0 ? worlds[f][j] : Eigen::Matrix4d(worlds[f][static_cast<size_t>(p)].inverse() * worlds[f][j]);
       const Eigen::Matrix3d lin = locals[f][j].topLeftCorner<3, 3>();
       if ((lin.transpose() * lin - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff() > 1e-6 || lin.determinant() < 0)
-        throw std::invalid_argument("export: joint '" + rest.joints[j].name + "' is scaled or sheared at frame " + std::to_string(f));
-      if (p >= 0 && (locals[f][j].topRightCorner<3, 1>() - rest.joints[j].rest.translation).norm() > 1e-7) moves[j] = true;
+        throw std::invalid_argument("export: joint '" + e.joint_names[j] + "' is scaled or sheared at frame " + std::to_string(f));
+      if (p >= 0 && (locals[f][j].topRightCorner<3, 1>() - e.rest_local[j].translation).norm() > 1e-7) moves[j] = true;
     }
   }
   for (size_t j = 0; j < nj; ++j)
@@ -233,15 +264,17 @@ BodyExport prepare_body_export(const ExportRequest& r) {
     for (size_t j = 0; j < nj; ++j) anim.rotations.push_back(Eigen::Quaterniond(Eigen::Matrix3d(locals[f][j].topLeftCorner<3, 3>())).normalized());
     for (int j : translated) anim.translations.push_back(locals[f][static_cast<size_t>(j)].topRightCorner<3, 1>());
   }
+  e.animations.clear();
   e.animations.push_back(std::move(anim));
 
   // Morph levels, each played back against the runtime; K by the tolerance on the played-back distance.
   rep.vertices = nv;
-  rep.triangles = static_cast<size_t>(tris.rows());
+  rep.triangles = static_cast<size_t>(e.triangles.rows());
   rep.joints = nj;
   rep.frames = nf;
   rep.fps = e.animations[0].fps;
-  const MorphCompression mc = rep.offset_max > 1e-7 ? compress_morphs(offsets, r.morph) : MorphCompression{{MorphLevel{}}, 0, true};
+  const MorphCompression mc = rep.offset_max > 1e-7 ? compress_morphs(offsets, morph) : MorphCompression{{MorphLevel{}}, 0, true};
+  rep.levels.clear();
   rep.chosen = mc.levels.size() - 1;
   rep.met_tolerance = false;
   for (size_t l = 0; l < mc.levels.size(); ++l) {
@@ -264,7 +297,7 @@ BodyExport prepare_body_export(const ExportRequest& r) {
     }
     lr.posed_mean = sum / static_cast<double>(nf * nv);
     rep.levels.push_back(lr);
-    if (!rep.met_tolerance && lr.posed_mean <= r.morph.mean_tolerance && lr.posed_max <= r.morph.max_tolerance) {
+    if (!rep.met_tolerance && lr.posed_mean <= morph.mean_tolerance && lr.posed_max <= morph.max_tolerance) {
       rep.chosen = l;
       rep.met_tolerance = true;
     }
@@ -283,16 +316,161 @@ BodyExport prepare_body_export(const ExportRequest& r) {
   for (size_t l = 0; l < rep.levels.size(); ++l)
     s << "K=" << rep.levels[l].targets << ": played back vs runtime " << mm(rep.levels[l].posed_mean) << " mm mean, " << mm(rep.levels[l].posed_max)
       << " mm max" << (l == rep.chosen ? "  <- chosen" : "") << '\n';
-  s << (rep.met_tolerance ? "meets" : "does NOT meet") << " the tolerance (" << mm(r.morph.mean_tolerance) << " mm mean, " << mm(r.morph.max_tolerance)
+  s << (rep.met_tolerance ? "meets" : "does NOT meet") << " the tolerance (" << mm(morph.mean_tolerance) << " mm mean, " << mm(morph.max_tolerance)
     << " mm max)";
   rep.summary = s.str();
-  return out;
 }
 
 ExportReport export_body_glb(const ExportRequest& r) {
   if (r.out.empty()) throw std::invalid_argument("export: no output path (--out)");
   BodyExport b = prepare_body_export(r);
   write_glb(r.out, b.glb);
+  return b.report;
+}
+
+size_t export_max_vertex_frames() { return kMaxFrameValues / 3; }
+
+Eigen::MatrixXd avatar_vertex_colours(const LoadedAvatar& a, const Vertices& x, std::string& source) {
+  const std::filesystem::path colours = a.folder / "canonical_colors.ply";
+  Eigen::MatrixXd out(x.rows(), 3);
+  if (!std::filesystem::is_regular_file(colours)) {
+    out.setConstant(0.5);
+    source = "neutral grey (no canonical_colors.ply in the avatar)";
+    return out;
+  }
+  const TriangleMesh c = read_ply(colours);
+  if (c.vertex_count() == 0 || c.colors.size() != 3 * c.vertex_count()) throw LoadError(colours.string(), "vertex colours", "missing (red, green, blue per vertex)");
+  Vertices cp(static_cast<Eigen::Index>(c.vertex_count()), 3);
+  for (size_t v = 0; v < c.vertex_count(); ++v)
+    for (int k = 0; k < 3; ++k) cp(static_cast<Eigen::Index>(v), k) = c.positions[3 * v + size_t(k)];
+  const std::vector<int> near = nearest_vertices(x, cp);
+  for (Eigen::Index v = 0; v < x.rows(); ++v)
+    for (int k = 0; k < 3; ++k) out(v, k) = c.colors[3 * size_t(near[static_cast<size_t>(v)]) + size_t(k)] / 255.0;
+  source = "canonical_colors.ply";
+  return out;
+}
+
+bool is_avatar_folder(const std::filesystem::path& path) {
+  return std::filesystem::is_directory(path) && std::filesystem::is_regular_file(path / kAvatarManifest);
+}
+
+BodyExport prepare_avatar_export(ocl::Context& ctx, LoadedAvatar& a, const SmplxMotion& motion, const ExportRequest& r, const PosingOptions& posing,
+                                 const std::vector<Vertices>* runtime) {
+  if (!a.has_mesh()) throw LoadError((a.folder / "canonical.ply").string(), "", "the avatar has no canonical mesh (train-geometry extracts it)");
+  if (motion.frames.empty()) throw std::invalid_argument("export: the motion has no frames");
+  const CanonicalBody& b = a.body;
+  const size_t nj = b.joint_count(), nf = motion.frames.size();
+  if (b.shaped.up != UpAxis::Y) throw std::invalid_argument("export: the avatar's body is Z-up; glTF is +Y up and the export does not convert yet");
+
+  BodyExport out;
+  SkinnedMeshExport& e = out.glb;
+  ExportReport& rep = out.report;
+  e.name = a.manifest.name.empty() ? "avatar" : a.manifest.name;
+  e.generator = "ctrlavatar 0.1.0 (export avatar)";
+  e.rest_pose_note = "the avatar's canonical pose (the Da pose): bind pose = canonical pose, inverse bind matrices from the canonical joint transforms";
+
+  // The skeleton: rest locals and inverse binds from the canonical joint worlds.
+  const Matrices4 wc = avatar_joint_worlds(b, b.canonical_pose);
+  for (size_t j = 0; j < nj; ++j) {
+    const int p = b.shaped.joints[j].parent;
+    const Eigen::Matrix4d l = p < 0 ? wc[j] : Eigen::Matrix4d(wc[static_cast<size_t>(p)].inverse() * wc[j]);
+    NodeTransform t;
+    t.translation = l.topRightCorner<3, 1>();
+    t.rotation = Eigen::Quaterniond(Eigen::Matrix3d(l.topLeftCorner<3, 3>())).normalized();
+    e.joint_names.push_back(b.shaped.joints[j].name);
+    e.parents.push_back(p);
+    e.rest_local.push_back(t);
+    e.inverse_bind.push_back(wc[j].inverse());
+  }
+
+  // The canonical mesh (x_o), decimated if asked: the decimated mesh is then what the runtime poses.
+  const TriangleMesh& m = a.canonical;
+  Vertices x(static_cast<Eigen::Index>(m.vertex_count()), 3);
+  for (size_t v = 0; v < m.vertex_count(); ++v)
+    for (int k = 0; k < 3; ++k) x(static_cast<Eigen::Index>(v), k) = m.positions[3 * v + size_t(k)];
+  Triangles tris(static_cast<Eigen::Index>(m.triangles.size() / 3), 3);
+  for (size_t t = 0; t < m.triangles.size(); ++t) tris(static_cast<Eigen::Index>(t / 3), static_cast<Eigen::Index>(t % 3)) = static_cast<int>(m.triangles[t]);
+  if (r.max_vertices > 0 && r.max_vertices < static_cast<size_t>(x.rows())) {
+    if (runtime) throw std::invalid_argument("export: precomputed runtime vertices with decimation");
+    DecimationOptions d;
+    d.target_vertices = r.max_vertices;
+    decimate(x, tris, d);
+    rep.decimated = true;
+  }
+  const size_t nv = static_cast<size_t>(x.rows());
+  if (nf * 3 * nv > kMaxFrameValues)
+    throw std::invalid_argument("export: " + std::to_string(nf) + " frames × " + std::to_string(nv) + " vertices is more than the export holds (" +
+                                std::to_string(kMaxFrameValues / 3) + " vertex-frames); use --max-vertices or a shorter motion");
+  e.vertices = x;
+  e.triangles = tris;
+  e.normals = vertex_normals(x, tris);
+
+  // Colours: pose-free, computed once (sRGB → linear for glTF's COLOR_0).
+  e.colours = avatar_vertex_colours(a, x, rep.colour_source);
+  for (Eigen::Index i = 0; i < e.colours.size(); ++i) {
+    const double c = e.colours.data()[i];
+    e.colours.data()[i] = c <= 0.04045 ? c / 12.92 : std::pow((c + 0.055) / 1.055, 2.4);
+  }
+
+  // The skin: the learned weights at x_c of the canonical pose, every influence (top 4 taken later).
+  AvatarPoser poser(ctx, posing);
+  PosingOptions wopt = posing;
+  wopt.with_weights = true;
+  AvatarPoser weigher(ctx, wopt);
+  std::vector<float> xo(3 * nv);
+  for (size_t v = 0; v < nv; ++v)
+    for (int k = 0; k < 3; ++k) xo[3 * v + size_t(k)] = static_cast<float>(x(static_cast<Eigen::Index>(v), k));
+  const PosedAvatar canon = weigher.pose(ctx, *a.model, xo, avatar_pose_condition(b.canonical_pose), b.relative_bones(b.canonical_pose));
+  const size_t wj = canon.weights.size() / nv;
+  if (wj != nj) throw std::invalid_argument("export: the skinning field has " + std::to_string(wj) + " joints, the body " + std::to_string(nj));
+  SkinningWeights full;
+  for (size_t v = 0; v < nv; ++v) {
+    for (size_t j = 0; j < nj; ++j) {
+      const float w = canon.weights[v * nj + j];
+      if (!std::isfinite(w)) throw std::invalid_argument("export: the skinning weight of vertex " + std::to_string(v) + " is not finite");
+      if (w <= 0.0f) continue;
+      full.joints.push_back(static_cast<int32_t>(j));
+      full.weights.push_back(w);
+    }
+    full.offsets.push_back(static_cast<uint32_t>(full.joints.size()));
+  }
+
+  // The runtime per frame.
+  std::vector<Matrices4> worlds(nf);
+  out.runtime.resize(nf);
+  for (size_t f = 0; f < nf; ++f) {
+    worlds[f] = avatar_joint_worlds(b, motion.frames[f]);
+    if (runtime) {
+      if (runtime->size() != nf || static_cast<size_t>((*runtime)[f].rows()) != nv) throw std::invalid_argument("export: precomputed runtime vertices of the wrong size");
+      out.runtime[f] = (*runtime)[f];
+      continue;
+    }
+    const PosedAvatar posed = poser.pose(ctx, *a.model, xo, avatar_pose_condition(motion.frames[f]), b.relative_bones(motion.frames[f]));
+    rep.not_converged += posed.report.not_converged;
+    rep.posing_seconds += posed.report.total_seconds;
+    Vertices y(static_cast<Eigen::Index>(nv), 3);
+    for (size_t v = 0; v < nv; ++v)
+      for (int k = 0; k < 3; ++k) y(static_cast<Eigen::Index>(v), k) = posed.posed[3 * v + size_t(k)];
+    out.runtime[f] = std::move(y);
+  }
+  const std::string anim_name = motion.source.empty() ? "motion" : std::filesystem::path(motion.source).stem().string();
+  finish_skinned_export(out, full, worlds, anim_name, motion.fps > 0 ? motion.fps : r.fps, r.morph);
+  rep.summary += "\ncolours: " + rep.colour_source;
+  if (!runtime) rep.summary += "\nposing: " + std::to_string(rep.not_converged) + " vertex-frames did not converge (IDN⁻¹)";
+  return out;
+}
+
+ExportReport export_avatar_glb(ocl::Context& ctx, const ExportRequest& r) {
+  if (r.out.empty()) throw std::invalid_argument("export: no output path (--out)");
+  LoadedAvatar a = load_avatar(ctx, r.body, true);
+  AvatarMotionRequest mr;
+  mr.file = r.motion;
+  mr.up = r.motion_up;
+  mr.fallback_fps = r.fps;
+  const AvatarMotion motion = load_avatar_motion(a, mr);
+  BodyExport b = prepare_avatar_export(ctx, a, motion.motion, r);
+  write_glb(r.out, b.glb);
+  b.report.summary = motion.summary + "\n" + b.report.summary;
   return b.report;
 }
 

@@ -1,7 +1,7 @@
 #pragma once
 // Everything `ctrlavatar export BODY [--motion FILE] [--max-vertices N] --out body.glb` does, as a
 // library call: an engine-ready skinned glTF 2.0 binary (geometry/io/gltf_writer.hpp) of a body
-// (the built-in body or an SMPL-X .npz; the avatar folder comes later) and a motion.
+// (the built-in body or an SMPL-X .npz) or of a trained AVATAR folder (one with avatar.json), and a motion.
 //
 // Rest pose: the body's own rest — SMPL-X's zero pose (the built-in body's T-pose), at the motion's
 // betas (frame 0; every frame must share them), neutral expression — with identity rest rotations,
@@ -16,6 +16,15 @@
 //                 offsets), compressed to K ≤ 8 targets with weights in [0, 1]
 // and K is the smallest whose played-back distance to the runtime (pose_gltf_like vs pose_smplx, every
 // frame and vertex) meets the tolerance: mean ≤ 1 mm and max ≤ 5 mm by default.
+//
+// An avatar (prepare_avatar_export): the runtime is AvatarPoser (IDN⁻¹ + weights at x_c + LBS) per
+// frame. Rest pose = the avatar's canonical (Da) pose: the bind pose is the canonical pose, joint rest
+// locals L_j = W_parent(c)⁻¹ W_j(c), inverse bind W_j(c)⁻¹ (geometry/avatar/avatar_motion.hpp), so
+// the skinning matrices are the runtime's T_rel. Vertices: the canonical mesh x_o (canonical.ply);
+// skin: the learned weights w(x_c) at the canonical pose, top 4; colours: canonical_colors.ply
+// (nearest vertex) when the folder has it, else a neutral grey; the morphs: what the skeleton and
+// the 4-weight skin miss of the runtime (the IDN's pose-dependent offsets, the pose-dependent
+// weights, the truncation), by the same finish_skinned_export as the body.
 #include <Eigen/Core>
 
 #include <filesystem>
@@ -24,7 +33,10 @@
 #include <string>
 #include <vector>
 
+#include "geometry/avatar/avatar_folder.hpp"
+#include "geometry/avatar/avatar_posing.hpp"
 #include "geometry/body/body_model.hpp"
+#include "geometry/body/kinematics.hpp"
 #include "geometry/deform/skin_export.hpp"
 #include "geometry/io/gltf_writer.hpp"
 
@@ -60,6 +72,10 @@ struct ExportReport {
   size_t chosen = 0;        // index into levels
   bool met_tolerance = false;
   std::string summary;      // a few lines for the command line
+  // Avatars only:
+  std::string colour_source;       // "canonical_colors.ply" or "neutral grey (no canonical_colors.ply)"
+  size_t not_converged = 0;        // Σ over frames of the poser's non-converged vertices
+  double posing_seconds = 0;       // the runtime's posing, all frames
 };
 
 struct BodyExport {
@@ -75,5 +91,34 @@ BodyExport prepare_body_export(const ExportRequest& request);
 
 // prepare_body_export, then write_glb to request.out (required).
 ExportReport export_body_glb(const ExportRequest& request);
+
+// The part both exports share: out.glb has the rest vertices, triangles, joints (names, parents,
+// rest locals, inverse binds) and colours, out.runtime the runtime's posed vertices per frame;
+// `full` are the rest vertices' weights (all influences), `worlds` the joint world matrices per
+// frame. Fills the top-4 skin, the animation, the morph targets (the rest-frame offsets
+// d_fv = A_fv⁻¹ (y_fv − t_fv) − x_v, compressed, K by the tolerance) and the report.
+void finish_skinned_export(BodyExport& out, const SkinningWeights& full, const std::vector<Matrices4>& worlds,
+                           const std::string& animation_name, double fps, const MorphCompressionOptions& morph);
+
+// The most frames × vertices an export holds (its offsets and runtime vertices are kept per frame).
+size_t export_max_vertex_frames();
+
+// The avatar's pose-free vertex colours at `x` (canonical space), sRGB in [0, 1], V × 3: from
+// canonical_colors.ply in the folder (nearest vertex, brute force O(V·V')) when it exists, else a
+// neutral grey; `source` says which. Throws LoadError for a colour file without vertex colours.
+Eigen::MatrixXd avatar_vertex_colours(const LoadedAvatar& avatar, const Vertices& x, std::string& source);
+
+// Whether `path` is an avatar folder (a directory with avatar.json).
+bool is_avatar_folder(const std::filesystem::path& path);
+
+// The avatar's export on `motion` (frames at motion.fps; request.body, .motion are not read).
+// `runtime`: the poser's output per frame at the canonical mesh when the caller already has it
+// (animate; only without decimation), else posed here with `posing`.
+BodyExport prepare_avatar_export(ocl::Context& ctx, LoadedAvatar& avatar, const SmplxMotion& motion, const ExportRequest& request,
+                                 const PosingOptions& posing = {}, const std::vector<Vertices>* runtime = nullptr);
+
+// load_avatar(request.body) and load_avatar_motion(request.motion, request.fps as the file's
+// fallback rate), prepare_avatar_export, write_glb to request.out (required).
+ExportReport export_avatar_glb(ocl::Context& ctx, const ExportRequest& request);
 
 }  // namespace ctrlavatar::geometry
