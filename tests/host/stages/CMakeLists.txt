@@ -8,3 +8,6 @@ ctrlavatar_add_test(test_export export_test.cpp)
 # Blender and three.js r111 (in Chromium) play the exported glb at three frames (need `blender`,
 # `chromium` and `libjs-three`; fail without them).
 ctrlavatar_add_test(test_export_clients export_clients_test.cpp)
+# animate and export AVATAR on a tiny avatar trained in the test; Blender plays the avatar glb
+# (needs `blender`; fails without it).
+ctrlavatar_add_test(test_animate animate_test.cpp)
