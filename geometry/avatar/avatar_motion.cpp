@@ -41,6 +41,7 @@ AvatarMotion load_avatar_motion(const LoadedAvatar& avatar, const AvatarMotionRe
     if (m.frames.empty()) throw LoadError(where, "frames", "the motion has no frames");
   }
   out.file_frames = m.frames.size();
+  out.file_states_fps = m.fps > 0;
   out.file_fps = m.fps > 0 ? m.fps : r.fallback_fps;
   m.fps = out.file_fps;
   // One shape: the avatar's (the motion's own betas describe another person).
@@ -59,7 +60,8 @@ AvatarMotion load_avatar_motion(const LoadedAvatar& avatar, const AvatarMotionRe
   std::ostringstream s;
   s.setf(std::ios::fixed);
   s.precision(2);
-  s << where << ": " << out.file_frames << " frames at " << out.file_fps << " fps (" << double(out.file_frames) / out.file_fps << " s)";
+  s << where << ": " << out.file_frames << " frames at " << out.file_fps << " fps" << (out.file_states_fps || r.file.empty() ? "" : " (the file does not say; assumed)") << " ("
+    << double(out.file_frames) / out.file_fps << " s)";
   if (out.resampled_frames != out.file_frames || std::abs(m.fps - out.file_fps) > 1e-9) s << ", resampled to " << out.resampled_frames << " at " << m.fps << " fps";
   s << "; kept frames " << r.first << ":" << last << " (" << out.motion.frames.size() << ", " << double(out.motion.frames.size()) / m.fps << " s)";
   out.summary = s.str();

@@ -40,6 +40,7 @@ struct AvatarMotion {
   SmplxMotion motion;               // the kept frames, at `fps`
   size_t file_frames = 0;           // as loaded
   double file_fps = 0;              // as loaded (the fallback when the file does not say)
+  bool file_states_fps = false;     // whether the file gave its rate
   size_t resampled_frames = 0;      // after resampling, before the range
   size_t first = 0;                 // the kept range within the resampled motion
   std::string summary;              // one line: how long the motion is and what is kept

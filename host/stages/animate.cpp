@@ -68,7 +68,6 @@ AnimateReport animate_avatar(ocl::Context& ctx, const AnimateRequest& r, std::os
   mr.file = r.motion;
   mr.up = r.motion_up;
   mr.fps = r.fps;
-  mr.fallback_fps = r.fps;
   mr.first = r.first;
   mr.last = r.last;
   const AvatarMotion motion = load_avatar_motion(a, mr);

@@ -29,6 +29,13 @@ using namespace ctrlavatar;
 using namespace ctrlavatar::geometry;
 namespace fs = std::filesystem;
 
+std::string bytes_of(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
 nlohmann::json tiny_preset() {
   nlohmann::json p = nlohmann::json::parse(geometry_preset_text("cpu"));
   p["name"] = "test-tiny";
@@ -145,6 +152,16 @@ TEST(Animate, WritesPlysAndRendersPerFrameWithFinitePosesAndTheConvergenceCount)
   ASSERT_TRUE(rep.export_report.has_value());
   EXPECT_TRUE(rep.export_report->met_tolerance) << rep.export_report->summary;
   EXPECT_TRUE(fs::exists(r.out / "avatar.glb"));
+  // Deterministic: a second run writes the same PLY bytes.
+  AnimateRequest again = r;
+  again.out = t.dir / "anim2";
+  again.views.clear();
+  again.glb = false;
+  const AnimateReport rep2 = animate_avatar(test::context(), again, progress);
+  ASSERT_EQ(rep2.plys.size(), 3u);
+  EXPECT_TRUE(rep2.pngs.empty());
+  EXPECT_FALSE(fs::exists(again.out / "avatar.glb"));
+  for (size_t i = 0; i < 3; ++i) EXPECT_EQ(bytes_of(rep.plys[i]), bytes_of(rep2.plys[i])) << i;
   // A range beyond the motion names the file.
   r.first = 2;
   r.last = 5;
@@ -230,6 +247,33 @@ TEST(ExportAvatar, PlaybackMatchesTheRuntimesPosedAvatarWithTheCanonicalBindPose
   // No colour file: a neutral grey, said so.
   EXPECT_EQ(b.report.colour_source.rfind("neutral grey", 0), 0u);
   EXPECT_NEAR(b.glb.colours(0, 0), std::pow((0.5 + 0.055) / 1.055, 2.4), 1e-12);  // sRGB 0.5 as glTF's linear COLOR_0
+  // With canonical_colors.ply (what train-texture writes): its colours by nearest vertex.
+  const fs::path coloured = t.dir / "coloured-avatar";
+  fs::remove_all(coloured);
+  fs::copy(t.avatar, coloured, fs::copy_options::recursive);
+  TriangleMesh cm = a.canonical;
+  cm.colors.resize(3 * cm.vertex_count());
+  for (size_t v = 0; v < cm.vertex_count(); ++v) {
+    cm.colors[3 * v] = cm.positions[3 * v] > 0 ? 255 : 0;  // red on the +X half
+    cm.colors[3 * v + 1] = 128;
+    cm.colors[3 * v + 2] = 7;
+  }
+  write_ply(coloured / "canonical_colors.ply", cm);
+  {
+    const LoadedAvatar ca = load_avatar(test::context(), coloured, true);
+    std::string source;
+    const Eigen::MatrixXd col = avatar_vertex_colours(ca, b.glb.vertices, source);
+    EXPECT_EQ(source, "canonical_colors.ply");
+    for (size_t v = 0; v < b.glb.vertex_count(); v += 31) {
+      EXPECT_DOUBLE_EQ(col(Eigen::Index(v), 0), cm.positions[3 * v] > 0 ? 1.0 : 0.0) << v;
+      EXPECT_DOUBLE_EQ(col(Eigen::Index(v), 1), 128.0 / 255.0) << v;
+    }
+    // A colour file without colours is refused, naming it.
+    TriangleMesh bare = a.canonical;
+    bare.colors.clear();
+    write_ply(coloured / "canonical_colors.ply", bare);
+    test::expect_load_error([&] { avatar_vertex_colours(ca, b.glb.vertices, source); }, "canonical_colors.ply", "vertex colours", "missing");
+  }
   // The CLI's path: export_avatar_glb writes the file.
   ExportRequest r;
   r.body = t.avatar;
