@@ -198,7 +198,7 @@ AnimateReport animate_avatar(ocl::Context& ctx, const AnimateRequest& r, std::os
   rep.pose_seconds = sum_total * k;
   rep.mean_round_trip_m = sum_mean / double(nf);
 
-  std::string glb_note;
+  std::string glb_note = "no avatar.glb (not asked for)";
   if (r.glb && !keep) {
     glb_note = "avatar.glb skipped: " + std::to_string(nf) + " frames × " + std::to_string(nv) + " vertices is beyond the export's " +
                std::to_string(export_max_vertex_frames()) + " vertex-frames (use --frames or `ctrlavatar export --max-vertices`)";
