@@ -11,3 +11,4 @@ ctrlavatar_add_test(test_export_clients export_clients_test.cpp)
 # animate and export AVATAR on a tiny avatar trained in the test; Blender plays the avatar glb
 # (needs `blender`; fails without it).
 ctrlavatar_add_test(test_animate animate_test.cpp)
+ctrlavatar_uses_cli(test_animate)

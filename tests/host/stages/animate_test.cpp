@@ -162,6 +162,15 @@ TEST(Animate, WritesPlysAndRendersPerFrameWithFinitePosesAndTheConvergenceCount)
   EXPECT_TRUE(rep2.pngs.empty());
   EXPECT_FALSE(fs::exists(again.out / "avatar.glb"));
   for (size_t i = 0; i < 3; ++i) EXPECT_EQ(bytes_of(rep.plys[i]), bytes_of(rep2.plys[i])) << i;
+  // A bad view is refused before any work, naming it.
+  AnimateRequest bad = r;
+  bad.views = {"front", "top"};
+  try {
+    animate_avatar(test::context(), bad, progress);
+    ADD_FAILURE() << "a bad view was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("unknown view 'top'"), std::string::npos) << e.what();
+  }
   // A range beyond the motion names the file.
   r.first = 2;
   r.last = 5;
@@ -285,6 +294,26 @@ TEST(ExportAvatar, PlaybackMatchesTheRuntimesPosedAvatarWithTheCanonicalBindPose
   EXPECT_TRUE(rep.met_tolerance);
   EXPECT_EQ(rep.not_converged, 0u);
   EXPECT_TRUE(fs::exists(r.out));
+}
+
+// The command line: the resampling, the frame range, the views, --no-glb (one run: each loads the body).
+TEST(AnimateCli, FramesViewsAndTheAvatarExport) {
+  const Trained& t = trained();
+  const std::string cli = CTRLAVATAR_CLI;
+  const fs::path out = t.dir / "cli-anim";
+  std::string log;
+  ASSERT_EQ(test::run_command(cli + " animate '" + t.avatar.string() + "' --motion '" + t.long_motion.string() +
+                                  "' --fps 15 --frames 2:4 --views back,right --resolution 48 --no-glb --out '" + out.string() + "' 2>&1",
+                              log),
+            0)
+      << log;
+  // 16 frames at 30 fps resampled to 15 fps: 8 frames; 2:4 keeps frames 2 and 3.
+  EXPECT_NE(log.find("resampled to 8 at 15.00 fps; kept frames 2:4 (2"), std::string::npos) << log;
+  EXPECT_NE(log.find("NOT converged"), std::string::npos) << log;
+  for (const char* f : {"frames/frame_000002.ply", "frames/frame_000003.ply", "renders/back_000002.png", "renders/right_000003.png"})
+    EXPECT_TRUE(fs::exists(out / f)) << f << "\n" << log;
+  EXPECT_FALSE(fs::exists(out / "frames/frame_000004.ply"));
+  EXPECT_FALSE(fs::exists(out / "avatar.glb"));
 }
 
 std::string find_program(const char* env_name, const std::string& program) {
