@@ -9,6 +9,7 @@
 #include <ostream>
 #include <sstream>
 #include <stdexcept>
+#include <utility>
 
 #include <nlohmann/json.hpp>
 
@@ -206,7 +207,7 @@ AnimateReport animate_avatar(ocl::Context& ctx, const AnimateRequest& r, std::os
     ExportRequest er;
     er.morph = r.morph;
     er.fps = rep.fps;
-    BodyExport b = prepare_avatar_export(ctx, a, motion.motion, er, r.posing, &runtime);
+    BodyExport b = prepare_avatar_export(ctx, a, motion.motion, er, r.posing, std::move(runtime));
     rep.glb = r.out / "avatar.glb";
     write_glb(rep.glb, b.glb);
     rep.export_report = b.report;

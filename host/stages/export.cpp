@@ -355,7 +355,8 @@ bool is_avatar_folder(const std::filesystem::path& path) {
 }
 
 BodyExport prepare_avatar_export(ocl::Context& ctx, LoadedAvatar& a, const SmplxMotion& motion, const ExportRequest& r, const PosingOptions& posing,
-                                 const std::vector<Vertices>* runtime) {
+                                 std::vector<Vertices> runtime) {
+  const bool given = !runtime.empty();
   if (!a.has_mesh()) throw LoadError((a.folder / "canonical.ply").string(), "", "the avatar has no canonical mesh (train-geometry extracts it)");
   if (motion.frames.empty()) throw std::invalid_argument("export: the motion has no frames");
   const CanonicalBody& b = a.body;
@@ -391,7 +392,7 @@ BodyExport prepare_avatar_export(ocl::Context& ctx, LoadedAvatar& a, const Smplx
   Triangles tris(static_cast<Eigen::Index>(m.triangles.size() / 3), 3);
   for (size_t t = 0; t < m.triangles.size(); ++t) tris(static_cast<Eigen::Index>(t / 3), static_cast<Eigen::Index>(t % 3)) = static_cast<int>(m.triangles[t]);
   if (r.max_vertices > 0 && r.max_vertices < static_cast<size_t>(x.rows())) {
-    if (runtime) throw std::invalid_argument("export: precomputed runtime vertices with decimation");
+    if (given) throw std::invalid_argument("export: precomputed runtime vertices with decimation");
     DecimationOptions d;
     d.target_vertices = r.max_vertices;
     decimate(x, tris, d);
@@ -437,14 +438,17 @@ BodyExport prepare_avatar_export(ocl::Context& ctx, LoadedAvatar& a, const Smplx
 
   // The runtime per frame.
   std::vector<Matrices4> worlds(nf);
-  out.runtime.resize(nf);
+  if (given) {
+    if (runtime.size() != nf) throw std::invalid_argument("export: precomputed runtime vertices for another frame count");
+    for (const auto& y : runtime)
+      if (static_cast<size_t>(y.rows()) != nv) throw std::invalid_argument("export: precomputed runtime vertices of the wrong size");
+    out.runtime = std::move(runtime);
+  } else {
+    out.runtime.resize(nf);
+  }
   for (size_t f = 0; f < nf; ++f) {
     worlds[f] = avatar_joint_worlds(b, motion.frames[f]);
-    if (runtime) {
-      if (runtime->size() != nf || static_cast<size_t>((*runtime)[f].rows()) != nv) throw std::invalid_argument("export: precomputed runtime vertices of the wrong size");
-      out.runtime[f] = (*runtime)[f];
-      continue;
-    }
+    if (given) continue;
     const PosedAvatar posed = poser.pose(ctx, *a.model, xo, avatar_pose_condition(motion.frames[f]), b.relative_bones(motion.frames[f]));
     rep.not_converged += posed.report.not_converged;
     rep.posing_seconds += posed.report.total_seconds;
@@ -456,7 +460,7 @@ BodyExport prepare_avatar_export(ocl::Context& ctx, LoadedAvatar& a, const Smplx
   const std::string anim_name = motion.source.empty() ? "motion" : std::filesystem::path(motion.source).stem().string();
   finish_skinned_export(out, full, worlds, anim_name, motion.fps > 0 ? motion.fps : r.fps, r.morph);
   rep.summary += "\ncolours: " + rep.colour_source;
-  if (!runtime) rep.summary += "\nposing: " + std::to_string(rep.not_converged) + " vertex-frames did not converge (IDN⁻¹)";
+  if (!given) rep.summary += "\nposing: " + std::to_string(rep.not_converged) + " vertex-frames did not converge (IDN⁻¹)";
   return out;
 }
 

@@ -113,9 +113,10 @@ bool is_avatar_folder(const std::filesystem::path& path);
 
 // The avatar's export on `motion` (frames at motion.fps; request.body, .motion are not read).
 // `runtime`: the poser's output per frame at the canonical mesh when the caller already has it
-// (animate; only without decimation), else posed here with `posing`.
+// (animate, moved in so the frames are held once; only without decimation), else empty: posed here
+// with `posing`.
 BodyExport prepare_avatar_export(ocl::Context& ctx, LoadedAvatar& avatar, const SmplxMotion& motion, const ExportRequest& request,
-                                 const PosingOptions& posing = {}, const std::vector<Vertices>* runtime = nullptr);
+                                 const PosingOptions& posing = {}, std::vector<Vertices> runtime = {});
 
 // load_avatar(request.body) and load_avatar_motion(request.motion, request.fps as the file's
 // fallback rate), prepare_avatar_export, write_glb to request.out (required).
