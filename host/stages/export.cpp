@@ -1,4 +1,5 @@
-// The export stage: a body and a motion as an engine-ready skinned .glb. See export.hpp.
+// The export stage: a body or a trained avatar and a motion as an engine-ready skinned .glb; both
+// fill the rest mesh, joints and runtime poses, then share finish_skinned_export. See export.hpp.
 #include "host/stages/export.hpp"
 
 #include <Eigen/Dense>

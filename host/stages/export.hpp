@@ -43,7 +43,7 @@
 namespace ctrlavatar::geometry {
 
 struct ExportRequest {
-  std::filesystem::path body = "builtin";  // builtin or an SMPL-X .npz
+  std::filesystem::path body = "builtin";  // builtin or an SMPL-X .npz; an avatar folder for export_avatar_glb
   std::filesystem::path motion;            // empty: one frame in the rest pose
   std::optional<UpAxis> motion_up;         // the capture frame of a motion that does not say
   bool flat_hand_mean = true;              // as the MHR/AMASS poses expect
