@@ -25,6 +25,8 @@ const std::vector<Command>& command_table() {
       {"train-texture", "train an avatar's colour field on its canonical mesh from the subject's scans; resumable", add_train_texture},
       {"export", "write a body (builtin or SMPL-X .npz) playing a motion as an engine-ready skinned glTF binary (.glb)", add_export},
       {"report", "write DIR/report.md and DIR/report.html from a demo folder (what is missing is named, with the stage that makes it)", add_report},
+      {"export", "write a body (builtin or SMPL-X .npz) or an avatar folder playing a motion as an engine-ready skinned glTF binary (.glb)", add_export},
+      {"animate", "pose an avatar along a motion: a PLY and renders per frame, the glb, the time per pose", add_animate},
   };
   return table;
 }

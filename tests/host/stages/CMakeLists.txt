@@ -17,3 +17,7 @@ target_link_libraries(test_report_browser PRIVATE TinyGLTF::TinyGLTF)
 ctrlavatar_add_test(test_demo demo_test.cpp)
 # The texture stage on a tiny avatar trained in the fixture (< 60 s).
 ctrlavatar_add_test(test_train_texture train_texture_test.cpp)
+# animate and export AVATAR on a tiny avatar trained in the test; Blender plays the avatar glb
+# (needs `blender`; fails without it).
+ctrlavatar_add_test(test_animate animate_test.cpp)
+ctrlavatar_uses_cli(test_animate)
