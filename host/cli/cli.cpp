@@ -21,12 +21,11 @@ const std::vector<Command>& command_table() {
       {"compare", "geometry metrics between two meshes (.ply/.obj, metres): CD, CD-MAX, NC, IoU", add_compare},
       {"extract", "extract the surface of an occupancy network as a binary PLY", add_extract},
       {"train-geometry", "train an avatar's geometry (skinning, occupancy, IDN) from a subject; resumable", add_train_geometry},
-      {"demo", "the whole pipeline on the built-in subject into one folder with its report; exit 1 if the avatar misses a threshold", add_demo},
       {"train-texture", "train an avatar's colour field on its canonical mesh from the subject's scans; resumable", add_train_texture},
-      {"export", "write a body (builtin or SMPL-X .npz) playing a motion as an engine-ready skinned glTF binary (.glb)", add_export},
-      {"report", "write DIR/report.md and DIR/report.html from a demo folder (what is missing is named, with the stage that makes it)", add_report},
-      {"export", "write a body (builtin or SMPL-X .npz) or an avatar folder playing a motion as an engine-ready skinned glTF binary (.glb)", add_export},
       {"animate", "pose an avatar along a motion: a PLY and renders per frame, the glb, the time per pose", add_animate},
+      {"export", "write a body (builtin or SMPL-X .npz) or an avatar folder playing a motion as an engine-ready skinned glTF binary (.glb)", add_export},
+      {"report", "write DIR/report.md and DIR/report.html from a demo folder (what is missing is named, with the stage that makes it)", add_report},
+      {"demo", "the whole pipeline on the built-in subject into one folder with its report; exit 1 if the avatar misses a threshold", add_demo},
   };
   return table;
 }
