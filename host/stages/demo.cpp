@@ -8,9 +8,11 @@
 
 #include "geometry/avatar/avatar_folder.hpp"
 #include "host/base/atomic_file.hpp"
+#include "host/stages/animate.hpp"
 #include "host/stages/report.hpp"
 #include "host/stages/synth.hpp"
 #include "host/stages/train_geometry.hpp"
+#include "host/stages/train_texture.hpp"
 
 namespace ctrlavatar {
 namespace fs = std::filesystem;
@@ -89,6 +91,41 @@ DemoReport run_demo(ocl::Context& ctx, const DemoRequest& request, std::ostream&
   train("train-geometry", out / "avatar", true);
   if (request.baseline) train("train-geometry --no-idn", out / "avatar_no_idn", false);
 
+  // 3. The texture: the colour field on the canonical mesh (into avatar/texture/).
+  const fs::path avatar = out / "avatar";
+  timed("train-texture", fs::exists(avatar / "canonical_colors.ply") && fs::exists(avatar / "texture/metrics.json"), [&] {
+    TrainTextureRequest r;
+    r.dataset = subject;
+    r.avatar = avatar;
+    r.preset = request.texture_preset;
+    r.config = request.texture_config;
+    r.terminal = request.terminal;
+    r.resume = fs::exists(avatar / "texture") && !request.force;
+    r.force = request.force;
+    const auto t = train_texture(ctx, r, progress);
+    progress << "train-texture: " << t.summary << std::endl;
+  });
+
+  // 4. Animation on a real motion, and its glb as the export.
+  if (request.motion.empty() || !fs::exists(request.motion)) {
+    progress << "demo: no motion at " << request.motion.string() << " (Debian's assimp-testmodels): animation skipped" << std::endl;
+  } else {
+    timed("animate", fs::exists(out / "animation/animate.json") && fs::exists(out / "export/avatar.glb"), [&] {
+      AnimateRequest r;
+      r.avatar = avatar;
+      r.motion = request.motion;
+      r.out = out / "animation";
+      r.last = request.motion_frames;
+      r.views = {"front", "left"};
+      r.resolution = 384;
+      const auto a = animate_avatar(ctx, r, progress);
+      fs::create_directories(out / "export");
+      if (fs::exists(out / "animation/avatar.glb"))
+        fs::copy_file(out / "animation/avatar.glb", out / "export/avatar.glb", fs::copy_options::overwrite_existing);
+      progress << "animate: " << a.summary << std::endl;
+    });
+  }
+
   // The avatar's own acceptance: held-out inside/outside accuracy near the scans.
   try {
     const auto m = geometry::read_avatar_manifest(out / "avatar");
@@ -104,7 +141,7 @@ DemoReport run_demo(ocl::Context& ctx, const DemoRequest& request, std::ostream&
     report.failures.push_back(std::string("avatar: ") + e.what());
   }
 
-  // 3. Timings, the device, the report.
+  // 5. Timings, the device, the report.
   nlohmann::json stages = nlohmann::json::object();
   double total = 0;
   for (const auto& s : report.stages) {

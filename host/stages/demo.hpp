@@ -5,6 +5,10 @@
 //   subject/        ctrlavatar synth --preset demo --seed 1 (the built-in body, procedural clothes)
 //   avatar/         ctrlavatar train-geometry subject --preset cpu (ends with canonical.ply)
 //   avatar_no_idn/  the same with --no-idn, when asked for (--baseline: it doubles the training time)
+//   avatar/texture/ ctrlavatar train-texture subject avatar --preset cpu (canonical_colors.ply, renders)
+//   animation/      ctrlavatar animate avatar --motion <CMU BVH of Debian's assimp-testmodels>, the
+//                   first seconds at 30 fps: PLYs, renders, the glb
+//   export/avatar.glb  that glb (skeleton, learned weights, colours, the IDN's offsets as morphs)
 //   report.md, report.html, timings.json, device.json
 // Stages are resumable: a stage whose output is complete is skipped (an interrupted training
 // resumes from its checkpoint) unless --force. The stages the pipeline does not have yet are
@@ -30,6 +34,11 @@ struct DemoRequest {
   std::filesystem::path geometry_config;  // a preset file instead (tests: a tiny one)
   std::optional<size_t> geometry_steps;  // override the preset's steps (quick runs)
   bool baseline = false;                 // also train the --no-idn ablation
+  std::string texture_preset = "cpu";
+  std::filesystem::path texture_config;  // a texture preset file instead (tests)
+  // A real motion: CMU 01_01 from Debian's assimp-testmodels (installed by tools/install-deps.sh).
+  std::filesystem::path motion = "/usr/share/assimp/models/BVH/01_01.bvh";
+  size_t motion_frames = 60;             // at 30 fps: two seconds
   double min_accuracy = 0.85;            // held-out balanced accuracy the avatar must reach
   bool terminal = false;
 };

@@ -392,12 +392,14 @@ void evaluation_section(Document& doc) {
 
 void texture_section(Document& doc) {
   doc.heading("Texture");
-  if (!doc.has("texture")) {
+  // The texture stage writes into the avatar (avatar/texture/); a folder of its own also counts.
+  const std::string tex = doc.has("texture") || !doc.has("avatar/texture") ? "texture" : "avatar/texture";
+  if (!doc.has(tex)) {
     doc.not_built("texture/: the texture stage's log and renders", kTexture);
     return;
   }
-  loss_picture(doc, "texture", "Texture: training loss", kTexture);
-  const std::vector<std::string> renders = pngs_in(doc, "texture/renders");
+  loss_picture(doc, tex, "Texture: training loss", kTexture);
+  const std::vector<std::string> renders = pngs_in(doc, tex + "/renders");
   if (renders.empty()) {
     doc.not_built("texture/renders/*.png: renders of the textured avatar", kTexture);
     return;
@@ -410,7 +412,9 @@ void texture_section(Document& doc) {
 
 void animation_section(Document& doc) {
   doc.heading("Animation");
-  const std::vector<std::string> frames = pngs_in(doc, "animation/frames");
+  // `ctrlavatar animate` writes its PNGs to animation/renders/ (its PLYs to animation/frames/).
+  std::vector<std::string> frames = pngs_in(doc, "animation/frames");
+  if (frames.empty()) frames = pngs_in(doc, "animation/renders");
   if (frames.empty()) {
     doc.not_built("animation/frames/*.png: the avatar driven by a motion", kAnimate);
     return;
