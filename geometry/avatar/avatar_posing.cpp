@@ -87,7 +87,7 @@ PosedAvatar AvatarPoser::pose(ocl::Context& ctx, AvatarModel& model, const std::
   for (size_t i = 0; i < canonical_vertices.size(); ++i)
     if (!std::isfinite(canonical_vertices[i]))
       throw ArgumentError("posing: canonical_vertices: vertex " + std::to_string(i / 3) + " is not finite");
-  if (cfg.idn && condition.size() != kConditionWidth)
+  if (cfg.idn && !options_.bypass_delta && condition.size() != kConditionWidth)
     throw ArgumentError("posing: condition has " + std::to_string(condition.size()) + " values, expected " +
                         std::to_string(kConditionWidth) + " (pose_condition)");
   if (bones.size() != 12 * J)
@@ -127,7 +127,7 @@ PosedAvatar AvatarPoser::pose(ocl::Context& ctx, AvatarModel& model, const std::
 
     // ---- IDN⁻¹: the fixed point, then Newton where it does not contract ----
     const auto t_idn = std::chrono::steady_clock::now();
-    if (cfg.idn) {
+    if (cfg.idn && !options_.bypass_delta) {
       ocl::Buffer<float> x_prev(ctx, 3 * P, "posing x_prev"), r_prev(ctx, P, "posing r_prev"),
           err(ctx, P, "posing error"), err_ref(ctx, P, "posing reference error");
       ocl::Buffer<int> status(ctx, P, "posing status");
@@ -223,7 +223,7 @@ PosedAvatar AvatarPoser::pose(ocl::Context& ctx, AvatarModel& model, const std::
         rep.newton_seconds += seconds_since(t_newton);
       }
     } else {
-      xc_t.upload(q, xo_h);  // x_c = x_o exactly: no delta, nothing to solve
+      xc_t.upload(q, xo_h);  // x_c = x_o exactly: no delta (or bypassed), nothing to solve
     }
     q.finish();
     rep.idn_seconds += seconds_since(t_idn);

@@ -44,6 +44,9 @@ struct PosingOptions {
   size_t max_chunk_points = 0;    // 0: from the device memory; else at most this many per chunk
   bool poison = false;            // test-only: NaN in every work buffer before use
   bool mutate_step = false;       // test-only: a deliberately wrong residual (the delta's sign flipped)
+  // The delta switched off: x_c = x_o, no IDN⁻¹ solve (what an avatar's skinning alone does with the
+  // mesh; eval's `idn_off` row). Not the same as a zero condition, which still moves points by f_delta.
+  bool bypass_delta = false;
 };
 
 enum class PosingStatus : std::uint8_t {

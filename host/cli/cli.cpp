@@ -22,6 +22,8 @@ const std::vector<Command>& command_table() {
       {"extract", "extract the surface of an occupancy network as a binary PLY", add_extract},
       {"train-geometry", "train an avatar's geometry (skinning, occupancy, IDN) from a subject; resumable", add_train_geometry},
       {"export", "write a body (builtin or SMPL-X .npz) playing a motion as an engine-ready skinned glTF binary (.glb)", add_export},
+      {"eval", "measure a trained avatar posed for a subject's frames against its scans (CD, NC, IoU; idn_off, baseline, oracle rows)",
+       add_eval},
   };
   return table;
 }

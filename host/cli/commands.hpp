@@ -49,6 +49,7 @@ Run add_compare(CLI::App& command);
 Run add_extract(CLI::App& command);
 Run add_train_geometry(CLI::App& command);
 Run add_export(CLI::App& command);
+Run add_eval(CLI::App& command);
 
 // Shared option types: an up axis (Y or Z, either case; empty: not given) and an image size (WxH).
 CLI::Option* add_up_axis_option(CLI::App& command, const std::string& names, std::optional<geometry::UpAxis>& up, const std::string& help);

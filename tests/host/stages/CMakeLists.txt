@@ -8,3 +8,5 @@ ctrlavatar_add_test(test_export export_test.cpp)
 # Blender and three.js r111 (in Chromium) play the exported glb at three frames (need `blender`,
 # `chromium` and `libjs-three`; fail without them).
 ctrlavatar_add_test(test_export_clients export_clients_test.cpp)
+# eval: the metrics' known answers, every row/frame/part of metrics.json, the oracle (< 40 s).
+ctrlavatar_add_test(test_eval eval_test.cpp)

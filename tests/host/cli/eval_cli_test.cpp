@@ -1,0 +1,86 @@
+// `ctrlavatar eval` end to end on a 2-frame synthetic subject and an avatar trained 4 steps with a
+// tiny preset, all through the CLI: exit 0 with the table (every row and part, the posing line),
+// metrics.json and a PNG per frame beside it; a usage error exits 2; a subject without test frames,
+// or a missing avatar, exits 1 naming what is wrong.
+#include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
+
+#include <fstream>
+
+#include "geometry/avatar/geometry_preset.hpp"
+#include "tests/support/test_context.hpp"
+
+using namespace ctrlavatar;
+namespace fs = std::filesystem;
+
+namespace {
+std::string cli() { return CTRLAVATAR_CLI; }
+
+nlohmann::json tiny_preset() {
+  nlohmann::json p = nlohmann::json::parse(geometry::geometry_preset_text("cpu"));
+  p["name"] = "test-tiny";
+  auto& n = p["networks"];
+  n["skinning"]["hidden"] = 32;
+  n["skinning"]["layers"] = 2;
+  n["occupancy"]["hidden"] = 48;
+  n["occupancy"]["layers"] = 3;
+  n["occupancy"]["skip"] = {2};
+  n["f_cond"]["hidden"] = 16;
+  n["f_delta"]["hidden"] = 64;
+  n["f_delta"]["layers"] = 2;
+  n["f_delta"]["skip"] = {1};
+  p["sampling"] = {{"body", 300}, {"face", 100}, {"hand_each", 40}, {"uniform", 40}, {"surface", 200},
+                   {"noise", 0.01}, {"padding", 0.2}, {"pools", 2}};
+  p["frame"] = {{"normal_points", 40}, {"bone_points_per_bone", 1}, {"surface_vertices", 100}};
+  p["training"]["steps"] = 4;
+  p["training"]["points_per_step"] = 200;
+  p["training"]["checkpoint_every"] = 4;
+  p["training"]["log_every"] = 1;
+  p["extraction"] = {{"resolution", 32}, {"base_resolution", 16}, {"padding", 0.1}, {"margin", 100}};
+  return p;
+}
+}  // namespace
+
+TEST(EvalCli, TableJsonImagesAndExitCodes) {
+  const auto dir = test::temp_dir("eval-cli");
+  std::string out;
+  ASSERT_EQ(test::run_command(cli() + " synth --frames 2 --seed 5 --no-measure --out " + (dir / "subject").string(), out), 0) << out;
+  std::ofstream(dir / "tiny.json") << tiny_preset().dump(2);
+  ASSERT_EQ(test::run_command(cli() + " train-geometry " + (dir / "subject").string() + " --out " + (dir / "avatar").string() +
+                                  " --config " + (dir / "tiny.json").string(),
+                              out),
+            0)
+      << out;
+
+  const std::string eval = cli() + " eval " + (dir / "avatar").string() + " " + (dir / "subject").string();
+  const std::string small = " --samples 1000 --volume-samples 5000 --size 240x120";
+  ASSERT_EQ(test::run_command(eval + " --frames all" + small + " --out " + (dir / "m" / "metrics.json").string(), out), 0) << out;
+  std::printf("%s", out.c_str());
+  for (const char* s : {"row       part", "avatar    all", "idn_off   all", "oracle    all", "          hands", "          face",
+                        "posing avatar", "posing idn_off", "wrote ", "wrote 2 images"})
+    EXPECT_NE(out.find(s), std::string::npos) << s << "\n" << out;
+  EXPECT_EQ(out.find("baseline"), std::string::npos);
+  const auto j = nlohmann::json::parse(std::ifstream(dir / "m" / "metrics.json"));
+  ASSERT_EQ(j["rows"].size(), 3u);
+  EXPECT_EQ(j["rows"][2]["name"], "oracle");
+  EXPECT_TRUE(fs::exists(dir / "m" / "metrics-images" / "f0000.png"));
+  EXPECT_TRUE(fs::exists(dir / "m" / "metrics-images" / "f0001.png"));
+
+  // --baseline adds its row; --no-images writes none.
+  ASSERT_EQ(test::run_command(eval + " --frames train --no-images" + small + " --baseline " + (dir / "avatar").string() +
+                                  " --out " + (dir / "n.json").string(),
+                              out),
+            0)
+      << out;
+  EXPECT_NE(out.find("baseline  all"), std::string::npos) << out;
+  EXPECT_FALSE(fs::exists(dir / "n-images"));
+
+  // Usage errors exit 2; errors while running exit 1 and say what is wrong.
+  EXPECT_EQ(test::run_command(eval + " --frames every", out), 2) << out;
+  EXPECT_EQ(test::run_command(cli() + " eval " + (dir / "avatar").string(), out), 2) << out;
+  EXPECT_EQ(test::run_command(eval + small, out), 1) << out;  // a 2-frame synth subject has no test frames
+  EXPECT_NE(out.find("no test frames"), std::string::npos) << out;
+  EXPECT_EQ(test::run_command(cli() + " eval " + (dir / "missing").string() + " " + (dir / "subject").string(), out), 1) << out;
+  EXPECT_NE(out.find("avatar.json"), std::string::npos) << out;
+}

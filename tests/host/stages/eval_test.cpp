@@ -1,0 +1,246 @@
+// The eval stage (host/stages/eval.hpp) on a 2-frame synthetic subject and an avatar trained a few
+// steps with a tiny preset: the known answers (a mesh against itself: CD 0, NC 1, IoU 1; the oracle,
+// LBS of synth's fold-free truth, lands on the scans within the folds synth adds), every row, frame
+// and part in metrics.json with finite numbers, the same bits for the same avatar as baseline, the
+// delta switched off changing the posed mesh, no oracle without ground truth, and bad requests refused.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <fstream>
+#include <sstream>
+
+#include "geometry/avatar/avatar_folder.hpp"
+#include "geometry/avatar/training_data.hpp"
+#include "geometry/body/smplx_pose.hpp"
+#include "geometry/io/image_io.hpp"
+#include "geometry/mesh/nearest_point.hpp"
+#include "host/base/errors.hpp"
+#include "host/stages/eval.hpp"
+#include "host/stages/synth.hpp"
+#include "host/stages/train_geometry.hpp"
+#include "tests/support/test_context.hpp"
+
+namespace {
+using namespace ctrlavatar;
+using namespace ctrlavatar::geometry;
+namespace fs = std::filesystem;
+
+// As tests/host/stages/train_geometry_test.cpp: a step takes a fraction of a second on two cores.
+nlohmann::json tiny_preset() {
+  nlohmann::json p = nlohmann::json::parse(geometry_preset_text("cpu"));
+  p["name"] = "test-tiny";
+  auto& n = p["networks"];
+  n["skinning"]["hidden"] = 32;
+  n["skinning"]["layers"] = 2;
+  n["occupancy"]["hidden"] = 48;
+  n["occupancy"]["layers"] = 3;
+  n["occupancy"]["skip"] = {2};
+  n["f_cond"]["hidden"] = 16;
+  n["f_delta"]["hidden"] = 64;
+  n["f_delta"]["layers"] = 2;
+  n["f_delta"]["skip"] = {1};
+  p["sampling"] = {{"body", 300}, {"face", 100}, {"hand_each", 40}, {"uniform", 40}, {"surface", 200},
+                   {"noise", 0.01}, {"padding", 0.2}, {"pools", 2}};
+  p["frame"] = {{"normal_points", 40}, {"bone_points_per_bone", 1}, {"surface_vertices", 100}};
+  p["training"]["steps"] = 6;
+  p["training"]["points_per_step"] = 200;
+  p["training"]["checkpoint_every"] = 6;
+  p["training"]["log_every"] = 1;
+  p["extraction"] = {{"resolution", 32}, {"base_resolution", 16}, {"padding", 0.1}, {"margin", 100}};
+  return p;
+}
+
+MetricsOptions small_metrics() {
+  MetricsOptions m;
+  m.samples = 2000;
+  m.volume_samples = 20000;
+  return m;
+}
+
+class Eval : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new fs::path(test::temp_dir("eval"));
+    SynthRequest s;
+    s.frames = 2;
+    s.seed = 5;
+    s.out = *dir_ / "subject";
+    std::ostringstream log;
+    synthesize(s, nullptr, log);
+    std::ofstream(*dir_ / "tiny.json") << tiny_preset().dump(2);
+    TrainGeometryRequest t;
+    t.dataset = *dir_ / "subject";
+    t.out = *dir_ / "avatar";
+    t.config = *dir_ / "tiny.json";
+    train_geometry(test::context(), t, log);
+  }
+  static void TearDownTestSuite() { delete dir_; }
+  static EvalRequest request() {
+    EvalRequest r;
+    r.avatar = *dir_ / "avatar";
+    r.dataset = *dir_ / "subject";
+    r.frames = "all";
+    r.metrics = small_metrics();
+    r.image_width = 300;
+    r.image_height = 160;
+    return r;
+  }
+  static fs::path* dir_;
+};
+fs::path* Eval::dir_ = nullptr;
+
+void expect_parts_shape(const nlohmann::json& parts, const std::string& where) {
+  for (const char* part : kEvalParts) {
+    ASSERT_TRUE(parts.contains(part)) << where << " " << part;
+    for (const char* key : {"cd_mm", "cd_max_mm", "nc", "iou_box", "iou_volume"}) {
+      ASSERT_TRUE(parts[part].contains(key)) << where << " " << part << " " << key;
+      const auto& v = parts[part][key];
+      // Numbers are finite or null (JSON has no NaN); "all" is measured in full.
+      ASSERT_TRUE(v.is_number() || v.is_null()) << where << " " << part << " " << key;
+      if (v.is_number()) EXPECT_TRUE(std::isfinite(v.get<double>())) << where << " " << part << " " << key;
+      if (std::string(part) == "all") EXPECT_TRUE(v.is_number()) << where << " " << key;
+    }
+    // A part's volume IoU is not defined (an open part bounds no volume).
+    if (std::string(part) != "all") EXPECT_TRUE(parts[part]["iou_volume"].is_null()) << where << " " << part;
+  }
+}
+
+TEST_F(Eval, AMeshAgainstItselfScoresZeroDistanceAndFullOverlap) {
+  auto& ctx = test::context();
+  const TrainingSubject s = prepare_training_subject(*dir_ / "subject");
+  const TriangleMesh scan = read_training_scan(s, s.train[0].scan);
+  const PosedBody fit = pose_smplx(*s.body.body.smplx, s.train[0].pose, s.body.pose_options);
+  std::vector<float> fit_f;
+  for (Eigen::Index i = 0; i < fit.vertices.rows(); ++i)
+    for (int c = 0; c < 3; ++c) fit_f.push_back(float(fit.vertices(i, c)));
+  const auto nearest = nearest_points(ctx, scan.positions, fit_f);
+  std::vector<std::uint8_t> labels;
+  for (int i : nearest.index) labels.push_back(std::uint8_t(s.body.shaped.part_labels[size_t(i)]));
+  const EvalParts p = eval_metrics(ctx, scan, labels, scan, labels, small_metrics());
+  for (size_t i = 0; i < kEvalParts.size(); ++i) {
+    SCOPED_TRACE(kEvalParts[i]);
+    EXPECT_LT(p[i].cd_mm, 1e-3);
+    EXPECT_LT(p[i].cd_max_mm, 1e-2);
+    EXPECT_GT(p[i].nc, 0.9999);
+    EXPECT_NEAR(p[i].iou_box, 1.0, 1e-12);
+  }
+  EXPECT_NEAR(p[0].iou_volume, 1.0, 1e-12);
+  EXPECT_TRUE(std::isnan(p[1].iou_volume));
+
+  // The same scan moved 2 cm along x: a distance the metrics must see (CD well above 0, ≤ 20 mm).
+  TriangleMesh moved = scan;
+  for (size_t v = 0; v < moved.vertex_count(); ++v) moved.positions[3 * v] += 0.02f;
+  const EvalParts q = eval_metrics(ctx, moved, labels, scan, labels, small_metrics());
+  EXPECT_GT(q[0].cd_mm, 2.0);
+  EXPECT_LE(q[0].cd_max_mm, 20.0 + 1e-3);
+  EXPECT_LT(q[0].iou_box, 0.99);
+  EXPECT_LT(q[0].iou_volume, 0.99);
+}
+
+TEST_F(Eval, EveryRowFramePartAndTheJsonShape) {
+  auto& ctx = test::context();
+  EvalRequest r = request();
+  r.baseline = *dir_ / "avatar";  // the same avatar as its own baseline: the same bits
+  r.out = *dir_ / "out" / "metrics.json";
+  r.images = *dir_ / "out" / "images";
+  std::ostringstream log;
+  const EvalReport rep = evaluate_avatar(ctx, r, log);
+  std::printf("%s%s", log.str().c_str(), rep.table.c_str());
+
+  ASSERT_EQ(rep.rows.size(), 4u);
+  const std::vector<std::string> names = {"avatar", "idn_off", "baseline", "oracle"};
+  const nlohmann::json j = nlohmann::json::parse(std::ifstream(r.out));
+  EXPECT_EQ(j, rep.json);
+  EXPECT_EQ(j["format"], "ctrlavatar-eval");
+  EXPECT_EQ(j["avatar"], r.avatar.string());
+  EXPECT_EQ(j["dataset"], r.dataset.string());
+  ASSERT_EQ(j["rows"].size(), 4u);
+  for (size_t i = 0; i < names.size(); ++i) {
+    const auto& row = j["rows"][i];
+    EXPECT_EQ(row["name"], names[i]);
+    ASSERT_EQ(row["frames"].size(), 2u) << names[i];
+    EXPECT_EQ(row["frames"][0]["frame"], "f0000");
+    EXPECT_EQ(row["frames"][1]["frame"], "f0001");
+    for (const auto& f : row["frames"]) expect_parts_shape(f, names[i] + " " + f["frame"].get<std::string>());
+    expect_parts_shape(row["mean"], names[i] + " mean");
+    // The mean is the mean of the frames.
+    EXPECT_NEAR(row["mean"]["all"]["cd_mm"].get<double>(),
+                0.5 * (row["frames"][0]["all"]["cd_mm"].get<double>() + row["frames"][1]["all"]["cd_mm"].get<double>()), 1e-9);
+  }
+  // The posing reports of the posed rows (not the oracle), per frame.
+  for (const char* n : {"avatar", "idn_off", "baseline"}) {
+    ASSERT_TRUE(j["posing"].contains(n)) << n;
+    ASSERT_EQ(j["posing"][n].size(), 2u);
+    for (const auto& p : j["posing"][n]) {
+      EXPECT_EQ(p["vertices"], load_avatar(ctx, r.avatar, true).canonical.vertex_count());
+      EXPECT_LE(p["not_converged"].get<size_t>(), p["vertices"].get<size_t>());
+      EXPECT_TRUE(p["max_error_mm"].is_number());
+    }
+  }
+  EXPECT_FALSE(j["posing"].contains("oracle"));
+  EXPECT_NE(rep.table.find("posing avatar"), std::string::npos);
+
+  // The same avatar as baseline: the same numbers.
+  EXPECT_EQ(j["rows"][0]["frames"], j["rows"][2]["frames"]);
+  // The delta switched off is a different posed mesh (the trained delta is not zero).
+  EXPECT_NE(j["rows"][0]["frames"][0]["all"]["cd_mm"], j["rows"][1]["frames"][0]["all"]["cd_mm"]);
+  // idn_off solves nothing: its round trip is exactly zero.
+  EXPECT_EQ(j["posing"]["idn_off"][0]["max_error_mm"].get<double>(), 0.0);
+
+  // The oracle: pure LBS of the fold-free truth lands on the scans up to synth's folds and
+  // expression (a wrong canonical pose, Da instead of zero, would be centimetres off).
+  const EvalRow* oracle = rep.row("oracle");
+  ASSERT_NE(oracle, nullptr);
+  for (const auto& f : oracle->frames) {
+    SCOPED_TRACE(f.frame);
+    EXPECT_LT(f.parts[0].cd_mm, 2.0);
+    EXPECT_GT(f.parts[0].nc, 0.95);
+    EXPECT_GT(f.parts[0].iou_volume, 0.9);
+    EXPECT_GT(f.parts[0].iou_box, 0.95);
+    for (size_t i = 1; i < kEvalParts.size(); ++i) EXPECT_TRUE(std::isfinite(f.parts[i].cd_mm)) << kEvalParts[i];
+  }
+  // The oracle beats the tiny avatar (6 steps).
+  EXPECT_LT(oracle->mean[0].cd_mm, rep.row("avatar")->mean[0].cd_mm);
+
+  // A PNG per frame: three panels of the requested size.
+  ASSERT_EQ(rep.images.size(), 2u);
+  for (const auto& png : rep.images) {
+    const RgbImage img = read_rgb_image(png);
+    EXPECT_EQ(img.width, 300);
+    EXPECT_EQ(img.height, 160);
+    size_t drawn = 0;  // pixels that are not the white background in each panel
+    for (int panel = 0; panel < 3; ++panel) {
+      drawn = 0;
+      for (int y = 0; y < img.height; ++y)
+        for (int x = panel * 100; x < (panel + 1) * 100; ++x) drawn += img.at(x, y, 0) != 255 || img.at(x, y, 2) != 255;
+      EXPECT_GT(drawn, 200u) << png << " panel " << panel;
+    }
+  }
+}
+
+TEST_F(Eval, NoOracleWithoutGroundTruthAndBadRequestsAreRefused) {
+  auto& ctx = test::context();
+  fs::copy(*dir_ / "subject", *dir_ / "no-gt", fs::copy_options::recursive);
+  fs::remove_all(*dir_ / "no-gt" / "ground_truth");
+  EvalRequest r = request();
+  r.dataset = *dir_ / "no-gt";
+  r.frames = "train";
+  std::ostringstream log;
+  const EvalReport rep = evaluate_avatar(ctx, r, log);
+  ASSERT_EQ(rep.rows.size(), 2u);
+  EXPECT_EQ(rep.row("oracle"), nullptr);
+  EXPECT_EQ(rep.row("baseline"), nullptr);
+  EXPECT_EQ(rep.row("avatar")->frames.size(), 2u);  // synth puts every 4th frame in test: both are training frames
+  EXPECT_EQ(rep.json["rows"].size(), 2u);
+  EXPECT_TRUE(rep.images.empty());
+
+  r.frames = "test";  // none
+  EXPECT_THROW(evaluate_avatar(ctx, r, log), ArgumentError);
+  r.frames = "every";
+  EXPECT_THROW(evaluate_avatar(ctx, r, log), ArgumentError);
+  r.frames = "all";
+  r.avatar = *dir_ / "missing";
+  EXPECT_THROW(evaluate_avatar(ctx, r, log), LoadError);
+}
+
+}  // namespace
