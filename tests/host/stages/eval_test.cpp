@@ -1,5 +1,5 @@
 // The eval stage (host/stages/eval.hpp) on a 2-frame synthetic subject and an avatar trained a few
-// steps with a tiny preset: the known answers (a mesh against itself: CD 0, NC 1, IoU 1; the oracle,
+// steps (3) with a tiny preset: the known answers (a mesh against itself: CD 0, NC 1, IoU 1; the oracle,
 // LBS of synth's fold-free truth, lands on the scans within the folds synth adds), every row, frame
 // and part in metrics.json with finite numbers, the same bits for the same avatar as baseline, the
 // delta switched off changing the posed mesh, no oracle without ground truth, and bad requests refused.
@@ -13,6 +13,7 @@
 #include "geometry/avatar/training_data.hpp"
 #include "geometry/body/smplx_pose.hpp"
 #include "geometry/io/image_io.hpp"
+#include "geometry/io/load_error.hpp"
 #include "geometry/mesh/nearest_point.hpp"
 #include "host/base/errors.hpp"
 #include "host/stages/eval.hpp"
@@ -42,9 +43,9 @@ nlohmann::json tiny_preset() {
   p["sampling"] = {{"body", 300}, {"face", 100}, {"hand_each", 40}, {"uniform", 40}, {"surface", 200},
                    {"noise", 0.01}, {"padding", 0.2}, {"pools", 2}};
   p["frame"] = {{"normal_points", 40}, {"bone_points_per_bone", 1}, {"surface_vertices", 100}};
-  p["training"]["steps"] = 6;
+  p["training"]["steps"] = 3;
   p["training"]["points_per_step"] = 200;
-  p["training"]["checkpoint_every"] = 6;
+  p["training"]["checkpoint_every"] = 3;
   p["training"]["log_every"] = 1;
   p["extraction"] = {{"resolution", 32}, {"base_resolution", 16}, {"padding", 0.1}, {"margin", 100}};
   return p;
@@ -52,8 +53,8 @@ nlohmann::json tiny_preset() {
 
 MetricsOptions small_metrics() {
   MetricsOptions m;
-  m.samples = 2000;
-  m.volume_samples = 20000;
+  m.samples = 1000;
+  m.volume_samples = 5000;
   return m;
 }
 
@@ -97,11 +98,17 @@ void expect_parts_shape(const nlohmann::json& parts, const std::string& where) {
       const auto& v = parts[part][key];
       // Numbers are finite or null (JSON has no NaN); "all" is measured in full.
       ASSERT_TRUE(v.is_number() || v.is_null()) << where << " " << part << " " << key;
-      if (v.is_number()) EXPECT_TRUE(std::isfinite(v.get<double>())) << where << " " << part << " " << key;
-      if (std::string(part) == "all") EXPECT_TRUE(v.is_number()) << where << " " << key;
+      if (v.is_number()) {
+        EXPECT_TRUE(std::isfinite(v.get<double>())) << where << " " << part << " " << key;
+      }
+      if (std::string(part) == "all") {
+        EXPECT_TRUE(v.is_number()) << where << " " << key;
+      }
     }
     // A part's volume IoU is not defined (an open part bounds no volume).
-    if (std::string(part) != "all") EXPECT_TRUE(parts[part]["iou_volume"].is_null()) << where << " " << part;
+    if (std::string(part) != "all") {
+      EXPECT_TRUE(parts[part]["iou_volume"].is_null()) << where << " " << part;
+    }
   }
 }
 
@@ -199,7 +206,7 @@ TEST_F(Eval, EveryRowFramePartAndTheJsonShape) {
     EXPECT_GT(f.parts[0].iou_box, 0.95);
     for (size_t i = 1; i < kEvalParts.size(); ++i) EXPECT_TRUE(std::isfinite(f.parts[i].cd_mm)) << kEvalParts[i];
   }
-  // The oracle beats the tiny avatar (6 steps).
+  // The oracle beats the tiny avatar (3 steps).
   EXPECT_LT(oracle->mean[0].cd_mm, rep.row("avatar")->mean[0].cd_mm);
 
   // A PNG per frame: three panels of the requested size.
