@@ -261,9 +261,7 @@ EvalReport evaluate_avatar(ocl::Context& ctx, const EvalRequest& r, std::ostream
   const auto t0 = std::chrono::steady_clock::now();
   if (r.frames != "test" && r.frames != "train" && r.frames != "all")
     throw ArgumentError("eval: --frames must be test, train or all, not '" + r.frames + "'");
-  geometry::LoadedAvatar avatar = geometry::load_avatar(ctx, r.avatar, true);
-  std::optional<geometry::LoadedAvatar> baseline;
-  if (!r.baseline.empty()) baseline = geometry::load_avatar(ctx, r.baseline, true);
+  // The cheap checks first (loading an avatar builds its networks: seconds).
   const geometry::TrainingSubject s = geometry::prepare_training_subject(r.dataset);
   std::vector<geometry::TrainingFrame> frames;
   if (r.frames != "train") frames = s.test;
@@ -272,6 +270,10 @@ EvalReport evaluate_avatar(ocl::Context& ctx, const EvalRequest& r, std::ostream
     std::sort(frames.begin(), frames.end(), [](const auto& a, const auto& b) { return a.name < b.name; });
   if (frames.empty())
     throw ArgumentError("eval: " + (r.dataset / "subject.json").string() + " has no " + r.frames + " frames (try --frames all)");
+  geometry::read_avatar_manifest(r.avatar);
+  std::optional<geometry::LoadedAvatar> baseline;
+  if (!r.baseline.empty()) baseline = geometry::load_avatar(ctx, r.baseline, true);
+  geometry::LoadedAvatar avatar = geometry::load_avatar(ctx, r.avatar, true);
   const geometry::CanonicalBody& body = s.body;
 
   // The oracle: the synth ground truth (zero pose) with the weights of its nearest zero-pose body vertex.

@@ -1,7 +1,7 @@
-// `ctrlavatar eval` end to end on a 2-frame synthetic subject and an avatar trained 4 steps with a
+// `ctrlavatar eval` end to end on a 2-frame synthetic subject and an avatar trained 2 steps with a
 // tiny preset, all through the CLI: exit 0 with the table (every row and part, the posing line),
-// metrics.json and a PNG per frame beside it; a usage error exits 2; a subject without test frames,
-// or a missing avatar, exits 1 naming what is wrong.
+// metrics.json and a PNG per frame beside it; usage errors exit 2; a subject without test frames,
+// a missing baseline or avatar exit 1 naming what is wrong. (--baseline's row: tests/host/stages/eval_test.cpp.)
 #include <gtest/gtest.h>
 
 #include <nlohmann/json.hpp>
@@ -33,9 +33,9 @@ nlohmann::json tiny_preset() {
   p["sampling"] = {{"body", 300}, {"face", 100}, {"hand_each", 40}, {"uniform", 40}, {"surface", 200},
                    {"noise", 0.01}, {"padding", 0.2}, {"pools", 2}};
   p["frame"] = {{"normal_points", 40}, {"bone_points_per_bone", 1}, {"surface_vertices", 100}};
-  p["training"]["steps"] = 4;
+  p["training"]["steps"] = 2;
   p["training"]["points_per_step"] = 200;
-  p["training"]["checkpoint_every"] = 4;
+  p["training"]["checkpoint_every"] = 2;
   p["training"]["log_every"] = 1;
   p["extraction"] = {{"resolution", 32}, {"base_resolution", 16}, {"padding", 0.1}, {"margin", 100}};
   return p;
@@ -67,20 +67,16 @@ TEST(EvalCli, TableJsonImagesAndExitCodes) {
   EXPECT_TRUE(fs::exists(dir / "m" / "metrics-images" / "f0000.png"));
   EXPECT_TRUE(fs::exists(dir / "m" / "metrics-images" / "f0001.png"));
 
-  // --baseline adds its row; --no-images writes none.
-  ASSERT_EQ(test::run_command(eval + " --frames train --no-images" + small + " --baseline " + (dir / "avatar").string() +
-                                  " --out " + (dir / "n.json").string(),
-                              out),
-            0)
-      << out;
-  EXPECT_NE(out.find("baseline  all"), std::string::npos) << out;
-  EXPECT_FALSE(fs::exists(dir / "n-images"));
-
   // Usage errors exit 2; errors while running exit 1 and say what is wrong.
   EXPECT_EQ(test::run_command(eval + " --frames every", out), 2) << out;
   EXPECT_EQ(test::run_command(cli() + " eval " + (dir / "avatar").string(), out), 2) << out;
-  EXPECT_EQ(test::run_command(eval + small, out), 1) << out;  // a 2-frame synth subject has no test frames
+  EXPECT_EQ(test::run_command(eval + " --no-images --images " + (dir / "i").string(), out), 2) << out;
+  // The stage's refusals (no test frames in a 2-frame synth subject, a bad baseline) reach the user.
+  EXPECT_EQ(test::run_command(eval + small, out), 1) << out;
   EXPECT_NE(out.find("no test frames"), std::string::npos) << out;
-  EXPECT_EQ(test::run_command(cli() + " eval " + (dir / "missing").string() + " " + (dir / "subject").string(), out), 1) << out;
+  EXPECT_EQ(test::run_command(eval + " --frames all --baseline " + (dir / "nothing").string(), out), 1) << out;
+  EXPECT_NE(out.find((dir / "nothing").string()), std::string::npos) << out;
+  EXPECT_EQ(test::run_command(cli() + " eval " + (dir / "missing").string() + " " + (dir / "subject").string() + " --frames all", out), 1)
+      << out;
   EXPECT_NE(out.find("avatar.json"), std::string::npos) << out;
 }
