@@ -261,7 +261,9 @@ EvalReport evaluate_avatar(ocl::Context& ctx, const EvalRequest& r, std::ostream
   const auto t0 = std::chrono::steady_clock::now();
   if (r.frames != "test" && r.frames != "train" && r.frames != "all")
     throw ArgumentError("eval: --frames must be test, train or all, not '" + r.frames + "'");
-  // The cheap checks first (loading an avatar builds its networks: seconds).
+  // The cheap checks first (the built-in body takes seconds to build, an avatar's networks too).
+  geometry::read_avatar_manifest(r.avatar);
+  if (!r.baseline.empty()) geometry::read_avatar_manifest(r.baseline);
   const geometry::TrainingSubject s = geometry::prepare_training_subject(r.dataset);
   std::vector<geometry::TrainingFrame> frames;
   if (r.frames != "train") frames = s.test;
@@ -270,10 +272,13 @@ EvalReport evaluate_avatar(ocl::Context& ctx, const EvalRequest& r, std::ostream
     std::sort(frames.begin(), frames.end(), [](const auto& a, const auto& b) { return a.name < b.name; });
   if (frames.empty())
     throw ArgumentError("eval: " + (r.dataset / "subject.json").string() + " has no " + r.frames + " frames (try --frames all)");
-  geometry::read_avatar_manifest(r.avatar);
+  progress << "eval: subject " << r.dataset.string() << " (" << format_number(seconds_since(t0), "%.1f") << " s)" << std::endl;
   std::optional<geometry::LoadedAvatar> baseline;
   if (!r.baseline.empty()) baseline = geometry::load_avatar(ctx, r.baseline, true);
   geometry::LoadedAvatar avatar = geometry::load_avatar(ctx, r.avatar, true);
+  progress << "eval: " << frames.size() << " frames; avatar " << avatar.canonical.vertex_count() << " vertices"
+           << (avatar.config.idn ? "" : " (no IDN)") << (baseline ? ", baseline " + std::to_string(baseline->canonical.vertex_count()) + " vertices" : "")
+           << " (" << format_number(seconds_since(t0), "%.1f") << " s)" << std::endl;
   const geometry::CanonicalBody& body = s.body;
 
   // The oracle: the synth ground truth (zero pose) with the weights of its nearest zero-pose body vertex.
@@ -288,6 +293,8 @@ EvalReport evaluate_avatar(ocl::Context& ctx, const EvalRequest& r, std::ostream
     const geometry::PosedBody zero_body = geometry::pose_smplx(*body.body.smplx, zero, body.pose_options);
     oracle_source = geometry::nearest_points(ctx, oracle_rest->positions, to_floats(zero_body.vertices)).index;
     zero_transforms = body.pose_transforms(zero);
+    progress << "eval: oracle " << gt_file.string() << ", " << oracle_rest->vertex_count() << " vertices (" << format_number(seconds_since(t0), "%.1f")
+             << " s)" << std::endl;
   }
 
   geometry::PosingOptions with_delta = r.posing, without_delta = r.posing;

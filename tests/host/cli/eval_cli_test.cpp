@@ -1,6 +1,6 @@
 // `ctrlavatar eval` end to end on a 2-frame synthetic subject and an avatar trained 2 steps with a
 // tiny preset, all through the CLI: exit 0 with the table (every row and part, the posing line),
-// metrics.json and a PNG per frame beside it; usage errors exit 2; a subject without test frames,
+// metrics.json and a PNG per frame beside it; usage errors exit 2;
 // a missing baseline or avatar exit 1 naming what is wrong. (--baseline's row: tests/host/stages/eval_test.cpp.)
 #include <gtest/gtest.h>
 
@@ -71,9 +71,8 @@ TEST(EvalCli, TableJsonImagesAndExitCodes) {
   EXPECT_EQ(test::run_command(eval + " --frames every", out), 2) << out;
   EXPECT_EQ(test::run_command(cli() + " eval " + (dir / "avatar").string(), out), 2) << out;
   EXPECT_EQ(test::run_command(eval + " --no-images --images " + (dir / "i").string(), out), 2) << out;
-  // The stage's refusals (no test frames in a 2-frame synth subject, a bad baseline) reach the user.
-  EXPECT_EQ(test::run_command(eval + small, out), 1) << out;
-  EXPECT_NE(out.find("no test frames"), std::string::npos) << out;
+  // The stage's refusals (a missing baseline or avatar) reach the user; a subject without test frames:
+  // tests/host/stages/eval_test.cpp.
   EXPECT_EQ(test::run_command(eval + " --frames all --baseline " + (dir / "nothing").string(), out), 1) << out;
   EXPECT_NE(out.find((dir / "nothing").string()), std::string::npos) << out;
   EXPECT_EQ(test::run_command(cli() + " eval " + (dir / "missing").string() + " " + (dir / "subject").string() + " --frames all", out), 1)
