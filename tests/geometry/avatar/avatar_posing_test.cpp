@@ -397,4 +397,22 @@ TEST(AvatarPosing, BadArgumentsAreNamed) {
   EXPECT_THROW(AvatarPoser(ctx, bad), ArgumentError);
 }
 
+// eval's idn_off: with the IDN trained, bypass_delta poses x_c = x_o bit for bit (no solve), and
+// the same avatar without the bypass moves the points (so the option is not a no-op).
+TEST(AvatarPosing, BypassedDeltaKeepsTheInputBitForBit) {
+  Scene s = make_scene(true, 0.1f);
+  PosingOptions o;
+  o.poison = true;
+  o.with_weights = true;
+  o.bypass_delta = true;
+  const PosedAvatar r = run(s, o);
+  EXPECT_EQ(r.canonical, s.xo);
+  EXPECT_EQ(r.report.iterations, 0);
+  EXPECT_EQ(r.report.idn_evaluations, 0);
+  EXPECT_EQ(r.report.max_error_m, 0.0);
+  expect_lbs(s, r);
+  o.bypass_delta = false;
+  EXPECT_NE(run(s, o).canonical, s.xo);
+}
+
 }  // namespace
