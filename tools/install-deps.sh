@@ -20,7 +20,8 @@ PACKAGES=(
   libzip-dev nlohmann-json3-dev assimp-testmodels libassimp-dev python3-numpy
   clang libfuzzer-14-dev libclang-rt-14-dev
   # real glTF clients for the export tests (tests/host/stages/export_clients_test.cpp): Blender's
-  # importer, headless; three.js r111's GLTFLoader in headless Chromium
+  # importer, headless; three.js r111's GLTFLoader in headless Chromium (also the report's viewer and
+  # its browser test)
   blender chromium libjs-three
 )
 

@@ -9,7 +9,7 @@
 #include <unistd.h>
 
 #include "geometry/avatar/avatar_folder.hpp"
-#include "geometry/avatar/frame_condition.hpp"
+#include "geometry/avatar/frame_posing.hpp"
 #include "geometry/avatar/training_data.hpp"
 #include "geometry/body/rotation.hpp"
 #include "geometry/body/smplx_pose.hpp"
