@@ -21,3 +21,5 @@ ctrlavatar_add_test(test_train_texture train_texture_test.cpp)
 # (needs `blender`; fails without it).
 ctrlavatar_add_test(test_animate animate_test.cpp)
 ctrlavatar_uses_cli(test_animate)
+# eval: the metrics' known answers, every row/frame/part of metrics.json, the oracle (< 40 s).
+ctrlavatar_add_test(test_eval eval_test.cpp)
