@@ -9,6 +9,7 @@
 #include "geometry/avatar/avatar_folder.hpp"
 #include "host/base/atomic_file.hpp"
 #include "host/stages/animate.hpp"
+#include "host/stages/eval.hpp"
 #include "host/stages/report.hpp"
 #include "host/stages/synth.hpp"
 #include "host/stages/train_geometry.hpp"
@@ -91,10 +92,23 @@ DemoReport run_demo(ocl::Context& ctx, const DemoRequest& request, std::ostream&
   train("train-geometry", out / "avatar", true);
   if (request.baseline) train("train-geometry --no-idn", out / "avatar_no_idn", false);
 
+  // The evaluation on the held-out frames, beside idn_off, the --no-idn baseline (when trained) and
+  // the oracle (synth's ground truth).
+  timed("eval", fs::exists(out / "eval/metrics.json"), [&] {
+    EvalRequest r;
+    r.avatar = out / "avatar";
+    r.dataset = subject;
+    if (avatar_complete(out / "avatar_no_idn")) r.baseline = out / "avatar_no_idn";
+    r.out = out / "eval/metrics.json";
+    r.images = out / "eval/images";
+    const auto e = evaluate_avatar(ctx, r, progress);
+    (void)e;
+  });
+
   // 3. The texture: the colour field on the canonical mesh (into avatar/texture/).
   const fs::path avatar = out / "avatar";
   timed("train-texture", fs::exists(avatar / "canonical_colors.ply") && fs::exists(avatar / "texture/metrics.json"), [&] {
-    TrainTextureRequest r;
+    render::TrainTextureRequest r;
     r.dataset = subject;
     r.avatar = avatar;
     r.preset = request.texture_preset;
@@ -102,7 +116,7 @@ DemoReport run_demo(ocl::Context& ctx, const DemoRequest& request, std::ostream&
     r.terminal = request.terminal;
     r.resume = fs::exists(avatar / "texture") && !request.force;
     r.force = request.force;
-    const auto t = train_texture(ctx, r, progress);
+    const auto t = render::train_texture(ctx, r, progress);
     progress << "train-texture: " << t.summary << std::endl;
   });
 
@@ -111,14 +125,14 @@ DemoReport run_demo(ocl::Context& ctx, const DemoRequest& request, std::ostream&
     progress << "demo: no motion at " << request.motion.string() << " (Debian's assimp-testmodels): animation skipped" << std::endl;
   } else {
     timed("animate", fs::exists(out / "animation/animate.json") && fs::exists(out / "export/avatar.glb"), [&] {
-      AnimateRequest r;
+      geometry::AnimateRequest r;
       r.avatar = avatar;
       r.motion = request.motion;
       r.out = out / "animation";
       r.last = request.motion_frames;
       r.views = {"front", "left"};
       r.resolution = 384;
-      const auto a = animate_avatar(ctx, r, progress);
+      const auto a = geometry::animate_avatar(ctx, r, progress);
       fs::create_directories(out / "export");
       if (fs::exists(out / "animation/avatar.glb"))
         fs::copy_file(out / "animation/avatar.glb", out / "export/avatar.glb", fs::copy_options::overwrite_existing);

@@ -5,6 +5,7 @@
 //   subject/        ctrlavatar synth --preset demo --seed 1 (the built-in body, procedural clothes)
 //   avatar/         ctrlavatar train-geometry subject --preset cpu (ends with canonical.ply)
 //   avatar_no_idn/  the same with --no-idn, when asked for (--baseline: it doubles the training time)
+//   eval/           ctrlavatar eval avatar subject: metrics.json (avatar, idn_off, baseline, oracle), images/
 //   avatar/texture/ ctrlavatar train-texture subject avatar --preset cpu (canonical_colors.ply, renders)
 //   animation/      ctrlavatar animate avatar --motion <CMU BVH of Debian's assimp-testmodels>, the
 //                   first seconds at 30 fps: PLYs, renders, the glb

@@ -318,7 +318,8 @@ void avatar_section(Document& doc, const std::string& folder, const std::string&
 
 // A row's regions: {"regions": {...}} or the regions themselves.
 const json* region_of(const json& row, const char* region) {
-  const json& regions = row.contains("regions") ? row["regions"] : row;
+  // `ctrlavatar eval` writes the means over the frames as "mean" (docs/formats.md "Eval metrics").
+  const json& regions = row.contains("regions") ? row["regions"] : row.contains("mean") ? row["mean"] : row;
   if (!regions.is_object() || !regions.contains(region) || !regions[region].is_object()) return nullptr;
   return &regions[region];
 }
@@ -360,7 +361,7 @@ void evaluation_section(Document& doc) {
       cells.push_back(fixed(number_of(r, {"cd_mm"}), 2));
       cells.push_back(fixed(number_of(r, {"cd_max_mm"}), 2));
       cells.push_back(fixed(number_of(r, {"nc"}), 3));
-      cells.push_back(fixed(number_of(r, {"iou", "volume_iou"}), 3));
+      cells.push_back(fixed(number_of(r, {"iou", "volume_iou", "iou_volume", "iou_box"}), 3));
     }
     table.push_back(cells);
   }

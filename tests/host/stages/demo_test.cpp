@@ -9,6 +9,7 @@
 
 #include "geometry/avatar/geometry_preset.hpp"
 #include "host/stages/demo.hpp"
+#include "host/stages/train_texture.hpp"
 #include "tests/support/test_context.hpp"
 
 namespace {
@@ -36,13 +37,25 @@ TEST(Demo, RunsThePipelineIntoOneFolderFailsHonestlyAndResumes) {
   p["extraction"] = {{"resolution", 32}, {"base_resolution", 16}, {"padding", 0.1}, {"margin", 100}};
   std::ofstream(dir / "tiny.json") << p.dump();
 
+  nlohmann::json t = nlohmann::json::parse(render::texture_preset_text("cpu"));
+  t["name"] = "test-demo";
+  t["resolution"] = 40;
+  t["scale"] = 0.01;
+  t["network"]["hidden"] = 64;
+  t["network"]["layers"] = 3;
+  t["network"]["skip"] = nlohmann::json::array();
+  std::ofstream(dir / "texture.json") << t.dump();
+
   DemoRequest r;
   r.out = dir / "demo";
+  r.texture_config = dir / "texture.json";
+  r.motion_frames = 3;
   r.synth_preset = "tiny";
   r.geometry_config = dir / "tiny.json";
   std::ostringstream log;
   const DemoReport first = run_demo(ctx, r, log);
-  for (const char* f : {"subject/subject.json", "avatar/avatar.json", "avatar/canonical.ply", "avatar/loss.png", "report.html",
+  for (const char* f : {"subject/subject.json", "avatar/avatar.json", "avatar/canonical.ply", "avatar/loss.png", "eval/metrics.json",
+                        "avatar/canonical_colors.ply", "export/avatar.glb", "report.html",
                         "report.md", "timings.json", "device.json"})
     EXPECT_TRUE(fs::exists(r.out / f)) << f << "\n" << log.str();
   // Three steps cannot reach the held-out accuracy: the demo says so instead of passing.
@@ -55,9 +68,8 @@ TEST(Demo, RunsThePipelineIntoOneFolderFailsHonestlyAndResumes) {
   EXPECT_TRUE(nlohmann::json::parse(std::ifstream(r.out / "device.json")).contains("cpu"));
 
   const DemoReport second = run_demo(ctx, r, log);
-  ASSERT_GE(second.stages.size(), 2u);
-  EXPECT_TRUE(second.stages[0].skipped);
-  EXPECT_TRUE(second.stages[1].skipped);
+  ASSERT_GE(second.stages.size(), 5u);
+  for (const auto& st : second.stages) EXPECT_TRUE(st.skipped) << st.stage;
 }
 
 }  // namespace
