@@ -8,6 +8,7 @@
 
 #include "geometry/avatar/avatar_folder.hpp"
 #include "host/base/atomic_file.hpp"
+#include "host/base/host_info.hpp"
 #include "host/stages/animate.hpp"
 #include "host/stages/eval.hpp"
 #include "host/stages/report.hpp"
@@ -20,14 +21,6 @@ namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 
 namespace {
-
-std::string cpu_model() {
-  std::ifstream in("/proc/cpuinfo");
-  std::string line;
-  while (std::getline(in, line))
-    if (line.rfind("model name", 0) == 0) return line.substr(line.find(':') + 2);
-  return "unknown CPU";
-}
 
 // A trained avatar whose steps are all done and whose mesh exists.
 bool avatar_complete(const fs::path& dir) {
@@ -170,7 +163,7 @@ DemoReport run_demo(ocl::Context& ctx, const DemoRequest& request, std::ostream&
                                        {"platform", d.platform_name},
                                        {"compute_units", d.compute_units},
                                        {"global_memory_gib", double(d.global_mem_bytes) / double(1ull << 30)},
-                                       {"cpu", cpu_model()}}
+                                       {"cpu", host_cpu_model()}}
                                 .dump(2) + "\n");
   ReportRequest rr;
   rr.dir = out;

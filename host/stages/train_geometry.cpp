@@ -17,6 +17,7 @@
 #include "geometry/deform/canonical_pose.hpp"
 #include "geometry/io/load_error.hpp"
 #include "host/base/atomic_file.hpp"
+#include "host/base/host_info.hpp"
 #include "nn/checkpoint.hpp"
 #include "render/plot.hpp"
 
@@ -26,17 +27,6 @@ using nlohmann::json;
 using Clock = std::chrono::steady_clock;
 
 namespace {
-
-std::string host_cpu_model() {
-  std::ifstream in("/proc/cpuinfo");
-  std::string line;
-  while (std::getline(in, line))
-    if (line.rfind("model name", 0) == 0) {
-      const auto colon = line.find(':');
-      if (colon != std::string::npos) return line.substr(line.find_first_not_of(" \t", colon + 1));
-    }
-  return "unknown CPU";
-}
 
 std::string checkpoint_name(size_t step) {
   char buf[64];

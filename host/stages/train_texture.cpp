@@ -18,6 +18,7 @@
 #include "geometry/mesh/mesh.hpp"
 #include "geometry/mesh/nearest_point.hpp"
 #include "host/base/atomic_file.hpp"
+#include "host/base/host_info.hpp"
 #include "host/base/sha256.hpp"
 #include "render/color_field.hpp"
 #include "render/ground_truth.hpp"
@@ -76,17 +77,6 @@ constexpr const char* kPaperPreset = R"json({
   }
 }
 )json";
-
-std::string host_cpu_model() {
-  std::ifstream in("/proc/cpuinfo");
-  std::string line;
-  while (std::getline(in, line))
-    if (line.rfind("model name", 0) == 0) {
-      const auto colon = line.find(':');
-      if (colon != std::string::npos) return line.substr(line.find_first_not_of(" \t", colon + 1));
-    }
-  return "unknown CPU";
-}
 
 std::string checkpoint_name(size_t step) {
   char buf[64];

@@ -18,6 +18,7 @@
 #include "geometry/avatar/avatar_folder.hpp"
 #include "geometry/avatar/geometry_preset.hpp"
 #include "tests/support/test_context.hpp"
+#include "tests/support/tiny_presets.hpp"
 
 using namespace ctrlavatar;
 using namespace ctrlavatar::geometry;
@@ -65,25 +66,10 @@ class TrainGeometryCli : public ::testing::Test {
     std::string out;
     ASSERT_EQ(test::run_command(cli() + " synth --preset tiny --frames 2 --no-measure --seed 5 --out " + (*dir_ / "s").string(), out), 0)
         << out;
-    nlohmann::json p = nlohmann::json::parse(geometry_preset_text("cpu"));
+    nlohmann::json p = test::tiny_geometry_preset(24, 3);
     p["name"] = "test-kill";
-    p["networks"]["skinning"]["hidden"] = 32;
-    p["networks"]["skinning"]["layers"] = 2;
-    p["networks"]["occupancy"]["hidden"] = 48;
-    p["networks"]["occupancy"]["layers"] = 3;
-    p["networks"]["occupancy"]["skip"] = {2};
-    p["networks"]["f_cond"]["hidden"] = 16;
-    p["networks"]["f_delta"]["hidden"] = 64;
-    p["networks"]["f_delta"]["layers"] = 2;
-    p["networks"]["f_delta"]["skip"] = {1};
-    p["sampling"] = {{"body", 300}, {"face", 100}, {"hand_each", 40}, {"uniform", 40}, {"surface", 200},
-                     {"noise", 0.01}, {"padding", 0.2}, {"pools", 1}};
-    p["frame"] = {{"normal_points", 40}, {"bone_points_per_bone", 1}, {"surface_vertices", 100}};
-    p["training"]["steps"] = 24;
-    p["training"]["points_per_step"] = 200;
-    p["training"]["checkpoint_every"] = 3;
+    p["sampling"]["pools"] = 1;
     p["training"]["warmup_steps"] = 4;
-    p["prior"] = {{"occupancy_steps", 20}, {"skinning_steps", 20}, {"batch", 512}, {"lr", 0.001}};
     std::ofstream(*dir_ / "kill.json") << p.dump(2);
   }
   static void TearDownTestSuite() { delete dir_; }

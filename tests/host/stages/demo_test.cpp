@@ -11,6 +11,7 @@
 #include "host/stages/demo.hpp"
 #include "host/stages/train_texture.hpp"
 #include "tests/support/test_context.hpp"
+#include "tests/support/tiny_presets.hpp"
 
 namespace {
 using namespace ctrlavatar;
@@ -19,22 +20,8 @@ namespace fs = std::filesystem;
 TEST(Demo, RunsThePipelineIntoOneFolderFailsHonestlyAndResumes) {
   auto& ctx = test::context();
   const fs::path dir = test::temp_dir("demo");
-  nlohmann::json p = nlohmann::json::parse(geometry::geometry_preset_text("cpu"));
+  nlohmann::json p = test::tiny_geometry_preset(3, 3);
   p["name"] = "test-demo";
-  p["networks"]["skinning"]["hidden"] = 32;
-  p["networks"]["skinning"]["layers"] = 2;
-  p["networks"]["occupancy"]["hidden"] = 48;
-  p["networks"]["occupancy"]["layers"] = 3;
-  p["networks"]["occupancy"]["skip"] = {2};
-  p["networks"]["f_delta"]["hidden"] = 64;
-  p["networks"]["f_delta"]["layers"] = 2;
-  p["networks"]["f_delta"]["skip"] = {1};
-  p["sampling"] = {{"body", 300}, {"face", 100}, {"hand_each", 40}, {"uniform", 40}, {"surface", 200},
-                   {"noise", 0.01}, {"padding", 0.2}, {"pools", 1}};
-  p["training"]["steps"] = 3;
-  p["training"]["points_per_step"] = 200;
-  p["prior"] = {{"occupancy_steps", 10}, {"skinning_steps", 10}, {"batch", 512}, {"lr", 0.001}};
-  p["extraction"] = {{"resolution", 32}, {"base_resolution", 16}, {"padding", 0.1}, {"margin", 100}};
   std::ofstream(dir / "tiny.json") << p.dump();
 
   nlohmann::json t = nlohmann::json::parse(render::texture_preset_text("cpu"));
