@@ -24,6 +24,7 @@ const std::vector<Command>& command_table() {
       {"eval", "measure a trained avatar posed for a subject's frames against its scans (CD, NC, IoU; idn_off, baseline, oracle rows)",
        add_eval},
       {"train-texture", "train an avatar's colour field on its canonical mesh from the subject's scans; resumable", add_train_texture},
+      {"edit-texture", "paint on a render of an avatar (--render-view) and fine-tune its colour field from the painted views", add_edit_texture},
       {"animate", "pose an avatar along a motion: a PLY and renders per frame, the glb, the time per pose", add_animate},
       {"export", "write a body (builtin or SMPL-X .npz) or an avatar folder playing a motion as an engine-ready skinned glTF binary (.glb)", add_export},
       {"report", "write DIR/report.md and DIR/report.html from a demo folder (what is missing is named, with the stage that makes it)", add_report},

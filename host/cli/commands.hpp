@@ -54,6 +54,7 @@ Run add_export(CLI::App& command);
 Run add_report(CLI::App& command);
 Run add_animate(CLI::App& command);
 Run add_eval(CLI::App& command);
+Run add_edit_texture(CLI::App& command);
 
 // Shared option types: an up axis (Y or Z, either case; empty: not given) and an image size (WxH).
 CLI::Option* add_up_axis_option(CLI::App& command, const std::string& names, std::optional<geometry::UpAxis>& up, const std::string& help);

@@ -288,20 +288,7 @@ TrainTextureReport train_texture(ocl::Context& ctx, const TrainTextureRequest& r
   geometry::TrainingSubject subject = geometry::prepare_training_subject(request.dataset);
   if (subject.train.empty()) throw LoadError(request.dataset.string(), "frames", "no training frames");
   const geometry::TriangleMesh& canonical = avatar.canonical;
-  std::vector<float> normals = canonical.normals;
-  if (normals.size() != canonical.positions.size()) {
-    const size_t V = canonical.vertex_count(), T = canonical.triangle_count();
-    geometry::Vertices P(long(V), 3);
-    geometry::Triangles F(long(T), 3);
-    for (size_t i = 0; i < V; ++i)
-      for (int a = 0; a < 3; ++a) P(long(i), a) = canonical.positions[3 * i + size_t(a)];
-    for (size_t t = 0; t < T; ++t)
-      for (int a = 0; a < 3; ++a) F(long(t), a) = int32_t(canonical.triangles[3 * t + size_t(a)]);
-    const auto N = geometry::vertex_normals(P, F);
-    normals.resize(3 * V);
-    for (size_t i = 0; i < V; ++i)
-      for (int a = 0; a < 3; ++a) normals[3 * i + size_t(a)] = float(N(long(i), a));
-  }
+  const std::vector<float> normals = canonical_normals(canonical);
 
   geometry::AvatarPoser poser(ctx);
   const std::vector<size_t> schedule = texture_schedule(subject.train.size(), preset.scale);
@@ -371,6 +358,7 @@ TrainTextureReport train_texture(ocl::Context& ctx, const TrainTextureRequest& r
     for (const auto& f : subject.train) names.push_back(f.name);
     manifest["training"]["frames"] = names;
   }
+  manifest.erase("edit");  // training again replaces an edit-texture state (texture/edit/ keeps its files)
   manifest["mode"] = mode;
   manifest["avatar_idn"] = avatar.manifest.idn;  // false (--no-idn geometry): both modes pose by LBS alone
   if (!avatar.manifest.idn) say("note: the avatar was trained without the IDN (--no-idn): every pose is LBS of x_o", true);
@@ -451,13 +439,8 @@ TrainTextureReport train_texture(ocl::Context& ctx, const TrainTextureRequest& r
   if (report.complete && request.finish) {
     // The result: the field evaluated once on the canonical mesh.
     const std::vector<float> colours = field.forward(ctx, canonical.positions, normals);
-    geometry::TriangleMesh coloured = canonical;
-    coloured.normals = normals;
-    coloured.colors.resize(colours.size());
-    for (size_t i = 0; i < colours.size(); ++i)
-      coloured.colors[i] = std::uint8_t(std::lround(std::clamp(colours[i], 0.0f, 1.0f) * 255.0f));
     const fs::path ply = request.lbs_only ? run / "canonical_colors.ply" : request.avatar / "canonical_colors.ply";
-    geometry::write_ply(ply, coloured);
+    write_canonical_colours(ply, canonical, normals, colours);
     say("wrote " + ply.string(), true);
 
     // Evaluation on the test frames (the training frames when there are none), posed WITH the IDN.
@@ -551,6 +534,60 @@ TrainTextureReport train_texture(ocl::Context& ctx, const TrainTextureRequest& r
   report.summary = summary.str();
   say(report.summary, false);
   return report;
+}
+
+// ---- shared with edit-texture ----
+
+std::vector<float> canonical_normals(const geometry::TriangleMesh& canonical) {
+  if (canonical.normals.size() == canonical.positions.size()) return canonical.normals;
+  const size_t V = canonical.vertex_count(), T = canonical.triangle_count();
+  geometry::Vertices P(long(V), 3);
+  geometry::Triangles F(long(T), 3);
+  for (size_t i = 0; i < V; ++i)
+    for (int a = 0; a < 3; ++a) P(long(i), a) = canonical.positions[3 * i + size_t(a)];
+  for (size_t t = 0; t < T; ++t)
+    for (int a = 0; a < 3; ++a) F(long(t), a) = int32_t(canonical.triangles[3 * t + size_t(a)]);
+  const auto N = geometry::vertex_normals(P, F);
+  std::vector<float> normals(3 * V);
+  for (size_t i = 0; i < V; ++i)
+    for (int a = 0; a < 3; ++a) normals[3 * i + size_t(a)] = float(N(long(i), a));
+  return normals;
+}
+
+void write_canonical_colours(const fs::path& ply, const geometry::TriangleMesh& canonical, const std::vector<float>& normals,
+                             const std::vector<float>& colours) {
+  geometry::TriangleMesh coloured = canonical;
+  coloured.normals = normals;
+  coloured.colors.resize(colours.size());
+  for (size_t i = 0; i < colours.size(); ++i)
+    coloured.colors[i] = std::uint8_t(std::lround(std::clamp(colours[i], 0.0f, 1.0f) * 255.0f));
+  geometry::write_ply(ply, coloured);
+}
+
+TextureRun load_texture_run(const fs::path& avatar) {
+  TextureRun r;
+  r.manifest_file = avatar / "texture" / "texture.json";
+  if (!fs::exists(r.manifest_file))
+    throw LoadError(r.manifest_file.string(), "file", "missing (train the texture first: ctrlavatar train-texture)");
+  r.manifest = parse_json(read_text(r.manifest_file), r.manifest_file.string());
+  if (!r.manifest.is_object() || !r.manifest.contains("preset"))
+    throw LoadError(r.manifest_file.string(), "preset", "missing");
+  r.preset = TexturePreset::from_json(r.manifest["preset"], r.manifest_file.string() + ": preset");
+  const json& tr = r.manifest.value("training", json::object());
+  if (!tr.is_object() || !tr.contains("checkpoint") || !tr["checkpoint"].is_string() || tr["checkpoint"].get<std::string>().empty())
+    throw LoadError(r.manifest_file.string(), "training.checkpoint", "no checkpoint");
+  if (tr.value("steps_done", size_t(0)) < tr.value("steps", size_t(0)))
+    throw LoadError(r.manifest_file.string(), "training.steps_done", "the texture run is not complete (train-texture --resume)");
+  std::string rel = tr["checkpoint"].get<std::string>();
+  if (r.manifest.contains("edit")) {
+    const json& e = r.manifest["edit"];
+    if (!e.is_object() || !e.contains("checkpoint") || !e["checkpoint"].is_string())
+      throw LoadError(r.manifest_file.string(), "edit.checkpoint", "must be a string");
+    rel = e["checkpoint"].get<std::string>();
+  }
+  r.checkpoint = avatar / "texture" / rel;
+  if (!fs::exists(r.checkpoint)) throw LoadError(r.manifest_file.string(), "checkpoint", "names " + r.checkpoint.string() + ", which is missing");
+  return r;
 }
 
 }  // namespace ctrlavatar::render

@@ -32,6 +32,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "geometry/mesh/triangle_mesh.hpp"
 #include "host/ocl/context.hpp"
 #include "render/metrics.hpp"
 
@@ -88,5 +89,23 @@ struct TrainTextureReport {
 };
 
 TrainTextureReport train_texture(ocl::Context& ctx, const TrainTextureRequest& request, std::ostream& progress);
+
+// ---- shared with edit-texture (host/stages/edit_texture.hpp) ----
+
+// The canonical mesh's unit vertex normals: its own when it has them, else area-weighted ones.
+std::vector<float> canonical_normals(const geometry::TriangleMesh& canonical);
+// The mesh with the colours (V×3 in [0, 1], rounded to 8 bits) and normals → `ply` (atomic).
+void write_canonical_colours(const std::filesystem::path& ply, const geometry::TriangleMesh& canonical,
+                             const std::vector<float>& normals, const std::vector<float>& colours);
+
+// The avatar's texture state: texture/texture.json, its preset, and the field's current checkpoint
+// (an edit's, "edit.checkpoint", when edit-texture made one; else training's). Throws LoadError
+// naming texture.json and the field when it is missing, incomplete or names a missing file.
+struct TextureRun {
+  std::filesystem::path manifest_file, checkpoint;
+  nlohmann::json manifest;
+  TexturePreset preset;
+};
+TextureRun load_texture_run(const std::filesystem::path& avatar);
 
 }  // namespace ctrlavatar::render

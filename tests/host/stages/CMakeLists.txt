@@ -23,3 +23,5 @@ ctrlavatar_add_test(test_animate animate_test.cpp)
 ctrlavatar_uses_cli(test_animate)
 # eval: the metrics' known answers, every row/frame/part of metrics.json, the oracle (< 40 s).
 ctrlavatar_add_test(test_eval eval_test.cpp)
+# edit-texture: a painted square follows new poses, the rest stays (< 60 s).
+ctrlavatar_add_test(test_edit_texture edit_texture_test.cpp)
