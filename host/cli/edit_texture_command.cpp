@@ -26,6 +26,7 @@ Run add_edit_texture(CLI::App& cmd) {
       ->check(CLI::IsMember(render::edit_view_names()));
   cmd.add_option("--image", o.images, "the edited render of that view (a PNG --render-view wrote, painted on)");
   cmd.add_option("--steps", o.request.steps, "fine-tuning steps (default 100)");
+  cmd.add_flag("!--no-hold", o.request.hold_other_views, "do not hold the views not edited to their current renders");
   cmd.add_option("--render-view", o.render_view, "write the current colours from this view to --out and stop")
       ->check(CLI::IsMember(render::edit_view_names()));
   cmd.add_option("--out", o.out, "where --render-view writes its PNG");

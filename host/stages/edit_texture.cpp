@@ -1,10 +1,12 @@
 #include "host/stages/edit_texture.hpp"
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <map>
 #include <sstream>
 #include <stdexcept>
 
@@ -141,6 +143,49 @@ EditTextureReport edit_texture(ocl::Context& ctx, const EditTextureRequest& requ
   TextureStep stepper(ctx, *f.field, canonical.positions, normals, canonical.triangles, options);
   const std::uint64_t at = f.field->load(ctx, f.run.checkpoint, stepper.adam());
 
+  // The standard views nobody painted hold the surface they see: their targets are the field's own
+  // renders before the edit (without them the back and sides drift, measured in the test).
+  size_t held = 0, painted = 0;
+  if (request.hold_other_views) {
+    std::vector<Camera> others;
+    for (const std::string& v : edit_view_names()) {
+      bool edited = false;
+      for (const auto& e : request.edits) edited = edited || e.first == v;
+      if (!edited) others.push_back(canonical_view(request.avatar, v, size));
+    }
+    if (!others.empty()) {
+      const std::vector<float> colours = f.field->forward(ctx, canonical.positions, normals);
+      // The painted triangles: those under pixels the user changed (by more than 8/255 in a
+      // channel) in an edited view, each with the mean painted colour of its changed pixels.
+      // Where a held view sees one, its target is that colour, not the old one (else the held
+      // views fight the edit at its edges, seen edge-on from the sides).
+      const size_t E = request.edits.size(), px = size_t(size) * size_t(size);
+      const std::vector<Camera> edited(frame.cameras.begin(), frame.cameras.begin() + long(E));
+      const RasterImages was = render_with(ctx, canonical, colours, edited);
+      std::map<int32_t, std::array<double, 4>> paint;  // triangle → (Σr, Σg, Σb, n)
+      for (size_t p = 0; p < E * px; ++p) {
+        const int32_t id = was.ids[p];
+        if (id < 0) continue;
+        double change = 0;
+        for (size_t c = 0; c < 3; ++c) change = std::max(change, std::fabs(double(frame.images[3 * p + c]) - double(was.image[3 * p + c])));
+        if (change <= 8.0 / 255.0) continue;
+        auto& a = paint[id];
+        for (size_t c = 0; c < 3; ++c) a[c] += frame.images[3 * p + c];
+        a[3] += 1;
+      }
+      RasterImages keep = render_with(ctx, canonical, colours, others);
+      for (size_t p = 0; p < keep.ids.size(); ++p) {
+        const auto it = paint.find(keep.ids[p]);
+        if (it == paint.end()) continue;
+        for (size_t c = 0; c < 3; ++c) keep.image[3 * p + c] = float(it->second[c] / it->second[3]);
+      }
+      painted = paint.size();
+      frame.images.insert(frame.images.end(), keep.image.begin(), keep.image.end());
+      frame.cameras.insert(frame.cameras.end(), others.begin(), others.end());
+      held = others.size();
+    }
+  }
+
   EditTextureReport report;
   for (size_t s = 0; s < request.steps; ++s) {
     const TextureTerms t = stepper.step(ctx, frame);
@@ -172,7 +217,7 @@ EditTextureReport edit_texture(ocl::Context& ctx, const EditTextureRequest& requ
   for (const auto& [view, file] : request.edits)
     views.push_back({{"view", view}, {"image", fs::absolute(file).lexically_normal().string()}});
   manifest["edit"] = {{"number", number}, {"checkpoint", name}, {"steps", request.steps}, {"from_adam_step", at},
-                      {"views", views}, {"resolution", size}, {"first_loss", report.first_loss},
+                      {"views", views}, {"held_views", held}, {"painted_triangles", painted}, {"resolution", size}, {"first_loss", report.first_loss},
                       {"last_loss", report.last_loss}, {"before", "before-edit"}};
   write_file_atomically(f.run.manifest_file, manifest.dump(2) + "\n");
 

@@ -9,7 +9,11 @@
 //   the edit      for every (view, image) pair the same camera at the image's size (square), and
 //                 the texture stage's loss (render/texture_step.hpp: 100·L1 + 50·(1 − SSIM) over the
 //                 view, the painted PNG the target) for `steps` Adam steps from the avatar's field
-//                 (its Adam state too). Unpainted pixels carry the old colours, so L1 holds them.
+//                 (its Adam state too). Unpainted pixels carry the old colours, so L1 holds them;
+//                 the standard views NOT edited join the frame with the field's pre-edit renders as
+//                 their targets, so the surface they see holds too (hold_other_views), except on
+//                 the painted triangles (under pixels changed by > 8/255 in an edited view): there
+//                 the target is the triangle's mean painted colour.
 //   the result    the field re-evaluated on M_o → AVATAR/canonical_colors.ply; the field →
 //                 texture/edit/field-NNN.ckpt and texture.json's "edit" names it. Before that the
 //                 old texture.json and canonical_colors.ply are copied to texture/before-edit/ (copy
@@ -42,6 +46,7 @@ struct EditTextureRequest {
   std::filesystem::path avatar;
   std::vector<std::pair<std::string, std::filesystem::path>> edits;  // (view, edited PNG)
   size_t steps = 100;
+  bool hold_other_views = true;  // the standard views not edited keep their pre-edit renders as targets
 };
 
 struct EditTextureReport {
