@@ -25,3 +25,4 @@ ctrlavatar_uses_cli(test_animate)
 ctrlavatar_add_test(test_eval eval_test.cpp)
 # edit-texture: a painted square follows new poses, the rest stays (< 60 s).
 ctrlavatar_add_test(test_edit_texture edit_texture_test.cpp)
+ctrlavatar_uses_cli(test_edit_texture)

@@ -123,6 +123,12 @@ TEST(EditTexture, APaintedSquareLandsOnItsTrianglesInNewPosesAndTheRestStays) {
   const render::RasterImages canon = render::render_canonical(ctx, avatar, {cam});
   for (size_t i = 0; i < img.rgb.size(); ++i)  // the PNG is the render (8-bit)
     ASSERT_NEAR(img.rgb[i], canon.image[i] * 255.0f, 0.51f) << i;
+  // The CLI writes the same picture.
+  const std::string cli = CTRLAVATAR_CLI;
+  std::string out;
+  ASSERT_EQ(test::run_command(cli + " edit-texture '" + avatar.string() + "' --render-view front --resolution 64 --out '" +
+                                  (dir / "front-cli.png").string() + "'", out), 0) << out;
+  EXPECT_EQ(geometry::read_rgb_image(dir / "front-cli.png").rgb, img.rgb);
 
   // A red square around the centre of the covered pixels' box, on covered pixels only.
   int x0 = N, x1 = -1, y0 = N, y1 = -1;
@@ -232,6 +238,16 @@ TEST(EditTexture, APaintedSquareLandsOnItsTrianglesInNewPosesAndTheRestStays) {
   // 100 steps: (0.912, 0.150, 0.062) and 31.7 dB. The bounds are the measured values less a margin.
   EXPECT_GE(psnr, 25.0);
   EXPECT_GE(psnr_far, 35.0);
+
+  // A second edit through the CLI: edit-002, before-edit now holds the first edit's state; a
+  // --view without its --image is refused.
+  ASSERT_EQ(test::run_command(cli + " edit-texture '" + avatar.string() + "' --view front --image '" + edited.string() +
+                                  "' --steps 2", out), 0) << out;
+  EXPECT_EQ(json::parse(std::ifstream(avatar / "texture" / "texture.json"))["edit"]["checkpoint"], "edit/field-002.ckpt");
+  EXPECT_EQ(json::parse(std::ifstream(avatar / "texture" / "before-edit" / "texture.json"))["edit"]["number"], 1);
+  EXPECT_NE(test::run_command(cli + " edit-texture '" + avatar.string() + "' --view front --view back --image '" +
+                                  edited.string() + "'", out), 0);
+  EXPECT_NE(out.find("give one image per view"), std::string::npos) << out;
 
   // Bad input: a non-square image, a view/size mismatch.
   geometry::RgbImage wide;
