@@ -37,7 +37,13 @@ std::string bytes_of(const fs::path& p) {
   return s.str();
 }
 
-nlohmann::json tiny_preset() { return test::tiny_geometry_preset(4, 2); }
+// With the shipped body prior: the playback bounds below were measured on avatars that start from
+// it (a 30-step prior leaves larger pose-dependent offsets than 8 morph targets hold within 1 mm).
+nlohmann::json tiny_preset() {
+  nlohmann::json p = test::tiny_geometry_preset(4, 2);
+  p["prior"] = nlohmann::json::parse(geometry_preset_text("cpu"))["prior"];
+  return p;
+}
 
 // An SMPL-X JSON motion of `n` frames that bends the hips, knees, shoulders and turns the root.
 fs::path write_motion(const fs::path& dir, int n) {
