@@ -119,6 +119,13 @@ void validate_export(const SkinnedMeshExport& e) {
   if (e.triangles.rows() == 0) bad("triangles", "the mesh has no triangles");
   if (e.triangles.minCoeff() < 0 || static_cast<size_t>(e.triangles.maxCoeff()) >= nv)
     bad("triangles", "index out of range [0, " + std::to_string(nv) + ")");
+  if (e.uvs.size() != 0 && (static_cast<size_t>(e.uvs.rows()) != nv || e.uvs.cols() != 2 || !finite(e.uvs)))
+    bad("uvs", std::to_string(e.uvs.rows()) + " × " + std::to_string(e.uvs.cols()) + ", expected " + std::to_string(nv) + " × 2 finite values");
+  if (e.base_colour.width != 0) {
+    if (e.uvs.size() == 0) bad("base_colour", "a texture needs uvs");
+    if (e.base_colour.height <= 0 || e.base_colour.rgb.size() != static_cast<size_t>(e.base_colour.width) * static_cast<size_t>(e.base_colour.height) * 3)
+      bad("base_colour", "the image's size does not match its pixels");
+  }
   if (e.colours.size() != 0) {
     if (static_cast<size_t>(e.colours.rows()) != nv || (e.colours.cols() != 3 && e.colours.cols() != 4))
       bad("colours", std::to_string(e.colours.rows()) + " × " + std::to_string(e.colours.cols()) + ", expected " + std::to_string(nv) + " × 3 or × 4");
@@ -235,6 +242,34 @@ void write_glb(const std::filesystem::path& path, const SkinnedMeshExport& e) {
   if (e.colours.size())
     prim.attributes["COLOR_0"] = b.floats(rows_as_float(e.colours), e.colours.cols() == 4 ? TINYGLTF_TYPE_VEC4 : TINYGLTF_TYPE_VEC3, nv,
                                           TINYGLTF_TARGET_ARRAY_BUFFER);
+  if (e.uvs.size()) prim.attributes["TEXCOORD_0"] = b.floats(rows_as_float(e.uvs), TINYGLTF_TYPE_VEC2, nv, TINYGLTF_TARGET_ARRAY_BUFFER);
+  if (e.base_colour.width != 0) {
+    // The PNG through a bufferView (no target: not vertex data), a trilinear sampler, one material.
+    const std::vector<uint8_t> png = encode_png(e.base_colour);
+    b.accessor(png, TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE, TINYGLTF_TYPE_SCALAR, png.size(), 0);
+    m.accessors.pop_back();  // only the view is needed
+    tinygltf::Image image;
+    image.name = e.name + "_base_colour";
+    image.mimeType = "image/png";
+    image.bufferView = static_cast<int>(m.bufferViews.size() - 1);
+    m.images.push_back(image);
+    tinygltf::Sampler sampler;
+    sampler.magFilter = TINYGLTF_TEXTURE_FILTER_LINEAR;
+    sampler.minFilter = TINYGLTF_TEXTURE_FILTER_LINEAR_MIPMAP_LINEAR;
+    sampler.wrapS = sampler.wrapT = TINYGLTF_TEXTURE_WRAP_CLAMP_TO_EDGE;
+    m.samplers.push_back(sampler);
+    tinygltf::Texture texture;
+    texture.source = 0;
+    texture.sampler = 0;
+    m.textures.push_back(texture);
+    tinygltf::Material material;
+    material.name = e.name + "_material";
+    material.pbrMetallicRoughness.baseColorTexture.index = 0;
+    material.pbrMetallicRoughness.metallicFactor = 0.0;
+    material.pbrMetallicRoughness.roughnessFactor = 1.0;
+    m.materials.push_back(material);
+    prim.material = 0;
+  }
   if (nj <= 256) {
     std::vector<uint8_t> js(4 * nv);
     for (size_t i = 0; i < js.size(); ++i) js[i] = static_cast<uint8_t>(e.skin_joints.data()[i]);

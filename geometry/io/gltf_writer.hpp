@@ -8,7 +8,8 @@
 //                  skinned mesh); the scene, mesh and skin are `name`_scene/_mesh/_skin, so a player
 //                  binding the morph weights track by node name finds only this node
 //   mesh           one TRIANGLES primitive: POSITION (rest pose, with min/max), NORMAL, COLOR_0,
-//                  JOINTS_0 / WEIGHTS_0 (top 4, sum 1), and K morph targets (POSITION offsets only,
+//                  JOINTS_0 / WEIGHTS_0 (top 4, sum 1), TEXCOORD_0 with a baked base colour
+//                  texture (when given), and K morph targets (POSITION offsets only,
 //                  so three.js r111 can blend all 8) named in mesh.extras.targetNames
 //   skin           the joints and their inverse bind matrices
 //   animation      one per motion: LINEAR keys at frame / fps; rotation channels on every joint,
@@ -30,6 +31,7 @@
 #include <string>
 #include <vector>
 
+#include "geometry/io/image_io.hpp"
 #include "geometry/io/node_transform.hpp"
 #include "geometry/mesh/mesh.hpp"
 
@@ -72,6 +74,11 @@ struct SkinnedMeshExport {
   size_t vertex_count() const { return static_cast<size_t>(vertices.rows()); }
   size_t joint_count() const { return joint_names.size(); }
   size_t morph_count() const { return static_cast<size_t>(morph_targets.cols()); }
+
+  // The baked base colour (docs/formats.md, "The exported glb's texture atlas"): TEXCOORD_0 and a PNG
+  // embedded through a bufferView, as material 0's baseColorTexture (metallic 0, roughness 1).
+  Eigen::MatrixXd uvs;   // V × 2 glTF UVs (u right, v down from the image's top row); empty: none
+  RgbImage base_colour;  // sRGB; width 0: none (then no material is written); needs uvs
 };
 
 // Throws std::invalid_argument naming the field and what is wrong (sizes, indices, non-finite

@@ -5,6 +5,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <filesystem>
+#include <string>
 #include <vector>
 
 namespace ctrlavatar::geometry {
@@ -24,5 +25,13 @@ void write_png(const RgbImage& image, const std::filesystem::path& path);
 // Any image OpenImageIO reads, as 8-bit RGB (grey is replicated, alpha dropped). Throws LoadError
 // naming the file when it cannot be opened or decoded.
 RgbImage read_rgb_image(const std::filesystem::path& path);
+
+// The image as PNG bytes in memory (OpenImageIO through a memory proxy), e.g. to embed in a glb.
+// Throws std::runtime_error as write_png.
+std::vector<uint8_t> encode_png(const RgbImage& image);
+
+// Decodes image bytes in memory (PNG or any format OpenImageIO reads); `name` is for messages.
+// Throws LoadError naming it.
+RgbImage decode_image(const std::vector<uint8_t>& bytes, const std::string& name);
 
 }  // namespace ctrlavatar::geometry

@@ -1,4 +1,4 @@
-// `ctrlavatar export BODY|AVATAR [--motion FILE] [--max-vertices N] --out body.glb`: an engine-ready skinned
+// `ctrlavatar export BODY|AVATAR [--motion FILE] [--max-vertices N] [--atlas|--no-atlas] [--atlas-size N] --out body.glb`: an engine-ready skinned
 // glTF 2.0 binary of a body (builtin or an SMPL-X .npz) or a trained avatar folder playing a motion
 // (host/stages/export.hpp). Prints the top-4 truncation cost and the played-back distance per K.
 #include <iostream>
@@ -13,6 +13,7 @@ namespace {
 struct ExportOptions {
   geometry::ExportRequest request;
   double mean_mm = 1.0, max_mm = 5.0;
+  bool atlas = false, no_atlas = false;
 };
 
 }  // namespace
@@ -30,7 +31,13 @@ Run add_export(CLI::App& cmd) {
   cmd.add_option("--tolerance-mean-mm", o->mean_mm, "mean played-back distance to our posing that picks K (default 1 mm)")->check(CLI::PositiveNumber);
   cmd.add_option("--tolerance-max-mm", o->max_mm, "largest played-back distance that picks K (default 5 mm)")->check(CLI::PositiveNumber);
   cmd.add_option("--out", r.out, "the glTF binary to write (.glb)")->required();
+  auto* on = cmd.add_flag("--atlas", o->atlas, "bake a base-colour texture atlas (default: on for an avatar with canonical_colors.ply)");
+  cmd.add_flag("--no-atlas", o->no_atlas, "vertex colours only, no texture")->excludes(on);
+  cmd.add_option("--atlas-size", r.atlas_size, "the atlas's width = height in texels (default: the smallest power of two with 32-texel cells)")
+      ->check(CLI::Range(64, 16384));
   return [o](const GlobalOptions& g) {
+    if (o->atlas) o->request.atlas = true;
+    if (o->no_atlas) o->request.atlas = false;
     o->request.morph.mean_tolerance = o->mean_mm * 1e-3;
     o->request.morph.max_tolerance = o->max_mm * 1e-3;
     // An avatar is posed on the device; a body on the host.

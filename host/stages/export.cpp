@@ -5,6 +5,7 @@
 #include <Eigen/Dense>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
@@ -16,6 +17,7 @@
 #include "geometry/io/load_error.hpp"
 #include "geometry/io/ply_io.hpp"
 #include "geometry/mesh/mesh_decimation.hpp"
+#include "geometry/mesh/texture_atlas.hpp"
 
 namespace ctrlavatar::geometry {
 
@@ -190,6 +192,7 @@ BodyExport prepare_body_export(const ExportRequest& r) {
     out.runtime[f] = std::move(y);
   }
   finish_skinned_export(out, full, worlds, anim_name, motion.fps > 0 ? motion.fps : r.fps, r.morph);
+  if (r.atlas.value_or(false)) add_texture_atlas(out, r.atlas_size);
   return out;
 }
 
@@ -461,6 +464,7 @@ BodyExport prepare_avatar_export(ocl::Context& ctx, LoadedAvatar& a, const Smplx
   const std::string anim_name = motion.source.empty() ? "motion" : std::filesystem::path(motion.source).stem().string();
   finish_skinned_export(out, full, worlds, anim_name, motion.fps > 0 ? motion.fps : r.fps, r.morph);
   rep.summary += "\ncolours: " + rep.colour_source;
+  if (r.atlas.value_or(rep.colour_source == "canonical_colors.ply")) add_texture_atlas(out, r.atlas_size);
   if (!given) rep.summary += "\nposing: " + std::to_string(rep.not_converged) + " vertex-frames did not converge (IDN⁻¹)";
   return out;
 }
@@ -477,6 +481,65 @@ ExportReport export_avatar_glb(ocl::Context& ctx, const ExportRequest& r) {
   write_glb(r.out, b.glb);
   b.report.summary = motion.summary + "\n" + b.report.summary;
   return b.report;
+}
+
+void add_texture_atlas(BodyExport& out, int size, const std::function<Eigen::Vector3d(size_t, const Eigen::Vector3d&)>& colour) {
+  const auto start = std::chrono::steady_clock::now();
+  SkinnedMeshExport& e = out.glb;
+  const size_t nf = static_cast<size_t>(e.triangles.rows()), nv = e.vertex_count(), nk = e.morph_count();
+  if (!colour && e.colours.rows() == 0) throw std::invalid_argument("atlas: the export has no vertex colours to bake");
+  const TextureAtlasLayout layout = face_atlas_layout(nf, size > 0 ? size : face_atlas_auto_size(nf));
+
+  // Bake from the unsplit mesh: face f's colour at b.
+  auto linear_to_srgb = [](double c) { return c <= 0.0031308 ? 12.92 * c : 1.055 * std::pow(c, 1.0 / 2.4) - 0.055; };
+  const auto from_vertices = [&](size_t f, const Eigen::Vector3d& b) {
+    Eigen::Vector3d c = Eigen::Vector3d::Zero();
+    for (int k = 0; k < 3; ++k) c += b[k] * e.colours.row(e.triangles(static_cast<Eigen::Index>(f), k)).leftCols<3>().transpose();
+    for (int k = 0; k < 3; ++k) c[k] = linear_to_srgb(std::clamp(c[k], 0.0, 1.0));
+    return c;
+  };
+  e.base_colour.width = e.base_colour.height = layout.size;
+  e.base_colour.rgb = colour ? bake_face_atlas(layout, colour) : bake_face_atlas(layout, from_vertices);
+
+  // The corner split: new vertex 3f + k takes original triangles(f, k).
+  std::vector<Eigen::Index> src(3 * nf);
+  for (size_t f = 0; f < nf; ++f)
+    for (int k = 0; k < 3; ++k) src[3 * f + size_t(k)] = e.triangles(static_cast<Eigen::Index>(f), k);
+  const auto n3 = static_cast<Eigen::Index>(3 * nf);
+  auto rows = [&](const auto& m) {
+    std::decay_t<decltype(m)> r(n3, m.cols());
+    for (Eigen::Index i = 0; i < n3; ++i) r.row(i) = m.row(src[static_cast<size_t>(i)]);
+    return r;
+  };
+  e.vertices = rows(e.vertices);
+  if (e.normals.rows()) e.normals = rows(e.normals);
+  if (e.colours.rows()) e.colours = rows(e.colours);
+  e.skin_joints = rows(e.skin_joints);
+  e.skin_weights = rows(e.skin_weights);
+  if (nk) {
+    Eigen::MatrixXd t(3 * n3, static_cast<Eigen::Index>(nk));
+    for (Eigen::Index i = 0; i < n3; ++i) t.middleRows(3 * i, 3) = e.morph_targets.middleRows(3 * src[static_cast<size_t>(i)], 3);
+    e.morph_targets = std::move(t);
+  }
+  for (auto& y : out.runtime)
+    if (static_cast<size_t>(y.rows()) == nv) y = rows(y);
+  e.uvs.resize(n3, 2);
+  for (size_t f = 0; f < nf; ++f)
+    for (int k = 0; k < 3; ++k) {
+      e.uvs.row(static_cast<Eigen::Index>(3 * f) + k) = layout.uv(f, k).transpose();
+      e.triangles(static_cast<Eigen::Index>(f), k) = static_cast<int>(3 * f) + k;
+    }
+
+  ExportReport& rep = out.report;
+  rep.vertices = e.vertex_count();
+  rep.atlas_size = layout.size;
+  rep.atlas_cell = layout.cell;
+  rep.atlas_vertices = e.vertex_count();
+  rep.atlas_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  std::ostringstream s;
+  s << "\natlas: " << layout.size << "×" << layout.size << " texels, " << layout.cell << "-texel cells (padding " << layout.padding << "), "
+    << nv << " → " << e.vertex_count() << " vertices (one per face corner), baked in " << rep.atlas_seconds << " s";
+  rep.summary += s.str();
 }
 
 }  // namespace ctrlavatar::geometry

@@ -54,6 +54,10 @@ struct ExportRequest {
   // Test hook standing in for the IDN: rest-frame offsets added to the runtime's frame before
   // skinning (frame index, rest vertices) → V × 3. Empty: none.
   std::function<Vertices(size_t, const Vertices&)> synthetic_offsets;
+  // The baked texture atlas (add_texture_atlas): unset = on for an avatar with canonical_colors.ply,
+  // off otherwise. atlas_size 0: face_atlas_auto_size.
+  std::optional<bool> atlas;
+  int atlas_size = 0;
 };
 
 struct ExportLevelReport {
@@ -76,6 +80,10 @@ struct ExportReport {
   std::string colour_source;       // "canonical_colors.ply" or "neutral grey (no canonical_colors.ply)"
   size_t not_converged = 0;        // Σ over frames of the poser's non-converged vertices
   double posing_seconds = 0;       // the runtime's posing, all frames
+  // The atlas (0: none): its size, cell, vertices after the corner split, bake seconds.
+  int atlas_size = 0, atlas_cell = 0;
+  size_t atlas_vertices = 0;
+  double atlas_seconds = 0;
 };
 
 struct BodyExport {
@@ -121,5 +129,15 @@ BodyExport prepare_avatar_export(ocl::Context& ctx, LoadedAvatar& avatar, const 
 // load_avatar(request.body) and load_avatar_motion(request.motion, request.fps as the file's
 // fallback rate), prepare_avatar_export, write_glb to request.out (required).
 ExportReport export_avatar_glb(ocl::Context& ctx, const ExportRequest& request);
+
+// The baked base-colour atlas (geometry/mesh/texture_atlas.hpp, docs/formats.md "The exported
+// glb's texture atlas"), applied to a finished export: glTF keeps one UV per vertex, so every face
+// corner becomes its own vertex (vertex 3f + k is corner k of face f) carrying its original's
+// position, normal, colour, skin weights and morph offsets, and out.runtime is split the same way
+// (so playback vs runtime is unchanged, vertex for vertex). Each texel gets colour(f, b) (sRGB in
+// [0, 1]) at its face's clamped barycentrics b; empty: the vertex colours (linear in the glb)
+// blended at b and converted to sRGB. size 0: face_atlas_auto_size. Throws std::invalid_argument
+// when the export has no colours and no colour function is given, or the faces do not fit `size`.
+void add_texture_atlas(BodyExport& out, int size, const std::function<Eigen::Vector3d(size_t, const Eigen::Vector3d&)>& colour = {});
 
 }  // namespace ctrlavatar::geometry

@@ -5,6 +5,8 @@ ctrlavatar_add_test(test_view view_test.cpp)
 ctrlavatar_add_test(test_train_geometry train_geometry_test.cpp)
 # The engine-ready glb export: compression, playback, an independent reader (< 30 s).
 ctrlavatar_add_test(test_export export_test.cpp)
+# The glb's baked texture atlas: mip-level renders vs vertex colours, split playback, round trip (< 20 s).
+ctrlavatar_add_test(test_export_atlas export_atlas_test.cpp)
 # Blender and three.js r111 (in Chromium) play the exported glb at three frames (need `blender`,
 # `chromium` and `libjs-three`; fail without them).
 ctrlavatar_add_test(test_export_clients export_clients_test.cpp)

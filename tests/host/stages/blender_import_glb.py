@@ -34,6 +34,10 @@ keys = obj.data.shape_keys
 report["shape_keys"] = [k.name for k in keys.key_blocks] if keys else []
 report["shape_key_action"] = bool(keys and keys.animation_data and keys.animation_data.action)
 report["colour_attributes"] = [a.name for a in obj.data.color_attributes]
+# The baked atlas (when the file has one): the image textures of the mesh's materials, with sizes.
+report["image_textures"] = [[n.image.name, list(n.image.size)] for mat in obj.data.materials if mat and mat.use_nodes
+                            for n in mat.node_tree.nodes if n.type == "TEX_IMAGE" and n.image]
+report["uv_layers"] = [u.name for u in obj.data.uv_layers]
 report["rest"] = [[v.co.x, v.co.z, -v.co.y] for v in obj.data.vertices]
 
 start = int(round(action.frame_range[0])) if action else 0

@@ -201,3 +201,30 @@ TEST(ExportClients, ThreeJsPlaysTheFileAsOurRuntimePosesTheBody) {
   for (size_t v = 0; v < same.size(); ++v) same[v] = v;
   expect_close("three.js r111", rep["frames"], same);
 }
+
+// The baked texture atlas (add_texture_atlas): Blender's importer finds the UVs and the embedded
+// image as the material's base colour texture. A decimated body at rest keeps it quick.
+TEST(ExportClients, BlenderImportsTheAtlasTexture) {
+  const std::string blender = find_program("CTRLAVATAR_BLENDER", "blender");
+  ASSERT_FALSE(blender.empty()) << "Blender is required for this test (apt-get install blender, or set CTRLAVATAR_BLENDER)";
+  const auto dir = test::temp_dir("export-clients-atlas");
+  ExportRequest r;
+  r.body = "builtin";
+  r.max_vertices = 600;
+  r.atlas = true;
+  r.out = dir / "atlas.glb";
+  const ExportReport rep = export_body_glb(r);
+  ASSERT_GT(rep.atlas_size, 0);
+  const auto json = dir / "blender.json";
+  const std::string script = std::string(CTRLAVATAR_SOURCE_DIR) + "/tests/host/stages/blender_import_glb.py";
+  std::string log;
+  ASSERT_EQ(test::run_command("'" + blender + "' -b --factory-startup --python '" + script + "' -- '" + r.out.string() + "' '" + json.string() + "' 30 0 2>&1", log), 0) << log;
+  std::ifstream in(json);
+  ASSERT_TRUE(in) << "Blender wrote no report:\n" << log;
+  const nlohmann::json b = nlohmann::json::parse(in);
+  ASSERT_EQ(b["image_textures"].size(), 1u) << b.dump();
+  EXPECT_EQ(b["image_textures"][0][1][0].get<int>(), rep.atlas_size);
+  EXPECT_EQ(b["image_textures"][0][1][1].get<int>(), rep.atlas_size);
+  EXPECT_FALSE(b["uv_layers"].empty());
+  EXPECT_EQ(b["bones"], 55);
+}
