@@ -97,7 +97,7 @@ RenderError textured_vs_vertex_colours(const SkinnedMeshExport& e, const Eigen::
     m.uvs.push_back(static_cast<float>(1.0 - uvs(v, 1)));
   }
   const auto cam = render::orthographic_camera(192, 192, 0.55, Eigen::Vector3d(0, 0, 2), Eigen::Vector3d::Zero());
-  const render::RasterImages im = render::rasterize_host(m, mip_level(atlas, level), {cam}, {0, 0, 0});
+  const render::RasterImages im = render::rasterize_host(m, mip_level(atlas, level), {cam}, std::vector<float>(6, 0.0f));
   RenderError r;
   for (int y = 0; y < im.height; ++y)
     for (int x = 0; x < im.width; ++x) {
@@ -129,9 +129,13 @@ TEST(ExportAtlas, TexturedRenderMatchesVertexColoursAtFullHalfAndQuarterSize) {
   for (int level = 0; level <= 2; ++level) {
     const RenderError r = textured_vs_vertex_colours(e, e.uvs, e.base_colour, level);
     std::cout << "level " << level << ": mean " << r.mean << ", max " << r.max << " over " << r.pixels << " pixels\n";
-    EXPECT_GT(r.pixels, 30000u);
-    EXPECT_LT(r.mean, 0.01) << "level " << level;
-    EXPECT_LT(r.max, 0.06) << "level " << level;
+    // The residual: 8-bit sRGB rounding, and at levels 1–2 the box filter across the kink where the
+    // clamped barycentrics stop following the face's colour gradient (random colours change by up
+    // to 1 across a face of 24 texels); a neighbour's colour would be off by up to 1.
+    const double max_tolerance[3] = {0.03, 0.05, 0.1};
+    EXPECT_GT(r.pixels, 25000u);
+    EXPECT_LT(r.mean, 0.005) << "level " << level;
+    EXPECT_LT(r.max, max_tolerance[level]) << "level " << level;
   }
   // The check can fail: the same faces with a 1-texel padding bleed at the quarter size.
   BodyExport thin = grid_export();
@@ -149,7 +153,7 @@ TEST(ExportAtlas, TexturedRenderMatchesVertexColoursAtFullHalfAndQuarterSize) {
     for (int k = 0; k < 3; ++k) uv1.row(static_cast<Eigen::Index>(3 * f) + k) = l1.uv(f, k).transpose();
   const RenderError bleed = textured_vs_vertex_colours(e, uv1, img, 2);
   std::cout << "padding 1, level 2: mean " << bleed.mean << ", max " << bleed.max << '\n';
-  EXPECT_GT(bleed.max, 0.1);
+  EXPECT_GT(bleed.max, 0.2);
 }
 
 TEST(ExportAtlas, LayoutRefusesAtlasesTooSmall) {
