@@ -269,7 +269,7 @@ TEST(ExportAvatar, PlaybackMatchesTheRuntimesPosedAvatarWithTheCanonicalBindPose
   }
   write_ply(coloured / "canonical_colors.ply", cm);
   {
-    const LoadedAvatar ca = load_avatar(test::context(), coloured, true);
+    LoadedAvatar ca = load_avatar(test::context(), coloured, true);
     std::string source;
     const Eigen::MatrixXd col = avatar_vertex_colours(ca, b.glb.vertices, source);
     EXPECT_EQ(source, "canonical_colors.ply");
@@ -277,6 +277,20 @@ TEST(ExportAvatar, PlaybackMatchesTheRuntimesPosedAvatarWithTheCanonicalBindPose
       EXPECT_DOUBLE_EQ(col(Eigen::Index(v), 0), cm.positions[3 * v] > 0 ? 1.0 : 0.0) << v;
       EXPECT_DOUBLE_EQ(col(Eigen::Index(v), 1), 128.0 / 255.0) << v;
     }
+    // With a colour file the texture atlas is on by default (add_texture_atlas): one vertex per
+    // face corner, UVs and a baked base colour; --no-atlas (atlas = false) keeps the vertices.
+    SmplxMotion one = m.motion;
+    one.frames.resize(1);
+    const BodyExport tb = prepare_avatar_export(test::context(), ca, one, ExportRequest{});
+    EXPECT_GT(tb.report.atlas_size, 0) << tb.report.summary;
+    EXPECT_EQ(tb.glb.vertex_count(), 3 * size_t(ca.canonical.triangle_count()));
+    EXPECT_EQ(size_t(tb.glb.uvs.rows()), tb.glb.vertex_count());
+    EXPECT_EQ(tb.glb.base_colour.width, tb.report.atlas_size);
+    ExportRequest off;
+    off.atlas = false;
+    const BodyExport nb = prepare_avatar_export(test::context(), ca, one, off);
+    EXPECT_EQ(nb.report.atlas_size, 0);
+    EXPECT_EQ(nb.glb.vertex_count(), ca.canonical.vertex_count());
     // A colour file without colours is refused, naming it.
     TriangleMesh bare = a.canonical;
     bare.colors.clear();
