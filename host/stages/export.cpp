@@ -23,6 +23,21 @@ namespace ctrlavatar::geometry {
 
 namespace {
 
+// Unit vertex normals for glTF (which requires them): area-weighted face normals, and where a vertex
+// touches only degenerate faces (marching cubes makes a few), the direction from the mesh's centre.
+Vertices unit_vertex_normals(const Vertices& x, const Triangles& tris) {
+  Vertices n = vertex_normals(x, tris);
+  const Eigen::RowVector3d centre = x.colwise().mean();
+  for (Eigen::Index v = 0; v < n.rows(); ++v) {
+    if (std::abs(n.row(v).norm() - 1.0) < 1e-6) continue;
+    Eigen::RowVector3d d = x.row(v) - centre;
+    if (!(d.norm() > 0)) d = Eigen::RowVector3d(0, 1, 0);
+    n.row(v) = d.normalized();
+  }
+  return n;
+}
+
+
 // A vertex colour per body part (linear RGB): skin, a lighter face, the hands a little darker.
 Eigen::RowVector3d part_colour(BodyPart p) {
   switch (p) {
@@ -153,7 +168,7 @@ BodyExport prepare_body_export(const ExportRequest& r) {
   const SkinningWeights full = gather_weights(rest.weights, source);
   e.vertices = x;
   e.triangles = tris;
-  e.normals = vertex_normals(x, tris);
+  e.normals = unit_vertex_normals(x, tris);
   if (!model.body.part_labels.empty()) {
     e.colours.resize(static_cast<Eigen::Index>(nv), 3);
     for (size_t v = 0; v < nv; ++v) e.colours.row(static_cast<Eigen::Index>(v)) = part_colour(model.body.part_labels[static_cast<size_t>(source[v])]);
@@ -408,7 +423,7 @@ BodyExport prepare_avatar_export(ocl::Context& ctx, LoadedAvatar& a, const Smplx
                                 std::to_string(kMaxFrameValues / 3) + " vertex-frames); use --max-vertices or a shorter motion");
   e.vertices = x;
   e.triangles = tris;
-  e.normals = vertex_normals(x, tris);
+  e.normals = unit_vertex_normals(x, tris);
 
   // Colours: pose-free, computed once (sRGB → linear for glTF's COLOR_0).
   e.colours = avatar_vertex_colours(a, x, rep.colour_source);
