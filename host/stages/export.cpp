@@ -479,7 +479,18 @@ BodyExport prepare_avatar_export(ocl::Context& ctx, LoadedAvatar& a, const Smplx
   const std::string anim_name = motion.source.empty() ? "motion" : std::filesystem::path(motion.source).stem().string();
   finish_skinned_export(out, full, worlds, anim_name, motion.fps > 0 ? motion.fps : r.fps, r.morph);
   rep.summary += "\ncolours: " + rep.colour_source;
-  if (r.atlas.value_or(rep.colour_source == "canonical_colors.ply")) add_texture_atlas(out, r.atlas_size);
+  if (r.atlas.has_value()) {
+    if (*r.atlas) add_texture_atlas(out, r.atlas_size);
+  } else if (rep.colour_source == "canonical_colors.ply") {
+    // On by default, but not at any size: a mesh too fine for a mip-safe 8192² atlas keeps its
+    // vertex colours only (the layout is checked before anything is changed).
+    try {
+      face_atlas_layout(static_cast<size_t>(out.glb.triangles.rows()), r.atlas_size > 0 ? r.atlas_size : 8192, 8);
+      add_texture_atlas(out, r.atlas_size);
+    } catch (const std::invalid_argument& too_fine) {
+      rep.summary += std::string("\natlas skipped (vertex colours only): ") + too_fine.what() + "; --max-vertices makes one fit";
+    }
+  }
   if (!given) rep.summary += "\nposing: " + std::to_string(rep.not_converged) + " vertex-frames did not converge (IDN⁻¹)";
   return out;
 }
