@@ -469,4 +469,21 @@ size_t write_loss_plot_png(const std::filesystem::path& jsonl, const std::filesy
   return series.size();
 }
 
+void truncate_loss_log(const std::filesystem::path& file, size_t step) {
+  std::ifstream in(file);
+  if (!in) return;
+  std::string kept, line;
+  while (std::getline(in, line)) {
+    nlohmann::json j;
+    try {
+      j = nlohmann::json::parse(line);
+    } catch (const nlohmann::json::parse_error&) {
+      continue;
+    }
+    if (j.is_object() && j.contains("step") && j["step"].is_number_unsigned() && j["step"].get<size_t>() < step) kept += line + "\n";
+  }
+  in.close();
+  write_file_atomically(file, kept);
+}
+
 }  // namespace ctrlavatar::render

@@ -73,4 +73,8 @@ std::vector<PlotSeries> read_loss_jsonl(const std::filesystem::path& path);
 // number of series drawn.
 size_t write_loss_plot_png(const std::filesystem::path& jsonl, const std::filesystem::path& png, const std::string& title);
 
+// Rewrites a loss.jsonl (atomically) without the lines of steps at or after `step` — a resumed run
+// writes them again — and without any line that does not parse (a kill cut it short). No file: nothing.
+void truncate_loss_log(const std::filesystem::path& jsonl, size_t step);
+
 }  // namespace ctrlavatar::render

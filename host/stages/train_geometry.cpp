@@ -48,25 +48,6 @@ json terms_json(const LossTerms& t) {
   return {{"total", t.total()}, {"occupancy", t.occupancy}, {"normal", t.normal}, {"bone", t.bone}, {"joint", t.joint}, {"surface", t.surface}};
 }
 
-// loss.jsonl without the lines of steps at or after `step` (a resumed run writes them again) and
-// without a line a kill cut short.
-void truncate_loss_log(const fs::path& file, size_t step) {
-  std::ifstream in(file);
-  if (!in) return;
-  std::string kept, line;
-  while (std::getline(in, line)) {
-    json j;
-    try {
-      j = json::parse(line);
-    } catch (const json::parse_error&) {
-      continue;
-    }
-    if (j.is_object() && j.contains("step") && j["step"].is_number_unsigned() && j["step"].get<size_t>() < step) kept += line + "\n";
-  }
-  in.close();
-  write_file_atomically(file, kept);
-}
-
 // The occupancy points of step `step`: all of them, or `count` drawn without replacement from the
 // seed and the step alone (so a resumed run draws the same), kept in their original order.
 GeometryFrame step_subset(const GeometryFrame& full, size_t count, std::uint64_t seed, size_t step) {
@@ -142,7 +123,7 @@ TrainGeometryReport train_geometry(ocl::Context& ctx, const TrainGeometryRequest
     if (step != manifest.training.steps_done)
       throw LoadError(manifest_file.string(), "training.steps_done", "says " + std::to_string(manifest.training.steps_done) +
                                                                    ", the checkpoint is at step " + std::to_string(step));
-    truncate_loss_log(out / "loss.jsonl", step);
+    render::truncate_loss_log(out / "loss.jsonl", step);
     progress << "resuming at step " << step << " of " << preset.steps << " from " << manifest.training.checkpoint << "\n";
   } else {
     if (fs::exists(out) && request.force) {

@@ -22,6 +22,7 @@
 #include "host/base/sha256.hpp"
 #include "render/color_field.hpp"
 #include "render/ground_truth.hpp"
+#include "render/plot.hpp"
 #include "render/rasterizer.hpp"
 #include "render/texture_step.hpp"
 
@@ -98,24 +99,6 @@ json parse_json(const std::string& text, const std::string& file) {
   } catch (const json::parse_error& e) {
     throw LoadError(file, "file", std::string("is not JSON: ") + e.what());
   }
-}
-
-// loss.jsonl without the lines of steps at or after `step` and without a line a kill cut short.
-void truncate_loss_log(const fs::path& file, size_t step) {
-  std::ifstream in(file);
-  if (!in) return;
-  std::string kept, line;
-  while (std::getline(in, line)) {
-    json j;
-    try {
-      j = json::parse(line);
-    } catch (const json::parse_error&) {
-      continue;
-    }
-    if (j.is_object() && j.contains("step") && j["step"].is_number_unsigned() && j["step"].get<size_t>() < step) kept += line + "\n";
-  }
-  in.close();
-  write_file_atomically(file, kept);
 }
 
 // The views of one frame: fitted to the scan and the posed avatar together, so neither is cut off.

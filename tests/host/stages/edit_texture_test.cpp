@@ -25,34 +25,17 @@
 #include "render/ground_truth.hpp"
 #include "tests/support/fixtures.hpp"
 #include "tests/support/test_context.hpp"
+#include "tests/support/tiny_presets.hpp"
 
 namespace {
 using namespace ctrlavatar;
 namespace fs = std::filesystem;
 using nlohmann::json;
 
-// tests/host/stages/train_geometry_test.cpp's tiny geometry preset.
+// The stage tests' tiny geometry preset, with the shipped body prior (the bounds below were measured so).
 json tiny_geometry_preset() {
-  json p = json::parse(geometry::geometry_preset_text("cpu"));
-  p["name"] = "test-tiny";
-  auto& n = p["networks"];
-  n["skinning"]["hidden"] = 32;
-  n["skinning"]["layers"] = 2;
-  n["occupancy"]["hidden"] = 48;
-  n["occupancy"]["layers"] = 3;
-  n["occupancy"]["skip"] = {2};
-  n["f_cond"]["hidden"] = 16;
-  n["f_delta"]["hidden"] = 64;
-  n["f_delta"]["layers"] = 2;
-  n["f_delta"]["skip"] = {1};
-  p["sampling"] = {{"body", 300}, {"face", 100}, {"hand_each", 40}, {"uniform", 40}, {"surface", 200},
-                   {"noise", 0.01}, {"padding", 0.2}, {"pools", 2}};
-  p["frame"] = {{"normal_points", 40}, {"bone_points_per_bone", 1}, {"surface_vertices", 100}};
-  p["training"]["steps"] = 6;
-  p["training"]["points_per_step"] = 200;
-  p["training"]["checkpoint_every"] = 2;
-  p["training"]["log_every"] = 1;
-  p["extraction"] = {{"resolution", 32}, {"base_resolution", 16}, {"padding", 0.1}, {"margin", 100}};
+  json p = test::tiny_geometry_preset(6, 2);
+  p["prior"] = json::parse(geometry::geometry_preset_text("cpu"))["prior"];
   return p;
 }
 
