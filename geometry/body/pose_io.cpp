@@ -103,7 +103,7 @@ PoseFrame resolve_frame(std::optional<UpAxis> stated_up, std::optional<double> s
   PoseFrame f;
   if (stated_up) f.up = *stated_up;
   else if (o.up) f.up = *o.up;
-  else throw LoadError(file, "up", std::string(what) + " does not say whether it is Y-up or Z-up; pass the capture frame (e.g. --up Z)");
+  else throw LoadError(file, "up", std::string(what) + " does not say whether it is Y-up or Z-up; pass the capture frame (e.g. --motion-up Z)");
   f.metres_per_unit = stated_scale ? *stated_scale : o.metres_per_unit.value_or(1.0);
   return f;
 }
