@@ -73,9 +73,15 @@ AvatarManifest AvatarManifest::from_json(const json& j, const std::string& file)
     for (int a = 0; a < 3; ++a)
       if (!(m.box_lower[size_t(a)] < m.box_upper[size_t(a)])) throw LoadError(file, "box", "each lower corner must be below the upper");
     const json& t = need(j, "training", "");
-    m.training.steps_done = need(t, "steps_done", "training").get<size_t>();
-    m.training.steps = need(t, "steps", "training").get<size_t>();
-    m.training.points_seen = need(t, "points_seen", "training").get<size_t>();
+    // Counts are unsigned integers (a float such as 1e30 would not convert to size_t sensibly).
+    auto count = [&](const char* key) {
+      const json& v = need(t, key, "training");
+      if (!v.is_number_unsigned()) throw LoadError(file, std::string("training.") + key, "must be a non-negative integer");
+      return v.get<size_t>();
+    };
+    m.training.steps_done = count("steps_done");
+    m.training.steps = count("steps");
+    m.training.points_seen = count("points_seen");
     m.training.seconds = need(t, "seconds", "training").get<double>();
     m.training.seed = need(t, "seed", "training").get<std::uint64_t>();
     m.training.device = need(t, "device", "training").get<std::string>();

@@ -354,6 +354,11 @@ TEST_F(TrainGeometry, AFinishedAvatarHasItsMeshAndLoadsAlone) {
   j["preset"]["training"]["steps"] = 7;  // the hash no longer matches
   std::ofstream(*dir_ / "damaged" / "avatar.json") << j.dump();
   test::expect_load_error([&] { load_avatar(ctx, *dir_ / "damaged"); }, "avatar.json", "preset_hash", "does not match");
+  j["preset"]["training"]["steps"] = 6;
+  j["training"]["steps_done"] = 1e30;  // a huge count, as a float
+  std::ofstream(*dir_ / "damaged" / "avatar.json") << j.dump();
+  test::expect_load_error([&] { load_avatar(ctx, *dir_ / "damaged"); }, "avatar.json", "training.steps_done", "non-negative integer");
+  j["training"]["steps_done"] = 6;
   fs::remove(*dir_ / "damaged" / "checkpoints" / "step-0000006.ckpt");
   j["preset"]["training"]["steps"] = 6;
   std::ofstream(*dir_ / "damaged" / "avatar.json") << j.dump();
