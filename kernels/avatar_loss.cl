@@ -17,6 +17,15 @@ __kernel void avatar_clean_roots(__global float* x, __global const int* chosen, 
   if (chosen[i] < 0) vstore3((float3)(0.0f), i, x);
 }
 
+// score[valid[k]] = packed[k]: the logits of the m valid roots (gathered by broyden_mlp_gather),
+// back to their (point, initial bone) rows; other rows are never read (roots_choose skips them).
+__kernel void avatar_scatter_scores(__global const uint* valid, __global const float* packed, const uint m,
+                                    __global float* score) {
+  const uint k = get_global_id(0);
+  if (k >= m) return;
+  score[valid[k]] = packed[k];
+}
+
 // out (count x 1) = the logit at the root, or −100 without one.
 __kernel void avatar_root_logit(__global const float* occ, __global const int* chosen, const uint count,
                                 __global float* out) {

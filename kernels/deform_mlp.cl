@@ -1,6 +1,9 @@
 // The Broyden deformer with the skinning MLP in the loop (the accuracy reference to the grid):
 // the host alternates a field evaluation (nn/: MLP + hierarchical softmax, with forward-mode
-// tangents on the first step) and one `broyden_mlp_step` over every (point, initial bone) row.
+// tangents on the first step) and one `broyden_mlp_step` over the still-active (point, initial
+// bone) rows only: the host lists them (`active`, m of them), `broyden_mlp_gather` packs their x
+// into the field's input, and field row k belongs to row active[k]. Unused slots (no bone) and
+// rows that converged or diverged cost nothing after the step that stopped them.
 //
 // Field layout (nn::Tensor): slab-major, slab 0 = weights (rows x J), slabs 1..3 = dw/dx, dw/dy,
 // dw/dz (rows x J each) when present. LBS(x) = A(x) [x; 1] with A = sum_j w_j(x) T_j, so
@@ -56,26 +59,35 @@ __kernel void broyden_mlp_init(__global const float* xd, __global const int* ini
   iterations[r] = 0;
 }
 
-// One step for every active row: evaluate g at the current x (the field was evaluated there),
-// keep the best iterate, stop on convergence or divergence, update J^-1, move x.
-__kernel void broyden_mlp_step(__global const float* xd, __global const float* T, __global const float* field,
-                               const int first, const int exact_init, const uint count, const uint inits, const uint J,
-                               const float tol, const float diverge, __global float* x, __global float* x_prev,
-                               __global float* g_prev, __global float* Jinv_all, __global float* best,
-                               __global float* best_norm, __global int* state, __global int* iterations) {
-  const uint r = get_global_id(0);
-  const uint rows = count * inits;
-  if (r >= rows || state[r] != ROW_ACTIVE) return;
+// xa[k] = x[active[k]]: the active rows' iterates as the field's input.
+__kernel void broyden_mlp_gather(__global const uint* active, __global const float* x, __global float* xa, const uint m) {
+  const uint k = get_global_id(0);
+  if (k >= m) return;
+  vstore3(vload3(active[k], x), k, xa);
+}
+
+// One step for each of the m active rows r = active[k] (the field was evaluated at their x, field
+// row k): evaluate g, keep the best iterate, stop on convergence or divergence, update J^-1, move x.
+__kernel void broyden_mlp_step(__global const uint* active, const uint m, __global const float* xd,
+                               __global const float* T, __global const float* field, const int first,
+                               const int exact_init, const uint inits, const uint J, const float tol,
+                               const float diverge, __global float* x, __global float* x_prev, __global float* g_prev,
+                               __global float* Jinv_all, __global float* best, __global float* best_norm,
+                               __global int* state, __global int* iterations) {
+  const uint k = get_global_id(0);
+  if (k >= m) return;
+  const uint r = active[k];
+  if (state[r] != ROW_ACTIVE) return;
   const float3 p = vload3(r, x);
   float a[12];
-  blend_rows(field + (size_t)r * J, T, J, a);
+  blend_rows(field + (size_t)k * J, T, J, a);
   const float3 g = affine3(a, p) - vload3(r / inits, xd);
   const float n = length(g);
   float Jinv[9];
   if (first) {
     float Jm[9];
     if (exact_init) {
-      lbs_jacobian(field, rows, r, T, J, a, p, Jm);
+      lbs_jacobian(field, m, k, T, J, a, p, Jm);
     } else {
       for (int i = 0; i < 3; ++i)
         for (int m = 0; m < 3; ++m) Jm[3 * i + m] = a[4 * i + m];

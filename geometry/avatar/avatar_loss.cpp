@@ -1,9 +1,11 @@
 #include "geometry/avatar/avatar_loss.hpp"
 
 #include <algorithm>
+#include <optional>
 #include <stdexcept>
 #include <string>
 
+#include "host/ocl/kernel_profile.hpp"
 #include "nn/kernels.hpp"
 
 namespace ctrlavatar::geometry {
@@ -54,14 +56,35 @@ const nn::Tensor& OccupancyPath::forward(ocl::Context& ctx, AvatarModel& model, 
   const size_t J = model.skinning().joints();
   count_ = count;
   with_gradient_ = with_gradient;
-  deformer_.solve(model.skinning(), bones, inverse_bones, x_d, count, init_bones, inits, roots_);
-  // Score every (point, initial bone) root by the logit at it; choose the best valid one.
+  {
+    ocl::ProfilePhase phase("broyden");
+    deformer_.solve(model.skinning(), bones, inverse_bones, x_d, count, init_bones, inits, roots_);
+  }
+  std::optional<ocl::ProfilePhase> scoring(std::in_place, "root scores");
+  // Score every valid (point, initial bone) root by the logit at it (only those: most rows are
+  // unused slots, diverged or duplicates); choose the best valid one.
   const size_t rows = count * inits;
-  all_x_.reshape(ctx, rows, 3, 1, "avatar all roots");
-  all_x_.buffer().copy_from(q, roots_.x, 3 * rows);
-  const nn::Tensor& score = model.occupancy_forward(ctx, all_x_, condition, false);
   if (scores_.size() < rows) scores_ = ocl::Buffer<float>(ctx, rows, "avatar root scores");
-  scores_.copy_from(q, score.buffer(), rows);
+  {
+    std::vector<int> valid(rows);
+    roots_.valid.download(q, valid.data(), rows);
+    std::vector<cl_uint> list;
+    for (size_t r = 0; r < rows; ++r)
+      if (valid[r]) list.push_back(cl_uint(r));
+    if (!list.empty()) {
+      const size_t m = list.size();
+      if (valid_rows_.size() < m) valid_rows_ = ocl::Buffer<cl_uint>(ctx, rows, "avatar valid root rows");
+      valid_rows_.upload(q, list.data(), m);
+      valid_x_.reshape(ctx, m, 3, 1, "avatar valid roots");
+      ocl::Kernel gather(program_, "broyden_mlp_gather");
+      gather.set_args(valid_rows_, roots_.x, valid_x_.buffer(), nn::u32(m));
+      gather.launch1d(q, m, nn::kLocal);
+      const nn::Tensor& score = model.occupancy_forward(ctx, valid_x_, condition, false);
+      ocl::Kernel scatter(program_, "avatar_scatter_scores");
+      scatter.set_args(valid_rows_, score.buffer(), nn::u32(m), scores_);
+      scatter.launch1d(q, m, nn::kLocal);
+    }
+  }
   x_.reshape(ctx, count, 3, 1, "avatar chosen roots");
   if (chosen_.size() < count) {
     chosen_ = ocl::Buffer<int>(ctx, count, "avatar chosen");
@@ -79,6 +102,8 @@ const nn::Tensor& OccupancyPath::forward(ocl::Context& ctx, AvatarModel& model, 
     for (size_t i = 0; i < count; ++i) m[i] = c[i] >= 0 ? 1 : 0;
     has_root_.upload(q, m.data(), count);
   }
+  scoring.reset();
+  ocl::ProfilePhase chosen_roots("chosen roots");
   if (with_gradient) {
     const nn::Tensor& w4 = model.skinning().evaluate(ctx, x_, true);
     ocl::Kernel k(program_, "avatar_lbs_jacobian_inverse");
@@ -125,8 +150,12 @@ void OccupancyPath::backward(ocl::Context& ctx, AvatarModel& model, const ocl::B
   ocl::Kernel k(program_, "avatar_mask_rows");
   k.set_args(d_masked_.buffer(), chosen_, nn::u32(count_), nn::u32(d_occ.slabs()));
   k.launch1d(q, count_, nn::kLocal);
-  const nn::Tensor& dx = model.occupancy_backward(ctx, d_masked_);
+  const nn::Tensor& dx = [&]() -> const nn::Tensor& {
+    ocl::ProfilePhase phase("occupancy backward");
+    return model.occupancy_backward(ctx, d_masked_);
+  }();
   // dL/dx_c (slab 0) through the root into the skinning MLP: implicit differentiation.
+  ocl::ProfilePhase phase("implicit gradient");
   deformer_.backward(model.skinning(), bones, x_.buffer(), chosen_, dx.buffer(), count_);
 }
 
@@ -153,6 +182,7 @@ LossTerms GeometryLoss::evaluate(ocl::Context& ctx, AvatarModel& model, const Ge
 
   const size_t P = f.x_d.size() / 3;
   if (P > 0 && weights_.occupancy != 0) {
+    ocl::ProfilePhase phase("occupancy loss");
     need(f.inside.size() == P && f.init_bones.size() == P * f.inits, "occupancy samples, labels and initial bones differ in count");
     auto xd = upload(ctx, f.x_d, "occupancy x_d");
     auto init = upload(ctx, f.init_bones, "occupancy init bones");
@@ -164,6 +194,7 @@ LossTerms GeometryLoss::evaluate(ocl::Context& ctx, AvatarModel& model, const Ge
 
   const size_t N = f.normal_x_d.size() / 3;
   if (N > 0 && weights_.normal != 0) {
+    ocl::ProfilePhase phase("normal loss");
     need(f.normal_target.size() == 3 * N && f.normal_init_bones.size() == N * f.inits,
          "normal samples, targets and initial bones differ in count");
     auto xd = upload(ctx, f.normal_x_d, "normal x_d");
@@ -178,6 +209,7 @@ LossTerms GeometryLoss::evaluate(ocl::Context& ctx, AvatarModel& model, const Ge
 
   const size_t B = f.bone_x_c.size() / 3;
   if (B > 0 && weights_.bone != 0) {
+    ocl::ProfilePhase phase("bone loss");
     nn::Tensor x(ctx, f.bone_x_c, B, 3, 1, "bone points");
     nn::Tensor ones(ctx, std::vector<float>(B, 1.0f), B, 1, 1, "bone labels");
     const nn::Tensor& occ = model.occupancy_forward(ctx, x, f.condition, false);
@@ -187,6 +219,7 @@ LossTerms GeometryLoss::evaluate(ocl::Context& ctx, AvatarModel& model, const Ge
 
   const size_t K = f.joint_x_c.size() / 3;
   if (K > 0 && weights_.joint != 0) {
+    ocl::ProfilePhase phase("joint loss");
     need(f.joint_index.size() == K, "joint positions and indices differ in count");
     std::vector<float> onehot(K * J, 0.0f);
     for (size_t k = 0; k < K; ++k) {
@@ -201,6 +234,7 @@ LossTerms GeometryLoss::evaluate(ocl::Context& ctx, AvatarModel& model, const Ge
 
   const size_t V = f.surface_x_c.size() / 3;
   if (V > 0 && weights_.surface != 0) {
+    ocl::ProfilePhase phase("surface loss");
     need(f.surface_weights.size() == V * J, "surface vertices and weights differ in count");
     nn::Tensor x(ctx, f.surface_x_c, V, 3, 1, "surface points"), target(ctx, f.surface_weights, V, J, 1, "surface weights");
     const nn::Tensor& w = model.skinning().evaluate(ctx, x, false);

@@ -96,8 +96,9 @@ class OccupancyPath {
   MlpDeformer deformer_;
   const ocl::Program& program_;
   DeformerRoots roots_;
-  nn::Tensor all_x_, x_, logits_, d_masked_, normals_, d_normals_occ_;
+  nn::Tensor valid_x_, x_, logits_, d_masked_, normals_, d_normals_occ_;
   ocl::Buffer<int> chosen_;
+  ocl::Buffer<cl_uint> valid_rows_;
   ocl::Buffer<float> jinv_, scores_;
   ocl::Buffer<std::uint8_t> has_root_;
   const nn::Tensor* occ_ = nullptr;  // the model's output of the last forward

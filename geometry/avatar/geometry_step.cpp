@@ -3,6 +3,8 @@
 #include <cmath>
 #include <string>
 
+#include "host/ocl/kernel_profile.hpp"
+
 namespace ctrlavatar::geometry {
 
 nn::AdamOptions reference_adam_options() {
@@ -27,6 +29,7 @@ LossTerms GeometryStep::step(ocl::Context& ctx, const GeometryFrame& frame) {
                           std::to_string(value) + "; parameters left at the last step");
   // The gradient too (a NaN input can leave a loss finite, e.g. through a clamp, and still poison
   // the gradient): one deterministic reduction, read back; on failure the first bad view is named.
+  ocl::ProfilePhase check_phase("gradient check");
   const float sumsq = reducer_.reduce(model_.store().grads(), ocl::ReduceOp::SumOfSquares, model_.store().size());
   if (!std::isfinite(sumsq)) {
     const auto g = model_.store().download_grads(ctx.queue());
@@ -42,6 +45,7 @@ LossTerms GeometryStep::step(ocl::Context& ctx, const GeometryFrame& frame) {
     throw NonFiniteLoss("geometry step " + std::to_string(adam_.steps() + 1) + ": the gradient is not finite (first in " +
                         where + "); parameters left at the last step");
   }
+  ocl::ProfilePhase adam_phase("adam");
   adam_.step(ctx);
   return t;
 }

@@ -44,23 +44,36 @@ void MlpDeformer::solve(SkinningField& field, const ocl::Buffer<float>& bones, c
   init.set_args(x_d, init_bones, inverse_bones, cl_uint(count), cl_uint(inits), x_.buffer(), best_, best_norm_, state_,
                 r.iterations);
   init.launch1d(q, rows, 64);
+  if (active_.size() < rows) active_ = ocl::Buffer<cl_uint>(ctx_, rows, "MLP deformer active rows");
+  ocl::Kernel gather(program_, "broyden_mlp_gather");
   ocl::Kernel step(program_, "broyden_mlp_step");
   evaluations_ = 0;
+  row_evaluations_ = 0;
   std::vector<int> state(rows);
+  std::vector<cl_uint> active;
+  active.reserve(rows);
   for (int it = 0; it <= options_.max_iterations; ++it) {
+    // The rows still active (read back: a small blocking transfer), packed for the field.
+    state_.download(q, state.data(), rows);
+    active.clear();
+    for (size_t row = 0; row < rows; ++row)
+      if (state[row] == 0) active.push_back(cl_uint(row));
+    if (active.empty()) break;
+    const size_t m = active.size();
+    active_.upload(q, active.data(), m);
+    xa_.reshape(ctx_, m, 3, 1, "MLP deformer active x");
+    gather.set_args(active_, x_.buffer(), xa_.buffer(), cl_uint(m));
+    gather.launch1d(q, m, 64);
     const bool first = it == 0;
     // The exact first Jacobian needs the tangent pass; every other step only the weights.
-    const nn::Tensor& w = first && options_.exact_initial_jacobian ? field.evaluate(ctx_, x_, true)
-                                                                     : field.weights(ctx_, x_);
+    const nn::Tensor& w = first && options_.exact_initial_jacobian ? field.evaluate(ctx_, xa_, true)
+                                                                     : field.weights(ctx_, xa_);
     ++evaluations_;
-    step.set_args(x_d, bones, w.buffer(), cl_int(first ? 1 : 0), cl_int(options_.exact_initial_jacobian ? 1 : 0),
-                  cl_uint(count), cl_uint(inits), cl_uint(J), options_.converged, options_.diverged, x_.buffer(),
-                  x_prev_, g_prev_, jinv_, best_, best_norm_, state_, r.iterations);
-    step.launch1d(q, rows, 64);
-    if (it % 4 == 3) {  // stop early once no row is active (a small blocking read)
-      state_.download(q, state.data(), rows);
-      if (std::none_of(state.begin(), state.end(), [](int s) { return s == 0; })) break;
-    }
+    row_evaluations_ += m;
+    step.set_args(active_, cl_uint(m), x_d, bones, w.buffer(), cl_int(first ? 1 : 0),
+                  cl_int(options_.exact_initial_jacobian ? 1 : 0), cl_uint(inits), cl_uint(J), options_.converged,
+                  options_.diverged, x_.buffer(), x_prev_, g_prev_, jinv_, best_, best_norm_, state_, r.iterations);
+    step.launch1d(q, m, 64);
   }
   ocl::Kernel finish(program_, "broyden_mlp_finish");
   finish.set_args(best_, best_norm_, cl_uint(rows), options_.converged, r.x, r.residual, r.valid);

@@ -29,18 +29,22 @@ class MlpDeformer {
   void backward(SkinningField& field, const ocl::Buffer<float>& bones, const ocl::Buffer<float>& x_c,
                 const ocl::Buffer<int>& chosen, const ocl::Buffer<float>& grad_x, size_t count);
 
-  // Field evaluations of the last solve (one per iteration until every row stopped).
+  // Field evaluations of the last solve (one per iteration until every row stopped), and the rows
+  // they evaluated in all (only the active ones each time).
   int last_evaluations() const { return evaluations_; }
+  size_t last_row_evaluations() const { return row_evaluations_; }
 
  private:
   ocl::Context& ctx_;
   BroydenOptions options_;
   const ocl::Program& program_;
   BroydenDeformer grid_ops_;  // dedup and choice, shared with the grid deformer
-  nn::Tensor x_, xc_, d_w_;
+  nn::Tensor x_, xa_, xc_, d_w_;
   ocl::Buffer<float> x_prev_, g_prev_, jinv_, best_, best_norm_;
   ocl::Buffer<int> state_;
+  ocl::Buffer<cl_uint> active_;
   int evaluations_ = 0;
+  size_t row_evaluations_ = 0;
 };
 
 }  // namespace ctrlavatar::geometry

@@ -5,6 +5,7 @@
 #include <iostream>
 
 #include "host/cli/commands.hpp"
+#include "host/ocl/kernel_profile.hpp"
 
 namespace ctrlavatar::cli {
 
@@ -83,7 +84,11 @@ int run(const std::vector<std::string>& args) {
   }
   if (g.no_cache) setenv("CTRLAVATAR_NO_CACHE", "1", 1);
   try {
-    return chosen ? chosen(g) : 0;
+    const int code = chosen ? chosen(g) : 0;
+    // CTRLAVATAR_PROFILE=1: where the device time of the command went, by phase and kernel.
+    if (auto& profile = ocl::KernelProfile::global(); profile.enabled())
+      std::cerr << "kernel profile (CTRLAVATAR_PROFILE):\n" << ocl::format_profile(profile.rows());
+    return code;
   } catch (const std::exception& e) {
     std::cerr << "ctrlavatar: error: " << e.what() << '\n';
     return 1;

@@ -1,6 +1,7 @@
 #include "host/ocl/context.hpp"
 
 #include "host/ocl/cl_error.hpp"
+#include "host/ocl/kernel_profile.hpp"
 #include "host/ocl/kernel_sources.hpp"
 #include "host/ocl/program_cache.hpp"
 
@@ -21,6 +22,11 @@ std::unique_ptr<Context> Context::create(const std::string& device_spec) {
 }
 
 Context::~Context() {
+  // The profile's pending events are read while their queue still exists.
+  if (auto& profile = KernelProfile::global(); profile.enabled() && queue_) {
+    queue_->finish();
+    profile.rows();
+  }
   queue_.reset();
   programs_.clear();
   if (context_) clReleaseContext(context_);

@@ -1,6 +1,7 @@
 #include "host/ocl/kernel.hpp"
 
 #include "host/ocl/cl_error.hpp"
+#include "host/ocl/kernel_profile.hpp"
 
 namespace ctrlavatar::ocl {
 
@@ -56,6 +57,7 @@ Event Kernel::launch(Queue& q, NDRange global, NDRange local, const std::vector<
         "clEnqueueNDRangeKernel",
         "kernel '" + name_ + "' of '" + program_name_ + "', global " + std::to_string(global.size[0]) +
             (local.dims ? ", local " + std::to_string(local.size[0]) : std::string()));
+  if (auto& profile = KernelProfile::global(); profile.enabled()) profile.record(name_, e);
   return e;
 }
 

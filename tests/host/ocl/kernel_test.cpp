@@ -3,6 +3,7 @@
 #include "host/ocl/buffer.hpp"
 #include "host/ocl/cl_error.hpp"
 #include "host/ocl/kernel.hpp"
+#include "host/ocl/kernel_profile.hpp"
 #include "host/ocl/program_cache.hpp"
 #include "tests/support/test_context.hpp"
 
@@ -136,3 +137,53 @@ TEST(Kernel, ProgramsAreBuiltOncePerContextAndShared) {
 }
 
 }  // namespace
+
+TEST(KernelProfile, BooksEachLaunchToItsPhaseAndKernelOnlyWhenOn) {
+  auto& ctx = test::context();
+  const auto& prog = ctx.program_from_source("kernel_test_tail", kTailSource);
+  ocl::Kernel write(prog, "write_index"), scale(prog, "scale");
+  const size_t n = 1 << 16;
+  ocl::Buffer<int> idx(ctx, n, "indices");
+  ocl::Buffer<float> x(ctx, std::vector<float>(n, 1.5f), "x");
+  write.set_args(idx, cl_uint(n));
+  scale.set_args(x, 2.0f, cl_uint(n));
+  auto& profile = ocl::KernelProfile::global();
+  const bool was = profile.enabled();
+  profile.enable(false);
+  profile.clear();
+  write.launch1d(ctx.queue(), n);
+  EXPECT_TRUE(profile.rows().empty()) << "a launch was booked with the profile off";
+
+  profile.enable(true);
+  {
+    ocl::ProfilePhase outer("outer");
+    write.launch1d(ctx.queue(), n);
+    {
+      ocl::ProfilePhase inner("inner");
+      for (int i = 0; i < 3; ++i) scale.launch1d(ctx.queue(), n);
+    }
+    write.launch1d(ctx.queue(), n);
+  }
+  scale.launch1d(ctx.queue(), n);
+  const auto rows = profile.rows(true);
+  profile.enable(was);
+  auto find = [&](const std::string& phase, const std::string& kernel) -> const ocl::ProfileRow* {
+    for (const auto& r : rows)
+      if (r.phase == phase && r.kernel == kernel) return &r;
+    return nullptr;
+  };
+  ASSERT_EQ(rows.size(), 3u) << ocl::format_profile(rows);
+  const auto* a = find("outer", "write_index");
+  const auto* b = find("outer/inner", "scale");
+  const auto* c = find("", "scale");
+  ASSERT_TRUE(a && b && c) << ocl::format_profile(rows);
+  EXPECT_EQ(a->launches, 2u);
+  EXPECT_EQ(b->launches, 3u);
+  EXPECT_EQ(c->launches, 1u);
+  for (const auto* r : {a, b, c}) EXPECT_GT(r->ms, 0.0) << r->phase << " " << r->kernel;
+  EXPECT_EQ(profile.phase(), "") << "a closed phase is still open";
+  const std::string table = ocl::format_profile(rows);
+  EXPECT_NE(table.find("outer/inner"), std::string::npos) << table;
+  EXPECT_NE(table.find("total device time"), std::string::npos) << table;
+  EXPECT_TRUE(profile.rows().empty()) << "rows(true) did not start a new account";
+}
