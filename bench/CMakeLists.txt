@@ -43,3 +43,7 @@ ctrlavatar_add_bench(render render.cpp)
 # reference-size networks, beside an Eigen host implementation and the FMA peak. No Eigen object
 # crosses into the library (bones and points are plain floats), so -march=native is safe here.
 ctrlavatar_add_bench(posing posing.cpp)
+# geometry/avatar: one training step of the cpu and paper presets split by stage and by network
+# (device time by phase, host/ocl/kernel_profile.hpp), the networks' GFLOP/s beside the FMA peak.
+ctrlavatar_add_bench(train_step train_step.cpp)
+target_compile_options(bench_train_step PRIVATE -march=x86-64)

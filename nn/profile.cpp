@@ -3,6 +3,8 @@
 #include <atomic>
 #include <mutex>
 
+#include "host/ocl/kernel_profile.hpp"
+
 namespace ctrlavatar::nn::profile {
 
 namespace {
@@ -10,6 +12,7 @@ struct Pending {
   ocl::Event event;
   const char* category;
   double flops, bytes;
+  std::string phase;
 };
 std::atomic<bool> g_on{false};
 std::mutex g_mutex;
@@ -22,7 +25,7 @@ bool enabled() { return g_on; }
 void record(ocl::Event event, const char* category, double flops, double bytes) {
   if (!g_on || !event.valid()) return;
   std::lock_guard<std::mutex> lock(g_mutex);
-  g_pending.push_back({std::move(event), category, flops, bytes});
+  g_pending.push_back({std::move(event), category, flops, bytes, ocl::KernelProfile::global().phase()});
 }
 
 std::vector<Record> take() {
@@ -33,7 +36,7 @@ std::vector<Record> take() {
   }
   std::vector<Record> out;
   out.reserve(p.size());
-  for (const auto& r : p) out.push_back({r.category, r.flops, r.bytes, r.event.elapsed_ms()});
+  for (const auto& r : p) out.push_back({r.category, r.flops, r.bytes, r.event.elapsed_ms(), r.phase});
   return out;
 }
 

@@ -1,9 +1,11 @@
 #include "geometry/avatar/avatar_model.hpp"
 
 #include <cmath>
+#include <optional>
 #include <stdexcept>
 #include <string>
 
+#include "host/ocl/kernel_profile.hpp"
 #include "nn/kernels.hpp"
 
 namespace ctrlavatar::geometry {
@@ -100,6 +102,7 @@ const nn::Tensor& AvatarModel::occupancy_forward(ocl::Context& ctx, const nn::Te
   x_c_ = &x;
   if (!config_.idn) {
     x_o_ = &x;
+    ocl::ProfilePhase phase(kOccupancyPhase);
     return occupancy_->forward(ctx, x);
   }
   if (condition.size() != kConditionWidth)
@@ -107,6 +110,7 @@ const nn::Tensor& AvatarModel::occupancy_forward(ocl::Context& ctx, const nn::Te
                                 " values, expected " + std::to_string(kConditionWidth));
   // The condition per point (and zero tangents: it does not depend on x_c), so f_cond's output
   // meets PE₄(x_c) row for row in the Hadamard product.
+  std::optional<ocl::ProfilePhase> idn_phase(std::in_place, kIdnPhase);
   const size_t P = x.points(), S = x.slabs();
   std::vector<float> host(P * kConditionWidth * S, 0.0f);
   for (size_t p = 0; p < P; ++p)
@@ -115,16 +119,22 @@ const nn::Tensor& AvatarModel::occupancy_forward(ocl::Context& ctx, const nn::Te
   condition_.upload(ctx.queue(), host);
 
   x_o_ = &idn_x_o(ctx, x, f_cond_->forward(ctx, condition_));
+  idn_phase.reset();
+  ocl::ProfilePhase phase(kOccupancyPhase);
   return occupancy_->forward(ctx, x_o_t_);
 }
 
 const nn::Tensor& AvatarModel::occupancy_backward(ocl::Context& ctx, const nn::Tensor& d_occ) {
   if (!x_c_) throw std::logic_error("avatar occupancy: backward before forward");
-  const nn::Tensor& d_xo = occupancy_->backward(ctx, d_occ);
+  const nn::Tensor& d_xo = [&]() -> const nn::Tensor& {
+    ocl::ProfilePhase phase(kOccupancyPhase);
+    return occupancy_->backward(ctx, d_occ);
+  }();
   const size_t n = d_xo.size();
   d_x_c_.reshape(ctx, d_xo.points(), 3, d_xo.slabs(), "avatar dL/dx_c");
   d_x_c_.buffer().copy_from(ctx.queue(), d_xo.buffer(), n);
   if (!config_.idn) return d_x_c_;
+  ocl::ProfilePhase phase(kIdnPhase);
   // dL/df_delta = s·dL/dx_o; back through f_delta and the fusion [a ⊙ c, c].
   d_delta_.reshape(ctx, d_xo.points(), 3, d_xo.slabs(), "avatar dL/ddelta");
   scale_.set_args(d_xo.buffer(), d_delta_.buffer(), config_.delta_scale, nn::u32(n));
@@ -169,6 +179,7 @@ const nn::Tensor& AvatarModel::delta_forward(ocl::Context& ctx, const nn::Tensor
   if (condition.size() != kConditionWidth)
     throw std::invalid_argument("avatar delta: the pose condition has " + std::to_string(condition.size()) +
                                 " values, expected " + std::to_string(kConditionWidth));
+  ocl::ProfilePhase phase(kIdnPhase);
   // f_cond does not depend on x_c: one row per call (not cached: the parameters may have changed),
   // broadcast to every point with zero tangents.
   cond_row_in_.reshape(ctx, 1, kConditionWidth, 1, "avatar condition row");

@@ -47,6 +47,10 @@ struct AvatarConfig {
 
 class AvatarModel {
  public:
+  // Profile phases (host/ocl/kernel_profile.hpp): the IDN (f_cond, fusion, f_delta) and the
+  // occupancy network, forward and backward; the skinning field books its own.
+  static constexpr const char* kIdnPhase = "idn";
+  static constexpr const char* kOccupancyPhase = "occupancy field";
   AvatarModel(ocl::Context& ctx, AvatarConfig config, nn::KinematicTree tree);
   // Deterministic initial parameters from the seed (each network its own derived seed).
   void initialize(ocl::Context& ctx, std::uint64_t seed);

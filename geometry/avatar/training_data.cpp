@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <random>
 #include <stdexcept>
 
 #include "geometry/body/part_labels.hpp"
@@ -276,5 +277,32 @@ GeometryFrame make_geometry_frame(ocl::Context& ctx, const TrainingSubject& s, c
   }
   return f;
 }
+
+GeometryFrame occupancy_subset(const GeometryFrame& full, size_t count, std::uint64_t seed, size_t step) {
+  const size_t P = full.x_d.size() / 3;
+  if (count == 0 || count >= P) return full;
+  std::seed_seq seq{std::uint32_t(seed), std::uint32_t(seed >> 32), std::uint32_t(step), std::uint32_t(step >> 32), 0x5eedu};
+  std::mt19937_64 rng(seq);
+  std::vector<size_t> index(P);
+  for (size_t i = 0; i < P; ++i) index[i] = i;
+  for (size_t i = 0; i < count; ++i) {
+    const size_t j = i + size_t(rng() % std::uint64_t(P - i));
+    std::swap(index[i], index[j]);
+  }
+  index.resize(count);
+  std::sort(index.begin(), index.end());
+  GeometryFrame f = full;
+  f.x_d.resize(3 * count);
+  f.inside.resize(count);
+  f.init_bones.resize(count * full.inits);
+  for (size_t k = 0; k < count; ++k) {
+    const size_t i = index[k];
+    std::copy_n(&full.x_d[3 * i], 3, &f.x_d[3 * k]);
+    f.inside[k] = full.inside[i];
+    std::copy_n(&full.init_bones[i * full.inits], full.inits, &f.init_bones[k * full.inits]);
+  }
+  return f;
+}
+
 
 }  // namespace ctrlavatar::geometry

@@ -93,6 +93,10 @@ struct FrameBuildReport {
   size_t occupancy = 0, normal = 0, bone = 0, joint = 0, surface = 0;
 };
 
+// The occupancy points of training step `step`: all of them, or `count` drawn without replacement
+// from the seed and the step alone (so a resumed run draws the same), kept in their original order.
+GeometryFrame occupancy_subset(const GeometryFrame& full, size_t count, std::uint64_t seed, size_t step);
+
 // One training frame's samples: the scan is read, sampled (through the cache) and labelled.
 GeometryFrame make_geometry_frame(ocl::Context& ctx, const TrainingSubject& s, const TrainingFrame& frame,
                                   std::uint64_t frame_index, const SamplingSettings& sampling,

@@ -4,6 +4,7 @@
 #include <random>
 
 #include "host/base/errors.hpp"
+#include "host/ocl/kernel_profile.hpp"
 #include "nn/loss.hpp"
 #include "nn/optimizer.hpp"
 
@@ -26,6 +27,7 @@ SkinningField::SkinningField(ocl::Context& ctx, nn::ParameterStore& store, const
 }
 
 const nn::Tensor& SkinningField::evaluate(ocl::Context& ctx, const nn::Tensor& x, bool with_jacobian) {
+  ocl::ProfilePhase phase(kProfilePhase);
   const nn::Tensor& in = with_jacobian ? tangents_.seed(ctx, x) : x;
   return softmax_->forward(ctx, mlp_->forward(ctx, in));
 }
@@ -36,10 +38,12 @@ const nn::Tensor& SkinningField::weights(ocl::Context& ctx, const nn::Tensor& x)
     if (nn::FusedMlpForward::supports(*mlp_)) fused_ = std::make_unique<nn::FusedMlpForward>(ctx, *mlp_);
   }
   if (!fused_ || x.slabs() != 1) return evaluate(ctx, x, false);
+  ocl::ProfilePhase phase(kProfilePhase);
   return softmax_->forward(ctx, fused_->forward(ctx, x));
 }
 
 void SkinningField::backward(ocl::Context& ctx, const nn::Tensor& d_weights) {
+  ocl::ProfilePhase phase(kProfilePhase);
   mlp_->backward(ctx, softmax_->backward(ctx, d_weights));
 }
 

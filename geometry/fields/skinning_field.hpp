@@ -21,6 +21,8 @@ nn::KinematicTree kinematic_tree(const BodyModel& model);
 
 class SkinningField {
  public:
+  // The profile phase (host/ocl/kernel_profile.hpp) of its evaluations and backward.
+  static constexpr const char* kProfilePhase = "skinning field";
   // Declares the MLP's parameters in `store` (allocate the store afterwards, then initialize()).
   // The config's input must be 3 and its output tree.logits().
   SkinningField(ocl::Context& ctx, nn::ParameterStore& store, const nn::MlpConfig& config, nn::KinematicTree tree,

@@ -48,34 +48,6 @@ json terms_json(const LossTerms& t) {
   return {{"total", t.total()}, {"occupancy", t.occupancy}, {"normal", t.normal}, {"bone", t.bone}, {"joint", t.joint}, {"surface", t.surface}};
 }
 
-// The occupancy points of step `step`: all of them, or `count` drawn without replacement from the
-// seed and the step alone (so a resumed run draws the same), kept in their original order.
-GeometryFrame step_subset(const GeometryFrame& full, size_t count, std::uint64_t seed, size_t step) {
-  const size_t P = full.x_d.size() / 3;
-  if (count == 0 || count >= P) return full;
-  std::seed_seq seq{std::uint32_t(seed), std::uint32_t(seed >> 32), std::uint32_t(step), std::uint32_t(step >> 32), 0x5eedu};
-  std::mt19937_64 rng(seq);
-  std::vector<size_t> index(P);
-  for (size_t i = 0; i < P; ++i) index[i] = i;
-  for (size_t i = 0; i < count; ++i) {
-    const size_t j = i + size_t(rng() % std::uint64_t(P - i));
-    std::swap(index[i], index[j]);
-  }
-  index.resize(count);
-  std::sort(index.begin(), index.end());
-  GeometryFrame f = full;
-  f.x_d.resize(3 * count);
-  f.inside.resize(count);
-  f.init_bones.resize(count * full.inits);
-  for (size_t k = 0; k < count; ++k) {
-    const size_t i = index[k];
-    std::copy_n(&full.x_d[3 * i], 3, &f.x_d[3 * k]);
-    f.inside[k] = full.inside[i];
-    std::copy_n(&full.init_bones[i * full.inits], full.inits, &f.init_bones[k * full.inits]);
-  }
-  return f;
-}
-
 std::string frame_key(size_t frame, size_t pool) { return std::to_string(frame) + "/" + std::to_string(pool); }
 
 }  // namespace
@@ -244,7 +216,7 @@ TrainGeometryReport train_geometry(ocl::Context& ctx, const TrainGeometryRequest
   while (step < preset.steps) {
     if (request.stop_after > 0 && report.steps_this_run >= request.stop_after) break;
     const GeometryFrame& full = frame_for(step);
-    const GeometryFrame f = step_subset(full, preset.points_per_step, seed, step);
+    const GeometryFrame f = occupancy_subset(full, preset.points_per_step, seed, step);
     if (request.inject_nan_at >= 0 && size_t(request.inject_nan_at) == step) {
       const float nan = std::nanf("");
       model.store().params().upload(ctx.queue(), &nan, 1, 0);
@@ -277,7 +249,9 @@ TrainGeometryReport train_geometry(ocl::Context& ctx, const TrainGeometryRequest
     loss_log.flush();
 
     const double rate = double(points_this_run) / std::max(train_seconds, 1e-9);
-    const double per_step = std::chrono::duration<double>(Clock::now() - loop_start).count() / double(report.steps_this_run);
+    // The steps' own time (the prior and the first use of each sample pool happen once, early: counted
+    // in, they made the first ETAs twice too long).
+    const double per_step = train_seconds / double(report.steps_this_run);
     const size_t left = preset.steps - step;
     std::ostringstream status;
     status << "step " << step << "/" << preset.steps << "  loss " << std::setprecision(4) << terms.total() << " (occ "

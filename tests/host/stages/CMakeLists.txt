@@ -28,3 +28,6 @@ ctrlavatar_add_test(test_eval eval_test.cpp)
 # edit-texture: a painted square follows new poses, the rest stays (< 60 s).
 ctrlavatar_add_test(test_edit_texture edit_texture_test.cpp)
 ctrlavatar_uses_cli(test_edit_texture)
+# The geometry stage learns: 200 steps of the cpu networks on a 2-frame clothed subject reach the
+# measured held-out accuracy, far above the body prior alone (45–75 s).
+ctrlavatar_add_test(test_geometry_accuracy geometry_accuracy_test.cpp)
