@@ -171,16 +171,18 @@ SkeletonPose SkeletonRetargeter::retarget(const Matrices4& source_world) const {
     const Eigen::Matrix3d parent = p >= 0 ? world[static_cast<size_t>(p)] : rotation_part(target_.joints[j].root_frame);
     pose.rotation[j] = parent.transpose() * world[j];
   }
-  // The root-most mapped joint follows the source, scaled, heights measured from each floor.
+  // The root-most mapped joint follows the source, scaled (unless told not to), heights measured
+  // from each floor.
+  const double ts = scale_translation_ ? scale_ : 1.0;
   const int anchor = *std::find_if(order_.begin(), order_.end(), [&](int j) { return map_[static_cast<size_t>(j)] >= 0; });
   const size_t anchor_source = static_cast<size_t>(map_[static_cast<size_t>(anchor)]);
   Eigen::Vector3d at;
   if (has_floor_) {
-    at = scale_ * spos(static_cast<int>(anchor_source));
-    at[up_axis_] = scale_ * (spos(static_cast<int>(anchor_source))[up_axis_] - source_floor_) + target_floor_;
+    at = ts * spos(static_cast<int>(anchor_source));
+    at[up_axis_] = ts * (spos(static_cast<int>(anchor_source))[up_axis_] - source_floor_) + target_floor_;
   } else {  // no floor: the anchor moves from its rest by the source's displacement, scaled
     at = target_rest_[static_cast<size_t>(anchor)].topRightCorner<3, 1>() +
-         scale_ * (spos(static_cast<int>(anchor_source)) - source_.rest_world[anchor_source].topRightCorner<3, 1>());
+         ts * (spos(static_cast<int>(anchor_source)) - source_.rest_world[anchor_source].topRightCorner<3, 1>());
   }
   const int p = target_.joints[static_cast<size_t>(anchor)].parent;
   auto place = [&](const Eigen::Vector3d& where) {
@@ -198,7 +200,7 @@ SkeletonPose SkeletonRetargeter::retarget(const Matrices4& source_world) const {
       target_low = std::min(target_low, w[static_cast<size_t>(contacts_[k])](up_axis_, 3));
       source_low = std::min(source_low, spos(map_[static_cast<size_t>(contacts_[k])])[up_axis_]);
     }
-    at[up_axis_] += scale_ * (source_low - source_floor_) + target_floor_ - target_low;
+    at[up_axis_] += ts * (source_low - source_floor_) + target_floor_ - target_low;
     place(at);
   }
   return pose;
@@ -330,9 +332,12 @@ SmplxMotion resample(const SmplxMotion& motion, double fps) {
   return out;
 }
 
-SkeletonPose smplx_pose_to_rig(const SmplxModel& smplx, const SmplxPose& pose, const BodyModel& rig,
-                               const std::vector<std::pair<std::string, std::string>>& rig_from_smplx, const SmplxPoseOptions& options) {
-  // The posed SMPL-X skeleton, in the rig's frame.
+namespace {
+
+// The SMPL-X skeleton of `pose` (its betas) at rest and posed, in the rig's frame: the source of
+// smplx_pose_to_rig.
+SourceSkeleton smplx_source(const SmplxModel& smplx, const SmplxPose& pose, const BodyModel& rig, const SmplxPoseOptions& options,
+                            Matrices4* posed_world) {
   const Eigen::VectorXd betas = pose.betas.head(std::min<Eigen::Index>(pose.betas.size(), static_cast<Eigen::Index>(smplx.body.shape.count())));
   const BodyModel shaped = shaped_model(smplx.body, betas, Eigen::VectorXd());
   const SkeletonPose sp = smplx_skeleton_pose(smplx, shaped, pose, options);
@@ -353,11 +358,33 @@ SkeletonPose smplx_pose_to_rig(const SmplxModel& smplx, const SmplxPose& pose, c
     world[j].topLeftCorner<3, 3>() = c * posed[j].topLeftCorner<3, 3>() * c_rest.transpose();
     world[j].topRightCorner<3, 1>() = c * posed[j].topRightCorner<3, 1>();
   }
+  if (posed_world) *posed_world = std::move(world);
+  return source;
+}
+
+std::vector<std::pair<std::string, std::string>> target_source_pairs(const std::vector<std::pair<std::string, std::string>>& rig_from_smplx) {
   std::vector<std::pair<std::string, std::string>> pairs;
   for (const auto& [s, r] : rig_from_smplx) pairs.emplace_back(r, s);
-  SkeletonRetargeter rt(rig, source, pairs);
-  // No floors: heights follow the SMPL-X pelvis, scaled.
+  return pairs;
+}
+
+}  // namespace
+
+SkeletonPose smplx_pose_to_rig(const SmplxModel& smplx, const SmplxPose& pose, const BodyModel& rig,
+                               const std::vector<std::pair<std::string, std::string>>& rig_from_smplx, const SmplxPoseOptions& options,
+                               const RigRetargetOptions& retarget) {
+  Matrices4 world;
+  const SourceSkeleton source = smplx_source(smplx, pose, rig, options, &world);
+  SkeletonRetargeter rt(rig, source, target_source_pairs(rig_from_smplx));
+  rt.set_scale_translation(retarget.scale_translation);
+  // No floors: heights follow the SMPL-X pelvis (scaled for a motion from another skeleton).
   return rt.retarget(world);
+}
+
+double smplx_rig_translation_scale(const SmplxModel& smplx, const BodyModel& rig,
+                                   const std::vector<std::pair<std::string, std::string>>& rig_from_smplx) {
+  const SourceSkeleton source = smplx_source(smplx, SmplxPose{}, rig, SmplxPoseOptions{true}, nullptr);
+  return SkeletonRetargeter(rig, source, target_source_pairs(rig_from_smplx)).scale();
 }
 
 }  // namespace ctrlavatar::geometry

@@ -10,6 +10,11 @@
 // moves with the source root, scaled by the ratio of mapped bone lengths: with contact joints its
 // height is measured from each skeleton's floor, without them it moves by the source's
 // displacement from rest.
+//
+// That scaling is right for a motion from another skeleton (a BVH, an SMPL-X motion driving a
+// glTF rig: its translations are metres of the source) and wrong for a subject's own poses on its
+// rig (poses/fNNNN.json of a glTF subject: its `transl` is metres of that rig), which move the root
+// by the source's displacement unscaled: RigRetargetOptions::scale_translation says which.
 #include <string>
 #include <utility>
 #include <vector>
@@ -29,6 +34,12 @@ struct SourceSkeleton {
   Matrices4 rest_world;
 };
 
+struct RigRetargetOptions {
+  // true: the root's travel is scaled by the ratio of bone lengths (a motion from another skeleton);
+  // false: moved by the source's displacement as it is (a subject's own poses, metres of the rig).
+  bool scale_translation = true;
+};
+
 class SkeletonRetargeter {
  public:
   // `pairs`: (target joint name, source joint name). Names missing on either side are errors.
@@ -42,6 +53,8 @@ class SkeletonRetargeter {
   double scale() const { return scale_; }  // target / source bone length
   int source_of(size_t target_joint) const { return map_[target_joint]; }
   const Matrices4& target_rest_world() const { return target_rest_; }
+  // false: the root follows the source's displacement unscaled (RigRetargetOptions).
+  void set_scale_translation(bool on) { scale_translation_ = on; }
 
  private:
   const BodyModel& target_;
@@ -57,6 +70,7 @@ class SkeletonRetargeter {
   bool has_floor_ = false;
   std::vector<int> contacts_;  // target contact joints
   int up_axis_ = 1;
+  bool scale_translation_ = true;
 };
 
 // CMU (cgspeed BVH) joint names for the SMPL-X body joints: (SMPL-X name, BVH name).
@@ -79,8 +93,15 @@ SmplxMotion resample(const SmplxMotion& motion, double fps);
 
 // SMPL-X poses driving another rig through a (SMPL-X name, rig name) mapping such as the
 // smplx_to_joint table of makehuman-cc0.joints.json, with the rest-orientation correction.
+// `retarget.scale_translation`: on for a motion made on `smplx` (or another skeleton), off for a
+// subject's own poses of `rig` (geometry/body/rig_posing.hpp).
 SkeletonPose smplx_pose_to_rig(const SmplxModel& smplx, const SmplxPose& pose, const BodyModel& rig,
                                const std::vector<std::pair<std::string, std::string>>& rig_from_smplx,
-                               const SmplxPoseOptions& options = {});
+                               const SmplxPoseOptions& options = {}, const RigRetargetOptions& retarget = {});
+
+// The ratio of mapped bone lengths rig / SMPL-X skeleton at rest (zero betas) that
+// smplx_pose_to_rig scales translations by (MakeHuman vs the built-in skeleton: 1.0107).
+double smplx_rig_translation_scale(const SmplxModel& smplx, const BodyModel& rig,
+                                   const std::vector<std::pair<std::string, std::string>>& rig_from_smplx);
 
 }  // namespace ctrlavatar::geometry

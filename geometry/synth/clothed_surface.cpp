@@ -1,5 +1,7 @@
 #include "geometry/synth/clothed_surface.hpp"
 
+#include "geometry/body/rig_posing.hpp"
+
 #include <algorithm>
 #include <array>
 #include <map>
@@ -148,17 +150,7 @@ SkinningWeights anchored_weights(const ClothedSurface& s, const SkinningWeights&
   return w;
 }
 
-Vertices skin_with(const Vertices& rest, const SkinningWeights& w, const Matrices4& t) {
-  if (w.vertex_count() != static_cast<size_t>(rest.rows())) throw std::invalid_argument("skin_with: one weight set per vertex needed");
-  Vertices out(rest.rows(), 3);
-  for (Eigen::Index v = 0; v < rest.rows(); ++v) {
-    Eigen::Matrix4d m = Eigen::Matrix4d::Zero();
-    for (uint32_t e = w.offsets[static_cast<size_t>(v)]; e < w.offsets[static_cast<size_t>(v) + 1]; ++e)
-      m += w.weights[e] * t[static_cast<size_t>(w.joints[e])];
-    out.row(v) = (m.topLeftCorner<3, 3>() * rest.row(v).transpose() + m.topRightCorner<3, 1>()).transpose();
-  }
-  return out;
-}
+Vertices skin_with(const Vertices& rest, const SkinningWeights& w, const Matrices4& t) { return skin_from_rest(rest, w, t); }
 
 std::vector<char> border_vertices(const Triangles& t, size_t n) {
   std::unordered_map<uint64_t, int> uses;

@@ -19,7 +19,8 @@ double angle_between(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
 }  // namespace
 
 PoseDependentFolds::PoseDependentFolds(const BodyRegions& regions, const Vertices& canonical, const Triangles& triangles,
-                                       const SkinningWeights& weights, const std::vector<uint8_t>& layer, const FoldSettings& settings)
+                                       const SkinningWeights& weights, const std::vector<uint8_t>& layer, const FoldSettings& settings,
+                                       const Matrices4* unbent_world)
     : regions_(regions), settings_(settings), layer_(layer) {
   using namespace smplx_joint;
   const int left_top = regions.has(left_collar) ? left_collar : spine3;
@@ -52,7 +53,7 @@ PoseDependentFolds::PoseDependentFolds(const BodyRegions& regions, const Vertice
     h.member = membership(regions, weights, specs[i].segments, specs[i].side);
     h.phase = settings.phase + 0.7 * static_cast<double>(i);
     hinges_.push_back(std::move(h));
-    hinges_.back().rest_angle = angle(hinges_.back(), regions.rest_world);
+    hinges_.back().rest_angle = angle(hinges_.back(), unbent_world ? *unbent_world : regions.rest_world);
   }
 
   // The hem: open-border garment vertices around hip height that are not on an arm; the band is

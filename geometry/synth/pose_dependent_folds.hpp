@@ -38,9 +38,10 @@ struct HingeBend {
 class PoseDependentFolds {
  public:
   // `layer`: per vertex 0 for skin (no folds), k > 0 for garment layer k (a hem drapes within its
-  // own layer). `canonical`, `triangles` and `weights` describe the surface at rest.
+  // own layer). `canonical`, `triangles` and `weights` describe the surface at rest. `unbent_world`:
+  // the posed joints that count as no bend (nullptr: the rest, regions.rest_world).
   PoseDependentFolds(const BodyRegions& regions, const Vertices& canonical, const Triangles& triangles, const SkinningWeights& weights,
-                     const std::vector<uint8_t>& layer, const FoldSettings& settings = {});
+                     const std::vector<uint8_t>& layer, const FoldSettings& settings = {}, const Matrices4* unbent_world = nullptr);
 
   // The bend of every hinge for posed rig joints (world matrices, model frame).
   std::vector<HingeBend> bends(const Matrices4& joint_world) const;

@@ -50,38 +50,27 @@ SynthPreset synth_preset(const std::string& name) {
 
 // ---- bodies ----
 
-Matrices4 SynthBody::joint_world(const geometry::SmplxPose& pose) const {
-  geometry::SmplxPoseOptions o;
-  o.flat_hand_mean = true;  // hands are written as full axis-angle from a flat hand
-  const geometry::SkeletonPose sp =
-      smplx ? geometry::smplx_skeleton_pose(*smplx, rig, pose, o) : geometry::smplx_pose_to_rig(skeleton, pose, rig, joint_map, o);
-  Matrices4 world = geometry::forward_kinematics(rig, geometry::local_matrices(rig, sp));
-  for (auto& w : world) w = sp.world * w;
-  return world;
-}
-
-namespace {
-
-// The rig re-rested at the retargeted SMPL-X zero pose (see SynthBody).
-void rest_at_smplx_zero_pose(SynthBody& b) {
-  geometry::SmplxPoseOptions o;
-  o.flat_hand_mean = true;
-  const geometry::SkeletonPose sp = geometry::smplx_pose_to_rig(b.skeleton, geometry::SmplxPose{}, b.rig, b.joint_map, o);
-  const Matrices4 locals = geometry::local_matrices(b.rig, sp);
-  const Matrices4 world = b.joint_world(geometry::SmplxPose{});
-  b.body = b.rig;
-  b.body.template_vertices = geometry::linear_blend_skinning(b.rig, b.rig.template_vertices, geometry::skinning_transforms(b.rig, world));
-  for (size_t j = 0; j < b.body.joint_count(); ++j) {
-    auto& jt = b.body.joints[j];
-    const Eigen::Matrix3d m = locals[j].topLeftCorner<3, 3>();
-    jt.rest.translation = locals[j].topRightCorner<3, 1>();
-    jt.rest.scale = m.colwise().norm().transpose();
-    jt.rest.rotation = Eigen::Quaterniond(Eigen::Matrix3d(m.array().rowwise() / jt.rest.scale.transpose().array())).normalized();
-    jt.inverse_bind = world[j].inverse();
+geometry::RigBones SynthBody::bones(const geometry::SmplxPose& pose) const {
+  if (smplx) {
+    geometry::SmplxPoseOptions o;
+    o.flat_hand_mean = true;  // hands are written as full axis-angle from a flat hand
+    return geometry::rig_bones(body, geometry::smplx_skeleton_pose(*smplx, body, pose, o));
   }
+  // A subject's own pose: transl is metres of the rig, not scaled again.
+  geometry::RigRetargetOptions retarget;
+  retarget.scale_translation = false;
+  return geometry::rig_bones(body, geometry::rig_pose_from_smplx(skeleton, pose, body, joint_map, retarget));
 }
 
-}  // namespace
+geometry::SmplxPose SynthBody::subject_pose(const geometry::SmplxPose& motion_frame) const {
+  geometry::SmplxPose p = motion_frame;
+  if (smplx) return p;
+  if (p.frame.up != body.up || p.frame.metres_per_unit != 1.0)
+    throw std::invalid_argument("subject_pose: the motion frame must be in the body's up axis and metres (load_motion gives it so)");
+  // Y-up with no frame change, the root moves by transl exactly: scaling it is scaling the travel.
+  p.transl *= translation_scale;
+  return p;
+}
 
 SynthBody load_synth_body(const fs::path& path, const fs::path& joint_map) {
   geometry::BodyLoadOptions options;
@@ -95,7 +84,6 @@ SynthBody load_synth_body(const fs::path& path, const fs::path& joint_map) {
   b.ref.type = geometry::body_kind_name(loaded.kind);
   if (loaded.smplx_layout()) {
     b.body = loaded.body;
-    b.rig = loaded.body;
     b.skeleton = *loaded.smplx;
     b.smplx = loaded.smplx;
     if (loaded.kind == geometry::BodyKind::Builtin) return b;
@@ -104,12 +92,12 @@ SynthBody load_synth_body(const fs::path& path, const fs::path& joint_map) {
     for (char c : stem) lower += static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
     b.ref.gender = lower.find("female") != std::string::npos ? "female" : lower.find("male") != std::string::npos ? "male" : "neutral";
   } else {
-    b.rig = std::move(loaded.body);
+    b.body = std::move(loaded.body);
     b.joint_map_file = loaded.joint_map_file;
     b.joint_map = std::move(loaded.joint_map);
     b.ref.joint_map = "models/" + b.joint_map_file.filename().string();
     b.skeleton = geometry::builtin_smplx_skeleton();
-    rest_at_smplx_zero_pose(b);
+    b.translation_scale = geometry::smplx_rig_translation_scale(b.skeleton, b.body, b.joint_map);
   }
   b.ref.path = "models/" + path.filename().string();
   return b;
@@ -145,7 +133,12 @@ SubjectSynthesizer::SubjectSynthesizer(const SynthBody& body, std::vector<geomet
   geometry::FoldSettings fs;
   uint64_t st = seed * 0x9E3779B97F4A7C15ull + 7;
   fs.phase = static_cast<double>((st ^ (st >> 29)) % 6283) / 1000.0;
-  folds_ = std::make_unique<geometry::PoseDependentFolds>(regions_, surface_.canonical, surface_.triangles, weights_, surface_.layer, fs);
+  rig_rest_ = !body.rest_is_zero_pose();
+  const geometry::RigBones zero = body.bones(geometry::SmplxPose{});
+  // A rig's rest may bend (MakeHuman's elbows): bends count from the zero pose on every body.
+  folds_ = std::make_unique<geometry::PoseDependentFolds>(regions_, surface_.canonical, surface_.triangles, weights_, surface_.layer, fs,
+                                                          rig_rest_ ? &zero.joint_world : nullptr);
+  if (rig_rest_) zero_pose_surface_ = geometry::skin_with(surface_.canonical, weights_, zero.transforms);
   texture_ = std::make_unique<geometry::SyntheticTexture>(model, regions_, geometry::TextureStyle::from_seed(seed));
   surface_regions_ = geometry::surface_regions(surface_, regions_, weights_);
   colours_ = geometry::vertex_colours(*texture_, surface_.canonical, geometry::vertex_normals(surface_.canonical, surface_.triangles),
@@ -183,8 +176,9 @@ Vertices SubjectSynthesizer::expression_offsets(const geometry::SmplxPose& pose)
 SynthFrame SubjectSynthesizer::pose(const geometry::SmplxPose& pose) const {
   const auto& model = body_.body;
   SynthFrame f;
-  f.joint_world = body_.joint_world(pose);
-  const Matrices4 t = geometry::skinning_transforms(model, f.joint_world);
+  geometry::RigBones bones = body_.bones(pose);
+  f.joint_world = std::move(bones.joint_world);
+  const Matrices4& t = bones.transforms;
   const Vertices expr = expression_offsets(pose);
   f.posed_body = geometry::skin_with(model.template_vertices + expr, model.weights, t);
   f.lbs = geometry::skin_with(surface_.canonical, weights_, t);

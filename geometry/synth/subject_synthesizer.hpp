@@ -2,7 +2,8 @@
 // The synthetic subject generator behind `ctrlavatar synth` (the stage, host/stages/synth.hpp,
 // writes what it makes). A subject is
 //   scans   = LBS(canonical clothed surface + expression) + pose-dependent folds and hem drape
-//   ground truth = the canonical clothed surface (rest pose, neutral face, no folds)
+//   ground truth = the canonical clothed surface in SMPL-X's zero pose (neutral face, no folds)
+// with LBS from the body's own rest (geometry/body/rig_posing.hpp), where the surface is built.
 // so everything a scan has beyond LBS of the ground truth is what the IDN must learn.
 //
 // Steps: load the body (SMPL-X .npz, skinned glTF with a SMPL-X joint map, or the built-in body)
@@ -24,6 +25,7 @@
 #include "geometry/synth/garment.hpp"
 #include "geometry/synth/pose_dependent_folds.hpp"
 #include "geometry/body/smplx_model.hpp"
+#include "geometry/body/rig_posing.hpp"
 #include "geometry/body/smplx_pose.hpp"
 #include "geometry/synth/synthetic_texture.hpp"
 #include "host/ocl/context.hpp"
@@ -50,22 +52,35 @@ double mean_edge(const geometry::ClothedSurface& surface, bool garments);
 SynthPreset synth_preset(const std::string& name);
 
 // A body that SMPL-X poses drive: an SMPL-X-layout model (built-in, .npz) directly, any other rig
-// through a joint map and the built-in SMPL-X skeleton (geometry/body/retarget.hpp). The canonical
-// pose is SMPL-X's zero pose: for other rigs (MakeHuman's A-pose with bent elbows) the rig is
-// re-rested there (template = the rig skinned into the retargeted zero pose, inverse binds = that
-// pose's inverse joint matrices), so "no bend" means the same thing on every body.
+// through a joint map and the built-in SMPL-X skeleton (geometry/body/retarget.hpp). Every body is
+// kept in its own rest and posed one way (geometry/body/rig_posing.hpp: LBS from the rig's rest with
+// the composed bone transforms), the same as `view` poses it. The canonical clothed surface is built
+// on that rest; what synth writes in SMPL-X's zero pose (the ground truth) is the rest surface posed
+// there by the same posing. For a rig whose rest is not the zero pose (MakeHuman's A-pose with bent
+// elbows) the folds count bends from the zero pose, so "no bend" means the same on every body.
+//
+// Poses: the subject's poses (what synth writes as poses/fNNNN.json, what joint_world and the
+// synthesizer take) are the rig's own: their `transl` is metres of the rig, applied unscaled. A
+// motion made on the SMPL-X skeleton (the built-in motion, a motion file) becomes subject poses by
+// subject_pose(), which scales its `transl` once by the ratio of bone lengths.
 struct SynthBody {
-  geometry::BodyModel body;                 // the canonical body: rest = SMPL-X zero pose
-  geometry::BodyModel rig;                  // the rig as loaded (forward kinematics of the poses)
+  geometry::BodyModel body;                 // the body as loaded, in its own rest
   std::shared_ptr<const geometry::SmplxModel> smplx;  // set for SMPL-X-layout bodies
   geometry::SmplxModel skeleton;            // the SMPL-X side of motion (smplx itself, or the built-in skeleton)
   std::vector<std::pair<std::string, std::string>> joint_map;  // (SMPL-X, rig) for other rigs
   BodyModelRef ref;                         // how subject.json names it
   std::filesystem::path file;               // the body file (empty for the built-in body)
   std::filesystem::path joint_map_file;
+  double translation_scale = 1.0;           // rig / skeleton bone lengths (1 for SMPL-X-layout bodies)
 
-  // Posed rig joints (world, model frame) for a SMPL-X pose.
-  geometry::Matrices4 joint_world(const geometry::SmplxPose& pose) const;
+  // true for SMPL-X-layout bodies, whose rest is the zero pose.
+  bool rest_is_zero_pose() const { return smplx != nullptr; }
+  // Posed joints (world, model frame) and the bone transforms from the rest, for a subject pose.
+  geometry::RigBones bones(const geometry::SmplxPose& pose) const;
+  geometry::Matrices4 joint_world(const geometry::SmplxPose& pose) const { return bones(pose).joint_world; }
+  // A frame of a motion made on `skeleton` (Y-up, as builtin_motion and load_motion give it) as the
+  // subject's own pose: `transl` × translation_scale. The same pose for SMPL-X-layout bodies.
+  geometry::SmplxPose subject_pose(const geometry::SmplxPose& motion_frame) const;
 };
 
 // .npz (SMPL-X), .glb/.gltf (joint map: `joint_map`, else BODY.joints.json beside a glTF body)
@@ -102,6 +117,9 @@ class SubjectSynthesizer {
   std::vector<char> garment_mask() const;  // 1 for garment vertices of the surface
   // "jaw → mouth_open", "SMPL-X expression", or "none".
   const std::string& expression_source() const { return expression_source_; }
+  // The canonical clothed surface in SMPL-X's zero pose (the ground truth synth writes): the surface
+  // itself for SMPL-X-layout bodies, the rest surface posed to the zero pose for other rigs.
+  const geometry::Vertices& zero_pose_surface() const { return rig_rest_ ? zero_pose_surface_ : surface_.canonical; }
 
  private:
   geometry::Vertices expression_offsets(const geometry::SmplxPose& pose) const;  // per body vertex
@@ -116,6 +134,8 @@ class SubjectSynthesizer {
   std::vector<uint8_t> colours_;
   std::string expression_source_ = "none";
   int mouth_open_shape_ = -1;
+  bool rig_rest_ = false;                // the rest is not the zero pose (a glTF rig)
+  geometry::Vertices zero_pose_surface_;  // set when rig_rest_
 };
 
 // Per hinge: the largest distance from a scan garment vertex within 1.5σ of the posed joint to

@@ -12,6 +12,7 @@ namespace {
 struct ViewOptions {
   geometry::BodyViewRequest request;
   std::filesystem::path out;
+  bool own_poses = false;
 };
 
 }  // namespace
@@ -27,9 +28,13 @@ Run add_view(CLI::App& cmd) {
   cmd.add_option("--time", r.animation_time, "glTF bodies: seconds into their first animation");
   cmd.add_option("--skin", r.skin, "glTF: which skin, by name (default: the first)");
   cmd.add_option("--map", r.joint_map, "glTF + motion: the SMPL-X to rig joint map (joints.json)");
+  cmd.add_flag("--own-poses", o->own_poses,
+               "glTF + motion: the motion is this rig's own poses (a glTF subject's poses/fNNNN.json, transl in metres of the rig): "
+               "transl is not scaled by the ratio of bone lengths, as it is for a motion made on another skeleton");
   cmd.add_option("--out,--png", o->out, "where to write the picture (.png)")->required();
   add_image_size_option(cmd, "--size", r.image.width, r.image.height, "width x height of the picture (default 800x600)");
   return [o](const GlobalOptions&) {
+    o->request.scale_translation = !o->own_poses;
     const auto view = geometry::render_body_view(o->request);
     geometry::write_png(view.image, o->out);
     std::cout << view.summary << "\nwrote " << o->out.string() << '\n';

@@ -117,6 +117,9 @@ SynthReport synthesize(const SynthRequest& req, ocl::Context* ctx, std::ostream&
   geometry::SmplxMotion motion = req.motion.empty() ? builtin_motion(frame_count, req.seed, body.skeleton)
                                                     : pick_frames(load_motion(req.motion, req.motion_up, body.skeleton), frame_count);
   if (motion.frames.empty()) throw geometry::LoadError(req.motion.string(), "frames", "the motion has no frames");
+  // The motion is made on the SMPL-X skeleton; the subject's poses are the body's own (a glTF rig's
+  // transl in its metres: scaled once here, then posed unscaled).
+  for (auto& p : motion.frames) p = body.subject_pose(p);
   progress << "synth: motion " << (req.motion.empty() ? motion.source : req.motion.filename().string()) << ", " << motion.frames.size()
            << " frames" << std::endl;
 
@@ -144,7 +147,8 @@ SynthReport synthesize(const SynthRequest& req, ocl::Context* ctx, std::ostream&
   report.vertices = surface.vertex_count();
   report.triangles = static_cast<size_t>(surface.triangles.rows());
   std::vector<SheetTile> tiles;
-  tiles.push_back({surface.canonical, surface.triangles, synth.colours()});
+  const Vertices& ground_truth = synth.zero_pose_surface();  // SMPL-X's zero pose
+  tiles.push_back({ground_truth, surface.triangles, synth.colours()});
   json per_frame = json::array();
   for (size_t i = 0; i < motion.frames.size(); ++i) {
     char name[32];
@@ -199,11 +203,15 @@ SynthReport synthesize(const SynthRequest& req, ocl::Context* ctx, std::ostream&
   }
 
   // Ground truth: the canonical clothed surface with the same colours, faces and atlas.
-  write_file_atomically(tmp.path / "ground_truth" / "canonical.ply", scan_ply(surface.canonical, synth.colours(), surface.triangles));
+  write_file_atomically(tmp.path / "ground_truth" / "canonical.ply", scan_ply(ground_truth, synth.colours(), surface.triangles));
+  // A rig whose rest is not the zero pose: the surface at the rig's own rest too, from which every
+  // scan (and the zero-pose ground truth) is posed by LBS.
+  const bool rig_rest = !body.rest_is_zero_pose();
+  if (rig_rest) write_file_atomically(tmp.path / "ground_truth" / "rig_rest.ply", scan_ply(surface.canonical, synth.colours(), surface.triangles));
   write_file_atomically(tmp.path / "ground_truth" / "canonical.mtl", "newmtl synth\nKd 1 1 1\nmap_Kd atlas.png\n");
   write_file_atomically(tmp.path / "ground_truth" / "canonical.obj",
-                        scan_obj(surface.canonical, synth.colours(), surface.triangles, atlas.corner_uv, "canonical.mtl",
-                                 "ctrlavatar synth ground truth: the canonical clothed surface (rest pose, neutral face, no folds)"));
+                        scan_obj(ground_truth, synth.colours(), surface.triangles, atlas.corner_uv, "canonical.mtl",
+                                 "ctrlavatar synth ground truth: the canonical clothed surface (SMPL-X zero pose, neutral face, no folds)"));
   json gt;
   gt["format"] = "ctrlavatar-synth";
   gt["version"] = 1;
@@ -220,6 +228,7 @@ SynthReport synthesize(const SynthRequest& req, ocl::Context* ctx, std::ostream&
   gt["canonical"] = {{"mesh", "ground_truth/canonical.obj"}, {"welded_mesh", "ground_truth/canonical.ply"}, {"vertices", surface.vertex_count()}, {"faces", surface.triangles.rows()},
                      {"layers", layers}, {"expression", synth.expression_source()},
                      {"atlas", {{"image", "ground_truth/atlas.png"}, {"layout", "triangle pairs"}, {"cell_pixels", atlas.cell}}}};
+  if (rig_rest) gt["canonical"]["rig_rest_mesh"] = "ground_truth/rig_rest.ply";
   gt["frames"] = per_frame;
   write_file_atomically(tmp.path / "ground_truth" / "synth.json", gt.dump(1) + "\n");
   // Which layer each canonical (and scan) vertex belongs to, in vertex order.

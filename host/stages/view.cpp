@@ -5,7 +5,7 @@
 #include "geometry/body/body_loader.hpp"
 #include "geometry/body/builtin_skeleton.hpp"
 #include "geometry/body/kinematics.hpp"
-#include "geometry/body/retarget.hpp"
+#include "geometry/body/rig_posing.hpp"
 #include "geometry/io/load_error.hpp"
 
 namespace ctrlavatar::geometry {
@@ -51,18 +51,19 @@ BodyView render_body_view(const BodyViewRequest& r) {
       // SMPL-X motion on the built-in SMPL-X skeleton, carried over to the rig bone by bone.
       const SmplxModel skeleton = builtin_smplx_skeleton();
       const SmplxPose sp = pick_frame(load_smplx_motion(r.pose, skeleton, motion), r.frame, r.pose.string());
-      SmplxPoseOptions po;
-      po.flat_hand_mean = true;  // the skeleton has no hand PCA
-      pose = smplx_pose_to_rig(skeleton, sp, loaded.body, loaded.joint_map, po);
+      RigRetargetOptions retarget;
+      retarget.scale_translation = r.scale_translation;
+      pose = rig_pose_from_smplx(skeleton, sp, loaded.body, loaded.joint_map, retarget);
       what = r.pose.filename().string() + " frame " + std::to_string(r.frame) + " through " + r.joint_map.filename().string();
     } else if (r.animation_time >= 0) {
       if (loaded.animations.empty()) throw LoadError(r.body.string(), "animations", "the file has no animation to sample");
       pose = loaded.animations[0].sample(loaded.body, r.animation_time);
       what = loaded.animations[0].name + " at " + std::to_string(r.animation_time) + " s";
     }
-    posed = pose_body(loaded.body, pose);
+    posed = pose_rig(loaded.body, pose);  // the one posing of a rig (geometry/body/rig_posing.hpp)
   }
   out.image = render_preview(loaded.body, posed.vertices, r.image);
+  out.vertices = std::move(posed.vertices);
   out.summary = loaded.body.name + " (" + std::to_string(loaded.body.vertex_count()) + " vertices), " + what;
   return out;
 }

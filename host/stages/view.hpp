@@ -23,11 +23,16 @@ struct BodyViewRequest {
   std::string skin;                 // glTF: which skin (default: the first)
   std::filesystem::path joint_map;  // glTF + pose file: SMPL-X → rig joint names (read_smplx_joint_map)
   PreviewOptions image;
+  // glTF + pose file: scale the pose's translation by the ratio of bone lengths (a motion made on
+  // another skeleton: true) or not (the body's own poses, as a glTF subject's poses/fNNNN.json:
+  // false). geometry/body/retarget.hpp, RigRetargetOptions.
+  bool scale_translation = true;
 };
 
 struct BodyView {
   PreviewImage image;
   std::string summary;  // one line: what was drawn
+  Vertices vertices;    // the posed body that was drawn (model frame)
 };
 
 // Throws LoadError for unreadable inputs (naming file and field, e.g. a frame out of range) and
