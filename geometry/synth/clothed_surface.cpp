@@ -59,7 +59,7 @@ ClothedSurface assemble_clothed_surface(const BodyModel& body, const std::vector
     const auto& g = garments[gi];
     s.layer_names.push_back(g.name);
     const auto base = static_cast<int32_t>(positions.size());
-    const Vertices rest = garment_posed_by_triangles(g, body.template_vertices);  // the body may be re-rested
+    const Vertices rest = garment_posed_by_triangles(g, body.template_vertices);  // by triangle frames: any template of the body
     for (size_t i = 0; i < g.vertex_count(); ++i) {
       positions.push_back(rest.row(static_cast<Eigen::Index>(i)).transpose());
       s.layer.push_back(static_cast<uint8_t>(gi + 1));

@@ -27,7 +27,7 @@ struct ClothedSurface {
 
 // Skin = the body's faces that touch no vertex a garment hides (and only the vertices they use);
 // then each garment placed on the body's template by its triangle frames (offset_local), which
-// are its rest positions on the body it was bound to and follow a body re-rested in another pose. Throws std::invalid_argument if a garment does not fit.
+// are its rest positions on the body it was bound to (and follow any template with the same triangles). Throws std::invalid_argument if a garment does not fit.
 ClothedSurface assemble_clothed_surface(const BodyModel& body, const std::vector<GarmentLayer>& garments);
 
 // Midpoint subdivision: one new vertex per edge, four faces per face (4× denser, same shape);
