@@ -65,9 +65,10 @@ geometry::RigBones SynthBody::bones(const geometry::SmplxPose& pose) const {
 geometry::SmplxPose SynthBody::subject_pose(const geometry::SmplxPose& motion_frame) const {
   geometry::SmplxPose p = motion_frame;
   if (smplx) return p;
-  if (p.frame.up != body.up || p.frame.metres_per_unit != 1.0)
-    throw std::invalid_argument("subject_pose: the motion frame must be in the body's up axis and metres (load_motion gives it so)");
-  // Y-up with no frame change, the root moves by transl exactly: scaling it is scaling the travel.
+  if (p.frame.up != skeleton.body.up || p.frame.metres_per_unit != 1.0)
+    throw std::invalid_argument("subject_pose: the motion frame must be the skeleton's (Y-up metres, as load_motion gives it)");
+  // In the skeleton's own frame the pelvis moves by transl exactly, so scaling transl is scaling the
+  // travel that smplx_pose_to_rig would scale.
   p.transl *= translation_scale;
   return p;
 }

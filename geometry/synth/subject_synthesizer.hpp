@@ -78,7 +78,8 @@ struct SynthBody {
   // Posed joints (world, model frame) and the bone transforms from the rest, for a subject pose.
   geometry::RigBones bones(const geometry::SmplxPose& pose) const;
   geometry::Matrices4 joint_world(const geometry::SmplxPose& pose) const { return bones(pose).joint_world; }
-  // A frame of a motion made on `skeleton` (Y-up, as builtin_motion and load_motion give it) as the
+  // A frame of a motion made on `skeleton` (in its frame: Y-up metres, as builtin_motion and
+  // load_motion give it; another frame throws std::invalid_argument) as the
   // subject's own pose: `transl` × translation_scale. The same pose for SMPL-X-layout bodies.
   geometry::SmplxPose subject_pose(const geometry::SmplxPose& motion_frame) const;
 };

@@ -93,6 +93,9 @@ TEST(SynthRig, SynthAndTheLibraryPoseTheRigTheSameWay) {
       max_distance(geometry::pose_rig_smplx(skeleton, body.subject_pose(motion_frame), body.body, body.joint_map, scaled_again).vertices,
                    by_view);
   EXPECT_GT(twice, 1e-4) << "transl scaled twice must move the body";
+  SmplxPose z_up = motion_frame;
+  z_up.frame.up = geometry::UpAxis::Z;
+  EXPECT_THROW(body.subject_pose(z_up), std::invalid_argument) << "only a frame of the skeleton's own frame scales exactly";
 
   // The old way: the rig re-rested at the retargeted zero pose (template = the rig skinned there,
   // inverse binds = that pose's inverse joint matrices), then skinned again with the pose.
