@@ -64,7 +64,7 @@ class Fields {
 }  // namespace
 
 json GeometryPreset::to_json() const {
-  return {{"name", name},
+  json j = {{"name", name},
           {"description", description},
           {"networks", networks},
           {"sampling",
@@ -84,6 +84,9 @@ json GeometryPreset::to_json() const {
           {"prior",
            {{"occupancy_steps", prior.occupancy_steps}, {"skinning_steps", prior.skinning_steps}, {"batch", prior.batch},
             {"lr", prior.lr}}}};
+  // Written only when set, so the presets and avatars from before the key keep their hashes.
+  if (extraction.decimate_to > 0) j["extraction"]["decimate_to"] = extraction.decimate_to;
+  return j;
 }
 
 GeometryPreset GeometryPreset::from_json(const json& j, const std::string& file) {
@@ -156,6 +159,11 @@ GeometryPreset GeometryPreset::from_json(const json& j, const std::string& file)
     p.extraction.base_resolution = int(e.count("base_resolution", 512));
     p.extraction.padding = float(e.number("padding", 0, 10));
     p.extraction.margin = e.number("margin", 0, 1e9);
+    if (e.has("decimate_to")) {
+      p.extraction.decimate_to = e.count("decimate_to", 100000000);
+      if (p.extraction.decimate_to > 0 && p.extraction.decimate_to < 100)
+        throw LoadError(file, "extraction.decimate_to", "must be 0 (off) or at least 100 vertices");
+    }
     if (p.extraction.resolution < 8 || p.extraction.base_resolution < 2)
       throw LoadError(file, "extraction.resolution", "must be at least 8 (base_resolution at least 2)");
     e.done();

@@ -26,6 +26,10 @@ struct ExtractionSettings {
   int resolution = 256, base_resolution = 32;
   float padding = 0.1f;  // metres around the canonical body's box
   double margin = 100;   // the keep rule's Lipschitz margin, logits per metre (occupancy_grid.hpp)
+  // 0: the marched mesh as it is; else quadric-decimated to this many vertices (a fine grid's
+  // surface at a coarse grid's vertex count: the normals of the fine one, the cost of the coarse
+  // one in every later stage). Optional in the JSON (absent: 0).
+  size_t decimate_to = 0;
 };
 
 // Our addition to the reference (off in `paper`): start from the body instead of a sphere and

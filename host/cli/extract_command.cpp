@@ -18,6 +18,8 @@ Run add_extract(CLI::App& cmd) {
   cmd.add_option("--base-resolution", r.base_resolution, "the first level's cells a side (default 32; equal to --resolution: dense evaluation)");
   cmd.add_option("--out", r.out, "the PLY to write (default mesh.ply)");
   cmd.add_flag("--all-components", r.all_components, "keep every connected component (default: the largest)");
+  cmd.add_option("--decimate", r.decimate_to, "quadric-decimate the mesh to this many vertices (default: as marched)")
+      ->check(CLI::Range(size_t(100), size_t(100000000)));
   return [request](const GlobalOptions& g) {
     auto ctx = g.context();
     const auto report = geometry::extract_mesh(*ctx, *request, std::cout);

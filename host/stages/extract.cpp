@@ -11,6 +11,7 @@
 
 #include "geometry/io/load_error.hpp"
 #include "geometry/io/ply_io.hpp"
+#include "geometry/mesh/mesh_decimation.hpp"
 #include "nn/checkpoint.hpp"
 #include "nn/mlp.hpp"
 #include "nn/optimizer.hpp"
@@ -138,7 +139,20 @@ ExtractReport extract_network_mesh(ocl::Context& ctx, nn::Mlp& mlp, const FieldS
   });
   MarchingOptions marching;
   marching.keep_all_components = request.all_components;
-  const MarchedMesh mesh = march_occupancy_grid(ctx, grid, &field, marching, report.budget, report.allocations);
+  MarchedMesh mesh = march_occupancy_grid(ctx, grid, &field, marching, report.budget, report.allocations);
+  report.marched_vertices = static_cast<size_t>(mesh.vertices.rows());
+  double decimation_seconds = 0;
+  if (request.decimate_to > 0 && report.marched_vertices > request.decimate_to) {
+    // Collapses move vertices: the normals are the decimated surface's own (area-weighted).
+    const auto t0 = std::chrono::steady_clock::now();
+    DecimationOptions d;
+    d.target_vertices = request.decimate_to;
+    decimate(mesh.vertices, mesh.triangles, d);
+    mesh.normals = vertex_normals(mesh.vertices, mesh.triangles);
+    decimation_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    progress << "decimated " << report.marched_vertices << " → " << mesh.vertices.rows() << " vertices, "
+             << fixed(decimation_seconds, 2) << " s\n";
+  }
 
   report.levels = grid.levels;
   report.points_evaluated = grid.points_evaluated;
@@ -179,7 +193,9 @@ ExtractReport extract_network_mesh(ocl::Context& ctx, nn::Mlp& mlp, const FieldS
 
   report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   report.summary = std::to_string(report.vertices) + " vertices, " + std::to_string(report.triangles) + " triangles at " +
-                   std::to_string(request.resolution) + "³; " + std::to_string(report.points_evaluated) + " points evaluated (dense: " +
+                   std::to_string(request.resolution) + "³" +
+                   (report.vertices != report.marched_vertices ? " (decimated from " + std::to_string(report.marched_vertices) + ")" : "") +
+                   "; " + std::to_string(report.points_evaluated) + " points evaluated (dense: " +
                    std::to_string(report.dense_points) + ", " + fixed(double(report.dense_points) / double(report.points_evaluated), 1) +
                    "× fewer); largest device buffer " + fixed(double(report.allocations.largest_buffer_bytes) / 1048576.0, 1) +
                    " MiB of " + fixed(double(report.budget.max_alloc_bytes) / 1048576.0, 0) + "; " + fixed(report.seconds, 2) + " s";

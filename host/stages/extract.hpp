@@ -34,12 +34,14 @@ struct ExtractRequest {
   int resolution = 256;           // final cells a side (base · 2^k, ≤ 512)
   int base_resolution = 32;       // first level (= resolution: dense evaluation)
   bool all_components = false;    // keep every component (default: the largest by area)
+  size_t decimate_to = 0;         // > 0: quadric-decimate the marched mesh to this many vertices
 };
 
 struct ExtractReport {
   std::vector<GridLevelStats> levels;
   size_t points_evaluated = 0, dense_points = 0;
   size_t vertices = 0, triangles = 0;
+  size_t marched_vertices = 0;      // before decimation (= vertices without it)
   size_t components = 0, components_discarded = 0;
   double area = 0, area_discarded = 0;
   size_t boundary_inside_nodes = 0;  // > 0: the surface reached the box and was closed there

@@ -142,7 +142,7 @@ SynthReport synthesize(const SynthRequest& req, ocl::Context* ctx, std::ostream&
   Subject subject;
   subject.up_axis = "y";
   subject.body = body.ref;
-  subject.betas.assign(10, 0.0);
+  subject.betas.assign(body.body.shape.count(), 0.0);  // what the body has (a glTF rig: its morph targets)
   SynthReport report;
   report.vertices = surface.vertex_count();
   report.triangles = static_cast<size_t>(surface.triangles.rows());

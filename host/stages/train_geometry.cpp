@@ -287,6 +287,7 @@ TrainGeometryReport train_geometry(ocl::Context& ctx, const TrainGeometryRequest
     er.out = out / "canonical.ply";
     er.resolution = preset.extraction.resolution;
     er.base_resolution = preset.extraction.base_resolution;
+    er.decimate_to = preset.extraction.decimate_to;
     FieldSurface surface;
     surface.box.lower = Eigen::Vector3d(manifest.box_lower[0], manifest.box_lower[1], manifest.box_lower[2]);
     surface.box.upper = Eigen::Vector3d(manifest.box_upper[0], manifest.box_upper[1], manifest.box_upper[2]);

@@ -12,6 +12,7 @@
 
 #include "host/stages/check.hpp"
 #include "host/stages/synth.hpp"
+#include "geometry/body/body_loader.hpp"
 #include "geometry/body/kinematics.hpp"
 #include "geometry/synth/garment_binding_io.hpp"
 #include "geometry/io/obj_io.hpp"
@@ -87,6 +88,8 @@ TEST(Synth, TinySubjectIsDeterministicAndChecked) {
   const Subject subject = read_subject(dir / "a");
   EXPECT_EQ(subject.frames.size(), 4u);
   EXPECT_EQ(subject.body.type, "builtin");
+  // The shape coefficients the body has (the built-in body: 2), not SMPL-X's 10.
+  EXPECT_EQ(subject.betas.size(), geometry::load_body("builtin").body.shape.count());
 
   // Asking again without --overwrite is refused and leaves the subject alone.
   r.out = dir / "a";

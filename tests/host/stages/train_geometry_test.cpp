@@ -15,8 +15,10 @@
 #include "geometry/avatar/geometry_step.hpp"
 #include "geometry/deform/broyden_deformer.hpp"
 #include "geometry/deform/lbs.hpp"
+#include "geometry/mesh/mesh_topology.hpp"
 #include "geometry/mesh/nearest_point.hpp"
 #include "geometry/io/load_error.hpp"
+#include "geometry/io/ply_io.hpp"
 #include "host/stages/synth.hpp"
 #include "host/stages/train_geometry.hpp"
 #include "tests/support/fixtures.hpp"
@@ -366,3 +368,35 @@ TEST_F(TrainGeometry, AFinishedAvatarHasItsMeshAndLoadsAlone) {
 }
 
 }  // namespace
+
+// extraction.decimate_to: the canonical mesh is the marched surface decimated to the budget, still
+// closed, with unit normals, and the key is written only when set (so older presets keep their hash).
+TEST_F(TrainGeometry, DecimatedExtractionKeepsAClosedMeshWithinTheBudget) {
+  auto& ctx = test::context();
+  nlohmann::json p = nlohmann::json::parse(tiny_preset().dump());  // as read from a file (unsigned counts)
+  const std::string plain_hash = GeometryPreset::from_json(p, "tiny").hash();
+  EXPECT_FALSE(GeometryPreset::from_json(p, "tiny").to_json()["extraction"].contains("decimate_to"));
+  p["extraction"]["decimate_to"] = 0u;
+  EXPECT_EQ(GeometryPreset::from_json(p, "tiny").hash(), plain_hash) << "decimate_to 0 changed the hash";
+  p["extraction"]["decimate_to"] = 50u;
+  test::expect_load_error([&] { GeometryPreset::from_json(p, "tiny.json"); }, "tiny.json", "extraction.decimate_to", "at least 100");
+  p["extraction"]["decimate_to"] = 400u;
+  std::ofstream(*dir_ / "tiny-decimated.json") << p.dump(2);
+  std::ostringstream log;
+  TrainGeometryRequest r = request("decimated");
+  r.config = *dir_ / "tiny-decimated.json";
+  r.finish = true;
+  const auto report = train_geometry(ctx, r, log);
+  ASSERT_TRUE(report.extraction.has_value()) << log.str();
+  EXPECT_GT(report.extraction->marched_vertices, 800u) << "the test needs a mesh finer than the budget";
+  EXPECT_LE(report.extraction->vertices, 400u);
+  EXPECT_GT(report.extraction->vertices, 300u);
+  const TriangleMesh m = read_ply(r.out / "canonical.ply");
+  EXPECT_EQ(m.vertex_count(), report.extraction->vertices);
+  Triangles t(Eigen::Index(m.triangle_count()), 3);
+  for (size_t i = 0; i < m.triangle_count(); ++i)
+    for (int a = 0; a < 3; ++a) t(Eigen::Index(i), a) = int(m.triangles[3 * i + size_t(a)]);
+  EXPECT_TRUE(mesh_topology(t).closed_manifold());
+  for (size_t v = 0; v < m.vertex_count(); ++v)
+    ASSERT_NEAR(std::hypot(m.normals[3 * v], m.normals[3 * v + 1], m.normals[3 * v + 2]), 1.0, 1e-4) << "vertex " << v;
+}
