@@ -202,7 +202,8 @@ int main(int argc, char** argv) {
     for (const std::string name : {"cpu", "paper"}) {
       const GeometryPreset preset = geometry_preset(name);
       const bool paper = name == "paper";
-      const size_t points = opt.quick ? (paper ? 100 : 200) : paper ? preset.points_per_step / 10 : preset.points_per_step;
+      // paper: 22,800 points per step (4 frames of 5,700; REFERENCE.md), a tenth of them here.
+      const size_t points = opt.quick ? (paper ? 100 : 200) : paper ? 2280 : preset.points_per_step;
       const int warmup = opt.quick ? 1 : paper ? 1 : 3, steps = opt.quick ? 1 : paper ? 1 : 10;
       std::cout << "preset " << name << ": " << points << " points per step, " << steps << " measured steps\n";
       double grid_ms = 0;
