@@ -41,10 +41,12 @@ struct ChainRig {
     Eigen::Matrix4d world = Eigen::Matrix4d::Identity();
     for (size_t j = 0; j < J; ++j) {
       const double x0 = -0.8 + length * double(j) / double(J);
-      Eigen::Matrix4d to = Eigen::Matrix4d::Identity(), from = Eigen::Matrix4d::Identity(), rot = Eigen::Matrix4d::Identity();
+      Eigen::Matrix4d to = Eigen::Matrix4d::Identity(), from = Eigen::Matrix4d::Identity(),
+                      rot = Eigen::Matrix4d::Identity();
       to(0, 3) = x0;
       from(0, 3) = -x0;
-      rot.block<3, 3>(0, 0) = Eigen::AngleAxisd(j == 0 ? 0.0 : angle, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+      rot.block<3, 3>(0, 0) =
+          Eigen::AngleAxisd(j == 0 ? 0.0 : angle, Eigen::Vector3d::UnitZ()).toRotationMatrix();
       world = world * to * rot * from;  // bending at x0 in the bent frame of the parent
       to_affine12(world, &T[12 * j]);
     }
@@ -65,9 +67,10 @@ struct ChainRig {
 }  // namespace
 
 int main(int argc, char** argv) {
-  const auto opt = bench::parse_options(argc, argv,
-                                        "bench_deformer: LBS, skinning-grid precompute and Broyden root finding on an "
-                                        "OpenCL device, beside host references");
+  const auto opt =
+      bench::parse_options(argc, argv,
+                           "bench_deformer: LBS, skinning-grid precompute and Broyden root finding on an "
+                           "OpenCL device, beside host references");
   try {
     auto ctx = ocl::Context::create(opt.device);
     auto& q = ctx->queue();
@@ -77,11 +80,14 @@ int main(int argc, char** argv) {
 
     // ---- triad bandwidth: the roofline's memory ceiling, measured here so ratios are same-run ----
     const size_t nt = opt.quick ? (1 << 20) : (1 << 24);
-    ocl::Buffer<float> ta(*ctx, nt, "a"), tb(*ctx, std::vector<float>(nt, 1.0f), "b"), tc(*ctx, std::vector<float>(nt, 2.0f), "c");
+    ocl::Buffer<float> ta(*ctx, nt, "a"), tb(*ctx, std::vector<float>(nt, 1.0f), "b"),
+        tc(*ctx, std::vector<float>(nt, 2.0f), "c");
     ocl::Kernel triad(ctx->program("bench_roofline.cl"), "stream_triad");
     triad.set_args(ta, tb, tc, 0.5f, cl_uint(nt / 16));
-    bench::Row trow{"stream triad float16", std::to_string(nt) + " floats", "device", 0, 12.0 * nt, 0, "itself", 0, true};
-    trow.ms = bench::median_device_ms([&] { return triad.launch1d(q, nt / 16, 64); }, opt.warmup, opt.repeats);
+    bench::Row trow{
+        "stream triad float16", std::to_string(nt) + " floats", "device", 0, 12.0 * nt, 0, "itself", 0, true};
+    trow.ms =
+        bench::median_device_ms([&] { return triad.launch1d(q, nt / 16, 64); }, opt.warmup, opt.repeats);
     trow.reference_rate = trow.gbps();
     const double triad_gbps = report.add(trow).gbps();
 
@@ -91,7 +97,8 @@ int main(int argc, char** argv) {
     for (auto& v : x) v = u(rng);
     for (size_t i = 0; i < n; ++i) {
       float s = 0;
-      for (size_t j = 0; j < J; ++j) s += w[i * J + j] = (rng() % 8 == 0) ? 0.5f + 0.5f * u(rng) + 0.5f : 0.0f;
+      for (size_t j = 0; j < J; ++j)
+        s += w[i * J + j] = (rng() % 8 == 0) ? 0.5f + 0.5f * u(rng) + 0.5f : 0.0f;
       if (s == 0) w[i * J] = s = 1;
       for (size_t j = 0; j < J; ++j) w[i * J + j] /= s;
     }
@@ -99,8 +106,10 @@ int main(int argc, char** argv) {
     ocl::Buffer<float> dx(*ctx, x, "x"), dw(*ctx, w, "w"), dT(*ctx, T, "T"), dy(*ctx, 3 * n, "y");
     LinearBlendSkinning lbs(*ctx);
     const double lbs_flops = double(n) * (24.0 * J + 24.0), lbs_bytes = double(n) * (3 + J + 3) * 4.0;
-    bench::Row lrow{"lbs forward (J=55)", std::to_string(n) + " points", "device", lbs_flops, lbs_bytes, 0, "", 0, false};
-    lrow.ms = bench::median_device_ms([&] { return lbs.forward(dx, dw, dT, n, J, dy); }, opt.warmup, opt.repeats);
+    bench::Row lrow{
+        "lbs forward (J=55)", std::to_string(n) + " points", "device", lbs_flops, lbs_bytes, 0, "", 0, false};
+    lrow.ms =
+        bench::median_device_ms([&] { return lbs.forward(dx, dw, dT, n, J, dy); }, opt.warmup, opt.repeats);
     // host: Eigen, blended transforms as a GEMM then one affine apply per point
     using RowMat = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
     Eigen::Map<const RowMat> W(w.data(), Eigen::Index(n), Eigen::Index(J)), TT(T.data(), Eigen::Index(J), 12);
@@ -109,10 +118,12 @@ int main(int argc, char** argv) {
     const double host_lbs_ms = bench::median_host_ms(
         [&] {
           parallel_for(n, [&](size_t lo, size_t hi) {
-            A.middleRows(Eigen::Index(lo), Eigen::Index(hi - lo)).noalias() = W.middleRows(Eigen::Index(lo), Eigen::Index(hi - lo)) * TT;
+            A.middleRows(Eigen::Index(lo), Eigen::Index(hi - lo)).noalias() =
+                W.middleRows(Eigen::Index(lo), Eigen::Index(hi - lo)) * TT;
             for (size_t i = lo; i < hi; ++i)
               for (int r = 0; r < 3; ++r)
-                hy[3 * i + r] = A(Eigen::Index(i), 4 * r) * x[3 * i] + A(Eigen::Index(i), 4 * r + 1) * x[3 * i + 1] +
+                hy[3 * i + r] = A(Eigen::Index(i), 4 * r) * x[3 * i] +
+                                A(Eigen::Index(i), 4 * r + 1) * x[3 * i + 1] +
                                 A(Eigen::Index(i), 4 * r + 2) * x[3 * i + 2] + A(Eigen::Index(i), 4 * r + 3);
           });
         },
@@ -120,17 +131,26 @@ int main(int argc, char** argv) {
     const auto got = dy.download(q);
     double max_err = 0;
     for (size_t i = 0; i < 3 * n; ++i) max_err = std::max(max_err, double(std::fabs(got[i] - hy[i])));
-    if (max_err > 1e-3) throw std::runtime_error("lbs forward differs from the host by " + std::to_string(max_err));
+    if (max_err > 1e-3)
+      throw std::runtime_error("lbs forward differs from the host by " + std::to_string(max_err));
     lrow.checked = true;
-    bench::Row hl{"host lbs (Eigen GEMM)", std::to_string(n) + " points", "host", lbs_flops, lbs_bytes, host_lbs_ms, "itself", 0, true};
+    bench::Row hl{"host lbs (Eigen GEMM)",
+                  std::to_string(n) + " points",
+                  "host",
+                  lbs_flops,
+                  lbs_bytes,
+                  host_lbs_ms,
+                  "itself",
+                  0,
+                  true};
     hl.reference_rate = hl.gflops();
     lrow.reference = "host lbs (Eigen GEMM)";
     lrow.reference_rate = hl.gflops();
     report.add(lrow);
     report.add(hl);
     std::cout << "lbs: " << double(n) / (lrow.ms * 1e-3) * 1e-6 << " M vertices/s on the device, "
-              << double(n) / (host_lbs_ms * 1e-3) * 1e-6 << " M on the host; " << lbs_bytes / (lrow.ms * 1e6) / triad_gbps
-              << " of triad bandwidth\n";
+              << double(n) / (host_lbs_ms * 1e-3) * 1e-6 << " M on the host; "
+              << lbs_bytes / (lrow.ms * 1e6) / triad_gbps << " of triad bandwidth\n";
 
     // ---- grid precompute: 64 x 64 x 16 nodes x 55 joints ----
     GridSpec spec;
@@ -146,22 +166,40 @@ int main(int argc, char** argv) {
     }
     grid.set_weights(gw);
     const double blend_flops = double(V) * J * 24.0, blend_bytes = double(V) * (J + 12) * 4.0;
-    bench::Row brow{"grid blend (J=55)", std::to_string(V) + " nodes", "device", blend_flops, blend_bytes, 0, "", 0, false};
+    bench::Row brow{"grid blend (J=55)",
+                    std::to_string(V) + " nodes",
+                    "device",
+                    blend_flops,
+                    blend_bytes,
+                    0,
+                    "",
+                    0,
+                    false};
     brow.ms = bench::median_device_ms([&] { return grid.blend(dT); }, opt.warmup, opt.repeats);
     Eigen::Map<const RowMat> GW(gw.data(), Eigen::Index(V), Eigen::Index(J));
     RowMat GA(V, 12);
     const double host_blend_ms = bench::median_host_ms(
         [&] {
           parallel_for(V, [&](size_t lo, size_t hi) {
-            GA.middleRows(Eigen::Index(lo), Eigen::Index(hi - lo)).noalias() = GW.middleRows(Eigen::Index(lo), Eigen::Index(hi - lo)) * TT;
+            GA.middleRows(Eigen::Index(lo), Eigen::Index(hi - lo)).noalias() =
+                GW.middleRows(Eigen::Index(lo), Eigen::Index(hi - lo)) * TT;
           });
         },
         opt.warmup, opt.repeats);
     const auto ga = grid.transforms().download(q);
     for (size_t e = 0; e < ga.size(); e += 97)
-      if (std::fabs(ga[e] - GA.data()[e]) > 1e-4f) throw std::runtime_error("grid blend differs from the host");
+      if (std::fabs(ga[e] - GA.data()[e]) > 1e-4f)
+        throw std::runtime_error("grid blend differs from the host");
     brow.checked = true;
-    bench::Row hb{"host grid blend (Eigen GEMM)", std::to_string(V) + " nodes", "host", blend_flops, blend_bytes, host_blend_ms, "itself", 0, true};
+    bench::Row hb{"host grid blend (Eigen GEMM)",
+                  std::to_string(V) + " nodes",
+                  "host",
+                  blend_flops,
+                  blend_bytes,
+                  host_blend_ms,
+                  "itself",
+                  0,
+                  true};
     hb.reference_rate = hb.gflops();
     brow.reference = hb.kernel;
     brow.reference_rate = hb.gflops();
@@ -203,11 +241,14 @@ int main(int argc, char** argv) {
     BroydenDeformer deformer(*ctx, bo);
     DeformerRoots roots;
     const auto xdh = dxd.download(q);
-    bench::Row rrow{"broyden grid (10 it)", std::to_string(m) + " points x 3 bones", "device", 0, 0, 0, "", 0, false};
-    rrow.ms = bench::median_host_ms([&] {
-      deformer.solve(chain, dxd, m, dinit, inits, inv, roots);
-      q.finish();
-    }, opt.warmup, opt.repeats);
+    bench::Row rrow{
+        "broyden grid (10 it)", std::to_string(m) + " points x 3 bones", "device", 0, 0, 0, "", 0, false};
+    rrow.ms = bench::median_host_ms(
+        [&] {
+          deformer.solve(chain, dxd, m, dinit, inits, inv, roots);
+          q.finish();
+        },
+        opt.warmup, opt.repeats);
     const auto its = roots.iterations.download(q);
     const auto val = roots.valid.download(q);
     double it_sum = 0;
@@ -231,7 +272,8 @@ int main(int argc, char** argv) {
       float uu[3], f[3];
       int i0[3];
       for (int k = 0; k < 3; ++k) {
-        uu[k] = std::clamp((p[k] - cs.lo[k]) / (cs.hi[k] - cs.lo[k]) * float(nn[k] - 1), 0.0f, float(nn[k] - 1));
+        uu[k] =
+            std::clamp((p[k] - cs.lo[k]) / (cs.hi[k] - cs.lo[k]) * float(nn[k] - 1), 0.0f, float(nn[k] - 1));
         i0[k] = std::min(int(uu[k]), nn[k] - 2);
         f[k] = uu[k] - float(i0[k]);
       }
@@ -239,12 +281,14 @@ int main(int argc, char** argv) {
       for (int c = 0; c < 8; ++c) {
         const int cx = c & 1, cy = (c >> 1) & 1, cz = (c >> 2) & 1;
         const float t = (cx ? f[0] : 1 - f[0]) * (cy ? f[1] : 1 - f[1]) * (cz ? f[2] : 1 - f[2]);
-        const size_t v = (size_t(i0[2] + cz) * size_t(nn[1]) + size_t(i0[1] + cy)) * size_t(nn[0]) + size_t(i0[0] + cx);
+        const size_t v =
+            (size_t(i0[2] + cz) * size_t(nn[1]) + size_t(i0[1] + cy)) * size_t(nn[0]) + size_t(i0[0] + cx);
         for (int e = 0; e < 12; ++e) a[e] += t * Ah[12 * v + e];
       }
       for (int r = 0; r < 3; ++r)
         for (int c = 0; c < 3; ++c) Jm(r, c) = a[4 * r + c];  // the blended rotation (the host skips dA/dx)
-      return Eigen::Vector3f(a[0] * p.x() + a[1] * p.y() + a[2] * p.z() + a[3], a[4] * p.x() + a[5] * p.y() + a[6] * p.z() + a[7],
+      return Eigen::Vector3f(a[0] * p.x() + a[1] * p.y() + a[2] * p.z() + a[3],
+                             a[4] * p.x() + a[5] * p.y() + a[6] * p.z() + a[7],
                              a[8] * p.x() + a[9] * p.y() + a[10] * p.z() + a[11]);
     };
     std::vector<int> host_conv(m * inits);
@@ -279,22 +323,32 @@ int main(int argc, char** argv) {
           });
         },
         opt.warmup, opt.repeats);
-    if (conv < m * 99 / 100) throw std::runtime_error("broyden: only " + std::to_string(conv) + " of " + std::to_string(m) + " points have a root");
+    if (conv < m * 99 / 100)
+      throw std::runtime_error("broyden: only " + std::to_string(conv) + " of " + std::to_string(m) +
+                               " points have a root");
     size_t hconv = 0;
     for (size_t i = 0; i < m; ++i) {
       bool any = false;
       for (size_t a = 0; a < inits; ++a) any |= host_conv[i * inits + a] != 0;
       hconv += any;
     }
-    bench::Row hr{"host broyden (same algorithm)", rrow.size, "host", 0, rrow.bytes, host_broyden_ms, "itself", 0, true};
+    bench::Row hr{"host broyden (same algorithm)",
+                  rrow.size,
+                  "host",
+                  0,
+                  rrow.bytes,
+                  host_broyden_ms,
+                  "itself",
+                  0,
+                  true};
     hr.reference_rate = hr.gbps();
     rrow.reference_rate = hr.gbps();
     report.add(rrow);
     report.add(hr);
     std::cout << "broyden: " << double(m * inits) / (rrow.ms * 1e-3) * 1e-6 << " M solves/s on the device ("
-              << double(m * inits) / (host_broyden_ms * 1e-3) * 1e-6 << " M on the host), " << it_sum / double(m * inits)
-              << " iterations per solve; " << 100.0 * double(conv) / double(m) << "% of points have a valid root ("
-              << 100.0 * double(hconv) / double(m) << "% on the host)\n";
+              << double(m * inits) / (host_broyden_ms * 1e-3) * 1e-6 << " M on the host), "
+              << it_sum / double(m * inits) << " iterations per solve; " << 100.0 * double(conv) / double(m)
+              << "% of points have a valid root (" << 100.0 * double(hconv) / double(m) << "% on the host)\n";
 
     // ---- Broyden with the skinning MLP in the loop (5 x 128, the reference size) on the same rig ----
     // The field is freshly initialised, not fitted: a speed row (the round trip is tested in
@@ -305,29 +359,41 @@ int main(int argc, char** argv) {
         for (size_t j = 0; j < rig.J; ++j) parents[j] = int(j) - 1;
         return parents;
       }());
-      auto config = nn::MlpConfig::load(std::filesystem::path(CTRLAVATAR_SOURCE_DIR) / "nn" / "configs" / "skinning.json");
+      auto config = nn::MlpConfig::load(std::filesystem::path(CTRLAVATAR_SOURCE_DIR) / "nn" / "configs" /
+                                        "skinning.json");
       config.output = tree.logits();
       nn::ParameterStore store;
       SkinningField field(*ctx, store, config, tree);
       store.allocate(*ctx);
       field.initialize(*ctx, 1);
       const size_t mm = opt.quick ? 512 : 8192;
-      nn::Tensor txc(*ctx, std::vector<float>(xc.begin(), xc.begin() + std::ptrdiff_t(3 * mm)), mm, 3, 1, "x_c");
+      nn::Tensor txc(*ctx, std::vector<float>(xc.begin(), xc.begin() + std::ptrdiff_t(3 * mm)), mm, 3, 1,
+                     "x_c");
       const auto& wc = field.evaluate(*ctx, txc);
       ocl::Buffer<float> mxd(*ctx, 3 * mm, "x_d (MLP)");
       LinearBlendSkinning(*ctx).forward(txc.buffer(), wc.buffer(), cT, mm, rig.J, mxd);
-      ocl::Buffer<int> minit(*ctx, std::vector<int>(init.begin(), init.begin() + std::ptrdiff_t(mm * inits)), "init bones");
+      ocl::Buffer<int> minit(*ctx, std::vector<int>(init.begin(), init.begin() + std::ptrdiff_t(mm * inits)),
+                             "init bones");
       BroydenOptions mo;
       mo.max_iterations = 50;
       mo.diverged = 1.0f;
       MlpDeformer mlp(*ctx, mo);
       DeformerRoots mroots;
-      bench::Row mrow{"broyden mlp (5x128, <=50 it)", std::to_string(mm) + " points x 3 bones", "device", 0, 0, 0,
-                      "broyden grid (10 it)", 0, false};
-      mrow.ms = bench::median_host_ms([&] {
-        mlp.solve(field, cT, inv, mxd, mm, minit, inits, mroots);
-        q.finish();
-      }, opt.warmup, std::min(opt.repeats, 3));
+      bench::Row mrow{"broyden mlp (5x128, <=50 it)",
+                      std::to_string(mm) + " points x 3 bones",
+                      "device",
+                      0,
+                      0,
+                      0,
+                      "broyden grid (10 it)",
+                      0,
+                      false};
+      mrow.ms = bench::median_host_ms(
+          [&] {
+            mlp.solve(field, cT, inv, mxd, mm, minit, inits, mroots);
+            q.finish();
+          },
+          opt.warmup, std::min(opt.repeats, 3));
       const auto mval = mroots.valid.download(q);
       size_t mconv = 0;
       for (size_t i = 0; i < mm; ++i) {
@@ -335,10 +401,13 @@ int main(int argc, char** argv) {
         for (size_t a = 0; a < inits; ++a) any |= mval[i * inits + a] != 0;
         mconv += any;
       }
-      if (mconv < mm * 90 / 100) throw std::runtime_error("broyden mlp: only " + std::to_string(mconv) + " of " + std::to_string(mm) + " points have a root");
+      if (mconv < mm * 90 / 100)
+        throw std::runtime_error("broyden mlp: only " + std::to_string(mconv) + " of " + std::to_string(mm) +
+                                 " points have a root");
       mrow.checked = true;
       // Compared by solves per second with the grid deformer (rates as "GB/s" columns would mislead).
-      const double grid_solves = double(m * inits) / (rrow.ms * 1e-3), mlp_solves = double(mm * inits) / (mrow.ms * 1e-3);
+      const double grid_solves = double(m * inits) / (rrow.ms * 1e-3),
+                   mlp_solves = double(mm * inits) / (mrow.ms * 1e-3);
       report.add(mrow);
       std::cout << "broyden mlp: " << mlp_solves * 1e-3 << " k solves/s (" << mlp.last_evaluations()
                 << " field evaluations), " << grid_solves / mlp_solves << "x slower than the grid; "

@@ -44,11 +44,14 @@ struct Capsule {
 
 std::vector<Capsule> stick_figure() {
   std::vector<Capsule> c = {
-      {{0, 0.1, 0}, {0, 0.55, 0}, 0.14},       // torso
-      {{0, 0.72, 0}, {0, 0.8, 0}, 0.1},        // head
-      {{-0.09, 0.05, 0}, {-0.12, -0.85, 0}, 0.07}, {{0.09, 0.05, 0}, {0.12, -0.85, 0}, 0.07},  // legs
-      {{-0.2, 0.5, 0}, {-0.62, 0.2, 0}, 0.045}, {{0.2, 0.5, 0}, {0.62, 0.2, 0}, 0.045},      // arms
-      {{-0.62, 0.2, 0}, {-0.68, 0.14, 0}, 0.035}, {{0.62, 0.2, 0}, {0.68, 0.14, 0}, 0.035},  // palms
+      {{0, 0.1, 0}, {0, 0.55, 0}, 0.14},  // torso
+      {{0, 0.72, 0}, {0, 0.8, 0}, 0.1},   // head
+      {{-0.09, 0.05, 0}, {-0.12, -0.85, 0}, 0.07},
+      {{0.09, 0.05, 0}, {0.12, -0.85, 0}, 0.07},  // legs
+      {{-0.2, 0.5, 0}, {-0.62, 0.2, 0}, 0.045},
+      {{0.2, 0.5, 0}, {0.62, 0.2, 0}, 0.045},  // arms
+      {{-0.62, 0.2, 0}, {-0.68, 0.14, 0}, 0.035},
+      {{0.62, 0.2, 0}, {0.68, 0.14, 0}, 0.035},  // palms
   };
   for (int side = -1; side <= 1; side += 2)
     for (int f = 0; f < 5; ++f) {  // fingers: 8 mm radius, 2 cm apart
@@ -91,14 +94,18 @@ class TimedField : public GridField {
   size_t value_bytes_per_point() const override { return inner_.value_bytes_per_point(); }
   size_t value_largest_bytes_per_point() const override { return inner_.value_largest_bytes_per_point(); }
   size_t gradient_bytes_per_point() const override { return inner_.gradient_bytes_per_point(); }
-  size_t gradient_largest_bytes_per_point() const override { return inner_.gradient_largest_bytes_per_point(); }
-  void values(ocl::Context& ctx, const float* xyz, size_t n, size_t capacity, float* values, AllocationLog& log) override {
+  size_t gradient_largest_bytes_per_point() const override {
+    return inner_.gradient_largest_bytes_per_point();
+  }
+  void values(ocl::Context& ctx, const float* xyz, size_t n, size_t capacity, float* values,
+              AllocationLog& log) override {
     const auto t0 = std::chrono::steady_clock::now();
     inner_.values(ctx, xyz, n, capacity, values, log);
     seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     points += n;
   }
-  void gradients(ocl::Context& ctx, const float* xyz, size_t n, size_t capacity, float* gradients, AllocationLog& log) override {
+  void gradients(ocl::Context& ctx, const float* xyz, size_t n, size_t capacity, float* gradients,
+                 AllocationLog& log) override {
     inner_.gradients(ctx, xyz, n, capacity, gradients, log);
   }
   double seconds = 0;
@@ -110,8 +117,8 @@ class TimedField : public GridField {
 
 // Eigen's == on matrices of different sizes is undefined: compare the sizes first.
 bool same_mesh(const MarchedMesh& a, const MarchedMesh& b) {
-  return a.triangles.rows() == b.triangles.rows() && a.vertices.rows() == b.vertices.rows() && a.triangles == b.triangles &&
-         a.vertices == b.vertices;
+  return a.triangles.rows() == b.triangles.rows() && a.vertices.rows() == b.vertices.rows() &&
+         a.triangles == b.triangles && a.vertices == b.vertices;
 }
 
 double seconds_since(std::chrono::steady_clock::time_point t0) {
@@ -134,7 +141,8 @@ constexpr size_t kBodyHidden = 64;
 }  // namespace
 
 int main(int argc, char** argv) {
-  const auto opt = bench::parse_options(argc, argv, "bench_extract: hierarchical occupancy grid, device marching, occupancy network forward");
+  const auto opt = bench::parse_options(
+      argc, argv, "bench_extract: hierarchical occupancy grid, device marching, occupancy network forward");
   try {
     auto ctx = ocl::Context::create(opt.device);
     bench::Report report("bench_extract", ctx->device());
@@ -153,13 +161,18 @@ int main(int argc, char** argv) {
       all.keep_all_components = true;
       const auto dense_mesh = march_occupancy_grid(*ctx, dense_grid, nullptr, all, budget, log);
       for (int margin : {0, 1}) {
-        const auto hier_grid = evaluate_occupancy_grid(*ctx, field, grid_options(resolution, margin), budget, log);
+        const auto hier_grid =
+            evaluate_occupancy_grid(*ctx, field, grid_options(resolution, margin), budget, log);
         size_t missed = 0;
-        for (std::uint32_t c : dense_grid.cells) missed += !std::binary_search(hier_grid.cells.begin(), hier_grid.cells.end(), c);
+        for (std::uint32_t c : dense_grid.cells)
+          missed += !std::binary_search(hier_grid.cells.begin(), hier_grid.cells.end(), c);
         const auto mesh = march_occupancy_grid(*ctx, hier_grid, nullptr, all, budget, log);
         const bool same = same_mesh(mesh, dense_mesh);
-        if (!same || missed) throw std::runtime_error("hierarchical ≠ dense at " + std::to_string(resolution) + "³, margin " + std::to_string(margin));
-        versus_dense[{resolution, margin}] = "; vs dense: " + std::to_string(missed) + " of " + std::to_string(dense_grid.cells.size()) +
+        if (!same || missed)
+          throw std::runtime_error("hierarchical ≠ dense at " + std::to_string(resolution) + "³, margin " +
+                                   std::to_string(margin));
+        versus_dense[{resolution, margin}] = "; vs dense: " + std::to_string(missed) + " of " +
+                                             std::to_string(dense_grid.cells.size()) +
                                              " crossing cells missed, same triangles";
       }
     }
@@ -168,21 +181,31 @@ int main(int argc, char** argv) {
         auto field = figure_field();
         AllocationLog log;
         OccupancyGrid grid;
-        const double ms = bench::median_host_ms([&] { grid = evaluate_occupancy_grid(*ctx, field, grid_options(resolution, margin), budget, log); }, 0, 1);
+        const double ms = bench::median_host_ms(
+            [&] {
+              grid = evaluate_occupancy_grid(*ctx, field, grid_options(resolution, margin), budget, log);
+            },
+            0, 1);
         const double ratio = double(grid.dense_points()) / double(grid.points_evaluated);
-        const std::string size = std::to_string(resolution) + "³, margin " + std::to_string(int(margin)) + ": " +
-                                 std::to_string(grid.points_evaluated) + " points of " + std::to_string(grid.dense_points()) +
-                                 " dense (1/" + std::to_string(int(ratio)) + "), " + std::to_string(grid.cells.size()) + " cells" +
-                                 versus_dense[{resolution, int(margin)}];
+        const std::string size = std::to_string(resolution) + "³, margin " + std::to_string(int(margin)) +
+                                 ": " + std::to_string(grid.points_evaluated) + " points of " +
+                                 std::to_string(grid.dense_points()) + " dense (1/" +
+                                 std::to_string(int(ratio)) + "), " + std::to_string(grid.cells.size()) +
+                                 " cells" + versus_dense[{resolution, int(margin)}];
         // Bytes: 4 per point evaluated (the value) — the grid's traffic; no FLOPs (the field is the host's).
-        report.add(bench::Row{"hierarchical grid (stick figure)", size, "host", 0, 4.0 * double(grid.points_evaluated), ms, "itself", 0, true});
+        report.add(bench::Row{"hierarchical grid (stick figure)", size, "host", 0,
+                              4.0 * double(grid.points_evaluated), ms, "itself", 0, true});
         MarchingOptions marching;
         MarchedMesh mesh;
-        const double mc_ms = bench::median_host_ms([&] { mesh = march_occupancy_grid(*ctx, grid, nullptr, marching, budget, log); }, 1, 3);
+        const double mc_ms = bench::median_host_ms(
+            [&] { mesh = march_occupancy_grid(*ctx, grid, nullptr, marching, budget, log); }, 1, 3);
         // Bytes: 32 per cell read (corners) + 12 per triangle corner key written.
         report.add(bench::Row{"marching (device kernels + host scan/sort)",
-                              std::to_string(grid.cells.size()) + " cells → " + std::to_string(mesh.triangles.rows()) + " triangles",
-                              "device", 0, 32.0 * double(grid.cells.size()) + 36.0 * double(mesh.triangles.rows()), mc_ms, "itself", 0, true});
+                              std::to_string(grid.cells.size()) + " cells → " +
+                                  std::to_string(mesh.triangles.rows()) + " triangles",
+                              "device", 0,
+                              32.0 * double(grid.cells.size()) + 36.0 * double(mesh.triangles.rows()), mc_ms,
+                              "itself", 0, true});
       }
 
     // Marching alone on a dense grid: the sphere 0.6 − |x| at 256³ (the same grid
@@ -192,7 +215,9 @@ int main(int argc, char** argv) {
     {
       const int R = opt.quick ? 64 : 256;
       CallbackField sphere([](const double* p, size_t n, double* out) {
-        for (size_t i = 0; i < n; ++i) out[i] = 0.6 - std::sqrt(p[3 * i] * p[3 * i] + p[3 * i + 1] * p[3 * i + 1] + p[3 * i + 2] * p[3 * i + 2]);
+        for (size_t i = 0; i < n; ++i)
+          out[i] = 0.6 -
+                   std::sqrt(p[3 * i] * p[3 * i] + p[3 * i + 1] * p[3 * i + 1] + p[3 * i + 2] * p[3 * i + 2]);
       });
       auto o = grid_options(R, 0.0);
       o.base_resolution = R;
@@ -200,33 +225,44 @@ int main(int argc, char** argv) {
       const auto grid = evaluate_occupancy_grid(*ctx, sphere, o, budget, log);
       MarchingOptions marching;
       MarchedMesh mesh;
-      const double ms = bench::median_host_ms([&] { mesh = march_occupancy_grid(*ctx, grid, nullptr, marching, budget, log); }, 1, 3);
+      const double ms = bench::median_host_ms(
+          [&] { mesh = march_occupancy_grid(*ctx, grid, nullptr, marching, budget, log); }, 1, 3);
       const double bytes = 4.0 * std::pow(double(R + 1), 3);
       std::string reference = "itself";
       double reference_rate = 0;
       const char* env = std::getenv("CTRLAVATAR_EXTRACT_SKIMAGE_JSON");
-      const auto peer = env ? std::filesystem::path(env) : std::filesystem::path(CTRLAVATAR_SOURCE_DIR) / "bench/results/extract_skimage.json";
+      const auto peer =
+          env ? std::filesystem::path(env)
+              : std::filesystem::path(CTRLAVATAR_SOURCE_DIR) / "bench/results/extract_skimage.json";
       if (std::filesystem::exists(peer)) {
         std::ifstream in(peer);
         const auto j = nlohmann::json::parse(in);
         for (const auto& r : j.at("rows"))
           if (r.at("key") == "marching " + std::to_string(R)) {
             bench::Row row{"scikit-image " + j.value("skimage", std::string("?")) + " marching_cubes (peer)",
-                           std::to_string(R) + "³ dense sphere → " + std::to_string(r.at("triangles").get<long>()) + " triangles", "host", 0,
-                           bytes, r.at("ms").get<double>(), "itself", 0, false};
+                           std::to_string(R) + "³ dense sphere → " +
+                               std::to_string(r.at("triangles").get<long>()) + " triangles",
+                           "host",
+                           0,
+                           bytes,
+                           r.at("ms").get<double>(),
+                           "itself",
+                           0,
+                           false};
             reference = row.kernel;
             reference_rate = row.gbps();
             report.add(row);
           }
       }
       report.add(bench::Row{"marching alone (tetrahedral split)",
-                            std::to_string(R) + "³ dense sphere, " + std::to_string(grid.cells.size()) + " crossing cells → " +
-                                std::to_string(mesh.triangles.rows()) + " triangles",
+                            std::to_string(R) + "³ dense sphere, " + std::to_string(grid.cells.size()) +
+                                " crossing cells → " + std::to_string(mesh.triangles.rows()) + " triangles",
                             "device", 0, bytes, ms, reference, reference_rate, true});
     }
 
     // The reference occupancy network: forward of P points (value only, the grid's pass).
-    const auto cfg = nn::MlpConfig::load(std::filesystem::path(CTRLAVATAR_SOURCE_DIR) / "nn/configs/occupancy.json");
+    const auto cfg =
+        nn::MlpConfig::load(std::filesystem::path(CTRLAVATAR_SOURCE_DIR) / "nn/configs/occupancy.json");
     nn::ParameterStore store;
     nn::Mlp mlp(*ctx, store, cfg);
     store.allocate(*ctx);
@@ -238,11 +274,12 @@ int main(int argc, char** argv) {
     AllocationLog log;
     double flops = 0;
     for (const auto& [in, out] : cfg.layer_shapes()) flops += 2.0 * double(P) * double(in) * double(out);
-    const double ms = bench::median_host_ms([&] { net.values(*ctx, xyz.data(), P, P, values.data(), log); }, 1, 3);
+    const double ms =
+        bench::median_host_ms([&] { net.values(*ctx, xyz.data(), P, P, values.data(), log); }, 1, 3);
     for (float v : values)
       if (!std::isfinite(v)) throw std::runtime_error("occupancy network: non-finite value");
-    report.add(bench::Row{"occupancy network forward (8×512, PE4, skip)", std::to_string(P) + " points", "device", flops,
-                          4.0 * double(P) * 4, ms, "itself", 0, true});
+    report.add(bench::Row{"occupancy network forward (8×512, PE4, skip)", std::to_string(P) + " points",
+                          "device", flops, 4.0 * double(P) * 4, ms, "itself", 0, true});
     // ---- the FMA peak of this run (as bench/nn.cpp measures it) ----
     auto& q = ctx->queue();
     const size_t peak_items = 1024 * std::max<size_t>(ctx->device().compute_units, 1) * 2;
@@ -256,8 +293,8 @@ int main(int argc, char** argv) {
       row.kernel = "fma float16 (peak)";
       row.size = std::to_string(peak_items) + " work-items x " + std::to_string(peak_iters) + " iters";
       row.flops = 2.0 * 8 * 16 * double(peak_iters) * double(peak_items);
-      row.ms = bench::median_device_ms([&] { return peak_kernel.launch1d(q, peak_items, 64); }, opt.quick ? 1 : opt.warmup,
-                                       opt.quick ? 1 : opt.repeats);
+      row.ms = bench::median_device_ms([&] { return peak_kernel.launch1d(q, peak_items, 64); },
+                                       opt.quick ? 1 : opt.warmup, opt.quick ? 1 : opt.repeats);
       row.reference = "itself";
       row.reference_rate = row.gflops();
       row.checked = true;
@@ -269,7 +306,8 @@ int main(int argc, char** argv) {
       const auto& body = builtin_body().body;
       // Centred on its box (the network's frequencies see coordinates about 0); a cube 5 cm larger
       // than the body on every side.
-      const Eigen::RowVector3d lo = body.template_vertices.colwise().minCoeff(), hi = body.template_vertices.colwise().maxCoeff();
+      const Eigen::RowVector3d lo = body.template_vertices.colwise().minCoeff(),
+                               hi = body.template_vertices.colwise().maxCoeff();
       const Eigen::RowVector3d centre = 0.5 * (lo + hi);
       const double half = 0.5 * (hi - lo).maxCoeff() + 0.05;
       const Vertices centred = body.template_vertices.rowwise() - centre;
@@ -280,7 +318,9 @@ int main(int argc, char** argv) {
       box.lower = Eigen::Vector3d::Constant(-half);
       box.upper = Eigen::Vector3d::Constant(half);
 
-      auto reference_json = nn::MlpConfig::load(std::filesystem::path(CTRLAVATAR_SOURCE_DIR) / "nn/configs/occupancy.json").to_json();
+      auto reference_json =
+          nn::MlpConfig::load(std::filesystem::path(CTRLAVATAR_SOURCE_DIR) / "nn/configs/occupancy.json")
+              .to_json();
       auto body_json = reference_json;
       body_json["hidden"] = opt.quick ? 32 : kBodyHidden;
       if (opt.quick) {
@@ -312,10 +352,11 @@ int main(int argc, char** argv) {
         const auto r = fit_occupancy(*ctx, ref_mlp, ref_store, body_mesh, one);
         const double step_ms = 1e3 * r.seconds / double(r.steps);
         report.add(bench::Row{"reference 8×512 fit: one Adam step (not fitted here)",
-                              std::to_string(fit.batch) + " points; " + std::to_string(fit.steps) + " steps would take " +
+                              std::to_string(fit.batch) + " points; " + std::to_string(fit.steps) +
+                                  " steps would take " +
                                   std::to_string(int(step_ms * double(fit.steps) / 60000.0)) + " min",
-                              "device", 3.0 * nn::mlp_flops(ref_cfg).linear_forward * double(fit.batch), 0, step_ms,
-                              "fma float16 (peak)", peak, false});
+                              "device", 3.0 * nn::mlp_flops(ref_cfg).linear_forward * double(fit.batch), 0,
+                              step_ms, "fma float16 (peak)", peak, false});
       }
 
       nn::ParameterStore body_store;
@@ -324,15 +365,18 @@ int main(int argc, char** argv) {
       body_mlp.initialize(*ctx, 1);
       const auto fitted = fit_occupancy(*ctx, body_mlp, body_store, body_mesh, fit);
       const double fwd_flops = nn::mlp_flops(body_cfg).linear_forward;
-      const std::string net_name = std::to_string(body_cfg.layers) + "×" + std::to_string(body_cfg.hidden) + " PE4 skip";
-      std::cout << "body fit (" << net_name << "): " << fitted.steps << " steps of " << fit.batch << " points in " << fitted.seconds
-                << " s, BCE " << fitted.first_loss << " -> " << fitted.final_loss << ", pool accuracy " << fitted.pool_accuracy << '\n';
+      const std::string net_name =
+          std::to_string(body_cfg.layers) + "×" + std::to_string(body_cfg.hidden) + " PE4 skip";
+      std::cout << "body fit (" << net_name << "): " << fitted.steps << " steps of " << fit.batch
+                << " points in " << fitted.seconds << " s, BCE " << fitted.first_loss << " -> "
+                << fitted.final_loss << ", pool accuracy " << fitted.pool_accuracy << '\n';
       report.add(bench::Row{"fit to the built-in body (" + net_name + ")",
-                            std::to_string(fitted.steps) + " Adam steps × " + std::to_string(fit.batch) + " points, BCE " +
-                                std::to_string(fitted.first_loss) + " → " + std::to_string(fitted.final_loss) + ", accuracy " +
+                            std::to_string(fitted.steps) + " Adam steps × " + std::to_string(fit.batch) +
+                                " points, BCE " + std::to_string(fitted.first_loss) + " → " +
+                                std::to_string(fitted.final_loss) + ", accuracy " +
                                 std::to_string(fitted.pool_accuracy),
-                            "device", 3.0 * fwd_flops * double(fit.batch) * double(fitted.steps), 0, 1e3 * fitted.seconds,
-                            "fma float16 (peak)", peak, false});
+                            "device", 3.0 * fwd_flops * double(fit.batch) * double(fitted.steps), 0,
+                            1e3 * fitted.seconds, "fma float16 (peak)", peak, false});
 
       NetworkField network(*ctx, body_mlp);
       auto body_grid = [&](int resolution, int base, double margin) {
@@ -357,31 +401,38 @@ int main(int argc, char** argv) {
       size_t missed_at_margin = 0;
       for (int resolution : opt.quick ? std::vector<int>{64} : std::vector<int>{128, 256}) {
         AllocationLog body_log;
-        const auto dense = evaluate_occupancy_grid(*ctx, network, body_grid(resolution, resolution, 0.0), budget, body_log);
+        const auto dense =
+            evaluate_occupancy_grid(*ctx, network, body_grid(resolution, resolution, 0.0), budget, body_log);
         const auto dm = march_occupancy_grid(*ctx, dense, nullptr, all, budget, body_log);
         const auto dl = march_occupancy_grid(*ctx, dense, nullptr, MarchingOptions{}, budget, body_log);
         for (; rung < margins.size(); ++rung) {
           const double margin = margins[rung];
-          const auto hier = evaluate_occupancy_grid(*ctx, network, body_grid(resolution, 32, margin), budget, body_log);
+          const auto hier =
+              evaluate_occupancy_grid(*ctx, network, body_grid(resolution, 32, margin), budget, body_log);
           size_t missed = 0;
-          for (std::uint32_t c : dense.cells) missed += !std::binary_search(hier.cells.begin(), hier.cells.end(), c);
+          for (std::uint32_t c : dense.cells)
+            missed += !std::binary_search(hier.cells.begin(), hier.cells.end(), c);
           const auto hm = march_occupancy_grid(*ctx, hier, nullptr, all, budget, body_log);
           const auto hl = march_occupancy_grid(*ctx, hier, nullptr, MarchingOptions{}, budget, body_log);
           missed_at_margin = missed;
-          const std::string text = "; vs dense: " + std::to_string(missed) + " of " + std::to_string(dense.cells.size()) +
-                                   " crossing cells missed, " + (same_mesh(dm, hm) ? "same triangles" : "different triangles") +
+          const std::string text = "; vs dense: " + std::to_string(missed) + " of " +
+                                   std::to_string(dense.cells.size()) + " crossing cells missed, " +
+                                   (same_mesh(dm, hm) ? "same triangles" : "different triangles") +
                                    " (largest component: " + (same_mesh(dl, hl) ? "same" : "different") + ")";
           body_vs_dense[{resolution, margin}] = text;
-          std::cout << "fitted body " << resolution << "³, margin " << margin << ": " << hier.points_evaluated << " points" << text
-                    << '\n';
-          report.add(bench::Row{"fitted body: hierarchical vs dense", std::to_string(resolution) + "³, margin " +
-                                    std::to_string(int(margin)) + ": " + std::to_string(hier.points_evaluated) + " of " +
+          std::cout << "fitted body " << resolution << "³, margin " << margin << ": " << hier.points_evaluated
+                    << " points" << text << '\n';
+          report.add(bench::Row{"fitted body: hierarchical vs dense",
+                                std::to_string(resolution) + "³, margin " + std::to_string(int(margin)) +
+                                    ": " + std::to_string(hier.points_evaluated) + " of " +
                                     std::to_string(dense.points_evaluated) + " points" + text,
-                                "device", 0, 4.0 * double(hier.points_evaluated), 1e3 * [&] {
-                                  double t = 0;
-                                  for (const auto& l : hier.levels) t += l.seconds;
-                                  return t;
-                                }(),
+                                "device", 0, 4.0 * double(hier.points_evaluated),
+                                1e3 *
+                                    [&] {
+                                      double t = 0;
+                                      for (const auto& l : hier.levels) t += l.seconds;
+                                      return t;
+                                    }(),
                                 "itself", 0, missed == 0});
           if (missed == 0) break;
         }
@@ -389,12 +440,14 @@ int main(int argc, char** argv) {
       }
       const double margin = margins[rung];
       if (opt.quick && missed_at_margin != 0)
-        throw std::runtime_error("fitted body: every margin up to " + std::to_string(margins.back()) + " misses crossings");
+        throw std::runtime_error("fitted body: every margin up to " + std::to_string(margins.back()) +
+                                 " misses crossings");
       for (int resolution : opt.quick ? std::vector<int>{64} : std::vector<int>{256, 512}) {
         TimedField timed(network);
         AllocationLog body_log;
         const auto t0 = std::chrono::steady_clock::now();
-        const auto grid = evaluate_occupancy_grid(*ctx, timed, body_grid(resolution, 32, margin), budget, body_log);
+        const auto grid =
+            evaluate_occupancy_grid(*ctx, timed, body_grid(resolution, 32, margin), budget, body_log);
         const double grid_s = seconds_since(t0);
         const auto t1 = std::chrono::steady_clock::now();
         MarchingOptions largest;
@@ -404,36 +457,47 @@ int main(int argc, char** argv) {
         const auto mesh = march_occupancy_grid(*ctx, grid, &network, largest, budget, body_log);
         const double normals_s = seconds_since(t2) - march_s;
         MetricsOptions mo;
-        const auto metrics = compare_meshes(to_triangle_mesh(mesh.vertices, mesh.triangles), body_mesh, mo, ctx.get(), {}, body_labels);
+        const auto metrics = compare_meshes(to_triangle_mesh(mesh.vertices, mesh.triangles), body_mesh, mo,
+                                            ctx.get(), {}, body_labels);
         std::string cd;
         for (const auto& r : metrics.regions) {
           char b[128];
-          std::snprintf(b, sizeof b, "%s%s CD %.2f mm (CD-MAX %.1f)", cd.empty() ? "" : ", ", r.region.c_str(), r.cd_mm, r.cd_max_mm);
+          std::snprintf(b, sizeof b, "%s%s CD %.2f mm (CD-MAX %.1f)", cd.empty() ? "" : ", ",
+                        r.region.c_str(), r.cd_mm, r.cd_max_mm);
           cd += b;
         }
         if (metrics.regions.size() < 3) cd += ", hands: no sample of the extraction lies nearest the hands";
         std::string levels;
         for (const auto& l : grid.levels) {
           char b[96];
-          std::snprintf(b, sizeof b, "%s%d³ %zu pts %.2f s", levels.empty() ? "" : "; ", l.resolution, l.points_evaluated, l.seconds);
+          std::snprintf(b, sizeof b, "%s%d³ %zu pts %.2f s", levels.empty() ? "" : "; ", l.resolution,
+                        l.points_evaluated, l.seconds);
           levels += b;
         }
         const double ratio = double(grid.dense_points()) / double(grid.points_evaluated);
-        const std::string size = std::to_string(resolution) + "³, margin " + std::to_string(int(margin)) + ": " + std::to_string(grid.points_evaluated) + " of " +
-                                 std::to_string(grid.dense_points()) + " dense (1/" + std::to_string(int(ratio)) + "), " +
-                                 std::to_string(mesh.triangles.rows()) + " triangles; " + cd + body_vs_dense[{resolution, margin}];
-        std::cout << "fitted body " << size << "\n  levels: " << levels << "\n  stages: grid " << grid_s << " s (network "
-                  << timed.seconds << " s), marching " << march_s << " s, normals " << normals_s << " s\n";
+        const std::string size = std::to_string(resolution) + "³, margin " + std::to_string(int(margin)) +
+                                 ": " + std::to_string(grid.points_evaluated) + " of " +
+                                 std::to_string(grid.dense_points()) + " dense (1/" +
+                                 std::to_string(int(ratio)) + "), " + std::to_string(mesh.triangles.rows()) +
+                                 " triangles; " + cd + body_vs_dense[{resolution, margin}];
+        std::cout << "fitted body " << size << "\n  levels: " << levels << "\n  stages: grid " << grid_s
+                  << " s (network " << timed.seconds << " s), marching " << march_s << " s, normals "
+                  << normals_s << " s\n";
         report.add(bench::Row{"extraction of the fitted body (" + net_name + "): grid", size, "device",
-                              fwd_flops * double(grid.points_evaluated), 4.0 * double(grid.points_evaluated), 1e3 * grid_s,
+                              fwd_flops * double(grid.points_evaluated), 4.0 * double(grid.points_evaluated),
+                              1e3 * grid_s, "fma float16 (peak)", peak, true});
+        report.add(bench::Row{"  of which the network (" + net_name + ")",
+                              std::to_string(timed.points) + " points", "device",
+                              fwd_flops * double(timed.points), 16.0 * double(timed.points),
+                              1e3 * timed.seconds, "fma float16 (peak)", peak, true});
+        report.add(bench::Row{"  marching (fitted body)", std::to_string(grid.cells.size()) + " cells",
+                              "device", 0,
+                              32.0 * double(grid.cells.size()) + 36.0 * double(bare.triangles.rows()),
+                              1e3 * march_s, "itself", 0, true});
+        report.add(bench::Row{"  normals (input Jacobian at the vertices)",
+                              std::to_string(mesh.vertices.rows()) + " vertices", "device",
+                              4.0 * fwd_flops * double(mesh.vertices.rows()), 0, 1e3 * normals_s,
                               "fma float16 (peak)", peak, true});
-        report.add(bench::Row{"  of which the network (" + net_name + ")", std::to_string(timed.points) + " points", "device",
-                              fwd_flops * double(timed.points), 16.0 * double(timed.points), 1e3 * timed.seconds,
-                              "fma float16 (peak)", peak, true});
-        report.add(bench::Row{"  marching (fitted body)", std::to_string(grid.cells.size()) + " cells", "device", 0,
-                              32.0 * double(grid.cells.size()) + 36.0 * double(bare.triangles.rows()), 1e3 * march_s, "itself", 0, true});
-        report.add(bench::Row{"  normals (input Jacobian at the vertices)", std::to_string(mesh.vertices.rows()) + " vertices", "device",
-                              4.0 * fwd_flops * double(mesh.vertices.rows()), 0, 1e3 * normals_s, "fma float16 (peak)", peak, true});
       }
     }
 

@@ -51,7 +51,8 @@ Options parse_options(int argc, char** argv, const std::string& description) {
   return o;
 }
 
-Report::Report(std::string bench, ocl::DeviceInfo device) : bench_(std::move(bench)), device_(std::move(device)) {}
+Report::Report(std::string bench, ocl::DeviceInfo device)
+    : bench_(std::move(bench)), device_(std::move(device)) {}
 
 Row& Report::add(Row row) {
   rows_.push_back(std::move(row));
@@ -65,16 +66,18 @@ const Row* Report::find(const std::string& kernel) const {
 }
 
 void Report::print(std::ostream& out) const {
-  out << bench_ << " on [" << device_.index << "] " << device_.name << " (" << device_.platform_name << ", driver "
-      << device_.driver_version << ")\n";
-  out << std::left << std::setw(28) << "kernel" << std::setw(7) << "where" << std::setw(34) << "size" << std::right
-      << std::setw(11) << "ms" << std::setw(11) << "GFLOP/s" << std::setw(9) << "GB/s" << std::setw(8) << "ratio"
+  out << bench_ << " on [" << device_.index << "] " << device_.name << " (" << device_.platform_name
+      << ", driver " << device_.driver_version << ")\n";
+  out << std::left << std::setw(28) << "kernel" << std::setw(7) << "where" << std::setw(34) << "size"
+      << std::right << std::setw(11) << "ms" << std::setw(11) << "GFLOP/s" << std::setw(9) << "GB/s"
+      << std::setw(8) << "ratio"
       << "  reference\n";
   for (const auto& r : rows_) {
-    out << std::left << std::setw(28) << r.kernel << std::setw(7) << r.where << std::setw(34) << r.size << std::right
-        << std::fixed << std::setprecision(3) << std::setw(11) << r.ms << std::setprecision(1) << std::setw(11)
-        << (r.flops > 0 ? r.gflops() : 0.0) << std::setw(9) << (r.bytes > 0 ? r.gbps() : 0.0) << std::setprecision(3)
-        << std::setw(8) << r.ratio() << "  " << r.reference << (r.checked ? "" : "  (output not checked)") << '\n';
+    out << std::left << std::setw(28) << r.kernel << std::setw(7) << r.where << std::setw(34) << r.size
+        << std::right << std::fixed << std::setprecision(3) << std::setw(11) << r.ms << std::setprecision(1)
+        << std::setw(11) << (r.flops > 0 ? r.gflops() : 0.0) << std::setw(9) << (r.bytes > 0 ? r.gbps() : 0.0)
+        << std::setprecision(3) << std::setw(8) << r.ratio() << "  " << r.reference
+        << (r.checked ? "" : "  (output not checked)") << '\n';
   }
 }
 

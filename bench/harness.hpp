@@ -13,9 +13,9 @@
 namespace ctrlavatar::bench {
 
 struct Options {
-  bool quick = false;     // small sizes, few repeats: checks that every row computes the right thing
-  std::string json;       // write the rows here
-  std::string device;     // device spec (see host/ocl/device.hpp)
+  bool quick = false;  // small sizes, few repeats: checks that every row computes the right thing
+  std::string json;    // write the rows here
+  std::string device;  // device spec (see host/ocl/device.hpp)
   int warmup = 2;
   int repeats = 7;
 };
@@ -23,15 +23,15 @@ struct Options {
 Options parse_options(int argc, char** argv, const std::string& description);
 
 struct Row {
-  std::string kernel;      // what ran, e.g. "fma float16"
-  std::string size;        // problem size in words, e.g. "4096 work-items x 2048 iters"
+  std::string kernel;            // what ran, e.g. "fma float16"
+  std::string size;              // problem size in words, e.g. "4096 work-items x 2048 iters"
   std::string where = "device";  // "device" or "host" (a host reference)
-  double flops = 0;        // per call
-  double bytes = 0;        // per call (DRAM traffic by the usual STREAM convention)
-  double ms = 0;           // median time per call
-  std::string reference;   // name of the row (or figure) this one is compared with
-  double reference_rate = 0;  // its GFLOP/s (flop rows) or GB/s (byte-only rows)
-  bool checked = false;    // the row's output was verified against a host computation
+  double flops = 0;              // per call
+  double bytes = 0;              // per call (DRAM traffic by the usual STREAM convention)
+  double ms = 0;                 // median time per call
+  std::string reference;         // name of the row (or figure) this one is compared with
+  double reference_rate = 0;     // its GFLOP/s (flop rows) or GB/s (byte-only rows)
+  bool checked = false;          // the row's output was verified against a host computation
 
   double gflops() const { return ms > 0 ? flops / (ms * 1e6) : 0; }
   double gbps() const { return ms > 0 ? bytes / (ms * 1e6) : 0; }

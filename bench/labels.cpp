@@ -14,7 +14,6 @@ using namespace ctrlavatar::geometry;
 
 namespace {
 
-
 float host_triangle_winding(const float* q, const float* v0, const float* v1, const float* v2) {
   float a[3], b[3], c[3];
   for (int k = 0; k < 3; ++k) a[k] = v0[k] - q[k], b[k] = v1[k] - q[k], c[k] = v2[k] - q[k];
@@ -28,7 +27,8 @@ float host_triangle_winding(const float* q, const float* v0, const float* v1, co
 }  // namespace
 
 int main(int argc, char** argv) {
-  const auto opt = bench::parse_options(argc, argv, "bench_labels: winding numbers, exact and Barnes-Hut, device and host");
+  const auto opt = bench::parse_options(
+      argc, argv, "bench_labels: winding numbers, exact and Barnes-Hut, device and host");
   try {
     auto ctx = ocl::Context::create(opt.device);
     bench::Report report("bench_labels", ctx->device());
@@ -44,7 +44,8 @@ int main(int argc, char** argv) {
     const double flops_exact = double(nq) * double(F) * 40.0;  // ~40 FLOPs per triangle (atan2 counted as 10)
 
     std::vector<float> exact, tree;
-    const double exact_ms = bench::median_host_ms([&] { exact = wn.evaluate_exact(q); }, opt.warmup, std::min(opt.repeats, 3));
+    const double exact_ms =
+        bench::median_host_ms([&] { exact = wn.evaluate_exact(q); }, opt.warmup, std::min(opt.repeats, 3));
     const double tree_ms = bench::median_host_ms([&] { tree = wn.evaluate(q); }, opt.warmup, opt.repeats);
     std::vector<float> host(nq);
     const double host_ms = bench::median_host_ms(
@@ -73,18 +74,22 @@ int main(int argc, char** argv) {
       disagree += (tree[i] > 0.5f) != (exact[i] > 0.5f);
     }
     if (worst_host > 1e-3 || worst > 0.05)
-      throw std::runtime_error("winding numbers disagree: tree " + std::to_string(worst) + ", host " + std::to_string(worst_host));
+      throw std::runtime_error("winding numbers disagree: tree " + std::to_string(worst) + ", host " +
+                               std::to_string(worst_host));
     bench::Row hrow{"host exact (C++ threads)", size, "host", flops_exact, 0, host_ms, "itself", 0, true};
     hrow.reference_rate = hrow.gflops();
-    bench::Row erow{"winding exact", size, "device", flops_exact, 0, exact_ms, hrow.kernel, hrow.gflops(), true};
+    bench::Row erow{"winding exact", size,        "device",      flops_exact, 0,
+                    exact_ms,        hrow.kernel, hrow.gflops(), true};
     // The tree row is reported in "equivalent" GFLOP/s: the exact sum's FLOPs over the tree's time.
-    bench::Row trow{"winding tree (beta 4)", size, "device", flops_exact, 0, tree_ms, hrow.kernel, hrow.gflops(), true};
+    bench::Row trow{"winding tree (beta 4)", size, "device", flops_exact, 0, tree_ms, hrow.kernel,
+                    hrow.gflops(),           true};
     report.add(hrow);
     report.add(erow);
     report.add(trow);
     report.print(std::cout);
     std::cout << "tree: " << exact_ms / tree_ms << "x faster than the exact sum, worst |dw| " << worst << ", "
-              << disagree << " of " << nq << " labels differ; queries/s " << double(nq) / (tree_ms * 1e-3) << "\n";
+              << disagree << " of " << nq << " labels differ; queries/s " << double(nq) / (tree_ms * 1e-3)
+              << "\n";
     if (!opt.json.empty()) report.write_json(opt.json);
   } catch (const std::exception& e) {
     std::cerr << "bench_labels: " << e.what() << '\n';

@@ -54,11 +54,13 @@ double host_ssim(const std::vector<float>& a, const std::vector<float>& b, const
           double m[5] = {0, 0, 0, 0, 0};
           for (int dy = -5; dy <= 5; ++dy)
             for (int dx = -5; dx <= 5; ++dx) {
-              const double w = g[dy + 5] * g[dx + 5], u = at(a, n, y + dy, x + dx, c), v = at(b, n, y + dy, x + dx, c);
+              const double w = g[dy + 5] * g[dx + 5], u = at(a, n, y + dy, x + dx, c),
+                           v = at(b, n, y + dy, x + dx, c);
               m[0] += w * u, m[1] += w * v, m[2] += w * u * u, m[3] += w * v * v, m[4] += w * u * v;
             }
           const double sab = m[4] - m[0] * m[1], saa = m[2] - m[0] * m[0], sbb = m[3] - m[1] * m[1];
-          total += (2 * m[0] * m[1] + C1) * (2 * sab + C2) / ((m[0] * m[0] + m[1] * m[1] + C1) * (saa + sbb + C2));
+          total +=
+              (2 * m[0] * m[1] + C1) * (2 * sab + C2) / ((m[0] * m[0] + m[1] * m[1] + C1) * (saa + sbb + C2));
         }
   return total / double(s.elements());
 }
@@ -89,7 +91,8 @@ std::string dims(const ImageShape& s) {
 int main(int argc, char** argv) {
   try {
     const auto opt = bench::parse_options(
-        argc, argv, "bench_losses: SSIM and the VGG16 perceptual loss, forward and backward, beside the FMA peak");
+        argc, argv,
+        "bench_losses: SSIM and the VGG16 perceptual loss, forward and backward, beside the FMA peak");
     auto ctx = ocl::Context::create(opt.device);
     auto& q = ctx->queue();
     bench::Report report("bench_losses", ctx->device());
@@ -201,7 +204,8 @@ int main(int argc, char** argv) {
       by[r.category].second += r.flops;
       total_ms += r.ms;
     }
-    std::cout << "\nVGG16 fwd(a,b)+bwd(a) " << dims(img) << ", device time by kernel (sum " << total_ms << " ms):\n";
+    std::cout << "\nVGG16 fwd(a,b)+bwd(a) " << dims(img) << ", device time by kernel (sum " << total_ms
+              << " ms):\n";
     for (const auto& [cat, v] : by) {
       char line[160];
       std::snprintf(line, sizeof line, "  %-28s %10.1f ms %5.1f%%  %7.1f GFLOP/s\n", cat.c_str(), v.first,

@@ -72,8 +72,8 @@ class EigenMlp {
     const auto shapes = cfg_.layer_shapes();
     for (size_t l = 0; l < shapes.size(); ++l) {
       const auto& lin = *mlp.linears()[l];
-      layers_.push_back({shapes[l].first, shapes[l].second, lin.weight_offset(), lin.g_offset(), lin.bias_offset(),
-                         cfg_.is_skip(l)});
+      layers_.push_back({shapes[l].first, shapes[l].second, lin.weight_offset(), lin.g_offset(),
+                         lin.bias_offset(), cfg_.is_skip(l)});
     }
     d0_ = cfg_.encoded_input();
   }
@@ -121,18 +121,23 @@ class EigenMlp {
       Mat z = c.H[l] * W_[l].transpose();
       z.rowwise() += Eigen::Map<const Eigen::RowVectorXf>(params_.data() + L.b_off, L.out);
       c.Z[l] = z;
-      if (l + 1 < layers_.size()) h = act(z);
-      else h = std::move(z);
+      if (l + 1 < layers_.size())
+        h = act(z);
+      else
+        h = std::move(z);
     }
-    if (cfg_.output_activation == nn::ActivationKind::Sigmoid) h = (1.0f / (1.0f + (-h.array()).exp())).matrix();
+    if (cfg_.output_activation == nn::ActivationKind::Sigmoid)
+      h = (1.0f / (1.0f + (-h.array()).exp())).matrix();
     c.Y = std::move(h);
   }
 
   // Adds this batch's parameter gradients (store layout, before weight norm: dW of the
   // effective weights, converted by finish_grads) into dW/db.
-  void backward(const Cache& c, const Mat& dY, std::vector<Mat>& dW, std::vector<Eigen::RowVectorXf>& db) const {
+  void backward(const Cache& c, const Mat& dY, std::vector<Mat>& dW,
+                std::vector<Eigen::RowVectorXf>& db) const {
     Mat d = dY;
-    if (cfg_.output_activation == nn::ActivationKind::Sigmoid) d = (d.array() * c.Y.array() * (1.0f - c.Y.array())).matrix();
+    if (cfg_.output_activation == nn::ActivationKind::Sigmoid)
+      d = (d.array() * c.Y.array() * (1.0f - c.Y.array())).matrix();
     Mat dE = Mat::Zero(c.E.rows(), d0_);
     const float r2 = 1.0f / std::sqrt(2.0f);
     for (size_t l = layers_.size(); l-- > 0;) {
@@ -152,7 +157,8 @@ class EigenMlp {
   }
 
   // Store-layout gradients from the effective-weight gradients.
-  std::vector<float> finish_grads(const std::vector<Mat>& dW, const std::vector<Eigen::RowVectorXf>& db) const {
+  std::vector<float> finish_grads(const std::vector<Mat>& dW,
+                                  const std::vector<Eigen::RowVectorXf>& db) const {
     std::vector<float> g(params_.size(), 0.0f);
     for (size_t l = 0; l < layers_.size(); ++l) {
       const auto& L = layers_[l];
@@ -197,7 +203,8 @@ class EigenMlp {
   }
   Mat dact(const Mat& z) const {
     const float b = cfg_.beta;
-    if (cfg_.activation == nn::ActivationKind::Softplus) return (1.0f / (1.0f + (-(b * z.array())).exp())).matrix();
+    if (cfg_.activation == nn::ActivationKind::Softplus)
+      return (1.0f / (1.0f + (-(b * z.array())).exp())).matrix();
     return (z.array() > 0.0f).cast<float>().matrix();
   }
 
@@ -227,7 +234,7 @@ struct HostAdam {
 // The Eigen peer over P points: batches of kBatch, each split over kThreads threads.
 struct EigenRunner {
   EigenMlp& net;
-  const std::vector<float>& x;  // P × input
+  const std::vector<float>& x;   // P × input
   const std::vector<float>& dy;  // kBatch × output, the same for every batch
   size_t input, output;
   std::vector<EigenMlp::Cache> caches = std::vector<EigenMlp::Cache>(kThreads);
@@ -248,7 +255,8 @@ struct EigenRunner {
     Mat first;
     for (size_t b0 = 0; b0 < P; b0 += kBatch) {
       const size_t n = std::min(kBatch, P - b0);
-      on_thread_slices(n, [&](int t, size_t lo, size_t hi) { net.forward(slice(x, b0 + lo, hi - lo, input), caches[t]); });
+      on_thread_slices(
+          n, [&](int t, size_t lo, size_t hi) { net.forward(slice(x, b0 + lo, hi - lo, input), caches[t]); });
       if (b0 == 0) {
         first.resize(n, output);
         size_t r = 0;
@@ -307,7 +315,8 @@ double max_abs(const std::vector<float>& v) {
 }
 
 // |a − b| ≤ tol·(max|b| + |b|) everywhere, else throws naming the first element.
-void check_close(const std::vector<float>& got, const std::vector<float>& want, double tol, const std::string& what) {
+void check_close(const std::vector<float>& got, const std::vector<float>& want, double tol,
+                 const std::string& what) {
   if (got.size() != want.size()) throw std::runtime_error(what + ": size differs");
   const double scale = max_abs(want);
   for (size_t i = 0; i < got.size(); ++i)
@@ -334,8 +343,8 @@ int run_profile(ocl::Context& ctx, const std::vector<std::string>& nets, size_t 
   std::map<std::string, std::map<std::string, double>> share;  // category → net → % of kernel time
   std::vector<std::string> order;
   for (const auto& name : nets) {
-    const auto cfg =
-        nn::MlpConfig::load(std::filesystem::path(CTRLAVATAR_SOURCE_DIR) / "nn" / "configs" / (name + ".json"));
+    const auto cfg = nn::MlpConfig::load(std::filesystem::path(CTRLAVATAR_SOURCE_DIR) / "nn" / "configs" /
+                                         (name + ".json"));
     nn::ParameterStore store;
     nn::Mlp mlp(ctx, store, cfg);
     mlp.set_input_gradient(false);  // parameter gradients only, as PyTorch and the Eigen peer
@@ -347,8 +356,9 @@ int run_profile(ocl::Context& ctx, const std::vector<std::string>& nets, size_t 
     const auto dyh = uniform(B * cfg.output, 8, -1e-3f, 1e-3f);
     DeviceRunner dev{ctx, mlp, store, adam, {}, nn::Tensor(ctx, dyh, B, cfg.output, 1, "dy")};
     for (size_t b0 = 0; b0 < P; b0 += B)
-      dev.xs.emplace_back(ctx, std::vector<float>(xh.begin() + long(b0 * cfg.input), xh.begin() + long((b0 + B) * cfg.input)),
-                          B, cfg.input, 1, "x batch");
+      dev.xs.emplace_back(
+          ctx, std::vector<float>(xh.begin() + long(b0 * cfg.input), xh.begin() + long((b0 + B) * cfg.input)),
+          B, cfg.input, 1, "x batch");
     dev.train(true);  // warm-up: builds, first launches
     q.finish();
     std::vector<double> walls;
@@ -358,7 +368,8 @@ int run_profile(ocl::Context& ctx, const std::vector<std::string>& nets, size_t 
       const auto t0 = std::chrono::steady_clock::now();
       dev.train(true);
       q.finish();
-      walls.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+      walls.push_back(
+          std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
       nn::profile::enable(false);
       runs.push_back(nn::profile::take());
     }
@@ -380,12 +391,14 @@ int run_profile(ocl::Context& ctx, const std::vector<std::string>& nets, size_t 
       if (r.category.rfind("gemm", 0) == 0) gemm_ms += r.ms, gemm_flops += r.flops;
     }
     const double model_flops = nn::mlp_flops(cfg).forward_backward() * double(P);
-    std::cout << "\n" << name << ": one training step of " << pow2(P) << " points (" << P / B << " x " << pow2(B)
-              << "), " << recs.size() << " launches, wall " << std::fixed << std::setprecision(1) << wall
-              << " ms, kernels " << total << " ms (" << std::setprecision(0) << 100.0 * total / wall
-              << "% of wall); step " << model_flops / (wall * 1e6) << " GFLOP/s, GEMMs alone "
-              << gemm_flops / (gemm_ms * 1e6) << " GFLOP/s\n"
-              << "| kernel | launches | ms | % of kernel time | GFLOP/s | GB/s |\n|---|---|---|---|---|---|\n";
+    std::cout
+        << "\n"
+        << name << ": one training step of " << pow2(P) << " points (" << P / B << " x " << pow2(B) << "), "
+        << recs.size() << " launches, wall " << std::fixed << std::setprecision(1) << wall << " ms, kernels "
+        << total << " ms (" << std::setprecision(0) << 100.0 * total / wall << "% of wall); step "
+        << model_flops / (wall * 1e6) << " GFLOP/s, GEMMs alone " << gemm_flops / (gemm_ms * 1e6)
+        << " GFLOP/s\n"
+        << "| kernel | launches | ms | % of kernel time | GFLOP/s | GB/s |\n|---|---|---|---|---|---|\n";
     for (const auto& k : seen) {
       const auto& c = cats[k];
       std::cout << "| " << k << " | " << c.launches << " | " << std::setprecision(2) << c.ms << " | "
@@ -400,7 +413,8 @@ int run_profile(ocl::Context& ctx, const std::vector<std::string>& nets, size_t 
             << gemm_flops / (gemm_ms * 1e6) << " |\n";
   }
   order.push_back("(host: wall − kernels)");
-  std::cout << "\n| network | wall ms | kernel ms | launches | step GFLOP/s | GEMM GFLOP/s |\n|---|---|---|---|---|---|\n"
+  std::cout << "\n| network | wall ms | kernel ms | launches | step GFLOP/s | GEMM GFLOP/s "
+               "|\n|---|---|---|---|---|---|\n"
             << summary.str() << "\n| % of the step's wall time |";
   for (const auto& n : nets) std::cout << " " << n << " |";
   std::cout << "\n|---|";
@@ -410,8 +424,10 @@ int run_profile(ocl::Context& ctx, const std::vector<std::string>& nets, size_t 
     std::cout << "| " << k << " |";
     for (const auto& n : nets) {
       const auto it = share[k].find(n);
-      if (it == share[k].end()) std::cout << " – |";
-      else std::cout << " " << std::setprecision(1) << it->second << " |";
+      if (it == share[k].end())
+        std::cout << " – |";
+      else
+        std::cout << " " << std::setprecision(1) << it->second << " |";
     }
     std::cout << "\n";
   }
@@ -424,14 +440,17 @@ int main(int argc, char** argv) {
   bool profile_mode = false;
   std::vector<char*> args;
   for (int i = 0; i < argc; ++i) {
-    if (std::string(argv[i]) == "--profile") profile_mode = true;
-    else args.push_back(argv[i]);
+    if (std::string(argv[i]) == "--profile")
+      profile_mode = true;
+    else
+      args.push_back(argv[i]);
   }
   argc = int(args.size());
   argv = args.data();
-  auto opt = bench::parse_options(argc, argv,
-                                  "bench_nn: the reference MLPs forward and forward+backward+Adam on the device "
-                                  "(tiled and CLBlast paths) beside an Eigen MLP, PyTorch and the FMA peak");
+  auto opt =
+      bench::parse_options(argc, argv,
+                           "bench_nn: the reference MLPs forward and forward+backward+Adam on the device "
+                           "(tiled and CLBlast paths) beside an Eigen MLP, PyTorch and the FMA peak");
   try {
     auto ctx = ocl::Context::create(opt.device);
     auto& q = ctx->queue();
@@ -470,11 +489,14 @@ int main(int argc, char** argv) {
     {
       const char* env = std::getenv("CTRLAVATAR_NN_TORCH_JSON");
       const std::filesystem::path tj =
-          env ? std::filesystem::path(env) : std::filesystem::path(CTRLAVATAR_SOURCE_DIR) / "bench/results/nn_torch.json";
+          env ? std::filesystem::path(env)
+              : std::filesystem::path(CTRLAVATAR_SOURCE_DIR) / "bench/results/nn_torch.json";
       if (std::ifstream in(tj); in) {
         const auto j = nlohmann::json::parse(in);
-        torch_info = j.value("torch", std::string("?")) + ", " + std::to_string(j.value("threads", 0)) + " threads";
-        for (const auto& r : j.at("rows")) torch_ms[r.at("key").get<std::string>()] = r.at("ms").get<double>();
+        torch_info =
+            j.value("torch", std::string("?")) + ", " + std::to_string(j.value("threads", 0)) + " threads";
+        for (const auto& r : j.at("rows"))
+          torch_ms[r.at("key").get<std::string>()] = r.at("ms").get<double>();
       }
     }
 
@@ -487,8 +509,8 @@ int main(int argc, char** argv) {
     std::vector<Summary> summary;
 
     for (const auto& name : nets) {
-      const auto cfg =
-          nn::MlpConfig::load(std::filesystem::path(CTRLAVATAR_SOURCE_DIR) / "nn" / "configs" / (name + ".json"));
+      const auto cfg = nn::MlpConfig::load(std::filesystem::path(CTRLAVATAR_SOURCE_DIR) / "nn" / "configs" /
+                                           (name + ".json"));
       const auto fl = nn::mlp_flops(cfg);
       nn::ParameterStore store;
       nn::Mlp mlp(*ctx, store, cfg);
@@ -506,9 +528,10 @@ int main(int argc, char** argv) {
         const auto dyh = uniform(B * cfg.output, 8, -1e-3f, 1e-3f);
         DeviceRunner dev{*ctx, mlp, store, adam, {}, nn::Tensor(*ctx, dyh, B, cfg.output, 1, "dy")};
         for (size_t b0 = 0; b0 < P; b0 += B)
-          dev.xs.emplace_back(*ctx, std::vector<float>(xh.begin() + long(b0 * cfg.input),
-                                                        xh.begin() + long((b0 + B) * cfg.input)),
-                              B, cfg.input, 1, "x batch");
+          dev.xs.emplace_back(
+              *ctx,
+              std::vector<float>(xh.begin() + long(b0 * cfg.input), xh.begin() + long((b0 + B) * cfg.input)),
+              B, cfg.input, 1, "x batch");
         EigenRunner eig{emlp, xh, dyh, cfg.input, cfg.output};
         const std::string size = pow2(P) + " points (" + std::to_string(P / B) + " x " + pow2(B) + ")";
 
@@ -525,13 +548,14 @@ int main(int argc, char** argv) {
           if (path == nn::LinearPath::Clblast && !with_clblast) continue;
           nn::set_linear_path(path);
           DeviceRunner one{*ctx, mlp, store, adam, {}, nn::Tensor(*ctx, dyh, B, cfg.output, 1, "dy")};
-          one.xs.emplace_back(*ctx, std::vector<float>(xh.begin(), xh.begin() + long(B * cfg.input)), B, cfg.input,
-                              1, "x batch");
+          one.xs.emplace_back(*ctx, std::vector<float>(xh.begin(), xh.begin() + long(B * cfg.input)), B,
+                              cfg.input, 1, "x batch");
           const auto y = mlp.forward(*ctx, one.xs[0]).download(q);
           check_close(y, std::vector<float>(ey.data(), ey.data() + ey.size()), 2e-3,
                       name + " forward (" + nn::linear_path_name(path) + ")");
           one.train(false);
-          check_close(store.download_grads(q), eg, 5e-3, name + " gradients (" + nn::linear_path_name(path) + ")");
+          check_close(store.download_grads(q), eg, 5e-3,
+                      name + " gradients (" + nn::linear_path_name(path) + ")");
         }
 
         auto add = [&](const std::string& phase, double fpp, double tiled, double blas, double eigen,
@@ -541,13 +565,16 @@ int main(int argc, char** argv) {
           bench::Row e{name + " " + phase + " eigen", size, "host", flops, 0, eigen, "itself", 0, checked};
           e.reference_rate = e.gflops();
           report.add(e);
-          report.add({name + " " + phase + " tiled", size, "device", flops, 0, tiled, e.kernel, e.gflops(), checked});
+          report.add({name + " " + phase + " tiled", size, "device", flops, 0, tiled, e.kernel, e.gflops(),
+                      checked});
           if (blas > 0)
-            report.add({name + " " + phase + " clblast", size, "device", flops, 0, blas, e.kernel, e.gflops(), checked});
+            report.add({name + " " + phase + " clblast", size, "device", flops, 0, blas, e.kernel, e.gflops(),
+                        checked});
           double tm = 0;
           if (auto it = torch_ms.find(key); it != torch_ms.end()) {
             tm = it->second;
-            report.add({name + " " + phase + " torch", size, "host", flops, 0, tm, e.kernel, e.gflops(), false});
+            report.add(
+                {name + " " + phase + " torch", size, "host", flops, 0, tm, e.kernel, e.gflops(), false});
           }
           summary.push_back({name, pow2(P), phase, fpp, double(P), tiled, blas, eigen, tm, local_peak});
         };
@@ -557,8 +584,19 @@ int main(int argc, char** argv) {
         auto time_device = [&](nn::LinearPath path, const std::function<void()>& f) {
           nn::set_linear_path(path);
           if (path == nn::LinearPath::Clblast)
-            return with_clblast ? bench::median_host_ms([&] { f(); q.finish(); }, 0, 1) : 0.0;
-          return bench::median_host_ms([&] { f(); q.finish(); }, opt.warmup, opt.repeats);
+            return with_clblast ? bench::median_host_ms(
+                                      [&] {
+                                        f();
+                                        q.finish();
+                                      },
+                                      0, 1)
+                                : 0.0;
+          return bench::median_host_ms(
+              [&] {
+                f();
+                q.finish();
+              },
+              opt.warmup, opt.repeats);
         };
         const double f_tiled = time_device(nn::LinearPath::Tiled, [&] { dev.forward(); });
         const double f_eigen = bench::median_host_ms([&] { eig.forward(P); }, opt.warmup, opt.repeats);
@@ -568,8 +606,8 @@ int main(int argc, char** argv) {
         if (nn::FusedMlpForward::supports(mlp)) {
           store.upload_params(q, params0);
           nn::FusedMlpForward fused(*ctx, mlp);
-          check_close(fused.forward(*ctx, dev.xs[0]).download(q), std::vector<float>(ey.data(), ey.data() + ey.size()),
-                      2e-3, name + " forward (fused)");
+          check_close(fused.forward(*ctx, dev.xs[0]).download(q),
+                      std::vector<float>(ey.data(), ey.data() + ey.size()), 2e-3, name + " forward (fused)");
           const double f_fused = bench::median_host_ms(
               [&] {
                 for (const auto& xb : dev.xs) fused.forward(*ctx, xb);
@@ -603,25 +641,39 @@ int main(int argc, char** argv) {
     // The summary the docs publish: points/s, GFLOP/s and every ratio, measured in this run.
     std::ostringstream md;
     md << std::fixed;
-    md << "| network | points | phase | MFLOP/pt | tiled Mpt/s | tiled GFLOP/s | % peak | % local peak | ×Eigen | ×CLBlast | "
+    md << "| network | points | phase | MFLOP/pt | tiled Mpt/s | tiled GFLOP/s | % peak | % local peak | "
+          "×Eigen | ×CLBlast | "
           "×PyTorch |\n"
        << "|---|---|---|---|---|---|---|---|---|---|---|\n";
     nlohmann::json js = nlohmann::json::array();
     for (const auto& s : summary) {
       const double gf = s.flops_per_point * s.points / (s.tiled_ms * 1e6);
-      md << "| " << s.net << " | " << s.size << " | " << (s.phase == "train" ? std::string("fwd+bwd+Adam") : s.phase) << " | "
-         << std::setprecision(3) << s.flops_per_point * 1e-6 << " | " << std::setprecision(2)
-         << s.points / (s.tiled_ms * 1e3) << " | " << std::setprecision(0) << gf << " | " << 100.0 * gf / peak
-         << "% | " << 100.0 * gf / s.local_peak << "% | " << std::setprecision(2) << s.eigen_ms / s.tiled_ms << " | ";
-      if (s.clblast_ms > 0) md << s.clblast_ms / s.tiled_ms << " | ";
-      else md << "– | ";
-      if (s.torch_ms > 0) md << s.torch_ms / s.tiled_ms;
-      else md << "–";
+      md << "| " << s.net << " | " << s.size << " | "
+         << (s.phase == "train" ? std::string("fwd+bwd+Adam") : s.phase) << " | " << std::setprecision(3)
+         << s.flops_per_point * 1e-6 << " | " << std::setprecision(2) << s.points / (s.tiled_ms * 1e3)
+         << " | " << std::setprecision(0) << gf << " | " << 100.0 * gf / peak << "% | "
+         << 100.0 * gf / s.local_peak << "% | " << std::setprecision(2) << s.eigen_ms / s.tiled_ms << " | ";
+      if (s.clblast_ms > 0)
+        md << s.clblast_ms / s.tiled_ms << " | ";
+      else
+        md << "– | ";
+      if (s.torch_ms > 0)
+        md << s.torch_ms / s.tiled_ms;
+      else
+        md << "–";
       md << " |\n";
-      js.push_back({{"network", s.net}, {"points", s.points}, {"phase", s.phase},
-                    {"flops_per_point", s.flops_per_point}, {"tiled_ms", s.tiled_ms}, {"clblast_ms", s.clblast_ms},
-                    {"eigen_ms", s.eigen_ms}, {"torch_ms", s.torch_ms}, {"peak_gflops", peak},
-                    {"local_peak_gflops", s.local_peak}, {"tiled_gflops", gf}, {"fraction_of_peak", gf / peak},
+      js.push_back({{"network", s.net},
+                    {"points", s.points},
+                    {"phase", s.phase},
+                    {"flops_per_point", s.flops_per_point},
+                    {"tiled_ms", s.tiled_ms},
+                    {"clblast_ms", s.clblast_ms},
+                    {"eigen_ms", s.eigen_ms},
+                    {"torch_ms", s.torch_ms},
+                    {"peak_gflops", peak},
+                    {"local_peak_gflops", s.local_peak},
+                    {"tiled_gflops", gf},
+                    {"fraction_of_peak", gf / peak},
                     {"fraction_of_local_peak", gf / s.local_peak}});
     }
     std::cout << "\nFMA peak (same run): " << std::setprecision(0) << peak << " GFLOP/s; Eigen: " << kThreads
@@ -631,12 +683,10 @@ int main(int argc, char** argv) {
               << md.str();
     if (!opt.json.empty()) {
       report.write_json(opt.json);
-      std::ofstream(opt.json + ".summary.json") << nlohmann::json{{"peak_gflops", peak},
-                                                                  {"batch", kBatch},
-                                                                  {"torch", torch_info},
-                                                                  {"rows", js}}
-                                                        .dump(1)
-                                                 << '\n';
+      std::ofstream(opt.json + ".summary.json")
+          << nlohmann::json{{"peak_gflops", peak}, {"batch", kBatch}, {"torch", torch_info}, {"rows", js}}
+                 .dump(1)
+          << '\n';
     }
   } catch (const std::exception& e) {
     std::cerr << "bench_nn: " << e.what() << '\n';

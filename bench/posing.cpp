@@ -44,8 +44,10 @@ namespace {
 using Mat = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 
 // The perturbation of f_delta's initial parameters (uniform ±): how far the IDN bends space.
-const float kDeltaGain = std::getenv("POSING_DELTA_GAIN") ? float(std::atof(std::getenv("POSING_DELTA_GAIN"))) : 3.0f;
-const float kDeltaNoise = std::getenv("POSING_DELTA_NOISE") ? float(std::atof(std::getenv("POSING_DELTA_NOISE"))) : 0.05f;
+const float kDeltaGain =
+    std::getenv("POSING_DELTA_GAIN") ? float(std::atof(std::getenv("POSING_DELTA_GAIN"))) : 3.0f;
+const float kDeltaNoise =
+    std::getenv("POSING_DELTA_NOISE") ? float(std::atof(std::getenv("POSING_DELTA_NOISE"))) : 0.05f;
 
 template <class F>
 void parallel_for(size_t n, F f) {
@@ -65,7 +67,8 @@ class EigenMlp {
       const size_t in = shapes[l].first, out = shapes[l].second;
       Mat W = Eigen::Map<const Mat>(p.data() + lin.weight_offset(), Eigen::Index(out), Eigen::Index(in));
       if (cfg_.weight_norm)
-        for (size_t o = 0; o < out; ++o) W.row(Eigen::Index(o)) *= p[lin.g_offset() + o] / W.row(Eigen::Index(o)).norm();
+        for (size_t o = 0; o < out; ++o)
+          W.row(Eigen::Index(o)) *= p[lin.g_offset() + o] / W.row(Eigen::Index(o)).norm();
       Wt_.push_back(W.transpose());
       b_.push_back(Eigen::Map<const Eigen::RowVectorXf>(p.data() + lin.bias_offset(), Eigen::Index(out)));
       skip_.push_back(cfg_.is_skip(l));
@@ -111,7 +114,8 @@ struct HostPoser {
 
   std::vector<float> pose(const std::vector<float>& xo, const std::vector<float>& condition,
                           const std::vector<float>& bones) {
-    const size_t V = xo.size() / 3, J = tree.joints(), threads = std::max(1u, std::thread::hardware_concurrency());
+    const size_t V = xo.size() / 3, J = tree.joints(),
+                 threads = std::max(1u, std::thread::hardware_concurrency());
     const Mat c = f_cond.forward(Eigen::Map<const Mat>(condition.data(), 1, Eigen::Index(condition.size())));
     std::vector<float> xc = xo, posed(3 * V);
     std::vector<int> iters(threads, 0);
@@ -187,7 +191,8 @@ struct HostPoser {
           for (int q = c0; q < c1; ++q) mx = std::max(mx, logits(p, tree.children[size_t(q)]));
           for (int q = c0; q < c1; ++q) sum += std::exp(logits(p, tree.children[size_t(q)]) - mx);
           for (int q = c0; q < c1; ++q)
-            mass[size_t(tree.children[size_t(q)])] = mass[size_t(j)] * g * std::exp(logits(p, tree.children[size_t(q)]) - mx) / sum;
+            mass[size_t(tree.children[size_t(q)])] =
+                mass[size_t(j)] * g * std::exp(logits(p, tree.children[size_t(q)]) - mx) / sum;
         }
       }
       const Mat A = W * T;
@@ -229,9 +234,10 @@ double median(std::vector<double> v) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  const auto opt = bench::parse_options(argc, argv,
-                                        "bench_posing: a new pose of an avatar (IDN⁻¹ fixed point, weights, LBS) with "
-                                        "the reference-size networks, beside an Eigen host implementation and the FMA peak");
+  const auto opt = bench::parse_options(
+      argc, argv,
+      "bench_posing: a new pose of an avatar (IDN⁻¹ fixed point, weights, LBS) with "
+      "the reference-size networks, beside an Eigen host implementation and the FMA peak");
   try {
     auto ctx = ocl::Context::create(opt.device);
     auto& q = ctx->queue();
@@ -247,15 +253,22 @@ int main(int argc, char** argv) {
     peak_kernel.set_args(peak_out, 0.9999f, 0.0001f, peak_iters);
     bench::Row prow{"fma float16 (peak)",
                     std::to_string(peak_items) + " work-items x " + std::to_string(peak_iters) + " iters",
-                    "device", 2.0 * 8 * 16 * double(peak_iters) * double(peak_items), 0, 0, "itself", 0, true};
-    prow.ms = bench::median_device_ms([&] { return peak_kernel.launch1d(q, peak_items, 64); }, opt.quick ? 1 : opt.warmup,
-                                      opt.quick ? 1 : opt.repeats);
+                    "device",
+                    2.0 * 8 * 16 * double(peak_iters) * double(peak_items),
+                    0,
+                    0,
+                    "itself",
+                    0,
+                    true};
+    prow.ms = bench::median_device_ms([&] { return peak_kernel.launch1d(q, peak_items, 64); },
+                                      opt.quick ? 1 : opt.warmup, opt.quick ? 1 : opt.repeats);
     prow.reference_rate = prow.gflops();
     const double peak = report.add(prow).gflops();
 
     // ---- the avatar ----
     const nn::KinematicTree tree = nn::KinematicTree::smplx();
-    const AvatarConfig cfg = AvatarConfig::load(std::filesystem::path(CTRLAVATAR_SOURCE_DIR) / "nn" / "configs", tree, true);
+    const AvatarConfig cfg =
+        AvatarConfig::load(std::filesystem::path(CTRLAVATAR_SOURCE_DIR) / "nn" / "configs", tree, true);
     AvatarModel model(*ctx, cfg, tree);
     model.initialize(*ctx, 42);
     std::vector<float> theta = model.store().download_params(q);
@@ -267,7 +280,8 @@ int main(int argc, char** argv) {
       // and its weight-norm gains g scaled: the Lipschitz constant of f_delta grows by kDeltaGain per layer.
       const auto shapes = cfg.f_delta.layer_shapes();
       for (size_t l = 0; l < shapes.size(); ++l)
-        for (size_t o = 0; o < shapes[l].second; ++o) theta[model.f_delta()->linears()[l]->g_offset() + o] *= kDeltaGain;
+        for (size_t o = 0; o < shapes[l].second; ++o)
+          theta[model.f_delta()->linears()[l]->g_offset() + o] *= kDeltaGain;
       model.store().upload_params(q, theta);
     }
     std::mt19937 rng(3);
@@ -310,8 +324,8 @@ int main(int argc, char** argv) {
       std::cout << "nn/ launches of one pose (device ms, GFLOP/s):\n";
       for (const auto& [k, v] : by)
         std::cout << "  " << std::left << std::setw(28) << k << std::right << std::setw(10) << std::fixed
-                  << std::setprecision(1) << v.first << std::setw(8) << (v.first > 0 ? v.second / (v.first * 1e6) : 0.0)
-                  << "\n";
+                  << std::setprecision(1) << v.first << std::setw(8)
+                  << (v.first > 0 ? v.second / (v.first * 1e6) : 0.0) << "\n";
       std::cout << "  total " << all << " ms\n";
     }
     const PosingReport& rep = dev.report;
@@ -319,64 +333,81 @@ int main(int argc, char** argv) {
       throw std::runtime_error("bench_posing: " + std::to_string(rep.newton_vertices) +
                                " vertices needed the Newton fallback, which the host peer does not have");
     if (rep.not_converged > 0)
-      throw std::runtime_error("bench_posing: " + std::to_string(rep.not_converged) + " vertices did not converge");
+      throw std::runtime_error("bench_posing: " + std::to_string(rep.not_converged) +
+                               " vertices did not converge");
 
     const double f_delta = nn::mlp_flops(cfg.f_delta).forward(), f_cond = nn::mlp_flops(cfg.f_cond).forward(),
                  f_skin = nn::mlp_flops(cfg.skinning).forward(), J = double(tree.joints());
     const double idn_flops = double(rep.fixed_point_point_evaluations) * f_delta +
-                             4.0 * double(rep.newton_point_evaluations) * f_delta + rep.idn_evaluations * f_cond;
+                             4.0 * double(rep.newton_point_evaluations) * f_delta +
+                             rep.idn_evaluations * f_cond;
     const double w_flops = double(V) * f_skin, lbs_flops = double(V) * (24.0 * J + 24.0);
     const double total_flops = idn_flops + w_flops + lbs_flops;
-    const std::string size = std::to_string(V) + " vertices, " + std::to_string(rep.iterations) + " iterations";
+    const std::string size =
+        std::to_string(V) + " vertices, " + std::to_string(rep.iterations) + " iterations";
 
     // ---- host ----
-    HostPoser host{EigenMlp(*model.f_cond(), theta), EigenMlp(*model.f_delta(), theta),
-                   EigenMlp(model.skinning().mlp(), theta), tree, cfg.delta_scale, po.tolerance_m, po.max_iterations,
+    HostPoser host{EigenMlp(*model.f_cond(), theta),
+                   EigenMlp(*model.f_delta(), theta),
+                   EigenMlp(model.skinning().mlp(), theta),
+                   tree,
+                   cfg.delta_scale,
+                   po.tolerance_m,
+                   po.max_iterations,
                    cfg.fusion_frequencies};
     std::vector<float> host_posed;
     std::vector<double> t_host;
     for (int r = 0; r < repeats + 1; ++r) {  // the first is the warm-up
       const auto t0 = std::chrono::steady_clock::now();
       host_posed = host.pose(xo, condition, bones);
-      if (r > 0) t_host.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+      if (r > 0)
+        t_host.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
     }
     double worst = 0;
-    for (size_t i = 0; i < 3 * V; ++i) worst = std::max(worst, double(std::fabs(host_posed[i] - dev.posed[i])));
+    for (size_t i = 0; i < 3 * V; ++i)
+      worst = std::max(worst, double(std::fabs(host_posed[i] - dev.posed[i])));
     const bool agree = worst < 1e-4 && host.not_converged == 0;
     if (!agree)
-      throw std::runtime_error("bench_posing: host and device posed vertices differ by " + std::to_string(worst) +
+      throw std::runtime_error("bench_posing: host and device posed vertices differ by " +
+                               std::to_string(worst) +
                                " m (host not converged: " + std::to_string(host.not_converged) + ")");
     // The host's FLOPs: its own point evaluations (the still-iterating points per pass, as on the device).
-    const double host_flops = double(host.point_evaluations) * f_delta + double(V) * (f_skin + 24.0 * J + 24.0) +
-                              double(host.iterations + 1) * f_cond;
+    const double host_flops = double(host.point_evaluations) * f_delta +
+                              double(V) * (f_skin + 24.0 * J + 24.0) + double(host.iterations + 1) * f_cond;
 
     const double ms_total = 1e3 * median(t_total), ms_host = 1e3 * median(t_host);
     report.add(bench::Row{"pose: IDN⁻¹ fixed point", size, "device", idn_flops, 0, 1e3 * median(t_idn),
                           "fma float16 (peak)", peak, true});
-    report.add(bench::Row{"pose: weights w(x_c)", std::to_string(V) + " vertices", "device", w_flops, 0, 1e3 * median(t_w),
-                          "fma float16 (peak)", peak, true});
+    report.add(bench::Row{"pose: weights w(x_c)", std::to_string(V) + " vertices", "device", w_flops, 0,
+                          1e3 * median(t_w), "fma float16 (peak)", peak, true});
     report.add(bench::Row{"pose: LBS (J=55)", std::to_string(V) + " vertices", "device", lbs_flops,
-                          double(V) * (3 + 3 + J) * 4.0, 1e3 * median(t_lbs), "fma float16 (peak)", peak, true});
-    const double dev_rate = report.add(bench::Row{"pose: total", size, "device", total_flops, 0, ms_total,
-                                                  "fma float16 (peak)", peak, true})
+                          double(V) * (3 + 3 + J) * 4.0, 1e3 * median(t_lbs), "fma float16 (peak)", peak,
+                          true});
+    const double dev_rate = report
+                                .add(bench::Row{"pose: total", size, "device", total_flops, 0, ms_total,
+                                                "fma float16 (peak)", peak, true})
                                 .gflops();
-    report.add(bench::Row{"pose: total, Eigen host", std::to_string(V) + " vertices, " + std::to_string(host.iterations) +
-                              " iterations, " + std::to_string(std::thread::hardware_concurrency()) + " threads",
+    report.add(bench::Row{"pose: total, Eigen host",
+                          std::to_string(V) + " vertices, " + std::to_string(host.iterations) +
+                              " iterations, " + std::to_string(std::thread::hardware_concurrency()) +
+                              " threads",
                           "host", host_flops, 0, ms_host, "pose: total", dev_rate, true});
     report.print(std::cout);
-    std::cout << std::defaultfloat << std::setprecision(4) << "\nper pose: device " << ms_total << " ms (" << double(V) / (ms_total * 1e-3)
-              << " vertices/s), IDN⁻¹ " << 1e3 * median(t_idn) / std::max(rep.idn_evaluations, 1)
-              << " ms per evaluation over " << rep.idn_evaluations << " evaluations (" << rep.iterations
-              << " iterations, tolerance " << po.tolerance_m << " m), weights " << 1e3 * median(t_w) << " ms, LBS "
-              << 1e3 * median(t_lbs) << " ms; host " << ms_host << " ms (" << double(V) / (ms_host * 1e-3)
+    std::cout << std::defaultfloat << std::setprecision(4) << "\nper pose: device " << ms_total << " ms ("
+              << double(V) / (ms_total * 1e-3) << " vertices/s), IDN⁻¹ "
+              << 1e3 * median(t_idn) / std::max(rep.idn_evaluations, 1) << " ms per evaluation over "
+              << rep.idn_evaluations << " evaluations (" << rep.iterations << " iterations, tolerance "
+              << po.tolerance_m << " m), weights " << 1e3 * median(t_w) << " ms, LBS " << 1e3 * median(t_lbs)
+              << " ms; host " << ms_host << " ms (" << double(V) / (ms_host * 1e-3)
               << " vertices/s)\nround trip: exact max " << rep.max_error_m << " m mean " << rep.mean_error_m
               << " m; the reference's one step max " << rep.max_reference_error_m << " m mean "
               << rep.mean_reference_error_m << " m; not converged " << rep.not_converged << ", Newton "
-              << rep.newton_vertices << ", chunks " << rep.chunks << "; points evaluated " << rep.fixed_point_point_evaluations
-              << " (device), " << host.point_evaluations << " (host) = " << double(rep.fixed_point_point_evaluations) / double(V)
-              << " × V" << "; host-device posed max diff " << worst
-              << " m\nGFLOP/s device " << dev_rate << " (" << 100.0 * dev_rate / peak << "% of the FMA peak " << peak
-              << "), host " << host_flops / (ms_host * 1e6) << "\n";
+              << rep.newton_vertices << ", chunks " << rep.chunks << "; points evaluated "
+              << rep.fixed_point_point_evaluations << " (device), " << host.point_evaluations
+              << " (host) = " << double(rep.fixed_point_point_evaluations) / double(V) << " × V"
+              << "; host-device posed max diff " << worst << " m\nGFLOP/s device " << dev_rate << " ("
+              << 100.0 * dev_rate / peak << "% of the FMA peak " << peak << "), host "
+              << host_flops / (ms_host * 1e6) << "\n";
     if (!opt.json.empty()) report.write_json(opt.json);
   } catch (const std::exception& e) {
     std::cerr << "bench_posing: " << e.what() << "\n";

@@ -61,17 +61,17 @@ double host_fma(int threads, long iters) {
 template <class F>
 void host_parallel(int threads, size_t n, F f) {
   std::vector<std::thread> pool;
-  for (int t = 0; t < threads; ++t)
-    pool.emplace_back([=] { f(n * t / threads, n * (t + 1) / threads); });
+  for (int t = 0; t < threads; ++t) pool.emplace_back([=] { f(n * t / threads, n * (t + 1) / threads); });
   for (auto& th : pool) th.join();
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
-  const auto opt = bench::parse_options(argc, argv,
-                                        "bench_roofline: FMA throughput (float, float4/8/16) and memory bandwidth "
-                                        "(copy, triad) of an OpenCL device, beside host references");
+  const auto opt =
+      bench::parse_options(argc, argv,
+                           "bench_roofline: FMA throughput (float, float4/8/16) and memory bandwidth "
+                           "(copy, triad) of an OpenCL device, beside host references");
   try {
     auto ctx = ocl::Context::create(opt.device);
     auto& q = ctx->queue();
@@ -80,7 +80,8 @@ int main(int argc, char** argv) {
 
     // ---- host FMA peak (the reference for every FMA row) ----
     const long host_iters = opt.quick ? 200000 : 20000000;
-    const double host_fma_ms = bench::median_host_ms([&] { host_fma(threads, host_iters); }, opt.warmup, opt.repeats);
+    const double host_fma_ms =
+        bench::median_host_ms([&] { host_fma(threads, host_iters); }, opt.warmup, opt.repeats);
     bench::Row host_row;
     host_row.kernel = "host fma 16-lane";
     host_row.where = "host";
@@ -93,7 +94,8 @@ int main(int argc, char** argv) {
     const double host_peak = report.add(host_row).gflops();
 
     // ---- device FMA rows ----
-    const size_t items = 1024 * std::max<size_t>(ctx->device().compute_units, 1) * (ctx->device().is_gpu() ? 64 : 2);
+    const size_t items =
+        1024 * std::max<size_t>(ctx->device().compute_units, 1) * (ctx->device().is_gpu() ? 64 : 2);
     for (int vec : {1, 4, 8, 16}) {
       const int iters = (opt.quick ? 64 : 4096) * 16 / vec;
       const auto& prog = ctx->program("bench_roofline.cl", "-DVEC=" + std::to_string(vec));
@@ -133,7 +135,10 @@ int main(int argc, char** argv) {
 
     // host references first, so device rows can divide by them
     const double host_copy_ms = bench::median_host_ms(
-        [&] { host_parallel(threads, n, [&](size_t lo, size_t hi) { std::memcpy(&ha[lo], &hb[lo], (hi - lo) * 4); }); },
+        [&] {
+          host_parallel(threads, n,
+                        [&](size_t lo, size_t hi) { std::memcpy(&ha[lo], &hb[lo], (hi - lo) * 4); });
+        },
         opt.warmup, opt.repeats);
     const double host_triad_ms = bench::median_host_ms(
         [&] {
@@ -154,7 +159,8 @@ int main(int argc, char** argv) {
     ocl::Kernel copy(prog, "stream_copy");
     copy.set_args(b, a, n16);
     a.poison(q);
-    bench::Row rcopy{"stream copy float16", size, "device", 0, 8.0 * n, 0, "host copy (memcpy)", host_copy_gbps, false};
+    bench::Row rcopy{"stream copy float16", size,           "device", 0, 8.0 * n, 0,
+                     "host copy (memcpy)",  host_copy_gbps, false};
     rcopy.ms = bench::median_device_ms([&] { return copy.launch1d(q, n16, 64); }, opt.warmup, opt.repeats);
     if (a.download(q) != hb) throw std::runtime_error("stream copy: output differs from input");
     rcopy.checked = true;
@@ -164,8 +170,8 @@ int main(int argc, char** argv) {
     triad.set_args(a, b, c, s, n16);
     a.poison(q);
     // Triad moves 12 bytes for 2 FLOPs: report it by bandwidth, against the host triad's GB/s.
-    bench::Row rtriad{"stream triad float16", size, "device", 0, 12.0 * n, 0, "host triad (GB/s)", host_triad_gbps,
-                      false};
+    bench::Row rtriad{"stream triad float16", size, "device", 0, 12.0 * n, 0, "host triad (GB/s)",
+                      host_triad_gbps,        false};
     rtriad.ms = bench::median_device_ms([&] { return triad.launch1d(q, n16, 64); }, opt.warmup, opt.repeats);
     const auto ga = a.download(q);
     for (size_t i = 0; i < n; ++i)

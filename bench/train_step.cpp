@@ -66,7 +66,8 @@ std::string network_of(const std::string& phase) {
       // Innermost: the last of them in the path.
       std::string best;
       size_t at = 0;
-      for (const char* m : {SkinningField::kProfilePhase, AvatarModel::kIdnPhase, AvatarModel::kOccupancyPhase}) {
+      for (const char* m :
+           {SkinningField::kProfilePhase, AvatarModel::kIdnPhase, AvatarModel::kOccupancyPhase}) {
         const size_t p = phase.rfind(m);
         if (p != std::string::npos && (best.empty() || p > at)) best = m, at = p;
       }
@@ -82,14 +83,16 @@ struct StepSplit {
   bool finite = true;
 };
 
-StepSplit measure(ocl::Context& ctx, const TrainingSubject& subject, GeometryPreset preset, size_t points_per_step,
-                  bool quick, int warmup, int steps, std::ostream& log, double* grid_refresh_ms = nullptr) {
+StepSplit measure(ocl::Context& ctx, const TrainingSubject& subject, GeometryPreset preset,
+                  size_t points_per_step, bool quick, int warmup, int steps, std::ostream& log,
+                  double* grid_refresh_ms = nullptr) {
   const nn::KinematicTree tree = subject.body.tree();
   AvatarModel model(ctx, preset.avatar_config(tree, true), tree);
   model.initialize(ctx, 42);
   if (preset.prior.occupancy_steps + preset.prior.skinning_steps > 0) {
-    if (quick) preset.prior.occupancy_steps = std::min<size_t>(preset.prior.occupancy_steps, 20),
-               preset.prior.skinning_steps = std::min<size_t>(preset.prior.skinning_steps, 20);
+    if (quick)
+      preset.prior.occupancy_steps = std::min<size_t>(preset.prior.occupancy_steps, 20),
+      preset.prior.skinning_steps = std::min<size_t>(preset.prior.skinning_steps, 20);
     float lower[3], upper[3];
     subject.body.canonical_box(preset.extraction.padding, lower, upper);
     GridBox box;
@@ -111,7 +114,8 @@ StepSplit measure(ocl::Context& ctx, const TrainingSubject& subject, GeometryPre
   auto& profile = ocl::KernelProfile::global();
   StepSplit split;
   for (int s = 0; s < warmup + steps; ++s) {
-    const GeometryFrame f = occupancy_subset(frames[size_t(s) % frames.size()], points_per_step, 42, size_t(s));
+    const GeometryFrame f =
+        occupancy_subset(frames[size_t(s) % frames.size()], points_per_step, 42, size_t(s));
     const bool measured = s >= warmup;
     if (measured) {
       ctx.queue().finish();
@@ -138,15 +142,17 @@ StepSplit measure(ocl::Context& ctx, const TrainingSubject& subject, GeometryPre
     for (const auto& r : nn::profile::take()) split.network_flops[network_of(r.phase)] += r.flops;
     profile.enable(false);
     nn::profile::enable(false);
-    log << "  step " << s << ": " << wall << " ms wall, loss " << t.occupancy + t.normal + t.bone + t.joint + t.surface << "\n";
+    log << "  step " << s << ": " << wall << " ms wall, loss "
+        << t.occupancy + t.normal + t.bone + t.joint + t.surface << "\n";
   }
   if (grid_refresh_ms) {
     // The Fast-SNARF alternative to Broyden through the MLP: the skinning field sampled on the
     // reference's 64 x 64 x 16 grid each step and its gradient taken back to the MLP.
     float lower[3], upper[3];
     subject.body.canonical_box(0.0f, lower, upper);
-    SkinningGrid grid(ctx, GridSpec::around(Eigen::Vector3d(lower[0], lower[1], lower[2]),
-                                            Eigen::Vector3d(upper[0], upper[1], upper[2])),
+    SkinningGrid grid(ctx,
+                      GridSpec::around(Eigen::Vector3d(lower[0], lower[1], lower[2]),
+                                       Eigen::Vector3d(upper[0], upper[1], upper[2])),
                       tree.joints());
     std::vector<float> g(grid.spec().nodes() * tree.joints());
     for (size_t i = 0; i < g.size(); ++i) g[i] = float((i * 2654435761u) % 1000) * 1e-6f - 5e-4f;
@@ -165,9 +171,10 @@ StepSplit measure(ocl::Context& ctx, const TrainingSubject& subject, GeometryPre
 }  // namespace
 
 int main(int argc, char** argv) {
-  const auto opt = bench::parse_options(argc, argv,
-                                        "bench_train_step: one geometry training step split by stage and network, "
-                                        "cpu and paper presets, beside the FMA peak");
+  const auto opt =
+      bench::parse_options(argc, argv,
+                           "bench_train_step: one geometry training step split by stage and network, "
+                           "cpu and paper presets, beside the FMA peak");
   try {
     auto ctx = ocl::Context::create(opt.device);
     auto& q = ctx->queue();
@@ -181,14 +188,21 @@ int main(int argc, char** argv) {
     peak_kernel.set_args(peak_out, 0.9999f, 0.0001f, peak_iters);
     bench::Row prow{"fma float16 (peak)",
                     std::to_string(peak_items) + " work-items x " + std::to_string(peak_iters) + " iters",
-                    "device", 2.0 * 8 * 16 * double(peak_iters) * double(peak_items), 0, 0, "itself", 0, true};
-    prow.ms = bench::median_device_ms([&] { return peak_kernel.launch1d(q, peak_items, 64); }, opt.quick ? 1 : opt.warmup,
-                                      opt.quick ? 1 : opt.repeats);
+                    "device",
+                    2.0 * 8 * 16 * double(peak_iters) * double(peak_items),
+                    0,
+                    0,
+                    "itself",
+                    0,
+                    true};
+    prow.ms = bench::median_device_ms([&] { return peak_kernel.launch1d(q, peak_items, 64); },
+                                      opt.quick ? 1 : opt.warmup, opt.quick ? 1 : opt.repeats);
     prow.reference_rate = prow.gflops();
     const double peak = report.add(prow).gflops();
 
     // ---- the subject ----
-    const fs::path dir = fs::temp_directory_path() / ("ctrlavatar-bench-train-step-" + std::to_string(::getpid()));
+    const fs::path dir =
+        fs::temp_directory_path() / ("ctrlavatar-bench-train-step-" + std::to_string(::getpid()));
     SynthRequest sr;
     sr.frames = opt.quick ? 2 : 4;
     sr.seed = 5;
@@ -205,9 +219,11 @@ int main(int argc, char** argv) {
       // paper: 22,800 points per step (4 frames of 5,700; REFERENCE.md), a tenth of them here.
       const size_t points = opt.quick ? (paper ? 100 : 200) : paper ? 2280 : preset.points_per_step;
       const int warmup = opt.quick ? 1 : paper ? 1 : 3, steps = opt.quick ? 1 : paper ? 1 : 10;
-      std::cout << "preset " << name << ": " << points << " points per step, " << steps << " measured steps\n";
+      std::cout << "preset " << name << ": " << points << " points per step, " << steps
+                << " measured steps\n";
       double grid_ms = 0;
-      const StepSplit sp = measure(*ctx, subject, preset, points, opt.quick, warmup, steps, std::cout, paper ? nullptr : &grid_ms);
+      const StepSplit sp = measure(*ctx, subject, preset, points, opt.quick, warmup, steps, std::cout,
+                                   paper ? nullptr : &grid_ms);
       const double per = 1.0 / std::max(sp.steps, 1);
       const std::string& tag = name;
       const std::string size = std::to_string(points) + " points" + (paper ? " (a tenth of paper's)" : "");
@@ -218,11 +234,20 @@ int main(int argc, char** argv) {
       };
       bench::Row whole{tag + ": step (wall)", size, "device", 0, 0, sp.wall_ms * per, "", 0, sp.finite};
       report.add(whole);
-      bench::Row rate{tag + ": points/s", size + ", " + std::to_string(int(sp.points * 1000.0 / std::max(sp.wall_ms, 1e-9))) +
-                                              " points/s", "device", 0, 0, sp.wall_ms * per, "", 0, sp.finite};
+      bench::Row rate{
+          tag + ": points/s",
+          size + ", " + std::to_string(int(sp.points * 1000.0 / std::max(sp.wall_ms, 1e-9))) + " points/s",
+          "device",
+          0,
+          0,
+          sp.wall_ms * per,
+          "",
+          0,
+          sp.finite};
       report.add(rate);
       for (const auto& [stage, ms] : sp.stage_ms)
-        report.add({tag + ": " + stage, pct(ms) + " of the step", "device", 0, 0, ms * per, "", 0, sp.finite});
+        report.add(
+            {tag + ": " + stage, pct(ms) + " of the step", "device", 0, 0, ms * per, "", 0, sp.finite});
       report.add({tag + ": host+launches", pct(sp.wall_ms - sp.device_ms) + " of the step", "host", 0, 0,
                   (sp.wall_ms - sp.device_ms) * per, "", 0, sp.finite});
       double network_ms = 0;
@@ -234,19 +259,22 @@ int main(int argc, char** argv) {
                     is_net ? "fma float16 (peak)" : "", is_net ? peak : 0, sp.finite});
       }
       if (!paper)
-        report.add({tag + ": grid refresh", "64x64x16 nodes, field fwd+bwd, " + pct(grid_ms * sp.steps) + " of a step", "host",
-                    0, 0, grid_ms, "", 0, grid_ms > 0});
+        report.add({tag + ": grid refresh",
+                    "64x64x16 nodes, field fwd+bwd, " + pct(grid_ms * sp.steps) + " of a step", "host", 0, 0,
+                    grid_ms, "", 0, grid_ms > 0});
       const double fraction = network_ms / std::max(sp.wall_ms, 1e-9);
-      std::printf("%s: %.1f ms per step, device %.1f ms, networks %.1f%% of the step (goal >= 70%%)\n", name.c_str(),
-                  sp.wall_ms * per, sp.device_ms * per, 100.0 * fraction);
+      std::printf("%s: %.1f ms per step, device %.1f ms, networks %.1f%% of the step (goal >= 70%%)\n",
+                  name.c_str(), sp.wall_ms * per, sp.device_ms * per, 100.0 * fraction);
       // What --quick checks: the losses stayed finite, every launch was booked to a phase of the
       // step, and the device time fits inside the wall time (an in-order queue runs one at a time).
-      const bool checks = sp.finite && sp.stage_ms.count("unphased") == 0 && sp.device_ms <= sp.wall_ms * 1.02 &&
-                          sp.device_ms > 0 && sp.network_flops.size() >= 3;
+      const bool checks = sp.finite && sp.stage_ms.count("unphased") == 0 &&
+                          sp.device_ms <= sp.wall_ms * 1.02 && sp.device_ms > 0 &&
+                          sp.network_flops.size() >= 3;
       if (!checks) {
-        std::cerr << "bench_train_step: " << name << ": the split does not add up (finite " << sp.finite << ", unphased "
-                  << sp.stage_ms.count("unphased") << ", device " << sp.device_ms << " ms of " << sp.wall_ms
-                  << " ms wall, networks with FLOPs " << sp.network_flops.size() << ")\n";
+        std::cerr << "bench_train_step: " << name << ": the split does not add up (finite " << sp.finite
+                  << ", unphased " << sp.stage_ms.count("unphased") << ", device " << sp.device_ms
+                  << " ms of " << sp.wall_ms << " ms wall, networks with FLOPs " << sp.network_flops.size()
+                  << ")\n";
         ok = false;
       }
     }

@@ -37,8 +37,8 @@ T get(const std::vector<unsigned char>& in, size_t at) {
 
 }  // namespace
 
-void save_checkpoint(ocl::Context& ctx, const std::filesystem::path& file, const ParameterStore& store, Adam& adam,
-                     const nlohmann::json& config) {
+void save_checkpoint(ocl::Context& ctx, const std::filesystem::path& file, const ParameterStore& store,
+                     Adam& adam, const nlohmann::json& config) {
   auto& q = ctx.queue();
   const size_t N = store.size();
   nlohmann::json header;
@@ -128,20 +128,21 @@ std::uint64_t load_checkpoint(ocl::Context& ctx, const std::filesystem::path& fi
     if (!found) fail(file, "tensor '" + v.name + "' of the model is missing from the file");
     const size_t count = found->at("count").get<size_t>(), offset = found->at("offset").get<size_t>();
     if (count != v.count)
-      fail(file, "tensor '" + v.name + "' has " + std::to_string(count) + " elements in the file, the model needs " +
-                     std::to_string(v.count));
+      fail(file, "tensor '" + v.name + "' has " + std::to_string(count) +
+                     " elements in the file, the model needs " + std::to_string(v.count));
     const int group = found->value("group", 0);
     if (group != v.group)
       fail(file, "tensor '" + v.name + "' is in parameter group " + std::to_string(group) +
                      " in the file, the model has group " + std::to_string(v.group));
     if (offset != v.offset)
-      fail(file, "tensor '" + v.name + "' is at offset " + std::to_string(offset) + " in the file, the model has " +
-                     std::to_string(v.offset));
+      fail(file, "tensor '" + v.name + "' is at offset " + std::to_string(offset) +
+                     " in the file, the model has " + std::to_string(v.offset));
   }
   for (const auto& t : tensors) {
     bool known = false;
     for (const auto& v : store.views()) known = known || t.at("name") == v.name;
-    if (!known) fail(file, "tensor '" + t.at("name").get<std::string>() + "' of the file is not in the model");
+    if (!known)
+      fail(file, "tensor '" + t.at("name").get<std::string>() + "' of the file is not in the model");
   }
   if (N != store.size())
     fail(file, std::to_string(N) + " parameters in the file, the model has " + std::to_string(store.size()));

@@ -28,8 +28,8 @@ class CheckpointError : public std::runtime_error {
 
 constexpr std::uint32_t kCheckpointVersion = 1;
 
-void save_checkpoint(ocl::Context& ctx, const std::filesystem::path& file, const ParameterStore& store, Adam& adam,
-                     const nlohmann::json& config);
+void save_checkpoint(ocl::Context& ctx, const std::filesystem::path& file, const ParameterStore& store,
+                     Adam& adam, const nlohmann::json& config);
 
 // Loads into `store` and `adam` (which must have the same layout); `config` must equal the file's.
 // Returns the file's step (also set on adam).

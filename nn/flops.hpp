@@ -11,8 +11,8 @@
 namespace ctrlavatar::nn {
 
 struct MlpFlops {
-  double linear_forward = 0;    // Σ 2·in·out, FLOPs per point
-  double elementwise = 0;       // forward element operations per point: bias + activation + encoding + concat
+  double linear_forward = 0;  // Σ 2·in·out, FLOPs per point
+  double elementwise = 0;     // forward element operations per point: bias + activation + encoding + concat
   double forward() const { return linear_forward; }
   double forward_backward() const { return 3.0 * linear_forward; }
 };
@@ -23,11 +23,12 @@ inline MlpFlops mlp_flops(const MlpConfig& c) {
   for (size_t l = 0; l < shapes.size(); ++l) {
     const auto [in, out] = shapes[l];
     f.linear_forward += 2.0 * double(in) * double(out);
-    f.elementwise += double(out);                                          // bias
-    if (l + 1 < shapes.size() || c.output_activation != ActivationKind::Identity) f.elementwise += double(out);
-    if (c.is_skip(l)) f.elementwise += double(in);                         // concat and 1/√2
+    f.elementwise += double(out);  // bias
+    if (l + 1 < shapes.size() || c.output_activation != ActivationKind::Identity)
+      f.elementwise += double(out);
+    if (c.is_skip(l)) f.elementwise += double(in);  // concat and 1/√2
   }
-  f.elementwise += double(c.input) * 2.0 * double(c.frequencies);          // sin, cos
+  f.elementwise += double(c.input) * 2.0 * double(c.frequencies);  // sin, cos
   return f;
 }
 

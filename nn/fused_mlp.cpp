@@ -30,7 +30,8 @@ bool FusedMlpForward::supports(const Mlp& mlp, std::string* why) {
 namespace {
 const Mlp& checked(const Mlp& mlp) {
   std::string why;
-  if (!FusedMlpForward::supports(mlp, &why)) throw ArgumentError("fused MLP forward: not for this network: " + why);
+  if (!FusedMlpForward::supports(mlp, &why))
+    throw ArgumentError("fused MLP forward: not for this network: " + why);
   return mlp;
 }
 }  // namespace
@@ -58,8 +59,8 @@ FusedMlpForward::FusedMlpForward(ocl::Context& ctx, Mlp& mlp)
 const Tensor& FusedMlpForward::forward(ocl::Context& ctx, const Tensor& x) {
   const auto& c = mlp_.config();
   if (x.features() != c.input || x.slabs() != 1)
-    throw ArgumentError("fused MLP forward: needs one slab of " + std::to_string(c.input) + " features, got " +
-                     x.describe());
+    throw ArgumentError("fused MLP forward: needs one slab of " + std::to_string(c.input) +
+                        " features, got " + x.describe());
   // Wᵀ of every layer, packed (in × out each), from the current parameters.
   size_t off = 0;
   for (const auto& l : mlp_.linears()) {

@@ -96,24 +96,24 @@ Gemm::Gemm(ocl::Context& ctx) : ctx_(ctx) {}
 ocl::Kernel& Gemm::kernel(const std::string& name, GemmTile tile) {
   for (auto& [key, k] : kernels_)
     if (key.first == name && !(key.second < tile) && !(tile < key.second)) return *k;
-  const std::string options = "-cl-denorms-are-zero -DNN_RM=" + std::to_string(tile.rm) +
-                              " -DNN_VN=" + std::to_string(tile.vn);
+  const std::string options =
+      "-cl-denorms-are-zero -DNN_RM=" + std::to_string(tile.rm) + " -DNN_VN=" + std::to_string(tile.vn);
   const auto& prog = ctx_.program("nn_gemm.cl", options);
   kernels_.emplace_back(std::make_pair(name, tile), std::make_unique<ocl::Kernel>(prog, name));
   return *kernels_.back().second;
 }
 
 void Gemm::run(ocl::Context& ctx, const ocl::Buffer<float>& A, size_t a_off, size_t sam, size_t sak,
-               const ocl::Buffer<float>& B, size_t b_off, ocl::Buffer<float>& C, size_t c_off, size_t M, size_t N,
-               size_t K, const ocl::Buffer<float>* bias, size_t bias_off, size_t bias_rows, bool accumulate,
-               ocl::Buffer<float>* Y, float softplus_beta, GemmTile tile, const char* what) {
+               const ocl::Buffer<float>& B, size_t b_off, ocl::Buffer<float>& C, size_t c_off, size_t M,
+               size_t N, size_t K, const ocl::Buffer<float>* bias, size_t bias_off, size_t bias_rows,
+               bool accumulate, ocl::Buffer<float>* Y, float softplus_beta, GemmTile tile, const char* what) {
   if (M * N == 0) return;
   if (tile.rm == 0) tile = choose_tile(M, N, K);
   const size_t a_last = K == 0 ? 0 : (M - 1) * sam + (K - 1) * sak + 1;
   if (a_off + a_last > A.size() || b_off + K * N > B.size() || c_off + M * N > C.size() ||
       (bias && bias_rows > 0 && bias_off + N > bias->size()) || (Y && M * N > Y->size()))
     throw ArgumentError("nn_gemm: " + std::to_string(M) + "×" + std::to_string(N) + "×" + std::to_string(K) +
-                     " is out of range for " + A.describe() + ", " + B.describe() + " or " + C.describe());
+                        " is out of range for " + A.describe() + ", " + B.describe() + " or " + C.describe());
   if (Y && accumulate) throw ArgumentError("nn_gemm: a fused activation needs accumulate = false");
   const size_t tn = 16 * size_t(tile.vn);
   const size_t items = ceil_div(M, tile.rm) * ceil_div(N, tn);
@@ -131,28 +131,30 @@ void Gemm::run(ocl::Context& ctx, const ocl::Buffer<float>& A, size_t a_off, siz
 }
 
 void Gemm::run_gated(ocl::Context& ctx, const ocl::Buffer<float>& A, size_t sam, size_t sak,
-                     const ocl::Buffer<float>& B, size_t b_off, ocl::Buffer<float>& dz, size_t M, size_t N, size_t K,
-                     const ocl::Buffer<float>& z, size_t ga, float beta, float gscale, ocl::Buffer<float>* de,
-                     bool accumulate_de, GemmTile tile) {
+                     const ocl::Buffer<float>& B, size_t b_off, ocl::Buffer<float>& dz, size_t M, size_t N,
+                     size_t K, const ocl::Buffer<float>& z, size_t ga, float beta, float gscale,
+                     ocl::Buffer<float>* de, bool accumulate_de, GemmTile tile) {
   if (M * N == 0) return;
   if (tile.rm == 0) tile = choose_tile(M, N, K);
   const size_t a_last = K == 0 ? 0 : (M - 1) * sam + (K - 1) * sak + 1;
   if (ga > N || (ga < N && !de) || a_last > A.size() || b_off + K * N > B.size() || M * ga > dz.size() ||
       M * ga > z.size() || (de && M * (N - ga) > de->size()))
-    throw ArgumentError("nn_gemm (gated): " + std::to_string(M) + "×" + std::to_string(N) + "×" + std::to_string(K) +
-                     " with " + std::to_string(ga) + " gated columns is out of range for " + A.describe() + ", " +
-                     B.describe() + ", " + dz.describe() + " or " + z.describe());
+    throw ArgumentError("nn_gemm (gated): " + std::to_string(M) + "×" + std::to_string(N) + "×" +
+                        std::to_string(K) + " with " + std::to_string(ga) +
+                        " gated columns is out of range for " + A.describe() + ", " + B.describe() + ", " +
+                        dz.describe() + " or " + z.describe());
   const size_t items = ceil_div(M, tile.rm) * ceil_div(N, 16 * size_t(tile.vn));
   u32(items);
   u32(a_last);
   u32(M * N);
   ocl::Buffer<float>& dd = de ? *de : dz;  // never written when ga = N
   auto& k = kernel("nn_gemm", tile);
-  k.set_args(A, u32(0), u32(sam), u32(sak), B, u32(b_off), dz, u32(0), u32(M), u32(N), u32(K), B, u32(0), u32(0),
-             cl_int(0), dd, cl_int(3), beta, z, u32(ga), gscale, cl_int(accumulate_de ? 1 : 0));
+  k.set_args(A, u32(0), u32(sam), u32(sak), B, u32(b_off), dz, u32(0), u32(M), u32(N), u32(K), B, u32(0),
+             u32(0), cl_int(0), dd, cl_int(3), beta, z, u32(ga), gscale, cl_int(accumulate_de ? 1 : 0));
   profile::record(k.launch1d(ctx.queue(), items, kLocal), "gemm input gradient + softplus backward",
                   2.0 * double(M) * double(N) * double(K),
-                  4.0 * (double(M) * K + double(K) * N + double(M) * ga * 2 + double(M) * (N - ga) * (1 + accumulate_de)));
+                  4.0 * (double(M) * K + double(K) * N + double(M) * ga * 2 +
+                         double(M) * (N - ga) * (1 + accumulate_de)));
 }
 
 std::pair<size_t, size_t> Gemm::split(size_t M, size_t N, size_t K) {
@@ -175,8 +177,8 @@ std::pair<size_t, size_t> Gemm::split_chunked(size_t M, size_t N, size_t K) {
   return {ceil_div(K, len), len};
 }
 
-void Gemm::reduce(ocl::Context& ctx, size_t p_off, size_t chunks, size_t n, ocl::Buffer<float>& out, size_t off,
-                  bool accumulate) {
+void Gemm::reduce(ocl::Context& ctx, size_t p_off, size_t chunks, size_t n, ocl::Buffer<float>& out,
+                  size_t off, bool accumulate) {
   auto& k = kernel("nn_gemm_reduce", {1, 1});
   k.set_args(partial_, u32(p_off), u32(chunks), u32(n), out, u32(off), cl_int(accumulate ? 1 : 0));
   profile::record(k.launch1d(ctx.queue(), ceil_div(n, 8), kLocal), "split-K reduce", double(chunks) * n,
@@ -184,11 +186,12 @@ void Gemm::reduce(ocl::Context& ctx, size_t p_off, size_t chunks, size_t n, ocl:
 }
 
 void Gemm::run_splitk(ocl::Context& ctx, const ocl::Buffer<float>& A, size_t sam, size_t sak,
-                      const ocl::Buffer<float>& B, ocl::Buffer<float>& out, size_t off, size_t M, size_t N, size_t K,
-                      bool accumulate, GemmTile tile, ocl::Buffer<float>* bias_out, size_t bias_off,
+                      const ocl::Buffer<float>& B, ocl::Buffer<float>& out, size_t off, size_t M, size_t N,
+                      size_t K, bool accumulate, GemmTile tile, ocl::Buffer<float>* bias_out, size_t bias_off,
                       size_t bias_rows) {
   if (M * N == 0) return;
-  if (off + M * N > out.size()) throw ArgumentError("nn_gemm_splitk: output out of range for " + out.describe());
+  if (off + M * N > out.size())
+    throw ArgumentError("nn_gemm_splitk: output out of range for " + out.describe());
   if (bias_out && bias_off + M > bias_out->size())
     throw ArgumentError("nn_gemm_splitk: bias gradient out of range for " + bias_out->describe());
   if (!bias_out || bias_rows > K) bias_rows = bias_out ? K : 0;
@@ -197,8 +200,8 @@ void Gemm::run_splitk(ocl::Context& ctx, const ocl::Buffer<float>& A, size_t sam
     return;
   }
   if ((M - 1) * sam + (K - 1) * sak + 1 > A.size() || K * N > B.size())
-    throw ArgumentError("nn_gemm_splitk: " + std::to_string(M) + "×" + std::to_string(N) + "×" + std::to_string(K) +
-                     " is out of range for " + A.describe() + " or " + B.describe());
+    throw ArgumentError("nn_gemm_splitk: " + std::to_string(M) + "×" + std::to_string(N) + "×" +
+                        std::to_string(K) + " is out of range for " + A.describe() + " or " + B.describe());
   if (tile.rm == 0) tile = choose_tile(M, N, K);
   const bool chunked = weight_gradient_kernel(ctx.device()) == WeightGradientKernel::Chunked;
   const auto [chunks, len] = chunked ? split_chunked(M, N, K) : split(M, N, K);
@@ -215,8 +218,8 @@ void Gemm::run_splitk(ocl::Context& ctx, const ocl::Buffer<float>& A, size_t sam
     auto& k = kernel("nn_gemm_wgrad", tile);
     k.set_args(A, u32(0), u32(sam), u32(sak), B, u32(0), partial_, u32(M), u32(N), u32(K), u32(len), u32(sub),
                u32(bias_rows), u32(chunks));
-    profile::record(k.launch(ctx.queue(), ocl::NDRange(chunks), ocl::NDRange(1)), "gemm weight gradient (chunked)",
-                    flops, bytes);
+    profile::record(k.launch(ctx.queue(), ocl::NDRange(chunks), ocl::NDRange(1)),
+                    "gemm weight gradient (chunked)", flops, bytes);
   } else {
     const size_t tiles = ceil_div(M, tile.rm) * ceil_div(N, 16 * size_t(tile.vn));
     const size_t sub = std::clamp<size_t>((size_t(64) << 10) / (M + N), 16, 1024);
@@ -229,10 +232,11 @@ void Gemm::run_splitk(ocl::Context& ctx, const ocl::Buffer<float>& A, size_t sam
     // (Bounded by the device's largest work-group: GPUs often allow 256.)
     const size_t device_max = ctx.device().max_work_group_size;
     const size_t cap = device_max >= kLocal ? std::min(kSplitGroup, device_max / kLocal * kLocal)
-                                           : std::max<size_t>(device_max, 1);
+                                            : std::max<size_t>(device_max, 1);
     const size_t local = std::min(ocl::round_up(tiles, kLocal), cap);
-    profile::record(k.launch(ctx.queue(), ocl::NDRange(ocl::round_up(tiles, local), chunks), ocl::NDRange(local, 1)),
-                    "gemm weight gradient (split-K)", flops, bytes);
+    profile::record(
+        k.launch(ctx.queue(), ocl::NDRange(ocl::round_up(tiles, local), chunks), ocl::NDRange(local, 1)),
+        "gemm weight gradient (split-K)", flops, bytes);
   }
   reduce(ctx, 0, chunks, M * N, out, off, accumulate);
   if (bias_rows > 0) reduce(ctx, chunks * M * N, chunks, M, *bias_out, bias_off, true);
@@ -250,24 +254,24 @@ void Gemm::column_sums(ocl::Context& ctx, const ocl::Buffer<float>& X, size_t ro
   u32(rows * N);
   auto& k = kernel("nn_colsum_splitk", {1, 1});
   k.set_args(X, partial_, u32(rows), u32(N), u32(len), u32(chunks));
-  profile::record(k.launch1d(ctx.queue(), chunks * N, kLocal), "bias gradient (column sums)", double(rows) * N,
-                  4.0 * double(rows) * N);
+  profile::record(k.launch1d(ctx.queue(), chunks * N, kLocal), "bias gradient (column sums)",
+                  double(rows) * N, 4.0 * double(rows) * N);
   reduce(ctx, 0, chunks, N, out, off, accumulate);
 }
 
 void Gemm::clblast(ocl::Context& ctx, bool trans_a, bool trans_b, size_t M, size_t N, size_t K,
-                   const ocl::Buffer<float>& A, size_t a_off, size_t lda, const ocl::Buffer<float>& B, size_t b_off,
-                   size_t ldb, ocl::Buffer<float>& C, size_t c_off, bool accumulate) {
+                   const ocl::Buffer<float>& A, size_t a_off, size_t lda, const ocl::Buffer<float>& B,
+                   size_t b_off, size_t ldb, ocl::Buffer<float>& C, size_t c_off, bool accumulate) {
   if (M * N == 0) return;
   cl_command_queue q = ctx.queue().get();
   cl_event event = nullptr;
   const auto status = clblast::Gemm<float>(
       clblast::Layout::kRowMajor, trans_a ? clblast::Transpose::kYes : clblast::Transpose::kNo,
-      trans_b ? clblast::Transpose::kYes : clblast::Transpose::kNo, M, N, K, 1.0f, A.get(), a_off, lda, B.get(),
-      b_off, ldb, accumulate ? 1.0f : 0.0f, C.get(), c_off, N, &q, &event);
+      trans_b ? clblast::Transpose::kYes : clblast::Transpose::kNo, M, N, K, 1.0f, A.get(), a_off, lda,
+      B.get(), b_off, ldb, accumulate ? 1.0f : 0.0f, C.get(), c_off, N, &q, &event);
   if (status != clblast::StatusCode::kSuccess)
-    throw ocl::Error("CLBlast SGEMM " + std::to_string(M) + "×" + std::to_string(N) + "×" + std::to_string(K) +
-                     " failed with status " + std::to_string(static_cast<int>(status)));
+    throw ocl::Error("CLBlast SGEMM " + std::to_string(M) + "×" + std::to_string(N) + "×" +
+                     std::to_string(K) + " failed with status " + std::to_string(static_cast<int>(status)));
   profile::record(ocl::Event(event), "CLBlast SGEMM", 2.0 * double(M) * double(N) * double(K),
                   4.0 * (double(M) * K + double(K) * N + double(M) * N * (1 + accumulate)));
 }

@@ -64,23 +64,23 @@ class Gemm {
   //   g[m, n] = gscale·Σ_k dy[m·sam + k·sak]·B[k·N + n]
   //   dz[m·ga + n] = σ(β·z[m·ga + n])·g[m, n]          (n < ga)
   //   de[m·(N−ga) + n − ga] = (accumulate ? de : 0) + g[m, n]   (n ≥ ga)
-  void run_gated(ocl::Context& ctx, const ocl::Buffer<float>& A, size_t sam, size_t sak, const ocl::Buffer<float>& B,
-                 size_t b_off, ocl::Buffer<float>& dz, size_t M, size_t N, size_t K, const ocl::Buffer<float>& z,
-                 size_t ga, float beta, float gscale, ocl::Buffer<float>* de, bool accumulate_de,
-                 GemmTile tile = {0, 0});
+  void run_gated(ocl::Context& ctx, const ocl::Buffer<float>& A, size_t sam, size_t sak,
+                 const ocl::Buffer<float>& B, size_t b_off, ocl::Buffer<float>& dz, size_t M, size_t N,
+                 size_t K, const ocl::Buffer<float>& z, size_t ga, float beta, float gscale,
+                 ocl::Buffer<float>* de, bool accumulate_de, GemmTile tile = {0, 0});
 
   // out[off + m·N + n] = (accumulate ? out : 0) + Σ_{k<K} A[m·sam + k·sak]·B[k·N + n], split over k
   // in fixed chunks (a function of M, N and K only) and summed in ascending chunk order. With
   // bias_out, also bias_out[bias_off + m] += Σ_{k < bias_rows} A[m·sam + k·sak] (the bias
   // gradient, in the same pass over A), split and summed alike.
   void run_splitk(ocl::Context& ctx, const ocl::Buffer<float>& A, size_t sam, size_t sak,
-                  const ocl::Buffer<float>& B, ocl::Buffer<float>& out, size_t off, size_t M, size_t N, size_t K,
-                  bool accumulate, GemmTile tile = {0, 0}, ocl::Buffer<float>* bias_out = nullptr,
+                  const ocl::Buffer<float>& B, ocl::Buffer<float>& out, size_t off, size_t M, size_t N,
+                  size_t K, bool accumulate, GemmTile tile = {0, 0}, ocl::Buffer<float>* bias_out = nullptr,
                   size_t bias_off = 0, size_t bias_rows = 0);
 
   // out[off + n] = (accumulate ? out : 0) + Σ_{r<rows} X[r·N + n], split and summed alike.
-  void column_sums(ocl::Context& ctx, const ocl::Buffer<float>& X, size_t rows, size_t N, ocl::Buffer<float>& out,
-                   size_t off, bool accumulate);
+  void column_sums(ocl::Context& ctx, const ocl::Buffer<float>& X, size_t rows, size_t N,
+                   ocl::Buffer<float>& out, size_t off, bool accumulate);
 
   // The same products through CLBlast (row-major SGEMM): C = (accumulate ? C : 0) + op(A)·op(B),
   // op(X) = Xᵀ where the flag says so; A is M×K after op, B is K×N after op.

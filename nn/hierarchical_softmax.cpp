@@ -20,12 +20,13 @@ KinematicTree::KinematicTree(std::vector<int> p) : parents(std::move(p)) {
   std::vector<std::vector<int>> kids(J);
   for (int j = 0; j < J; ++j) {
     if (parents[j] < 0) {
-      if (root >= 0) throw ArgumentError("kinematic tree: joints " + std::to_string(root) + " and " + std::to_string(j) +
-                                      " are both roots");
+      if (root >= 0)
+        throw ArgumentError("kinematic tree: joints " + std::to_string(root) + " and " + std::to_string(j) +
+                            " are both roots");
       root = j;
     } else if (parents[j] >= J || parents[j] == j) {
       throw ArgumentError("kinematic tree: joint " + std::to_string(j) + " has invalid parent " +
-                       std::to_string(parents[j]));
+                          std::to_string(parents[j]));
     } else {
       kids[parents[j]].push_back(j);
     }
@@ -38,7 +39,8 @@ KinematicTree::KinematicTree(std::vector<int> p) : parents(std::move(p)) {
     order.push_back(j);
     for (int c : kids[j]) queue.push_back(c);
   }
-  if (static_cast<int>(order.size()) != J) throw ArgumentError("kinematic tree: a cycle or an unreachable joint");
+  if (static_cast<int>(order.size()) != J)
+    throw ArgumentError("kinematic tree: a cycle or an unreachable joint");
   child_start.assign(J + 1, 0);
   for (int j = 0; j < J; ++j) {
     child_start[j + 1] = child_start[j] + static_cast<int>(kids[j].size());
@@ -47,9 +49,12 @@ KinematicTree::KinematicTree(std::vector<int> p) : parents(std::move(p)) {
   gate.assign(J, -1);
   for (int j = 0; j < J; ++j) {
     if (kids[j].empty()) continue;
-    if (kids[j].size() == 1) gate[j] = kids[j][0];  // a single child's own logit
-    else if (j == root) gate[j] = root;             // the root's own logit x_0
-    else gate[j] = J + static_cast<int>(extra_gates++);
+    if (kids[j].size() == 1)
+      gate[j] = kids[j][0];  // a single child's own logit
+    else if (j == root)
+      gate[j] = root;  // the root's own logit x_0
+    else
+      gate[j] = J + static_cast<int>(extra_gates++);
   }
 }
 
@@ -60,7 +65,8 @@ KinematicTree KinematicTree::smplx() {
 }
 
 HierarchicalSoftmax::HierarchicalSoftmax(ocl::Context& ctx, KinematicTree tree, float scale)
-    : tree_(std::move(tree)), scale_(scale),
+    : tree_(std::move(tree)),
+      scale_(scale),
       fwd_(program(ctx, "nn_softmax.cl"), "nn_hsoftmax_forward"),
       bwd_(program(ctx, "nn_softmax.cl"), "nn_hsoftmax_backward") {
   order_ = ocl::Buffer<int>(ctx, tree_.order, "tree order");
@@ -74,7 +80,7 @@ HierarchicalSoftmax::HierarchicalSoftmax(ocl::Context& ctx, KinematicTree tree, 
 const Tensor& HierarchicalSoftmax::forward(ocl::Context& ctx, const Tensor& x) {
   if (x.features() != tree_.logits())
     throw ArgumentError("hierarchical softmax: " + x.describe() + " has " + std::to_string(x.features()) +
-                     " features, the tree needs " + std::to_string(tree_.logits()) + " logits");
+                        " features, the tree needs " + std::to_string(tree_.logits()) + " logits");
   input_ = &x;
   out_t_.reshape(ctx, x.points(), tree_.joints(), x.slabs(), "skinning weights");
   fwd_.set_args(x.buffer(), out_t_.buffer(), u32(x.points()), u32(tree_.joints()), u32(tree_.logits()),

@@ -15,10 +15,11 @@ void split_tangents(ocl::Context& ctx, const Tensor& t, Tensor& value, Tensor& j
   jacobian.buffer().copy_from(q, t.buffer(), t.size() - t.slab_size(), t.slab_size(), 0);
 }
 
-void join_tangents(ocl::Context& ctx, const Tensor* d_value, const Tensor& d_jacobian, size_t points, Tensor& out) {
+void join_tangents(ocl::Context& ctx, const Tensor* d_value, const Tensor& d_jacobian, size_t points,
+                   Tensor& out) {
   if (points == 0 || d_jacobian.slabs() != 1 || d_jacobian.points() % points != 0)
     throw ArgumentError("join_tangents: " + d_jacobian.describe() + " is not a whole number of slabs of " +
-                     std::to_string(points) + " points");
+                        std::to_string(points) + " points");
   const size_t F = d_jacobian.features(), slabs = 1 + d_jacobian.points() / points;
   if (d_value && (d_value->points() != points || d_value->features() != F || d_value->slabs() != 1))
     throw ArgumentError("join_tangents: " + d_value->describe() + " does not match " + d_jacobian.describe());
@@ -43,7 +44,7 @@ void permute(ocl::Context& ctx, const Tensor& in, Tensor& out, size_t P, size_t 
 void slabs_to_rows(ocl::Context& ctx, const Tensor& jacobian, size_t points, Tensor& rows) {
   if (points == 0 || jacobian.slabs() != 1 || jacobian.points() % points != 0)
     throw ArgumentError("slabs_to_rows: " + jacobian.describe() + " is not a whole number of slabs of " +
-                     std::to_string(points) + " points");
+                        std::to_string(points) + " points");
   const size_t T = jacobian.points() / points, F = jacobian.features();
   rows.reshape(ctx, points, T * F, 1, "jacobian rows");
   permute(ctx, jacobian, rows, points, T, F, true);
@@ -51,21 +52,23 @@ void slabs_to_rows(ocl::Context& ctx, const Tensor& jacobian, size_t points, Ten
 
 void rows_to_slabs(ocl::Context& ctx, const Tensor& rows, size_t slabs, Tensor& jacobian) {
   if (slabs == 0 || rows.slabs() != 1 || rows.features() % slabs != 0)
-    throw ArgumentError("rows_to_slabs: " + rows.describe() + " does not split into " + std::to_string(slabs) +
-                     " slabs");
+    throw ArgumentError("rows_to_slabs: " + rows.describe() + " does not split into " +
+                        std::to_string(slabs) + " slabs");
   const size_t P = rows.points(), F = rows.features() / slabs;
   jacobian.reshape(ctx, P * slabs, F, 1, "jacobian");
   permute(ctx, rows, jacobian, P, slabs, F, false);
 }
 
 L2Normalize::L2Normalize(ocl::Context& ctx, size_t features, float eps)
-    : features_(features), eps_(eps), fwd_(program(ctx, "nn_combine.cl"), "nn_normalize_forward"),
+    : features_(features),
+      eps_(eps),
+      fwd_(program(ctx, "nn_combine.cl"), "nn_normalize_forward"),
       bwd_(program(ctx, "nn_combine.cl"), "nn_normalize_backward") {}
 
 const Tensor& L2Normalize::forward(ocl::Context& ctx, const Tensor& x) {
   if (x.features() != features_ || x.slabs() != 1)
     throw ArgumentError("l2_normalize: " + x.describe() + " must have " + std::to_string(features_) +
-                     " features and no tangents");
+                        " features and no tangents");
   input_ = &x;
   out_t_.reshape(ctx, x.points(), features_, 1, "normalized");
   fwd_.set_args(x.buffer(), out_t_.buffer(), u32(x.points()), u32(features_), eps_);

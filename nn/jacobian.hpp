@@ -14,7 +14,8 @@ namespace ctrlavatar::nn {
 void split_tangents(ocl::Context& ctx, const Tensor& t, Tensor& value, Tensor& jacobian);
 
 // out (P × F, S slabs) = [d_value or 0, d_jacobian] (queued); d_jacobian has (S−1)·P rows.
-void join_tangents(ocl::Context& ctx, const Tensor* d_value, const Tensor& d_jacobian, size_t points, Tensor& out);
+void join_tangents(ocl::Context& ctx, const Tensor* d_value, const Tensor& d_jacobian, size_t points,
+                   Tensor& out);
 
 // A Jacobian of T slabs of P rows × F (as split_tangents gives it) as P rows of T·F: row p is
 // [∂value_p/∂x_1, …, ∂value_p/∂x_T] (for an occupancy logit: the gradient ∇occ at point p).

@@ -32,14 +32,15 @@ void Abt::run(ocl::Context& ctx, const ocl::Buffer<float>& A, size_t a_off, cons
   if (M * N == 0) return;
   if (a_off + M * K > A.size() || b_off + N * K > B.size() || c_off + M * N > C.size())
     throw ArgumentError("nn_abt: " + std::to_string(M) + "×" + std::to_string(N) + "×" + std::to_string(K) +
-                     " is out of range for " + A.describe() + ", " + B.describe() + " or " + C.describe());
+                        " is out of range for " + A.describe() + ", " + B.describe() + " or " + C.describe());
   u32(((M + 1) / 2) * ((N + 3) / 4));  // the kernel indexes tiles, rows and columns in 32 bits
   u32(M * N);
   const ocl::Buffer<float>& bb = bias ? *bias : B;  // a valid buffer that is never read
   kernel.set_args(A, u32(a_off), B, u32(b_off), C, u32(c_off), u32(M), u32(N), u32(K), bb, u32(bias_off),
                   u32(bias ? bias_rows : 0), cl_int(accumulate ? 1 : 0));
   profile::record(kernel.launch1d(ctx.queue(), ((M + 1) / 2) * ((N + 3) / 4), kLocal), "nn_abt (reference)",
-                  2.0 * double(M) * double(N) * double(K), 4.0 * (double(M) * K + double(N) * K + double(M) * N));
+                  2.0 * double(M) * double(N) * double(K),
+                  4.0 * (double(M) * K + double(N) * K + double(M) * N));
 }
 
 Transpose::Transpose(ocl::Context& ctx) : kernel(program(ctx, "nn_linear.cl"), "nn_transpose") {}
@@ -49,7 +50,7 @@ void Transpose::run(ocl::Context& ctx, const ocl::Buffer<float>& src, size_t src
   if (rows * cols == 0) return;
   if (src_off + rows * cols > src.size() || rows * cols > dst.size())
     throw ArgumentError("nn_transpose of " + std::to_string(rows) + "×" + std::to_string(cols) +
-                     " is out of range for " + src.describe() + " or " + dst.describe());
+                        " is out of range for " + src.describe() + " or " + dst.describe());
   u32(rows * cols);
   kernel.set_args(src, u32(src_off), dst, u32(rows), u32(cols));
   profile::record(kernel.launch1d(ctx.queue(), rows * cols, kLocal), "transpose", 0.0, 8.0 * rows * cols);

@@ -36,8 +36,8 @@ struct Abt {
 struct Transpose {
   explicit Transpose(ocl::Context& ctx);
   // dst[c·rows + r] = src[src_off + r·cols + c]
-  void run(ocl::Context& ctx, const ocl::Buffer<float>& src, size_t src_off, ocl::Buffer<float>& dst, size_t rows,
-           size_t cols);
+  void run(ocl::Context& ctx, const ocl::Buffer<float>& src, size_t src_off, ocl::Buffer<float>& dst,
+           size_t rows, size_t cols);
   ocl::Kernel kernel;
 };
 

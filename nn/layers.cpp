@@ -17,8 +17,8 @@ void ensure(ocl::Buffer<float>& b, ocl::Context& ctx, size_t n, const std::strin
 
 void require_features(const Tensor& t, size_t want, const std::string& who) {
   if (t.features() != want)
-    throw ArgumentError(who + ": " + t.describe() + " has " + std::to_string(t.features()) + " features, expected " +
-                     std::to_string(want));
+    throw ArgumentError(who + ": " + t.describe() + " has " + std::to_string(t.features()) +
+                        " features, expected " + std::to_string(want));
 }
 
 void require_same_shape(const Tensor& a, const Tensor& b, const std::string& who) {
@@ -29,10 +29,17 @@ void require_same_shape(const Tensor& a, const Tensor& b, const std::string& who
 }  // namespace
 
 // ---------------------------------------------------------------------------------------------
-Linear::Linear(ocl::Context& ctx, ParameterStore& store, const std::string& name, size_t in, size_t out, bool bias,
-               bool weight_norm, int group)
-    : store_(store), name_(name), in_(in), out_(out), bias_(bias), weight_norm_(weight_norm), abt_(ctx),
-      transpose_(ctx), gemm_(ctx),
+Linear::Linear(ocl::Context& ctx, ParameterStore& store, const std::string& name, size_t in, size_t out,
+               bool bias, bool weight_norm, int group)
+    : store_(store),
+      name_(name),
+      in_(in),
+      out_(out),
+      bias_(bias),
+      weight_norm_(weight_norm),
+      abt_(ctx),
+      transpose_(ctx),
+      gemm_(ctx),
       wn_forward_(program(ctx, "nn_linear.cl"), "nn_weightnorm_forward"),
       wn_backward_(program(ctx, "nn_linear.cl"), "nn_weightnorm_backward"),
       row_sums_(program(ctx, "nn_linear.cl"), "nn_row_sums") {
@@ -73,8 +80,8 @@ const Tensor& Linear::forward(ocl::Context& ctx, const Tensor& x) {
     return out_t_;
   }
   if (linear_path() == LinearPath::Clblast) {
-    Gemm::clblast(ctx, false, true, x.rows(), out_, in_, x.buffer(), 0, in_, *W, w_off, in_, out_t_.buffer(), 0,
-                  false);
+    Gemm::clblast(ctx, false, true, x.rows(), out_, in_, x.buffer(), 0, in_, *W, w_off, in_, out_t_.buffer(),
+                  0, false);
     if (bias_) gemm_.add_bias(ctx, out_t_.buffer(), 0, x.points(), out_, params, b_off_);
     return out_t_;
   }
@@ -94,8 +101,9 @@ const Tensor* Linear::forward_softplus(ocl::Context& ctx, const Tensor& x, Activ
   Tensor& y = act.adopt_input(ctx, out_t_);
   ensure(w_t_, ctx, in_ * out_, name_ + " Wᵀ");
   transpose_.run(ctx, *W, w_off, w_t_, out_, in_);
-  gemm_.run(ctx, x.buffer(), 0, in_, 1, w_t_, 0, out_t_.buffer(), 0, x.rows(), out_, in_, bias_ ? &params : nullptr,
-            b_off_, x.points(), false, &y.buffer(), act.beta(), {0, 0}, "gemm forward + softplus");
+  gemm_.run(ctx, x.buffer(), 0, in_, 1, w_t_, 0, out_t_.buffer(), 0, x.rows(), out_, in_,
+            bias_ ? &params : nullptr, b_off_, x.points(), false, &y.buffer(), act.beta(), {0, 0},
+            "gemm forward + softplus");
   return &y;
 }
 
@@ -105,7 +113,7 @@ const Tensor& Linear::backward(ocl::Context& ctx, const Tensor& dy) {
   require_features(dy, out_, "linear '" + name_ + "' backward");
   if (dy.points() != x.points() || dy.slabs() != x.slabs())
     throw ArgumentError("linear '" + name_ + "' backward: " + dy.describe() + " does not match the input " +
-                     x.describe());
+                        x.describe());
   auto& params = store_.params();
   auto& grads = store_.grads();
   const ocl::Buffer<float>& W = weight_norm_ ? w_eff_ : params;
@@ -117,15 +125,17 @@ const Tensor& Linear::backward(ocl::Context& ctx, const Tensor& dy) {
   d_in_.reshape(ctx, input_gradient_ ? x.points() : 0, in_, x.slabs(), name_ + " input gradient");
   if (linear_path() == LinearPath::Clblast) {
     if (input_gradient_)
-      Gemm::clblast(ctx, false, false, rows, in_, out_, dy.buffer(), 0, out_, W, w_off, in_, d_in_.buffer(), 0, false);
+      Gemm::clblast(ctx, false, false, rows, in_, out_, dy.buffer(), 0, out_, W, w_off, in_, d_in_.buffer(),
+                    0, false);
     if (weight_norm_) {
       ensure(d_w_, ctx, in_ * out_, name_ + " dW");
       Gemm::clblast(ctx, true, false, out_, in_, k, dy.buffer(), 0, out_, x.buffer(), 0, in_, d_w_, 0, false);
       wn_backward_.set_args(params, u32(w_off_), u32(g_off_), d_w_, grads, u32(in_), u32(out_));
-      profile::record(wn_backward_.launch1d(ctx.queue(), out_, kLocal), "weight norm backward", 6.0 * in_ * out_,
-                      16.0 * in_ * out_);
+      profile::record(wn_backward_.launch1d(ctx.queue(), out_, kLocal), "weight norm backward",
+                      6.0 * in_ * out_, 16.0 * in_ * out_);
     } else {
-      Gemm::clblast(ctx, true, false, out_, in_, k, dy.buffer(), 0, out_, x.buffer(), 0, in_, grads, w_off_, true);
+      Gemm::clblast(ctx, true, false, out_, in_, k, dy.buffer(), 0, out_, x.buffer(), 0, in_, grads, w_off_,
+                    true);
     }
     if (bias_) gemm_.column_sums(ctx, dy.buffer(), std::min(x.points(), k), out_, grads, b_off_, true);
     return d_in_;
@@ -133,8 +143,8 @@ const Tensor& Linear::backward(ocl::Context& ctx, const Tensor& dy) {
   if (linear_path() == LinearPath::Tiled) {
     // dx = dy·W (W is out × in, contiguous along the inputs), then dW and the bias gradient.
     if (input_gradient_)
-      gemm_.run(ctx, dy.buffer(), 0, out_, 1, W, w_off, d_in_.buffer(), 0, rows, in_, out_, nullptr, 0, 0, false,
-                nullptr, 0.0f, {0, 0}, "gemm input gradient");
+      gemm_.run(ctx, dy.buffer(), 0, out_, 1, W, w_off, d_in_.buffer(), 0, rows, in_, out_, nullptr, 0, 0,
+                false, nullptr, 0.0f, {0, 0}, "gemm input gradient");
     weight_gradient_tiled(ctx, dy, k);
     return d_in_;
   }
@@ -156,8 +166,8 @@ const Tensor& Linear::backward(ocl::Context& ctx, const Tensor& dy) {
     ensure(d_w_, ctx, in_ * out_, name_ + " dW");
     abt_.run(ctx, dy_t_, 0, x_t_, 0, d_w_, 0, out_, in_, k, nullptr, 0, 0, false);
     wn_backward_.set_args(params, u32(w_off_), u32(g_off_), d_w_, grads, u32(in_), u32(out_));
-    profile::record(wn_backward_.launch1d(ctx.queue(), out_, kLocal), "weight norm backward", 6.0 * in_ * out_,
-                    16.0 * in_ * out_);
+    profile::record(wn_backward_.launch1d(ctx.queue(), out_, kLocal), "weight norm backward",
+                    6.0 * in_ * out_, 16.0 * in_ * out_);
   } else {
     abt_.run(ctx, dy_t_, 0, x_t_, 0, grads, w_off_, out_, in_, k, nullptr, 0, 0, true);
   }
@@ -178,14 +188,14 @@ void Linear::weight_gradient_tiled(ocl::Context& ctx, const Tensor& dy, size_t k
   const size_t bias_rows = std::min(x.points(), k);
   if (weight_norm_) {
     ensure(d_w_, ctx, in_ * out_, name_ + " dW");
-    gemm_.run_splitk(ctx, dy.buffer(), 1, out_, x.buffer(), d_w_, 0, out_, in_, k, false, {0, 0}, bias_out, b_off_,
-                     bias_rows);
-    wn_backward_.set_args(params, u32(w_off_), u32(g_off_), d_w_, grads, u32(in_), u32(out_));
-    profile::record(wn_backward_.launch1d(ctx.queue(), out_, kLocal), "weight norm backward", 6.0 * in_ * out_,
-                    16.0 * in_ * out_);
-  } else {
-    gemm_.run_splitk(ctx, dy.buffer(), 1, out_, x.buffer(), grads, w_off_, out_, in_, k, true, {0, 0}, bias_out,
+    gemm_.run_splitk(ctx, dy.buffer(), 1, out_, x.buffer(), d_w_, 0, out_, in_, k, false, {0, 0}, bias_out,
                      b_off_, bias_rows);
+    wn_backward_.set_args(params, u32(w_off_), u32(g_off_), d_w_, grads, u32(in_), u32(out_));
+    profile::record(wn_backward_.launch1d(ctx.queue(), out_, kLocal), "weight norm backward",
+                    6.0 * in_ * out_, 16.0 * in_ * out_);
+  } else {
+    gemm_.run_splitk(ctx, dy.buffer(), 1, out_, x.buffer(), grads, w_off_, out_, in_, k, true, {0, 0},
+                     bias_out, b_off_, bias_rows);
   }
 }
 
@@ -194,21 +204,22 @@ Tensor* Linear::backward_softplus(ocl::Context& ctx, const Tensor& dy, Activatio
   if (!input_) throw ArgumentError("linear '" + name_ + "': backward before forward");
   const Tensor& x = *input_;
   const Tensor* z = act.input();
-  if (linear_path() != LinearPath::Tiled || x.slabs() != 1 || act.activation() != ActivationKind::Softplus || !z ||
-      z->slabs() != 1 || dy.slabs() != 1 || dy.points() != x.points() || dy.features() != out_)
+  if (linear_path() != LinearPath::Tiled || x.slabs() != 1 || act.activation() != ActivationKind::Softplus ||
+      !z || z->slabs() != 1 || dy.slabs() != 1 || dy.points() != x.points() || dy.features() != out_)
     return nullptr;
   const size_t ga = skip ? skip->first_features() : in_;
-  if (z->features() != ga || z->points() != x.points() || (skip && (!d_encoded || ga + skip->second_features() != in_ ||
-                                                                     d_encoded->rows() * d_encoded->features() !=
-                                                                         x.points() * (in_ - ga))))
+  if (z->features() != ga || z->points() != x.points() ||
+      (skip && (!d_encoded || ga + skip->second_features() != in_ ||
+                d_encoded->rows() * d_encoded->features() != x.points() * (in_ - ga))))
     return nullptr;
   const ocl::Buffer<float>& W = weight_norm_ ? w_eff_ : store_.params();
   const size_t w_off = weight_norm_ ? 0 : w_off_;
   const size_t rows = x.rows();
   const size_t k = mutation() == Mutation::LinearWeightGradDropsLastPoint ? rows - 1 : rows;
   Tensor& dz = act.adopt_gradient(ctx, *z);
-  gemm_.run_gated(ctx, dy.buffer(), out_, 1, W, w_off, dz.buffer(), rows, in_, out_, z->buffer(), ga, act.beta(),
-                  skip ? skip->scale() : 1.0f, skip ? &d_encoded->buffer() : nullptr, accumulate_encoded);
+  gemm_.run_gated(ctx, dy.buffer(), out_, 1, W, w_off, dz.buffer(), rows, in_, out_, z->buffer(), ga,
+                  act.beta(), skip ? skip->scale() : 1.0f, skip ? &d_encoded->buffer() : nullptr,
+                  accumulate_encoded);
   weight_gradient_tiled(ctx, dy, k);
   return &dz;
 }
@@ -240,7 +251,9 @@ std::string activation_name(ActivationKind k) {
 }
 
 Activation::Activation(ocl::Context& ctx, ActivationKind kind, size_t features, float beta)
-    : kind_(kind), features_(features), beta_(beta),
+    : kind_(kind),
+      features_(features),
+      beta_(beta),
       fwd_(program(ctx, "nn_activation.cl"), "nn_activation_forward"),
       bwd_(program(ctx, "nn_activation.cl"), "nn_activation_backward") {
   if (kind == ActivationKind::Softplus && !(beta > 0.0f)) throw ArgumentError("softplus needs β > 0");
@@ -283,7 +296,8 @@ const Tensor& Activation::backward(ocl::Context& ctx, const Tensor& dy) {
 
 // ---------------------------------------------------------------------------------------------
 FrequencyEncoding::FrequencyEncoding(ocl::Context& ctx, size_t inputs, size_t frequencies)
-    : d_(inputs), L_(frequencies),
+    : d_(inputs),
+      L_(frequencies),
       fwd_(program(ctx, "nn_encoding.cl"), "nn_frequency_forward"),
       bwd_(program(ctx, "nn_encoding.cl"), "nn_frequency_backward") {
   if (inputs == 0) throw ArgumentError("frequency encoding of no inputs");
@@ -313,7 +327,9 @@ const Tensor& FrequencyEncoding::backward(ocl::Context& ctx, const Tensor& dy) {
 
 // ---------------------------------------------------------------------------------------------
 Concat::Concat(ocl::Context& ctx, size_t fa, size_t fb, float scale)
-    : fa_(fa), fb_(fb), scale_(scale),
+    : fa_(fa),
+      fb_(fb),
+      scale_(scale),
       fwd_(program(ctx, "nn_combine.cl"), "nn_concat_forward"),
       bwd_(program(ctx, "nn_combine.cl"), "nn_concat_backward") {}
 
@@ -341,7 +357,8 @@ void Concat::backward(ocl::Context& ctx, const Tensor& dy) {
 
 void Concat::backward_accumulate_b(ocl::Context& ctx, const Tensor& dy, Tensor& d_b_sum) {
   require_features(dy, fa_ + fb_, "concat backward");
-  if (dy.rows() != rows_) throw ArgumentError("concat backward: " + dy.describe() + " does not match the forward");
+  if (dy.rows() != rows_)
+    throw ArgumentError("concat backward: " + dy.describe() + " does not match the forward");
   d_a_.reshape(ctx, points_, fa_, slabs_, "concat gradient (first)");
   const bool accumulate = &d_b_sum != &d_b_;
   if (accumulate && d_b_sum.rows() * d_b_sum.features() != rows_ * fb_)
@@ -388,9 +405,11 @@ const Tensor& UnitTangents::seed(ocl::Context& ctx, const Tensor& x) {
   if (x.slabs() != 1) throw ArgumentError("unit tangents: " + x.describe() + " already has tangents");
   for (int j : dims_)
     if (j < 0 || size_t(j) >= x.features())
-      throw ArgumentError("unit tangents: direction " + std::to_string(j) + " out of range for " + x.describe());
+      throw ArgumentError("unit tangents: direction " + std::to_string(j) + " out of range for " +
+                          x.describe());
   out_t_.reshape(ctx, x.points(), x.features(), 1 + dims_.size(), "seeded input");
-  kernel_.set_args(x.buffer(), out_t_.buffer(), dims_buf_, u32(x.points()), u32(x.features()), u32(dims_.size()));
+  kernel_.set_args(x.buffer(), out_t_.buffer(), dims_buf_, u32(x.points()), u32(x.features()),
+                   u32(dims_.size()));
   kernel_.launch1d(ctx.queue(), x.points() * x.features(), kLocal);
   return out_t_;
 }

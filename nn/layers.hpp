@@ -22,8 +22,8 @@ class Concat;
 // else W (out × in) and b. Views: <name>.weight or <name>.v + <name>.g, and <name>.bias.
 class Linear : public Module {
  public:
-  Linear(ocl::Context& ctx, ParameterStore& store, const std::string& name, size_t in, size_t out, bool bias = true,
-         bool weight_norm = false, int group = 0);
+  Linear(ocl::Context& ctx, ParameterStore& store, const std::string& name, size_t in, size_t out,
+         bool bias = true, bool weight_norm = false, int group = 0);
   std::string kind() const override { return "linear"; }
   size_t input_features() const override { return in_; }
   size_t output_features() const override { return out_; }

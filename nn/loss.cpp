@@ -16,9 +16,14 @@ LossKind loss_from_name(const std::string& name) {
 }
 
 Loss::Loss(ocl::Context& ctx, LossKind kind, Reduction reduction, float factor)
-    : kind_(kind), reduction_(reduction), factor_(factor), dummy_f_(ctx, 1, "no weight"),
-      dummy_m_(ctx, 1, "no mask"), reducer_(ctx),
-      fwd_(program(ctx, "nn_loss.cl"), "nn_loss_forward"), bwd_(program(ctx, "nn_loss.cl"), "nn_loss_backward") {
+    : kind_(kind),
+      reduction_(reduction),
+      factor_(factor),
+      dummy_f_(ctx, 1, "no weight"),
+      dummy_m_(ctx, 1, "no mask"),
+      reducer_(ctx),
+      fwd_(program(ctx, "nn_loss.cl"), "nn_loss_forward"),
+      bwd_(program(ctx, "nn_loss.cl"), "nn_loss_backward") {
   dummy_f_.fill(ctx.queue(), 1.0f);
   dummy_m_.fill(ctx.queue(), std::uint8_t(1));
 }
@@ -45,12 +50,15 @@ void Loss::queue_terms(ocl::Context& ctx, const LossInputs& in) {
   const Tensor& z = *in.prediction;
   const Tensor& y = *in.target;
   if (z.slabs() != 1 || y.slabs() != 1 || z.points() != y.points() || z.features() != y.features())
-    throw ArgumentError("loss: prediction " + z.describe() + " and target " + y.describe() + " differ in shape");
+    throw ArgumentError("loss: prediction " + z.describe() + " and target " + y.describe() +
+                        " differ in shape");
   const size_t P = z.points();
   if (in.weight && in.weight->size() < P)
-    throw ArgumentError("loss: weight " + in.weight->describe() + " has fewer than " + std::to_string(P) + " points");
+    throw ArgumentError("loss: weight " + in.weight->describe() + " has fewer than " + std::to_string(P) +
+                        " points");
   if (in.mask && in.mask->size() < P)
-    throw ArgumentError("loss: mask " + in.mask->describe() + " has fewer than " + std::to_string(P) + " points");
+    throw ArgumentError("loss: mask " + in.mask->describe() + " has fewer than " + std::to_string(P) +
+                        " points");
   in_ = in;
   scale_ = scale(ctx);
   terms_.reshape(ctx, P, z.features(), 1, "loss terms");
@@ -75,8 +83,8 @@ const Tensor& Loss::backward(ocl::Context& ctx) {
   const Tensor& z = *in_.prediction;
   grad_.reshape(ctx, z.points(), z.features(), 1, "loss gradient");
   bwd_.set_args(z.buffer(), in_.target->buffer(), in_.weight ? *in_.weight : dummy_f_,
-                in_.mask ? *in_.mask : dummy_m_, grad_.buffer(), u32(z.points()), u32(z.features()), cl_int(kind_),
-                cl_int(in_.weight ? 1 : 0), cl_int(in_.mask ? 1 : 0), scale_);
+                in_.mask ? *in_.mask : dummy_m_, grad_.buffer(), u32(z.points()), u32(z.features()),
+                cl_int(kind_), cl_int(in_.weight ? 1 : 0), cl_int(in_.mask ? 1 : 0), scale_);
   bwd_.launch1d(ctx.queue(), z.size(), kLocal);
   return grad_;
 }

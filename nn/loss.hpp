@@ -19,9 +19,9 @@ enum class Reduction { Mean, MaskedMean, Sum };
 LossKind loss_from_name(const std::string& name);  // "bce", "mse", "l1"
 
 struct LossInputs {
-  const Tensor* prediction = nullptr;            // P × F, one slab
-  const Tensor* target = nullptr;                // same shape
-  const ocl::Buffer<float>* weight = nullptr;    // P values, optional
+  const Tensor* prediction = nullptr;               // P × F, one slab
+  const Tensor* target = nullptr;                   // same shape
+  const ocl::Buffer<float>* weight = nullptr;       // P values, optional
   const ocl::Buffer<std::uint8_t>* mask = nullptr;  // P values (0 drops the point), optional
 };
 

@@ -46,8 +46,8 @@ struct Rng {
 MlpConfig MlpConfig::from_json(const json& j) {
   if (!j.is_object()) throw ArgumentError("MLP config: not a JSON object");
   reject_unknown(j,
-                 {"input", "output", "hidden", "layers", "skip", "activation", "output_activation", "weight_norm",
-                  "init", "bias", "encoding", "name", "comment"},
+                 {"input", "output", "hidden", "layers", "skip", "activation", "output_activation",
+                  "weight_norm", "init", "bias", "encoding", "name", "comment"},
                  "the network");
   MlpConfig c;
   c.input = positive(j, "input");
@@ -59,7 +59,8 @@ MlpConfig MlpConfig::from_json(const json& j) {
       if (!s.is_number_integer()) throw ArgumentError("MLP config: 'skip' holds layer indices");
       const long long l = s.get<long long>();
       if (l < 1 || size_t(l) > c.layers)
-        throw ArgumentError("MLP config: skip layer " + std::to_string(l) + " out of range 1.." + std::to_string(c.layers));
+        throw ArgumentError("MLP config: skip layer " + std::to_string(l) + " out of range 1.." +
+                            std::to_string(c.layers));
       c.skip.push_back(size_t(l));
     }
   }
@@ -91,8 +92,8 @@ MlpConfig MlpConfig::from_json(const json& j) {
   }
   for (size_t l : c.skip)
     if (c.hidden <= c.encoded_input())
-      throw ArgumentError("MLP config: skip at layer " + std::to_string(l) + " needs hidden > the encoded input (" +
-                       std::to_string(c.encoded_input()) + ")");
+      throw ArgumentError("MLP config: skip at layer " + std::to_string(l) +
+                          " needs hidden > the encoded input (" + std::to_string(c.encoded_input()) + ")");
   return c;
 }
 
@@ -101,8 +102,8 @@ MlpConfig MlpConfig::load(const std::filesystem::path& file) {
   if (!in) throw ArgumentError("cannot open MLP config " + file.string());
   const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   if (const JsonNesting n = scan_json_nesting(text); n.too_deep())
-    throw ArgumentError("MLP config " + file.string() + ": line " + std::to_string(n.line) + ": JSON nests deeper than " +
-                        std::to_string(kMaxJsonDepth) + " levels");
+    throw ArgumentError("MLP config " + file.string() + ": line " + std::to_string(n.line) +
+                        ": JSON nests deeper than " + std::to_string(kMaxJsonDepth) + " levels");
   try {
     return from_json(json::parse(text));
   } catch (const json::exception& e) {
@@ -150,7 +151,8 @@ std::vector<std::pair<size_t, size_t>> MlpConfig::layer_shapes() const {
 Mlp::Mlp(ocl::Context& ctx, ParameterStore& store, MlpConfig config, const std::string& prefix, int group)
     : store_(store), config_(std::move(config)), add_(ctx) {
   offset_ = store.size();
-  if (config_.frequencies > 0) encoding_ = std::make_unique<FrequencyEncoding>(ctx, config_.input, config_.frequencies);
+  if (config_.frequencies > 0)
+    encoding_ = std::make_unique<FrequencyEncoding>(ctx, config_.input, config_.frequencies);
   const auto shapes = config_.layer_shapes();
   for (size_t l = 0; l < shapes.size(); ++l) {
     const auto [in, out] = shapes[l];
@@ -166,7 +168,8 @@ Mlp::Mlp(ocl::Context& ctx, ParameterStore& store, MlpConfig config, const std::
       activations_.push_back(std::make_unique<Activation>(ctx, config_.activation, out, config_.beta));
   }
   if (config_.output_activation != ActivationKind::Identity)
-    output_activation_ = std::make_unique<Activation>(ctx, config_.output_activation, config_.output, config_.beta);
+    output_activation_ =
+        std::make_unique<Activation>(ctx, config_.output_activation, config_.output, config_.beta);
   count_ = store.size() - offset_;
 }
 
@@ -208,8 +211,9 @@ std::vector<float> Mlp::initial_parameters(std::uint64_t seed) const {
     }
     for (double v : b) out.push_back(float(v));
   }
-  if (out.size() != count_) throw ArgumentError("MLP init: produced " + std::to_string(out.size()) + " of " +
-                                             std::to_string(count_) + " parameters");
+  if (out.size() != count_)
+    throw ArgumentError("MLP init: produced " + std::to_string(out.size()) + " of " + std::to_string(count_) +
+                        " parameters");
   return out;
 }
 
@@ -220,8 +224,8 @@ void Mlp::initialize(ocl::Context& ctx, std::uint64_t seed) {
 
 const Tensor& Mlp::forward(ocl::Context& ctx, const Tensor& x) {
   if (x.features() != config_.input)
-    throw ArgumentError("MLP: " + x.describe() + " has " + std::to_string(x.features()) + " features, expected " +
-                     std::to_string(config_.input));
+    throw ArgumentError("MLP: " + x.describe() + " has " + std::to_string(x.features()) +
+                        " features, expected " + std::to_string(config_.input));
   encoded_ = encoding_ ? &encoding_->forward(ctx, x) : &x;
   const Tensor* h = encoded_;
   for (size_t l = 0; l < linears_.size(); ++l) {
@@ -250,10 +254,11 @@ const Tensor& Mlp::backward(ocl::Context& ctx, const Tensor& dy) {
     // (one slab); the encoded input's gradient is then added into d_skip_ by that kernel.
     if (l > 0 && (!skips_[l] || encoded_->slabs() == 1)) {
       if (skips_[l] && !any_skip) {
-        d_skip_.reshape(ctx, encoded_->points(), encoded_->features(), encoded_->slabs(), "skip input gradient");
+        d_skip_.reshape(ctx, encoded_->points(), encoded_->features(), encoded_->slabs(),
+                        "skip input gradient");
         any_skip = true;
-        if (Tensor* dz = linears_[l]->backward_softplus(ctx, *d, *activations_[l - 1], skips_[l].get(), &d_skip_,
-                                                        false)) {
+        if (Tensor* dz = linears_[l]->backward_softplus(ctx, *d, *activations_[l - 1], skips_[l].get(),
+                                                        &d_skip_, false)) {
           d = dz;
           continue;
         }
@@ -267,7 +272,8 @@ const Tensor& Mlp::backward(ocl::Context& ctx, const Tensor& dy) {
     d = &linears_[l]->backward(ctx, *d);
     if (skips_[l]) {
       if (!any_skip) {
-        d_skip_.reshape(ctx, encoded_->points(), encoded_->features(), encoded_->slabs(), "skip input gradient");
+        d_skip_.reshape(ctx, encoded_->points(), encoded_->features(), encoded_->slabs(),
+                        "skip input gradient");
         profile::record(d_skip_.buffer().fill(ctx.queue(), 0.0f), "fill", 0.0, 4.0 * d_skip_.size());
         any_skip = true;
       }

@@ -53,7 +53,8 @@ class Mlp : public Module {
  public:
   // Declares the parameters in `store` as <prefix>l<i>.{v,g,weight,bias}; allocate the store
   // afterwards, then initialize().
-  Mlp(ocl::Context& ctx, ParameterStore& store, MlpConfig config, const std::string& prefix = "", int group = 0);
+  Mlp(ocl::Context& ctx, ParameterStore& store, MlpConfig config, const std::string& prefix = "",
+      int group = 0);
   std::string kind() const override { return "mlp"; }
   size_t input_features() const override { return config_.input; }
   size_t output_features() const override { return config_.output; }
@@ -87,7 +88,7 @@ class Mlp : public Module {
   std::vector<std::unique_ptr<Linear>> linears_;
   std::vector<std::unique_ptr<Activation>> activations_;  // after each hidden layer
   std::unique_ptr<Activation> output_activation_;
-  std::vector<std::unique_ptr<Concat>> skips_;            // per layer, null where none
+  std::vector<std::unique_ptr<Concat>> skips_;  // per layer, null where none
   const Tensor* encoded_ = nullptr;
   Tensor d_skip_;
   AddInPlace add_;

@@ -8,8 +8,13 @@
 namespace ctrlavatar::nn {
 
 Adam::Adam(ocl::Context& ctx, ParameterStore& store, AdamOptions options)
-    : store_(store), options_(options), m_(ctx, store.size(), "adam m"), v_(ctx, store.size(), "adam v"),
-      sumsq_(ctx, 1, "gradient sum of squares"), reducer_(ctx), kernel_(program(ctx, "nn_adam.cl"), "nn_adam_step") {
+    : store_(store),
+      options_(options),
+      m_(ctx, store.size(), "adam m"),
+      v_(ctx, store.size(), "adam v"),
+      sumsq_(ctx, 1, "gradient sum of squares"),
+      reducer_(ctx),
+      kernel_(program(ctx, "nn_adam.cl"), "nn_adam_step") {
   m_.fill(ctx.queue(), 0.0f);
   v_.fill(ctx.queue(), 0.0f);
   sumsq_.fill(ctx.queue(), 0.0f);
@@ -29,7 +34,8 @@ void Adam::step(ocl::Context& ctx) {
                   "adam (gradient norm)", 2.0 * store_.size(), 4.0 * store_.size());
   for (const auto& view : store_.views()) {
     kernel_.set_args(store_.params(), store_.grads(), m_, v_, sumsq_, u32(view.offset), u32(view.count),
-                     lr(view.group), options_.beta1, options_.beta2, options_.eps, bc1, bc2, options_.clip_norm);
+                     lr(view.group), options_.beta1, options_.beta2, options_.eps, bc1, bc2,
+                     options_.clip_norm);
     profile::record(kernel_.launch1d(ctx.queue(), view.count, kLocal), "adam step", 10.0 * view.count,
                     28.0 * view.count);
   }

@@ -7,7 +7,8 @@
 namespace ctrlavatar::nn {
 
 size_t ParameterStore::declare(const std::string& name, size_t count, int group) {
-  if (allocated()) throw ArgumentError("parameter '" + name + "' declared after the parameter store was allocated");
+  if (allocated())
+    throw ArgumentError("parameter '" + name + "' declared after the parameter store was allocated");
   for (const auto& v : views_)
     if (v.name == name) throw ArgumentError("parameter '" + name + "' declared twice");
   if (count == 0) throw ArgumentError("parameter '" + name + "' has no elements");
@@ -60,7 +61,9 @@ void ParameterStore::zero_grad(ocl::Queue& q) {
 
 std::vector<float> ParameterStore::download_params(ocl::Queue& q) const { return params().download(q); }
 std::vector<float> ParameterStore::download_grads(ocl::Queue& q) const { return grads().download(q); }
-void ParameterStore::upload_params(ocl::Queue& q, const std::vector<float>& values) { params().upload(q, values); }
+void ParameterStore::upload_params(ocl::Queue& q, const std::vector<float>& values) {
+  params().upload(q, values);
+}
 
 std::vector<float> ParameterStore::values(ocl::Queue& q, const std::string& name) const {
   const auto& v = view(name);
@@ -73,7 +76,7 @@ void ParameterStore::set_values(ocl::Queue& q, const std::string& name, const st
   const auto& v = view(name);
   if (values.size() != v.count)
     throw ArgumentError("parameter '" + name + "' has " + std::to_string(v.count) + " elements, " +
-                     std::to_string(values.size()) + " given");
+                        std::to_string(values.size()) + " given");
   params().upload(q, values.data(), v.count, v.offset);
 }
 

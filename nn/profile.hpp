@@ -14,7 +14,7 @@ namespace ctrlavatar::nn::profile {
 struct Record {
   std::string category;  // what kind of work (one row of the profile table)
   double flops = 0, bytes = 0;
-  double ms = 0;  // device time, CL_PROFILING_COMMAND_START → END
+  double ms = 0;      // device time, CL_PROFILING_COMMAND_START → END
   std::string phase;  // the open ocl::ProfilePhase scopes at launch (host/ocl/kernel_profile.hpp)
 };
 

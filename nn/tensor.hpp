@@ -50,13 +50,14 @@ class Tensor {
   ocl::Buffer<float>& buffer() { return buffer_; }
   const ocl::Buffer<float>& buffer() const { return buffer_; }
   std::string describe() const {
-    return "tensor '" + buffer_.label() + "' " + std::to_string(slabs_) + "×" + std::to_string(points_) + "×" +
-           std::to_string(features_);
+    return "tensor '" + buffer_.label() + "' " + std::to_string(slabs_) + "×" + std::to_string(points_) +
+           "×" + std::to_string(features_);
   }
 
   void upload(ocl::Queue& q, const std::vector<float>& data) {
     if (data.size() != size())
-      throw ArgumentError("upload to " + describe() + ": host data has " + std::to_string(data.size()) + " elements");
+      throw ArgumentError("upload to " + describe() + ": host data has " + std::to_string(data.size()) +
+                          " elements");
     buffer_.upload(q, data.data(), data.size(), 0);
   }
   std::vector<float> download(ocl::Queue& q) const {

@@ -34,7 +34,8 @@ void Camera::ray(double u, double v, Eigen::Vector3d& origin, Eigen::Vector3d& d
 }
 
 void Camera::validate() const {
-  if (width <= 0 || height <= 0) fail(*this, "size", std::to_string(width) + "x" + std::to_string(height) + " is empty");
+  if (width <= 0 || height <= 0)
+    fail(*this, "size", std::to_string(width) + "x" + std::to_string(height) + " is empty");
   if (width > 16384 || height > 16384) fail(*this, "size", "over 16384 pixels a side");
   for (double v : {fx, fy, cx, cy, near})
     if (!std::isfinite(v)) fail(*this, "intrinsics", "not finite");
@@ -42,12 +43,14 @@ void Camera::validate() const {
   if (!R.allFinite() || !t.allFinite()) fail(*this, "pose", "not finite");
   if ((R * R.transpose() - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff() > 1e-6 || R.determinant() < 0)
     fail(*this, "R", "not a rotation");
-  if (projection == Projection::Perspective && !(near > 0)) fail(*this, "near", "must be > 0 for perspective");
+  if (projection == Projection::Perspective && !(near > 0))
+    fail(*this, "near", "must be > 0 for perspective");
 }
 
-Eigen::Matrix3d look_at_rotation(const Eigen::Vector3d& eye, const Eigen::Vector3d& target, const Eigen::Vector3d& up) {
+Eigen::Matrix3d look_at_rotation(const Eigen::Vector3d& eye, const Eigen::Vector3d& target,
+                                 const Eigen::Vector3d& up) {
   const Eigen::Vector3d z = (target - eye).normalized();  // forward
-  Eigen::Vector3d x = z.cross(up);                         // right (y = z × x then points down)
+  Eigen::Vector3d x = z.cross(up);                        // right (y = z × x then points down)
   if (!(x.norm() > 1e-12)) throw std::invalid_argument("look_at: the view direction is parallel to up");
   x.normalize();
   const Eigen::Vector3d y = z.cross(x);
@@ -123,7 +126,8 @@ nlohmann::json camera_to_json(const Camera& c) {
   j["projection"] = c.projection == Projection::Perspective ? "perspective" : "orthographic";
   j["width"] = c.width, j["height"] = c.height;
   j["fx"] = c.fx, j["fy"] = c.fy, j["cx"] = c.cx, j["cy"] = c.cy;
-  j["R"] = std::vector<double>{c.R(0, 0), c.R(0, 1), c.R(0, 2), c.R(1, 0), c.R(1, 1), c.R(1, 2), c.R(2, 0), c.R(2, 1), c.R(2, 2)};
+  j["R"] = std::vector<double>{c.R(0, 0), c.R(0, 1), c.R(0, 2), c.R(1, 0), c.R(1, 1),
+                               c.R(1, 2), c.R(2, 0), c.R(2, 1), c.R(2, 2)};
   j["t"] = std::vector<double>{c.t.x(), c.t.y(), c.t.z()};
   j["near"] = c.near;
   return j;
@@ -131,8 +135,7 @@ nlohmann::json camera_to_json(const Camera& c) {
 
 Camera camera_from_json(const nlohmann::json& j, const std::string& where) {
   auto field = [&](const char* key) -> const nlohmann::json& {
-    if (!j.is_object() || !j.contains(key))
-      throw std::invalid_argument(where + ": " + key + ": missing");
+    if (!j.is_object() || !j.contains(key)) throw std::invalid_argument(where + ": " + key + ": missing");
     return j.at(key);
   };
   auto number = [&](const char* key) {

@@ -44,17 +44,20 @@ struct Camera {
 };
 
 // A camera at `eye` looking at `target` with `up` as the world's up (OpenCV axes, see above).
-Eigen::Matrix3d look_at_rotation(const Eigen::Vector3d& eye, const Eigen::Vector3d& target, const Eigen::Vector3d& up);
+Eigen::Matrix3d look_at_rotation(const Eigen::Vector3d& eye, const Eigen::Vector3d& target,
+                                 const Eigen::Vector3d& up);
 
 // Intrinsics from a vertical field of view: fx = fy = (height/2) / tan(fov_y/2), principal point at
 // the image centre ((width-1)/2, (height-1)/2).
 Camera perspective_camera(int width, int height, double fov_y_degrees, const Eigen::Vector3d& eye,
-                          const Eigen::Vector3d& target, const Eigen::Vector3d& up = Eigen::Vector3d::UnitY());
+                          const Eigen::Vector3d& target,
+                          const Eigen::Vector3d& up = Eigen::Vector3d::UnitY());
 
 // An orthographic camera at `eye` looking at `target`; the image spans ±half_width metres horizontally
 // around the target (vertically ±half_width·height/width).
 Camera orthographic_camera(int width, int height, double half_width, const Eigen::Vector3d& eye,
-                           const Eigen::Vector3d& target, const Eigen::Vector3d& up = Eigen::Vector3d::UnitY());
+                           const Eigen::Vector3d& target,
+                           const Eigen::Vector3d& up = Eigen::Vector3d::UnitY());
 
 // The reference's texture views, in its order: front (+Z), back (-Z), left (+X), right (-X),
 // orthographic, square `resolution`², window ±half_window m about `centre`, the camera `distance` m
@@ -66,9 +69,9 @@ struct TurntableOptions {
   int views = 8;
   int width = 512, height = 512;
   Projection projection = Projection::Perspective;
-  double distance = 3.0;        // metres from the centre
-  double fov_y_degrees = 40.0;  // perspective
-  double half_window = 1.0;     // orthographic
+  double distance = 3.0;           // metres from the centre
+  double fov_y_degrees = 40.0;     // perspective
+  double half_window = 1.0;        // orthographic
   double elevation_degrees = 0.0;  // above the horizontal plane
 };
 // N views about the vertical axis through `centre`; view k at azimuth 360°·k/N from the front (+Z)

@@ -13,11 +13,14 @@
 namespace ctrlavatar::render {
 
 void ColourField::validate(const nn::MlpConfig& c, const std::string& where) {
-  auto fail = [&](const std::string& what) { throw std::invalid_argument(where + ": colour field: " + what); };
+  auto fail = [&](const std::string& what) {
+    throw std::invalid_argument(where + ": colour field: " + what);
+  };
   if (c.input != 6) fail("input is " + std::to_string(c.input) + " values, needs 6 (position, normal)");
   if (c.output != 3) fail("output is " + std::to_string(c.output) + " values, needs 3 (RGB)");
   if (c.output_activation != nn::ActivationKind::Sigmoid)
-    fail("output activation is " + nn::activation_name(c.output_activation) + ", needs sigmoid (colours in (0, 1))");
+    fail("output activation is " + nn::activation_name(c.output_activation) +
+         ", needs sigmoid (colours in (0, 1))");
   if (!c.skip.empty() && c.hidden <= c.encoded_input())
     fail("a skip layer needs hidden width " + std::to_string(c.hidden) + " above the encoded input " +
          std::to_string(c.encoded_input()));
@@ -46,17 +49,19 @@ ColourField::ColourField(ocl::Context& ctx, nn::MlpConfig config, const std::str
 
 void ColourField::initialize(ocl::Context& ctx, std::uint64_t seed) { mlp_->initialize(ctx, seed); }
 
-void ColourField::set_points(ocl::Context& ctx, const std::vector<float>& positions, const std::vector<float>& normals) {
+void ColourField::set_points(ocl::Context& ctx, const std::vector<float>& positions,
+                             const std::vector<float>& normals) {
   if (positions.size() % 3 || positions.empty())
     throw std::invalid_argument("colour field: positions: " + std::to_string(positions.size()) +
                                 " values, expected a positive multiple of 3");
   if (normals.size() != positions.size())
-    throw std::invalid_argument("colour field: normals: " + std::to_string(normals.size()) + " values, positions have " +
-                                std::to_string(positions.size()));
+    throw std::invalid_argument("colour field: normals: " + std::to_string(normals.size()) +
+                                " values, positions have " + std::to_string(positions.size()));
   for (size_t i = 0; i < positions.size(); ++i)
     if (!std::isfinite(positions[i]) || !std::isfinite(normals[i]))
-      throw std::invalid_argument(std::string("colour field: ") + (std::isfinite(positions[i]) ? "normals" : "positions") +
-                                  ": vertex " + std::to_string(i / 3) + " is not finite");
+      throw std::invalid_argument(std::string("colour field: ") +
+                                  (std::isfinite(positions[i]) ? "normals" : "positions") + ": vertex " +
+                                  std::to_string(i / 3) + " is not finite");
   vertices_ = positions.size() / 3;
   positions_ = ocl::Buffer<float>(ctx, positions, "colour positions");
   normals_ = ocl::Buffer<float>(ctx, normals, "colour normals");
@@ -94,7 +99,8 @@ void ColourField::run_chunk(ocl::Context& ctx, size_t start, size_t count) {
 const ocl::Buffer<float>& ColourField::forward(ocl::Context& ctx) {
   if (vertices_ == 0) throw std::logic_error("colour field: set_points before forward");
   const size_t chunk = chunk_points(ctx);
-  for (size_t start = 0; start < vertices_; start += chunk) run_chunk(ctx, start, std::min(chunk, vertices_ - start));
+  for (size_t start = 0; start < vertices_; start += chunk)
+    run_chunk(ctx, start, std::min(chunk, vertices_ - start));
   forwarded_ = true;
   return colours_;
 }
@@ -123,7 +129,9 @@ void ColourField::backward(ocl::Context& ctx, const ocl::Buffer<float>& d_colour
   }
 }
 
-nlohmann::json ColourField::checkpoint_config() const { return {{"network", "colour"}, {"mlp", config_.to_json()}}; }
+nlohmann::json ColourField::checkpoint_config() const {
+  return {{"network", "colour"}, {"mlp", config_.to_json()}};
+}
 
 void ColourField::save(ocl::Context& ctx, const std::filesystem::path& file, nn::Adam& adam) const {
   nn::save_checkpoint(ctx, file, store_, adam, checkpoint_config());

@@ -55,7 +55,8 @@ class ColourField {
   // (overwritten by the next forward). Queued, not blocking.
   const ocl::Buffer<float>& forward(ocl::Context& ctx);
   // set_points then forward, downloaded: the per-vertex colours of a mesh (the field evaluated once).
-  std::vector<float> forward(ocl::Context& ctx, const std::vector<float>& positions, const std::vector<float>& normals);
+  std::vector<float> forward(ocl::Context& ctx, const std::vector<float>& positions,
+                             const std::vector<float>& normals);
   // ADDS the parameter gradients of a loss with dL/dcolours = d_colours (V×3, device) to
   // store().grads(). Needs a forward of the same points before it.
   void backward(ocl::Context& ctx, const ocl::Buffer<float>& d_colours);

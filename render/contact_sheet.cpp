@@ -8,7 +8,8 @@ namespace ctrlavatar {
 
 geometry::PreviewImage contact_sheet(const std::vector<SheetTile>& tiles, const SheetLayout& L) {
   const int cols = std::max(1, std::min(L.columns, static_cast<int>(tiles.size())));
-  const int rows = static_cast<int>((tiles.size() + static_cast<size_t>(cols) - 1) / static_cast<size_t>(cols));
+  const int rows =
+      static_cast<int>((tiles.size() + static_cast<size_t>(cols) - 1) / static_cast<size_t>(cols));
   geometry::PreviewImage img;
   img.width = cols * L.tile_width;
   img.height = std::max(1, rows) * L.tile_height;
@@ -16,7 +17,9 @@ geometry::PreviewImage contact_sheet(const std::vector<SheetTile>& tiles, const 
   if (tiles.empty()) return img;
   // Camera axes: screen x = the body's left (as the preview: the viewer faces the body), y = up,
   // depth = front (towards the camera).
-  auto project = [&](const Eigen::Vector3d& p) { return Eigen::Vector3d(p.dot(L.left), p.dot(L.up), p.dot(L.front)); };
+  auto project = [&](const Eigen::Vector3d& p) {
+    return Eigen::Vector3d(p.dot(L.left), p.dot(L.up), p.dot(L.front));
+  };
   double extent = 1e-9;
   for (const auto& t : tiles) {
     Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e300), hi = Eigen::Vector3d::Constant(-1e300);
@@ -31,10 +34,12 @@ geometry::PreviewImage contact_sheet(const std::vector<SheetTile>& tiles, const 
   shading.light = Eigen::Vector3d(0.3, 0.6, 1.0).normalized();
   shading.ambient = 0.3;
   shading.interpolate_colours = true;
-  std::vector<double> depth(static_cast<size_t>(img.width) * static_cast<size_t>(img.height), -std::numeric_limits<double>::infinity());
+  std::vector<double> depth(static_cast<size_t>(img.width) * static_cast<size_t>(img.height),
+                            -std::numeric_limits<double>::infinity());
   for (size_t ti = 0; ti < tiles.size(); ++ti) {
     const auto& t = tiles[ti];
-    const int x0 = static_cast<int>(ti % static_cast<size_t>(cols)) * L.tile_width, y0 = static_cast<int>(ti / static_cast<size_t>(cols)) * L.tile_height;
+    const int x0 = static_cast<int>(ti % static_cast<size_t>(cols)) * L.tile_width,
+              y0 = static_cast<int>(ti / static_cast<size_t>(cols)) * L.tile_height;
     Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e300), hi = Eigen::Vector3d::Constant(-1e300);
     std::vector<Eigen::Vector3d> cam(static_cast<size_t>(t.vertices.rows())), colours(cam.size());
     for (Eigen::Index i = 0; i < t.vertices.rows(); ++i) {

@@ -12,14 +12,15 @@
 namespace ctrlavatar {
 
 struct SheetTile {
-  geometry::Vertices vertices;       // model frame
+  geometry::Vertices vertices;  // model frame
   geometry::Triangles triangles;
-  std::vector<uint8_t> colours;      // 3 per vertex
+  std::vector<uint8_t> colours;  // 3 per vertex
 };
 
 struct SheetLayout {
   int tile_width = 192, tile_height = 288, columns = 4;
-  Eigen::Vector3d up = Eigen::Vector3d::UnitY(), front = Eigen::Vector3d::UnitZ(), left = Eigen::Vector3d::UnitX();
+  Eigen::Vector3d up = Eigen::Vector3d::UnitY(), front = Eigen::Vector3d::UnitZ(),
+                  left = Eigen::Vector3d::UnitX();
 };
 
 geometry::PreviewImage contact_sheet(const std::vector<SheetTile>& tiles, const SheetLayout& layout);

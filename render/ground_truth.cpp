@@ -23,14 +23,16 @@ std::vector<Camera> texture_views(const float lo[3], const float hi[3], int reso
   return reference_views(centre, resolution, half_window, 10.0 + 4.0 * half);
 }
 
-GroundTruth render_scan(ocl::Context& ctx, const geometry::TriangleMesh& scan, const std::vector<Camera>& cameras,
-                        const RasterTexture& texture, const std::vector<float>& background) {
+GroundTruth render_scan(ocl::Context& ctx, const geometry::TriangleMesh& scan,
+                        const std::vector<Camera>& cameras, const RasterTexture& texture,
+                        const std::vector<float>& background) {
   RasterMesh mesh = raster_mesh(scan);
   Rasterizer raster(ctx);
   if (!texture.empty()) {
     if (scan.uvs.empty()) throw std::invalid_argument("scan: a texture is given but the mesh has no uvs");
     if (texture.channels != 3)
-      throw std::invalid_argument("scan texture: " + std::to_string(texture.channels) + " channels, needs 3 (RGB)");
+      throw std::invalid_argument("scan texture: " + std::to_string(texture.channels) +
+                                  " channels, needs 3 (RGB)");
     mesh.channels = 0;  // the texture is the colour
     mesh.attributes.clear();
     raster.set_mesh(mesh);

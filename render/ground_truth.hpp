@@ -19,7 +19,8 @@ namespace ctrlavatar::render {
 // The four views (reference_views order: front, back, left, right) centred on the box [lo, hi]
 // (metres), `resolution`² pixels. half_window > 0: the image spans ±half_window m (the reference:
 // 1); 0: fitted to the box, 1.05 × its largest half extent, so the whole subject is in every view.
-std::vector<Camera> texture_views(const float lo[3], const float hi[3], int resolution, double half_window = 0.0);
+std::vector<Camera> texture_views(const float lo[3], const float hi[3], int resolution,
+                                  double half_window = 0.0);
 
 struct GroundTruth {
   std::vector<Camera> cameras;
@@ -30,8 +31,9 @@ struct GroundTruth {
 // Renders `scan` from `cameras`: with `texture` (not empty) through the scan's uvs, else its vertex
 // colours. Throws std::invalid_argument naming what is missing (no colours and no texture; a
 // texture but no uvs).
-GroundTruth render_scan(ocl::Context& ctx, const geometry::TriangleMesh& scan, const std::vector<Camera>& cameras,
-                        const RasterTexture& texture = {}, const std::vector<float>& background = {1.0f, 1.0f, 1.0f});
+GroundTruth render_scan(ocl::Context& ctx, const geometry::TriangleMesh& scan,
+                        const std::vector<Camera>& cameras, const RasterTexture& texture = {},
+                        const std::vector<float>& background = {1.0f, 1.0f, 1.0f});
 
 // The same for a scan whose texture is its texture_path (read here; LoadError names the file).
 GroundTruth render_scan_file_texture(ocl::Context& ctx, const geometry::TriangleMesh& scan,

@@ -53,8 +53,8 @@ void ImageLosses::check(const ocl::Buffer<float>& a, const ocl::Buffer<float>& b
   const size_t n = shape.elements();
   auto need = [&](const ocl::Buffer<float>& x, const char* which) {
     if (x.size() < n)
-      throw std::invalid_argument(std::string(what) + ": " + which + " (" + x.describe() + ") is smaller than the " +
-                                  std::to_string(n) + " elements of the batch");
+      throw std::invalid_argument(std::string(what) + ": " + which + " (" + x.describe() +
+                                  ") is smaller than the " + std::to_string(n) + " elements of the batch");
   };
   need(a, "image a");
   need(b, "image b");
@@ -84,7 +84,8 @@ float ImageLosses::ssim(const ocl::Buffer<float>& a, const ocl::Buffer<float>& b
                         ocl::Buffer<float>* grad, float grad_scale, bool accumulate, float data_range) {
   check(a, b, shape, grad, "SSIM");
   if (!(data_range > 0.0f) || !std::isfinite(data_range))
-    throw std::invalid_argument("SSIM: data range must be positive and finite, got " + std::to_string(data_range));
+    throw std::invalid_argument("SSIM: data range must be positive and finite, got " +
+                                std::to_string(data_range));
   const auto n = static_cast<cl_uint>(shape.elements());
   const auto H = static_cast<cl_uint>(shape.height), W = static_cast<cl_uint>(shape.width),
              C = static_cast<cl_uint>(shape.channels);
@@ -103,7 +104,8 @@ float ImageLosses::ssim(const ocl::Buffer<float>& a, const ocl::Buffer<float>& b
   if (grad) {
     auto& h3 = scratch(coef_h_, 3 * size_t(n), "ssim derivatives, horizontal");
     hblur3_.set_args(coef, W, C, n, gauss_, h3).launch1d(q, vectors);
-    vblur_grad_.set_args(h3, a, b, H, W, C, n, gauss_, static_cast<cl_uint>(accumulate), *grad).launch1d(q, vectors);
+    vblur_grad_.set_args(h3, a, b, H, W, C, n, gauss_, static_cast<cl_uint>(accumulate), *grad)
+        .launch1d(q, vectors);
   }
   return sum / static_cast<float>(n);
 }

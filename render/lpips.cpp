@@ -17,8 +17,9 @@ constexpr char kMagic[8] = {'C', 'A', 'L', 'P', 'I', 'P', 'S', '\n'};
 constexpr uint32_t kVersion = 1, kMaxChannels = 4096;
 
 std::string conv_name(size_t l) {
-  static const char* names[kLpipsConvs] = {"conv1_1", "conv1_2", "conv2_1", "conv2_2", "conv3_1", "conv3_2", "conv3_3",
-                                           "conv4_1", "conv4_2", "conv4_3", "conv5_1", "conv5_2", "conv5_3"};
+  static const char* names[kLpipsConvs] = {"conv1_1", "conv1_2", "conv2_1", "conv2_2", "conv3_1",
+                                           "conv3_2", "conv3_3", "conv4_1", "conv4_2", "conv4_3",
+                                           "conv5_1", "conv5_2", "conv5_3"};
   return names[l];
 }
 
@@ -40,8 +41,8 @@ LpipsWeights read_lpips_weights(const std::filesystem::path& path) {
   auto take = [&](void* out, size_t n, const std::string& field, const std::string& what) {
     if (bytes.size() - pos < n)
       throw LoadError(file, field,
-                      "file ends after " + std::to_string(bytes.size() - pos) + " of the " + std::to_string(n) +
-                          " bytes of " + what);
+                      "file ends after " + std::to_string(bytes.size() - pos) + " of the " +
+                          std::to_string(n) + " bytes of " + what);
     std::memcpy(out, bytes.data() + pos, n);
     pos += n;
   };
@@ -59,7 +60,8 @@ LpipsWeights read_lpips_weights(const std::filesystem::path& path) {
   char magic[8];
   take(magic, 8, "magic", "the magic string");
   if (std::memcmp(magic, kMagic, 8) != 0)
-    throw LoadError(file, "magic", "not a ctrlavatar LPIPS weight file (expected \"CALPIPS\\n\"; docs/formats.md)");
+    throw LoadError(file, "magic",
+                    "not a ctrlavatar LPIPS weight file (expected \"CALPIPS\\n\"; docs/formats.md)");
   const uint32_t version = take_u32("version");
   if (version != kVersion)
     throw LoadError(file, "version", "version " + std::to_string(version) + ", this build reads version 1");
@@ -74,10 +76,12 @@ LpipsWeights read_lpips_weights(const std::filesystem::path& path) {
     const uint32_t cout = take_u32(name + " cout"), cin = take_u32(name + " cin");
     const uint32_t kh = take_u32(name + " kh"), kw = take_u32(name + " kw");
     if (kh != 3 || kw != 3) throw LoadError(file, name + " kernel size", "not 3×3");
-    if (cout == 0 || cout > kMaxChannels) throw LoadError(file, name + " cout", std::to_string(cout) + " channels (1 to 4096)");
+    if (cout == 0 || cout > kMaxChannels)
+      throw LoadError(file, name + " cout", std::to_string(cout) + " channels (1 to 4096)");
     const size_t want_cin = l == 0 ? 3 : w.convs.back().cout;
     if (cin != want_cin)
-      throw LoadError(file, name + " cin", std::to_string(cin) + " input channels, expected " + std::to_string(want_cin));
+      throw LoadError(file, name + " cin",
+                      std::to_string(cin) + " input channels, expected " + std::to_string(want_cin));
     c.cin = cin, c.cout = cout;
     take_floats(c.weight, size_t(cout) * cin * 9, name + " weight");
     take_floats(c.bias, cout, name + " bias");
@@ -110,7 +114,9 @@ void write_lpips_weights(const std::filesystem::path& path, const LpipsWeights& 
   auto put = [&](uint32_t v) {
     for (int i = 0; i < 4; ++i) out.push_back(static_cast<char>((v >> (8 * i)) & 0xFF));
   };
-  auto put_floats = [&](const std::vector<float>& v) { out.append(reinterpret_cast<const char*>(v.data()), v.size() * 4); };
+  auto put_floats = [&](const std::vector<float>& v) {
+    out.append(reinterpret_cast<const char*>(v.data()), v.size() * 4);
+  };
   put(kVersion);
   put(uint32_t(kLpipsConvs));
   for (const auto& c : w.convs) {

@@ -32,7 +32,7 @@ constexpr bool lpips_block_end(size_t l) { return l == 1 || l == 3 || l == 6 || 
 
 struct LpipsWeights {
   std::string source;
-  std::vector<VggConvWeights> convs;     // 13
+  std::vector<VggConvWeights> convs;      // 13
   std::vector<std::vector<float>> heads;  // 5, each of its layer's cout
 };
 

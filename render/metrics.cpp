@@ -40,7 +40,9 @@ nlohmann::json AppearanceMetrics::to_json() const {
   nlohmann::json j;
   j["views"] = nlohmann::json::array();
   for (const auto& v : views)
-    j["views"].push_back({{"view", v.view}, {"psnr", num(v.psnr)}, {"ssim", num(v.ssim)},
+    j["views"].push_back({{"view", v.view},
+                          {"psnr", num(v.psnr)},
+                          {"ssim", num(v.ssim)},
                           {"lpips", v.lpips ? nlohmann::json(*v.lpips) : nlohmann::json(nullptr)},
                           {"covered_pixels", v.covered_pixels}});
   j["psnr"] = num(psnr);
@@ -69,12 +71,14 @@ AppearanceMetrics appearance_metrics(ocl::Context& ctx, const std::vector<Camera
   need(truth_ids.size(), V * pixels, "ground-truth coverage");
   for (const auto& c : cameras)
     if (size_t(c.width) != W || size_t(c.height) != H)
-      throw std::invalid_argument("appearance metrics: view '" + c.name + "' has another size than the first");
+      throw std::invalid_argument("appearance metrics: view '" + c.name +
+                                  "' has another size than the first");
 
   AppearanceMetrics m;
   std::unique_ptr<Lpips> lpips;
   if (lpips_weights.empty()) {
-    m.lpips_note = "LPIPS: no weights file given (docs/formats.md \"LPIPS weights\" converts the lpips package's)";
+    m.lpips_note =
+        "LPIPS: no weights file given (docs/formats.md \"LPIPS weights\" converts the lpips package's)";
   } else {
     lpips = std::make_unique<Lpips>(ctx, read_lpips_weights(lpips_weights));
     m.lpips_note = "LPIPS (VGG, inputs in [-1, 1]) with weights " + lpips_weights.string();
@@ -86,8 +90,8 @@ AppearanceMetrics appearance_metrics(ocl::Context& ctx, const std::vector<Camera
   for (size_t v = 0; v < V; ++v) {
     ViewMetrics r;
     r.view = cameras[v].name;
-    r.psnr = psnr_covered(&ours[v * pixels * 3], &truth[v * pixels * 3], &ours_ids[v * pixels], &truth_ids[v * pixels],
-                          pixels, 3, &r.covered_pixels);
+    r.psnr = psnr_covered(&ours[v * pixels * 3], &truth[v * pixels * 3], &ours_ids[v * pixels],
+                          &truth_ids[v * pixels], pixels, 3, &r.covered_pixels);
     a.upload(ctx.queue(), &ours[v * pixels * 3], pixels * 3);
     b.upload(ctx.queue(), &truth[v * pixels * 3], pixels * 3);
     r.ssim = losses.ssim(a, b, one);

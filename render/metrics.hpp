@@ -36,8 +36,8 @@ struct ViewMetrics {
 
 struct AppearanceMetrics {
   std::vector<ViewMetrics> views;
-  double psnr = 0, ssim = 0;     // means over the views
-  std::optional<double> lpips;   // empty: see lpips_note
+  double psnr = 0, ssim = 0;    // means over the views
+  std::optional<double> lpips;  // empty: see lpips_note
   std::string lpips_note;
   // {"views": [{"view", "psnr", "ssim", "lpips": null, "covered_pixels"}], "psnr", "ssim", "lpips",
   //  "lpips_note"}; an infinite PSNR is written as the string "inf".

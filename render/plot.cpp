@@ -86,7 +86,8 @@ const Glyph* find_glyph(char c) {
   return nullptr;
 }
 
-constexpr PlotColour kWhite{255, 255, 255}, kInk{0, 0, 0}, kFrame{60, 60, 60}, kGrid{225, 225, 225}, kMinorGrid{242, 242, 242};
+constexpr PlotColour kWhite{255, 255, 255}, kInk{0, 0, 0}, kFrame{60, 60, 60}, kGrid{225, 225, 225},
+    kMinorGrid{242, 242, 242};
 
 void put(RgbImage& image, int x, int y, PlotColour c) {
   if (x < 0 || y < 0 || x >= image.width || y >= image.height) return;
@@ -110,7 +111,8 @@ void draw_text_up(RgbImage& image, int x, int y, std::string_view text, int scal
     for (int r = 0; r < 7; ++r)
       for (int col = 0; col < 5; ++col)
         if (rows[static_cast<size_t>(r)] & (0x10 >> col))
-          fill_rect(image, x + r * scale, y - (pen + col + 1) * scale + 1, x + (r + 1) * scale - 1, y - (pen + col) * scale, colour);
+          fill_rect(image, x + r * scale, y - (pen + col + 1) * scale + 1, x + (r + 1) * scale - 1,
+                    y - (pen + col) * scale, colour);
     pen += 6;
   }
 }
@@ -162,15 +164,20 @@ std::string format_decade(int k) {
   return "1e" + std::to_string(k);
 }
 
-bool usable(double x, double y, bool log_y) { return std::isfinite(x) && std::isfinite(y) && (!log_y || y > 0); }
+bool usable(double x, double y, bool log_y) {
+  return std::isfinite(x) && std::isfinite(y) && (!log_y || y > 0);
+}
 
 void check_options(const std::vector<PlotSeries>& series, const PlotOptions& o) {
   if (o.width < 200 || o.height < 150 || o.width > 8192 || o.height > 8192)
-    throw ArgumentError("plot: size " + std::to_string(o.width) + "×" + std::to_string(o.height) + " is outside 200×150 .. 8192×8192");
-  if (o.line_width < 1 || o.line_width > 8) throw ArgumentError("plot: line_width " + std::to_string(o.line_width) + " is outside 1..8");
+    throw ArgumentError("plot: size " + std::to_string(o.width) + "×" + std::to_string(o.height) +
+                        " is outside 200×150 .. 8192×8192");
+  if (o.line_width < 1 || o.line_width > 8)
+    throw ArgumentError("plot: line_width " + std::to_string(o.line_width) + " is outside 1..8");
   for (const PlotSeries& s : series)
     if (s.x.size() != s.y.size())
-      throw ArgumentError("plot: series '" + s.name + "' has " + std::to_string(s.x.size()) + " x and " + std::to_string(s.y.size()) + " y");
+      throw ArgumentError("plot: series '" + s.name + "' has " + std::to_string(s.x.size()) + " x and " +
+                          std::to_string(s.y.size()) + " y");
 }
 
 int text_scale(const PlotOptions& o) { return std::max(1, static_cast<int>(std::lround(o.height / 450.0))); }
@@ -193,13 +200,16 @@ LegendSize legend_size(const std::vector<PlotSeries>& series, int s) {
 
 const std::vector<PlotColour>& plot_palette() {
   // Tableau's ten: distinct on screen and for the common colour-vision deficiencies.
-  static const std::vector<PlotColour> palette = {{31, 119, 180}, {255, 127, 14}, {44, 160, 44},  {214, 39, 40},   {148, 103, 189},
-                                                  {140, 86, 75},  {227, 119, 194}, {127, 127, 127}, {188, 189, 34}, {23, 190, 207}};
+  static const std::vector<PlotColour> palette = {
+      {31, 119, 180}, {255, 127, 14},  {44, 160, 44},   {214, 39, 40},  {148, 103, 189},
+      {140, 86, 75},  {227, 119, 194}, {127, 127, 127}, {188, 189, 34}, {23, 190, 207}};
   return palette;
 }
 
 bool has_glyph(char c) { return find_glyph(c) != nullptr; }
-int text_width(std::string_view text, int scale) { return text.empty() ? 0 : (static_cast<int>(text.size()) * 6 - 1) * scale; }
+int text_width(std::string_view text, int scale) {
+  return text.empty() ? 0 : (static_cast<int>(text.size()) * 6 - 1) * scale;
+}
 int text_height(int scale) { return 7 * scale; }
 
 void draw_text(RgbImage& image, int x, int y, std::string_view text, int scale, PlotColour colour) {
@@ -210,14 +220,16 @@ void draw_text(RgbImage& image, int x, int y, std::string_view text, int scale, 
     for (int r = 0; r < 7; ++r)
       for (int col = 0; col < 5; ++col)
         if (rows[static_cast<size_t>(r)] & (0x10 >> col))
-          fill_rect(image, pen + col * scale, y + r * scale, pen + (col + 1) * scale - 1, y + (r + 1) * scale - 1, colour);
+          fill_rect(image, pen + col * scale, y + r * scale, pen + (col + 1) * scale - 1,
+                    y + (r + 1) * scale - 1, colour);
     pen += 6 * scale;
   }
 }
 
 double PlotFrame::column(double x) const { return left + (x - x_min) / (x_max - x_min) * (right - left); }
 double PlotFrame::row(double y) const {
-  const double t = log_y ? std::log10(y) : y, t0 = log_y ? std::log10(y_min) : y_min, t1 = log_y ? std::log10(y_max) : y_max;
+  const double t = log_y ? std::log10(y) : y, t0 = log_y ? std::log10(y_min) : y_min,
+               t1 = log_y ? std::log10(y_max) : y_max;
   return bottom - (t - t0) / (t1 - t0) * (bottom - top);
 }
 
@@ -245,7 +257,8 @@ PlotFrame plot_frame(const std::vector<PlotSeries>& series, const PlotOptions& o
   f.x_max = xt.hi;
   for (double v = xt.lo; v <= xt.hi + 0.5 * xt.step; v += xt.step) f.x_ticks.push_back(v);
   if (options.log_y) {
-    int k0 = static_cast<int>(std::floor(std::log10(y_lo) + 1e-12)), k1 = static_cast<int>(std::ceil(std::log10(y_hi) - 1e-12));
+    int k0 = static_cast<int>(std::floor(std::log10(y_lo) + 1e-12)),
+        k1 = static_cast<int>(std::ceil(std::log10(y_hi) - 1e-12));
     if (k1 <= k0) k1 = k0 + 1;
     f.y_min = std::pow(10.0, k0);
     f.y_max = std::pow(10.0, k1);
@@ -263,14 +276,16 @@ PlotFrame plot_frame(const std::vector<PlotSeries>& series, const PlotOptions& o
   const int s = text_scale(options);
   int widest = 0;
   for (double v : f.y_ticks) {
-    const std::string label = options.log_y ? format_decade(static_cast<int>(std::lround(std::log10(v))))
-                                            : format_number(v, f.y_ticks.size() > 1 ? f.y_ticks[1] - f.y_ticks[0] : 1.0);
+    const std::string label =
+        options.log_y ? format_decade(static_cast<int>(std::lround(std::log10(v))))
+                      : format_number(v, f.y_ticks.size() > 1 ? f.y_ticks[1] - f.y_ticks[0] : 1.0);
     widest = std::max(widest, text_width(label, s));
   }
   f.left = 10 * s + widest + 6 * s + (options.y_label.empty() ? 0 : text_height(s) + 8 * s);
   f.top = options.title.empty() ? 12 * s : 12 * s + text_height(2 * s) + 8 * s;
   f.right = options.width - 1 - 16 * s - text_width(format_number(f.x_max, xt.step), s) / 2;
-  f.bottom = options.height - 1 - (8 * s + text_height(s) + 6 * s + (options.x_label.empty() ? 0 : text_height(s) + 8 * s));
+  f.bottom = options.height - 1 -
+             (8 * s + text_height(s) + 6 * s + (options.x_label.empty() ? 0 : text_height(s) + 8 * s));
   return f;
 }
 
@@ -304,7 +319,8 @@ RgbImage draw_line_plot(const std::vector<PlotSeries>& series, const PlotOptions
   auto brush = [&](int x, int y, PlotColour c) {
     for (int dy = lo; dy <= hi; ++dy)
       for (int dx = lo; dx <= hi; ++dx)
-        if (x + dx >= f.left && x + dx <= f.right && y + dy >= f.top && y + dy <= f.bottom) put(image, x + dx, y + dy, c);
+        if (x + dx >= f.left && x + dx <= f.right && y + dy >= f.top && y + dy <= f.bottom)
+          put(image, x + dx, y + dy, c);
   };
   const auto& palette = plot_palette();
   for (size_t k = 0; k < series.size(); ++k) {
@@ -324,7 +340,8 @@ RgbImage draw_line_plot(const std::vector<PlotSeries>& series, const PlotOptions
         const int n = static_cast<int>(std::ceil(std::max(std::abs(cx - px), std::abs(cy - py))));
         for (int t = 0; t <= n; ++t) {
           const double a = n == 0 ? 1.0 : static_cast<double>(t) / n;
-          brush(static_cast<int>(std::lround(px + a * (cx - px))), static_cast<int>(std::lround(py + a * (cy - py))), c);
+          brush(static_cast<int>(std::lround(px + a * (cx - px))),
+                static_cast<int>(std::lround(py + a * (cy - py))), c);
         }
       }
       px = cx;
@@ -350,19 +367,21 @@ RgbImage draw_line_plot(const std::vector<PlotSeries>& series, const PlotOptions
   for (double v : f.y_ticks) {
     const int r = static_cast<int>(std::lround(f.row(v)));
     fill_rect(image, f.left - 4 * s, r, f.left - 1, r, kFrame);
-    const std::string label = f.log_y ? format_decade(static_cast<int>(std::lround(std::log10(v)))) : format_number(v, y_step);
+    const std::string label =
+        f.log_y ? format_decade(static_cast<int>(std::lround(std::log10(v)))) : format_number(v, y_step);
     const int x = f.left - 6 * s - text_width(label, s);
     label_left = std::min(label_left, x);
     draw_text(image, x, r - text_height(s) / 2, label, s, kInk);
   }
   if (!options.x_label.empty())
-    draw_text(image, (f.left + f.right) / 2 - text_width(options.x_label, s) / 2, f.bottom + 8 * s + text_height(s) + 8 * s, options.x_label, s,
-              kInk);
+    draw_text(image, (f.left + f.right) / 2 - text_width(options.x_label, s) / 2,
+              f.bottom + 8 * s + text_height(s) + 8 * s, options.x_label, s, kInk);
   if (!options.y_label.empty())
-    draw_text_up(image, label_left - 8 * s - text_height(s), (f.top + f.bottom) / 2 + text_width(options.y_label, s) / 2, options.y_label, s,
-                 kInk);
+    draw_text_up(image, label_left - 8 * s - text_height(s),
+                 (f.top + f.bottom) / 2 + text_width(options.y_label, s) / 2, options.y_label, s, kInk);
   if (!options.title.empty())
-    draw_text(image, options.width / 2 - text_width(options.title, 2 * s) / 2, 10 * s, options.title, 2 * s, kInk);
+    draw_text(image, options.width / 2 - text_width(options.title, 2 * s) / 2, 10 * s, options.title, 2 * s,
+              kInk);
 
   // Legend: top right inside the area, over the lines, one swatch and name per series.
   const LegendSize ls = legend_size(series, s);
@@ -383,7 +402,8 @@ RgbImage draw_line_plot(const std::vector<PlotSeries>& series, const PlotOptions
   return image;
 }
 
-void write_line_plot_png(const std::filesystem::path& path, const std::vector<PlotSeries>& series, const PlotOptions& options) {
+void write_line_plot_png(const std::filesystem::path& path, const std::vector<PlotSeries>& series,
+                         const PlotOptions& options) {
   const RgbImage image = draw_line_plot(series, options);
   if (path.has_parent_path()) std::filesystem::create_directories(path.parent_path());
   // The temporary name keeps the extension: OpenImageIO picks the format from it.
@@ -424,7 +444,8 @@ std::vector<PlotSeries> read_loss_jsonl(const std::filesystem::path& path) {
     const std::string field = "line " + std::to_string(line_number);
     if (line.find_first_not_of(" \t\r") == std::string_view::npos) continue;
     if (scan_json_nesting(line).too_deep())
-      throw geometry::LoadError(path.string(), field, "nests deeper than " + std::to_string(kMaxJsonDepth) + " levels");
+      throw geometry::LoadError(path.string(), field,
+                                "nests deeper than " + std::to_string(kMaxJsonDepth) + " levels");
     nlohmann::ordered_json record = nlohmann::ordered_json::parse(line, nullptr, false);
     if (record.is_discarded()) {
       if (last_without_newline) break;  // the writer was cut short: a partial last record
@@ -451,7 +472,8 @@ std::vector<PlotSeries> read_loss_jsonl(const std::filesystem::path& path) {
   return series;
 }
 
-size_t write_loss_plot_png(const std::filesystem::path& jsonl, const std::filesystem::path& png, const std::string& title) {
+size_t write_loss_plot_png(const std::filesystem::path& jsonl, const std::filesystem::path& png,
+                           const std::string& title) {
   const std::vector<PlotSeries> series = read_loss_jsonl(jsonl);
   bool all_positive = true, any = false;
   for (const PlotSeries& s : series)
@@ -480,7 +502,9 @@ void truncate_loss_log(const std::filesystem::path& file, size_t step) {
     } catch (const nlohmann::json::parse_error&) {
       continue;
     }
-    if (j.is_object() && j.contains("step") && j["step"].is_number_unsigned() && j["step"].get<size_t>() < step) kept += line + "\n";
+    if (j.is_object() && j.contains("step") && j["step"].is_number_unsigned() &&
+        j["step"].get<size_t>() < step)
+      kept += line + "\n";
   }
   in.close();
   write_file_atomically(file, kept);

@@ -52,7 +52,8 @@ const std::vector<PlotColour>& plot_palette();
 PlotFrame plot_frame(const std::vector<PlotSeries>& series, const PlotOptions& options);
 geometry::RgbImage draw_line_plot(const std::vector<PlotSeries>& series, const PlotOptions& options);
 // Written to a temporary name beside `path` and renamed (a reader never sees half a PNG).
-void write_line_plot_png(const std::filesystem::path& path, const std::vector<PlotSeries>& series, const PlotOptions& options);
+void write_line_plot_png(const std::filesystem::path& path, const std::vector<PlotSeries>& series,
+                         const PlotOptions& options);
 
 // The bitmap font: 5×7 glyphs on a 6×8 cell, `scale` pixels per font pixel. ASCII letters (both
 // cases), digits, space and . , - + : / % _ ( ) = < > [ ] * # ' ! ? |. Any other character draws as
@@ -71,7 +72,8 @@ std::vector<PlotSeries> read_loss_jsonl(const std::filesystem::path& path);
 
 // read_loss_jsonl + write_line_plot_png, log-y when every finite value is positive. Returns the
 // number of series drawn.
-size_t write_loss_plot_png(const std::filesystem::path& jsonl, const std::filesystem::path& png, const std::string& title);
+size_t write_loss_plot_png(const std::filesystem::path& jsonl, const std::filesystem::path& png,
+                           const std::string& title);
 
 // Rewrites a loss.jsonl (atomically) without the lines of steps at or after `step` — a resumed run
 // writes them again — and without any line that does not parse (a kill cut it short). No file: nothing.

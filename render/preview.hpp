@@ -12,7 +12,7 @@
 namespace ctrlavatar::geometry {
 
 struct PreviewOptions {
-  int width = 800;   // both views together
+  int width = 800;  // both views together
   int height = 600;
   bool tint_parts = true;  // colour face and hands apart from the body
 };
@@ -23,10 +23,12 @@ using PreviewImage = RgbImage;
 // Left half: seen from the front (+Z towards the camera, after converting `up` to Y-up); right
 // half: from the body's left side (+X towards the camera). Both share one scale. White background.
 PreviewImage render_preview(const Vertices& vertices, const Triangles& triangles, UpAxis up,
-                            const std::vector<BodyPart>& part_labels = {}, const PreviewOptions& options = {});
+                            const std::vector<BodyPart>& part_labels = {},
+                            const PreviewOptions& options = {});
 // A model's (posed) vertices: through model_to_scene when the source placed the model in a scene
 // (glTF: Y-up, facing +Z), else by the model's up axis; part labels from the model.
-PreviewImage render_preview(const BodyModel& model, const Vertices& posed_vertices, const PreviewOptions& options = {});
+PreviewImage render_preview(const BodyModel& model, const Vertices& posed_vertices,
+                            const PreviewOptions& options = {});
 // The one host rasterizer of the previews (the body preview above, synth's contact sheet): a mesh
 // given in camera coordinates (x right, y up, z towards the camera; orthographic), placed on the
 // image by screen = (origin_x + scale·x, origin_y − scale·y), clipped to a viewport, z-buffered in
@@ -46,6 +48,5 @@ struct PreviewShading {
 void draw_preview_mesh(const std::vector<Eigen::Vector3d>& camera_points, const Triangles& triangles,
                        const std::vector<Eigen::Vector3d>& vertex_colours, const PreviewViewport& viewport,
                        const PreviewShading& shading, std::vector<double>& depth, PreviewImage& image);
-
 
 }  // namespace ctrlavatar::geometry

@@ -13,7 +13,8 @@ RasterMesh raster_mesh(const geometry::TriangleMesh& mesh) {
   if (!mesh.colors.empty()) {
     r.channels = 3;
     r.attributes.resize(mesh.colors.size());
-    for (size_t i = 0; i < mesh.colors.size(); ++i) r.attributes[i] = static_cast<float>(mesh.colors[i]) / 255.0f;
+    for (size_t i = 0; i < mesh.colors.size(); ++i)
+      r.attributes[i] = static_cast<float>(mesh.colors[i]) / 255.0f;
   }
   r.validate();
   return r;
@@ -23,7 +24,8 @@ RasterTexture raster_texture(const geometry::RgbImage& image) {
   if (image.width <= 0 || image.height <= 0 ||
       image.rgb.size() != static_cast<size_t>(image.width) * static_cast<size_t>(image.height) * 3)
     throw std::invalid_argument("raster texture: image of " + std::to_string(image.width) + "x" +
-                                std::to_string(image.height) + " has " + std::to_string(image.rgb.size()) + " bytes");
+                                std::to_string(image.height) + " has " + std::to_string(image.rgb.size()) +
+                                " bytes");
   RasterTexture t;
   t.width = image.width, t.height = image.height, t.channels = 3;
   t.texels.resize(image.rgb.size());

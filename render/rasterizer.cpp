@@ -14,7 +14,7 @@ namespace ctrlavatar::render {
 
 namespace {
 
-constexpr int kTile = 8;  // RASTER_TILE
+constexpr int kTile = 8;          // RASTER_TILE
 constexpr int kSetupFloats = 18;  // RASTER_SETUP_FLOATS
 
 void bad(const std::string& field, const std::string& problem) {
@@ -24,7 +24,8 @@ void bad(const std::string& field, const std::string& problem) {
 // Reuses `b` when it already holds `count` elements (at least `count` when `at_least`), so
 // repeated calls of one size (a texture step) allocate nothing; else allocates anew.
 template <class T>
-ocl::Buffer<T>& ensure(ocl::Context& ctx, ocl::Buffer<T>& b, size_t count, const char* label, bool at_least = false) {
+ocl::Buffer<T>& ensure(ocl::Context& ctx, ocl::Buffer<T>& b, size_t count, const char* label,
+                       bool at_least = false) {
   if (at_least ? b.size() < count : b.size() != count) b = ocl::Buffer<T>(ctx, count, label);
   return b;
 }
@@ -39,20 +40,24 @@ double total_ms(const std::vector<ocl::Event>& events) {
 }  // namespace
 
 void RasterMesh::validate() const {
-  if (positions.size() % 3) bad("positions", "size " + std::to_string(positions.size()) + " is not a multiple of 3");
-  if (triangles.size() % 3) bad("triangles", "size " + std::to_string(triangles.size()) + " is not a multiple of 3");
+  if (positions.size() % 3)
+    bad("positions", "size " + std::to_string(positions.size()) + " is not a multiple of 3");
+  if (triangles.size() % 3)
+    bad("triangles", "size " + std::to_string(triangles.size()) + " is not a multiple of 3");
   const size_t V = vertex_count();
-  if (V > std::numeric_limits<uint32_t>::max() / 3 || triangle_count() > std::numeric_limits<uint32_t>::max() / 3)
+  if (V > std::numeric_limits<uint32_t>::max() / 3 ||
+      triangle_count() > std::numeric_limits<uint32_t>::max() / 3)
     bad("size", "over 2^32/3 vertices or triangles");
   if (channels < 0) bad("channels", "negative");
   if (attributes.size() != V * static_cast<size_t>(channels))
     bad("attributes", "size " + std::to_string(attributes.size()) + ", expected vertices x channels = " +
                           std::to_string(V * static_cast<size_t>(channels)));
-  if (!uvs.empty() && uvs.size() != 2 * V) bad("uvs", "size " + std::to_string(uvs.size()) + ", expected 2 x vertices");
+  if (!uvs.empty() && uvs.size() != 2 * V)
+    bad("uvs", "size " + std::to_string(uvs.size()) + ", expected 2 x vertices");
   for (size_t i = 0; i < triangles.size(); ++i)
     if (triangles[i] >= V)
-      bad("triangles", "triangle " + std::to_string(i / 3) + " uses vertex " + std::to_string(triangles[i]) + " of " +
-                           std::to_string(V));
+      bad("triangles", "triangle " + std::to_string(i / 3) + " uses vertex " + std::to_string(triangles[i]) +
+                           " of " + std::to_string(V));
   for (float v : positions)
     if (!std::isfinite(v)) bad("positions", "not finite");
   for (float v : attributes)
@@ -75,7 +80,9 @@ std::array<float, kRasterCameraFloats> pack_camera(const Camera& c) {
 }
 
 Rasterizer::Rasterizer(ocl::Context& ctx, const std::string& build_options)
-    : per_pixel_kernel(ctx.device().is_gpu()), ctx_(ctx), program_(&ctx.program("render_raster.cl", build_options)) {}
+    : per_pixel_kernel(ctx.device().is_gpu()),
+      ctx_(ctx),
+      program_(&ctx.program("render_raster.cl", build_options)) {}
 
 void Rasterizer::set_mesh(const RasterMesh& mesh) {
   mesh.validate();
@@ -95,7 +102,8 @@ void Rasterizer::set_mesh(const RasterMesh& mesh) {
   for (uint32_t v : mesh.triangles) ++start[v + 1];
   for (size_t v = 0; v < V; ++v) start[v + 1] += start[v];
   std::vector<uint32_t> next(start.begin(), start.end() - 1);
-  for (size_t j = 0; j < mesh.triangles.size(); ++j) corners[next[mesh.triangles[j]]++] = static_cast<uint32_t>(j);
+  for (size_t j = 0; j < mesh.triangles.size(); ++j)
+    corners[next[mesh.triangles[j]]++] = static_cast<uint32_t>(j);
   corner_start_ = ocl::Buffer<uint32_t>(ctx_, start, "raster corner starts");
   corners_ = ocl::Buffer<uint32_t>(ctx_, std::max<size_t>(corners.size(), 1), "raster corners");
   corners_.upload(q, corners.data(), corners.size());
@@ -141,8 +149,8 @@ void Rasterizer::render_on_device(const std::vector<Camera>& cameras, const std:
   for (const auto& c : cameras) {
     if (c.width != W || c.height != H)
       throw std::invalid_argument("rasterizer: camera '" + c.name + "' is " + std::to_string(c.width) + "x" +
-                                  std::to_string(c.height) + ", the batch's first is " + std::to_string(W) + "x" +
-                                  std::to_string(H));
+                                  std::to_string(c.height) + ", the batch's first is " + std::to_string(W) +
+                                  "x" + std::to_string(H));
     const auto p = pack_camera(c);
     packed.insert(packed.end(), p.begin(), p.end());
   }
@@ -154,20 +162,22 @@ void Rasterizer::render_on_device(const std::vector<Camera>& cameras, const std:
                                 " values, the image has " + std::to_string(CO) + " channels");
   auto& q = ctx_.queue();
   const uint32_t views = static_cast<uint32_t>(cameras.size());
-  const uint32_t V = static_cast<uint32_t>(mesh_.vertex_count()), T = static_cast<uint32_t>(mesh_.triangle_count());
+  const uint32_t V = static_cast<uint32_t>(mesh_.vertex_count()),
+                 T = static_cast<uint32_t>(mesh_.triangle_count());
   const int tiles_x = (W + kTile - 1) / kTile, tiles_y = (H + kTile - 1) / kTile;
   const size_t tiles = static_cast<size_t>(tiles_x) * tiles_y * views;
   const size_t pixels = static_cast<size_t>(W) * H * views;
   if (pixels * std::max(CO, 2) * sizeof(float) > ctx_.device().max_alloc_bytes)
-    throw std::invalid_argument("rasterizer: " + std::to_string(views) + " views of " + std::to_string(W) + "x" +
-                                std::to_string(H) + "x" + std::to_string(CO) +
+    throw std::invalid_argument("rasterizer: " + std::to_string(views) + " views of " + std::to_string(W) +
+                                "x" + std::to_string(H) + "x" + std::to_string(CO) +
                                 " exceed the device's largest buffer: render fewer views per call");
   views_ = 0;  // until this render has run
 
   ensure(ctx_, cameras_, packed.size(), "raster cameras").upload(q, packed);
   ensure(ctx_, background_, std::max<size_t>(background.size(), 1), "raster background");
   background_.upload(q, background.data(), background.size());
-  const size_t VT = static_cast<size_t>(std::max(V, 1u)) * views, TT = static_cast<size_t>(std::max(T, 1u)) * views;
+  const size_t VT = static_cast<size_t>(std::max(V, 1u)) * views,
+               TT = static_cast<size_t>(std::max(T, 1u)) * views;
   ensure(ctx_, camera_points_, VT, "raster camera points");
   ensure(ctx_, setup_, TT * kSetupFloats, "raster setup");
   ensure(ctx_, boxes_, TT, "raster boxes");
@@ -194,8 +204,9 @@ void Rasterizer::render_on_device(const std::vector<Camera>& cameras, const std:
   for (size_t i = 0; i < tiles; ++i) offsets[i + 1] = offsets[i] + counts[i];
   list_entries_ = offsets[tiles];
   if (list_entries_ * sizeof(uint32_t) > ctx_.device().max_alloc_bytes || list_entries_ > 0xFFFFFFFFull)
-    throw std::invalid_argument("rasterizer: " + std::to_string(list_entries_) +
-                                " (triangle, tile) pairs exceed the device's largest buffer: render fewer views per call");
+    throw std::invalid_argument(
+        "rasterizer: " + std::to_string(list_entries_) +
+        " (triangle, tile) pairs exceed the device's largest buffer: render fewer views per call");
   ensure(ctx_, offsets_, offsets.size(), "raster tile offsets").upload(q, offsets);
   const std::vector<uint32_t> cursors(offsets.begin(), offsets.end() - 1);
   ensure(ctx_, cursors_, cursors.size(), "raster tile cursors").upload(q, cursors);
@@ -215,16 +226,17 @@ void Rasterizer::render_on_device(const std::vector<Camera>& cameras, const std:
   if (poison_outputs) ids_.poison(q), barys_.poison(q), depth_.poison(q), image_.poison(q);
   if (per_pixel_kernel) {
     ocl::Kernel raster(*program_, "raster_pixels");
-    raster.set_args(setup_, boxes_, offsets_, counts_, lists_, cameras_, T, W, H, tiles_x, tiles_y, ids_, barys_,
-                    depth_);
+    raster.set_args(setup_, boxes_, offsets_, counts_, lists_, cameras_, T, W, H, tiles_x, tiles_y, ids_,
+                    barys_, depth_);
     ev.push_back(raster.launch(
         q, ocl::NDRange(static_cast<size_t>(tiles_x) * kTile, static_cast<size_t>(tiles_y) * kTile, views),
         ocl::NDRange(kTile, kTile, 1)));
   } else {
     ocl::Kernel raster(*program_, "raster_tiles");
-    raster.set_args(setup_, boxes_, offsets_, counts_, lists_, cameras_, T, W, H, tiles_x, tiles_y, views, ids_,
-                    barys_, depth_);
-    ev.push_back(raster.launch(q, ocl::NDRange(static_cast<size_t>(tiles_x) * tiles_y, views), ocl::NDRange(16, 1)));
+    raster.set_args(setup_, boxes_, offsets_, counts_, lists_, cameras_, T, W, H, tiles_x, tiles_y, views,
+                    ids_, barys_, depth_);
+    ev.push_back(
+        raster.launch(q, ocl::NDRange(static_cast<size_t>(tiles_x) * tiles_y, views), ocl::NDRange(16, 1)));
   }
   if (CO > 0) {
     ocl::Kernel shade(*program_, "raster_shade");
@@ -237,7 +249,8 @@ void Rasterizer::render_on_device(const std::vector<Camera>& cameras, const std:
 }
 
 RasterGradients Rasterizer::backward(const std::vector<float>& grad_image) {
-  if (views_ == 0) throw std::invalid_argument("rasterizer backward: no render of this mesh and texture before it");
+  if (views_ == 0)
+    throw std::invalid_argument("rasterizer backward: no render of this mesh and texture before it");
   const size_t n = static_cast<size_t>(width_) * height_ * views_ * channels_;
   if (grad_image.size() != n)
     throw std::invalid_argument("rasterizer backward: grad_image has " + std::to_string(grad_image.size()) +
@@ -254,20 +267,24 @@ RasterGradients Rasterizer::backward(const std::vector<float>& grad_image) {
 }
 
 void Rasterizer::backward_on_device(const ocl::Buffer<float>& g) {
-  if (views_ == 0) throw std::invalid_argument("rasterizer backward: no render of this mesh and texture before it");
+  if (views_ == 0)
+    throw std::invalid_argument("rasterizer backward: no render of this mesh and texture before it");
   const int C = mesh_.channels, CT = texture_.empty() ? 0 : texture_.channels, CO = C + CT;
   const size_t pixels = static_cast<size_t>(width_) * height_ * views_;
   if (g.size() < pixels * CO)
-    throw std::invalid_argument("rasterizer backward: " + g.describe() + " is smaller than the last render's " +
-                                std::to_string(pixels * CO) + " values");
+    throw std::invalid_argument("rasterizer backward: " + g.describe() +
+                                " is smaller than the last render's " + std::to_string(pixels * CO) +
+                                " values");
   auto& q = ctx_.queue();
-  const uint32_t V = static_cast<uint32_t>(mesh_.vertex_count()), T = static_cast<uint32_t>(mesh_.triangle_count());
+  const uint32_t V = static_cast<uint32_t>(mesh_.vertex_count()),
+                 T = static_cast<uint32_t>(mesh_.triangle_count());
   const uint32_t views = static_cast<uint32_t>(views_);
   std::vector<ocl::Event> ev;
-  ocl::Buffer<float>& ga =
-      ensure(ctx_, grad_attributes_, std::max<size_t>(static_cast<size_t>(V) * C, 1), "raster grad attributes");
+  ocl::Buffer<float>& ga = ensure(ctx_, grad_attributes_, std::max<size_t>(static_cast<size_t>(V) * C, 1),
+                                  "raster grad attributes");
   if (C > 0 && T > 0) {
-    ocl::Buffer<float>& corners = ensure(ctx_, grad_corners_, static_cast<size_t>(T) * 3 * C * views, "raster grad corners");
+    ocl::Buffer<float>& corners =
+        ensure(ctx_, grad_corners_, static_cast<size_t>(T) * 3 * C * views, "raster grad corners");
     if (poison_outputs) corners.poison(q), ga.poison(q);
     ocl::Kernel k1(*program_, "raster_grad_corners");
     k1.set_args(ids_, barys_, boxes_, g, C, CO, T, views, width_, height_, corners);
@@ -335,7 +352,8 @@ HostTri host_setup(const float* cam, const float p[3][3], int W, int H) {
   HostTri r;
   const bool ortho = cam[17] != 0.0f;
   float h[3][3];
-  for (int i = 0; i < 3; ++i) h[i][0] = cam[12] * p[i][0], h[i][1] = cam[13] * p[i][1], h[i][2] = ortho ? 1.0f : p[i][2];
+  for (int i = 0; i < 3; ++i)
+    h[i][0] = cam[12] * p[i][0], h[i][1] = cam[13] * p[i][1], h[i][2] = ortho ? 1.0f : p[i][2];
   auto cross = [](const float* a, const float* b, float* o) {
     o[0] = a[1] * b[2] - a[2] * b[1], o[1] = a[2] * b[0] - a[0] * b[2], o[2] = a[0] * b[1] - a[1] * b[0];
   };
@@ -367,7 +385,8 @@ HostTri host_setup(const float* cam, const float p[3][3], int W, int H) {
     for (int j = 0; j < m; ++j) {
       const float w = ortho ? 1.0f : std::fmax(q[j][2], near);
       const float u = cam[12] * q[j][0] / w + cam[14], v = cam[13] * q[j][1] / w + cam[15];
-      umin = std::fmin(umin, u), umax = std::fmax(umax, u), vmin = std::fmin(vmin, v), vmax = std::fmax(vmax, v);
+      umin = std::fmin(umin, u), umax = std::fmax(umax, u), vmin = std::fmin(vmin, v),
+      vmax = std::fmax(vmax, v);
       ++n;
     }
   }
@@ -410,13 +429,15 @@ bool host_cover(const float* s, float px, float py, float near, float& b1, float
 
 }  // namespace
 
-RasterImages rasterize_host(const RasterMesh& mesh, const RasterTexture& texture, const std::vector<Camera>& cameras,
-                            const std::vector<float>& background) {
+RasterImages rasterize_host(const RasterMesh& mesh, const RasterTexture& texture,
+                            const std::vector<Camera>& cameras, const std::vector<float>& background) {
   mesh.validate();
   if (cameras.empty()) throw std::invalid_argument("rasterize_host: no cameras");
-  const int W = cameras[0].width, H = cameras[0].height, C = mesh.channels, CT = texture.empty() ? 0 : texture.channels;
+  const int W = cameras[0].width, H = cameras[0].height, C = mesh.channels,
+            CT = texture.empty() ? 0 : texture.channels;
   const int CO = C + CT;
-  if (background.size() != static_cast<size_t>(CO)) throw std::invalid_argument("rasterize_host: background size");
+  if (background.size() != static_cast<size_t>(CO))
+    throw std::invalid_argument("rasterize_host: background size");
   RasterImages out;
   out.views = static_cast<int>(cameras.size()), out.width = W, out.height = H, out.channels = CO;
   const size_t pixels = static_cast<size_t>(W) * H * cameras.size();
@@ -443,10 +464,13 @@ RasterImages rasterize_host(const RasterMesh& mesh, const RasterTexture& texture
       for (int y = tri.box[1]; y <= tri.box[3]; ++y)
         for (int x = tri.box[0]; x <= tri.box[2]; ++x) {
           float b1, b2, z;
-          if (!host_cover(tri.s, static_cast<float>(x) - c[14], static_cast<float>(y) - c[15], c[16], b1, b2, z)) continue;
+          if (!host_cover(tri.s, static_cast<float>(x) - c[14], static_cast<float>(y) - c[15], c[16], b1, b2,
+                          z))
+            continue;
           const size_t q = out.pixel(static_cast<int>(view), x, y);
           if (!(z < out.depth[q])) continue;  // triangles in ascending order: ties keep the lower id
-          out.depth[q] = z, out.ids[q] = static_cast<int32_t>(t), out.barys[2 * q] = b1, out.barys[2 * q + 1] = b2;
+          out.depth[q] = z, out.ids[q] = static_cast<int32_t>(t), out.barys[2 * q] = b1,
+          out.barys[2 * q + 1] = b2;
         }
     }
   }
@@ -460,15 +484,18 @@ RasterImages rasterize_host(const RasterMesh& mesh, const RasterTexture& texture
     const float b1 = out.barys[2 * q], b2 = out.barys[2 * q + 1], b0 = 1.0f - b1 - b2;
     const uint32_t* v = &mesh.triangles[3 * static_cast<size_t>(t)];
     for (int k = 0; k < C; ++k)
-      o[k] = b0 * mesh.attributes[v[0] * C + k] + b1 * mesh.attributes[v[1] * C + k] + b2 * mesh.attributes[v[2] * C + k];
+      o[k] = b0 * mesh.attributes[v[0] * C + k] + b1 * mesh.attributes[v[1] * C + k] +
+             b2 * mesh.attributes[v[2] * C + k];
     if (CT == 0) continue;
     const float u = b0 * mesh.uvs[2 * v[0]] + b1 * mesh.uvs[2 * v[1]] + b2 * mesh.uvs[2 * v[2]];
     const float w = b0 * mesh.uvs[2 * v[0] + 1] + b1 * mesh.uvs[2 * v[1] + 1] + b2 * mesh.uvs[2 * v[2] + 1];
     const int tw = texture.width, th = texture.height;
     const float s = u * static_cast<float>(tw) - 0.5f, tt = (1.0f - w) * static_cast<float>(th) - 0.5f;
     const float fs = std::floor(s), ft = std::floor(tt), as = s - fs, at = tt - ft;
-    const int x0 = std::clamp(static_cast<int>(fs), 0, tw - 1), x1 = std::clamp(static_cast<int>(fs) + 1, 0, tw - 1);
-    const int y0 = std::clamp(static_cast<int>(ft), 0, th - 1), y1 = std::clamp(static_cast<int>(ft) + 1, 0, th - 1);
+    const int x0 = std::clamp(static_cast<int>(fs), 0, tw - 1),
+              x1 = std::clamp(static_cast<int>(fs) + 1, 0, tw - 1);
+    const int y0 = std::clamp(static_cast<int>(ft), 0, th - 1),
+              y1 = std::clamp(static_cast<int>(ft) + 1, 0, th - 1);
     const size_t idx[4] = {static_cast<size_t>(y0 * tw + x0), static_cast<size_t>(y0 * tw + x1),
                            static_cast<size_t>(y1 * tw + x0), static_cast<size_t>(y1 * tw + x1)};
     const float wt[4] = {(1.0f - as) * (1.0f - at), as * (1.0f - at), (1.0f - as) * at, as * at};

@@ -42,10 +42,10 @@ struct RasterTexture {
 
 struct RasterImages {
   int views = 0, width = 0, height = 0, channels = 0;  // channels = C + CT
-  std::vector<float> image;  // views×H×W×channels
-  std::vector<int32_t> ids;  // views×H×W, -1 background
-  std::vector<float> barys;  // views×H×W×2: (b1, b2); b0 = 1 - b1 - b2
-  std::vector<float> depth;  // views×H×W, +inf background
+  std::vector<float> image;                            // views×H×W×channels
+  std::vector<int32_t> ids;                            // views×H×W, -1 background
+  std::vector<float> barys;                            // views×H×W×2: (b1, b2); b0 = 1 - b1 - b2
+  std::vector<float> depth;                            // views×H×W, +inf background
   size_t pixel(int view, int x, int y) const {
     return (static_cast<size_t>(view) * height + static_cast<size_t>(y)) * width + static_cast<size_t>(x);
   }
@@ -131,7 +131,7 @@ class Rasterizer {
 
 // The same images by a plain C++ loop over triangles and their pixel boxes on the host, with the
 // kernels' float arithmetic (so coverage is bit-identical): the reference for tests and the bench.
-RasterImages rasterize_host(const RasterMesh& mesh, const RasterTexture& texture, const std::vector<Camera>& cameras,
-                            const std::vector<float>& background);
+RasterImages rasterize_host(const RasterMesh& mesh, const RasterTexture& texture,
+                            const std::vector<Camera>& cameras, const std::vector<float>& background);
 
 }  // namespace ctrlavatar::render

@@ -30,7 +30,8 @@ nn::AdamOptions texture_adam(float lr) {
 
 std::vector<size_t> texture_schedule(size_t frames, double scale) {
   if (frames == 0) throw std::invalid_argument("texture schedule: no training frames");
-  if (!(scale >= 0) || !std::isfinite(scale)) throw std::invalid_argument("texture schedule: scale must be >= 0");
+  if (!(scale >= 0) || !std::isfinite(scale))
+    throw std::invalid_argument("texture schedule: scale must be >= 0");
   std::vector<size_t> s;
   if (scale == 0) return s;
   const size_t first = std::max<size_t>(1, size_t(std::llround(200.0 * scale)));
@@ -69,23 +70,28 @@ void TextureStep::upload_frame(ocl::Context& ctx, const TextureFrame& frame) {
   const std::string where = "texture frame '" + frame.name + "'";
   if (frame.positions.size() != 3 * vertices_)
     throw std::invalid_argument(where + ": positions: " + std::to_string(frame.positions.size()) +
-                                " values, the canonical mesh has " + std::to_string(vertices_) + " vertices x 3");
+                                " values, the canonical mesh has " + std::to_string(vertices_) +
+                                " vertices x 3");
   if (frame.cameras.empty()) throw std::invalid_argument(where + ": cameras: none");
-  const ImageShape shape{frame.cameras.size(), size_t(frame.cameras[0].height), size_t(frame.cameras[0].width), 3};
+  const ImageShape shape{frame.cameras.size(), size_t(frame.cameras[0].height),
+                         size_t(frame.cameras[0].width), 3};
   if (frame.images.size() != shape.elements())
     throw std::invalid_argument(where + ": images: " + std::to_string(frame.images.size()) + " values, " +
-                                std::to_string(shape.count) + " views of " + std::to_string(shape.width) + "x" +
-                                std::to_string(shape.height) + "x3 need " + std::to_string(shape.elements()));
+                                std::to_string(shape.count) + " views of " + std::to_string(shape.width) +
+                                "x" + std::to_string(shape.height) + "x3 need " +
+                                std::to_string(shape.elements()));
   raster_.set_positions(frame.positions);  // validates finiteness
-  const bool cached = !frame.name.empty() && frame.name == target_name_ && shape.elements() == shape_.elements() &&
-                      shape.count == shape_.count && shape.width == shape_.width;
+  const bool cached = !frame.name.empty() && frame.name == target_name_ &&
+                      shape.elements() == shape_.elements() && shape.count == shape_.count &&
+                      shape.width == shape_.width;
   if (!cached) {
     for (size_t i = 0; i < frame.images.size(); ++i)
       if (!std::isfinite(frame.images[i]))
         throw std::invalid_argument(where + ": images: value " + std::to_string(i) + " is not finite");
     target_name_.clear();
     shape_ = shape;
-    if (target_.size() != shape.elements()) target_ = ocl::Buffer<float>(ctx, shape.elements(), "texture target");
+    if (target_.size() != shape.elements())
+      target_ = ocl::Buffer<float>(ctx, shape.elements(), "texture target");
     target_.upload(ctx.queue(), frame.images);
     if (vgg_) vgg_->set_target(target_, shape_);
     target_name_ = frame.name;
@@ -113,21 +119,24 @@ TextureTerms TextureStep::loss(ocl::Context& ctx, const TextureFrame& frame, boo
   const auto& w = options_.weights;
   ocl::Buffer<float>* grad = nullptr;
   if (with_gradient) {
-    if (grad_image_.size() != shape_.elements()) grad_image_ = ocl::Buffer<float>(ctx, shape_.elements(), "texture dL/dI");
+    if (grad_image_.size() != shape_.elements())
+      grad_image_ = ocl::Buffer<float>(ctx, shape_.elements(), "texture dL/dI");
     grad = &grad_image_;
   }
   const auto& image = raster_.image_buffer();
   out.l1 = losses_.l1(image, target_, shape_, grad, float(w.l1), false);
   out.ssim = losses_.ssim(image, target_, shape_, grad, float(-w.ssim), true);
-  if (vgg_ && w.perceptual != 0) out.perceptual = vgg_->loss_to_target(image, shape_, grad, float(w.perceptual), true);
+  if (vgg_ && w.perceptual != 0)
+    out.perceptual = vgg_->loss_to_target(image, shape_, grad, float(w.perceptual), true);
   out.total = w.l1 * out.l1 + w.ssim * (1.0 - out.ssim) + (vgg_ ? w.perceptual * out.perceptual : 0.0);
   q.finish();
   out.ms.loss = ms_since(t);
-  const std::pair<const char*, double> terms[] = {{"L1", out.l1}, {"SSIM", out.ssim}, {"perceptual", out.perceptual}};
+  const std::pair<const char*, double> terms[] = {
+      {"L1", out.l1}, {"SSIM", out.ssim}, {"perceptual", out.perceptual}};
   for (const auto& [name, value] : terms)
     if (!std::isfinite(value))
-      throw NonFiniteTextureLoss("texture step " + std::to_string(adam_.steps() + 1) + " on frame '" + frame.name +
-                                 "': the " + name + " term is " + std::to_string(value) +
+      throw NonFiniteTextureLoss("texture step " + std::to_string(adam_.steps() + 1) + " on frame '" +
+                                 frame.name + "': the " + name + " term is " + std::to_string(value) +
                                  "; parameters left at the last step");
   if (!with_gradient) return out;
 
@@ -158,8 +167,9 @@ TextureTerms TextureStep::step(ocl::Context& ctx, const TextureFrame& frame) {
         break;
       }
     }
-    throw NonFiniteTextureLoss("texture step " + std::to_string(adam_.steps() + 1) + " on frame '" + frame.name +
-                               "': the gradient is not finite (first in " + where + "); parameters left at the last step");
+    throw NonFiniteTextureLoss("texture step " + std::to_string(adam_.steps() + 1) + " on frame '" +
+                               frame.name + "': the gradient is not finite (first in " + where +
+                               "); parameters left at the last step");
   }
   adam_.step(ctx);
   ctx.queue().finish();

@@ -35,10 +35,10 @@ struct TextureLossWeights {
 
 struct TextureStepOptions {
   TextureLossWeights weights;
-  float lr = 5e-3f;                     // Adam (β 0.9, 0.999, ε 1e−8), no clipping
-  std::filesystem::path vgg_weights;    // empty: no perceptual term
+  float lr = 5e-3f;                                 // Adam (β 0.9, 0.999, ε 1e−8), no clipping
+  std::filesystem::path vgg_weights;                // empty: no perceptual term
   std::vector<float> background{1.0f, 1.0f, 1.0f};  // white, as the ground-truth renders
-  std::string raster_options;           // test-only kernel defines for the rasterizer
+  std::string raster_options;                       // test-only kernel defines for the rasterizer
 };
 
 // One training frame: the canonical mesh posed to it, its views and the ground-truth renders.
@@ -54,13 +54,13 @@ struct TextureFrame {
 // Milliseconds per part of the last step (each part waited for: host wall clock, so the parts
 // add up to the step).
 struct TextureTimings {
-  double upload = 0;          // the frame's positions and (when not cached) images
-  double field_forward = 0;   // colours of every vertex
-  double raster = 0;          // the posed mesh in every view
-  double loss = 0;            // L1 + SSIM (+ VGG) values and dL/dI
-  double raster_backward = 0; // dL/dI → dL/dc
-  double field_backward = 0;  // dL/dc → dL/dθ
-  double adam = 0;            // the finiteness check and the update
+  double upload = 0;           // the frame's positions and (when not cached) images
+  double field_forward = 0;    // colours of every vertex
+  double raster = 0;           // the posed mesh in every view
+  double loss = 0;             // L1 + SSIM (+ VGG) values and dL/dI
+  double raster_backward = 0;  // dL/dI → dL/dc
+  double field_backward = 0;   // dL/dc → dL/dθ
+  double adam = 0;             // the finiteness check and the update
   double total() const {
     return upload + field_forward + raster + loss + raster_backward + field_backward + adam;
   }

@@ -65,8 +65,8 @@ VggWeights read_vgg_weights(const std::filesystem::path& path) {
   auto take = [&](void* out, size_t n, const std::string& field, const std::string& what) {
     if (bytes.size() - pos < n)
       throw LoadError(file, field,
-                      "file ends after " + std::to_string(bytes.size() - pos) + " of the " + std::to_string(n) +
-                          " bytes of " + what);
+                      "file ends after " + std::to_string(bytes.size() - pos) + " of the " +
+                          std::to_string(n) + " bytes of " + what);
     std::memcpy(out, bytes.data() + pos, n);
     pos += n;
   };
@@ -78,7 +78,8 @@ VggWeights read_vgg_weights(const std::filesystem::path& path) {
   char magic[8];
   take(magic, 8, "magic", "the magic string");
   if (std::memcmp(magic, kMagic, 8) != 0)
-    throw LoadError(file, "magic", "not a ctrlavatar VGG16 weight file (expected \"CAVGG16\\n\"; docs/formats.md)");
+    throw LoadError(file, "magic",
+                    "not a ctrlavatar VGG16 weight file (expected \"CAVGG16\\n\"; docs/formats.md)");
   const uint32_t version = take_u32("version");
   if (version != kVersion)
     throw LoadError(file, "version", "version " + std::to_string(version) + ", this build reads version 1");
@@ -110,12 +111,14 @@ VggWeights read_vgg_weights(const std::filesystem::path& path) {
     auto floats = [&](std::vector<float>& v, const std::string& field) {
       const size_t have = (bytes.size() - pos) / 4;
       if (have < v.size())
-        throw LoadError(file, field,
-                        "file ends after " + std::to_string(have) + " of " + std::to_string(v.size()) + " values");
+        throw LoadError(
+            file, field,
+            "file ends after " + std::to_string(have) + " of " + std::to_string(v.size()) + " values");
       std::memcpy(v.data(), bytes.data() + pos, v.size() * 4);  // little-endian hosts (x86, ARM)
       pos += v.size() * 4;
       for (size_t i = 0; i < v.size(); ++i)
-        if (!std::isfinite(v[i])) throw LoadError(file, field, "value " + std::to_string(i) + " is not finite");
+        if (!std::isfinite(v[i]))
+          throw LoadError(file, field, "value " + std::to_string(i) + " is not finite");
     };
     floats(c.weight, name + " weight");
     floats(c.bias, name + " bias");
@@ -128,8 +131,8 @@ VggWeights read_vgg_weights(const std::filesystem::path& path) {
 
 void write_vgg_weights(const std::filesystem::path& path, const VggWeights& weights) {
   if (weights.convs.size() != kVggConvs)
-    throw std::invalid_argument("write_vgg_weights: " + std::to_string(weights.convs.size()) + " layers, expected " +
-                                std::to_string(kVggConvs));
+    throw std::invalid_argument("write_vgg_weights: " + std::to_string(weights.convs.size()) +
+                                " layers, expected " + std::to_string(kVggConvs));
   std::string out(kMagic, 8);
   auto put = [&](uint32_t v) {
     for (int i = 0; i < 4; ++i) out.push_back(static_cast<char>((v >> (8 * i)) & 0xFF));
@@ -204,9 +207,11 @@ size_t VggOps::chunk_rows(size_t K) const {
   return std::max<size_t>(1, bytes / (4 * K));
 }
 
-void VggOps::conv_forward(const Conv& c, const ocl::Buffer<float>& x, const ImageShape& in, ocl::Buffer<float>& y) {
-  if (in.channels != c.cin) throw std::invalid_argument("VGG conv: input has " + std::to_string(in.channels) +
-                                                        " channels, the layer takes " + std::to_string(c.cin));
+void VggOps::conv_forward(const Conv& c, const ocl::Buffer<float>& x, const ImageShape& in,
+                          ocl::Buffer<float>& y) {
+  if (in.channels != c.cin)
+    throw std::invalid_argument("VGG conv: input has " + std::to_string(in.channels) +
+                                " channels, the layer takes " + std::to_string(c.cin));
   const size_t M = in.count * in.height * in.width, K = 9 * c.cin, N = c.cout;
   need_size(x, M * c.cin, "conv input");
   need_size(y, M * N, "conv output");
@@ -216,14 +221,15 @@ void VggOps::conv_forward(const Conv& c, const ocl::Buffer<float>& x, const Imag
   auto& q = ctx_.queue();
   for (size_t p0 = 0; p0 < M; p0 += rows) {
     const size_t r = std::min(rows, M - p0);
-    ocl::Event e =
-        c.cin % 16 == 0
-            ? im2col16_.set_args(x, u32(in.height, "h"), u32(in.width, "w"), u32(c.cin / 16, "cin/16"), u32(p0, "p0"),
-                                 u32(r * K / 16, "n"), col_)
-                  .launch1d(q, r * K / 16)
-            : im2col_.set_args(x, u32(in.height, "h"), u32(in.width, "w"), u32(c.cin, "cin"), u32(p0, "p0"),
-                               u32(r * K, "n"), col_)
-                  .launch1d(q, r * K);
+    ocl::Event e = c.cin % 16 == 0
+                       ? im2col16_
+                             .set_args(x, u32(in.height, "h"), u32(in.width, "w"), u32(c.cin / 16, "cin/16"),
+                                       u32(p0, "p0"), u32(r * K / 16, "n"), col_)
+                             .launch1d(q, r * K / 16)
+                       : im2col_
+                             .set_args(x, u32(in.height, "h"), u32(in.width, "w"), u32(c.cin, "cin"),
+                                       u32(p0, "p0"), u32(r * K, "n"), col_)
+                             .launch1d(q, r * K);
     nn::profile::record(std::move(e), "vgg im2col", 0.0, 8.0 * double(r * K));
     gemm_.run(ctx_, col_, 0, K, 1, c.wt, 0, y, p0 * N, r, N, K, &c.bias, 0, r, false, nullptr, 0.0f, {0, 0},
               "vgg conv forward");
@@ -232,8 +238,8 @@ void VggOps::conv_forward(const Conv& c, const ocl::Buffer<float>& x, const Imag
                       8.0 * double(M * N));
 }
 
-void VggOps::conv_backward(const Conv& c, ocl::Buffer<float>& dy, const ocl::Buffer<float>& y, const ImageShape& in,
-                           ocl::Buffer<float>& dx) {
+void VggOps::conv_backward(const Conv& c, ocl::Buffer<float>& dy, const ocl::Buffer<float>& y,
+                           const ImageShape& in, ocl::Buffer<float>& dx) {
   const size_t M = in.count * in.height * in.width, K = 9 * c.cin, N = c.cout;
   need_size(dy, M * N, "conv output gradient");
   need_size(y, M * N, "conv output");
@@ -252,15 +258,18 @@ void VggOps::conv_backward(const Conv& c, ocl::Buffer<float>& dy, const ocl::Buf
     // The input pixels these output rows read: one image row and one pixel either side.
     const size_t q0 = p0 > in.width + 1 ? p0 - in.width - 1 : 0;
     const size_t q1 = std::min(M, p0 + r + in.width + 1);
-    ocl::Event e =
-        c.cin % 16 == 0
-            ? col2im16_.set_args(col_, u32(in.height, "h"), u32(in.width, "w"), u32(c.cin / 16, "cin/16"),
-                                 u32(p0, "p0"), u32(r, "rows"), u32(q0, "q0"), u32((q1 - q0) * c.cin / 16, "n"), dx)
-                  .launch1d(q, (q1 - q0) * c.cin / 16)
-            : col2im_.set_args(col_, u32(in.height, "h"), u32(in.width, "w"), u32(c.cin, "cin"), u32(p0, "p0"),
-                               u32(r, "rows"), u32(q0, "q0"), u32((q1 - q0) * c.cin, "n"), dx)
-                  .launch1d(q, (q1 - q0) * c.cin);
-    nn::profile::record(std::move(e), "vgg col2im", 9.0 * double(r * c.cin), 4.0 * double(r * K + 2 * r * c.cin));
+    ocl::Event e = c.cin % 16 == 0 ? col2im16_
+                                         .set_args(col_, u32(in.height, "h"), u32(in.width, "w"),
+                                                   u32(c.cin / 16, "cin/16"), u32(p0, "p0"), u32(r, "rows"),
+                                                   u32(q0, "q0"), u32((q1 - q0) * c.cin / 16, "n"), dx)
+                                         .launch1d(q, (q1 - q0) * c.cin / 16)
+                                   : col2im_
+                                         .set_args(col_, u32(in.height, "h"), u32(in.width, "w"),
+                                                   u32(c.cin, "cin"), u32(p0, "p0"), u32(r, "rows"),
+                                                   u32(q0, "q0"), u32((q1 - q0) * c.cin, "n"), dx)
+                                         .launch1d(q, (q1 - q0) * c.cin);
+    nn::profile::record(std::move(e), "vgg col2im", 9.0 * double(r * c.cin),
+                        4.0 * double(r * K + 2 * r * c.cin));
   }
 }
 
@@ -269,12 +278,14 @@ void VggOps::pool_forward(const ocl::Buffer<float>& x, const ImageShape& in, ocl
   out.height /= 2;
   out.width /= 2;
   if (out.height == 0 || out.width == 0)
-    throw std::invalid_argument("VGG max-pool: a " + std::to_string(in.height) + "×" + std::to_string(in.width) +
+    throw std::invalid_argument("VGG max-pool: a " + std::to_string(in.height) + "×" +
+                                std::to_string(in.width) +
                                 " map is too small to pool (the image is too small for VGG16's 3 pools)");
   need_size(x, in.elements(), "pool input");
   need_size(y, out.elements(), "pool output");
-  nn::profile::record(pool_.set_args(x, u32(in.height, "h"), u32(in.width, "w"), u32(in.channels, "c"),
-                                     u32(out.height, "ho"), u32(out.width, "wo"), u32(out.elements(), "n"), y)
+  nn::profile::record(pool_
+                          .set_args(x, u32(in.height, "h"), u32(in.width, "w"), u32(in.channels, "c"),
+                                    u32(out.height, "ho"), u32(out.width, "wo"), u32(out.elements(), "n"), y)
                           .launch1d(ctx_.queue(), out.elements()),
                       "vgg pool", 3.0 * double(out.elements()), 4.0 * double(in.elements() + out.elements()));
 }
@@ -287,9 +298,9 @@ void VggOps::pool_backward(const ocl::Buffer<float>& dy, const ocl::Buffer<float
   need_size(dy, out.elements(), "pool output gradient");
   need_size(x, in.elements(), "pool input");
   need_size(dx, in.elements(), "pool input gradient");
-  nn::profile::record(pool_backward_.set_args(dy, x, u32(in.height, "h"), u32(in.width, "w"), u32(in.channels, "c"),
-                                              u32(out.height, "ho"), u32(out.width, "wo"), u32(in.elements(), "n"),
-                                              dx)
+  nn::profile::record(pool_backward_
+                          .set_args(dy, x, u32(in.height, "h"), u32(in.width, "w"), u32(in.channels, "c"),
+                                    u32(out.height, "ho"), u32(out.width, "wo"), u32(in.elements(), "n"), dx)
                           .launch1d(ctx_.queue(), in.elements()),
                       "vgg pool backward", 3.0 * double(in.elements()),
                       4.0 * double(2 * in.elements() + out.elements()));
@@ -305,13 +316,16 @@ ImageShape VggOps::prepared_shape(const ImageShape& in) {
 }
 
 void VggOps::prepare_forward(const ocl::Buffer<float>& x, const ImageShape& in, ocl::Buffer<float>& out) {
-  if (in.channels != 3) throw std::invalid_argument("VGG: the input has " + std::to_string(in.channels) +
-                                                    " channels, VGG16 takes RGB (3)");
+  if (in.channels != 3)
+    throw std::invalid_argument("VGG: the input has " + std::to_string(in.channels) +
+                                " channels, VGG16 takes RGB (3)");
   const ImageShape o = prepared_shape(in);
   need_size(x, in.elements(), "image");
   need_size(out, o.elements(), "prepared image");
-  prepare_.set_args(x, u32(in.height, "h"), u32(in.width, "w"), u32(3, "c"), u32(o.height, "ho"), u32(o.width, "wo"),
-                    u32(o.height != in.height, "halve"), mean_, inv_std_, u32(o.elements(), "n"), out)
+  prepare_
+      .set_args(x, u32(in.height, "h"), u32(in.width, "w"), u32(3, "c"), u32(o.height, "ho"),
+                u32(o.width, "wo"), u32(o.height != in.height, "halve"), mean_, inv_std_,
+                u32(o.elements(), "n"), out)
       .launch1d(ctx_.queue(), o.elements());
 }
 
@@ -320,9 +334,10 @@ void VggOps::prepare_backward(const ocl::Buffer<float>& dout, const ImageShape& 
   const ImageShape o = prepared_shape(in);
   need_size(dout, o.elements(), "prepared image gradient");
   need_size(dx, in.elements(), "image gradient");
-  prepare_backward_.set_args(dout, u32(in.height, "h"), u32(in.width, "w"), u32(3, "c"), u32(o.height, "ho"),
-                             u32(o.width, "wo"), u32(o.height != in.height, "halve"), inv_std_,
-                             u32(in.elements(), "n"), static_cast<cl_uint>(accumulate), dx)
+  prepare_backward_
+      .set_args(dout, u32(in.height, "h"), u32(in.width, "w"), u32(3, "c"), u32(o.height, "ho"),
+                u32(o.width, "wo"), u32(o.height != in.height, "halve"), inv_std_, u32(in.elements(), "n"),
+                static_cast<cl_uint>(accumulate), dx)
       .launch1d(ctx_.queue(), in.elements());
 }
 
@@ -390,7 +405,8 @@ void VggPerceptual::run_forward(const ocl::Buffer<float>& image, const ImageShap
       ImageShape p = s;
       p.height /= 2;
       p.width /= 2;
-      auto& py = ensure(ctx_, act.pooled[l], std::max<size_t>(p.elements(), 1), vgg_layer_name(l) + " pooled");
+      auto& py =
+          ensure(ctx_, act.pooled[l], std::max<size_t>(p.elements(), 1), vgg_layer_name(l) + " pooled");
       ops_.pool_forward(y, s, py);
       x = &py;
       s = p;
@@ -401,7 +417,8 @@ void VggPerceptual::run_forward(const ocl::Buffer<float>& image, const ImageShap
 float VggPerceptual::loss(const ocl::Buffer<float>& a, const ocl::Buffer<float>& b, const ImageShape& shape,
                           ocl::Buffer<float>* grad, float grad_scale, bool accumulate) {
   if (grad && grad->size() < shape.elements())
-    throw std::invalid_argument("VGG perceptual loss: gradient (" + grad->describe() + ") is smaller than the batch");
+    throw std::invalid_argument("VGG perceptual loss: gradient (" + grad->describe() +
+                                ") is smaller than the batch");
   set_target(b, shape);
   return loss_to_target(a, shape, grad, grad_scale, accumulate);
 }
@@ -413,14 +430,16 @@ void VggPerceptual::set_target(const ocl::Buffer<float>& b, const ImageShape& sh
   has_target_ = true;
 }
 
-float VggPerceptual::loss_to_target(const ocl::Buffer<float>& a, const ImageShape& shape, ocl::Buffer<float>* grad,
-                                    float grad_scale, bool accumulate) {
+float VggPerceptual::loss_to_target(const ocl::Buffer<float>& a, const ImageShape& shape,
+                                    ocl::Buffer<float>* grad, float grad_scale, bool accumulate) {
   if (!has_target_) throw std::logic_error("VGG perceptual loss: no target set (set_target or loss first)");
   const ImageShape& t = target_shape_;
-  if (shape.count != t.count || shape.height != t.height || shape.width != t.width || shape.channels != t.channels)
+  if (shape.count != t.count || shape.height != t.height || shape.width != t.width ||
+      shape.channels != t.channels)
     throw std::logic_error("VGG perceptual loss: the image batch's shape differs from the target's");
   if (grad && grad->size() < shape.elements())
-    throw std::invalid_argument("VGG perceptual loss: gradient (" + grad->describe() + ") is smaller than the batch");
+    throw std::invalid_argument("VGG perceptual loss: gradient (" + grad->describe() +
+                                ") is smaller than the batch");
   run_forward(a, shape, act_a_);
   auto out_shape = [&](size_t l) {
     ImageShape o = act_a_.in_shape[l];
@@ -465,7 +484,8 @@ float VggPerceptual::loss_to_target(const ocl::Buffer<float>& a, const ImageShap
   return total();
 }
 
-std::vector<std::vector<float>> VggPerceptual::features(const ocl::Buffer<float>& image, const ImageShape& shape,
+std::vector<std::vector<float>> VggPerceptual::features(const ocl::Buffer<float>& image,
+                                                        const ImageShape& shape,
                                                         std::vector<ImageShape>* shapes) {
   run_forward(image, shape, act_a_);
   std::vector<std::vector<float>> out;
@@ -515,11 +535,13 @@ double VggPerceptual::conv_flops(const ImageShape& shape) const {
   return f;
 }
 
-std::unique_ptr<VggPerceptual> make_perceptual_loss(ocl::Context& ctx, const std::filesystem::path& weights_path,
+std::unique_ptr<VggPerceptual> make_perceptual_loss(ocl::Context& ctx,
+                                                    const std::filesystem::path& weights_path,
                                                     std::string& message) {
   if (weights_path.empty()) {
     message =
-        "perceptual (VGG16) loss term off: no VGG16 weight file given (pretrained weights cannot be downloaded "
+        "perceptual (VGG16) loss term off: no VGG16 weight file given (pretrained weights cannot be "
+        "downloaded "
         "here; docs/formats.md \"VGG16 weights\" converts torchvision's)";
     return nullptr;
   }

@@ -112,7 +112,8 @@ class VggOps {
  private:
   ocl::Context& ctx_;
   nn::Gemm gemm_;
-  ocl::Kernel prepare_, prepare_backward_, im2col_, col2im_, im2col16_, col2im16_, relu_, relu_backward_, pool_, pool_backward_;
+  ocl::Kernel prepare_, prepare_backward_, im2col_, col2im_, im2col16_, col2im16_, relu_, relu_backward_,
+      pool_, pool_backward_;
   ocl::Buffer<float> mean_, inv_std_, col_;
   size_t budget_ = kIm2colBudgetBytes;
 };
@@ -133,8 +134,8 @@ class VggPerceptual {
   void set_target(const ocl::Buffer<float>& b, const ImageShape& shape);
   bool has_target() const { return has_target_; }
   // Throws std::logic_error without a target or with a shape other than the target's.
-  float loss_to_target(const ocl::Buffer<float>& a, const ImageShape& shape, ocl::Buffer<float>* grad = nullptr,
-                       float grad_scale = 1.0f, bool accumulate = false);
+  float loss_to_target(const ocl::Buffer<float>& a, const ImageShape& shape,
+                       ocl::Buffer<float>* grad = nullptr, float grad_scale = 1.0f, bool accumulate = false);
 
   // The four feature maps of a batch (relu1_2, relu2_2, relu3_3, relu4_3), downloaded, and their shapes.
   std::vector<std::vector<float>> features(const ocl::Buffer<float>& image, const ImageShape& shape,
@@ -155,13 +156,14 @@ class VggPerceptual {
 
  private:
   struct Activations {
-    ocl::Buffer<float> input;             // prepared image
-    std::vector<ocl::Buffer<float>> y;    // each conv's ReLU output
+    ocl::Buffer<float> input;                // prepared image
+    std::vector<ocl::Buffer<float>> y;       // each conv's ReLU output
     std::vector<ocl::Buffer<float>> pooled;  // after block ends (index = conv index)
-    std::vector<ImageShape> in_shape;     // each conv's input shape
+    std::vector<ImageShape> in_shape;        // each conv's input shape
   };
   void run_forward(const ocl::Buffer<float>& image, const ImageShape& shape, Activations& act);
-  static ocl::Buffer<float>& ensure(ocl::Context& ctx, ocl::Buffer<float>& b, size_t n, const std::string& label);
+  static ocl::Buffer<float>& ensure(ocl::Context& ctx, ocl::Buffer<float>& b, size_t n,
+                                    const std::string& label);
 
   ocl::Context& ctx_;
   VggOps ops_;
@@ -177,7 +179,8 @@ class VggPerceptual {
 // The perceptual term of the texture loss: the network when `weights_path` is given (read with
 // read_vgg_weights; errors propagate), else null and `message` says that the term is off and why,
 // for the caller to log once and put in its report.
-std::unique_ptr<VggPerceptual> make_perceptual_loss(ocl::Context& ctx, const std::filesystem::path& weights_path,
+std::unique_ptr<VggPerceptual> make_perceptual_loss(ocl::Context& ctx,
+                                                    const std::filesystem::path& weights_path,
                                                     std::string& message);
 
 }  // namespace ctrlavatar::render

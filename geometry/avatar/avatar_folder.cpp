@@ -22,15 +22,23 @@ json AvatarManifest::to_json() const {
           {"subject", subject},
           {"body", body},
           {"skeleton", {{"joints", joint_names}, {"parents", parents}}},
-          {"canonical_pose", {{"kind", "smplx-da: hips ±30° about z, jaw 0.2 rad"}, {"axis_angles", canonical_axis_angles}}},
+          {"canonical_pose",
+           {{"kind", "smplx-da: hips ±30° about z, jaw 0.2 rad"}, {"axis_angles", canonical_axis_angles}}},
           {"idn", idn},
           {"preset", preset.to_json()},
           {"preset_hash", preset_hash},
           {"box", {box_lower, box_upper}},
           {"training",
-           {{"steps_done", training.steps_done}, {"steps", training.steps}, {"points_seen", training.points_seen},
-            {"seconds", training.seconds}, {"seed", training.seed}, {"device", training.device}, {"cpu", training.cpu},
-            {"checkpoint", training.checkpoint}, {"frames", training.frames}, {"complete", training.complete()}}},
+           {{"steps_done", training.steps_done},
+            {"steps", training.steps},
+            {"points_seen", training.points_seen},
+            {"seconds", training.seconds},
+            {"seed", training.seed},
+            {"device", training.device},
+            {"cpu", training.cpu},
+            {"checkpoint", training.checkpoint},
+            {"frames", training.frames},
+            {"complete", training.complete()}}},
           {"canonical_mesh", canonical_mesh},
           {"results", results}};
 }
@@ -38,45 +46,54 @@ json AvatarManifest::to_json() const {
 AvatarManifest AvatarManifest::from_json(const json& j, const std::string& file) {
   AvatarManifest m;
   auto need = [&](const json& o, const char* key, const std::string& where) -> const json& {
-    if (!o.is_object() || !o.contains(key)) throw LoadError(file, where.empty() ? key : where + "." + key, "missing");
+    if (!o.is_object() || !o.contains(key))
+      throw LoadError(file, where.empty() ? key : where + "." + key, "missing");
     return o.at(key);
   };
   try {
-    if (need(j, "format", "") != kAvatarFormat) throw LoadError(file, "format", std::string("must be \"") + kAvatarFormat + "\"");
+    if (need(j, "format", "") != kAvatarFormat)
+      throw LoadError(file, "format", std::string("must be \"") + kAvatarFormat + "\"");
     m.version = need(j, "version", "").get<int>();
     if (m.version != kAvatarFormatVersion)
-      throw LoadError(file, "version", std::to_string(m.version) + " is not supported (this program reads version " +
-                                           std::to_string(kAvatarFormatVersion) + ")");
+      throw LoadError(file, "version",
+                      std::to_string(m.version) + " is not supported (this program reads version " +
+                          std::to_string(kAvatarFormatVersion) + ")");
     m.name = need(j, "name", "").get<std::string>();
     m.subject = need(j, "subject", "").get<std::string>();
     const json& body = need(j, "body", "");
     m.body_type = need(body, "type", "body").get<std::string>();
-    if (m.body_type != "builtin" && m.body_type != "smplx") throw LoadError(file, "body.type", "must be \"builtin\" or \"smplx\"");
+    if (m.body_type != "builtin" && m.body_type != "smplx")
+      throw LoadError(file, "body.type", "must be \"builtin\" or \"smplx\"");
     if (m.body_type == "smplx") m.body_path = need(body, "path", "body").get<std::string>();
     m.betas = need(body, "betas", "body").get<std::vector<double>>();
     m.flat_hand_mean = need(body, "flat_hand_mean", "body").get<bool>();
     const json& skel = need(j, "skeleton", "");
     m.joint_names = need(skel, "joints", "skeleton").get<std::vector<std::string>>();
     m.parents = need(skel, "parents", "skeleton").get<std::vector<int>>();
-    if (m.parents.size() != m.joint_names.size()) throw LoadError(file, "skeleton.parents", "not one per joint");
-    m.canonical_axis_angles = need(need(j, "canonical_pose", ""), "axis_angles", "canonical_pose").get<std::vector<float>>();
+    if (m.parents.size() != m.joint_names.size())
+      throw LoadError(file, "skeleton.parents", "not one per joint");
+    m.canonical_axis_angles =
+        need(need(j, "canonical_pose", ""), "axis_angles", "canonical_pose").get<std::vector<float>>();
     if (m.canonical_axis_angles.size() != 3 * m.joint_names.size())
       throw LoadError(file, "canonical_pose.axis_angles", "must hold 3 values per joint");
     m.idn = need(j, "idn", "").get<bool>();
     m.preset = GeometryPreset::from_json(need(j, "preset", ""), file + " (preset)");
     m.preset_hash = need(j, "preset_hash", "").get<std::string>();
-    if (m.preset_hash != m.preset.hash()) throw LoadError(file, "preset_hash", "does not match the preset it describes (edited by hand?)");
+    if (m.preset_hash != m.preset.hash())
+      throw LoadError(file, "preset_hash", "does not match the preset it describes (edited by hand?)");
     const auto box = need(j, "box", "").get<std::vector<std::array<float, 3>>>();
     if (box.size() != 2) throw LoadError(file, "box", "must be [[x0, y0, z0], [x1, y1, z1]]");
     m.box_lower = box[0];
     m.box_upper = box[1];
     for (int a = 0; a < 3; ++a)
-      if (!(m.box_lower[size_t(a)] < m.box_upper[size_t(a)])) throw LoadError(file, "box", "each lower corner must be below the upper");
+      if (!(m.box_lower[size_t(a)] < m.box_upper[size_t(a)]))
+        throw LoadError(file, "box", "each lower corner must be below the upper");
     const json& t = need(j, "training", "");
     // Counts are unsigned integers (a float such as 1e30 would not convert to size_t sensibly).
     auto count = [&](const char* key) {
       const json& v = need(t, key, "training");
-      if (!v.is_number_unsigned()) throw LoadError(file, std::string("training.") + key, "must be a non-negative integer");
+      if (!v.is_number_unsigned())
+        throw LoadError(file, std::string("training.") + key, "must be a non-negative integer");
       return v.get<size_t>();
     };
     m.training.steps_done = count("steps_done");
@@ -116,8 +133,11 @@ void write_avatar_manifest(const fs::path& folder, const AvatarManifest& manifes
 }
 
 json avatar_checkpoint_config(const AvatarConfig& c) {
-  json j = {{"skinning", c.skinning.to_json()}, {"occupancy", c.occupancy.to_json()}, {"idn", c.idn},
-            {"delta_scale", c.delta_scale}, {"fusion_frequencies", c.fusion_frequencies}};
+  json j = {{"skinning", c.skinning.to_json()},
+            {"occupancy", c.occupancy.to_json()},
+            {"idn", c.idn},
+            {"delta_scale", c.delta_scale},
+            {"fusion_frequencies", c.fusion_frequencies}};
   if (c.idn) {
     j["f_cond"] = c.f_cond.to_json();
     j["f_delta"] = c.f_delta.to_json();
@@ -132,23 +152,31 @@ LoadedAvatar load_avatar(ocl::Context& ctx, const fs::path& folder, bool require
   const std::string file = (folder / kAvatarManifest).string();
   const AvatarManifest& m = a.manifest;
   const fs::path body_file = m.body_type == "builtin" ? fs::path("builtin") : folder / m.body_path;
-  if (m.body_type != "builtin" && !fs::exists(body_file)) throw LoadError(file, "body.path", "'" + m.body_path + "' does not exist");
+  if (m.body_type != "builtin" && !fs::exists(body_file))
+    throw LoadError(file, "body.path", "'" + m.body_path + "' does not exist");
   a.body = make_canonical_body(load_body(body_file), m.betas, m.flat_hand_mean, file + ": body");
   if (a.body.joint_count() != m.joint_names.size())
-    throw LoadError(file, "skeleton", std::to_string(m.joint_names.size()) + " joints, the body has " + std::to_string(a.body.joint_count()));
+    throw LoadError(file, "skeleton",
+                    std::to_string(m.joint_names.size()) + " joints, the body has " +
+                        std::to_string(a.body.joint_count()));
   for (size_t j = 0; j < m.joint_names.size(); ++j)
     if (a.body.shaped.joints[j].name != m.joint_names[j] || a.body.shaped.joints[j].parent != m.parents[j])
-      throw LoadError(file, "skeleton.joints[" + std::to_string(j) + "]", "'" + m.joint_names[j] + "' differs from the body's joint");
+      throw LoadError(file, "skeleton.joints[" + std::to_string(j) + "]",
+                      "'" + m.joint_names[j] + "' differs from the body's joint");
   a.config = m.preset.avatar_config(a.body.tree(), m.idn);
   a.model = std::make_unique<AvatarModel>(ctx, a.config, a.body.tree());
-  if (m.training.checkpoint.empty()) throw LoadError(file, "training.checkpoint", "the avatar has no checkpoint yet (train it first)");
+  if (m.training.checkpoint.empty())
+    throw LoadError(file, "training.checkpoint", "the avatar has no checkpoint yet (train it first)");
   const fs::path ckpt = folder / m.training.checkpoint;
-  if (!fs::exists(ckpt)) throw LoadError(file, "training.checkpoint", "'" + m.training.checkpoint + "' does not exist");
+  if (!fs::exists(ckpt))
+    throw LoadError(file, "training.checkpoint", "'" + m.training.checkpoint + "' does not exist");
   nn::Adam adam(ctx, a.model->store());
   nn::load_checkpoint(ctx, ckpt, a.model->store(), adam, avatar_checkpoint_config(a.config));
-  if (!m.canonical_mesh.empty() && fs::exists(folder / m.canonical_mesh)) a.canonical = read_ply(folder / m.canonical_mesh);
+  if (!m.canonical_mesh.empty() && fs::exists(folder / m.canonical_mesh))
+    a.canonical = read_ply(folder / m.canonical_mesh);
   if (require_mesh && !a.has_mesh())
-    throw LoadError(file, "canonical_mesh", "the avatar has no canonical mesh (train-geometry extracts it at the end)");
+    throw LoadError(file, "canonical_mesh",
+                    "the avatar has no canonical mesh (train-geometry extracts it at the end)");
   return a;
 }
 

@@ -32,21 +32,21 @@ constexpr int kAvatarFormatVersion = 1;
 
 struct AvatarTrainingRecord {
   size_t steps_done = 0, steps = 0;
-  size_t points_seen = 0;          // occupancy points through Broyden, over all steps
-  double seconds = 0;              // training time over all runs (resumes add up)
+  size_t points_seen = 0;  // occupancy points through Broyden, over all steps
+  double seconds = 0;      // training time over all runs (resumes add up)
   std::uint64_t seed = 42;
-  std::string device, cpu;         // the OpenCL device and the host CPU model of the last run
-  std::string checkpoint;          // the last good checkpoint, relative to the folder
-  std::vector<std::string> frames; // the training frames, in the order steps take them
+  std::string device, cpu;          // the OpenCL device and the host CPU model of the last run
+  std::string checkpoint;           // the last good checkpoint, relative to the folder
+  std::vector<std::string> frames;  // the training frames, in the order steps take them
   bool complete() const { return steps_done >= steps && steps > 0; }
 };
 
 struct AvatarManifest {
   int version = kAvatarFormatVersion;
-  std::string name;                 // the subject folder's name
-  std::string subject;              // the subject it was trained from (as given; informational)
+  std::string name;                   // the subject folder's name
+  std::string subject;                // the subject it was trained from (as given; informational)
   std::string body_type = "builtin";  // "builtin" or "smplx"
-  std::string body_path;            // smplx: the copy under models/, relative to the folder
+  std::string body_path;              // smplx: the copy under models/, relative to the folder
   std::vector<double> betas;
   bool flat_hand_mean = true;
   std::vector<std::string> joint_names;
@@ -57,7 +57,7 @@ struct AvatarManifest {
   std::string preset_hash;
   std::array<float, 3> box_lower{}, box_upper{};  // the extraction box (canonical space)
   AvatarTrainingRecord training;
-  std::string canonical_mesh;       // "canonical.ply" once extracted
+  std::string canonical_mesh;                         // "canonical.ply" once extracted
   nlohmann::json results = nlohmann::json::object();  // measured numbers (accuracy, extraction)
   nlohmann::json to_json() const;
   static AvatarManifest from_json(const nlohmann::json& j, const std::string& file);

@@ -48,9 +48,11 @@ OccupancyPath::OccupancyPath(ocl::Context& ctx, BroydenOptions options, bool mut
     : deformer_(ctx, options),
       program_(ctx.program("avatar_loss.cl", mutate_normal ? "-DCTRLAVATAR_MUTATE_BACKWARD=1" : "")) {}
 
-const nn::Tensor& OccupancyPath::forward(ocl::Context& ctx, AvatarModel& model, const ocl::Buffer<float>& bones,
-                                         const ocl::Buffer<float>& inverse_bones, const ocl::Buffer<float>& x_d,
-                                         size_t count, const ocl::Buffer<int>& init_bones, size_t inits,
+const nn::Tensor& OccupancyPath::forward(ocl::Context& ctx, AvatarModel& model,
+                                         const ocl::Buffer<float>& bones,
+                                         const ocl::Buffer<float>& inverse_bones,
+                                         const ocl::Buffer<float>& x_d, size_t count,
+                                         const ocl::Buffer<int>& init_bones, size_t inits,
                                          const std::vector<float>& condition, bool with_gradient) {
   auto& q = ctx.queue();
   const size_t J = model.skinning().joints();
@@ -142,8 +144,8 @@ void OccupancyPath::backward(ocl::Context& ctx, AvatarModel& model, const ocl::B
                              const nn::Tensor& d_occ) {
   auto& q = ctx.queue();
   if (d_occ.points() != count_ || d_occ.slabs() != (with_gradient_ ? 4u : 1u))
-    throw std::invalid_argument("avatar occupancy path: backward of " + d_occ.describe() + " after a forward of " +
-                                std::to_string(count_) + " points");
+    throw std::invalid_argument("avatar occupancy path: backward of " + d_occ.describe() +
+                                " after a forward of " + std::to_string(count_) + " points");
   // Rows without a root have a constant logit: no gradient.
   d_masked_.reshape(ctx, count_, 1, d_occ.slabs(), "avatar dL/docc masked");
   d_masked_.buffer().copy_from(q, d_occ.buffer(), d_occ.size());
@@ -169,7 +171,8 @@ GeometryLoss::GeometryLoss(ocl::Context& ctx, LossWeights weights, BroydenOption
       mse_joint_(ctx, nn::LossKind::MSE, nn::Reduction::Mean, weights.joint),
       mse_surface_(ctx, nn::LossKind::MSE, nn::Reduction::Mean, weights.surface) {}
 
-LossTerms GeometryLoss::evaluate(ocl::Context& ctx, AvatarModel& model, const GeometryFrame& f, bool backward) {
+LossTerms GeometryLoss::evaluate(ocl::Context& ctx, AvatarModel& model, const GeometryFrame& f,
+                                 bool backward) {
   const size_t J = model.skinning().joints();
   if (f.bones.size() != 12 * J)
     throw std::invalid_argument("geometry loss: the frame has " + std::to_string(f.bones.size() / 12) +
@@ -178,15 +181,18 @@ LossTerms GeometryLoss::evaluate(ocl::Context& ctx, AvatarModel& model, const Ge
     if (!ok) throw std::invalid_argument("geometry loss: " + what);
   };
   LossTerms t;
-  ocl::Buffer<float> bones(ctx, f.bones, "frame bones"), inverse(ctx, invert_affine12(f.bones), "frame inverse bones");
+  ocl::Buffer<float> bones(ctx, f.bones, "frame bones"),
+      inverse(ctx, invert_affine12(f.bones), "frame inverse bones");
 
   const size_t P = f.x_d.size() / 3;
   if (P > 0 && weights_.occupancy != 0) {
     ocl::ProfilePhase phase("occupancy loss");
-    need(f.inside.size() == P && f.init_bones.size() == P * f.inits, "occupancy samples, labels and initial bones differ in count");
+    need(f.inside.size() == P && f.init_bones.size() == P * f.inits,
+         "occupancy samples, labels and initial bones differ in count");
     auto xd = upload(ctx, f.x_d, "occupancy x_d");
     auto init = upload(ctx, f.init_bones, "occupancy init bones");
-    const nn::Tensor& occ = occ_path_.forward(ctx, model, bones, inverse, xd, P, init, f.inits, f.condition, false);
+    const nn::Tensor& occ =
+        occ_path_.forward(ctx, model, bones, inverse, xd, P, init, f.inits, f.condition, false);
     nn::Tensor target(ctx, f.inside, P, 1, 1, "occupancy labels");
     t.occupancy = bce_occ_.forward(ctx, {&occ, &target, nullptr, nullptr});
     if (backward) occ_path_.backward(ctx, model, bones, bce_occ_.backward(ctx));
@@ -223,7 +229,8 @@ LossTerms GeometryLoss::evaluate(ocl::Context& ctx, AvatarModel& model, const Ge
     need(f.joint_index.size() == K, "joint positions and indices differ in count");
     std::vector<float> onehot(K * J, 0.0f);
     for (size_t k = 0; k < K; ++k) {
-      need(f.joint_index[k] >= 0 && size_t(f.joint_index[k]) < J, "joint index " + std::to_string(f.joint_index[k]) + " is not a joint");
+      need(f.joint_index[k] >= 0 && size_t(f.joint_index[k]) < J,
+           "joint index " + std::to_string(f.joint_index[k]) + " is not a joint");
       onehot[k * J + size_t(f.joint_index[k])] = 1.0f;
     }
     nn::Tensor x(ctx, f.joint_x_c, K, 3, 1, "joint points"), target(ctx, onehot, K, J, 1, "joint one-hot");
@@ -236,7 +243,8 @@ LossTerms GeometryLoss::evaluate(ocl::Context& ctx, AvatarModel& model, const Ge
   if (V > 0 && weights_.surface != 0) {
     ocl::ProfilePhase phase("surface loss");
     need(f.surface_weights.size() == V * J, "surface vertices and weights differ in count");
-    nn::Tensor x(ctx, f.surface_x_c, V, 3, 1, "surface points"), target(ctx, f.surface_weights, V, J, 1, "surface weights");
+    nn::Tensor x(ctx, f.surface_x_c, V, 3, 1, "surface points"),
+        target(ctx, f.surface_weights, V, J, 1, "surface weights");
     const nn::Tensor& w = model.skinning().evaluate(ctx, x, false);
     t.surface = mse_surface_.forward(ctx, {&w, &target, nullptr, nullptr});
     if (backward) model.skinning().backward(ctx, mse_surface_.backward(ctx));

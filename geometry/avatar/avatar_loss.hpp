@@ -46,17 +46,17 @@ struct LossTerms {
 // One frame's training samples (host arrays, as geometry/dataset produces them). Empty groups are
 // skipped. All canonical points are in the canonical pose's space; bones are T_rel (canonical_pose.hpp).
 struct GeometryFrame {
-  std::vector<float> condition;  // kConditionWidth values (pose_condition)
-  std::vector<float> bones;      // J x 12, relative to the canonical pose
-  size_t inits = 0;              // initial bones per deformed point
-  std::vector<float> x_d, inside;                       // occupancy samples (P x 3) and labels (P, 0 or 1)
-  std::vector<int> init_bones;                          // P x inits (−1: unused)
-  std::vector<float> normal_x_d, normal_target;         // face scan points and their normals (N x 3 each)
-  std::vector<int> normal_init_bones;                   // N x inits
-  std::vector<float> bone_x_c;                          // canonical points on the bones (B x 3)
-  std::vector<float> joint_x_c;                         // canonical joint positions (K x 3)
-  std::vector<int> joint_index;                         // their joints (K)
-  std::vector<float> surface_x_c, surface_weights;      // body-model vertices (V x 3) and weights (V x J)
+  std::vector<float> condition;                     // kConditionWidth values (pose_condition)
+  std::vector<float> bones;                         // J x 12, relative to the canonical pose
+  size_t inits = 0;                                 // initial bones per deformed point
+  std::vector<float> x_d, inside;                   // occupancy samples (P x 3) and labels (P, 0 or 1)
+  std::vector<int> init_bones;                      // P x inits (−1: unused)
+  std::vector<float> normal_x_d, normal_target;     // face scan points and their normals (N x 3 each)
+  std::vector<int> normal_init_bones;               // N x inits
+  std::vector<float> bone_x_c;                      // canonical points on the bones (B x 3)
+  std::vector<float> joint_x_c;                     // canonical joint positions (K x 3)
+  std::vector<int> joint_index;                     // their joints (K)
+  std::vector<float> surface_x_c, surface_weights;  // body-model vertices (V x 3) and weights (V x J)
 };
 
 // The part-aware initial bones of SMPL-X training (REFERENCE.md; geometry/deform/initial_bones.hpp):
@@ -69,16 +69,18 @@ BroydenOptions training_broyden_options();
 
 class OccupancyPath {
  public:
-  OccupancyPath(ocl::Context& ctx, BroydenOptions options = training_broyden_options(), bool mutate_normal = false);
+  OccupancyPath(ocl::Context& ctx, BroydenOptions options = training_broyden_options(),
+                bool mutate_normal = false);
 
   // Roots, choice and logits for x_d (count x 3). Returns count x 1 logits (−100 without a root);
   // with_gradient: 4 slabs, slabs 1..3 ∂occ/∂x_c at the root, and jacobian_inverse() holds J⁻¹.
   const nn::Tensor& forward(ocl::Context& ctx, AvatarModel& model, const ocl::Buffer<float>& bones,
-                            const ocl::Buffer<float>& inverse_bones, const ocl::Buffer<float>& x_d, size_t count,
-                            const ocl::Buffer<int>& init_bones, size_t inits, const std::vector<float>& condition,
-                            bool with_gradient);
+                            const ocl::Buffer<float>& inverse_bones, const ocl::Buffer<float>& x_d,
+                            size_t count, const ocl::Buffer<int>& init_bones, size_t inits,
+                            const std::vector<float>& condition, bool with_gradient);
   // ADDS the gradient of a loss with dL/d(result) = d_occ (the result's shape) to every network.
-  void backward(ocl::Context& ctx, AvatarModel& model, const ocl::Buffer<float>& bones, const nn::Tensor& d_occ);
+  void backward(ocl::Context& ctx, AvatarModel& model, const ocl::Buffer<float>& bones,
+                const nn::Tensor& d_occ);
 
   // The normals n = −normalize(J⁻ᵀ ∇_c occ) of the last forward with_gradient (count x 3), and the
   // backward of a loss on them into the 4-slab d_occ for backward().
@@ -109,8 +111,8 @@ class OccupancyPath {
 class GeometryLoss {
  public:
   // mutate: test-only, a wrong normal backward and a wrong implicit gradient.
-  GeometryLoss(ocl::Context& ctx, LossWeights weights = {}, BroydenOptions options = training_broyden_options(),
-               bool mutate = false);
+  GeometryLoss(ocl::Context& ctx, LossWeights weights = {},
+               BroydenOptions options = training_broyden_options(), bool mutate = false);
   const LossWeights& weights() const { return weights_; }
   // The five terms for one frame; with backward, ADDS the gradient of their total to
   // model.store().grads() (zero it first). Blocking: each term's value is read back.

@@ -12,8 +12,8 @@ namespace ctrlavatar::geometry {
 
 std::vector<float> pose_condition(const std::vector<float>& body_pose, const std::vector<float>& expression) {
   if (body_pose.size() != kBodyPoseWidth)
-    throw std::invalid_argument("pose condition: body_pose has " + std::to_string(body_pose.size()) + " values, expected " +
-                                std::to_string(kBodyPoseWidth));
+    throw std::invalid_argument("pose condition: body_pose has " + std::to_string(body_pose.size()) +
+                                " values, expected " + std::to_string(kBodyPoseWidth));
   if (expression.size() != kExpressionWidth)
     throw std::invalid_argument("pose condition: expression has " + std::to_string(expression.size()) +
                                 " values, expected " + std::to_string(kExpressionWidth));
@@ -58,8 +58,8 @@ void AvatarConfig::validate(const nn::KinematicTree& tree) const {
     fail("f_cond maps " + std::to_string(f_cond.input) + " -> " + std::to_string(f_cond.output) + ", needs " +
          std::to_string(kConditionWidth) + " -> " + std::to_string(pe) + " without an encoding");
   if (f_delta.input != 2 * pe || f_delta.output != 3 || f_delta.frequencies != 0)
-    fail("f_delta maps " + std::to_string(f_delta.input) + " -> " + std::to_string(f_delta.output) + ", needs " +
-         std::to_string(2 * pe) + " -> 3 without an encoding");
+    fail("f_delta maps " + std::to_string(f_delta.input) + " -> " + std::to_string(f_delta.output) +
+         ", needs " + std::to_string(2 * pe) + " -> 3 without an encoding");
 }
 
 AvatarModel::AvatarModel(ocl::Context& ctx, AvatarConfig config, nn::KinematicTree tree)
@@ -70,8 +70,9 @@ AvatarModel::AvatarModel(ocl::Context& ctx, AvatarConfig config, nn::KinematicTr
             "avatar_axpy"),
       scale_(ctx.program("avatar_model.cl", config_.mutate_backward ? "-DCTRLAVATAR_MUTATE_BACKWARD=1" : ""),
              "avatar_scale"),
-      broadcast_(ctx.program("avatar_model.cl", config_.mutate_backward ? "-DCTRLAVATAR_MUTATE_BACKWARD=1" : ""),
-                 "avatar_broadcast_row") {
+      broadcast_(
+          ctx.program("avatar_model.cl", config_.mutate_backward ? "-DCTRLAVATAR_MUTATE_BACKWARD=1" : ""),
+          "avatar_broadcast_row") {
   config_.validate(tree);
   skinning_ = std::make_unique<SkinningField>(ctx, store_, config_.skinning, std::move(tree), "skinning.");
   occupancy_ = std::make_unique<nn::Mlp>(ctx, store_, config_.occupancy, "occupancy.");
@@ -97,7 +98,8 @@ void AvatarModel::initialize(ocl::Context& ctx, std::uint64_t seed) {
 const nn::Tensor& AvatarModel::occupancy_forward(ocl::Context& ctx, const nn::Tensor& x_c,
                                                  const std::vector<float>& condition, bool with_gradient) {
   if (x_c.features() != 3 || x_c.slabs() != 1)
-    throw std::invalid_argument("avatar occupancy: x_c must be points x 3 with one slab, got " + x_c.describe());
+    throw std::invalid_argument("avatar occupancy: x_c must be points x 3 with one slab, got " +
+                                x_c.describe());
   const nn::Tensor& x = with_gradient ? tangents_.seed(ctx, x_c) : x_c;
   x_c_ = &x;
   if (!config_.idn) {
@@ -106,8 +108,9 @@ const nn::Tensor& AvatarModel::occupancy_forward(ocl::Context& ctx, const nn::Te
     return occupancy_->forward(ctx, x);
   }
   if (condition.size() != kConditionWidth)
-    throw std::invalid_argument("avatar occupancy: the pose condition has " + std::to_string(condition.size()) +
-                                " values, expected " + std::to_string(kConditionWidth));
+    throw std::invalid_argument("avatar occupancy: the pose condition has " +
+                                std::to_string(condition.size()) + " values, expected " +
+                                std::to_string(kConditionWidth));
   // The condition per point (and zero tangents: it does not depend on x_c), so f_cond's output
   // meets PE₄(x_c) row for row in the Hadamard product.
   std::optional<ocl::ProfilePhase> idn_phase(std::in_place, kIdnPhase);

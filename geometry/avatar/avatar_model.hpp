@@ -34,8 +34,8 @@ std::vector<float> pose_condition(const std::vector<float>& body_pose, const std
 
 struct AvatarConfig {
   nn::MlpConfig skinning, occupancy, f_cond, f_delta;
-  bool idn = true;            // false: x_o = x_c (--no-idn)
-  float delta_scale = 0.1f;   // x_o = x_c + delta_scale·f_delta
+  bool idn = true;           // false: x_o = x_c (--no-idn)
+  float delta_scale = 0.1f;  // x_o = x_c + delta_scale·f_delta
   size_t fusion_frequencies = 4;
   bool mutate_backward = false;  // test-only: a deliberately wrong delta backward
 
@@ -65,8 +65,8 @@ class AvatarModel {
   // Occupancy logits at canonical points x_c (P × 3, one slab) for one pose condition (73 values,
   // pose_condition()). with_gradient: the result has 4 slabs (occ, ∂occ/∂x, ∂occ/∂y, ∂occ/∂z, each
   // P × 1, total derivatives through the delta). x_c must stay alive and unchanged until backward.
-  const nn::Tensor& occupancy_forward(ocl::Context& ctx, const nn::Tensor& x_c, const std::vector<float>& condition,
-                                      bool with_gradient);
+  const nn::Tensor& occupancy_forward(ocl::Context& ctx, const nn::Tensor& x_c,
+                                      const std::vector<float>& condition, bool with_gradient);
   // x_o of the last occupancy_forward (same slabs as its result: value, then ∂x_o/∂x_c columns).
   const nn::Tensor& x_o() const { return *x_o_; }
   // ADDS the parameter gradients of a loss with dL/d(result) = d_occ (the result's shape) and
@@ -95,8 +95,8 @@ class AvatarModel {
   // ∂x_o/∂x_k = e_k + s·∂f_delta/∂x_k). Without the IDN the result is x_c itself (seeded: identity
   // columns). f_cond runs once on the condition and is broadcast, not once per point. Inference
   // only: it overwrites the layers' state, so no occupancy_backward may follow (it throws).
-  const nn::Tensor& delta_forward(ocl::Context& ctx, const nn::Tensor& x_c, const std::vector<float>& condition,
-                                  bool with_jacobian);
+  const nn::Tensor& delta_forward(ocl::Context& ctx, const nn::Tensor& x_c,
+                                  const std::vector<float>& condition, bool with_jacobian);
 
  private:
   const nn::Tensor& idn_x_o(ocl::Context& ctx, const nn::Tensor& x, const nn::Tensor& c);

@@ -15,7 +15,8 @@ std::vector<float> avatar_pose_condition(const SmplxPose& pose) {
   std::vector<float> body_pose(kBodyPoseWidth), expression(kExpressionWidth, 0.0f);
   for (int j = 0; j < 21; ++j)
     for (int a = 0; a < 3; ++a) body_pose[size_t(3 * j + a)] = float(pose.body(j, a));
-  for (Eigen::Index e = 0; e < pose.expression.size() && size_t(e) < kExpressionWidth; ++e) expression[size_t(e)] = float(pose.expression(e));
+  for (Eigen::Index e = 0; e < pose.expression.size() && size_t(e) < kExpressionWidth; ++e)
+    expression[size_t(e)] = float(pose.expression(e));
   return pose_condition(body_pose, expression);
 }
 
@@ -51,8 +52,10 @@ AvatarMotion load_avatar_motion(const LoadedAvatar& avatar, const AvatarMotionRe
   out.resampled_frames = m.frames.size();
   const size_t last = r.last ? *r.last : m.frames.size();
   if (r.first >= last || last > m.frames.size())
-    throw LoadError(where, "frames", "the range " + std::to_string(r.first) + ":" + std::to_string(last) + " is empty or beyond the " +
-                                          std::to_string(m.frames.size()) + " frames at " + std::to_string(m.fps) + " fps");
+    throw LoadError(where, "frames",
+                    "the range " + std::to_string(r.first) + ":" + std::to_string(last) +
+                        " is empty or beyond the " + std::to_string(m.frames.size()) + " frames at " +
+                        std::to_string(m.fps) + " fps");
   out.first = r.first;
   out.motion.fps = m.fps;
   out.motion.source = m.source;
@@ -60,10 +63,13 @@ AvatarMotion load_avatar_motion(const LoadedAvatar& avatar, const AvatarMotionRe
   std::ostringstream s;
   s.setf(std::ios::fixed);
   s.precision(2);
-  s << where << ": " << out.file_frames << " frames at " << out.file_fps << " fps" << (out.file_states_fps || r.file.empty() ? "" : " (the file does not say; assumed)") << " ("
+  s << where << ": " << out.file_frames << " frames at " << out.file_fps << " fps"
+    << (out.file_states_fps || r.file.empty() ? "" : " (the file does not say; assumed)") << " ("
     << double(out.file_frames) / out.file_fps << " s)";
-  if (out.resampled_frames != out.file_frames || std::abs(m.fps - out.file_fps) > 1e-9) s << ", resampled to " << out.resampled_frames << " at " << m.fps << " fps";
-  s << "; kept frames " << r.first << ":" << last << " (" << out.motion.frames.size() << ", " << double(out.motion.frames.size()) / m.fps << " s)";
+  if (out.resampled_frames != out.file_frames || std::abs(m.fps - out.file_fps) > 1e-9)
+    s << ", resampled to " << out.resampled_frames << " at " << m.fps << " fps";
+  s << "; kept frames " << r.first << ":" << last << " (" << out.motion.frames.size() << ", "
+    << double(out.motion.frames.size()) / m.fps << " s)";
   out.summary = s.str();
   return out;
 }

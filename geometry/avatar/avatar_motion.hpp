@@ -28,22 +28,22 @@ std::vector<float> avatar_pose_condition(const SmplxPose& pose);
 Matrices4 avatar_joint_worlds(const CanonicalBody& body, const SmplxPose& pose);
 
 struct AvatarMotionRequest {
-  std::filesystem::path file;       // empty: one frame in the canonical pose
-  std::optional<UpAxis> up;         // the capture frame of a file that does not say
-  double fps = 0;                   // resample to this rate (0: keep the file's)
-  double fallback_fps = 30;         // the rate of a file that does not say
-  size_t first = 0;                 // frames [first, last) of the resampled motion
-  std::optional<size_t> last;       // empty: to the end
+  std::filesystem::path file;  // empty: one frame in the canonical pose
+  std::optional<UpAxis> up;    // the capture frame of a file that does not say
+  double fps = 0;              // resample to this rate (0: keep the file's)
+  double fallback_fps = 30;    // the rate of a file that does not say
+  size_t first = 0;            // frames [first, last) of the resampled motion
+  std::optional<size_t> last;  // empty: to the end
 };
 
 struct AvatarMotion {
-  SmplxMotion motion;               // the kept frames, at `fps`
-  size_t file_frames = 0;           // as loaded
-  double file_fps = 0;              // as loaded (the fallback when the file does not say)
-  bool file_states_fps = false;     // whether the file gave its rate
-  size_t resampled_frames = 0;      // after resampling, before the range
-  size_t first = 0;                 // the kept range within the resampled motion
-  std::string summary;              // one line: how long the motion is and what is kept
+  SmplxMotion motion;            // the kept frames, at `fps`
+  size_t file_frames = 0;        // as loaded
+  double file_fps = 0;           // as loaded (the fallback when the file does not say)
+  bool file_states_fps = false;  // whether the file gave its rate
+  size_t resampled_frames = 0;   // after resampling, before the range
+  size_t first = 0;              // the kept range within the resampled motion
+  std::string summary;           // one line: how long the motion is and what is kept
 };
 
 // Throws LoadError naming the file for a missing/unreadable motion or an empty or out-of-range

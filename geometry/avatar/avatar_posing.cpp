@@ -67,7 +67,8 @@ size_t AvatarPoser::chunk_points(ocl::Context& ctx, const AvatarModel& model) co
   size_t largest = std::max(widest(c.skinning), J);
   if (c.idn) {
     const size_t pe = 3 * (1 + 2 * c.fusion_frequencies);
-    floats += mlp_floats_per_point(c.f_delta, 4) + 4 * (3 * pe + 2 * pe + 2 * pe + 12);  // PE, ⊙, fusion, c, x_o
+    floats +=
+        mlp_floats_per_point(c.f_delta, 4) + 4 * (3 * pe + 2 * pe + 2 * pe + 12);  // PE, ⊙, fusion, c, x_o
     largest = std::max(largest, 4 * widest(c.f_delta));
   }
   size_t n = geometry::chunk_points(MemoryBudget::for_device(ctx.device()), 4 * floats, 4 * largest);
@@ -75,7 +76,8 @@ size_t AvatarPoser::chunk_points(ocl::Context& ctx, const AvatarModel& model) co
   return std::max<size_t>(n, 1);
 }
 
-PosedAvatar AvatarPoser::pose(ocl::Context& ctx, AvatarModel& model, const std::vector<float>& canonical_vertices,
+PosedAvatar AvatarPoser::pose(ocl::Context& ctx, AvatarModel& model,
+                              const std::vector<float>& canonical_vertices,
                               const std::vector<float>& condition, const std::vector<float>& bones) {
   const auto t_total = std::chrono::steady_clock::now();
   auto& q = ctx.queue();
@@ -91,8 +93,9 @@ PosedAvatar AvatarPoser::pose(ocl::Context& ctx, AvatarModel& model, const std::
     throw ArgumentError("posing: condition has " + std::to_string(condition.size()) + " values, expected " +
                         std::to_string(kConditionWidth) + " (pose_condition)");
   if (bones.size() != 12 * J)
-    throw ArgumentError("posing: bones has " + std::to_string(bones.size()) + " values, expected J x 12 = " +
-                        std::to_string(12 * J) + " for the skinning field's " + std::to_string(J) + " joints");
+    throw ArgumentError("posing: bones has " + std::to_string(bones.size()) +
+                        " values, expected J x 12 = " + std::to_string(12 * J) +
+                        " for the skinning field's " + std::to_string(J) + " joints");
 
   const size_t V = canonical_vertices.size() / 3;
   PosedAvatar out;
@@ -150,8 +153,8 @@ PosedAvatar AvatarPoser::pose(ocl::Context& ctx, AvatarModel& model, const std::
         const nn::Tensor& y = model.delta_forward(ctx, xe, condition, false);
         ++rep.idn_evaluations;
         rep.fixed_point_point_evaluations += n_eval;
-        fixed_point_.set_args(active_d, xo_t.buffer(), y.buffer(), xe.buffer(), xc_t.buffer(), x_prev, r_prev, status, err,
-                              err_ref, k, max_k, tol, rho, nn::u32(n_eval));
+        fixed_point_.set_args(active_d, xo_t.buffer(), y.buffer(), xe.buffer(), xc_t.buffer(), x_prev, r_prev,
+                              status, err, err_ref, k, max_k, tol, rho, nn::u32(n_eval));
         fixed_point_.launch1d(q, n_eval, nn::kLocal);
         if (k == 0) continue;  // nothing can have stopped at k = 0
         status.download(q, status_h.data(), P);
@@ -204,8 +207,8 @@ PosedAvatar AvatarPoser::pose(ocl::Context& ctx, AvatarModel& model, const std::
           const nn::Tensor& y = model.delta_forward(ctx, xn, condition, true);
           ++rep.idn_evaluations;
           rep.newton_point_evaluations += M;
-          newton_.set_args(xo_n, y.buffer(), xn.buffer(), x_best, d, r_best, lambda, status_n, err_n, it, max_newton,
-                           tol, nn::u32(M));
+          newton_.set_args(xo_n, y.buffer(), xn.buffer(), x_best, d, r_best, lambda, status_n, err_n, it,
+                           max_newton, tol, nn::u32(M));
           newton_.launch1d(q, M, nn::kLocal);
           status_n.download(q, sn.data(), M);
           if (std::none_of(sn.begin(), sn.end(), [](int s) { return s == kNewton; })) break;
@@ -256,8 +259,8 @@ PosedAvatar AvatarPoser::pose(ocl::Context& ctx, AvatarModel& model, const std::
   double sum = 0, sum_ref = 0;
   for (size_t v = 0; v < V; ++v) {
     const double e = std::isfinite(out.error[v]) ? out.error[v] : std::numeric_limits<double>::infinity();
-    const double er =
-        std::isfinite(out.reference_error[v]) ? out.reference_error[v] : std::numeric_limits<double>::infinity();
+    const double er = std::isfinite(out.reference_error[v]) ? out.reference_error[v]
+                                                            : std::numeric_limits<double>::infinity();
     rep.max_error_m = std::max(rep.max_error_m, e);
     rep.max_reference_error_m = std::max(rep.max_reference_error_m, er);
     sum += e;

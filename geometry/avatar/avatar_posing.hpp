@@ -36,14 +36,14 @@
 namespace ctrlavatar::geometry {
 
 struct PosingOptions {
-  int max_iterations = 20;        // fixed-point updates per vertex (≥ 1; 1 = the reference's one step)
-  float tolerance_m = 1e-5f;      // converged when ‖D(x_c) − x_o‖ < tolerance (metres)
-  float contraction = 0.5f;       // ‖r_k‖ > contraction·‖r_{k−1}‖: not contracting → Newton
-  int max_newton_iterations = 20; // Newton evaluations per vertex (0: no fallback, such vertices fail)
-  bool with_weights = false;      // return the per-vertex skinning weights (V × J)
-  size_t max_chunk_points = 0;    // 0: from the device memory; else at most this many per chunk
-  bool poison = false;            // test-only: NaN in every work buffer before use
-  bool mutate_step = false;       // test-only: a deliberately wrong residual (the delta's sign flipped)
+  int max_iterations = 20;         // fixed-point updates per vertex (≥ 1; 1 = the reference's one step)
+  float tolerance_m = 1e-5f;       // converged when ‖D(x_c) − x_o‖ < tolerance (metres)
+  float contraction = 0.5f;        // ‖r_k‖ > contraction·‖r_{k−1}‖: not contracting → Newton
+  int max_newton_iterations = 20;  // Newton evaluations per vertex (0: no fallback, such vertices fail)
+  bool with_weights = false;       // return the per-vertex skinning weights (V × J)
+  size_t max_chunk_points = 0;     // 0: from the device memory; else at most this many per chunk
+  bool poison = false;             // test-only: NaN in every work buffer before use
+  bool mutate_step = false;        // test-only: a deliberately wrong residual (the delta's sign flipped)
   // The delta switched off: x_c = x_o, no IDN⁻¹ solve (what an avatar's skinning alone does with the
   // mesh; eval's `idn_off` row). Not the same as a zero condition, which still moves points by f_delta.
   bool bypass_delta = false;
@@ -57,29 +57,29 @@ enum class PosingStatus : std::uint8_t {
 
 struct PosingReport {
   size_t vertices = 0, chunks = 0;
-  int iterations = 0;         // fixed-point updates of the slowest vertex (largest over chunks)
-  int newton_iterations = 0;  // Newton evaluations of the slowest fallback vertex
-  size_t newton_vertices = 0;    // vertices that left the fixed point for Newton (converged or not)
-  size_t not_converged = 0;      // vertices that met neither tolerance (fixed point or Newton)
-  double max_error_m = 0, mean_error_m = 0;          // ‖D(x_c) − x_o‖ of the solve
+  int iterations = 0;          // fixed-point updates of the slowest vertex (largest over chunks)
+  int newton_iterations = 0;   // Newton evaluations of the slowest fallback vertex
+  size_t newton_vertices = 0;  // vertices that left the fixed point for Newton (converged or not)
+  size_t not_converged = 0;    // vertices that met neither tolerance (fixed point or Newton)
+  double max_error_m = 0, mean_error_m = 0;                      // ‖D(x_c) − x_o‖ of the solve
   double max_reference_error_m = 0, mean_reference_error_m = 0;  // of x_o − s·f_delta(x_o)
   // Wall time (device work included: the queue is drained at each boundary), seconds.
-  double idn_seconds = 0;       // the fixed point and Newton, all chunks
-  int idn_evaluations = 0;      // delta evaluations over all chunks (fixed point: iterations + 1 per chunk)
+  double idn_seconds = 0;   // the fixed point and Newton, all chunks
+  int idn_evaluations = 0;  // delta evaluations over all chunks (fixed point: iterations + 1 per chunk)
   size_t fixed_point_point_evaluations = 0;  // Σ points over the fixed-point evaluations (FLOP counts)
   size_t newton_point_evaluations = 0;       // Σ points over the Newton evaluations (4 slabs each)
-  double newton_seconds = 0;    // of which the Newton fallback
+  double newton_seconds = 0;                 // of which the Newton fallback
   double weights_seconds = 0, lbs_seconds = 0, total_seconds = 0;
   double idn_seconds_per_iteration() const { return idn_evaluations > 0 ? idn_seconds / idn_evaluations : 0; }
 };
 
 struct PosedAvatar {
-  std::vector<float> posed;       // V × 3, x_d
-  std::vector<float> canonical;   // V × 3, x_c = IDN⁻¹(x_o)
-  std::vector<float> error;       // V, ‖D(x_c) − x_o‖ (metres)
+  std::vector<float> posed;            // V × 3, x_d
+  std::vector<float> canonical;        // V × 3, x_c = IDN⁻¹(x_o)
+  std::vector<float> error;            // V, ‖D(x_c) − x_o‖ (metres)
   std::vector<float> reference_error;  // V, ‖D(x_o − s·f_delta(x_o)) − x_o‖
   std::vector<PosingStatus> status;    // V
-  std::vector<float> weights;     // V × J when options.with_weights
+  std::vector<float> weights;          // V × J when options.with_weights
   PosingReport report;
 };
 

@@ -11,8 +11,8 @@
 
 namespace ctrlavatar::geometry {
 
-BodyPriorReport fit_body_prior(ocl::Context& ctx, AvatarModel& model, const CanonicalBody& body, const GridBox& box,
-                               const PriorSettings& prior, std::uint64_t seed) {
+BodyPriorReport fit_body_prior(ocl::Context& ctx, AvatarModel& model, const CanonicalBody& body,
+                               const GridBox& box, const PriorSettings& prior, std::uint64_t seed) {
   const auto start = std::chrono::steady_clock::now();
   BodyPriorReport report;
   if (prior.occupancy_steps > 0) {
@@ -59,8 +59,10 @@ BodyPriorReport fit_body_prior(ocl::Context& ctx, AvatarModel& model, const Cano
           next = 0;
         }
         const size_t v = order[next++];
-        f.surface_x_c.insert(f.surface_x_c.end(), &body.canonical_vertices[3 * v], &body.canonical_vertices[3 * v] + 3);
-        for (size_t j = 0; j < J; ++j) f.surface_weights.push_back(float(w(Eigen::Index(v), Eigen::Index(j))));
+        f.surface_x_c.insert(f.surface_x_c.end(), &body.canonical_vertices[3 * v],
+                             &body.canonical_vertices[3 * v] + 3);
+        for (size_t j = 0; j < J; ++j)
+          f.surface_weights.push_back(float(w(Eigen::Index(v), Eigen::Index(j))));
       }
       const LossTerms t = step.step(ctx, f);
       if (s == 0) report.skinning_first = t.surface;

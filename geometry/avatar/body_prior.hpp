@@ -14,13 +14,13 @@
 namespace ctrlavatar::geometry {
 
 struct BodyPriorReport {
-  double occupancy_accuracy = 0;             // on the fit's own pool (0 when not run)
-  double occupancy_loss = 0;                 // final BCE
+  double occupancy_accuracy = 0;                 // on the fit's own pool (0 when not run)
+  double occupancy_loss = 0;                     // final BCE
   double skinning_first = 0, skinning_last = 0;  // MSE of the first and last batches
   double seconds = 0;
 };
 
-BodyPriorReport fit_body_prior(ocl::Context& ctx, AvatarModel& model, const CanonicalBody& body, const GridBox& box,
-                               const PriorSettings& prior, std::uint64_t seed);
+BodyPriorReport fit_body_prior(ocl::Context& ctx, AvatarModel& model, const CanonicalBody& body,
+                               const GridBox& box, const PriorSettings& prior, std::uint64_t seed);
 
 }  // namespace ctrlavatar::geometry

@@ -19,8 +19,9 @@ std::vector<float> frame_condition(const SmplxPose& pose) {
 double body_pose_distance(const SmplxPose& a, const SmplxPose& b) { return (a.body - b.body).norm(); }
 
 std::vector<float> pose_canonical_mesh(ocl::Context& ctx, AvatarModel& model, AvatarPoser& poser,
-                                       const CanonicalBody& body, const std::vector<float>& canonical_vertices,
-                                       const SmplxPose& pose, bool lbs_only, PosingReport* report) {
+                                       const CanonicalBody& body,
+                                       const std::vector<float>& canonical_vertices, const SmplxPose& pose,
+                                       bool lbs_only, PosingReport* report) {
   const std::vector<float> bones = body.relative_bones(pose);
   if (!lbs_only) {
     PosedAvatar posed = poser.pose(ctx, model, canonical_vertices, frame_condition(pose), bones);

@@ -28,7 +28,8 @@ double body_pose_distance(const SmplxPose& a, const SmplxPose& b);
 // `poser` (its report in `report` when given), or by LBS of x_o when lbs_only. Chunked by the
 // poser's chunk size (the device's memory).
 std::vector<float> pose_canonical_mesh(ocl::Context& ctx, AvatarModel& model, AvatarPoser& poser,
-                                       const CanonicalBody& body, const std::vector<float>& canonical_vertices,
-                                       const SmplxPose& pose, bool lbs_only, PosingReport* report = nullptr);
+                                       const CanonicalBody& body,
+                                       const std::vector<float>& canonical_vertices, const SmplxPose& pose,
+                                       bool lbs_only, PosingReport* report = nullptr);
 
 }  // namespace ctrlavatar::geometry

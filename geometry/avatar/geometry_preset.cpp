@@ -22,7 +22,8 @@ using nlohmann::json;
 // Takes the keys of an object one by one and refuses, at the end, any it was not asked for.
 class Fields {
  public:
-  Fields(const json& j, std::string file, std::string where) : j_(j), file_(std::move(file)), where_(std::move(where)) {
+  Fields(const json& j, std::string file, std::string where)
+      : j_(j), file_(std::move(file)), where_(std::move(where)) {
     if (!j_.is_object()) throw LoadError(file_, where_.empty() ? "file" : where_, "must be an object");
   }
   const json& get(const std::string& key) {
@@ -34,13 +35,15 @@ class Fields {
   double number(const std::string& key, double min, double max) {
     const json& v = get(key);
     if (!v.is_number() || !(v.get<double>() >= min && v.get<double>() <= max))
-      throw LoadError(file_, path(key), "must be a number in [" + std::to_string(min) + ", " + std::to_string(max) + "]");
+      throw LoadError(file_, path(key),
+                      "must be a number in [" + std::to_string(min) + ", " + std::to_string(max) + "]");
     return v.get<double>();
   }
   size_t count(const std::string& key, size_t max = size_t(1) << 40) {
     const json& v = get(key);
     if (!v.is_number_unsigned() || v.get<size_t>() > max)
-      throw LoadError(file_, path(key), "must be a non-negative integer (at most " + std::to_string(max) + ")");
+      throw LoadError(file_, path(key),
+                      "must be a non-negative integer (at most " + std::to_string(max) + ")");
     return v.get<size_t>();
   }
   std::string text(const std::string& key) {
@@ -65,25 +68,47 @@ class Fields {
 
 json GeometryPreset::to_json() const {
   json j = {{"name", name},
-          {"description", description},
-          {"networks", networks},
-          {"sampling",
-           {{"body", sampling.body}, {"face", sampling.face}, {"hand_each", sampling.hand_each}, {"uniform", sampling.uniform},
-            {"surface", sampling.surface}, {"noise", sampling.noise}, {"padding", sampling.padding}, {"pools", pools}}},
-          {"frame", frame.to_json()},
-          {"training",
-           {{"steps", steps}, {"points_per_step", points_per_step}, {"lr", lr}, {"clip", clip},
-            {"warmup_steps", warmup_steps}, {"final_lr_fraction", final_lr_fraction},
-            {"checkpoint_every", checkpoint_every}, {"log_every", log_every},
-            {"broyden", {{"max_iterations", size_t(std::max(0, broyden.max_iterations))}, {"converged", broyden.converged}, {"diverged", broyden.diverged}}},
-            {"weights", {{"occupancy", weights.occupancy}, {"normal", weights.normal}, {"bone", weights.bone},
-                         {"joint", weights.joint}, {"surface", weights.surface}}}}},
-          {"extraction",
-           {{"resolution", size_t(extraction.resolution)}, {"base_resolution", size_t(extraction.base_resolution)},
-            {"padding", extraction.padding}, {"margin", extraction.margin}}},
-          {"prior",
-           {{"occupancy_steps", prior.occupancy_steps}, {"skinning_steps", prior.skinning_steps}, {"batch", prior.batch},
-            {"lr", prior.lr}}}};
+            {"description", description},
+            {"networks", networks},
+            {"sampling",
+             {{"body", sampling.body},
+              {"face", sampling.face},
+              {"hand_each", sampling.hand_each},
+              {"uniform", sampling.uniform},
+              {"surface", sampling.surface},
+              {"noise", sampling.noise},
+              {"padding", sampling.padding},
+              {"pools", pools}}},
+            {"frame", frame.to_json()},
+            {"training",
+             {{"steps", steps},
+              {"points_per_step", points_per_step},
+              {"lr", lr},
+              {"clip", clip},
+              {"warmup_steps", warmup_steps},
+              {"final_lr_fraction", final_lr_fraction},
+              {"checkpoint_every", checkpoint_every},
+              {"log_every", log_every},
+              {"broyden",
+               {{"max_iterations", size_t(std::max(0, broyden.max_iterations))},
+                {"converged", broyden.converged},
+                {"diverged", broyden.diverged}}},
+              {"weights",
+               {{"occupancy", weights.occupancy},
+                {"normal", weights.normal},
+                {"bone", weights.bone},
+                {"joint", weights.joint},
+                {"surface", weights.surface}}}}},
+            {"extraction",
+             {{"resolution", size_t(extraction.resolution)},
+              {"base_resolution", size_t(extraction.base_resolution)},
+              {"padding", extraction.padding},
+              {"margin", extraction.margin}}},
+            {"prior",
+             {{"occupancy_steps", prior.occupancy_steps},
+              {"skinning_steps", prior.skinning_steps},
+              {"batch", prior.batch},
+              {"lr", prior.lr}}}};
   // Written only when set, so the presets and avatars from before the key keep their hashes.
   if (extraction.decimate_to > 0) j["extraction"]["decimate_to"] = extraction.decimate_to;
   return j;

@@ -23,11 +23,14 @@ class NonFiniteLoss : public std::runtime_error {
 class GeometryStep {
  public:
   GeometryStep(ocl::Context& ctx, AvatarModel& model, LossWeights weights = {},
-               nn::AdamOptions adam = reference_adam_options(), BroydenOptions broyden = training_broyden_options());
+               nn::AdamOptions adam = reference_adam_options(),
+               BroydenOptions broyden = training_broyden_options());
   // One step on one frame; returns the terms before the update.
   LossTerms step(ocl::Context& ctx, const GeometryFrame& frame);
   // The loss without a step (no gradient, parameters unchanged).
-  LossTerms evaluate(ocl::Context& ctx, const GeometryFrame& frame) { return loss_.evaluate(ctx, model_, frame, false); }
+  LossTerms evaluate(ocl::Context& ctx, const GeometryFrame& frame) {
+    return loss_.evaluate(ctx, model_, frame, false);
+  }
   nn::Adam& adam() { return adam_; }
 
  private:

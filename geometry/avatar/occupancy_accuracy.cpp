@@ -5,7 +5,8 @@
 namespace ctrlavatar::geometry {
 
 OccupancyAccuracy occupancy_accuracy(ocl::Context& ctx, AvatarModel& model, const TrainingSubject& subject,
-                                     const std::vector<TrainingFrame>& frames, const AccuracyOptions& options) {
+                                     const std::vector<TrainingFrame>& frames,
+                                     const AccuracyOptions& options) {
   OccupancyAccuracy acc;
   size_t inside_hit = 0, outside_hit = 0;
   SamplingSettings settings;
@@ -18,7 +19,8 @@ OccupancyAccuracy occupancy_accuracy(ocl::Context& ctx, AvatarModel& model, cons
   SampleCache no_cache{std::filesystem::path()};
   OccupancyPath path(ctx, options.broyden);
   for (size_t i = 0; i < frames.size(); ++i) {
-    const GeometryFrame f = make_geometry_frame(ctx, subject, frames[i], 1000000 + i, settings, only_occupancy, no_cache);
+    const GeometryFrame f =
+        make_geometry_frame(ctx, subject, frames[i], 1000000 + i, settings, only_occupancy, no_cache);
     const TriangleMesh scan = read_training_scan(subject, frames[i].scan);
     const size_t P = f.x_d.size() / 3;
     Vertices points(Eigen::Index(P), 3), sv(Eigen::Index(scan.vertex_count()), 3);
@@ -31,10 +33,11 @@ OccupancyAccuracy occupancy_accuracy(ocl::Context& ctx, AvatarModel& model, cons
       for (int a = 0; a < 3; ++a) st(Eigen::Index(t), a) = int(scan.triangles[3 * t + size_t(a)]);
     const auto distance = distance_to_mesh(points, sv, st, 2.0 * options.band);
 
-    ocl::Buffer<float> bones(ctx, f.bones, "accuracy bones"), inverse(ctx, invert_affine12(f.bones), "accuracy inverse bones"),
-        xd(ctx, f.x_d, "accuracy x_d");
+    ocl::Buffer<float> bones(ctx, f.bones, "accuracy bones"),
+        inverse(ctx, invert_affine12(f.bones), "accuracy inverse bones"), xd(ctx, f.x_d, "accuracy x_d");
     ocl::Buffer<int> init(ctx, f.init_bones, "accuracy init bones");
-    const auto logits = path.forward(ctx, model, bones, inverse, xd, P, init, f.inits, f.condition, false).download(ctx.queue());
+    const auto logits = path.forward(ctx, model, bones, inverse, xd, P, init, f.inits, f.condition, false)
+                            .download(ctx.queue());
     for (size_t p = 0; p < P; ++p) {
       if (!(distance[p] <= options.band)) continue;
       if (logits[p] <= -99.0f) ++acc.no_root;

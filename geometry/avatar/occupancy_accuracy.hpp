@@ -15,7 +15,7 @@ namespace ctrlavatar::geometry {
 
 struct AccuracyOptions {
   size_t points_per_frame = 2000;
-  float band = 0.01f;        // metres from the scan surface
+  float band = 0.01f;         // metres from the scan surface
   std::uint64_t seed = 7919;  // other than the training seeds
   BroydenOptions broyden = training_broyden_options();
 };
@@ -26,6 +26,7 @@ struct OccupancyAccuracy {
 };
 
 OccupancyAccuracy occupancy_accuracy(ocl::Context& ctx, AvatarModel& model, const TrainingSubject& subject,
-                                     const std::vector<TrainingFrame>& frames, const AccuracyOptions& options = {});
+                                     const std::vector<TrainingFrame>& frames,
+                                     const AccuracyOptions& options = {});
 
 }  // namespace ctrlavatar::geometry

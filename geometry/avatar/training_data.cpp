@@ -19,7 +19,9 @@ namespace ctrlavatar::geometry {
 namespace fs = std::filesystem;
 
 nlohmann::json FrameSettings::to_json() const {
-  return {{"normal_points", normal_points}, {"bone_points_per_bone", bone_points_per_bone}, {"surface_vertices", surface_vertices}};
+  return {{"normal_points", normal_points},
+          {"bone_points_per_bone", bone_points_per_bone},
+          {"surface_vertices", surface_vertices}};
 }
 
 FrameSettings FrameSettings::from_json(const nlohmann::json& j, const std::string& file) {
@@ -29,10 +31,15 @@ FrameSettings FrameSettings::from_json(const nlohmann::json& j, const std::strin
     if (!item.value().is_number_unsigned())
       throw LoadError(file, "frame." + item.key(), "must be a non-negative integer");
     const size_t v = item.value().get<size_t>();
-    if (item.key() == "normal_points") s.normal_points = v;
-    else if (item.key() == "bone_points_per_bone") s.bone_points_per_bone = v;
-    else if (item.key() == "surface_vertices") s.surface_vertices = v;
-    else throw LoadError(file, "frame." + item.key(), "unknown key (expected normal_points, bone_points_per_bone, surface_vertices)");
+    if (item.key() == "normal_points")
+      s.normal_points = v;
+    else if (item.key() == "bone_points_per_bone")
+      s.bone_points_per_bone = v;
+    else if (item.key() == "surface_vertices")
+      s.surface_vertices = v;
+    else
+      throw LoadError(file, "frame." + item.key(),
+                      "unknown key (expected normal_points, bone_points_per_bone, surface_vertices)");
   }
   return s;
 }
@@ -103,7 +110,8 @@ std::vector<float> CanonicalBody::relative_bones(const SmplxPose& pose) const {
 CanonicalBody make_canonical_body(LoadedBody loaded, const std::vector<double>& betas_in, bool flat_hand_mean,
                                   const std::string& where) {
   if (!loaded.smplx_layout())
-    throw std::invalid_argument(where + ": the geometry stage trains SMPL-X-layout bodies (builtin, smplx); "
+    throw std::invalid_argument(where +
+                                ": the geometry stage trains SMPL-X-layout bodies (builtin, smplx); "
                                 "a glTF rig's canonical pose and initial bones are not derived yet");
   CanonicalBody c;
   c.body = std::move(loaded);
@@ -130,24 +138,31 @@ TrainingSubject prepare_training_subject(const fs::path& folder) {
   s.subject = read_subject(folder);
   const std::string manifest = (folder / kSubjectManifest).string();
   if (s.subject.body.type == "gltf")
-    throw std::invalid_argument(manifest + ": body_model.type: the geometry stage trains SMPL-X-layout bodies (builtin, smplx); "
-                                "a glTF rig's canonical pose and initial bones are not derived yet");
+    throw std::invalid_argument(
+        manifest +
+        ": body_model.type: the geometry stage trains SMPL-X-layout bodies (builtin, smplx); "
+        "a glTF rig's canonical pose and initial bones are not derived yet");
   BodyLoadOptions load;
-  LoadedBody loaded = load_body(s.subject.body.type == "builtin" ? fs::path("builtin") : folder / s.subject.body.path, load);
+  LoadedBody loaded =
+      load_body(s.subject.body.type == "builtin" ? fs::path("builtin") : folder / s.subject.body.path, load);
   s.body = make_canonical_body(std::move(loaded), s.subject.betas,
-                               s.subject.body.hands ? s.subject.body.hands->flat_hand_mean : true, manifest + ": body_model");
+                               s.subject.body.hands ? s.subject.body.hands->flat_hand_mean : true,
+                               manifest + ": body_model");
   const Eigen::VectorXd betas = to_eigen(s.body.betas);
   MotionLoadOptions motion;
   motion.up = s.subject.up_axis == "z" ? UpAxis::Z : UpAxis::Y;
   auto frames_of = [&](const std::vector<std::string>& names) {
     std::vector<TrainingFrame> out;
     for (const auto& name : names) {
-      const auto it = std::find_if(s.subject.frames.begin(), s.subject.frames.end(), [&](const SubjectFrame& f) { return f.name == name; });
-      if (it == s.subject.frames.end()) throw LoadError(manifest, "split", "names frame '" + name + "', which is not in frames");
+      const auto it = std::find_if(s.subject.frames.begin(), s.subject.frames.end(),
+                                   [&](const SubjectFrame& f) { return f.name == name; });
+      if (it == s.subject.frames.end())
+        throw LoadError(manifest, "split", "names frame '" + name + "', which is not in frames");
       const fs::path pose_file = folder / it->pose;
       const SmplxMotion m = load_smplx_motion(pose_file, *s.body.body.smplx, motion);
       if (m.frames.size() != 1)
-        throw LoadError(pose_file.string(), "frames", "holds " + std::to_string(m.frames.size()) + " poses; a subject frame has one");
+        throw LoadError(pose_file.string(), "frames",
+                        "holds " + std::to_string(m.frames.size()) + " poses; a subject frame has one");
       TrainingFrame f{name, folder / it->scan, m.frames[0]};
       f.pose.betas = betas;  // one person: the subject's shape in every frame
       out.push_back(std::move(f));
@@ -163,11 +178,16 @@ TrainingSubject prepare_training_subject(const fs::path& folder) {
 TriangleMesh read_training_scan(const TrainingSubject& s, const fs::path& scan) {
   const std::string ext = scan.extension().string();
   TriangleMesh mesh;
-  if (ext == ".ply") mesh = read_ply(scan);
-  else if (ext == ".obj") mesh = read_obj(scan);
-  else if (ext == ".glb" || ext == ".gltf") mesh = read_gltf_scan(scan);
-  else throw LoadError(scan.string(), "file", "scans must be .ply, .obj, .glb or .gltf");
-  if (mesh.vertex_count() == 0 || mesh.triangles.empty()) throw LoadError(scan.string(), "faces", "the scan has no triangles");
+  if (ext == ".ply")
+    mesh = read_ply(scan);
+  else if (ext == ".obj")
+    mesh = read_obj(scan);
+  else if (ext == ".glb" || ext == ".gltf")
+    mesh = read_gltf_scan(scan);
+  else
+    throw LoadError(scan.string(), "file", "scans must be .ply, .obj, .glb or .gltf");
+  if (mesh.vertex_count() == 0 || mesh.triangles.empty())
+    throw LoadError(scan.string(), "faces", "the scan has no triangles");
   if (s.subject.up_axis == "z") {
     const Eigen::Matrix3f r = up_axis_change(UpAxis::Z, s.body.shaped.up).cast<float>();
     auto turn = [&](std::vector<float>& xyz) {
@@ -184,7 +204,8 @@ TriangleMesh read_training_scan(const TrainingSubject& s, const fs::path& scan) 
 
 GeometryFrame make_geometry_frame(ocl::Context& ctx, const TrainingSubject& s, const TrainingFrame& frame,
                                   std::uint64_t frame_index, const SamplingSettings& sampling,
-                                  const FrameSettings& settings, SampleCache& cache, FrameBuildReport* report) {
+                                  const FrameSettings& settings, SampleCache& cache,
+                                  FrameBuildReport* report) {
   GeometryFrame f;
   const CanonicalBody& b = s.body;
   const size_t J = b.joint_count();
@@ -212,10 +233,17 @@ GeometryFrame make_geometry_frame(ocl::Context& ctx, const TrainingSubject& s, c
   std::vector<BodyPart> parts(samples.source.size());
   for (size_t i = 0; i < parts.size(); ++i) {
     switch (SampleSource(samples.source[i])) {
-      case SampleSource::Face: parts[i] = BodyPart::Face; break;
-      case SampleSource::LeftHand: parts[i] = BodyPart::LeftHand; break;
-      case SampleSource::RightHand: parts[i] = BodyPart::RightHand; break;
-      default: parts[i] = BodyPart::Body;
+      case SampleSource::Face:
+        parts[i] = BodyPart::Face;
+        break;
+      case SampleSource::LeftHand:
+        parts[i] = BodyPart::LeftHand;
+        break;
+      case SampleSource::RightHand:
+        parts[i] = BodyPart::RightHand;
+        break;
+      default:
+        parts[i] = BodyPart::Body;
     }
   }
   f.init_bones = part_initial_bones(parts, f.inits);
@@ -252,7 +280,8 @@ GeometryFrame make_geometry_frame(ocl::Context& ctx, const TrainingSubject& s, c
     for (size_t k = 1; k <= settings.bone_points_per_bone; ++k) {
       const float t = float(k) / float(settings.bone_points_per_bone + 1);
       for (int a = 0; a < 3; ++a)
-        f.bone_x_c.push_back((1 - t) * b.canonical_joints[3 * size_t(p) + size_t(a)] + t * b.canonical_joints[3 * j + size_t(a)]);
+        f.bone_x_c.push_back((1 - t) * b.canonical_joints[3 * size_t(p) + size_t(a)] +
+                             t * b.canonical_joints[3 * j + size_t(a)]);
     }
   }
   std::vector<size_t> detail;
@@ -263,8 +292,10 @@ GeometryFrame make_geometry_frame(ocl::Context& ctx, const TrainingSubject& s, c
     const Eigen::MatrixXd dense = b.shaped.weights.to_dense(J);
     for (size_t k = 0; k < count; ++k) {
       const size_t v = detail[k * detail.size() / count];  // evenly through the list
-      f.surface_x_c.insert(f.surface_x_c.end(), &b.canonical_vertices[3 * v], &b.canonical_vertices[3 * v] + 3);
-      for (size_t j = 0; j < J; ++j) f.surface_weights.push_back(float(dense(Eigen::Index(v), Eigen::Index(j))));
+      f.surface_x_c.insert(f.surface_x_c.end(), &b.canonical_vertices[3 * v],
+                           &b.canonical_vertices[3 * v] + 3);
+      for (size_t j = 0; j < J; ++j)
+        f.surface_weights.push_back(float(dense(Eigen::Index(v), Eigen::Index(j))));
     }
   }
   if (report) {
@@ -281,7 +312,8 @@ GeometryFrame make_geometry_frame(ocl::Context& ctx, const TrainingSubject& s, c
 GeometryFrame occupancy_subset(const GeometryFrame& full, size_t count, std::uint64_t seed, size_t step) {
   const size_t P = full.x_d.size() / 3;
   if (count == 0 || count >= P) return full;
-  std::seed_seq seq{std::uint32_t(seed), std::uint32_t(seed >> 32), std::uint32_t(step), std::uint32_t(step >> 32), 0x5eedu};
+  std::seed_seq seq{std::uint32_t(seed), std::uint32_t(seed >> 32), std::uint32_t(step),
+                    std::uint32_t(step >> 32), 0x5eedu};
   std::mt19937_64 rng(seq);
   std::vector<size_t> index(P);
   for (size_t i = 0; i < P; ++i) index[i] = i;
@@ -303,6 +335,5 @@ GeometryFrame occupancy_subset(const GeometryFrame& full, size_t count, std::uin
   }
   return f;
 }
-
 
 }  // namespace ctrlavatar::geometry

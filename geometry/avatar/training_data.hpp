@@ -34,7 +34,7 @@ namespace ctrlavatar::geometry {
 
 // How many of each loss's points a frame gets beside the occupancy samples (SamplingSettings).
 struct FrameSettings {
-  size_t normal_points = 1000;    // face scan samples for the normal loss (at most)
+  size_t normal_points = 1000;      // face scan samples for the normal loss (at most)
   size_t bone_points_per_bone = 3;  // at 1/4, 2/4, 3/4 of each bone
   size_t surface_vertices = 1000;   // face and hand body vertices for the surface weight loss (at most)
   nlohmann::json to_json() const;
@@ -100,6 +100,7 @@ GeometryFrame occupancy_subset(const GeometryFrame& full, size_t count, std::uin
 // One training frame's samples: the scan is read, sampled (through the cache) and labelled.
 GeometryFrame make_geometry_frame(ocl::Context& ctx, const TrainingSubject& s, const TrainingFrame& frame,
                                   std::uint64_t frame_index, const SamplingSettings& sampling,
-                                  const FrameSettings& settings, SampleCache& cache, FrameBuildReport* report = nullptr);
+                                  const FrameSettings& settings, SampleCache& cache,
+                                  FrameBuildReport* report = nullptr);
 
 }  // namespace ctrlavatar::geometry

@@ -14,14 +14,18 @@ namespace ctrlavatar::geometry {
 
 const char* body_kind_name(BodyKind kind) {
   switch (kind) {
-    case BodyKind::Smplx: return "smplx";
-    case BodyKind::Gltf: return "gltf";
-    case BodyKind::Builtin: break;
+    case BodyKind::Smplx:
+      return "smplx";
+    case BodyKind::Gltf:
+      return "gltf";
+    case BodyKind::Builtin:
+      break;
   }
   return "builtin";
 }
 
-std::vector<std::string> missing_rig_joints(const BodyModel& body, const std::vector<std::pair<std::string, std::string>>& joint_map) {
+std::vector<std::string> missing_rig_joints(
+    const BodyModel& body, const std::vector<std::pair<std::string, std::string>>& joint_map) {
   std::vector<std::string> missing;
   for (const auto& [smplx_name, rig_name] : joint_map)
     if (body.find_joint(rig_name) < 0) missing.push_back(rig_name);
@@ -33,7 +37,8 @@ LoadedBody load_body(const std::filesystem::path& path, const BodyLoadOptions& o
   const std::string ext = path.extension().string();
   const bool builtin = path.empty() || path == "builtin";
   if ((builtin || ext == ".npz") && (!options.joint_map.empty() || !options.skin.empty()))
-    throw std::invalid_argument("a joint map or a skin name is for glTF bodies; " + (builtin ? std::string("the built-in body") : path.string()) +
+    throw std::invalid_argument("a joint map or a skin name is for glTF bodies; " +
+                                (builtin ? std::string("the built-in body") : path.string()) +
                                 " is in the SMPL-X layout already");
   if (builtin) {
     static const auto model = std::make_shared<const SmplxModel>(builtin_body());
@@ -52,7 +57,8 @@ LoadedBody load_body(const std::filesystem::path& path, const BodyLoadOptions& o
     return b;
   }
   if (ext != ".glb" && ext != ".gltf")
-    throw LoadError(path.string(), "", "unknown body file type '" + ext + "' (expected .npz, .glb or .gltf, or builtin)");
+    throw LoadError(path.string(), "",
+                    "unknown body file type '" + ext + "' (expected .npz, .glb or .gltf, or builtin)");
   GltfLoadOptions gltf;
   gltf.skin = options.skin;
   GltfSkinnedModel g = load_gltf_skin(path, gltf);
@@ -63,7 +69,8 @@ LoadedBody load_body(const std::filesystem::path& path, const BodyLoadOptions& o
   if (b.joint_map_file.empty() && options.joint_map_beside) {
     const std::filesystem::path beside = path.parent_path() / (path.stem().string() + ".joints.json");
     if (!std::filesystem::exists(beside))
-      throw std::invalid_argument("a glTF body needs a SMPL-X joint map (--map), and there is no " + beside.string());
+      throw std::invalid_argument("a glTF body needs a SMPL-X joint map (--map), and there is no " +
+                                  beside.string());
     b.joint_map_file = beside;
   }
   if (!b.joint_map_file.empty()) {
@@ -72,13 +79,15 @@ LoadedBody load_body(const std::filesystem::path& path, const BodyLoadOptions& o
     if (!missing.empty()) {
       std::string list;
       for (const auto& m : missing) list += (list.empty() ? "'" : ", '") + m + "'";
-      throw LoadError(b.joint_map_file.string(), "", "names rig joints that " + path.filename().string() + " does not have: " + list);
+      throw LoadError(b.joint_map_file.string(), "",
+                      "names rig joints that " + path.filename().string() + " does not have: " + list);
     }
   }
   return b;
 }
 
-SmplxMotion load_smplx_motion(const std::filesystem::path& file, const SmplxModel& skeleton, const MotionLoadOptions& options) {
+SmplxMotion load_smplx_motion(const std::filesystem::path& file, const SmplxModel& skeleton,
+                              const MotionLoadOptions& options) {
   if (file.extension() == ".bvh") return retarget_bvh_to_smplx(read_bvh(file), skeleton.body);
   MotionReadOptions read;
   read.up = options.up;

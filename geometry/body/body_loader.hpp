@@ -25,18 +25,18 @@ enum class BodyKind { Builtin, Smplx, Gltf };
 const char* body_kind_name(BodyKind kind);  // "builtin", "smplx", "gltf": subject.json's body_model.type
 
 struct BodyLoadOptions {
-  std::string skin;                   // glTF: which skin (empty: the first)
-  std::filesystem::path joint_map;    // glTF: SMPL-X → rig joint names (read_smplx_joint_map)
-  bool joint_map_beside = false;      // glTF without joint_map: take BODY.joints.json beside the body, required
+  std::string skin;                 // glTF: which skin (empty: the first)
+  std::filesystem::path joint_map;  // glTF: SMPL-X → rig joint names (read_smplx_joint_map)
+  bool joint_map_beside = false;    // glTF without joint_map: take BODY.joints.json beside the body, required
 };
 
 struct LoadedBody {
   BodyKind kind = BodyKind::Builtin;
-  std::filesystem::path file;                       // empty for the built-in body
-  BodyModel body;                                   // as loaded (a glTF rig in its own rest)
-  std::shared_ptr<const SmplxModel> smplx;          // built-in and .npz: the SMPL-X-layout model
-  std::vector<SkeletonAnimation> animations;        // glTF: the skin's own animations
-  std::filesystem::path joint_map_file;             // glTF: the joint map used, if any
+  std::filesystem::path file;                                  // empty for the built-in body
+  BodyModel body;                                              // as loaded (a glTF rig in its own rest)
+  std::shared_ptr<const SmplxModel> smplx;                     // built-in and .npz: the SMPL-X-layout model
+  std::vector<SkeletonAnimation> animations;                   // glTF: the skin's own animations
+  std::filesystem::path joint_map_file;                        // glTF: the joint map used, if any
   std::vector<std::pair<std::string, std::string>> joint_map;  // (SMPL-X, rig), each rig name in `body`
   bool smplx_layout() const { return smplx != nullptr; }
 };
@@ -47,7 +47,8 @@ struct LoadedBody {
 LoadedBody load_body(const std::filesystem::path& body, const BodyLoadOptions& options = {});
 
 // The rig names of a joint map that `body` does not have, in the map's order.
-std::vector<std::string> missing_rig_joints(const BodyModel& body, const std::vector<std::pair<std::string, std::string>>& joint_map);
+std::vector<std::string> missing_rig_joints(
+    const BodyModel& body, const std::vector<std::pair<std::string, std::string>>& joint_map);
 
 struct MotionLoadOptions {
   std::optional<UpAxis> up;               // the capture frame, where the file does not say
@@ -56,6 +57,7 @@ struct MotionLoadOptions {
 
 // SMPL-X motion from any pose or motion file. `skeleton` is what a BVH is retargeted onto: the
 // SMPL-X-layout body itself, or the built-in SMPL-X skeleton for other rigs.
-SmplxMotion load_smplx_motion(const std::filesystem::path& file, const SmplxModel& skeleton, const MotionLoadOptions& options = {});
+SmplxMotion load_smplx_motion(const std::filesystem::path& file, const SmplxModel& skeleton,
+                              const MotionLoadOptions& options = {});
 
 }  // namespace ctrlavatar::geometry

@@ -12,10 +12,14 @@ const char* up_axis_name(UpAxis up) { return up == UpAxis::Y ? "Y" : "Z"; }
 
 const char* body_part_name(BodyPart p) {
   switch (p) {
-    case BodyPart::Body: return "body";
-    case BodyPart::Face: return "face";
-    case BodyPart::LeftHand: return "left_hand";
-    case BodyPart::RightHand: return "right_hand";
+    case BodyPart::Body:
+      return "body";
+    case BodyPart::Face:
+      return "face";
+    case BodyPart::LeftHand:
+      return "left_hand";
+    case BodyPart::RightHand:
+      return "right_hand";
   }
   return "?";
 }
@@ -43,9 +47,11 @@ SkinningWeights SkinningWeights::from_dense(const Eigen::MatrixXd& dense, double
 }
 
 Eigen::MatrixXd SkinningWeights::to_dense(size_t joint_count) const {
-  Eigen::MatrixXd d = Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(vertex_count()), static_cast<Eigen::Index>(joint_count));
+  Eigen::MatrixXd d = Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(vertex_count()),
+                                            static_cast<Eigen::Index>(joint_count));
   for (size_t v = 0; v < vertex_count(); ++v)
-    for (uint32_t k = offsets[v]; k < offsets[v + 1]; ++k) d(static_cast<Eigen::Index>(v), joints[k]) += weights[k];
+    for (uint32_t k = offsets[v]; k < offsets[v + 1]; ++k)
+      d(static_cast<Eigen::Index>(v), joints[k]) += weights[k];
   return d;
 }
 
@@ -70,8 +76,9 @@ std::vector<size_t> BodyModel::joint_depths() const {
   for (size_t j = 0; j < n; ++j) {
     const int p = joints[j].parent;
     if (p < -1 || p >= static_cast<long>(n) || p == static_cast<long>(j))
-      throw LoadError(source, field(j), "parent index " + std::to_string(p) + " out of range [-1, " + std::to_string(n) + ")" +
-                                            (p == static_cast<long>(j) ? " (its own parent)" : ""));
+      throw LoadError(source, field(j),
+                      "parent index " + std::to_string(p) + " out of range [-1, " + std::to_string(n) + ")" +
+                          (p == static_cast<long>(j) ? " (its own parent)" : ""));
   }
   // Walk up from each joint until a joint of known depth or a root, then write the depths down the
   // path. `on_path` marks the walk in progress: meeting it again is a cycle. Every joint is walked
@@ -89,14 +96,16 @@ std::vector<size_t> BodyModel::joint_depths() const {
         base = depth[u];
         break;
       }
-      if (on_path[u] == j) throw LoadError(source, field(u), "the parent links form a cycle through this joint");
+      if (on_path[u] == j)
+        throw LoadError(source, field(u), "the parent links form a cycle through this joint");
       on_path[u] = j;
       path.push_back(u);
     }
     for (size_t k = path.size(); k-- > 0;) {
       depth[path[k]] = base + (path.size() - k);
       if (depth[path[k]] > kMaxJointDepth)
-        throw LoadError(source, field(path[k]), "the skeleton is deeper than " + std::to_string(kMaxJointDepth) + " joints");
+        throw LoadError(source, field(path[k]),
+                        "the skeleton is deeper than " + std::to_string(kMaxJointDepth) + " joints");
     }
   }
   return depth;
@@ -108,55 +117,73 @@ void BodyModel::validate(double weight_tolerance) const {
   const long nv = static_cast<long>(vertex_count());
   if (nj == 0) throw LoadError(f, "joints", "the model has no joints");
   if (nv == 0) throw LoadError(f, "vertices", "the model has no vertices");
-  if (!template_vertices.allFinite()) throw LoadError(f, "vertices", "template vertices contain NaN or infinity");
+  if (!template_vertices.allFinite())
+    throw LoadError(f, "vertices", "template vertices contain NaN or infinity");
   joint_depths();  // parents in range, no cycle, no runaway chain
   for (long j = 0; j < nj; ++j) {
     const Joint& jt = joints[static_cast<size_t>(j)];
     const std::string field = "joint " + std::to_string(j) + " (" + jt.name + ")";
-    if (!jt.rest.translation.allFinite() || !jt.rest.rotation.coeffs().allFinite() || !jt.rest.scale.allFinite() ||
-        !jt.inverse_bind.allFinite() || !jt.root_frame.allFinite())
+    if (!jt.rest.translation.allFinite() || !jt.rest.rotation.coeffs().allFinite() ||
+        !jt.rest.scale.allFinite() || !jt.inverse_bind.allFinite() || !jt.root_frame.allFinite())
       throw LoadError(f, field, "rest transform or inverse bind matrix is not finite");
   }
   for (long t = 0; t < triangles.rows(); ++t)
     for (int c = 0; c < 3; ++c)
       if (triangles(t, c) < 0 || triangles(t, c) >= nv)
-        throw LoadError(f, "triangles", "triangle " + std::to_string(t) + " uses vertex " + std::to_string(triangles(t, c)) +
-                                            ", out of range [0, " + std::to_string(nv) + ")");
+        throw LoadError(f, "triangles",
+                        "triangle " + std::to_string(t) + " uses vertex " + std::to_string(triangles(t, c)) +
+                            ", out of range [0, " + std::to_string(nv) + ")");
   if (weights.vertex_count() != static_cast<size_t>(nv))
-    throw LoadError(f, "weights", "skinning weights for " + std::to_string(weights.vertex_count()) + " vertices, the mesh has " +
-                                      std::to_string(nv));
+    throw LoadError(f, "weights",
+                    "skinning weights for " + std::to_string(weights.vertex_count()) +
+                        " vertices, the mesh has " + std::to_string(nv));
   for (long v = 0; v < nv; ++v) {
     double sum = 0.0;
-    for (uint32_t k = weights.offsets[static_cast<size_t>(v)]; k < weights.offsets[static_cast<size_t>(v) + 1]; ++k) {
+    for (uint32_t k = weights.offsets[static_cast<size_t>(v)];
+         k < weights.offsets[static_cast<size_t>(v) + 1]; ++k) {
       if (weights.joints[k] < 0 || weights.joints[k] >= nj)
-        throw LoadError(f, "weights", "vertex " + std::to_string(v) + " is bound to joint " + std::to_string(weights.joints[k]) +
-                                          ", out of range [0, " + std::to_string(nj) + ")");
-      if (!std::isfinite(weights.weights[k])) throw LoadError(f, "weights", "vertex " + std::to_string(v) + " has a non-finite weight");
+        throw LoadError(f, "weights",
+                        "vertex " + std::to_string(v) + " is bound to joint " +
+                            std::to_string(weights.joints[k]) + ", out of range [0, " + std::to_string(nj) +
+                            ")");
+      if (!std::isfinite(weights.weights[k]))
+        throw LoadError(f, "weights", "vertex " + std::to_string(v) + " has a non-finite weight");
       if (weights.weights[k] < -weight_tolerance)
-        throw LoadError(f, "weights", "vertex " + std::to_string(v) + " has a negative weight " + std::to_string(weights.weights[k]));
+        throw LoadError(
+            f, "weights",
+            "vertex " + std::to_string(v) + " has a negative weight " + std::to_string(weights.weights[k]));
       sum += weights.weights[k];
     }
     if (std::abs(sum - 1.0) > weight_tolerance)
-      throw LoadError(f, "weights", "weights of vertex " + std::to_string(v) + " sum to " + std::to_string(sum) + ", not 1");
+      throw LoadError(
+          f, "weights",
+          "weights of vertex " + std::to_string(v) + " sum to " + std::to_string(sum) + ", not 1");
   }
   auto check_shapes = [&](const BlendShapes& b, const char* field) {
     if (b.count() == 0) return;
     if (b.directions.rows() != 3 * nv)
-      throw LoadError(f, field, std::to_string(b.directions.rows()) + " rows, expected 3 × " + std::to_string(nv) + " vertices");
+      throw LoadError(
+          f, field,
+          std::to_string(b.directions.rows()) + " rows, expected 3 × " + std::to_string(nv) + " vertices");
     if (!b.directions.allFinite()) throw LoadError(f, field, "contains NaN or infinity");
-    if (!b.names.empty() && b.names.size() != b.count()) throw LoadError(f, field, "names do not match the number of shapes");
+    if (!b.names.empty() && b.names.size() != b.count())
+      throw LoadError(f, field, "names do not match the number of shapes");
   };
   check_shapes(shape, "shape blend shapes");
   check_shapes(expression, "expression blend shapes");
   check_shapes(pose_correctives, "pose correctives");
   if (pose_correctives.count() != 0 && pose_correctives.count() != 9 * static_cast<size_t>(nj - 1))
-    throw LoadError(f, "pose correctives", std::to_string(pose_correctives.count()) + " columns, expected 9 × (joints − 1) = " +
-                                               std::to_string(9 * (nj - 1)));
+    throw LoadError(f, "pose correctives",
+                    std::to_string(pose_correctives.count()) +
+                        " columns, expected 9 × (joints − 1) = " + std::to_string(9 * (nj - 1)));
   if (joint_regressor.size() != 0 && (joint_regressor.rows() != nj || joint_regressor.cols() != nv))
-    throw LoadError(f, "joint regressor", "shape " + std::to_string(joint_regressor.rows()) + "×" + std::to_string(joint_regressor.cols()) +
-                                              ", expected " + std::to_string(nj) + "×" + std::to_string(nv));
+    throw LoadError(f, "joint regressor",
+                    "shape " + std::to_string(joint_regressor.rows()) + "×" +
+                        std::to_string(joint_regressor.cols()) + ", expected " + std::to_string(nj) + "×" +
+                        std::to_string(nv));
   if (!part_labels.empty() && part_labels.size() != static_cast<size_t>(nv))
-    throw LoadError(f, "part labels", std::to_string(part_labels.size()) + " labels for " + std::to_string(nv) + " vertices");
+    throw LoadError(f, "part labels",
+                    std::to_string(part_labels.size()) + " labels for " + std::to_string(nv) + " vertices");
 }
 
 }  // namespace ctrlavatar::geometry

@@ -78,9 +78,9 @@ struct BodyModel {
   Vertices template_vertices;  // rest positions in the model frame
   Triangles triangles;         // counter-clockwise seen from outside
   SkinningWeights weights;
-  BlendShapes shape;            // identity (SMPL-X betas, glTF morph targets)
-  BlendShapes expression;       // face expression (SMPL-X psi)
-  BlendShapes pose_correctives; // SMPL-X posedirs: columns 9·(j-1)+3·r+c multiply (R_j - I)[r][c]
+  BlendShapes shape;             // identity (SMPL-X betas, glTF morph targets)
+  BlendShapes expression;        // face expression (SMPL-X psi)
+  BlendShapes pose_correctives;  // SMPL-X posedirs: columns 9·(j-1)+3·r+c multiply (R_j - I)[r][c]
   // When non-empty (joints × vertices), rest joint positions follow the shaped template:
   // position_j = regressor_j · vertices, and rest translations/inverse binds are derived from them.
   Eigen::SparseMatrix<double, Eigen::RowMajor> joint_regressor;
@@ -95,8 +95,8 @@ struct BodyModel {
   // Index of the joint with this name, or -1.
   int find_joint(const std::string& joint_name) const;
   // Throws LoadError (file = source, field = the offending part) if any part is inconsistent:
-  // sizes, parent indices, cycles and chains deeper than kMaxJointDepth, triangle and influence indices, non-finite values, weights
-  // that do not sum to 1 within `weight_tolerance`.
+  // sizes, parent indices, cycles and chains deeper than kMaxJointDepth, triangle and influence indices,
+  // non-finite values, weights that do not sum to 1 within `weight_tolerance`.
   void validate(double weight_tolerance = 1e-3) const;
   // Every joint's depth (a root is 1), in O(joints) without recursion. Throws LoadError (file =
   // source) for a parent out of range, a cycle in the parent links, or a chain deeper than

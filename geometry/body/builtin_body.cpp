@@ -45,7 +45,7 @@ std::array<BoneRadii, 55> bone_radii() {
     r[static_cast<size_t>(left)] = v;
     r[static_cast<size_t>(left + 1)] = v;
   };
-  r[0] = {0.14, 0.135};   // pelvis → spine1
+  r[0] = {0.14, 0.135};    // pelvis → spine1
   both(1, {0.085, 0.05});  // hips
   r[3] = {0.135, 0.13};
   both(4, {0.05, 0.035});  // knees → ankles
@@ -53,18 +53,22 @@ std::array<BoneRadii, 55> bone_radii() {
   both(7, {0.05, 0.025});  // ankles (heel included) → balls
   r[9] = {0.14, 0.055};    // spine3 → neck
   both(10, {0.025, 0.015});
-  r[12] = {0.055, 0.055};  // neck → head
+  r[12] = {0.055, 0.055};   // neck → head
   both(13, {0.05, 0.045});  // collars
-  r[15] = {0.085, 0.06};   // head → crown
+  r[15] = {0.085, 0.06};    // head → crown
   both(16, {0.045, 0.035});
   both(18, {0.035, 0.026});
-  both(20, {0.03, 0.03});  // wrist → palm
+  both(20, {0.03, 0.03});          // wrist → palm
   r[22] = r[23] = r[24] = {0, 0};  // jaw and eyes: assigned by masks, not by distance
-  const double finger[5][4] = {{0.0082, 0.0075, 0.0069, 0.0062}, {0.0085, 0.0078, 0.0072, 0.0064}, {0.0072, 0.0066, 0.0061, 0.0055},
-                               {0.0080, 0.0074, 0.0068, 0.0061}, {0.012, 0.0098, 0.0090, 0.0080}};
+  const double finger[5][4] = {{0.0082, 0.0075, 0.0069, 0.0062},
+                               {0.0085, 0.0078, 0.0072, 0.0064},
+                               {0.0072, 0.0066, 0.0061, 0.0055},
+                               {0.0080, 0.0074, 0.0068, 0.0061},
+                               {0.012, 0.0098, 0.0090, 0.0080}};
   for (int side = 0; side < 2; ++side)
     for (int f = 0; f < 5; ++f)
-      for (int k = 0; k < 3; ++k) r[static_cast<size_t>(25 + 15 * side + 3 * f + k)] = {finger[f][k], finger[f][k + 1]};
+      for (int k = 0; k < 3; ++k)
+        r[static_cast<size_t>(25 + 15 * side + 3 * f + k)] = {finger[f][k], finger[f][k + 1]};
   return r;
 }
 
@@ -164,7 +168,8 @@ Eigen::MatrixXd skinning_weights(const Vertices& V, const Triangles& T, const st
       if (nb[v].empty()) continue;
       Eigen::RowVectorXd mean = Eigen::RowVectorXd::Zero(55);
       for (int u : nb[v]) mean += w.row(u);
-      next.row(static_cast<Eigen::Index>(v)) = 0.5 * w.row(static_cast<Eigen::Index>(v)) + (0.5 / static_cast<double>(nb[v].size())) * mean;
+      next.row(static_cast<Eigen::Index>(v)) =
+          0.5 * w.row(static_cast<Eigen::Index>(v)) + (0.5 / static_cast<double>(nb[v].size())) * mean;
     }
     w.swap(next);
   }
@@ -172,7 +177,8 @@ Eigen::MatrixXd skinning_weights(const Vertices& V, const Triangles& T, const st
   for (Eigen::Index v = 0; v < w.rows(); ++v) {
     std::array<int, 55> order;
     std::iota(order.begin(), order.end(), 0);
-    std::sort(order.begin(), order.end(), [&](int a, int b) { return w(v, a) != w(v, b) ? w(v, a) > w(v, b) : a < b; });
+    std::sort(order.begin(), order.end(),
+              [&](int a, int b) { return w(v, a) != w(v, b) ? w(v, a) > w(v, b) : a < b; });
     for (size_t k = 0; k < 55; ++k)
       if (k >= kMaxInfluences || w(v, order[k]) < 1e-3) w(v, order[k]) = 0;
     w.row(v) /= w.row(v).sum();
@@ -271,7 +277,9 @@ Eigen::SparseMatrix<double, Eigen::RowMajor> joint_regressor(const Vertices& V, 
     const Eigen::Vector4d target(J[j].x(), J[j].y(), J[j].z(), 1.0);
     const Eigen::Matrix4d M = A * dinv.asDiagonal() * A.transpose();
     const Eigen::VectorXd weights = dinv.asDiagonal() * A.transpose() * M.fullPivLu().solve(target);
-    for (Eigen::Index i = 0; i < k; ++i) entries.emplace_back(static_cast<int>(j), static_cast<int>(picked[static_cast<size_t>(i)].second), weights(i));
+    for (Eigen::Index i = 0; i < k; ++i)
+      entries.emplace_back(static_cast<int>(j), static_cast<int>(picked[static_cast<size_t>(i)].second),
+                           weights(i));
   }
   Eigen::SparseMatrix<double, Eigen::RowMajor> r(static_cast<Eigen::Index>(J.size()), n);
   r.setFromTriplets(entries.begin(), entries.end());
@@ -297,7 +305,9 @@ SmplxModel make_builtin_body() {
   iso.upper = field.bounds().max();
   iso.cell_size = kCellSize;
   iso.coarse_levels = 3;
-  const ScalarField sdf = [&field](const double* xyz, size_t count, double* values) { field.evaluate(xyz, count, values); };
+  const ScalarField sdf = [&field](const double* xyz, size_t count, double* values) {
+    field.evaluate(xyz, count, values);
+  };
   IsosurfaceMesh mesh = extract_isosurface(sdf, iso);
 
   DecimationOptions dec;
@@ -305,7 +315,7 @@ SmplxModel make_builtin_body() {
   const double hand_x = 0.5 * (std::abs(J[kLeftWrist].x()) + std::abs(J[kRightWrist].x())) - 0.03;
   const double chin_y = J[kJaw].y() - 0.04;
   dec.importance = [hand_x, chin_y](const V3& p) {
-    if (std::abs(p.x()) > hand_x) return 12.0;     // fingers stay round
+    if (std::abs(p.x()) > hand_x) return 12.0;      // fingers stay round
     if (p.y() > chin_y && p.z() > 0.0) return 6.0;  // the face reads at 800×600
     return 1.0;
   };

@@ -95,12 +95,28 @@ namespace {
 
 // SMPL-X joint indices used below (left side; the right side is +15 for the hand, +1 elsewhere).
 enum : int {
-  kPelvis = 0, kLeftHip = 1, kSpine1 = 3, kLeftKnee = 4, kSpine2 = 6, kLeftAnkle = 7, kSpine3 = 9,
-  kLeftFoot = 10, kNeck = 12, kLeftCollar = 13, kHead = 15, kLeftShoulder = 16, kLeftElbow = 18,
-  kLeftWrist = 20, kJaw = 22, kLeftEye = 23, kLeftIndex1 = 25, kLeftThumb1 = 37, kRightIndex1 = 40
+  kPelvis = 0,
+  kLeftHip = 1,
+  kSpine1 = 3,
+  kLeftKnee = 4,
+  kSpine2 = 6,
+  kLeftAnkle = 7,
+  kSpine3 = 9,
+  kLeftFoot = 10,
+  kNeck = 12,
+  kLeftCollar = 13,
+  kHead = 15,
+  kLeftShoulder = 16,
+  kLeftElbow = 18,
+  kLeftWrist = 20,
+  kJaw = 22,
+  kLeftEye = 23,
+  kLeftIndex1 = 25,
+  kLeftThumb1 = 37,
+  kRightIndex1 = 40
 };
-constexpr double kMaxBlend = 0.04;   // the widest smooth-union radius used below
-constexpr double kCullMargin = 0.15; // parts farther than this (lower bound) are skipped
+constexpr double kMaxBlend = 0.04;    // the widest smooth-union radius used below
+constexpr double kCullMargin = 0.15;  // parts farther than this (lower bound) are skipped
 constexpr double kCullCell = 0.04;
 
 // Quadratic polynomial smooth minimum: exactly min(a, b) once |a − b| ≥ k, and a convex
@@ -133,7 +149,8 @@ class PartList {
     return out;
   }
 
-  void cone(const V3& a, const V3& b, double ra, double rb, double blend, const V3& flat_axis = V3::UnitZ(), double flat = 1.0) {
+  void cone(const V3& a, const V3& b, double ra, double rb, double blend, const V3& flat_axis = V3::UnitZ(),
+            double flat = 1.0) {
     Part part;
     part.primitive.kind = Primitive::Kind::RoundCone;
     part.primitive.a = m(a);
@@ -145,7 +162,8 @@ class PartList {
     part.blend = blend;
     parts.push_back(part);
   }
-  void ellipsoid(const V3& c, const V3& radii, double blend, const Eigen::Matrix3d& axes = Eigen::Matrix3d::Identity(), bool subtract = false) {
+  void ellipsoid(const V3& c, const V3& radii, double blend,
+                 const Eigen::Matrix3d& axes = Eigen::Matrix3d::Identity(), bool subtract = false) {
     Part part;
     part.primitive.kind = Primitive::Kind::Ellipsoid;
     part.primitive.a = m(c);
@@ -155,7 +173,8 @@ class PartList {
     part.subtract = subtract;
     parts.push_back(part);
   }
-  void box(const V3& c, const V3& half, double rounding, double blend, const Eigen::Matrix3d& axes = Eigen::Matrix3d::Identity()) {
+  void box(const V3& c, const V3& half, double rounding, double blend,
+           const Eigen::Matrix3d& axes = Eigen::Matrix3d::Identity()) {
     Part part;
     part.primitive.kind = Primitive::Kind::RoundBox;
     part.primitive.a = m(c);
@@ -169,9 +188,11 @@ class PartList {
 
 // Finger radii at the knuckle, the middle and end joints and the tip (index, middle, pinky,
 // ring, thumb: SMPL-X order). About 1.6 cm thick with 6–7 mm between neighbours at the knuckles.
-constexpr double kFingerRadii[5][4] = {
-    {0.0082, 0.0075, 0.0069, 0.0062}, {0.0085, 0.0078, 0.0072, 0.0064}, {0.0072, 0.0066, 0.0061, 0.0055},
-    {0.0080, 0.0074, 0.0068, 0.0061}, {0.0115, 0.0098, 0.0090, 0.0080}};
+constexpr double kFingerRadii[5][4] = {{0.0082, 0.0075, 0.0069, 0.0062},
+                                       {0.0085, 0.0078, 0.0072, 0.0064},
+                                       {0.0072, 0.0066, 0.0061, 0.0055},
+                                       {0.0080, 0.0074, 0.0068, 0.0061},
+                                       {0.0115, 0.0098, 0.0090, 0.0080}};
 
 // One side's limbs (left-side joint indices `o` offsets: `side` 0 left, 1 right).
 void add_limbs(PartList& L, const std::vector<V3>& J, const std::vector<V3>& ends, int side) {
@@ -188,12 +209,14 @@ void add_limbs(PartList& L, const std::vector<V3>& J, const std::vector<V3>& end
   const V3 up = V3::UnitY();
   // Shoulder girdle: trapezius from the neck base to the shoulder, and the deltoid.
   const V3 S = j(kLeftShoulder), E = j(kLeftElbow), W = j(kLeftWrist);
-  L.cone(V3(0.0, S.y() + 0.01, -0.02), V3(S.x() - 0.03, S.y() + 0.012, -0.008), 0.048, 0.044, 0.035, V3::UnitZ(), 0.8);
+  L.cone(V3(0.0, S.y() + 0.01, -0.02), V3(S.x() - 0.03, S.y() + 0.012, -0.008), 0.048, 0.044, 0.035,
+         V3::UnitZ(), 0.8);
   L.ellipsoid(S + V3(0.012, 0.0, 0.0), V3(0.062, 0.05, 0.054), 0.03);
   L.ellipsoid(V3(0.066, 1.265, 0.05) + V3(0, S.y() - 1.37, 0), V3(0.07, 0.055, 0.05), 0.03);  // pectoral
   // Arm: upper arm with a biceps, forearm wider across (z) than thick near the wrist.
   L.cone(S, E, 0.045, 0.035, 0.03);
-  L.ellipsoid(S + 0.45 * (E - S) + V3(0, 0.004, 0.004), V3(0.085, 0.034, 0.036), 0.02, frame_along(E - S, up));
+  L.ellipsoid(S + 0.45 * (E - S) + V3(0, 0.004, 0.004), V3(0.085, 0.034, 0.036), 0.02,
+              frame_along(E - S, up));
   L.cone(E, W, 0.038, 0.026, 0.015, V3::UnitY(), 0.82);
   L.ellipsoid(E + 0.25 * (W - E), V3(0.075, 0.029, 0.035), 0.02, frame_along(W - E, up));
   // Hand: palm block from the wrist to the knuckle line, thenar eminence, five fingers.
@@ -202,9 +225,12 @@ void add_limbs(PartList& L, const std::vector<V3>& J, const std::vector<V3>& end
   const double palm_start = W.x() + 0.004, palm_end = std::min(index1.x(), middle1.x());
   const double rounding = 0.0085;
   L.box(V3(0.5 * (palm_start + palm_end), W.y() - 0.002, 0.5 * (width_hi + width_lo)),
-        V3(0.5 * (palm_end - palm_start) - rounding * 0.5, 0.0125 - rounding, 0.5 * (width_hi - width_lo) - rounding), rounding, 0.015);
+        V3(0.5 * (palm_end - palm_start) - rounding * 0.5, 0.0125 - rounding,
+           0.5 * (width_hi - width_lo) - rounding),
+        rounding, 0.015);
   const V3 thumb1 = j(kLeftThumb1);
-  L.ellipsoid(thumb1 + V3(0.003, 0.001, -0.004), V3(0.028, 0.012, 0.016), 0.01, frame_along(j(kLeftThumb1 + 1) - thumb1, up));
+  L.ellipsoid(thumb1 + V3(0.003, 0.001, -0.004), V3(0.028, 0.012, 0.016), 0.01,
+              frame_along(j(kLeftThumb1 + 1) - thumb1, up));
   for (int f = 0; f < 5; ++f) {
     const int base = kLeftIndex1 + 3 * f;
     const V3 p1 = j(base), p2 = j(base + 1), p3 = j(base + 2), tip = end(base + 2);
@@ -224,9 +250,11 @@ void add_limbs(PartList& L, const std::vector<V3>& J, const std::vector<V3>& end
   // Foot: heel, the forefoot block, the instep and a row of toes; flat soles come from the
   // y ≥ 0 cut in evaluate().
   const V3 forward = V3(B.x() - A.x(), 0, B.z() - A.z()).normalized();
-  const Eigen::Matrix3d foot_axes = frame_along(V3(forward.z(), 0, -forward.x()), up);  // rows: lateral, up, forward
+  const Eigen::Matrix3d foot_axes =
+      frame_along(V3(forward.z(), 0, -forward.x()), up);  // rows: lateral, up, forward
   L.ellipsoid(V3(A.x(), 0.03, A.z() - 0.022), V3(0.031, 0.036, 0.038), 0.015);
-  L.box(V3(A.x() + 0.003, 0.025, 0.5 * (A.z() - 0.03 + B.z() + 0.015)), V3(0.03, 0.01, 0.5 * (B.z() + 0.015 - A.z() + 0.03) - 0.013), 0.016, 0.025, foot_axes);
+  L.box(V3(A.x() + 0.003, 0.025, 0.5 * (A.z() - 0.03 + B.z() + 0.015)),
+        V3(0.03, 0.01, 0.5 * (B.z() + 0.015 - A.z() + 0.03) - 0.013), 0.016, 0.025, foot_axes);
   L.cone(A + V3(0, 0.005, 0.005), V3(B.x(), 0.035, B.z() - 0.03), 0.036, 0.024, 0.02);
   const double yaw = 0.3;  // the little toes end short of the big toe
   const Eigen::Matrix3d toe_axes = frame_along(V3(std::cos(yaw), 0, -std::sin(yaw)), up);
@@ -239,23 +267,49 @@ void add_limbs(PartList& L, const std::vector<V3>& J, const std::vector<V3>& end
 std::vector<V3> builtin_bone_ends(const std::vector<V3>& J) {
   if (J.size() != 55) throw std::invalid_argument("builtin_bone_ends: 55 SMPL-X joint positions expected");
   std::vector<V3> e(55);
-  const int main_child[55] = {kSpine1, kLeftKnee, kLeftKnee + 1, kSpine2, kLeftAnkle, kLeftAnkle + 1, kSpine3, kLeftFoot, kLeftFoot + 1,
-                              kNeck, -1, -1, kHead, kLeftShoulder, kLeftShoulder + 1, -1, kLeftElbow, kLeftElbow + 1, kLeftWrist,
-                              kLeftWrist + 1, kLeftIndex1 + 3, kRightIndex1 + 3, -1, -1, -1};
+  const int main_child[55] = {kSpine1,
+                              kLeftKnee,
+                              kLeftKnee + 1,
+                              kSpine2,
+                              kLeftAnkle,
+                              kLeftAnkle + 1,
+                              kSpine3,
+                              kLeftFoot,
+                              kLeftFoot + 1,
+                              kNeck,
+                              -1,
+                              -1,
+                              kHead,
+                              kLeftShoulder,
+                              kLeftShoulder + 1,
+                              -1,
+                              kLeftElbow,
+                              kLeftElbow + 1,
+                              kLeftWrist,
+                              kLeftWrist + 1,
+                              kLeftIndex1 + 3,
+                              kRightIndex1 + 3,
+                              -1,
+                              -1,
+                              -1};
   for (int i = 0; i < 25; ++i)
     if (main_child[i] >= 0) e[static_cast<size_t>(i)] = J[static_cast<size_t>(main_child[i])];
   for (int side = 0; side < 2; ++side) {  // toes: 8 cm ahead of the ball of the foot
     const V3 a = J[static_cast<size_t>(kLeftAnkle + side)], b = J[static_cast<size_t>(kLeftFoot + side)];
-    e[static_cast<size_t>(kLeftFoot + side)] = b + 0.08 * V3(b.x() - a.x(), 0, b.z() - a.z()).normalized() + V3(0, 0.005, 0);
+    e[static_cast<size_t>(kLeftFoot + side)] =
+        b + 0.08 * V3(b.x() - a.x(), 0, b.z() - a.z()).normalized() + V3(0, 0.005, 0);
   }
-  e[kHead] = J[kHead] + V3(0, 0.15, -0.01);                        // the crown
-  e[kJaw] = J[kJaw] + V3(0, -0.018, 0.03);                          // the chin
-  for (int eye = kLeftEye; eye <= kLeftEye + 1; ++eye) e[static_cast<size_t>(eye)] = J[static_cast<size_t>(eye)] + V3(0, 0, 0.012);
+  e[kHead] = J[kHead] + V3(0, 0.15, -0.01);  // the crown
+  e[kJaw] = J[kJaw] + V3(0, -0.018, 0.03);   // the chin
+  for (int eye = kLeftEye; eye <= kLeftEye + 1; ++eye)
+    e[static_cast<size_t>(eye)] = J[static_cast<size_t>(eye)] + V3(0, 0, 0.012);
   for (int first = 25; first < 55; first += 3) {
     e[static_cast<size_t>(first)] = J[static_cast<size_t>(first + 1)];
     e[static_cast<size_t>(first + 1)] = J[static_cast<size_t>(first + 2)];
     const bool thumb = (first - 25) % 15 == 12;
-    e[static_cast<size_t>(first + 2)] = J[static_cast<size_t>(first + 2)] + (thumb ? 0.8 : 0.75) * (J[static_cast<size_t>(first + 2)] - J[static_cast<size_t>(first + 1)]);
+    e[static_cast<size_t>(first + 2)] =
+        J[static_cast<size_t>(first + 2)] +
+        (thumb ? 0.8 : 0.75) * (J[static_cast<size_t>(first + 2)] - J[static_cast<size_t>(first + 1)]);
   }
   return e;
 }
@@ -290,12 +344,14 @@ BuiltinBodyField::BuiltinBodyField(const std::vector<V3>& J) {
     L.ellipsoid(c + V3(0, 0.002, 0.018), V3(0.016, 0.016, 0.016), 0.008, Eigen::Matrix3d::Identity(), true);
     L.ellipsoid(c, V3::Constant(0.0118), 0.002);
   }
-  for (double s : {1.0, -1.0}) L.cone(h + V3(s * 0.012, 1.597, 0.094), h + V3(s * 0.052, 1.600, 0.080), 0.009, 0.007, 0.01);
+  for (double s : {1.0, -1.0})
+    L.cone(h + V3(s * 0.012, 1.597, 0.094), h + V3(s * 0.052, 1.600, 0.080), 0.009, 0.007, 0.01);
   L.ellipsoid(h + V3(0, 1.514, 0.086), V3(0.024, 0.0065, 0.009), 0.004);
   L.ellipsoid(h + V3(0, 1.503, 0.084), V3(0.021, 0.0065, 0.009), 0.004);
   for (double s : {1.0, -1.0}) L.ellipsoid(h + V3(s * 0.077, 1.575, -0.008), V3(0.014, 0.03, 0.019), 0.006);
   parts_ = std::move(L.parts);
-  if (parts_.size() > std::numeric_limits<uint16_t>::max()) throw std::logic_error("BuiltinBodyField: too many parts");
+  if (parts_.size() > std::numeric_limits<uint16_t>::max())
+    throw std::logic_error("BuiltinBodyField: too many parts");
 
   far_value_ = kCullMargin - 2.0 * kMaxBlend;
   bounds_ = Eigen::AlignedBox3d();
@@ -310,14 +366,17 @@ BuiltinBodyField::BuiltinBodyField(const std::vector<V3>& J) {
   for (size_t i = 0; i < parts_.size(); ++i) {
     const Eigen::AlignedBox3d b = parts_[i].primitive.bounds(kCullMargin);
     const Eigen::Vector3i lo = ((b.min() - grid_origin_) / grid_cell_).array().floor().cast<int>().max(0);
-    const Eigen::Vector3i hi = ((b.max() - grid_origin_) / grid_cell_).array().floor().cast<int>().min(grid_size_.array() - 1);
+    const Eigen::Vector3i hi =
+        ((b.max() - grid_origin_) / grid_cell_).array().floor().cast<int>().min(grid_size_.array() - 1);
     for (int z = lo.z(); z <= hi.z(); ++z)
       for (int y = lo.y(); y <= hi.y(); ++y)
         for (int x = lo.x(); x <= hi.x(); ++x)
-          lists[static_cast<size_t>((z * grid_size_.y() + y) * grid_size_.x() + x)].push_back(static_cast<uint16_t>(i));
+          lists[static_cast<size_t>((z * grid_size_.y() + y) * grid_size_.x() + x)].push_back(
+              static_cast<uint16_t>(i));
   }
   cell_offsets_.assign(cells + 1, 0);
-  for (size_t c = 0; c < cells; ++c) cell_offsets_[c + 1] = cell_offsets_[c] + static_cast<uint32_t>(lists[c].size());
+  for (size_t c = 0; c < cells; ++c)
+    cell_offsets_[c + 1] = cell_offsets_[c] + static_cast<uint32_t>(lists[c].size());
   cell_parts_.reserve(cell_offsets_.back());
   for (const auto& l : lists) cell_parts_.insert(cell_parts_.end(), l.begin(), l.end());
 }

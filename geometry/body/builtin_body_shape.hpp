@@ -16,8 +16,9 @@ namespace body_shape {
 // One solid, in a local frame (rows of `axes` are its unit axes in the model frame).
 struct Primitive {
   enum class Kind { RoundCone, Ellipsoid, RoundBox } kind = Kind::Ellipsoid;
-  Eigen::Vector3d a = Eigen::Vector3d::Zero(), b = Eigen::Vector3d::Zero();  // cone axis ends; centre = a otherwise
-  double ra = 0, rb = 0;                          // cone radii at a and b; box rounding in ra
+  Eigen::Vector3d a = Eigen::Vector3d::Zero(),
+                  b = Eigen::Vector3d::Zero();  // cone axis ends; centre = a otherwise
+  double ra = 0, rb = 0;                        // cone radii at a and b; box rounding in ra
   Eigen::Matrix3d axes = Eigen::Matrix3d::Identity();
   Eigen::Vector3d radii = Eigen::Vector3d::Ones();  // ellipsoid radii / box half extents (local axes)
   // Cones only: squash the cross-section along `flat_axis` (perpendicular to the cone axis) by

@@ -30,13 +30,15 @@ class Tokens {
   const std::string& peek() const { return done() ? empty_ : toks_[pos_].first; }
   size_t line() const { return done() ? (toks_.empty() ? 0 : toks_.back().second) : toks_[pos_].second; }
   std::string next(const std::string& what) {
-    if (done()) throw LoadError(file_, "line " + std::to_string(line()), "unexpected end of file, expected " + what);
+    if (done())
+      throw LoadError(file_, "line " + std::to_string(line()), "unexpected end of file, expected " + what);
     return toks_[pos_++].first;
   }
   void expect(const std::string& word) {
     const size_t l = line();
     const std::string t = next("'" + word + "'");
-    if (t != word) throw LoadError(file_, "line " + std::to_string(l), "expected '" + word + "', found '" + t + "'");
+    if (t != word)
+      throw LoadError(file_, "line " + std::to_string(l), "expected '" + word + "', found '" + t + "'");
   }
   double number(const std::string& what) {
     const size_t l = line();
@@ -55,18 +57,22 @@ class Tokens {
   const std::string empty_;
 };
 
-BvhChannel parse_channel(const std::string& s, const std::string& file, size_t line, const std::string& joint) {
+BvhChannel parse_channel(const std::string& s, const std::string& file, size_t line,
+                         const std::string& joint) {
   static const std::pair<const char*, BvhChannel> names[] = {
-      {"Xposition", BvhChannel::Xposition}, {"Yposition", BvhChannel::Yposition}, {"Zposition", BvhChannel::Zposition},
-      {"Xrotation", BvhChannel::Xrotation}, {"Yrotation", BvhChannel::Yrotation}, {"Zrotation", BvhChannel::Zrotation}};
+      {"Xposition", BvhChannel::Xposition}, {"Yposition", BvhChannel::Yposition},
+      {"Zposition", BvhChannel::Zposition}, {"Xrotation", BvhChannel::Xrotation},
+      {"Yrotation", BvhChannel::Yrotation}, {"Zrotation", BvhChannel::Zrotation}};
   for (const auto& [n, c] : names)
     if (s == n) return c;
-  throw LoadError(file, "joint " + joint + " (line " + std::to_string(line) + ")", "unknown channel '" + s + "'");
+  throw LoadError(file, "joint " + joint + " (line " + std::to_string(line) + ")",
+                  "unknown channel '" + s + "'");
 }
 
 // One joint's header: "{", OFFSET and (for a joint) CHANNELS; appends the joint and returns its
 // index. Its children and the closing "}" are read by parse_hierarchy.
-int parse_joint_header(Tokens& t, BvhMotion& m, int parent, const std::string& name, bool end_site, const std::string& file) {
+int parse_joint_header(Tokens& t, BvhMotion& m, int parent, const std::string& name, bool end_site,
+                       const std::string& file) {
   BvhJoint j;
   j.name = end_site ? m.joints[static_cast<size_t>(parent)].name + "/end" : name;
   j.parent = parent;
@@ -78,14 +84,21 @@ int parse_joint_header(Tokens& t, BvhMotion& m, int parent, const std::string& n
     t.next("CHANNELS");
     const size_t l = t.line();
     const double n = t.number("channel count of " + j.name);
-    if (n < 0 || n > 6 || n != std::floor(n)) throw LoadError(file, "joint " + j.name + " (line " + std::to_string(l) + ")", "channel count must be 0–6");
+    if (n < 0 || n > 6 || n != std::floor(n))
+      throw LoadError(file, "joint " + j.name + " (line " + std::to_string(l) + ")",
+                      "channel count must be 0–6");
     for (int c = 0; c < static_cast<int>(n); ++c) {
       const size_t cl = t.line();
       const std::string s = t.next("a channel name of " + j.name);
-      if (cl != l) throw LoadError(file, "joint " + j.name + " (line " + std::to_string(l) + ")", "CHANNELS " + std::to_string(static_cast<int>(n)) + " lists only " + std::to_string(c) + " channels (a channel is missing)");
+      if (cl != l)
+        throw LoadError(file, "joint " + j.name + " (line " + std::to_string(l) + ")",
+                        "CHANNELS " + std::to_string(static_cast<int>(n)) + " lists only " +
+                            std::to_string(c) + " channels (a channel is missing)");
       j.channels.push_back(parse_channel(s, file, cl, j.name));
     }
-    if (!t.done() && t.line() == l) throw LoadError(file, "joint " + j.name + " (line " + std::to_string(l) + ")", "more channel names than the count " + std::to_string(static_cast<int>(n)));
+    if (!t.done() && t.line() == l)
+      throw LoadError(file, "joint " + j.name + " (line " + std::to_string(l) + ")",
+                      "more channel names than the count " + std::to_string(static_cast<int>(n)));
   }
   j.first_channel = m.channel_count;
   m.channel_count += j.channels.size();
@@ -104,12 +117,15 @@ void parse_hierarchy(Tokens& t, BvhMotion& m, const std::string& root_name, cons
       open.pop_back();
       continue;
     }
-    if (m.joints[static_cast<size_t>(self)].end_site) throw LoadError(file, "line " + std::to_string(t.line()), "an End Site has no children");
+    if (m.joints[static_cast<size_t>(self)].end_site)
+      throw LoadError(file, "line " + std::to_string(t.line()), "an End Site has no children");
     if (k != "JOINT" && k != "End")
       throw LoadError(file, "joint " + m.joints[static_cast<size_t>(self)].name, "unexpected '" + k + "'");
     if (open.size() >= kMaxBvhDepth)
-      throw LoadError(file, "joint " + m.joints[static_cast<size_t>(self)].name + " (line " + std::to_string(t.line()) + ")",
-                      "the hierarchy nests deeper than " + std::to_string(kMaxBvhDepth) + " joints");
+      throw LoadError(
+          file,
+          "joint " + m.joints[static_cast<size_t>(self)].name + " (line " + std::to_string(t.line()) + ")",
+          "the hierarchy nests deeper than " + std::to_string(kMaxBvhDepth) + " joints");
     if (k == "JOINT") {
       open.push_back(parse_joint_header(t, m, self, t.next("joint name"), false, file));
     } else {
@@ -120,7 +136,8 @@ void parse_hierarchy(Tokens& t, BvhMotion& m, const std::string& root_name, cons
 }
 
 Eigen::Matrix3d axis_rotation(int axis, double degrees) {
-  return Eigen::AngleAxisd(degrees * (3.14159265358979323846 / 180.0), Eigen::Vector3d::Unit(axis)).toRotationMatrix();
+  return Eigen::AngleAxisd(degrees * (3.14159265358979323846 / 180.0), Eigen::Vector3d::Unit(axis))
+      .toRotationMatrix();
 }
 
 }  // namespace
@@ -141,12 +158,24 @@ Matrices4 BvhMotion::local_matrices(size_t frame) const {
     for (size_t c = 0; c < jt.channels.size(); ++c) {
       const double x = v[jt.first_channel + c];
       switch (jt.channels[c]) {
-        case BvhChannel::Xposition: t.x() += x; break;
-        case BvhChannel::Yposition: t.y() += x; break;
-        case BvhChannel::Zposition: t.z() += x; break;
-        case BvhChannel::Xrotation: r = r * axis_rotation(0, x); break;
-        case BvhChannel::Yrotation: r = r * axis_rotation(1, x); break;
-        case BvhChannel::Zrotation: r = r * axis_rotation(2, x); break;
+        case BvhChannel::Xposition:
+          t.x() += x;
+          break;
+        case BvhChannel::Yposition:
+          t.y() += x;
+          break;
+        case BvhChannel::Zposition:
+          t.z() += x;
+          break;
+        case BvhChannel::Xrotation:
+          r = r * axis_rotation(0, x);
+          break;
+        case BvhChannel::Yrotation:
+          r = r * axis_rotation(1, x);
+          break;
+        case BvhChannel::Zrotation:
+          r = r * axis_rotation(2, x);
+          break;
       }
     }
     out[j].setIdentity();
@@ -173,7 +202,8 @@ BvhMotion read_bvh(const std::filesystem::path& path) {
   t.expect("HIERARCHY");
   t.expect("ROOT");
   parse_hierarchy(t, m, t.next("root name"), file);
-  if (t.peek() == "ROOT") throw LoadError(file, "line " + std::to_string(t.line()), "several ROOT hierarchies are not supported");
+  if (t.peek() == "ROOT")
+    throw LoadError(file, "line " + std::to_string(t.line()), "several ROOT hierarchies are not supported");
   t.expect("MOTION");
 
   // The frame section, line by line: "Frames: N", "Frame Time: dt", then N lines of values.
@@ -192,7 +222,8 @@ BvhMotion read_bvh(const std::filesystem::path& path) {
     std::string key;
     double n = -1;
     ls >> key >> n;
-    if (key != "Frames:" || n < 0 || n != std::floor(n) || n > 1e9) throw LoadError(file, "Frames", "expected 'Frames: <count>', found '" + line + "'");
+    if (key != "Frames:" || n < 0 || n != std::floor(n) || n > 1e9)
+      throw LoadError(file, "Frames", "expected 'Frames: <count>', found '" + line + "'");
     m.frame_count = static_cast<size_t>(n);
   }
   next_line("Frame Time");
@@ -201,7 +232,9 @@ BvhMotion read_bvh(const std::filesystem::path& path) {
     std::string a, b;
     double dt = 0;
     ls >> a >> b >> dt;
-    if (a != "Frame" || b != "Time:" || !(dt > 0)) throw LoadError(file, "Frame Time", "expected 'Frame Time: <seconds>' with a positive time, found '" + line + "'");
+    if (a != "Frame" || b != "Time:" || !(dt > 0))
+      throw LoadError(file, "Frame Time",
+                      "expected 'Frame Time: <seconds>' with a positive time, found '" + line + "'");
     m.frame_time = dt;
   }
   // Reserve what a sane file needs; a corrupt frame count fails on the missing lines instead.
@@ -209,7 +242,9 @@ BvhMotion read_bvh(const std::filesystem::path& path) {
   for (size_t f = 0; f < m.frame_count; ++f) {
     const std::string field = "frame " + std::to_string(f);
     if (!std::getline(in, line))
-      throw LoadError(file, field, "the file ends after " + std::to_string(f) + " of " + std::to_string(m.frame_count) + " frames (truncated)");
+      throw LoadError(file, field,
+                      "the file ends after " + std::to_string(f) + " of " + std::to_string(m.frame_count) +
+                          " frames (truncated)");
     const char* p = line.c_str();
     size_t count = 0;
     while (true) {
@@ -218,14 +253,17 @@ BvhMotion read_bvh(const std::filesystem::path& path) {
       if (*p == '\0') break;
       const double v = std::strtod(p, &end);
       if (end == p || !std::isfinite(v) || (*end != '\0' && *end != ' ' && *end != '\t' && *end != '\r'))
-        throw LoadError(file, field, "value " + std::to_string(count) + " is not a finite number (line " + std::to_string(line_no + f + 1) + ")");
+        throw LoadError(file, field,
+                        "value " + std::to_string(count) + " is not a finite number (line " +
+                            std::to_string(line_no + f + 1) + ")");
       if (count < m.channel_count) m.values.push_back(v);
       ++count;
       p = end;
     }
     if (count != m.channel_count)
-      throw LoadError(file, field, std::to_string(count) + " values, the hierarchy declares " + std::to_string(m.channel_count) +
-                                       " channels (a missing or extra channel?)");
+      throw LoadError(file, field,
+                      std::to_string(count) + " values, the hierarchy declares " +
+                          std::to_string(m.channel_count) + " channels (a missing or extra channel?)");
   }
   return m;
 }

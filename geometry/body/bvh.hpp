@@ -33,8 +33,8 @@ struct BvhMotion {
   std::vector<BvhJoint> joints;  // parents first (file order)
   size_t channel_count = 0;
   size_t frame_count = 0;
-  double frame_time = 0.0;       // seconds
-  std::vector<double> values;    // frame_count × channel_count
+  double frame_time = 0.0;     // seconds
+  std::vector<double> values;  // frame_count × channel_count
 
   int find_joint(const std::string& name) const;
   // Local and world matrices of every joint at one frame, in the file's units and axes.
@@ -43,7 +43,8 @@ struct BvhMotion {
 };
 
 // Throws LoadError naming the file and the line or joint for malformed hierarchies (nesting deeper
-// than kMaxBvhDepth included), unknown or missing channels, frames with too few or too many values, and non-numbers.
+// than kMaxBvhDepth included), unknown or missing channels, frames with too few or too many values, and
+// non-numbers.
 BvhMotion read_bvh(const std::filesystem::path& path);
 
 }  // namespace ctrlavatar::geometry

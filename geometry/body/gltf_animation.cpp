@@ -20,7 +20,8 @@ std::pair<size_t, double> locate(const std::vector<double>& times, double t) {
 Eigen::VectorXd key_value(const AnimationChannel& c, size_t key, size_t width, size_t part) {
   // CUBICSPLINE keys hold (in-tangent, value, out-tangent); part picks one of them.
   const size_t stride = c.interpolation == AnimationChannel::Interpolation::CubicSpline ? 3 * width : width;
-  const size_t offset = key * stride + (c.interpolation == AnimationChannel::Interpolation::CubicSpline ? part * width : 0);
+  const size_t offset =
+      key * stride + (c.interpolation == AnimationChannel::Interpolation::CubicSpline ? part * width : 0);
   return Eigen::Map<const Eigen::VectorXd>(c.values.data() + offset, static_cast<Eigen::Index>(width));
 }
 
@@ -47,7 +48,8 @@ Eigen::VectorXd evaluate(const AnimationChannel& c, double t) {
       // glTF's Hermite form: tangents scaled by the segment length.
       const double dt = c.times[k + 1] - c.times[k];
       const double u2 = u * u, u3 = u2 * u;
-      v = (2 * u3 - 3 * u2 + 1) * key_value(c, k, width, 1) + (u3 - 2 * u2 + u) * dt * key_value(c, k, width, 2) +
+      v = (2 * u3 - 3 * u2 + 1) * key_value(c, k, width, 1) +
+          (u3 - 2 * u2 + u) * dt * key_value(c, k, width, 2) +
           (-2 * u3 + 3 * u2) * key_value(c, k + 1, width, 1) + (u3 - u2) * dt * key_value(c, k + 1, width, 0);
       break;
     }
@@ -87,8 +89,12 @@ SkeletonPose SkeletonAnimation::sample(const BodyModel& model, double t) const {
     const Eigen::VectorXd v = evaluate(c, t);
     const size_t j = static_cast<size_t>(c.joint);
     switch (c.path) {
-      case AnimationChannel::Path::Translation: pose.translation[j] = Eigen::Vector3d(v[0], v[1], v[2]); break;
-      case AnimationChannel::Path::Scale: pose.scale[j] = Eigen::Vector3d(v[0], v[1], v[2]); break;
+      case AnimationChannel::Path::Translation:
+        pose.translation[j] = Eigen::Vector3d(v[0], v[1], v[2]);
+        break;
+      case AnimationChannel::Path::Scale:
+        pose.scale[j] = Eigen::Vector3d(v[0], v[1], v[2]);
+        break;
       case AnimationChannel::Path::Rotation:
         pose.rotation[j] = Eigen::Quaterniond(v[3], v[0], v[1], v[2]).toRotationMatrix();
         break;

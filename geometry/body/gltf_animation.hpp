@@ -15,16 +15,17 @@ struct AnimationChannel {
   int joint = -1;  // index into BodyModel::joints
   Path path = Path::Rotation;
   Interpolation interpolation = Interpolation::Linear;
-  std::vector<double> times;   // seconds, increasing
-  std::vector<double> values;  // per key 3 (T, S) or 4 (R as x, y, z, w); CUBICSPLINE: in-tangent, value, out-tangent
+  std::vector<double> times;  // seconds, increasing
+  std::vector<double>
+      values;  // per key 3 (T, S) or 4 (R as x, y, z, w); CUBICSPLINE: in-tangent, value, out-tangent
 };
 
 struct SkeletonAnimation {
   std::string name;
   std::vector<AnimationChannel> channels;
 
-  double start() const;  // first key time over all channels
-  double end() const;    // last key time
+  double start() const;                   // first key time over all channels
+  double end() const;                     // last key time
   std::vector<double> key_times() const;  // sorted union of every channel's key times
   // The pose at time t (clamped to the first/last key); joints without a channel keep their rest.
   SkeletonPose sample(const BodyModel& model, double t) const;

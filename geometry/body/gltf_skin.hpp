@@ -23,8 +23,8 @@ struct GltfLoadOptions {
 
 struct GltfSkinnedModel {
   BodyModel body;
-  std::vector<std::string> skin_names;  // every skin in the file, for the caller to choose from
-  std::vector<double> morph_weights;    // the mesh's default morph-target weights (shape coefficients)
+  std::vector<std::string> skin_names;        // every skin in the file, for the caller to choose from
+  std::vector<double> morph_weights;          // the mesh's default morph-target weights (shape coefficients)
   std::vector<SkeletonAnimation> animations;  // channels on this skin's joints only
 };
 

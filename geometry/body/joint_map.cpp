@@ -26,7 +26,8 @@ std::vector<std::pair<std::string, std::string>> read_smplx_joint_map(const std:
   std::set<std::string> seen;
   auto add = [&](const std::string& smplx, const nlohmann::json& joint, const std::string& field) {
     const auto& names = smplx_joint_names();
-    if (std::find(names.begin(), names.end(), smplx) == names.end()) throw LoadError(file, field, "'" + smplx + "' is not a SMPL-X joint name");
+    if (std::find(names.begin(), names.end(), smplx) == names.end())
+      throw LoadError(file, field, "'" + smplx + "' is not a SMPL-X joint name");
     if (joint.is_null()) return;  // no counterpart on this rig
     if (!joint.is_string()) throw LoadError(file, field, "the rig joint must be a name or null");
     if (!seen.insert(smplx).second) throw LoadError(file, field, "'" + smplx + "' is mapped twice");
@@ -37,7 +38,8 @@ std::vector<std::pair<std::string, std::string>> read_smplx_joint_map(const std:
     if (!list.is_array()) throw LoadError(file, "smplx_to_joint", "expected an array");
     for (size_t i = 0; i < list.size(); ++i) {
       const std::string field = "smplx_to_joint[" + std::to_string(i) + "]";
-      if (!list[i].is_object() || !list[i].contains("smplx_name") || !list[i]["smplx_name"].is_string() || !list[i].contains("joint"))
+      if (!list[i].is_object() || !list[i].contains("smplx_name") || !list[i]["smplx_name"].is_string() ||
+          !list[i].contains("joint"))
         throw LoadError(file, field, "expected {\"smplx_name\": ..., \"joint\": ...}");
       add(list[i]["smplx_name"].get<std::string>(), list[i]["joint"], field);
     }

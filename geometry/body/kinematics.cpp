@@ -27,7 +27,8 @@ std::vector<int> parents_first_order(const BodyModel& model) {
     for (int j = 0; j < n; ++j) {
       if (placed[static_cast<size_t>(j)]) continue;
       const int p = model.joints[static_cast<size_t>(j)].parent;
-      if (p >= n) throw LoadError(model.source, model.joints[static_cast<size_t>(j)].name, "parent index out of range");
+      if (p >= n)
+        throw LoadError(model.source, model.joints[static_cast<size_t>(j)].name, "parent index out of range");
       if (p < 0 || placed[static_cast<size_t>(p)]) {
         placed[static_cast<size_t>(j)] = 1;
         order.push_back(j);
@@ -42,12 +43,16 @@ Matrices4 local_matrices(const BodyModel& model, const SkeletonPose& pose) {
   const size_t n = model.joints.size();
   auto sized = [n](size_t s) { return s == 0 || s == n; };
   if (!sized(pose.translation.size()) || !sized(pose.rotation.size()) || !sized(pose.scale.size()))
-    throw std::invalid_argument("SkeletonPose sized for a different number of joints than the model (" + std::to_string(n) + ")");
+    throw std::invalid_argument("SkeletonPose sized for a different number of joints than the model (" +
+                                std::to_string(n) + ")");
   Matrices4 out(n);
   for (size_t j = 0; j < n; ++j) {
     const RestTransform& r = model.joints[j].rest;
-    const Eigen::Vector3d t = j < pose.translation.size() && pose.translation[j] ? *pose.translation[j] : r.translation;
-    const Eigen::Matrix3d rot = j < pose.rotation.size() && pose.rotation[j] ? *pose.rotation[j] : r.rotation.normalized().toRotationMatrix();
+    const Eigen::Vector3d t =
+        j < pose.translation.size() && pose.translation[j] ? *pose.translation[j] : r.translation;
+    const Eigen::Matrix3d rot = j < pose.rotation.size() && pose.rotation[j]
+                                    ? *pose.rotation[j]
+                                    : r.rotation.normalized().toRotationMatrix();
     const Eigen::Vector3d s = j < pose.scale.size() && pose.scale[j] ? *pose.scale[j] : r.scale;
     Eigen::Matrix4d m = Eigen::Matrix4d::Identity();
     m.topLeftCorner<3, 3>() = rot * s.asDiagonal();
@@ -58,12 +63,13 @@ Matrices4 local_matrices(const BodyModel& model, const SkeletonPose& pose) {
 }
 
 Matrices4 forward_kinematics(const BodyModel& model, const Matrices4& locals) {
-  if (locals.size() != model.joints.size()) throw std::invalid_argument("forward_kinematics: one local matrix per joint needed");
+  if (locals.size() != model.joints.size())
+    throw std::invalid_argument("forward_kinematics: one local matrix per joint needed");
   Matrices4 world(locals.size());
   for (int j : parents_first_order(model)) {
     const Joint& jt = model.joints[static_cast<size_t>(j)];
-    world[static_cast<size_t>(j)] =
-        (jt.parent < 0 ? jt.root_frame : world[static_cast<size_t>(jt.parent)]) * locals[static_cast<size_t>(j)];
+    world[static_cast<size_t>(j)] = (jt.parent < 0 ? jt.root_frame : world[static_cast<size_t>(jt.parent)]) *
+                                    locals[static_cast<size_t>(j)];
   }
   return world;
 }
@@ -88,7 +94,8 @@ Vertices linear_blend_skinning(const BodyModel& model, const Vertices& rest, con
   return out;
 }
 
-Vertices apply_blend_shapes(const Vertices& rest, const BlendShapes& shapes, const Eigen::VectorXd& coefficients) {
+Vertices apply_blend_shapes(const Vertices& rest, const BlendShapes& shapes,
+                            const Eigen::VectorXd& coefficients) {
   if (coefficients.size() == 0) return rest;
   if (static_cast<size_t>(coefficients.size()) > shapes.count())
     throw std::invalid_argument(std::to_string(coefficients.size()) + " blend-shape coefficients for " +
@@ -103,7 +110,8 @@ Vertices rest_joint_positions(const BodyModel& model) {
   if (model.joint_regressor.size() != 0) return model.joint_regressor * model.template_vertices;
   const Matrices4 world = forward_kinematics(model, local_matrices(model, SkeletonPose{}));
   Vertices out(static_cast<Eigen::Index>(world.size()), 3);
-  for (size_t j = 0; j < world.size(); ++j) out.row(static_cast<Eigen::Index>(j)) = world[j].topRightCorner<3, 1>().transpose();
+  for (size_t j = 0; j < world.size(); ++j)
+    out.row(static_cast<Eigen::Index>(j)) = world[j].topRightCorner<3, 1>().transpose();
   return out;
 }
 
@@ -111,7 +119,8 @@ BodyModel shaped_model(const BodyModel& model, const Eigen::VectorXd& shape_coef
                        const Eigen::VectorXd& expression_coefficients) {
   BodyModel out = model;
   out.template_vertices = apply_blend_shapes(model.template_vertices, model.shape, shape_coefficients);
-  out.template_vertices = apply_blend_shapes(out.template_vertices, model.expression, expression_coefficients);
+  out.template_vertices =
+      apply_blend_shapes(out.template_vertices, model.expression, expression_coefficients);
   if (model.joint_regressor.size() == 0) return out;
   // Re-derive rest translations so each joint sits at its regressed position, keeping rest
   // rotations and scales; the inverse binds then undo the new rest world matrices.
@@ -119,7 +128,8 @@ BodyModel shaped_model(const BodyModel& model, const Eigen::VectorXd& shape_coef
   Matrices4 world(out.joints.size());
   for (int j : parents_first_order(out)) {
     Joint& jt = out.joints[static_cast<size_t>(j)];
-    const Eigen::Matrix4d parent_world = jt.parent < 0 ? jt.root_frame : world[static_cast<size_t>(jt.parent)];
+    const Eigen::Matrix4d parent_world =
+        jt.parent < 0 ? jt.root_frame : world[static_cast<size_t>(jt.parent)];
     const Eigen::Vector4d p(positions(j, 0), positions(j, 1), positions(j, 2), 1.0);
     jt.rest.translation = (parent_world.inverse() * p).head<3>();
     world[static_cast<size_t>(j)] = parent_world * jt.rest.matrix();
@@ -133,7 +143,9 @@ Eigen::VectorXd pose_corrective_feature(const Matrices4& locals) {
   for (size_t j = 1; j < locals.size(); ++j) {
     const Eigen::Matrix3d r = locals[j].topLeftCorner<3, 3>() - Eigen::Matrix3d::Identity();
     for (int a = 0; a < 3; ++a)
-      for (int b = 0; b < 3; ++b) feature(static_cast<Eigen::Index>(9 * (j - 1) + 3 * static_cast<size_t>(a) + static_cast<size_t>(b))) = r(a, b);
+      for (int b = 0; b < 3; ++b)
+        feature(static_cast<Eigen::Index>(9 * (j - 1) + 3 * static_cast<size_t>(a) +
+                                          static_cast<size_t>(b))) = r(a, b);
   }
   return feature;
 }
@@ -141,14 +153,16 @@ Eigen::VectorXd pose_corrective_feature(const Matrices4& locals) {
 PosedBody pose_body(const BodyModel& model, const SkeletonPose& pose) {
   const Matrices4 locals = local_matrices(model, pose);
   Vertices rest = model.template_vertices;
-  if (model.pose_correctives.count() != 0) rest = apply_blend_shapes(rest, model.pose_correctives, pose_corrective_feature(locals));
+  if (model.pose_correctives.count() != 0)
+    rest = apply_blend_shapes(rest, model.pose_correctives, pose_corrective_feature(locals));
   PosedBody out;
   Matrices4 world = forward_kinematics(model, locals);
   out.vertices = linear_blend_skinning(model, rest, skinning_transforms(model, world));
   if (!pose.world.isIdentity()) {
     const Eigen::Matrix3d r = pose.world.topLeftCorner<3, 3>();
     const Eigen::Vector3d t = pose.world.topRightCorner<3, 1>();
-    for (Eigen::Index v = 0; v < out.vertices.rows(); ++v) out.vertices.row(v) = (r * out.vertices.row(v).transpose() + t).transpose();
+    for (Eigen::Index v = 0; v < out.vertices.rows(); ++v)
+      out.vertices.row(v) = (r * out.vertices.row(v).transpose() + t).transpose();
     for (auto& m : world) m = pose.world * m;
   }
   out.joint_world = std::move(world);

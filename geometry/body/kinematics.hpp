@@ -39,7 +39,8 @@ Vertices linear_blend_skinning(const BodyModel& model, const Vertices& rest, con
 
 // rest + Σ_k directions(:, k) · coefficients(k) over the first coefficients.size() shapes (fewer
 // coefficients than shapes: the rest count as zero; more: throws std::invalid_argument).
-Vertices apply_blend_shapes(const Vertices& rest, const BlendShapes& shapes, const Eigen::VectorXd& coefficients);
+Vertices apply_blend_shapes(const Vertices& rest, const BlendShapes& shapes,
+                            const Eigen::VectorXd& coefficients);
 
 // The model with identity (shape) and expression coefficients baked into its template. With a
 // joint regressor, rest translations and inverse bind matrices follow the new template.

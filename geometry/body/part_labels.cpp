@@ -13,7 +13,8 @@ namespace {
 std::string squash(const std::string& s) {  // lower case, letters and digits only
   std::string out;
   for (char c : s)
-    if (std::isalnum(static_cast<unsigned char>(c))) out += static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    if (std::isalnum(static_cast<unsigned char>(c)))
+      out += static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
   return out;
 }
 
@@ -29,8 +30,10 @@ bool ends_with_one_of(const std::string& name, std::initializer_list<const char*
 // "Bip01 L Hand", Blender "hand.L".
 std::optional<BodyPart> part_root(const std::string& raw) {
   const std::string n = squash(raw);
-  if (ends_with_one_of(n, {"leftwrist", "lwrist", "wristl", "handl", "lefthand", "lhand"})) return BodyPart::LeftHand;
-  if (ends_with_one_of(n, {"rightwrist", "rwrist", "wristr", "handr", "righthand", "rhand"})) return BodyPart::RightHand;
+  if (ends_with_one_of(n, {"leftwrist", "lwrist", "wristl", "handl", "lefthand", "lhand"}))
+    return BodyPart::LeftHand;
+  if (ends_with_one_of(n, {"rightwrist", "rwrist", "wristr", "handr", "righthand", "rhand"}))
+    return BodyPart::RightHand;
   if (ends_with_one_of(n, {"head"}) && !ends_with_one_of(n, {"forehead"})) return BodyPart::Face;
   return std::nullopt;
 }
@@ -43,7 +46,8 @@ std::vector<BodyPart> joint_parts(const BodyModel& model) {
   // A joint inherits the nearest part root on its path to the skeleton root.
   for (size_t j = 0; j < n; ++j) {
     size_t steps = 0;
-    for (int k = static_cast<int>(j); k >= 0 && steps <= n; k = model.joints[static_cast<size_t>(k)].parent, ++steps) {
+    for (int k = static_cast<int>(j); k >= 0 && steps <= n;
+         k = model.joints[static_cast<size_t>(k)].parent, ++steps) {
       if (auto p = part_root(model.joints[static_cast<size_t>(k)].name)) {
         parts[j] = *p;
         break;
@@ -61,7 +65,8 @@ std::vector<BodyPart> part_labels_from_weights(const BodyModel& model) {
     std::array<double, 4> mass{};
     for (uint32_t k = w.offsets[v]; k < w.offsets[v + 1]; ++k) {
       const int j = w.joints[k];
-      if (j >= 0 && static_cast<size_t>(j) < parts.size()) mass[static_cast<size_t>(parts[static_cast<size_t>(j)])] += w.weights[k];
+      if (j >= 0 && static_cast<size_t>(j) < parts.size())
+        mass[static_cast<size_t>(parts[static_cast<size_t>(j)])] += w.weights[k];
     }
     labels[v] = static_cast<BodyPart>(std::max_element(mass.begin(), mass.end()) - mass.begin());
   }

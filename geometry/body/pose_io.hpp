@@ -24,8 +24,8 @@
 namespace ctrlavatar::geometry {
 
 struct MotionReadOptions {
-  std::optional<UpAxis> up;                // the capture frame, where the file does not say
-  std::optional<double> metres_per_unit;   // likewise (default 1)
+  std::optional<UpAxis> up;               // the capture frame, where the file does not say
+  std::optional<double> metres_per_unit;  // likewise (default 1)
 };
 
 SmplxMotion read_smplx_motion(const std::filesystem::path& path, const MotionReadOptions& options = {});
@@ -45,6 +45,7 @@ struct GenericPose {
 GenericPose read_generic_pose_json(const std::filesystem::path& path);
 // Resolves names against the model (an unknown name is a LoadError naming it); world = the
 // frame change from the pose's up axis to the model's; translations scaled to model units.
-SkeletonPose to_skeleton_pose(const GenericPose& pose, const BodyModel& model, const std::string& source = {});
+SkeletonPose to_skeleton_pose(const GenericPose& pose, const BodyModel& model,
+                              const std::string& source = {});
 
 }  // namespace ctrlavatar::geometry

@@ -53,9 +53,12 @@ SkeletonRetargeter::SkeletonRetargeter(const BodyModel& target, const SourceSkel
   map_.assign(nt, -1);
   for (const auto& [t, s] : pairs) {
     const int ti = target.find_joint(t);
-    if (ti < 0) throw LoadError(target.source, "joint map", "the target '" + target.name + "' has no joint '" + t + "'");
+    if (ti < 0)
+      throw LoadError(target.source, "joint map",
+                      "the target '" + target.name + "' has no joint '" + t + "'");
     const auto it = std::find(source.names.begin(), source.names.end(), s);
-    if (it == source.names.end()) throw LoadError("", "joint map", "the source skeleton has no joint '" + s + "'");
+    if (it == source.names.end())
+      throw LoadError("", "joint map", "the source skeleton has no joint '" + s + "'");
     map_[static_cast<size_t>(ti)] = static_cast<int>(it - source.names.begin());
   }
   order_ = parents_first_order(target);
@@ -72,8 +75,12 @@ SkeletonRetargeter::SkeletonRetargeter(const BodyModel& target, const SourceSkel
         break;
       }
   }
-  auto tpos = [&](int j) -> Eigen::Vector3d { return target_rest_[static_cast<size_t>(j)].topRightCorner<3, 1>(); };
-  auto spos = [&](int i) -> Eigen::Vector3d { return source_.rest_world[static_cast<size_t>(i)].topRightCorner<3, 1>(); };
+  auto tpos = [&](int j) -> Eigen::Vector3d {
+    return target_rest_[static_cast<size_t>(j)].topRightCorner<3, 1>();
+  };
+  auto spos = [&](int i) -> Eigen::Vector3d {
+    return source_.rest_world[static_cast<size_t>(i)].topRightCorner<3, 1>();
+  };
   correction_.assign(nt, Eigen::Matrix3d::Identity());
   double target_length = 0.0, source_length = 0.0;
   for (size_t j = 0; j < nt; ++j) {
@@ -92,7 +99,8 @@ SkeletonRetargeter::SkeletonRetargeter(const BodyModel& target, const SourceSkel
     // applied after the target's rest, before the source's change from its rest.
     correction_[j] = align(a, b);
   }
-  if (source_length <= 0.0) throw LoadError(target.source, "joint map", "no mapped bone has a length on both skeletons");
+  if (source_length <= 0.0)
+    throw LoadError(target.source, "joint map", "no mapped bone has a length on both skeletons");
   scale_ = target_length / source_length;
   target_floor_ = 0.0;
   has_floor_ = !contact_joints.empty();
@@ -102,11 +110,13 @@ SkeletonRetargeter::SkeletonRetargeter(const BodyModel& target, const SourceSkel
     for (const auto& name : contact_joints) {
       const int j = target.find_joint(name);
       if (j < 0) throw LoadError(target.source, "contact joints", "the target has no joint '" + name + "'");
-      if (map_[static_cast<size_t>(j)] < 0) throw LoadError(target.source, "contact joints", "joint '" + name + "' is not mapped to the source");
+      if (map_[static_cast<size_t>(j)] < 0)
+        throw LoadError(target.source, "contact joints", "joint '" + name + "' is not mapped to the source");
       contacts_.push_back(j);
       target_floor_ = std::min(target_floor_, tpos(j)[up_axis_]);
       // Leg lengths: the mapped chain from the contact up to the root-most mapped joint.
-      for (int c = j, a = target.joints[static_cast<size_t>(j)].parent; a >= 0; a = target.joints[static_cast<size_t>(a)].parent) {
+      for (int c = j, a = target.joints[static_cast<size_t>(j)].parent; a >= 0;
+           a = target.joints[static_cast<size_t>(a)].parent) {
         if (map_[static_cast<size_t>(a)] < 0) continue;
         leg_target += (tpos(c) - tpos(a)).norm();
         leg_source += (spos(map_[static_cast<size_t>(c)]) - spos(map_[static_cast<size_t>(a)])).norm();
@@ -120,9 +130,13 @@ SkeletonRetargeter::SkeletonRetargeter(const BodyModel& target, const SourceSkel
 
 SkeletonPose SkeletonRetargeter::retarget(const Matrices4& source_world) const {
   const size_t nt = target_.joint_count();
-  if (source_world.size() != source_.names.size()) throw std::invalid_argument("retarget: one source matrix per source joint needed");
-  std::vector<Eigen::Matrix3d, Eigen::aligned_allocator<Eigen::Matrix3d>> delta(nt, Eigen::Matrix3d::Identity());
-  auto spos = [&](int i) -> Eigen::Vector3d { return source_world[static_cast<size_t>(i)].topRightCorner<3, 1>(); };
+  if (source_world.size() != source_.names.size())
+    throw std::invalid_argument("retarget: one source matrix per source joint needed");
+  std::vector<Eigen::Matrix3d, Eigen::aligned_allocator<Eigen::Matrix3d>> delta(nt,
+                                                                                Eigen::Matrix3d::Identity());
+  auto spos = [&](int i) -> Eigen::Vector3d {
+    return source_world[static_cast<size_t>(i)].topRightCorner<3, 1>();
+  };
   for (int j : order_) {
     const size_t ju = static_cast<size_t>(j);
     const int p = target_.joints[ju].parent;
@@ -131,11 +145,13 @@ SkeletonPose SkeletonRetargeter::retarget(const Matrices4& source_world) const {
       continue;
     }
     const size_t s = static_cast<size_t>(map_[ju]);
-    const Eigen::Matrix3d source_delta = rotation_part(source_world[s]) * rotation_part(source_.rest_world[s]).transpose();
+    const Eigen::Matrix3d source_delta =
+        rotation_part(source_world[s]) * rotation_part(source_.rest_world[s]).transpose();
     const Eigen::Matrix3d start = source_delta * correction_[ju];
     std::vector<Eigen::Vector3d> a, b;
     for (int c : mapped_children_[ju]) {
-      const Eigen::Vector3d rest_dir = target_rest_[static_cast<size_t>(c)].topRightCorner<3, 1>() - target_rest_[ju].topRightCorner<3, 1>();
+      const Eigen::Vector3d rest_dir = target_rest_[static_cast<size_t>(c)].topRightCorner<3, 1>() -
+                                       target_rest_[ju].topRightCorner<3, 1>();
       const Eigen::Vector3d want = spos(map_[static_cast<size_t>(c)]) - spos(map_[ju]);
       if (rest_dir.norm() < kMinBone || want.norm() < kMinBone) continue;
       a.push_back(rest_dir);
@@ -168,13 +184,15 @@ SkeletonPose SkeletonRetargeter::retarget(const Matrices4& source_world) const {
   for (size_t j = 0; j < nt; ++j) world[j] = delta[j] * rotation_part(target_rest_[j]);
   for (size_t j = 0; j < nt; ++j) {
     const int p = target_.joints[j].parent;
-    const Eigen::Matrix3d parent = p >= 0 ? world[static_cast<size_t>(p)] : rotation_part(target_.joints[j].root_frame);
+    const Eigen::Matrix3d parent =
+        p >= 0 ? world[static_cast<size_t>(p)] : rotation_part(target_.joints[j].root_frame);
     pose.rotation[j] = parent.transpose() * world[j];
   }
   // The root-most mapped joint follows the source, scaled (unless told not to), heights measured
   // from each floor.
   const double ts = scale_translation_ ? scale_ : 1.0;
-  const int anchor = *std::find_if(order_.begin(), order_.end(), [&](int j) { return map_[static_cast<size_t>(j)] >= 0; });
+  const int anchor =
+      *std::find_if(order_.begin(), order_.end(), [&](int j) { return map_[static_cast<size_t>(j)] >= 0; });
   const size_t anchor_source = static_cast<size_t>(map_[static_cast<size_t>(anchor)]);
   Eigen::Vector3d at;
   if (has_floor_) {
@@ -182,12 +200,14 @@ SkeletonPose SkeletonRetargeter::retarget(const Matrices4& source_world) const {
     at[up_axis_] = ts * (spos(static_cast<int>(anchor_source))[up_axis_] - source_floor_) + target_floor_;
   } else {  // no floor: the anchor moves from its rest by the source's displacement, scaled
     at = target_rest_[static_cast<size_t>(anchor)].topRightCorner<3, 1>() +
-         ts * (spos(static_cast<int>(anchor_source)) - source_.rest_world[anchor_source].topRightCorner<3, 1>());
+         ts * (spos(static_cast<int>(anchor_source)) -
+               source_.rest_world[anchor_source].topRightCorner<3, 1>());
   }
   const int p = target_.joints[static_cast<size_t>(anchor)].parent;
   auto place = [&](const Eigen::Vector3d& where) {
     const Matrices4 w = forward_kinematics(target_, local_matrices(target_, pose));
-    const Eigen::Matrix4d parent = p >= 0 ? w[static_cast<size_t>(p)] : target_.joints[static_cast<size_t>(anchor)].root_frame;
+    const Eigen::Matrix4d parent =
+        p >= 0 ? w[static_cast<size_t>(p)] : target_.joints[static_cast<size_t>(anchor)].root_frame;
     pose.translation[static_cast<size_t>(anchor)] = (parent.inverse() * where.homogeneous()).head<3>();
   };
   place(at);
@@ -195,7 +215,8 @@ SkeletonPose SkeletonRetargeter::retarget(const Matrices4& source_world) const {
     // Lift or lower the whole body so its lowest contact joint is as high above its floor as the
     // source's lowest contact (scaled): feet stay on the floor whatever the leg proportions.
     const Matrices4 w = forward_kinematics(target_, local_matrices(target_, pose));
-    double target_low = std::numeric_limits<double>::infinity(), source_low = std::numeric_limits<double>::infinity();
+    double target_low = std::numeric_limits<double>::infinity(),
+           source_low = std::numeric_limits<double>::infinity();
     for (size_t k = 0; k < contacts_.size(); ++k) {
       target_low = std::min(target_low, w[static_cast<size_t>(contacts_[k])](up_axis_, 3));
       source_low = std::min(source_low, spos(map_[static_cast<size_t>(contacts_[k])])[up_axis_]);
@@ -209,13 +230,28 @@ SkeletonPose SkeletonRetargeter::retarget(const Matrices4& source_world) const {
 const std::vector<std::pair<std::string, std::string>>& smplx_from_cmu_bvh() {
   // Each SMPL-X joint takes the CMU joint whose rotation moves the same bone; spine1 is CMU's
   // LowerBack (at the hips), the CMU Neck (zero length) is skipped for Neck1.
-  static const std::vector<std::pair<std::string, std::string>> m = {
-      {"pelvis", "Hips"},           {"left_hip", "LeftUpLeg"},     {"right_hip", "RightUpLeg"},   {"spine1", "LowerBack"},
-      {"left_knee", "LeftLeg"},     {"right_knee", "RightLeg"},    {"spine2", "Spine"},           {"left_ankle", "LeftFoot"},
-      {"right_ankle", "RightFoot"}, {"spine3", "Spine1"},          {"left_foot", "LeftToeBase"},  {"right_foot", "RightToeBase"},
-      {"neck", "Neck1"},            {"left_collar", "LeftShoulder"}, {"right_collar", "RightShoulder"}, {"head", "Head"},
-      {"left_shoulder", "LeftArm"}, {"right_shoulder", "RightArm"}, {"left_elbow", "LeftForeArm"}, {"right_elbow", "RightForeArm"},
-      {"left_wrist", "LeftHand"},   {"right_wrist", "RightHand"}};
+  static const std::vector<std::pair<std::string, std::string>> m = {{"pelvis", "Hips"},
+                                                                     {"left_hip", "LeftUpLeg"},
+                                                                     {"right_hip", "RightUpLeg"},
+                                                                     {"spine1", "LowerBack"},
+                                                                     {"left_knee", "LeftLeg"},
+                                                                     {"right_knee", "RightLeg"},
+                                                                     {"spine2", "Spine"},
+                                                                     {"left_ankle", "LeftFoot"},
+                                                                     {"right_ankle", "RightFoot"},
+                                                                     {"spine3", "Spine1"},
+                                                                     {"left_foot", "LeftToeBase"},
+                                                                     {"right_foot", "RightToeBase"},
+                                                                     {"neck", "Neck1"},
+                                                                     {"left_collar", "LeftShoulder"},
+                                                                     {"right_collar", "RightShoulder"},
+                                                                     {"head", "Head"},
+                                                                     {"left_shoulder", "LeftArm"},
+                                                                     {"right_shoulder", "RightArm"},
+                                                                     {"left_elbow", "LeftForeArm"},
+                                                                     {"right_elbow", "RightForeArm"},
+                                                                     {"left_wrist", "LeftHand"},
+                                                                     {"right_wrist", "RightHand"}};
   return m;
 }
 
@@ -249,9 +285,11 @@ Matrices4 bvh_world(const BvhMotion& bvh, size_t frame, const Eigen::Matrix3d& t
 
 }  // namespace
 
-SmplxMotion retarget_bvh_to_smplx(const BvhMotion& bvh, const BodyModel& body, const BvhRetargetOptions& options) {
+SmplxMotion retarget_bvh_to_smplx(const BvhMotion& bvh, const BodyModel& body,
+                                  const BvhRetargetOptions& options) {
   if (body.joint_count() != static_cast<size_t>(kSmplxJointCount))
-    throw std::invalid_argument("retarget_bvh_to_smplx: the body needs the 55 SMPL-X joints, it has " + std::to_string(body.joint_count()));
+    throw std::invalid_argument("retarget_bvh_to_smplx: the body needs the 55 SMPL-X joints, it has " +
+                                std::to_string(body.joint_count()));
   const Eigen::Matrix3d to_target = up_axis_change(options.bvh_up, body.up);
   const SourceSkeleton source = bvh_skeleton(bvh, to_target, options.metres_per_unit);
   SkeletonRetargeter rt(body, source, options.joint_map, {"left_foot", "right_foot"});
@@ -284,7 +322,8 @@ SmplxMotion retarget_bvh_to_smplx(const BvhMotion& bvh, const BodyModel& body, c
     p.frame.up = body.up;
     p.frame.metres_per_unit = body.metres_per_unit;
     p.global_orient = axis_angle_from_matrix(*sp.rotation[0]);
-    for (int j = 1; j <= 21; ++j) p.body.row(j - 1) = axis_angle_from_matrix(*sp.rotation[static_cast<size_t>(j)]).transpose();
+    for (int j = 1; j <= 21; ++j)
+      p.body.row(j - 1) = axis_angle_from_matrix(*sp.rotation[static_cast<size_t>(j)]).transpose();
     p.transl = (sp.translation[0] ? *sp.translation[0] : rest_root) - rest_root;
     m.frames.push_back(std::move(p));
   }
@@ -292,7 +331,8 @@ SmplxMotion retarget_bvh_to_smplx(const BvhMotion& bvh, const BodyModel& body, c
 }
 
 SmplxMotion resample(const SmplxMotion& motion, double fps) {
-  if (!(fps > 0) || !(motion.fps > 0)) throw std::invalid_argument("resample: both frame rates must be positive");
+  if (!(fps > 0) || !(motion.fps > 0))
+    throw std::invalid_argument("resample: both frame rates must be positive");
   SmplxMotion out;
   out.source = motion.source;
   out.fps = fps;
@@ -312,7 +352,8 @@ SmplxMotion resample(const SmplxMotion& motion, double fps) {
     const SmplxPose& b = motion.frames[i1];
     SmplxPose p = a;
     p.global_orient = slerp_aa(a.global_orient, b.global_orient, u);
-    for (int j = 0; j < 21; ++j) p.body.row(j) = slerp_aa(a.body.row(j).transpose(), b.body.row(j).transpose(), u).transpose();
+    for (int j = 0; j < 21; ++j)
+      p.body.row(j) = slerp_aa(a.body.row(j).transpose(), b.body.row(j).transpose(), u).transpose();
     p.jaw = slerp_aa(a.jaw, b.jaw, u);
     p.left_eye = slerp_aa(a.left_eye, b.left_eye, u);
     p.right_eye = slerp_aa(a.right_eye, b.right_eye, u);
@@ -321,8 +362,10 @@ SmplxMotion resample(const SmplxMotion& motion, double fps) {
       p.right_hand = (1 - u) * a.right_hand + u * b.right_hand;
     } else {
       for (int j = 0; j < 15; ++j) {
-        p.left_hand.segment<3>(3 * j) = slerp_aa(a.left_hand.segment<3>(3 * j), b.left_hand.segment<3>(3 * j), u);
-        p.right_hand.segment<3>(3 * j) = slerp_aa(a.right_hand.segment<3>(3 * j), b.right_hand.segment<3>(3 * j), u);
+        p.left_hand.segment<3>(3 * j) =
+            slerp_aa(a.left_hand.segment<3>(3 * j), b.left_hand.segment<3>(3 * j), u);
+        p.right_hand.segment<3>(3 * j) =
+            slerp_aa(a.right_hand.segment<3>(3 * j), b.right_hand.segment<3>(3 * j), u);
       }
     }
     p.transl = (1 - u) * a.transl + u * b.transl;
@@ -336,9 +379,10 @@ namespace {
 
 // The SMPL-X skeleton of `pose` (its betas) at rest and posed, in the rig's frame: the source of
 // smplx_pose_to_rig.
-SourceSkeleton smplx_source(const SmplxModel& smplx, const SmplxPose& pose, const BodyModel& rig, const SmplxPoseOptions& options,
-                            Matrices4* posed_world) {
-  const Eigen::VectorXd betas = pose.betas.head(std::min<Eigen::Index>(pose.betas.size(), static_cast<Eigen::Index>(smplx.body.shape.count())));
+SourceSkeleton smplx_source(const SmplxModel& smplx, const SmplxPose& pose, const BodyModel& rig,
+                            const SmplxPoseOptions& options, Matrices4* posed_world) {
+  const Eigen::VectorXd betas = pose.betas.head(
+      std::min<Eigen::Index>(pose.betas.size(), static_cast<Eigen::Index>(smplx.body.shape.count())));
   const BodyModel shaped = shaped_model(smplx.body, betas, Eigen::VectorXd());
   const SkeletonPose sp = smplx_skeleton_pose(smplx, shaped, pose, options);
   const Matrices4 posed = forward_kinematics(shaped, local_matrices(shaped, sp));
@@ -362,7 +406,8 @@ SourceSkeleton smplx_source(const SmplxModel& smplx, const SmplxPose& pose, cons
   return source;
 }
 
-std::vector<std::pair<std::string, std::string>> target_source_pairs(const std::vector<std::pair<std::string, std::string>>& rig_from_smplx) {
+std::vector<std::pair<std::string, std::string>> target_source_pairs(
+    const std::vector<std::pair<std::string, std::string>>& rig_from_smplx) {
   std::vector<std::pair<std::string, std::string>> pairs;
   for (const auto& [s, r] : rig_from_smplx) pairs.emplace_back(r, s);
   return pairs;
@@ -371,8 +416,8 @@ std::vector<std::pair<std::string, std::string>> target_source_pairs(const std::
 }  // namespace
 
 SkeletonPose smplx_pose_to_rig(const SmplxModel& smplx, const SmplxPose& pose, const BodyModel& rig,
-                               const std::vector<std::pair<std::string, std::string>>& rig_from_smplx, const SmplxPoseOptions& options,
-                               const RigRetargetOptions& retarget) {
+                               const std::vector<std::pair<std::string, std::string>>& rig_from_smplx,
+                               const SmplxPoseOptions& options, const RigRetargetOptions& retarget) {
   Matrices4 world;
   const SourceSkeleton source = smplx_source(smplx, pose, rig, options, &world);
   SkeletonRetargeter rt(rig, source, target_source_pairs(rig_from_smplx));

@@ -44,7 +44,8 @@ class SkeletonRetargeter {
  public:
   // `pairs`: (target joint name, source joint name). Names missing on either side are errors.
   // `contact_joints`: target joints that touch the floor (feet); empty: no floor alignment.
-  SkeletonRetargeter(const BodyModel& target, const SourceSkeleton& source, const std::vector<std::pair<std::string, std::string>>& pairs,
+  SkeletonRetargeter(const BodyModel& target, const SourceSkeleton& source,
+                     const std::vector<std::pair<std::string, std::string>>& pairs,
                      const std::vector<std::string>& contact_joints = {});
   // source_floor: the floor height in the source (target frame, metres).
   void set_source_floor(double height) { source_floor_ = height; }
@@ -59,8 +60,8 @@ class SkeletonRetargeter {
  private:
   const BodyModel& target_;
   SourceSkeleton source_;
-  std::vector<int> map_;       // target joint → source joint or -1
-  std::vector<int> order_;     // target parents first
+  std::vector<int> map_;    // target joint → source joint or -1
+  std::vector<int> order_;  // target parents first
   std::vector<std::vector<int>> mapped_children_;
   std::vector<Eigen::Matrix3d, Eigen::aligned_allocator<Eigen::Matrix3d>> correction_;
   Matrices4 target_rest_;
@@ -86,7 +87,8 @@ struct BvhRetargetOptions {
 // BVH motion as SMPL-X poses for `smplx_body` (55 SMPL-X joints, any rest pose; its rest joint
 // positions are used), in the body's frame. Hands, jaw and eyes stay at rest (pose them with
 // flat_hand_mean). The first frame's floor is the lowest foot position over the clip.
-SmplxMotion retarget_bvh_to_smplx(const BvhMotion& bvh, const BodyModel& smplx_body, const BvhRetargetOptions& options = {});
+SmplxMotion retarget_bvh_to_smplx(const BvhMotion& bvh, const BodyModel& smplx_body,
+                                  const BvhRetargetOptions& options = {});
 
 // Resamples motion to `fps` (rotations by slerp, translations linearly), first frame kept.
 SmplxMotion resample(const SmplxMotion& motion, double fps);

@@ -40,10 +40,12 @@ PosedBody pose_rig(const BodyModel& rig, const SkeletonPose& pose);
 // The rig's pose for an SMPL-X pose, retargeted from `skeleton` (SMPL-X layout) through `joint_map`
 // ((SMPL-X name, rig name) pairs). `retarget.scale_translation`: see RigRetargetOptions.
 SkeletonPose rig_pose_from_smplx(const SmplxModel& skeleton, const SmplxPose& pose, const BodyModel& rig,
-                                 const std::vector<std::pair<std::string, std::string>>& joint_map, const RigRetargetOptions& retarget);
+                                 const std::vector<std::pair<std::string, std::string>>& joint_map,
+                                 const RigRetargetOptions& retarget);
 
 // pose_rig(rig, rig_pose_from_smplx(...)): what `view` draws and `synth` poses for an SMPL-X pose.
 PosedBody pose_rig_smplx(const SmplxModel& skeleton, const SmplxPose& pose, const BodyModel& rig,
-                         const std::vector<std::pair<std::string, std::string>>& joint_map, const RigRetargetOptions& retarget);
+                         const std::vector<std::pair<std::string, std::string>>& joint_map,
+                         const RigRetargetOptions& retarget);
 
 }  // namespace ctrlavatar::geometry

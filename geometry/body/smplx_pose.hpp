@@ -21,8 +21,10 @@ struct PoseFrame {
 struct SmplxPose {
   Eigen::Vector3d global_orient = Eigen::Vector3d::Zero();  // axis-angle of joint 0
   Eigen::Vector3d transl = Eigen::Vector3d::Zero();
-  Eigen::Matrix<double, 21, 3, Eigen::RowMajor> body = Eigen::Matrix<double, 21, 3, Eigen::RowMajor>::Zero();  // joints 1–21
-  Eigen::Vector3d jaw = Eigen::Vector3d::Zero(), left_eye = Eigen::Vector3d::Zero(), right_eye = Eigen::Vector3d::Zero();
+  Eigen::Matrix<double, 21, 3, Eigen::RowMajor> body =
+      Eigen::Matrix<double, 21, 3, Eigen::RowMajor>::Zero();  // joints 1–21
+  Eigen::Vector3d jaw = Eigen::Vector3d::Zero(), left_eye = Eigen::Vector3d::Zero(),
+                  right_eye = Eigen::Vector3d::Zero();
   // 45 axis-angle values (15 joints × 3) each, or PCA coefficients when hands_pca is set.
   Eigen::VectorXd left_hand = Eigen::VectorXd::Zero(45), right_hand = Eigen::VectorXd::Zero(45);
   bool hands_pca = false;
@@ -49,8 +51,8 @@ struct SmplxPoseOptions {
 
 // The 55 joint axis-angle rotations (rows) of a pose; throws std::invalid_argument for PCA hands
 // on a model without hand components or more coefficients than components.
-Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor> smplx_joint_rotations(const SmplxModel& model, const SmplxPose& pose,
-                                                                                 const SmplxPoseOptions& options = {});
+Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor> smplx_joint_rotations(
+    const SmplxModel& model, const SmplxPose& pose, const SmplxPoseOptions& options = {});
 // The skeleton pose for `shaped` (the model with this pose's betas baked in): rotations, the
 // root translation transl + rest, and world = the change from the pose's frame to the model's.
 SkeletonPose smplx_skeleton_pose(const SmplxModel& model, const BodyModel& shaped, const SmplxPose& pose,

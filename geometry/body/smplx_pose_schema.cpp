@@ -8,16 +8,20 @@ namespace ctrlavatar::geometry {
 
 const std::vector<SmplxParameter>& smplx_parameters() {
   static const std::vector<SmplxParameter> table = {
-      {"global_orient", 3, 3, true},   {"transl", 3, 3, true},          {"body_pose", 63, 63, true},
-      {"jaw_pose", 3, 3, false},       {"leye_pose", 3, 3, false},      {"reye_pose", 3, 3, false},
+      {"global_orient", 3, 3, true},    {"transl", 3, 3, true},
+      {"body_pose", 63, 63, true},      {"jaw_pose", 3, 3, false},
+      {"leye_pose", 3, 3, false},       {"reye_pose", 3, 3, false},
       {"left_hand_pose", 1, 45, false}, {"right_hand_pose", 1, 45, false},
-      {"expression", 1, 100, false},   {"betas", 1, 300, false}};
+      {"expression", 1, 100, false},    {"betas", 1, 300, false}};
   return table;
 }
 
-bool is_pose_metadata_key(const std::string& key) { return key == "up" || key == "metres_per_unit" || key == "fps"; }
+bool is_pose_metadata_key(const std::string& key) {
+  return key == "up" || key == "metres_per_unit" || key == "fps";
+}
 
-std::vector<PoseSchemaProblem> check_smplx_parameters(const std::map<std::string, size_t>& widths, PoseUse use,
+std::vector<PoseSchemaProblem> check_smplx_parameters(const std::map<std::string, size_t>& widths,
+                                                      PoseUse use,
                                                       const std::vector<std::string>& unreadable) {
   std::vector<PoseSchemaProblem> out;
   auto known = [](const std::string& name) {
@@ -32,13 +36,15 @@ std::vector<PoseSchemaProblem> check_smplx_parameters(const std::map<std::string
   for (const auto& p : smplx_parameters()) {
     const auto it = widths.find(p.name);
     if (it == widths.end()) {
-      if (use == PoseUse::SubjectFrame && p.required_in_subject && !present(p.name)) out.push_back({p.name, "is missing"});
+      if (use == PoseUse::SubjectFrame && p.required_in_subject && !present(p.name))
+        out.push_back({p.name, "is missing"});
       continue;
     }
     const size_t n = it->second;
     if (n < p.min_values || n > p.max_values) {
-      const std::string expected =
-          p.min_values == p.max_values ? std::to_string(p.min_values) : std::to_string(p.min_values) + " to " + std::to_string(p.max_values);
+      const std::string expected = p.min_values == p.max_values
+                                       ? std::to_string(p.min_values)
+                                       : std::to_string(p.min_values) + " to " + std::to_string(p.max_values);
       out.push_back({p.name, "has " + std::to_string(n) + " values; expected " + expected});
     }
   }
@@ -46,19 +52,22 @@ std::vector<PoseSchemaProblem> check_smplx_parameters(const std::map<std::string
     out.push_back({"body_pose", "is missing (a frame needs at least global_orient or body_pose)"});
   const auto lh = widths.find("left_hand_pose"), rh = widths.find("right_hand_pose");
   if (lh != widths.end() && rh != widths.end() && (lh->second == 45) != (rh->second == 45))
-    out.push_back({"right_hand_pose", "one hand is PCA and the other axis-angle (" + std::to_string(lh->second) + " vs " +
-                                          std::to_string(rh->second) + " values)"});
+    out.push_back({"right_hand_pose", "one hand is PCA and the other axis-angle (" +
+                                          std::to_string(lh->second) + " vs " + std::to_string(rh->second) +
+                                          " values)"});
   return out;
 }
 
-std::vector<PoseSchemaProblem> check_hand_convention(const std::map<std::string, size_t>& widths, const HandConvention& hands) {
+std::vector<PoseSchemaProblem> check_hand_convention(const std::map<std::string, size_t>& widths,
+                                                     const HandConvention& hands) {
   std::vector<PoseSchemaProblem> out;
   const size_t want = hands.pca_components > 0 ? static_cast<size_t>(hands.pca_components) : 45;
   for (const char* name : {"left_hand_pose", "right_hand_pose"}) {
     const auto it = widths.find(name);
     if (it == widths.end() || it->second == want) continue;
     out.push_back({name, "has " + std::to_string(it->second) + " values; the subject's hands are " +
-                             (hands.pca_components > 0 ? std::to_string(want) + " PCA coefficients" : std::string("45 axis-angle values")) +
+                             (hands.pca_components > 0 ? std::to_string(want) + " PCA coefficients"
+                                                       : std::string("45 axis-angle values")) +
                              " (body_model.hands)"});
   }
   return out;
@@ -73,7 +82,8 @@ std::string hand_convention_unsupported(const HandConvention& hands, size_t pca_
            " (an SMPL-X model file has one; the built-in body does not)";
   if (!hands.flat_hand_mean && !has_mean_hand)
     return "the hands are relative to the mean hand (flat_hand_mean false) but the body has no mean hand "
-           "(an SMPL-X model file has one; the built-in body does not): posing them as flat hands would be wrong";
+           "(an SMPL-X model file has one; the built-in body does not): posing them as flat hands would be "
+           "wrong";
   return "";
 }
 

@@ -50,7 +50,8 @@ struct PoseSchemaProblem {
 // list of numbers is reported by the caller and left out of `widths`, named in `unreadable` so it
 // is not also called missing). Checks: unknown names, widths, required parameters for `use`,
 // hands of different kinds.
-std::vector<PoseSchemaProblem> check_smplx_parameters(const std::map<std::string, size_t>& widths, PoseUse use,
+std::vector<PoseSchemaProblem> check_smplx_parameters(const std::map<std::string, size_t>& widths,
+                                                      PoseUse use,
                                                       const std::vector<std::string>& unreadable = {});
 
 // What the hand values of a set of poses mean (smplx's flat_hand_mean and num_pca_comps).
@@ -61,7 +62,8 @@ struct HandConvention {
 
 // Problems of the hand widths against a stated convention: 45 values per hand for axis-angle,
 // exactly `pca_components` for PCA (a missing hand is fine: it is the convention's zero).
-std::vector<PoseSchemaProblem> check_hand_convention(const std::map<std::string, size_t>& widths, const HandConvention& hands);
+std::vector<PoseSchemaProblem> check_hand_convention(const std::map<std::string, size_t>& widths,
+                                                     const HandConvention& hands);
 
 // Why a body cannot pose hands in this convention ("" when it can): `pca_rows` is how many PCA
 // components the body has per hand (0: none), `has_mean_hand` whether it has a mean hand. The

@@ -46,7 +46,9 @@ class SurfaceSampler {
     bary[2] = s * w;
     x = bary[0] * v(t_[3 * face]) + bary[1] * v(t_[3 * face + 1]) + bary[2] * v(t_[3 * face + 2]);
   }
-  Eigen::Vector3d v(std::uint32_t i) const { return Eigen::Vector3d(p_[3 * i], p_[3 * i + 1], p_[3 * i + 2]); }
+  Eigen::Vector3d v(std::uint32_t i) const {
+    return Eigen::Vector3d(p_[3 * i], p_[3 * i + 1], p_[3 * i + 2]);
+  }
 
  private:
   const std::vector<float>& p_;
@@ -63,8 +65,8 @@ void push3(std::vector<float>& out, const Eigen::Vector3d& x) {
 
 std::string SamplingSettings::key() const {
   std::ostringstream s;
-  s << "body=" << body << " face=" << face << " hand=" << hand_each << " uniform=" << uniform << " surface=" << surface
-    << " noise=" << noise << " padding=" << padding << " seed=" << seed;
+  s << "body=" << body << " face=" << face << " hand=" << hand_each << " uniform=" << uniform
+    << " surface=" << surface << " noise=" << noise << " padding=" << padding << " seed=" << seed;
   return s.str();
 }
 
@@ -75,8 +77,8 @@ size_t FrameSamples::count(SampleSource s) const {
 FrameSamples sample_frame(ocl::Context& ctx, const TriangleMesh& scan, const BodyFit& fit,
                           const SamplingSettings& settings, std::uint64_t frame_index) {
   if (fit.parts.size() != fit.vertices.size() / 3)
-    throw std::invalid_argument("sampling: the fit has " + std::to_string(fit.vertices.size() / 3) + " vertices but " +
-                                std::to_string(fit.parts.size()) + " part labels");
+    throw std::invalid_argument("sampling: the fit has " + std::to_string(fit.vertices.size() / 3) +
+                                " vertices but " + std::to_string(fit.parts.size()) + " part labels");
   std::mt19937_64 rng(settings.seed * 0x9E3779B97F4A7C15ull + frame_index);
   std::normal_distribution<double> noise(0.0, settings.noise);
   FrameSamples out;
@@ -121,7 +123,8 @@ FrameSamples sample_frame(ocl::Context& ctx, const TriangleMesh& scan, const Bod
   const size_t scan_points = out.source.size();
 
   // 3. Hand points on the fit, labelled against the fit.
-  for (auto [part, src] : {std::pair{BodyPart::LeftHand, SampleSource::LeftHand}, std::pair{BodyPart::RightHand, SampleSource::RightHand}}) {
+  for (auto [part, src] : {std::pair{BodyPart::LeftHand, SampleSource::LeftHand},
+                           std::pair{BodyPart::RightHand, SampleSource::RightHand}}) {
     std::vector<bool> keep(fit.triangles.size() / 3);
     for (size_t f = 0; f < keep.size(); ++f)
       keep[f] = fit.parts[fit.triangles[3 * f]] == part && fit.parts[fit.triangles[3 * f + 1]] == part &&
@@ -141,7 +144,8 @@ FrameSamples sample_frame(ocl::Context& ctx, const TriangleMesh& scan, const Bod
   // Labels: scan points against the scan, hand points against the fit.
   {
     WindingNumbers wn(ctx, scan);
-    const auto w = wn.evaluate(std::vector<float>(out.points.begin(), out.points.begin() + std::ptrdiff_t(3 * scan_points)));
+    const auto w = wn.evaluate(
+        std::vector<float>(out.points.begin(), out.points.begin() + std::ptrdiff_t(3 * scan_points)));
     for (float v : w) out.inside.push_back(v > 0.5f);
   }
   if (out.source.size() > scan_points) {
@@ -149,12 +153,14 @@ FrameSamples sample_frame(ocl::Context& ctx, const TriangleMesh& scan, const Bod
     fit_mesh.positions = fit.vertices;
     fit_mesh.triangles = fit.triangles;
     WindingNumbers wn(ctx, fit_mesh);
-    const auto w = wn.evaluate(std::vector<float>(out.points.begin() + std::ptrdiff_t(3 * scan_points), out.points.end()));
+    const auto w = wn.evaluate(
+        std::vector<float>(out.points.begin() + std::ptrdiff_t(3 * scan_points), out.points.end()));
     for (float v : w) out.inside.push_back(v > 0.5f);
   }
 
   // 4. Surface samples with normals (interpolated vertex normals, else the face's) and colours.
-  const bool normals = scan.normals.size() == scan.positions.size(), colors = scan.colors.size() == scan.positions.size();
+  const bool normals = scan.normals.size() == scan.positions.size(),
+             colors = scan.colors.size() == scan.positions.size();
   for (size_t i = 0; i < settings.surface; ++i) {
     size_t f;
     double b[3];
@@ -165,8 +171,10 @@ FrameSamples sample_frame(ocl::Context& ctx, const TriangleMesh& scan, const Bod
     Eigen::Vector3d n = Eigen::Vector3d::Zero();
     if (normals)
       for (int k = 0; k < 3; ++k)
-        n += b[k] * Eigen::Vector3d(scan.normals[3 * tri[k]], scan.normals[3 * tri[k] + 1], scan.normals[3 * tri[k] + 2]);
-    if (!(n.norm() > 1e-12)) n = (on_scan.v(tri[1]) - on_scan.v(tri[0])).cross(on_scan.v(tri[2]) - on_scan.v(tri[0]));
+        n += b[k] * Eigen::Vector3d(scan.normals[3 * tri[k]], scan.normals[3 * tri[k] + 1],
+                                    scan.normals[3 * tri[k] + 2]);
+    if (!(n.norm() > 1e-12))
+      n = (on_scan.v(tri[1]) - on_scan.v(tri[0])).cross(on_scan.v(tri[2]) - on_scan.v(tri[0]));
     push3(out.surface_normals, n.normalized());
     if (colors)
       for (int c = 0; c < 3; ++c) {
@@ -213,8 +221,10 @@ std::filesystem::path SampleCache::default_directory() {
 }
 
 std::filesystem::path SampleCache::entry_path(const TriangleMesh& scan, const BodyFit& fit,
-                                              const SamplingSettings& settings, std::uint64_t frame_index) const {
-  std::string key = "ctrlavatar-samples-v1\n" + settings.key() + "\nframe=" + std::to_string(frame_index) + "\n";
+                                              const SamplingSettings& settings,
+                                              std::uint64_t frame_index) const {
+  std::string key =
+      "ctrlavatar-samples-v1\n" + settings.key() + "\nframe=" + std::to_string(frame_index) + "\n";
   put_vec(key, scan.positions);
   put_vec(key, scan.triangles);
   put_vec(key, scan.normals);
@@ -238,8 +248,8 @@ FrameSamples SampleCache::get(ocl::Context& ctx, const TriangleMesh& scan, const
     if (data.size() > at && std::memcmp(data.data(), kMagic, 8) == 0 &&
         std::memcmp(data.data() + 8, sha256(data.data() + at, data.size() - at).data(), 32) == 0 &&
         get_vec(data, at, s.points) && get_vec(data, at, s.inside) && get_vec(data, at, s.source) &&
-        get_vec(data, at, s.surface) && get_vec(data, at, s.surface_normals) && get_vec(data, at, s.surface_colors) &&
-        at == data.size()) {
+        get_vec(data, at, s.surface) && get_vec(data, at, s.surface_normals) &&
+        get_vec(data, at, s.surface_colors) && at == data.size()) {
       if (hit) *hit = true;
       return s;
     }

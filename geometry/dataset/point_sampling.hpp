@@ -25,18 +25,18 @@ struct SamplingSettings {
   float noise = 0.01f;              // metres
   float padding = 0.2f;             // metres added to each side of the scan's box
   std::uint64_t seed = 42;
-  std::string key() const;          // every setting, as text (part of the cache key)
+  std::string key() const;  // every setting, as text (part of the cache key)
 };
 
 // Where an occupancy point came from.
 enum class SampleSource : std::uint8_t { Body = 0, Face = 1, LeftHand = 2, RightHand = 3, Uniform = 4 };
 
 struct FrameSamples {
-  std::vector<float> points;          // N x 3
-  std::vector<std::uint8_t> inside;   // N: 1 inside the scan (hand points: inside the fit)
-  std::vector<std::uint8_t> source;   // N: SampleSource
-  std::vector<float> surface;         // S x 3, on the scan
-  std::vector<float> surface_normals; // S x 3, unit, outward
+  std::vector<float> points;                 // N x 3
+  std::vector<std::uint8_t> inside;          // N: 1 inside the scan (hand points: inside the fit)
+  std::vector<std::uint8_t> source;          // N: SampleSource
+  std::vector<float> surface;                // S x 3, on the scan
+  std::vector<float> surface_normals;        // S x 3, unit, outward
   std::vector<std::uint8_t> surface_colors;  // S x 3 when the scan has vertex colours, else empty
   size_t count(SampleSource s) const;
 };
@@ -62,10 +62,10 @@ class SampleCache {
   static std::filesystem::path default_directory();
 
   // The cached samples, or sample_frame's (then stored). `hit` says which.
-  FrameSamples get(ocl::Context& ctx, const TriangleMesh& scan, const BodyFit& fit, const SamplingSettings& settings,
-                   std::uint64_t frame_index, bool* hit = nullptr);
-  std::filesystem::path entry_path(const TriangleMesh& scan, const BodyFit& fit, const SamplingSettings& settings,
-                                   std::uint64_t frame_index) const;
+  FrameSamples get(ocl::Context& ctx, const TriangleMesh& scan, const BodyFit& fit,
+                   const SamplingSettings& settings, std::uint64_t frame_index, bool* hit = nullptr);
+  std::filesystem::path entry_path(const TriangleMesh& scan, const BodyFit& fit,
+                                   const SamplingSettings& settings, std::uint64_t frame_index) const;
 
  private:
   std::filesystem::path directory_;

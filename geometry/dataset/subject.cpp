@@ -47,7 +47,8 @@ std::string get_string(const json& j, const char* key, const std::string& file, 
 std::vector<std::string> get_names(const json& j, const char* key, const std::string& file) {
   std::vector<std::string> out;
   if (!j.contains(key)) return out;
-  if (!j[key].is_array()) throw LoadError(file, std::string("split.") + key, "must be an array of frame names");
+  if (!j[key].is_array())
+    throw LoadError(file, std::string("split.") + key, "must be an array of frame names");
   for (const auto& v : j[key]) {
     if (!v.is_string()) throw LoadError(file, std::string("split.") + key, "must be an array of frame names");
     out.push_back(v.get<std::string>());
@@ -66,7 +67,8 @@ SubjectProblem from_load_error(const LoadError& e) {
 }  // namespace
 
 std::string SubjectProblem::text() const {
-  return (warning ? "warning: " : "error: ") + file + (element.empty() ? "" : ": " + element) + ": " + message;
+  return (warning ? "warning: " : "error: ") + file + (element.empty() ? "" : ": " + element) + ": " +
+         message;
 }
 
 Subject read_subject(const fs::path& folder) {
@@ -82,8 +84,9 @@ Subject read_subject(const fs::path& folder) {
     throw LoadError(file, "version", "must be an integer");
   s.version = j["version"].get<int>();
   if (s.version < 1 || s.version > kSubjectFormatVersion)
-    throw LoadError(file, "version", std::to_string(s.version) + " is not supported (this build reads up to " +
-                                         std::to_string(kSubjectFormatVersion) + ")");
+    throw LoadError(file, "version",
+                    std::to_string(s.version) + " is not supported (this build reads up to " +
+                        std::to_string(kSubjectFormatVersion) + ")");
   s.units = get_string(j, "units", file, "metres");
   if (s.units != "metres") throw LoadError(file, "units", "'" + s.units + "' is not supported (use metres)");
   s.up_axis = get_string(j, "up_axis", file, "y");
@@ -106,21 +109,25 @@ Subject read_subject(const fs::path& folder) {
     if (b.contains("hands")) {
       const auto& h = b["hands"];
       if (!h.is_object() || !h.contains("flat_hand_mean") || !h["flat_hand_mean"].is_boolean())
-        throw LoadError(file, "body_model.hands", "must be an object with a boolean \"flat_hand_mean\" (and \"pca_components\")");
+        throw LoadError(file, "body_model.hands",
+                        "must be an object with a boolean \"flat_hand_mean\" (and \"pca_components\")");
       geometry::HandConvention c;
       c.flat_hand_mean = h["flat_hand_mean"].get<bool>();
       if (h.contains("pca_components")) {
-        if (!h["pca_components"].is_number_integer() || h["pca_components"].get<long long>() < 0 || h["pca_components"].get<long long>() > 45)
-          throw LoadError(file, "body_model.hands.pca_components", "must be an integer from 0 (axis-angle) to 45");
+        if (!h["pca_components"].is_number_integer() || h["pca_components"].get<long long>() < 0 ||
+            h["pca_components"].get<long long>() > 45)
+          throw LoadError(file, "body_model.hands.pca_components",
+                          "must be an integer from 0 (axis-angle) to 45");
         c.pca_components = h["pca_components"].get<int>();
       }
       for (const auto& item : h.items())
         if (item.key() != "flat_hand_mean" && item.key() != "pca_components")
-          throw LoadError(file, "body_model.hands." + item.key(), "unknown key (expected flat_hand_mean, pca_components)");
+          throw LoadError(file, "body_model.hands." + item.key(),
+                          "unknown key (expected flat_hand_mean, pca_components)");
       s.body.hands = c;
     }
-    if (s.body.type == "smplx" && !s.body.gender.empty() && s.body.gender != "neutral" && s.body.gender != "male" &&
-        s.body.gender != "female")
+    if (s.body.type == "smplx" && !s.body.gender.empty() && s.body.gender != "neutral" &&
+        s.body.gender != "male" && s.body.gender != "female")
       throw LoadError(file, "body_model.gender", "must be neutral, male or female");
   }
   if (j.contains("betas")) {
@@ -166,10 +173,12 @@ void write_subject(const fs::path& folder, const Subject& s) {
   if (!s.body.skin.empty()) j["body_model"]["skin"] = s.body.skin;
   if (!s.body.joint_map.empty()) j["body_model"]["joint_map"] = s.body.joint_map;
   if (s.body.hands)
-    j["body_model"]["hands"] = {{"flat_hand_mean", s.body.hands->flat_hand_mean}, {"pca_components", s.body.hands->pca_components}};
+    j["body_model"]["hands"] = {{"flat_hand_mean", s.body.hands->flat_hand_mean},
+                                {"pca_components", s.body.hands->pca_components}};
   j["betas"] = s.betas;
   j["frames"] = json::array();
-  for (const auto& f : s.frames) j["frames"].push_back({{"name", f.name}, {"scan", f.scan}, {"pose", f.pose}});
+  for (const auto& f : s.frames)
+    j["frames"].push_back({{"name", f.name}, {"scan", f.scan}, {"pose", f.pose}});
   j["split"] = {{"train", s.train}, {"test", s.test}};
   write_file_atomically(folder / kSubjectManifest, j.dump(2) + "\n");
 }
@@ -179,15 +188,18 @@ namespace {
 // Checks the values found in a pose file against the one SMPL-X pose schema
 // (geometry/body/smplx_pose_schema.hpp, as the reader applies it, with a subject's required
 // parameters); appends to `out`.
-void check_pose_values(const std::map<std::string, std::vector<double>>& values, const std::set<std::string>& unreadable,
-                       const std::string& file, const std::optional<geometry::HandConvention>& hands,
+void check_pose_values(const std::map<std::string, std::vector<double>>& values,
+                       const std::set<std::string>& unreadable, const std::string& file,
+                       const std::optional<geometry::HandConvention>& hands,
                        std::vector<SubjectProblem>& out) {
   std::map<std::string, size_t> widths;
   for (const auto& [key, v] : values) widths[key] = v.size();
-  for (const auto& p : geometry::check_smplx_parameters(widths, geometry::PoseUse::SubjectFrame, {unreadable.begin(), unreadable.end()}))
+  for (const auto& p : geometry::check_smplx_parameters(widths, geometry::PoseUse::SubjectFrame,
+                                                        {unreadable.begin(), unreadable.end()}))
     out.push_back({file, p.field, p.message});
   if (hands)
-    for (const auto& p : geometry::check_hand_convention(widths, *hands)) out.push_back({file, p.field, p.message});
+    for (const auto& p : geometry::check_hand_convention(widths, *hands))
+      out.push_back({file, p.field, p.message});
   for (const auto& [key, v] : values)
     for (size_t i = 0; i < v.size(); ++i)
       if (!std::isfinite(v[i])) {
@@ -232,7 +244,8 @@ std::vector<SubjectProblem> check_pose_json(const std::string& text, const std::
   return out;
 }
 
-std::vector<SubjectProblem> check_pose_file(const fs::path& path, const std::optional<geometry::HandConvention>& hands) {
+std::vector<SubjectProblem> check_pose_file(const fs::path& path,
+                                            const std::optional<geometry::HandConvention>& hands) {
   const std::string file = path.string();
   const auto ext = path.extension().string();
   if (!fs::exists(path)) return {{file, "", "the pose file does not exist"}};
@@ -312,10 +325,12 @@ std::vector<SubjectProblem> check_subject(const fs::path& folder, const CheckOpt
         const auto body = geometry::load_body(body_path, load);
         if (s.body.hands) {
           // A body that loaded is the one that poses the hands: its PCA space and mean hand.
-          const size_t rows = body.smplx ? static_cast<size_t>(std::min(body.smplx->left_hand.components.rows(),
-                                                                        body.smplx->right_hand.components.rows()))
-                                         : 0;
-          const bool mean = body.smplx && body.smplx->left_hand.mean.size() == 45 && body.smplx->right_hand.mean.size() == 45;
+          const size_t rows = body.smplx
+                                  ? static_cast<size_t>(std::min(body.smplx->left_hand.components.rows(),
+                                                                 body.smplx->right_hand.components.rows()))
+                                  : 0;
+          const bool mean = body.smplx && body.smplx->left_hand.mean.size() == 45 &&
+                            body.smplx->right_hand.mean.size() == 45;
           const auto why = geometry::hand_convention_unsupported(*s.body.hands, rows, mean);
           if (!why.empty()) out.push_back({manifest, "body_model.hands", why});
         }
@@ -363,12 +378,14 @@ std::vector<SubjectProblem> check_subject(const fs::path& folder, const CheckOpt
           out.push_back({scan.string(), "", "scans must be .ply, .obj, .glb or .gltf, not '" + ext + "'"});
         }
         if (mesh.vertex_count() > 0) {
-          for (const auto& p : geometry::structural_problems(mesh)) out.push_back({scan.string(), p.element, p.message});
+          for (const auto& p : geometry::structural_problems(mesh))
+            out.push_back({scan.string(), p.element, p.message});
           const auto degenerate = geometry::degenerate_triangles(mesh);
           if (!degenerate.empty())
             out.push_back({scan.string(), "face " + std::to_string(degenerate.front()),
-                           std::to_string(degenerate.size()) + " degenerate face(s) (repeated vertex or zero area); "
-                                                               "they are dropped when the scan is used",
+                           std::to_string(degenerate.size()) +
+                               " degenerate face(s) (repeated vertex or zero area); "
+                               "they are dropped when the scan is used",
                            true});
         }
       } catch (const LoadError& e) {

@@ -61,14 +61,16 @@ struct CheckOptions {
 };
 // Validates everything and reports every problem at once: the manifest's fields, each frame's
 // scan and pose (exist, parse, finite, right sizes), unique frame names, the split.
-std::vector<SubjectProblem> check_subject(const std::filesystem::path& folder, const CheckOptions& options = {});
+std::vector<SubjectProblem> check_subject(const std::filesystem::path& folder,
+                                          const CheckOptions& options = {});
 
 // The problems of one pose file in the SMPL-X layout (JSON or .npz), all at once.
 // With `hands`, the hand widths must also match that convention.
-std::vector<SubjectProblem> check_pose_file(const std::filesystem::path& path,
-                                            const std::optional<geometry::HandConvention>& hands = std::nullopt);
+std::vector<SubjectProblem> check_pose_file(
+    const std::filesystem::path& path, const std::optional<geometry::HandConvention>& hands = std::nullopt);
 // The same for JSON text in memory; `file` names it in the problems.
-std::vector<SubjectProblem> check_pose_json(const std::string& text, const std::string& file,
-                                            const std::optional<geometry::HandConvention>& hands = std::nullopt);
+std::vector<SubjectProblem> check_pose_json(
+    const std::string& text, const std::string& file,
+    const std::optional<geometry::HandConvention>& hands = std::nullopt);
 
 }  // namespace ctrlavatar

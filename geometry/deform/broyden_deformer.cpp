@@ -15,17 +15,20 @@ std::vector<float> invert_affine12(const std::vector<float>& t) {
 }
 
 BroydenDeformer::BroydenDeformer(ocl::Context& ctx, BroydenOptions options)
-    : ctx_(ctx), options_(options),
-      program_(ctx.program("deform_skinning_grid.cl", options.mutate_backward ? "-DCTRLAVATAR_MUTATE_BACKWARD=1" : "")) {}
+    : ctx_(ctx),
+      options_(options),
+      program_(ctx.program("deform_skinning_grid.cl",
+                           options.mutate_backward ? "-DCTRLAVATAR_MUTATE_BACKWARD=1" : "")) {}
 
 void BroydenDeformer::solve(const SkinningGrid& grid, const ocl::Buffer<float>& x_d, size_t count,
-                            const ocl::Buffer<int>& init_bones, size_t inits, const ocl::Buffer<float>& inverse_bones,
-                            DeformerRoots& r) {
+                            const ocl::Buffer<int>& init_bones, size_t inits,
+                            const ocl::Buffer<float>& inverse_bones, DeformerRoots& r) {
   if (x_d.size() < 3 * count || init_bones.size() < count * inits)
     throw ArgumentError("deformer: " + x_d.describe() + " / " + init_bones.describe() + " hold fewer than " +
-                     std::to_string(count) + " points");
+                        std::to_string(count) + " points");
   if (inverse_bones.size() < 12 * grid.joints())
-    throw ArgumentError("deformer: " + inverse_bones.describe() + " needs " + std::to_string(grid.joints()) + " transforms");
+    throw ArgumentError("deformer: " + inverse_bones.describe() + " needs " + std::to_string(grid.joints()) +
+                        " transforms");
   const size_t total = count * inits;
   if (r.x.size() < 3 * total) {
     r.x = ocl::Buffer<float>(ctx_, 3 * total, "deformer roots");
@@ -37,9 +40,10 @@ void BroydenDeformer::solve(const SkinningGrid& grid, const ocl::Buffer<float>& 
   r.inits = inits;
   const auto& spec = grid.spec();
   ocl::Kernel k(program_, "broyden_grid");
-  k.set_args(x_d, init_bones, inverse_bones, grid.transforms(), spec.lo4(), spec.hi4(), spec.n4(), cl_uint(count),
-             cl_uint(inits), cl_int(options_.max_iterations), options_.converged, options_.diverged,
-             cl_int(options_.exact_initial_jacobian ? 1 : 0), r.x, r.residual, r.valid, r.iterations);
+  k.set_args(x_d, init_bones, inverse_bones, grid.transforms(), spec.lo4(), spec.hi4(), spec.n4(),
+             cl_uint(count), cl_uint(inits), cl_int(options_.max_iterations), options_.converged,
+             options_.diverged, cl_int(options_.exact_initial_jacobian ? 1 : 0), r.x, r.residual, r.valid,
+             r.iterations);
   k.launch1d(ctx_.queue(), total, 64);
   dedup(r);
 }
@@ -53,16 +57,19 @@ void BroydenDeformer::dedup(DeformerRoots& r) {
 void BroydenDeformer::choose(const DeformerRoots& r, const ocl::Buffer<float>& score, ocl::Buffer<float>& x,
                              ocl::Buffer<int>& chosen) {
   if (score.size() < r.count * r.inits || x.size() < 3 * r.count || chosen.size() < r.count)
-    throw ArgumentError("deformer choose: score, x or chosen buffer too small for " + std::to_string(r.count) + " points");
+    throw ArgumentError("deformer choose: score, x or chosen buffer too small for " +
+                        std::to_string(r.count) + " points");
   ocl::Kernel k(program_, "roots_choose");
   k.set_args(r.x, r.valid, score, cl_uint(r.count), cl_uint(r.inits), x, chosen);
   k.launch1d(ctx_.queue(), r.count, 64);
 }
 
-void BroydenDeformer::backward(const SkinningGrid& grid, const ocl::Buffer<float>& x, const ocl::Buffer<int>& chosen,
-                               const ocl::Buffer<float>& grad_x, size_t count, ocl::Buffer<float>& grad_grid) {
+void BroydenDeformer::backward(const SkinningGrid& grid, const ocl::Buffer<float>& x,
+                               const ocl::Buffer<int>& chosen, const ocl::Buffer<float>& grad_x, size_t count,
+                               ocl::Buffer<float>& grad_grid) {
   const size_t V = grid.spec().nodes();
-  if (grad_grid.size() < 12 * V) throw ArgumentError("deformer backward: " + grad_grid.describe() + " is too small");
+  if (grad_grid.size() < 12 * V)
+    throw ArgumentError("deformer backward: " + grad_grid.describe() + " is too small");
   if (count == 0) {
     grad_grid.fill(ctx_.queue(), 0.0f);
     return;
@@ -73,7 +80,8 @@ void BroydenDeformer::backward(const SkinningGrid& grid, const ocl::Buffer<float
   }
   const auto& spec = grid.spec();
   ocl::Kernel k(program_, "grid_root_backward");
-  k.set_args(x, grad_x, chosen, grid.transforms(), spec.lo4(), spec.hi4(), spec.n4(), cl_uint(count), contrib_, node_);
+  k.set_args(x, grad_x, chosen, grid.transforms(), spec.lo4(), spec.hi4(), spec.n4(), cl_uint(count),
+             contrib_, node_);
   k.launch1d(ctx_.queue(), count, 64);
 
   // A stable counting sort of (point, corner) entries by node gives each node its list in a

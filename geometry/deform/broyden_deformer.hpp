@@ -13,20 +13,20 @@
 namespace ctrlavatar::geometry {
 
 struct BroydenOptions {
-  int max_iterations = 10;              // Fast-SNARF; SNARF uses 50
-  float converged = 1e-4f;              // |g| below this: a valid root (metres)
-  float diverged = 0.5f;                // |g| at or above this: stop
-  bool exact_initial_jacobian = true;   // else the inverse of the blended 3x3 part
-  float duplicate_distance = 1e-4f;     // valid roots of one point closer than this are one root
-  bool mutate_backward = false;         // test-only: a deliberately wrong implicit gradient
+  int max_iterations = 10;             // Fast-SNARF; SNARF uses 50
+  float converged = 1e-4f;             // |g| below this: a valid root (metres)
+  float diverged = 0.5f;               // |g| at or above this: stop
+  bool exact_initial_jacobian = true;  // else the inverse of the blended 3x3 part
+  float duplicate_distance = 1e-4f;    // valid roots of one point closer than this are one root
+  bool mutate_backward = false;        // test-only: a deliberately wrong implicit gradient
 };
 
 struct DeformerRoots {
   size_t count = 0, inits = 0;
-  ocl::Buffer<float> x;          // count x inits x 3
-  ocl::Buffer<float> residual;   // count x inits, |g| at the kept iterate
-  ocl::Buffer<int> valid;        // count x inits
-  ocl::Buffer<int> iterations;   // count x inits
+  ocl::Buffer<float> x;         // count x inits x 3
+  ocl::Buffer<float> residual;  // count x inits, |g| at the kept iterate
+  ocl::Buffer<int> valid;       // count x inits
+  ocl::Buffer<int> iterations;  // count x inits
 };
 
 // Inverse of each 3x4 affine transform (J x 12 in, J x 12 out), in double on the host.
@@ -39,8 +39,9 @@ class BroydenDeformer {
 
   // x_d: count x 3; init_bones: count x inits joint indices (-1: unused slot);
   // inverse_bones: J x 12, the inverses of the bone transforms the grid was blended with.
-  void solve(const SkinningGrid& grid, const ocl::Buffer<float>& x_d, size_t count, const ocl::Buffer<int>& init_bones,
-             size_t inits, const ocl::Buffer<float>& inverse_bones, DeformerRoots& roots);
+  void solve(const SkinningGrid& grid, const ocl::Buffer<float>& x_d, size_t count,
+             const ocl::Buffer<int>& init_bones, size_t inits, const ocl::Buffer<float>& inverse_bones,
+             DeformerRoots& roots);
   // Drops valid roots closer than options().duplicate_distance to an earlier root of the point
   // (solve() does this; other solvers filling DeformerRoots call it themselves).
   void dedup(DeformerRoots& roots);

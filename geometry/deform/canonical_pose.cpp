@@ -19,11 +19,13 @@ std::vector<float> smplx_canonical_axis_angles() {
   return aa;
 }
 
-std::vector<float> canonical_axis_angles(const BodyModel& model, const std::map<std::string, Eigen::Vector3d>& opened) {
+std::vector<float> canonical_axis_angles(const BodyModel& model,
+                                         const std::map<std::string, Eigen::Vector3d>& opened) {
   std::vector<float> aa = DeviceSkeleton::rest_axis_angles(model);
   for (const auto& [name, r] : opened) {
     const int j = model.find_joint(name);
-    if (j < 0) throw ArgumentError("canonical pose: the rig '" + model.name + "' has no joint '" + name + "'");
+    if (j < 0)
+      throw ArgumentError("canonical pose: the rig '" + model.name + "' has no joint '" + name + "'");
     for (int k = 0; k < 3; ++k) aa[3 * size_t(j) + size_t(k)] = float(r[k]);
   }
   return aa;
@@ -32,7 +34,7 @@ std::vector<float> canonical_axis_angles(const BodyModel& model, const std::map<
 std::vector<float> relative_transforms(const std::vector<float>& posed, const std::vector<float>& canonical) {
   if (posed.size() != canonical.size() || posed.size() % 12 != 0)
     throw ArgumentError("relative transforms: " + std::to_string(posed.size()) + " and " +
-                                std::to_string(canonical.size()) + " values are not matching 3x4 transforms");
+                        std::to_string(canonical.size()) + " values are not matching 3x4 transforms");
   std::vector<float> out(posed.size());
   for (size_t j = 0; j < posed.size() / 12; ++j)
     to_affine12(from_affine12(&posed[12 * j]) * from_affine12(&canonical[12 * j]).inverse(), &out[12 * j]);

@@ -20,7 +20,8 @@ std::vector<float> smplx_canonical_axis_angles();
 
 // A rig's rest rotations (as axis-angle), with each named joint's local rotation replaced by the
 // given axis-angle: the per-rig description of its canonical pose. An unknown name throws.
-std::vector<float> canonical_axis_angles(const BodyModel& model, const std::map<std::string, Eigen::Vector3d>& opened);
+std::vector<float> canonical_axis_angles(const BodyModel& model,
+                                         const std::map<std::string, Eigen::Vector3d>& opened);
 
 // T_rel_j = posed_j · canonical_j^-1 for J 3x4 affine transforms (12 floats each).
 std::vector<float> relative_transforms(const std::vector<float>& posed, const std::vector<float>& canonical);

@@ -11,7 +11,8 @@ namespace ctrlavatar::geometry {
 namespace {
 std::vector<float> pack_affine(const std::vector<Joint>& joints, bool root_frame) {
   std::vector<float> out(12 * joints.size());
-  for (size_t j = 0; j < joints.size(); ++j) to_affine12(root_frame ? joints[j].root_frame : joints[j].inverse_bind, &out[12 * j]);
+  for (size_t j = 0; j < joints.size(); ++j)
+    to_affine12(root_frame ? joints[j].root_frame : joints[j].inverse_bind, &out[12 * j]);
   return out;
 }
 }  // namespace
@@ -46,14 +47,16 @@ std::vector<float> DeviceSkeleton::rest_axis_angles(const BodyModel& model) {
   return aa;
 }
 
-ocl::Event DeviceSkeleton::skinning_transforms(const ocl::Buffer<float>& axis_angle, const ocl::Buffer<float>& world,
-                                               size_t poses, ocl::Buffer<float>& transforms,
+ocl::Event DeviceSkeleton::skinning_transforms(const ocl::Buffer<float>& axis_angle,
+                                               const ocl::Buffer<float>& world, size_t poses,
+                                               ocl::Buffer<float>& transforms,
                                                ocl::Buffer<float>& joint_world) {
   if (axis_angle.size() < poses * joints_ * 3)
-    throw ArgumentError("DeviceSkeleton: " + axis_angle.describe() + " holds fewer than " + std::to_string(poses) +
-                     " poses of " + std::to_string(joints_) + " joints x 3");
+    throw ArgumentError("DeviceSkeleton: " + axis_angle.describe() + " holds fewer than " +
+                        std::to_string(poses) + " poses of " + std::to_string(joints_) + " joints x 3");
   if (transforms.size() < poses * joints_ * 12 || joint_world.size() < poses * joints_ * 12)
-    throw ArgumentError("DeviceSkeleton: output buffers need " + std::to_string(poses * joints_ * 12) + " floats");
+    throw ArgumentError("DeviceSkeleton: output buffers need " + std::to_string(poses * joints_ * 12) +
+                        " floats");
   const ocl::Buffer<float>* w = &world;
   if (world.empty()) {
     if (identity_world_.size() < 12 * poses) {
@@ -63,7 +66,8 @@ ocl::Event DeviceSkeleton::skinning_transforms(const ocl::Buffer<float>& axis_an
     }
     w = &identity_world_;
   } else if (world.size() < 12 * poses) {
-    throw ArgumentError("DeviceSkeleton: " + world.describe() + " holds fewer than " + std::to_string(poses) + " 3x4 matrices");
+    throw ArgumentError("DeviceSkeleton: " + world.describe() + " holds fewer than " + std::to_string(poses) +
+                        " 3x4 matrices");
   }
   ocl::Kernel k(program_, "fk_skinning_transforms");
   k.set_args(axis_angle, rest_translation_, rest_scale_, parents_, order_, root_frame_, inverse_bind_, *w,

@@ -22,7 +22,8 @@ class DeviceSkeleton {
   // world: poses x 12 (3x4 affine), or empty for identity. Writes transforms (poses x J x 12)
   // and joint_world (poses x J x 12, the joints' world matrices).
   ocl::Event skinning_transforms(const ocl::Buffer<float>& axis_angle, const ocl::Buffer<float>& world,
-                                 size_t poses, ocl::Buffer<float>& transforms, ocl::Buffer<float>& joint_world);
+                                 size_t poses, ocl::Buffer<float>& transforms,
+                                 ocl::Buffer<float>& joint_world);
 
   // The rest rotations of the rig as axis-angle vectors (J x 3): the pose that gives T_j = I for
   // a model whose inverse binds are the inverses of its rest world matrices.

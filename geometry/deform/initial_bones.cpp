@@ -26,7 +26,8 @@ const std::vector<int>& smplx_initial_bones(BodyPart part) {
 
 std::vector<int> initial_bones_from_nearest_vertex(ocl::Context& ctx, const BodyModel& model,
                                                    const std::vector<float>& posed_vertices,
-                                                   const std::vector<float>& x_d, size_t slots, size_t top_weights) {
+                                                   const std::vector<float>& x_d, size_t slots,
+                                                   size_t top_weights) {
   const size_t n = x_d.size() / 3, J = model.joint_count();
   const auto nearest = nearest_points(ctx, x_d, posed_vertices);
   std::vector<std::vector<int>> children(J);
@@ -38,7 +39,8 @@ std::vector<int> initial_bones_from_nearest_vertex(ocl::Context& ctx, const Body
     const size_t v = size_t(nearest.index[i]);
     order.clear();
     for (uint32_t e = model.weights.offsets[v]; e < model.weights.offsets[v + 1]; ++e)
-      if (model.weights.weights[e] > 0) order.emplace_back(-model.weights.weights[e], model.weights.joints[e]);
+      if (model.weights.weights[e] > 0)
+        order.emplace_back(-model.weights.weights[e], model.weights.joints[e]);
     std::sort(order.begin(), order.end());
     size_t used = 0;
     auto add = [&](int b) {

@@ -28,8 +28,9 @@ class LinearBlendSkinning {
                      const ocl::Buffer<float>& transforms, size_t n, size_t joints, ocl::Buffer<float>& y);
   // grad_x (n x 3) and grad_weights (n x J) from grad_y.
   ocl::Event backward_points(const ocl::Buffer<float>& grad_y, const ocl::Buffer<float>& x,
-                             const ocl::Buffer<float>& weights, const ocl::Buffer<float>& transforms, size_t n,
-                             size_t joints, ocl::Buffer<float>& grad_x, ocl::Buffer<float>& grad_weights);
+                             const ocl::Buffer<float>& weights, const ocl::Buffer<float>& transforms,
+                             size_t n, size_t joints, ocl::Buffer<float>& grad_x,
+                             ocl::Buffer<float>& grad_weights);
   // grad_transforms (J x 12) from grad_y.
   ocl::Event backward_transforms(const ocl::Buffer<float>& grad_y, const ocl::Buffer<float>& x,
                                  const ocl::Buffer<float>& weights, size_t n, size_t joints,

@@ -8,17 +8,18 @@
 namespace ctrlavatar::geometry {
 
 MlpDeformer::MlpDeformer(ocl::Context& ctx, BroydenOptions options)
-    : ctx_(ctx), options_(options),
+    : ctx_(ctx),
+      options_(options),
       program_(ctx.program("deform_mlp.cl", options.mutate_backward ? "-DCTRLAVATAR_MUTATE_BACKWARD=1" : "")),
       grid_ops_(ctx, options) {}
 
-void MlpDeformer::solve(SkinningField& field, const ocl::Buffer<float>& bones, const ocl::Buffer<float>& inverse_bones,
-                        const ocl::Buffer<float>& x_d, size_t count, const ocl::Buffer<int>& init_bones, size_t inits,
-                        DeformerRoots& r) {
+void MlpDeformer::solve(SkinningField& field, const ocl::Buffer<float>& bones,
+                        const ocl::Buffer<float>& inverse_bones, const ocl::Buffer<float>& x_d, size_t count,
+                        const ocl::Buffer<int>& init_bones, size_t inits, DeformerRoots& r) {
   const size_t rows = count * inits, J = field.joints();
   if (x_d.size() < 3 * count || init_bones.size() < rows)
-    throw ArgumentError("MLP deformer: " + x_d.describe() + " / " + init_bones.describe() + " hold fewer than " +
-                     std::to_string(count) + " points");
+    throw ArgumentError("MLP deformer: " + x_d.describe() + " / " + init_bones.describe() +
+                        " hold fewer than " + std::to_string(count) + " points");
   if (bones.size() < 12 * J || inverse_bones.size() < 12 * J)
     throw ArgumentError("MLP deformer: bone transforms for " + std::to_string(J) + " joints needed");
   auto& q = ctx_.queue();
@@ -41,8 +42,8 @@ void MlpDeformer::solve(SkinningField& field, const ocl::Buffer<float>& bones, c
   x_.reshape(ctx_, rows, 3, 1, "MLP deformer x");
 
   ocl::Kernel init(program_, "broyden_mlp_init");
-  init.set_args(x_d, init_bones, inverse_bones, cl_uint(count), cl_uint(inits), x_.buffer(), best_, best_norm_, state_,
-                r.iterations);
+  init.set_args(x_d, init_bones, inverse_bones, cl_uint(count), cl_uint(inits), x_.buffer(), best_,
+                best_norm_, state_, r.iterations);
   init.launch1d(q, rows, 64);
   if (active_.size() < rows) active_ = ocl::Buffer<cl_uint>(ctx_, rows, "MLP deformer active rows");
   ocl::Kernel gather(program_, "broyden_mlp_gather");
@@ -66,13 +67,14 @@ void MlpDeformer::solve(SkinningField& field, const ocl::Buffer<float>& bones, c
     gather.launch1d(q, m, 64);
     const bool first = it == 0;
     // The exact first Jacobian needs the tangent pass; every other step only the weights.
-    const nn::Tensor& w = first && options_.exact_initial_jacobian ? field.evaluate(ctx_, xa_, true)
-                                                                     : field.weights(ctx_, xa_);
+    const nn::Tensor& w =
+        first && options_.exact_initial_jacobian ? field.evaluate(ctx_, xa_, true) : field.weights(ctx_, xa_);
     ++evaluations_;
     row_evaluations_ += m;
     step.set_args(active_, cl_uint(m), x_d, bones, w.buffer(), cl_int(first ? 1 : 0),
-                  cl_int(options_.exact_initial_jacobian ? 1 : 0), cl_uint(inits), cl_uint(J), options_.converged,
-                  options_.diverged, x_.buffer(), x_prev_, g_prev_, jinv_, best_, best_norm_, state_, r.iterations);
+                  cl_int(options_.exact_initial_jacobian ? 1 : 0), cl_uint(inits), cl_uint(J),
+                  options_.converged, options_.diverged, x_.buffer(), x_prev_, g_prev_, jinv_, best_,
+                  best_norm_, state_, r.iterations);
     step.launch1d(q, m, 64);
   }
   ocl::Kernel finish(program_, "broyden_mlp_finish");
@@ -81,8 +83,9 @@ void MlpDeformer::solve(SkinningField& field, const ocl::Buffer<float>& bones, c
   grid_ops_.dedup(r);
 }
 
-void MlpDeformer::backward(SkinningField& field, const ocl::Buffer<float>& bones, const ocl::Buffer<float>& x_c,
-                           const ocl::Buffer<int>& chosen, const ocl::Buffer<float>& grad_x, size_t count) {
+void MlpDeformer::backward(SkinningField& field, const ocl::Buffer<float>& bones,
+                           const ocl::Buffer<float>& x_c, const ocl::Buffer<int>& chosen,
+                           const ocl::Buffer<float>& grad_x, size_t count) {
   if (count == 0) return;
   const size_t J = field.joints();
   auto& q = ctx_.queue();

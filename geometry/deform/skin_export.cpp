@@ -19,15 +19,19 @@ TopInfluences top_influences(const SkinningWeights& w) {
   for (size_t v = 0; v < nv; ++v) {
     list.clear();
     for (uint32_t i = w.offsets[v]; i < w.offsets[v + 1]; ++i) {
-      if (w.weights[i] < 0.0) throw std::invalid_argument("top_influences: vertex " + std::to_string(v) + " has a negative weight");
+      if (w.weights[i] < 0.0)
+        throw std::invalid_argument("top_influences: vertex " + std::to_string(v) + " has a negative weight");
       if (w.weights[i] > 0.0) list.emplace_back(w.weights[i], w.joints[i]);
     }
     // Largest first; equal weights by lower joint index, so the choice never depends on storage order.
-    std::sort(list.begin(), list.end(), [](const auto& a, const auto& b) { return a.first != b.first ? a.first > b.first : a.second < b.second; });
+    std::sort(list.begin(), list.end(), [](const auto& a, const auto& b) {
+      return a.first != b.first ? a.first > b.first : a.second < b.second;
+    });
     const size_t keep = std::min<size_t>(4, list.size());
     double sum = 0.0;
     for (size_t i = 0; i < keep; ++i) sum += list[i].first;
-    if (!(sum > 0.0)) throw std::invalid_argument("top_influences: vertex " + std::to_string(v) + " has no positive weight");
+    if (!(sum > 0.0))
+      throw std::invalid_argument("top_influences: vertex " + std::to_string(v) + " has no positive weight");
     const auto vi = static_cast<Eigen::Index>(v);
     for (size_t i = 0; i < 4; ++i) {
       out.joints(vi, static_cast<Eigen::Index>(i)) = list[std::min(i, keep - 1)].second;
@@ -111,9 +115,11 @@ Eigen::MatrixXd refine_weights(const Eigen::MatrixXd& gram, Eigen::MatrixXd w, s
 
 MorphCompression compress_morphs(const Eigen::MatrixXd& offsets, const MorphCompressionOptions& options) {
   if (offsets.rows() == 0 || offsets.cols() == 0 || offsets.cols() % 3)
-    throw std::invalid_argument("compress_morphs: offsets must be frames × 3V, not " + std::to_string(offsets.rows()) + " × " + std::to_string(offsets.cols()));
+    throw std::invalid_argument("compress_morphs: offsets must be frames × 3V, not " +
+                                std::to_string(offsets.rows()) + " × " + std::to_string(offsets.cols()));
   if (!offsets.allFinite()) throw std::invalid_argument("compress_morphs: offsets are not finite");
-  if (options.max_targets > 8) throw std::invalid_argument("compress_morphs: at most 8 targets (players blend no more)");
+  if (options.max_targets > 8)
+    throw std::invalid_argument("compress_morphs: at most 8 targets (players blend no more)");
   const Eigen::Index nf = offsets.rows(), n3 = offsets.cols();
   const Eigen::MatrixXd gram = offsets * offsets.transpose();
   const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(gram);
@@ -134,10 +140,13 @@ MorphCompression compress_morphs(const Eigen::MatrixXd& offsets, const MorphComp
     u.cwiseAbs().maxCoeff(&arg);
     if (u(arg) < 0) u = -u;
     const double bmax = (offsets.transpose() * u).cwiseAbs().maxCoeff();
-    for (const auto& [c, suffix] : {std::pair<double, const char*>{u.maxCoeff(), "_pos"}, std::pair<double, const char*>{u.minCoeff(), "_neg"}}) {
-      if (!(std::abs(c) * bmax > kNegligible) || static_cast<size_t>(pair_w.cols()) >= options.max_targets) continue;
+    for (const auto& [c, suffix] : {std::pair<double, const char*>{u.maxCoeff(), "_pos"},
+                                    std::pair<double, const char*>{u.minCoeff(), "_neg"}}) {
+      if (!(std::abs(c) * bmax > kNegligible) || static_cast<size_t>(pair_w.cols()) >= options.max_targets)
+        continue;
       pair_w.conservativeResize(Eigen::NoChange, pair_w.cols() + 1);
-      for (Eigen::Index f = 0; f < nf; ++f) pair_w(f, pair_w.cols() - 1) = std::clamp(std::max(0.0, u(f) / c), 0.0, 1.0);
+      for (Eigen::Index f = 0; f < nf; ++f)
+        pair_w(f, pair_w.cols() - 1) = std::clamp(std::max(0.0, u(f) / c), 0.0, 1.0);
       pair_names.push_back("corrective_" + std::to_string(i) + suffix);
       pair_component.push_back(static_cast<size_t>(i + 1));
     }
@@ -162,7 +171,8 @@ MorphCompression compress_morphs(const Eigen::MatrixXd& offsets, const MorphComp
   }
   out.chosen = out.levels.size() - 1;
   for (size_t l = 0; l < out.levels.size(); ++l)
-    if (out.levels[l].mean_error <= options.mean_tolerance && out.levels[l].max_error <= options.max_tolerance) {
+    if (out.levels[l].mean_error <= options.mean_tolerance &&
+        out.levels[l].max_error <= options.max_tolerance) {
       out.chosen = l;
       out.met_tolerance = true;
       break;

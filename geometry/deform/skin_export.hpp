@@ -47,11 +47,12 @@ struct MorphCompressionOptions {
   size_t max_targets = 8;        // three.js r111 blends at most 8 (4 with morphed normals)
   double mean_tolerance = 1e-3;  // metres
   double max_tolerance = 5e-3;   // metres
-  size_t refine_iterations = 200; // alternating least squares passes per level (0: the ± pair weights, least-squares targets)
+  size_t refine_iterations =
+      200;  // alternating least squares passes per level (0: the ± pair weights, least-squares targets)
 };
 
 struct MorphLevel {
-  size_t components = 0;  // PCA components its starting ± pair weights came from
+  size_t components = 0;    // PCA components its starting ± pair weights came from
   Eigen::MatrixXd targets;  // (3V) × K
   Eigen::MatrixXd weights;  // F × K, in [0, 1]
   std::vector<std::string> names;

@@ -13,8 +13,8 @@ Eigen::Vector3f GridSpec::node_position(size_t v) const {
   return lo + f.cwiseProduct(hi - lo);
 }
 
-GridSpec GridSpec::around(const Eigen::Vector3d& bmin, const Eigen::Vector3d& bmax, double padding, int nx, int ny,
-                          int nz) {
+GridSpec GridSpec::around(const Eigen::Vector3d& bmin, const Eigen::Vector3d& bmax, double padding, int nx,
+                          int ny, int nz) {
   if (nx < 2 || ny < 2 || nz < 2) throw ArgumentError("a skinning grid needs at least 2 nodes per axis");
   GridSpec s;
   const Eigen::Vector3d c = 0.5 * (bmin + bmax), h = 0.5 * padding * (bmax - bmin);
@@ -27,7 +27,10 @@ GridSpec GridSpec::around(const Eigen::Vector3d& bmin, const Eigen::Vector3d& bm
 }
 
 SkinningGrid::SkinningGrid(ocl::Context& ctx, GridSpec spec, size_t joints)
-    : ctx_(ctx), program_(ctx.program("deform_skinning_grid.cl")), spec_(spec), joints_(joints),
+    : ctx_(ctx),
+      program_(ctx.program("deform_skinning_grid.cl")),
+      spec_(spec),
+      joints_(joints),
       weights_(ctx, spec.nodes() * joints, "skinning grid weights"),
       transforms_(ctx, spec.nodes() * 12, "skinning grid transforms") {}
 
@@ -36,7 +39,7 @@ void SkinningGrid::set_weights(const std::vector<float>& w) { weights_.upload(ct
 void SkinningGrid::set_weights_from_body(const BodyModel& model, int smoothing_passes) {
   if (model.joint_count() != joints_)
     throw ArgumentError("skinning grid of " + std::to_string(joints_) + " joints given a body with " +
-                     std::to_string(model.joint_count()));
+                        std::to_string(model.joint_count()));
   std::vector<float> nodes(3 * spec_.nodes()), verts(3 * model.vertex_count());
   for (size_t v = 0; v < spec_.nodes(); ++v) {
     const auto p = spec_.node_position(v);
@@ -49,7 +52,8 @@ void SkinningGrid::set_weights_from_body(const BodyModel& model, int smoothing_p
   for (size_t v = 0; v < spec_.nodes(); ++v) {
     const size_t src = static_cast<size_t>(nearest.index[v]);
     for (uint32_t e = model.weights.offsets[src]; e < model.weights.offsets[src + 1]; ++e)
-      w[v * joints_ + static_cast<size_t>(model.weights.joints[e])] += static_cast<float>(model.weights.weights[e]);
+      w[v * joints_ + static_cast<size_t>(model.weights.joints[e])] +=
+          static_cast<float>(model.weights.weights[e]);
   }
   // Nearest-vertex weights jump where the nearest vertex changes part (between fingers, arm and
   // torso); a few passes of 7-point averaging make the field smooth, as a fitted MLP is. Each pass
@@ -92,7 +96,8 @@ const nn::Tensor& SkinningGrid::node_positions() {
 }
 
 void SkinningGrid::set_weights_from_field(SkinningField& field) {
-  if (field.joints() != joints_) throw ArgumentError("skinning grid: the field has " + std::to_string(field.joints()) + " joints");
+  if (field.joints() != joints_)
+    throw ArgumentError("skinning grid: the field has " + std::to_string(field.joints()) + " joints");
   const nn::Tensor& w = field.evaluate(ctx_, node_positions());
   weights_.copy_from(ctx_.queue(), w.buffer(), spec_.nodes() * joints_);
 }
@@ -105,15 +110,18 @@ void SkinningGrid::field_backward(SkinningField& field, const ocl::Buffer<float>
 }
 
 ocl::Event SkinningGrid::blend(const ocl::Buffer<float>& bone_transforms) {
-  if (bone_transforms.size() < 12 * joints_) throw ArgumentError("skinning grid blend: " + bone_transforms.describe() + " is too small");
+  if (bone_transforms.size() < 12 * joints_)
+    throw ArgumentError("skinning grid blend: " + bone_transforms.describe() + " is too small");
   ocl::Kernel k(program_, "grid_blend_forward");
   k.set_args(weights_, bone_transforms, cl_uint(spec_.nodes()), cl_uint(joints_), transforms_);
   return k.launch1d(ctx_.queue(), spec_.nodes(), 64);
 }
 
 ocl::Event SkinningGrid::blend_backward(const ocl::Buffer<float>& grad_transforms,
-                                        const ocl::Buffer<float>& bone_transforms, ocl::Buffer<float>& grad_weights) {
-  if (grad_weights.size() < spec_.nodes() * joints_) throw ArgumentError("skinning grid: " + grad_weights.describe() + " is too small");
+                                        const ocl::Buffer<float>& bone_transforms,
+                                        ocl::Buffer<float>& grad_weights) {
+  if (grad_weights.size() < spec_.nodes() * joints_)
+    throw ArgumentError("skinning grid: " + grad_weights.describe() + " is too small");
   ocl::Kernel k(program_, "grid_blend_backward");
   k.set_args(grad_transforms, bone_transforms, cl_uint(spec_.nodes()), cl_uint(joints_), grad_weights);
   return k.launch1d(ctx_.queue(), spec_.nodes(), 64);

@@ -24,8 +24,8 @@ struct GridSpec {
   Eigen::Vector3f node_position(size_t v) const;
   // The reference layout: the box of (bmin, bmax) scaled by `padding` about its centre, with
   // nx x ny x nz nodes (64 x 64 x 16: a Y-up body is thin along z, so z gets 4x fewer).
-  static GridSpec around(const Eigen::Vector3d& bmin, const Eigen::Vector3d& bmax, double padding = 1.2, int nx = 64,
-                         int ny = 64, int nz = 16);
+  static GridSpec around(const Eigen::Vector3d& bmin, const Eigen::Vector3d& bmax, double padding = 1.2,
+                         int nx = 64, int ny = 64, int nz = 16);
   cl_float4 lo4() const { return {{lo.x(), lo.y(), lo.z(), 0}}; }
   cl_float4 hi4() const { return {{hi.x(), hi.y(), hi.z(), 0}}; }
   cl_int4 n4() const { return {{nx, ny, nz, 0}}; }
@@ -37,7 +37,7 @@ class SkinningGrid {
 
   const GridSpec& spec() const { return spec_; }
   size_t joints() const { return joints_; }
-  ocl::Buffer<float>& weights() { return weights_; }                 // nodes x J
+  ocl::Buffer<float>& weights() { return weights_; }                    // nodes x J
   const ocl::Buffer<float>& transforms() const { return transforms_; }  // nodes x 12 (after blend)
   ocl::Buffer<float>& transforms() { return transforms_; }
 
@@ -53,8 +53,8 @@ class SkinningGrid {
   // A_v = sum_j W_vj T_j for one pose (T: J x 12).
   ocl::Event blend(const ocl::Buffer<float>& bone_transforms);
   // dL/dW from dL/dA (both on the device).
-  ocl::Event blend_backward(const ocl::Buffer<float>& grad_transforms, const ocl::Buffer<float>& bone_transforms,
-                            ocl::Buffer<float>& grad_weights);
+  ocl::Event blend_backward(const ocl::Buffer<float>& grad_transforms,
+                            const ocl::Buffer<float>& bone_transforms, ocl::Buffer<float>& grad_weights);
   // y = A(x) [x; 1] for n points.
   ocl::Event forward(const ocl::Buffer<float>& x, size_t n, ocl::Buffer<float>& y);
 

@@ -21,7 +21,8 @@ SkinningField::SkinningField(ocl::Context& ctx, nn::ParameterStore& store, const
     : tangents_(ctx, {0, 1, 2}) {
   if (config.input != 3 || config.output != tree.logits())
     throw ArgumentError("skinning field: the MLP maps " + std::to_string(config.input) + " -> " +
-                                std::to_string(config.output) + ", the rig needs 3 -> " + std::to_string(tree.logits()));
+                        std::to_string(config.output) + ", the rig needs 3 -> " +
+                        std::to_string(tree.logits()));
   mlp_ = std::make_unique<nn::Mlp>(ctx, store, config, prefix);
   softmax_ = std::make_unique<nn::HierarchicalSoftmax>(ctx, std::move(tree));
 }
@@ -66,7 +67,8 @@ SkinningFitReport fit_to_body(ocl::Context& ctx, SkinningField& field, nn::Param
     for (size_t i = 0; i < batch; ++i) {
       const size_t v = rng() % V;
       const float s = (i % 2 == 0) ? 0.0f : 1.0f;  // half exactly on the surface, half jittered
-      for (int k = 0; k < 3; ++k) hx[3 * i + k] = float(model.template_vertices(Eigen::Index(v), k)) + s * noise(rng);
+      for (int k = 0; k < 3; ++k)
+        hx[3 * i + k] = float(model.template_vertices(Eigen::Index(v), k)) + s * noise(rng);
       for (size_t j = 0; j < J; ++j) ht[i * J + j] = float(dense(Eigen::Index(v), Eigen::Index(j)));
     }
     x.upload(ctx.queue(), hx);

@@ -25,8 +25,8 @@ class SkinningField {
   static constexpr const char* kProfilePhase = "skinning field";
   // Declares the MLP's parameters in `store` (allocate the store afterwards, then initialize()).
   // The config's input must be 3 and its output tree.logits().
-  SkinningField(ocl::Context& ctx, nn::ParameterStore& store, const nn::MlpConfig& config, nn::KinematicTree tree,
-                const std::string& prefix = "skinning.");
+  SkinningField(ocl::Context& ctx, nn::ParameterStore& store, const nn::MlpConfig& config,
+                nn::KinematicTree tree, const std::string& prefix = "skinning.");
   void initialize(ocl::Context& ctx, std::uint64_t seed) { mlp_->initialize(ctx, seed); }
 
   size_t joints() const { return softmax_->tree().joints(); }

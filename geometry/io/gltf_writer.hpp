@@ -53,23 +53,23 @@ struct GltfAnimationExport {
 };
 
 struct SkinnedMeshExport {
-  std::string name = "avatar";             // the mesh node's name (unique in the file)
-  std::string generator = "ctrlavatar";    // asset.generator
-  std::string rest_pose_note;              // asset.extras.rest_pose: what the rest pose is
-  Vertices vertices;                       // V × 3, rest pose, metres, +Y up
-  Triangles triangles;                     // counter-clockwise seen from outside
-  Eigen::MatrixXd colours;                 // V × 3 or V × 4 linear RGB(A) in [0, 1]; empty: none
-  Vertices normals;                        // V × 3 unit; empty: none
-  std::vector<std::string> joint_names;    // unique, non-empty
-  std::vector<int> parents;                // -1 for the root (exactly one root)
-  std::vector<NodeTransform> rest_local;   // per joint, its rest local transform
+  std::string name = "avatar";            // the mesh node's name (unique in the file)
+  std::string generator = "ctrlavatar";   // asset.generator
+  std::string rest_pose_note;             // asset.extras.rest_pose: what the rest pose is
+  Vertices vertices;                      // V × 3, rest pose, metres, +Y up
+  Triangles triangles;                    // counter-clockwise seen from outside
+  Eigen::MatrixXd colours;                // V × 3 or V × 4 linear RGB(A) in [0, 1]; empty: none
+  Vertices normals;                       // V × 3 unit; empty: none
+  std::vector<std::string> joint_names;   // unique, non-empty
+  std::vector<int> parents;               // -1 for the root (exactly one root)
+  std::vector<NodeTransform> rest_local;  // per joint, its rest local transform
   std::vector<Eigen::Matrix4d, Eigen::aligned_allocator<Eigen::Matrix4d>> inverse_bind;  // per joint
-  JointIndices4 skin_joints;               // V × 4, each < J; unused slots: weight 0
-  JointWeights4 skin_weights;              // V × 4, ≥ 0, each row sums to 1
-  Eigen::MatrixXd morph_targets;           // (3V) × K position offsets (row 3v + axis); K = 0: none
-  std::vector<std::string> morph_names;    // K names (may be empty: "corrective_k")
+  JointIndices4 skin_joints;             // V × 4, each < J; unused slots: weight 0
+  JointWeights4 skin_weights;            // V × 4, ≥ 0, each row sums to 1
+  Eigen::MatrixXd morph_targets;         // (3V) × K position offsets (row 3v + axis); K = 0: none
+  std::vector<std::string> morph_names;  // K names (may be empty: "corrective_k")
   std::vector<GltfAnimationExport> animations;
-  Eigen::MatrixXd morph_weights;           // frames × K per frame of animations[0], each in [0, 1]
+  Eigen::MatrixXd morph_weights;  // frames × K per frame of animations[0], each in [0, 1]
 
   size_t vertex_count() const { return static_cast<size_t>(vertices.rows()); }
   size_t joint_count() const { return joint_names.size(); }
@@ -94,7 +94,7 @@ void write_glb(const std::filesystem::path& path, const SkinnedMeshExport& e);
 // that does not exist.
 Vertices pose_gltf_like(const SkinnedMeshExport& e, size_t frame, size_t animation = 0);
 // The joint world matrices G_j of that frame (the same playback).
-std::vector<Eigen::Matrix4d, Eigen::aligned_allocator<Eigen::Matrix4d>> gltf_joint_world(const SkinnedMeshExport& e, size_t frame,
-                                                                                        size_t animation = 0);
+std::vector<Eigen::Matrix4d, Eigen::aligned_allocator<Eigen::Matrix4d>> gltf_joint_world(
+    const SkinnedMeshExport& e, size_t frame, size_t animation = 0);
 
 }  // namespace ctrlavatar::geometry

@@ -11,13 +11,16 @@
 namespace ctrlavatar::geometry {
 
 void write_png(const RgbImage& image, const std::filesystem::path& path) {
-  if (image.width <= 0 || image.height <= 0 || image.rgb.size() != static_cast<size_t>(image.width) * static_cast<size_t>(image.height) * 3)
-    throw std::runtime_error(path.string() + ": image is " + std::to_string(image.width) + "×" + std::to_string(image.height) + " with " +
-                             std::to_string(image.rgb.size()) + " bytes");
+  if (image.width <= 0 || image.height <= 0 ||
+      image.rgb.size() != static_cast<size_t>(image.width) * static_cast<size_t>(image.height) * 3)
+    throw std::runtime_error(path.string() + ": image is " + std::to_string(image.width) + "×" +
+                             std::to_string(image.height) + " with " + std::to_string(image.rgb.size()) +
+                             " bytes");
   auto out = OIIO::ImageOutput::create(path.string());
   if (!out) throw std::runtime_error(path.string() + ": cannot create an image writer: " + OIIO::geterror());
   const OIIO::ImageSpec spec(image.width, image.height, 3, OIIO::TypeDesc::UINT8);
-  if (!out->open(path.string(), spec) || !out->write_image(OIIO::TypeDesc::UINT8, image.rgb.data()) || !out->close())
+  if (!out->open(path.string(), spec) || !out->write_image(OIIO::TypeDesc::UINT8, image.rgb.data()) ||
+      !out->close())
     throw std::runtime_error(path.string() + ": cannot write the image: " + out->geterror());
 }
 
@@ -26,11 +29,14 @@ namespace {
 // An opened image as 8-bit RGB; `name` is for messages.
 RgbImage read_opened(OIIO::ImageInput& in, const std::string& name) {
   const OIIO::ImageSpec& spec = in.spec();
-  if (spec.width <= 0 || spec.height <= 0 || spec.nchannels <= 0 || spec.width > (1 << 16) || spec.height > (1 << 16))
-    throw LoadError(name, "", "image size " + std::to_string(spec.width) + "×" + std::to_string(spec.height) + "×" +
-                                  std::to_string(spec.nchannels) + " is not usable");
+  if (spec.width <= 0 || spec.height <= 0 || spec.nchannels <= 0 || spec.width > (1 << 16) ||
+      spec.height > (1 << 16))
+    throw LoadError(name, "",
+                    "image size " + std::to_string(spec.width) + "×" + std::to_string(spec.height) + "×" +
+                        std::to_string(spec.nchannels) + " is not usable");
   const int channels = spec.nchannels;
-  std::vector<uint8_t> raw(static_cast<size_t>(spec.width) * static_cast<size_t>(spec.height) * static_cast<size_t>(channels));
+  std::vector<uint8_t> raw(static_cast<size_t>(spec.width) * static_cast<size_t>(spec.height) *
+                           static_cast<size_t>(channels));
   if (!in.read_image(0, 0, 0, channels, OIIO::TypeDesc::UINT8, raw.data()))
     throw LoadError(name, "", "cannot decode the image: " + in.geterror());
   RgbImage image;
@@ -38,14 +44,18 @@ RgbImage read_opened(OIIO::ImageInput& in, const std::string& name) {
   image.height = spec.height;
   image.rgb.resize(static_cast<size_t>(spec.width) * static_cast<size_t>(spec.height) * 3);
   for (size_t p = 0; p < image.rgb.size() / 3; ++p)
-    for (int c = 0; c < 3; ++c) image.rgb[3 * p + static_cast<size_t>(c)] = raw[p * static_cast<size_t>(channels) + static_cast<size_t>(channels >= 3 ? c : 0)];
+    for (int c = 0; c < 3; ++c)
+      image.rgb[3 * p + static_cast<size_t>(c)] =
+          raw[p * static_cast<size_t>(channels) + static_cast<size_t>(channels >= 3 ? c : 0)];
   return image;
 }
 
 void check_size(const RgbImage& image, const std::string& name) {
-  if (image.width <= 0 || image.height <= 0 || image.rgb.size() != static_cast<size_t>(image.width) * static_cast<size_t>(image.height) * 3)
-    throw std::runtime_error(name + ": image is " + std::to_string(image.width) + "×" + std::to_string(image.height) + " with " +
-                             std::to_string(image.rgb.size()) + " bytes");
+  if (image.width <= 0 || image.height <= 0 ||
+      image.rgb.size() != static_cast<size_t>(image.width) * static_cast<size_t>(image.height) * 3)
+    throw std::runtime_error(name + ": image is " + std::to_string(image.width) + "×" +
+                             std::to_string(image.height) + " with " + std::to_string(image.rgb.size()) +
+                             " bytes");
 }
 
 }  // namespace
@@ -64,7 +74,8 @@ std::vector<uint8_t> encode_png(const RgbImage& image) {
   OIIO::ImageSpec spec(image.width, image.height, 3, OIIO::TypeDesc::UINT8);
   OIIO::Filesystem::IOProxy* ptr = &proxy;
   spec.attribute("oiio:ioproxy", OIIO::TypeDesc::PTR, &ptr);
-  if (!out->supports("ioproxy") || !out->open("memory.png", spec) || !out->write_image(OIIO::TypeDesc::UINT8, image.rgb.data()) || !out->close())
+  if (!out->supports("ioproxy") || !out->open("memory.png", spec) ||
+      !out->write_image(OIIO::TypeDesc::UINT8, image.rgb.data()) || !out->close())
     throw std::runtime_error("png: cannot encode the image in memory: " + out->geterror());
   return std::vector<uint8_t>(proxy.buffer().begin(), proxy.buffer().end());
 }

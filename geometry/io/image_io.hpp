@@ -14,7 +14,8 @@ struct RgbImage {
   int width = 0, height = 0;
   std::vector<uint8_t> rgb;  // row-major, top row first
   uint8_t at(int x, int y, int c) const {
-    return rgb[(static_cast<size_t>(y) * static_cast<size_t>(width) + static_cast<size_t>(x)) * 3 + static_cast<size_t>(c)];
+    return rgb[(static_cast<size_t>(y) * static_cast<size_t>(width) + static_cast<size_t>(x)) * 3 +
+               static_cast<size_t>(c)];
   }
 };
 

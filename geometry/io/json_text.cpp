@@ -11,7 +11,8 @@ void check_json_nesting(std::string_view text, const std::string& file) {
   const JsonNesting n = scan_json_nesting(text);
   if (n.too_deep())
     throw LoadError(file, "line " + std::to_string(n.line),
-                    "JSON nests deeper than " + std::to_string(kMaxJsonDepth) + " levels of arrays and objects (not a ctrlavatar file)");
+                    "JSON nests deeper than " + std::to_string(kMaxJsonDepth) +
+                        " levels of arrays and objects (not a ctrlavatar file)");
 }
 
 std::string read_json_text(std::istream& in, const std::string& file) {

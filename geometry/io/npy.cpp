@@ -94,7 +94,8 @@ class HeaderParser {
       while (true) {
         skip_ws();
         if (peek() == ')') break;
-        if (!std::isdigit(static_cast<unsigned char>(peek()))) fail("a shape entry is not a non-negative integer");
+        if (!std::isdigit(static_cast<unsigned char>(peek())))
+          fail("a shape entry is not a non-negative integer");
         size_t n = 0;
         while (std::isdigit(static_cast<unsigned char>(peek()))) {
           n = n * 10 + static_cast<size_t>(peek() - '0');
@@ -139,7 +140,8 @@ Dtype parse_descr(const std::string& d, const std::string& file, const std::stri
     return {NpyKind::Object, 0, false};
   }
   const std::string digits = d.substr(2);
-  if (digits.empty() || !std::all_of(digits.begin(), digits.end(), [](char c) { return std::isdigit(static_cast<unsigned char>(c)); }))
+  if (digits.empty() || !std::all_of(digits.begin(), digits.end(),
+                                     [](char c) { return std::isdigit(static_cast<unsigned char>(c)); }))
     throw bad();
   const size_t size = std::stoul(digits);
   NpyKind kind;
@@ -210,10 +212,26 @@ double NpyArray::flat(size_t i) const {
     case NpyKind::SignedInt: {
       int64_t v = 0;
       switch (item_size) {
-        case 1: { int8_t x; std::memcpy(&x, p, 1); v = x; break; }
-        case 2: { int16_t x; std::memcpy(&x, p, 2); v = x; break; }
-        case 4: { int32_t x; std::memcpy(&x, p, 4); v = x; break; }
-        default: std::memcpy(&v, p, 8);
+        case 1: {
+          int8_t x;
+          std::memcpy(&x, p, 1);
+          v = x;
+          break;
+        }
+        case 2: {
+          int16_t x;
+          std::memcpy(&x, p, 2);
+          v = x;
+          break;
+        }
+        case 4: {
+          int32_t x;
+          std::memcpy(&x, p, 4);
+          v = x;
+          break;
+        }
+        default:
+          std::memcpy(&v, p, 8);
       }
       return static_cast<double>(v);
     }
@@ -221,10 +239,23 @@ double NpyArray::flat(size_t i) const {
     case NpyKind::Bool: {
       uint64_t v = 0;
       switch (item_size) {
-        case 1: v = *p; break;
-        case 2: { uint16_t x; std::memcpy(&x, p, 2); v = x; break; }
-        case 4: { uint32_t x; std::memcpy(&x, p, 4); v = x; break; }
-        default: std::memcpy(&v, p, 8);
+        case 1:
+          v = *p;
+          break;
+        case 2: {
+          uint16_t x;
+          std::memcpy(&x, p, 2);
+          v = x;
+          break;
+        }
+        case 4: {
+          uint32_t x;
+          std::memcpy(&x, p, 4);
+          v = x;
+          break;
+        }
+        default:
+          std::memcpy(&v, p, 8);
       }
       return static_cast<double>(v);
     }
@@ -244,12 +275,15 @@ std::vector<double> NpyArray::to_doubles() const {
 
 void NpyArray::require_numeric() const {
   if (is_object())
-    throw LoadError(file, field, "holds pickled Python objects (dtype '|O'), which are not read; a numeric array is needed here");
+    throw LoadError(
+        file, field,
+        "holds pickled Python objects (dtype '|O'), which are not read; a numeric array is needed here");
 }
 
 void NpyArray::require_shape(const std::vector<long>& expected) const {
   bool ok = expected.size() == shape.size();
-  for (size_t i = 0; ok && i < expected.size(); ++i) ok = expected[i] < 0 || static_cast<size_t>(expected[i]) == shape[i];
+  for (size_t i = 0; ok && i < expected.size(); ++i)
+    ok = expected[i] < 0 || static_cast<size_t>(expected[i]) == shape[i];
   if (ok) return;
   std::string want = "(";
   for (size_t i = 0; i < expected.size(); ++i)
@@ -264,16 +298,20 @@ void NpyArray::require_finite() const {
   const size_t n = size();
   for (size_t i = 0; i < n; ++i) {
     const double v = flat(i);
-    if (!std::isfinite(v)) throw LoadError(file, field, "element " + std::to_string(i) + " is " + std::to_string(v) + " (not finite)");
+    if (!std::isfinite(v))
+      throw LoadError(file, field,
+                      "element " + std::to_string(i) + " is " + std::to_string(v) + " (not finite)");
   }
 }
 
 NpyArray parse_npy(const uint8_t* data, size_t size, const std::string& file, const std::string& field) {
   static const char kMagic[] = "\x93NUMPY";
-  if (size < 10 || std::memcmp(data, kMagic, 6) != 0) throw LoadError(file, field, "not an .npy array (bad magic string)");
+  if (size < 10 || std::memcmp(data, kMagic, 6) != 0)
+    throw LoadError(file, field, "not an .npy array (bad magic string)");
   const uint8_t major = data[6], minor = data[7];
   if (major < 1 || major > 3 || minor != 0)
-    throw LoadError(file, field, "unsupported .npy format version " + std::to_string(major) + "." + std::to_string(minor));
+    throw LoadError(file, field,
+                    "unsupported .npy format version " + std::to_string(major) + "." + std::to_string(minor));
   size_t header_len = 0, header_start = 0;
   if (major == 1) {
     header_len = size_t(data[8]) | size_t(data[9]) << 8;
@@ -285,7 +323,8 @@ NpyArray parse_npy(const uint8_t* data, size_t size, const std::string& file, co
   }
   if (header_start + header_len > size) throw LoadError(file, field, "truncated .npy header");
   std::string header(reinterpret_cast<const char*>(data + header_start), header_len);
-  if (header.empty() || header.back() != '\n') throw LoadError(file, field, "malformed .npy header (no terminating newline)");
+  if (header.empty() || header.back() != '\n')
+    throw LoadError(file, field, "malformed .npy header (no terminating newline)");
 
   HeaderParser parser(header.substr(0, header.size() - 1), file, field);
   std::optional<std::string> descr;
@@ -297,7 +336,9 @@ NpyArray parse_npy(const uint8_t* data, size_t size, const std::string& file, co
     const auto& key = entry.first;
     auto& value = entry.second;
     using V = HeaderParser::Value;
-    auto wrong = [&](const char* what) { return LoadError(file, field, "header key '" + key + "' must be " + what); };
+    auto wrong = [&](const char* what) {
+      return LoadError(file, field, "header key '" + key + "' must be " + what);
+    };
     if (key == "descr") {
       if (descr || value.type != V::Str) throw wrong("given once, as a dtype string");
       descr = value.str;
@@ -336,14 +377,18 @@ NpyArray parse_npy(const uint8_t* data, size_t size, const std::string& file, co
     need *= extent;
   }
   if (payload < need)
-    throw LoadError(file, field, "truncated data: shape " + a.shape_string() + " of " + a.descr + " needs " +
-                                     std::to_string(need) + " bytes, found " + std::to_string(payload));
+    throw LoadError(file, field,
+                    "truncated data: shape " + a.shape_string() + " of " + a.descr + " needs " +
+                        std::to_string(need) + " bytes, found " + std::to_string(payload));
   if (payload > need)
-    throw LoadError(file, field, std::to_string(payload - need) + " unexpected bytes after the data of shape " + a.shape_string());
+    throw LoadError(
+        file, field,
+        std::to_string(payload - need) + " unexpected bytes after the data of shape " + a.shape_string());
   const uint8_t* src = data + header_start + header_len;
   a.bytes.assign(src, src + need);
   if (dt.swap)
-    for (size_t i = 0; i < need; i += a.item_size) std::reverse(a.bytes.begin() + long(i), a.bytes.begin() + long(i + a.item_size));
+    for (size_t i = 0; i < need; i += a.item_size)
+      std::reverse(a.bytes.begin() + long(i), a.bytes.begin() + long(i + a.item_size));
   return a;
 }
 

@@ -15,7 +15,8 @@ struct NpzArchive::Handle {
   }
 };
 
-NpzArchive::NpzArchive(const std::filesystem::path& path) : path_(path.string()), zip_(std::make_unique<Handle>()) {
+NpzArchive::NpzArchive(const std::filesystem::path& path)
+    : path_(path.string()), zip_(std::make_unique<Handle>()) {
   int err = 0;
   zip_->zip = zip_open(path_.c_str(), ZIP_RDONLY | ZIP_CHECKCONS, &err);
   if (!zip_->zip) {
@@ -37,7 +38,9 @@ NpzArchive::NpzArchive(const std::filesystem::path& path) : path_(path.string())
 
 NpzArchive::~NpzArchive() = default;
 
-bool NpzArchive::has(const std::string& key) const { return std::find(keys_.begin(), keys_.end(), key) != keys_.end(); }
+bool NpzArchive::has(const std::string& key) const {
+  return std::find(keys_.begin(), keys_.end(), key) != keys_.end();
+}
 
 NpyArray NpzArchive::read(const std::string& key) const {
   if (!has(key)) {
@@ -56,7 +59,10 @@ NpyArray NpzArchive::read(const std::string& key) const {
   if (!(st.valid & ZIP_STAT_SIZE)) throw LoadError(path_, key, "entry has no size");
   // The largest real entry (float64 SMPL-X shapedirs) is ~100 MB; a size past 2 GiB is a corrupt
   // or hostile header, refused before allocating.
-  if (st.size > (zip_uint64_t(1) << 31)) throw LoadError(path_, key, "entry claims " + std::to_string(st.size) + " bytes uncompressed; refusing (corrupt archive?)");
+  if (st.size > (zip_uint64_t(1) << 31))
+    throw LoadError(
+        path_, key,
+        "entry claims " + std::to_string(st.size) + " bytes uncompressed; refusing (corrupt archive?)");
   zip_file_t* f = zip_fopen(zip_->zip, entry.c_str(), 0);
   if (!f) throw LoadError(path_, key, std::string("cannot open entry: ") + zip_strerror(zip_->zip));
   std::vector<uint8_t> bytes(static_cast<size_t>(st.size));
@@ -74,7 +80,9 @@ NpyArray NpzArchive::read(const std::string& key) const {
   // zip_fclose reports a CRC mismatch of the decompressed data.
   const int close_err = zip_fclose(f);
   if (got != st.size)
-    throw LoadError(path_, key, "entry truncated: read " + std::to_string(got) + " of " + std::to_string(st.size) + " bytes");
+    throw LoadError(
+        path_, key,
+        "entry truncated: read " + std::to_string(got) + " of " + std::to_string(st.size) + " bytes");
   if (close_err != 0) throw LoadError(path_, key, "entry fails its CRC check (corrupt archive)");
   return parse_npy(bytes.data(), bytes.size(), path_, key);
 }

@@ -18,11 +18,13 @@ std::string first_line(const std::string& s) {
   return t.size() > 200 ? t.substr(0, 200) : t;
 }
 
-TriangleMesh convert(const tinyobj::ObjReader& reader, const std::string& name, const std::filesystem::path& base_dir) {
+TriangleMesh convert(const tinyobj::ObjReader& reader, const std::string& name,
+                     const std::filesystem::path& base_dir) {
   const auto& a = reader.GetAttrib();
   const size_t np = a.vertices.size() / 3, nt = a.texcoords.size() / 2, nn = a.normals.size() / 3;
   for (size_t i = 0; i < a.vertices.size(); ++i)
-    if (!std::isfinite(a.vertices[i])) throw LoadError(name, "vertex " + std::to_string(i / 3), "coordinate is not finite");
+    if (!std::isfinite(a.vertices[i]))
+      throw LoadError(name, "vertex " + std::to_string(i / 3), "coordinate is not finite");
   bool has_colors = false;  // tinyobjloader fills 1.0 where a line has no colour
   for (float c : a.colors) has_colors |= c != 1.0f;
   has_colors &= a.colors.size() == a.vertices.size();
@@ -39,18 +41,22 @@ TriangleMesh convert(const tinyobj::ObjReader& reader, const std::string& name, 
       const size_t fv = shape.mesh.num_face_vertices[f];
       const std::string where = "face " + std::to_string(face_no);
       if (offset + fv > shape.mesh.indices.size()) throw LoadError(name, where, "index list is truncated");
-      if (fv != 3) throw LoadError(name, where, "has " + std::to_string(fv) + " vertices after triangulation");
+      if (fv != 3)
+        throw LoadError(name, where, "has " + std::to_string(fv) + " vertices after triangulation");
       for (size_t k = 0; k < 3; ++k) {
         const auto& idx = shape.mesh.indices[offset + k];
         if (idx.vertex_index < 0 || size_t(idx.vertex_index) >= np)
-          throw LoadError(name, where, "vertex index " + std::to_string(idx.vertex_index + 1) +
-                                           " is out of range (" + std::to_string(np) + " vertices)");
+          throw LoadError(name, where,
+                          "vertex index " + std::to_string(idx.vertex_index + 1) + " is out of range (" +
+                              std::to_string(np) + " vertices)");
         if (idx.texcoord_index >= 0 && size_t(idx.texcoord_index) >= nt)
-          throw LoadError(name, where, "texture coordinate index " + std::to_string(idx.texcoord_index + 1) +
-                                           " is out of range (" + std::to_string(nt) + ")");
+          throw LoadError(name, where,
+                          "texture coordinate index " + std::to_string(idx.texcoord_index + 1) +
+                              " is out of range (" + std::to_string(nt) + ")");
         if (idx.normal_index >= 0 && size_t(idx.normal_index) >= nn)
-          throw LoadError(name, where, "normal index " + std::to_string(idx.normal_index + 1) + " is out of range (" +
-                                           std::to_string(nn) + ")");
+          throw LoadError(name, where,
+                          "normal index " + std::to_string(idx.normal_index + 1) + " is out of range (" +
+                              std::to_string(nn) + ")");
         any_uv |= idx.texcoord_index >= 0;
         any_normal |= idx.normal_index >= 0;
         corners.push_back(idx);
@@ -67,7 +73,8 @@ TriangleMesh convert(const tinyobj::ObjReader& reader, const std::string& name, 
   for (const auto& idx : corners) {
     // 21 bits per index keeps the key unique for meshes under 2M elements; larger ones fall back
     // to one vertex per corner (still correct, just not shared).
-    const std::uint64_t key = (std::uint64_t(idx.vertex_index) << 42) | (std::uint64_t(idx.texcoord_index + 1) << 21) |
+    const std::uint64_t key = (std::uint64_t(idx.vertex_index) << 42) |
+                              (std::uint64_t(idx.texcoord_index + 1) << 21) |
                               std::uint64_t(idx.normal_index + 1);
     const bool keyable = np < (1u << 21) && nt < (1u << 21) - 1 && nn < (1u << 21) - 1;
     auto it = keyable ? remap.find(key) : remap.end();
@@ -77,7 +84,8 @@ TriangleMesh convert(const tinyobj::ObjReader& reader, const std::string& name, 
     }
     const auto v = static_cast<std::uint32_t>(mesh.vertex_count());
     const size_t p = size_t(idx.vertex_index);
-    mesh.positions.insert(mesh.positions.end(), {a.vertices[3 * p], a.vertices[3 * p + 1], a.vertices[3 * p + 2]});
+    mesh.positions.insert(mesh.positions.end(),
+                          {a.vertices[3 * p], a.vertices[3 * p + 1], a.vertices[3 * p + 2]});
     if (any_uv) {
       const bool has = idx.texcoord_index >= 0;
       mesh.uvs.push_back(has ? a.texcoords[2 * size_t(idx.texcoord_index)] : 0.0f);
@@ -85,11 +93,13 @@ TriangleMesh convert(const tinyobj::ObjReader& reader, const std::string& name, 
     }
     if (any_normal) {
       const bool has = idx.normal_index >= 0;
-      for (int k = 0; k < 3; ++k) mesh.normals.push_back(has ? a.normals[3 * size_t(idx.normal_index) + k] : 0.0f);
+      for (int k = 0; k < 3; ++k)
+        mesh.normals.push_back(has ? a.normals[3 * size_t(idx.normal_index) + k] : 0.0f);
     }
     if (has_colors)
       for (int k = 0; k < 3; ++k)
-        mesh.colors.push_back(static_cast<std::uint8_t>(std::lround(std::clamp(a.colors[3 * p + k], 0.0f, 1.0f) * 255.0f)));
+        mesh.colors.push_back(
+            static_cast<std::uint8_t>(std::lround(std::clamp(a.colors[3 * p + k], 0.0f, 1.0f) * 255.0f)));
     if (keyable) remap.emplace(key, v);
     mesh.triangles.push_back(v);
   }
@@ -120,12 +130,15 @@ void check_vertex_lines(const std::string& obj, const std::string& name) {
     std::istringstream in(line.substr(2));
     std::string token;
     for (int k = 0; k < 3; ++k) {
-      if (!(in >> token)) throw LoadError(name, "vertex " + std::to_string(vertex), "has fewer than 3 coordinates");
+      if (!(in >> token))
+        throw LoadError(name, "vertex " + std::to_string(vertex), "has fewer than 3 coordinates");
       char* end = nullptr;
       const double v = std::strtod(token.c_str(), &end);
       if (end != token.c_str() + token.size())
-        throw LoadError(name, "vertex " + std::to_string(vertex), "'" + token.substr(0, 40) + "' is not a number");
-      if (!std::isfinite(v)) throw LoadError(name, "vertex " + std::to_string(vertex), "coordinate is not finite");
+        throw LoadError(name, "vertex " + std::to_string(vertex),
+                        "'" + token.substr(0, 40) + "' is not a number");
+      if (!std::isfinite(v))
+        throw LoadError(name, "vertex " + std::to_string(vertex), "coordinate is not finite");
     }
     ++vertex;
   }
@@ -161,11 +174,13 @@ TriangleMesh read_obj(const std::filesystem::path& path) {
     while (!file.empty() && (file.back() == '\r' || file.back() == ' ')) file.pop_back();
     const auto mtl_path = path.parent_path() / file;
     std::ifstream m(mtl_path, std::ios::binary);
-    if (!m) throw LoadError(path.string(), "mtllib", "material file " + mtl_path.string() + " cannot be opened");
+    if (!m)
+      throw LoadError(path.string(), "mtllib", "material file " + mtl_path.string() + " cannot be opened");
     mtl.assign((std::istreambuf_iterator<char>(m)), std::istreambuf_iterator<char>());
     break;
   }
-  return parse_obj(obj, mtl, path.string(), path.parent_path().empty() ? std::filesystem::path(".") : path.parent_path());
+  return parse_obj(obj, mtl, path.string(),
+                   path.parent_path().empty() ? std::filesystem::path(".") : path.parent_path());
 }
 
 }  // namespace ctrlavatar::geometry

@@ -18,10 +18,12 @@ enum class Type { Int8, UInt8, Int16, UInt16, Int32, UInt32, Float32, Float64 };
 
 bool parse_type(const std::string& s, Type& t) {
   static const std::pair<const char*, Type> names[] = {
-      {"char", Type::Int8},     {"int8", Type::Int8},      {"uchar", Type::UInt8},   {"uint8", Type::UInt8},
-      {"short", Type::Int16},   {"int16", Type::Int16},    {"ushort", Type::UInt16}, {"uint16", Type::UInt16},
-      {"int", Type::Int32},     {"int32", Type::Int32},    {"uint", Type::UInt32},   {"uint32", Type::UInt32},
-      {"float", Type::Float32}, {"float32", Type::Float32}, {"double", Type::Float64}, {"float64", Type::Float64}};
+      {"char", Type::Int8},      {"int8", Type::Int8},       {"uchar", Type::UInt8},
+      {"uint8", Type::UInt8},    {"short", Type::Int16},     {"int16", Type::Int16},
+      {"ushort", Type::UInt16},  {"uint16", Type::UInt16},   {"int", Type::Int32},
+      {"int32", Type::Int32},    {"uint", Type::UInt32},     {"uint32", Type::UInt32},
+      {"float", Type::Float32},  {"float32", Type::Float32}, {"double", Type::Float64},
+      {"float64", Type::Float64}};
   for (const auto& [n, ty] : names)
     if (s == n) {
       t = ty;
@@ -140,7 +142,8 @@ class BodyReader {
 // A value read from the file, for a message: integers as integers, anything else as %g
 // (a cast of NaN or 1e300 to an integer type would be undefined behaviour).
 std::string number_text(double v) {
-  if (std::isfinite(v) && std::fabs(v) < 9e15 && v == std::floor(v)) return std::to_string(static_cast<long long>(v));
+  if (std::isfinite(v) && std::fabs(v) < 9e15 && v == std::floor(v))
+    return std::to_string(static_cast<long long>(v));
   char buf[32];
   std::snprintf(buf, sizeof(buf), "%g", v);
   return buf;
@@ -164,7 +167,8 @@ TriangleMesh parse_ply(const void* data, size_t size, const std::string& file) {
   const std::string head(reinterpret_cast<const char*>(bytes), std::min(size, kMaxHeader));
   const size_t end_pos = head.find("end_header");
   if (head.rfind("ply", 0) != 0) throw LoadError(file, "header", "not a PLY file (it must start with 'ply')");
-  if (end_pos == std::string::npos) throw LoadError(file, "header", "no 'end_header' line in the first 64 KiB");
+  if (end_pos == std::string::npos)
+    throw LoadError(file, "header", "no 'end_header' line in the first 64 KiB");
   size_t body_start = end_pos + std::strlen("end_header");
   if (body_start < size && bytes[body_start] == '\r') ++body_start;
   if (body_start < size && bytes[body_start] == '\n') ++body_start;
@@ -186,10 +190,14 @@ TriangleMesh parse_ply(const void* data, size_t size, const std::string& file) {
     if (word == "format") {
       std::string f, version;
       in >> f >> version;
-      if (f == "ascii") format = PlyFormat::Ascii;
-      else if (f == "binary_little_endian") format = PlyFormat::BinaryLittleEndian;
-      else if (f == "binary_big_endian") format = PlyFormat::BinaryBigEndian;
-      else throw LoadError(file, where, "unknown format '" + f + "'");
+      if (f == "ascii")
+        format = PlyFormat::Ascii;
+      else if (f == "binary_little_endian")
+        format = PlyFormat::BinaryLittleEndian;
+      else if (f == "binary_big_endian")
+        format = PlyFormat::BinaryBigEndian;
+      else
+        throw LoadError(file, where, "unknown format '" + f + "'");
       if (version != "1.0") throw LoadError(file, where, "unsupported PLY version '" + version + "'");
       have_format = true;
     } else if (word == "element") {
@@ -260,10 +268,12 @@ TriangleMesh parse_ply(const void* data, size_t size, const std::string& file) {
   for (const auto& e : elements) {
     size_t min_bytes = 0;
     for (const auto& p : e.properties) min_bytes += p.is_list ? type_size(p.count_type) : type_size(p.type);
-    if (format == PlyFormat::Ascii) min_bytes = std::max<size_t>(1, e.properties.size() * 2);  // "0 " per value
+    if (format == PlyFormat::Ascii)
+      min_bytes = std::max<size_t>(1, e.properties.size() * 2);  // "0 " per value
     if (min_bytes > 0 && e.count > body.remaining() / min_bytes)
-      throw LoadError(file, e.name, "the header declares " + std::to_string(e.count) + " " + e.name +
-                                         " entries but the file is too short for them (truncated?)");
+      throw LoadError(file, e.name,
+                      "the header declares " + std::to_string(e.count) + " " + e.name +
+                          " entries but the file is too short for them (truncated?)");
   }
 
   TriangleMesh mesh;
@@ -285,16 +295,20 @@ TriangleMesh parse_ply(const void* data, size_t size, const std::string& file) {
           continue;
         }
         const double count_d = body.read(p.count_type, where);
-        if (!(count_d >= 0 && count_d <= 1e6)) throw LoadError(file, where, "list length " + number_text(count_d) + " is invalid");
+        if (!(count_d >= 0 && count_d <= 1e6))
+          throw LoadError(file, where, "list length " + number_text(count_d) + " is invalid");
         const size_t count = static_cast<size_t>(count_d);
         if (is_face && static_cast<int>(k) == face_list) {
-          if (count < 3) throw LoadError(file, where, "has " + std::to_string(count) + " vertices; a face needs at least 3");
+          if (count < 3)
+            throw LoadError(file, where,
+                            "has " + std::to_string(count) + " vertices; a face needs at least 3");
           std::uint32_t first = 0, prev = 0;
           for (size_t j = 0; j < count; ++j) {
             const double idx = body.read(p.type, where);
             if (idx < 0 || idx >= double(vertex_el->count) || idx != std::floor(idx))
-              throw LoadError(file, where, "vertex index " + number_text(idx) +
-                                                " is out of range (" + std::to_string(vertex_el->count) + " vertices)");
+              throw LoadError(file, where,
+                              "vertex index " + number_text(idx) + " is out of range (" +
+                                  std::to_string(vertex_el->count) + " vertices)");
             const auto v = static_cast<std::uint32_t>(idx);
             if (j == 0) first = v;
             if (j >= 2) mesh.triangles.insert(mesh.triangles.end(), {first, prev, v});  // fan
@@ -309,12 +323,16 @@ TriangleMesh parse_ply(const void* data, size_t size, const std::string& file) {
         if (!std::isfinite(x) || !std::isfinite(y) || !std::isfinite(z))
           throw LoadError(file, where, "coordinate is not finite");
         mesh.positions.insert(mesh.positions.end(), {float(x), float(y), float(z)});
-        if (has_normals) mesh.normals.insert(mesh.normals.end(), {float(values[inx]), float(values[iny]), float(values[inz])});
+        if (has_normals)
+          mesh.normals.insert(mesh.normals.end(),
+                              {float(values[inx]), float(values[iny]), float(values[inz])});
         if (has_colors) {
           for (int c : {ir, ig, ib}) {
-            const bool is_float = e.properties[c].type == Type::Float32 || e.properties[c].type == Type::Float64;
+            const bool is_float =
+                e.properties[c].type == Type::Float32 || e.properties[c].type == Type::Float64;
             const double v = is_float ? values[c] * 255.0 : values[c];
-            mesh.colors.push_back(static_cast<std::uint8_t>(std::clamp(std::lround(std::isfinite(v) ? v : 0.0), 0L, 255L)));
+            mesh.colors.push_back(
+                static_cast<std::uint8_t>(std::clamp(std::lround(std::isfinite(v) ? v : 0.0), 0L, 255L)));
           }
         }
         if (has_uvs) mesh.uvs.insert(mesh.uvs.end(), {float(values[iu]), float(values[iv])});
@@ -337,8 +355,9 @@ std::string ply_bytes(const TriangleMesh& m, PlyFormat format) {
              uvs = m.uvs.size() == 2 * nv && nv > 0;
   std::ostringstream out;
   out << "ply\nformat "
-      << (format == PlyFormat::Ascii ? "ascii" : format == PlyFormat::BinaryLittleEndian ? "binary_little_endian"
-                                                                                          : "binary_big_endian")
+      << (format == PlyFormat::Ascii                ? "ascii"
+          : format == PlyFormat::BinaryLittleEndian ? "binary_little_endian"
+                                                    : "binary_big_endian")
       << " 1.0\ncomment written by ctrlavatar\nelement vertex " << nv
       << "\nproperty float x\nproperty float y\nproperty float z\n";
   if (normals) out << "property float nx\nproperty float ny\nproperty float nz\n";
@@ -350,13 +369,17 @@ std::string ply_bytes(const TriangleMesh& m, PlyFormat format) {
     out.precision(std::numeric_limits<float>::max_digits10);
     for (size_t v = 0; v < nv; ++v) {
       out << m.positions[3 * v] << ' ' << m.positions[3 * v + 1] << ' ' << m.positions[3 * v + 2];
-      if (normals) out << ' ' << m.normals[3 * v] << ' ' << m.normals[3 * v + 1] << ' ' << m.normals[3 * v + 2];
-      if (colors) out << ' ' << int(m.colors[3 * v]) << ' ' << int(m.colors[3 * v + 1]) << ' ' << int(m.colors[3 * v + 2]);
+      if (normals)
+        out << ' ' << m.normals[3 * v] << ' ' << m.normals[3 * v + 1] << ' ' << m.normals[3 * v + 2];
+      if (colors)
+        out << ' ' << int(m.colors[3 * v]) << ' ' << int(m.colors[3 * v + 1]) << ' '
+            << int(m.colors[3 * v + 2]);
       if (uvs) out << ' ' << m.uvs[2 * v] << ' ' << m.uvs[2 * v + 1];
       out << '\n';
     }
     for (size_t f = 0; f < nf; ++f)
-      out << "3 " << m.triangles[3 * f] << ' ' << m.triangles[3 * f + 1] << ' ' << m.triangles[3 * f + 2] << '\n';
+      out << "3 " << m.triangles[3 * f] << ' ' << m.triangles[3 * f + 1] << ' ' << m.triangles[3 * f + 2]
+          << '\n';
     return out.str();
   }
   const bool swap = format == PlyFormat::BinaryBigEndian;

@@ -29,7 +29,8 @@ TriangleMesh uv_sphere(double radius, int rings, int segments, bool with_attribu
   for (int i = 0; i < rings; ++i)
     for (int j = 0; j < segments; ++j) {
       if (i > 0) m.triangles.insert(m.triangles.end(), {id(i, j), id(i + 1, j), id(i, j + 1)});
-      if (i + 1 < rings) m.triangles.insert(m.triangles.end(), {id(i, j + 1), id(i + 1, j), id(i + 1, j + 1)});
+      if (i + 1 < rings)
+        m.triangles.insert(m.triangles.end(), {id(i, j + 1), id(i + 1, j), id(i + 1, j + 1)});
     }
   return m;
 }
@@ -39,8 +40,9 @@ TriangleMesh torus(double R, double r, int nu, int nv) {
   for (int i = 0; i < nu; ++i)
     for (int j = 0; j < nv; ++j) {
       const double u = 2 * M_PI * i / nu, v = 2 * M_PI * j / nv;
-      m.positions.insert(m.positions.end(), {float((R + r * std::cos(v)) * std::cos(u)),
-                                             float((R + r * std::cos(v)) * std::sin(u)), float(r * std::sin(v))});
+      m.positions.insert(m.positions.end(),
+                         {float((R + r * std::cos(v)) * std::cos(u)),
+                          float((R + r * std::cos(v)) * std::sin(u)), float(r * std::sin(v))});
     }
   auto id = [&](int i, int j) { return std::uint32_t((i % nu) * nv + (j % nv)); };
   for (int i = 0; i < nu; ++i)

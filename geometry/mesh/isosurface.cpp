@@ -18,9 +18,13 @@ constexpr int kAxisBits = 20;
 constexpr uint64_t kAxisMask = (uint64_t{1} << kAxisBits) - 1;
 constexpr uint64_t kEmpty = ~uint64_t{0};
 
-uint64_t node_key(uint64_t i, uint64_t j, uint64_t k) { return i | (j << kAxisBits) | (k << (2 * kAxisBits)); }
+uint64_t node_key(uint64_t i, uint64_t j, uint64_t k) {
+  return i | (j << kAxisBits) | (k << (2 * kAxisBits));
+}
 // Corner c of a cube (bit 0 = +x, bit 1 = +y, bit 2 = +z) of edge `s` nodes.
-uint64_t corner_offset(int c, uint64_t s) { return node_key((c & 1) * s, ((c >> 1) & 1) * s, ((c >> 2) & 1) * s); }
+uint64_t corner_offset(int c, uint64_t s) {
+  return node_key((c & 1) * s, ((c >> 1) & 1) * s, ((c >> 2) & 1) * s);
+}
 
 // Open-addressing map from a 64-bit key to a dense index (insertion order): the band's nodes and
 // edge vertices. Memory stays proportional to what was inserted.
@@ -116,9 +120,11 @@ class BrickStore {
  private:
   static constexpr size_t kNodes = 64;
   // Each axis index shifted right by 2 (bits that would cross into the next axis's field dropped).
-  static constexpr uint64_t kBrickMask = (kAxisMask >> 2) | ((kAxisMask >> 2) << kAxisBits) | ((kAxisMask >> 2) << (2 * kAxisBits));
+  static constexpr uint64_t kBrickMask =
+      (kAxisMask >> 2) | ((kAxisMask >> 2) << kAxisBits) | ((kAxisMask >> 2) << (2 * kAxisBits));
   static size_t local(uint64_t key) {
-    return static_cast<size_t>((key & 3) | (((key >> kAxisBits) & 3) << 2) | (((key >> (2 * kAxisBits)) & 3) << 4));
+    return static_cast<size_t>((key & 3) | (((key >> kAxisBits) & 3) << 2) |
+                               (((key >> (2 * kAxisBits)) & 3) << 4));
   }
   size_t brick(uint64_t key) {
     const uint64_t b = (key >> 2) & kBrickMask;
@@ -145,9 +151,11 @@ class Extractor {
  public:
   Extractor(const ScalarField& field, const IsosurfaceOptions& options) : field_(field), options_(options) {
     if (!(options.cell_size > 0) || !std::isfinite(options.cell_size))
-      throw std::invalid_argument("extract_isosurface: cell_size must be positive (got " + std::to_string(options.cell_size) + ")");
+      throw std::invalid_argument("extract_isosurface: cell_size must be positive (got " +
+                                  std::to_string(options.cell_size) + ")");
     if (options.coarse_levels < 0 || options.coarse_levels > 12)
-      throw std::invalid_argument("extract_isosurface: coarse_levels must be in [0, 12] (got " + std::to_string(options.coarse_levels) + ")");
+      throw std::invalid_argument("extract_isosurface: coarse_levels must be in [0, 12] (got " +
+                                  std::to_string(options.coarse_levels) + ")");
     if (!(options.lipschitz_bound > 0))
       throw std::invalid_argument("extract_isosurface: lipschitz_bound must be positive");
     const uint64_t coarsest = uint64_t{1} << options.coarse_levels;
@@ -156,9 +164,11 @@ class Extractor {
       if (!(extent > 0) || !std::isfinite(extent))
         throw std::invalid_argument("extract_isosurface: empty box (upper must exceed lower on every axis)");
       const double cells = std::ceil(extent / options.cell_size);
-      const uint64_t rounded = (static_cast<uint64_t>(std::max(1.0, std::min(cells, 1e7))) + coarsest - 1) / coarsest * coarsest;
+      const uint64_t rounded =
+          (static_cast<uint64_t>(std::max(1.0, std::min(cells, 1e7))) + coarsest - 1) / coarsest * coarsest;
       if (cells >= 1e7 || rounded + 1 > kAxisMask)
-        throw std::invalid_argument("extract_isosurface: the grid would have over 2^20 nodes along an axis; use larger cells");
+        throw std::invalid_argument(
+            "extract_isosurface: the grid would have over 2^20 nodes along an axis; use larger cells");
       cells_[a] = rounded;
     }
     nudge_ = 1e-6 * options.cell_size;
@@ -178,7 +188,8 @@ class Extractor {
     std::vector<uint64_t> children;
     for (int level = levels; level > 0; --level, step /= 2) {
       evaluate_corners(cells, step);
-      const double threshold = options_.lipschitz_bound * std::sqrt(3.0) * static_cast<double>(step) * options_.cell_size;
+      const double threshold =
+          options_.lipschitz_bound * std::sqrt(3.0) * static_cast<double>(step) * options_.cell_size;
       const uint64_t half = step / 2;
       children.clear();
       for (uint64_t cell : cells) {
@@ -202,8 +213,10 @@ class Extractor {
     for (uint64_t cell : children) polygonize(cell);
 
     IsosurfaceMesh mesh;
-    mesh.vertices = Eigen::Map<const Vertices>(positions_.data(), static_cast<Eigen::Index>(positions_.size() / 3), 3);
-    mesh.triangles = Eigen::Map<const Triangles>(triangles_.data(), static_cast<Eigen::Index>(triangles_.size() / 3), 3);
+    mesh.vertices =
+        Eigen::Map<const Vertices>(positions_.data(), static_cast<Eigen::Index>(positions_.size() / 3), 3);
+    mesh.triangles =
+        Eigen::Map<const Triangles>(triangles_.data(), static_cast<Eigen::Index>(triangles_.size() / 3), 3);
     return mesh;
   }
 
@@ -247,10 +260,13 @@ class Extractor {
       for (size_t n = 0; n < count; ++n) {
         const uint64_t key = pending[begin + n];
         double v = values[n];
-        if (!std::isfinite(v)) throw std::invalid_argument("extract_isosurface: the field returned a non-finite value at " + describe(key));
+        if (!std::isfinite(v))
+          throw std::invalid_argument("extract_isosurface: the field returned a non-finite value at " +
+                                      describe(key));
         if (v <= 0 && on_boundary(key))
-          throw std::invalid_argument("extract_isosurface: the field is not positive on the grid's boundary at " + describe(key) +
-                                      " (enlarge the box)");
+          throw std::invalid_argument(
+              "extract_isosurface: the field is not positive on the grid's boundary at " + describe(key) +
+              " (enlarge the box)");
         if (std::abs(v) < nudge_) v = nudge_;  // no vertex on a node: see the header
         store_.value(store_.node(key)) = v;
       }
@@ -292,7 +308,8 @@ class Extractor {
   }
   double distance2(int32_t p, int32_t q) const {
     double d = 0;
-    for (int a = 0; a < 3; ++a) d += (positions_[3 * p + a] - positions_[3 * q + a]) * (positions_[3 * p + a] - positions_[3 * q + a]);
+    for (int a = 0; a < 3; ++a)
+      d += (positions_[3 * p + a] - positions_[3 * q + a]) * (positions_[3 * p + a] - positions_[3 * q + a]);
     return d;
   }
   void emit(int32_t a, int32_t b, int32_t c) {

@@ -19,10 +19,11 @@ namespace ctrlavatar::geometry {
 using ScalarField = std::function<void(const double* xyz, size_t count, double* values)>;
 
 struct IsosurfaceOptions {
-  Eigen::Vector3d lower = Eigen::Vector3d::Constant(-1.0);  // the field must be positive on the box's boundary
+  Eigen::Vector3d lower =
+      Eigen::Vector3d::Constant(-1.0);  // the field must be positive on the box's boundary
   Eigen::Vector3d upper = Eigen::Vector3d::Constant(1.0);
-  double cell_size = 0.01;        // finest cell edge, in the field's units
-  int coarse_levels = 3;          // cells are found on grids 2^k coarser first; 0 = evaluate every node (dense)
+  double cell_size = 0.01;  // finest cell edge, in the field's units
+  int coarse_levels = 3;    // cells are found on grids 2^k coarser first; 0 = evaluate every node (dense)
   // The narrow band assumes the field changes by at most this much per unit of distance (1 for a
   // true distance; a smooth union or a scaled distance can be a little steeper): a coarse cell is
   // refined only when some corner's |value| < lipschitz_bound x its diagonal. Too small a bound

@@ -16,16 +16,18 @@ namespace {
 
 constexpr size_t kBytesPerCell = 32 + 4 + 4 + 4 + 144;  // corners, cell, count, first, ≤ 12 triangles
 constexpr size_t kLargestPerCell = 144;
-constexpr size_t kBytesPerVertex = 4 + 8 + 12;          // key, end values, position
+constexpr size_t kBytesPerVertex = 4 + 8 + 12;  // key, end values, position
 constexpr size_t kLargestPerVertex = 12;
 
 std::uint32_t u32(size_t v) {
-  if (v > std::numeric_limits<std::uint32_t>::max()) throw std::length_error("marching cubes: count exceeds 2^32");
+  if (v > std::numeric_limits<std::uint32_t>::max())
+    throw std::length_error("marching cubes: count exceeds 2^32");
   return static_cast<std::uint32_t>(v);
 }
 
 template <class T>
-ocl::Buffer<T> make_buffer(ocl::Context& ctx, size_t count, const std::string& label, AllocationLog& log, size_t& pass) {
+ocl::Buffer<T> make_buffer(ocl::Context& ctx, size_t count, const std::string& label, AllocationLog& log,
+                           size_t& pass) {
   log.note_buffer(count * sizeof(T), label);
   pass += count * sizeof(T);
   return ocl::Buffer<T>(ctx, count, label);
@@ -34,7 +36,8 @@ ocl::Buffer<T> make_buffer(ocl::Context& ctx, size_t count, const std::string& l
 }  // namespace
 
 MarchedMesh march_occupancy_grid(ocl::Context& ctx, const OccupancyGrid& grid, GridField* field,
-                                 const MarchingOptions& options, const MemoryBudget& budget, AllocationLog& log) {
+                                 const MarchingOptions& options, const MemoryBudget& budget,
+                                 AllocationLog& log) {
   if (grid.cells.empty())
     throw std::runtime_error("marching cubes: no surface: no sign-changing cell among the " +
                              std::to_string(grid.nodes.size()) + " nodes of the last level");
@@ -42,10 +45,12 @@ MarchedMesh march_occupancy_grid(ocl::Context& ctx, const OccupancyGrid& grid, G
   const std::uint32_t R = u32(static_cast<size_t>(grid.resolution)), N = R + 1;
   const Eigen::Vector3d h = grid.spacing();
   const auto& program = ctx.program("mesh_marching_cubes.cl", options.kernel_options);
-  ocl::Kernel count_k(program, "mesh_mc_count"), write_k(program, "mesh_mc_write"), vertex_k(program, "mesh_mc_vertices");
+  ocl::Kernel count_k(program, "mesh_mc_count"), write_k(program, "mesh_mc_write"),
+      vertex_k(program, "mesh_mc_vertices");
 
   // ---- triangles as edge keys, chunk by chunk of cells
-  const size_t cell_chunk = std::max<size_t>(1, std::min(budget.max_alloc_bytes / kLargestPerCell, budget.total_bytes / kBytesPerCell));
+  const size_t cell_chunk = std::max<size_t>(
+      1, std::min(budget.max_alloc_bytes / kLargestPerCell, budget.total_bytes / kBytesPerCell));
   std::vector<std::uint32_t> tri_keys;
   std::vector<float> corners;
   for (size_t begin = 0; begin < grid.cells.size(); begin += cell_chunk) {
@@ -56,10 +61,12 @@ MarchedMesh march_occupancy_grid(ocl::Context& ctx, const OccupancyGrid& grid, G
       const std::uint32_t i = cell % R, j = (cell / R) % R, k = cell / (R * R), origin = i + N * (j + N * k);
       // Corners in x-pairs (n, n + 1): the second is almost always the next node in the list.
       for (int b = 0; b < 8; b += 2) {
-        const std::uint32_t n0 = origin + N * (static_cast<std::uint32_t>((b >> 1) & 1) + N * static_cast<std::uint32_t>((b >> 2) & 1));
+        const std::uint32_t n0 = origin + N * (static_cast<std::uint32_t>((b >> 1) & 1) +
+                                               N * static_cast<std::uint32_t>((b >> 2) & 1));
         const auto it = std::lower_bound(grid.nodes.begin(), grid.nodes.end(), n0);
         if (it == grid.nodes.end() || *it != n0 || it + 1 == grid.nodes.end() || it[1] != n0 + 1)
-          throw std::logic_error("marching cubes: a corner of cell " + std::to_string(cell) + " was not evaluated");
+          throw std::logic_error("marching cubes: a corner of cell " + std::to_string(cell) +
+                                 " was not evaluated");
         const size_t at = static_cast<size_t>(it - grid.nodes.begin());
         corners[8 * c + static_cast<size_t>(b)] = grid.values[at];
         corners[8 * c + static_cast<size_t>(b) + 1] = grid.values[at + 1];
@@ -79,7 +86,8 @@ MarchedMesh march_occupancy_grid(ocl::Context& ctx, const OccupancyGrid& grid, G
     std::vector<cl_uint> first(n);
     size_t total = 0;
     for (size_t c = 0; c < n; ++c) {
-      if (counts[c] > 12) throw std::logic_error("marching cubes: a cell reported " + std::to_string(counts[c]) + " triangles");
+      if (counts[c] > 12)
+        throw std::logic_error("marching cubes: a cell reported " + std::to_string(counts[c]) + " triangles");
       first[c] = u32(total);
       total += counts[c];
     }
@@ -87,8 +95,8 @@ MarchedMesh march_occupancy_grid(ocl::Context& ctx, const OccupancyGrid& grid, G
     if (total > 0) {
       auto keys_d = make_buffer<cl_uint>(ctx, 3 * total, "marching triangle keys", log, pass);
       keys_d.poison(q);
-      write_k.set_args(corners_d, cells_d, first_d, u32(n), R, static_cast<float>(h.x()), static_cast<float>(h.y()),
-                       static_cast<float>(h.z()), keys_d);
+      write_k.set_args(corners_d, cells_d, first_d, u32(n), R, static_cast<float>(h.x()),
+                       static_cast<float>(h.y()), static_cast<float>(h.z()), keys_d);
       write_k.launch1d(q, n, 64);
       const size_t at = tri_keys.size();
       tri_keys.resize(at + 3 * total);
@@ -127,7 +135,8 @@ MarchedMesh march_occupancy_grid(ocl::Context& ctx, const OccupancyGrid& grid, G
   std::vector<std::uint64_t>().swap(scratch);
   const size_t V = vertex_keys.size();
   std::vector<float> positions(3 * V);
-  const size_t vertex_chunk = std::max<size_t>(1, std::min(budget.max_alloc_bytes / kLargestPerVertex, budget.total_bytes / kBytesPerVertex));
+  const size_t vertex_chunk = std::max<size_t>(
+      1, std::min(budget.max_alloc_bytes / kLargestPerVertex, budget.total_bytes / kBytesPerVertex));
   for (size_t begin = 0; begin < V; begin += vertex_chunk) {
     const size_t n = std::min(vertex_chunk, V - begin);
     std::vector<float> ends(2 * n);
@@ -143,9 +152,9 @@ MarchedMesh march_occupancy_grid(ocl::Context& ctx, const OccupancyGrid& grid, G
     keys_d.upload(q, vertex_keys.data() + begin, n, 0);
     ends_d.upload(q, ends);
     pos_d.poison(q);
-    vertex_k.set_args(keys_d, ends_d, u32(n), N, static_cast<float>(grid.box.lower.x()), static_cast<float>(grid.box.lower.y()),
-                      static_cast<float>(grid.box.lower.z()), static_cast<float>(h.x()), static_cast<float>(h.y()),
-                      static_cast<float>(h.z()), pos_d);
+    vertex_k.set_args(keys_d, ends_d, u32(n), N, static_cast<float>(grid.box.lower.x()),
+                      static_cast<float>(grid.box.lower.y()), static_cast<float>(grid.box.lower.z()),
+                      static_cast<float>(h.x()), static_cast<float>(h.y()), static_cast<float>(h.z()), pos_d);
     vertex_k.launch1d(q, n, 64);
     pos_d.download(q, positions.data() + 3 * begin, 3 * n, 0);
     log.note_pass(pass);
@@ -154,7 +163,8 @@ MarchedMesh march_occupancy_grid(ocl::Context& ctx, const OccupancyGrid& grid, G
 
   Triangles all(static_cast<Eigen::Index>(T), 3);
   for (size_t t = 0; t < T; ++t)
-    for (int a = 0; a < 3; ++a) all(static_cast<Eigen::Index>(t), a) = corner_vertex[3 * t + static_cast<size_t>(a)];
+    for (int a = 0; a < 3; ++a)
+      all(static_cast<Eigen::Index>(t), a) = corner_vertex[3 * t + static_cast<size_t>(a)];
 
   // ---- the largest component (by area; ties: the first in triangle order). Components by shared
   // vertices, with a union-find: each vertex lies on one grid edge and the output is vertex-manifold,
@@ -169,7 +179,8 @@ MarchedMesh march_occupancy_grid(ocl::Context& ctx, const OccupancyGrid& grid, G
   for (size_t t = 0; t < T; ++t) {
     const Eigen::Index r = static_cast<Eigen::Index>(t);
     for (int a = 1; a < 3; ++a) {
-      std::uint32_t x = find(static_cast<std::uint32_t>(all(r, 0))), y = find(static_cast<std::uint32_t>(all(r, a)));
+      std::uint32_t x = find(static_cast<std::uint32_t>(all(r, 0))),
+                    y = find(static_cast<std::uint32_t>(all(r, a)));
       if (x != y) parent[std::max(x, y)] = std::min(x, y);  // the root is the smallest vertex: deterministic
     }
   }
@@ -220,13 +231,15 @@ MarchedMesh march_occupancy_grid(ocl::Context& ctx, const OccupancyGrid& grid, G
   mesh.triangles.resize(static_cast<Eigen::Index>(kept.size()), 3);
   for (size_t t = 0; t < kept.size(); ++t)
     for (int a = 0; a < 3; ++a)
-      mesh.triangles(static_cast<Eigen::Index>(t), a) = remap[static_cast<size_t>(all(static_cast<Eigen::Index>(kept[t]), a))];
+      mesh.triangles(static_cast<Eigen::Index>(t), a) =
+          remap[static_cast<size_t>(all(static_cast<Eigen::Index>(kept[t]), a))];
 
   // ---- normals from the field's gradient at the final vertices
   if (field) {
     const size_t n_v = kept_vertices;
-    const size_t chunk = std::max<size_t>(1, std::min(n_v, chunk_points(budget, field->gradient_bytes_per_point(),
-                                                                         field->gradient_largest_bytes_per_point())));
+    const size_t chunk =
+        std::max<size_t>(1, std::min(n_v, chunk_points(budget, field->gradient_bytes_per_point(),
+                                                       field->gradient_largest_bytes_per_point())));
     std::vector<float> xyz, grad;
     mesh.normals.resize(static_cast<Eigen::Index>(n_v), 3);
     const Vertices faces = vertex_normals(mesh.vertices, mesh.triangles);
@@ -236,7 +249,9 @@ MarchedMesh march_occupancy_grid(ocl::Context& ctx, const OccupancyGrid& grid, G
       xyz.resize(3 * n);
       grad.assign(3 * n, std::numeric_limits<float>::quiet_NaN());
       for (size_t i = 0; i < n; ++i)
-        for (int a = 0; a < 3; ++a) xyz[3 * i + static_cast<size_t>(a)] = static_cast<float>(mesh.vertices(static_cast<Eigen::Index>(begin + i), a));
+        for (int a = 0; a < 3; ++a)
+          xyz[3 * i + static_cast<size_t>(a)] =
+              static_cast<float>(mesh.vertices(static_cast<Eigen::Index>(begin + i), a));
       field->gradients(ctx, xyz.data(), n, chunk, grad.data(), log);
       for (size_t i = 0; i < n; ++i) {
         const Eigen::Vector3d g(grad[3 * i], grad[3 * i + 1], grad[3 * i + 2]);

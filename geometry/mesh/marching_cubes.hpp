@@ -28,12 +28,12 @@ struct MarchingOptions {
 
 struct MarchedMesh {
   Vertices vertices;
-  Triangles triangles;        // counter-clockwise seen from outside
-  Vertices normals;           // per vertex, unit; empty when no field was given
-  size_t components = 0;      // before the filter
+  Triangles triangles;    // counter-clockwise seen from outside
+  Vertices normals;       // per vertex, unit; empty when no field was given
+  size_t components = 0;  // before the filter
   size_t components_discarded = 0;
   size_t triangles_discarded = 0;
-  double area = 0;            // of the kept triangles, box units²
+  double area = 0;  // of the kept triangles, box units²
   double area_discarded = 0;
   size_t fallback_normals = 0;  // vertices whose gradient was zero or non-finite
 };
@@ -41,6 +41,7 @@ struct MarchedMesh {
 // `field` may be null (no normals). Throws std::runtime_error when the grid has no sign-changing
 // cell (naming the count of nodes evaluated).
 MarchedMesh march_occupancy_grid(ocl::Context& ctx, const OccupancyGrid& grid, GridField* field,
-                                 const MarchingOptions& options, const MemoryBudget& budget, AllocationLog& log);
+                                 const MarchingOptions& options, const MemoryBudget& budget,
+                                 AllocationLog& log);
 
 }  // namespace ctrlavatar::geometry

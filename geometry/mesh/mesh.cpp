@@ -23,7 +23,8 @@ Vertices vertex_normals(const Vertices& v, const Triangles& t) {
 double triangle_quality(const Eigen::Vector3d& a, const Eigen::Vector3d& b, const Eigen::Vector3d& c) {
   const double edges = (b - a).squaredNorm() + (c - b).squaredNorm() + (a - c).squaredNorm();
   if (edges == 0) return 0;
-  return 2 * std::sqrt(3.0) * (b - a).cross(c - a).norm() / edges;  // 4√3·area / Σ edge², area = |ab × ac| / 2
+  return 2 * std::sqrt(3.0) * (b - a).cross(c - a).norm() /
+         edges;  // 4√3·area / Σ edge², area = |ab × ac| / 2
 }
 
 }  // namespace ctrlavatar::geometry

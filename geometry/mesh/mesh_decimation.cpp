@@ -20,7 +20,8 @@ using V3 = Eigen::Vector3d;
 struct Candidate {
   double cost;
   int32_t lo, hi;
-  uint32_t stamp_lo, stamp_hi;  // the position is recomputed when popped: a small entry keeps the heap in cache
+  uint32_t stamp_lo,
+      stamp_hi;  // the position is recomputed when popped: a small entry keeps the heap in cache
 };
 // The cheapest first; equal costs by (lo, hi), so the order never depends on the heap's history.
 struct Costlier {
@@ -43,9 +44,10 @@ class Decimator {
     for (Eigen::Index t = 0; t < triangles.rows(); ++t)
       for (int c = 0; c < 3; ++c)
         if (triangles(t, c) < 0 || triangles(t, c) >= n)
-          throw std::invalid_argument("decimate: triangle " + std::to_string(t) + " indexes vertex " + std::to_string(triangles(t, c)) +
-                                      " of " + std::to_string(n));
-    if (options.target_vertices < 4) throw std::invalid_argument("decimate: target_vertices must be at least 4");
+          throw std::invalid_argument("decimate: triangle " + std::to_string(t) + " indexes vertex " +
+                                      std::to_string(triangles(t, c)) + " of " + std::to_string(n));
+    if (options.target_vertices < 4)
+      throw std::invalid_argument("decimate: target_vertices must be at least 4");
     cos_max_turn_ = std::cos(options.max_normal_change_degrees * 3.14159265358979323846 / 180);
     faces_.resize(static_cast<size_t>(triangles.rows()));
     face_alive_.assign(faces_.size(), true);
@@ -71,7 +73,8 @@ class Decimator {
     }
     double edge_sum = 0;
     for (size_t f = 0; f < faces_.size(); ++f)
-      for (int c = 0; c < 3; ++c) edge_sum += (position(faces_[f][c]) - position(faces_[f][(c + 1) % 3])).norm();
+      for (int c = 0; c < 3; ++c)
+        edge_sum += (position(faces_[f][c]) - position(faces_[f][(c + 1) % 3])).norm();
     mean_edge_ = faces_.empty() ? 0 : edge_sum / (3.0 * static_cast<double>(faces_.size()));
     weld_length_ = 1e-4 * mean_edge_;
     for (size_t v = 0; v < vertex_faces_.size(); ++v) {
@@ -92,7 +95,8 @@ class Decimator {
     double requeued_at = 0;  // the queue's cheapest cost when the refused last went back
     size_t collapses_at_requeue = 0;
     while (live_vertices_ > options_.target_vertices) {
-      const bool progressed = result.collapses > collapses_at_requeue;  // else the refused would be refused again
+      const bool progressed =
+          result.collapses > collapses_at_requeue;  // else the refused would be refused again
       const bool dry = heap_.empty();
       if (dry || (!refused.empty() && progressed && heap_.front().cost > 2 * requeued_at)) {
         if (refused.empty() || !progressed) break;
@@ -102,7 +106,8 @@ class Decimator {
         size_t waiting = 0;
         for (const Refused& r : refused) {
           if (!current(r.candidate)) continue;
-          if (touched_[static_cast<size_t>(r.candidate.lo)] != r.touched_lo || touched_[static_cast<size_t>(r.candidate.hi)] != r.touched_hi)
+          if (touched_[static_cast<size_t>(r.candidate.lo)] != r.touched_lo ||
+              touched_[static_cast<size_t>(r.candidate.hi)] != r.touched_hi)
             enqueue(r.candidate);
           else
             refused[waiting++] = r;
@@ -132,14 +137,18 @@ class Decimator {
   V3 position(int32_t v) const { return vertices_.row(v).transpose(); }
   // Whether neither endpoint has changed since the candidate was computed.
   bool current(const Candidate& c) const {
-    return stamps_[static_cast<size_t>(c.lo)] == c.stamp_lo && stamps_[static_cast<size_t>(c.hi)] == c.stamp_hi &&
-           !vertex_faces_[static_cast<size_t>(c.lo)].empty() && !vertex_faces_[static_cast<size_t>(c.hi)].empty();
+    return stamps_[static_cast<size_t>(c.lo)] == c.stamp_lo &&
+           stamps_[static_cast<size_t>(c.hi)] == c.stamp_hi &&
+           !vertex_faces_[static_cast<size_t>(c.lo)].empty() &&
+           !vertex_faces_[static_cast<size_t>(c.hi)].empty();
   }
 
   // Drops dead faces from a vertex's list, returning it.
   std::vector<int32_t>& faces_of(int32_t v) {
     std::vector<int32_t>& list = vertex_faces_[static_cast<size_t>(v)];
-    list.erase(std::remove_if(list.begin(), list.end(), [&](int32_t f) { return !face_alive_[static_cast<size_t>(f)]; }), list.end());
+    list.erase(std::remove_if(list.begin(), list.end(),
+                              [&](int32_t f) { return !face_alive_[static_cast<size_t>(f)]; }),
+               list.end());
     return list;
   }
 
@@ -156,7 +165,8 @@ class Decimator {
   void push(int32_t u, int32_t w) {
     const int32_t lo = std::min(u, w), hi = std::max(u, w);
     V3 unused;
-    enqueue({placement(lo, hi, unused), lo, hi, stamps_[static_cast<size_t>(lo)], stamps_[static_cast<size_t>(hi)]});
+    enqueue({placement(lo, hi, unused), lo, hi, stamps_[static_cast<size_t>(lo)],
+             stamps_[static_cast<size_t>(hi)]});
   }
 
   // Most entries go stale (an endpoint changed) before they are popped; when they outnumber the
@@ -166,7 +176,8 @@ class Decimator {
     std::push_heap(heap_.begin(), heap_.end(), Costlier());
     // (At least live_vertices_ pushes between sweeps, so a sweep costs O(1) per push.)
     if (heap_.size() > 4 * live_vertices_ && heap_.size() > 1024 + swept_size_ + live_vertices_) {
-      heap_.erase(std::remove_if(heap_.begin(), heap_.end(), [&](const Candidate& e) { return !current(e); }), heap_.end());
+      heap_.erase(std::remove_if(heap_.begin(), heap_.end(), [&](const Candidate& e) { return !current(e); }),
+                  heap_.end());
       std::make_heap(heap_.begin(), heap_.end(), Costlier());
       swept_size_ = heap_.size();
     }
@@ -232,7 +243,8 @@ class Decimator {
     if (shared_.size() != 2) return false;  // not an interior manifold edge
     std::sort(shared_.begin(), shared_.end());
     common_.clear();
-    std::set_intersection(scratch_lo_.begin(), scratch_lo_.end(), scratch_hi_.begin(), scratch_hi_.end(), std::back_inserter(common_));
+    std::set_intersection(scratch_lo_.begin(), scratch_lo_.end(), scratch_hi_.begin(), scratch_hi_.end(),
+                          std::back_inserter(common_));
     // Link condition: the only common neighbours are the two opposite vertices; another would
     // pinch the surface (a handle or a tunnel closes).
     if (options_.check_link_condition && common_ != shared_) return false;

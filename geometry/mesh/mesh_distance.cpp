@@ -12,8 +12,8 @@
 
 namespace ctrlavatar::geometry {
 
-Eigen::Vector3d closest_point_on_triangle(const Eigen::Vector3d& p, const Eigen::Vector3d& a, const Eigen::Vector3d& b,
-                                          const Eigen::Vector3d& c) {
+Eigen::Vector3d closest_point_on_triangle(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
+                                          const Eigen::Vector3d& b, const Eigen::Vector3d& c) {
   const Eigen::Vector3d ab = b - a, ac = c - a, ap = p - a;
   const double d1 = ab.dot(ap), d2 = ac.dot(ap);
   if (d1 <= 0 && d2 <= 0) return a;
@@ -38,7 +38,8 @@ double point_triangle_distance(const Eigen::Vector3d& p, const Eigen::Vector3d& 
   return (p - closest_point_on_triangle(p, a, b, c)).norm();
 }
 
-std::vector<double> distance_to_mesh(const Vertices& points, const Vertices& mv, const Triangles& mt, double cap) {
+std::vector<double> distance_to_mesh(const Vertices& points, const Vertices& mv, const Triangles& mt,
+                                     double cap) {
   std::vector<double> out(static_cast<size_t>(points.rows()), cap);
   if (points.rows() == 0 || mt.rows() == 0) return out;
   // Cells about the size of a face; a point searches shells of cells outwards and stops once the
@@ -48,17 +49,21 @@ std::vector<double> distance_to_mesh(const Vertices& points, const Vertices& mv,
   const double h = std::max(std::min(cap, 2.0 * edge / static_cast<double>(mt.rows())), cap / 64);
   auto cell = [&](double x) { return static_cast<int64_t>(std::floor(x / h)); };
   auto key = [](int64_t x, int64_t y, int64_t z) {
-    return (static_cast<uint64_t>(x + (1 << 20)) << 42) | (static_cast<uint64_t>(y + (1 << 20)) << 21) | static_cast<uint64_t>(z + (1 << 20));
+    return (static_cast<uint64_t>(x + (1 << 20)) << 42) | (static_cast<uint64_t>(y + (1 << 20)) << 21) |
+           static_cast<uint64_t>(z + (1 << 20));
   };
-  const Eigen::Vector3d plo = points.colwise().minCoeff().transpose().array() - cap, phi = points.colwise().maxCoeff().transpose().array() + cap;
+  const Eigen::Vector3d plo = points.colwise().minCoeff().transpose().array() - cap,
+                        phi = points.colwise().maxCoeff().transpose().array() + cap;
   std::unordered_map<uint64_t, std::vector<int>> grid;
   for (Eigen::Index f = 0; f < mt.rows(); ++f) {
     Eigen::Vector3d lo = mv.row(mt(f, 0)).transpose(), hi = lo;
-    for (int k = 1; k < 3; ++k) lo = lo.cwiseMin(mv.row(mt(f, k)).transpose()), hi = hi.cwiseMax(mv.row(mt(f, k)).transpose());
+    for (int k = 1; k < 3; ++k)
+      lo = lo.cwiseMin(mv.row(mt(f, k)).transpose()), hi = hi.cwiseMax(mv.row(mt(f, k)).transpose());
     if ((hi.array() < plo.array()).any() || (lo.array() > phi.array()).any()) continue;
     for (int64_t x = cell(lo.x()); x <= cell(hi.x()); ++x)
       for (int64_t y = cell(lo.y()); y <= cell(hi.y()); ++y)
-        for (int64_t z = cell(lo.z()); z <= cell(hi.z()); ++z) grid[key(x, y, z)].push_back(static_cast<int>(f));
+        for (int64_t z = cell(lo.z()); z <= cell(hi.z()); ++z)
+          grid[key(x, y, z)].push_back(static_cast<int>(f));
   }
   const auto max_ring = static_cast<int64_t>(std::ceil(cap / h)) + 1;
   for (Eigen::Index i = 0; i < points.rows(); ++i) {
@@ -69,12 +74,14 @@ std::vector<double> distance_to_mesh(const Vertices& points, const Vertices& mv,
       for (int64_t x = cx - r; x <= cx + r; ++x)
         for (int64_t y = cy - r; y <= cy + r; ++y)
           for (int64_t z = cz - r; z <= cz + r; ++z) {
-            if (std::max({std::abs(x - cx), std::abs(y - cy), std::abs(z - cz)}) != r) continue;  // the shell only
+            if (std::max({std::abs(x - cx), std::abs(y - cy), std::abs(z - cz)}) != r)
+              continue;  // the shell only
             const auto it = grid.find(key(x, y, z));
             if (it == grid.end()) continue;
             for (int f : it->second)
-              best = std::min(best, point_triangle_distance(p, mv.row(mt(f, 0)).transpose(), mv.row(mt(f, 1)).transpose(),
-                                                            mv.row(mt(f, 2)).transpose()));
+              best = std::min(
+                  best, point_triangle_distance(p, mv.row(mt(f, 0)).transpose(), mv.row(mt(f, 1)).transpose(),
+                                                mv.row(mt(f, 2)).transpose()));
           }
       if (best <= static_cast<double>(r) * h) break;  // every unvisited cell is at least r·h away
     }
@@ -104,18 +111,23 @@ TriangleTree::TriangleTree(const Vertices& vertices, const Triangles& triangles,
   for (Eigen::Index f = 0; f < triangles_.rows(); ++f)
     for (int k = 0; k < 3; ++k)
       if (triangles_(f, k) < 0 || triangles_(f, k) >= vertices_.rows())
-        throw std::invalid_argument("triangle tree: face " + std::to_string(f) + " uses vertex " + std::to_string(triangles_(f, k)) +
-                                    " of " + std::to_string(vertices_.rows()));
+        throw std::invalid_argument("triangle tree: face " + std::to_string(f) + " uses vertex " +
+                                    std::to_string(triangles_(f, k)) + " of " +
+                                    std::to_string(vertices_.rows()));
   std::vector<Eigen::Vector3d> centroid(static_cast<size_t>(triangles_.rows()));
   for (Eigen::Index f = 0; f < triangles_.rows(); ++f)
     centroid[static_cast<size_t>(f)] =
-        (vertices_.row(triangles_(f, 0)) + vertices_.row(triangles_(f, 1)) + vertices_.row(triangles_(f, 2))).transpose() / 3.0;
+        (vertices_.row(triangles_(f, 0)) + vertices_.row(triangles_(f, 1)) + vertices_.row(triangles_(f, 2)))
+            .transpose() /
+        3.0;
   order_.resize(centroid.size());
   std::iota(order_.begin(), order_.end(), 0);
   nodes_.reserve(4 * centroid.size() / static_cast<size_t>(leaf_size_) + 2);
   build(0, static_cast<int>(triangles_.rows()), 1, centroid);
   // Median splits keep the depth at ⌈log2(F / leaf)⌉ + 1, far below the stack; checked all the same.
-  if (depth_ + 2 > kDeviceStack) throw std::invalid_argument("triangle tree: depth " + std::to_string(depth_) + " exceeds the search stack");
+  if (depth_ + 2 > kDeviceStack)
+    throw std::invalid_argument("triangle tree: depth " + std::to_string(depth_) +
+                                " exceeds the search stack");
 }
 
 int TriangleTree::build(int first, int count, int depth, const std::vector<Eigen::Vector3d>& centroid) {
@@ -138,10 +150,12 @@ int TriangleTree::build(int first, int count, int depth, const std::vector<Eigen
     (chi - clo).maxCoeff(&axis);
     const int mid = first + count / 2;
     // Ties by index, so the tree (and so which of two equidistant triangles wins) is deterministic.
-    std::nth_element(order_.begin() + first, order_.begin() + mid, order_.begin() + first + count, [&](int a, int b) {
-      const double ca = centroid[static_cast<size_t>(a)][axis], cb = centroid[static_cast<size_t>(b)][axis];
-      return ca < cb || (ca == cb && a < b);
-    });
+    std::nth_element(order_.begin() + first, order_.begin() + mid, order_.begin() + first + count,
+                     [&](int a, int b) {
+                       const double ca = centroid[static_cast<size_t>(a)][axis],
+                                    cb = centroid[static_cast<size_t>(b)][axis];
+                       return ca < cb || (ca == cb && a < b);
+                     });
     left = build(first, mid - first, depth + 1, centroid);
     right = build(mid, first + count - mid, depth + 1, centroid);
   }
@@ -215,11 +229,13 @@ DeviceTriangleTree::DeviceTriangleTree(ocl::Context& ctx, const TriangleTree& tr
   const auto nv = static_cast<size_t>(tree.vertices_.rows());
   std::vector<float> v(3 * nv);
   for (size_t i = 0; i < nv; ++i)
-    for (int k = 0; k < 3; ++k) v[3 * i + static_cast<size_t>(k)] = static_cast<float>(tree.vertices_(static_cast<Eigen::Index>(i), k));
+    for (int k = 0; k < 3; ++k)
+      v[3 * i + static_cast<size_t>(k)] = static_cast<float>(tree.vertices_(static_cast<Eigen::Index>(i), k));
   const size_t nt = tree.order_.size(), nn = tree.nodes_.size();
   std::vector<std::uint32_t> tri(3 * nt);
   for (size_t k = 0; k < nt; ++k)
-    for (int c = 0; c < 3; ++c) tri[3 * k + static_cast<size_t>(c)] = static_cast<std::uint32_t>(tree.triangles_(tree.order_[k], c));
+    for (int c = 0; c < 3; ++c)
+      tri[3 * k + static_cast<size_t>(c)] = static_cast<std::uint32_t>(tree.triangles_(tree.order_[k], c));
   // Boxes of the float positions (min and max are exact in float), so they bound what the kernel tests.
   std::vector<float> nf(8 * nn);
   std::vector<int> ni(4 * nn);
@@ -229,7 +245,8 @@ DeviceTriangleTree::DeviceTriangleTree(ocl::Context& ctx, const TriangleTree& tr
     for (int t = n.first; t < n.first + n.count; ++t)
       for (int c = 0; c < 3; ++c)
         for (int a = 0; a < 3; ++a) {
-          const float x = v[3 * tri[3 * static_cast<size_t>(t) + static_cast<size_t>(c)] + static_cast<size_t>(a)];
+          const float x =
+              v[3 * tri[3 * static_cast<size_t>(t) + static_cast<size_t>(c)] + static_cast<size_t>(a)];
           lo[a] = std::min(lo[a], x);
           hi[a] = std::max(hi[a], x);
         }
@@ -263,7 +280,8 @@ ClosestHits DeviceTriangleTree::closest(const Vertices& points, size_t max_chunk
   const size_t by_total = static_cast<size_t>(dev.global_mem_bytes) / 4 / 32;
   size_t chunk = std::max<size_t>(64, std::min({n, by_alloc, by_total}));
   if (max_chunk > 0) chunk = std::min(chunk, max_chunk);
-  ocl::Buffer<float> q(ctx_, 3 * chunk, "mesh-distance queries"), d(ctx_, chunk, "mesh-distances"), cp(ctx_, 3 * chunk, "closest points");
+  ocl::Buffer<float> q(ctx_, 3 * chunk, "mesh-distance queries"), d(ctx_, chunk, "mesh-distances"),
+      cp(ctx_, 3 * chunk, "closest points");
   ocl::Buffer<int> t(ctx_, chunk, "closest triangles");
   // Poisoned, so a query the kernel skipped shows as NaN / -1 rather than as stale memory.
   d.upload(ctx_.queue(), std::vector<float>(chunk, NAN));
@@ -275,7 +293,9 @@ ClosestHits DeviceTriangleTree::closest(const Vertices& points, size_t max_chunk
   for (size_t start = 0; start < n; start += chunk) {
     const size_t m = std::min(chunk, n - start);
     for (size_t i = 0; i < m; ++i)
-      for (int a = 0; a < 3; ++a) qf[3 * i + static_cast<size_t>(a)] = static_cast<float>(points(static_cast<Eigen::Index>(start + i), a));
+      for (int a = 0; a < 3; ++a)
+        qf[3 * i + static_cast<size_t>(a)] =
+            static_cast<float>(points(static_cast<Eigen::Index>(start + i), a));
     q.upload(ctx_.queue(), qf.data(), 3 * m);
     k.set_args(q, vertices_, tri_, node_f_, node_i_, order_, cl_uint(m), d, t, cp);
     k.launch1d(ctx_.queue(), m, 64);
@@ -288,7 +308,8 @@ ClosestHits DeviceTriangleTree::closest(const Vertices& points, size_t max_chunk
     for (size_t i = 0; i < m; ++i) {
       h.distance[start + i] = df[i];
       h.triangle[start + i] = tf[i];
-      for (int a = 0; a < 3; ++a) h.point(static_cast<Eigen::Index>(start + i), a) = pf[3 * i + static_cast<size_t>(a)];
+      for (int a = 0; a < 3; ++a)
+        h.point(static_cast<Eigen::Index>(start + i), a) = pf[3 * i + static_cast<size_t>(a)];
     }
   }
   return h;

@@ -20,16 +20,16 @@
 namespace ctrlavatar::geometry {
 
 // The point of triangle (a, b, c) closest to p.
-Eigen::Vector3d closest_point_on_triangle(const Eigen::Vector3d& p, const Eigen::Vector3d& a, const Eigen::Vector3d& b,
-                                          const Eigen::Vector3d& c);
+Eigen::Vector3d closest_point_on_triangle(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
+                                          const Eigen::Vector3d& b, const Eigen::Vector3d& c);
 // |p − closest_point_on_triangle(p, a, b, c)|.
 double point_triangle_distance(const Eigen::Vector3d& p, const Eigen::Vector3d& a, const Eigen::Vector3d& b,
                                const Eigen::Vector3d& c);
 
 // Distance from each point to a triangle mesh, capped at `cap` (exact below it), by a uniform grid
 // of cells about a face's size searched in shells outwards.
-std::vector<double> distance_to_mesh(const Vertices& points, const Vertices& mesh_vertices, const Triangles& mesh_triangles,
-                                     double cap);
+std::vector<double> distance_to_mesh(const Vertices& points, const Vertices& mesh_vertices,
+                                     const Triangles& mesh_triangles, double cap);
 
 // Per query: the distance to the mesh, the closest triangle (an index into the mesh's triangles;
 // ties: the first found, deterministic) and the closest point on it.

@@ -20,12 +20,14 @@ class Relaxer {
     for (Eigen::Index t = 0; t < triangles.rows(); ++t)
       for (int c = 0; c < 3; ++c)
         if (triangles(t, c) < 0 || triangles(t, c) >= vertices.rows())
-          throw std::invalid_argument("relax_mesh: triangle " + std::to_string(t) + " indexes vertex " + std::to_string(triangles(t, c)) +
-                                      " of " + std::to_string(vertices.rows()));
+          throw std::invalid_argument("relax_mesh: triangle " + std::to_string(t) + " indexes vertex " +
+                                      std::to_string(triangles(t, c)) + " of " +
+                                      std::to_string(vertices.rows()));
     cos_max_turn_ = std::cos(options.max_normal_change_degrees * 3.14159265358979323846 / 180);
     vertex_faces_.resize(static_cast<size_t>(vertices.rows()));
     for (Eigen::Index t = 0; t < triangles.rows(); ++t)
-      for (int c = 0; c < 3; ++c) vertex_faces_[static_cast<size_t>(triangles(t, c))].push_back(static_cast<int32_t>(t));
+      for (int c = 0; c < 3; ++c)
+        vertex_faces_[static_cast<size_t>(triangles(t, c))].push_back(static_cast<int32_t>(t));
   }
 
   RelaxationResult run() {
@@ -82,7 +84,9 @@ class Relaxer {
         int32_t d = -1;
         const int32_t g = across(f, a, b, d);
         if (g < 0 || d == c || adjacent(c, d)) continue;
-        if (vertex_faces_[static_cast<size_t>(a)].size() < 4 || vertex_faces_[static_cast<size_t>(b)].size() < 4) continue;
+        if (vertex_faces_[static_cast<size_t>(a)].size() < 4 ||
+            vertex_faces_[static_cast<size_t>(b)].size() < 4)
+          continue;
         const V3 pa = position(a), pb = position(b), pc = position(c), pd = position(d);
         const double before = std::min(triangle_quality(pa, pb, pc), triangle_quality(pb, pa, pd));
         const double after = std::min(triangle_quality(pa, pd, pc), triangle_quality(pd, pb, pc));
@@ -143,7 +147,8 @@ class Relaxer {
       move -= move.dot(unit) * unit;
       proposal.row(v) += move.transpose();
     }
-    if (options_.field && edge_count > 0) project(proposal, 1e-3 * edge_sum / static_cast<double>(edge_count));
+    if (options_.field && edge_count > 0)
+      project(proposal, 1e-3 * edge_sum / static_cast<double>(edge_count));
 
     size_t moves = 0;
     for (Eigen::Index v = 0; v < n; ++v) {
@@ -160,7 +165,9 @@ class Relaxer {
         }
         worst_before = std::min(worst_before, triangle_quality(before[0], before[1], before[2]));
         worst_after = std::min(worst_after, triangle_quality(after[0], after[1], after[2]));
-        if (turned((before[1] - before[0]).cross(before[2] - before[0]), (after[1] - after[0]).cross(after[2] - after[0]))) ok = false;
+        if (turned((before[1] - before[0]).cross(before[2] - before[0]),
+                   (after[1] - after[0]).cross(after[2] - after[0])))
+          ok = false;
       }
       if (!ok || worst_after < worst_before || (moved - old).norm() == 0) continue;
       vertices_.row(v) = moved.transpose();

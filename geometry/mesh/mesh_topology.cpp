@@ -45,7 +45,8 @@ void check_indices(const Triangles& triangles) {
   for (Eigen::Index t = 0; t < triangles.rows(); ++t)
     for (int c = 0; c < 3; ++c)
       if (triangles(t, c) < 0)
-        throw std::invalid_argument("mesh topology: triangle " + std::to_string(t) + " has a negative vertex index");
+        throw std::invalid_argument("mesh topology: triangle " + std::to_string(t) +
+                                    " has a negative vertex index");
 }
 
 std::vector<HalfEdge> sorted_half_edges(const Triangles& triangles, const std::vector<bool>* keep) {
@@ -63,7 +64,8 @@ std::vector<HalfEdge> sorted_half_edges(const Triangles& triangles, const std::v
 }
 
 // Triangles sharing an edge in one union-find; returns the component of each kept triangle.
-std::vector<int> components_from(const Triangles& triangles, const std::vector<HalfEdge>& edges, const std::vector<bool>* keep, int& count) {
+std::vector<int> components_from(const Triangles& triangles, const std::vector<HalfEdge>& edges,
+                                 const std::vector<bool>* keep, int& count) {
   const size_t n = static_cast<size_t>(triangles.rows());
   UnionFind sets(n);
   for (size_t e = 1; e < edges.size(); ++e)
@@ -85,18 +87,19 @@ std::vector<int> components_from(const Triangles& triangles, const std::vector<H
 using V3 = Eigen::Vector3d;
 
 // Whether segments pq and rs in 2D (including touching) intersect.
-bool segments_intersect_2d(const Eigen::Vector2d& p, const Eigen::Vector2d& q, const Eigen::Vector2d& r, const Eigen::Vector2d& s) {
+bool segments_intersect_2d(const Eigen::Vector2d& p, const Eigen::Vector2d& q, const Eigen::Vector2d& r,
+                           const Eigen::Vector2d& s) {
   auto cross = [](const Eigen::Vector2d& a, const Eigen::Vector2d& b, const Eigen::Vector2d& c) {
     return (b.x() - a.x()) * (c.y() - a.y()) - (b.y() - a.y()) * (c.x() - a.x());
   };
   const double d1 = cross(r, s, p), d2 = cross(r, s, q), d3 = cross(p, q, r), d4 = cross(p, q, s);
   if (((d1 > 0 && d2 < 0) || (d1 < 0 && d2 > 0)) && ((d3 > 0 && d4 < 0) || (d3 < 0 && d4 > 0))) return true;
   auto on_segment = [](const Eigen::Vector2d& a, const Eigen::Vector2d& b, const Eigen::Vector2d& c) {
-    return std::min(a.x(), b.x()) <= c.x() && c.x() <= std::max(a.x(), b.x()) && std::min(a.y(), b.y()) <= c.y() &&
-           c.y() <= std::max(a.y(), b.y());
+    return std::min(a.x(), b.x()) <= c.x() && c.x() <= std::max(a.x(), b.x()) &&
+           std::min(a.y(), b.y()) <= c.y() && c.y() <= std::max(a.y(), b.y());
   };
-  return (d1 == 0 && on_segment(r, s, p)) || (d2 == 0 && on_segment(r, s, q)) || (d3 == 0 && on_segment(p, q, r)) ||
-         (d4 == 0 && on_segment(p, q, s));
+  return (d1 == 0 && on_segment(r, s, p)) || (d2 == 0 && on_segment(r, s, q)) ||
+         (d3 == 0 && on_segment(p, q, r)) || (d4 == 0 && on_segment(p, q, s));
 }
 
 bool point_in_triangle_2d(const Eigen::Vector2d& p, const Eigen::Vector2d t[3]) {
@@ -106,8 +109,10 @@ bool point_in_triangle_2d(const Eigen::Vector2d& p, const Eigen::Vector2d t[3]) 
     const Eigen::Vector2d& b = t[(e + 1) % 3];
     const double c = (b.x() - a.x()) * (p.y() - a.y()) - (b.y() - a.y()) * (p.x() - a.x());
     if (c == 0) continue;
-    if (sign == 0) sign = c;
-    else if ((c > 0) != (sign > 0)) return false;
+    if (sign == 0)
+      sign = c;
+    else if ((c > 0) != (sign > 0))
+      return false;
   }
   return true;
 }
@@ -133,13 +138,20 @@ bool coplanar_intersect(const V3 a[3], const V3 b[3], const V3& normal) {
 bool interval(const double p[3], const double d[3], double& t0, double& t1) {
   // Find the vertex alone on its side.
   int lone;
-  if ((d[0] > 0) == (d[1] > 0) && d[0] != 0 && d[1] != 0) lone = 2;
-  else if ((d[0] > 0) == (d[2] > 0) && d[0] != 0 && d[2] != 0) lone = 1;
-  else if ((d[1] > 0) == (d[2] > 0) && d[1] != 0 && d[2] != 0) lone = 0;
-  else if (d[0] != 0) lone = 0;
-  else if (d[1] != 0) lone = 1;
-  else if (d[2] != 0) lone = 2;
-  else return false;  // coplanar
+  if ((d[0] > 0) == (d[1] > 0) && d[0] != 0 && d[1] != 0)
+    lone = 2;
+  else if ((d[0] > 0) == (d[2] > 0) && d[0] != 0 && d[2] != 0)
+    lone = 1;
+  else if ((d[1] > 0) == (d[2] > 0) && d[1] != 0 && d[2] != 0)
+    lone = 0;
+  else if (d[0] != 0)
+    lone = 0;
+  else if (d[1] != 0)
+    lone = 1;
+  else if (d[2] != 0)
+    lone = 2;
+  else
+    return false;  // coplanar
   const int a = (lone + 1) % 3, b = (lone + 2) % 3;
   t0 = p[a] + (p[lone] - p[a]) * d[a] / (d[a] - d[lone]);
   t1 = p[b] + (p[lone] - p[b]) * d[b] / (d[b] - d[lone]);
@@ -160,7 +172,8 @@ bool triangles_intersect(const V3 a[3], const V3 b[3]) {
   const double scale_a = na.norm(), scale_b = nb.norm();
   if (scale_a == 0 || scale_b == 0) return false;  // degenerate triangles do not cross anything
   double size = 0;
-  for (int i = 0; i < 3; ++i) size = std::max({size, (a[i] - a[(i + 1) % 3]).norm(), (b[i] - b[(i + 1) % 3]).norm()});
+  for (int i = 0; i < 3; ++i)
+    size = std::max({size, (a[i] - a[(i + 1) % 3]).norm(), (b[i] - b[(i + 1) % 3]).norm()});
   const double eps = 1e-10 * size;
   for (int i = 0; i < 3; ++i) {
     db[i] = na.dot(b[i] - a[0]) / scale_a;
@@ -192,11 +205,14 @@ MeshTopology mesh_topology(const Triangles& triangles) {
   for (size_t begin = 0; begin < edges.size();) {
     size_t end = begin + 1;
     size_t forward = edges[begin].forward;
-    while (end < edges.size() && edges[end].lo == edges[begin].lo && edges[end].hi == edges[begin].hi) forward += edges[end++].forward;
+    while (end < edges.size() && edges[end].lo == edges[begin].lo && edges[end].hi == edges[begin].hi)
+      forward += edges[end++].forward;
     const size_t uses = end - begin;
     ++topology.edges;
-    if (uses == 1) ++topology.boundary_edges;
-    else if (uses > 2 || forward != 1) ++topology.non_manifold_edges;
+    if (uses == 1)
+      ++topology.boundary_edges;
+    else if (uses > 2 || forward != 1)
+      ++topology.non_manifold_edges;
     begin = end;
   }
   int count = 0;
@@ -206,7 +222,8 @@ MeshTopology mesh_topology(const Triangles& triangles) {
   // Fan check: the triangles around a vertex, joined through the edges they share at it, must be
   // one group.
   int32_t max_vertex = -1;
-  for (Eigen::Index t = 0; t < triangles.rows(); ++t) max_vertex = std::max({max_vertex, triangles(t, 0), triangles(t, 1), triangles(t, 2)});
+  for (Eigen::Index t = 0; t < triangles.rows(); ++t)
+    max_vertex = std::max({max_vertex, triangles(t, 0), triangles(t, 1), triangles(t, 2)});
   const size_t n_vertices = static_cast<size_t>(max_vertex + 1);
   std::vector<size_t> start(n_vertices + 1, 0);
   for (Eigen::Index t = 0; t < triangles.rows(); ++t)
@@ -215,7 +232,8 @@ MeshTopology mesh_topology(const Triangles& triangles) {
   std::vector<int32_t> incident(start.back());
   std::vector<size_t> fill(start.begin(), start.end() - 1);
   for (Eigen::Index t = 0; t < triangles.rows(); ++t)
-    for (int c = 0; c < 3; ++c) incident[fill[static_cast<size_t>(triangles(t, c))]++] = static_cast<int32_t>(t);
+    for (int c = 0; c < 3; ++c)
+      incident[fill[static_cast<size_t>(triangles(t, c))]++] = static_cast<int32_t>(t);
   std::vector<std::pair<int32_t, size_t>> neighbours;  // (other vertex, local triangle)
   for (size_t v = 0; v < n_vertices; ++v) {
     const size_t n = start[v + 1] - start[v];
@@ -230,7 +248,8 @@ MeshTopology mesh_topology(const Triangles& triangles) {
     std::sort(neighbours.begin(), neighbours.end());
     UnionFind fan(n);
     for (size_t e = 1; e < neighbours.size(); ++e)
-      if (neighbours[e].first == neighbours[e - 1].first) fan.unite(neighbours[e].second, neighbours[e - 1].second);
+      if (neighbours[e].first == neighbours[e - 1].first)
+        fan.unite(neighbours[e].second, neighbours[e - 1].second);
     size_t groups = 0;
     for (size_t i = 0; i < n; ++i) groups += fan.find(i) == i;
     if (groups > 1) ++topology.non_manifold_vertices;
@@ -241,8 +260,8 @@ MeshTopology mesh_topology(const Triangles& triangles) {
 std::vector<int> triangle_components(const Triangles& triangles, const std::vector<bool>& keep, int& count) {
   check_indices(triangles);
   if (keep.size() != static_cast<size_t>(triangles.rows()))
-    throw std::invalid_argument("triangle_components: keep has " + std::to_string(keep.size()) + " entries for " +
-                                std::to_string(triangles.rows()) + " triangles");
+    throw std::invalid_argument("triangle_components: keep has " + std::to_string(keep.size()) +
+                                " entries for " + std::to_string(triangles.rows()) + " triangles");
   return components_from(triangles, sorted_half_edges(triangles, &keep), &keep, count);
 }
 
@@ -253,7 +272,8 @@ size_t count_self_intersections(const Vertices& vertices, const Triangles& trian
   for (Eigen::Index t = 0; t < triangles.rows(); ++t)
     for (int c = 0; c < 3; ++c)
       if (triangles(t, c) >= vertices.rows())
-        throw std::invalid_argument("count_self_intersections: triangle " + std::to_string(t) + " indexes past the vertices");
+        throw std::invalid_argument("count_self_intersections: triangle " + std::to_string(t) +
+                                    " indexes past the vertices");
   std::vector<V3> lo(n), hi(n);
   V3 all_lo = V3::Constant(std::numeric_limits<double>::infinity()), all_hi = -all_lo;
   double mean_extent = 0;
@@ -276,7 +296,9 @@ size_t count_self_intersections(const Vertices& vertices, const Triangles& trian
   while ((span / cell).array().ceil().prod() > 8.0 * static_cast<double>(n) + 64) cell *= 1.5;
   std::array<long, 3> dims;
   for (int a = 0; a < 3; ++a) dims[a] = std::max(1L, static_cast<long>(std::ceil(span[a] / cell)));
-  auto cell_of = [&](const V3& p, int a) { return std::clamp(static_cast<long>((p[a] - all_lo[a]) / cell), 0L, dims[a] - 1); };
+  auto cell_of = [&](const V3& p, int a) {
+    return std::clamp(static_cast<long>((p[a] - all_lo[a]) / cell), 0L, dims[a] - 1);
+  };
   std::vector<std::pair<long, int32_t>> entries;  // (cell, triangle)
   for (size_t t = 0; t < n; ++t) {
     long l[3], h[3];
@@ -286,7 +308,8 @@ size_t count_self_intersections(const Vertices& vertices, const Triangles& trian
     }
     for (long z = l[2]; z <= h[2]; ++z)
       for (long y = l[1]; y <= h[1]; ++y)
-        for (long x = l[0]; x <= h[0]; ++x) entries.push_back({(z * dims[1] + y) * dims[0] + x, static_cast<int32_t>(t)});
+        for (long x = l[0]; x <= h[0]; ++x)
+          entries.push_back({(z * dims[1] + y) * dims[0] + x, static_cast<int32_t>(t)});
   }
   std::sort(entries.begin(), entries.end());
   size_t found = 0;

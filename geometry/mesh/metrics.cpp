@@ -44,8 +44,9 @@ struct Direction {
   std::vector<uint8_t> label;  // empty when neither mesh has labels
 };
 
-Direction measure(const Vertices& fv, const Triangles& ft, const SurfaceSamples& s, const std::vector<uint8_t>& from_labels,
-                  const TriangleTree& to, const std::vector<uint8_t>& to_labels, DeviceTriangleTree* device) {
+Direction measure(const Vertices& fv, const Triangles& ft, const SurfaceSamples& s,
+                  const std::vector<uint8_t>& from_labels, const TriangleTree& to,
+                  const std::vector<uint8_t>& to_labels, DeviceTriangleTree* device) {
   const ClosestHits h = device ? device->closest(s.points) : to.closest(s.points);
   Direction d;
   d.distance = h.distance;
@@ -53,18 +54,22 @@ Direction measure(const Vertices& fv, const Triangles& ft, const SurfaceSamples&
   d.nc.resize(n);
   for (size_t i = 0; i < n; ++i) {
     if (h.triangle[i] < 0) throw std::runtime_error("mesh metrics: a sample found no closest triangle");
-    d.nc[i] = std::abs(face_normal(fv, ft, s.triangle[i]).dot(face_normal(to.vertices(), to.triangles(), h.triangle[i])));
+    d.nc[i] = std::abs(
+        face_normal(fv, ft, s.triangle[i]).dot(face_normal(to.vertices(), to.triangles(), h.triangle[i])));
   }
   if (!from_labels.empty()) {
     d.label.resize(n);
-    for (size_t i = 0; i < n; ++i) d.label[i] = from_labels[static_cast<size_t>(ft(s.triangle[i], s.nearest_corner[i]))];
+    for (size_t i = 0; i < n; ++i)
+      d.label[i] = from_labels[static_cast<size_t>(ft(s.triangle[i], s.nearest_corner[i]))];
   } else if (!to_labels.empty()) {
     d.label.resize(n);
     for (size_t i = 0; i < n; ++i) {
       int best = 0;
       double bd = INFINITY;
       for (int c = 0; c < 3; ++c) {
-        const double e = (to.vertices().row(to.triangles()(h.triangle[i], c)) - h.point.row(static_cast<Eigen::Index>(i))).squaredNorm();
+        const double e =
+            (to.vertices().row(to.triangles()(h.triangle[i], c)) - h.point.row(static_cast<Eigen::Index>(i)))
+                .squaredNorm();
         if (e < bd) bd = e, best = c;
       }
       d.label[i] = to_labels[static_cast<size_t>(to.triangles()(h.triangle[i], best))];
@@ -73,7 +78,8 @@ Direction measure(const Vertices& fv, const Triangles& ft, const SurfaceSamples&
   return d;
 }
 
-void summarise(const Direction& d, const std::string& region, size_t& count, double& mean, double& max, double& nc) {
+void summarise(const Direction& d, const std::string& region, size_t& count, double& mean, double& max,
+               double& nc) {
   count = 0;
   double sum = 0, nsum = 0;
   max = 0;
@@ -88,7 +94,9 @@ void summarise(const Direction& d, const std::string& region, size_t& count, dou
   nc = count ? nsum / static_cast<double>(count) : 0.0;
 }
 
-double box_volume(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi) { return (hi - lo).cwiseMax(0.0).prod(); }
+double box_volume(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi) {
+  return (hi - lo).cwiseMax(0.0).prod();
+}
 
 void mesh_box(const TriangleMesh& m, Eigen::Vector3d& lo, Eigen::Vector3d& hi) {
   float l[3], h[3];
@@ -102,14 +110,17 @@ void mesh_box(const TriangleMesh& m, Eigen::Vector3d& lo, Eigen::Vector3d& hi) {
 Vertices mesh_vertices(const TriangleMesh& mesh) {
   Vertices v(static_cast<Eigen::Index>(mesh.vertex_count()), 3);
   for (size_t i = 0; i < mesh.vertex_count(); ++i)
-    for (int k = 0; k < 3; ++k) v(static_cast<Eigen::Index>(i), k) = mesh.positions[3 * i + static_cast<size_t>(k)];
+    for (int k = 0; k < 3; ++k)
+      v(static_cast<Eigen::Index>(i), k) = mesh.positions[3 * i + static_cast<size_t>(k)];
   return v;
 }
 
 Triangles mesh_triangles(const TriangleMesh& mesh) {
   Triangles t(static_cast<Eigen::Index>(mesh.triangle_count()), 3);
   for (size_t i = 0; i < mesh.triangle_count(); ++i)
-    for (int k = 0; k < 3; ++k) t(static_cast<Eigen::Index>(i), k) = static_cast<int32_t>(mesh.triangles[3 * i + static_cast<size_t>(k)]);
+    for (int k = 0; k < 3; ++k)
+      t(static_cast<Eigen::Index>(i), k) =
+          static_cast<int32_t>(mesh.triangles[3 * i + static_cast<size_t>(k)]);
   return t;
 }
 
@@ -121,7 +132,8 @@ SurfaceSamples sample_surface(const Vertices& v, const Triangles& t, size_t n, u
     total += 0.5 * (v.row(t(f, 1)).transpose() - a).cross(v.row(t(f, 2)).transpose() - a).norm();
     cumulative[static_cast<size_t>(f)] = total;
   }
-  if (!(total > 0) || !std::isfinite(total)) throw std::invalid_argument("surface samples: the mesh has no area");
+  if (!(total > 0) || !std::isfinite(total))
+    throw std::invalid_argument("surface samples: the mesh has no area");
   Random rng{seed * 0x2545F4914F6CDD1Dull + 0x1234567ull};
   SurfaceSamples s;
   s.points.resize(static_cast<Eigen::Index>(n), 3);
@@ -134,29 +146,36 @@ SurfaceSamples sample_surface(const Vertices& v, const Triangles& t, size_t n, u
     const int f = static_cast<int>(std::min<std::ptrdiff_t>(it - cumulative.begin(), t.rows() - 1));
     const double r1 = std::sqrt(rng.uniform()), r2 = rng.uniform();
     const double w[3] = {1 - r1, r1 * (1 - r2), r1 * r2};
-    s.points.row(static_cast<Eigen::Index>(i)) = w[0] * v.row(t(f, 0)) + w[1] * v.row(t(f, 1)) + w[2] * v.row(t(f, 2));
+    s.points.row(static_cast<Eigen::Index>(i)) =
+        w[0] * v.row(t(f, 0)) + w[1] * v.row(t(f, 1)) + w[2] * v.row(t(f, 2));
     s.triangle[i] = f;
     s.nearest_corner[i] = static_cast<int>(std::max_element(w, w + 3) - w);
   }
   return s;
 }
 
-MeshMetrics compare_meshes(const TriangleMesh& a, const TriangleMesh& b, const MetricsOptions& options, ocl::Context* ctx,
-                           const std::vector<std::uint8_t>& labels_a, const std::vector<std::uint8_t>& labels_b) {
+MeshMetrics compare_meshes(const TriangleMesh& a, const TriangleMesh& b, const MetricsOptions& options,
+                           ocl::Context* ctx, const std::vector<std::uint8_t>& labels_a,
+                           const std::vector<std::uint8_t>& labels_b) {
   if (!labels_a.empty() && labels_a.size() != a.vertex_count())
-    throw std::invalid_argument("mesh metrics: " + std::to_string(labels_a.size()) + " labels for mesh A's " + std::to_string(a.vertex_count()) + " vertices");
+    throw std::invalid_argument("mesh metrics: " + std::to_string(labels_a.size()) + " labels for mesh A's " +
+                                std::to_string(a.vertex_count()) + " vertices");
   if (!labels_b.empty() && labels_b.size() != b.vertex_count())
-    throw std::invalid_argument("mesh metrics: " + std::to_string(labels_b.size()) + " labels for mesh B's " + std::to_string(b.vertex_count()) + " vertices");
+    throw std::invalid_argument("mesh metrics: " + std::to_string(labels_b.size()) + " labels for mesh B's " +
+                                std::to_string(b.vertex_count()) + " vertices");
   if (options.samples == 0) throw std::invalid_argument("mesh metrics: zero samples");
   const Vertices va = mesh_vertices(a), vb = mesh_vertices(b);
   const Triangles ta = mesh_triangles(a), tb = mesh_triangles(b);
-  const SurfaceSamples sa = sample_surface(va, ta, options.samples, 2 * options.seed), sb = sample_surface(vb, tb, options.samples, 2 * options.seed + 1);
+  const SurfaceSamples sa = sample_surface(va, ta, options.samples, 2 * options.seed),
+                       sb = sample_surface(vb, tb, options.samples, 2 * options.seed + 1);
   const TriangleTree tree_a(va, ta), tree_b(vb, tb);
 
   MeshMetrics m;
   const bool large = options.samples >= 100000 || std::max(ta.rows(), tb.rows()) >= 200000;
-  m.distances_on_device = ctx && (options.distances == DistanceBackend::Device || (options.distances == DistanceBackend::Automatic && large));
-  if (options.distances == DistanceBackend::Device && !ctx) throw std::invalid_argument("mesh metrics: device distances need an OpenCL device");
+  m.distances_on_device = ctx && (options.distances == DistanceBackend::Device ||
+                                  (options.distances == DistanceBackend::Automatic && large));
+  if (options.distances == DistanceBackend::Device && !ctx)
+    throw std::invalid_argument("mesh metrics: device distances need an OpenCL device");
   Direction ab, ba;
   if (m.distances_on_device) {
     DeviceTriangleTree da(*ctx, tree_a), db(*ctx, tree_b);
@@ -216,12 +235,14 @@ MeshMetrics compare_meshes(const TriangleMesh& a, const TriangleMesh& b, const M
       m.volume_points = q.size() / 3;
       WindingNumbers wa(*ctx, a), wb(*ctx, b);
       // Chunks by the device's memory: 3 floats in and 1 out per point, at most a quarter of it.
-      const size_t chunk = std::max<size_t>(1024, std::min(static_cast<size_t>(ctx->device().max_alloc_bytes) / 12,
-                                                             static_cast<size_t>(ctx->device().global_mem_bytes) / 4 / 16));
+      const size_t chunk =
+          std::max<size_t>(1024, std::min(static_cast<size_t>(ctx->device().max_alloc_bytes) / 12,
+                                          static_cast<size_t>(ctx->device().global_mem_bytes) / 4 / 16));
       size_t both = 0, either = 0;
       for (size_t start = 0; start < m.volume_points; start += chunk) {
         const size_t n = std::min(chunk, m.volume_points - start);
-        const std::vector<float> part(q.begin() + static_cast<std::ptrdiff_t>(3 * start), q.begin() + static_cast<std::ptrdiff_t>(3 * (start + n)));
+        const std::vector<float> part(q.begin() + static_cast<std::ptrdiff_t>(3 * start),
+                                      q.begin() + static_cast<std::ptrdiff_t>(3 * (start + n)));
         const auto ia = inside_labels(wa.evaluate(part)), ib = inside_labels(wb.evaluate(part));
         for (size_t i = 0; i < n; ++i) {
           both += ia[i] && ib[i];

@@ -30,7 +30,7 @@ namespace ctrlavatar::geometry {
 
 struct SurfaceSamples {
   Vertices points;
-  std::vector<int> triangle;      // the triangle each sample lies in
+  std::vector<int> triangle;        // the triangle each sample lies in
   std::vector<int> nearest_corner;  // 0, 1, 2: the triangle's vertex with the largest barycentric weight
 };
 
@@ -41,9 +41,10 @@ SurfaceSamples sample_surface(const Vertices& vertices, const Triangles& triangl
 enum class DistanceBackend { Automatic, Host, Device };
 
 struct MetricsOptions {
-  size_t samples = 10000;           // per mesh
+  size_t samples = 10000;  // per mesh
   uint64_t seed = 1;
-  size_t volume_samples = 200000;   // grid cells in the box of the union (those outside both boxes are dropped)
+  size_t volume_samples =
+      200000;  // grid cells in the box of the union (those outside both boxes are dropped)
   // Automatic: the device when a context is given and the work is large (≥ 100k samples or a mesh
   // of ≥ 200k triangles), else the host's float64 tree (docs/performance.md has both timed).
   DistanceBackend distances = DistanceBackend::Automatic;
@@ -59,16 +60,17 @@ struct RegionMetrics {
 struct MeshMetrics {
   std::vector<RegionMetrics> regions;  // "all" first; hands/face when labels are given and sampled
   double bbox_iou = 0;
-  double volume_iou = -1;              // -1: not measured (no device); NaN when neither mesh encloses a point
-  size_t volume_points = 0;            // grid points inside the union of the boxes
+  double volume_iou = -1;    // -1: not measured (no device); NaN when neither mesh encloses a point
+  size_t volume_points = 0;  // grid points inside the union of the boxes
   bool distances_on_device = false;
 };
 
 // Positions in metres. `labels_a` / `labels_b`: empty, or one per vertex. `ctx`: the device for the
 // winding numbers (volume IoU) and large distance queries; nullptr measures everything else on
 // the host. Throws std::invalid_argument for meshes without area or labels of the wrong length.
-MeshMetrics compare_meshes(const TriangleMesh& a, const TriangleMesh& b, const MetricsOptions& options, ocl::Context* ctx,
-                           const std::vector<std::uint8_t>& labels_a = {}, const std::vector<std::uint8_t>& labels_b = {});
+MeshMetrics compare_meshes(const TriangleMesh& a, const TriangleMesh& b, const MetricsOptions& options,
+                           ocl::Context* ctx, const std::vector<std::uint8_t>& labels_a = {},
+                           const std::vector<std::uint8_t>& labels_b = {});
 
 // The flat arrays of a TriangleMesh as the Eigen types of mesh.hpp.
 Vertices mesh_vertices(const TriangleMesh& mesh);

@@ -4,7 +4,8 @@
 
 namespace ctrlavatar::geometry {
 
-NearestResult nearest_points(ocl::Context& ctx, const std::vector<float>& queries, const std::vector<float>& points) {
+NearestResult nearest_points(ocl::Context& ctx, const std::vector<float>& queries,
+                             const std::vector<float>& points) {
   const size_t nq = queries.size() / 3, np = points.size() / 3;
   NearestResult r;
   if (nq == 0) return r;

@@ -14,6 +14,7 @@ struct NearestResult {
 };
 
 // queries: nq x 3, points: np x 3 (flat floats).
-NearestResult nearest_points(ocl::Context& ctx, const std::vector<float>& queries, const std::vector<float>& points);
+NearestResult nearest_points(ocl::Context& ctx, const std::vector<float>& queries,
+                             const std::vector<float>& points);
 
 }  // namespace ctrlavatar::geometry

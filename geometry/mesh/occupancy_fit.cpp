@@ -19,15 +19,16 @@
 
 namespace ctrlavatar::geometry {
 
-OccupancyFitReport fit_occupancy(ocl::Context& ctx, nn::Mlp& mlp, nn::ParameterStore& store, const TriangleMesh& mesh,
-                                 const OccupancyFitOptions& o) {
+OccupancyFitReport fit_occupancy(ocl::Context& ctx, nn::Mlp& mlp, nn::ParameterStore& store,
+                                 const TriangleMesh& mesh, const OccupancyFitOptions& o) {
   if (o.steps == 0) throw std::invalid_argument("fit_occupancy: steps: must be at least 1");
   if (o.batch == 0) throw std::invalid_argument("fit_occupancy: batch: must be at least 1");
   if (o.pool_points < o.batch)
-    throw std::invalid_argument("fit_occupancy: pool_points: " + std::to_string(o.pool_points) + " is smaller than the batch " +
-                                std::to_string(o.batch));
+    throw std::invalid_argument("fit_occupancy: pool_points: " + std::to_string(o.pool_points) +
+                                " is smaller than the batch " + std::to_string(o.batch));
   if (o.sigmas.empty()) throw std::invalid_argument("fit_occupancy: sigmas: empty");
-  if (!(o.box.upper.array() > o.box.lower.array()).all()) throw std::invalid_argument("fit_occupancy: box: upper must exceed lower");
+  if (!(o.box.upper.array() > o.box.lower.array()).all())
+    throw std::invalid_argument("fit_occupancy: box: upper must exceed lower");
   const auto problems = structural_problems(mesh, 1);
   if (!problems.empty())
     throw std::invalid_argument("fit_occupancy: mesh: " + problems[0].element + ": " + problems[0].message);
@@ -37,12 +38,14 @@ OccupancyFitReport fit_occupancy(ocl::Context& ctx, nn::Mlp& mlp, nn::ParameterS
   const size_t near = std::min(P, static_cast<size_t>(o.near_fraction * static_cast<double>(P)));
   std::vector<float> xyz(3 * P);
   {
-    const SurfaceSamples s = sample_surface(mesh_vertices(mesh), mesh_triangles(mesh), std::max<size_t>(near, 1), o.seed);
+    const SurfaceSamples s =
+        sample_surface(mesh_vertices(mesh), mesh_triangles(mesh), std::max<size_t>(near, 1), o.seed);
     std::mt19937_64 rng(o.seed * 0x9E3779B97F4A7C15ull + 17);
     std::normal_distribution<double> gauss(0.0, 1.0);
     for (size_t i = 0; i < near; ++i) {
       const double sigma = o.sigmas[i % o.sigmas.size()];
-      for (int a = 0; a < 3; ++a) xyz[3 * i + a] = static_cast<float>(s.points(static_cast<Eigen::Index>(i), a) + sigma * gauss(rng));
+      for (int a = 0; a < 3; ++a)
+        xyz[3 * i + a] = static_cast<float>(s.points(static_cast<Eigen::Index>(i), a) + sigma * gauss(rng));
     }
     for (size_t i = near; i < P; ++i)
       for (int a = 0; a < 3; ++a) {

@@ -24,7 +24,7 @@
 namespace ctrlavatar::geometry {
 
 struct OccupancyFitOptions {
-  GridBox box;                                  // uniform samples (and the extraction box)
+  GridBox box;  // uniform samples (and the extraction box)
   size_t pool_points = size_t{1} << 18;
   double near_fraction = 0.75;
   std::vector<double> sigmas = {0.005, 0.02, 0.08};  // box units (metres for a body)
@@ -47,7 +47,7 @@ struct OccupancyFitReport {
 // Trains `mlp` (declared in `store`, allocated and initialised by the caller) on `mesh`, which must be
 // closed for the labels to mean inside. Throws std::invalid_argument for a mesh with structural problems
 // or no area, or options that cannot train (no steps, an empty batch, a pool smaller than a batch).
-OccupancyFitReport fit_occupancy(ocl::Context& ctx, nn::Mlp& mlp, nn::ParameterStore& store, const TriangleMesh& mesh,
-                                 const OccupancyFitOptions& options);
+OccupancyFitReport fit_occupancy(ocl::Context& ctx, nn::Mlp& mlp, nn::ParameterStore& store,
+                                 const TriangleMesh& mesh, const OccupancyFitOptions& options);
 
 }  // namespace ctrlavatar::geometry

@@ -30,7 +30,8 @@ MemoryBudget MemoryBudget::for_device(const ocl::DeviceInfo& device) {
     char* end = nullptr;
     const double mb = std::strtod(env, &end);
     if (end == env || *end != '\0' || !(mb >= 1) || mb > 1e9)
-      throw std::invalid_argument(std::string("CTRLAVATAR_MAX_ALLOC_MB: must be a number of MiB ≥ 1, not '") + env + "'");
+      throw std::invalid_argument(std::string("CTRLAVATAR_MAX_ALLOC_MB: must be a number of MiB ≥ 1, not '") +
+                                  env + "'");
     const size_t limit = static_cast<size_t>(mb * 1048576.0);
     b.max_alloc_bytes = std::min(b.max_alloc_bytes, limit);
     b.total_bytes = std::min(b.total_bytes, limit);
@@ -71,7 +72,8 @@ void CallbackField::values(ocl::Context&, const float* xyz, size_t n, size_t, fl
   evaluated_ += n;
 }
 
-void CallbackField::gradients(ocl::Context&, const float* xyz, size_t n, size_t, float* gradients, AllocationLog&) {
+void CallbackField::gradients(ocl::Context&, const float* xyz, size_t n, size_t, float* gradients,
+                              AllocationLog&) {
   std::vector<double> p(xyz, xyz + 3 * n), g(3 * n, std::numeric_limits<double>::quiet_NaN());
   if (gradients_) {
     gradients_(p.data(), n, g.data());
@@ -146,7 +148,8 @@ void NetworkField::values(ocl::Context& ctx, const float* xyz, size_t n, size_t 
   upload_padded(ctx, xyz, n, capacity);
   const nn::Tensor& y = impl_->fused ? impl_->fused->forward(ctx, impl_->x) : mlp_.forward(ctx, impl_->x);
   y.buffer().download(ctx.queue(), values, n, 0);
-  log.note_buffer(capacity * value_largest_bytes_per_point(), "network activations (" + std::to_string(capacity) + " points)");
+  log.note_buffer(capacity * value_largest_bytes_per_point(),
+                  "network activations (" + std::to_string(capacity) + " points)");
   log.note_pass(capacity * value_bytes_per_point() + 16 * capacity);
   ++log.chunks;
 }
@@ -163,7 +166,8 @@ void NetworkField::gradients(ocl::Context& ctx, const float* xyz, size_t n, size
     y.buffer().download(ctx.queue(), slab.data(), n, static_cast<size_t>(a + 1) * capacity);
     for (size_t i = 0; i < n; ++i) gradients[3 * i + static_cast<size_t>(a)] = slab[i];
   }
-  log.note_buffer(capacity * gradient_largest_bytes_per_point(), "network tangents (" + std::to_string(capacity) + " points)");
+  log.note_buffer(capacity * gradient_largest_bytes_per_point(),
+                  "network tangents (" + std::to_string(capacity) + " points)");
   log.note_pass(capacity * gradient_bytes_per_point() + 16 * capacity);
   ++log.chunks;
 }
@@ -178,7 +182,8 @@ Eigen::Vector3d OccupancyGrid::node_position(std::uint32_t node) const {
 
 float OccupancyGrid::value(std::uint32_t node) const {
   const auto it = std::lower_bound(nodes.begin(), nodes.end(), node);
-  if (it == nodes.end() || *it != node) throw std::out_of_range("OccupancyGrid: node " + std::to_string(node) + " was not evaluated");
+  if (it == nodes.end() || *it != node)
+    throw std::out_of_range("OccupancyGrid: node " + std::to_string(node) + " was not evaluated");
   return values[static_cast<size_t>(it - nodes.begin())];
 }
 
@@ -207,7 +212,8 @@ class NodeSet {
   template <class F>
   void for_each(F&& f) const {
     for (size_t w = 0; w < bits_.size(); ++w)
-      for (std::uint64_t word = bits_[w]; word; word &= word - 1) f(64 * w + static_cast<size_t>(__builtin_ctzll(word)));
+      for (std::uint64_t word = bits_[w]; word; word &= word - 1)
+        f(64 * w + static_cast<size_t>(__builtin_ctzll(word)));
   }
 
  private:
@@ -218,25 +224,29 @@ class NodeSet {
 
 void check_options(const OccupancyGridOptions& o) {
   auto bad = [](const std::string& what) { throw std::invalid_argument("occupancy grid: " + what); };
-  if (o.base_resolution < 1) bad("base_resolution must be at least 1 (got " + std::to_string(o.base_resolution) + ")");
+  if (o.base_resolution < 1)
+    bad("base_resolution must be at least 1 (got " + std::to_string(o.base_resolution) + ")");
   if (o.resolution < o.base_resolution || o.resolution > 512)
     bad("resolution must be in [base_resolution, 512] (got " + std::to_string(o.resolution) + ")");
   int r = o.base_resolution;
   while (r < o.resolution) r *= 2;
   if (r != o.resolution)
-    bad("resolution " + std::to_string(o.resolution) + " is not base_resolution " + std::to_string(o.base_resolution) + " times a power of two");
+    bad("resolution " + std::to_string(o.resolution) + " is not base_resolution " +
+        std::to_string(o.base_resolution) + " times a power of two");
   for (int a = 0; a < 3; ++a)
     if (!(o.box.upper[a] > o.box.lower[a]) || !std::isfinite(o.box.upper[a] - o.box.lower[a]))
       bad("box: upper must exceed lower on every axis");
   if (!std::isfinite(o.level)) bad("level must be finite");
   if (!(o.lipschitz_margin >= 0) || !std::isfinite(o.lipschitz_margin)) bad("lipschitz_margin must be ≥ 0");
-  if (o.dilation < 0 || o.dilation > 4) bad("dilation must be in [0, 4] (got " + std::to_string(o.dilation) + ")");
+  if (o.dilation < 0 || o.dilation > 4)
+    bad("dilation must be in [0, 4] (got " + std::to_string(o.dilation) + ")");
 }
 
 }  // namespace
 
-OccupancyGrid evaluate_occupancy_grid(ocl::Context& ctx, GridField& field, const OccupancyGridOptions& options,
-                                      const MemoryBudget& budget, AllocationLog& log,
+OccupancyGrid evaluate_occupancy_grid(ocl::Context& ctx, GridField& field,
+                                      const OccupancyGridOptions& options, const MemoryBudget& budget,
+                                      AllocationLog& log,
                                       const std::function<void(const GridLevelStats&)>& progress) {
   check_options(options);
   using Clock = std::chrono::steady_clock;
@@ -246,7 +256,8 @@ OccupancyGrid evaluate_occupancy_grid(ocl::Context& ctx, GridField& field, const
   grid.resolution = options.resolution;
   grid.inside_positive = options.inside_positive;
   const Eigen::Vector3d h = grid.spacing();
-  const size_t chunk = chunk_points(budget, field.value_bytes_per_point(), field.value_largest_bytes_per_point());
+  const size_t chunk =
+      chunk_points(budget, field.value_bytes_per_point(), field.value_largest_bytes_per_point());
   const double sign = options.inside_positive ? 1.0 : -1.0;
 
   // The previous level's nodes (fine indices, increasing) and values, for reuse.
@@ -271,7 +282,9 @@ OccupancyGrid evaluate_occupancy_grid(ocl::Context& ctx, GridField& field, const
     for (std::uint32_t c : cells) {
       const std::uint32_t i = c % r, j = (c / r) % r, k = c / (r * r), origin = i + rn * (j + rn * k);
       for (int q = 0; q < 8; ++q)
-        marks.insert(origin + static_cast<std::uint32_t>(q & 1) + rn * (static_cast<std::uint32_t>((q >> 1) & 1) + rn * static_cast<std::uint32_t>((q >> 2) & 1)));
+        marks.insert(
+            origin + static_cast<std::uint32_t>(q & 1) +
+            rn * (static_cast<std::uint32_t>((q >> 1) & 1) + rn * static_cast<std::uint32_t>((q >> 2) & 1)));
     }
     marks.finish();
     std::vector<std::uint32_t> nodes;
@@ -334,13 +347,15 @@ OccupancyGrid evaluate_occupancy_grid(ocl::Context& ctx, GridField& field, const
     if (non_finite > 0) {
       const Eigen::Vector3d p = grid.node_position(nodes[first_bad]);
       throw std::runtime_error("occupancy grid: the field returned " + std::to_string(non_finite) +
-                               " non-finite value(s) (NaN or Inf) at level " + std::to_string(r) + "³, the first at (" +
-                               std::to_string(p.x()) + ", " + std::to_string(p.y()) + ", " + std::to_string(p.z()) + ")");
+                               " non-finite value(s) (NaN or Inf) at level " + std::to_string(r) +
+                               "³, the first at (" + std::to_string(p.x()) + ", " + std::to_string(p.y()) +
+                               ", " + std::to_string(p.z()) + ")");
     }
 
     auto corner_value = [&](std::uint32_t i, std::uint32_t j, std::uint32_t k, int q) {
       const std::uint32_t local = (i + static_cast<std::uint32_t>(q & 1)) +
-                                  rn * ((j + static_cast<std::uint32_t>((q >> 1) & 1)) + rn * (k + static_cast<std::uint32_t>((q >> 2) & 1)));
+                                  rn * ((j + static_cast<std::uint32_t>((q >> 1) & 1)) +
+                                        rn * (k + static_cast<std::uint32_t>((q >> 2) & 1)));
       return values[marks.rank(local)];
     };
 
@@ -391,7 +406,8 @@ OccupancyGrid evaluate_occupancy_grid(ocl::Context& ctx, GridField& field, const
       const std::uint32_t i = static_cast<std::uint32_t>(c % r), j = static_cast<std::uint32_t>((c / r) % r),
                           k = static_cast<std::uint32_t>(c / (size_t(r) * r));
       for (int q = 0; q < 8; ++q)
-        children.push_back((2 * i + (q & 1)) + r2 * ((2 * j + ((q >> 1) & 1)) + r2 * (2 * k + ((q >> 2) & 1))));
+        children.push_back((2 * i + (q & 1)) +
+                           r2 * ((2 * j + ((q >> 1) & 1)) + r2 * (2 * k + ((q >> 2) & 1))));
     }
     std::sort(children.begin(), children.end());
     stats.seconds = std::chrono::duration<double>(Clock::now() - start).count();

@@ -138,7 +138,8 @@ struct OccupancyGridOptions {
   int base_resolution = 32;  // the first level's cells a side (= resolution: dense evaluation)
   int resolution = 256;      // the final cells a side: base · 2^k, at most 512
   double level = 0.0;        // the iso-level of f
-  bool inside_positive = true;  // occupancy logits: f > level inside; false: signed distance (f < level inside)
+  bool inside_positive =
+      true;  // occupancy logits: f > level inside; false: signed distance (f < level inside)
   // m of the keep rule above, in field units per box unit (a bound on |∇f|); 0: sign changes only.
   double lipschitz_margin = 0.0;
   int dilation = 1;  // cells added around every kept cell before splitting (0: none)
@@ -155,13 +156,13 @@ struct GridLevelStats {
 struct OccupancyGrid {
   GridBox box;
   int resolution = 0;
-  bool inside_positive = true;        // as the options said: the outward normal is −∇f (else +∇f)
-  std::vector<std::uint32_t> nodes;   // every evaluated node of the last level, increasing
-  std::vector<float> values;          // s per node (see the top), after boundary padding
-  std::vector<std::uint32_t> cells;   // sign-changing cells of the last level, increasing (i + R(j + Rk))
+  bool inside_positive = true;       // as the options said: the outward normal is −∇f (else +∇f)
+  std::vector<std::uint32_t> nodes;  // every evaluated node of the last level, increasing
+  std::vector<float> values;         // s per node (see the top), after boundary padding
+  std::vector<std::uint32_t> cells;  // sign-changing cells of the last level, increasing (i + R(j + Rk))
   std::vector<GridLevelStats> levels;
-  size_t points_evaluated = 0;        // all levels
-  size_t boundary_inside_nodes = 0;   // last-level boundary nodes that were inside (padded)
+  size_t points_evaluated = 0;       // all levels
+  size_t boundary_inside_nodes = 0;  // last-level boundary nodes that were inside (padded)
   size_t dense_points() const {
     const size_t n = static_cast<size_t>(resolution) + 1;
     return n * n * n;
@@ -176,8 +177,9 @@ struct OccupancyGrid {
 // Throws std::invalid_argument for bad options (naming the option) and std::runtime_error for
 // non-finite values (naming their count and the first point) or no sign change at all (naming the
 // count of values and their range).
-OccupancyGrid evaluate_occupancy_grid(ocl::Context& ctx, GridField& field, const OccupancyGridOptions& options,
-                                      const MemoryBudget& budget, AllocationLog& log,
+OccupancyGrid evaluate_occupancy_grid(ocl::Context& ctx, GridField& field,
+                                      const OccupancyGridOptions& options, const MemoryBudget& budget,
+                                      AllocationLog& log,
                                       const std::function<void(const GridLevelStats&)>& progress = {});
 
 // Points per device chunk for a field pass: the most that keeps each buffer under 7/8 of max_alloc

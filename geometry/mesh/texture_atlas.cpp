@@ -29,7 +29,8 @@ int face_atlas_auto_size(size_t faces, int min_cell) {
 
 TextureAtlasLayout face_atlas_layout(size_t faces, int size, int padding) {
   if (faces == 0) throw std::invalid_argument("atlas: the mesh has no faces");
-  if (size <= 0 || size > 16384) throw std::invalid_argument("atlas size: " + std::to_string(size) + " is not in [1, 16384]");
+  if (size <= 0 || size > 16384)
+    throw std::invalid_argument("atlas size: " + std::to_string(size) + " is not in [1, 16384]");
   if (padding < 1) throw std::invalid_argument("atlas padding: must be at least 1 texel");
   TextureAtlasLayout l;
   l.size = size;
@@ -40,21 +41,24 @@ TextureAtlasLayout face_atlas_layout(size_t faces, int size, int padding) {
   if (l.cell < 2 * padding + 8) {
     int need = size;
     while (cell_for(faces, need) < 2 * padding + 8 && need < (1 << 15)) need *= 2;
-    throw std::invalid_argument("atlas size: " + std::to_string(faces) + " faces need cells of at least " + std::to_string(2 * padding + 8) +
-                                " texels; " + std::to_string(size) + " gives " + std::to_string(l.cell) + " (try " + std::to_string(need) + ")");
+    throw std::invalid_argument("atlas size: " + std::to_string(faces) + " faces need cells of at least " +
+                                std::to_string(2 * padding + 8) + " texels; " + std::to_string(size) +
+                                " gives " + std::to_string(l.cell) + " (try " + std::to_string(need) + ")");
   }
   l.corner_texel.resize(6 * faces);
   const double c = l.cell, p = padding;
   for (size_t f = 0; f < faces; ++f) {
-    const double x0 = static_cast<double>(f % static_cast<size_t>(l.per_row)) * c, y0 = static_cast<double>(f / static_cast<size_t>(l.per_row)) * c;
+    const double x0 = static_cast<double>(f % static_cast<size_t>(l.per_row)) * c,
+                 y0 = static_cast<double>(f / static_cast<size_t>(l.per_row)) * c;
     const double xy[6] = {x0 + p, y0 + p, x0 + c - p, y0 + p, x0 + p, y0 + c - p};
     std::copy(xy, xy + 6, l.corner_texel.begin() + static_cast<std::ptrdiff_t>(6 * f));
   }
   return l;
 }
 
-std::vector<uint8_t> bake_face_atlas(const TextureAtlasLayout& l, const std::function<Eigen::Vector3d(size_t, const Eigen::Vector3d&)>& colour,
-                                     const Eigen::Vector3d& background) {
+std::vector<uint8_t> bake_face_atlas(
+    const TextureAtlasLayout& l, const std::function<Eigen::Vector3d(size_t, const Eigen::Vector3d&)>& colour,
+    const Eigen::Vector3d& background) {
   const size_t S = static_cast<size_t>(l.size);
   auto to_byte = [](double v) { return static_cast<uint8_t>(std::lround(std::clamp(v, 0.0, 1.0) * 255.0)); };
   std::vector<uint8_t> rgb(S * S * 3);
@@ -63,7 +67,8 @@ std::vector<uint8_t> bake_face_atlas(const TextureAtlasLayout& l, const std::fun
   const int c = l.cell;
   for (size_t f = 0; f < l.faces; ++f) {
     const double* t = &l.corner_texel[6 * f];
-    const int x0 = static_cast<int>(f % static_cast<size_t>(l.per_row)) * c, y0 = static_cast<int>(f / static_cast<size_t>(l.per_row)) * c;
+    const int x0 = static_cast<int>(f % static_cast<size_t>(l.per_row)) * c,
+              y0 = static_cast<int>(f / static_cast<size_t>(l.per_row)) * c;
     // The right-angled corner is t[0..1]; legs along +x (corner 1) and +y (corner 2), both of
     // length L = c − 2p, so b1 = (X − x_a) / L, b2 = (Y − y_a) / L before clamping.
     const double L = t[2] - t[0];

@@ -26,11 +26,11 @@
 namespace ctrlavatar::geometry {
 
 struct TextureAtlasLayout {
-  int size = 0;       // S
-  int cell = 0;       // c, a multiple of 8
-  int padding = 0;    // p
-  int per_row = 0;    // n
-  size_t faces = 0;   // F
+  int size = 0;      // S
+  int cell = 0;      // c, a multiple of 8
+  int padding = 0;   // p
+  int per_row = 0;   // n
+  size_t faces = 0;  // F
   // Texel coordinates (X, Y) of face f's corner k: 2 floats per corner, 6 per face.
   std::vector<double> corner_texel;
   // glTF UV (u, v) of face f's corner k.
@@ -47,7 +47,9 @@ int face_atlas_auto_size(size_t faces, int min_cell = 32);
 // Bakes S × S × 3 bytes (row-major, top row first): each texel of face f's cell gets
 // colour(f, b) at the clamped barycentrics b of the texel's centre (b ≥ 0, Σ b = 1), sRGB in [0, 1],
 // rounded to 8 bits; texels outside every cell are `background`.
-std::vector<uint8_t> bake_face_atlas(const TextureAtlasLayout& layout, const std::function<Eigen::Vector3d(size_t, const Eigen::Vector3d&)>& colour,
-                                     const Eigen::Vector3d& background = Eigen::Vector3d::Constant(0.5));
+std::vector<uint8_t> bake_face_atlas(
+    const TextureAtlasLayout& layout,
+    const std::function<Eigen::Vector3d(size_t, const Eigen::Vector3d&)>& colour,
+    const Eigen::Vector3d& background = Eigen::Vector3d::Constant(0.5));
 
 }  // namespace ctrlavatar::geometry

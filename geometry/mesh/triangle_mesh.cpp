@@ -12,14 +12,19 @@ std::vector<MeshProblem> structural_problems(const TriangleMesh& m, size_t max_r
     if (out.size() < max_reports) out.push_back({std::move(element), std::move(message)});
   };
   const size_t nv = m.vertex_count();
-  if (m.positions.size() % 3 != 0) report("positions", "length " + std::to_string(m.positions.size()) + " is not a multiple of 3");
+  if (m.positions.size() % 3 != 0)
+    report("positions", "length " + std::to_string(m.positions.size()) + " is not a multiple of 3");
   if (!m.normals.empty() && m.normals.size() != 3 * nv)
-    report("normals", std::to_string(m.normals.size() / 3) + " normals for " + std::to_string(nv) + " vertices");
+    report("normals",
+           std::to_string(m.normals.size() / 3) + " normals for " + std::to_string(nv) + " vertices");
   if (!m.colors.empty() && m.colors.size() != 3 * nv)
-    report("colors", std::to_string(m.colors.size() / 3) + " colours for " + std::to_string(nv) + " vertices");
+    report("colors",
+           std::to_string(m.colors.size() / 3) + " colours for " + std::to_string(nv) + " vertices");
   if (!m.uvs.empty() && m.uvs.size() != 2 * nv)
-    report("uvs", std::to_string(m.uvs.size() / 2) + " texture coordinates for " + std::to_string(nv) + " vertices");
-  if (m.triangles.size() % 3 != 0) report("faces", "index count " + std::to_string(m.triangles.size()) + " is not a multiple of 3");
+    report("uvs",
+           std::to_string(m.uvs.size() / 2) + " texture coordinates for " + std::to_string(nv) + " vertices");
+  if (m.triangles.size() % 3 != 0)
+    report("faces", "index count " + std::to_string(m.triangles.size()) + " is not a multiple of 3");
   if (nv == 0) report("vertices", "the mesh has no vertices");
   if (m.triangles.empty()) report("faces", "the mesh has no faces");
   size_t bad_coords = 0;
@@ -31,7 +36,8 @@ std::vector<MeshProblem> structural_problems(const TriangleMesh& m, size_t max_r
                                                   std::to_string(p[1]) + ", " + std::to_string(p[2]) + ")");
     }
   }
-  if (bad_coords > 1) report("vertices", std::to_string(bad_coords) + " vertices have NaN or infinite coordinates");
+  if (bad_coords > 1)
+    report("vertices", std::to_string(bad_coords) + " vertices have NaN or infinite coordinates");
   if (!m.normals.empty() && m.normals.size() == 3 * nv) {
     for (size_t i = 0; i < m.normals.size(); ++i)
       if (!std::isfinite(m.normals[i])) {

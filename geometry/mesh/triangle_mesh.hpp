@@ -9,12 +9,12 @@
 namespace ctrlavatar::geometry {
 
 struct TriangleMesh {
-  std::vector<float> positions;           // 3 per vertex, metres
-  std::vector<float> normals;             // empty, or 3 per vertex
-  std::vector<std::uint8_t> colors;       // empty, or 3 per vertex (sRGB, 0..255)
-  std::vector<float> uvs;                 // empty, or 2 per vertex (OpenGL convention: v up)
-  std::vector<std::uint32_t> triangles;   // 3 vertex indices per face, counter-clockwise from outside
-  std::string texture_path;               // empty, or the image the uvs index (absolute path)
+  std::vector<float> positions;          // 3 per vertex, metres
+  std::vector<float> normals;            // empty, or 3 per vertex
+  std::vector<std::uint8_t> colors;      // empty, or 3 per vertex (sRGB, 0..255)
+  std::vector<float> uvs;                // empty, or 2 per vertex (OpenGL convention: v up)
+  std::vector<std::uint32_t> triangles;  // 3 vertex indices per face, counter-clockwise from outside
+  std::string texture_path;              // empty, or the image the uvs index (absolute path)
 
   size_t vertex_count() const { return positions.size() / 3; }
   size_t triangle_count() const { return triangles.size() / 3; }

@@ -44,9 +44,8 @@ struct TreeBuilder {
       int axis;
       (hi - lo).maxCoeff(&axis);
       const int mid = first + count / 2;
-      std::nth_element(order.begin() + first, order.begin() + mid, order.begin() + first + count, [&](int a, int b) {
-        return centroid[size_t(a)][axis] < centroid[size_t(b)][axis];
-      });
+      std::nth_element(order.begin() + first, order.begin() + mid, order.begin() + first + count,
+                       [&](int a, int b) { return centroid[size_t(a)][axis] < centroid[size_t(b)][axis]; });
       left = build(first, mid - first);
       right = build(mid, first + count - mid);
     }
@@ -65,7 +64,8 @@ struct TreeBuilder {
     n.centre = total > 0 ? Eigen::Vector3d(n.centre / total) : Eigen::Vector3d(0.5 * (lo + hi));
     for (int k = first; k < first + count; ++k) {
       const size_t t = size_t(order[size_t(k)]);
-      for (int c = 0; c < 3; ++c) n.radius = std::max(n.radius, (vertex(mesh.triangles[3 * t + size_t(c)]) - n.centre).norm());
+      for (int c = 0; c < 3; ++c)
+        n.radius = std::max(n.radius, (vertex(mesh.triangles[3 * t + size_t(c)]) - n.centre).norm());
       n.second += area_vec[t] * (centroid[t] - n.centre).transpose();
     }
     return id;
@@ -78,7 +78,8 @@ WindingNumbers::WindingNumbers(ocl::Context& ctx, const TriangleMesh& mesh, size
     : ctx_(ctx), program_(ctx.program("mesh_winding_number.cl")), triangles_(mesh.triangle_count()) {
   const auto problems = structural_problems(mesh);
   if (!problems.empty())
-    throw std::invalid_argument("winding numbers: " + problems.front().element + ": " + problems.front().message);
+    throw std::invalid_argument("winding numbers: " + problems.front().element + ": " +
+                                problems.front().message);
   TreeBuilder b{mesh, std::max<size_t>(leaf_size, 1), {}, {}, {}, {}, {}};
   b.order.resize(triangles_);
   std::iota(b.order.begin(), b.order.end(), 0);

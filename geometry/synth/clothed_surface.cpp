@@ -39,7 +39,8 @@ ClothedSurface assemble_clothed_surface(const BodyModel& body, const std::vector
   std::vector<std::array<int32_t, 3>> faces;
   std::vector<Eigen::Vector3d> positions;
   for (Eigen::Index f = 0; f < body.triangles.rows(); ++f) {
-    if (hidden[static_cast<size_t>(body.triangles(f, 0))] || hidden[static_cast<size_t>(body.triangles(f, 1))] ||
+    if (hidden[static_cast<size_t>(body.triangles(f, 0))] ||
+        hidden[static_cast<size_t>(body.triangles(f, 1))] ||
         hidden[static_cast<size_t>(body.triangles(f, 2))])
       continue;
     std::array<int32_t, 3> t{};
@@ -59,7 +60,8 @@ ClothedSurface assemble_clothed_surface(const BodyModel& body, const std::vector
     const auto& g = garments[gi];
     s.layer_names.push_back(g.name);
     const auto base = static_cast<int32_t>(positions.size());
-    const Vertices rest = garment_posed_by_triangles(g, body.template_vertices);  // by triangle frames: any template of the body
+    const Vertices rest = garment_posed_by_triangles(
+        g, body.template_vertices);  // by triangle frames: any template of the body
     for (size_t i = 0; i < g.vertex_count(); ++i) {
       positions.push_back(rest.row(static_cast<Eigen::Index>(i)).transpose());
       s.layer.push_back(static_cast<uint8_t>(gi + 1));
@@ -68,13 +70,16 @@ ClothedSurface assemble_clothed_surface(const BodyModel& body, const std::vector
         if (g.barycentric[i][k] != 0.0) a[g.body_vertices[i][static_cast<size_t>(k)]] += g.barycentric[i][k];
       push_anchor(s, a);
     }
-    for (Eigen::Index f = 0; f < g.triangles.rows(); ++f) faces.push_back({base + g.triangles(f, 0), base + g.triangles(f, 1), base + g.triangles(f, 2)});
+    for (Eigen::Index f = 0; f < g.triangles.rows(); ++f)
+      faces.push_back({base + g.triangles(f, 0), base + g.triangles(f, 1), base + g.triangles(f, 2)});
   }
   s.canonical.resize(static_cast<Eigen::Index>(positions.size()), 3);
-  for (size_t i = 0; i < positions.size(); ++i) s.canonical.row(static_cast<Eigen::Index>(i)) = positions[i].transpose();
+  for (size_t i = 0; i < positions.size(); ++i)
+    s.canonical.row(static_cast<Eigen::Index>(i)) = positions[i].transpose();
   s.triangles.resize(static_cast<Eigen::Index>(faces.size()), 3);
   for (size_t f = 0; f < faces.size(); ++f)
-    for (int k = 0; k < 3; ++k) s.triangles(static_cast<Eigen::Index>(f), k) = faces[f][static_cast<size_t>(k)];
+    for (int k = 0; k < 3; ++k)
+      s.triangles(static_cast<Eigen::Index>(f), k) = faces[f][static_cast<size_t>(k)];
   return s;
 }
 
@@ -95,7 +100,8 @@ ClothedSurface subdivide(const ClothedSurface& in, bool garments_only) {
       s.layer.push_back(in.layer[static_cast<size_t>(a)]);
       std::map<int32_t, double> anchors;
       for (int32_t e : {a, b})
-        for (uint32_t k = in.anchor_offsets[static_cast<size_t>(e)]; k < in.anchor_offsets[static_cast<size_t>(e) + 1]; ++k)
+        for (uint32_t k = in.anchor_offsets[static_cast<size_t>(e)];
+             k < in.anchor_offsets[static_cast<size_t>(e) + 1]; ++k)
           anchors[in.anchor_vertex[k]] += 0.5 * in.anchor_weight[k];
       push_anchor(s, anchors);
     }
@@ -117,9 +123,11 @@ ClothedSurface subdivide(const ClothedSurface& in, bool garments_only) {
   }
   s.triangles.resize(static_cast<Eigen::Index>(faces.size()), 3);
   for (size_t f = 0; f < faces.size(); ++f)
-    for (int k = 0; k < 3; ++k) s.triangles(static_cast<Eigen::Index>(f), k) = faces[f][static_cast<size_t>(k)];
+    for (int k = 0; k < 3; ++k)
+      s.triangles(static_cast<Eigen::Index>(f), k) = faces[f][static_cast<size_t>(k)];
   s.canonical.resize(static_cast<Eigen::Index>(positions.size()), 3);
-  for (size_t i = 0; i < positions.size(); ++i) s.canonical.row(static_cast<Eigen::Index>(i)) = positions[i].transpose();
+  for (size_t i = 0; i < positions.size(); ++i)
+    s.canonical.row(static_cast<Eigen::Index>(i)) = positions[i].transpose();
   return s;
 }
 
@@ -138,7 +146,8 @@ SkinningWeights anchored_weights(const ClothedSurface& s, const SkinningWeights&
     std::map<int32_t, double> merged;  // ordered: the same input gives the same entry order
     for (uint32_t k = s.anchor_offsets[v]; k < s.anchor_offsets[v + 1]; ++k) {
       const auto b = static_cast<size_t>(s.anchor_vertex[k]);
-      for (uint32_t e = body.offsets[b]; e < body.offsets[b + 1]; ++e) merged[body.joints[e]] += s.anchor_weight[k] * body.weights[e];
+      for (uint32_t e = body.offsets[b]; e < body.offsets[b + 1]; ++e)
+        merged[body.joints[e]] += s.anchor_weight[k] * body.weights[e];
     }
     for (const auto& [j, x] : merged) {
       w.joints.push_back(j);
@@ -150,7 +159,9 @@ SkinningWeights anchored_weights(const ClothedSurface& s, const SkinningWeights&
   return w;
 }
 
-Vertices skin_with(const Vertices& rest, const SkinningWeights& w, const Matrices4& t) { return skin_from_rest(rest, w, t); }
+Vertices skin_with(const Vertices& rest, const SkinningWeights& w, const Matrices4& t) {
+  return skin_from_rest(rest, w, t);
+}
 
 std::vector<char> border_vertices(const Triangles& t, size_t n) {
   std::unordered_map<uint64_t, int> uses;

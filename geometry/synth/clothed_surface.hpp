@@ -13,10 +13,10 @@
 namespace ctrlavatar::geometry {
 
 struct ClothedSurface {
-  Vertices canonical;                     // rest positions, model frame
+  Vertices canonical;  // rest positions, model frame
   Triangles triangles;
-  std::vector<uint8_t> layer;             // per vertex: 0 skin, k + 1 garment k
-  std::vector<std::string> layer_names;   // "skin", then the garments' names
+  std::vector<uint8_t> layer;            // per vertex: 0 skin, k + 1 garment k
+  std::vector<std::string> layer_names;  // "skin", then the garments' names
   // Per vertex v, anchors [anchor_offsets[v], anchor_offsets[v+1]): body vertex and weight (sum 1).
   std::vector<uint32_t> anchor_offsets{0};
   std::vector<int32_t> anchor_vertex;
@@ -27,7 +27,8 @@ struct ClothedSurface {
 
 // Skin = the body's faces that touch no vertex a garment hides (and only the vertices they use);
 // then each garment placed on the body's template by its triangle frames (offset_local), which
-// are its rest positions on the body it was bound to (and follow any template with the same triangles). Throws std::invalid_argument if a garment does not fit.
+// are its rest positions on the body it was bound to (and follow any template with the same triangles).
+// Throws std::invalid_argument if a garment does not fit.
 ClothedSurface assemble_clothed_surface(const BodyModel& body, const std::vector<GarmentLayer>& garments);
 
 // Midpoint subdivision: one new vertex per edge, four faces per face (4× denser, same shape);

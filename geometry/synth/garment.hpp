@@ -19,14 +19,14 @@ namespace ctrlavatar::geometry {
 
 struct GarmentLayer {
   std::string name;
-  size_t body_vertex_count = 0;                 // the body it was bound to
+  size_t body_vertex_count = 0;                       // the body it was bound to
   std::vector<std::array<int32_t, 3>> body_vertices;  // per garment vertex: a body triangle's vertices
-  std::vector<int32_t> body_triangle;           // per garment vertex: that triangle's index (-1: unknown)
-  std::vector<Eigen::Vector3d> barycentric;     // per garment vertex, sums to 1
-  Vertices offset;                              // per garment vertex, model frame
-  Vertices offset_local;                        // per garment vertex, (t, b, n) frame of its triangle
-  Triangles triangles;                          // the garment's faces, counter-clockwise from outside
-  std::vector<int32_t> hidden_body_vertices;    // body vertices the garment covers (not seen in a scan)
+  std::vector<int32_t> body_triangle;         // per garment vertex: that triangle's index (-1: unknown)
+  std::vector<Eigen::Vector3d> barycentric;   // per garment vertex, sums to 1
+  Vertices offset;                            // per garment vertex, model frame
+  Vertices offset_local;                      // per garment vertex, (t, b, n) frame of its triangle
+  Triangles triangles;                        // the garment's faces, counter-clockwise from outside
+  std::vector<int32_t> hidden_body_vertices;  // body vertices the garment covers (not seen in a scan)
 
   size_t vertex_count() const { return body_vertices.size(); }
 };

@@ -37,7 +37,8 @@ double number(const json& v, const std::string& file, const std::string& where) 
 }
 
 int64_t integer(const json& v, const std::string& file, const std::string& where) {
-  if (!v.is_number_integer()) throw LoadError(file, where, "expected an integer, got " + std::string(v.type_name()));
+  if (!v.is_number_integer())
+    throw LoadError(file, where, "expected an integer, got " + std::string(v.type_name()));
   return v.get<int64_t>();
 }
 
@@ -45,17 +46,20 @@ const json& rows(const json& j, const char* name, size_t count, const std::strin
   const json& a = field(j, name, file);
   if (!a.is_array()) throw LoadError(file, name, "expected an array");
   if (a.size() != count)
-    throw LoadError(file, name, std::to_string(a.size()) + " entries for " + std::to_string(count) + " garment vertices");
+    throw LoadError(file, name,
+                    std::to_string(a.size()) + " entries for " + std::to_string(count) + " garment vertices");
   return a;
 }
 
 std::array<double, 3> triple(const json& row, const std::string& file, const std::string& where) {
   if (!row.is_array() || row.size() != 3) throw LoadError(file, where, "expected 3 numbers");
-  return {number(row[0], file, where + "[0]"), number(row[1], file, where + "[1]"), number(row[2], file, where + "[2]")};
+  return {number(row[0], file, where + "[0]"), number(row[1], file, where + "[1]"),
+          number(row[2], file, where + "[2]")};
 }
 
 // The `v` count and the triangulated `f` position indices of an OBJ.
-void read_obj_faces(const std::string& text, const std::string& file, size_t& vertex_count, std::vector<std::array<int32_t, 3>>& faces) {
+void read_obj_faces(const std::string& text, const std::string& file, size_t& vertex_count,
+                    std::vector<std::array<int32_t, 3>>& faces) {
   std::istringstream in(text);
   std::string line;
   size_t line_no = 0;
@@ -72,13 +76,17 @@ void read_obj_faces(const std::string& text, const std::string& file, size_t& ve
         const std::string where = "line " + std::to_string(line_no);
         char* end = nullptr;
         const long idx = std::strtol(tok.c_str(), &end, 10);
-        if (end == tok.c_str() || (*end != '\0' && *end != '/')) throw LoadError(file, where, "bad face index '" + tok + "'");
+        if (end == tok.c_str() || (*end != '\0' && *end != '/'))
+          throw LoadError(file, where, "bad face index '" + tok + "'");
         const long resolved = idx > 0 ? idx - 1 : static_cast<long>(vertex_count) + idx;
         if (idx == 0 || resolved < 0 || resolved >= static_cast<long>(vertex_count))
-          throw LoadError(file, where, "face index " + std::to_string(idx) + " outside the " + std::to_string(vertex_count) + " vertices so far");
+          throw LoadError(file, where,
+                          "face index " + std::to_string(idx) + " outside the " +
+                              std::to_string(vertex_count) + " vertices so far");
         poly.push_back(static_cast<int32_t>(resolved));
       }
-      if (poly.size() < 3) throw LoadError(file, "line " + std::to_string(line_no), "a face needs at least 3 vertices");
+      if (poly.size() < 3)
+        throw LoadError(file, "line " + std::to_string(line_no), "a face needs at least 3 vertices");
       for (size_t k = 1; k + 1 < poly.size(); ++k) faces.push_back({poly[0], poly[k], poly[k + 1]});
     }
   }
@@ -86,7 +94,8 @@ void read_obj_faces(const std::string& text, const std::string& file, size_t& ve
 
 }  // namespace
 
-GarmentLayer parse_garment_binding(const std::string& text, const std::string& file, const std::string& obj_text, const std::string& obj_file) {
+GarmentLayer parse_garment_binding(const std::string& text, const std::string& file,
+                                   const std::string& obj_text, const std::string& obj_file) {
   check_json_nesting(text, file);
   json j;
   try {
@@ -96,7 +105,9 @@ GarmentLayer parse_garment_binding(const std::string& text, const std::string& f
   }
   if (!j.is_object()) throw LoadError(file, "", "expected a JSON object");
   GarmentLayer g;
-  g.name = j.contains("garment") && j["garment"].is_string() ? j["garment"].get<std::string>() : std::filesystem::path(file).stem().stem().string();
+  g.name = j.contains("garment") && j["garment"].is_string()
+               ? j["garment"].get<std::string>()
+               : std::filesystem::path(file).stem().stem().string();
   const int64_t n = integer(field(j, "vertex_count", file), file, "vertex_count");
   const int64_t nb = integer(field(j, "body_vertex_count", file), file, "body_vertex_count");
   if (n < 3) throw LoadError(file, "vertex_count", "must be at least 3");
@@ -113,20 +124,25 @@ GarmentLayer parse_garment_binding(const std::string& text, const std::string& f
   g.offset_local.resize(n, 3);
   for (size_t i = 0; i < count; ++i) {
     const std::string at = "[" + std::to_string(i) + "]";
-    if (!bv[i].is_array() || bv[i].size() != 3) throw LoadError(file, "body_vertices" + at, "expected 3 vertex indices");
+    if (!bv[i].is_array() || bv[i].size() != 3)
+      throw LoadError(file, "body_vertices" + at, "expected 3 vertex indices");
     std::array<int32_t, 3> v{};
     for (size_t k = 0; k < 3; ++k) {
       const std::string where = "body_vertices" + at + "[" + std::to_string(k) + "]";
       const int64_t x = integer(bv[i][k], file, where);
-      if (x < 0 || x >= nb) throw LoadError(file, where, "vertex " + std::to_string(x) + " is outside the body's " + std::to_string(nb));
+      if (x < 0 || x >= nb)
+        throw LoadError(file, where,
+                        "vertex " + std::to_string(x) + " is outside the body's " + std::to_string(nb));
       v[k] = static_cast<int32_t>(x);
     }
     g.body_vertices.push_back(v);
     const auto b = triple(bary[i], file, "barycentric" + at);
     for (size_t k = 0; k < 3; ++k)
       if (b[k] < -1e-6 || b[k] > 1 + 1e-6)
-        throw LoadError(file, "barycentric" + at + "[" + std::to_string(k) + "]", "weight " + std::to_string(b[k]) + " outside [0, 1]");
-    if (std::abs(b[0] + b[1] + b[2] - 1) > 1e-4) throw LoadError(file, "barycentric" + at, "weights do not sum to 1");
+        throw LoadError(file, "barycentric" + at + "[" + std::to_string(k) + "]",
+                        "weight " + std::to_string(b[k]) + " outside [0, 1]");
+    if (std::abs(b[0] + b[1] + b[2] - 1) > 1e-4)
+      throw LoadError(file, "barycentric" + at, "weights do not sum to 1");
     g.barycentric.emplace_back(b[0], b[1], b[2]);
     const auto o = triple(off[i], file, "offset" + at);
     const auto l = triple(loc[i], file, "offset_local" + at);
@@ -134,7 +150,8 @@ GarmentLayer parse_garment_binding(const std::string& text, const std::string& f
     g.offset_local.row(static_cast<Eigen::Index>(i)) << l[0], l[1], l[2];
     if (tri) {
       const int64_t t = integer((*tri)[i], file, "body_triangle" + at);
-      if (t < 0 || t > std::numeric_limits<int32_t>::max()) throw LoadError(file, "body_triangle" + at, "negative or too large");
+      if (t < 0 || t > std::numeric_limits<int32_t>::max())
+        throw LoadError(file, "body_triangle" + at, "negative or too large");
       g.body_triangle.push_back(static_cast<int32_t>(t));
     }
   }
@@ -144,7 +161,9 @@ GarmentLayer parse_garment_binding(const std::string& text, const std::string& f
     for (size_t i = 0; i < h.size(); ++i) {
       const std::string where = "hidden_body_vertices[" + std::to_string(i) + "]";
       const int64_t x = integer(h[i], file, where);
-      if (x < 0 || x >= nb) throw LoadError(file, where, "vertex " + std::to_string(x) + " is outside the body's " + std::to_string(nb));
+      if (x < 0 || x >= nb)
+        throw LoadError(file, where,
+                        "vertex " + std::to_string(x) + " is outside the body's " + std::to_string(nb));
       g.hidden_body_vertices.push_back(static_cast<int32_t>(x));
     }
   }
@@ -153,11 +172,14 @@ GarmentLayer parse_garment_binding(const std::string& text, const std::string& f
   std::vector<std::array<int32_t, 3>> faces;
   read_obj_faces(obj_text, obj_file, obj_vertices, faces);
   if (obj_vertices != count)
-    throw LoadError(obj_file, "v", std::to_string(obj_vertices) + " vertices; the binding " + file + " has " + std::to_string(count));
+    throw LoadError(
+        obj_file, "v",
+        std::to_string(obj_vertices) + " vertices; the binding " + file + " has " + std::to_string(count));
   if (faces.empty()) throw LoadError(obj_file, "f", "no faces");
   g.triangles.resize(static_cast<Eigen::Index>(faces.size()), 3);
   for (size_t f = 0; f < faces.size(); ++f)
-    for (int k = 0; k < 3; ++k) g.triangles(static_cast<Eigen::Index>(f), k) = faces[f][static_cast<size_t>(k)];
+    for (int k = 0; k < 3; ++k)
+      g.triangles(static_cast<Eigen::Index>(f), k) = faces[f][static_cast<size_t>(k)];
   return g;
 }
 
@@ -177,7 +199,8 @@ GarmentLayer read_garment_binding(const std::filesystem::path& path) {
     return parse_garment_binding(text, file, "", "");
   }
   const auto obj = path.parent_path() / obj_name;
-  if (!std::filesystem::exists(obj)) throw LoadError(file, "obj", "the garment mesh '" + obj.string() + "' does not exist");
+  if (!std::filesystem::exists(obj))
+    throw LoadError(file, "obj", "the garment mesh '" + obj.string() + "' does not exist");
   return parse_garment_binding(text, file, read_text(obj), obj.string());
 }
 

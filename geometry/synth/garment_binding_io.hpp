@@ -16,7 +16,7 @@ namespace ctrlavatar::geometry {
 // an OBJ with a different vertex count.
 GarmentLayer read_garment_binding(const std::filesystem::path& binding_json);
 // The same on text in memory; `file` and `obj_file` name them in errors.
-GarmentLayer parse_garment_binding(const std::string& json_text, const std::string& file, const std::string& obj_text,
-                                   const std::string& obj_file);
+GarmentLayer parse_garment_binding(const std::string& json_text, const std::string& file,
+                                   const std::string& obj_text, const std::string& obj_file);
 
 }  // namespace ctrlavatar::geometry

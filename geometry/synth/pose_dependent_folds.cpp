@@ -18,8 +18,9 @@ double angle_between(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
 
 }  // namespace
 
-PoseDependentFolds::PoseDependentFolds(const BodyRegions& regions, const Vertices& canonical, const Triangles& triangles,
-                                       const SkinningWeights& weights, const std::vector<uint8_t>& layer, const FoldSettings& settings,
+PoseDependentFolds::PoseDependentFolds(const BodyRegions& regions, const Vertices& canonical,
+                                       const Triangles& triangles, const SkinningWeights& weights,
+                                       const std::vector<uint8_t>& layer, const FoldSettings& settings,
                                        const Matrices4* unbent_world)
     : regions_(regions), settings_(settings), layer_(layer) {
   using namespace smplx_joint;
@@ -33,15 +34,45 @@ PoseDependentFolds::PoseDependentFolds(const BodyRegions& regions, const Vertice
     Side side;
   };
   const std::vector<Spec> specs = {
-      {"left_elbow", left_shoulder, left_elbow, left_elbow, left_wrist, {Segment::UpperArm, Segment::Forearm}, Side::Left},
-      {"right_elbow", right_shoulder, right_elbow, right_elbow, right_wrist, {Segment::UpperArm, Segment::Forearm}, Side::Right},
+      {"left_elbow",
+       left_shoulder,
+       left_elbow,
+       left_elbow,
+       left_wrist,
+       {Segment::UpperArm, Segment::Forearm},
+       Side::Left},
+      {"right_elbow",
+       right_shoulder,
+       right_elbow,
+       right_elbow,
+       right_wrist,
+       {Segment::UpperArm, Segment::Forearm},
+       Side::Right},
       {"left_knee", left_hip, left_knee, left_knee, left_ankle, {Segment::Thigh, Segment::Shin}, Side::Left},
-      {"right_knee", right_hip, right_knee, right_knee, right_ankle, {Segment::Thigh, Segment::Shin}, Side::Right},
+      {"right_knee",
+       right_hip,
+       right_knee,
+       right_knee,
+       right_ankle,
+       {Segment::Thigh, Segment::Shin},
+       Side::Right},
       // The hips bend against the trunk's axis (down the spine), not against the pelvis bone.
       {"left_hip", trunk, pelvis, left_hip, left_knee, {Segment::Pelvis, Segment::Thigh}, Side::Left},
       {"right_hip", trunk, pelvis, right_hip, right_knee, {Segment::Pelvis, Segment::Thigh}, Side::Right},
-      {"left_shoulder", left_top, left_shoulder, left_shoulder, left_elbow, {Segment::Torso, Segment::UpperArm}, Side::Left},
-      {"right_shoulder", right_top, right_shoulder, right_shoulder, right_elbow, {Segment::Torso, Segment::UpperArm}, Side::Right},
+      {"left_shoulder",
+       left_top,
+       left_shoulder,
+       left_shoulder,
+       left_elbow,
+       {Segment::Torso, Segment::UpperArm},
+       Side::Left},
+      {"right_shoulder",
+       right_top,
+       right_shoulder,
+       right_shoulder,
+       right_elbow,
+       {Segment::Torso, Segment::UpperArm},
+       Side::Right},
   };
   for (size_t i = 0; i < specs.size(); ++i) {
     Hinge h;
@@ -61,7 +92,8 @@ PoseDependentFolds::PoseDependentFolds(const BodyRegions& regions, const Vertice
   const size_t n = static_cast<size_t>(canonical.rows());
   const double s = regions.scale;
   const auto border = border_vertices(triangles, n);
-  const std::vector<double> arm = membership(regions, weights, {Segment::UpperArm, Segment::Forearm, Segment::Hand}, Side::Centre);
+  const std::vector<double> arm =
+      membership(regions, weights, {Segment::UpperArm, Segment::Forearm, Segment::Hand}, Side::Centre);
   const double h_pelvis = regions.height_of(regions.rest_position(pelvis));
   std::vector<size_t> hem;
   for (size_t v = 0; v < n; ++v) {
@@ -79,7 +111,8 @@ PoseDependentFolds::PoseDependentFolds(const BodyRegions& regions, const Vertice
     if (layer[v] == 0) continue;
     double d = band;
     for (size_t e : hem)
-      if (layer[e] == layer[v]) d = std::min(d, (x - canonical.row(static_cast<Eigen::Index>(e)).transpose()).norm());
+      if (layer[e] == layer[v])
+        d = std::min(d, (x - canonical.row(static_cast<Eigen::Index>(e)).transpose()).norm());
     band_[v] = std::max(0.0, 1.0 - d / band);
   }
 }
@@ -101,7 +134,8 @@ std::vector<int> PoseDependentFolds::hinge_centres() const {
   return out;
 }
 
-std::vector<double> PoseDependentFolds::displacement(const Matrices4& world, const Vertices& posed, const Vertices& normals) const {
+std::vector<double> PoseDependentFolds::displacement(const Matrices4& world, const Vertices& posed,
+                                                     const Vertices& normals) const {
   const size_t n = static_cast<size_t>(posed.rows());
   std::vector<double> m(n, 0.0);
   const double s = regions_.scale;
@@ -123,8 +157,10 @@ std::vector<double> PoseDependentFolds::displacement(const Matrices4& world, con
       const double r = (x - j).norm();
       if (r > 4 * sigma) continue;
       // Rings all around the joint, twice as deep on the inner side as on the outer.
-      const double inner = 0.5 + 0.5 * std::max(0.0, normals.row(static_cast<Eigen::Index>(v)).dot(u.transpose()));
-      m[v] += depth * h.member[v] * inner * std::exp(-r * r / (2 * sigma * sigma)) * (0.5 + 0.5 * std::cos(2 * kPi * r / lambda + h.phase));
+      const double inner =
+          0.5 + 0.5 * std::max(0.0, normals.row(static_cast<Eigen::Index>(v)).dot(u.transpose()));
+      m[v] += depth * h.member[v] * inner * std::exp(-r * r / (2 * sigma * sigma)) *
+              (0.5 + 0.5 * std::cos(2 * kPi * r / lambda + h.phase));
     }
   }
   // Hem drape from the hip hinges (bends 4 and 5: left_hip, right_hip).
@@ -132,9 +168,9 @@ std::vector<double> PoseDependentFolds::displacement(const Matrices4& world, con
   for (int side = 0; side < 2; ++side) {
     const double theta = bend[static_cast<size_t>(4 + side)].radians;
     if (theta <= 0) continue;
-    const Eigen::Vector3d thigh =
-        (regions_.posed_position(side == 0 ? left_knee : right_knee, world) - regions_.posed_position(side == 0 ? left_hip : right_hip, world))
-            .normalized();
+    const Eigen::Vector3d thigh = (regions_.posed_position(side == 0 ? left_knee : right_knee, world) -
+                                   regions_.posed_position(side == 0 ? left_hip : right_hip, world))
+                                      .normalized();
     const double drape = settings_.hem_drape_per_radian * s * theta;
     for (size_t v = 0; v < n; ++v) {
       if (band_[v] <= 0) continue;

@@ -26,8 +26,8 @@ struct FoldSettings {
   double wavelength = 0.035;        // λ
   double envelope = 0.065;          // σ
   double hem_drape_per_radian = 0.025;
-  double hem_band = 0.08;           // height of the draping band above the hem
-  double phase = 0.0;               // φ offset shared by the hinges (the seed's)
+  double hem_band = 0.08;  // height of the draping band above the hem
+  double phase = 0.0;      // φ offset shared by the hinges (the seed's)
 };
 
 struct HingeBend {
@@ -40,14 +40,16 @@ class PoseDependentFolds {
   // `layer`: per vertex 0 for skin (no folds), k > 0 for garment layer k (a hem drapes within its
   // own layer). `canonical`, `triangles` and `weights` describe the surface at rest. `unbent_world`:
   // the posed joints that count as no bend (nullptr: the rest, regions.rest_world).
-  PoseDependentFolds(const BodyRegions& regions, const Vertices& canonical, const Triangles& triangles, const SkinningWeights& weights,
-                     const std::vector<uint8_t>& layer, const FoldSettings& settings = {}, const Matrices4* unbent_world = nullptr);
+  PoseDependentFolds(const BodyRegions& regions, const Vertices& canonical, const Triangles& triangles,
+                     const SkinningWeights& weights, const std::vector<uint8_t>& layer,
+                     const FoldSettings& settings = {}, const Matrices4* unbent_world = nullptr);
 
   // The bend of every hinge for posed rig joints (world matrices, model frame).
   std::vector<HingeBend> bends(const Matrices4& joint_world) const;
   // Per-vertex displacement (model units) along `posed_normals`, from the posed rig joints and the
   // LBS-posed surface.
-  std::vector<double> displacement(const Matrices4& joint_world, const Vertices& posed, const Vertices& posed_normals) const;
+  std::vector<double> displacement(const Matrices4& joint_world, const Vertices& posed,
+                                   const Vertices& posed_normals) const;
 
   // The hinges' joints, for measuring near them: SMPL-X index of J per hinge, in bends() order.
   std::vector<int> hinge_centres() const;
@@ -67,8 +69,8 @@ class PoseDependentFolds {
   FoldSettings settings_;
   std::vector<Hinge> hinges_;
   std::vector<uint8_t> layer_;
-  std::vector<double> band_;               // hem band weight per vertex (0 outside)
-  std::vector<double> side_left_;          // 0..1: how much a vertex belongs to the left leg's side
+  std::vector<double> band_;       // hem band weight per vertex (0 outside)
+  std::vector<double> side_left_;  // 0..1: how much a vertex belongs to the left leg's side
 };
 
 }  // namespace ctrlavatar::geometry

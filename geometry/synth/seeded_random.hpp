@@ -15,6 +15,8 @@ inline uint64_t splitmix64_next(uint64_t& state) {
 }
 
 // Uniform in [0, 1) from the top 53 bits.
-inline double splitmix64_uniform(uint64_t& state) { return static_cast<double>(splitmix64_next(state) >> 11) * (1.0 / 9007199254740992.0); }
+inline double splitmix64_uniform(uint64_t& state) {
+  return static_cast<double>(splitmix64_next(state) >> 11) * (1.0 / 9007199254740992.0);
+}
 
 }  // namespace ctrlavatar::geometry

@@ -1,6 +1,5 @@
 #include "geometry/synth/subject_synthesizer.hpp"
 
-
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
@@ -66,7 +65,8 @@ geometry::SmplxPose SynthBody::subject_pose(const geometry::SmplxPose& motion_fr
   geometry::SmplxPose p = motion_frame;
   if (smplx) return p;
   if (p.frame.up != skeleton.body.up || p.frame.metres_per_unit != 1.0)
-    throw std::invalid_argument("subject_pose: the motion frame must be the skeleton's (Y-up metres, as load_motion gives it)");
+    throw std::invalid_argument(
+        "subject_pose: the motion frame must be the skeleton's (Y-up metres, as load_motion gives it)");
   // In the skeleton's own frame the pelvis moves by transl exactly, so scaling transl is scaling the
   // travel that smplx_pose_to_rig would scale.
   p.transl *= translation_scale;
@@ -78,7 +78,8 @@ SynthBody load_synth_body(const fs::path& path, const fs::path& joint_map) {
   options.joint_map = joint_map;
   options.joint_map_beside = true;  // a glTF body's SMPL-X map defaults to BODY.joints.json beside it
   const std::string ext = path.extension().string();
-  if (!joint_map.empty() && ext != ".glb" && ext != ".gltf") options.joint_map.clear();  // only a rig takes one
+  if (!joint_map.empty() && ext != ".glb" && ext != ".gltf")
+    options.joint_map.clear();  // only a rig takes one
   geometry::LoadedBody loaded = geometry::load_body(path, options);
   SynthBody b;
   b.file = loaded.file;
@@ -91,7 +92,9 @@ SynthBody load_synth_body(const fs::path& path, const fs::path& joint_map) {
     const std::string stem = path.stem().string();
     std::string lower;
     for (char c : stem) lower += static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-    b.ref.gender = lower.find("female") != std::string::npos ? "female" : lower.find("male") != std::string::npos ? "male" : "neutral";
+    b.ref.gender = lower.find("female") != std::string::npos ? "female"
+                   : lower.find("male") != std::string::npos ? "male"
+                                                             : "neutral";
   } else {
     b.body = std::move(loaded.body);
     b.joint_map_file = loaded.joint_map_file;
@@ -111,25 +114,30 @@ double mean_edge(const geometry::ClothedSurface& s, bool garments) {
   size_t n = 0;
   for (Eigen::Index f = 0; f < s.triangles.rows(); ++f) {
     if ((s.layer[static_cast<size_t>(s.triangles(f, 0))] != 0) != garments) continue;
-    for (int k = 0; k < 3; ++k) sum += (s.canonical.row(s.triangles(f, k)) - s.canonical.row(s.triangles(f, (k + 1) % 3))).norm();
+    for (int k = 0; k < 3; ++k)
+      sum += (s.canonical.row(s.triangles(f, k)) - s.canonical.row(s.triangles(f, (k + 1) % 3))).norm();
     n += 3;
   }
   return n ? sum / static_cast<double>(n) : 0.0;
 }
 
-
-SubjectSynthesizer::SubjectSynthesizer(const SynthBody& body, std::vector<geometry::GarmentLayer> garments, const SynthPreset& density,
-                                       uint64_t seed)
-    : body_(body), regions_(geometry::body_regions(body.body, body.joint_map)), garments_(std::move(garments)) {
+SubjectSynthesizer::SubjectSynthesizer(const SynthBody& body, std::vector<geometry::GarmentLayer> garments,
+                                       const SynthPreset& density, uint64_t seed)
+    : body_(body),
+      regions_(geometry::body_regions(body.body, body.joint_map)),
+      garments_(std::move(garments)) {
   const auto& model = body.body;
   if (garments_.empty()) {
     garments_.push_back(geometry::make_procedural_garment(model, regions_, geometry::GarmentKind::Trousers));
-    garments_.push_back(geometry::make_procedural_garment(model, regions_, geometry::GarmentKind::LongSleeveTop));
+    garments_.push_back(
+        geometry::make_procedural_garment(model, regions_, geometry::GarmentKind::LongSleeveTop));
   }
   surface_ = geometry::assemble_clothed_surface(model, garments_);
   const double unit = 1.0 / model.metres_per_unit;
-  for (int i = 0; i < 2 && mean_edge(surface_, true) > density.garment_edge * unit; ++i) surface_ = geometry::subdivide(surface_, true);
-  for (int i = 0; i < 2 && mean_edge(surface_, false) > density.skin_edge * unit; ++i) surface_ = geometry::subdivide(surface_);
+  for (int i = 0; i < 2 && mean_edge(surface_, true) > density.garment_edge * unit; ++i)
+    surface_ = geometry::subdivide(surface_, true);
+  for (int i = 0; i < 2 && mean_edge(surface_, false) > density.skin_edge * unit; ++i)
+    surface_ = geometry::subdivide(surface_);
   weights_ = geometry::anchored_weights(surface_, model.weights);
   geometry::FoldSettings fs;
   uint64_t st = seed * 0x9E3779B97F4A7C15ull + 7;
@@ -137,12 +145,15 @@ SubjectSynthesizer::SubjectSynthesizer(const SynthBody& body, std::vector<geomet
   rig_rest_ = !body.rest_is_zero_pose();
   const geometry::RigBones zero = body.bones(geometry::SmplxPose{});
   // A rig's rest may bend (MakeHuman's elbows): bends count from the zero pose on every body.
-  folds_ = std::make_unique<geometry::PoseDependentFolds>(regions_, surface_.canonical, surface_.triangles, weights_, surface_.layer, fs,
+  folds_ = std::make_unique<geometry::PoseDependentFolds>(regions_, surface_.canonical, surface_.triangles,
+                                                          weights_, surface_.layer, fs,
                                                           rig_rest_ ? &zero.joint_world : nullptr);
   if (rig_rest_) zero_pose_surface_ = geometry::skin_with(surface_.canonical, weights_, zero.transforms);
-  texture_ = std::make_unique<geometry::SyntheticTexture>(model, regions_, geometry::TextureStyle::from_seed(seed));
+  texture_ =
+      std::make_unique<geometry::SyntheticTexture>(model, regions_, geometry::TextureStyle::from_seed(seed));
   surface_regions_ = geometry::surface_regions(surface_, regions_, weights_);
-  colours_ = geometry::vertex_colours(*texture_, surface_.canonical, geometry::vertex_normals(surface_.canonical, surface_.triangles),
+  colours_ = geometry::vertex_colours(*texture_, surface_.canonical,
+                                      geometry::vertex_normals(surface_.canonical, surface_.triangles),
                                       surface_regions_);
   if (model.expression.count() > 0) {
     expression_source_ = "expression blend shapes";
@@ -163,7 +174,8 @@ Vertices SubjectSynthesizer::expression_offsets(const geometry::SmplxPose& pose)
   const auto& model = body_.body;
   const Vertices zero = Vertices::Zero(static_cast<Eigen::Index>(model.vertex_count()), 3);
   if (model.expression.count() > 0 && pose.expression.size() > 0) {
-    const Eigen::VectorXd c = pose.expression.head(std::min<Eigen::Index>(pose.expression.size(), static_cast<Eigen::Index>(model.expression.count())));
+    const Eigen::VectorXd c = pose.expression.head(
+        std::min<Eigen::Index>(pose.expression.size(), static_cast<Eigen::Index>(model.expression.count())));
     return geometry::apply_blend_shapes(zero, model.expression, c);
   }
   if (mouth_open_shape_ >= 0) {
@@ -183,11 +195,13 @@ SynthFrame SubjectSynthesizer::pose(const geometry::SmplxPose& pose) const {
   const Vertices expr = expression_offsets(pose);
   f.posed_body = geometry::skin_with(model.template_vertices + expr, model.weights, t);
   f.lbs = geometry::skin_with(surface_.canonical, weights_, t);
-  const Vertices with_face = geometry::skin_with(surface_.canonical + geometry::anchored_values(surface_, expr), weights_, t);
+  const Vertices with_face =
+      geometry::skin_with(surface_.canonical + geometry::anchored_values(surface_, expr), weights_, t);
   const Vertices normals = geometry::vertex_normals(with_face, surface_.triangles);
   const std::vector<double> m = folds_->displacement(f.joint_world, with_face, normals);
   f.scan = with_face;
-  for (Eigen::Index v = 0; v < f.scan.rows(); ++v) f.scan.row(v) += m[static_cast<size_t>(v)] * normals.row(v);
+  for (Eigen::Index v = 0; v < f.scan.rows(); ++v)
+    f.scan.row(v) += m[static_cast<size_t>(v)] * normals.row(v);
   f.bends = folds_->bends(f.joint_world);
   return f;
 }
@@ -203,21 +217,25 @@ std::vector<double> lbs_unexplained_near_hinges(const SubjectSynthesizer& synth,
     const Eigen::Vector3d c = synth.regions().posed_position(j, frame.joint_world);
     std::vector<Eigen::Index> pick;
     for (Eigen::Index v = 0; v < frame.lbs.rows(); ++v)
-      if (s.layer[static_cast<size_t>(v)] != 0 && (frame.lbs.row(v).transpose() - c).norm() < radius) pick.push_back(v);
+      if (s.layer[static_cast<size_t>(v)] != 0 && (frame.lbs.row(v).transpose() - c).norm() < radius)
+        pick.push_back(v);
     Vertices pts(static_cast<Eigen::Index>(pick.size()), 3);
     for (size_t i = 0; i < pick.size(); ++i) pts.row(static_cast<Eigen::Index>(i)) = frame.scan.row(pick[i]);
     std::vector<int> near;
     for (Eigen::Index f = 0; f < s.triangles.rows(); ++f)
-      if ((frame.lbs.row(s.triangles(f, 0)).transpose() - c).norm() < radius + cap) near.push_back(static_cast<int>(f));
+      if ((frame.lbs.row(s.triangles(f, 0)).transpose() - c).norm() < radius + cap)
+        near.push_back(static_cast<int>(f));
     Triangles tris(static_cast<Eigen::Index>(near.size()), 3);
-    for (size_t i = 0; i < near.size(); ++i) tris.row(static_cast<Eigen::Index>(i)) = s.triangles.row(near[i]);
+    for (size_t i = 0; i < near.size(); ++i)
+      tris.row(static_cast<Eigen::Index>(i)) = s.triangles.row(near[i]);
     const auto d = distance_to_mesh(pts, frame.lbs, tris, cap);
     out.push_back(d.empty() ? 0.0 : *std::max_element(d.begin(), d.end()));
   }
   return out;
 }
 
-InsideMeasure garment_inside_fraction(ocl::Context& ctx, const SubjectSynthesizer& synth, const SynthFrame& frame) {
+InsideMeasure garment_inside_fraction(ocl::Context& ctx, const SubjectSynthesizer& synth,
+                                      const SynthFrame& frame) {
   const auto& body = synth.body().body;
   geometry::TriangleMesh mesh;
   for (Eigen::Index v = 0; v < frame.posed_body.rows(); ++v)
@@ -247,6 +265,5 @@ InsideMeasure garment_inside_fraction(ocl::Context& ctx, const SubjectSynthesize
   m.body_overlap = fraction_inside(q);
   return m;
 }
-
 
 }  // namespace ctrlavatar

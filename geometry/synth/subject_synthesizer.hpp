@@ -41,7 +41,7 @@ struct SynthPreset {
   // longer than skin_edge; metres.
   double garment_edge = 0.015;
   double skin_edge = 0.03;
-  int atlas_cell = 6;        // pixels per triangle pair in the UV atlas
+  int atlas_cell = 6;  // pixels per triangle pair in the UV atlas
   int tile_width = 160, tile_height = 240;
 };
 // The mean edge length of the garment layers' faces (garments) or of the skin's, model units.
@@ -64,14 +64,14 @@ SynthPreset synth_preset(const std::string& name);
 // motion made on the SMPL-X skeleton (the built-in motion, a motion file) becomes subject poses by
 // subject_pose(), which scales its `transl` once by the ratio of bone lengths.
 struct SynthBody {
-  geometry::BodyModel body;                 // the body as loaded, in its own rest
+  geometry::BodyModel body;                           // the body as loaded, in its own rest
   std::shared_ptr<const geometry::SmplxModel> smplx;  // set for SMPL-X-layout bodies
-  geometry::SmplxModel skeleton;            // the SMPL-X side of motion (smplx itself, or the built-in skeleton)
+  geometry::SmplxModel skeleton;  // the SMPL-X side of motion (smplx itself, or the built-in skeleton)
   std::vector<std::pair<std::string, std::string>> joint_map;  // (SMPL-X, rig) for other rigs
-  BodyModelRef ref;                         // how subject.json names it
-  std::filesystem::path file;               // the body file (empty for the built-in body)
+  BodyModelRef ref;                                            // how subject.json names it
+  std::filesystem::path file;                                  // the body file (empty for the built-in body)
   std::filesystem::path joint_map_file;
-  double translation_scale = 1.0;           // rig / skeleton bone lengths (1 for SMPL-X-layout bodies)
+  double translation_scale = 1.0;  // rig / skeleton bone lengths (1 for SMPL-X-layout bodies)
 
   // true for SMPL-X-layout bodies, whose rest is the zero pose.
   bool rest_is_zero_pose() const { return smplx != nullptr; }
@@ -90,9 +90,10 @@ struct SynthBody {
 SynthBody load_synth_body(const std::filesystem::path& body, const std::filesystem::path& joint_map = {});
 
 struct SynthFrame {
-  geometry::Vertices scan;          // the scan's vertices (surface topology)
-  geometry::Vertices lbs;           // LBS of the canonical surface: what the scan would be without folds and expression
-  geometry::Vertices posed_body;    // the whole body (closed), posed with the expression, for inside tests
+  geometry::Vertices scan;  // the scan's vertices (surface topology)
+  geometry::Vertices
+      lbs;  // LBS of the canonical surface: what the scan would be without folds and expression
+  geometry::Vertices posed_body;  // the whole body (closed), posed with the expression, for inside tests
   std::vector<geometry::HingeBend> bends;
   geometry::Matrices4 joint_world;
 };
@@ -102,7 +103,8 @@ class SubjectSynthesizer {
  public:
   // `garments` empty: the procedural top and trousers. The seed picks the texture style and the
   // fold phases.
-  SubjectSynthesizer(const SynthBody& body, std::vector<geometry::GarmentLayer> garments, const SynthPreset& density, uint64_t seed);
+  SubjectSynthesizer(const SynthBody& body, std::vector<geometry::GarmentLayer> garments,
+                     const SynthPreset& density, uint64_t seed);
 
   SynthFrame pose(const geometry::SmplxPose& pose) const;
 
@@ -120,7 +122,9 @@ class SubjectSynthesizer {
   const std::string& expression_source() const { return expression_source_; }
   // The canonical clothed surface in SMPL-X's zero pose (the ground truth synth writes): the surface
   // itself for SMPL-X-layout bodies, the rest surface posed to the zero pose for other rigs.
-  const geometry::Vertices& zero_pose_surface() const { return rig_rest_ ? zero_pose_surface_ : surface_.canonical; }
+  const geometry::Vertices& zero_pose_surface() const {
+    return rig_rest_ ? zero_pose_surface_ : surface_.canonical;
+  }
 
  private:
   geometry::Vertices expression_offsets(const geometry::SmplxPose& pose) const;  // per body vertex
@@ -135,7 +139,7 @@ class SubjectSynthesizer {
   std::vector<uint8_t> colours_;
   std::string expression_source_ = "none";
   int mouth_open_shape_ = -1;
-  bool rig_rest_ = false;                // the rest is not the zero pose (a glTF rig)
+  bool rig_rest_ = false;                 // the rest is not the zero pose (a glTF rig)
   geometry::Vertices zero_pose_surface_;  // set when rig_rest_
 };
 
@@ -147,6 +151,7 @@ struct InsideMeasure {
   double body_overlap = 0;  // body vertices pushed 5 mm out along their normal and still inside the
                             // body: where LBS drives the body into itself (a squat's thighs, a bent elbow)
 };
-InsideMeasure garment_inside_fraction(ocl::Context& ctx, const SubjectSynthesizer& synth, const SynthFrame& frame);
+InsideMeasure garment_inside_fraction(ocl::Context& ctx, const SubjectSynthesizer& synth,
+                                      const SynthFrame& frame);
 
 }  // namespace ctrlavatar

@@ -19,7 +19,6 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-
 double smoothstep(double a, double b, double x) {
   const double t = std::clamp((x - a) / (b - a), 0.0, 1.0);
   return t * t * (3 - 2 * t);
@@ -62,12 +61,13 @@ SmplxMotion builtin_motion(size_t frames, uint64_t seed, const SmplxModel& skel)
     }
     const double walk = 1.0 - smoothstep(0.35, 0.55, t);
     const double squat = smoothstep(0.5, 1.0, t);
-    const double psi = 2 * kPi * 2 * t / 0.4;  // two strides over the first 40%
+    const double psi = 2 * kPi * 2 * t / 0.4;   // two strides over the first 40%
     const double deep = std::min(1.0, amp[1]);  // the squat never passes 90° hips, 110° knees
     const double hip_l = -0.45 * amp[0] * std::sin(psi) * walk - 1.57 * deep * squat;
     const double hip_r = 0.45 * amp[0] * std::sin(psi) * walk - 1.57 * deep * squat;
     const double knee_l = 0.7 * amp[2] * std::max(0.0, std::sin(psi + 1.2)) * walk + 1.92 * deep * squat;
-    const double knee_r = 0.7 * amp[2] * std::max(0.0, std::sin(psi + 1.2 + kPi)) * walk + 1.92 * deep * squat;
+    const double knee_r =
+        0.7 * amp[2] * std::max(0.0, std::sin(psi + 1.2 + kPi)) * walk + 1.92 * deep * squat;
     set_joint(p, 1, rx(hip_l));
     set_joint(p, 2, rx(hip_r));
     set_joint(p, 4, rx(knee_l));
@@ -76,7 +76,8 @@ SmplxMotion builtin_motion(size_t frames, uint64_t seed, const SmplxModel& skel)
     set_joint(p, 8, rx(-(hip_r + knee_r) * 0.8));
     set_joint(p, 3, rx(0.3 * squat));  // lean into the squat
     set_joint(p, 6, rx(0.1 * squat));
-    set_joint(p, 15, ry(0.3 * std::sin(2 * kPi * t + phase[0])) * rx(0.1 * std::sin(2 * kPi * 1.3 * t + phase[1])));
+    set_joint(p, 15,
+              ry(0.3 * std::sin(2 * kPi * t + phase[0])) * rx(0.1 * std::sin(2 * kPi * 1.3 * t + phase[1])));
     // Arms: down at the sides while walking (swinging against the legs), up through the T-pose,
     // forward for balance in the squat; the elbows bend steadily to 120°.
     const double down = 1.2 * (1.0 - smoothstep(0.25, 0.6, t));
@@ -90,14 +91,16 @@ SmplxMotion builtin_motion(size_t frames, uint64_t seed, const SmplxModel& skel)
     // Face: the jaw opens and closes, the expression coefficients drift.
     p.jaw = Eigen::Vector3d(0.3 * amp[7] * (0.5 - 0.5 * std::cos(2 * kPi * 1.5 * t)), 0, 0);
     p.expression = Eigen::VectorXd(10);
-    for (int k = 0; k < 10; ++k) p.expression[k] = 1.2 * std::sin(2 * kPi * (0.6 + 0.15 * k) * t + phase[2 + k]);
+    for (int k = 0; k < 10; ++k)
+      p.expression[k] = 1.2 * std::sin(2 * kPi * (0.6 + 0.15 * k) * t + phase[2 + k]);
     p.transl.y() = rest_ankle - lowest_ankle(skel, p);
     m.frames.push_back(p);
   }
   return m;
 }
 
-SmplxMotion load_motion(const std::filesystem::path& path, std::optional<geometry::UpAxis> up, const SmplxModel& skel) {
+SmplxMotion load_motion(const std::filesystem::path& path, std::optional<geometry::UpAxis> up,
+                        const SmplxModel& skel) {
   geometry::MotionLoadOptions o;
   o.up = up;
   SmplxMotion m = geometry::load_smplx_motion(path, skel, o);
@@ -121,7 +124,9 @@ SmplxMotion pick_frames(const SmplxMotion& motion, size_t count) {
     const size_t f = count > 1 ? (i * (motion.frames.size() - 1)) / (count - 1) : 0;
     out.frames.push_back(motion.frames[f]);
   }
-  out.fps = motion.fps > 0 && count > 1 ? motion.fps * static_cast<double>(count - 1) / static_cast<double>(motion.frames.size() - 1) : 0;
+  out.fps = motion.fps > 0 && count > 1
+                ? motion.fps * static_cast<double>(count - 1) / static_cast<double>(motion.frames.size() - 1)
+                : 0;
   return out;
 }
 

@@ -26,7 +26,8 @@ struct TextureStyle {
 
 // Regions per surface vertex: skin (SkinHead where the head carries most weight), the layer named
 // "top" (TopSleeve where the arms carry most weight), "trousers", other garments.
-std::vector<SurfaceRegion> surface_regions(const ClothedSurface& surface, const BodyRegions& regions, const SkinningWeights& surface_weights);
+std::vector<SurfaceRegion> surface_regions(const ClothedSurface& surface, const BodyRegions& regions,
+                                           const SkinningWeights& surface_weights);
 
 class SyntheticTexture {
  public:
@@ -42,8 +43,8 @@ class SyntheticTexture {
 };
 
 // 3 bytes (sRGB) per vertex.
-std::vector<uint8_t> vertex_colours(const SyntheticTexture& texture, const Vertices& canonical, const Vertices& normals,
-                                    const std::vector<SurfaceRegion>& regions);
+std::vector<uint8_t> vertex_colours(const SyntheticTexture& texture, const Vertices& canonical,
+                                    const Vertices& normals, const std::vector<SurfaceRegion>& regions);
 
 struct UvAtlas {
   int width = 0, height = 0, cell = 0;
@@ -51,7 +52,8 @@ struct UvAtlas {
   std::vector<float> corner_uv;  // per triangle corner (u, v), OpenGL convention (v up): 6 per triangle
 };
 
-UvAtlas bake_pair_atlas(const SyntheticTexture& texture, const Vertices& canonical, const Vertices& normals, const Triangles& triangles,
-                        const std::vector<SurfaceRegion>& regions, int cell_pixels);
+UvAtlas bake_pair_atlas(const SyntheticTexture& texture, const Vertices& canonical, const Vertices& normals,
+                        const Triangles& triangles, const std::vector<SurfaceRegion>& regions,
+                        int cell_pixels);
 
 }  // namespace ctrlavatar::geometry

@@ -20,6 +20,7 @@ void write_file_atomically(const std::filesystem::path& path, std::string_view b
 
 // Lets `write` stream into the temporary file (opened binary); the same guarantees. An exception
 // from `write` removes the temporary file and propagates.
-void write_file_atomically(const std::filesystem::path& path, const std::function<void(std::ostream&)>& write);
+void write_file_atomically(const std::filesystem::path& path,
+                           const std::function<void(std::ostream&)>& write);
 
 }  // namespace ctrlavatar

@@ -12,8 +12,8 @@ namespace ctrlavatar {
 constexpr size_t kMaxJsonDepth = 512;
 
 struct JsonNesting {
-  size_t depth = 0;      // deepest nesting of '[' and '{' seen (at most limit + 1: the scan stops there)
-  size_t line = 0;       // 1-based line where the nesting first passed the limit; 0 when it did not
+  size_t depth = 0;  // deepest nesting of '[' and '{' seen (at most limit + 1: the scan stops there)
+  size_t line = 0;   // 1-based line where the nesting first passed the limit; 0 when it did not
   bool too_deep() const { return line != 0; }
 };
 

@@ -37,16 +37,24 @@ Run add_animate(CLI::App& cmd) {
   auto o = std::make_shared<AnimateOptions>();
   auto& r = o->request;
   r.out = "animation";
-  cmd.add_option("AVATAR", r.avatar, "the avatar folder (train-geometry's output, with canonical.ply)")->required();
-  cmd.add_option("--motion", r.motion, "SMPL-X motion (.npy, .npz, .json) or a .bvh retargeted to SMPL-X")->required();
-  add_up_axis_option(cmd, "--motion-up", r.motion_up, "the capture frame of a motion that does not say (.npy): Y or Z");
+  cmd.add_option("AVATAR", r.avatar, "the avatar folder (train-geometry's output, with canonical.ply)")
+      ->required();
+  cmd.add_option("--motion", r.motion, "SMPL-X motion (.npy, .npz, .json) or a .bvh retargeted to SMPL-X")
+      ->required();
+  add_up_axis_option(cmd, "--motion-up", r.motion_up,
+                     "the capture frame of a motion that does not say (.npy): Y or Z");
   cmd.add_option("--fps", r.fps, "resample the motion to this rate (default 30)")->check(CLI::PositiveNumber);
   cmd.add_option("--frames", o->frames, "A:B: frames [A, B) of the resampled motion (default: all)");
   cmd.add_option("--out", r.out, "the output folder (default ./animation)");
-  cmd.add_option("--views", o->views, "renders: a comma-separated list of front, back, left, right (empty: none)");
-  cmd.add_option("--resolution", r.resolution, "render size in pixels (default 512)")->check(CLI::Range(16, 8192));
-  cmd.add_option("--iterations", r.posing.max_iterations, "IDN⁻¹ fixed-point iterations per vertex (default 20)")->check(CLI::Range(1, 1000));
-  cmd.add_option("--tolerance-m", r.posing.tolerance_m, "IDN⁻¹ round-trip tolerance in metres (default 1e-5)")->check(CLI::PositiveNumber);
+  cmd.add_option("--views", o->views,
+                 "renders: a comma-separated list of front, back, left, right (empty: none)");
+  cmd.add_option("--resolution", r.resolution, "render size in pixels (default 512)")
+      ->check(CLI::Range(16, 8192));
+  cmd.add_option("--iterations", r.posing.max_iterations,
+                 "IDN⁻¹ fixed-point iterations per vertex (default 20)")
+      ->check(CLI::Range(1, 1000));
+  cmd.add_option("--tolerance-m", r.posing.tolerance_m, "IDN⁻¹ round-trip tolerance in metres (default 1e-5)")
+      ->check(CLI::PositiveNumber);
   cmd.add_flag("--no-glb", o->no_glb, "do not write avatar.glb");
   return [o](const GlobalOptions& g) {
     parse_frames(o->frames, o->request);

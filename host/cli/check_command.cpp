@@ -16,7 +16,8 @@ Run add_check(CLI::App& cmd) {
     request->read_scans = !*no_scans;
     const CheckReport report = check_dataset(*request);
     for (const auto& p : report.problems) std::cout << p.text() << '\n';
-    std::cout << request->folder.string() << ": " << report.errors << " error(s), " << report.warnings << " warning(s)\n";
+    std::cout << request->folder.string() << ": " << report.errors << " error(s), " << report.warnings
+              << " warning(s)\n";
     return report.exit_status();
   };
 }

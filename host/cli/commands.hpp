@@ -57,7 +57,9 @@ Run add_eval(CLI::App& command);
 Run add_edit_texture(CLI::App& command);
 
 // Shared option types: an up axis (Y or Z, either case; empty: not given) and an image size (WxH).
-CLI::Option* add_up_axis_option(CLI::App& command, const std::string& names, std::optional<geometry::UpAxis>& up, const std::string& help);
-CLI::Option* add_image_size_option(CLI::App& command, const std::string& names, int& width, int& height, const std::string& help);
+CLI::Option* add_up_axis_option(CLI::App& command, const std::string& names,
+                                std::optional<geometry::UpAxis>& up, const std::string& help);
+CLI::Option* add_image_size_option(CLI::App& command, const std::string& names, int& width, int& height,
+                                   const std::string& help);
 
 }  // namespace ctrlavatar::cli

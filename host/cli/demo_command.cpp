@@ -18,7 +18,8 @@ Run add_demo(CLI::App& cmd) {
   cmd.add_option("--out", r.out, "the demo folder (default demo-output)");
   cmd.add_flag("--force", r.force, "redo every stage (default: reuse what an earlier run finished)");
   cmd.add_flag("--baseline", r.baseline, "also train the --no-idn ablation (doubles the training time)");
-  cmd.add_option("--steps", *steps_ptr, "geometry steps instead of the preset's (a quick look; the thresholds still apply)");
+  cmd.add_option("--steps", *steps_ptr,
+                 "geometry steps instead of the preset's (a quick look; the thresholds still apply)");
   cmd.add_option("--preset", r.geometry_preset, "the geometry preset (default cpu)");
   (void)steps;
   return [request, steps_ptr](const GlobalOptions& g) {

@@ -21,16 +21,21 @@ Run add_edit_texture(CLI::App& cmd) {
   };
   auto options = std::make_shared<Options>();
   auto& o = *options;
-  cmd.add_option("AVATAR", o.request.avatar, "the avatar folder, with a trained texture (train-texture)")->required();
-  cmd.add_option("--view", o.views, "a standard view an edited image shows: front|back|left|right (repeat, one per --image)")
+  cmd.add_option("AVATAR", o.request.avatar, "the avatar folder, with a trained texture (train-texture)")
+      ->required();
+  cmd.add_option("--view", o.views,
+                 "a standard view an edited image shows: front|back|left|right (repeat, one per --image)")
       ->check(CLI::IsMember(render::edit_view_names()));
-  cmd.add_option("--image", o.images, "the edited render of that view (a PNG --render-view wrote, painted on)");
+  cmd.add_option("--image", o.images,
+                 "the edited render of that view (a PNG --render-view wrote, painted on)");
   cmd.add_option("--steps", o.request.steps, "fine-tuning steps (default 100)");
-  cmd.add_flag("!--no-hold", o.request.hold_other_views, "do not hold the views not edited to their current renders");
+  cmd.add_flag("!--no-hold", o.request.hold_other_views,
+               "do not hold the views not edited to their current renders");
   cmd.add_option("--render-view", o.render_view, "write the current colours from this view to --out and stop")
       ->check(CLI::IsMember(render::edit_view_names()));
   cmd.add_option("--out", o.out, "where --render-view writes its PNG");
-  cmd.add_option("--resolution", o.resolution, "--render-view's size in pixels (default: the texture preset's)");
+  cmd.add_option("--resolution", o.resolution,
+                 "--render-view's size in pixels (default: the texture preset's)");
   return [options](const GlobalOptions& g) {
     auto& opt = *options;
     if (!opt.render_view.empty()) {
@@ -40,10 +45,11 @@ Run add_edit_texture(CLI::App& cmd) {
       std::cout << "wrote " << opt.out << '\n';
       return 0;
     }
-    if (opt.views.empty()) throw ArgumentError("edit-texture: give --view V --image FILE (or --render-view V --out FILE)");
+    if (opt.views.empty())
+      throw ArgumentError("edit-texture: give --view V --image FILE (or --render-view V --out FILE)");
     if (opt.views.size() != opt.images.size())
-      throw ArgumentError("edit-texture: " + std::to_string(opt.views.size()) + " --view but " + std::to_string(opt.images.size()) +
-                          " --image: give one image per view");
+      throw ArgumentError("edit-texture: " + std::to_string(opt.views.size()) + " --view but " +
+                          std::to_string(opt.images.size()) + " --image: give one image per view");
     for (size_t i = 0; i < opt.views.size(); ++i) opt.request.edits.emplace_back(opt.views[i], opt.images[i]);
     auto ctx = g.context();
     const auto report = render::edit_texture(*ctx, opt.request, std::cout);

@@ -12,13 +12,18 @@ Run add_extract(CLI::App& cmd) {
   auto request = std::make_shared<geometry::ExtractRequest>();
   auto& r = *request;
   r.out = "mesh.ply";
-  cmd.add_option("NETWORK", r.network, "the network: a JSON file {config, checkpoint, box, level?, inside?, margin?} (see host/stages/extract.hpp)")
+  cmd.add_option("NETWORK", r.network,
+                 "the network: a JSON file {config, checkpoint, box, level?, inside?, margin?} (see "
+                 "host/stages/extract.hpp)")
       ->required();
-  cmd.add_option("--resolution", r.resolution, "final grid cells a side: base · 2^k, at most 512 (default 256)");
-  cmd.add_option("--base-resolution", r.base_resolution, "the first level's cells a side (default 32; equal to --resolution: dense evaluation)");
+  cmd.add_option("--resolution", r.resolution,
+                 "final grid cells a side: base · 2^k, at most 512 (default 256)");
+  cmd.add_option("--base-resolution", r.base_resolution,
+                 "the first level's cells a side (default 32; equal to --resolution: dense evaluation)");
   cmd.add_option("--out", r.out, "the PLY to write (default mesh.ply)");
   cmd.add_flag("--all-components", r.all_components, "keep every connected component (default: the largest)");
-  cmd.add_option("--decimate", r.decimate_to, "quadric-decimate the mesh to this many vertices (default: as marched)")
+  cmd.add_option("--decimate", r.decimate_to,
+                 "quadric-decimate the mesh to this many vertices (default: as marched)")
       ->check(CLI::Range(size_t(100), size_t(100000000)));
   return [request](const GlobalOptions& g) {
     auto ctx = g.context();

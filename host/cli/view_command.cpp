@@ -20,19 +20,26 @@ struct ViewOptions {
 Run add_view(CLI::App& cmd) {
   auto o = std::make_shared<ViewOptions>();
   auto& r = o->request;
-  cmd.add_option("BODY", r.body, "the body model: SMPL-X .npz, a skinned .glb/.gltf, or builtin (the built-in body)")->required();
+  cmd.add_option("BODY", r.body,
+                 "the body model: SMPL-X .npz, a skinned .glb/.gltf, or builtin (the built-in body)")
+      ->required();
   cmd.add_option("--motion,--pose", r.pose,
-                 "SMPL-X motion (.npy, .npz, .json), a single pose file (a subject's poses/fNNNN.json), or a .bvh retargeted to SMPL-X");
+                 "SMPL-X motion (.npy, .npz, .json), a single pose file (a subject's poses/fNNNN.json), or a "
+                 ".bvh retargeted to SMPL-X");
   cmd.add_option("--frame", r.frame, "which frame of the motion (default 0)");
-  add_up_axis_option(cmd, "--motion-up,--up", r.pose_up, "the capture frame of a motion that does not say (.npy, a subject's pose): Y or Z");
+  add_up_axis_option(cmd, "--motion-up,--up", r.pose_up,
+                     "the capture frame of a motion that does not say (.npy, a subject's pose): Y or Z");
   cmd.add_option("--time", r.animation_time, "glTF bodies: seconds into their first animation");
   cmd.add_option("--skin", r.skin, "glTF: which skin, by name (default: the first)");
   cmd.add_option("--map", r.joint_map, "glTF + motion: the SMPL-X to rig joint map (joints.json)");
-  cmd.add_flag("--own-poses", o->own_poses,
-               "glTF + motion: the motion is this rig's own poses (a glTF subject's poses/fNNNN.json, transl in metres of the rig): "
-               "transl is not scaled by the ratio of bone lengths, as it is for a motion made on another skeleton");
+  cmd.add_flag(
+      "--own-poses", o->own_poses,
+      "glTF + motion: the motion is this rig's own poses (a glTF subject's poses/fNNNN.json, transl in "
+      "metres of the rig): "
+      "transl is not scaled by the ratio of bone lengths, as it is for a motion made on another skeleton");
   cmd.add_option("--out,--png", o->out, "where to write the picture (.png)")->required();
-  add_image_size_option(cmd, "--size", r.image.width, r.image.height, "width x height of the picture (default 800x600)");
+  add_image_size_option(cmd, "--size", r.image.width, r.image.height,
+                        "width x height of the picture (default 800x600)");
   return [o](const GlobalOptions&) {
     o->request.scale_translation = !o->own_poses;
     const auto view = geometry::render_body_view(o->request);

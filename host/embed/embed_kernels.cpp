@@ -87,7 +87,8 @@ int main(int argc, char** argv) {
       cpp << "const char " << identifier_for(name) << "[] = {";
       for (size_t i = 0; i < text.size(); ++i) {
         if (i % 24 == 0) cpp << "\n  ";
-        cpp << static_cast<int>(static_cast<signed char>(text[i])) << ',';  // char may be signed: UTF-8 bytes as negatives
+        cpp << static_cast<int>(static_cast<signed char>(text[i]))
+            << ',';  // char may be signed: UTF-8 bytes as negatives
       }
       cpp << "0};\n";
     }

@@ -27,7 +27,7 @@ class Buffer {
     if (count_ == 0) return;  // OpenCL has no empty buffers; an empty Buffer holds no cl_mem
     cl_int err = CL_SUCCESS;
     mem_ = clCreateBuffer(ctx.get(), flags, bytes(), nullptr, &err);
-    check(err, "clCreateBuffer", describe() );
+    check(err, "clCreateBuffer", describe());
   }
   // A buffer initialised from host data.
   Buffer(Context& ctx, const std::vector<T>& data, std::string label, cl_mem_flags flags = CL_MEM_READ_WRITE)
@@ -63,8 +63,8 @@ class Buffer {
   void upload(Queue& q, const T* data, size_t count, size_t offset = 0) {
     check_range("upload", offset, count);
     if (count == 0) return;
-    check(clEnqueueWriteBuffer(q.get(), mem_, CL_TRUE, offset * sizeof(T), count * sizeof(T), data, 0, nullptr,
-                               nullptr),
+    check(clEnqueueWriteBuffer(q.get(), mem_, CL_TRUE, offset * sizeof(T), count * sizeof(T), data, 0,
+                               nullptr, nullptr),
           "clEnqueueWriteBuffer", describe());
   }
   // Blocking write of the whole buffer; the vector's size must equal size().
@@ -95,8 +95,8 @@ class Buffer {
     Event e;
     if (count == 0) return e;
     if constexpr ((sizeof(T) & (sizeof(T) - 1)) == 0 && sizeof(T) <= 128) {
-      check(clEnqueueFillBuffer(q.get(), mem_, &value, sizeof(T), offset * sizeof(T), count * sizeof(T), 0, nullptr,
-                                e.out()),
+      check(clEnqueueFillBuffer(q.get(), mem_, &value, sizeof(T), offset * sizeof(T), count * sizeof(T), 0,
+                                nullptr, e.out()),
             "clEnqueueFillBuffer", describe());
     } else {  // OpenCL fill patterns are powers of two bytes: other element sizes go through the host
       std::vector<T> host(count, value);
@@ -117,7 +117,8 @@ class Buffer {
   }
 
   // Copies `count` elements of `src` (from src_offset) to this buffer at dst_offset (queued).
-  Event copy_from(Queue& q, const Buffer<T>& src, size_t count = npos, size_t src_offset = 0, size_t dst_offset = 0) {
+  Event copy_from(Queue& q, const Buffer<T>& src, size_t count = npos, size_t src_offset = 0,
+                  size_t dst_offset = 0) {
     if (count == npos) count = src.size();
     src.check_range("copy source", src_offset, count);
     check_range("copy destination", dst_offset, count);
@@ -131,7 +132,9 @@ class Buffer {
 
   static constexpr size_t npos = static_cast<size_t>(-1);
 
-  std::string describe() const { return "buffer '" + label_ + "' of " + std::to_string(count_) + " elements"; }
+  std::string describe() const {
+    return "buffer '" + label_ + "' of " + std::to_string(count_) + " elements";
+  }
 
  private:
   void check_range(const char* what, size_t offset, size_t count) const {

@@ -10,8 +10,8 @@ namespace ctrlavatar::ocl {
 Context::Context(DeviceInfo device, ProgramCache* cache)
     : device_(std::move(device)), cache_(cache ? cache : &ProgramCache::process_default()) {
   cl_int err = CL_SUCCESS;
-  const cl_context_properties props[] = {CL_CONTEXT_PLATFORM, reinterpret_cast<cl_context_properties>(device_.platform),
-                                         0};
+  const cl_context_properties props[] = {CL_CONTEXT_PLATFORM,
+                                         reinterpret_cast<cl_context_properties>(device_.platform), 0};
   context_ = clCreateContext(props, 1, &device_.id, nullptr, nullptr, &err);
   check(err, "clCreateContext", "device '" + device_.name + "'");
   queue_ = std::make_unique<Queue>(context_, device_.id);

@@ -49,7 +49,8 @@ std::string device_list_text(const std::vector<DeviceInfo>& devices) {
   if (devices.empty()) return "no OpenCL device is installed (on Debian: apt-get install pocl-opencl-icd)";
   std::string s = "available devices:";
   for (const auto& d : devices)
-    s += "\n  [" + std::to_string(d.index) + "] " + d.type_name() + "  " + d.name + "  (" + d.platform_name + ")";
+    s += "\n  [" + std::to_string(d.index) + "] " + d.type_name() + "  " + d.name + "  (" + d.platform_name +
+         ")";
   return s;
 }
 
@@ -73,7 +74,8 @@ std::string DeviceInfo::type_name() const {
 std::vector<DeviceInfo> list_devices() {
   cl_uint n_platforms = 0;
   cl_int err = clGetPlatformIDs(0, nullptr, &n_platforms);
-  if (err == -1001 /* CL_PLATFORM_NOT_FOUND_KHR: the ICD loader found no driver */ || n_platforms == 0) return {};
+  if (err == -1001 /* CL_PLATFORM_NOT_FOUND_KHR: the ICD loader found no driver */ || n_platforms == 0)
+    return {};
   check(err, "clGetPlatformIDs");
   std::vector<cl_platform_id> platforms(n_platforms);
   check(clGetPlatformIDs(n_platforms, platforms.data(), nullptr), "clGetPlatformIDs");
@@ -105,7 +107,8 @@ std::vector<DeviceInfo> list_devices() {
       d.global_mem_bytes = device_value<cl_ulong>(id, CL_DEVICE_GLOBAL_MEM_SIZE);
       d.max_alloc_bytes = device_value<cl_ulong>(id, CL_DEVICE_MAX_MEM_ALLOC_SIZE);
       d.local_mem_bytes = device_value<cl_ulong>(id, CL_DEVICE_LOCAL_MEM_SIZE);
-      d.local_mem_dedicated = device_value<cl_device_local_mem_type>(id, CL_DEVICE_LOCAL_MEM_TYPE) == CL_LOCAL;
+      d.local_mem_dedicated =
+          device_value<cl_device_local_mem_type>(id, CL_DEVICE_LOCAL_MEM_TYPE) == CL_LOCAL;
       d.max_work_group_size = device_value<size_t>(id, CL_DEVICE_MAX_WORK_GROUP_SIZE);
       d.preferred_vector_width_float = device_value<cl_uint>(id, CL_DEVICE_PREFERRED_VECTOR_WIDTH_FLOAT);
       d.preferred_vector_width_int = device_value<cl_uint>(id, CL_DEVICE_PREFERRED_VECTOR_WIDTH_INT);
@@ -133,7 +136,8 @@ DeviceInfo select_device(const std::vector<DeviceInfo>& devices, const std::stri
     for (const auto& d : devices)
       if (d.is_gpu()) return d;
     for (const auto& d : devices)
-      if (d.is_cpu() && lower(d.platform_name).find("portable computing language") != std::string::npos) return d;
+      if (d.is_cpu() && lower(d.platform_name).find("portable computing language") != std::string::npos)
+        return d;
     return devices.front();
   }
 
@@ -166,7 +170,8 @@ std::string describe(const DeviceInfo& d) {
   auto mib = [](cl_ulong b) {
     std::ostringstream s;
     s << std::fixed << std::setprecision(b >= (1ull << 30) ? 2 : 0)
-      << (b >= (1ull << 30) ? b / double(1ull << 30) : b / double(1ull << 20)) << (b >= (1ull << 30) ? " GiB" : " MiB");
+      << (b >= (1ull << 30) ? b / double(1ull << 30) : b / double(1ull << 20))
+      << (b >= (1ull << 30) ? " GiB" : " MiB");
     if (b < (1ull << 20)) {
       s.str("");
       s << b / 1024 << " KiB";
@@ -180,7 +185,8 @@ std::string describe(const DeviceInfo& d) {
     << "    driver            " << d.driver_version << ", " << d.device_version << "\n"
     << "    OpenCL C          " << d.opencl_c_version << "\n"
     << "    compute units     " << d.compute_units << " at " << d.clock_mhz << " MHz\n"
-    << "    global memory     " << mib(d.global_mem_bytes) << " (max allocation " << mib(d.max_alloc_bytes) << ")\n"
+    << "    global memory     " << mib(d.global_mem_bytes) << " (max allocation " << mib(d.max_alloc_bytes)
+    << ")\n"
     << "    local memory      " << mib(d.local_mem_bytes) << ", "
     << (d.local_mem_dedicated ? "dedicated (on-chip)" : "global (cached RAM)") << "\n"
     << "    max work-group    " << d.max_work_group_size << "\n"
@@ -189,7 +195,8 @@ std::string describe(const DeviceInfo& d) {
     << "    fp64              " << (d.fp64 ? "yes" : "no") << "\n"
     << "    int64 atomics     " << (d.int64_atomics ? "yes" : "no") << "\n"
     << "    float atomics     "
-    << (d.has_extension("cl_ext_float_atomics") ? "yes (cl_ext_float_atomics)" : "no (reductions are trees)") << "\n";
+    << (d.has_extension("cl_ext_float_atomics") ? "yes (cl_ext_float_atomics)" : "no (reductions are trees)")
+    << "\n";
   return s.str();
 }
 

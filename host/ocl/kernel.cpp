@@ -11,17 +11,21 @@ Kernel::Kernel(const Program& program, const std::string& name) : name_(name), p
   if (err == CL_INVALID_KERNEL_NAME) {
     std::string known;
     for (const auto& n : program.kernel_names()) known += " " + n;
-    throw Error("clCreateKernel", err, "no kernel '" + name + "' in program '" + program.name() + "'; it has:" + known);
+    throw Error("clCreateKernel", err,
+                "no kernel '" + name + "' in program '" + program.name() + "'; it has:" + known);
   }
   check(err, "clCreateKernel", "kernel '" + name + "' of program '" + program.name() + "'");
-  check(clGetKernelInfo(kernel_, CL_KERNEL_NUM_ARGS, sizeof(num_args_), &num_args_, nullptr), "clGetKernelInfo",
-        "kernel '" + name + "'");
+  check(clGetKernelInfo(kernel_, CL_KERNEL_NUM_ARGS, sizeof(num_args_), &num_args_, nullptr),
+        "clGetKernelInfo", "kernel '" + name + "'");
   arg_set_.assign(num_args_, false);
 }
 
 Kernel::Kernel(Kernel&& o) noexcept
-    : kernel_(o.kernel_), name_(std::move(o.name_)), program_name_(std::move(o.program_name_)),
-      num_args_(o.num_args_), arg_set_(std::move(o.arg_set_)) {
+    : kernel_(o.kernel_),
+      name_(std::move(o.name_)),
+      program_name_(std::move(o.program_name_)),
+      num_args_(o.num_args_),
+      arg_set_(std::move(o.arg_set_)) {
   o.kernel_ = nullptr;
 }
 
@@ -40,11 +44,12 @@ void Kernel::set_raw(cl_uint index, size_t size, const void* value, const std::s
 
 Event Kernel::launch(Queue& q, NDRange global, NDRange local, const std::vector<Event>& wait) {
   for (cl_uint i = 0; i < num_args_; ++i)
-    if (!arg_set_[i]) throw Error("kernel '" + name_ + "' launched with argument " + std::to_string(i) + " unset");
+    if (!arg_set_[i])
+      throw Error("kernel '" + name_ + "' launched with argument " + std::to_string(i) + " unset");
   if (global.dims == 0) throw Error("kernel '" + name_ + "' launched with an empty global range");
   if (local.dims != 0 && local.dims != global.dims)
-    throw Error("kernel '" + name_ + "': local range has " + std::to_string(local.dims) + " dimensions, global " +
-                std::to_string(global.dims));
+    throw Error("kernel '" + name_ + "': local range has " + std::to_string(local.dims) +
+                " dimensions, global " + std::to_string(global.dims));
   for (cl_uint d = 0; d < global.dims; ++d) {
     if (global.size[d] == 0) return Event();  // nothing to do
     if (local.dims) global.size[d] = round_up(global.size[d], local.size[d]);

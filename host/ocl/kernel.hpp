@@ -31,7 +31,9 @@ struct NDRange {
   std::array<size_t, 3> size{1, 1, 1};
 };
 
-inline size_t round_up(size_t n, size_t multiple) { return multiple == 0 ? n : (n + multiple - 1) / multiple * multiple; }
+inline size_t round_up(size_t n, size_t multiple) {
+  return multiple == 0 ? n : (n + multiple - 1) / multiple * multiple;
+}
 
 class Kernel {
  public:

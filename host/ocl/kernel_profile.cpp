@@ -75,12 +75,13 @@ std::string format_profile(const std::vector<ProfileRow>& rows) {
   }
   std::string out;
   char line[512];
-  std::snprintf(line, sizeof line, "%-*s  %-*s  %9s  %10s  %6s\n", int(phase_width), "phase", int(kernel_width), "kernel",
-                "launches", "ms", "%");
+  std::snprintf(line, sizeof line, "%-*s  %-*s  %9s  %10s  %6s\n", int(phase_width), "phase",
+                int(kernel_width), "kernel", "launches", "ms", "%");
   out += line;
   for (const auto& r : rows) {
     std::snprintf(line, sizeof line, "%-*s  %-*s  %9zu  %10.2f  %6.1f\n", int(phase_width), r.phase.c_str(),
-                  int(kernel_width), r.kernel.c_str(), r.launches, r.ms, total > 0 ? 100.0 * r.ms / total : 0.0);
+                  int(kernel_width), r.kernel.c_str(), r.launches, r.ms,
+                  total > 0 ? 100.0 * r.ms / total : 0.0);
     out += line;
   }
   std::snprintf(line, sizeof line, "total device time %.2f ms\n", total);

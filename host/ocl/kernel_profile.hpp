@@ -17,7 +17,7 @@ struct ProfileRow {
   std::string phase;   // "/"-joined open scopes at launch ("" outside any)
   std::string kernel;  // the kernel's name
   size_t launches = 0;
-  double ms = 0;       // summed device time (CL_PROFILING_COMMAND_START to _END)
+  double ms = 0;  // summed device time (CL_PROFILING_COMMAND_START to _END)
 };
 
 class KernelProfile {

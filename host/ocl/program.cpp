@@ -12,7 +12,8 @@ namespace {
 
 std::string read_build_log(cl_program p, cl_device_id d) {
   size_t size = 0;
-  if (clGetProgramBuildInfo(p, d, CL_PROGRAM_BUILD_LOG, 0, nullptr, &size) != CL_SUCCESS) return "(no build log)";
+  if (clGetProgramBuildInfo(p, d, CL_PROGRAM_BUILD_LOG, 0, nullptr, &size) != CL_SUCCESS)
+    return "(no build log)";
   std::string log(size, '\0');
   clGetProgramBuildInfo(p, d, CL_PROGRAM_BUILD_LOG, size, log.data(), nullptr);
   while (!log.empty() && (log.back() == '\0' || log.back() == '\n')) log.pop_back();
@@ -43,15 +44,16 @@ std::string Program::base_options(const Context& ctx) {
   return o;
 }
 
-Program Program::build(const Context& ctx, std::string name, std::string_view source, const std::string& options,
-                       ProgramCache& cache) {
+Program Program::build(const Context& ctx, std::string name, std::string_view source,
+                       const std::string& options, ProgramCache& cache) {
   const auto t0 = std::chrono::steady_clock::now();
   Program prog;
   prog.name_ = std::move(name);
   prog.options_ = base_options(ctx) + (options.empty() ? "" : " " + options);
   cl_device_id dev = ctx.device().id;
 
-  const std::string key = cache.enabled() ? ProgramCache::key(ctx.device(), source, prog.options_) : std::string();
+  const std::string key =
+      cache.enabled() ? ProgramCache::key(ctx.device(), source, prog.options_) : std::string();
   if (cache.enabled()) {
     if (auto bin = cache.load(key)) {
       const unsigned char* ptr = bin->data();
@@ -90,8 +92,12 @@ Program Program::build(const Context& ctx, std::string name, std::string_view so
 }
 
 Program::Program(Program&& o) noexcept
-    : program_(o.program_), name_(std::move(o.name_)), options_(std::move(o.options_)), log_(std::move(o.log_)),
-      origin_(o.origin_), build_ms_(o.build_ms_) {
+    : program_(o.program_),
+      name_(std::move(o.name_)),
+      options_(std::move(o.options_)),
+      log_(std::move(o.log_)),
+      origin_(o.origin_),
+      build_ms_(o.build_ms_) {
   o.program_ = nullptr;
 }
 

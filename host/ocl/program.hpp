@@ -22,8 +22,8 @@ class Program {
   static std::string base_options(const Context& ctx);
 
   // `name` identifies the program in messages (the kernel file, e.g. "ocl_reduce.cl").
-  static Program build(const Context& ctx, std::string name, std::string_view source, const std::string& options,
-                       ProgramCache& cache);
+  static Program build(const Context& ctx, std::string name, std::string_view source,
+                       const std::string& options, ProgramCache& cache);
 
   Program(const Program&) = delete;
   Program& operator=(const Program&) = delete;
@@ -35,8 +35,8 @@ class Program {
   const std::string& name() const { return name_; }
   const std::string& options() const { return options_; }  // full options, base included
   ProgramOrigin origin() const { return origin_; }
-  double build_ms() const { return build_ms_; }            // wall time of this build or cache load
-  const std::string& build_log() const { return log_; }    // warnings of a successful compile
+  double build_ms() const { return build_ms_; }          // wall time of this build or cache load
+  const std::string& build_log() const { return log_; }  // warnings of a successful compile
   std::vector<std::string> kernel_names() const;
 
  private:

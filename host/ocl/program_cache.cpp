@@ -29,7 +29,8 @@ static_assert(sizeof(EntryHeader) == 56, "cache entry header must have a fixed l
 ProgramCache::ProgramCache(std::filesystem::path directory) : directory_(std::move(directory)) {}
 
 std::filesystem::path ProgramCache::default_directory() {
-  return caching_disabled() ? std::filesystem::path() : cache_root();  // host/base/cache_dir.hpp: the one rule
+  return caching_disabled() ? std::filesystem::path()
+                            : cache_root();  // host/base/cache_dir.hpp: the one rule
 }
 
 ProgramCache& ProgramCache::process_default() {
@@ -52,7 +53,9 @@ std::string ProgramCache::key(const DeviceInfo& device, std::string_view source,
   return to_hex(sha256(s.str()));
 }
 
-std::filesystem::path ProgramCache::entry_path(const std::string& key) const { return directory_ / (key + ".clbin"); }
+std::filesystem::path ProgramCache::entry_path(const std::string& key) const {
+  return directory_ / (key + ".clbin");
+}
 
 std::optional<std::vector<unsigned char>> ProgramCache::load(const std::string& key) {
   if (!enabled()) return std::nullopt;
@@ -74,7 +77,8 @@ std::optional<std::vector<unsigned char>> ProgramCache::load(const std::string& 
   if (std::memcmp(h.magic, kMagic, sizeof(kMagic)) != 0 || h.version != kFormatVersion) return reject();
   if (h.payload_bytes == 0 || h.payload_bytes > (1ull << 32)) return reject();
   std::vector<unsigned char> payload(h.payload_bytes);
-  if (!in.read(reinterpret_cast<char*>(payload.data()), static_cast<std::streamsize>(payload.size()))) return reject();
+  if (!in.read(reinterpret_cast<char*>(payload.data()), static_cast<std::streamsize>(payload.size())))
+    return reject();
   if (in.peek() != std::char_traits<char>::eof()) return reject();  // trailing bytes: not what we wrote
   const auto digest = sha256(payload.data(), payload.size());
   if (std::memcmp(digest.data(), h.payload_sha256, digest.size()) != 0) return reject();
@@ -113,6 +117,8 @@ void ProgramCache::report_rejected(const std::string& key) {
   std::filesystem::remove(entry_path(key), ec);
 }
 
-ProgramCacheStats ProgramCache::stats() const { return {hits_.load(), misses_.load(), corrupt_.load(), stores_.load()}; }
+ProgramCacheStats ProgramCache::stats() const {
+  return {hits_.load(), misses_.load(), corrupt_.load(), stores_.load()};
+}
 
 }  // namespace ctrlavatar::ocl

@@ -19,10 +19,10 @@
 namespace ctrlavatar::ocl {
 
 struct ProgramCacheStats {
-  size_t hits = 0;      // a valid entry was found
-  size_t misses = 0;    // no entry
-  size_t corrupt = 0;   // an entry failed its checks (or the driver rejected the binary)
-  size_t stores = 0;    // entries written
+  size_t hits = 0;     // a valid entry was found
+  size_t misses = 0;   // no entry
+  size_t corrupt = 0;  // an entry failed its checks (or the driver rejected the binary)
+  size_t stores = 0;   // entries written
 };
 
 class ProgramCache {

@@ -39,7 +39,8 @@ Reducer::Partition Reducer::partition(size_t n) {
 
 Buffer<float>& Reducer::scratch(int which, size_t count) {
   if (scratch_[which].size() < count)
-    scratch_[which] = Buffer<float>(ctx_, std::max<size_t>(count, 64), "reduce scratch " + std::to_string(which));
+    scratch_[which] =
+        Buffer<float>(ctx_, std::max<size_t>(count, 64), "reduce scratch " + std::to_string(which));
   return scratch_[which];
 }
 

@@ -21,7 +21,8 @@ class Reducer {
   float reduce(const Buffer<float>& x, ReduceOp op, size_t n = Buffer<float>::npos);
 
   // The same, leaving the result in result[0] on the device (queued, for pipelines).
-  Event reduce_into(const Buffer<float>& x, ReduceOp op, Buffer<float>& result, size_t n = Buffer<float>::npos);
+  Event reduce_into(const Buffer<float>& x, ReduceOp op, Buffer<float>& result,
+                    size_t n = Buffer<float>::npos);
 
   // How a pass splits n elements: `groups` chunks of `chunk` elements (chunk a multiple of 16).
   struct Partition {

@@ -26,7 +26,9 @@ namespace fs = std::filesystem;
 
 namespace {
 
-double now() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
+double now() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
 
 std::string frame_name(size_t index) {
   char b[16];
@@ -60,7 +62,8 @@ void write_png_atomically(const RgbImage& image, const fs::path& path) {
 AnimateReport animate_avatar(ocl::Context& ctx, const AnimateRequest& r, std::ostream& progress) {
   const double t0 = now();
   if (r.out.empty()) throw std::invalid_argument("animate: no output folder (--out)");
-  if (r.resolution < 16 || r.resolution > 8192) throw std::invalid_argument("animate: --resolution must be in [16, 8192]");
+  if (r.resolution < 16 || r.resolution > 8192)
+    throw std::invalid_argument("animate: --resolution must be in [16, 8192]");
   std::vector<Eigen::Vector3d> directions;
   for (const auto& v : r.views) directions.push_back(view_direction(v));
 
@@ -91,11 +94,14 @@ AnimateReport animate_avatar(ocl::Context& ctx, const AnimateRequest& r, std::os
   progress << "colours: " << rep.colour_source << '\n';
   std::vector<std::uint8_t> colour_bytes(3 * nv);
   for (size_t i = 0; i < colour_bytes.size(); ++i)
-    colour_bytes[i] = static_cast<std::uint8_t>(std::lround(std::clamp(colours.data()[(i % 3) * nv + i / 3], 0.0, 1.0) * 255.0));
+    colour_bytes[i] = static_cast<std::uint8_t>(
+        std::lround(std::clamp(colours.data()[(i % 3) * nv + i / 3], 0.0, 1.0) * 255.0));
   const double height = (x.colwise().maxCoeff() - x.colwise().minCoeff()).maxCoeff();
   const double half_width = 0.6 * height;
   Triangles tris(static_cast<Eigen::Index>(mesh.triangles.size() / 3), 3);
-  for (size_t t = 0; t < mesh.triangles.size(); ++t) tris(static_cast<Eigen::Index>(t / 3), static_cast<Eigen::Index>(t % 3)) = static_cast<int>(mesh.triangles[t]);
+  for (size_t t = 0; t < mesh.triangles.size(); ++t)
+    tris(static_cast<Eigen::Index>(t / 3), static_cast<Eigen::Index>(t % 3)) =
+        static_cast<int>(mesh.triangles[t]);
 
   fs::create_directories(r.out / "frames");
   if (!directions.empty()) fs::create_directories(r.out / "renders");
@@ -108,10 +114,13 @@ AnimateReport animate_avatar(ocl::Context& ctx, const AnimateRequest& r, std::os
   size_t timed = 0;
   for (size_t i = 0; i < nf; ++i) {
     const SmplxPose& pose = motion.motion.frames[i];
-    const PosedAvatar p = poser.pose(ctx, *a.model, mesh.positions, avatar_pose_condition(pose), a.body.relative_bones(pose));
+    const PosedAvatar p =
+        poser.pose(ctx, *a.model, mesh.positions, avatar_pose_condition(pose), a.body.relative_bones(pose));
     const PosingReport& pr = p.report;
     for (float c : p.posed)
-      if (!std::isfinite(c)) throw std::runtime_error("animate: frame " + std::to_string(motion.first + i) + ": a posed vertex is not finite");
+      if (!std::isfinite(c))
+        throw std::runtime_error("animate: frame " + std::to_string(motion.first + i) +
+                                 ": a posed vertex is not finite");
     rep.max_iterations = std::max(rep.max_iterations, pr.iterations);
     rep.not_converged += pr.not_converged;
     rep.newton_vertices += pr.newton_vertices;
@@ -152,12 +161,16 @@ AnimateReport animate_avatar(ocl::Context& ctx, const AnimateRequest& r, std::os
       rm.attributes.resize(3 * nv);
       for (size_t v = 0; v < nv; ++v) {
         const double shade = 0.4 + 0.6 * std::abs(n.row(static_cast<Eigen::Index>(v)).dot(light.transpose()));
-        for (int k = 0; k < 3; ++k) rm.attributes[3 * v + size_t(k)] = static_cast<float>(colours(static_cast<Eigen::Index>(v), k) * shade);
+        for (int k = 0; k < 3; ++k)
+          rm.attributes[3 * v + size_t(k)] =
+              static_cast<float>(colours(static_cast<Eigen::Index>(v), k) * shade);
       }
       raster.set_mesh(rm);
       const Eigen::Vector3d centre = 0.5 * (y.colwise().maxCoeff() + y.colwise().minCoeff()).transpose();
       std::vector<render::Camera> cams;
-      for (const auto& d : directions) cams.push_back(render::orthographic_camera(r.resolution, r.resolution, half_width, centre + 3.0 * height * d, centre));
+      for (const auto& d : directions)
+        cams.push_back(render::orthographic_camera(r.resolution, r.resolution, half_width,
+                                                   centre + 3.0 * height * d, centre));
       const render::RasterImages img = raster.render(cams, {1.0f, 1.0f, 1.0f});
       for (size_t vi = 0; vi < directions.size(); ++vi) {
         RgbImage png;
@@ -169,7 +182,8 @@ AnimateReport animate_avatar(ocl::Context& ctx, const AnimateRequest& r, std::os
             for (int k = 0; k < 3; ++k) {
               const float c = img.image[img.pixel(int(vi), xx, yy) * 3 + size_t(k)];
               png.rgb[(size_t(yy) * size_t(img.width) + size_t(xx)) * 3 + size_t(k)] =
-                  static_cast<std::uint8_t>(std::lround(std::clamp(std::isfinite(c) ? c : 1.0f, 0.0f, 1.0f) * 255.0f));
+                  static_cast<std::uint8_t>(
+                      std::lround(std::clamp(std::isfinite(c) ? c : 1.0f, 0.0f, 1.0f) * 255.0f));
             }
         const fs::path path = r.out / "renders" / (r.views[vi] + "_" + name + ".png");
         write_png_atomically(png, path);
@@ -185,9 +199,10 @@ AnimateReport animate_avatar(ocl::Context& ctx, const AnimateRequest& r, std::os
       runtime.push_back(std::move(y));
     }
     if (i % every == 0 || i + 1 == nf) {
-      progress << "frame " << (i + 1) << "/" << nf << " (" << name << "): pose " << pr.total_seconds * 1e3 << " ms (IDN⁻¹ " << pr.idn_seconds * 1e3
-               << " ms, " << pr.iterations << " iterations; weights " << pr.weights_seconds * 1e3 << " ms; LBS " << pr.lbs_seconds * 1e3
-               << " ms), round trip max " << pr.max_error_m * 1e3 << " mm, " << pr.not_converged << " not converged\n";
+      progress << "frame " << (i + 1) << "/" << nf << " (" << name << "): pose " << pr.total_seconds * 1e3
+               << " ms (IDN⁻¹ " << pr.idn_seconds * 1e3 << " ms, " << pr.iterations << " iterations; weights "
+               << pr.weights_seconds * 1e3 << " ms; LBS " << pr.lbs_seconds * 1e3 << " ms), round trip max "
+               << pr.max_error_m * 1e3 << " mm, " << pr.not_converged << " not converged\n";
       progress.flush();
     }
   }
@@ -201,8 +216,9 @@ AnimateReport animate_avatar(ocl::Context& ctx, const AnimateRequest& r, std::os
 
   std::string glb_note = "no avatar.glb (not asked for)";
   if (r.glb && !keep) {
-    glb_note = "avatar.glb skipped: " + std::to_string(nf) + " frames × " + std::to_string(nv) + " vertices is beyond the export's " +
-               std::to_string(export_max_vertex_frames()) + " vertex-frames (use --frames or `ctrlavatar export --max-vertices`)";
+    glb_note = "avatar.glb skipped: " + std::to_string(nf) + " frames × " + std::to_string(nv) +
+               " vertices is beyond the export's " + std::to_string(export_max_vertex_frames()) +
+               " vertex-frames (use --frames or `ctrlavatar export --max-vertices`)";
   } else if (r.glb) {
     ExportRequest er;
     er.morph = r.morph;
@@ -218,33 +234,45 @@ AnimateReport animate_avatar(ocl::Context& ctx, const AnimateRequest& r, std::os
   std::ostringstream s;
   s.setf(std::ios::fixed);
   s.precision(3);
-  s << a.manifest.name << ": " << nf << " frames, " << nv << " vertices; IDN⁻¹ fixed point ≤ " << r.posing.max_iterations << " iterations to "
-    << r.posing.tolerance_m * 1e3 << " mm (Newton ≤ " << r.posing.max_newton_iterations << "): slowest vertex " << rep.max_iterations
-    << " iterations, " << rep.newton_vertices << " vertex-frames to Newton, " << rep.not_converged << " vertex-frames NOT converged\n";
-  s << "round trip ‖D(x_c) − x_o‖: mean " << rep.mean_round_trip_m * 1e3 << " mm, max " << rep.max_round_trip_m * 1e3 << " mm\n";
-  s << "per new pose: " << rep.pose_seconds * 1e3 << " ms = IDN⁻¹ " << rep.idn_seconds * 1e3 << " ms (" << rep.idn_seconds_per_iteration * 1e3
-    << " ms per iteration) + weights " << rep.weights_seconds * 1e3 << " ms + LBS " << rep.lbs_seconds * 1e3 << " ms (first pose "
-    << rep.first_pose_seconds * 1e3 << " ms); renders " << rep.render_seconds * 1e3 / double(nf) << " ms per frame\n";
+  s << a.manifest.name << ": " << nf << " frames, " << nv << " vertices; IDN⁻¹ fixed point ≤ "
+    << r.posing.max_iterations << " iterations to " << r.posing.tolerance_m * 1e3 << " mm (Newton ≤ "
+    << r.posing.max_newton_iterations << "): slowest vertex " << rep.max_iterations << " iterations, "
+    << rep.newton_vertices << " vertex-frames to Newton, " << rep.not_converged
+    << " vertex-frames NOT converged\n";
+  s << "round trip ‖D(x_c) − x_o‖: mean " << rep.mean_round_trip_m * 1e3 << " mm, max "
+    << rep.max_round_trip_m * 1e3 << " mm\n";
+  s << "per new pose: " << rep.pose_seconds * 1e3 << " ms = IDN⁻¹ " << rep.idn_seconds * 1e3 << " ms ("
+    << rep.idn_seconds_per_iteration * 1e3 << " ms per iteration) + weights " << rep.weights_seconds * 1e3
+    << " ms + LBS " << rep.lbs_seconds * 1e3 << " ms (first pose " << rep.first_pose_seconds * 1e3
+    << " ms); renders " << rep.render_seconds * 1e3 / double(nf) << " ms per frame\n";
   s << rep.plys.size() << " PLYs, " << rep.pngs.size() << " PNGs in " << r.out.string() << "; " << glb_note;
   rep.summary = s.str();
 
-  nlohmann::json j = {{"motion", rep.motion_summary},
-                      {"colours", rep.colour_source},
-                      {"frames", nf},
-                      {"first_frame", motion.first},
-                      {"fps", rep.fps},
-                      {"vertices", nv},
-                      {"posing", {{"max_iterations", r.posing.max_iterations}, {"tolerance_m", r.posing.tolerance_m},
-                                  {"max_newton_iterations", r.posing.max_newton_iterations}}},
-                      {"slowest_vertex_iterations", rep.max_iterations},
-                      {"newton_vertex_frames", rep.newton_vertices},
-                      {"not_converged_vertex_frames", rep.not_converged},
-                      {"round_trip_m", {{"mean", rep.mean_round_trip_m}, {"max", rep.max_round_trip_m}}},
-                      {"seconds_per_pose", {{"total", rep.pose_seconds}, {"idn", rep.idn_seconds}, {"idn_per_iteration", rep.idn_seconds_per_iteration},
-                                            {"weights", rep.weights_seconds}, {"lbs", rep.lbs_seconds}, {"first_pose", rep.first_pose_seconds}}},
-                      {"render_seconds", rep.render_seconds},
-                      {"seconds", rep.seconds},
-                      {"glb", rep.glb.empty() ? nlohmann::json(nullptr) : nlohmann::json(rep.glb.filename().string())}};
+  nlohmann::json j = {
+      {"motion", rep.motion_summary},
+      {"colours", rep.colour_source},
+      {"frames", nf},
+      {"first_frame", motion.first},
+      {"fps", rep.fps},
+      {"vertices", nv},
+      {"posing",
+       {{"max_iterations", r.posing.max_iterations},
+        {"tolerance_m", r.posing.tolerance_m},
+        {"max_newton_iterations", r.posing.max_newton_iterations}}},
+      {"slowest_vertex_iterations", rep.max_iterations},
+      {"newton_vertex_frames", rep.newton_vertices},
+      {"not_converged_vertex_frames", rep.not_converged},
+      {"round_trip_m", {{"mean", rep.mean_round_trip_m}, {"max", rep.max_round_trip_m}}},
+      {"seconds_per_pose",
+       {{"total", rep.pose_seconds},
+        {"idn", rep.idn_seconds},
+        {"idn_per_iteration", rep.idn_seconds_per_iteration},
+        {"weights", rep.weights_seconds},
+        {"lbs", rep.lbs_seconds},
+        {"first_pose", rep.first_pose_seconds}}},
+      {"render_seconds", rep.render_seconds},
+      {"seconds", rep.seconds},
+      {"glb", rep.glb.empty() ? nlohmann::json(nullptr) : nlohmann::json(rep.glb.filename().string())}};
   write_file_atomically(r.out / "animate.json", j.dump(2) + "\n");
   return rep;
 }

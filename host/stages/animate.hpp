@@ -33,30 +33,31 @@ namespace ctrlavatar::geometry {
 struct AnimateRequest {
   std::filesystem::path avatar, motion, out;
   std::optional<UpAxis> motion_up;
-  double fps = 30.0;                       // resample to this rate
-  size_t first = 0;                        // frames [first, last) of the resampled motion
+  double fps = 30.0;  // resample to this rate
+  size_t first = 0;   // frames [first, last) of the resampled motion
   std::optional<size_t> last;
-  std::vector<std::string> views{"front"}; // front, back, left, right
-  int resolution = 512;                    // square images
+  std::vector<std::string> views{"front"};  // front, back, left, right
+  int resolution = 512;                     // square images
   bool glb = true;
-  PosingOptions posing;                    // iterations and tolerance of IDN⁻¹
-  MorphCompressionOptions morph;           // the glb's morph targets
+  PosingOptions posing;           // iterations and tolerance of IDN⁻¹
+  MorphCompressionOptions morph;  // the glb's morph targets
 };
 
 struct AnimateReport {
   std::string motion_summary, colour_source;
   size_t frames = 0, vertices = 0;
   double fps = 0;
-  int max_iterations = 0;             // fixed-point updates of the slowest vertex, over frames
-  size_t not_converged = 0;           // Σ over frames of the vertices that met no tolerance
-  size_t newton_vertices = 0;         // Σ over frames of the vertices that went to Newton
-  double max_round_trip_m = 0;        // max over frames of max ‖D(x_c) − x_o‖
-  double mean_round_trip_m = 0;       // mean over frames of the mean
+  int max_iterations = 0;        // fixed-point updates of the slowest vertex, over frames
+  size_t not_converged = 0;      // Σ over frames of the vertices that met no tolerance
+  size_t newton_vertices = 0;    // Σ over frames of the vertices that went to Newton
+  double max_round_trip_m = 0;   // max over frames of max ‖D(x_c) − x_o‖
+  double mean_round_trip_m = 0;  // mean over frames of the mean
   // Per new pose, seconds: the mean over frames after the first (the first alone when only one).
-  double idn_seconds = 0, idn_seconds_per_iteration = 0, weights_seconds = 0, lbs_seconds = 0, pose_seconds = 0;
+  double idn_seconds = 0, idn_seconds_per_iteration = 0, weights_seconds = 0, lbs_seconds = 0,
+         pose_seconds = 0;
   double first_pose_seconds = 0, render_seconds = 0, seconds = 0;
   std::vector<std::filesystem::path> plys, pngs;
-  std::filesystem::path glb;          // empty when not written
+  std::filesystem::path glb;  // empty when not written
   std::optional<ExportReport> export_report;
   std::string summary;
 };

@@ -20,7 +20,8 @@ namespace {
 
 geometry::TriangleMesh read_mesh(const std::filesystem::path& file) {
   std::string ext = file.extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  std::transform(ext.begin(), ext.end(), ext.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
   geometry::TriangleMesh m;
   if (ext == ".ply")
     m = geometry::read_ply(file);
@@ -29,10 +30,13 @@ geometry::TriangleMesh read_mesh(const std::filesystem::path& file) {
   else
     throw geometry::LoadError(file.string(), "extension", "expected a .ply or .obj mesh, not '" + ext + "'");
   const auto problems = geometry::structural_problems(m);
-  if (!problems.empty()) throw geometry::LoadError(file.string(), problems.front().element, problems.front().message);
+  if (!problems.empty())
+    throw geometry::LoadError(file.string(), problems.front().element, problems.front().message);
   if (m.triangle_count() == 0) throw geometry::LoadError(file.string(), "faces", "the mesh has no triangles");
   if (geometry::degenerate_triangles(m).size() == m.triangle_count())
-    throw geometry::LoadError(file.string(), "faces", "every one of the " + std::to_string(m.triangle_count()) + " triangles has zero area");
+    throw geometry::LoadError(
+        file.string(), "faces",
+        "every one of the " + std::to_string(m.triangle_count()) + " triangles has zero area");
   return m;
 }
 
@@ -45,8 +49,9 @@ std::vector<std::uint8_t> read_labels(const std::filesystem::path& file, size_t 
   for (size_t i = 0; i < vertices; ++i) {
     const double x = a.flat(i);
     if (!(x >= 0 && x <= 3 && x == std::floor(x)))
-      throw geometry::LoadError(file.string(), a.field, "label " + std::to_string(x) + " of vertex " + std::to_string(i) +
-                                                           " is not a body part (0 body, 1 face, 2 left hand, 3 right hand)");
+      throw geometry::LoadError(file.string(), a.field,
+                                "label " + std::to_string(x) + " of vertex " + std::to_string(i) +
+                                    " is not a body part (0 body, 1 face, 2 left hand, 3 right hand)");
     out[i] = static_cast<std::uint8_t>(x);
   }
   return out;
@@ -82,20 +87,28 @@ CompareReport compare_mesh_files(const CompareRequest& r, ocl::Context* ctx) {
   j["volume_points"] = rep.metrics.volume_points;
   nlohmann::json regions = nlohmann::json::object();
   for (const auto& g : rep.metrics.regions)
-    regions[g.region] = {{"cd_mm", g.cd_mm},           {"cd_max_mm", g.cd_max_mm},         {"nc", g.nc},
-                         {"mean_a_to_b_mm", g.mean_a_to_b_mm}, {"mean_b_to_a_mm", g.mean_b_to_a_mm}, {"max_a_to_b_mm", g.max_a_to_b_mm},
-                         {"max_b_to_a_mm", g.max_b_to_a_mm},   {"samples_a", g.samples_a},           {"samples_b", g.samples_b}};
+    regions[g.region] = {{"cd_mm", g.cd_mm},
+                         {"cd_max_mm", g.cd_max_mm},
+                         {"nc", g.nc},
+                         {"mean_a_to_b_mm", g.mean_a_to_b_mm},
+                         {"mean_b_to_a_mm", g.mean_b_to_a_mm},
+                         {"max_a_to_b_mm", g.max_a_to_b_mm},
+                         {"max_b_to_a_mm", g.max_b_to_a_mm},
+                         {"samples_a", g.samples_a},
+                         {"samples_b", g.samples_b}};
   j["regions"] = regions;
   rep.json = j.dump(2) + "\n";
 
   char line[256];
   std::string t;
-  std::snprintf(line, sizeof line, "A %s: %zu vertices, %zu triangles\nB %s: %zu vertices, %zu triangles\n", r.a.filename().string().c_str(),
-                rep.vertices_a, rep.triangles_a, r.b.filename().string().c_str(), rep.vertices_b, rep.triangles_b);
+  std::snprintf(line, sizeof line, "A %s: %zu vertices, %zu triangles\nB %s: %zu vertices, %zu triangles\n",
+                r.a.filename().string().c_str(), rep.vertices_a, rep.triangles_a,
+                r.b.filename().string().c_str(), rep.vertices_b, rep.triangles_b);
   t += line;
   t += "region      CD mm   CD-MAX mm      NC\n";
   for (const auto& g : rep.metrics.regions) {
-    std::snprintf(line, sizeof line, "%-8s %8.3f %11.3f %7.4f\n", g.region.c_str(), g.cd_mm, g.cd_max_mm, g.nc);
+    std::snprintf(line, sizeof line, "%-8s %8.3f %11.3f %7.4f\n", g.region.c_str(), g.cd_mm, g.cd_max_mm,
+                  g.nc);
     t += line;
   }
   std::snprintf(line, sizeof line, "bbox IoU %.4f, volume IoU ", rep.metrics.bbox_iou);

@@ -12,9 +12,9 @@
 namespace ctrlavatar {
 
 struct CompareRequest {
-  std::filesystem::path a, b;          // .ply or .obj
-  geometry::MetricsOptions options;    // samples, seed, volume samples, distance backend
-  std::filesystem::path out;           // empty: no JSON
+  std::filesystem::path a, b;        // .ply or .obj
+  geometry::MetricsOptions options;  // samples, seed, volume samples, distance backend
+  std::filesystem::path out;         // empty: no JSON
   // Optional per-vertex body-part labels (.npy, one integer per vertex: 0 body, 1 face, 2 left hand,
   // 3 right hand, as geometry/body/body_model.hpp), for the hands and face rows; either one suffices
   // (the other mesh's samples take the label of their closest triangle).
@@ -30,8 +30,9 @@ struct CompareReport {
 };
 
 // Throws geometry::LoadError naming the file for unreadable meshes, meshes with bad indices or
-// coordinates, without triangles or without area, and label files of the wrong length or values; std::runtime_error naming `out` when it cannot
-// be written. `ctx` nullptr: no volume IoU, distances on the host.
+// coordinates, without triangles or without area, and label files of the wrong length or values;
+// std::runtime_error naming `out` when it cannot be written. `ctx` nullptr: no volume IoU, distances on the
+// host.
 CompareReport compare_mesh_files(const CompareRequest& request, ocl::Context* ctx);
 
 }  // namespace ctrlavatar

@@ -100,37 +100,41 @@ DemoReport run_demo(ocl::Context& ctx, const DemoRequest& request, std::ostream&
 
   // 3. The texture: the colour field on the canonical mesh (into avatar/texture/).
   const fs::path avatar = out / "avatar";
-  timed("train-texture", fs::exists(avatar / "canonical_colors.ply") && fs::exists(avatar / "texture/metrics.json"), [&] {
-    render::TrainTextureRequest r;
-    r.dataset = subject;
-    r.avatar = avatar;
-    r.preset = request.texture_preset;
-    r.config = request.texture_config;
-    r.terminal = request.terminal;
-    r.resume = fs::exists(avatar / "texture") && !request.force;
-    r.force = request.force;
-    const auto t = render::train_texture(ctx, r, progress);
-    progress << "train-texture: " << t.summary << std::endl;
-  });
+  timed("train-texture",
+        fs::exists(avatar / "canonical_colors.ply") && fs::exists(avatar / "texture/metrics.json"), [&] {
+          render::TrainTextureRequest r;
+          r.dataset = subject;
+          r.avatar = avatar;
+          r.preset = request.texture_preset;
+          r.config = request.texture_config;
+          r.terminal = request.terminal;
+          r.resume = fs::exists(avatar / "texture") && !request.force;
+          r.force = request.force;
+          const auto t = render::train_texture(ctx, r, progress);
+          progress << "train-texture: " << t.summary << std::endl;
+        });
 
   // 4. Animation on a real motion, and its glb as the export.
   if (request.motion.empty() || !fs::exists(request.motion)) {
-    progress << "demo: no motion at " << request.motion.string() << " (Debian's assimp-testmodels): animation skipped" << std::endl;
+    progress << "demo: no motion at " << request.motion.string()
+             << " (Debian's assimp-testmodels): animation skipped" << std::endl;
   } else {
-    timed("animate", fs::exists(out / "animation/animate.json") && fs::exists(out / "export/avatar.glb"), [&] {
-      geometry::AnimateRequest r;
-      r.avatar = avatar;
-      r.motion = request.motion;
-      r.out = out / "animation";
-      r.last = request.motion_frames;
-      r.views = {"front", "left"};
-      r.resolution = 384;
-      const auto a = geometry::animate_avatar(ctx, r, progress);
-      fs::create_directories(out / "export");
-      if (fs::exists(out / "animation/avatar.glb"))
-        fs::copy_file(out / "animation/avatar.glb", out / "export/avatar.glb", fs::copy_options::overwrite_existing);
-      progress << "animate: " << a.summary << std::endl;
-    });
+    timed("animate", fs::exists(out / "animation/animate.json") && fs::exists(out / "export/avatar.glb"),
+          [&] {
+            geometry::AnimateRequest r;
+            r.avatar = avatar;
+            r.motion = request.motion;
+            r.out = out / "animation";
+            r.last = request.motion_frames;
+            r.views = {"front", "left"};
+            r.resolution = 384;
+            const auto a = geometry::animate_avatar(ctx, r, progress);
+            fs::create_directories(out / "export");
+            if (fs::exists(out / "animation/avatar.glb"))
+              fs::copy_file(out / "animation/avatar.glb", out / "export/avatar.glb",
+                            fs::copy_options::overwrite_existing);
+            progress << "animate: " << a.summary << std::endl;
+          });
   }
 
   // The avatar's own acceptance: held-out inside/outside accuracy near the scans.
@@ -155,7 +159,8 @@ DemoReport run_demo(ocl::Context& ctx, const DemoRequest& request, std::ostream&
     stages[s.stage] = {{"seconds", s.seconds}, {"skipped", s.skipped}};
     total += s.seconds;
   }
-  write_file_atomically(out / "timings.json", nlohmann::json{{"stages", stages}, {"total_seconds", total}}.dump(2) + "\n");
+  write_file_atomically(out / "timings.json",
+                        nlohmann::json{{"stages", stages}, {"total_seconds", total}}.dump(2) + "\n");
   const auto& d = ctx.device();
   write_file_atomically(out / "device.json",
                         nlohmann::json{{"device", d.name},
@@ -164,7 +169,8 @@ DemoReport run_demo(ocl::Context& ctx, const DemoRequest& request, std::ostream&
                                        {"compute_units", d.compute_units},
                                        {"global_memory_gib", double(d.global_mem_bytes) / double(1ull << 30)},
                                        {"cpu", host_cpu_model()}}
-                                .dump(2) + "\n");
+                                .dump(2) +
+                            "\n");
   ReportRequest rr;
   rr.dir = out;
   const ReportSummary summary = write_report(rr);
@@ -179,7 +185,8 @@ DemoReport run_demo(ocl::Context& ctx, const DemoRequest& request, std::ostream&
   s << "demo: " << out.string() << "/report.html; stages ";
   for (const auto& st : report.stages) s << st.stage << (st.skipped ? " (done before)" : "") << ", ";
   s << "total " << total << " s";
-  if (!summary.not_built.empty()) s << "; not built yet: " << summary.not_built.size() << " part(s), named in the report";
+  if (!summary.not_built.empty())
+    s << "; not built yet: " << summary.not_built.size() << " part(s), named in the report";
   report.summary = s.str();
   return report;
 }

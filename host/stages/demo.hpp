@@ -28,19 +28,19 @@ namespace ctrlavatar {
 
 struct DemoRequest {
   std::filesystem::path out = "demo-output";
-  bool force = false;                    // redo every stage
-  std::uint64_t seed = 1;                // the subject's seed
+  bool force = false;      // redo every stage
+  std::uint64_t seed = 1;  // the subject's seed
   std::string synth_preset = "demo";
   std::string geometry_preset = "cpu";
   std::filesystem::path geometry_config;  // a preset file instead (tests: a tiny one)
-  std::optional<size_t> geometry_steps;  // override the preset's steps (quick runs)
-  bool baseline = false;                 // also train the --no-idn ablation
+  std::optional<size_t> geometry_steps;   // override the preset's steps (quick runs)
+  bool baseline = false;                  // also train the --no-idn ablation
   std::string texture_preset = "cpu";
   std::filesystem::path texture_config;  // a texture preset file instead (tests)
   // A real motion: CMU 01_01 from Debian's assimp-testmodels (installed by tools/install-deps.sh).
   std::filesystem::path motion = "/usr/share/assimp/models/BVH/01_01.bvh";
-  size_t motion_frames = 60;             // at 30 fps: two seconds
-  double min_accuracy = 0.85;            // held-out balanced accuracy the avatar must reach
+  size_t motion_frames = 60;   // at 30 fps: two seconds
+  double min_accuracy = 0.85;  // held-out balanced accuracy the avatar must reach
   bool terminal = false;
 };
 

@@ -24,8 +24,8 @@
 
 namespace ctrlavatar::render {
 namespace fs = std::filesystem;
-using nlohmann::json;
 using geometry::LoadError;
+using nlohmann::json;
 
 namespace {
 
@@ -34,7 +34,8 @@ geometry::TriangleMesh read_canonical(const fs::path& avatar) {
   const geometry::AvatarManifest m = geometry::read_avatar_manifest(avatar);
   const fs::path file = avatar / m.canonical_mesh;
   if (m.canonical_mesh.empty() || !fs::exists(file))
-    throw LoadError((avatar / geometry::kAvatarManifest).string(), "canonical_mesh", "no canonical mesh (train-geometry writes it)");
+    throw LoadError((avatar / geometry::kAvatarManifest).string(), "canonical_mesh",
+                    "no canonical mesh (train-geometry writes it)");
   return geometry::read_ply(file);
 }
 
@@ -58,8 +59,8 @@ LoadedField load_field(ocl::Context& ctx, const fs::path& avatar) {
   return f;
 }
 
-RasterImages render_with(ocl::Context& ctx, const geometry::TriangleMesh& canonical, const std::vector<float>& colours,
-                         const std::vector<Camera>& cameras) {
+RasterImages render_with(ocl::Context& ctx, const geometry::TriangleMesh& canonical,
+                         const std::vector<float>& colours, const std::vector<Camera>& cameras) {
   RasterMesh m;
   m.positions = canonical.positions;
   m.triangles = canonical.triangles;
@@ -75,7 +76,8 @@ RasterImages render_with(ocl::Context& ctx, const geometry::TriangleMesh& canoni
 std::vector<std::string> edit_view_names() { return {"front", "back", "left", "right"}; }
 
 Camera canonical_view(const fs::path& avatar, const std::string& name, int resolution) {
-  if (resolution < 8 || resolution > 4096) throw std::invalid_argument("edit-texture: resolution must be in [8, 4096]");
+  if (resolution < 8 || resolution > 4096)
+    throw std::invalid_argument("edit-texture: resolution must be in [8, 4096]");
   const geometry::TriangleMesh canonical = read_canonical(avatar);
   float lo[3], hi[3];
   geometry::bounds(canonical, lo, hi);
@@ -96,8 +98,8 @@ RasterImages render_canonical(ocl::Context& ctx, const fs::path& avatar, const s
   return render_with(ctx, read_canonical(avatar), current_texture_colours(ctx, avatar), cameras);
 }
 
-void render_texture_view(ocl::Context& ctx, const fs::path& avatar, const std::string& view, const fs::path& out,
-                         int resolution) {
+void render_texture_view(ocl::Context& ctx, const fs::path& avatar, const std::string& view,
+                         const fs::path& out, int resolution) {
   if (resolution == 0) resolution = load_texture_run(avatar).preset.resolution;
   const RasterImages img = render_canonical(ctx, avatar, {canonical_view(avatar, view, resolution)});
   geometry::RgbImage png;
@@ -115,8 +117,10 @@ void render_texture_view(ocl::Context& ctx, const fs::path& avatar, const std::s
 
 EditTextureReport edit_texture(ocl::Context& ctx, const EditTextureRequest& request, std::ostream& progress) {
   const auto start = std::chrono::steady_clock::now();
-  if (request.edits.empty()) throw std::invalid_argument("edit-texture: no --view/--image pair to learn from");
-  if (request.steps == 0 || request.steps > 100000) throw std::invalid_argument("edit-texture: --steps must be in [1, 100000]");
+  if (request.edits.empty())
+    throw std::invalid_argument("edit-texture: no --view/--image pair to learn from");
+  if (request.steps == 0 || request.steps > 100000)
+    throw std::invalid_argument("edit-texture: --steps must be in [1, 100000]");
   const geometry::TriangleMesh canonical = read_canonical(request.avatar);
   const std::vector<float> normals = canonical_normals(canonical);
 
@@ -127,11 +131,14 @@ EditTextureReport edit_texture(ocl::Context& ctx, const EditTextureRequest& requ
   for (const auto& [view, file] : request.edits) {
     const geometry::RgbImage img = geometry::read_rgb_image(file);
     if (img.width != img.height)
-      throw LoadError(file.string(), "size", std::to_string(img.width) + "×" + std::to_string(img.height) +
-                                                 " is not square (edit the picture --render-view writes)");
+      throw LoadError(file.string(), "size",
+                      std::to_string(img.width) + "×" + std::to_string(img.height) +
+                          " is not square (edit the picture --render-view writes)");
     if (size == 0) size = img.width;
     if (img.width != size)
-      throw LoadError(file.string(), "size", "is " + std::to_string(img.width) + "², the first image is " + std::to_string(size) + "²");
+      throw LoadError(
+          file.string(), "size",
+          "is " + std::to_string(img.width) + "², the first image is " + std::to_string(size) + "²");
     frame.cameras.push_back(canonical_view(request.avatar, view, size));
     for (uint8_t v : img.rgb) frame.images.push_back(float(v) / 255.0f);
   }
@@ -167,7 +174,9 @@ EditTextureReport edit_texture(ocl::Context& ctx, const EditTextureRequest& requ
         const int32_t id = was.ids[p];
         if (id < 0) continue;
         double change = 0;
-        for (size_t c = 0; c < 3; ++c) change = std::max(change, std::fabs(double(frame.images[3 * p + c]) - double(was.image[3 * p + c])));
+        for (size_t c = 0; c < 3; ++c)
+          change =
+              std::max(change, std::fabs(double(frame.images[3 * p + c]) - double(was.image[3 * p + c])));
         if (change <= 8.0 / 255.0) continue;
         auto& a = paint[id];
         for (size_t c = 0; c < 3; ++c) a[c] += frame.images[3 * p + c];
@@ -192,8 +201,8 @@ EditTextureReport edit_texture(ocl::Context& ctx, const EditTextureRequest& requ
     if (s == 0) report.first_loss = t.total;
     report.last_loss = t.total;
     if ((s + 1) % 25 == 0 || s + 1 == request.steps)
-      progress << "edit step " << (s + 1) << "/" << request.steps << "  loss " << t.total << " (L1 " << t.l1 << " SSIM "
-               << t.ssim << ")" << std::endl;
+      progress << "edit step " << (s + 1) << "/" << request.steps << "  loss " << t.total << " (L1 " << t.l1
+               << " SSIM " << t.ssim << ")" << std::endl;
   }
   report.steps = request.steps;
 
@@ -203,7 +212,8 @@ EditTextureReport edit_texture(ocl::Context& ctx, const EditTextureRequest& requ
   fs::create_directories(report.before);
   write_file_atomically(report.before / "texture.json", read_bytes(f.run.manifest_file));
   const fs::path colours_file = request.avatar / "canonical_colors.ply";
-  if (fs::exists(colours_file)) write_file_atomically(report.before / "canonical_colors.ply", read_bytes(colours_file));
+  if (fs::exists(colours_file))
+    write_file_atomically(report.before / "canonical_colors.ply", read_bytes(colours_file));
 
   json manifest = f.run.manifest;
   const size_t number = manifest.contains("edit") ? manifest["edit"].value("number", size_t(0)) + 1 : 1;
@@ -212,20 +222,29 @@ EditTextureReport edit_texture(ocl::Context& ctx, const EditTextureRequest& requ
   report.checkpoint = texture / name;
   fs::create_directories(report.checkpoint.parent_path());
   f.field->save(ctx, report.checkpoint, stepper.adam());
-  write_canonical_colours(colours_file, canonical, normals, f.field->forward(ctx, canonical.positions, normals));
+  write_canonical_colours(colours_file, canonical, normals,
+                          f.field->forward(ctx, canonical.positions, normals));
   json views = json::array();
   for (const auto& [view, file] : request.edits)
     views.push_back({{"view", view}, {"image", fs::absolute(file).lexically_normal().string()}});
-  manifest["edit"] = {{"number", number}, {"checkpoint", name}, {"steps", request.steps}, {"from_adam_step", at},
-                      {"views", views}, {"held_views", held}, {"painted_triangles", painted}, {"resolution", size}, {"first_loss", report.first_loss},
-                      {"last_loss", report.last_loss}, {"before", "before-edit"}};
+  manifest["edit"] = {{"number", number},
+                      {"checkpoint", name},
+                      {"steps", request.steps},
+                      {"from_adam_step", at},
+                      {"views", views},
+                      {"held_views", held},
+                      {"painted_triangles", painted},
+                      {"resolution", size},
+                      {"first_loss", report.first_loss},
+                      {"last_loss", report.last_loss},
+                      {"before", "before-edit"}};
   write_file_atomically(f.run.manifest_file, manifest.dump(2) + "\n");
 
   report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   std::ostringstream s;
-  s << "edit-texture: " << request.steps << " steps on " << request.edits.size() << " view(s) at " << size << "², loss "
-    << report.first_loss << " → " << report.last_loss << ", " << report.seconds << " s; the old state is in "
-    << report.before.string();
+  s << "edit-texture: " << request.steps << " steps on " << request.edits.size() << " view(s) at " << size
+    << "², loss " << report.first_loss << " → " << report.last_loss << ", " << report.seconds
+    << " s; the old state is in " << report.before.string();
   report.summary = s.str();
   return report;
 }

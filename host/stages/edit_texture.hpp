@@ -40,7 +40,8 @@ Camera canonical_view(const std::filesystem::path& avatar, const std::string& na
 std::vector<float> current_texture_colours(ocl::Context& ctx, const std::filesystem::path& avatar);
 
 // The canonical mesh with the current colours in `cameras` (one RasterImages, white background).
-RasterImages render_canonical(ocl::Context& ctx, const std::filesystem::path& avatar, const std::vector<Camera>& cameras);
+RasterImages render_canonical(ocl::Context& ctx, const std::filesystem::path& avatar,
+                              const std::vector<Camera>& cameras);
 
 struct EditTextureRequest {
   std::filesystem::path avatar;

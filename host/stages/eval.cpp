@@ -81,7 +81,8 @@ std::vector<float> to_floats(const geometry::Vertices& v) {
 }
 
 // Part labels of `points` (V × 3): those of their nearest body vertex.
-std::vector<std::uint8_t> nearest_labels(ocl::Context& ctx, const std::vector<float>& points, const std::vector<float>& body,
+std::vector<std::uint8_t> nearest_labels(ocl::Context& ctx, const std::vector<float>& points,
+                                         const std::vector<float>& body,
                                          const std::vector<geometry::BodyPart>& parts) {
   const geometry::NearestResult n = geometry::nearest_points(ctx, points, body);
   std::vector<std::uint8_t> out(n.index.size());
@@ -90,8 +91,8 @@ std::vector<std::uint8_t> nearest_labels(ocl::Context& ctx, const std::vector<fl
 }
 
 // Host LBS of `rest` (V × 3) with the CSR weights of body vertex `source[v]` and J × 12 bones.
-std::vector<float> host_lbs(const std::vector<float>& rest, const std::vector<int>& source, const geometry::SkinningWeights& w,
-                            const std::vector<float>& bones) {
+std::vector<float> host_lbs(const std::vector<float>& rest, const std::vector<int>& source,
+                            const geometry::SkinningWeights& w, const std::vector<float>& bones) {
   std::vector<float> out(rest.size());
   for (size_t v = 0; v < rest.size() / 3; ++v) {
     const size_t b = size_t(source[v]);
@@ -108,8 +109,8 @@ std::vector<float> host_lbs(const std::vector<float>& rest, const std::vector<in
 }
 
 // The side-by-side picture: avatar (parts tinted) | scan (its colours) | avatar by distance to the scan.
-geometry::RgbImage side_by_side(const TriangleMesh& avatar, const std::vector<std::uint8_t>& labels, const TriangleMesh& scan,
-                                geometry::UpAxis up, const EvalRequest& r) {
+geometry::RgbImage side_by_side(const TriangleMesh& avatar, const std::vector<std::uint8_t>& labels,
+                                const TriangleMesh& scan, geometry::UpAxis up, const EvalRequest& r) {
   const Eigen::Matrix3d turn = geometry::up_axis_change(up, geometry::UpAxis::Y);
   auto camera = [&](const TriangleMesh& m) {
     std::vector<Eigen::Vector3d> p(m.vertex_count());
@@ -149,20 +150,24 @@ geometry::RgbImage side_by_side(const TriangleMesh& avatar, const std::vector<st
   };
   std::vector<Eigen::Vector3d> ca(pa.size());
   for (size_t v = 0; v < ca.size(); ++v)
-    ca[v] = labels[v] == 1 ? Eigen::Vector3d(235, 185, 150) : labels[v] >= 2 ? Eigen::Vector3d(150, 195, 235) : Eigen::Vector3d(200, 200, 200);
+    ca[v] = labels[v] == 1   ? Eigen::Vector3d(235, 185, 150)
+            : labels[v] >= 2 ? Eigen::Vector3d(150, 195, 235)
+                             : Eigen::Vector3d(200, 200, 200);
   draw(0, pa, avatar, ca, false);
   std::vector<Eigen::Vector3d> cs(ps.size(), Eigen::Vector3d(200, 200, 200));
   if (scan.colors.size() == scan.positions.size())
-    for (size_t v = 0; v < cs.size(); ++v) cs[v] = Eigen::Vector3d(scan.colors[3 * v], scan.colors[3 * v + 1], scan.colors[3 * v + 2]);
+    for (size_t v = 0; v < cs.size(); ++v)
+      cs[v] = Eigen::Vector3d(scan.colors[3 * v], scan.colors[3 * v + 1], scan.colors[3 * v + 2]);
   draw(1, ps, scan, cs, true);
   // Distance of each avatar vertex to the scan surface (exact below the colour scale's top).
   const double cap = r.colour_max_mm / 1000.0;
-  const std::vector<double> d = geometry::distance_to_mesh(geometry::mesh_vertices(avatar), geometry::mesh_vertices(scan),
-                                                           geometry::mesh_triangles(scan), cap);
+  const std::vector<double> d = geometry::distance_to_mesh(
+      geometry::mesh_vertices(avatar), geometry::mesh_vertices(scan), geometry::mesh_triangles(scan), cap);
   std::vector<Eigen::Vector3d> cd(pa.size());
   for (size_t v = 0; v < cd.size(); ++v) {
     const double t = std::clamp(d[v] / cap, 0.0, 1.0);  // blue → green → red
-    cd[v] = 255.0 * Eigen::Vector3d(std::clamp(2 * t - 1, 0.0, 1.0), 1 - std::abs(2 * t - 1), std::clamp(1 - 2 * t, 0.0, 1.0));
+    cd[v] = 255.0 * Eigen::Vector3d(std::clamp(2 * t - 1, 0.0, 1.0), 1 - std::abs(2 * t - 1),
+                                    std::clamp(1 - 2 * t, 0.0, 1.0));
   }
   draw(2, pa, avatar, cd, true);
   return img;
@@ -171,7 +176,8 @@ geometry::RgbImage side_by_side(const TriangleMesh& avatar, const std::vector<st
 void write_png_atomically(const geometry::RgbImage& img, const fs::path& path) {
   fs::create_directories(path.parent_path().empty() ? fs::path(".") : path.parent_path());
   // OpenImageIO picks the format by the extension: the temporary name keeps ".png".
-  const fs::path tmp = path.parent_path() / ("." + path.stem().string() + ".tmp-" + std::to_string(::getpid()) + ".png");
+  const fs::path tmp =
+      path.parent_path() / ("." + path.stem().string() + ".tmp-" + std::to_string(::getpid()) + ".png");
   try {
     geometry::write_png(img, tmp);
     fs::rename(tmp, path);
@@ -185,8 +191,11 @@ void write_png_atomically(const geometry::RgbImage& img, const fs::path& path) {
 json parts_json(const EvalParts& p) {
   json j = json::object();
   for (size_t i = 0; i < kEvalParts.size(); ++i)
-    j[kEvalParts[i]] = {{"cd_mm", number(p[i].cd_mm)},     {"cd_max_mm", number(p[i].cd_max_mm)}, {"nc", number(p[i].nc)},
-                        {"iou_box", number(p[i].iou_box)}, {"iou_volume", number(p[i].iou_volume)}};
+    j[kEvalParts[i]] = {{"cd_mm", number(p[i].cd_mm)},
+                        {"cd_max_mm", number(p[i].cd_max_mm)},
+                        {"nc", number(p[i].nc)},
+                        {"iou_box", number(p[i].iou_box)},
+                        {"iou_volume", number(p[i].iou_volume)}};
   return j;
 }
 
@@ -220,9 +229,12 @@ const EvalRow* EvalReport::row(const std::string& name) const {
   return nullptr;
 }
 
-EvalParts eval_metrics(ocl::Context& ctx, const TriangleMesh& posed, const std::vector<std::uint8_t>& posed_labels,
-                       const TriangleMesh& scan, const std::vector<std::uint8_t>& scan_labels, const geometry::MetricsOptions& options) {
-  const geometry::MeshMetrics m = geometry::compare_meshes(posed, scan, options, &ctx, posed_labels, scan_labels);
+EvalParts eval_metrics(ocl::Context& ctx, const TriangleMesh& posed,
+                       const std::vector<std::uint8_t>& posed_labels, const TriangleMesh& scan,
+                       const std::vector<std::uint8_t>& scan_labels,
+                       const geometry::MetricsOptions& options) {
+  const geometry::MeshMetrics m =
+      geometry::compare_meshes(posed, scan, options, &ctx, posed_labels, scan_labels);
   EvalParts out;
   for (size_t i = 0; i < kEvalParts.size(); ++i) {
     EvalPart& p = out[i];
@@ -242,7 +254,8 @@ EvalParts eval_metrics(ocl::Context& ctx, const TriangleMesh& posed, const std::
 EvalParts eval_mean(const std::vector<EvalFrame>& frames) {
   EvalParts mean;
   for (size_t i = 0; i < kEvalParts.size(); ++i) {
-    double* fields[5] = {&mean[i].cd_mm, &mean[i].cd_max_mm, &mean[i].nc, &mean[i].iou_box, &mean[i].iou_volume};
+    double* fields[5] = {&mean[i].cd_mm, &mean[i].cd_max_mm, &mean[i].nc, &mean[i].iou_box,
+                         &mean[i].iou_volume};
     for (int k = 0; k < 5; ++k) {
       double sum = 0;
       size_t n = 0;
@@ -271,13 +284,17 @@ EvalReport evaluate_avatar(ocl::Context& ctx, const EvalRequest& r, std::ostream
   if (r.frames == "all")  // by name
     std::sort(frames.begin(), frames.end(), [](const auto& a, const auto& b) { return a.name < b.name; });
   if (frames.empty())
-    throw ArgumentError("eval: " + (r.dataset / "subject.json").string() + " has no " + r.frames + " frames (try --frames all)");
-  progress << "eval: subject " << r.dataset.string() << " (" << format_number(seconds_since(t0), "%.1f") << " s)" << std::endl;
+    throw ArgumentError("eval: " + (r.dataset / "subject.json").string() + " has no " + r.frames +
+                        " frames (try --frames all)");
+  progress << "eval: subject " << r.dataset.string() << " (" << format_number(seconds_since(t0), "%.1f")
+           << " s)" << std::endl;
   std::optional<geometry::LoadedAvatar> baseline;
   if (!r.baseline.empty()) baseline = geometry::load_avatar(ctx, r.baseline, true);
   geometry::LoadedAvatar avatar = geometry::load_avatar(ctx, r.avatar, true);
-  progress << "eval: " << frames.size() << " frames; avatar " << avatar.canonical.vertex_count() << " vertices"
-           << (avatar.config.idn ? "" : " (no IDN)") << (baseline ? ", baseline " + std::to_string(baseline->canonical.vertex_count()) + " vertices" : "")
+  progress << "eval: " << frames.size() << " frames; avatar " << avatar.canonical.vertex_count()
+           << " vertices" << (avatar.config.idn ? "" : " (no IDN)")
+           << (baseline ? ", baseline " + std::to_string(baseline->canonical.vertex_count()) + " vertices"
+                        : "")
            << " (" << format_number(seconds_since(t0), "%.1f") << " s)" << std::endl;
   const geometry::CanonicalBody& body = s.body;
 
@@ -291,10 +308,11 @@ EvalReport evaluate_avatar(ocl::Context& ctx, const EvalRequest& r, std::ostream
     geometry::SmplxPose zero;
     zero.betas = Eigen::Map<const Eigen::VectorXd>(body.betas.data(), Eigen::Index(body.betas.size()));
     const geometry::PosedBody zero_body = geometry::pose_smplx(*body.body.smplx, zero, body.pose_options);
-    oracle_source = geometry::nearest_points(ctx, oracle_rest->positions, to_floats(zero_body.vertices)).index;
+    oracle_source =
+        geometry::nearest_points(ctx, oracle_rest->positions, to_floats(zero_body.vertices)).index;
     zero_transforms = body.pose_transforms(zero);
-    progress << "eval: oracle " << gt_file.string() << ", " << oracle_rest->vertex_count() << " vertices (" << format_number(seconds_since(t0), "%.1f")
-             << " s)" << std::endl;
+    progress << "eval: oracle " << gt_file.string() << ", " << oracle_rest->vertex_count() << " vertices ("
+             << format_number(seconds_since(t0), "%.1f") << " s)" << std::endl;
   }
 
   geometry::PosingOptions with_delta = r.posing, without_delta = r.posing;
@@ -316,7 +334,8 @@ EvalReport evaluate_avatar(ocl::Context& ctx, const EvalRequest& r, std::ostream
   for (size_t fi = 0; fi < frames.size(); ++fi) {
     const geometry::TrainingFrame& f = frames[fi];
     const TriangleMesh scan = geometry::read_training_scan(s, f.scan);
-    const std::vector<float> fit = to_floats(geometry::pose_smplx(*body.body.smplx, f.pose, body.pose_options).vertices);
+    const std::vector<float> fit =
+        to_floats(geometry::pose_smplx(*body.body.smplx, f.pose, body.pose_options).vertices);
     const auto scan_labels = nearest_labels(ctx, scan.positions, fit, body.shaped.part_labels);
     const std::vector<float> condition = geometry::frame_condition(f.pose);
     std::vector<std::uint8_t> avatar_labels;
@@ -332,11 +351,12 @@ EvalReport evaluate_avatar(ocl::Context& ctx, const EvalRequest& r, std::ostream
                << format_number(a.cd_mm, "%.2f") << " mm, NC " << format_number(a.nc, "%.4f") << ", IoU "
                << format_number(a.iou_volume, "%.4f") << std::endl;
     };
-    auto pose = [&](geometry::AvatarPoser& p, geometry::LoadedAvatar& av, std::vector<std::uint8_t>* labels_out,
-                    TriangleMesh* mesh_out) {
+    auto pose = [&](geometry::AvatarPoser& p, geometry::LoadedAvatar& av,
+                    std::vector<std::uint8_t>* labels_out, TriangleMesh* mesh_out) {
       TriangleMesh posed;
       posed.triangles = av.canonical.triangles;
-      geometry::PosedAvatar out = p.pose(ctx, *av.model, av.canonical.positions, condition, av.body.relative_bones(f.pose));
+      geometry::PosedAvatar out =
+          p.pose(ctx, *av.model, av.canonical.positions, condition, av.body.relative_bones(f.pose));
       posed.positions = std::move(out.posed);
       rep.rows[row_index].posing.push_back(posing_of(f.name, out.report));
       measure(posed, labels_out);
@@ -348,7 +368,8 @@ EvalReport evaluate_avatar(ocl::Context& ctx, const EvalRequest& r, std::ostream
     if (oracle_rest) {
       TriangleMesh posed;
       posed.triangles = oracle_rest->triangles;
-      const std::vector<float> bones = geometry::relative_transforms(body.pose_transforms(f.pose), zero_transforms);
+      const std::vector<float> bones =
+          geometry::relative_transforms(body.pose_transforms(f.pose), zero_transforms);
       posed.positions = host_lbs(oracle_rest->positions, oracle_source, body.shaped.weights, bones);
       measure(posed, nullptr);
     }
@@ -368,7 +389,8 @@ EvalReport evaluate_avatar(ocl::Context& ctx, const EvalRequest& r, std::ostream
   j["dataset"] = r.dataset.string();
   j["baseline"] = r.baseline.empty() ? json(nullptr) : json(r.baseline.string());
   j["frames_selected"] = r.frames;
-  j["metrics_options"] = {{"samples", r.metrics.samples}, {"seed", r.metrics.seed}, {"volume_samples", r.metrics.volume_samples}};
+  j["metrics_options"] = {
+      {"samples", r.metrics.samples}, {"seed", r.metrics.seed}, {"volume_samples", r.metrics.volume_samples}};
   json rows = json::array();
   for (const auto& row : rep.rows) {
     json fr = json::array();
@@ -407,17 +429,17 @@ EvalReport evaluate_avatar(ocl::Context& ctx, const EvalRequest& r, std::ostream
   // The table: the mean of each row and part, then the posing summary.
   std::string& t = rep.table;
   char line[256];
-  std::snprintf(line, sizeof line, "eval: %zu %s frame%s of %s\n", frames.size(), r.frames.c_str(), frames.size() == 1 ? "" : "s",
-                r.dataset.string().c_str());
+  std::snprintf(line, sizeof line, "eval: %zu %s frame%s of %s\n", frames.size(), r.frames.c_str(),
+                frames.size() == 1 ? "" : "s", r.dataset.string().c_str());
   t += line;
   t += "row       part      CD mm  CD-MAX mm       NC  IoU box  IoU vol\n";
   for (const auto& row : rep.rows)
     for (size_t i = 0; i < kEvalParts.size(); ++i) {
       const EvalPart& p = row.mean[i];
-      std::snprintf(line, sizeof line, "%-9s %-6s %9s %10s %8s %8s %8s\n", i == 0 ? row.name.c_str() : "", kEvalParts[i],
-                    format_number(p.cd_mm, "%.3f").c_str(), format_number(p.cd_max_mm, "%.3f").c_str(),
-                    format_number(p.nc, "%.4f").c_str(), format_number(p.iou_box, "%.4f").c_str(),
-                    format_number(p.iou_volume, "%.4f").c_str());
+      std::snprintf(line, sizeof line, "%-9s %-6s %9s %10s %8s %8s %8s\n", i == 0 ? row.name.c_str() : "",
+                    kEvalParts[i], format_number(p.cd_mm, "%.3f").c_str(),
+                    format_number(p.cd_max_mm, "%.3f").c_str(), format_number(p.nc, "%.4f").c_str(),
+                    format_number(p.iou_box, "%.4f").c_str(), format_number(p.iou_volume, "%.4f").c_str());
       t += line;
     }
   for (const auto& row : rep.rows) {
@@ -430,7 +452,9 @@ EvalReport evaluate_avatar(ocl::Context& ctx, const EvalRequest& r, std::ostream
       max_err = std::max(max_err, p.max_error_mm);
       max_ref = std::max(max_ref, p.max_reference_error_mm);
     }
-    std::snprintf(line, sizeof line, "posing %-8s %zu of %zu vertices not converged; round trip max %.4f mm (reference one step: %.4f mm)\n",
+    std::snprintf(line, sizeof line,
+                  "posing %-8s %zu of %zu vertices not converged; round trip max %.4f mm (reference one "
+                  "step: %.4f mm)\n",
                   row.name.c_str(), nc, v, max_err, max_ref);
     t += line;
   }

@@ -38,14 +38,14 @@ namespace ctrlavatar {
 
 struct EvalRequest {
   std::filesystem::path avatar, dataset;
-  std::string frames = "test";        // "test", "train" or "all"
-  std::filesystem::path baseline;     // empty: no baseline row
-  std::filesystem::path out;          // metrics.json; empty: not written
-  std::filesystem::path images;       // folder of the side-by-side PNGs; empty: none
-  geometry::MetricsOptions metrics;   // samples, seed, volume samples
-  geometry::PosingOptions posing;     // bypass_delta is set per row
+  std::string frames = "test";                 // "test", "train" or "all"
+  std::filesystem::path baseline;              // empty: no baseline row
+  std::filesystem::path out;                   // metrics.json; empty: not written
+  std::filesystem::path images;                // folder of the side-by-side PNGs; empty: none
+  geometry::MetricsOptions metrics;            // samples, seed, volume samples
+  geometry::PosingOptions posing;              // bypass_delta is set per row
   int image_width = 1200, image_height = 600;  // all three panels
-  double colour_max_mm = 20;          // distance colour: red at this distance and beyond
+  double colour_max_mm = 20;                   // distance colour: red at this distance and beyond
 };
 
 constexpr std::array<const char*, 3> kEvalParts = {"all", "hands", "face"};
@@ -66,7 +66,7 @@ struct EvalPosing {
   std::string frame;
   size_t vertices = 0, not_converged = 0, newton_vertices = 0;
   int iterations = 0;
-  double max_error_mm = 0, mean_error_mm = 0;                    // ‖D(x_c) − x_o‖ of the solve
+  double max_error_mm = 0, mean_error_mm = 0;                      // ‖D(x_c) − x_o‖ of the solve
   double max_reference_error_mm = 0, mean_reference_error_mm = 0;  // of the reference's one step
   double seconds = 0;
 };
@@ -88,9 +88,9 @@ struct EvalReport {
 };
 
 // A posed mesh against a scan, each with one part label per vertex (0 body, 1 face, 2/3 hands).
-EvalParts eval_metrics(ocl::Context& ctx, const geometry::TriangleMesh& posed, const std::vector<std::uint8_t>& posed_labels,
-                       const geometry::TriangleMesh& scan, const std::vector<std::uint8_t>& scan_labels,
-                       const geometry::MetricsOptions& options);
+EvalParts eval_metrics(ocl::Context& ctx, const geometry::TriangleMesh& posed,
+                       const std::vector<std::uint8_t>& posed_labels, const geometry::TriangleMesh& scan,
+                       const std::vector<std::uint8_t>& scan_labels, const geometry::MetricsOptions& options);
 
 // The mean over frames of each number, skipping the unmeasured (NaN when none measured it).
 EvalParts eval_mean(const std::vector<EvalFrame>& frames);

@@ -37,14 +37,16 @@ Vertices unit_vertex_normals(const Vertices& x, const Triangles& tris) {
   return n;
 }
 
-
 // A vertex colour per body part (linear RGB): skin, a lighter face, the hands a little darker.
 Eigen::RowVector3d part_colour(BodyPart p) {
   switch (p) {
-    case BodyPart::Face: return {0.80, 0.60, 0.50};
+    case BodyPart::Face:
+      return {0.80, 0.60, 0.50};
     case BodyPart::LeftHand:
-    case BodyPart::RightHand: return {0.62, 0.42, 0.33};
-    default: return {0.72, 0.52, 0.42};
+    case BodyPart::RightHand:
+      return {0.62, 0.42, 0.33};
+    default:
+      return {0.72, 0.52, 0.42};
   }
 }
 
@@ -66,7 +68,8 @@ std::vector<int> nearest_vertices(const Vertices& queries, const Vertices& point
 // Σ_j w_vj T_j (as a 3 × 4 affine) for one vertex.
 Eigen::Matrix<double, 3, 4> blend(const SkinningWeights& w, size_t v, const Matrices4& transforms) {
   Eigen::Matrix<double, 3, 4> a = Eigen::Matrix<double, 3, 4>::Zero();
-  for (uint32_t i = w.offsets[v]; i < w.offsets[v + 1]; ++i) a += w.weights[i] * transforms[static_cast<size_t>(w.joints[i])].topRows<3>();
+  for (uint32_t i = w.offsets[v]; i < w.offsets[v + 1]; ++i)
+    a += w.weights[i] * transforms[static_cast<size_t>(w.joints[i])].topRows<3>();
   return a;
 }
 
@@ -91,10 +94,13 @@ constexpr size_t kMaxFrameValues = size_t(1) << 26;  // 512 MiB each
 
 BodyExport prepare_body_export(const ExportRequest& r) {
   // A missing motion is named before the body is built (the built-in body takes seconds).
-  if (!r.motion.empty() && !std::filesystem::is_regular_file(r.motion)) throw LoadError(r.motion.string(), "", "no such file");
+  if (!r.motion.empty() && !std::filesystem::is_regular_file(r.motion))
+    throw LoadError(r.motion.string(), "", "no such file");
   const LoadedBody loaded = load_body(r.body);
   if (!loaded.smplx_layout())
-    throw std::invalid_argument("export: " + r.body.string() + " is a glTF rig; exporting is supported for the built-in body and SMPL-X .npz bodies");
+    throw std::invalid_argument(
+        "export: " + r.body.string() +
+        " is a glTF rig; exporting is supported for the built-in body and SMPL-X .npz bodies");
   const SmplxModel& model = *loaded.smplx;
 
   SmplxMotion motion;
@@ -124,22 +130,32 @@ BodyExport prepare_body_export(const ExportRequest& r) {
   lean.up = model.body.up;
   lean.metres_per_unit = model.body.metres_per_unit;
   lean.triangles = model.body.triangles;
-  const auto head = [](const Eigen::VectorXd& v, size_t n) { return Eigen::VectorXd(v.head(std::min<Eigen::Index>(v.size(), static_cast<Eigen::Index>(n)))); };
-  lean.template_vertices = apply_blend_shapes(model.body.template_vertices, model.body.shape, head(betas, model.body.shape.count()));
+  const auto head = [](const Eigen::VectorXd& v, size_t n) {
+    return Eigen::VectorXd(v.head(std::min<Eigen::Index>(v.size(), static_cast<Eigen::Index>(n))));
+  };
+  lean.template_vertices = apply_blend_shapes(model.body.template_vertices, model.body.shape,
+                                              head(betas, model.body.shape.count()));
   const BodyModel rest = shaped_model(lean, Eigen::VectorXd(), Eigen::VectorXd());
   const size_t nj = rest.joint_count(), nf = motion.frames.size();
   for (const auto& j : rest.joints)
-    if (!j.root_frame.isIdentity()) throw std::invalid_argument("export: joint '" + j.name + "' has a root frame; not supported");
-  if (std::abs(rest.metres_per_unit - 1.0) > 1e-12) throw std::invalid_argument("export: the body is not in metres");
-  if (rest.up != UpAxis::Y) throw std::invalid_argument("export: the body is Z-up; glTF is +Y up and the export does not convert yet");
+    if (!j.root_frame.isIdentity())
+      throw std::invalid_argument("export: joint '" + j.name + "' has a root frame; not supported");
+  if (std::abs(rest.metres_per_unit - 1.0) > 1e-12)
+    throw std::invalid_argument("export: the body is not in metres");
+  if (rest.up != UpAxis::Y)
+    throw std::invalid_argument(
+        "export: the body is Z-up; glTF is +Y up and the export does not convert yet");
 
   BodyExport out;
   SkinnedMeshExport& e = out.glb;
   ExportReport& rep = out.report;
   e.name = model.body.name.empty() ? "body" : model.body.name;
-  const std::string anim_name = motion.source.empty() ? "motion" : std::filesystem::path(motion.source).stem().string();
+  const std::string anim_name =
+      motion.source.empty() ? "motion" : std::filesystem::path(motion.source).stem().string();
   e.generator = "ctrlavatar 0.1.0 (export)";
-  e.rest_pose_note = "the body model's canonical rest pose: SMPL-X zero pose (T-pose), identity joint rotations, the motion's betas, neutral expression";
+  e.rest_pose_note =
+      "the body model's canonical rest pose: SMPL-X zero pose (T-pose), identity joint rotations, the "
+      "motion's betas, neutral expression";
   for (const auto& j : rest.joints) {
     e.joint_names.push_back(j.name);
     e.parents.push_back(j.parent);
@@ -163,15 +179,19 @@ BodyExport prepare_body_export(const ExportRequest& r) {
   const size_t nv = static_cast<size_t>(x.rows());
   // Refused before posing a frame (finish_skinned_export checks again).
   if (nf * 3 * nv > kMaxFrameValues)
-    throw std::invalid_argument("export: " + std::to_string(nf) + " frames × " + std::to_string(nv) + " vertices is more than the export holds (" +
-                                std::to_string(kMaxFrameValues / 3) + " vertex-frames); use --max-vertices or a shorter motion");
+    throw std::invalid_argument("export: " + std::to_string(nf) + " frames × " + std::to_string(nv) +
+                                " vertices is more than the export holds (" +
+                                std::to_string(kMaxFrameValues / 3) +
+                                " vertex-frames); use --max-vertices or a shorter motion");
   const SkinningWeights full = gather_weights(rest.weights, source);
   e.vertices = x;
   e.triangles = tris;
   e.normals = unit_vertex_normals(x, tris);
   if (!model.body.part_labels.empty()) {
     e.colours.resize(static_cast<Eigen::Index>(nv), 3);
-    for (size_t v = 0; v < nv; ++v) e.colours.row(static_cast<Eigen::Index>(v)) = part_colour(model.body.part_labels[static_cast<size_t>(source[v])]);
+    for (size_t v = 0; v < nv; ++v)
+      e.colours.row(static_cast<Eigen::Index>(v)) =
+          part_colour(model.body.part_labels[static_cast<size_t>(source[v])]);
   }
 
   // The runtime per frame: pose_smplx at the exported vertices (+ the test's offsets).
@@ -187,7 +207,8 @@ BodyExport prepare_body_export(const ExportRequest& r) {
     Vertices extra;
     if (r.synthetic_offsets) {
       extra = r.synthetic_offsets(f, rest.template_vertices);
-      if (extra.rows() != rest.template_vertices.rows()) throw std::invalid_argument("export: synthetic offsets have the wrong row count");
+      if (extra.rows() != rest.template_vertices.rows())
+        throw std::invalid_argument("export: synthetic offsets have the wrong row count");
     }
     for (size_t v = 0; v < nv; ++v) {
       const auto vi = static_cast<Eigen::Index>(v);
@@ -198,11 +219,16 @@ BodyExport prepare_body_export(const ExportRequest& r) {
       } else {
         // The source vertex's runtime offset (unskinned with its full weights), carried to the new position.
         const Eigen::Matrix<double, 3, 4> as = blend(rest.weights, s, t);
-        const Eigen::Vector3d pre = Eigen::Matrix3d(as.leftCols<3>()).lu().solve(posed.vertices.row(static_cast<Eigen::Index>(s)).transpose() - as.col(3));
-        const Eigen::Vector3d off = pre - rest.template_vertices.row(static_cast<Eigen::Index>(s)).transpose();
+        const Eigen::Vector3d pre =
+            Eigen::Matrix3d(as.leftCols<3>())
+                .lu()
+                .solve(posed.vertices.row(static_cast<Eigen::Index>(s)).transpose() - as.col(3));
+        const Eigen::Vector3d off =
+            pre - rest.template_vertices.row(static_cast<Eigen::Index>(s)).transpose();
         y.row(vi) = (a.leftCols<3>() * (x.row(vi).transpose() + off) + a.col(3)).transpose();
       }
-      if (extra.size()) y.row(vi) += (a.leftCols<3>() * extra.row(static_cast<Eigen::Index>(s)).transpose()).transpose();
+      if (extra.size())
+        y.row(vi) += (a.leftCols<3>() * extra.row(static_cast<Eigen::Index>(s)).transpose()).transpose();
     }
     out.runtime[f] = std::move(y);
   }
@@ -211,17 +237,21 @@ BodyExport prepare_body_export(const ExportRequest& r) {
   return out;
 }
 
-void finish_skinned_export(BodyExport& out, const SkinningWeights& full, const std::vector<Matrices4>& worlds, const std::string& animation_name,
-                           double fps, const MorphCompressionOptions& morph) {
+void finish_skinned_export(BodyExport& out, const SkinningWeights& full, const std::vector<Matrices4>& worlds,
+                           const std::string& animation_name, double fps,
+                           const MorphCompressionOptions& morph) {
   SkinnedMeshExport& e = out.glb;
   ExportReport& rep = out.report;
   const size_t nv = e.vertex_count(), nj = e.joint_count(), nf = worlds.size();
-  if (out.runtime.size() != nf || nf == 0 || full.offsets.size() != nv + 1 || e.inverse_bind.size() != nj || e.rest_local.size() != nj)
+  if (out.runtime.size() != nf || nf == 0 || full.offsets.size() != nv + 1 || e.inverse_bind.size() != nj ||
+      e.rest_local.size() != nj)
     throw std::invalid_argument("export: inconsistent frames, weights or joints");
   // The offsets and the runtime's posed vertices are held for every frame (2 × F × 3V doubles).
   if (nf * 3 * nv > kMaxFrameValues)
-    throw std::invalid_argument("export: " + std::to_string(nf) + " frames × " + std::to_string(nv) + " vertices is more than the export holds (" +
-                                std::to_string(kMaxFrameValues / 3) + " vertex-frames); use --max-vertices or a shorter motion");
+    throw std::invalid_argument("export: " + std::to_string(nf) + " frames × " + std::to_string(nv) +
+                                " vertices is more than the export holds (" +
+                                std::to_string(kMaxFrameValues / 3) +
+                                " vertex-frames); use --max-vertices or a shorter motion");
   const TopInfluences top = top_influences(full);
   const SkinningWeights four = to_skinning_weights(top);
   e.skin_joints = top.joints;
@@ -243,7 +273,9 @@ void finish_skinned_export(BodyExport& out, const SkinningWeights& full, const s
       const Eigen::Matrix<double, 3, 4> a = blend(full, v, t);
       // What the 4-weight skin misses, in the rest frame.
       const Eigen::Matrix<double, 3, 4> a4 = blend(four, v, t);
-      const Eigen::Vector3d d = Eigen::Matrix3d(a4.leftCols<3>()).lu().solve(y.row(vi).transpose() - a4.col(3)) - x.row(vi).transpose();
+      const Eigen::Vector3d d =
+          Eigen::Matrix3d(a4.leftCols<3>()).lu().solve(y.row(vi).transpose() - a4.col(3)) -
+          x.row(vi).transpose();
       offsets.block<1, 3>(static_cast<Eigen::Index>(f), 3 * vi) = d.transpose();
       // Truncation cost alone: 4 weights vs all, the rest vertex, no offsets.
       const Eigen::Vector4d xh(x(vi, 0), x(vi, 1), x(vi, 2), 1.0);
@@ -252,12 +284,14 @@ void finish_skinned_export(BodyExport& out, const SkinningWeights& full, const s
       trunc_max = std::max(trunc_max, tc);
     }
   }
-  if (!offsets.allFinite()) throw std::invalid_argument("export: the runtime's posed vertices are not finite");
+  if (!offsets.allFinite())
+    throw std::invalid_argument("export: the runtime's posed vertices are not finite");
   rep.truncation_mean = trunc_sum / static_cast<double>(nf * nv);
   rep.truncation_max = trunc_max;
   rep.offset_max = 0.0;
   for (Eigen::Index f = 0; f < offsets.rows(); ++f)
-    for (Eigen::Index v = 0; v < static_cast<Eigen::Index>(nv); ++v) rep.offset_max = std::max(rep.offset_max, offsets.block<1, 3>(f, 3 * v).norm());
+    for (Eigen::Index v = 0; v < static_cast<Eigen::Index>(nv); ++v)
+      rep.offset_max = std::max(rep.offset_max, offsets.block<1, 3>(f, 3 * v).norm());
 
   // Joint locals per frame from the runtime's world matrices.
   std::vector<int> translated{-1};
@@ -269,19 +303,26 @@ void finish_skinned_export(BodyExport& out, const SkinningWeights& full, const s
     locals[f].resize(nj);
     for (size_t j = 0; j < nj; ++j) {
       const int p = e.parents[j];
-      locals[f][j] = p < 0 ? worlds[f][j] : Eigen::Matrix4d(worlds[f][static_cast<size_t>(p)].inverse() * worlds[f][j]);
+      locals[f][j] =
+          p < 0 ? worlds[f][j] : Eigen::Matrix4d(worlds[f][static_cast<size_t>(p)].inverse() * worlds[f][j]);
       const Eigen::Matrix3d lin = locals[f][j].topLeftCorner<3, 3>();
-      if ((lin.transpose() * lin - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff() > 1e-6 || lin.determinant() < 0)
-        throw std::invalid_argument("export: joint '" + e.joint_names[j] + "' is scaled or sheared at frame " + std::to_string(f));
-      if (p >= 0 && (locals[f][j].topRightCorner<3, 1>() - e.rest_local[j].translation).norm() > 1e-7) moves[j] = true;
+      if ((lin.transpose() * lin - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff() > 1e-6 ||
+          lin.determinant() < 0)
+        throw std::invalid_argument("export: joint '" + e.joint_names[j] +
+                                    "' is scaled or sheared at frame " + std::to_string(f));
+      if (p >= 0 && (locals[f][j].topRightCorner<3, 1>() - e.rest_local[j].translation).norm() > 1e-7)
+        moves[j] = true;
     }
   }
   for (size_t j = 0; j < nj; ++j)
     if (moves[j]) translated.push_back(static_cast<int>(j));
   anim.translated_joints = translated;
   for (size_t f = 0; f < nf; ++f) {
-    for (size_t j = 0; j < nj; ++j) anim.rotations.push_back(Eigen::Quaterniond(Eigen::Matrix3d(locals[f][j].topLeftCorner<3, 3>())).normalized());
-    for (int j : translated) anim.translations.push_back(locals[f][static_cast<size_t>(j)].topRightCorner<3, 1>());
+    for (size_t j = 0; j < nj; ++j)
+      anim.rotations.push_back(
+          Eigen::Quaterniond(Eigen::Matrix3d(locals[f][j].topLeftCorner<3, 3>())).normalized());
+    for (int j : translated)
+      anim.translations.push_back(locals[f][static_cast<size_t>(j)].topRightCorner<3, 1>());
   }
   e.animations.clear();
   e.animations.push_back(std::move(anim));
@@ -292,7 +333,8 @@ void finish_skinned_export(BodyExport& out, const SkinningWeights& full, const s
   rep.joints = nj;
   rep.frames = nf;
   rep.fps = e.animations[0].fps;
-  const MorphCompression mc = rep.offset_max > 1e-7 ? compress_morphs(offsets, morph) : MorphCompression{{MorphLevel{}}, 0, true};
+  const MorphCompression mc =
+      rep.offset_max > 1e-7 ? compress_morphs(offsets, morph) : MorphCompression{{MorphLevel{}}, 0, true};
   rep.levels.clear();
   rep.chosen = mc.levels.size() - 1;
   rep.met_tolerance = false;
@@ -309,7 +351,9 @@ void finish_skinned_export(BodyExport& out, const SkinningWeights& full, const s
     for (size_t f = 0; f < nf; ++f) {
       const Vertices played = pose_gltf_like(e, f);
       for (size_t v = 0; v < nv; ++v) {
-        const double d = (played.row(static_cast<Eigen::Index>(v)) - out.runtime[f].row(static_cast<Eigen::Index>(v))).norm();
+        const double d =
+            (played.row(static_cast<Eigen::Index>(v)) - out.runtime[f].row(static_cast<Eigen::Index>(v)))
+                .norm();
         sum += d;
         lr.posed_max = std::max(lr.posed_max, d);
       }
@@ -329,14 +373,16 @@ void finish_skinned_export(BodyExport& out, const SkinningWeights& full, const s
   std::ostringstream s;
   s.setf(std::ios::fixed);
   s.precision(3);
-  s << e.name << ": " << nv << " vertices" << (rep.decimated ? " (decimated)" : "") << ", " << rep.triangles << " triangles, " << nj << " joints, "
-    << nf << " frames at " << rep.fps << " fps\n";
-  s << "top-4 weights cost " << mm(rep.truncation_mean) << " mm mean, " << mm(rep.truncation_max) << " mm max on the motion (no morphs)\n";
+  s << e.name << ": " << nv << " vertices" << (rep.decimated ? " (decimated)" : "") << ", " << rep.triangles
+    << " triangles, " << nj << " joints, " << nf << " frames at " << rep.fps << " fps\n";
+  s << "top-4 weights cost " << mm(rep.truncation_mean) << " mm mean, " << mm(rep.truncation_max)
+    << " mm max on the motion (no morphs)\n";
   for (size_t l = 0; l < rep.levels.size(); ++l)
-    s << "K=" << rep.levels[l].targets << ": played back vs runtime " << mm(rep.levels[l].posed_mean) << " mm mean, " << mm(rep.levels[l].posed_max)
-      << " mm max" << (l == rep.chosen ? "  <- chosen" : "") << '\n';
-  s << (rep.met_tolerance ? "meets" : "does NOT meet") << " the tolerance (" << mm(morph.mean_tolerance) << " mm mean, " << mm(morph.max_tolerance)
-    << " mm max)";
+    s << "K=" << rep.levels[l].targets << ": played back vs runtime " << mm(rep.levels[l].posed_mean)
+      << " mm mean, " << mm(rep.levels[l].posed_max) << " mm max" << (l == rep.chosen ? "  <- chosen" : "")
+      << '\n';
+  s << (rep.met_tolerance ? "meets" : "does NOT meet") << " the tolerance (" << mm(morph.mean_tolerance)
+    << " mm mean, " << mm(morph.max_tolerance) << " mm max)";
   rep.summary = s.str();
 }
 
@@ -358,13 +404,15 @@ Eigen::MatrixXd avatar_vertex_colours(const LoadedAvatar& a, const Vertices& x, 
     return out;
   }
   const TriangleMesh c = read_ply(colours);
-  if (c.vertex_count() == 0 || c.colors.size() != 3 * c.vertex_count()) throw LoadError(colours.string(), "vertex colours", "missing (red, green, blue per vertex)");
+  if (c.vertex_count() == 0 || c.colors.size() != 3 * c.vertex_count())
+    throw LoadError(colours.string(), "vertex colours", "missing (red, green, blue per vertex)");
   Vertices cp(static_cast<Eigen::Index>(c.vertex_count()), 3);
   for (size_t v = 0; v < c.vertex_count(); ++v)
     for (int k = 0; k < 3; ++k) cp(static_cast<Eigen::Index>(v), k) = c.positions[3 * v + size_t(k)];
   const std::vector<int> near = nearest_vertices(x, cp);
   for (Eigen::Index v = 0; v < x.rows(); ++v)
-    for (int k = 0; k < 3; ++k) out(v, k) = c.colors[3 * size_t(near[static_cast<size_t>(v)]) + size_t(k)] / 255.0;
+    for (int k = 0; k < 3; ++k)
+      out(v, k) = c.colors[3 * size_t(near[static_cast<size_t>(v)]) + size_t(k)] / 255.0;
   source = "canonical_colors.ply";
   return out;
 }
@@ -373,21 +421,28 @@ bool is_avatar_folder(const std::filesystem::path& path) {
   return std::filesystem::is_directory(path) && std::filesystem::is_regular_file(path / kAvatarManifest);
 }
 
-BodyExport prepare_avatar_export(ocl::Context& ctx, LoadedAvatar& a, const SmplxMotion& motion, const ExportRequest& r, const PosingOptions& posing,
+BodyExport prepare_avatar_export(ocl::Context& ctx, LoadedAvatar& a, const SmplxMotion& motion,
+                                 const ExportRequest& r, const PosingOptions& posing,
                                  std::vector<Vertices> runtime) {
   const bool given = !runtime.empty();
-  if (!a.has_mesh()) throw LoadError((a.folder / "canonical.ply").string(), "", "the avatar has no canonical mesh (train-geometry extracts it)");
+  if (!a.has_mesh())
+    throw LoadError((a.folder / "canonical.ply").string(), "",
+                    "the avatar has no canonical mesh (train-geometry extracts it)");
   if (motion.frames.empty()) throw std::invalid_argument("export: the motion has no frames");
   const CanonicalBody& b = a.body;
   const size_t nj = b.joint_count(), nf = motion.frames.size();
-  if (b.shaped.up != UpAxis::Y) throw std::invalid_argument("export: the avatar's body is Z-up; glTF is +Y up and the export does not convert yet");
+  if (b.shaped.up != UpAxis::Y)
+    throw std::invalid_argument(
+        "export: the avatar's body is Z-up; glTF is +Y up and the export does not convert yet");
 
   BodyExport out;
   SkinnedMeshExport& e = out.glb;
   ExportReport& rep = out.report;
   e.name = a.manifest.name.empty() ? "avatar" : a.manifest.name;
   e.generator = "ctrlavatar 0.1.0 (export avatar)";
-  e.rest_pose_note = "the avatar's canonical pose (the Da pose): bind pose = canonical pose, inverse bind matrices from the canonical joint transforms";
+  e.rest_pose_note =
+      "the avatar's canonical pose (the Da pose): bind pose = canonical pose, inverse bind matrices from the "
+      "canonical joint transforms";
 
   // The skeleton: rest locals and inverse binds from the canonical joint worlds.
   const Matrices4 wc = avatar_joint_worlds(b, b.canonical_pose);
@@ -409,7 +464,9 @@ BodyExport prepare_avatar_export(ocl::Context& ctx, LoadedAvatar& a, const Smplx
   for (size_t v = 0; v < m.vertex_count(); ++v)
     for (int k = 0; k < 3; ++k) x(static_cast<Eigen::Index>(v), k) = m.positions[3 * v + size_t(k)];
   Triangles tris(static_cast<Eigen::Index>(m.triangles.size() / 3), 3);
-  for (size_t t = 0; t < m.triangles.size(); ++t) tris(static_cast<Eigen::Index>(t / 3), static_cast<Eigen::Index>(t % 3)) = static_cast<int>(m.triangles[t]);
+  for (size_t t = 0; t < m.triangles.size(); ++t)
+    tris(static_cast<Eigen::Index>(t / 3), static_cast<Eigen::Index>(t % 3)) =
+        static_cast<int>(m.triangles[t]);
   if (r.max_vertices > 0 && r.max_vertices < static_cast<size_t>(x.rows())) {
     if (given) throw std::invalid_argument("export: precomputed runtime vertices with decimation");
     DecimationOptions d;
@@ -419,8 +476,10 @@ BodyExport prepare_avatar_export(ocl::Context& ctx, LoadedAvatar& a, const Smplx
   }
   const size_t nv = static_cast<size_t>(x.rows());
   if (nf * 3 * nv > kMaxFrameValues)
-    throw std::invalid_argument("export: " + std::to_string(nf) + " frames × " + std::to_string(nv) + " vertices is more than the export holds (" +
-                                std::to_string(kMaxFrameValues / 3) + " vertex-frames); use --max-vertices or a shorter motion");
+    throw std::invalid_argument("export: " + std::to_string(nf) + " frames × " + std::to_string(nv) +
+                                " vertices is more than the export holds (" +
+                                std::to_string(kMaxFrameValues / 3) +
+                                " vertex-frames); use --max-vertices or a shorter motion");
   e.vertices = x;
   e.triangles = tris;
   e.normals = unit_vertex_normals(x, tris);
@@ -439,15 +498,21 @@ BodyExport prepare_avatar_export(ocl::Context& ctx, LoadedAvatar& a, const Smplx
   AvatarPoser weigher(ctx, wopt);
   std::vector<float> xo(3 * nv);
   for (size_t v = 0; v < nv; ++v)
-    for (int k = 0; k < 3; ++k) xo[3 * v + size_t(k)] = static_cast<float>(x(static_cast<Eigen::Index>(v), k));
-  const PosedAvatar canon = weigher.pose(ctx, *a.model, xo, avatar_pose_condition(b.canonical_pose), b.relative_bones(b.canonical_pose));
+    for (int k = 0; k < 3; ++k)
+      xo[3 * v + size_t(k)] = static_cast<float>(x(static_cast<Eigen::Index>(v), k));
+  const PosedAvatar canon = weigher.pose(ctx, *a.model, xo, avatar_pose_condition(b.canonical_pose),
+                                         b.relative_bones(b.canonical_pose));
   const size_t wj = canon.weights.size() / nv;
-  if (wj != nj) throw std::invalid_argument("export: the skinning field has " + std::to_string(wj) + " joints, the body " + std::to_string(nj));
+  if (wj != nj)
+    throw std::invalid_argument("export: the skinning field has " + std::to_string(wj) +
+                                " joints, the body " + std::to_string(nj));
   SkinningWeights full;
   for (size_t v = 0; v < nv; ++v) {
     for (size_t j = 0; j < nj; ++j) {
       const float w = canon.weights[v * nj + j];
-      if (!std::isfinite(w)) throw std::invalid_argument("export: the skinning weight of vertex " + std::to_string(v) + " is not finite");
+      if (!std::isfinite(w))
+        throw std::invalid_argument("export: the skinning weight of vertex " + std::to_string(v) +
+                                    " is not finite");
       if (w <= 0.0f) continue;
       full.joints.push_back(static_cast<int32_t>(j));
       full.weights.push_back(w);
@@ -458,9 +523,11 @@ BodyExport prepare_avatar_export(ocl::Context& ctx, LoadedAvatar& a, const Smplx
   // The runtime per frame.
   std::vector<Matrices4> worlds(nf);
   if (given) {
-    if (runtime.size() != nf) throw std::invalid_argument("export: precomputed runtime vertices for another frame count");
+    if (runtime.size() != nf)
+      throw std::invalid_argument("export: precomputed runtime vertices for another frame count");
     for (const auto& y : runtime)
-      if (static_cast<size_t>(y.rows()) != nv) throw std::invalid_argument("export: precomputed runtime vertices of the wrong size");
+      if (static_cast<size_t>(y.rows()) != nv)
+        throw std::invalid_argument("export: precomputed runtime vertices of the wrong size");
     out.runtime = std::move(runtime);
   } else {
     out.runtime.resize(nf);
@@ -468,7 +535,8 @@ BodyExport prepare_avatar_export(ocl::Context& ctx, LoadedAvatar& a, const Smplx
   for (size_t f = 0; f < nf; ++f) {
     worlds[f] = avatar_joint_worlds(b, motion.frames[f]);
     if (given) continue;
-    const PosedAvatar posed = poser.pose(ctx, *a.model, xo, avatar_pose_condition(motion.frames[f]), b.relative_bones(motion.frames[f]));
+    const PosedAvatar posed = poser.pose(ctx, *a.model, xo, avatar_pose_condition(motion.frames[f]),
+                                         b.relative_bones(motion.frames[f]));
     rep.not_converged += posed.report.not_converged;
     rep.posing_seconds += posed.report.total_seconds;
     Vertices y(static_cast<Eigen::Index>(nv), 3);
@@ -476,7 +544,8 @@ BodyExport prepare_avatar_export(ocl::Context& ctx, LoadedAvatar& a, const Smplx
       for (int k = 0; k < 3; ++k) y(static_cast<Eigen::Index>(v), k) = posed.posed[3 * v + size_t(k)];
     out.runtime[f] = std::move(y);
   }
-  const std::string anim_name = motion.source.empty() ? "motion" : std::filesystem::path(motion.source).stem().string();
+  const std::string anim_name =
+      motion.source.empty() ? "motion" : std::filesystem::path(motion.source).stem().string();
   finish_skinned_export(out, full, worlds, anim_name, motion.fps > 0 ? motion.fps : r.fps, r.morph);
   rep.summary += "\ncolours: " + rep.colour_source;
   if (r.atlas.has_value()) {
@@ -485,13 +554,17 @@ BodyExport prepare_avatar_export(ocl::Context& ctx, LoadedAvatar& a, const Smplx
     // On by default, but not at any size: a mesh too fine for a mip-safe 8192² atlas keeps its
     // vertex colours only (the layout is checked before anything is changed).
     try {
-      face_atlas_layout(static_cast<size_t>(out.glb.triangles.rows()), r.atlas_size > 0 ? r.atlas_size : 8192, 8);
+      face_atlas_layout(static_cast<size_t>(out.glb.triangles.rows()), r.atlas_size > 0 ? r.atlas_size : 8192,
+                        8);
       add_texture_atlas(out, r.atlas_size);
     } catch (const std::invalid_argument& too_fine) {
-      rep.summary += std::string("\natlas skipped (vertex colours only): ") + too_fine.what() + "; --max-vertices makes one fit";
+      rep.summary += std::string("\natlas skipped (vertex colours only): ") + too_fine.what() +
+                     "; --max-vertices makes one fit";
     }
   }
-  if (!given) rep.summary += "\nposing: " + std::to_string(rep.not_converged) + " vertex-frames did not converge (IDN⁻¹)";
+  if (!given)
+    rep.summary +=
+        "\nposing: " + std::to_string(rep.not_converged) + " vertex-frames did not converge (IDN⁻¹)";
   return out;
 }
 
@@ -509,18 +582,23 @@ ExportReport export_avatar_glb(ocl::Context& ctx, const ExportRequest& r) {
   return b.report;
 }
 
-void add_texture_atlas(BodyExport& out, int size, const std::function<Eigen::Vector3d(size_t, const Eigen::Vector3d&)>& colour) {
+void add_texture_atlas(BodyExport& out, int size,
+                       const std::function<Eigen::Vector3d(size_t, const Eigen::Vector3d&)>& colour) {
   const auto start = std::chrono::steady_clock::now();
   SkinnedMeshExport& e = out.glb;
   const size_t nf = static_cast<size_t>(e.triangles.rows()), nv = e.vertex_count(), nk = e.morph_count();
-  if (!colour && e.colours.rows() == 0) throw std::invalid_argument("atlas: the export has no vertex colours to bake");
+  if (!colour && e.colours.rows() == 0)
+    throw std::invalid_argument("atlas: the export has no vertex colours to bake");
   const TextureAtlasLayout layout = face_atlas_layout(nf, size > 0 ? size : face_atlas_auto_size(nf));
 
   // Bake from the unsplit mesh: face f's colour at b.
-  auto linear_to_srgb = [](double c) { return c <= 0.0031308 ? 12.92 * c : 1.055 * std::pow(c, 1.0 / 2.4) - 0.055; };
+  auto linear_to_srgb = [](double c) {
+    return c <= 0.0031308 ? 12.92 * c : 1.055 * std::pow(c, 1.0 / 2.4) - 0.055;
+  };
   const auto from_vertices = [&](size_t f, const Eigen::Vector3d& b) {
     Eigen::Vector3d c = Eigen::Vector3d::Zero();
-    for (int k = 0; k < 3; ++k) c += b[k] * e.colours.row(e.triangles(static_cast<Eigen::Index>(f), k)).leftCols<3>().transpose();
+    for (int k = 0; k < 3; ++k)
+      c += b[k] * e.colours.row(e.triangles(static_cast<Eigen::Index>(f), k)).leftCols<3>().transpose();
     for (int k = 0; k < 3; ++k) c[k] = linear_to_srgb(std::clamp(c[k], 0.0, 1.0));
     return c;
   };
@@ -544,7 +622,8 @@ void add_texture_atlas(BodyExport& out, int size, const std::function<Eigen::Vec
   e.skin_weights = rows(e.skin_weights);
   if (nk) {
     Eigen::MatrixXd t(3 * n3, static_cast<Eigen::Index>(nk));
-    for (Eigen::Index i = 0; i < n3; ++i) t.middleRows(3 * i, 3) = e.morph_targets.middleRows(3 * src[static_cast<size_t>(i)], 3);
+    for (Eigen::Index i = 0; i < n3; ++i)
+      t.middleRows(3 * i, 3) = e.morph_targets.middleRows(3 * src[static_cast<size_t>(i)], 3);
     e.morph_targets = std::move(t);
   }
   for (auto& y : out.runtime)
@@ -563,8 +642,9 @@ void add_texture_atlas(BodyExport& out, int size, const std::function<Eigen::Vec
   rep.atlas_vertices = e.vertex_count();
   rep.atlas_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   std::ostringstream s;
-  s << "\natlas: " << layout.size << "×" << layout.size << " texels, " << layout.cell << "-texel cells (padding " << layout.padding << "), "
-    << nv << " → " << e.vertex_count() << " vertices (one per face corner), baked in " << rep.atlas_seconds << " s";
+  s << "\natlas: " << layout.size << "×" << layout.size << " texels, " << layout.cell
+    << "-texel cells (padding " << layout.padding << "), " << nv << " → " << e.vertex_count()
+    << " vertices (one per face corner), baked in " << rep.atlas_seconds << " s";
   rep.summary += s.str();
 }
 

@@ -11,7 +11,8 @@
 //   joint locals  from the runtime's joint world matrices: L_root = G_root, L_j = G_parent⁻¹ G_j
 //   skin          the body's weights, top 4 renormalised (geometry/deform/skin_export.hpp)
 //   morphs        what the skeleton and the 4-weight skin miss, unskinned into the rest frame:
-//                   d_fv = A_fv⁻¹ (y_fv − t_fv) − x_v,  A_fv, t_fv = Σ_i w'_vi T_f,j_vi  (linear, translation)
+//                   d_fv = A_fv⁻¹ (y_fv − t_fv) − x_v,  A_fv, t_fv = Σ_i w'_vi T_f,j_vi  (linear,
+//                   translation)
 //                 (the SMPL-X pose correctives, the expression, the truncation's error, later the IDN's
 //                 offsets), compressed to K ≤ 8 targets with weights in [0, 1]
 // and K is the smallest whose played-back distance to the runtime (pose_gltf_like vs pose_smplx, every
@@ -43,14 +44,15 @@
 namespace ctrlavatar::geometry {
 
 struct ExportRequest {
-  std::filesystem::path body = "builtin";  // builtin or an SMPL-X .npz; an avatar folder for export_avatar_glb
-  std::filesystem::path motion;            // empty: one frame in the rest pose
-  std::optional<UpAxis> motion_up;         // the capture frame of a motion that does not say
-  bool flat_hand_mean = true;              // as the MHR/AMASS poses expect
-  size_t max_vertices = 0;                 // 0: keep every vertex; else decimate to at most this many
-  double fps = 30.0;                       // when the motion does not say
-  MorphCompressionOptions morph;           // K ≤ 8, the tolerances
-  std::filesystem::path out;               // the .glb (empty: build only, write nothing)
+  std::filesystem::path body =
+      "builtin";                    // builtin or an SMPL-X .npz; an avatar folder for export_avatar_glb
+  std::filesystem::path motion;     // empty: one frame in the rest pose
+  std::optional<UpAxis> motion_up;  // the capture frame of a motion that does not say
+  bool flat_hand_mean = true;       // as the MHR/AMASS poses expect
+  size_t max_vertices = 0;          // 0: keep every vertex; else decimate to at most this many
+  double fps = 30.0;                // when the motion does not say
+  MorphCompressionOptions morph;    // K ≤ 8, the tolerances
+  std::filesystem::path out;        // the .glb (empty: build only, write nothing)
   // Test hook standing in for the IDN: rest-frame offsets added to the runtime's frame before
   // skinning (frame index, rest vertices) → V × 3. Empty: none.
   std::function<Vertices(size_t, const Vertices&)> synthetic_offsets;
@@ -61,9 +63,9 @@ struct ExportRequest {
 };
 
 struct ExportLevelReport {
-  size_t targets = 0;                       // K
-  double rest_mean = 0.0, rest_max = 0.0;   // compression error in the rest frame, metres
-  double posed_mean = 0.0, posed_max = 0.0; // played back vs the runtime, every frame and vertex, metres
+  size_t targets = 0;                        // K
+  double rest_mean = 0.0, rest_max = 0.0;    // compression error in the rest frame, metres
+  double posed_mean = 0.0, posed_max = 0.0;  // played back vs the runtime, every frame and vertex, metres
 };
 
 struct ExportReport {
@@ -73,13 +75,13 @@ struct ExportReport {
   double truncation_mean = 0.0, truncation_max = 0.0;  // top-4 vs all weights, no morphs, metres
   double offset_max = 0.0;                             // largest |d_fv|, metres
   std::vector<ExportLevelReport> levels;
-  size_t chosen = 0;        // index into levels
+  size_t chosen = 0;  // index into levels
   bool met_tolerance = false;
-  std::string summary;      // a few lines for the command line
+  std::string summary;  // a few lines for the command line
   // Avatars only:
-  std::string colour_source;       // "canonical_colors.ply" or "neutral grey (no canonical_colors.ply)"
-  size_t not_converged = 0;        // Σ over frames of the poser's non-converged vertices
-  double posing_seconds = 0;       // the runtime's posing, all frames
+  std::string colour_source;  // "canonical_colors.ply" or "neutral grey (no canonical_colors.ply)"
+  size_t not_converged = 0;   // Σ over frames of the poser's non-converged vertices
+  double posing_seconds = 0;  // the runtime's posing, all frames
   // The atlas (0: none): its size, cell, vertices after the corner split, bake seconds.
   int atlas_size = 0, atlas_cell = 0;
   size_t atlas_vertices = 0;
@@ -106,7 +108,8 @@ ExportReport export_body_glb(const ExportRequest& request);
 // frame. Fills the top-4 skin, the animation, the morph targets (the rest-frame offsets
 // d_fv = A_fv⁻¹ (y_fv − t_fv) − x_v, compressed, K by the tolerance) and the report.
 void finish_skinned_export(BodyExport& out, const SkinningWeights& full, const std::vector<Matrices4>& worlds,
-                           const std::string& animation_name, double fps, const MorphCompressionOptions& morph);
+                           const std::string& animation_name, double fps,
+                           const MorphCompressionOptions& morph);
 
 // The most frames × vertices an export holds (its offsets and runtime vertices are kept per frame).
 size_t export_max_vertex_frames();
@@ -123,8 +126,9 @@ bool is_avatar_folder(const std::filesystem::path& path);
 // `runtime`: the poser's output per frame at the canonical mesh when the caller already has it
 // (animate, moved in so the frames are held once; only without decimation), else empty: posed here
 // with `posing`.
-BodyExport prepare_avatar_export(ocl::Context& ctx, LoadedAvatar& avatar, const SmplxMotion& motion, const ExportRequest& request,
-                                 const PosingOptions& posing = {}, std::vector<Vertices> runtime = {});
+BodyExport prepare_avatar_export(ocl::Context& ctx, LoadedAvatar& avatar, const SmplxMotion& motion,
+                                 const ExportRequest& request, const PosingOptions& posing = {},
+                                 std::vector<Vertices> runtime = {});
 
 // load_avatar(request.body) and load_avatar_motion(request.motion, request.fps as the file's
 // fallback rate), prepare_avatar_export, write_glb to request.out (required).
@@ -138,6 +142,7 @@ ExportReport export_avatar_glb(ocl::Context& ctx, const ExportRequest& request);
 // [0, 1]) at its face's clamped barycentrics b; empty: the vertex colours (linear in the glb)
 // blended at b and converted to sRGB. size 0: face_atlas_auto_size. Throws std::invalid_argument
 // when the export has no colours and no colour function is given, or the faces do not fit `size`.
-void add_texture_atlas(BodyExport& out, int size, const std::function<Eigen::Vector3d(size_t, const Eigen::Vector3d&)>& colour = {});
+void add_texture_atlas(BodyExport& out, int size,
+                       const std::function<Eigen::Vector3d(size_t, const Eigen::Vector3d&)>& colour = {});
 
 }  // namespace ctrlavatar::geometry

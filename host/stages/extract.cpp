@@ -46,7 +46,8 @@ NetworkFile read_network_file(const std::filesystem::path& file) {
   if (!j.is_object()) throw LoadError(name, "file", "must be a JSON object");
   static const std::set<std::string> known{"config", "checkpoint", "box", "level", "inside", "margin"};
   for (const auto& item : j.items())
-    if (!known.count(item.key())) throw LoadError(name, item.key(), "unknown key (config, checkpoint, box, level, inside, margin)");
+    if (!known.count(item.key()))
+      throw LoadError(name, item.key(), "unknown key (config, checkpoint, box, level, inside, margin)");
   const auto dir = file.parent_path();
   NetworkFile n;
   for (const char* key : {"config", "checkpoint"}) {
@@ -62,7 +63,8 @@ NetworkFile read_network_file(const std::filesystem::path& file) {
       throw LoadError(name, "box", "must be [[x0, y0, z0], [x1, y1, z1]]");
     Eigen::Vector3d v;
     for (int a = 0; a < 3; ++a) {
-      if (!box[c][static_cast<size_t>(a)].is_number()) throw LoadError(name, "box", "coordinates must be numbers");
+      if (!box[c][static_cast<size_t>(a)].is_number())
+        throw LoadError(name, "box", "coordinates must be numbers");
       v[a] = box[c][static_cast<size_t>(a)].get<double>();
     }
     return v;
@@ -70,7 +72,8 @@ NetworkFile read_network_file(const std::filesystem::path& file) {
   n.box.lower = corner(0);
   n.box.upper = corner(1);
   for (int a = 0; a < 3; ++a)
-    if (!(n.box.upper[a] > n.box.lower[a])) throw LoadError(name, "box", "the second corner must exceed the first on every axis");
+    if (!(n.box.upper[a] > n.box.lower[a]))
+      throw LoadError(name, "box", "the second corner must exceed the first on every axis");
   auto number = [&](const char* key, double fallback) {
     if (!j.contains(key)) return fallback;
     if (!j[key].is_number()) throw LoadError(name, key, "must be a number");
@@ -81,7 +84,8 @@ NetworkFile read_network_file(const std::filesystem::path& file) {
   if (!(n.margin >= 0)) throw LoadError(name, "margin", "must be ≥ 0");
   if (j.contains("inside")) {
     const auto& s = j["inside"];
-    if (!s.is_string() || (s != "positive" && s != "negative")) throw LoadError(name, "inside", "must be \"positive\" or \"negative\"");
+    if (!s.is_string() || (s != "positive" && s != "negative"))
+      throw LoadError(name, "inside", "must be \"positive\" or \"negative\"");
     n.inside_positive = s == "positive";
   }
   return n;
@@ -119,8 +123,8 @@ ExtractReport extract_mesh(ocl::Context& ctx, const ExtractRequest& request, std
   return report;
 }
 
-ExtractReport extract_network_mesh(ocl::Context& ctx, nn::Mlp& mlp, const FieldSurface& surface, const ExtractRequest& request,
-                                   std::ostream& progress) {
+ExtractReport extract_network_mesh(ocl::Context& ctx, nn::Mlp& mlp, const FieldSurface& surface,
+                                   const ExtractRequest& request, std::ostream& progress) {
   const auto start = std::chrono::steady_clock::now();
   NetworkField field(ctx, mlp);
   ExtractReport report;
@@ -133,10 +137,11 @@ ExtractReport extract_network_mesh(ocl::Context& ctx, nn::Mlp& mlp, const FieldS
   options.level = surface.level;
   options.inside_positive = surface.inside_positive;
   options.lipschitz_margin = surface.margin;
-  const OccupancyGrid grid = evaluate_occupancy_grid(ctx, field, options, report.budget, report.allocations, [&](const GridLevelStats& s) {
-    progress << "level " << s.resolution << "³: " << s.cells << " cells, " << s.cells_kept << " kept, "
-             << s.points_evaluated << " points evaluated, " << fixed(s.seconds, 3) << " s\n";
-  });
+  const OccupancyGrid grid = evaluate_occupancy_grid(
+      ctx, field, options, report.budget, report.allocations, [&](const GridLevelStats& s) {
+        progress << "level " << s.resolution << "³: " << s.cells << " cells, " << s.cells_kept << " kept, "
+                 << s.points_evaluated << " points evaluated, " << fixed(s.seconds, 3) << " s\n";
+      });
   MarchingOptions marching;
   marching.keep_all_components = request.all_components;
   MarchedMesh mesh = march_occupancy_grid(ctx, grid, &field, marching, report.budget, report.allocations);
@@ -169,12 +174,14 @@ ExtractReport extract_network_mesh(ocl::Context& ctx, nn::Mlp& mlp, const FieldS
     report.warnings.push_back("the surface reaches the box at " + std::to_string(grid.boundary_inside_nodes) +
                               " boundary node(s); it was closed there (enlarge the box to avoid the cap)");
   if (mesh.components_discarded > 0)
-    report.warnings.push_back("kept the largest of " + std::to_string(mesh.components) + " components; discarded " +
-                              std::to_string(mesh.triangles_discarded) + " triangles of area " + fixed(mesh.area_discarded, 6) +
-                              " (" + fixed(100.0 * mesh.area_discarded / (mesh.area + mesh.area_discarded), 2) +
+    report.warnings.push_back("kept the largest of " + std::to_string(mesh.components) +
+                              " components; discarded " + std::to_string(mesh.triangles_discarded) +
+                              " triangles of area " + fixed(mesh.area_discarded, 6) + " (" +
+                              fixed(100.0 * mesh.area_discarded / (mesh.area + mesh.area_discarded), 2) +
                               "%; --all-components keeps them)");
   if (mesh.fallback_normals > 0)
-    report.warnings.push_back(std::to_string(mesh.fallback_normals) + " vertex normal(s) from faces (zero or non-finite gradient)");
+    report.warnings.push_back(std::to_string(mesh.fallback_normals) +
+                              " vertex normal(s) from faces (zero or non-finite gradient)");
   for (const auto& w : report.warnings) progress << "warning: " << w << '\n';
 
   TriangleMesh out;
@@ -182,23 +189,31 @@ ExtractReport extract_network_mesh(ocl::Context& ctx, nn::Mlp& mlp, const FieldS
   out.normals.resize(3 * report.vertices);
   for (size_t v = 0; v < report.vertices; ++v)
     for (int a = 0; a < 3; ++a) {
-      out.positions[3 * v + static_cast<size_t>(a)] = static_cast<float>(mesh.vertices(static_cast<Eigen::Index>(v), a));
-      out.normals[3 * v + static_cast<size_t>(a)] = static_cast<float>(mesh.normals(static_cast<Eigen::Index>(v), a));
+      out.positions[3 * v + static_cast<size_t>(a)] =
+          static_cast<float>(mesh.vertices(static_cast<Eigen::Index>(v), a));
+      out.normals[3 * v + static_cast<size_t>(a)] =
+          static_cast<float>(mesh.normals(static_cast<Eigen::Index>(v), a));
     }
   out.triangles.resize(3 * report.triangles);
   for (size_t t = 0; t < report.triangles; ++t)
     for (int a = 0; a < 3; ++a)
-      out.triangles[3 * t + static_cast<size_t>(a)] = static_cast<std::uint32_t>(mesh.triangles(static_cast<Eigen::Index>(t), a));
+      out.triangles[3 * t + static_cast<size_t>(a)] =
+          static_cast<std::uint32_t>(mesh.triangles(static_cast<Eigen::Index>(t), a));
   write_ply(request.out, out);
 
   report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  report.summary = std::to_string(report.vertices) + " vertices, " + std::to_string(report.triangles) + " triangles at " +
-                   std::to_string(request.resolution) + "³" +
-                   (report.vertices != report.marched_vertices ? " (decimated from " + std::to_string(report.marched_vertices) + ")" : "") +
-                   "; " + std::to_string(report.points_evaluated) + " points evaluated (dense: " +
-                   std::to_string(report.dense_points) + ", " + fixed(double(report.dense_points) / double(report.points_evaluated), 1) +
-                   "× fewer); largest device buffer " + fixed(double(report.allocations.largest_buffer_bytes) / 1048576.0, 1) +
-                   " MiB of " + fixed(double(report.budget.max_alloc_bytes) / 1048576.0, 0) + "; " + fixed(report.seconds, 2) + " s";
+  report.summary = std::to_string(report.vertices) + " vertices, " + std::to_string(report.triangles) +
+                   " triangles at " + std::to_string(request.resolution) + "³" +
+                   (report.vertices != report.marched_vertices
+                        ? " (decimated from " + std::to_string(report.marched_vertices) + ")"
+                        : "") +
+                   "; " + std::to_string(report.points_evaluated) +
+                   " points evaluated (dense: " + std::to_string(report.dense_points) + ", " +
+                   fixed(double(report.dense_points) / double(report.points_evaluated), 1) +
+                   "× fewer); largest device buffer " +
+                   fixed(double(report.allocations.largest_buffer_bytes) / 1048576.0, 1) + " MiB of " +
+                   fixed(double(report.budget.max_alloc_bytes) / 1048576.0, 0) + "; " +
+                   fixed(report.seconds, 2) + " s";
   return report;
 }
 

@@ -41,7 +41,7 @@ struct ExtractReport {
   std::vector<GridLevelStats> levels;
   size_t points_evaluated = 0, dense_points = 0;
   size_t vertices = 0, triangles = 0;
-  size_t marched_vertices = 0;      // before decimation (= vertices without it)
+  size_t marched_vertices = 0;  // before decimation (= vertices without it)
   size_t components = 0, components_discarded = 0;
   double area = 0, area_discarded = 0;
   size_t boundary_inside_nodes = 0;  // > 0: the surface reached the box and was closed there
@@ -64,8 +64,8 @@ struct FieldSurface {
 
 // The same for a network already on the device (an avatar's occupancy field): request.network is
 // not read.
-ExtractReport extract_network_mesh(ocl::Context& ctx, nn::Mlp& mlp, const FieldSurface& surface, const ExtractRequest& request,
-                                   std::ostream& progress);
+ExtractReport extract_network_mesh(ocl::Context& ctx, nn::Mlp& mlp, const FieldSurface& surface,
+                                   const ExtractRequest& request, std::ostream& progress);
 
 // Writes request.out; progress gets one line per level (cells, cells kept, points, time) and one per
 // warning. Throws LoadError naming the file and field for a bad NETWORK file, nn::CheckpointError for a

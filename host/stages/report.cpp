@@ -39,11 +39,11 @@ constexpr double kMinNc = 0.93;
 // ---- the document: blocks rendered twice, as Markdown and as HTML ----
 struct Block {
   enum Kind { Heading, Text, Table, Image, Gallery, NotBuilt, Unreadable, Viewer } kind;
-  std::string text;                              // heading, paragraph, not-built line, problem
-  std::vector<std::string> header;               // Table
-  std::vector<std::vector<std::string>> rows;    // Table
+  std::string text;                                         // heading, paragraph, not-built line, problem
+  std::vector<std::string> header;                          // Table
+  std::vector<std::vector<std::string>> rows;               // Table
   std::vector<std::pair<std::string, std::string>> images;  // Image/Gallery: (relative path, caption)
-  std::string glb_base64;                        // Viewer
+  std::string glb_base64;                                   // Viewer
 };
 
 struct Document {
@@ -92,7 +92,8 @@ std::optional<json> read_json(Document& doc, const std::string& relative) {
   try {
     const std::string text = read_text(doc.dir / relative);
     const JsonNesting nesting = scan_json_nesting(text);
-    if (nesting.too_deep()) throw std::runtime_error("nests deeper than " + std::to_string(kMaxJsonDepth) + " levels");
+    if (nesting.too_deep())
+      throw std::runtime_error("nests deeper than " + std::to_string(kMaxJsonDepth) + " levels");
     json j = json::parse(text, nullptr, false);
     if (j.is_discarded()) throw std::runtime_error("is not valid JSON");
     return j;
@@ -150,7 +151,8 @@ std::vector<std::string> pngs_in(const Document& doc, const std::string& relativ
   std::error_code ec;
   if (!fs::is_directory(doc.dir / relative, ec)) return found;
   for (const auto& entry : fs::directory_iterator(doc.dir / relative, ec))
-    if (entry.is_regular_file() && entry.path().extension() == ".png") found.push_back(relative + "/" + entry.path().filename().string());
+    if (entry.is_regular_file() && entry.path().extension() == ".png")
+      found.push_back(relative + "/" + entry.path().filename().string());
   std::sort(found.begin(), found.end());
   return found;
 }
@@ -181,7 +183,8 @@ std::string base64(const std::string& bytes) {
   out.reserve((bytes.size() + 2) / 3 * 4);
   size_t i = 0;
   for (; i + 2 < bytes.size(); i += 3) {
-    const uint32_t v = (static_cast<uint8_t>(bytes[i]) << 16) | (static_cast<uint8_t>(bytes[i + 1]) << 8) | static_cast<uint8_t>(bytes[i + 2]);
+    const uint32_t v = (static_cast<uint8_t>(bytes[i]) << 16) | (static_cast<uint8_t>(bytes[i + 1]) << 8) |
+                       static_cast<uint8_t>(bytes[i + 2]);
     for (int k = 3; k >= 0; --k) out += alphabet[(v >> (6 * k)) & 63];
   }
   if (i < bytes.size()) {
@@ -249,7 +252,8 @@ void subject_section(Document& doc) {
       std::vector<std::vector<std::string>> rows;
       if (j->contains("body_model") && (*j)["body_model"].is_object() && (*j)["body_model"].contains("type"))
         rows.push_back({"body model", scalar_text((*j)["body_model"]["type"])});
-      if (j->contains("frames") && (*j)["frames"].is_array()) rows.push_back({"frames", std::to_string((*j)["frames"].size())});
+      if (j->contains("frames") && (*j)["frames"].is_array())
+        rows.push_back({"frames", std::to_string((*j)["frames"].size())});
       if (j->contains("split") && (*j)["split"].is_object())
         for (const char* part : {"train", "test"})
           if ((*j)["split"].contains(part) && (*j)["split"][part].is_array())
@@ -260,14 +264,17 @@ void subject_section(Document& doc) {
     doc.not_built("subject/subject.json: the manifest", kSynth);
   }
   if (doc.has_file("subject/contact_sheet.png"))
-    doc.image("subject/contact_sheet.png", "The subject: its canonical surface, then every frame (front view, one scale).");
+    doc.image("subject/contact_sheet.png",
+              "The subject: its canonical surface, then every frame (front view, one scale).");
   else
     doc.not_built("subject/contact_sheet.png: the contact sheet", kSynth);
   std::vector<std::vector<std::string>> truth;
-  for (const char* f : {"canonical.ply", "canonical.obj", "atlas.png", "synth.json", "canonical_layers.json"}) {
+  for (const char* f :
+       {"canonical.ply", "canonical.obj", "atlas.png", "synth.json", "canonical_layers.json"}) {
     const std::string rel = std::string("subject/ground_truth/") + f;
     if (!doc.has_file(rel)) continue;
-    truth.push_back({rel, std::string(f) == "canonical.ply" ? ply_counts(doc.dir / rel) : human_size(fs::file_size(doc.dir / rel))});
+    truth.push_back({rel, std::string(f) == "canonical.ply" ? ply_counts(doc.dir / rel)
+                                                            : human_size(fs::file_size(doc.dir / rel))});
   }
   if (truth.empty())
     doc.not_built("subject/ground_truth/: the canonical surface and atlas", kSynth);
@@ -276,7 +283,8 @@ void subject_section(Document& doc) {
 }
 
 // The loss picture of a training folder: its own loss.png, else drawn here from loss.jsonl.
-void loss_picture(Document& doc, const std::string& folder, const std::string& title, const std::string& stage) {
+void loss_picture(Document& doc, const std::string& folder, const std::string& title,
+                  const std::string& stage) {
   const std::string png = folder + "/loss.png", jsonl = folder + "/loss.jsonl";
   if (doc.has_file(png)) {
     doc.image(png, title);
@@ -297,14 +305,16 @@ void loss_picture(Document& doc, const std::string& folder, const std::string& t
   }
 }
 
-void avatar_section(Document& doc, const std::string& folder, const std::string& heading, const std::string& stage) {
+void avatar_section(Document& doc, const std::string& folder, const std::string& heading,
+                    const std::string& stage) {
   doc.heading(heading);
   if (!doc.has(folder)) {
     doc.not_built(folder + "/: the trained avatar", stage);
     return;
   }
   if (doc.has_file(folder + "/avatar.json")) {
-    if (const auto j = read_json(doc, folder + "/avatar.json")) doc.table({"avatar.json", "value"}, key_values(*j));
+    if (const auto j = read_json(doc, folder + "/avatar.json"))
+      doc.table({"avatar.json", "value"}, key_values(*j));
   } else {
     doc.not_built(folder + "/avatar.json: the avatar's description", stage);
   }
@@ -352,7 +362,8 @@ void evaluation_section(Document& doc) {
     doc.unreadable("eval/metrics.json", "no \"rows\" (an array of {name, regions} or an object of rows)");
     return;
   }
-  if (j->contains("frames") && (*j)["frames"].is_array()) doc.text("Test frames: " + std::to_string((*j)["frames"].size()) + ".");
+  if (j->contains("frames") && (*j)["frames"].is_array())
+    doc.text("Test frames: " + std::to_string((*j)["frames"].size()) + ".");
   std::vector<std::vector<std::string>> table;
   for (const auto& [name, row] : rows) {
     std::vector<std::string> cells = {name};
@@ -376,14 +387,16 @@ void evaluation_section(Document& doc) {
   for (const auto& [name, row] : rows)
     if (name == "avatar") avatar = region_of(*row, "all");
   std::vector<std::vector<std::string>> checks;
-  auto check = [&](const std::string& what, double value, const std::string& relation, double threshold, int decimals) {
+  auto check = [&](const std::string& what, double value, const std::string& relation, double threshold,
+                   int decimals) {
     if (!std::isfinite(value)) {
       checks.push_back({what, "—", relation + " " + fixed(threshold, decimals), "not measured"});
       return;
     }
     const bool pass = relation == "<=" ? value <= threshold : value >= threshold;
     doc.summary.checks.push_back({what, value, relation, threshold, pass});
-    checks.push_back({what, fixed(value, decimals), relation + " " + fixed(threshold, decimals), pass ? "pass" : "FAIL"});
+    checks.push_back(
+        {what, fixed(value, decimals), relation + " " + fixed(threshold, decimals), pass ? "pass" : "FAIL"});
   };
   check("test-frame mean CD (mm)", number_of(avatar, {"cd_mm"}), "<=", kMaxMeanCdMm, 2);
   check("test-frame NC", number_of(avatar, {"nc"}), ">=", kMinNc, 3);
@@ -406,8 +419,10 @@ void texture_section(Document& doc) {
     return;
   }
   std::vector<std::pair<std::string, std::string>> shown;
-  for (size_t i = 0; i < renders.size() && i < 12; ++i) shown.push_back({renders[i], fs::path(renders[i]).stem().string()});
-  doc.text(std::to_string(renders.size()) + " renders" + (renders.size() > 12 ? " (the first 12 shown)." : "."));
+  for (size_t i = 0; i < renders.size() && i < 12; ++i)
+    shown.push_back({renders[i], fs::path(renders[i]).stem().string()});
+  doc.text(std::to_string(renders.size()) + " renders" +
+           (renders.size() > 12 ? " (the first 12 shown)." : "."));
   doc.gallery(shown);
 }
 
@@ -427,7 +442,8 @@ void animation_section(Document& doc) {
     const size_t i = n == 1 ? 0 : k * (frames.size() - 1) / (n - 1);
     shown.push_back({frames[i], fs::path(frames[i]).stem().string()});
   }
-  doc.text(std::to_string(frames.size()) + " frames" + (frames.size() > n ? " (" + std::to_string(n) + " evenly spaced shown)." : "."));
+  doc.text(std::to_string(frames.size()) + " frames" +
+           (frames.size() > n ? " (" + std::to_string(n) + " evenly spaced shown)." : "."));
   doc.gallery(shown);
 }
 
@@ -441,16 +457,19 @@ void export_section(Document& doc, const ReportRequest& request) {
   std::string bytes;
   try {
     bytes = read_text(doc.dir / glb);
-    if (bytes.size() < 12 || bytes.compare(0, 4, "glTF") != 0) throw std::runtime_error("is not a binary glTF (no 'glTF' magic)");
+    if (bytes.size() < 12 || bytes.compare(0, 4, "glTF") != 0)
+      throw std::runtime_error("is not a binary glTF (no 'glTF' magic)");
   } catch (const std::exception& e) {
     doc.unreadable(glb, e.what());
     return;
   }
   doc.table({"file", "size"}, {{glb, human_size(bytes.size())}});
-  const fs::path three = request.three_dir / "three.min.js", loader = request.three_dir / "examples/js/loaders/GLTFLoader.js";
+  const fs::path three = request.three_dir / "three.min.js",
+                 loader = request.three_dir / "examples/js/loaders/GLTFLoader.js";
   if (!fs::is_regular_file(three) || !fs::is_regular_file(loader)) {
-    doc.not_built("the interactive viewer: " + (fs::is_regular_file(three) ? loader : three).string() + " is missing",
-                  "apt-get install libjs-three");
+    doc.not_built(
+        "the interactive viewer: " + (fs::is_regular_file(three) ? loader : three).string() + " is missing",
+        "apt-get install libjs-three");
     return;
   }
   copy_asset(three, doc.dir / "report_assets/three.min.js");
@@ -471,10 +490,18 @@ std::string to_markdown(const Document& doc) {
   out << "# ctrlavatar report: " << doc.dir.filename().string() << "\n\n";
   for (const Block& b : doc.blocks) {
     switch (b.kind) {
-      case Block::Heading: out << "## " << b.text << "\n\n"; break;
-      case Block::Text: out << b.text << "\n\n"; break;
-      case Block::NotBuilt: out << "**not built:** " << b.text << "\n\n"; break;
-      case Block::Unreadable: out << "**unreadable:** " << b.text << "\n\n"; break;
+      case Block::Heading:
+        out << "## " << b.text << "\n\n";
+        break;
+      case Block::Text:
+        out << b.text << "\n\n";
+        break;
+      case Block::NotBuilt:
+        out << "**not built:** " << b.text << "\n\n";
+        break;
+      case Block::Unreadable:
+        out << "**unreadable:** " << b.text << "\n\n";
+        break;
       case Block::Table: {
         out << "|";
         for (const auto& h : b.header) out << " " << md_cell(h) << " |";
@@ -494,7 +521,9 @@ std::string to_markdown(const Document& doc) {
         for (const auto& [path, caption] : b.images) out << "![" << caption << "](" << path << ")\n";
         out << "\n";
         break;
-      case Block::Viewer: out << "An interactive viewer of export/avatar.glb is in report.html.\n\n"; break;
+      case Block::Viewer:
+        out << "An interactive viewer of export/avatar.glb is in report.html.\n\n";
+        break;
     }
   }
   return out.str();
@@ -505,11 +534,20 @@ std::string escape(const std::string& s) {
   std::string out;
   for (char c : s) {
     switch (c) {
-      case '&': out += "&amp;"; break;
-      case '<': out += "&lt;"; break;
-      case '>': out += "&gt;"; break;
-      case '"': out += "&quot;"; break;
-      default: out += c;
+      case '&':
+        out += "&amp;";
+        break;
+      case '<':
+        out += "&lt;";
+        break;
+      case '>':
+        out += "&gt;";
+        break;
+      case '"':
+        out += "&quot;";
+        break;
+      default:
+        out += c;
     }
   }
   return out;
@@ -629,23 +667,35 @@ constexpr const char* kViewerScript = R"JS(
 std::string to_html(const Document& doc) {
   std::ostringstream out;
   const std::string title = "ctrlavatar report: " + doc.dir.filename().string();
-  out << "<!doctype html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>" << escape(title) << "</title>\n<style>\n"
+  out << "<!doctype html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>" << escape(title)
+      << "</title>\n<style>\n"
       << "body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}\n"
-      << "table{border-collapse:collapse;margin:0.5em 0 1em}td,th{border:1px solid #bbb;padding:2px 8px;text-align:left}\n"
+      << "table{border-collapse:collapse;margin:0.5em 0 1em}td,th{border:1px solid #bbb;padding:2px "
+         "8px;text-align:left}\n"
       << "th{background:#eee}.missing{color:#a40;font-weight:bold}.unreadable{color:#c00;font-weight:bold}\n"
       << "figure{display:inline-block;margin:4px}figure img{max-width:100%}.gallery img{max-width:240px}\n"
       << "#viewer{width:800px;height:600px;display:block;border:1px solid #bbb}\n"
-      << "body.viewer-only{margin:0;padding:0;max-width:none;overflow:hidden}body.viewer-only>*{display:none}\n"
+      << "body.viewer-only{margin:0;padding:0;max-width:none;overflow:hidden}body.viewer-only>*{display:none}"
+         "\n"
       << "body.viewer-only>#viewer-box{display:block}body.viewer-only #viewer-status{display:none}\n"
       << "body.viewer-only #viewer{position:fixed;left:0;top:0;width:100vw;height:100vh;border:0}\n"
-      << ".pass{color:#070}.fail{color:#c00;font-weight:bold}\n</style></head><body>\n<h1>" << escape(title) << "</h1>\n";
+      << ".pass{color:#070}.fail{color:#c00;font-weight:bold}\n</style></head><body>\n<h1>" << escape(title)
+      << "</h1>\n";
   bool viewer = false;
   for (const Block& b : doc.blocks) {
     switch (b.kind) {
-      case Block::Heading: out << "<h2>" << escape(b.text) << "</h2>\n"; break;
-      case Block::Text: out << "<p>" << escape(b.text) << "</p>\n"; break;
-      case Block::NotBuilt: out << "<p class=\"missing\">not built: " << escape(b.text) << "</p>\n"; break;
-      case Block::Unreadable: out << "<p class=\"unreadable\">unreadable: " << escape(b.text) << "</p>\n"; break;
+      case Block::Heading:
+        out << "<h2>" << escape(b.text) << "</h2>\n";
+        break;
+      case Block::Text:
+        out << "<p>" << escape(b.text) << "</p>\n";
+        break;
+      case Block::NotBuilt:
+        out << "<p class=\"missing\">not built: " << escape(b.text) << "</p>\n";
+        break;
+      case Block::Unreadable:
+        out << "<p class=\"unreadable\">unreadable: " << escape(b.text) << "</p>\n";
+        break;
       case Block::Table: {
         out << "<table><tr>";
         for (const auto& h : b.header) out << "<th>" << escape(h) << "</th>";
@@ -665,21 +715,24 @@ std::string to_html(const Document& doc) {
       case Block::Gallery:
         out << "<div" << (b.kind == Block::Gallery ? " class=\"gallery\"" : "") << ">";
         for (const auto& [path, caption] : b.images)
-          out << "<figure><a href=\"" << escape(path) << "\"><img src=\"" << escape(path) << "\" alt=\"" << escape(caption)
-              << "\"></a><figcaption>" << escape(caption) << "</figcaption></figure>";
+          out << "<figure><a href=\"" << escape(path) << "\"><img src=\"" << escape(path) << "\" alt=\""
+              << escape(caption) << "\"></a><figcaption>" << escape(caption) << "</figcaption></figure>";
         out << "</div>\n";
         break;
       case Block::Viewer:
         viewer = true;
-        out << "<div id=\"viewer-box\"><canvas id=\"viewer\"></canvas><p id=\"viewer-status\">loading the viewer…</p>"
+        out << "<div id=\"viewer-box\"><canvas id=\"viewer\"></canvas><p id=\"viewer-status\">loading the "
+               "viewer…</p>"
             << "<p>Drag to turn, wheel to zoom, space to pause.</p></div>\n"
-            << "<script type=\"application/octet-stream\" id=\"avatar-glb\">" << b.glb_base64 << "</script>\n";
+            << "<script type=\"application/octet-stream\" id=\"avatar-glb\">" << b.glb_base64
+            << "</script>\n";
         break;
     }
   }
   if (viewer)
     out << "<script>" << kViewerGuard << "</script>\n<script src=\"report_assets/three.min.js\"></script>\n"
-        << "<script src=\"report_assets/GLTFLoader.js\"></script>\n<script>" << kViewerScript << "</script>\n";
+        << "<script src=\"report_assets/GLTFLoader.js\"></script>\n<script>" << kViewerScript
+        << "</script>\n";
   out << "</body></html>\n";
   return out.str();
 }
@@ -687,7 +740,8 @@ std::string to_html(const Document& doc) {
 }  // namespace
 
 ReportSummary write_report(const ReportRequest& request) {
-  if (!fs::is_directory(request.dir)) throw std::invalid_argument(request.dir.string() + ": not a folder (the demo folder to report on)");
+  if (!fs::is_directory(request.dir))
+    throw std::invalid_argument(request.dir.string() + ": not a folder (the demo folder to report on)");
   Document doc(request.dir);
   run_section(doc);
   subject_section(doc);
@@ -702,7 +756,8 @@ ReportSummary write_report(const ReportRequest& request) {
   if (!doc.summary.checks.empty()) {
     std::vector<std::vector<std::string>> rows;
     for (const ReportCheck& c : doc.summary.checks)
-      rows.push_back({c.name, fixed(c.value, 3), c.relation + " " + fixed(c.threshold, 3), c.pass ? "pass" : "FAIL"});
+      rows.push_back(
+          {c.name, fixed(c.value, 3), c.relation + " " + fixed(c.threshold, 3), c.pass ? "pass" : "FAIL"});
     std::vector<Block> top = {{Block::Heading, "Acceptance", {}, {}, {}, {}},
                               {Block::Table, {}, {"check", "value", "threshold", "result"}, rows, {}, {}}};
     doc.blocks.insert(doc.blocks.begin(), top.begin(), top.end());

@@ -28,15 +28,16 @@
 namespace ctrlavatar {
 
 struct ReportRequest {
-  std::filesystem::path dir;                                  // the demo folder; the report goes in it
-  std::filesystem::path three_dir = "/usr/share/javascript/three";  // three.min.js, examples/js/loaders/GLTFLoader.js
+  std::filesystem::path dir;  // the demo folder; the report goes in it
+  std::filesystem::path three_dir =
+      "/usr/share/javascript/three";  // three.min.js, examples/js/loaders/GLTFLoader.js
 };
 
 // An acceptance threshold checked against a value the folder holds.
 struct ReportCheck {
-  std::string name;       // "test-frame mean CD (mm)"
+  std::string name;  // "test-frame mean CD (mm)"
   double value = 0;
-  std::string relation;   // "<=" or ">="
+  std::string relation;  // "<=" or ">="
   double threshold = 0;
   bool pass = false;
 };

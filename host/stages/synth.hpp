@@ -18,13 +18,13 @@ namespace ctrlavatar {
 
 struct SynthRequest {
   std::string preset = "tiny";
-  std::filesystem::path body;          // empty: the built-in body
+  std::filesystem::path body;  // empty: the built-in body
   std::filesystem::path joint_map;
-  std::filesystem::path motion;        // empty: the built-in sequence
+  std::filesystem::path motion;  // empty: the built-in sequence
   std::optional<geometry::UpAxis> motion_up;
   std::vector<std::filesystem::path> garments;  // binding files; empty: procedural garments
   uint64_t seed = 1;
-  size_t frames = 0;                   // 0: the preset's
+  size_t frames = 0;  // 0: the preset's
   std::filesystem::path out;
   bool overwrite = false;
 };
@@ -32,9 +32,9 @@ struct SynthRequest {
 struct SynthFrameStats {
   std::string name;
   std::vector<geometry::HingeBend> bends;
-  double inside_fraction = -1;                   // -1: not measured (no device)
+  double inside_fraction = -1;  // -1: not measured (no device)
   double body_overlap = -1;
-  std::vector<double> lbs_unexplained_mm;        // per hinge, as bends
+  std::vector<double> lbs_unexplained_mm;  // per hinge, as bends
   double max_displacement_mm = 0;
 };
 

@@ -38,21 +38,28 @@ std::string duration_text(double seconds) {
   if (!std::isfinite(seconds) || seconds < 0) return "?";
   const long s = long(seconds + 0.5);
   char buf[32];
-  if (s >= 3600) std::snprintf(buf, sizeof buf, "%ldh%02ldm", s / 3600, (s / 60) % 60);
-  else if (s >= 60) std::snprintf(buf, sizeof buf, "%ldm%02lds", s / 60, s % 60);
-  else std::snprintf(buf, sizeof buf, "%lds", s);
+  if (s >= 3600)
+    std::snprintf(buf, sizeof buf, "%ldh%02ldm", s / 3600, (s / 60) % 60);
+  else if (s >= 60)
+    std::snprintf(buf, sizeof buf, "%ldm%02lds", s / 60, s % 60);
+  else
+    std::snprintf(buf, sizeof buf, "%lds", s);
   return buf;
 }
 
 json terms_json(const LossTerms& t) {
-  return {{"total", t.total()}, {"occupancy", t.occupancy}, {"normal", t.normal}, {"bone", t.bone}, {"joint", t.joint}, {"surface", t.surface}};
+  return {{"total", t.total()}, {"occupancy", t.occupancy}, {"normal", t.normal},
+          {"bone", t.bone},     {"joint", t.joint},         {"surface", t.surface}};
 }
 
-std::string frame_key(size_t frame, size_t pool) { return std::to_string(frame) + "/" + std::to_string(pool); }
+std::string frame_key(size_t frame, size_t pool) {
+  return std::to_string(frame) + "/" + std::to_string(pool);
+}
 
 }  // namespace
 
-TrainGeometryReport train_geometry(ocl::Context& ctx, const TrainGeometryRequest& request, std::ostream& progress) {
+TrainGeometryReport train_geometry(ocl::Context& ctx, const TrainGeometryRequest& request,
+                                   std::ostream& progress) {
   const auto run_start = Clock::now();
   const fs::path out = request.out;
   const fs::path manifest_file = out / kAvatarManifest;
@@ -65,7 +72,8 @@ TrainGeometryReport train_geometry(ocl::Context& ctx, const TrainGeometryRequest
     preset = manifest.preset;
   } else {
     if (fs::exists(manifest_file) && !request.force)
-      throw std::runtime_error(out.string() + ": an avatar is already there (--resume continues it, --force replaces it)");
+      throw std::runtime_error(out.string() +
+                               ": an avatar is already there (--resume continues it, --force replaces it)");
     preset = request.config.empty() ? geometry_preset(request.preset) : load_geometry_preset(request.config);
   }
   if (request.steps) preset.steps = *request.steps;
@@ -88,24 +96,31 @@ TrainGeometryReport train_geometry(ocl::Context& ctx, const TrainGeometryRequest
 
   size_t step = 0;
   if (request.resume) {
-    if (manifest.training.checkpoint.empty()) throw LoadError(manifest_file.string(), "training.checkpoint", "no checkpoint to resume from");
+    if (manifest.training.checkpoint.empty())
+      throw LoadError(manifest_file.string(), "training.checkpoint", "no checkpoint to resume from");
     if (manifest.subject != fs::absolute(request.dataset).lexically_normal().string())
-      progress << "note: resuming an avatar trained from " << manifest.subject << " on " << request.dataset.string() << "\n";
-    step = size_t(nn::load_checkpoint(ctx, out / manifest.training.checkpoint, model.store(), step_runner.adam(), checkpoint_config));
+      progress << "note: resuming an avatar trained from " << manifest.subject << " on "
+               << request.dataset.string() << "\n";
+    step = size_t(nn::load_checkpoint(ctx, out / manifest.training.checkpoint, model.store(),
+                                      step_runner.adam(), checkpoint_config));
     if (step != manifest.training.steps_done)
-      throw LoadError(manifest_file.string(), "training.steps_done", "says " + std::to_string(manifest.training.steps_done) +
-                                                                   ", the checkpoint is at step " + std::to_string(step));
+      throw LoadError(manifest_file.string(), "training.steps_done",
+                      "says " + std::to_string(manifest.training.steps_done) +
+                          ", the checkpoint is at step " + std::to_string(step));
     render::truncate_loss_log(out / "loss.jsonl", step);
-    progress << "resuming at step " << step << " of " << preset.steps << " from " << manifest.training.checkpoint << "\n";
+    progress << "resuming at step " << step << " of " << preset.steps << " from "
+             << manifest.training.checkpoint << "\n";
   } else {
     if (fs::exists(out) && request.force) {
-      for (const char* name : {kAvatarManifest, "loss.jsonl", "loss.png", "train.log", "canonical.ply"}) fs::remove(out / name);
+      for (const char* name : {kAvatarManifest, "loss.jsonl", "loss.png", "train.log", "canonical.ply"})
+        fs::remove(out / name);
       fs::remove_all(out / "checkpoints");
     }
     fs::create_directories(out / "checkpoints");
     manifest = AvatarManifest{};
     manifest.name = fs::absolute(request.dataset).lexically_normal().filename().string();
-    if (manifest.name.empty()) manifest.name = fs::absolute(request.dataset).lexically_normal().parent_path().filename().string();
+    if (manifest.name.empty())
+      manifest.name = fs::absolute(request.dataset).lexically_normal().parent_path().filename().string();
     manifest.subject = fs::absolute(request.dataset).lexically_normal().string();
     manifest.body_type = subject.subject.body.type;
     if (manifest.body_type == "smplx") {
@@ -148,8 +163,9 @@ TrainGeometryReport train_geometry(ocl::Context& ctx, const TrainGeometryRequest
     log << line << "\n";
     log.flush();
   };
-  say("train-geometry " + request.dataset.string() + " preset " + preset.name + " (" + manifest.preset_hash.substr(0, 12) +
-      ") steps " + std::to_string(preset.steps) + (idn ? "" : " --no-idn") + " on " + manifest.training.device);
+  say("train-geometry " + request.dataset.string() + " preset " + preset.name + " (" +
+      manifest.preset_hash.substr(0, 12) + ") steps " + std::to_string(preset.steps) +
+      (idn ? "" : " --no-idn") + " on " + manifest.training.device);
 
   // Frames are built on first use and kept: (frame, pool) → samples.
   std::map<std::string, GeometryFrame> frames;
@@ -164,12 +180,15 @@ TrainGeometryReport train_geometry(ocl::Context& ctx, const TrainGeometryRequest
     sampling.seed = seed + pool;
     FrameBuildReport built;
     const auto t0 = Clock::now();
-    GeometryFrame f = make_geometry_frame(ctx, subject, subject.train[fi], fi, sampling, preset.frame, cache, &built);
+    GeometryFrame f =
+        make_geometry_frame(ctx, subject, subject.train[fi], fi, sampling, preset.frame, cache, &built);
     const double dt = std::chrono::duration<double>(Clock::now() - t0).count();
     std::ostringstream line;
-    line << "frame " << subject.train[fi].name << " pool " << pool << ": " << built.occupancy << " occupancy, " << built.normal
-         << " normal, " << built.bone << " bone, " << built.joint << " joint, " << built.surface << " surface points ("
-         << (built.sample_cache_hit ? "cached" : "sampled") << ", " << std::fixed << std::setprecision(2) << dt << " s)";
+    line << "frame " << subject.train[fi].name << " pool " << pool << ": " << built.occupancy
+         << " occupancy, " << built.normal << " normal, " << built.bone << " bone, " << built.joint
+         << " joint, " << built.surface << " surface points ("
+         << (built.sample_cache_hit ? "cached" : "sampled") << ", " << std::fixed << std::setprecision(2)
+         << dt << " s)";
     say(line.str());
     if (!request.terminal) progress << line.str() << std::endl;
     return frames.emplace(key, std::move(f)).first->second;
@@ -203,12 +222,14 @@ TrainGeometryReport train_geometry(ocl::Context& ctx, const TrainGeometryRequest
       box.upper = Eigen::Vector3d(manifest.box_upper[0], manifest.box_upper[1], manifest.box_upper[2]);
       const BodyPriorReport prior = fit_body_prior(ctx, model, body, box, preset.prior, seed);
       std::ostringstream line;
-      line << "body prior: occupancy " << preset.prior.occupancy_steps << " steps (accuracy " << std::setprecision(4)
-           << prior.occupancy_accuracy << "), skinning " << preset.prior.skinning_steps << " steps (MSE " << prior.skinning_first
-           << " → " << prior.skinning_last << "), " << std::fixed << std::setprecision(1) << prior.seconds << " s";
+      line << "body prior: occupancy " << preset.prior.occupancy_steps << " steps (accuracy "
+           << std::setprecision(4) << prior.occupancy_accuracy << "), skinning "
+           << preset.prior.skinning_steps << " steps (MSE " << prior.skinning_first << " → "
+           << prior.skinning_last << "), " << std::fixed << std::setprecision(1) << prior.seconds << " s";
       say(line.str());
       progress << line.str() << std::endl;
-      manifest.results["prior"] = {{"occupancy_accuracy", prior.occupancy_accuracy}, {"skinning_mse", prior.skinning_last},
+      manifest.results["prior"] = {{"occupancy_accuracy", prior.occupancy_accuracy},
+                                   {"skinning_mse", prior.skinning_last},
                                    {"seconds", prior.seconds}};
     }
     save(0, 0);
@@ -227,9 +248,10 @@ TrainGeometryReport train_geometry(ocl::Context& ctx, const TrainGeometryRequest
     try {
       terms = step_runner.step(ctx, f);
     } catch (const NonFiniteLoss& e) {
-      const std::string what = "step " + std::to_string(step) + " (frame " + subject.train[step % subject.train.size()].name +
-                               "): " + e.what() + "; the last good checkpoint is " + manifest.training.checkpoint +
-                               " (step " + std::to_string(manifest.training.steps_done) + ")";
+      const std::string what = "step " + std::to_string(step) + " (frame " +
+                               subject.train[step % subject.train.size()].name + "): " + e.what() +
+                               "; the last good checkpoint is " + manifest.training.checkpoint + " (step " +
+                               std::to_string(manifest.training.steps_done) + ")";
       say("stopped: " + what);
       throw NonFiniteLoss(what);
     }
@@ -254,10 +276,10 @@ TrainGeometryReport train_geometry(ocl::Context& ctx, const TrainGeometryRequest
     const double per_step = train_seconds / double(report.steps_this_run);
     const size_t left = preset.steps - step;
     std::ostringstream status;
-    status << "step " << step << "/" << preset.steps << "  loss " << std::setprecision(4) << terms.total() << " (occ "
-           << terms.occupancy << " normal " << terms.normal << " bone " << terms.bone << " joint " << terms.joint << " surface "
-           << terms.surface << ")  " << std::fixed << std::setprecision(0) << rate << " points/s  ETA "
-           << duration_text(per_step * double(left));
+    status << "step " << step << "/" << preset.steps << "  loss " << std::setprecision(4) << terms.total()
+           << " (occ " << terms.occupancy << " normal " << terms.normal << " bone " << terms.bone << " joint "
+           << terms.joint << " surface " << terms.surface << ")  " << std::fixed << std::setprecision(0)
+           << rate << " points/s  ETA " << duration_text(per_step * double(left));
     if (request.terminal) progress << "\r" << status.str() << "\x1b[K" << std::flush;
     if (step % preset.log_every == 0 || step == preset.steps) {
       say(status.str());
@@ -276,7 +298,8 @@ TrainGeometryReport train_geometry(ocl::Context& ctx, const TrainGeometryRequest
   if (request.finish && fs::exists(out / "loss.jsonl")) {
     loss_log.close();
     try {
-      render::write_loss_plot_png(out / "loss.jsonl", out / "loss.png", "geometry stage: " + manifest.name + " (" + preset.name + ")");
+      render::write_loss_plot_png(out / "loss.jsonl", out / "loss.png",
+                                  "geometry stage: " + manifest.name + " (" + preset.name + ")");
     } catch (const std::exception& e) {
       say(std::string("loss.png not drawn: ") + e.what());
     }
@@ -295,10 +318,12 @@ TrainGeometryReport train_geometry(ocl::Context& ctx, const TrainGeometryRequest
     try {
       report.extraction = extract_network_mesh(ctx, model.occupancy(), surface, er, progress);
       manifest.canonical_mesh = "canonical.ply";
-      manifest.results["extraction"] = {{"vertices", report.extraction->vertices}, {"triangles", report.extraction->triangles},
+      manifest.results["extraction"] = {{"vertices", report.extraction->vertices},
+                                        {"triangles", report.extraction->triangles},
                                         {"components", report.extraction->components},
                                         {"area_discarded", report.extraction->area_discarded},
-                                        {"area", report.extraction->area}, {"seconds", report.extraction->seconds}};
+                                        {"area", report.extraction->area},
+                                        {"seconds", report.extraction->seconds}};
       say("canonical mesh: " + report.extraction->summary);
     } catch (const std::runtime_error& e) {
       say(std::string("extraction failed: ") + e.what());
@@ -313,20 +338,27 @@ TrainGeometryReport train_geometry(ocl::Context& ctx, const TrainGeometryRequest
     const OccupancyAccuracy acc = occupancy_accuracy(ctx, model, subject, held, ao);
     report.accuracy = acc.balanced;
     report.accuracy_points = acc.inside + acc.outside;
-    manifest.results["accuracy"] = {{"balanced", acc.balanced}, {"inside_rate", acc.inside_rate}, {"outside_rate", acc.outside_rate},
-                                    {"inside", acc.inside}, {"outside", acc.outside}, {"no_root", acc.no_root},
-                                    {"band_m", ao.band}, {"frames", subject.test.empty() ? "train" : "test"}};
+    manifest.results["accuracy"] = {{"balanced", acc.balanced},
+                                    {"inside_rate", acc.inside_rate},
+                                    {"outside_rate", acc.outside_rate},
+                                    {"inside", acc.inside},
+                                    {"outside", acc.outside},
+                                    {"no_root", acc.no_root},
+                                    {"band_m", ao.band},
+                                    {"frames", subject.test.empty() ? "train" : "test"}};
     std::ostringstream line;
-    line << "held-out accuracy (balanced, within " << ao.band * 100 << " cm of the scans): " << std::setprecision(4) << acc.balanced
-         << " (inside " << acc.inside_rate << " of " << acc.inside << ", outside " << acc.outside_rate << " of " << acc.outside << ")";
+    line << "held-out accuracy (balanced, within " << ao.band * 100
+         << " cm of the scans): " << std::setprecision(4) << acc.balanced << " (inside " << acc.inside_rate
+         << " of " << acc.inside << ", outside " << acc.outside_rate << " of " << acc.outside << ")";
     say(line.str());
     progress << line.str() << "\n";
     write_avatar_manifest(out, manifest);
   }
   report.seconds = std::chrono::duration<double>(Clock::now() - run_start).count();
   std::ostringstream summary;
-  summary << report.steps_done << "/" << report.steps << " steps (" << report.steps_this_run << " this run) in "
-          << duration_text(loop_seconds) << ", " << std::fixed << std::setprecision(0) << report.points_per_second << " points/s";
+  summary << report.steps_done << "/" << report.steps << " steps (" << report.steps_this_run
+          << " this run) in " << duration_text(loop_seconds) << ", " << std::fixed << std::setprecision(0)
+          << report.points_per_second << " points/s";
   if (report.accuracy) summary << ", held-out accuracy " << std::setprecision(3) << *report.accuracy;
   report.summary = summary.str();
   say(report.summary);

@@ -30,17 +30,17 @@ namespace ctrlavatar::geometry {
 
 struct TrainGeometryRequest {
   std::filesystem::path dataset, out;
-  std::string preset = "cpu";        // a shipped preset, unless `config` names a file
+  std::string preset = "cpu";  // a shipped preset, unless `config` names a file
   std::filesystem::path config;
-  std::optional<size_t> steps;       // overrides the preset's step count
-  bool resume = false;               // continue the avatar in `out` from its last checkpoint
-  bool force = false;                // replace an existing avatar in `out`
+  std::optional<size_t> steps;  // overrides the preset's step count
+  bool resume = false;          // continue the avatar in `out` from its last checkpoint
+  bool force = false;           // replace an existing avatar in `out`
   std::uint64_t seed = 42;
-  bool idn = true;                   // false: --no-idn, x_o = x_c
-  bool finish = true;                // loss.png, extraction and accuracy once the steps are done
-  size_t stop_after = 0;             // stop this run after this many steps, checkpointed (0: run to the end)
-  long long inject_nan_at = -1;      // test-only: poison a parameter before this step
-  bool terminal = false;             // progress as one updating line (else plain lines)
+  bool idn = true;               // false: --no-idn, x_o = x_c
+  bool finish = true;            // loss.png, extraction and accuracy once the steps are done
+  size_t stop_after = 0;         // stop this run after this many steps, checkpointed (0: run to the end)
+  long long inject_nan_at = -1;  // test-only: poison a parameter before this step
+  bool terminal = false;         // progress as one updating line (else plain lines)
 };
 
 struct TrainGeometryReport {
@@ -49,7 +49,7 @@ struct TrainGeometryReport {
   LossTerms last;
   bool complete = false;
   std::optional<ExtractReport> extraction;
-  std::optional<double> accuracy;    // balanced, on held-out points within 1 cm of the scans
+  std::optional<double> accuracy;  // balanced, on held-out points within 1 cm of the scans
   size_t accuracy_points = 0;
   std::string summary;
 };
@@ -57,6 +57,7 @@ struct TrainGeometryReport {
 // Throws LoadError for a bad subject, preset or avatar; NonFiniteLoss (with the step) when the
 // loss or a gradient stops being finite; std::runtime_error for an `out` that exists without
 // --resume or --force.
-TrainGeometryReport train_geometry(ocl::Context& ctx, const TrainGeometryRequest& request, std::ostream& progress);
+TrainGeometryReport train_geometry(ocl::Context& ctx, const TrainGeometryRequest& request,
+                                   std::ostream& progress);
 
 }  // namespace ctrlavatar::geometry

@@ -102,7 +102,8 @@ json parse_json(const std::string& text, const std::string& file) {
 }
 
 // The views of one frame: fitted to the scan and the posed avatar together, so neither is cut off.
-std::vector<Camera> frame_views(const geometry::TriangleMesh& scan, const std::vector<float>& posed, const TexturePreset& p) {
+std::vector<Camera> frame_views(const geometry::TriangleMesh& scan, const std::vector<float>& posed,
+                                const TexturePreset& p) {
   float lo[3], hi[3];
   geometry::bounds(scan, lo, hi);
   for (size_t i = 0; i < posed.size() / 3; ++i)
@@ -113,7 +114,8 @@ std::vector<Camera> frame_views(const geometry::TriangleMesh& scan, const std::v
   return texture_views(lo, hi, p.resolution, p.half_window);
 }
 
-GroundTruth render_truth(ocl::Context& ctx, const geometry::TriangleMesh& scan, const std::vector<Camera>& cameras) {
+GroundTruth render_truth(ocl::Context& ctx, const geometry::TriangleMesh& scan,
+                         const std::vector<Camera>& cameras) {
   if (!scan.texture_path.empty() && !scan.uvs.empty()) return render_scan_file_texture(ctx, scan, cameras);
   return render_scan(ctx, scan, cameras);
 }
@@ -131,15 +133,17 @@ std::vector<float> scan_vertex_colours(const geometry::TriangleMesh& scan, const
     throw std::invalid_argument(name + ": the scan has neither vertex colours nor a texture with uvs");
   const geometry::RgbImage tex = geometry::read_rgb_image(scan.texture_path);
   for (size_t i = 0; i < V; ++i) {
-    const double u = std::clamp(double(scan.uvs[2 * i]), 0.0, 1.0), v = std::clamp(double(scan.uvs[2 * i + 1]), 0.0, 1.0);
+    const double u = std::clamp(double(scan.uvs[2 * i]), 0.0, 1.0),
+                 v = std::clamp(double(scan.uvs[2 * i + 1]), 0.0, 1.0);
     const int x = int(std::lround(u * (tex.width - 1))), y = int(std::lround((1.0 - v) * (tex.height - 1)));
     for (int k = 0; k < 3; ++k) c[3 * i + size_t(k)] = float(tex.at(x, y, k)) / 255.0f;
   }
   return c;
 }
 
-RasterImages render_colours(ocl::Context& ctx, const std::vector<float>& posed, const std::vector<uint32_t>& triangles,
-                            const std::vector<float>& colours, const std::vector<Camera>& cameras) {
+RasterImages render_colours(ocl::Context& ctx, const std::vector<float>& posed,
+                            const std::vector<uint32_t>& triangles, const std::vector<float>& colours,
+                            const std::vector<Camera>& cameras) {
   RasterMesh m;
   m.positions = posed;
   m.triangles = triangles;
@@ -161,15 +165,22 @@ std::string fixed(double v, int digits) {
 // ---- presets ----
 
 json TexturePreset::to_json() const {
-  return {{"name", name}, {"resolution", resolution}, {"half_window", half_window}, {"scale", scale}, {"lr", lr},
-          {"vgg_weights", vgg_weights}, {"checkpoint_every", checkpoint_every}, {"log_every", log_every}, {"seed", seed},
+  return {{"name", name},
+          {"resolution", resolution},
+          {"half_window", half_window},
+          {"scale", scale},
+          {"lr", lr},
+          {"vgg_weights", vgg_weights},
+          {"checkpoint_every", checkpoint_every},
+          {"log_every", log_every},
+          {"seed", seed},
           {"network", network}};
 }
 
 TexturePreset TexturePreset::from_json(const json& j, const std::string& file) {
   if (!j.is_object()) throw LoadError(file, "file", "must be an object");
-  const std::set<std::string> known{"name", "resolution", "half_window", "scale", "lr", "vgg_weights",
-                                    "checkpoint_every", "log_every", "seed", "network"};
+  const std::set<std::string> known{"name",        "resolution",       "half_window", "scale", "lr",
+                                    "vgg_weights", "checkpoint_every", "log_every",   "seed",  "network"};
   for (const auto& [key, value] : j.items())
     if (!known.count(key)) throw LoadError(file, key, "unknown key");
   for (const auto& key : known)
@@ -192,7 +203,8 @@ TexturePreset TexturePreset::from_json(const json& j, const std::string& file) {
   p.half_window = number("half_window", 0.0, 100.0);
   p.scale = number("scale", 1e-6, 100.0);
   p.lr = float(number("lr", 1e-9, 1.0));
-  if (!j.at("vgg_weights").is_string()) throw LoadError(file, "vgg_weights", "must be a string (empty: no perceptual term)");
+  if (!j.at("vgg_weights").is_string())
+    throw LoadError(file, "vgg_weights", "must be a string (empty: no perceptual term)");
   p.vgg_weights = j.at("vgg_weights").get<std::string>();
   p.checkpoint_every = size_t(integer("checkpoint_every", 1, 1e9));
   p.log_every = size_t(integer("log_every", 1, 1e9));
@@ -237,7 +249,8 @@ json ModeMetrics::to_json() const {
 
 // ---- the stage ----
 
-TrainTextureReport train_texture(ocl::Context& ctx, const TrainTextureRequest& request, std::ostream& progress) {
+TrainTextureReport train_texture(ocl::Context& ctx, const TrainTextureRequest& request,
+                                 std::ostream& progress) {
   const auto run_start = Clock::now();
   const fs::path texture_dir = request.avatar / "texture";
   const fs::path run = request.lbs_only ? texture_dir / "lbs-only" : texture_dir;
@@ -253,7 +266,8 @@ TrainTextureReport train_texture(ocl::Context& ctx, const TrainTextureRequest& r
     preset = TexturePreset::from_json(manifest["preset"], manifest_file.string() + ": preset");
   } else {
     if (fs::exists(manifest_file) && !request.force)
-      throw std::runtime_error(run.string() + ": a texture run is already there (--resume continues it, --force replaces it)");
+      throw std::runtime_error(
+          run.string() + ": a texture run is already there (--resume continues it, --force replaces it)");
     preset = request.config.empty() ? texture_preset(request.preset) : load_texture_preset(request.config);
   }
 
@@ -281,8 +295,8 @@ TrainTextureReport train_texture(ocl::Context& ctx, const TrainTextureRequest& r
   for (const auto& f : subject.train) {
     const geometry::TriangleMesh scan = geometry::read_training_scan(subject, f.scan);
     TextureFrame tf;
-    tf.positions = geometry::pose_canonical_mesh(ctx, *avatar.model, poser, avatar.body, canonical.positions, f.pose,
-                                                 request.lbs_only);
+    tf.positions = geometry::pose_canonical_mesh(ctx, *avatar.model, poser, avatar.body, canonical.positions,
+                                                 f.pose, request.lbs_only);
     tf.cameras = frame_views(scan, tf.positions, preset);
     tf.images = render_truth(ctx, scan, tf.cameras).images;
     tf.name = f.name;
@@ -305,18 +319,20 @@ TrainTextureReport train_texture(ocl::Context& ctx, const TrainTextureRequest& r
   size_t step = 0;
   if (request.resume) {
     const json& tr = manifest["training"];
-    if (!tr.contains("checkpoint") || !tr["checkpoint"].is_string() || tr["checkpoint"].get<std::string>().empty())
+    if (!tr.contains("checkpoint") || !tr["checkpoint"].is_string() ||
+        tr["checkpoint"].get<std::string>().empty())
       throw LoadError(manifest_file.string(), "training.checkpoint", "no checkpoint to resume from");
     step = size_t(field.load(ctx, run / tr["checkpoint"].get<std::string>(), stepper.adam()));
     if (step != tr.value("steps_done", size_t(0)))
       throw LoadError(manifest_file.string(), "training.steps_done",
-                      "says " + std::to_string(tr.value("steps_done", size_t(0))) + ", the checkpoint is at step " +
-                          std::to_string(step));
+                      "says " + std::to_string(tr.value("steps_done", size_t(0))) +
+                          ", the checkpoint is at step " + std::to_string(step));
     truncate_loss_log(run / "loss.jsonl", step);
     say("resuming at step " + std::to_string(step) + " of " + std::to_string(total), true);
   } else {
     if (request.force) {
-      for (const char* name : {"texture.json", "loss.jsonl", "train.log", "metrics.json", "canonical_colors.ply"})
+      for (const char* name :
+           {"texture.json", "loss.jsonl", "train.log", "metrics.json", "canonical_colors.ply"})
         fs::remove(run / name);
       fs::remove_all(run / "checkpoints");
       fs::remove_all(run / "renders");
@@ -334,7 +350,8 @@ TrainTextureReport train_texture(ocl::Context& ctx, const TrainTextureRequest& r
   manifest.erase("edit");  // training again replaces an edit-texture state (texture/edit/ keeps its files)
   manifest["mode"] = mode;
   manifest["avatar_idn"] = avatar.manifest.idn;  // false (--no-idn geometry): both modes pose by LBS alone
-  if (!avatar.manifest.idn) say("note: the avatar was trained without the IDN (--no-idn): every pose is LBS of x_o", true);
+  if (!avatar.manifest.idn)
+    say("note: the avatar was trained without the IDN (--no-idn): every pose is LBS of x_o", true);
   manifest["preset"] = preset.to_json();
   manifest["preset_hash"] = preset.hash();
   manifest["perceptual"] = stepper.perceptual_message();
@@ -376,8 +393,9 @@ TrainTextureReport train_texture(ocl::Context& ctx, const TrainTextureRequest& r
     try {
       terms = stepper.step(ctx, frame);
     } catch (const NonFiniteTextureLoss& e) {
-      const std::string what = "train-texture step " + std::to_string(step) + " (frame " + frame.name + "): " + e.what() +
-                               "; the last good checkpoint is " + manifest["training"]["checkpoint"].get<std::string>();
+      const std::string what = "train-texture step " + std::to_string(step) + " (frame " + frame.name +
+                               "): " + e.what() + "; the last good checkpoint is " +
+                               manifest["training"]["checkpoint"].get<std::string>();
       say("stopped: " + what, false);
       throw NonFiniteTextureLoss(what);
     }
@@ -385,18 +403,29 @@ TrainTextureReport train_texture(ocl::Context& ctx, const TrainTextureRequest& r
     step_seconds += dt;
     if (report.steps_this_run == 0) report.first_loss = terms.total;
     report.last_loss = terms.total;
-    json line = {{"step", step}, {"frame", frame.name}, {"total", terms.total}, {"l1", terms.l1}, {"ssim", terms.ssim},
-                 {"perceptual", terms.perceptual}, {"seconds", dt},
-                 {"ms", {{"upload", terms.ms.upload}, {"field_forward", terms.ms.field_forward}, {"raster", terms.ms.raster},
-                         {"loss", terms.ms.loss}, {"raster_backward", terms.ms.raster_backward},
-                         {"field_backward", terms.ms.field_backward}, {"adam", terms.ms.adam}}}};
+    json line = {{"step", step},
+                 {"frame", frame.name},
+                 {"total", terms.total},
+                 {"l1", terms.l1},
+                 {"ssim", terms.ssim},
+                 {"perceptual", terms.perceptual},
+                 {"seconds", dt},
+                 {"ms",
+                  {{"upload", terms.ms.upload},
+                   {"field_forward", terms.ms.field_forward},
+                   {"raster", terms.ms.raster},
+                   {"loss", terms.ms.loss},
+                   {"raster_backward", terms.ms.raster_backward},
+                   {"field_backward", terms.ms.field_backward},
+                   {"adam", terms.ms.adam}}}};
     loss_log << line.dump() << "\n";
     loss_log.flush();
     ++step;
     ++report.steps_this_run;
     std::ostringstream status;
-    status << "step " << step << "/" << total << "  loss " << std::setprecision(4) << terms.total << " (L1 " << terms.l1
-           << " SSIM " << terms.ssim << ")  " << std::fixed << std::setprecision(2) << dt << " s/step";
+    status << "step " << step << "/" << total << "  loss " << std::setprecision(4) << terms.total << " (L1 "
+           << terms.l1 << " SSIM " << terms.ssim << ")  " << std::fixed << std::setprecision(2) << dt
+           << " s/step";
     if (request.terminal) progress << "\r" << status.str() << "\x1b[K" << std::flush;
     if (step % preset.log_every == 0 || step == total) say(status.str(), !request.terminal);
     if (step % preset.checkpoint_every == 0 || step == total)
@@ -412,7 +441,8 @@ TrainTextureReport train_texture(ocl::Context& ctx, const TrainTextureRequest& r
   if (report.complete && request.finish) {
     // The result: the field evaluated once on the canonical mesh.
     const std::vector<float> colours = field.forward(ctx, canonical.positions, normals);
-    const fs::path ply = request.lbs_only ? run / "canonical_colors.ply" : request.avatar / "canonical_colors.ply";
+    const fs::path ply =
+        request.lbs_only ? run / "canonical_colors.ply" : request.avatar / "canonical_colors.ply";
     write_canonical_colours(ply, canonical, normals, colours);
     say("wrote " + ply.string(), true);
 
@@ -424,8 +454,8 @@ TrainTextureReport train_texture(ocl::Context& ctx, const TrainTextureRequest& r
     fs::create_directories(run / "renders");
     for (const auto& f : eval) {
       const geometry::TriangleMesh scan = geometry::read_training_scan(subject, f.scan);
-      const std::vector<float> posed =
-          geometry::pose_canonical_mesh(ctx, *avatar.model, poser, avatar.body, canonical.positions, f.pose, false);
+      const std::vector<float> posed = geometry::pose_canonical_mesh(ctx, *avatar.model, poser, avatar.body,
+                                                                     canonical.positions, f.pose, false);
       const auto cameras = frame_views(scan, posed, preset);
       const GroundTruth truth = render_truth(ctx, scan, cameras);
 
@@ -436,34 +466,41 @@ TrainTextureReport train_texture(ocl::Context& ctx, const TrainTextureRequest& r
         const double d = geometry::body_pose_distance(f.pose, subject.train[k].pose);
         if (d < best_d) best_d = d, best = k;
       }
-      const geometry::TriangleMesh near_scan = geometry::read_training_scan(subject, subject.train[best].scan);
-      const std::vector<float> near_posed = geometry::pose_canonical_mesh(ctx, *avatar.model, poser, avatar.body,
-                                                                          canonical.positions, subject.train[best].pose, false);
+      const geometry::TriangleMesh near_scan =
+          geometry::read_training_scan(subject, subject.train[best].scan);
+      const std::vector<float> near_posed = geometry::pose_canonical_mesh(
+          ctx, *avatar.model, poser, avatar.body, canonical.positions, subject.train[best].pose, false);
       const geometry::NearestResult nn_idx = geometry::nearest_points(ctx, near_posed, near_scan.positions);
-      const std::vector<float> scan_colours = scan_vertex_colours(near_scan, subject.train[best].scan.string());
+      const std::vector<float> scan_colours =
+          scan_vertex_colours(near_scan, subject.train[best].scan.string());
       std::vector<float> near_colours(colours.size());
       for (size_t i = 0; i < nn_idx.index.size(); ++i)
-        for (int k = 0; k < 3; ++k) near_colours[3 * i + size_t(k)] = scan_colours[3 * size_t(nn_idx.index[i]) + size_t(k)];
+        for (int k = 0; k < 3; ++k)
+          near_colours[3 * i + size_t(k)] = scan_colours[3 * size_t(nn_idx.index[i]) + size_t(k)];
 
       struct Entry {
         ModeMetrics* m;
         const std::vector<float>* c;
       };
-      for (const Entry& e : {Entry{&ours, &colours}, Entry{&nearest, &near_colours}, Entry{&grey, &grey_colours}}) {
+      for (const Entry& e :
+           {Entry{&ours, &colours}, Entry{&nearest, &near_colours}, Entry{&grey, &grey_colours}}) {
         const RasterImages img = render_colours(ctx, posed, canonical.triangles, *e.c, cameras);
         e.m->frames.push_back(f.name);
-        e.m->per_frame.push_back(appearance_metrics(ctx, cameras, img.image, img.ids, truth.images, truth.ids));
+        e.m->per_frame.push_back(
+            appearance_metrics(ctx, cameras, img.image, img.ids, truth.images, truth.ids));
         if (e.m == &ours) {
           const size_t px = size_t(preset.resolution) * size_t(preset.resolution) * 3;
           for (size_t v = 0; v < cameras.size(); ++v)
-            write_side_by_side(run / "renders" / (f.name + "_" + cameras[v].name + ".png"), img.image.data() + v * px,
-                               truth.images.data() + v * px, preset.resolution, preset.resolution);
+            write_side_by_side(run / "renders" / (f.name + "_" + cameras[v].name + ".png"),
+                               img.image.data() + v * px, truth.images.data() + v * px, preset.resolution,
+                               preset.resolution);
         }
       }
       say("frame " + f.name + ": ours PSNR " + fixed(ours.per_frame.back().psnr, 2) + " dB SSIM " +
-              fixed(ours.per_frame.back().ssim, 4) + "; nearest-scan baseline (from " + subject.train[best].name + ") " +
-              fixed(nearest.per_frame.back().psnr, 2) + " dB " + fixed(nearest.per_frame.back().ssim, 4) + "; grey " +
-              fixed(grey.per_frame.back().psnr, 2) + " dB",
+              fixed(ours.per_frame.back().ssim, 4) + "; nearest-scan baseline (from " +
+              subject.train[best].name + ") " + fixed(nearest.per_frame.back().psnr, 2) + " dB " +
+              fixed(nearest.per_frame.back().ssim, 4) + "; grey " + fixed(grey.per_frame.back().psnr, 2) +
+              " dB",
           true);
     }
     for (ModeMetrics* m : {&ours, &nearest, &grey}) {
@@ -490,8 +527,11 @@ TrainTextureReport train_texture(ocl::Context& ctx, const TrainTextureRequest& r
     metrics["nearest_scan_baseline"] = nearest.to_json();
     metrics["grey"] = grey.to_json();
     write_file_atomically(metrics_file, metrics.dump(2) + "\n");
-    manifest["results"] = {{"psnr", ours.psnr}, {"ssim", ours.ssim}, {"nearest_psnr", nearest.psnr},
-                           {"nearest_ssim", nearest.ssim}, {"seconds_per_step", report.seconds_per_step}};
+    manifest["results"] = {{"psnr", ours.psnr},
+                           {"ssim", ours.ssim},
+                           {"nearest_psnr", nearest.psnr},
+                           {"nearest_ssim", nearest.ssim},
+                           {"seconds_per_step", report.seconds_per_step}};
     write_file_atomically(manifest_file, manifest.dump(2) + "\n");
     report.ours = std::move(ours);
     report.nearest = std::move(nearest);
@@ -503,7 +543,8 @@ TrainTextureReport train_texture(ocl::Context& ctx, const TrainTextureRequest& r
           << report.steps_this_run << " this run), " << fixed(report.seconds_per_step, 2) << " s/step";
   if (report.ours)
     summary << "; test PSNR " << fixed(report.ours->psnr, 2) << " dB SSIM " << fixed(report.ours->ssim, 4)
-            << " (nearest-scan baseline " << fixed(report.nearest->psnr, 2) << " dB " << fixed(report.nearest->ssim, 4) << ")";
+            << " (nearest-scan baseline " << fixed(report.nearest->psnr, 2) << " dB "
+            << fixed(report.nearest->ssim, 4) << ")";
   report.summary = summary.str();
   say(report.summary, false);
   return report;
@@ -527,8 +568,8 @@ std::vector<float> canonical_normals(const geometry::TriangleMesh& canonical) {
   return normals;
 }
 
-void write_canonical_colours(const fs::path& ply, const geometry::TriangleMesh& canonical, const std::vector<float>& normals,
-                             const std::vector<float>& colours) {
+void write_canonical_colours(const fs::path& ply, const geometry::TriangleMesh& canonical,
+                             const std::vector<float>& normals, const std::vector<float>& colours) {
   geometry::TriangleMesh coloured = canonical;
   coloured.normals = normals;
   coloured.colors.resize(colours.size());
@@ -541,16 +582,19 @@ TextureRun load_texture_run(const fs::path& avatar) {
   TextureRun r;
   r.manifest_file = avatar / "texture" / "texture.json";
   if (!fs::exists(r.manifest_file))
-    throw LoadError(r.manifest_file.string(), "file", "missing (train the texture first: ctrlavatar train-texture)");
+    throw LoadError(r.manifest_file.string(), "file",
+                    "missing (train the texture first: ctrlavatar train-texture)");
   r.manifest = parse_json(read_text(r.manifest_file), r.manifest_file.string());
   if (!r.manifest.is_object() || !r.manifest.contains("preset"))
     throw LoadError(r.manifest_file.string(), "preset", "missing");
   r.preset = TexturePreset::from_json(r.manifest["preset"], r.manifest_file.string() + ": preset");
   const json& tr = r.manifest.value("training", json::object());
-  if (!tr.is_object() || !tr.contains("checkpoint") || !tr["checkpoint"].is_string() || tr["checkpoint"].get<std::string>().empty())
+  if (!tr.is_object() || !tr.contains("checkpoint") || !tr["checkpoint"].is_string() ||
+      tr["checkpoint"].get<std::string>().empty())
     throw LoadError(r.manifest_file.string(), "training.checkpoint", "no checkpoint");
   if (tr.value("steps_done", size_t(0)) < tr.value("steps", size_t(0)))
-    throw LoadError(r.manifest_file.string(), "training.steps_done", "the texture run is not complete (train-texture --resume)");
+    throw LoadError(r.manifest_file.string(), "training.steps_done",
+                    "the texture run is not complete (train-texture --resume)");
   std::string rel = tr["checkpoint"].get<std::string>();
   if (r.manifest.contains("edit")) {
     const json& e = r.manifest["edit"];
@@ -559,7 +603,9 @@ TextureRun load_texture_run(const fs::path& avatar) {
     rel = e["checkpoint"].get<std::string>();
   }
   r.checkpoint = avatar / "texture" / rel;
-  if (!fs::exists(r.checkpoint)) throw LoadError(r.manifest_file.string(), "checkpoint", "names " + r.checkpoint.string() + ", which is missing");
+  if (!fs::exists(r.checkpoint))
+    throw LoadError(r.manifest_file.string(), "checkpoint",
+                    "names " + r.checkpoint.string() + ", which is missing");
   return r;
 }
 

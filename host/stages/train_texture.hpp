@@ -40,28 +40,29 @@ namespace ctrlavatar::render {
 
 struct TexturePreset {
   std::string name = "custom";
-  int resolution = 128;          // ground truth and renders, pixels per side (4 views)
-  double half_window = 0.0;      // 0: views fitted to the subject; > 0: ±half_window m (reference: 1)
-  double scale = 0.02;           // schedule scale: round(200·s) + round(500·s) epochs
+  int resolution = 128;      // ground truth and renders, pixels per side (4 views)
+  double half_window = 0.0;  // 0: views fitted to the subject; > 0: ±half_window m (reference: 1)
+  double scale = 0.02;       // schedule scale: round(200·s) + round(500·s) epochs
   float lr = 5e-3f;
-  std::string vgg_weights;       // empty: no perceptual term
+  std::string vgg_weights;  // empty: no perceptual term
   size_t checkpoint_every = 50, log_every = 10;
   std::uint64_t seed = 42;
-  nlohmann::json network;        // the colour MLP (nn/mlp.hpp config; ColourField::validate)
+  nlohmann::json network;  // the colour MLP (nn/mlp.hpp config; ColourField::validate)
   nlohmann::json to_json() const;
   // Throws geometry::LoadError naming `file` and the field (unknown keys, missing keys, bad values).
   static TexturePreset from_json(const nlohmann::json& j, const std::string& file);
-  std::string hash() const;      // SHA-256 of to_json().dump()
+  std::string hash() const;  // SHA-256 of to_json().dump()
 };
 
-std::vector<std::string> texture_preset_names();          // {"cpu", "paper"}
-std::string texture_preset_text(const std::string& name); // the shipped JSON; std::invalid_argument if unknown
+std::vector<std::string> texture_preset_names();  // {"cpu", "paper"}
+std::string texture_preset_text(
+    const std::string& name);  // the shipped JSON; std::invalid_argument if unknown
 TexturePreset texture_preset(const std::string& name);
 TexturePreset load_texture_preset(const std::filesystem::path& file);
 
 struct TrainTextureRequest {
   std::filesystem::path dataset, avatar;
-  std::string preset = "cpu";    // a shipped preset, unless `config` names a file
+  std::string preset = "cpu";  // a shipped preset, unless `config` names a file
   std::filesystem::path config;
   bool resume = false;           // continue from the run's last checkpoint (its own preset)
   bool force = false;            // replace a texture run already there
@@ -75,7 +76,7 @@ struct TrainTextureRequest {
 struct ModeMetrics {
   std::vector<std::string> frames;
   std::vector<AppearanceMetrics> per_frame;
-  double psnr = 0, ssim = 0;     // means over frames (of the per-frame means over views)
+  double psnr = 0, ssim = 0;  // means over frames (of the per-frame means over views)
   nlohmann::json to_json() const;
 };
 
@@ -88,7 +89,8 @@ struct TrainTextureReport {
   std::string summary;
 };
 
-TrainTextureReport train_texture(ocl::Context& ctx, const TrainTextureRequest& request, std::ostream& progress);
+TrainTextureReport train_texture(ocl::Context& ctx, const TrainTextureRequest& request,
+                                 std::ostream& progress);
 
 // ---- shared with edit-texture (host/stages/edit_texture.hpp) ----
 

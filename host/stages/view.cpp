@@ -14,7 +14,9 @@ namespace {
 
 SmplxPose pick_frame(const SmplxMotion& m, size_t frame, const std::string& file) {
   if (frame >= m.frames.size())
-    throw LoadError(file, "frame", "frame " + std::to_string(frame) + " requested, the file has " + std::to_string(m.frames.size()));
+    throw LoadError(
+        file, "frame",
+        "frame " + std::to_string(frame) + " requested, the file has " + std::to_string(m.frames.size()));
   return m.frames[frame];
 }
 
@@ -24,8 +26,9 @@ BodyView render_body_view(const BodyViewRequest& r) {
   if (!r.pose.empty() && r.joint_map.empty()) {
     const std::string ext = r.body.extension().string();
     if (ext == ".glb" || ext == ".gltf")
-      throw std::invalid_argument("posing a glTF body from a pose file needs a SMPL-X → rig joint map (joint_map); "
-                                  "or pose it by its own animation (animation_time)");
+      throw std::invalid_argument(
+          "posing a glTF body from a pose file needs a SMPL-X → rig joint map (joint_map); "
+          "or pose it by its own animation (animation_time)");
   }
   BodyLoadOptions load;
   load.skin = r.skin;
@@ -54,9 +57,11 @@ BodyView render_body_view(const BodyViewRequest& r) {
       RigRetargetOptions retarget;
       retarget.scale_translation = r.scale_translation;
       pose = rig_pose_from_smplx(skeleton, sp, loaded.body, loaded.joint_map, retarget);
-      what = r.pose.filename().string() + " frame " + std::to_string(r.frame) + " through " + r.joint_map.filename().string();
+      what = r.pose.filename().string() + " frame " + std::to_string(r.frame) + " through " +
+             r.joint_map.filename().string();
     } else if (r.animation_time >= 0) {
-      if (loaded.animations.empty()) throw LoadError(r.body.string(), "animations", "the file has no animation to sample");
+      if (loaded.animations.empty())
+        throw LoadError(r.body.string(), "animations", "the file has no animation to sample");
       pose = loaded.animations[0].sample(loaded.body, r.animation_time);
       what = loaded.animations[0].name + " at " + std::to_string(r.animation_time) + " s";
     }

@@ -18,7 +18,8 @@ using namespace ctrlavatar;
 namespace {
 
 nn::MlpConfig config(const std::string& name) {
-  return nn::MlpConfig::load(std::filesystem::path(CTRLAVATAR_SOURCE_DIR) / "nn" / "configs" / (name + ".json"));
+  return nn::MlpConfig::load(std::filesystem::path(CTRLAVATAR_SOURCE_DIR) / "nn" / "configs" /
+                             (name + ".json"));
 }
 
 // y = mlp(x) in float64 from the store's current values.
@@ -54,7 +55,8 @@ std::vector<double> host_forward(ocl::Queue& q, const nn::ParameterStore& store,
         double s = b[l][r];
         for (size_t i = 0; i < in; ++i) s += W[l][r * in + i] * h[i];
         const double bz = c.beta * s;
-        z[r] = l + 1 < shapes.size() ? (std::max(bz, 0.0) + std::log1p(std::exp(-std::fabs(bz)))) / c.beta : s;
+        z[r] =
+            l + 1 < shapes.size() ? (std::max(bz, 0.0) + std::log1p(std::exp(-std::fabs(bz)))) / c.beta : s;
       }
       h = z;
     }
@@ -107,7 +109,8 @@ TEST(NnFusedMlp, SkinningAndFcondMatchFloat64AndTheLayerByLayerForward) {
       double worst = 0;
       for (size_t i = 0; i < want.size(); ++i) worst = std::max(worst, std::fabs(got[i] - want[i]));
       std::cout << name << " round " << round << ": fused worst |error| vs float64 " << worst << "\n";
-      const nn::Tensor xt1(ctx, std::vector<float>(x.begin(), x.begin() + long(cfg.input)), 1, cfg.input, 1, "x1");
+      const nn::Tensor xt1(ctx, std::vector<float>(x.begin(), x.begin() + long(cfg.input)), 1, cfg.input, 1,
+                           "x1");
       const auto one = fused.forward(ctx, xt1).download(q);  // a single point: lanes 1..15 are padding
       for (size_t j = 0; j < cfg.output; ++j) EXPECT_NEAR(one[j], want[j], 2e-5 * (1 + std::fabs(want[j])));
     }

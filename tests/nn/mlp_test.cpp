@@ -86,7 +86,9 @@ TEST(NnMlpConfigs, BadConfigsAreClearErrors) {
   EXPECT_THROW(nn::MlpConfig::load("/nonexistent/net.json"), std::exception);
 }
 
-double mean(const std::vector<float>& v) { return std::accumulate(v.begin(), v.end(), 0.0) / double(v.size()); }
+double mean(const std::vector<float>& v) {
+  return std::accumulate(v.begin(), v.end(), 0.0) / double(v.size());
+}
 double stddev(const std::vector<float>& v) {
   const double m = mean(v);
   double s = 0;
@@ -112,8 +114,10 @@ TEST(NnMlpInit, GeometricInitIsTheReferences) {
   std::vector<float> xyz;
   for (size_t r = 0; r < 512; ++r)
     for (size_t c = 0; c < 27; ++c) {
-      if (c < 3) xyz.push_back(first[r * 27 + c]);
-      else ASSERT_EQ(first[r * 27 + c], 0.0f) << r << "," << c;
+      if (c < 3)
+        xyz.push_back(first[r * 27 + c]);
+      else
+        ASSERT_EQ(first[r * 27 + c], 0.0f) << r << "," << c;
     }
   EXPECT_NEAR(stddev(xyz), std::sqrt(2.0) / std::sqrt(512.0), 0.004);
   for (float b : store.values(q, "l0.bias")) ASSERT_EQ(b, 0.0f);
@@ -230,7 +234,8 @@ HT seeded_input(const std::vector<double>& x, size_t P, size_t d, const std::vec
 }
 
 // Returns the number of elements off (0 when every check passes).
-size_t full_check(const nn::MlpConfig& cfg, size_t P, unsigned seed, const std::vector<int>& dims, bool geometric) {
+size_t full_check(const nn::MlpConfig& cfg, size_t P, unsigned seed, const std::vector<int>& dims,
+                  bool geometric) {
   const NetRun run = run_device(cfg, P, seed, dims, geometric);
   std::vector<double> vars = to_double(run.params);
   const size_t np = vars.size();
@@ -246,16 +251,19 @@ size_t full_check(const nn::MlpConfig& cfg, size_t P, unsigned seed, const std::
   for (size_t i = 0; i < run.y.size() && i < yref.v.size(); ++i)
     EXPECT_NEAR(run.y[i], yref.v[i], 1e-4 * (1 + std::fabs(yref.v[i]))) << "output " << i;
   const double step = cfg.activation == nn::ActivationKind::Softplus && cfg.beta > 10 ? 1e-6 : 1e-5;
-  const auto fd = finite_differences(vars, 0, vars.size(), [&] { return dot(h(), rd); }, step);
+  const auto fd = finite_differences(
+      vars, 0, vars.size(), [&] { return dot(h(), rd); }, step);
   std::vector<double> dparams(np);
   for (size_t i = 0; i < np; ++i) dparams[i] = double(run.grads[i]) - double(run.grads0[i]);
   const auto cp = compare(dparams, std::vector<double>(fd.begin(), fd.begin() + long(np)), "d params");
   EXPECT_GT(cp.checked, 0u);
   size_t failed = cp.failed;
-  if (failed) ADD_FAILURE() << failed << " of " << cp.checked << " parameter gradients off; first: " << cp.first;
+  if (failed)
+    ADD_FAILURE() << failed << " of " << cp.checked << " parameter gradients off; first: " << cp.first;
   if (dims.empty()) {
     const auto cx = compare(to_double(run.dx), std::vector<double>(fd.begin() + long(np), fd.end()), "dx");
-    if (cx.failed) ADD_FAILURE() << cx.failed << " of " << cx.checked << " input gradients off; first: " << cx.first;
+    if (cx.failed)
+      ADD_FAILURE() << cx.failed << " of " << cx.checked << " input gradients off; first: " << cx.first;
     failed += cx.failed;
   }
   return failed;
@@ -358,9 +366,11 @@ TEST(NnMlpTangents, SkinningWeightsJacobianThroughTheHierarchicalSoftmax) {
     for (size_t k = 0; k < 3; ++k) {
       const double keep = xs[p * 3 + k], h = 1e-6;
       xs[p * 3 + k] = keep + h;
-      const HT up = hierarchical_softmax(nnref::mlp(cfg, theta, seeded_input(xs, P, 3, {})), tree.parents, 20.0);
+      const HT up =
+          hierarchical_softmax(nnref::mlp(cfg, theta, seeded_input(xs, P, 3, {})), tree.parents, 20.0);
       xs[p * 3 + k] = keep - h;
-      const HT dn = hierarchical_softmax(nnref::mlp(cfg, theta, seeded_input(xs, P, 3, {})), tree.parents, 20.0);
+      const HT dn =
+          hierarchical_softmax(nnref::mlp(cfg, theta, seeded_input(xs, P, 3, {})), tree.parents, 20.0);
       xs[p * 3 + k] = keep;
       for (size_t j = 0; j < 55; ++j) {
         want.push_back((up.at(0, p, j) - dn.at(0, p, j)) / (2 * h));
@@ -461,7 +471,8 @@ TEST(NnMutation, WholeNetworkChecksCatchAWrongBackward) {
     {
       ::testing::ScopedFakeTestPartResultReporter reporter(
           ::testing::ScopedFakeTestPartResultReporter::INTERCEPT_ONLY_CURRENT_THREAD, &failures);
-      off = full_check(small(3, 1, 24, 3, {2}, K::Softplus, 100.0f, true, 2, "geometric"), 5, 1200, {0, 1, 2}, true);
+      off = full_check(small(3, 1, 24, 3, {2}, K::Softplus, 100.0f, true, 2, "geometric"), 5, 1200, {0, 1, 2},
+                       true);
     }
     EXPECT_GT(failures.size(), 0);
   }
@@ -517,7 +528,8 @@ TEST(NnComposite, DeltaNetworkFromTwoMlpsAnEncodingAHadamardAndAConcat) {
 
   const auto theta0 = to_double(params);
   const size_t nc = fcond.parameter_count();
-  auto host = [&](const std::vector<double>& th, const std::vector<double>& xs, const std::vector<double>& cs) {
+  auto host = [&](const std::vector<double>& th, const std::vector<double>& xs,
+                  const std::vector<double>& cs) {
     HT hx(P, 3), hc(P, 73);
     hx.v = xs;
     hc.v = cs;
@@ -536,10 +548,10 @@ TEST(NnComposite, DeltaNetworkFromTwoMlpsAnEncodingAHadamardAndAConcat) {
   }
   for (size_t i = 0; i < yv.size(); ++i) EXPECT_NEAR(yv[i], hy.v[i], 1e-4 * (1 + std::fabs(hy.v[i])));
   std::vector<double> xs = to_double(xv), cs = to_double(cv);
-  EXPECT_GRAD_OK(compare(to_double(dxv), finite_differences(xs, 0, xs.size(), [&] { return host(theta0, xs, cs); }),
-                         "d x_c"));
-  EXPECT_GRAD_OK(compare(to_double(dcv), finite_differences(cs, 0, cs.size(), [&] { return host(theta0, xs, cs); }),
-                         "d cond"));
+  EXPECT_GRAD_OK(compare(
+      to_double(dxv), finite_differences(xs, 0, xs.size(), [&] { return host(theta0, xs, cs); }), "d x_c"));
+  EXPECT_GRAD_OK(compare(
+      to_double(dcv), finite_differences(cs, 0, cs.size(), [&] { return host(theta0, xs, cs); }), "d cond"));
   // Each parameter set along random directions.
   for (int part = 0; part < 2; ++part) {
     const size_t begin = part ? nc : 0, end = part ? store.size() : nc;
@@ -567,8 +579,12 @@ TEST(NnComposite, DeltaNetworkFromTwoMlpsAnEncodingAHadamardAndAConcat) {
 TEST(NnMlp, ParameterGradientsOnlyAreTheFullBackwardsBits) {
   auto& ctx = test::context();
   auto& q = ctx.queue();
-  const auto cfg = nn::MlpConfig::from_json({{"input", 3}, {"output", 2}, {"hidden", 24}, {"layers", 4},
-                                             {"skip", {2}}, {"weight_norm", true},
+  const auto cfg = nn::MlpConfig::from_json({{"input", 3},
+                                             {"output", 2},
+                                             {"hidden", 24},
+                                             {"layers", 4},
+                                             {"skip", {2}},
+                                             {"weight_norm", true},
                                              {"activation", {{"type", "softplus"}, {"beta", 100}}},
                                              {"encoding", {{"type", "frequency"}, {"frequencies", 2}}}});
   for (const size_t S : {size_t(1), size_t(2)}) {

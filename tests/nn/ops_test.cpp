@@ -89,13 +89,14 @@ std::pair<Check, Check> check_linear(const LinearCase& c, unsigned seed) {
   auto fd = finite_differences(vars, 0, vars.size(), [&] { return dot(host(), rd); });
   std::vector<double> dparams(np);
   for (size_t i = 0; i < np; ++i) dparams[i] = double(g[i]) - double(grads0[i]);
-  return {compare(dparams, slice(fd, 0, np), "d params"), compare(to_double(dx), slice(fd, np, vars.size() - np), "dx")};
+  return {compare(dparams, slice(fd, 0, np), "d params"),
+          compare(to_double(dx), slice(fd, np, vars.size() - np), "dx")};
 }
 
 TEST(NnLinear, GradientsMatchFiniteDifferences) {
   const LinearCase cases[] = {
-      {13, 11, 7, 1, true, false}, {13, 11, 7, 1, true, true},  {3, 17, 9, 4, true, true},
-      {29, 5, 3, 1, false, false}, {9, 1, 67, 1, true, true},   {1, 6, 5, 2, true, false},
+      {13, 11, 7, 1, true, false}, {13, 11, 7, 1, true, true}, {3, 17, 9, 4, true, true},
+      {29, 5, 3, 1, false, false}, {9, 1, 67, 1, true, true},  {1, 6, 5, 2, true, false},
   };
   unsigned seed = 100;
   for (const auto& c : cases) {
@@ -139,16 +140,20 @@ Check check_activation(nn::ActivationKind k, float beta, size_t P, size_t F, siz
   const HT yref = h();
   for (size_t i = 0; i < y.size(); ++i) EXPECT_NEAR(y[i], yref.v[i], 2e-6 * (1 + std::fabs(yref.v[i]))) << i;
   const auto rd = to_double(r);
-  const auto fd = finite_differences(vars, 0, vars.size(), [&] { return dot(h(), rd); },
-                                     k == nn::ActivationKind::Softplus ? 1e-6 : 1e-5);
+  const auto fd = finite_differences(
+      vars, 0, vars.size(), [&] { return dot(h(), rd); }, k == nn::ActivationKind::Softplus ? 1e-6 : 1e-5);
   return compare(to_double(dz), fd, "dz");
 }
 
 TEST(NnActivation, EveryKindWithTangentsMatchesFiniteDifferences) {
   using K = nn::ActivationKind;
   unsigned seed = 300;
-  for (auto [k, beta] : {std::pair{K::Identity, 1.0f}, {K::ReLU, 1.0f}, {K::Softplus, 100.0f}, {K::Softplus, 1.0f},
-                         {K::Sigmoid, 1.0f}, {K::Tanh, 1.0f}}) {
+  for (auto [k, beta] : {std::pair{K::Identity, 1.0f},
+                         {K::ReLU, 1.0f},
+                         {K::Softplus, 100.0f},
+                         {K::Softplus, 1.0f},
+                         {K::Sigmoid, 1.0f},
+                         {K::Tanh, 1.0f}}) {
     for (size_t S : {size_t(1), size_t(4)}) {
       SCOPED_TRACE(nn::activation_name(k) + " beta " + std::to_string(beta) + " slabs " + std::to_string(S));
       EXPECT_GRAD_OK(check_activation(k, beta, 9, 7, S, seed += 7));
@@ -204,7 +209,8 @@ TEST(NnActivation, SoftplusAndSigmaKeepNaNAndInfinities) {
   }
 
   // Through a network: the reference occupancy MLP (Softplus(100) in its GEMM epilogues).
-  const auto cfg = nn::MlpConfig::load(std::filesystem::path(CTRLAVATAR_SOURCE_DIR) / "nn" / "configs" / "occupancy.json");
+  const auto cfg =
+      nn::MlpConfig::load(std::filesystem::path(CTRLAVATAR_SOURCE_DIR) / "nn" / "configs" / "occupancy.json");
   nn::ParameterStore store;
   nn::Mlp mlp(ctx, store, cfg);
   store.allocate(ctx);
@@ -224,7 +230,8 @@ TEST(NnActivation, SoftplusPolynomialsKeepRelativeAccuracyOverTheWholeRange) {
   auto& q = ctx.queue();
   for (const float beta : {1.0f, 100.0f}) {
     std::vector<float> z;
-    for (int i = 0; i <= 30001; ++i) z.push_back((-75.0f + 150.0f * float(i) / 30001.0f) / beta);  // odd count: tail
+    for (int i = 0; i <= 30001; ++i)
+      z.push_back((-75.0f + 150.0f * float(i) / 30001.0f) / beta);  // odd count: tail
     for (const float t : {1e-7f, -1e-7f, 1e-20f, -1e-20f, 0.0f}) z.push_back(t);
     const size_t n = z.size();
     std::vector<float> zz = z;
@@ -248,7 +255,8 @@ TEST(NnActivation, SoftplusPolynomialsKeepRelativeAccuracyOverTheWholeRange) {
     }
     EXPECT_LT(worst_f, 1.5e-6) << "beta " << beta;  // measured 1.7–1.9e-7 (1.4 ulp)
     EXPECT_LT(worst_d, 1.5e-6) << "beta " << beta;
-    std::cout << "Softplus(" << beta << "): worst relative error f " << worst_f << ", sigma " << worst_d << "\n";
+    std::cout << "Softplus(" << beta << "): worst relative error f " << worst_f << ", sigma " << worst_d
+              << "\n";
   }
 }
 
@@ -285,10 +293,12 @@ TEST(NnFrequencyEncoding, ValuesLayoutAndGradientsWithTangents) {
       return frequency(t, L);
     };
     const HT yref = h();
-    for (size_t i = 0; i < y.size(); ++i) ASSERT_NEAR(y[i], yref.v[i], 2e-5 * (1 + std::fabs(yref.v[i]))) << i;
+    for (size_t i = 0; i < y.size(); ++i)
+      ASSERT_NEAR(y[i], yref.v[i], 2e-5 * (1 + std::fabs(yref.v[i]))) << i;
     EXPECT_EQ(y.size(), P * F * S);
     const auto rd = to_double(r);
-    EXPECT_GRAD_OK(compare(to_double(dx), finite_differences(vars, 0, vars.size(), [&] { return dot(h(), rd); }), "dx"));
+    EXPECT_GRAD_OK(
+        compare(to_double(dx), finite_differences(vars, 0, vars.size(), [&] { return dot(h(), rd); }), "dx"));
   }
 }
 
@@ -385,7 +395,8 @@ TEST(NnNormalize, RowNormalisationGradients) {
     const HT yref = h();
     for (size_t i = 0; i < y.size(); ++i) ASSERT_NEAR(y[i], yref.v[i], 1e-6) << i;
     const auto rd = to_double(r);
-    EXPECT_GRAD_OK(compare(to_double(dx), finite_differences(vars, 0, vars.size(), [&] { return dot(h(), rd); }), "dx"));
+    EXPECT_GRAD_OK(
+        compare(to_double(dx), finite_differences(vars, 0, vars.size(), [&] { return dot(h(), rd); }), "dx"));
   }
 }
 
@@ -445,9 +456,11 @@ void check_hsoftmax(const std::vector<int>& parents, size_t P, unsigned seed, si
     EXPECT_NEAR(sum, 1.0, 1e-5) << "weights of point " << p;
   }
   // Tangent slabs against the host's dual-number walk (itself checked against differences below).
-  for (size_t i = P * J; i < w.size(); ++i) ASSERT_NEAR(w[i], wref.v[i], 1e-4 * (1 + std::fabs(wref.v[i]))) << i;
+  for (size_t i = P * J; i < w.size(); ++i)
+    ASSERT_NEAR(w[i], wref.v[i], 1e-4 * (1 + std::fabs(wref.v[i]))) << i;
   const auto rd = to_double(r);
-  EXPECT_GRAD_OK(compare(to_double(dx), finite_differences(vars, 0, vars.size(), [&] { return dot(h(), rd); }), "dx"));
+  EXPECT_GRAD_OK(
+      compare(to_double(dx), finite_differences(vars, 0, vars.size(), [&] { return dot(h(), rd); }), "dx"));
 }
 
 TEST(NnHierarchicalSoftmax, SmplxTreeHas59LogitsAndTheReferenceGates) {
@@ -513,7 +526,9 @@ TEST(NnErrors, DeeplyNestedMlpConfigIsRefusedByName) {
     (void)nn::MlpConfig::load(path);
     ADD_FAILURE() << "a config nested 10^5 deep loaded";
   } catch (const ArgumentError& e) {
-    EXPECT_NE(std::string(e.what()).find("deep.json: line 1: JSON nests deeper than 512 levels"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("deep.json: line 1: JSON nests deeper than 512 levels"),
+              std::string::npos)
+        << e.what();
   }
 }
 
@@ -527,7 +542,8 @@ TEST(NnHierarchicalSoftmax, ReverseModeThroughTangentsMatchesFiniteDifferences) 
 TEST(NnHierarchicalSoftmax, TangentsMatchFiniteDifferencesOfTheWeights) {
   auto& ctx = test::context();
   auto& q = ctx.queue();
-  for (const auto& parents : {nn::KinematicTree::smplx().parents, std::vector<int>{-1, 0, 0, 1, 1, 1, 2, 6, 6, 3}}) {
+  for (const auto& parents :
+       {nn::KinematicTree::smplx().parents, std::vector<int>{-1, 0, 0, 1, 1, 1, 2, 6, 6, 3}}) {
     nn::HierarchicalSoftmax hs(ctx, nn::KinematicTree(parents), 20.0f);
     const size_t P = 3, J = parents.size(), L = hs.input_features(), S = 3;
     const auto xv = test::random_floats(P * L * S, 630, -0.25f, 0.25f);
@@ -571,7 +587,8 @@ TEST(NnLoss, EveryKindWithMasksAndWeights) {
   for (K kind : {K::BCEWithLogits, K::MSE, K::L1}) {
     for (int variant = 0; variant < 5; ++variant) {
       const bool use_w = variant == 1 || variant == 3, use_m = variant >= 2;
-      const auto red = variant == 4 ? nn::Reduction::MaskedMean : (variant == 3 ? nn::Reduction::Sum : nn::Reduction::Mean);
+      const auto red = variant == 4 ? nn::Reduction::MaskedMean
+                                    : (variant == 3 ? nn::Reduction::Sum : nn::Reduction::Mean);
       SCOPED_TRACE("loss " + std::to_string(int(kind)) + " variant " + std::to_string(variant));
       nn::Loss loss(ctx, kind, red, 1.5f);
       const nn::LossInputs in{&z, &y, use_w ? &wb : nullptr, use_m ? &mb : nullptr};
@@ -582,7 +599,7 @@ TEST(NnLoss, EveryKindWithMasksAndWeights) {
       EXPECT_EQ(on_device.download(q)[0], value);
       poison(loss.backward(ctx));
       const auto dz = loss.backward(ctx).download(q);
-      const double scale = 1.5 * (red == nn::Reduction::Sum ? 1.0
+      const double scale = 1.5 * (red == nn::Reduction::Sum    ? 1.0
                                   : red == nn::Reduction::Mean ? 1.0 / double(P * F)
                                                                : 1.0 / double(kept * F));
       std::vector<double> vars = to_double(zv), wd = use_w ? to_double(wv) : std::vector<double>{};

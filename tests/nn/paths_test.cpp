@@ -30,9 +30,10 @@ double softplus(double z, double beta) {
 }
 
 // C = (acc ? C0 : 0) + A·B + bias over an M×N×K product with A(m,k) = A[m·sam + k·sak].
-std::vector<double> host_gemm(const std::vector<float>& A, size_t sam, size_t sak, const std::vector<float>& B,
-                              const std::vector<float>* C0, const std::vector<float>* bias, size_t bias_rows,
-                              size_t M, size_t N, size_t K) {
+std::vector<double> host_gemm(const std::vector<float>& A, size_t sam, size_t sak,
+                              const std::vector<float>& B, const std::vector<float>* C0,
+                              const std::vector<float>* bias, size_t bias_rows, size_t M, size_t N,
+                              size_t K) {
   std::vector<double> C(M * N);
   for (size_t m = 0; m < M; ++m)
     for (size_t n = 0; n < N; ++n) {
@@ -44,12 +45,14 @@ std::vector<double> host_gemm(const std::vector<float>& A, size_t sam, size_t sa
   return C;
 }
 
-void expect_close(const std::vector<float>& got, const std::vector<double>& want, double tol, const std::string& what) {
+void expect_close(const std::vector<float>& got, const std::vector<double>& want, double tol,
+                  const std::string& what) {
   ASSERT_EQ(got.size(), want.size()) << what;
   size_t bad = 0;
   for (size_t i = 0; i < got.size(); ++i)
     if (!(std::fabs(got[i] - want[i]) <= tol * (1 + std::fabs(want[i])))) {
-      if (bad++ < 3) ADD_FAILURE() << what << ": element " << i << " is " << got[i] << ", expected " << want[i];
+      if (bad++ < 3)
+        ADD_FAILURE() << what << ": element " << i << " is " << got[i] << ", expected " << want[i];
     }
   EXPECT_EQ(bad, 0u) << what;
 }
@@ -62,9 +65,11 @@ TEST(NnGemm, ForwardAndInputGradientShapesWithTailsEveryTile) {
   auto& ctx = test::context();
   auto& q = ctx.queue();
   nn::Gemm gemm(ctx);
-  struct Shape { size_t M, N, K; };
-  for (const Shape s : {Shape{1, 1, 1}, Shape{7, 3, 5}, Shape{37, 59, 27}, Shape{70, 33, 128}, Shape{9, 16, 1},
-                        Shape{130, 100, 17}}) {
+  struct Shape {
+    size_t M, N, K;
+  };
+  for (const Shape s : {Shape{1, 1, 1}, Shape{7, 3, 5}, Shape{37, 59, 27}, Shape{70, 33, 128},
+                        Shape{9, 16, 1}, Shape{130, 100, 17}}) {
     for (const auto tile : kTiles) {
       SCOPED_TRACE(std::to_string(s.M) + "x" + std::to_string(s.N) + "x" + std::to_string(s.K) + " tile " +
                    std::to_string(tile.rm) + "x" + std::to_string(tile.vn));
@@ -94,14 +99,16 @@ TEST(NnGemm, ForwardAndInputGradientShapesWithTailsEveryTile) {
       // Accumulate, no bias.
       C.upload(q, C0.data(), C0.size(), 0);
       gemm.run(ctx, A, a_off, sam, 1, B, 2, C, 0, s.M, s.N, s.K, nullptr, 0, 0, true, nullptr, 0.0f, tile);
-      expect_close(C.download(q), host_gemm(Ash, sam, 1, Bsh, &C0, nullptr, 0, s.M, s.N, s.K), 2e-5, "C += A·B");
+      expect_close(C.download(q), host_gemm(Ash, sam, 1, Bsh, &C0, nullptr, 0, s.M, s.N, s.K), 2e-5,
+                   "C += A·B");
 
       // Transposed A (the weight-gradient layout), through the non-split kernel.
       auto At = test::random_floats(s.K * s.M, seed + 4);
       ocl::Buffer<float> AT(ctx, At, "Aᵀ");
       C.poison(q);
       gemm.run(ctx, AT, 0, 1, s.M, B, 2, C, 0, s.M, s.N, s.K, nullptr, 0, 0, false, nullptr, 0.0f, tile);
-      expect_close(C.download(q), host_gemm(At, 1, s.M, Bsh, nullptr, nullptr, 0, s.M, s.N, s.K), 2e-5, "Aᵀ·B");
+      expect_close(C.download(q), host_gemm(At, 1, s.M, Bsh, nullptr, nullptr, 0, s.M, s.N, s.K), 2e-5,
+                   "Aᵀ·B");
     }
   }
 }
@@ -111,9 +118,12 @@ TEST(NnGemm, GatedInputGradientIsSoftplusBackwardAndTheSkipSplit) {
   auto& ctx = test::context();
   auto& q = ctx.queue();
   nn::Gemm gemm(ctx);
-  struct Shape { size_t M, N, K, ga; };
+  struct Shape {
+    size_t M, N, K, ga;
+  };
   // ga = N (no skip), a skip split inside a vector tile and at a tile edge, tails everywhere.
-  for (const Shape s : {Shape{37, 59, 27, 59}, Shape{70, 128, 64, 101}, Shape{9, 64, 5, 32}, Shape{5, 7, 3, 4}}) {
+  for (const Shape s :
+       {Shape{37, 59, 27, 59}, Shape{70, 128, 64, 101}, Shape{9, 64, 5, 32}, Shape{5, 7, 3, 4}}) {
     for (const auto tile : {nn::GemmTile{8, 2}, nn::GemmTile{4, 1}, nn::GemmTile{0, 0}}) {
       SCOPED_TRACE(std::to_string(s.M) + "x" + std::to_string(s.N) + "x" + std::to_string(s.K) + " ga " +
                    std::to_string(s.ga) + " tile " + std::to_string(tile.rm) + "x" + std::to_string(tile.vn));
@@ -131,8 +141,10 @@ TEST(NnGemm, GatedInputGradientIsSoftplusBackwardAndTheSkipSplit) {
       for (size_t m = 0; m < s.M; ++m)
         for (size_t n = 0; n < s.N; ++n) {
           const double v = gs * g[m * s.N + n];
-          if (n < s.ga) want_dz[m * s.ga + n] = v / (1.0 + std::exp(-beta * zh[m * s.ga + n]));
-          else want_de[m * nb + n - s.ga] = e0[m * nb + n - s.ga] + v;
+          if (n < s.ga)
+            want_dz[m * s.ga + n] = v / (1.0 + std::exp(-beta * zh[m * s.ga + n]));
+          else
+            want_de[m * nb + n - s.ga] = e0[m * nb + n - s.ga] + v;
         }
       Dz.poison(q);
       gemm.run_gated(ctx, A, s.K, 1, B, 0, Dz, s.M, s.N, s.K, Z, s.ga, float(beta), float(gs),
@@ -150,78 +162,84 @@ TEST(NnGemm, SplitKWeightGradientAndColumnSumsAreRightAndBitIdenticalAcrossRuns)
   auto& ctx = test::context();
   auto& q = ctx.queue();
   nn::Gemm gemm(ctx);
-  struct Shape { size_t M, N, K; };
+  struct Shape {
+    size_t M, N, K;
+  };
   // K past one chunk (4096) and not a multiple of the block; M, N with tails; K = 1.
   // Both weight-gradient kernels (the grouped one for GPUs, the chunked one for CPUs).
   for (const auto kernel : {nn::WeightGradientKernel::Grouped, nn::WeightGradientKernel::Chunked})
-  for (const Shape s : {Shape{3, 27, 1}, Shape{59, 128, 9001}, Shape{17, 33, 4097}, Shape{1, 1, 100},
-                        Shape{64, 48, 20000}, Shape{20, 40, 40000}}) {
-    nn::set_weight_gradient_kernel(static_cast<int>(kernel));
-    for (const auto tile : {nn::GemmTile{8, 2}, nn::GemmTile{4, 1}, nn::GemmTile{4, 4}, nn::GemmTile{0, 0}}) {
-      SCOPED_TRACE(nn::weight_gradient_kernel_name(kernel) + " " + std::to_string(s.M) + "x" + std::to_string(s.N) +
-                   "x" + std::to_string(s.K) + " tile " + std::to_string(tile.rm) + "x" + std::to_string(tile.vn));
-      const unsigned seed = unsigned(s.M * 17 + s.N * 5 + s.K + tile.rm);
-      auto dy = test::random_floats(s.K * s.M, seed);  // K rows × M outputs
-      auto x = test::random_floats(s.K * s.N, seed + 1);
-      auto G0 = test::random_floats(s.M * s.N + 3, seed + 2);
-      ocl::Buffer<float> Dy(ctx, dy, "dy"), X(ctx, x, "x"), G(ctx, s.M * s.N + 3, "grads");
-      const auto want = host_gemm(dy, 1, s.M, x, nullptr, nullptr, 0, s.M, s.N, s.K);
-      const double tol = 1e-5 * std::sqrt(double(s.K));
-      G.poison(q);
-      gemm.run_splitk(ctx, Dy, 1, s.M, X, G, 3, s.M, s.N, s.K, false, tile);
-      auto got = G.download(q);
-      const std::vector<float> first(got.begin() + 3, got.end());
-      expect_close(first, want, tol, "dW (poisoned output)");
-      // Bit-identical on a second run.
-      G.poison(q);
-      gemm.run_splitk(ctx, Dy, 1, s.M, X, G, 3, s.M, s.N, s.K, false, tile);
-      auto again = G.download(q);
-      EXPECT_EQ(0, std::memcmp(got.data() + 3, again.data() + 3, s.M * s.N * sizeof(float))) << "run to run";
-      // Accumulate into existing gradients.
-      G.upload(q, G0.data(), G0.size(), 0);
-      gemm.run_splitk(ctx, Dy, 1, s.M, X, G, 3, s.M, s.N, s.K, true, tile);
-      got = G.download(q);
-      std::vector<double> acc(want.size());
-      for (size_t i = 0; i < want.size(); ++i) acc[i] = want[i] + G0[3 + i];
-      expect_close(std::vector<float>(got.begin() + 3, got.end()), acc, tol, "dW += ");
-      EXPECT_EQ(got[0], G0[0]);  // nothing before the offset is touched
-      // The bias gradient fused into the same pass: column sums of dy over the first rows (< K),
-      // added to what is there; dW unchanged; bit-identical on a rerun.
-      {
-        const size_t brows = s.K - s.K / 3;
-        const auto b0 = test::random_floats(s.M + 2, seed + 5);
-        ocl::Buffer<float> Bias(ctx, b0, "bias grad");
+    for (const Shape s : {Shape{3, 27, 1}, Shape{59, 128, 9001}, Shape{17, 33, 4097}, Shape{1, 1, 100},
+                          Shape{64, 48, 20000}, Shape{20, 40, 40000}}) {
+      nn::set_weight_gradient_kernel(static_cast<int>(kernel));
+      for (const auto tile :
+           {nn::GemmTile{8, 2}, nn::GemmTile{4, 1}, nn::GemmTile{4, 4}, nn::GemmTile{0, 0}}) {
+        SCOPED_TRACE(nn::weight_gradient_kernel_name(kernel) + " " + std::to_string(s.M) + "x" +
+                     std::to_string(s.N) + "x" + std::to_string(s.K) + " tile " + std::to_string(tile.rm) +
+                     "x" + std::to_string(tile.vn));
+        const unsigned seed = unsigned(s.M * 17 + s.N * 5 + s.K + tile.rm);
+        auto dy = test::random_floats(s.K * s.M, seed);  // K rows × M outputs
+        auto x = test::random_floats(s.K * s.N, seed + 1);
+        auto G0 = test::random_floats(s.M * s.N + 3, seed + 2);
+        ocl::Buffer<float> Dy(ctx, dy, "dy"), X(ctx, x, "x"), G(ctx, s.M * s.N + 3, "grads");
+        const auto want = host_gemm(dy, 1, s.M, x, nullptr, nullptr, 0, s.M, s.N, s.K);
+        const double tol = 1e-5 * std::sqrt(double(s.K));
         G.poison(q);
-        gemm.run_splitk(ctx, Dy, 1, s.M, X, G, 3, s.M, s.N, s.K, false, tile, &Bias, 2, brows);
-        const auto gb = Bias.download(q);
-        std::vector<double> wantb(s.M);
-        for (size_t n = 0; n < s.M; ++n) {
-          wantb[n] = b0[2 + n];
-          for (size_t r = 0; r < brows; ++r) wantb[n] += dy[r * s.M + n];
+        gemm.run_splitk(ctx, Dy, 1, s.M, X, G, 3, s.M, s.N, s.K, false, tile);
+        auto got = G.download(q);
+        const std::vector<float> first(got.begin() + 3, got.end());
+        expect_close(first, want, tol, "dW (poisoned output)");
+        // Bit-identical on a second run.
+        G.poison(q);
+        gemm.run_splitk(ctx, Dy, 1, s.M, X, G, 3, s.M, s.N, s.K, false, tile);
+        auto again = G.download(q);
+        EXPECT_EQ(0, std::memcmp(got.data() + 3, again.data() + 3, s.M * s.N * sizeof(float)))
+            << "run to run";
+        // Accumulate into existing gradients.
+        G.upload(q, G0.data(), G0.size(), 0);
+        gemm.run_splitk(ctx, Dy, 1, s.M, X, G, 3, s.M, s.N, s.K, true, tile);
+        got = G.download(q);
+        std::vector<double> acc(want.size());
+        for (size_t i = 0; i < want.size(); ++i) acc[i] = want[i] + G0[3 + i];
+        expect_close(std::vector<float>(got.begin() + 3, got.end()), acc, tol, "dW += ");
+        EXPECT_EQ(got[0], G0[0]);  // nothing before the offset is touched
+        // The bias gradient fused into the same pass: column sums of dy over the first rows (< K),
+        // added to what is there; dW unchanged; bit-identical on a rerun.
+        {
+          const size_t brows = s.K - s.K / 3;
+          const auto b0 = test::random_floats(s.M + 2, seed + 5);
+          ocl::Buffer<float> Bias(ctx, b0, "bias grad");
+          G.poison(q);
+          gemm.run_splitk(ctx, Dy, 1, s.M, X, G, 3, s.M, s.N, s.K, false, tile, &Bias, 2, brows);
+          const auto gb = Bias.download(q);
+          std::vector<double> wantb(s.M);
+          for (size_t n = 0; n < s.M; ++n) {
+            wantb[n] = b0[2 + n];
+            for (size_t r = 0; r < brows; ++r) wantb[n] += dy[r * s.M + n];
+          }
+          expect_close(std::vector<float>(gb.begin() + 2, gb.end()), wantb, 1e-5 * std::sqrt(double(s.K)),
+                       "fused bias gradient");
+          EXPECT_EQ(gb[0], b0[0]);
+          EXPECT_EQ(gb[1], b0[1]);
+          const auto gw = G.download(q);
+          expect_close(std::vector<float>(gw.begin() + 3, gw.end()), want, 1e-5 * std::sqrt(double(s.K)),
+                       "dW beside the fused bias gradient");
+          Bias.upload(q, b0.data(), b0.size(), 0);
+          gemm.run_splitk(ctx, Dy, 1, s.M, X, G, 3, s.M, s.N, s.K, false, tile, &Bias, 2, brows);
+          EXPECT_EQ(0, std::memcmp(gb.data(), Bias.download(q).data(), gb.size() * sizeof(float)))
+              << "run to run";
         }
-        expect_close(std::vector<float>(gb.begin() + 2, gb.end()), wantb, 1e-5 * std::sqrt(double(s.K)),
-                     "fused bias gradient");
-        EXPECT_EQ(gb[0], b0[0]);
-        EXPECT_EQ(gb[1], b0[1]);
-        const auto gw = G.download(q);
-        expect_close(std::vector<float>(gw.begin() + 3, gw.end()), want, 1e-5 * std::sqrt(double(s.K)),
-                     "dW beside the fused bias gradient");
-        Bias.upload(q, b0.data(), b0.size(), 0);
-        gemm.run_splitk(ctx, Dy, 1, s.M, X, G, 3, s.M, s.N, s.K, false, tile, &Bias, 2, brows);
-        EXPECT_EQ(0, std::memcmp(gb.data(), Bias.download(q).data(), gb.size() * sizeof(float))) << "run to run";
       }
+      // Column sums of dy over the first rows (the bias gradient).
+      const size_t rows = s.K - s.K / 3;
+      auto dy = test::random_floats(s.K * s.M, unsigned(s.K));
+      ocl::Buffer<float> Dy(ctx, dy, "dy"), out(ctx, s.M, "bias grad");
+      out.poison(q);
+      gemm.column_sums(ctx, Dy, rows, s.M, out, 0, false);
+      std::vector<double> want(s.M, 0.0);
+      for (size_t r = 0; r < rows; ++r)
+        for (size_t n = 0; n < s.M; ++n) want[n] += dy[r * s.M + n];
+      expect_close(out.download(q), want, 1e-5 * std::sqrt(double(s.K)), "column sums");
     }
-    // Column sums of dy over the first rows (the bias gradient).
-    const size_t rows = s.K - s.K / 3;
-    auto dy = test::random_floats(s.K * s.M, unsigned(s.K));
-    ocl::Buffer<float> Dy(ctx, dy, "dy"), out(ctx, s.M, "bias grad");
-    out.poison(q);
-    gemm.column_sums(ctx, Dy, rows, s.M, out, 0, false);
-    std::vector<double> want(s.M, 0.0);
-    for (size_t r = 0; r < rows; ++r)
-      for (size_t n = 0; n < s.M; ++n) want[n] += dy[r * s.M + n];
-    expect_close(out.download(q), want, 1e-5 * std::sqrt(double(s.K)), "column sums");
-  }
   nn::set_weight_gradient_kernel(-1);
 }
 
@@ -266,7 +284,8 @@ void compare_paths(const PathRun& ref, const PathRun& got, double tol, const std
     size_t bad = 0;
     for (size_t i = 0; i < a.size(); ++i)
       if (!(std::fabs(a[i] - b[i]) <= tol * (std::fabs(a[i]) + 1e-3 * scale + 1e-6)))
-        if (bad++ < 3) ADD_FAILURE() << what << " " << name << "[" << i << "]: " << b[i] << " vs reference " << a[i];
+        if (bad++ < 3)
+          ADD_FAILURE() << what << " " << name << "[" << i << "]: " << b[i] << " vs reference " << a[i];
     EXPECT_EQ(bad, 0u) << what << " " << name;
   };
   cmp(ref.y, got.y, "y");
@@ -300,7 +319,9 @@ TEST(NnGemmPaths, WholeNetworksAgreeWithTheReferencePath) {
   };
   const std::vector<Case> cases = {
       {"skinning-like 3→37×3→59, WN", make(3, 59, 37, 3, {}, true, 0, K::Softplus), 301, {}},
-      {"occupancy-like PE4 → 64×4 skip 2 → 1, WN, tangents", make(3, 1, 64, 4, {2}, true, 4, K::Softplus), 77,
+      {"occupancy-like PE4 → 64×4 skip 2 → 1, WN, tangents",
+       make(3, 1, 64, 4, {2}, true, 4, K::Softplus),
+       77,
        {0, 1, 2}},
       {"f_cond-like 73→128×2→27 plain", make(73, 27, 128, 2, {}, false, 0, K::Softplus), 129, {}},
       {"colour-like PE10 → 160×3 skip 2 → 3, tanh", make(6, 3, 160, 3, {2}, true, 10, K::Tanh), 45, {}},

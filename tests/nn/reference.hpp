@@ -183,8 +183,10 @@ std::vector<T> hsoftmax_point(const std::vector<T>& x, const std::vector<int>& p
   std::vector<std::vector<int>> kids(J);
   int root = -1;
   for (size_t j = 0; j < J; ++j) {
-    if (parents[j] < 0) root = int(j);
-    else kids[parents[j]].push_back(int(j));
+    if (parents[j] < 0)
+      root = int(j);
+    else
+      kids[parents[j]].push_back(int(j));
   }
   std::vector<int> gate(J, -1);
   int extra = int(J);
@@ -245,9 +247,12 @@ inline double loss(nn::LossKind k, const HT& z, const HT& y, const std::vector<d
     for (size_t f = 0; f < z.F; ++f) {
       const double a = z.at(0, p, f), b = y.at(0, p, f);
       double l;
-      if (k == nn::LossKind::BCEWithLogits) l = std::max(a, 0.0) - a * b + std::log1p(std::exp(-std::fabs(a)));
-      else if (k == nn::LossKind::MSE) l = (a - b) * (a - b);
-      else l = std::fabs(a - b);
+      if (k == nn::LossKind::BCEWithLogits)
+        l = std::max(a, 0.0) - a * b + std::log1p(std::exp(-std::fabs(a)));
+      else if (k == nn::LossKind::MSE)
+        l = (a - b) * (a - b);
+      else
+        l = std::fabs(a - b);
       total += w * l;
     }
   }

@@ -135,7 +135,8 @@ struct Occupancy {
 };
 
 nn::MlpConfig occupancy_128() {
-  auto j = nn::MlpConfig::load(std::filesystem::path(CTRLAVATAR_SOURCE_DIR) / "nn/configs/occupancy.json").to_json();
+  auto j = nn::MlpConfig::load(std::filesystem::path(CTRLAVATAR_SOURCE_DIR) / "nn/configs/occupancy.json")
+               .to_json();
   j["hidden"] = 128;
   return nn::MlpConfig::from_json(j);
 }
@@ -182,8 +183,8 @@ TEST(NnTraining, OccupancyMlpLearnsATorus) {
   }
   EXPECT_EQ(n_in, 1000u);
   const double iou = double(tp) / double(tp + fp + fn);
-  std::printf("torus: %zu steps of %zu points in %.2f s, BCE %.4f -> %.4f, held-out IoU %.4f\n", kSteps, kBatch,
-              secs, first, last, iou);
+  std::printf("torus: %zu steps of %zu points in %.2f s, BCE %.4f -> %.4f, held-out IoU %.4f\n", kSteps,
+              kBatch, secs, first, last, iou);
   EXPECT_GE(iou, 0.9);
   EXPECT_LT(last, 0.5f * first);
 }
@@ -324,7 +325,9 @@ std::string trained_hash() {
 }
 
 // Run in a child process by the next test (PoCL reads its thread count at start-up).
-TEST(NnTraining, DISABLED_ProbePrintsTheTrainedParameterHash) { std::printf("params-sha256=%s\n", trained_hash().c_str()); }
+TEST(NnTraining, DISABLED_ProbePrintsTheTrainedParameterHash) {
+  std::printf("params-sha256=%s\n", trained_hash().c_str());
+}
 
 TEST(NnTraining, BitIdenticalAcrossPoclThreadCounts) {
   if (test::context().device().is_gpu()) GTEST_SKIP() << "PoCL thread counts only";
@@ -332,12 +335,14 @@ TEST(NnTraining, BitIdenticalAcrossPoclThreadCounts) {
   const std::string self = std::filesystem::read_symlink("/proc/self/exe").string();
   for (const char* threads : {"1", "2"}) {
     std::string out;
-    const int status = test::run_command(std::string("POCL_MAX_PTHREAD_COUNT=") + threads + " '" + self +
-                                             "' --gtest_also_run_disabled_tests"
-                                             " --gtest_filter=NnTraining.DISABLED_ProbePrintsTheTrainedParameterHash",
-                                         out);
+    const int status =
+        test::run_command(std::string("POCL_MAX_PTHREAD_COUNT=") + threads + " '" + self +
+                              "' --gtest_also_run_disabled_tests"
+                              " --gtest_filter=NnTraining.DISABLED_ProbePrintsTheTrainedParameterHash",
+                          out);
     ASSERT_EQ(status, 0) << out;
-    EXPECT_NE(out.find("params-sha256=" + here), std::string::npos) << "POCL_MAX_PTHREAD_COUNT=" << threads << ": " << out;
+    EXPECT_NE(out.find("params-sha256=" + here), std::string::npos)
+        << "POCL_MAX_PTHREAD_COUNT=" << threads << ": " << out;
   }
 }
 
@@ -450,14 +455,16 @@ TEST(NnCheckpoint, EveryCorruptOrMismatchedFileIsAClearError) {
     nn::Mlp mlp(ctx, store, wider);
     store.allocate(ctx);
     nn::Adam adam(ctx, store);
-    expect_error(bytes, "tensor 'l0.v' has 1728 elements in the file, the model needs 1296", cfg, &store, &adam);
+    expect_error(bytes, "tensor 'l0.v' has 1728 elements in the file, the model needs 1296", cfg, &store,
+                 &adam);
   }
   {
     nn::ParameterStore store;
     nn::Mlp mlp(ctx, store, cfg, "", /*group=*/1);
     store.allocate(ctx);
     nn::Adam adam(ctx, store);
-    expect_error(bytes, "tensor 'l0.v' is in parameter group 0 in the file, the model has group 1", cfg, &store, &adam);
+    expect_error(bytes, "tensor 'l0.v' is in parameter group 0 in the file, the model has group 1", cfg,
+                 &store, &adam);
   }
   {
     nn::ParameterStore store;

@@ -47,7 +47,8 @@ TEST(Camera, TurntableOfFourIsFrontLeftBackRight) {
   const Vector3d c(0, 1, 0);
   const auto t = turntable(c, o);
   ASSERT_EQ(t.size(), 4u);
-  const Vector3d expect[4] = {Vector3d(0, 1, 2.5), Vector3d(2.5, 1, 0), Vector3d(0, 1, -2.5), Vector3d(-2.5, 1, 0)};
+  const Vector3d expect[4] = {Vector3d(0, 1, 2.5), Vector3d(2.5, 1, 0), Vector3d(0, 1, -2.5),
+                              Vector3d(-2.5, 1, 0)};
   for (int k = 0; k < 4; ++k) {
     EXPECT_LT((t[k].position() - expect[k]).norm(), 1e-12) << k;
     EXPECT_NEAR(t[k].project(t[k].to_camera(c)).x(), 255.5, 1e-9);
@@ -99,7 +100,8 @@ TEST(Camera, BadCamerasSayWhatIsWrong) {
   c.width = 64;
   c.fx = NAN;
   EXPECT_THROW(c.validate(), std::invalid_argument);
-  EXPECT_THROW(look_at_rotation(Vector3d(0, 3, 0), Vector3d::Zero(), Vector3d::UnitY()), std::invalid_argument);
+  EXPECT_THROW(look_at_rotation(Vector3d(0, 3, 0), Vector3d::Zero(), Vector3d::UnitY()),
+               std::invalid_argument);
 }
 
 TEST(Camera, JsonRoundTripAndErrorsNameTheField) {

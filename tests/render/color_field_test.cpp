@@ -20,7 +20,9 @@ using render::ColourField;
 
 namespace {
 
-nn::MlpConfig reference_config() { return ColourField::load_config(CTRLAVATAR_SOURCE_DIR "/nn/configs/colour.json"); }
+nn::MlpConfig reference_config() {
+  return ColourField::load_config(CTRLAVATAR_SOURCE_DIR "/nn/configs/colour.json");
+}
 
 // The same shape of network, small: PE₂ of six inputs (30), 6 × 40, skip at 3, sigmoid.
 nn::MlpConfig small_config() {
@@ -78,7 +80,8 @@ std::vector<double> fd_grads(const nn::MlpConfig& c, std::vector<double> params,
   const std::vector<double> rd(r.begin(), r.end());
   std::vector<double> g;
   for (size_t i : which) {
-    const auto one = test::finite_differences(params, i, i + 1, [&] { return nnref::dot(nnref::mlp(c, params, in), rd); });
+    const auto one =
+        test::finite_differences(params, i, i + 1, [&] { return nnref::dot(nnref::mlp(c, params, in), rd); });
     g.push_back(one[0]);
   }
   return g;
@@ -94,8 +97,8 @@ std::vector<size_t> sample(const nn::ParameterStore& s, size_t per_view) {
   return idx;
 }
 
-test::Check check_field(const nn::MlpConfig& c, size_t V, size_t per_view, const std::string& options, size_t chunk,
-                        unsigned seed) {
+test::Check check_field(const nn::MlpConfig& c, size_t V, size_t per_view, const std::string& options,
+                        size_t chunk, unsigned seed) {
   auto& ctx = test::context();
   ColourField f(ctx, c, options);
   f.initialize(ctx, seed);
@@ -175,7 +178,8 @@ TEST(ColourField, ChunkedRunsRecomputeAndAgree) {
 
 TEST(ColourField, MutatedBackwardIsCaught) {
   const auto check = check_field(small_config(), 7, 1u << 30, "-DCTRLAVATAR_MUTATE_BACKWARD=1", 0, 3);
-  EXPECT_GT(check.failed, check.checked / 4) << "the mutation dropped the blue gradient, yet the check passed";
+  EXPECT_GT(check.failed, check.checked / 4)
+      << "the mutation dropped the blue gradient, yet the check passed";
 }
 
 TEST(ColourField, RerunsAreBitIdentical) {

@@ -132,7 +132,8 @@ TEST(Ssim, DataRangeScalesTheConstants) {
   for (auto& v : p.a) v *= 255.0f;
   for (auto& v : p.b) v *= 255.0f;
   ocl::Buffer<float> a(ctx, p.a, "a"), b(ctx, p.b, "b");
-  EXPECT_NEAR(losses.ssim(a, b, s, nullptr, 1.0f, false, 255.0f), lossref::ssim(dbl(p.a), dbl(p.b), s, 255.0), 2e-5);
+  EXPECT_NEAR(losses.ssim(a, b, s, nullptr, 1.0f, false, 255.0f), lossref::ssim(dbl(p.a), dbl(p.b), s, 255.0),
+              2e-5);
 }
 
 TEST(Ssim, GradientMatchesFiniteDifferencesAndAMutationIsCaught) {

@@ -28,7 +28,8 @@ inline double l1(const std::vector<double>& a, const std::vector<double>& b) {
 }
 
 // The reference SSIM: a 2-D Gaussian window, zero padding, mean of the map.
-inline double ssim(const std::vector<double>& a, const std::vector<double>& b, const ImageShape& s, double L = 1.0) {
+inline double ssim(const std::vector<double>& a, const std::vector<double>& b, const ImageShape& s,
+                   double L = 1.0) {
   const double* g = render::ssim_gaussian();
   const double C1 = (0.01 * L) * (0.01 * L), C2 = (0.03 * L) * (0.03 * L);
   double total = 0;
@@ -75,7 +76,8 @@ inline Map conv_relu(const Map& x, const std::vector<double>& W, const std::vect
             for (int ky = 0; ky < 3; ++ky)
               for (int kx = 0; kx < 3; ++kx)
                 acc += W[((o * cin + c) * 3 + ky) * 3 + kx] * at(x.v, x.s, n, i + ky - 1, j + kx - 1, c);
-          y.v[((n * x.s.height + size_t(i)) * x.s.width + size_t(j)) * cout + o] = relu ? std::max(acc, 0.0) : acc;
+          y.v[((n * x.s.height + size_t(i)) * x.s.width + size_t(j)) * cout + o] =
+              relu ? std::max(acc, 0.0) : acc;
         }
   return y;
 }
@@ -91,7 +93,8 @@ inline Map maxpool(const Map& x) {
       for (size_t j = 0; j < y.s.width; ++j)
         for (size_t c = 0; c < y.s.channels; ++c) {
           double m = -INFINITY;
-          for (int d = 0; d < 4; ++d) m = std::max(m, at(x.v, x.s, n, long(2 * i + d / 2), long(2 * j + d % 2), c));
+          for (int d = 0; d < 4; ++d)
+            m = std::max(m, at(x.v, x.s, n, long(2 * i + d / 2), long(2 * j + d % 2), c));
           y.v[((n * y.s.height + i) * y.s.width + j) * y.s.channels + c] = m;
         }
   return y;
@@ -112,7 +115,8 @@ inline Map prepare(const Map& x) {
         for (size_t c = 0; c < y.s.channels; ++c) {
           double v = 0;
           if (halve) {
-            for (int d = 0; d < 4; ++d) v += 0.25 * at(x.v, x.s, n, long(2 * i + d / 2), long(2 * j + d % 2), c);
+            for (int d = 0; d < 4; ++d)
+              v += 0.25 * at(x.v, x.s, n, long(2 * i + d / 2), long(2 * j + d % 2), c);
           } else {
             v = at(x.v, x.s, n, long(i), long(j), c);
           }

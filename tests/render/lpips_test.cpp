@@ -31,7 +31,8 @@ render::LpipsWeights small_lpips(unsigned seed) {
     c.weight = test::random_floats(c.cout * c.cin * 9, seed + 7 * unsigned(l), -1.7f * s, 1.7f * s);
     c.bias = test::random_floats(c.cout, seed + 7 * unsigned(l) + 1, -0.1f, 0.1f);
     w.convs.push_back(c);
-    if (render::lpips_block_end(l)) w.heads.push_back(test::random_floats(c.cout, seed + 100 + unsigned(l), 0.05f, 1.0f));
+    if (render::lpips_block_end(l))
+      w.heads.push_back(test::random_floats(c.cout, seed + 100 + unsigned(l), 0.05f, 1.0f));
   }
   return w;
 }
@@ -64,7 +65,8 @@ double lpips_reference(const std::vector<float>& a, const std::vector<float>& b,
     double sum = 0;
     for (size_t p = 0; p < P; ++p) {
       double na = 0, nb = 0;
-      for (size_t c = 0; c < C; ++c) na += fa[h].v[p * C + c] * fa[h].v[p * C + c], nb += fb[h].v[p * C + c] * fb[h].v[p * C + c];
+      for (size_t c = 0; c < C; ++c)
+        na += fa[h].v[p * C + c] * fa[h].v[p * C + c], nb += fb[h].v[p * C + c] * fb[h].v[p * C + c];
       na = std::sqrt(na) + 1e-10, nb = std::sqrt(nb) + 1e-10;
       for (size_t c = 0; c < C; ++c) {
         const double d = fa[h].v[p * C + c] / na - fb[h].v[p * C + c] / nb;

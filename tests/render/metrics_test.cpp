@@ -30,7 +30,8 @@ double psnr_uint8_wrapped(const std::vector<uint8_t>& a, const std::vector<uint8
 std::vector<render::Camera> views(int w, int h, int n) {
   std::vector<render::Camera> c;
   for (int i = 0; i < n; ++i) {
-    render::Camera k = render::orthographic_camera(w, h, 1.0, Eigen::Vector3d(0, 0, 5), Eigen::Vector3d::Zero());
+    render::Camera k =
+        render::orthographic_camera(w, h, 1.0, Eigen::Vector3d(0, 0, 5), Eigen::Vector3d::Zero());
     k.name = "view" + std::to_string(i);
     c.push_back(k);
   }
@@ -46,8 +47,10 @@ TEST(Psnr, ConstantOffsetOverCoveredPixelsIsAnalytic) {
   const auto base = test::random_floats(3 * P, 3, 0.1f, 0.8f);
   for (size_t p = 0; p < P; ++p) {
     const bool covered = p % 3 != 0;
-    if (p % 2) ia[p] = covered ? 1 : -1;
-    else ib[p] = covered ? 2 : -1;
+    if (p % 2)
+      ia[p] = covered ? 1 : -1;
+    else
+      ib[p] = covered ? 2 : -1;
     for (int c = 0; c < 3; ++c) {
       a[3 * p + c] = base[3 * p + c];
       // Uncovered pixels differ hugely: they must not count.
@@ -95,7 +98,8 @@ TEST(AppearanceMetrics, PerViewAndOverallSsimOfIdenticalViewsIsOne) {
   std::vector<int32_t> ids(V * pixels, 0);
   for (size_t i = 0; i < ids.size(); i += 5) ids[i] = -1;
   auto other = img;
-  for (size_t i = pixels * 3; i < 2 * pixels * 3; ++i) other[i] = std::min(1.0f, other[i] + 0.1f);  // view 1 only
+  for (size_t i = pixels * 3; i < 2 * pixels * 3; ++i)
+    other[i] = std::min(1.0f, other[i] + 0.1f);  // view 1 only
   const auto m = render::appearance_metrics(ctx, cams, other, ids, img, ids);
   ASSERT_EQ(m.views.size(), 3u);
   EXPECT_TRUE(std::isinf(m.views[0].psnr));
@@ -114,8 +118,10 @@ TEST(AppearanceMetrics, PerViewAndOverallSsimOfIdenticalViewsIsOne) {
   EXPECT_EQ(j["views"][0]["psnr"], "inf");
   EXPECT_TRUE(j["lpips"].is_null());
   EXPECT_EQ(j["views"][1]["view"], "view1");
-  EXPECT_THROW(render::appearance_metrics(ctx, cams, other, ids, img, ids, "no-such-lpips.bin"), std::exception);
-  EXPECT_THROW(render::appearance_metrics(ctx, cams, std::vector<float>(5), ids, img, ids), std::invalid_argument);
+  EXPECT_THROW(render::appearance_metrics(ctx, cams, other, ids, img, ids, "no-such-lpips.bin"),
+               std::exception);
+  EXPECT_THROW(render::appearance_metrics(ctx, cams, std::vector<float>(5), ids, img, ids),
+               std::invalid_argument);
 }
 
 TEST(SideBySide, ThreePanelsReadBack) {
@@ -127,8 +133,8 @@ TEST(SideBySide, ThreePanelsReadBack) {
   const auto img = geometry::read_rgb_image(dir / "front.png");
   EXPECT_EQ(img.width, 3 * W);
   EXPECT_EQ(img.height, H);
-  EXPECT_EQ(img.at(1, 1, 0), 204);       // ours 0.8
-  EXPECT_EQ(img.at(W + 1, 1, 0), 51);    // truth 0.2
+  EXPECT_EQ(img.at(1, 1, 0), 204);          // ours 0.8
+  EXPECT_EQ(img.at(W + 1, 1, 0), 51);       // truth 0.2
   EXPECT_EQ(img.at(2 * W + 1, 1, 0), 153);  // |0.8 − 0.2|
   size_t files = 0;
   for (const auto& e : std::filesystem::directory_iterator(dir)) files += e.is_regular_file();

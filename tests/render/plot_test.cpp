@@ -89,7 +89,8 @@ TEST(Plot, HorizontalLineLandsOnTheExpectedRow) {
   const int expected = static_cast<int>(std::lround(0.5 * (top + bottom)));
   const std::vector<int> rows = rows_with(image, column, plot_palette()[0]);
   ASSERT_FALSE(rows.empty()) << "the flat series is not drawn in column " << column;
-  for (int r : rows) EXPECT_LE(std::abs(r - expected), 1) << "flat series pixel on row " << r << ", expected " << expected;
+  for (int r : rows)
+    EXPECT_LE(std::abs(r - expected), 1) << "flat series pixel on row " << r << ", expected " << expected;
   EXPECT_TRUE(is(image, column, expected, plot_palette()[0]));
 
   // The diagonal at a quarter of the way passes a quarter of the way up.
@@ -128,11 +129,13 @@ TEST(Plot, LogAxisPlacesDecadesEvenly) {
 
 TEST(Plot, LegendShowsEverySeriesColour) {
   // The third series has no finite point: its colour can only come from the legend.
-  const PlotSeries a{"total", {0, 1, 2}, {3, 2, 1}}, b{"occupancy", {0, 1, 2}, {2, 1.5, 0.5}}, c{"never", {0, 1}, {kNaN, kNaN}};
+  const PlotSeries a{"total", {0, 1, 2}, {3, 2, 1}}, b{"occupancy", {0, 1, 2}, {2, 1.5, 0.5}},
+      c{"never", {0, 1}, {kNaN, kNaN}};
   PlotOptions options;
   options.title = "Legend";
   const RgbImage image = draw_line_plot({a, b, c}, options);
-  for (int k = 0; k < 3; ++k) EXPECT_TRUE(image_has(image, plot_palette()[static_cast<size_t>(k)])) << "series " << k;
+  for (int k = 0; k < 3; ++k)
+    EXPECT_TRUE(image_has(image, plot_palette()[static_cast<size_t>(k)])) << "series " << k;
   EXPECT_FALSE(image_has(image, plot_palette()[3])) << "a colour of no series is drawn";
   // Without the legend's third entry the colour is absent: the check can fail.
   EXPECT_FALSE(image_has(draw_line_plot({a, b}, options), plot_palette()[2]));
@@ -212,7 +215,8 @@ TEST(Plot, WritesTheSamePixelsAsPngAndLeavesNoTemporary) {
   const RgbImage back = ctrlavatar::geometry::read_rgb_image(path);
   EXPECT_EQ(back.rgb, draw_line_plot({a}, options).rgb);
   size_t files = 0;
-  for (const auto& entry : fs::directory_iterator(path.parent_path())) files += entry.path().filename().string().rfind("plot.png", 0) == 0;
+  for (const auto& entry : fs::directory_iterator(path.parent_path()))
+    files += entry.path().filename().string().rfind("plot.png", 0) == 0;
   EXPECT_EQ(files, 1u) << "a temporary file was left beside the plot";
   fs::remove_all(path.parent_path());
 }
@@ -261,7 +265,8 @@ TEST(LossJsonl, NamesTheFileAndLineOfABadRecord) {
     }
     return std::string("no error");
   };
-  const std::string broken = message_for("{\"step\": 0, \"total\": 1}\n{\"step\": 1, total}\n{\"step\": 2, \"total\": 1}\n");
+  const std::string broken =
+      message_for("{\"step\": 0, \"total\": 1}\n{\"step\": 1, total}\n{\"step\": 2, \"total\": 1}\n");
   EXPECT_NE(broken.find("bad.jsonl"), std::string::npos) << broken;
   EXPECT_NE(broken.find("line 2"), std::string::npos) << broken;
   // A bad last line that did end with its newline was written whole: an error, not a truncation.

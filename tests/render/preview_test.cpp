@@ -13,7 +13,9 @@ using namespace ctrlavatar::geometry;
 
 namespace {
 
-bool covered(const PreviewImage& img, int x, int y) { return img.at(x, y, 0) != 255 || img.at(x, y, 1) != 255 || img.at(x, y, 2) != 255; }
+bool covered(const PreviewImage& img, int x, int y) {
+  return img.at(x, y, 0) != 255 || img.at(x, y, 1) != 255 || img.at(x, y, 2) != 255;
+}
 
 struct Box {
   int x0 = 1 << 30, x1 = -1, y0 = 1 << 30, y1 = -1;
@@ -24,7 +26,8 @@ Box silhouette(const PreviewImage& img, int from, int to) {
   for (int y = 0; y < img.height; ++y)
     for (int x = from; x < to; ++x)
       if (covered(img, x, y)) {
-        b.x0 = std::min(b.x0, x), b.x1 = std::max(b.x1, x), b.y0 = std::min(b.y0, y), b.y1 = std::max(b.y1, y);
+        b.x0 = std::min(b.x0, x), b.x1 = std::max(b.x1, x), b.y0 = std::min(b.y0, y),
+        b.y1 = std::max(b.y1, y);
         ++b.pixels;
       }
   return b;
@@ -35,7 +38,8 @@ Box silhouette(const PreviewImage& img, int from, int to) {
 TEST(Preview, MakeHumanFrontAndSide) {
   REQUIRE_SHARED("bodies/makehuman-cc0.glb");
   const GltfSkinnedModel g = load_gltf_skin(test::shared_data("bodies/makehuman-cc0.glb"));
-  const PreviewImage img = render_preview(g.body.template_vertices, g.body.triangles, g.body.up, g.body.part_labels);
+  const PreviewImage img =
+      render_preview(g.body.template_vertices, g.body.triangles, g.body.up, g.body.part_labels);
   ASSERT_EQ(img.width, 800);
   ASSERT_EQ(img.height, 600);
   const Box front = silhouette(img, 0, 400), side = silhouette(img, 400, 800);
@@ -51,7 +55,8 @@ TEST(Preview, MakeHumanFrontAndSide) {
   const int mid = (front.x0 + front.x1 + 1) / 2;
   for (int y = 0; y < img.height; ++y)
     for (int dx = 0; dx < 200; ++dx) {
-      const bool a = mid + dx < 400 && covered(img, mid + dx, y), b = mid - 1 - dx >= 0 && covered(img, mid - 1 - dx, y);
+      const bool a = mid + dx < 400 && covered(img, mid + dx, y),
+                 b = mid - 1 - dx >= 0 && covered(img, mid - 1 - dx, y);
       both += a && b;
       either += a || b;
     }

@@ -15,7 +15,8 @@ int main() {
   std::vector<float> g(img.image.size());
   for (size_t i = 0; i < g.size(); ++i) g[i] = static_cast<float>((i * 2654435761u) % 1000) * 1e-3f - 0.5f;
   const auto grad = r.backward(g);
-  std::printf("image=%016llx ids=%016llx grads=%016llx\n", static_cast<unsigned long long>(test::fnv(img.image)),
+  std::printf("image=%016llx ids=%016llx grads=%016llx\n",
+              static_cast<unsigned long long>(test::fnv(img.image)),
               static_cast<unsigned long long>(test::fnv(img.ids, test::fnv(img.barys, test::fnv(img.depth)))),
               static_cast<unsigned long long>(test::fnv(grad.attributes, test::fnv(grad.texture))));
   std::printf("compute_units=%u\n", ctx->device().compute_units);

@@ -14,13 +14,15 @@ namespace ctrlavatar::test {
 // channels and random uvs in [0, 1]^2 per vertex (vertices not shared) plus a fan of shared ones.
 inline render::RasterMesh random_soup(size_t n, int C, unsigned seed, float size = 0.25f) {
   std::mt19937 rng(seed);
-  std::uniform_real_distribution<float> box(-0.6f, 0.6f), off(-1.0f, 1.0f), unit(0.02f, 0.98f), val(-1.0f, 1.0f);
+  std::uniform_real_distribution<float> box(-0.6f, 0.6f), off(-1.0f, 1.0f), unit(0.02f, 0.98f),
+      val(-1.0f, 1.0f);
   render::RasterMesh m;
   m.channels = C;
   for (size_t t = 0; t < n; ++t) {
     const float cx = box(rng), cy = box(rng), cz = box(rng);
     for (int i = 0; i < 3; ++i) {
-      m.positions.insert(m.positions.end(), {cx + size * off(rng), cy + size * off(rng), cz + size * off(rng)});
+      m.positions.insert(m.positions.end(),
+                         {cx + size * off(rng), cy + size * off(rng), cz + size * off(rng)});
       m.uvs.insert(m.uvs.end(), {unit(rng), unit(rng)});
       for (int k = 0; k < C; ++k) m.attributes.push_back(val(rng));
       m.triangles.push_back(static_cast<uint32_t>(3 * t + i));
@@ -61,8 +63,10 @@ inline std::vector<render::Camera> mixed_cameras(int w, int h) {
   render::Camera o = ref[2];
   o.height = h, o.cy = 0.5 * (h - 1);
   c.push_back(o);
-  c.push_back(render::perspective_camera(w, h, 50.0, Eigen::Vector3d(0.4, 0.3, 2.5), Eigen::Vector3d::Zero()));
-  render::Camera close = render::perspective_camera(w, h, 70.0, Eigen::Vector3d(0.05, -0.1, 0.45), Eigen::Vector3d::Zero());
+  c.push_back(
+      render::perspective_camera(w, h, 50.0, Eigen::Vector3d(0.4, 0.3, 2.5), Eigen::Vector3d::Zero()));
+  render::Camera close =
+      render::perspective_camera(w, h, 70.0, Eigen::Vector3d(0.05, -0.1, 0.45), Eigen::Vector3d::Zero());
   close.near = 0.05;
   c.push_back(close);
   return c;

@@ -70,7 +70,8 @@ TEST(Rasterizer, DiskCoversPiRSquaredAndEachPixelOnce) {
     std::vector<uint32_t> tri;
     for (int k = 0; k < N; ++k) {
       const double a = 2 * M_PI * k / N;
-      p.insert(p.end(), {static_cast<float>(centre.x() + R * std::cos(a)), static_cast<float>(centre.y() + R * std::sin(a)), 0.0f});
+      p.insert(p.end(), {static_cast<float>(centre.x() + R * std::cos(a)),
+                         static_cast<float>(centre.y() + R * std::sin(a)), 0.0f});
       tri.insert(tri.end(), {0u, 1u + k, 1u + (k + 1) % N});
     }
     const RasterMesh m = mesh_of(p, tri);
@@ -117,7 +118,8 @@ TEST(Rasterizer, EdgeThroughPixelCentresIsCoveredOnceTopLeftRule) {
   EXPECT_EQ(diagonal, 38u);
   // The same pair seen in perspective from an oblique camera: still no overlap, no gap.
   const Camera persp = perspective_camera(97, 89, 60.0, Vector3d(21, 18, 35), Vector3d(21, 21, 0));
-  const auto pa = coverage(r, only(m, 0), persp), pb = coverage(r, only(m, 1), persp), pboth = coverage(r, m, persp);
+  const auto pa = coverage(r, only(m, 0), persp), pb = coverage(r, only(m, 1), persp),
+             pboth = coverage(r, m, persp);
   size_t n = 0;
   for (size_t i = 0; i < pa.size(); ++i) {
     EXPECT_EQ(pa[i] + pb[i], pboth[i]) << i;
@@ -146,7 +148,8 @@ void expect_ray_plane(const RasterImages& img, const Camera& cam, const Vector3d
       const double z = cam.to_camera(hit).z();
       const bool inside = b1 >= 0 && b2 >= 0 && b1 + b2 <= 1 && z >= cam.near &&
                           (cam.projection == Projection::Orthographic || t > 0);
-      const double margin = std::min({std::abs(b1), std::abs(b2), std::abs(1 - b1 - b2), std::abs(z - cam.near)});
+      const double margin =
+          std::min({std::abs(b1), std::abs(b2), std::abs(1 - b1 - b2), std::abs(z - cam.near)});
       const size_t p = img.pixel(0, x, y);
       const bool got = img.ids[p] == 0;
       if (got != inside) {
@@ -155,7 +158,8 @@ void expect_ray_plane(const RasterImages& img, const Camera& cam, const Vector3d
       }
       if (!got) continue;
       ++*covered;
-      for (int k = 0; k < 3; ++k) EXPECT_NEAR(img.image[3 * p + k], hit(k), 2e-5 * (1 + hit.norm())) << x << "," << y;
+      for (int k = 0; k < 3; ++k)
+        EXPECT_NEAR(img.image[3 * p + k], hit(k), 2e-5 * (1 + hit.norm())) << x << "," << y;
       EXPECT_NEAR(img.depth[p], z, 2e-5 * (1 + std::abs(z)));
       EXPECT_NEAR(img.barys[2 * p], b1, 1e-4);
       EXPECT_NEAR(img.barys[2 * p + 1], b2, 1e-4);
@@ -216,7 +220,8 @@ TEST(Rasterizer, WholeImagesMatchTheHostRasterizer) {
   for (size_t p = 0; p < dev.ids.size(); ++p) {
     covered += dev.ids[p] >= 0;
     for (int k = 0; k < 5; ++k) bad += !(std::abs(dev.image[5 * p + k] - host.image[5 * p + k]) <= 1e-5f);
-    if (dev.ids[p] >= 0) bad += !(std::abs(dev.depth[p] - host.depth[p]) <= 1e-5f * (1 + std::abs(host.depth[p])));
+    if (dev.ids[p] >= 0)
+      bad += !(std::abs(dev.depth[p] - host.depth[p]) <= 1e-5f * (1 + std::abs(host.depth[p])));
   }
   EXPECT_EQ(bad, 0u);
   EXPECT_GT(covered, dev.ids.size() / 4);
@@ -253,7 +258,8 @@ TEST(Rasterizer, SameBitsOnRerunsAndInAnyTriangleOrder) {
   ocl::Buffer<float> gdev(test::context(), g, "test grad image");
   r.backward_on_device(gdev);
   EXPECT_EQ(test::fnv(r.image_buffer().download(test::context().queue())), test::fnv(a.image));
-  EXPECT_EQ(test::fnv(r.grad_attributes_buffer().download(test::context().queue())), test::fnv(ga.attributes));
+  EXPECT_EQ(test::fnv(r.grad_attributes_buffer().download(test::context().queue())),
+            test::fnv(ga.attributes));
   EXPECT_EQ(test::fnv(r.grad_texture_buffer().download(test::context().queue())), test::fnv(ga.texture));
   // Reversed triangle order (depths differ almost surely): the same picture, ids renamed.
   RasterMesh rev = m;
@@ -295,7 +301,8 @@ TEST(Rasterizer, AMillionTinyTrianglesInOneTileAreAllKept) {
   for (size_t t = 0; t < N; ++t) {
     const float cx = static_cast<float>(t % 8), cy = static_cast<float>((t / 8) % 8);
     const float z = 2.0f - static_cast<float>(t) / 2097152.0f;  // 2 - t/2^21: distinct, exact
-    m.positions.insert(m.positions.end(), {cx - 0.3f, cy - 0.25f, z, cx + 0.3f, cy - 0.2f, z, cx, cy + 0.3f, z});
+    m.positions.insert(m.positions.end(),
+                       {cx - 0.3f, cy - 0.25f, z, cx + 0.3f, cy - 0.2f, z, cx, cy + 0.3f, z});
     m.triangles.insert(m.triangles.end(), {static_cast<uint32_t>(3 * t), static_cast<uint32_t>(3 * t + 1),
                                            static_cast<uint32_t>(3 * t + 2)});
   }
@@ -309,7 +316,8 @@ TEST(Rasterizer, AMillionTinyTrianglesInOneTileAreAllKept) {
         EXPECT_EQ(id, -1);
         continue;
       }
-      const int last = static_cast<int>(N - 64) + ((static_cast<int>(N) + y * 8 + x) % 64 + 64 - static_cast<int>(N % 64)) % 64;
+      const int last = static_cast<int>(N - 64) +
+                       ((static_cast<int>(N) + y * 8 + x) % 64 + 64 - static_cast<int>(N % 64)) % 64;
       EXPECT_EQ(id, last) << x << "," << y;
       EXPECT_EQ(static_cast<size_t>(id) % 64, static_cast<size_t>(y * 8 + x));
     }
@@ -319,15 +327,16 @@ TEST(Rasterizer, DegenerateOffscreenAndBehindTrianglesDrawNothing) {
   Rasterizer r(test::context());
   r.poison_outputs = true;
   const Camera cam = perspective_camera(64, 48, 60.0, Vector3d(0, 0, 2), Vector3d(0, 0, 0));
-  RasterMesh m = mesh_of({// 0: a collinear triangle, 1: a repeated vertex, 2: far off-screen,
-                          // 3: behind the camera, 4: an ordinary one (drawn), 5: edge-on to the camera.
-                          -0.5, -0.5, 0, 0, 0, 0, 0.5, 0.5, 0,        //
-                          0.2, 0.1, 0, 0.2, 0.1, 0, -0.3, 0.4, 0,     //
-                          30, 30, 0, 31, 30, 0, 30, 31, 0,            //
-                          -0.5, -0.5, 3, 0.5, -0.5, 3, 0, 0.5, 3,     //
-                          -0.2, -0.2, 0.1, 0.3, -0.1, 0.1, 0, 0.3, 0.1,  //
-                          0, -0.5, 0, 0, 0.5, 0, 0, 0, 1},
-                         {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17}, 1);
+  RasterMesh m = mesh_of(
+      {// 0: a collinear triangle, 1: a repeated vertex, 2: far off-screen,
+       // 3: behind the camera, 4: an ordinary one (drawn), 5: edge-on to the camera.
+       -0.5, -0.5, 0,   0,   0,    0,   0.5,  0.5, 0,    //
+       0.2,  0.1,  0,   0.2, 0.1,  0,   -0.3, 0.4, 0,    //
+       30,   30,   0,   31,  30,   0,   30,   31,  0,    //
+       -0.5, -0.5, 3,   0.5, -0.5, 3,   0,    0.5, 3,    //
+       -0.2, -0.2, 0.1, 0.3, -0.1, 0.1, 0,    0.3, 0.1,  //
+       0,    -0.5, 0,   0,   0.5,  0,   0,    0,   1},
+      {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17}, 1);
   r.set_mesh(m);
   const auto img = r.render({cam}, {0.0f});
   size_t drawn = 0;
@@ -354,7 +363,8 @@ TEST(Rasterizer, DegenerateOffscreenAndBehindTrianglesDrawNothing) {
     r.set_mesh(bad);
     FAIL();
   } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("triangles: triangle 1 uses vertex 99"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("triangles: triangle 1 uses vertex 99"), std::string::npos)
+        << e.what();
   }
   bad = m;
   bad.positions[7] = NAN;
@@ -385,8 +395,10 @@ double image_loss(const RasterImages& img, const RasterMesh& m, const std::vecto
     const float s = u * tex.width - 0.5f, tt = (1.0f - vv) * tex.height - 0.5f;
     const float fs = std::floor(s), ft = std::floor(tt);
     const double as = s - fs, at = tt - ft;
-    const int x0 = std::clamp(static_cast<int>(fs), 0, tex.width - 1), x1 = std::clamp(static_cast<int>(fs) + 1, 0, tex.width - 1);
-    const int y0 = std::clamp(static_cast<int>(ft), 0, tex.height - 1), y1 = std::clamp(static_cast<int>(ft) + 1, 0, tex.height - 1);
+    const int x0 = std::clamp(static_cast<int>(fs), 0, tex.width - 1),
+              x1 = std::clamp(static_cast<int>(fs) + 1, 0, tex.width - 1);
+    const int y0 = std::clamp(static_cast<int>(ft), 0, tex.height - 1),
+              y1 = std::clamp(static_cast<int>(ft) + 1, 0, tex.height - 1);
     const int idx[4] = {y0 * tex.width + x0, y0 * tex.width + x1, y1 * tex.width + x0, y1 * tex.width + x1};
     const double wt[4] = {(1 - as) * (1 - at), as * (1 - at), (1 - as) * at, as * at};
     for (int k = 0; k < CT; ++k)
@@ -405,7 +417,8 @@ std::pair<double, double> gradient_errors(Rasterizer& r, const RasterMesh& m, co
   const auto img = r.render(cams, bg);
   const std::vector<float> w = test::random_floats(img.image.size(), 21);
   const auto g = r.backward(w);
-  std::vector<double> attr(m.attributes.begin(), m.attributes.end()), texels(tex.texels.begin(), tex.texels.end());
+  std::vector<double> attr(m.attributes.begin(), m.attributes.end()),
+      texels(tex.texels.begin(), tex.texels.end());
   const double h = 1e-3;
   std::mt19937 rng(5);
   double worst_a = 0, worst_t = 0;
@@ -460,13 +473,15 @@ TEST(Rasterizer, BitIdenticalAcrossPoclThreadCounts) {
   for (size_t i = 0; i < g.size(); ++i) g[i] = static_cast<float>((i * 2654435761u) % 1000) * 1e-3f - 0.5f;
   const auto grad = r.backward(g);
   char here[128];
-  std::snprintf(here, sizeof here, "image=%016llx ids=%016llx grads=%016llx",
-                static_cast<unsigned long long>(test::fnv(img.image)),
-                static_cast<unsigned long long>(test::fnv(img.ids, test::fnv(img.barys, test::fnv(img.depth)))),
-                static_cast<unsigned long long>(test::fnv(grad.attributes, test::fnv(grad.texture))));
+  std::snprintf(
+      here, sizeof here, "image=%016llx ids=%016llx grads=%016llx",
+      static_cast<unsigned long long>(test::fnv(img.image)),
+      static_cast<unsigned long long>(test::fnv(img.ids, test::fnv(img.barys, test::fnv(img.depth)))),
+      static_cast<unsigned long long>(test::fnv(grad.attributes, test::fnv(grad.texture))));
   for (const char* threads : {"1", "2"}) {
     std::string out;
-    const int status = test::run_command(std::string("POCL_MAX_PTHREAD_COUNT=") + threads + " " + CTRLAVATAR_RASTER_PROBE, out);
+    const int status = test::run_command(
+        std::string("POCL_MAX_PTHREAD_COUNT=") + threads + " " + CTRLAVATAR_RASTER_PROBE, out);
     ASSERT_EQ(status, 0) << out;
     EXPECT_EQ(out.substr(0, out.find('\n')), here) << "POCL_MAX_PTHREAD_COUNT=" << threads;
     if (test::context().device().platform_name.find("Portable Computing Language") != std::string::npos &&
@@ -488,7 +503,7 @@ TEST(Rasterizer, AScanQuadShowsItsTextureTheRightWayUp) {
   geometry::RgbImage image;
   image.width = 4, image.height = 2;
   image.rgb.assign(4 * 2 * 3, 0);
-  image.rgb[0] = 255;                  // (0, 0): top left, red
+  image.rgb[0] = 255;                    // (0, 0): top left, red
   image.rgb[(1 * 4 + 3) * 3 + 2] = 255;  // (3, 1): bottom right, blue
   Rasterizer r(test::context());
   r.set_mesh(raster_mesh(quad));
@@ -496,7 +511,7 @@ TEST(Rasterizer, AScanQuadShowsItsTextureTheRightWayUp) {
   const auto img = r.render({reference_views(Vector3d::Zero(), 64)[0]}, std::vector<float>(6, 0.5f));
   ASSERT_EQ(img.channels, 6);
   auto at = [&](int x, int y, int k) { return img.image[img.pixel(0, x, y) * 6 + k]; };
-  EXPECT_NEAR(at(2, 2, 3), 1.0f, 1e-6);   // top left: red texel (clamped at the border)
+  EXPECT_NEAR(at(2, 2, 3), 1.0f, 1e-6);  // top left: red texel (clamped at the border)
   EXPECT_NEAR(at(2, 2, 5), 0.0f, 1e-6);
   EXPECT_NEAR(at(61, 61, 5), 1.0f, 1e-6);  // bottom right: blue texel
   EXPECT_NEAR(at(61, 61, 3), 0.0f, 1e-6);

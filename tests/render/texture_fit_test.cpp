@@ -42,7 +42,8 @@ Limb make_limb(int rings, int segments) {
   geometry::Triangles T(long(s.triangle_count()), 3);
   for (size_t i = 0; i < V; ++i) {
     // Poles from z to y; semi-axes 0.25, 0.7, 0.25.
-    const double px = 0.25 * s.positions[3 * i], py = 0.7 * s.positions[3 * i + 2], pz = 0.25 * s.positions[3 * i + 1];
+    const double px = 0.25 * s.positions[3 * i], py = 0.7 * s.positions[3 * i + 2],
+                 pz = 0.25 * s.positions[3 * i + 1];
     P(long(i), 0) = px, P(long(i), 1) = py, P(long(i), 2) = pz;
   }
   for (size_t t = 0; t < s.triangle_count(); ++t) {
@@ -129,10 +130,14 @@ std::vector<render::Camera> held_out_views(int resolution, double half_window) {
 
 TEST(TextureFit, ColourMlpReaches30DbOnHeldOutViewsOfHeldOutPoses) {
   auto& ctx = test::context();
-  // Defaults sized for CI (~6 s of CPU on 2 cores); FIT_RES / FIT_STEPS / FIT_RINGS (and FIT_VGG, a VGG16 weights file) override them for
-  // measurements (docs/performance.md). One step (FIT_STEPS=1) gives ~14 dB: the bound has teeth.
-  auto knob = [](const char* name, int value) { return std::getenv(name) ? std::atoi(std::getenv(name)) : value; };
-  const int kResolution = knob("FIT_RES", 56), kSteps = knob("FIT_STEPS", 100), kRings = knob("FIT_RINGS", 20);
+  // Defaults sized for CI (~6 s of CPU on 2 cores); FIT_RES / FIT_STEPS / FIT_RINGS (and FIT_VGG, a VGG16
+  // weights file) override them for measurements (docs/performance.md). One step (FIT_STEPS=1) gives ~14 dB:
+  // the bound has teeth.
+  auto knob = [](const char* name, int value) {
+    return std::getenv(name) ? std::atoi(std::getenv(name)) : value;
+  };
+  const int kResolution = knob("FIT_RES", 56), kSteps = knob("FIT_STEPS", 100),
+            kRings = knob("FIT_RINGS", 20);
   const Limb limb = make_limb(kRings, kRings + 4);
   const double half_window = 0.85;
   const float lo[3] = {-0.3f, -0.75f, -0.3f}, hi[3] = {0.3f, 0.75f, 0.3f};
@@ -149,7 +154,8 @@ TEST(TextureFit, ColourMlpReaches30DbOnHeldOutViewsOfHeldOutPoses) {
     frames.push_back(std::move(f));
   }
 
-  render::ColourField field(ctx, render::ColourField::load_config(CTRLAVATAR_SOURCE_DIR "/nn/configs/colour.json"));
+  render::ColourField field(
+      ctx, render::ColourField::load_config(CTRLAVATAR_SOURCE_DIR "/nn/configs/colour.json"));
   field.initialize(ctx, 42);
   render::TextureStepOptions options;
   if (std::getenv("FIT_VGG")) options.vgg_weights = std::getenv("FIT_VGG");  // timing the perceptual term
@@ -160,16 +166,19 @@ TEST(TextureFit, ColourMlpReaches30DbOnHeldOutViewsOfHeldOutPoses) {
   for (int i = 0; i < kSteps; ++i) {
     const auto t = step.step(ctx, frames[size_t(i) % frames.size()]);
     sum.upload += t.ms.upload, sum.field_forward += t.ms.field_forward, sum.raster += t.ms.raster;
-    sum.loss += t.ms.loss, sum.raster_backward += t.ms.raster_backward, sum.field_backward += t.ms.field_backward;
+    sum.loss += t.ms.loss, sum.raster_backward += t.ms.raster_backward,
+        sum.field_backward += t.ms.field_backward;
     sum.adam += t.ms.adam;
-    if (i % 25 == 0 || i + 1 == kSteps) std::printf("step %d loss %.4f (L1 %.4f, SSIM %.4f)\n", i, t.total, t.l1, t.ssim);
+    if (i % 25 == 0 || i + 1 == kSteps)
+      std::printf("step %d loss %.4f (L1 %.4f, SSIM %.4f)\n", i, t.total, t.l1, t.ssim);
   }
   const double train_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  std::printf("%d steps, %zu vertices, %d px: %.2f s; ms/step: upload %.2f field %.2f raster %.2f loss %.2f "
-              "raster-backward %.2f field-backward %.2f adam %.2f\n",
-              kSteps, limb.x.size() / 3, kResolution, train_s, sum.upload / kSteps, sum.field_forward / kSteps,
-              sum.raster / kSteps, sum.loss / kSteps, sum.raster_backward / kSteps, sum.field_backward / kSteps,
-              sum.adam / kSteps);
+  std::printf(
+      "%d steps, %zu vertices, %d px: %.2f s; ms/step: upload %.2f field %.2f raster %.2f loss %.2f "
+      "raster-backward %.2f field-backward %.2f adam %.2f\n",
+      kSteps, limb.x.size() / 3, kResolution, train_s, sum.upload / kSteps, sum.field_forward / kSteps,
+      sum.raster / kSteps, sum.loss / kSteps, sum.raster_backward / kSteps, sum.field_backward / kSteps,
+      sum.adam / kSteps);
 
   // Held out: poses between and beyond the training bends, views at 45° to the training ones.
   const auto& colours = field.forward(ctx);  // the field evaluated once: pose-free vertex colours

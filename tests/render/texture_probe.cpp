@@ -13,7 +13,8 @@ int main() {
   f.initialize(ctx, 4);
   render::TextureStep step(ctx, f, s.x, s.n, s.tris);
   for (int i = 0; i < 5; ++i) step.step(ctx, s.frame);
-  std::printf("params=%016llx image=%016llx\n", static_cast<unsigned long long>(test::fnv(f.store().download_params(ctx.queue()))),
+  std::printf("params=%016llx image=%016llx\n",
+              static_cast<unsigned long long>(test::fnv(f.store().download_params(ctx.queue()))),
               static_cast<unsigned long long>(test::fnv(step.last_images(ctx))));
   std::printf("compute_units=%u\n", ctx.device().compute_units);
   return 0;

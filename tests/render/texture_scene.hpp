@@ -57,5 +57,4 @@ inline Scene make_scene(int resolution = 19) {
   return s;
 }
 
-
 }  // namespace ctrlavatar::test

@@ -142,7 +142,8 @@ TEST(TextureStep, WithThePerceptualTermToo) {
   EXPECT_GRAD_OK(c.grad);
   // The term weighs in (else the check above would say nothing about it).
   const auto plain = check_step("", "");
-  EXPECT_GT(c.device_loss - plain.device_loss, 0.05 * plain.device_loss) << c.device_loss << " vs " << plain.device_loss;
+  EXPECT_GT(c.device_loss - plain.device_loss, 0.05 * plain.device_loss)
+      << c.device_loss << " vs " << plain.device_loss;
 }
 
 TEST(TextureStep, MutatedFieldBackwardIsCaught) {
@@ -189,7 +190,8 @@ TEST(TextureStep, SameBitsOnOneAndTwoPoclThreads) {
                 static_cast<unsigned long long>(test::fnv(step.last_images(ctx))));
   for (const char* threads : {"1", "2"}) {
     std::string out;
-    const int status = test::run_command(std::string("POCL_MAX_PTHREAD_COUNT=") + threads + " " + CTRLAVATAR_TEXTURE_PROBE, out);
+    const int status = test::run_command(
+        std::string("POCL_MAX_PTHREAD_COUNT=") + threads + " " + CTRLAVATAR_TEXTURE_PROBE, out);
     ASSERT_EQ(status, 0) << out;
     EXPECT_EQ(out.substr(0, out.find('\n')), std::string(here)) << "POCL_MAX_PTHREAD_COUNT=" << threads;
   }

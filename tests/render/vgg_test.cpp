@@ -42,10 +42,12 @@ render::VggConvWeights random_conv(size_t cin, size_t cout, unsigned seed) {
 
 // A VGG16 with few channels and the same structure.
 render::VggWeights small_vgg(unsigned seed) {
-  const std::vector<size_t> ch{3, 4, 5, 6, 6, 7, 16, 7, 6, 8, 5};  // conv3_3 → 16: conv4_1 takes the float16 path
+  const std::vector<size_t> ch{3,  4, 5, 6, 6, 7,
+                               16, 7, 6, 8, 5};  // conv3_3 → 16: conv4_1 takes the float16 path
   render::VggWeights w;
   w.source = "random";
-  for (size_t l = 0; l < render::kVggConvs; ++l) w.convs.push_back(random_conv(ch[l], ch[l + 1], seed + 7 * l));
+  for (size_t l = 0; l < render::kVggConvs; ++l)
+    w.convs.push_back(random_conv(ch[l], ch[l + 1], seed + 7 * l));
   return w;
 }
 
@@ -118,8 +120,11 @@ double check_conv(const ConvCase& cc, const std::string& options, unsigned seed)
   ops.poison_scratch();
   ops.conv_backward(conv, dy, y, cc.in, dx);
   const auto R = dbl(r);
-  return fd_error([&](const std::vector<double>& xv) { return dot(R, lossref::conv_relu(Map{cc.in, xv}, W, B, cc.cout).v); },
-                  dbl(x), dx.download(q), 80);
+  return fd_error(
+      [&](const std::vector<double>& xv) {
+        return dot(R, lossref::conv_relu(Map{cc.in, xv}, W, B, cc.cout).v);
+      },
+      dbl(x), dx.download(q), 80);
 }
 
 }  // namespace
@@ -148,7 +153,8 @@ TEST(VggPool, ForwardAndGradientMatchTheHostWithOddSizes) {
   out.height /= 2;
   out.width /= 2;
   const auto r = test::random_floats(out.elements(), 202, -1.0f, 1.0f);
-  ocl::Buffer<float> dxin(ctx, x, "x"), y(ctx, out.elements(), "y"), dy(ctx, r, "dy"), dx(ctx, x.size(), "dx");
+  ocl::Buffer<float> dxin(ctx, x, "x"), y(ctx, out.elements(), "y"), dy(ctx, r, "dy"),
+      dx(ctx, x.size(), "dx");
   y.poison(q);
   dx.poison(q);
   ops.pool_forward(dxin, in, y);
@@ -157,11 +163,15 @@ TEST(VggPool, ForwardAndGradientMatchTheHostWithOddSizes) {
   ops.pool_backward(dy, dxin, in, dx);
   const auto R = dbl(r);
   const auto g = dx.download(q);
-  EXPECT_LT(fd_error([&](const std::vector<double>& xv) { return dot(R, lossref::maxpool(Map{in, xv}).v); }, dbl(x),
-                     g, 400),
+  EXPECT_LT(fd_error(
+                [&](const std::vector<double>& xv) {
+                  return dot(R, lossref::maxpool(Map{in, xv}).v);
+                },
+                dbl(x), g, 400),
             1e-6);
   // the dropped last row gets no gradient
-  for (size_t j = 0; j < in.width * in.channels; ++j) EXPECT_EQ(g[(in.height - 1) * in.width * in.channels + j], 0.0f);
+  for (size_t j = 0; j < in.width * in.channels; ++j)
+    EXPECT_EQ(g[(in.height - 1) * in.width * in.channels + j], 0.0f);
   ImageShape tiny{1, 1, 4, 3};
   ocl::Buffer<float> t(ctx, 12, "tiny"), ty(ctx, 12, "tiny out");
   EXPECT_THROW(ops.pool_forward(t, tiny, ty), std::invalid_argument);
@@ -176,15 +186,19 @@ TEST(VggPrepare, HalvesAbove512AndNormalisesWithItsGradient) {
     EXPECT_EQ(out.height, in.height > 512 ? in.height / 2 : in.height);
     const auto x = test::random_floats(in.elements(), 301, 0.0f, 1.0f);
     const auto r = test::random_floats(out.elements(), 302, -1.0f, 1.0f);
-    ocl::Buffer<float> bx(ctx, x, "x"), y(ctx, out.elements(), "y"), dy(ctx, r, "dy"), dx(ctx, x.size(), "dx");
+    ocl::Buffer<float> bx(ctx, x, "x"), y(ctx, out.elements(), "y"), dy(ctx, r, "dy"),
+        dx(ctx, x.size(), "dx");
     y.poison(q);
     dx.poison(q);
     ops.prepare_forward(bx, in, y);
     EXPECT_LT(max_rel_diff(y.download(q), lossref::prepare(Map{in, dbl(x)}).v), 1e-6);
     ops.prepare_backward(dy, in, dx, false);
     const auto R = dbl(r);
-    EXPECT_LT(fd_error([&](const std::vector<double>& xv) { return dot(R, lossref::prepare(Map{in, xv}).v); },
-                       dbl(x), dx.download(q), 200),
+    EXPECT_LT(fd_error(
+                  [&](const std::vector<double>& xv) {
+                    return dot(R, lossref::prepare(Map{in, xv}).v);
+                  },
+                  dbl(x), dx.download(q), 200),
               1e-6);
   }
 }
@@ -240,8 +254,11 @@ TEST(VggPerceptual, RandomWeightFileMatchesTheHostForwardAndGradient) {
   EXPECT_NEAR(value, lossref::perceptual(Map{s, dbl(a)}, mb, read), 1e-5);
   std::vector<float> grad = g.download(q);
   for (auto& v : grad) v /= 5.0f;
-  EXPECT_LT(fd_error([&](const std::vector<double>& x) { return lossref::perceptual(Map{s, x}, mb, read); }, dbl(a),
-                     grad, 60),
+  EXPECT_LT(fd_error(
+                [&](const std::vector<double>& x) {
+                  return lossref::perceptual(Map{s, x}, mb, read);
+                },
+                dbl(a), grad, 60),
             1e-4);
 
   // the same bits on a rerun, after poisoning again
@@ -279,8 +296,11 @@ TEST(VggPerceptual, RandomWeightFileMatchesTheHostForwardAndGradient) {
   render::VggPerceptual mutated(ctx, read, "-DCTRLAVATAR_MUTATE_BACKWARD=1");
   g.poison(q);
   mutated.loss(da, db, s, &g, 1.0f);
-  EXPECT_GT(fd_error([&](const std::vector<double>& x) { return lossref::perceptual(Map{s, x}, mb, read); }, dbl(a),
-                     g.download(q), 60),
+  EXPECT_GT(fd_error(
+                [&](const std::vector<double>& x) {
+                  return lossref::perceptual(Map{s, x}, mb, read);
+                },
+                dbl(a), g.download(q), 60),
             1e-2);
 }
 
@@ -321,7 +341,8 @@ TEST(VggPerceptual, WithoutAFileTheTermIsOffAndSaysSo) {
 namespace {
 
 // Expects read_vgg_weights to throw a LoadError naming the file and the field.
-void expect_load_error(const std::filesystem::path& file, const std::string& field, const std::string& problem) {
+void expect_load_error(const std::filesystem::path& file, const std::string& field,
+                       const std::string& problem) {
   try {
     render::read_vgg_weights(file);
     ADD_FAILURE() << "no error for " << field;
@@ -338,7 +359,8 @@ std::string slurp(const std::filesystem::path& p) {
   return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
 }
 
-std::filesystem::path write_bytes(const std::filesystem::path& dir, const std::string& name, const std::string& b) {
+std::filesystem::path write_bytes(const std::filesystem::path& dir, const std::string& name,
+                                  const std::string& b) {
   const auto p = dir / name;
   std::ofstream(p, std::ios::binary) << b;
   return p;
@@ -355,7 +377,8 @@ TEST(VggWeights, BrokenFilesGiveErrorsNamingFileAndField) {
     return s;
   };
   expect_load_error(dir / "missing.bin", "file", "cannot be opened");
-  expect_load_error(write_bytes(dir, "magic.bin", "PK\x03\x04" + good.substr(4)), "magic", "not a ctrlavatar");
+  expect_load_error(write_bytes(dir, "magic.bin", "PK\x03\x04" + good.substr(4)), "magic",
+                    "not a ctrlavatar");
   expect_load_error(write_bytes(dir, "short.bin", good.substr(0, 5)), "magic", "file ends");
   expect_load_error(write_bytes(dir, "version.bin", set_u32(good, 8, 2)), "version", "version 2");
   expect_load_error(write_bytes(dir, "layers.bin", set_u32(good, 12, 13)), "layer count", "13 layers");
@@ -370,7 +393,8 @@ TEST(VggWeights, BrokenFilesGiveErrorsNamingFileAndField) {
     s = set_u32(s, l1 + 4, 9);
     expect_load_error(write_bytes(dir, "chain.bin", s), "conv1_2 cin", "the previous layer's cout");
   }
-  expect_load_error(write_bytes(dir, "truncated.bin", good.substr(0, good.size() - 10)), "conv4_3 bias", "file ends");
+  expect_load_error(write_bytes(dir, "truncated.bin", good.substr(0, good.size() - 10)), "conv4_3 bias",
+                    "file ends");
   expect_load_error(write_bytes(dir, "trailing.bin", good + "xx"), "end", "2 bytes after");
   {
     std::string s = good;
@@ -406,7 +430,9 @@ std::string loss_digest() {
 }  // namespace
 
 // Run in a child process by the next test (PoCL reads its thread count at start-up).
-TEST(RenderLosses, DISABLED_ProbePrintsTheDigest) { std::printf("losses-sha256=%s\n", loss_digest().c_str()); }
+TEST(RenderLosses, DISABLED_ProbePrintsTheDigest) {
+  std::printf("losses-sha256=%s\n", loss_digest().c_str());
+}
 
 TEST(RenderLosses, BitIdenticalAcrossPoclThreadCounts) {
   if (test::context().device().is_gpu()) GTEST_SKIP() << "PoCL thread counts only";
@@ -419,6 +445,7 @@ TEST(RenderLosses, BitIdenticalAcrossPoclThreadCounts) {
                                              " --gtest_filter=RenderLosses.DISABLED_ProbePrintsTheDigest",
                                          out);
     ASSERT_EQ(status, 0) << out;
-    EXPECT_NE(out.find("losses-sha256=" + here), std::string::npos) << "POCL_MAX_PTHREAD_COUNT=" << threads << ": " << out;
+    EXPECT_NE(out.find("losses-sha256=" + here), std::string::npos)
+        << "POCL_MAX_PTHREAD_COUNT=" << threads << ": " << out;
   }
 }

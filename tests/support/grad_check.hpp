@@ -16,8 +16,9 @@ namespace ctrlavatar::test {
 enum class Step { Absolute, Relative };
 
 // Central differences of f() with respect to vars[i] for every i in [begin, end); f reads vars.
-inline std::vector<double> finite_differences(std::vector<double>& vars, size_t begin, size_t end, const std::function<double()>& f,
-                                              double h = 1e-5, Step rule = Step::Relative) {
+inline std::vector<double> finite_differences(std::vector<double>& vars, size_t begin, size_t end,
+                                              const std::function<double()>& f, double h = 1e-5,
+                                              Step rule = Step::Relative) {
   std::vector<double> g(end - begin);
   for (size_t i = begin; i < end; ++i) {
     const double keep = vars[i];
@@ -33,16 +34,17 @@ inline std::vector<double> finite_differences(std::vector<double>& vars, size_t 
 }
 
 // Central differences of f at x with an absolute step, in double.
-inline std::vector<double> finite_difference(const std::function<double(const std::vector<double>&)>& f, std::vector<double> x,
-                                             double h = 1e-6) {
-  return finite_differences(x, 0, x.size(), [&] { return f(x); }, h, Step::Absolute);
+inline std::vector<double> finite_difference(const std::function<double(const std::vector<double>&)>& f,
+                                             std::vector<double> x, double h = 1e-6) {
+  return finite_differences(
+      x, 0, x.size(), [&] { return f(x); }, h, Step::Absolute);
 }
 
 inline std::vector<double> to_double(const std::vector<float>& v) { return {v.begin(), v.end()}; }
 
 // Rule 1: how many elements violate |got − want| ≤ rel·|want| + abs_floor; the first few are printed.
-inline size_t gradient_mismatches(const std::vector<float>& got, const std::vector<double>& want, double rel, double abs_floor,
-                                  const std::string& what, bool print = true) {
+inline size_t gradient_mismatches(const std::vector<float>& got, const std::vector<double>& want, double rel,
+                                  double abs_floor, const std::string& what, bool print = true) {
   size_t bad = 0;
   if (got.size() != want.size()) {
     ADD_FAILURE() << what << ": " << got.size() << " gradient values, expected " << want.size();
@@ -51,7 +53,8 @@ inline size_t gradient_mismatches(const std::vector<float>& got, const std::vect
   for (size_t i = 0; i < got.size(); ++i) {
     const double tol = rel * std::fabs(want[i]) + abs_floor;
     if (!(std::fabs(double(got[i]) - want[i]) <= tol)) {
-      if (print && bad < 5) ADD_FAILURE() << what << "[" << i << "]: device " << got[i] << ", finite difference " << want[i];
+      if (print && bad < 5)
+        ADD_FAILURE() << what << "[" << i << "]: device " << got[i] << ", finite difference " << want[i];
       ++bad;
     }
   }
@@ -65,7 +68,8 @@ struct Check {
   double worst = 0;  // the largest |got − want| / bound
   std::string first;
 };
-inline Check compare(const std::vector<double>& got, const std::vector<double>& want, const std::string& what, double floor_rel = 1e-5) {
+inline Check compare(const std::vector<double>& got, const std::vector<double>& want, const std::string& what,
+                     double floor_rel = 1e-5) {
   Check c;
   double mx = 0;
   for (double w : want) mx = std::max(mx, std::fabs(w));
@@ -78,7 +82,8 @@ inline Check compare(const std::vector<double>& got, const std::vector<double>& 
     if (!(err <= bound)) {
       if (c.failed == 0) {
         std::ostringstream s;
-        s << what << "[" << i << "]: got " << got[i] << ", finite differences " << want[i] << " (bound " << bound << ")";
+        s << what << "[" << i << "]: got " << got[i] << ", finite differences " << want[i] << " (bound "
+          << bound << ")";
         c.first = s.str();
       }
       ++c.failed;
@@ -87,10 +92,10 @@ inline Check compare(const std::vector<double>& got, const std::vector<double>& 
   return c;
 }
 
-#define EXPECT_GRAD_OK(check)                                                                            \
-  do {                                                                                                   \
-    const auto& c_ = (check);                                                                            \
-    EXPECT_GT(c_.checked, 0u);                                                                           \
+#define EXPECT_GRAD_OK(check)                                                                              \
+  do {                                                                                                     \
+    const auto& c_ = (check);                                                                              \
+    EXPECT_GT(c_.checked, 0u);                                                                             \
     EXPECT_EQ(c_.failed, 0u) << c_.failed << " of " << c_.checked << " elements off; first: " << c_.first; \
   } while (0)
 

@@ -23,8 +23,8 @@ inline nlohmann::json tiny_geometry_preset(size_t steps, size_t checkpoint_every
   n["f_delta"]["hidden"] = 64;
   n["f_delta"]["layers"] = 2;
   n["f_delta"]["skip"] = {1};
-  p["sampling"] = {{"body", 300}, {"face", 100}, {"hand_each", 40}, {"uniform", 40}, {"surface", 200},
-                   {"noise", 0.01}, {"padding", 0.2}, {"pools", 2}};
+  p["sampling"] = {{"body", 300},    {"face", 100},   {"hand_each", 40}, {"uniform", 40},
+                   {"surface", 200}, {"noise", 0.01}, {"padding", 0.2},  {"pools", 2}};
   p["frame"] = {{"normal_points", 40}, {"bone_points_per_bone", 1}, {"surface_vertices", 100}};
   p["training"]["steps"] = steps;
   p["training"]["points_per_step"] = 200;

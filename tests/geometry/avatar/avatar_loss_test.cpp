@@ -31,9 +31,6 @@ namespace {
 const std::vector<int>& kParents = test::kChainParents;
 constexpr size_t kJ = test::kChainJoints;
 
-
-
-
 // The whole model and loss in float64.
 struct Host {
   AvatarConfig config;
@@ -50,10 +47,11 @@ struct Host {
         in.at(0, p, k) = x[3 * p + k];
         for (size_t s = 1; s < S; ++s) in.at(s, p, k) = s - 1 == k ? 1.0 : 0.0;
       }
-    return nnref::hierarchical_softmax(nnref::mlp(config.skinning, test::slice(th, skin), in), kParents, 20.0);
+    return nnref::hierarchical_softmax(nnref::mlp(config.skinning, test::slice(th, skin), in), kParents,
+                                       20.0);
   }
-  HT occupancy(const std::vector<double>& th, const std::vector<double>& xc, const std::vector<float>& condition,
-               bool with_gradient) const {
+  HT occupancy(const std::vector<double>& th, const std::vector<double>& xc,
+               const std::vector<float>& condition, bool with_gradient) const {
     const size_t P = xc.size() / 3, S = with_gradient ? 4 : 1;
     HT x(P, 3, S);
     for (size_t p = 0; p < P; ++p)
@@ -97,13 +95,16 @@ struct Host {
         Eigen::Vector3d xp(x[3 * p], x[3 * p + 1], x[3 * p + 2]), y;
         Eigen::Matrix3d Jm;
         lbs(w4, p, xp, y, Jm);
-        const Eigen::Vector3d step = Jm.lu().solve(y - Eigen::Vector3d(xd[3 * p], xd[3 * p + 1], xd[3 * p + 2]));
+        const Eigen::Vector3d step =
+            Jm.lu().solve(y - Eigen::Vector3d(xd[3 * p], xd[3 * p + 1], xd[3 * p + 2]));
         for (int k = 0; k < 3; ++k) x[3 * p + size_t(k)] -= step[k];
       }
     }
     return x;
   }
-  static double bce(double z, double y) { return std::max(z, 0.0) - z * y + std::log1p(std::exp(-std::fabs(z))); }
+  static double bce(double z, double y) {
+    return std::max(z, 0.0) - z * y + std::log1p(std::exp(-std::fabs(z)));
+  }
 
   struct Inputs {
     const GeometryFrame* frame;
@@ -118,7 +119,8 @@ struct Host {
       const size_t P = f.inside.size();
       const auto x = refine(th, in.occ_roots, test::to_double(f.x_d));
       const HT o = occupancy(th, x, f.condition, false);
-      for (size_t p = 0; p < P; ++p) t.occupancy += bce(in.occ_chosen[p] >= 0 ? o.at(0, p, 0) : -100.0, f.inside[p]);
+      for (size_t p = 0; p < P; ++p)
+        t.occupancy += bce(in.occ_chosen[p] >= 0 ? o.at(0, p, 0) : -100.0, f.inside[p]);
       t.occupancy *= weights.occupancy / double(P);
     }
     {
@@ -146,13 +148,15 @@ struct Host {
     {
       const HT w = skinning(th, test::to_double(f.joint_x_c), false);
       for (size_t p = 0; p < w.P; ++p)
-        for (size_t j = 0; j < kJ; ++j) t.joint += std::pow(w.at(0, p, j) - (int(j) == f.joint_index[p] ? 1.0 : 0.0), 2);
+        for (size_t j = 0; j < kJ; ++j)
+          t.joint += std::pow(w.at(0, p, j) - (int(j) == f.joint_index[p] ? 1.0 : 0.0), 2);
       t.joint *= weights.joint / double(w.P * kJ);
     }
     {
       const HT w = skinning(th, test::to_double(f.surface_x_c), false);
       for (size_t p = 0; p < w.P; ++p)
-        for (size_t j = 0; j < kJ; ++j) t.surface += std::pow(w.at(0, p, j) - f.surface_weights[p * kJ + j], 2);
+        for (size_t j = 0; j < kJ; ++j)
+          t.surface += std::pow(w.at(0, p, j) - f.surface_weights[p * kJ + j], 2);
       t.surface *= weights.surface / double(w.P * kJ);
     }
     return t;
@@ -177,7 +181,8 @@ Problem make_setup(ocl::Context& ctx) {
   const auto noise = test::random_floats(th.size(), 3, -0.15f, 0.15f);
   const test::ParameterRange skin = test::range_of(s.model->skinning().mlp());
   for (size_t i = 0; i < th.size(); ++i)
-    if (i < skin.offset || i >= skin.offset + skin.count) th[i] += noise[i];  // the skinning field as initialised
+    if (i < skin.offset || i >= skin.offset + skin.count)
+      th[i] += noise[i];  // the skinning field as initialised
   s.model->store().upload_params(q, th);
   s.theta = test::to_double(th);
   s.host.config = s.model->config();
@@ -186,7 +191,8 @@ Problem make_setup(ocl::Context& ctx) {
   s.host.cond = test::range_of(*s.model->f_cond());
   s.host.delta = test::range_of(*s.model->f_delta());
   auto& f = s.frame;
-  f.bones = test::chain_bones(0.5, Eigen::Vector3d(0.2, 0.3, 1));  // the chain of tests/geometry/deform/mlp_field_test.cpp
+  f.bones = test::chain_bones(
+      0.5, Eigen::Vector3d(0.2, 0.3, 1));  // the chain of tests/geometry/deform/mlp_field_test.cpp
   s.host.bones = test::to_double(f.bones);
   f.condition = pose_condition(test::random_floats(kBodyPoseWidth, 5, -1.2f, 1.2f),
                                test::random_floats(kExpressionWidth, 6, -1.0f, 1.0f));
@@ -272,8 +278,10 @@ TEST(AvatarLoss, RootsAreRootsAndTheBestScoringValidOnes) {
     ++found;
     Eigen::Vector3d y;
     Eigen::Matrix3d Jm;
-    s.host.lbs(w4, p, Eigen::Vector3d(in.occ_roots[3 * p], in.occ_roots[3 * p + 1], in.occ_roots[3 * p + 2]), y, Jm);
-    const double r = (y - Eigen::Vector3d(s.frame.x_d[3 * p], s.frame.x_d[3 * p + 1], s.frame.x_d[3 * p + 2])).norm();
+    s.host.lbs(w4, p, Eigen::Vector3d(in.occ_roots[3 * p], in.occ_roots[3 * p + 1], in.occ_roots[3 * p + 2]),
+               y, Jm);
+    const double r =
+        (y - Eigen::Vector3d(s.frame.x_d[3 * p], s.frame.x_d[3 * p + 1], s.frame.x_d[3 * p + 2])).norm();
     EXPECT_LT(r, 2e-5) << "point " << p;
   }
   EXPECT_EQ(found, P) << "every sample is the image of a canonical point";
@@ -287,9 +295,11 @@ TEST(AvatarLoss, RootsAreRootsAndTheBestScoringValidOnes) {
   for (size_t p = 0; p < P; ++p) {
     int best = -1;
     for (size_t a = 0; a < kJ; ++a)
-      if (valid[p * kJ + a] && (best < 0 || o.at(0, p * kJ + a, 0) > o.at(0, p * kJ + size_t(best), 0))) best = int(a);
+      if (valid[p * kJ + a] && (best < 0 || o.at(0, p * kJ + a, 0) > o.at(0, p * kJ + size_t(best), 0)))
+        best = int(a);
     if (best >= 0 && in.occ_chosen[p] >= 0) {
-      EXPECT_NEAR(o.at(0, p * kJ + size_t(best), 0), o.at(0, p * kJ + size_t(in.occ_chosen[p]), 0), 1e-4) << "point " << p;
+      EXPECT_NEAR(o.at(0, p * kJ + size_t(best), 0), o.at(0, p * kJ + size_t(in.occ_chosen[p]), 0), 1e-4)
+          << "point " << p;
     }
   }
 }
@@ -326,9 +336,10 @@ GradOutcome check_loss(bool mutate, LossWeights weights = {}) {
   }
   const auto in = inputs_from(ctx, loss, s.frame);
   const LossTerms want = s.host.loss(s.theta, in);
-  std::cout << "terms (device / host): occupancy " << dev.occupancy << " / " << want.occupancy << ", normal " << dev.normal
-            << " / " << want.normal << ", bone " << dev.bone << " / " << want.bone << ", joint " << dev.joint << " / "
-            << want.joint << ", surface " << dev.surface << " / " << want.surface << "\n";
+  std::cout << "terms (device / host): occupancy " << dev.occupancy << " / " << want.occupancy << ", normal "
+            << dev.normal << " / " << want.normal << ", bone " << dev.bone << " / " << want.bone << ", joint "
+            << dev.joint << " / " << want.joint << ", surface " << dev.surface << " / " << want.surface
+            << "\n";
   EXPECT_LT(rel(dev.occupancy, want.occupancy), 1e-4);
   EXPECT_LT(rel(dev.normal, want.normal), 1e-4);
   EXPECT_LT(rel(dev.bone, want.bone), 1e-4);
@@ -361,8 +372,8 @@ GradOutcome check_loss(bool mutate, LossWeights weights = {}) {
   o.occupancy = directional(s.host.occ);
   o.f_cond = directional(s.host.cond);
   o.f_delta = directional(s.host.delta);
-  std::cout << (mutate ? "MUTATED: " : "") << "relative gradient errors: skinning " << o.skinning << ", occupancy "
-            << o.occupancy << ", f_cond " << o.f_cond << ", f_delta " << o.f_delta << "\n";
+  std::cout << (mutate ? "MUTATED: " : "") << "relative gradient errors: skinning " << o.skinning
+            << ", occupancy " << o.occupancy << ", f_cond " << o.f_cond << ", f_delta " << o.f_delta << "\n";
   return o;
 }
 

@@ -25,7 +25,8 @@ const std::vector<int>& kParents = test::kChainParents;
 // geometric init), widths and depths small so the float64 reference and the checks are quick.
 AvatarConfig small_config(bool idn, bool mutate = false) {
   const nn::KinematicTree tree(kParents);
-  AvatarConfig c = AvatarConfig::load(std::filesystem::path(CTRLAVATAR_SOURCE_DIR) / "nn" / "configs", tree, idn);
+  AvatarConfig c =
+      AvatarConfig::load(std::filesystem::path(CTRLAVATAR_SOURCE_DIR) / "nn" / "configs", tree, idn);
   c.skinning.hidden = 8;
   c.skinning.layers = 2;
   c.occupancy.hidden = 32;  // above the encoded 27 (the skip)
@@ -39,13 +40,12 @@ AvatarConfig small_config(bool idn, bool mutate = false) {
   return c;
 }
 
-
 struct HostModel {
   AvatarConfig config;
   test::ParameterRange occ, cond, delta;
   // occupancy logits (and with_gradient: ∂occ/∂x_c in slabs 1..3) in float64.
-  HT occupancy(const std::vector<double>& theta, const std::vector<double>& xc, const std::vector<float>& condition,
-               bool with_gradient) const {
+  HT occupancy(const std::vector<double>& theta, const std::vector<double>& xc,
+               const std::vector<float>& condition, bool with_gradient) const {
     const size_t P = xc.size() / 3, S = with_gradient ? 4 : 1;
     HT x(P, 3, S);
     for (size_t p = 0; p < P; ++p)
@@ -123,7 +123,8 @@ Outcome run_check(bool idn, bool mutate, bool with_gradient) {
   }
   const HT want = host.occupancy(theta, test::to_double(xc_f), cond, with_gradient);
   for (size_t i = 0; i < want.v.size(); ++i)
-    out.forward_error = std::max(out.forward_error, std::fabs(got[i] - want.v[i]) / (1e-3 + std::fabs(want.v[i])));
+    out.forward_error =
+        std::max(out.forward_error, std::fabs(got[i] - want.v[i]) / (1e-3 + std::fabs(want.v[i])));
   if (!(got.size() == want.v.size())) out.forward_error = 1e9;
   for (float v : got)
     if (!std::isfinite(v)) out.forward_error = 1e9;
@@ -158,16 +159,18 @@ Outcome run_check(bool idn, bool mutate, bool with_gradient) {
   }
   // dL/dx_c, coordinate by coordinate (slab 0 of the returned gradient).
   std::vector<double> x = test::to_double(xc_f);
-  const auto fd = test::finite_differences(x, 0, x.size(), [&] { return loss(theta, x); }, 1e-6, test::Step::Absolute);
+  const auto fd = test::finite_differences(
+      x, 0, x.size(), [&] { return loss(theta, x); }, 1e-6, test::Step::Absolute);
   double num = 0, den = 0;
   for (size_t i = 0; i < fd.size(); ++i) {
     num += (dx[i] - fd[i]) * (dx[i] - fd[i]);
     den += fd[i] * fd[i];
   }
   out.x_grad = std::sqrt(num / std::max(den, 1e-30));
-  std::cout << (idn ? "IDN" : "no IDN") << (with_gradient ? ", with ∂occ/∂x_c" : "") << (mutate ? ", MUTATED" : "")
-            << ": forward " << out.forward_error << ", occupancy " << out.occupancy_grad << ", f_delta "
-            << out.f_delta_grad << ", f_cond " << out.f_cond_grad << ", x_c " << out.x_grad << "\n";
+  std::cout << (idn ? "IDN" : "no IDN") << (with_gradient ? ", with ∂occ/∂x_c" : "")
+            << (mutate ? ", MUTATED" : "") << ": forward " << out.forward_error << ", occupancy "
+            << out.occupancy_grad << ", f_delta " << out.f_delta_grad << ", f_cond " << out.f_cond_grad
+            << ", x_c " << out.x_grad << "\n";
   return out;
 }
 
@@ -218,8 +221,8 @@ TEST(AvatarModel, AMutatedDeltaBackwardFailsTheCheck) {
 TEST(AvatarModel, GeometricInitStartsInsideAtTheCentre) {
   auto& ctx = test::context();
   const nn::KinematicTree tree = nn::KinematicTree::smplx();
-  AvatarModel model(ctx, AvatarConfig::load(std::filesystem::path(CTRLAVATAR_SOURCE_DIR) / "nn" / "configs", tree),
-                    tree);
+  AvatarModel model(
+      ctx, AvatarConfig::load(std::filesystem::path(CTRLAVATAR_SOURCE_DIR) / "nn" / "configs", tree), tree);
   model.initialize(ctx, 42);
   const std::vector<float> pts{0, 0, 0, 0.05f, -0.02f, 0.03f, 1.7f, 0, 0, 0, -1.7f, 0, 0, 0, 1.7f};
   nn::Tensor x(ctx, pts, 5, 3, 1, "x_c");
@@ -234,13 +237,13 @@ TEST(AvatarModel, BadConfigsAndConditionsAreNamed) {
   AvatarConfig c = small_config(true);
   c.f_delta.input = 50;
   for (int twice = 0; twice < 2; ++twice) try {
-    c.validate(tree);
-    ADD_FAILURE() << "no error";
-  } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("f_delta"), std::string::npos) << e.what();
-    c = small_config(true);
-    c.f_delta.hidden = 40;  // not above its input 54, with a skip
-  }
+      c.validate(tree);
+      ADD_FAILURE() << "no error";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("f_delta"), std::string::npos) << e.what();
+      c = small_config(true);
+      c.f_delta.hidden = 40;  // not above its input 54, with a skip
+    }
   EXPECT_THROW(pose_condition(std::vector<float>(62), std::vector<float>(10)), std::invalid_argument);
 }
 

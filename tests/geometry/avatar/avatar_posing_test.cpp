@@ -84,7 +84,8 @@ struct Host {
         return V3{y.at(0, 0, 0) - target[0], y.at(0, 0, 1) - target[1], y.at(0, 0, 2) - target[2]};
       };
       auto det3 = [](const double m[3][3]) {
-        return m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0]) +
+        return m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) -
+               m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0]) +
                m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
       };
       V3 r = eval(x, true);
@@ -116,7 +117,8 @@ struct Host {
   HT weights(const std::vector<double>& xc) const {
     HT x(xc.size() / 3, 3, 1);
     x.v = xc;
-    return nnref::hierarchical_softmax(nnref::mlp(cfg.skinning, test::slice(theta, skin), x), test::kChainParents, 20.0);
+    return nnref::hierarchical_softmax(nnref::mlp(cfg.skinning, test::slice(theta, skin), x),
+                                       test::kChainParents, 20.0);
   }
 };
 
@@ -179,8 +181,8 @@ void expect_lbs(const Scene& s, const PosedAvatar& r) {
       for (int k = 0; k < 12; ++k) A[k] += w.at(0, p, j) * double(s.bones[12 * j + size_t(k)]);
     }
     for (int row = 0; row < 3; ++row) {
-      const double y = A[4 * row] * xc[3 * p] + A[4 * row + 1] * xc[3 * p + 1] + A[4 * row + 2] * xc[3 * p + 2] +
-                       A[4 * row + 3];
+      const double y = A[4 * row] * xc[3 * p] + A[4 * row + 1] * xc[3 * p + 1] +
+                       A[4 * row + 2] * xc[3 * p + 2] + A[4 * row + 3];
       worst_x = std::max(worst_x, std::fabs(double(r.posed[3 * p + size_t(row)]) - y));
     }
   }
@@ -209,7 +211,8 @@ TEST(AvatarPosing, DeltaForwardAndJacobianMatchFloat64) {
     const HT want = s.host.idn(test::to_double(s.xo), jac);
     ASSERT_EQ(got.size(), want.v.size());
     double worst = 0;
-    for (size_t i = 0; i < got.size(); ++i) worst = std::max(worst, std::fabs(got[i] - want.v[i]) / (1e-2 + std::fabs(want.v[i])));
+    for (size_t i = 0; i < got.size(); ++i)
+      worst = std::max(worst, std::fabs(got[i] - want.v[i]) / (1e-2 + std::fabs(want.v[i])));
     EXPECT_LT(worst, 1e-4) << (jac ? "with the Jacobian columns" : "value");
   }
   // The layers' state is the delta's now: an occupancy backward must refuse.
@@ -233,7 +236,9 @@ TEST(AvatarPosing, FixedPointMatchesFloat64Solve) {
   double worst_x = 0, worst_e = 0, worst_report = 0;
   for (size_t p = 0; p < kP; ++p) {
     ASSERT_NE(r.status[p], PosingStatus::NotConverged) << "vertex " << p;
-    for (int k = 0; k < 3; ++k) worst_x = std::max(worst_x, std::fabs(double(r.canonical[3 * p + size_t(k)]) - want[3 * p + size_t(k)]));
+    for (int k = 0; k < 3; ++k)
+      worst_x =
+          std::max(worst_x, std::fabs(double(r.canonical[3 * p + size_t(k)]) - want[3 * p + size_t(k)]));
     worst_e = std::max(worst_e, host_err[p]);
     worst_report = std::max(worst_report, std::fabs(host_err[p] - double(r.error[p])));
   }
@@ -242,7 +247,8 @@ TEST(AvatarPosing, FixedPointMatchesFloat64Solve) {
   EXPECT_LT(worst_report, 2e-6) << "the reported round trip against float64";
   EXPECT_LE(rep.max_error_m, double(o.tolerance_m));
 
-  // The reference's one step x_o − s·f_delta(x_o), evaluated on the host: its round trip is what was reported.
+  // The reference's one step x_o − s·f_delta(x_o), evaluated on the host: its round trip is what was
+  // reported.
   const HT d0 = s.host.idn(test::to_double(s.xo), false);
   std::vector<double> one_step(3 * kP);
   for (size_t i = 0; i < one_step.size(); ++i) one_step[i] = 2.0 * double(s.xo[i]) - d0.v[i];
@@ -262,10 +268,11 @@ TEST(AvatarPosing, FixedPointMatchesFloat64Solve) {
   const PosedAvatar again = run(s, o);
   EXPECT_EQ(again.canonical, r.canonical);
   EXPECT_EQ(again.posed, r.posed);
-  std::printf("fixed point: %d iterations, %zu point evaluations, max error %.3g m (one step %.3g m), newton %zu, "
-              "bits %016llx\n",
-              rep.iterations, rep.fixed_point_point_evaluations, rep.max_error_m, rep.max_reference_error_m,
-              rep.newton_vertices, bits_hash(r.posed));
+  std::printf(
+      "fixed point: %d iterations, %zu point evaluations, max error %.3g m (one step %.3g m), newton %zu, "
+      "bits %016llx\n",
+      rep.iterations, rep.fixed_point_point_evaluations, rep.max_error_m, rep.max_reference_error_m,
+      rep.newton_vertices, bits_hash(r.posed));
 }
 
 TEST(AvatarPosing, NonContractingReachesNewtonAndIsCounted) {
@@ -276,8 +283,9 @@ TEST(AvatarPosing, NonContractingReachesNewtonAndIsCounted) {
   const PosedAvatar r = run(s, o);
   const auto& rep = r.report;
   const size_t newton_ok = count(r, PosingStatus::Newton), failed = count(r, PosingStatus::NotConverged);
-  std::printf("large delta: newton %zu (converged %zu), not converged %zu, %d fixed-point / %d newton iterations\n",
-              rep.newton_vertices, newton_ok, rep.not_converged, rep.iterations, rep.newton_iterations);
+  std::printf(
+      "large delta: newton %zu (converged %zu), not converged %zu, %d fixed-point / %d newton iterations\n",
+      rep.newton_vertices, newton_ok, rep.not_converged, rep.iterations, rep.newton_iterations);
   EXPECT_GT(newton_ok, 0u) << "the plain iteration should not contract everywhere at this scale";
   EXPECT_GE(rep.newton_vertices, newton_ok);
   EXPECT_EQ(rep.not_converged, failed);
@@ -288,8 +296,10 @@ TEST(AvatarPosing, NonContractingReachesNewtonAndIsCounted) {
   const std::vector<double> host_err = s.host.round_trip(test::to_double(r.canonical), s.xo);
   for (size_t p = 0; p < kP; ++p) {
     EXPECT_NEAR(host_err[p], double(r.error[p]), 1e-5 + 1e-4 * host_err[p]) << "vertex " << p;
-    if (r.status[p] == PosingStatus::NotConverged) EXPECT_GE(host_err[p], o.tolerance_m - 1e-5) << "vertex " << p;
-    else EXPECT_LT(host_err[p], o.tolerance_m + 1e-5) << "vertex " << p;
+    if (r.status[p] == PosingStatus::NotConverged)
+      EXPECT_GE(host_err[p], o.tolerance_m - 1e-5) << "vertex " << p;
+    else
+      EXPECT_LT(host_err[p], o.tolerance_m + 1e-5) << "vertex " << p;
   }
   expect_lbs(s, r);
 
@@ -369,7 +379,8 @@ TEST(AvatarPosing, ChunksFollowTheDeviceMemory) {
   EXPECT_EQ(whole.report.chunks, 1u);
   EXPECT_EQ(chunked.report.not_converged, 0u);
   double worst = 0;
-  for (size_t i = 0; i < 3 * V; ++i) worst = std::max(worst, double(std::fabs(chunked.posed[i] - whole.posed[i])));
+  for (size_t i = 0; i < 3 * V; ++i)
+    worst = std::max(worst, double(std::fabs(chunked.posed[i] - whole.posed[i])));
   EXPECT_LT(worst, 2e-5);
   std::printf("chunk under 1 MiB: %zu points (unlimited %zu)\n", small, unlimited);
 }
@@ -378,7 +389,8 @@ TEST(AvatarPosing, BadArgumentsAreNamed) {
   Scene s = make_scene(true, 0.1f);
   auto& ctx = test::context();
   AvatarPoser poser(ctx);
-  auto message = [&](const std::vector<float>& xo, const std::vector<float>& cond, const std::vector<float>& bones) {
+  auto message = [&](const std::vector<float>& xo, const std::vector<float>& cond,
+                     const std::vector<float>& bones) {
     try {
       poser.pose(ctx, *s.model, xo, cond, bones);
     } catch (const ArgumentError& e) {

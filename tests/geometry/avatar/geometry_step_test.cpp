@@ -22,14 +22,13 @@ namespace {
 
 const std::vector<int>& kParents = test::kChainParents;
 
-
-
 // The subject: a ball of radius 0.2 about (0.3, 0, 0) in canonical space, samples in a box around
 // it, deformed by the model's own (initial) skinning so every sample has a root.
 GeometryFrame sphere_frame(ocl::Context& ctx, AvatarModel& model) {
   GeometryFrame f;
   f.bones = test::chain_bones(0.4, Eigen::Vector3d::UnitZ());
-  f.condition = pose_condition(test::random_floats(kBodyPoseWidth, 1, -0.5f, 0.5f), std::vector<float>(kExpressionWidth, 0.1f));
+  f.condition = pose_condition(test::random_floats(kBodyPoseWidth, 1, -0.5f, 0.5f),
+                               std::vector<float>(kExpressionWidth, 0.1f));
   f.inits = 3;
   std::mt19937 rng(4);
   std::uniform_real_distribution<float> u(0, 1);
@@ -48,7 +47,8 @@ GeometryFrame sphere_frame(ocl::Context& ctx, AvatarModel& model) {
   ocl::Buffer<float> T(ctx, f.bones, "T"), xd(ctx, 3 * P, "x_d");
   LinearBlendSkinning(ctx).forward(txc.buffer(), w.buffer(), T, P, 3, xd);
   f.x_d = xd.download(ctx.queue());
-  for (int i = 0; i < 9; ++i) f.bone_x_c.insert(f.bone_x_c.end(), {0.15f + 0.3f * float(i) / 8.0f, 0.0f, 0.0f});
+  for (int i = 0; i < 9; ++i)
+    f.bone_x_c.insert(f.bone_x_c.end(), {0.15f + 0.3f * float(i) / 8.0f, 0.0f, 0.0f});
   f.joint_x_c = {0.0f, 0.0f, 0.0f, 0.3f, 0.0f, 0.0f, 0.6f, 0.0f, 0.0f};
   f.joint_index = {0, 1, 2};
   return f;
@@ -66,9 +66,9 @@ TEST(GeometryStep, AFewDozenStepsLowerTheLoss) {
   const int steps = 40;
   for (int s = 0; s < steps; ++s) step.step(ctx, frame);
   const LossTerms last = step.evaluate(ctx, frame);
-  std::cout << "after " << steps << " steps: total " << first.total() << " -> " << last.total() << " (occupancy "
-            << first.occupancy << " -> " << last.occupancy << ", bone " << first.bone << " -> " << last.bone
-            << ", joint " << first.joint << " -> " << last.joint << ")\n";
+  std::cout << "after " << steps << " steps: total " << first.total() << " -> " << last.total()
+            << " (occupancy " << first.occupancy << " -> " << last.occupancy << ", bone " << first.bone
+            << " -> " << last.bone << ", joint " << first.joint << " -> " << last.joint << ")\n";
   EXPECT_EQ(step.adam().steps(), std::uint64_t(steps));
   EXPECT_LT(last.total(), 0.8 * first.total());
   EXPECT_LT(last.occupancy, first.occupancy);
@@ -103,9 +103,13 @@ TEST(GeometryStep, ANonFiniteLossStopsTheStepNamingTheTerm) {
       const std::string what = e.what();
       std::cout << what << "\n";
       if (where == 0) {
-        EXPECT_TRUE(what.find("bone loss") != std::string::npos || what.find("occupancy.") != std::string::npos) << what;
+        EXPECT_TRUE(what.find("bone loss") != std::string::npos ||
+                    what.find("occupancy.") != std::string::npos)
+            << what;
       } else {
-        EXPECT_TRUE(what.find("joint loss") != std::string::npos || what.find("skinning.") != std::string::npos) << what;
+        EXPECT_TRUE(what.find("joint loss") != std::string::npos ||
+                    what.find("skinning.") != std::string::npos)
+            << what;
       }
     }
     EXPECT_TRUE(model.store().download_params(q) == before);
@@ -123,14 +127,15 @@ TEST(GeometryStep, TheReferenceSizesRunOneStep) {
   auto& ctx = test::context();
   auto& q = ctx.queue();
   const nn::KinematicTree tree = nn::KinematicTree::smplx();
-  AvatarModel model(ctx, AvatarConfig::load(std::filesystem::path(CTRLAVATAR_SOURCE_DIR) / "nn" / "configs", tree),
-                    tree);
+  AvatarModel model(
+      ctx, AvatarConfig::load(std::filesystem::path(CTRLAVATAR_SOURCE_DIR) / "nn" / "configs", tree), tree);
   model.initialize(ctx, 42);
   GeometryFrame f;
   const size_t J = 55;
   f.bones.assign(12 * J, 0.0f);
   for (size_t j = 0; j < J; ++j) f.bones[12 * j] = f.bones[12 * j + 5] = f.bones[12 * j + 10] = 1.0f;
-  f.condition = pose_condition(test::random_floats(kBodyPoseWidth, 2, -0.5f, 0.5f), test::random_floats(kExpressionWidth, 3));
+  f.condition = pose_condition(test::random_floats(kBodyPoseWidth, 2, -0.5f, 0.5f),
+                               test::random_floats(kExpressionWidth, 3));
   const size_t P = 97, N = 31;
   f.x_d = test::random_floats(3 * P, 4, -0.8f, 0.8f);
   std::vector<BodyPart> parts;
@@ -145,7 +150,8 @@ TEST(GeometryStep, TheReferenceSizesRunOneStep) {
   size_t face_inits = 0;
   const auto face_bones = part_initial_bones(face, face_inits);
   for (size_t p = 0; p < N; ++p) {  // padded to the frame's width
-    for (size_t a = 0; a < f.inits; ++a) f.normal_init_bones.push_back(a < face_inits ? face_bones[p * face_inits + a] : -1);
+    for (size_t a = 0; a < f.inits; ++a)
+      f.normal_init_bones.push_back(a < face_inits ? face_bones[p * face_inits + a] : -1);
   }
   f.bone_x_c = test::random_floats(3 * 16, 6, -0.2f, 0.2f);
   f.joint_x_c = test::random_floats(3 * J, 7, -0.6f, 0.6f);
@@ -159,8 +165,8 @@ TEST(GeometryStep, TheReferenceSizesRunOneStep) {
   q.finish();
   const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   std::cout << "reference sizes, one step on " << P << " + " << N << " samples (identity bones): " << ms
-            << " ms; terms " << t.occupancy << ", " << t.normal << ", " << t.bone << ", " << t.joint << ", " << t.surface
-            << "\n";
+            << " ms; terms " << t.occupancy << ", " << t.normal << ", " << t.bone << ", " << t.joint << ", "
+            << t.surface << "\n";
   for (double v : {t.occupancy, t.normal, t.bone, t.joint, t.surface}) {
     EXPECT_TRUE(std::isfinite(v));
     EXPECT_GT(v, 0.0);

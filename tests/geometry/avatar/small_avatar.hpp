@@ -17,7 +17,8 @@ constexpr size_t kChainJoints = 3;
 // The shipped configs, narrowed so that finite differences over every parameter stay cheap.
 inline geometry::AvatarConfig small_avatar_config() {
   const nn::KinematicTree tree(kChainParents);
-  geometry::AvatarConfig c = geometry::AvatarConfig::load(std::filesystem::path(CTRLAVATAR_SOURCE_DIR) / "nn" / "configs", tree, true);
+  geometry::AvatarConfig c = geometry::AvatarConfig::load(
+      std::filesystem::path(CTRLAVATAR_SOURCE_DIR) / "nn" / "configs", tree, true);
   c.skinning.hidden = 16;
   c.skinning.layers = 2;
   c.occupancy.hidden = 32;  // above the encoded 27 (the skip)
@@ -36,7 +37,8 @@ inline std::vector<float> chain_bones(double angle, const Eigen::Vector3d& axis)
   Eigen::Matrix4d t = Eigen::Matrix4d::Identity();
   geometry::to_affine12(t, &bones[0]);
   for (size_t j = 1; j < kChainJoints; ++j) {
-    Eigen::Matrix4d to = Eigen::Matrix4d::Identity(), back = Eigen::Matrix4d::Identity(), rot = Eigen::Matrix4d::Identity();
+    Eigen::Matrix4d to = Eigen::Matrix4d::Identity(), back = Eigen::Matrix4d::Identity(),
+                    rot = Eigen::Matrix4d::Identity();
     to(0, 3) = 0.3 * double(j);
     back(0, 3) = -0.3 * double(j);
     rot.block<3, 3>(0, 0) = Eigen::AngleAxisd(angle, axis.normalized()).toRotationMatrix();

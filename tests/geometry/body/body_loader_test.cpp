@@ -50,27 +50,33 @@ TEST(BodyLoader, EveryKindByItsName) {
 
 TEST(BodyLoader, ErrorsNameTheFile) {
   REQUIRE_GEOMETRY_FIXTURES();
-  test::expect_load_error([] { load_body(test::geometry_fixture("betas.npy")); }, "betas.npy", "", "unknown body file type '.npy'");
+  test::expect_load_error([] { load_body(test::geometry_fixture("betas.npy")); }, "betas.npy", "",
+                          "unknown body file type '.npy'");
   test::expect_load_error([] { load_body("/nonexistent/body.glb"); }, "body.glb", "", "does not exist");
-  test::expect_load_error([] { load_body(test::geometry_fixture("broken_truncated.glb")); }, "broken_truncated.glb", "", "");
+  test::expect_load_error([] { load_body(test::geometry_fixture("broken_truncated.glb")); },
+                          "broken_truncated.glb", "", "");
   BodyLoadOptions map;
   map.joint_map = write("any.joints.json", R"({"pelvis": "hips"})");
-  EXPECT_THROW(load_body("builtin", map), std::invalid_argument) << "the built-in body is in the SMPL-X layout already";
+  EXPECT_THROW(load_body("builtin", map), std::invalid_argument)
+      << "the built-in body is in the SMPL-X layout already";
   BodyLoadOptions beside;
   beside.joint_map_beside = true;
-  EXPECT_THROW(load_body(test::geometry_fixture("skinned.glb"), beside), std::invalid_argument) << "no skinned.joints.json beside it";
+  EXPECT_THROW(load_body(test::geometry_fixture("skinned.glb"), beside), std::invalid_argument)
+      << "no skinned.joints.json beside it";
 }
 
 TEST(BodyLoader, AJointMapIsCheckedAgainstTheRig) {
   REQUIRE_GEOMETRY_FIXTURES();
   BodyLoadOptions o;
-  o.joint_map = write("good.joints.json", R"({"pelvis": "hips", "spine1": "spine", "head": "head", "left_wrist": "left_wrist"})");
+  o.joint_map = write("good.joints.json",
+                      R"({"pelvis": "hips", "spine1": "spine", "head": "head", "left_wrist": "left_wrist"})");
   const LoadedBody rig = load_body(test::geometry_fixture("skinned.glb"), o);
   ASSERT_EQ(rig.joint_map.size(), 4u);
   EXPECT_TRUE(missing_rig_joints(rig.body, rig.joint_map).empty());
   o.joint_map = write("bad.joints.json", R"({"pelvis": "hips", "neck": "neck_01", "head": "Head"})");
-  test::expect_load_error([&] { load_body(test::geometry_fixture("skinned.glb"), o); }, "bad.joints.json", "",
-                          "names rig joints that skinned.glb does not have: 'Head', 'neck_01'");  // in the map's (key) order
+  test::expect_load_error(
+      [&] { load_body(test::geometry_fixture("skinned.glb"), o); }, "bad.joints.json", "",
+      "names rig joints that skinned.glb does not have: 'Head', 'neck_01'");  // in the map's (key) order
 }
 
 TEST(MotionLoader, PoseMotionAndBvhFiles) {
@@ -78,10 +84,12 @@ TEST(MotionLoader, PoseMotionAndBvhFiles) {
   const LoadedBody builtin = load_body("builtin");
   MotionLoadOptions z;
   z.up = UpAxis::Z;
-  const SmplxMotion npy = load_smplx_motion(test::geometry_fixture("amass_smplh_poses.npy"), *builtin.smplx, z);
+  const SmplxMotion npy =
+      load_smplx_motion(test::geometry_fixture("amass_smplh_poses.npy"), *builtin.smplx, z);
   EXPECT_EQ(npy.frames.size(), 4u);
-  test::expect_load_error([&] { load_smplx_motion(test::geometry_fixture("amass_smplh_poses.npy"), *builtin.smplx); },
-                          "amass_smplh_poses.npy", "up", "does not say");
+  test::expect_load_error(
+      [&] { load_smplx_motion(test::geometry_fixture("amass_smplh_poses.npy"), *builtin.smplx); },
+      "amass_smplh_poses.npy", "up", "does not say");
   SmplxPose one;
   one.body(3, 0) = 0.4;
   const auto pose = write("f0001.json", smplx_pose_to_json(one).dump());
@@ -93,5 +101,6 @@ TEST(MotionLoader, PoseMotionAndBvhFiles) {
     const SmplxMotion m = load_smplx_motion(bvh, *builtin.smplx);
     EXPECT_GT(m.frames.size(), 100u);
   }
-  test::expect_load_error([&] { load_smplx_motion(write("x.txt", "1 2 3"), *builtin.smplx, z); }, "x.txt", "", "unknown pose file type");
+  test::expect_load_error([&] { load_smplx_motion(write("x.txt", "1 2 3"), *builtin.smplx, z); }, "x.txt", "",
+                          "unknown pose file type");
 }

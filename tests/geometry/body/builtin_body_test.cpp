@@ -54,7 +54,8 @@ double cross2(const Eigen::Vector2d& o, const Eigen::Vector2d& a, const Eigen::V
 
 // Perimeter of the convex hull (Andrew's monotone chain): what a tape measure reads.
 double hull_perimeter(std::vector<Eigen::Vector2d> p) {
-  std::sort(p.begin(), p.end(), [](const auto& a, const auto& b) { return a.x() != b.x() ? a.x() < b.x() : a.y() < b.y(); });
+  std::sort(p.begin(), p.end(),
+            [](const auto& a, const auto& b) { return a.x() != b.x() ? a.x() < b.x() : a.y() < b.y(); });
   if (p.size() < 3) return 0;
   std::vector<Eigen::Vector2d> h(2 * p.size());
   size_t k = 0;
@@ -73,13 +74,16 @@ double hull_perimeter(std::vector<Eigen::Vector2d> p) {
 
 // Girth: the tape-measure length around the section by the plane (centre, normal) of the
 // triangles with a vertex skinned mostly to one of `joints` (so other limbs stay out).
-double girth(const BodyModel& b, const Vertices& v, const std::vector<int>& dominant, const std::set<int>& joints, const V3& centre, V3 normal) {
+double girth(const BodyModel& b, const Vertices& v, const std::vector<int>& dominant,
+             const std::set<int>& joints, const V3& centre, V3 normal) {
   normal.normalize();
-  const V3 u = normal.cross(std::abs(normal.z()) < 0.9 ? V3::UnitZ() : V3::UnitX()).normalized(), w = normal.cross(u);
+  const V3 u = normal.cross(std::abs(normal.z()) < 0.9 ? V3::UnitZ() : V3::UnitX()).normalized(),
+           w = normal.cross(u);
   std::vector<Eigen::Vector2d> points;
   for (Eigen::Index t = 0; t < b.triangles.rows(); ++t) {
     bool mine = false;
-    for (int c = 0; c < 3; ++c) mine = mine || joints.count(dominant[static_cast<size_t>(b.triangles(t, c))]) > 0;
+    for (int c = 0; c < 3; ++c)
+      mine = mine || joints.count(dominant[static_cast<size_t>(b.triangles(t, c))]) > 0;
     if (!mine) continue;
     for (int c = 0; c < 3; ++c) {
       const V3 p = row(v, b.triangles(t, c)), q = row(v, b.triangles(t, (c + 1) % 3));
@@ -94,7 +98,8 @@ double girth(const BodyModel& b, const Vertices& v, const std::vector<int>& domi
 
 // The joints measured, by name in each rig.
 struct Rig {
-  int pelvis, left_hip, right_hip, left_knee, left_ankle, left_shoulder, right_shoulder, left_elbow, left_wrist, neck;
+  int pelvis, left_hip, right_hip, left_knee, left_ankle, left_shoulder, right_shoulder, left_elbow,
+      left_wrist, neck;
   std::set<int> trunk;
 };
 Rig find_rig(const BodyModel& b, const std::vector<std::string>& names) {
@@ -148,10 +153,13 @@ Measures measure(const BodyModel& b, const Rig& r) {
   return m;
 }
 
-const std::vector<std::string> kSmplxRig = {"pelvis", "left_hip", "right_hip", "left_knee", "left_ankle", "left_shoulder", "right_shoulder",
-                                            "left_elbow", "left_wrist", "neck", "spine1", "spine2", "spine3", "left_collar", "right_collar"};
-const std::vector<std::string> kMakeHumanRig = {"pelvis", "thigh_l", "thigh_r", "calf_l", "foot_l", "upperarm_l", "upperarm_r", "lowerarm_l",
-                                                "hand_l", "neck_01", "spine_01", "spine_02", "spine_03", "clavicle_l", "clavicle_r"};
+const std::vector<std::string> kSmplxRig = {"pelvis",     "left_hip",      "right_hip",      "left_knee",
+                                            "left_ankle", "left_shoulder", "right_shoulder", "left_elbow",
+                                            "left_wrist", "neck",          "spine1",         "spine2",
+                                            "spine3",     "left_collar",   "right_collar"};
+const std::vector<std::string> kMakeHumanRig = {
+    "pelvis", "thigh_l", "thigh_r",  "calf_l",   "foot_l",   "upperarm_l", "upperarm_r", "lowerarm_l",
+    "hand_l", "neck_01", "spine_01", "spine_02", "spine_03", "clavicle_l", "clavicle_r"};
 
 }  // namespace
 
@@ -168,8 +176,9 @@ TEST(BuiltinBody, ClosedManifoldPersonOfTheRightSize) {
   EXPECT_GE(b.vertex_count(), 10000u);
   EXPECT_LE(b.vertex_count(), 25000u);
   const MeshTopology t = mesh_topology(b.triangles);
-  EXPECT_TRUE(t.closed_manifold()) << t.boundary_edges << " boundary, " << t.non_manifold_edges << " non-manifold edges, "
-                                   << t.non_manifold_vertices << " non-manifold vertices";
+  EXPECT_TRUE(t.closed_manifold()) << t.boundary_edges << " boundary, " << t.non_manifold_edges
+                                   << " non-manifold edges, " << t.non_manifold_vertices
+                                   << " non-manifold vertices";
   EXPECT_EQ(t.euler_characteristic(), 2);
   EXPECT_EQ(t.components, 1u);
   EXPECT_EQ(t.vertices, b.vertex_count());  // no unused vertex
@@ -182,7 +191,10 @@ TEST(BuiltinBody, ClosedManifoldPersonOfTheRightSize) {
   // Outward normals: the enclosed volume (divergence theorem) is positive and about a person's.
   double volume = 0;
   for (Eigen::Index f = 0; f < b.triangles.rows(); ++f)
-    volume += row(b.template_vertices, b.triangles(f, 0)).dot(row(b.template_vertices, b.triangles(f, 1)).cross(row(b.template_vertices, b.triangles(f, 2)))) / 6.0;
+    volume += row(b.template_vertices, b.triangles(f, 0))
+                  .dot(row(b.template_vertices, b.triangles(f, 1))
+                           .cross(row(b.template_vertices, b.triangles(f, 2)))) /
+              6.0;
   EXPECT_GT(volume, 0.045);  // m³: 45–90 litres
   EXPECT_LT(volume, 0.09);
   RecordProperty("vertices", static_cast<int>(b.vertex_count()));
@@ -213,8 +225,10 @@ TEST(BuiltinBody, FiveSeparateFingersPerHand) {
       components_of_finger[static_cast<size_t>(finger_of[t])].insert(component[t]);
       if (component[t] < 16) fingers_of_component[component[t]].insert(finger_of[t]);
     }
-    for (int f = 0; f < 5; ++f) EXPECT_EQ(components_of_finger[static_cast<size_t>(f)].size(), 1u) << "finger " << f;
-    for (int c = 0; c < std::min(count, 16); ++c) EXPECT_EQ(fingers_of_component[c].size(), 1u) << "component " << c;
+    for (int f = 0; f < 5; ++f)
+      EXPECT_EQ(components_of_finger[static_cast<size_t>(f)].size(), 1u) << "finger " << f;
+    for (int c = 0; c < std::min(count, 16); ++c)
+      EXPECT_EQ(fingers_of_component[c].size(), 1u) << "component " << c;
   }
 }
 
@@ -226,8 +240,10 @@ TEST(BuiltinBody, ProportionsWithinFifteenPercentOfMakeHuman) {
   for (const auto& [name, value] : a.values) {
     const double theirs = m.get(name);
     ASSERT_GT(theirs, 0) << name;
-    EXPECT_NEAR(value / theirs, 1.0, 0.15) << name << ": ours " << value << " m, MakeHuman " << theirs << " m";
-    RecordProperty(name, std::to_string(value) + " / " + std::to_string(theirs) + " = " + std::to_string(value / theirs));
+    EXPECT_NEAR(value / theirs, 1.0, 0.15)
+        << name << ": ours " << value << " m, MakeHuman " << theirs << " m";
+    RecordProperty(name, std::to_string(value) + " / " + std::to_string(theirs) + " = " +
+                             std::to_string(value / theirs));
   }
 }
 
@@ -261,7 +277,8 @@ TEST(BuiltinBody, SkinningWeightsConvexAndSmooth) {
       worst = std::max(worst, change / std::max(length, 1e-3));
       if (length < 1e-3) continue;
       const V3 mid = 0.5 * (row(b.template_vertices, i) + row(b.template_vertices, k));
-      bool far = b.part_labels[static_cast<size_t>(i)] == BodyPart::Body && b.part_labels[static_cast<size_t>(k)] == BodyPart::Body;
+      bool far = b.part_labels[static_cast<size_t>(i)] == BodyPart::Body &&
+                 b.part_labels[static_cast<size_t>(k)] == BodyPart::Body;
       for (Eigen::Index j = 0; j < joints.rows() && far; ++j) far = (mid - row(joints, j)).norm() > 0.06;
       if (far) worst_far = std::max(worst_far, change / length);
     }
@@ -285,7 +302,8 @@ TEST(BuiltinBody, SkinningWeightsConvexAndSmooth) {
   const Vertices joints_at_rest = rest_joint_positions(b);
   Eigen::Index chin = -1;  // the lowest face vertex in front of the jaw joint
   for (Eigen::Index v = 0; v < b.template_vertices.rows(); ++v)
-    if (b.part_labels[static_cast<size_t>(v)] == BodyPart::Face && b.template_vertices(v, 2) > joints_at_rest(22, 2) &&
+    if (b.part_labels[static_cast<size_t>(v)] == BodyPart::Face &&
+        b.template_vertices(v, 2) > joints_at_rest(22, 2) &&
         (chin < 0 || b.template_vertices(v, 1) < b.template_vertices(chin, 1)))
       chin = v;
   ASSERT_GE(chin, 0);
@@ -299,7 +317,9 @@ TEST(BuiltinBody, ExpressionsMoveOnlyTheFace) {
   for (size_t k = 0; k < b.expression.count(); ++k) {
     double moved = 0;
     for (size_t v = 0; v < b.vertex_count(); ++v) {
-      const double d = b.expression.directions.block<3, 1>(static_cast<Eigen::Index>(3 * v), static_cast<Eigen::Index>(k)).norm();
+      const double d =
+          b.expression.directions.block<3, 1>(static_cast<Eigen::Index>(3 * v), static_cast<Eigen::Index>(k))
+              .norm();
       if (b.part_labels[v] != BodyPart::Face) {
         ASSERT_EQ(d, 0.0) << b.expression.names[k] << " moves vertex " << v;
       }
@@ -347,7 +367,8 @@ TEST(BuiltinBody, ShapeDirectionsChangeTheirMeasureAndJointsFollow) {
   EXPECT_LT((jw - j0).rowwise().norm().maxCoeff(), 0.02);
   // The shaped model's rest transforms put the joints where the regressor says.
   const Matrices4 world = forward_kinematics(taller, local_matrices(taller, SkeletonPose{}));
-  for (size_t j = 0; j < 55; ++j) EXPECT_LT((world[j].topRightCorner<3, 1>() - row(jt, static_cast<Eigen::Index>(j))).norm(), 1e-9);
+  for (size_t j = 0; j < 55; ++j)
+    EXPECT_LT((world[j].topRightCorner<3, 1>() - row(jt, static_cast<Eigen::Index>(j))).norm(), 1e-9);
 }
 
 TEST(BuiltinBody, SmplxPoseDrivesIt) {

@@ -28,9 +28,10 @@ using namespace ctrlavatar::geometry;
 namespace {
 
 const char* kCmu = "/usr/share/assimp/models/BVH/01_01.bvh";
-const std::vector<int> kSmplxParents = {-1, 0,  0,  0,  1,  2,  3,  4,  5,  6,  7,  8,  9,  9,  9,  12, 13, 14, 16,
-                                        17, 18, 19, 15, 15, 15, 20, 25, 26, 20, 28, 29, 20, 31, 32, 20, 34, 35, 20,
-                                        37, 38, 21, 40, 41, 21, 43, 44, 21, 46, 47, 21, 49, 50, 21, 52, 53};
+const std::vector<int> kSmplxParents = {-1, 0,  0,  0,  1,  2,  3,  4,  5,  6,  7,  8,  9,  9,
+                                        9,  12, 13, 14, 16, 17, 18, 19, 15, 15, 15, 20, 25, 26,
+                                        20, 28, 29, 20, 31, 32, 20, 34, 35, 20, 37, 38, 21, 40,
+                                        41, 21, 43, 44, 21, 46, 47, 21, 49, 50, 21, 52, 53};
 
 #define REQUIRE_CMU() \
   if (!std::filesystem::exists(kCmu)) GTEST_SKIP() << kCmu << " is absent (apt-get install assimp-testmodels)"
@@ -45,21 +46,24 @@ nlohmann::json makehuman_joints() {
 SmplxModel smplx_skeleton_from_makehuman(bool t_pose) {
   const auto doc = makehuman_joints();
   std::map<std::string, Eigen::Vector3d> head;
-  for (const auto& j : doc["joints"]) head[j["name"]] = Eigen::Vector3d(j["head"][0], j["head"][1], j["head"][2]);
+  for (const auto& j : doc["joints"])
+    head[j["name"]] = Eigen::Vector3d(j["head"][0], j["head"][1], j["head"][2]);
   std::vector<Eigen::Vector3d> p(55, Eigen::Vector3d::Zero());
   for (const auto& m : doc["smplx_to_joint"])
     if (!m["joint"].is_null()) p[m["smplx_index"].get<size_t>()] = head.at(m["joint"].get<std::string>());
-  p[22] = p[15] + Eigen::Vector3d(0, -0.03, 0.05);   // jaw
+  p[22] = p[15] + Eigen::Vector3d(0, -0.03, 0.05);    // jaw
   p[23] = p[15] + Eigen::Vector3d(0.03, 0.05, 0.08);  // eyes
   p[24] = p[15] + Eigen::Vector3d(-0.03, 0.05, 0.08);
   if (t_pose) {
     // Raise each arm (shoulder and below) about its shoulder to the horizontal: +50° / −50° about Z.
-    const double a = doc["rest_upperarm_angle_below_horizontal_deg"]["left"].get<double>() * 3.14159265358979323846 / 180.0;
-    std::function<void(int, const Eigen::Vector3d&, const Eigen::Matrix3d&)> raise = [&](int j, const Eigen::Vector3d& pivot, const Eigen::Matrix3d& r) {
-      p[static_cast<size_t>(j)] = pivot + r * (p[static_cast<size_t>(j)] - pivot);
-      for (int c = 0; c < 55; ++c)
-        if (kSmplxParents[static_cast<size_t>(c)] == j) raise(c, pivot, r);
-    };
+    const double a = doc["rest_upperarm_angle_below_horizontal_deg"]["left"].get<double>() *
+                     3.14159265358979323846 / 180.0;
+    std::function<void(int, const Eigen::Vector3d&, const Eigen::Matrix3d&)> raise =
+        [&](int j, const Eigen::Vector3d& pivot, const Eigen::Matrix3d& r) {
+          p[static_cast<size_t>(j)] = pivot + r * (p[static_cast<size_t>(j)] - pivot);
+          for (int c = 0; c < 55; ++c)
+            if (kSmplxParents[static_cast<size_t>(c)] == j) raise(c, pivot, r);
+        };
     const Eigen::Vector3d ls = p[16], rs = p[17];
     raise(16, ls, Eigen::AngleAxisd(a, Eigen::Vector3d::UnitZ()).toRotationMatrix());
     raise(17, rs, Eigen::AngleAxisd(-a, Eigen::Vector3d::UnitZ()).toRotationMatrix());
@@ -71,7 +75,8 @@ SmplxModel smplx_skeleton_from_makehuman(bool t_pose) {
   for (size_t j = 0; j < 55; ++j) {
     b.joints[j].name = smplx_joint_names()[j];
     b.joints[j].parent = kSmplxParents[j];
-    b.joints[j].rest.translation = p[j] - (kSmplxParents[j] >= 0 ? p[static_cast<size_t>(kSmplxParents[j])] : Eigen::Vector3d::Zero());
+    b.joints[j].rest.translation =
+        p[j] - (kSmplxParents[j] >= 0 ? p[static_cast<size_t>(kSmplxParents[j])] : Eigen::Vector3d::Zero());
     Eigen::Matrix4d ib = Eigen::Matrix4d::Identity();
     ib.topRightCorner<3, 1>() = -p[j];
     b.joints[j].inverse_bind = ib;
@@ -79,7 +84,9 @@ SmplxModel smplx_skeleton_from_makehuman(bool t_pose) {
   return m;
 }
 
-Eigen::Vector3d position(const Matrices4& w, int j) { return w[static_cast<size_t>(j)].topRightCorner<3, 1>(); }
+Eigen::Vector3d position(const Matrices4& w, int j) {
+  return w[static_cast<size_t>(j)].topRightCorner<3, 1>();
+}
 
 Eigen::Matrix4d to_eigen(const aiMatrix4x4& a) {
   Eigen::Matrix4d m;
@@ -106,7 +113,8 @@ std::string cmu_head(size_t frames) {
   const std::string text = read_text(kCmu);
   const size_t motion = text.find("MOTION");
   std::istringstream rest(text.substr(motion));
-  std::string line, out = text.substr(0, motion) + "MOTION\nFrames: " + std::to_string(frames) + "\nFrame Time: .0083333\n";
+  std::string line,
+      out = text.substr(0, motion) + "MOTION\nFrames: " + std::to_string(frames) + "\nFrame Time: .0083333\n";
   for (int skip = 0; skip < 3; ++skip) std::getline(rest, line);
   for (size_t f = 0; f < frames && std::getline(rest, line); ++f) out += line + "\n";
   return out;
@@ -133,15 +141,19 @@ TEST(Bvh, CmuClipMatchesAssimp) {
   ASSERT_EQ(scene->mNumAnimations, 1u);
   const aiAnimation* a = scene->mAnimations[0];
   std::map<std::string, const aiNodeAnim*> channel_of;
-  for (unsigned c = 0; c < a->mNumChannels; ++c) channel_of[a->mChannels[c]->mNodeName.C_Str()] = a->mChannels[c];
+  for (unsigned c = 0; c < a->mNumChannels; ++c)
+    channel_of[a->mChannels[c]->mNodeName.C_Str()] = a->mChannels[c];
   // assimp's BVH keys sit at tick = frame index.
-  std::function<Eigen::Matrix4d(const aiNode*, unsigned)> world = [&](const aiNode* n, unsigned f) -> Eigen::Matrix4d {
+  std::function<Eigen::Matrix4d(const aiNode*, unsigned)> world = [&](const aiNode* n,
+                                                                      unsigned f) -> Eigen::Matrix4d {
     Eigen::Matrix4d local = to_eigen(n->mTransformation);
     const auto it = channel_of.find(n->mName.C_Str());
     if (it != channel_of.end()) {
       const aiNodeAnim* na = it->second;
-      const aiVector3D pos = na->mNumPositionKeys > f ? na->mPositionKeys[f].mValue : na->mPositionKeys[0].mValue;
-      const aiQuaternion rot = na->mNumRotationKeys > f ? na->mRotationKeys[f].mValue : na->mRotationKeys[0].mValue;
+      const aiVector3D pos =
+          na->mNumPositionKeys > f ? na->mPositionKeys[f].mValue : na->mPositionKeys[0].mValue;
+      const aiQuaternion rot =
+          na->mNumRotationKeys > f ? na->mRotationKeys[f].mValue : na->mRotationKeys[0].mValue;
       local = to_eigen(aiMatrix4x4(aiVector3D(1, 1, 1), rot, pos));
     }
     return n->mParent ? Eigen::Matrix4d(world(n->mParent, f) * local) : local;
@@ -167,22 +179,39 @@ TEST(Bvh, BrokenFilesNameFileAndField) {
     s.replace(s.find(from), from.size(), to);
     return s;
   };
-  const std::string lhip = "JOINT LHipJoint\n\t{\n\t\tOFFSET 0 0 0\n\t\tCHANNELS 3 Zrotation Yrotation Xrotation";
+  const std::string lhip =
+      "JOINT LHipJoint\n\t{\n\t\tOFFSET 0 0 0\n\t\tCHANNELS 3 Zrotation Yrotation Xrotation";
   ASSERT_NE(good.find(lhip), std::string::npos);
-  test::expect_load_error([&] { read_bvh(write("a.bvh", replace_first(good, lhip, "JOINT LHipJoint\n\t{\n\t\tOFFSET 0 0 0\n\t\tCHANNELS 3 Zrotation Yrotation"))); },
-                          "a.bvh", "joint LHipJoint (line 9)", "lists only 2 channels (a channel is missing)");
-  test::expect_load_error([&] { read_bvh(write("b.bvh", replace_first(good, lhip, "JOINT LHipJoint\n\t{\n\t\tOFFSET 0 0 0\n\t\tCHANNELS 2 Zrotation Yrotation"))); },
-                          "b.bvh", "frame 0", "96 values, the hierarchy declares 95 channels (a missing or extra channel?)");
-  test::expect_load_error([&] { read_bvh(write("c.bvh", replace_first(good, "Xrotation", "Wrotation"))); }, "c.bvh", "joint Hips (line 5)",
-                          "unknown channel 'Wrotation'");
-  test::expect_load_error([&] { read_bvh(write("d.bvh", replace_first(good, "Frames: 5", "Frames: 9"))); }, "d.bvh", "frame 5",
-                          "the file ends after 5 of 9 frames (truncated)");
-  test::expect_load_error([&] { read_bvh(write("e.bvh", replace_first(good, "9.3722", "9.3x22"))); }, "e.bvh", "frame 0", "value 0 is not a finite number");
-  test::expect_load_error([&] { read_bvh(write("f.bvh", replace_first(good, "OFFSET 1.36306", "OFFSET nan"))); }, "f.bvh", "line 12",
-                          "OFFSET of LeftUpLeg: 'nan' is not a finite number");
-  test::expect_load_error([&] { read_bvh(write("g.bvh", good.substr(0, good.find("JOINT LeftLeg")))); }, "g.bvh", "line 13", "unexpected end of file");
-  test::expect_load_error([&] { read_bvh(write("h.bvh", replace_first(good, "Frame Time: .0083333", "Frame Time: 0"))); }, "h.bvh", "Frame Time",
-                          "positive time");
+  test::expect_load_error(
+      [&] {
+        read_bvh(write(
+            "a.bvh",
+            replace_first(good, lhip,
+                          "JOINT LHipJoint\n\t{\n\t\tOFFSET 0 0 0\n\t\tCHANNELS 3 Zrotation Yrotation")));
+      },
+      "a.bvh", "joint LHipJoint (line 9)", "lists only 2 channels (a channel is missing)");
+  test::expect_load_error(
+      [&] {
+        read_bvh(write(
+            "b.bvh",
+            replace_first(good, lhip,
+                          "JOINT LHipJoint\n\t{\n\t\tOFFSET 0 0 0\n\t\tCHANNELS 2 Zrotation Yrotation")));
+      },
+      "b.bvh", "frame 0", "96 values, the hierarchy declares 95 channels (a missing or extra channel?)");
+  test::expect_load_error([&] { read_bvh(write("c.bvh", replace_first(good, "Xrotation", "Wrotation"))); },
+                          "c.bvh", "joint Hips (line 5)", "unknown channel 'Wrotation'");
+  test::expect_load_error([&] { read_bvh(write("d.bvh", replace_first(good, "Frames: 5", "Frames: 9"))); },
+                          "d.bvh", "frame 5", "the file ends after 5 of 9 frames (truncated)");
+  test::expect_load_error([&] { read_bvh(write("e.bvh", replace_first(good, "9.3722", "9.3x22"))); }, "e.bvh",
+                          "frame 0", "value 0 is not a finite number");
+  test::expect_load_error(
+      [&] { read_bvh(write("f.bvh", replace_first(good, "OFFSET 1.36306", "OFFSET nan"))); }, "f.bvh",
+      "line 12", "OFFSET of LeftUpLeg: 'nan' is not a finite number");
+  test::expect_load_error([&] { read_bvh(write("g.bvh", good.substr(0, good.find("JOINT LeftLeg")))); },
+                          "g.bvh", "line 13", "unexpected end of file");
+  test::expect_load_error(
+      [&] { read_bvh(write("h.bvh", replace_first(good, "Frame Time: .0083333", "Frame Time: 0"))); },
+      "h.bvh", "Frame Time", "positive time");
 }
 
 TEST(Retarget, CmuBvhToSmplxBonesAndFeet) {
@@ -197,8 +226,13 @@ TEST(Retarget, CmuBvhToSmplxBonesAndFeet) {
   // The source skeleton as the retargeter sees it: BVH FK in metres (Y-up both).
   const double metres = BvhRetargetOptions{}.metres_per_unit;
   std::vector<std::pair<int, int>> map;  // SMPL-X joint, BVH joint
-  for (const auto& [s, b] : smplx_from_cmu_bvh()) map.emplace_back(skel.body.find_joint(s), bvh.find_joint(b));
-  auto source_of = [&](int j) { for (const auto& [s, b] : map) if (s == j) return b; return -1; };
+  for (const auto& [s, b] : smplx_from_cmu_bvh())
+    map.emplace_back(skel.body.find_joint(s), bvh.find_joint(b));
+  auto source_of = [&](int j) {
+    for (const auto& [s, b] : map)
+      if (s == j) return b;
+    return -1;
+  };
   const Matrices4 rest = forward_kinematics(skel.body, local_matrices(skel.body, SkeletonPose{}));
   const double rest_foot = std::min(position(rest, 10).y(), position(rest, 11).y());
   // The BVH's floor: the 5th percentile of the lower foot's height over the clip.
@@ -217,8 +251,9 @@ TEST(Retarget, CmuBvhToSmplxBonesAndFeet) {
     zero.values.assign(bvh.channel_count, 0.0);
     const Matrices4 src_rest = zero.world_matrices(0);
     for (int j : {1, 2})
-      rest_cos[static_cast<size_t>(j)] = (position(src_rest, source_of(j)) - position(src_rest, source_of(0))).normalized().dot(
-          (position(rest, j) - position(rest, 0)).normalized());
+      rest_cos[static_cast<size_t>(j)] = (position(src_rest, source_of(j)) - position(src_rest, source_of(0)))
+                                             .normalized()
+                                             .dot((position(rest, j) - position(rest, 0)).normalized());
   }
   double worst_hip_change = 0.0;
   double worst_cos = 1.0;
@@ -246,7 +281,8 @@ TEST(Retarget, CmuBvhToSmplxBonesAndFeet) {
     }
     // Stance: a BVH foot within 1 cm of the floor and moving slower than 0.2 m/s.
     for (int foot : {10, 11}) {
-      const Eigen::Vector3d p = metres * position(src, source_of(foot)), q = metres * position(src_prev, source_of(foot));
+      const Eigen::Vector3d p = metres * position(src, source_of(foot)),
+                            q = metres * position(src_prev, source_of(foot));
       if (std::abs(p.y() - bvh_floor) > 0.01 || (p - q).norm() * 120.0 > 0.2) continue;
       ++stance_checks;
       worst_foot = std::max(worst_foot, std::abs(position(ours, foot).y() - rest_foot));
@@ -306,15 +342,19 @@ TEST(Retarget, SmplxPosesDriveMakeHumanWithRestCorrection) {
       const int sj = smplx.body.find_joint(s), rj = mh.body.find_joint(r);
       const int sp_parent = smplx.body.joints[static_cast<size_t>(sj)].parent;
       if (sp_parent < 0) continue;
-      const auto it = std::find_if(rig_from_smplx.begin(), rig_from_smplx.end(), [&](const auto& e) { return e.first == smplx_joint_names()[static_cast<size_t>(sp_parent)]; });
+      const auto it = std::find_if(rig_from_smplx.begin(), rig_from_smplx.end(), [&](const auto& e) {
+        return e.first == smplx_joint_names()[static_cast<size_t>(sp_parent)];
+      });
       if (it == rig_from_smplx.end()) continue;
       const int rp = mh.body.find_joint(it->second);
-      const Eigen::Vector3d a = position(src, sj) - position(src, sp_parent), b = position(rig, rj) - position(rig, rp);
+      const Eigen::Vector3d a = position(src, sj) - position(src, sp_parent),
+                            b = position(rig, rj) - position(rig, rp);
       if (a.norm() < 1e-6 || b.norm() < 1e-6) continue;
       worst = std::min(worst, a.normalized().dot(b.normalized()));
     }
     // Upright after the Z-up → Y-up frame change: the head is above the pelvis.
-    EXPECT_GT(position(rig, mh.body.find_joint("head")).y(), position(rig, mh.body.find_joint("pelvis")).y() + 0.3);
+    EXPECT_GT(position(rig, mh.body.find_joint("head")).y(),
+              position(rig, mh.body.find_joint("pelvis")).y() + 0.3);
   }
   EXPECT_GE(worst, 0.95);
   RecordProperty("worst_bone_cosine", std::to_string(worst));
@@ -326,15 +366,27 @@ TEST(JointMap, FormsAndErrors) {
     std::ofstream(dir / name) << text;
     return dir / name;
   };
-  const auto plain = read_smplx_joint_map(write_map("plain.json", R"({"pelvis": "Hips", "jaw": null, "left_hip": "LeftUpLeg"})"));
+  const auto plain = read_smplx_joint_map(
+      write_map("plain.json", R"({"pelvis": "Hips", "jaw": null, "left_hip": "LeftUpLeg"})"));
   ASSERT_EQ(plain.size(), 2u);
-  EXPECT_EQ(plain[0], (std::pair<std::string, std::string>("left_hip", "LeftUpLeg")));  // JSON objects iterate sorted
-  test::expect_load_error([&] { read_smplx_joint_map(write_map("a.json", R"({"pelvic": "Hips"})")); }, "a.json", "pelvic", "not a SMPL-X joint name");
-  test::expect_load_error([&] { read_smplx_joint_map(write_map("b.json", R"({"smplx_to_joint": [{"smplx_name": "head", "joint": "h"}, {"smplx_name": "head", "joint": "h2"}]})")); },
-                          "b.json", "smplx_to_joint[1]", "mapped twice");
-  test::expect_load_error([&] { read_smplx_joint_map(write_map("c.json", R"({"smplx_to_joint": [{"joint": "h"}]})")); }, "c.json", "smplx_to_joint[0]", "expected");
-  test::expect_load_error([&] { read_smplx_joint_map(write_map("d.json", R"({"jaw": null})")); }, "d.json", "", "maps no joint");
-  test::expect_load_error([&] { read_smplx_joint_map(write_map("e.json", R"({"head": 3})")); }, "e.json", "head", "a name or null");
+  EXPECT_EQ(plain[0],
+            (std::pair<std::string, std::string>("left_hip", "LeftUpLeg")));  // JSON objects iterate sorted
+  test::expect_load_error([&] { read_smplx_joint_map(write_map("a.json", R"({"pelvic": "Hips"})")); },
+                          "a.json", "pelvic", "not a SMPL-X joint name");
+  test::expect_load_error(
+      [&] {
+        read_smplx_joint_map(write_map(
+            "b.json",
+            R"({"smplx_to_joint": [{"smplx_name": "head", "joint": "h"}, {"smplx_name": "head", "joint": "h2"}]})"));
+      },
+      "b.json", "smplx_to_joint[1]", "mapped twice");
+  test::expect_load_error(
+      [&] { read_smplx_joint_map(write_map("c.json", R"({"smplx_to_joint": [{"joint": "h"}]})")); }, "c.json",
+      "smplx_to_joint[0]", "expected");
+  test::expect_load_error([&] { read_smplx_joint_map(write_map("d.json", R"({"jaw": null})")); }, "d.json",
+                          "", "maps no joint");
+  test::expect_load_error([&] { read_smplx_joint_map(write_map("e.json", R"({"head": 3})")); }, "e.json",
+                          "head", "a name or null");
 }
 
 TEST(BuiltinSkeleton, SmplxLayoutTPoseAndMakeHumanProportions) {
@@ -347,14 +399,17 @@ TEST(BuiltinSkeleton, SmplxLayoutTPoseAndMakeHumanProportions) {
   const Matrices4 w = forward_kinematics(s.body, local_matrices(s.body, SkeletonPose{}));
   for (size_t j = 0; j < 55; ++j) {
     EXPECT_TRUE((w[j] * s.body.joints[j].inverse_bind).isIdentity(1e-12));  // T_j = I at rest
-    EXPECT_GT(w[j](1, 3), 0.0);                                              // above the floor
+    EXPECT_GT(w[j](1, 3), 0.0);                                             // above the floor
   }
   // Mirror symmetric, arms horizontal (T-pose).
   for (size_t j = 0; j < 55; ++j) {
     const std::string n = smplx_joint_names()[j];
     if (n.rfind("left_", 0) != 0) continue;
     const int r = s.body.find_joint("right_" + n.substr(5));
-    EXPECT_LT((position(w, static_cast<int>(j)) - Eigen::Vector3d(-1, 1, 1).asDiagonal() * position(w, r)).norm(), 1e-12) << n;
+    EXPECT_LT(
+        (position(w, static_cast<int>(j)) - Eigen::Vector3d(-1, 1, 1).asDiagonal() * position(w, r)).norm(),
+        1e-12)
+        << n;
   }
   EXPECT_NEAR(position(w, 18).y(), position(w, 16).y(), 0.011);
   EXPECT_NEAR(position(w, 20).y(), position(w, 16).y(), 0.011);
@@ -362,10 +417,13 @@ TEST(BuiltinSkeleton, SmplxLayoutTPoseAndMakeHumanProportions) {
   REQUIRE_SHARED("bodies/makehuman-cc0.joints.json");
   const SmplxModel mh = smplx_skeleton_from_makehuman(false);
   const Matrices4 m = forward_kinematics(mh.body, local_matrices(mh.body, SkeletonPose{}));
-  const std::pair<int, int> segments[] = {{1, 4}, {4, 7}, {7, 10}, {16, 18}, {18, 20}, {1, 2}, {16, 17}, {0, 12}, {12, 15}, {20, 28}};
+  const std::pair<int, int> segments[] = {{1, 4}, {4, 7},   {7, 10}, {16, 18}, {18, 20},
+                                          {1, 2}, {16, 17}, {0, 12}, {12, 15}, {20, 28}};
   for (const auto& [a, b] : segments) {
-    const double ours = (position(w, a) - position(w, b)).norm(), theirs = (position(m, a) - position(m, b)).norm();
-    EXPECT_NEAR(ours / theirs, 1.0, 0.15) << smplx_joint_names()[static_cast<size_t>(a)] << " → " << smplx_joint_names()[static_cast<size_t>(b)];
+    const double ours = (position(w, a) - position(w, b)).norm(),
+                 theirs = (position(m, a) - position(m, b)).norm();
+    EXPECT_NEAR(ours / theirs, 1.0, 0.15) << smplx_joint_names()[static_cast<size_t>(a)] << " → "
+                                          << smplx_joint_names()[static_cast<size_t>(b)];
   }
 }
 
@@ -378,13 +436,16 @@ TEST(BuiltinSkeleton, CmuBvhRetargetsOntoIt) {
   for (const auto& [sx, b] : smplx_from_cmu_bvh()) map.emplace_back(s.body.find_joint(sx), bvh.find_joint(b));
   double worst = 1.0;
   for (size_t f = 0; f < bvh.frame_count; f += 50) {
-    const Matrices4 ours = forward_kinematics(s.body, local_matrices(s.body, smplx_skeleton_pose(s, s.body, motion.frames[f], SmplxPoseOptions{true})));
+    const Matrices4 ours = forward_kinematics(
+        s.body,
+        local_matrices(s.body, smplx_skeleton_pose(s, s.body, motion.frames[f], SmplxPoseOptions{true})));
     const Matrices4 src = bvh.world_matrices(f);
     for (const auto& [j, b] : map) {
       const int parent = s.body.joints[static_cast<size_t>(j)].parent;
       if (parent <= 0) continue;  // the pelvis offsets differ between the rigs (see above)
       const auto it = std::find_if(map.begin(), map.end(), [&](const auto& e) { return e.first == parent; });
-      const Eigen::Vector3d want = position(src, b) - position(src, it->second), got = position(ours, j) - position(ours, parent);
+      const Eigen::Vector3d want = position(src, b) - position(src, it->second),
+                            got = position(ours, j) - position(ours, parent);
       if (want.norm() < 1e-6) continue;
       worst = std::min(worst, want.normalized().dot(got.normalized()));
     }

@@ -23,7 +23,8 @@ nlohmann::json expected() {
 Eigen::MatrixXd matrix(const nlohmann::json& rows) {
   Eigen::MatrixXd m(static_cast<Eigen::Index>(rows.size()), static_cast<Eigen::Index>(rows[0].size()));
   for (size_t r = 0; r < rows.size(); ++r)
-    for (size_t c = 0; c < rows[r].size(); ++c) m(static_cast<Eigen::Index>(r), static_cast<Eigen::Index>(c)) = rows[r][c].get<double>();
+    for (size_t c = 0; c < rows[r].size(); ++c)
+      m(static_cast<Eigen::Index>(r), static_cast<Eigen::Index>(c)) = rows[r][c].get<double>();
   return m;
 }
 
@@ -63,17 +64,21 @@ TEST(GltfFixture, TextAndBinaryLoadTheSameModel) {
     EXPECT_LT((rest - b.template_vertices).cwiseAbs().maxCoeff(), 1e-6);
 
     // Morphs (dense and sparse) and a pose that replaces rotations (of a matrix-given joint too).
-    const Eigen::VectorXd morph = Eigen::Map<const Eigen::VectorXd>(want["morph_coefficients"].get<std::vector<double>>().data(), 2);
+    const Eigen::VectorXd morph =
+        Eigen::Map<const Eigen::VectorXd>(want["morph_coefficients"].get<std::vector<double>>().data(), 2);
     const BodyModel morphed = shaped_model(b, morph);
     EXPECT_LT((morphed.template_vertices - matrix(want["morphed_rest"])).cwiseAbs().maxCoeff(), 1e-7);
     SkeletonPose pose = SkeletonPose::rest(7);
     for (const auto& [name, q] : want["pose_rotations_xyzw"].items()) {
       const int j = b.find_joint(name);
       ASSERT_GE(j, 0) << name;
-      pose.rotation[static_cast<size_t>(j)] = Eigen::Quaterniond(q[3].get<double>(), q[0].get<double>(), q[1].get<double>(), q[2].get<double>()).toRotationMatrix();
+      pose.rotation[static_cast<size_t>(j)] =
+          Eigen::Quaterniond(q[3].get<double>(), q[0].get<double>(), q[1].get<double>(), q[2].get<double>())
+              .toRotationMatrix();
     }
     const auto& th = want["pose_hips_translation"];
-    pose.translation[static_cast<size_t>(b.find_joint("hips"))] = Eigen::Vector3d(th[0].get<double>(), th[1].get<double>(), th[2].get<double>());
+    pose.translation[static_cast<size_t>(b.find_joint("hips"))] =
+        Eigen::Vector3d(th[0].get<double>(), th[1].get<double>(), th[2].get<double>());
     const PosedBody posed = pose_body(morphed, pose);
     EXPECT_LT((posed.vertices - matrix(want["posed_vertices"])).cwiseAbs().maxCoeff(), 1e-6);
 
@@ -107,25 +112,33 @@ TEST(GltfFixture, SecondSkinByName) {
   EXPECT_EQ(g.body.shape.count(), 0u);
   EXPECT_EQ(g.body.up, UpAxis::Z);  // its mesh node sits under Z_UP as well
   opt.skin = "nope";
-  test::expect_load_error([&] { load_gltf_skin(test::geometry_fixture("skinned.gltf"), opt); }, "skinned.gltf", "skins",
-                          "no skin named 'nope'; the file has 'body', 'alt'");
+  test::expect_load_error([&] { load_gltf_skin(test::geometry_fixture("skinned.gltf"), opt); },
+                          "skinned.gltf", "skins", "no skin named 'nope'; the file has 'body', 'alt'");
 }
 
 TEST(GltfFixture, BrokenFilesNameFileAndField) {
   REQUIRE_GEOMETRY_FIXTURES();
   auto load = [](const char* f) { return [f] { load_gltf_skin(test::geometry_fixture(f)); }; };
   const std::string a = "meshes[0].primitives[0]", b = "meshes[0].primitives[1]";
-  test::expect_load_error(load("broken_joint_out_of_range.gltf"), "broken_joint_out_of_range", a + ".JOINTS_0",
-                          "vertex 3 uses joint 9, the skin has 7 joints");
-  test::expect_load_error(load("broken_weights_sum.gltf"), "broken_weights_sum", a + ".WEIGHTS_0", "weights of vertex 4 sum to");
-  test::expect_load_error(load("broken_nan_position.gltf"), "broken_nan_position", b + ".POSITION", "element 2 is not finite");
-  test::expect_load_error(load("broken_missing_position.gltf"), "broken_missing_position", b + ".POSITION", "missing attribute");
+  test::expect_load_error(load("broken_joint_out_of_range.gltf"), "broken_joint_out_of_range",
+                          a + ".JOINTS_0", "vertex 3 uses joint 9, the skin has 7 joints");
+  test::expect_load_error(load("broken_weights_sum.gltf"), "broken_weights_sum", a + ".WEIGHTS_0",
+                          "weights of vertex 4 sum to");
+  test::expect_load_error(load("broken_nan_position.gltf"), "broken_nan_position", b + ".POSITION",
+                          "element 2 is not finite");
+  test::expect_load_error(load("broken_missing_position.gltf"), "broken_missing_position", b + ".POSITION",
+                          "missing attribute");
   test::expect_load_error(load("broken_strip_mode.gltf"), "broken_strip_mode", a, "mode 5 is not TRIANGLES");
-  test::expect_load_error(load("broken_ibm_count.gltf"), "broken_ibm_count", "inverseBindMatrices", "5 matrices for 7 joints");
-  test::expect_load_error(load("broken_unpaired_joints.gltf"), "broken_unpaired_joints", a + ".WEIGHTS_1", "missing attribute");
-  test::expect_load_error(load("broken_unnormalized_weights.gltf"), "broken_unnormalized_weights", a + ".WEIGHTS_0", "must be normalized");
-  test::expect_load_error(load("broken_accessor_past_end.gltf"), "broken_accessor_past_end", b + ".POSITION", "runs past the end");
-  test::expect_load_error(load("broken_bad_rotation.gltf"), "broken_bad_rotation", "nodes[6] (head)", "zero length");
+  test::expect_load_error(load("broken_ibm_count.gltf"), "broken_ibm_count", "inverseBindMatrices",
+                          "5 matrices for 7 joints");
+  test::expect_load_error(load("broken_unpaired_joints.gltf"), "broken_unpaired_joints", a + ".WEIGHTS_1",
+                          "missing attribute");
+  test::expect_load_error(load("broken_unnormalized_weights.gltf"), "broken_unnormalized_weights",
+                          a + ".WEIGHTS_0", "must be normalized");
+  test::expect_load_error(load("broken_accessor_past_end.gltf"), "broken_accessor_past_end", b + ".POSITION",
+                          "runs past the end");
+  test::expect_load_error(load("broken_bad_rotation.gltf"), "broken_bad_rotation", "nodes[6] (head)",
+                          "zero length");
   test::expect_load_error(load("broken_truncated.glb"), "broken_truncated.glb", "", "not a readable glTF");
   test::expect_load_error(load("no_such.glb"), "no_such.glb", "", "cannot open file");
 }

@@ -46,7 +46,8 @@ TEST(GltfSkin, MakeHumanBody) {
   EXPECT_EQ(b.up, UpAxis::Y);
   EXPECT_EQ(g.skin_names.size(), 1u);
   ASSERT_EQ(b.shape.count(), 6u);
-  EXPECT_EQ(b.shape.names, (std::vector<std::string>{"male", "female", "muscle_max", "weight_max", "height_max", "mouth_open"}));
+  EXPECT_EQ(b.shape.names, (std::vector<std::string>{"male", "female", "muscle_max", "weight_max",
+                                                     "height_max", "mouth_open"}));
   EXPECT_EQ(g.morph_weights, std::vector<double>(6, 0.0));
   EXPECT_LE(b.weights.max_influences(), 4u);
   // Weights sum to 1 (renormalised; the file is within 1.2e-7) and Root carries none.
@@ -62,7 +63,8 @@ TEST(GltfSkin, MakeHumanBody) {
   EXPECT_NEAR(b.template_vertices.col(1).maxCoeff(), 1.666, 1e-3);
   EXPECT_NEAR(b.template_vertices.col(1).minCoeff(), 0.0, 2e-3);
   // Identity rest rotations; rest skinning reproduces POSITION.
-  for (const auto& j : b.joints) EXPECT_TRUE(j.rest.rotation.isApprox(Eigen::Quaterniond::Identity(), 1e-9)) << j.name;
+  for (const auto& j : b.joints)
+    EXPECT_TRUE(j.rest.rotation.isApprox(Eigen::Quaterniond::Identity(), 1e-9)) << j.name;
   EXPECT_LT((rest_skinned(b) - b.template_vertices).cwiseAbs().maxCoeff(), 1e-6);
 
   // Joint heads agree with joints.json, and the parents too.
@@ -74,7 +76,8 @@ TEST(GltfSkin, MakeHumanBody) {
     ASSERT_LT(i, b.joint_count());
     EXPECT_EQ(b.joints[i].name, jj["name"].get<std::string>());
     EXPECT_EQ(b.joints[i].parent, jj["parent"].get<int>());
-    const Eigen::Vector3d head(jj["head"][0].get<double>(), jj["head"][1].get<double>(), jj["head"][2].get<double>());
+    const Eigen::Vector3d head(jj["head"][0].get<double>(), jj["head"][1].get<double>(),
+                               jj["head"][2].get<double>());
     EXPECT_LT((world[i].topRightCorner<3, 1>() - head).norm(), 1e-5) << jj["name"];
   }
 
@@ -83,13 +86,21 @@ TEST(GltfSkin, MakeHumanBody) {
   for (size_t v = 0; v < b.vertex_count(); ++v) {
     const BodyPart p = b.part_labels[v];
     ++counts[static_cast<int>(p)];
-    const double x = b.template_vertices(static_cast<Eigen::Index>(v), 0), y = b.template_vertices(static_cast<Eigen::Index>(v), 1);
-    if (p == BodyPart::LeftHand) { EXPECT_GT(x, 0.3) << v; }
-    if (p == BodyPart::RightHand) { EXPECT_LT(x, -0.3) << v; }
-    if (p == BodyPart::Face) { EXPECT_GT(y, 1.4) << v; }
+    const double x = b.template_vertices(static_cast<Eigen::Index>(v), 0),
+                 y = b.template_vertices(static_cast<Eigen::Index>(v), 1);
+    if (p == BodyPart::LeftHand) {
+      EXPECT_GT(x, 0.3) << v;
+    }
+    if (p == BodyPart::RightHand) {
+      EXPECT_LT(x, -0.3) << v;
+    }
+    if (p == BodyPart::Face) {
+      EXPECT_GT(y, 1.4) << v;
+    }
   }
   EXPECT_GT(counts[static_cast<int>(BodyPart::LeftHand)], 500u);
-  EXPECT_EQ(counts[static_cast<int>(BodyPart::LeftHand)], counts[static_cast<int>(BodyPart::RightHand)]);  // symmetric mesh
+  EXPECT_EQ(counts[static_cast<int>(BodyPart::LeftHand)],
+            counts[static_cast<int>(BodyPart::RightHand)]);  // symmetric mesh
   // hm08 spends many vertices on the head: 4,069 face (the head bone's whole skin), 6,119 body.
   EXPECT_GT(counts[static_cast<int>(BodyPart::Face)], 3000u);
   EXPECT_GT(counts[static_cast<int>(BodyPart::Body)], 5000u);
@@ -102,7 +113,8 @@ TEST(GltfSkin, MakeHumanBody) {
   const int elbow = b.find_joint("lowerarm_l");
   ASSERT_GE(elbow, 0);
   SkeletonPose bend = SkeletonPose::rest(b.joint_count());
-  bend.rotation[static_cast<size_t>(elbow)] = Eigen::AngleAxisd(1.0, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  bend.rotation[static_cast<size_t>(elbow)] =
+      Eigen::AngleAxisd(1.0, Eigen::Vector3d::UnitZ()).toRotationMatrix();
   const PosedBody posed = pose_body(b, bend);
   const PosedBody rest = pose_body(b, SkeletonPose::rest(b.joint_count()));
   size_t moved = 0;
@@ -124,7 +136,8 @@ TEST(GltfSkin, CesiumManJointsMatchAssimpAtEveryKey) {
   EXPECT_EQ(b.triangles.rows(), 4672);
   ASSERT_EQ(b.joint_count(), 19u);
   EXPECT_EQ(b.up, UpAxis::Z);  // the mesh is Z-up; its node turns it Y-up in the scene
-  EXPECT_TRUE((b.model_to_scene.topLeftCorner<3, 3>() * Eigen::Vector3d::UnitZ()).isApprox(Eigen::Vector3d::UnitY(), 1e-6));
+  EXPECT_TRUE((b.model_to_scene.topLeftCorner<3, 3>() * Eigen::Vector3d::UnitZ())
+                  .isApprox(Eigen::Vector3d::UnitY(), 1e-6));
   EXPECT_LT((rest_skinned(b) - b.template_vertices).cwiseAbs().maxCoeff(), 2e-6);
   ASSERT_EQ(g.animations.size(), 1u);
   const SkeletonAnimation& anim = g.animations[0];
@@ -140,7 +153,8 @@ TEST(GltfSkin, CesiumManJointsMatchAssimpAtEveryKey) {
   const aiAnimation* a = scene->mAnimations[0];
   const double ticks = a->mTicksPerSecond > 0 ? a->mTicksPerSecond : 1.0;
   std::map<std::string, const aiNodeAnim*> channel_of;
-  for (unsigned c = 0; c < a->mNumChannels; ++c) channel_of[a->mChannels[c]->mNodeName.C_Str()] = a->mChannels[c];
+  for (unsigned c = 0; c < a->mNumChannels; ++c)
+    channel_of[a->mChannels[c]->mNodeName.C_Str()] = a->mChannels[c];
   EXPECT_EQ(channel_of.size(), 19u);
 
   // assimp's node world matrices at time t, from its own keys (exact key times: no interpolation).
@@ -149,7 +163,8 @@ TEST(GltfSkin, CesiumManJointsMatchAssimpAtEveryKey) {
       if (std::abs(keys_array[k].mTime / ticks - t) < 1e-5) return static_cast<int>(k);
     return -1;
   };
-  std::function<Eigen::Matrix4d(const aiNode*, double)> assimp_world = [&](const aiNode* n, double t) -> Eigen::Matrix4d {
+  std::function<Eigen::Matrix4d(const aiNode*, double)> assimp_world = [&](const aiNode* n,
+                                                                           double t) -> Eigen::Matrix4d {
     Eigen::Matrix4d local = to_eigen(n->mTransformation);
     const auto it = channel_of.find(n->mName.C_Str());
     if (it != channel_of.end()) {
@@ -159,7 +174,8 @@ TEST(GltfSkin, CesiumManJointsMatchAssimpAtEveryKey) {
       const int ks = key_index(na->mScalingKeys, na->mNumScalingKeys, t);
       EXPECT_TRUE(kp >= 0 && kr >= 0 && ks >= 0) << n->mName.C_Str() << " at " << t;
       if (kp >= 0 && kr >= 0 && ks >= 0)
-        local = to_eigen(aiMatrix4x4(na->mScalingKeys[ks].mValue, na->mRotationKeys[kr].mValue, na->mPositionKeys[kp].mValue));
+        local = to_eigen(aiMatrix4x4(na->mScalingKeys[ks].mValue, na->mRotationKeys[kr].mValue,
+                                     na->mPositionKeys[kp].mValue));
     }
     return n->mParent ? Eigen::Matrix4d(assimp_world(n->mParent, t) * local) : local;
   };
@@ -190,8 +206,8 @@ TEST(GltfSkin, SkinChoiceByName) {
   REQUIRE_SHARED(kCesiumMan);
   GltfLoadOptions opt;
   opt.skin = "no-such-skin";
-  test::expect_load_error([&] { load_gltf_skin(test::shared_data(kCesiumMan), opt); }, "CesiumMan.glb", "skins",
-                          "no skin named 'no-such-skin'; the file has 'Armature'");
-  test::expect_load_error([&] { load_gltf_skin(test::shared_data("poses/example_smplx_poses.json")); }, "example_smplx_poses.json", "",
-                          "not a readable glTF");
+  test::expect_load_error([&] { load_gltf_skin(test::shared_data(kCesiumMan), opt); }, "CesiumMan.glb",
+                          "skins", "no skin named 'no-such-skin'; the file has 'Armature'");
+  test::expect_load_error([&] { load_gltf_skin(test::shared_data("poses/example_smplx_poses.json")); },
+                          "example_smplx_poses.json", "", "not a readable glTF");
 }

@@ -22,7 +22,8 @@ namespace fs = std::filesystem;
 
 namespace {
 
-constexpr size_t kDeep = 100000;  // 10⁵ levels: far beyond every limit, and beyond the stack if walked recursively
+constexpr size_t kDeep =
+    100000;  // 10⁵ levels: far beyond every limit, and beyond the stack if walked recursively
 
 fs::path temp_dir() {
   const fs::path d = fs::temp_directory_path() / ("ctrlavatar-hostile-" + std::to_string(::getpid()));
@@ -82,8 +83,10 @@ std::string gltf_nodes(size_t n, bool ring) {
   std::string s = R"({"asset":{"version":"2.0"},"skins":[{"joints":[0]}],"nodes":[)";
   for (size_t i = 0; i < n; ++i) {
     s += i ? "," : "";
-    if (i + 1 < n) s += R"({"name":"n)" + std::to_string(i) + R"(","children":[)" + std::to_string(i + 1) + "]}";
-    else s += ring ? R"({"children":[0]})" : "{}";
+    if (i + 1 < n)
+      s += R"({"name":"n)" + std::to_string(i) + R"(","children":[)" + std::to_string(i + 1) + "]}";
+    else
+      s += ring ? R"({"children":[0]})" : "{}";
   }
   return s + "]}";
 }
@@ -172,7 +175,8 @@ TEST(HostileGltf, NodeCyclesAreRefusedByName) {
   e = load_error_of([&] { load_gltf_skin(write("ring2.gltf", gltf_nodes(2, true))); });
   EXPECT_NE(e.find("has a cycle"), std::string::npos) << e;
   e = load_error_of([&] {
-    load_gltf_skin(write("self.gltf", R"({"asset":{"version":"2.0"},"skins":[{"joints":[0]}],"nodes":[{"children":[0]}]})"));
+    load_gltf_skin(write(
+        "self.gltf", R"({"asset":{"version":"2.0"},"skins":[{"joints":[0]}],"nodes":[{"children":[0]}]})"));
   });
   EXPECT_NE(e.find("its own child"), std::string::npos) << e;
 }
@@ -185,7 +189,8 @@ TEST(HostileJson, DeeplyNestedJsonIsRefusedBeforeParsing) {
            {"motion.json", [](const fs::path& p) { read_smplx_motion(p); }},
            {"map.json", [](const fs::path& p) { read_smplx_joint_map(p); }},
            {"extras.gltf", [](const fs::path& p) { load_gltf_skin(p); }}}) {
-    const std::string text = name == "extras.gltf" ? R"({"asset":{"version":"2.0"},"extras":)" + deep + "}" : deep_obj;
+    const std::string text =
+        name == "extras.gltf" ? R"({"asset":{"version":"2.0"},"extras":)" + deep + "}" : deep_obj;
     const std::string e = load_error_of([&] { read(write(name, text)); });
     EXPECT_NE(e.find("JSON nests deeper than 512 levels"), std::string::npos) << name << ": " << e;
     EXPECT_NE(e.find(name + ": line 1"), std::string::npos) << name << ": " << e;

@@ -125,7 +125,8 @@ TEST(Kinematics, JointOrderNeedNotBeParentsFirst) {
   const PosedBody p = pose_body(b, pose);
   EXPECT_LT((p.vertices.row(1) - Eigen::RowVector3d(-1.5, 1, 0)).norm(), 1e-15);
   b.joints[2].parent = 0;  // hand → elbow → root → hand
-  test::expect_load_error([&] { parents_first_order(b); }, "arm", "joint 0 (hand)", "cycle");  // validate and the order name the same joint
+  test::expect_load_error([&] { parents_first_order(b); }, "arm", "joint 0 (hand)",
+                          "cycle");  // validate and the order name the same joint
   test::expect_load_error([&] { b.validate(); }, "arm", "joint 0 (hand)", "cycle");
 }
 
@@ -138,7 +139,8 @@ TEST(Kinematics, ValidateNamesTheBrokenPart) {
   {
     BodyModel b = arm();
     b.weights.joints[0] = 7;
-    test::expect_load_error([&] { b.validate(); }, "arm", "weights", "vertex 0 is bound to joint 7, out of range [0, 3)");
+    test::expect_load_error([&] { b.validate(); }, "arm", "weights",
+                            "vertex 0 is bound to joint 7, out of range [0, 3)");
   }
   {
     BodyModel b = arm();
@@ -158,12 +160,14 @@ TEST(Kinematics, ValidateNamesTheBrokenPart) {
   {
     BodyModel b = arm();
     b.shape.directions = Eigen::MatrixXd::Zero(8, 1);
-    test::expect_load_error([&] { b.validate(); }, "arm", "shape blend shapes", "8 rows, expected 3 × 3 vertices");
+    test::expect_load_error([&] { b.validate(); }, "arm", "shape blend shapes",
+                            "8 rows, expected 3 × 3 vertices");
   }
   {
     BodyModel b = arm();
     b.pose_correctives.directions = Eigen::MatrixXd::Zero(9, 17);
-    test::expect_load_error([&] { b.validate(); }, "arm", "pose correctives", "17 columns, expected 9 × (joints − 1) = 18");
+    test::expect_load_error([&] { b.validate(); }, "arm", "pose correctives",
+                            "17 columns, expected 9 × (joints − 1) = 18");
   }
 }
 
@@ -192,13 +196,15 @@ TEST(Kinematics, SparseDenseWeightsAndBlendShapes) {
   const Vertices out = apply_blend_shapes(rest, s, c);
   EXPECT_EQ(out(0, 0), 0.5);
   EXPECT_EQ(out(1, 2), -1.0);
-  EXPECT_EQ(apply_blend_shapes(rest, s, Eigen::VectorXd::Ones(1))(0, 0), 1.0);  // fewer coefficients: rest zero
+  EXPECT_EQ(apply_blend_shapes(rest, s, Eigen::VectorXd::Ones(1))(0, 0),
+            1.0);  // fewer coefficients: rest zero
   EXPECT_THROW(apply_blend_shapes(rest, s, Eigen::VectorXd::Ones(3)), std::invalid_argument);
 }
 
 TEST(PartLabels, FromJointNamesAndWeights) {
   BodyModel b;
-  const char* names[] = {"pelvis", "spine", "head", "jaw", "left_wrist", "left_index1", "right_wrist", "hand_r_child"};
+  const char* names[] = {"pelvis",     "spine",       "head",        "jaw",
+                         "left_wrist", "left_index1", "right_wrist", "hand_r_child"};
   const int parents[] = {-1, 0, 1, 2, 1, 4, 1, 6};
   for (int j = 0; j < 8; ++j) {
     Joint jt;
@@ -206,15 +212,17 @@ TEST(PartLabels, FromJointNamesAndWeights) {
     jt.parent = parents[j];
     b.joints.push_back(jt);
   }
-  EXPECT_EQ(joint_parts(b), (std::vector<BodyPart>{BodyPart::Body, BodyPart::Body, BodyPart::Face, BodyPart::Face, BodyPart::LeftHand,
-                                                  BodyPart::LeftHand, BodyPart::RightHand, BodyPart::RightHand}));
+  EXPECT_EQ(joint_parts(b), (std::vector<BodyPart>{BodyPart::Body, BodyPart::Body, BodyPart::Face,
+                                                   BodyPart::Face, BodyPart::LeftHand, BodyPart::LeftHand,
+                                                   BodyPart::RightHand, BodyPart::RightHand}));
   Eigen::MatrixXd w = Eigen::MatrixXd::Zero(4, 8);
-  w(0, 3) = 0.6, w(0, 1) = 0.4;  // mostly jaw: face
+  w(0, 3) = 0.6, w(0, 1) = 0.4;                 // mostly jaw: face
   w(1, 5) = 0.3, w(1, 4) = 0.3, w(1, 1) = 0.4;  // 0.6 on the left hand
   w(2, 7) = 1.0;
   w(3, 0) = 0.5, w(3, 2) = 0.5;  // a tie goes to the first part, body
   b.weights = SkinningWeights::from_dense(w);
-  EXPECT_EQ(part_labels_from_weights(b), (std::vector<BodyPart>{BodyPart::Face, BodyPart::LeftHand, BodyPart::RightHand, BodyPart::Body}));
+  EXPECT_EQ(part_labels_from_weights(b),
+            (std::vector<BodyPart>{BodyPart::Face, BodyPart::LeftHand, BodyPart::RightHand, BodyPart::Body}));
   // Unreal/Mixamo names.
   b.joints[4].name = "mixamorig:LeftHand";
   b.joints[6].name = "hand_r";
@@ -227,7 +235,8 @@ TEST(PartLabels, FromJointNamesAndWeights) {
   b.joints[4].name = "Bip01 L Hand";
   b.joints[6].name = "hand.R";
   b.joints[2].name = "forehead";
-  b.joints[1].name = "Bip01 Head";  // spine renamed: its subtree (head, jaw, both hands' parents) becomes face
+  b.joints[1].name =
+      "Bip01 Head";  // spine renamed: its subtree (head, jaw, both hands' parents) becomes face
   parts = joint_parts(b);
   EXPECT_EQ(parts[4], BodyPart::LeftHand);
   EXPECT_EQ(parts[6], BodyPart::RightHand);

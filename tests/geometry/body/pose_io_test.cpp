@@ -81,8 +81,8 @@ TEST(PoseIo, ExamplePosesNpyAndJsonAgreeBitForBit) {
     EXPECT_GT((upright * Eigen::Vector3d::UnitY()).y(), 0.95);
   }
   // The .npy says nothing about its frame: refusing to guess.
-  test::expect_load_error([] { read_smplx_motion(test::shared_data("poses/example_smplx_poses.npy")); }, "example_smplx_poses.npy", "up",
-                          "does not say whether it is Y-up or Z-up");
+  test::expect_load_error([] { read_smplx_motion(test::shared_data("poses/example_smplx_poses.npy")); },
+                          "example_smplx_poses.npy", "up", "does not say whether it is Y-up or Z-up");
 }
 
 TEST(PoseIo, AmassSmplxNpzAndJson) {
@@ -109,8 +109,8 @@ TEST(PoseIo, AmassSmplxNpzAndJson) {
   EXPECT_EQ(npz.frames[4].jaw.x(), raw.flat(4 * 165 + 66));
   MotionReadOptions y;
   y.up = UpAxis::Y;
-  test::expect_load_error([&] { read_smplx_motion(test::geometry_fixture("amass_smplx.npz"), y); }, "amass_smplx.npz", "up",
-                          "the file is Z-up but the caller says Y-up");
+  test::expect_load_error([&] { read_smplx_motion(test::geometry_fixture("amass_smplx.npz"), y); },
+                          "amass_smplx.npz", "up", "the file is Z-up but the caller says Y-up");
 }
 
 TEST(PoseIo, AmassSmplhHasNoJawOrEyes) {
@@ -150,34 +150,50 @@ TEST(PoseIo, SmplxParameterNpzAndFramesJson) {
     EXPECT_LT((npz.frames[f].betas - json.frames[f].betas).norm(), 1e-15);
     EXPECT_EQ(npz.frames[f].jaw, npz.frames[0].jaw);  // one row broadcast to every frame
   }
-  test::expect_load_error([] { read_smplx_motion(test::geometry_fixture("smplx_params.npz")); }, "smplx_params.npz", "up",
-                          "does not say");
+  test::expect_load_error([] { read_smplx_motion(test::geometry_fixture("smplx_params.npz")); },
+                          "smplx_params.npz", "up", "does not say");
 }
 
 TEST(PoseIo, BrokenMotionFiles) {
   REQUIRE_GEOMETRY_FIXTURES();
   auto load = [](const char* f) { return [f] { read_smplx_motion(test::geometry_fixture(f)); }; };
-  test::expect_load_error(load("broken_amass_nan.npz"), "broken_amass_nan.npz", "poses", "frame 2, value 7 is not finite");
-  test::expect_load_error(load("broken_amass_width.npz"), "broken_amass_width.npz", "poses", "100 values per frame, expected 165 or 156");
-  test::expect_load_error(load("broken_amass_trans.npz"), "broken_amass_trans.npz", "trans", "3 frames, poses has 5");
+  test::expect_load_error(load("broken_amass_nan.npz"), "broken_amass_nan.npz", "poses",
+                          "frame 2, value 7 is not finite");
+  test::expect_load_error(load("broken_amass_width.npz"), "broken_amass_width.npz", "poses",
+                          "100 values per frame, expected 165 or 156");
+  test::expect_load_error(load("broken_amass_trans.npz"), "broken_amass_trans.npz", "trans",
+                          "3 frames, poses has 5");
   MotionReadOptions y;
   y.up = UpAxis::Y;
-  test::expect_load_error([&] { read_smplx_motion(test::geometry_fixture("broken_params_mixed_hands.npz"), y); },
-                          "broken_params_mixed_hands.npz", "right_hand_pose", "one hand is PCA and the other axis-angle");
-  test::expect_load_error([] { read_smplx_motion(write("a.json", "{\"up\": \"Y\", \"poses\": [[1, 2], [3]]}")); }, "a.json", "poses",
-                          "frame 1 has 1 values, frame 0 has 2");
-  test::expect_load_error([] { read_smplx_motion(write("b.json", "{\"up\": \"Y\", \"poses\": [[1, 2, null]]}")); }, "b.json", "poses",
-                          "frame 0, value 2 is null, not a number");
-  test::expect_load_error([] { read_smplx_motion(write("c.json", "{\"up\": \"X\", \"poses\": [1]}")); }, "c.json", "up", "must be \"Y\" or \"Z\"");
-  test::expect_load_error([] { read_smplx_motion(write("d.json", "{\"up\": \"Y\", \"poses\": [1,")); }, "d.json", "", "invalid JSON");
-  test::expect_load_error([] { read_smplx_motion(write("e.json", "{\"up\": \"Y\"}")); }, "e.json", "poses", "missing key");
-  test::expect_load_error([] { read_smplx_motion(write("f.json", "{\"up\": \"Y\", \"frames\": [{\"bodypose\": [0]}]}")); }, "f.json",
-                          "frames[0].bodypose", "unknown SMPL-X parameter");
-  test::expect_load_error([] { read_smplx_motion(write("g.json", "{\"up\": \"Y\", \"frames\": [{\"body_pose\": [0, 1]}]}")); }, "g.json",
-                          "frames[0].body_pose", "has 2 values; expected 63");
-  test::expect_load_error([] { read_smplx_motion(write("h.json", "{\"up\": \"Y\", \"poses\": [[0, 1, 2]], \"layout\": {\"body_pose\": [0, 5]}}")); },
-                          "h.json", "layout.body_pose", "outside the 3 values");
-  test::expect_load_error([] { read_smplx_motion(write("i.bvh", "")); }, "i.bvh", "", "unknown pose file type '.bvh'");
+  test::expect_load_error(
+      [&] { read_smplx_motion(test::geometry_fixture("broken_params_mixed_hands.npz"), y); },
+      "broken_params_mixed_hands.npz", "right_hand_pose", "one hand is PCA and the other axis-angle");
+  test::expect_load_error(
+      [] { read_smplx_motion(write("a.json", "{\"up\": \"Y\", \"poses\": [[1, 2], [3]]}")); }, "a.json",
+      "poses", "frame 1 has 1 values, frame 0 has 2");
+  test::expect_load_error(
+      [] { read_smplx_motion(write("b.json", "{\"up\": \"Y\", \"poses\": [[1, 2, null]]}")); }, "b.json",
+      "poses", "frame 0, value 2 is null, not a number");
+  test::expect_load_error([] { read_smplx_motion(write("c.json", "{\"up\": \"X\", \"poses\": [1]}")); },
+                          "c.json", "up", "must be \"Y\" or \"Z\"");
+  test::expect_load_error([] { read_smplx_motion(write("d.json", "{\"up\": \"Y\", \"poses\": [1,")); },
+                          "d.json", "", "invalid JSON");
+  test::expect_load_error([] { read_smplx_motion(write("e.json", "{\"up\": \"Y\"}")); }, "e.json", "poses",
+                          "missing key");
+  test::expect_load_error(
+      [] { read_smplx_motion(write("f.json", "{\"up\": \"Y\", \"frames\": [{\"bodypose\": [0]}]}")); },
+      "f.json", "frames[0].bodypose", "unknown SMPL-X parameter");
+  test::expect_load_error(
+      [] { read_smplx_motion(write("g.json", "{\"up\": \"Y\", \"frames\": [{\"body_pose\": [0, 1]}]}")); },
+      "g.json", "frames[0].body_pose", "has 2 values; expected 63");
+  test::expect_load_error(
+      [] {
+        read_smplx_motion(
+            write("h.json", "{\"up\": \"Y\", \"poses\": [[0, 1, 2]], \"layout\": {\"body_pose\": [0, 5]}}"));
+      },
+      "h.json", "layout.body_pose", "outside the 3 values");
+  test::expect_load_error([] { read_smplx_motion(write("i.bvh", "")); }, "i.bvh", "",
+                          "unknown pose file type '.bvh'");
 }
 
 TEST(PoseIo, GenericPerJointPose) {
@@ -200,10 +216,19 @@ TEST(PoseIo, GenericPerJointPose) {
   const Eigen::Matrix3d r = sp.world.topLeftCorner<3, 3>();
   EXPECT_TRUE(r.isApprox(up_axis_change(UpAxis::Z, UpAxis::Y)));
   b.joints[1].name = "forearm";
-  test::expect_load_error([&] { to_skeleton_pose(g, b, path.string()); }, "generic.json", "joints.elbow", "has no joint of that name");
-  test::expect_load_error([] { read_generic_pose_json(write("g1.json", R"({"joints": {}})")); }, "g1.json", "up", "must be stated");
-  test::expect_load_error([] { read_generic_pose_json(write("g2.json", R"({"up": "Y", "joints": {"a": {"rotation": [0, 0, 0]}}})")); }, "g2.json",
-                          "joints.a.rotation", "expected 4 numbers");
-  test::expect_load_error([] { read_generic_pose_json(write("g3.json", R"({"up": "Y", "joints": {"a": {"rotation": [0, 0, 0, 0]}}})")); }, "g3.json",
-                          "joints.a.rotation", "zero length");
+  test::expect_load_error([&] { to_skeleton_pose(g, b, path.string()); }, "generic.json", "joints.elbow",
+                          "has no joint of that name");
+  test::expect_load_error([] { read_generic_pose_json(write("g1.json", R"({"joints": {}})")); }, "g1.json",
+                          "up", "must be stated");
+  test::expect_load_error(
+      [] {
+        read_generic_pose_json(write("g2.json", R"({"up": "Y", "joints": {"a": {"rotation": [0, 0, 0]}}})"));
+      },
+      "g2.json", "joints.a.rotation", "expected 4 numbers");
+  test::expect_load_error(
+      [] {
+        read_generic_pose_json(
+            write("g3.json", R"({"up": "Y", "joints": {"a": {"rotation": [0, 0, 0, 0]}}})"));
+      },
+      "g3.json", "joints.a.rotation", "zero length");
 }

@@ -27,14 +27,16 @@ struct Scene {
     for (size_t j = 0; j < rig.joint_count(); ++j) rig.joints[j].inverse_bind = rest[j].inverse();
     for (size_t j = 0; j < 22; ++j) map.emplace_back(rig.joints[j].name, rig.joints[j].name);
   }
-  Eigen::Vector3d rest_pelvis() const { return forward_kinematics(rig, local_matrices(rig, SkeletonPose{}))[0].topRightCorner<3, 1>(); }
+  Eigen::Vector3d rest_pelvis() const {
+    return forward_kinematics(rig, local_matrices(rig, SkeletonPose{}))[0].topRightCorner<3, 1>();
+  }
 };
 
 SmplxPose travelling_pose() {
   SmplxPose p;
   p.transl = Eigen::Vector3d(0.3, 0.05, -0.2);
   p.global_orient = Eigen::Vector3d(0.1, 0.6, -0.05);
-  p.body.row(3) << 1.1, 0, 0;     // left knee
+  p.body.row(3) << 1.1, 0, 0;    // left knee
   p.body.row(15) << 0, 0, -0.7;  // left shoulder
   return p;
 }
@@ -64,21 +66,28 @@ TEST(RigRetarget, ASubjectsOwnPoseTravelsAsItSays) {
   const SmplxPose p = travelling_pose();
   RigRetargetOptions own;
   own.scale_translation = false;
-  const RigBones off = rig_bones(s.rig, smplx_pose_to_rig(s.skeleton, p, s.rig, s.map, SmplxPoseOptions{true}, own));
-  const RigBones on = rig_bones(s.rig, smplx_pose_to_rig(s.skeleton, p, s.rig, s.map, SmplxPoseOptions{true}));
+  const RigBones off =
+      rig_bones(s.rig, smplx_pose_to_rig(s.skeleton, p, s.rig, s.map, SmplxPoseOptions{true}, own));
+  const RigBones on =
+      rig_bones(s.rig, smplx_pose_to_rig(s.skeleton, p, s.rig, s.map, SmplxPoseOptions{true}));
   const Eigen::Vector3d moved = off.joint_world[0].topRightCorner<3, 1>() - s.rest_pelvis();
   EXPECT_LT((moved - p.transl).norm(), 1e-9) << moved.transpose();
   double rotation = 0, offset = 0;
   for (size_t j = 0; j < on.joint_world.size(); ++j) {
-    rotation = std::max(rotation, (on.joint_world[j].topLeftCorner<3, 3>() - off.joint_world[j].topLeftCorner<3, 3>()).cwiseAbs().maxCoeff());
+    rotation = std::max(rotation,
+                        (on.joint_world[j].topLeftCorner<3, 3>() - off.joint_world[j].topLeftCorner<3, 3>())
+                            .cwiseAbs()
+                            .maxCoeff());
     // Every joint is moved by the same difference of the root's travel.
-    const Eigen::Vector3d d = on.joint_world[j].topRightCorner<3, 1>() - off.joint_world[j].topRightCorner<3, 1>();
+    const Eigen::Vector3d d =
+        on.joint_world[j].topRightCorner<3, 1>() - off.joint_world[j].topRightCorner<3, 1>();
     offset = std::max(offset, (d - (kScale - 1) * p.transl).norm());
   }
   EXPECT_LT(rotation, 1e-12);
   EXPECT_LT(offset, 1e-9);
   // The bones follow the pose: the left knee bends by the pose's angle on the rig too.
-  const Eigen::Matrix3d knee = off.joint_world[1].topLeftCorner<3, 3>().transpose() * off.joint_world[4].topLeftCorner<3, 3>();
+  const Eigen::Matrix3d knee =
+      off.joint_world[1].topLeftCorner<3, 3>().transpose() * off.joint_world[4].topLeftCorner<3, 3>();
   EXPECT_NEAR(axis_angle_from_matrix(knee).norm(), 1.1, 1e-6);
 }
 
@@ -92,7 +101,8 @@ TEST(RigPosing, PoseRigIsLbsFromTheRest) {
   rig.joints[1].name = "tip";
   rig.joints[1].parent = 0;
   rig.joints[1].rest.translation = Eigen::Vector3d(0, 1, 0);
-  rig.joints[1].rest.rotation = Eigen::Quaterniond(Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitX()));  // a bent rest
+  rig.joints[1].rest.rotation =
+      Eigen::Quaterniond(Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitX()));  // a bent rest
   const Matrices4 rest = forward_kinematics(rig, local_matrices(rig, SkeletonPose{}));
   for (size_t j = 0; j < 2; ++j) rig.joints[j].inverse_bind = rest[j].inverse();
   rig.template_vertices.resize(3, 3);
@@ -107,7 +117,8 @@ TEST(RigPosing, PoseRigIsLbsFromTheRest) {
   for (Eigen::Index v = 0; v < 3; ++v) {
     Eigen::Vector4d want = Eigen::Vector4d::Zero();
     for (size_t j = 0; j < 2; ++j)
-      want += rig.weights.to_dense(2)(v, static_cast<Eigen::Index>(j)) * (pose.world * w[j] * rig.joints[j].inverse_bind) *
+      want += rig.weights.to_dense(2)(v, static_cast<Eigen::Index>(j)) *
+              (pose.world * w[j] * rig.joints[j].inverse_bind) *
               rig.template_vertices.row(v).transpose().homogeneous();
     EXPECT_LT((posed.vertices.row(v).transpose() - want.head<3>()).norm(), 1e-12) << "vertex " << v;
   }

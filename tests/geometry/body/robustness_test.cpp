@@ -51,7 +51,8 @@ std::vector<size_t> cuts(size_t n) {
     for (size_t i = 0; i < n; ++i) c.push_back(i);
   } else {
     // Denser near the start (headers), sparser through bulk data.
-    for (double x = 1; x < static_cast<double>(n); x *= n > 100000 ? 1.8 : 1.35) c.push_back(static_cast<size_t>(x));
+    for (double x = 1; x<static_cast<double>(n); x *= n> 100000 ? 1.8 : 1.35)
+      c.push_back(static_cast<size_t>(x));
     c.push_back(n - 1);
   }
   return c;
@@ -68,12 +69,15 @@ TEST(Robustness, NpyEveryPrefixAndEveryByteFlipped) {
     const bool object = std::string(f) == "object.npy";
     for (size_t n : cuts(b.size()))
       if (!object || n < 128) {
-        EXPECT_TRUE(load_error_or_ok([&] { parse_npy(u, n, f, "x"); }, std::string(f) + " cut at " + std::to_string(n))) << f << " " << n;
+        EXPECT_TRUE(load_error_or_ok([&] { parse_npy(u, n, f, "x"); },
+                                     std::string(f) + " cut at " + std::to_string(n)))
+            << f << " " << n;
       }
     for (size_t i = 0; i < b.size(); ++i) {
       std::vector<uint8_t> c(u, u + b.size());
       c[i] ^= 0xA5;
-      load_error_or_ok([&] { parse_npy(c.data(), c.size(), f, "x").to_doubles(); }, std::string(f) + " flipped at " + std::to_string(i));
+      load_error_or_ok([&] { parse_npy(c.data(), c.size(), f, "x").to_doubles(); },
+                       std::string(f) + " flipped at " + std::to_string(i));
     }
   }
 }
@@ -83,8 +87,10 @@ TEST(Robustness, SmplxNpzTruncatedAndCorrupted) {
   for (const char* f : {"smplx_f32_c_deflated.npz", "smplx_f64_fortran_stored.npz"}) {
     const auto b = bytes_of(test::geometry_fixture(f));
     for (size_t n : cuts(b.size())) {
-      const auto p = write(std::string("cut_") + f, std::vector<char>(b.begin(), b.begin() + static_cast<long>(n)));
-      EXPECT_TRUE(load_error_or_ok([&] { load_smplx(p); }, std::string(f) + " cut at " + std::to_string(n))) << n;
+      const auto p =
+          write(std::string("cut_") + f, std::vector<char>(b.begin(), b.begin() + static_cast<long>(n)));
+      EXPECT_TRUE(load_error_or_ok([&] { load_smplx(p); }, std::string(f) + " cut at " + std::to_string(n)))
+          << n;
     }
     std::mt19937 rng(11);
     for (int k = 0; k < 25; ++k) {
@@ -126,6 +132,8 @@ TEST(Robustness, BvhAndPoseJsonTruncated) {
   const auto j = bytes_of(test::geometry_fixture("amass_smplx.json"));
   for (size_t n : cuts(j.size())) {
     const auto p = write("cut.json", std::vector<char>(j.begin(), j.begin() + static_cast<long>(n)));
-    EXPECT_TRUE(load_error_or_ok([&] { read_smplx_motion(p); }, "amass_smplx.json cut at " + std::to_string(n))) << n;
+    EXPECT_TRUE(
+        load_error_or_ok([&] { read_smplx_motion(p); }, "amass_smplx.json cut at " + std::to_string(n)))
+        << n;
   }
 }

@@ -12,16 +12,18 @@ using namespace ctrlavatar::geometry;
 
 namespace {
 
-const std::vector<int> kSmplxParents = {-1, 0,  0,  0,  1,  2,  3,  4,  5,  6,  7,  8,  9,  9,  9,  12, 13, 14, 16,
-                                        17, 18, 19, 15, 15, 15, 20, 25, 26, 20, 28, 29, 20, 31, 32, 20, 34, 35, 20,
-                                        37, 38, 21, 40, 41, 21, 43, 44, 21, 46, 47, 21, 49, 50, 21, 52, 53};
+const std::vector<int> kSmplxParents = {-1, 0,  0,  0,  1,  2,  3,  4,  5,  6,  7,  8,  9,  9,
+                                        9,  12, 13, 14, 16, 17, 18, 19, 15, 15, 15, 20, 25, 26,
+                                        20, 28, 29, 20, 31, 32, 20, 34, 35, 20, 37, 38, 21, 40,
+                                        41, 21, 43, 44, 21, 46, 47, 21, 49, 50, 21, 52, 53};
 
 Eigen::MatrixXd read_matrix(const std::string& name) {
   const NpyArray a = read_npy(test::geometry_fixture(name));
   const size_t cols = a.ndim() == 1 ? 1 : a.shape[1];
   Eigen::MatrixXd m(static_cast<Eigen::Index>(a.shape[0]), static_cast<Eigen::Index>(cols));
   const auto d = a.to_doubles();
-  for (size_t i = 0; i < d.size(); ++i) m(static_cast<Eigen::Index>(i / cols), static_cast<Eigen::Index>(i % cols)) = d[i];
+  for (size_t i = 0; i < d.size(); ++i)
+    m(static_cast<Eigen::Index>(i / cols), static_cast<Eigen::Index>(i % cols)) = d[i];
   return m;
 }
 
@@ -38,8 +40,9 @@ SmplxPose fixture_pose() {
   return pose;
 }
 
-const std::vector<std::string> kGoodFixtures = {"smplx_f32_c_deflated", "smplx_f64_fortran_stored", "smplx_be_f8_stored",
-                                                "smplx_be_f4_fortran_deflated", "smplx_old20_f64"};
+const std::vector<std::string> kGoodFixtures = {"smplx_f32_c_deflated", "smplx_f64_fortran_stored",
+                                                "smplx_be_f8_stored", "smplx_be_f4_fortran_deflated",
+                                                "smplx_old20_f64"};
 
 }  // namespace
 
@@ -88,7 +91,10 @@ TEST(SmplxModel, LoadsEveryLayoutAndMatchesNumpy) {
     // The rest world matrices put every joint at its regressed position, so T_j = I at rest.
     const Matrices4 rest_world = forward_kinematics(shaped, local_matrices(shaped, SkeletonPose{}));
     for (size_t j = 0; j < 55; ++j) {
-      EXPECT_LT((rest_world[j].topRightCorner<3, 1>() - want_joints.row(static_cast<Eigen::Index>(j)).transpose()).norm(), 1e-12);
+      EXPECT_LT(
+          (rest_world[j].topRightCorner<3, 1>() - want_joints.row(static_cast<Eigen::Index>(j)).transpose())
+              .norm(),
+          1e-12);
       EXPECT_TRUE((rest_world[j] * shaped.joints[j].inverse_bind).isIdentity(1e-12));
     }
 
@@ -96,10 +102,14 @@ TEST(SmplxModel, LoadsEveryLayoutAndMatchesNumpy) {
     SmplxPoseOptions flat;
     flat.flat_hand_mean = true;
     const PosedBody posed = pose_smplx(m, pose, flat);
-    EXPECT_LT((posed.vertices - read_matrix(name + ".expected_posed_vertices.npy")).cwiseAbs().maxCoeff(), 1e-11);
+    EXPECT_LT((posed.vertices - read_matrix(name + ".expected_posed_vertices.npy")).cwiseAbs().maxCoeff(),
+              1e-11);
     const Eigen::MatrixXd want_posed_joints = read_matrix(name + ".expected_posed_joints.npy");
     for (size_t j = 0; j < 55; ++j)
-      EXPECT_LT((posed.joint_world[j].topRightCorner<3, 1>() - want_posed_joints.row(static_cast<Eigen::Index>(j)).transpose()).norm(), 1e-12);
+      EXPECT_LT((posed.joint_world[j].topRightCorner<3, 1>() -
+                 want_posed_joints.row(static_cast<Eigen::Index>(j)).transpose())
+                    .norm(),
+                1e-12);
   }
 }
 
@@ -185,21 +195,30 @@ TEST(SmplxModel, ZUpCaptureFrameIsConvertedExplicitly) {
   cm.frame.metres_per_unit = 0.01;
   const PosedBody moved = pose_smplx(m, cm, flat);
   const PosedBody at_rest = pose_smplx(m, SmplxPose{}, flat);
-  EXPECT_LT(((moved.vertices.rowwise() - Eigen::RowVector3d(0, 1, 0)) - at_rest.vertices).cwiseAbs().maxCoeff(), 1e-12);
+  EXPECT_LT(
+      ((moved.vertices.rowwise() - Eigen::RowVector3d(0, 1, 0)) - at_rest.vertices).cwiseAbs().maxCoeff(),
+      1e-12);
 }
 
 TEST(SmplxModel, BrokenFilesNameFileAndField) {
   REQUIRE_GEOMETRY_FIXTURES();
   auto load = [](const char* f) { return [f] { load_smplx(test::geometry_fixture(f)); }; };
-  test::expect_load_error(load("broken_missing_key.npz"), "broken_missing_key.npz", "J_regressor", "missing key");
-  test::expect_load_error(load("broken_wrong_shape.npz"), "broken_wrong_shape.npz", "posedirs", "expected shape (110, 3, 486), got (110, 3, 100)");
-  test::expect_load_error(load("broken_wrong_dtype.npz"), "broken_wrong_dtype.npz", "v_template", "expected float32 or float64, got dtype '<i4'");
+  test::expect_load_error(load("broken_missing_key.npz"), "broken_missing_key.npz", "J_regressor",
+                          "missing key");
+  test::expect_load_error(load("broken_wrong_shape.npz"), "broken_wrong_shape.npz", "posedirs",
+                          "expected shape (110, 3, 486), got (110, 3, 100)");
+  test::expect_load_error(load("broken_wrong_dtype.npz"), "broken_wrong_dtype.npz", "v_template",
+                          "expected float32 or float64, got dtype '<i4'");
   test::expect_load_error(load("broken_nan.npz"), "broken_nan.npz", "shapedirs", "is nan");
-  test::expect_load_error(load("broken_parent_out_of_range.npz"), "broken_parent_out_of_range.npz", "kintree_table",
-                          "joint 30 has parent 99, out of range [0, 55)");
-  test::expect_load_error(load("broken_face_out_of_range.npz"), "broken_face_out_of_range.npz", "f", "face 5 uses vertex 117");
-  test::expect_load_error(load("broken_weights_sum.npz"), "broken_weights_sum.npz", "weights", "weights of vertex 17 sum to 1.5");
-  test::expect_load_error(load("broken_pickled_weights.npz"), "broken_pickled_weights.npz", "weights", "pickled Python objects");
+  test::expect_load_error(load("broken_parent_out_of_range.npz"), "broken_parent_out_of_range.npz",
+                          "kintree_table", "joint 30 has parent 99, out of range [0, 55)");
+  test::expect_load_error(load("broken_face_out_of_range.npz"), "broken_face_out_of_range.npz", "f",
+                          "face 5 uses vertex 117");
+  test::expect_load_error(load("broken_weights_sum.npz"), "broken_weights_sum.npz", "weights",
+                          "weights of vertex 17 sum to 1.5");
+  test::expect_load_error(load("broken_pickled_weights.npz"), "broken_pickled_weights.npz", "weights",
+                          "pickled Python objects");
   test::expect_load_error(load("broken_truncated.npz"), "broken_truncated.npz", "", "cannot open as an .npz");
-  test::expect_load_error(load("broken_short_entry.npz"), "broken_short_entry.npz", "weights", "truncated data");
+  test::expect_load_error(load("broken_short_entry.npz"), "broken_short_entry.npz", "weights",
+                          "truncated data");
 }

@@ -19,20 +19,23 @@ using namespace ctrlavatar::geometry;
 
 namespace {
 
-
 // A "body fit" inside the scan: face on top (z > 0.6), hands at both x extremes.
 BodyFit fit_sphere() {
   const auto m = uv_sphere(0.98, 40, 80, false);
   BodyFit f{m.positions, m.triangles, {}};
   for (size_t v = 0; v < m.vertex_count(); ++v) {
     const float x = m.positions[3 * v] / 0.98f, z = m.positions[3 * v + 2] / 0.98f;
-    f.parts.push_back(z > 0.6f ? BodyPart::Face : x > 0.85f ? BodyPart::LeftHand : x < -0.85f ? BodyPart::RightHand : BodyPart::Body);
+    f.parts.push_back(z > 0.6f     ? BodyPart::Face
+                      : x > 0.85f  ? BodyPart::LeftHand
+                      : x < -0.85f ? BodyPart::RightHand
+                                   : BodyPart::Body);
   }
   return f;
 }
 
 double radius(const std::vector<float>& p, size_t i) {
-  return std::sqrt(double(p[3 * i]) * p[3 * i] + double(p[3 * i + 1]) * p[3 * i + 1] + double(p[3 * i + 2]) * p[3 * i + 2]);
+  return std::sqrt(double(p[3 * i]) * p[3 * i] + double(p[3 * i + 1]) * p[3 * i + 1] +
+                   double(p[3 * i + 2]) * p[3 * i + 2]);
 }
 
 TEST(PointSampling, CountsLabelsNoiseAndSurfaceSamples) {
@@ -82,7 +85,8 @@ TEST(PointSampling, CountsLabelsNoiseAndSurfaceSamples) {
   for (size_t i = 0; i < st.surface; ++i) {
     const double r = radius(s.surface, i);
     EXPECT_NEAR(r, 1.0, 2e-3);
-    const Eigen::Vector3d n(s.surface_normals[3 * i], s.surface_normals[3 * i + 1], s.surface_normals[3 * i + 2]);
+    const Eigen::Vector3d n(s.surface_normals[3 * i], s.surface_normals[3 * i + 1],
+                            s.surface_normals[3 * i + 2]);
     EXPECT_NEAR(n.norm(), 1.0, 1e-5);
     EXPECT_GT(n.dot(Eigen::Vector3d(s.surface[3 * i], s.surface[3 * i + 1], s.surface[3 * i + 2]) / r), 0.99);
     EXPECT_NEAR(s.surface_colors[3 * i], 127.5 * (s.surface[3 * i] / r + 1), 4.0);
@@ -152,7 +156,8 @@ TEST(PointSampling, CacheHitsMissesAndSurvivesDamage) {
 TEST(PointSampling, NoCacheSwitchTurnsTheSampleCacheOff) {
   setenv("XDG_CACHE_HOME", "/tmp/xdg-samples-test", 1);
   unsetenv("CTRLAVATAR_NO_CACHE");
-  EXPECT_EQ(SampleCache::default_directory(), std::filesystem::path("/tmp/xdg-samples-test/ctrlavatar/samples"));
+  EXPECT_EQ(SampleCache::default_directory(),
+            std::filesystem::path("/tmp/xdg-samples-test/ctrlavatar/samples"));
   setenv("CTRLAVATAR_NO_CACHE", "1", 1);
   EXPECT_TRUE(SampleCache::default_directory().empty());
   unsetenv("CTRLAVATAR_NO_CACHE");

@@ -31,7 +31,10 @@ std::vector<double> random_values(size_t n, std::mt19937& rng) {
 SmplxPose random_pose(unsigned seed, size_t hand_values, size_t expression, size_t betas) {
   std::mt19937 rng(seed);
   SmplxPose p;
-  auto vec3 = [&] { const auto v = random_values(3, rng); return Eigen::Vector3d(v[0], v[1], v[2]); };
+  auto vec3 = [&] {
+    const auto v = random_values(3, rng);
+    return Eigen::Vector3d(v[0], v[1], v[2]);
+  };
   p.global_orient = vec3();
   p.transl = vec3();
   const auto body = random_values(63, rng);
@@ -42,8 +45,11 @@ SmplxPose random_pose(unsigned seed, size_t hand_values, size_t expression, size
   p.left_hand = Eigen::Map<const Eigen::VectorXd>(lh.data(), Eigen::Index(hand_values));
   p.right_hand = Eigen::Map<const Eigen::VectorXd>(rh.data(), Eigen::Index(hand_values));
   p.hands_pca = hand_values != 45;
-  if (expression) p.expression = Eigen::Map<const Eigen::VectorXd>(random_values(expression, rng).data(), Eigen::Index(expression));
-  if (betas) p.betas = Eigen::Map<const Eigen::VectorXd>(random_values(betas, rng).data(), Eigen::Index(betas));
+  if (expression)
+    p.expression =
+        Eigen::Map<const Eigen::VectorXd>(random_values(expression, rng).data(), Eigen::Index(expression));
+  if (betas)
+    p.betas = Eigen::Map<const Eigen::VectorXd>(random_values(betas, rng).data(), Eigen::Index(betas));
   return p;
 }
 
@@ -63,7 +69,8 @@ MotionReadOptions y_up() {
 }  // namespace
 
 TEST(PoseSchema, WhatSynthWritesBothAcceptAndReadsBackExactly) {
-  for (const auto& [hands, expression, betas] : {std::tuple<size_t, size_t, size_t>{45, 10, 6}, {12, 0, 0}, {6, 100, 300}}) {
+  for (const auto& [hands, expression, betas] :
+       {std::tuple<size_t, size_t, size_t>{45, 10, 6}, {12, 0, 0}, {6, 100, 300}}) {
     const SmplxPose p = random_pose(unsigned(hands + expression), hands, expression, betas);
     const json j = smplx_pose_to_json(p);
     EXPECT_EQ(j.contains("expression"), expression > 0) << "an empty expression is left out";
@@ -96,7 +103,8 @@ TEST(PoseSchema, TheUpAxisOfASinglePoseComesFromTheCallerOrTheFile) {
   j["up"] = "Z";
   const auto stated = write("stated.json", j);
   EXPECT_EQ(read_smplx_motion(stated).frames.at(0).frame.up, UpAxis::Z);
-  test::expect_load_error([&] { read_smplx_motion(stated, y_up()); }, "stated.json", "up", "Z-up but the caller says Y-up");
+  test::expect_load_error([&] { read_smplx_motion(stated, y_up()); }, "stated.json", "up",
+                          "Z-up but the caller says Y-up");
   EXPECT_TRUE(check_pose_file(stated).empty()) << "metadata beside the parameters is part of the schema";
 }
 
@@ -110,8 +118,9 @@ TEST(PoseSchema, CheckAcceptsOnlyWhatLoadsAndReportsWhatDoesNot) {
     json dropped = valid;
     dropped.erase(p.name);
     variants.emplace_back(std::string("without ") + p.name, dropped);
-    for (size_t n : {size_t(0), size_t(1), size_t(2), size_t(3), size_t(6), size_t(44), size_t(45), size_t(46), size_t(63), size_t(64),
-                     size_t(100), size_t(101), size_t(300), size_t(301)}) {
+    for (size_t n :
+         {size_t(0), size_t(1), size_t(2), size_t(3), size_t(6), size_t(44), size_t(45), size_t(46),
+          size_t(63), size_t(64), size_t(100), size_t(101), size_t(300), size_t(301)}) {
       json resized = valid;
       resized[p.name] = std::vector<double>(n, 0.125);
       variants.emplace_back(std::string(p.name) + " × " + std::to_string(n), resized);
@@ -125,7 +134,9 @@ TEST(PoseSchema, CheckAcceptsOnlyWhatLoadsAndReportsWhatDoesNot) {
   }
   json nested = valid;
   json rows = json::array();
-  for (int r = 0; r < 21; ++r) rows.push_back({valid["body_pose"][size_t(3 * r)], valid["body_pose"][size_t(3 * r + 1)], valid["body_pose"][size_t(3 * r + 2)]});
+  for (int r = 0; r < 21; ++r)
+    rows.push_back({valid["body_pose"][size_t(3 * r)], valid["body_pose"][size_t(3 * r + 1)],
+                    valid["body_pose"][size_t(3 * r + 2)]});
   nested["body_pose"] = rows;
   variants.emplace_back("body_pose as 21 × 3", nested);
   json mixed = valid;
@@ -159,7 +170,8 @@ TEST(PoseSchema, CheckAcceptsOnlyWhatLoadsAndReportsWhatDoesNot) {
     }
     if (!loads) {
       ++refused_by_loader;
-      EXPECT_FALSE(problems.empty()) << what << ": the loader refuses it (" << why << "), check reports nothing";
+      EXPECT_FALSE(problems.empty()) << what << ": the loader refuses it (" << why
+                                     << "), check reports nothing";
     }
   }
   // Both directions were exercised, so neither expectation holds vacuously.
@@ -209,7 +221,8 @@ TEST(PoseSchema, HandConventionNarrowsTheHandsAndNamesWhatABodyLacks) {
   ASSERT_EQ(m.frames.size(), 1u);
   EXPECT_TRUE(m.frames[0].hands_pca);
   EXPECT_EQ(m.frames[0].left_hand.size(), 12);
-  EXPECT_TRUE(check_pose_file(path, std::nullopt).empty()) << "without a stated convention PCA widths are the schema's";
+  EXPECT_TRUE(check_pose_file(path, std::nullopt).empty())
+      << "without a stated convention PCA widths are the schema's";
 }
 
 TEST(PoseSchema, SubjectManifestCarriesTheHandConvention) {
@@ -226,7 +239,8 @@ TEST(PoseSchema, SubjectManifestCarriesTheHandConvention) {
   // The built-in body cannot pose PCA hands: check says so (beside the missing scan and pose).
   const auto problems = check_subject(dir);
   bool named = false;
-  for (const auto& p : problems) named |= p.element == "body_model.hands" && p.message.find("no hand PCA space") != std::string::npos;
+  for (const auto& p : problems)
+    named |= p.element == "body_model.hands" && p.message.find("no hand PCA space") != std::string::npos;
   EXPECT_TRUE(named);
   // A malformed convention is refused by the reader, naming the field.
   for (const char* bad : {R"({"pca_components": 12})", R"({"flat_hand_mean": true, "pca_components": 46})",

@@ -25,8 +25,11 @@ geometry::TriangleMesh tetrahedron() {
 nlohmann::json pose_json(double scale) {
   std::vector<double> body(63);
   for (size_t i = 0; i < body.size(); ++i) body[i] = scale * (0.01 * double(i) - 0.3);
-  return {{"global_orient", {0.1, -0.2, 0.05}}, {"transl", {0.0, 0.9, 0.1}}, {"body_pose", body},
-          {"jaw_pose", {0.2, 0, 0}},            {"expression", std::vector<double>(10, 0.1)}};
+  return {{"global_orient", {0.1, -0.2, 0.05}},
+          {"transl", {0.0, 0.9, 0.1}},
+          {"body_pose", body},
+          {"jaw_pose", {0.2, 0, 0}},
+          {"expression", std::vector<double>(10, 0.1)}};
 }
 
 // A valid two-frame subject in a fresh folder.
@@ -71,9 +74,9 @@ TEST(Subject, ThreeFaultsGiveThreeMessages) {
   const auto dir = make_subject();
   // 1. a scan face indexing past the vertex count
   std::ofstream(dir / "scans" / "f0.ply") << "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n"
-                                              "property float y\nproperty float z\nelement face 1\n"
-                                              "property list uchar int vertex_indices\nend_header\n"
-                                              "0 0 0\n1 0 0\n0 1 0\n3 0 1 5\n";
+                                             "property float y\nproperty float z\nelement face 1\n"
+                                             "property list uchar int vertex_indices\nend_header\n"
+                                             "0 0 0\n1 0 0\n0 1 0\n3 0 1 5\n";
   // 2. a pose with the wrong number of values
   auto pose = pose_json(1);
   pose["body_pose"] = std::vector<double>(60, 0.1);
@@ -86,13 +89,16 @@ TEST(Subject, ThreeFaultsGiveThreeMessages) {
   const auto problems = check_subject(dir);
   ASSERT_EQ(problems.size(), 3u) << all_text(problems);
   const auto text = all_text(problems);
-  EXPECT_NE(text.find("f0.ply: face 0: vertex index 5 is out of range (3 vertices)"), std::string::npos) << text;
+  EXPECT_NE(text.find("f0.ply: face 0: vertex index 5 is out of range (3 vertices)"), std::string::npos)
+      << text;
   EXPECT_NE(text.find("f1.json: body_pose: has 60 values; expected 63"), std::string::npos) << text;
-  EXPECT_NE(text.find("subject.json: split.test: names frame 'f9', which does not exist"), std::string::npos) << text;
+  EXPECT_NE(text.find("subject.json: split.test: names frame 'f9', which does not exist"), std::string::npos)
+      << text;
 
   // The CLI prints the same and fails.
   std::string out;
-  EXPECT_EQ(test::run_command(std::string(CTRLAVATAR_BINARY_DIR) + "/ctrlavatar check " + dir.string(), out), 1);
+  EXPECT_EQ(test::run_command(std::string(CTRLAVATAR_BINARY_DIR) + "/ctrlavatar check " + dir.string(), out),
+            1);
   EXPECT_NE(out.find("3 error(s)"), std::string::npos) << out;
   EXPECT_NE(out.find("vertex index 5"), std::string::npos) << out;
 }
@@ -106,7 +112,8 @@ TEST(Subject, MissingFramesPosesAndNonFiniteValues) {
   const auto problems = check_subject(dir);
   const auto text = all_text(problems);
   EXPECT_EQ(problems.size(), 2u) << text;
-  EXPECT_NE(text.find("frame 'f1': scan 'scans/f1.ply' does not exist (missing frame)"), std::string::npos) << text;
+  EXPECT_NE(text.find("frame 'f1': scan 'scans/f1.ply' does not exist (missing frame)"), std::string::npos)
+      << text;
   EXPECT_NE(text.find("f0.json: transl: must be a list of numbers"), std::string::npos) << text;
 
   std::ofstream(dir / "poses" / "f0.json") << "{\"global_orient\": [0, 0, 0], \"body_pose\": []}";
@@ -127,8 +134,11 @@ TEST(Subject, DegenerateFacesAreWarnings) {
   EXPECT_TRUE(problems[0].warning);
   EXPECT_EQ(problems[0].element, "face 4");
   std::string out;
-  EXPECT_EQ(test::run_command(std::string(CTRLAVATAR_BINARY_DIR) + "/ctrlavatar check " + dir.string(), out), 0) << out;
-  EXPECT_EQ(test::run_command(std::string(CTRLAVATAR_BINARY_DIR) + "/ctrlavatar check --strict " + dir.string(), out),
+  EXPECT_EQ(test::run_command(std::string(CTRLAVATAR_BINARY_DIR) + "/ctrlavatar check " + dir.string(), out),
+            0)
+      << out;
+  EXPECT_EQ(test::run_command(
+                std::string(CTRLAVATAR_BINARY_DIR) + "/ctrlavatar check --strict " + dir.string(), out),
             1);
 }
 
@@ -154,13 +164,22 @@ TEST(Subject, ManifestErrorsNameTheField) {
   };
   edit([](auto& j) { j["version"] = 7; });
   expect_error("version: 7 is not supported");
-  edit([](auto& j) { j["version"] = 1; j["up_axis"] = "x"; });
+  edit([](auto& j) {
+    j["version"] = 1;
+    j["up_axis"] = "x";
+  });
   expect_error("up_axis");
-  edit([](auto& j) { j["up_axis"] = "z"; j["frames"] = nlohmann::json::array(); });
+  edit([](auto& j) {
+    j["up_axis"] = "z";
+    j["frames"] = nlohmann::json::array();
+  });
   expect_error("frames: must be a non-empty array");
   edit([](auto& j) { j["frames"] = {{{"name", "a"}, {"scan", "a.ply"}}}; });
   expect_error("frames[0]: needs non-empty");
-  edit([](auto& j) { j["frames"] = {{{"name", "a"}, {"scan", "a.ply"}, {"pose", "a.json"}}}; j["body_model"] = {{"type", "smpl"}}; });
+  edit([](auto& j) {
+    j["frames"] = {{{"name", "a"}, {"scan", "a.ply"}, {"pose", "a.json"}}};
+    j["body_model"] = {{"type", "smpl"}};
+  });
   expect_error("body_model.type");
   edit([](auto& j) { j["body_model"] = {{"type", "smplx"}}; });
   expect_error("body_model.path");
@@ -241,7 +260,8 @@ TEST(Subject, TheBodyModelMustLoad) {
   ASSERT_EQ(problems.size(), 1u) << all_text(problems);
   EXPECT_NE(problems[0].text().find("body.joints.json"), std::string::npos) << problems[0].text();
   fs::create_directories(dir / "models");
-  fs::copy_file(test::shared_dir() / "data" / "bodies" / "makehuman-cc0.joints.json", dir / "models" / "body.joints.json");
+  fs::copy_file(test::shared_dir() / "data" / "bodies" / "makehuman-cc0.joints.json",
+                dir / "models" / "body.joints.json");
   problems = check_subject(dir, CheckOptions{false});
   EXPECT_TRUE(problems.empty()) << all_text(problems);
   // A map naming a rig joint the body does not have would fail only when posing: check says so.

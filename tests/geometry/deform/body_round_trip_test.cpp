@@ -47,7 +47,8 @@ TEST(BodyRoundTrip, GridFieldRecoversCanonicalPoints) {
       bend(std::string(f) + "_02" + s, Eigen::Vector3d(0, 0, -side * d60));  // the middle knuckle
   }
   DeviceSkeleton skel(ctx, body);
-  ocl::Buffer<float> d_aa(ctx, aa, "pose"), none(ctx, 0, "no world"), T(ctx, 12 * J, "T"), JW(ctx, 12 * J, "JW");
+  ocl::Buffer<float> d_aa(ctx, aa, "pose"), none(ctx, 0, "no world"), T(ctx, 12 * J, "T"),
+      JW(ctx, 12 * J, "JW");
   skel.skinning_transforms(d_aa, none, 1, T, JW);
   const auto bones = T.download(q);
 
@@ -61,8 +62,9 @@ TEST(BodyRoundTrip, GridFieldRecoversCanonicalPoints) {
   // whose weights are split over the bent joints are taken 4 times as often.
   const auto dense = body.weights.to_dense(J);
   std::vector<int> bent;
-  for (const char* name : {"lowerarm_l", "lowerarm_r", "upperarm_l", "upperarm_r", "calf_l", "calf_r", "thigh_l",
-                           "thigh_r", "hand_l", "hand_r", "index_02_l", "middle_02_r", "thumb_02_l", "ring_02_r"})
+  for (const char* name :
+       {"lowerarm_l", "lowerarm_r", "upperarm_l", "upperarm_r", "calf_l", "calf_r", "thigh_l", "thigh_r",
+        "hand_l", "hand_r", "index_02_l", "middle_02_r", "thumb_02_l", "ring_02_r"})
     bent.push_back(body.find_joint(name));
   std::mt19937 rng(8);
   std::normal_distribution<double> noise(0.0, 0.01);
@@ -114,7 +116,8 @@ TEST(BodyRoundTrip, GridFieldRecoversCanonicalPoints) {
     double best = 1e9;
     for (size_t a = 0; a < inits; ++a)
       if (valid[i * inits + a])
-        best = std::min(best, (Eigen::Vector3d(r[3 * (i * inits + a)], r[3 * (i * inits + a) + 1], r[3 * (i * inits + a) + 2]) -
+        best = std::min(best, (Eigen::Vector3d(r[3 * (i * inits + a)], r[3 * (i * inits + a) + 1],
+                                               r[3 * (i * inits + a) + 2]) -
                                Eigen::Vector3d(xc[3 * i], xc[3 * i + 1], xc[3 * i + 2]))
                                   .norm());
     bool any = false;
@@ -156,7 +159,8 @@ TEST(InitialBones, NearestVertexRuleTakesTopWeightsThenNeighbours) {
   m.weights = SkinningWeights::from_dense((Eigen::MatrixXd(2, 4) << 0, 0.3, 0.7, 0, 1, 0, 0, 0).finished());
   const std::vector<float> posed = {0, 0, 0, 5, 5, 5}, xd = {0.1f, 0, 0, 4.9f, 5, 5};
   const auto b = initial_bones_from_nearest_vertex(ctx, m, posed, xd, 5, 4);
-  EXPECT_EQ(std::vector<int>(b.begin(), b.begin() + 5), (std::vector<int>{2, 1, 0, 3, -1}));  // top, parents, children
+  EXPECT_EQ(std::vector<int>(b.begin(), b.begin() + 5),
+            (std::vector<int>{2, 1, 0, 3, -1}));  // top, parents, children
   EXPECT_EQ(std::vector<int>(b.begin() + 5, b.end()), (std::vector<int>{0, 1, -1, -1, -1}));
 }
 

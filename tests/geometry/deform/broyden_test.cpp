@@ -29,7 +29,8 @@ struct TwoBoneRig {
     spec.hi = Eigen::Vector3f(3, 3, 0.5f);
     spec.nx = spec.ny = 61;
     spec.nz = 11;
-    T1.block<3, 3>(0, 0) = Eigen::AngleAxisd(degrees * M_PI / 180.0, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    T1.block<3, 3>(0, 0) =
+        Eigen::AngleAxisd(degrees * M_PI / 180.0, Eigen::Vector3d::UnitZ()).toRotationMatrix();
     for (size_t v = 0; v < spec.nodes(); ++v) {
       const double x = spec.node_position(v).x();
       const double w1 = std::clamp((x + blend_half_width) / (2 * blend_half_width), 0.0, 1.0);
@@ -45,7 +46,8 @@ struct TwoBoneRig {
   test::HostGrid host() const {
     test::HostGrid h{spec, std::vector<double>(12 * spec.nodes())};
     for (size_t v = 0; v < spec.nodes(); ++v)
-      for (int e = 0; e < 12; ++e) h.A[12 * v + e] = double(weights[2 * v]) * bones[e] + double(weights[2 * v + 1]) * bones[12 + e];
+      for (int e = 0; e < 12; ++e)
+        h.A[12 * v + e] = double(weights[2 * v]) * bones[e] + double(weights[2 * v + 1]) * bones[12 + e];
     return h;
   }
 };
@@ -55,8 +57,9 @@ struct Solved {
   std::vector<int> valid, iterations;
 };
 
-Solved solve(ocl::Context& ctx, SkinningGrid& grid, const std::vector<float>& xd, const std::vector<int>& inits_per_point,
-             size_t inits, const std::vector<float>& bones, BroydenOptions options = {}) {
+Solved solve(ocl::Context& ctx, SkinningGrid& grid, const std::vector<float>& xd,
+             const std::vector<int>& inits_per_point, size_t inits, const std::vector<float>& bones,
+             BroydenOptions options = {}) {
   auto& q = ctx.queue();
   const size_t n = xd.size() / 3;
   ocl::Buffer<float> d_xd(ctx, xd, "x_d"), inv(ctx, invert_affine12(bones), "inverse bones");
@@ -72,7 +75,9 @@ Solved solve(ocl::Context& ctx, SkinningGrid& grid, const std::vector<float>& xd
   return s;
 }
 
-Eigen::Vector3d root_at(const Solved& s, size_t k) { return Eigen::Vector3d(s.roots[3 * k], s.roots[3 * k + 1], s.roots[3 * k + 2]); }
+Eigen::Vector3d root_at(const Solved& s, size_t k) {
+  return Eigen::Vector3d(s.roots[3 * k], s.roots[3 * k + 1], s.roots[3 * k + 2]);
+}
 
 TEST(Broyden, AnalyticTwoBoneRigFindsEveryRootAndInventsNone) {
   auto& ctx = test::context();
@@ -164,7 +169,8 @@ TEST(Broyden, BlendZoneRootsConvergeByIteration) {
         hit |= (root_at(s, 2 * i + a) - truth[i]).norm() < 1e-4;
         iterated += s.iterations[2 * i + a] > 1;
         const Eigen::Vector3d target(xd[3 * i], xd[3 * i + 1], xd[3 * i + 2]);
-        EXPECT_LT((host.eval(root_at(s, 2 * i + a)) - target).norm(), 2e-5) << "an invented root for point " << i;
+        EXPECT_LT((host.eval(root_at(s, 2 * i + a)) - target).norm(), 2e-5)
+            << "an invented root for point " << i;
       }
     recovered += hit;
   }
@@ -254,7 +260,9 @@ size_t check_implicit_gradient(bool mutate, bool print) {
   const auto xcs = xc.download(q);
   for (size_t i = 0; i < n; ++i)
     for (size_t v = 0; v < rig.spec.nodes(); ++v)
-      if ((rig.spec.node_position(v) - Eigen::Vector3f(xcs[3 * i], xcs[3 * i + 1], xcs[3 * i + 2])).cwiseAbs().maxCoeff() < 0.1f)
+      if ((rig.spec.node_position(v) - Eigen::Vector3f(xcs[3 * i], xcs[3 * i + 1], xcs[3 * i + 2]))
+              .cwiseAbs()
+              .maxCoeff() < 0.1f)
         for (size_t e = 0; e < 12; ++e) entries.push_back(12 * v + e);
   std::sort(entries.begin(), entries.end());
   entries.erase(std::unique(entries.begin(), entries.end()), entries.end());
@@ -283,10 +291,13 @@ size_t check_implicit_gradient(bool mutate, bool print) {
     stray += got_all[e] != 0.0f;
   }
   EXPECT_EQ(stray, 0u);
-  return test::gradient_mismatches(got, test::finite_difference(loss, params, 1e-6), 1e-3, 2e-4, "dL/dA", print);
+  return test::gradient_mismatches(got, test::finite_difference(loss, params, 1e-6), 1e-3, 2e-4, "dL/dA",
+                                   print);
 }
 
-TEST(Broyden, ImplicitGradientMatchesFiniteDifferences) { EXPECT_EQ(check_implicit_gradient(false, true), 0u); }
+TEST(Broyden, ImplicitGradientMatchesFiniteDifferences) {
+  EXPECT_EQ(check_implicit_gradient(false, true), 0u);
+}
 
 TEST(Broyden, ABrokenImplicitGradientFailsTheCheck) { EXPECT_GT(check_implicit_gradient(true, false), 0u); }
 

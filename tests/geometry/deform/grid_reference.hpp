@@ -46,12 +46,13 @@ struct HostGrid {
       }
     }
     Eigen::Vector3d y;
-    for (int r = 0; r < 3; ++r) y[r] = a[4 * r] * x[0] + a[4 * r + 1] * x[1] + a[4 * r + 2] * x[2] + a[4 * r + 3];
+    for (int r = 0; r < 3; ++r)
+      y[r] = a[4 * r] * x[0] + a[4 * r + 1] * x[1] + a[4 * r + 2] * x[2] + a[4 * r + 3];
     if (J)
       for (int r = 0; r < 3; ++r)
         for (int m = 0; m < 3; ++m)
-          (*J)(r, m) = a[4 * r + m] + da[m][4 * r] * x[0] + da[m][4 * r + 1] * x[1] + da[m][4 * r + 2] * x[2] +
-                       da[m][4 * r + 3];
+          (*J)(r, m) = a[4 * r + m] + da[m][4 * r] * x[0] + da[m][4 * r + 1] * x[1] +
+                       da[m][4 * r + 2] * x[2] + da[m][4 * r + 3];
     if (inside) *inside = in;
     return y;
   }

@@ -30,7 +30,8 @@ BodyModel random_rig(size_t J, unsigned seed) {
   m.joints[size_t(creation[0])].parent = -1;
   for (auto& j : m.joints) {
     j.rest.translation = Eigen::Vector3d(u(rng), u(rng), u(rng)) * 0.3;
-    j.rest.rotation = Eigen::Quaterniond(Eigen::AngleAxisd(u(rng) * 2, Eigen::Vector3d(u(rng), u(rng), u(rng)).normalized()));
+    j.rest.rotation = Eigen::Quaterniond(
+        Eigen::AngleAxisd(u(rng) * 2, Eigen::Vector3d(u(rng), u(rng), u(rng)).normalized()));
     j.rest.scale = Eigen::Vector3d(1 + 0.2 * u(rng), 1 + 0.2 * u(rng), 1 + 0.2 * u(rng));
   }
   m.joints[size_t(creation[0])].root_frame.block<3, 1>(0, 3) = Eigen::Vector3d(0.1, -0.2, 0.3);
@@ -47,7 +48,8 @@ TEST(DeviceKinematics, MatchesTheHostReferenceOnARandomRig) {
   std::uniform_real_distribution<float> u(-1.2f, 1.2f);
   std::vector<float> aa(poses * J * 3), world(poses * 12);
   for (auto& v : aa) v = u(rng);
-  for (size_t j = 0; j < 3; ++j) aa[3 * j + 0] = aa[3 * j + 1] = aa[3 * j + 2] = 1e-5f * float(j);  // near zero
+  for (size_t j = 0; j < 3; ++j)
+    aa[3 * j + 0] = aa[3 * j + 1] = aa[3 * j + 2] = 1e-5f * float(j);  // near zero
   for (size_t b = 0; b < poses; ++b) {
     Eigen::Matrix4d w = Eigen::Matrix4d::Identity();
     w.block<3, 3>(0, 0) = rodrigues(Eigen::Vector3d(0.3 * b, -0.2, 0.1));
@@ -64,13 +66,15 @@ TEST(DeviceKinematics, MatchesTheHostReferenceOnARandomRig) {
   for (size_t b = 0; b < poses; ++b) {
     SkeletonPose pose = SkeletonPose::rest(J);
     for (size_t j = 0; j < J; ++j)
-      pose.rotation[j] = rodrigues(Eigen::Vector3d(aa[(b * J + j) * 3], aa[(b * J + j) * 3 + 1], aa[(b * J + j) * 3 + 2]));
+      pose.rotation[j] =
+          rodrigues(Eigen::Vector3d(aa[(b * J + j) * 3], aa[(b * J + j) * 3 + 1], aa[(b * J + j) * 3 + 2]));
     const auto fk = forward_kinematics(m, local_matrices(m, pose));
     const auto skin = skinning_transforms(m, fk);
     const Eigen::Matrix4d W = from_affine12(&world[12 * b]);
     for (size_t j = 0; j < J; ++j) {
       const Eigen::Matrix4d want_t = W * skin[j], want_w = W * fk[j];
-      const Eigen::Matrix4d got_t = from_affine12(&t[(b * J + j) * 12]), got_w = from_affine12(&jw[(b * J + j) * 12]);
+      const Eigen::Matrix4d got_t = from_affine12(&t[(b * J + j) * 12]),
+                            got_w = from_affine12(&jw[(b * J + j) * 12]);
       EXPECT_LT((got_t - want_t).cwiseAbs().maxCoeff(), 2e-5) << "pose " << b << " joint " << j;
       EXPECT_LT((got_w - want_w).cwiseAbs().maxCoeff(), 2e-5) << "pose " << b << " joint " << j;
     }
@@ -102,7 +106,8 @@ TEST(DeviceKinematics, MakeHumanRestPoseIsIdentity) {
   skel.skinning_transforms(aa, none, 1, T, JW);
   const auto t = T.download(ctx.queue());
   for (size_t j = 0; j < J; ++j)
-    EXPECT_LT((from_affine12(&t[12 * j]) - Eigen::Matrix4d::Identity()).cwiseAbs().maxCoeff(), 1e-5) << model.joints[j].name;
+    EXPECT_LT((from_affine12(&t[12 * j]) - Eigen::Matrix4d::Identity()).cwiseAbs().maxCoeff(), 1e-5)
+        << model.joints[j].name;
 }
 
 }  // namespace
@@ -125,8 +130,8 @@ TEST(CanonicalPose, RelativeTransformsAreIdentityInTheCanonicalPoseAndComposeToT
   std::uniform_real_distribution<float> u(-0.6f, 0.6f);
   std::vector<float> posed(55 * 3);
   for (auto& v : posed) v = u(rng);
-  ocl::Buffer<float> a(ctx, canon, "canonical"), b(ctx, posed, "posed"), none(ctx, 0, "no world"), Tc(ctx, 55 * 12, "Tc"),
-      Tp(ctx, 55 * 12, "Tp"), JW(ctx, 55 * 12, "JW");
+  ocl::Buffer<float> a(ctx, canon, "canonical"), b(ctx, posed, "posed"), none(ctx, 0, "no world"),
+      Tc(ctx, 55 * 12, "Tc"), Tp(ctx, 55 * 12, "Tp"), JW(ctx, 55 * 12, "JW");
   skel.skinning_transforms(a, none, 1, Tc, JW);
   skel.skinning_transforms(b, none, 1, Tp, JW);
   const auto tc = Tc.download(ctx.queue()), tp = Tp.download(ctx.queue());
@@ -135,12 +140,17 @@ TEST(CanonicalPose, RelativeTransformsAreIdentityInTheCanonicalPoseAndComposeToT
   EXPECT_GT((from_affine12(&tc[12]) - Eigen::Matrix4d::Identity()).norm(), 0.1);
   for (size_t j = 0; j < 55; ++j) {
     EXPECT_LT((from_affine12(&self[12 * j]) - Eigen::Matrix4d::Identity()).cwiseAbs().maxCoeff(), 1e-5) << j;
-    EXPECT_LT((from_affine12(&rel[12 * j]) * from_affine12(&tc[12 * j]) - from_affine12(&tp[12 * j])).cwiseAbs().maxCoeff(), 1e-5) << j;
+    EXPECT_LT((from_affine12(&rel[12 * j]) * from_affine12(&tc[12 * j]) - from_affine12(&tp[12 * j]))
+                  .cwiseAbs()
+                  .maxCoeff(),
+              1e-5)
+        << j;
   }
   // Another rig: its rest pose with a named joint opened; an unknown name is an error.
   const auto m = canonical_axis_angles(model, {{"left_hip", Eigen::Vector3d(0, 0, 0.4)}});
   EXPECT_FLOAT_EQ(m[3 * 1 + 2], 0.4f);
-  EXPECT_THROW(canonical_axis_angles(model, {{"no_such_joint", Eigen::Vector3d::Zero()}}), std::invalid_argument);
+  EXPECT_THROW(canonical_axis_angles(model, {{"no_such_joint", Eigen::Vector3d::Zero()}}),
+               std::invalid_argument);
 }
 
 }  // namespace

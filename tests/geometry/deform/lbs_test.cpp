@@ -33,8 +33,8 @@ LbsProblem make_problem(size_t n, size_t J, unsigned seed) {
   return p;
 }
 
-std::vector<double> host_lbs(const std::vector<double>& x, const std::vector<double>& w, const std::vector<double>& T,
-                             size_t n, size_t J) {
+std::vector<double> host_lbs(const std::vector<double>& x, const std::vector<double>& w,
+                             const std::vector<double>& T, size_t n, size_t J) {
   std::vector<double> y(3 * n, 0.0);
   for (size_t i = 0; i < n; ++i)
     for (size_t j = 0; j < J; ++j)
@@ -69,11 +69,15 @@ size_t check_lbs(const LbsProblem& p, bool mutate, bool print) {
 
   const auto want_y = host_lbs(p.x, p.w, p.T, p.n, p.J);
   const auto got_y = y.download(q);
-  for (size_t i = 0; i < want_y.size(); ++i) EXPECT_NEAR(got_y[i], want_y[i], 2e-5 * (1 + std::fabs(want_y[i]))) << i;
+  for (size_t i = 0; i < want_y.size(); ++i)
+    EXPECT_NEAR(got_y[i], want_y[i], 2e-5 * (1 + std::fabs(want_y[i]))) << i;
 
-  const auto fx = test::finite_difference([&](const std::vector<double>& v) { return loss(p, v, p.w, p.T); }, p.x);
-  const auto fw = test::finite_difference([&](const std::vector<double>& v) { return loss(p, p.x, v, p.T); }, p.w);
-  const auto fT = test::finite_difference([&](const std::vector<double>& v) { return loss(p, p.x, p.w, v); }, p.T);
+  const auto fx =
+      test::finite_difference([&](const std::vector<double>& v) { return loss(p, v, p.w, p.T); }, p.x);
+  const auto fw =
+      test::finite_difference([&](const std::vector<double>& v) { return loss(p, p.x, v, p.T); }, p.w);
+  const auto fT =
+      test::finite_difference([&](const std::vector<double>& v) { return loss(p, p.x, p.w, v); }, p.T);
   return test::gradient_mismatches(gx.download(q), fx, 1e-3, 1e-5, "dL/dx", print) +
          test::gradient_mismatches(gw.download(q), fw, 1e-3, 1e-5, "dL/dw", print) +
          test::gradient_mismatches(gT.download(q), fT, 1e-3, 2e-5 * double(p.n), "dL/dT", print);

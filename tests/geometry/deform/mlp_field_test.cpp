@@ -21,7 +21,8 @@ using namespace ctrlavatar::geometry;
 namespace {
 
 nn::MlpConfig skinning_config(size_t logits, size_t hidden = 128, size_t layers = 5) {
-  auto c = nn::MlpConfig::load(std::filesystem::path(CTRLAVATAR_SOURCE_DIR) / "nn" / "configs" / "skinning.json");
+  auto c =
+      nn::MlpConfig::load(std::filesystem::path(CTRLAVATAR_SOURCE_DIR) / "nn" / "configs" / "skinning.json");
   c.output = logits;
   c.hidden = hidden;
   c.layers = layers;
@@ -48,8 +49,9 @@ TEST(MlpField, FitsTheBodyAndInvertsItsOwnDeformation) {
   field.initialize(ctx, 42);
   const auto fit = fit_to_body(ctx, field, store, body);  // 1200 Adam steps of 1024 points
   std::cout << "skinning MLP fitted to the MakeHuman weights in " << fit.steps << " steps (" << fit.seconds
-            << " s): mean |w - w_body| summed over joints " << fit.mean_abs_error << " per vertex, largest single error "
-            << fit.max_abs_error << ", final MSE " << fit.final_loss << "\n";
+            << " s): mean |w - w_body| summed over joints " << fit.mean_abs_error
+            << " per vertex, largest single error " << fit.max_abs_error << ", final MSE " << fit.final_loss
+            << "\n";
   EXPECT_LT(fit.mean_abs_error, 0.3);  // measured 0.21 (and a largest single error of 0.84, at a fingertip)
 
   // Pose: elbows and knees 70°, shoulders and hips 60°.
@@ -67,7 +69,8 @@ TEST(MlpField, FitsTheBodyAndInvertsItsOwnDeformation) {
     bend(std::string("thigh") + s, Eigen::Vector3d(-M_PI / 3, 0, side * 0.2));
   }
   DeviceSkeleton skel(ctx, body);
-  ocl::Buffer<float> d_aa(ctx, aa, "pose"), none(ctx, 0, "no world"), T(ctx, 12 * J, "T"), JW(ctx, 12 * J, "JW");
+  ocl::Buffer<float> d_aa(ctx, aa, "pose"), none(ctx, 0, "no world"), T(ctx, 12 * J, "T"),
+      JW(ctx, 12 * J, "JW");
   skel.skinning_transforms(d_aa, none, 1, T, JW);
   const auto bones = T.download(q);
   ocl::Buffer<float> inv(ctx, invert_affine12(bones), "inverse bones");
@@ -75,7 +78,8 @@ TEST(MlpField, FitsTheBodyAndInvertsItsOwnDeformation) {
   // Canonical points on and near the body, half of them where the bent joints' weights split.
   const auto dense = body.weights.to_dense(J);
   std::vector<int> bent;
-  for (const char* name : {"lowerarm_l", "lowerarm_r", "upperarm_l", "upperarm_r", "calf_l", "calf_r", "thigh_l", "thigh_r"})
+  for (const char* name :
+       {"lowerarm_l", "lowerarm_r", "upperarm_l", "upperarm_r", "calf_l", "calf_r", "thigh_l", "thigh_r"})
     bent.push_back(body.find_joint(name));
   std::mt19937 rng(9);
   std::normal_distribution<double> noise(0.0, 0.01);
@@ -84,7 +88,8 @@ TEST(MlpField, FitsTheBodyAndInvertsItsOwnDeformation) {
   while (xc.size() < 3 * n) {
     const size_t v = rng() % V;
     double split = 0;
-    for (int j : bent) split = std::max(split, std::min(dense(Eigen::Index(v), j), 1 - dense(Eigen::Index(v), j)));
+    for (int j : bent)
+      split = std::max(split, std::min(dense(Eigen::Index(v), j), 1 - dense(Eigen::Index(v), j)));
     if (split < 0.15 && xc.size() % 2 == 0 && rng() % 3 != 0) continue;
     for (int k = 0; k < 3; ++k) xc.push_back(float(body.template_vertices(Eigen::Index(v), k) + noise(rng)));
   }
@@ -122,8 +127,9 @@ TEST(MlpField, FitsTheBodyAndInvertsItsOwnDeformation) {
     for (size_t a = 0; a < inits; ++a)
       if (valid[i * inits + a]) {
         const size_t k = i * inits + a;
-        best = std::min(best, std::sqrt(std::pow(r[3 * k] - xc[3 * i], 2) + std::pow(r[3 * k + 1] - xc[3 * i + 1], 2) +
-                                        std::pow(r[3 * k + 2] - xc[3 * i + 2], 2)));
+        best = std::min(
+            best, std::sqrt(std::pow(r[3 * k] - xc[3 * i], 2) + std::pow(r[3 * k + 1] - xc[3 * i + 1], 2) +
+                            std::pow(r[3 * k + 2] - xc[3 * i + 2], 2)));
       }
     recovered += best < 1e-4;
   }
@@ -166,10 +172,12 @@ struct SmallProblem {
     Eigen::Matrix4d t = Eigen::Matrix4d::Identity();
     to_affine12(t, &bones[0]);
     for (int j = 1; j < 3; ++j) {
-      Eigen::Matrix4d to = Eigen::Matrix4d::Identity(), back = Eigen::Matrix4d::Identity(), rot = Eigen::Matrix4d::Identity();
+      Eigen::Matrix4d to = Eigen::Matrix4d::Identity(), back = Eigen::Matrix4d::Identity(),
+                      rot = Eigen::Matrix4d::Identity();
       to(0, 3) = 0.3 * j;
       back(0, 3) = -0.3 * j;
-      rot.block<3, 3>(0, 0) = Eigen::AngleAxisd(0.5, Eigen::Vector3d(0.2, 0.3, 1).normalized()).toRotationMatrix();
+      rot.block<3, 3>(0, 0) =
+          Eigen::AngleAxisd(0.5, Eigen::Vector3d(0.2, 0.3, 1).normalized()).toRotationMatrix();
       t = t * to * rot * back;
       to_affine12(t, &bones[size_t(12 * j)]);
     }
@@ -177,8 +185,9 @@ struct SmallProblem {
 };
 
 // sum c . x_c(theta) for roots solved by the MLP deformer; `nearest` picks the root per point.
-double root_loss(ocl::Context& ctx, SmallProblem& p, const std::vector<float>& xd, const std::vector<float>& c,
-                 std::vector<float>* roots_out, const std::vector<float>* nearest) {
+double root_loss(ocl::Context& ctx, SmallProblem& p, const std::vector<float>& xd,
+                 const std::vector<float>& c, std::vector<float>* roots_out,
+                 const std::vector<float>* nearest) {
   const size_t n = xd.size() / 3, inits = 3;
   ocl::Buffer<float> T(ctx, p.bones, "T"), inv(ctx, invert_affine12(p.bones), "inv"), dxd(ctx, xd, "x_d");
   std::vector<int> init;
@@ -201,7 +210,8 @@ double root_loss(ocl::Context& ctx, SmallProblem& p, const std::vector<float>& x
       if (!valid[i * inits + a]) continue;
       double dist = a;  // without a reference: the first valid root
       if (nearest)
-        dist = std::pow(x[3 * (i * inits + a)] - (*nearest)[3 * i], 2) + std::pow(x[3 * (i * inits + a) + 1] - (*nearest)[3 * i + 1], 2) +
+        dist = std::pow(x[3 * (i * inits + a)] - (*nearest)[3 * i], 2) +
+               std::pow(x[3 * (i * inits + a) + 1] - (*nearest)[3 * i + 1], 2) +
                std::pow(x[3 * (i * inits + a) + 2] - (*nearest)[3 * i + 2], 2);
       if (dist < best) best = dist, pick = a;
     }
@@ -250,8 +260,8 @@ double implicit_gradient_error(bool mutate) {
   d.backward(*p.field, T, dxc, chosen, gx, n);
   const auto [analytic, numeric] =
       directional_derivatives(q, p.store, rng, [&] { return root_loss(ctx, p, hxd, c, nullptr, &base); });
-  std::cout << "implicit gradient along a random direction: analytic " << analytic << ", finite difference " << numeric
-            << (mutate ? " (mutated backward)" : "") << "\n";
+  std::cout << "implicit gradient along a random direction: analytic " << analytic << ", finite difference "
+            << numeric << (mutate ? " (mutated backward)" : "") << "\n";
   return std::fabs(analytic - numeric) / std::max(1e-6, std::fabs(numeric));
 }
 
@@ -312,7 +322,8 @@ TEST(MlpField, GridGradientReachesTheParameters) {
   p.store.zero_grad(q);
   grid.field_backward(*p.field, dW);
   const auto [analytic, numeric] = directional_derivatives(q, p.store, rng, loss);
-  EXPECT_NEAR(analytic, numeric, 1e-2 * std::fabs(numeric)) << "analytic " << analytic << ", numeric " << numeric;
+  EXPECT_NEAR(analytic, numeric, 1e-2 * std::fabs(numeric))
+      << "analytic " << analytic << ", numeric " << numeric;
 }
 
 }  // namespace

@@ -12,7 +12,9 @@ TEST(TopInfluences, KeepsTheFourLargestRenormalisedWithTiesByJoint) {
   SkinningWeights w;
   // vertex 0: six influences; vertex 1: two; vertex 2: a tie at the cut (joints 7 and 3 at 0.1).
   const std::vector<std::vector<std::pair<int, double>>> rows = {
-      {{5, 0.05}, {1, 0.4}, {2, 0.25}, {9, 0.15}, {4, 0.1}, {8, 0.05}}, {{3, 0.7}, {6, 0.3}}, {{0, 0.5}, {1, 0.2}, {2, 0.1}, {7, 0.1}, {3, 0.1}}};
+      {{5, 0.05}, {1, 0.4}, {2, 0.25}, {9, 0.15}, {4, 0.1}, {8, 0.05}},
+      {{3, 0.7}, {6, 0.3}},
+      {{0, 0.5}, {1, 0.2}, {2, 0.1}, {7, 0.1}, {3, 0.1}}};
   for (const auto& r : rows) {
     for (const auto& [j, x] : r) w.joints.push_back(j), w.weights.push_back(x);
     w.offsets.push_back(static_cast<uint32_t>(w.joints.size()));
@@ -42,7 +44,8 @@ Eigen::MatrixXd bulges(Eigen::Index nv, Eigen::Index nf, double noise = 0.0) {
   for (Eigen::Index v = 0; v < nv; ++v) {
     // Fibonacci sphere.
     const double z = 1 - 2 * (v + 0.5) / nv, r = std::sqrt(1 - z * z), phi = v * 2.399963229728653;
-    const Eigen::Vector3d x = 0.3 * Eigen::Vector3d(r * std::cos(phi), r * std::sin(phi), z), n = x.normalized();
+    const Eigen::Vector3d x = 0.3 * Eigen::Vector3d(r * std::cos(phi), r * std::sin(phi), z),
+                          n = x.normalized();
     for (Eigen::Index f = 0; f < nf; ++f) {
       Eigen::Vector3d o = Eigen::Vector3d::Zero();
       for (int b = 0; b < 3; ++b) {
@@ -83,11 +86,15 @@ TEST(MorphCompression, MeetsItsToleranceWithAtMostEightTargetsInZeroOne) {
   // The refinement minimises the squared error: never above its start's at any K.
   const auto squared = [&d](const MorphLevel& level) {
     double sum = 0;
-    for (Eigen::Index f = 0; f < d.rows(); ++f) sum += (d.row(f).transpose() - level.offsets(static_cast<size_t>(f))).squaredNorm();
+    for (Eigen::Index f = 0; f < d.rows(); ++f)
+      sum += (d.row(f).transpose() - level.offsets(static_cast<size_t>(f))).squaredNorm();
     return sum;
   };
-  for (size_t k = 1; k < std::min(p.levels.size(), c.levels.size()); ++k) EXPECT_LE(squared(c.levels[k]), squared(p.levels[k]) * (1 + 1e-9) + 1e-18) << "K=" << k;  // + rounding at an exact fit
-  for (size_t i = 0; i < c.chosen; ++i) EXPECT_TRUE(c.levels[i].mean_error > 1e-4 || c.levels[i].max_error > 5e-4);
+  for (size_t k = 1; k < std::min(p.levels.size(), c.levels.size()); ++k)
+    EXPECT_LE(squared(c.levels[k]), squared(p.levels[k]) * (1 + 1e-9) + 1e-18)
+        << "K=" << k;  // + rounding at an exact fit
+  for (size_t i = 0; i < c.chosen; ++i)
+    EXPECT_TRUE(c.levels[i].mean_error > 1e-4 || c.levels[i].max_error > 5e-4);
   // Their reported error is what their targets reproduce.
   double worst = 0;
   for (Eigen::Index f = 0; f < d.rows(); ++f) {

@@ -59,7 +59,8 @@ TEST(SkinningGrid, BlendAndItsBackwardMatchTheHost) {
       }
     return l;
   };
-  EXPECT_EQ(test::gradient_mismatches(gW.download(q), test::finite_difference(loss, W), 1e-3, 1e-5, "dL/dW"), 0u);
+  EXPECT_EQ(test::gradient_mismatches(gW.download(q), test::finite_difference(loss, W), 1e-3, 1e-5, "dL/dW"),
+            0u);
 }
 
 TEST(SkinningGrid, TrilinearLbsMatchesTheHost) {

@@ -38,11 +38,13 @@ void append(std::string& s, std::initializer_list<T> v) {
 
 // A quad (two triangles) under a node translated by (1, 2, 3). `index_count` lets a test write
 // more indices than the buffer holds; `bad_index` puts an index past the vertices.
-std::filesystem::path write_quad(const std::filesystem::path& dir, size_t index_count = 6, bool bad_index = false) {
+std::filesystem::path write_quad(const std::filesystem::path& dir, size_t index_count = 6,
+                                 bool bad_index = false) {
   std::string buf;
-  append<float>(buf, {0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0});             // 48 bytes positions
-  append<std::uint8_t>(buf, {255, 0, 0, 255, 0, 255, 0, 255, 0, 0, 255, 255, 128, 128, 128, 255});  // 16 colours
-  append<float>(buf, {0, 0, 1, 0, 1, 1, 0, 1});                          // 32 bytes uvs
+  append<float>(buf, {0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0});  // 48 bytes positions
+  append<std::uint8_t>(buf,
+                       {255, 0, 0, 255, 0, 255, 0, 255, 0, 0, 255, 255, 128, 128, 128, 255});  // 16 colours
+  append<float>(buf, {0, 0, 1, 0, 1, 1, 0, 1});                                                // 32 bytes uvs
   append<std::uint16_t>(buf, {0, 1, 2, 0, 2, std::uint16_t(bad_index ? 9 : 3)});  // 12 bytes indices
   const std::string json = R"({
   "asset": {"version": "2.0"},
@@ -53,11 +55,13 @@ std::filesystem::path write_quad(const std::filesystem::path& dir, size_t index_
     {"bufferView": 0, "componentType": 5126, "count": 4, "type": "VEC3", "min": [0,0,0], "max": [1,1,0]},
     {"bufferView": 1, "componentType": 5121, "normalized": true, "count": 4, "type": "VEC4"},
     {"bufferView": 2, "componentType": 5126, "count": 4, "type": "VEC2"},
-    {"bufferView": 3, "componentType": 5123, "count": )" + std::to_string(index_count) + R"(, "type": "SCALAR"}],
+    {"bufferView": 3, "componentType": 5123, "count": )" +
+                           std::to_string(index_count) + R"(, "type": "SCALAR"}],
   "bufferViews": [
     {"buffer": 0, "byteOffset": 0, "byteLength": 48}, {"buffer": 0, "byteOffset": 48, "byteLength": 16},
     {"buffer": 0, "byteOffset": 64, "byteLength": 32}, {"buffer": 0, "byteOffset": 96, "byteLength": 12}],
-  "buffers": [{"byteLength": 108, "uri": "data:application/octet-stream;base64,)" + base64(buf) + R"("}]
+  "buffers": [{"byteLength": 108, "uri": "data:application/octet-stream;base64,)" +
+                           base64(buf) + R"("}]
 })";
   const auto path = dir / "quad.gltf";
   std::ofstream(path) << json;
@@ -90,7 +94,8 @@ TEST(GltfScan, BrokenFilesNameTheElement) {
       EXPECT_NE(std::string(e.what()).find(p.filename().string()), std::string::npos) << e.what();
     }
   };
-  expect_error(write_quad(dir, 6, true), "meshes[0].primitives[0].indices: index 9 is out of range (4 vertices)");
+  expect_error(write_quad(dir, 6, true),
+               "meshes[0].primitives[0].indices: index 9 is out of range (4 vertices)");
   expect_error(write_quad(dir, 600), "runs past the end of its buffer");
   std::ofstream(dir / "empty.glb") << "";
   expect_error(dir / "empty.glb", "not a readable glTF");
@@ -124,7 +129,8 @@ TEST(GltfScan, HostileNodeTreesAreRefusedByName) {
   const auto dir = test::temp_dir("gltf-hostile");
   auto error_of = [&](const std::string& name, const std::string& nodes, const std::string& scene = "[0]") {
     const auto p = dir / name;
-    std::ofstream(p) << R"({"asset":{"version":"2.0"},"scenes":[{"nodes":)" << scene << R"(}],"nodes":[)" << nodes << "]}";
+    std::ofstream(p) << R"({"asset":{"version":"2.0"},"scenes":[{"nodes":)" << scene << R"(}],"nodes":[)"
+                     << nodes << "]}";
     try {
       read_gltf_scan(p);
     } catch (const LoadError& e) {
@@ -142,7 +148,8 @@ TEST(GltfScan, HostileNodeTreesAreRefusedByName) {
   e = error_of("ring.gltf", R"({},{"children":[2]},{"children":[1]})");
   EXPECT_NE(e.find("has a cycle"), std::string::npos) << e;
   std::string doubling;  // node i has node i+1 twice: 2⁴⁰ visits for a recursive walk
-  for (int i = 0; i < 40; ++i) doubling += R"({"children":[)" + std::to_string(i + 1) + "," + std::to_string(i + 1) + "]},";
+  for (int i = 0; i < 40; ++i)
+    doubling += R"({"children":[)" + std::to_string(i + 1) + "," + std::to_string(i + 1) + "]},";
   doubling += "{}";
   e = error_of("shared.gltf", doubling);
   EXPECT_NE(e.find("two parents"), std::string::npos) << e;
@@ -150,12 +157,14 @@ TEST(GltfScan, HostileNodeTreesAreRefusedByName) {
   EXPECT_NE(e.find("lists node 0 twice"), std::string::npos) << e;
   e = error_of("inner.gltf", R"({"children":[1]},{})", "[1]");
   EXPECT_NE(e.find("not a root"), std::string::npos) << e;
-  std::string deep_extras = R"({"asset":{"version":"2.0"},"extras":)" + std::string(100000, '[') + std::string(100000, ']') + "}";
+  std::string deep_extras =
+      R"({"asset":{"version":"2.0"},"extras":)" + std::string(100000, '[') + std::string(100000, ']') + "}";
   std::ofstream(dir / "extras.gltf") << deep_extras;
   try {
     read_gltf_scan(dir / "extras.gltf");
     ADD_FAILURE() << "JSON nested 10^5 deep was read";
   } catch (const LoadError& err) {
-    EXPECT_NE(std::string(err.what()).find("JSON nests deeper than 512 levels"), std::string::npos) << err.what();
+    EXPECT_NE(std::string(err.what()).find("JSON nests deeper than 512 levels"), std::string::npos)
+        << err.what();
   }
 }

@@ -38,7 +38,8 @@ TEST(GltfWriterAssimp, AnIndependentImporterReadsTheSkinMorphsAndAnimation) {
     ASSERT_NE(it, e.joint_names.end()) << bone->mName.C_Str();
     const size_t j = static_cast<size_t>(it - e.joint_names.begin());
     for (int r = 0; r < 4; ++r)
-      for (int c = 0; c < 4; ++c) EXPECT_NEAR(bone->mOffsetMatrix[r][c], e.inverse_bind[j](r, c), 1e-6) << bone->mName.C_Str();
+      for (int c = 0; c < 4; ++c)
+        EXPECT_NEAR(bone->mOffsetMatrix[r][c], e.inverse_bind[j](r, c), 1e-6) << bone->mName.C_Str();
     for (unsigned i = 0; i < bone->mNumWeights; ++i) {
       const unsigned v = bone->mWeights[i].mVertexId;
       double ours = 0;

@@ -40,7 +40,8 @@ inline SkinnedMeshExport tube() {
   e.rest_local[2].rotation = Eigen::Quaterniond(Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitY()));
   // Inverse bind = inverse rest world.
   Matrices4 world(3);
-  for (int j = 0; j < 3; ++j) world[j] = (j ? world[j - 1] : Eigen::Matrix4d::Identity()) * e.rest_local[j].matrix();
+  for (int j = 0; j < 3; ++j)
+    world[j] = (j ? world[j - 1] : Eigen::Matrix4d::Identity()) * e.rest_local[j].matrix();
   for (int j = 0; j < 3; ++j) e.inverse_bind.push_back(world[j].inverse());
   e.skin_joints.resize(e.vertices.rows(), 4);
   e.skin_weights.resize(e.vertices.rows(), 4);
@@ -65,7 +66,8 @@ inline SkinnedMeshExport tube() {
   for (size_t f = 0; f < a.frames; ++f) {
     a.rotations.push_back(Eigen::Quaterniond(Eigen::AngleAxisd(0.1 * f, Eigen::Vector3d::UnitX())));
     a.rotations.push_back(Eigen::Quaterniond(Eigen::AngleAxisd(0.4 * f, Eigen::Vector3d::UnitZ())));
-    a.rotations.push_back(e.rest_local[2].rotation * Eigen::Quaterniond(Eigen::AngleAxisd(-0.3 * f, Eigen::Vector3d::UnitZ())));
+    a.rotations.push_back(e.rest_local[2].rotation *
+                          Eigen::Quaterniond(Eigen::AngleAxisd(-0.3 * f, Eigen::Vector3d::UnitZ())));
     a.translations.push_back(Eigen::Vector3d(0.01 * f, 0.02, -0.03 * f));
   }
   e.animations.push_back(a);

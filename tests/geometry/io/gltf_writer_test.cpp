@@ -29,8 +29,10 @@ template <typename T>
 std::vector<T> raw(const tinygltf::Model& m, int accessor) {
   const auto& a = m.accessors.at(static_cast<size_t>(accessor));
   const auto& v = m.bufferViews.at(static_cast<size_t>(a.bufferView));
-  const size_t n = a.count * static_cast<size_t>(tinygltf::GetNumComponentsInType(static_cast<uint32_t>(a.type)));
-  EXPECT_EQ(static_cast<size_t>(tinygltf::GetComponentSizeInBytes(static_cast<uint32_t>(a.componentType))), sizeof(T));
+  const size_t n =
+      a.count * static_cast<size_t>(tinygltf::GetNumComponentsInType(static_cast<uint32_t>(a.type)));
+  EXPECT_EQ(static_cast<size_t>(tinygltf::GetComponentSizeInBytes(static_cast<uint32_t>(a.componentType))),
+            sizeof(T));
   EXPECT_LE(v.byteOffset + a.byteOffset + n * sizeof(T), m.buffers[0].data.size());
   std::vector<T> out(n);
   std::memcpy(out.data(), m.buffers[0].data.data() + v.byteOffset + a.byteOffset, n * sizeof(T));
@@ -71,13 +73,16 @@ TEST(GltfWriter, ReloadsBitForBit) {
   for (size_t i = 0; i < idx.size(); ++i) EXPECT_EQ(idx[i], static_cast<uint32_t>(e.triangles.data()[i]));
   ASSERT_EQ(p.targets.size(), 2u);
   for (int k = 0; k < 2; ++k)
-    EXPECT_TRUE(same_bits(raw<float>(m, p.targets[static_cast<size_t>(k)].at("POSITION")), as_float(e.morph_targets.col(k))));
+    EXPECT_TRUE(same_bits(raw<float>(m, p.targets[static_cast<size_t>(k)].at("POSITION")),
+                          as_float(e.morph_targets.col(k))));
   EXPECT_EQ(m.meshes[0].extras.Get("targetNames").Get(1).Get<std::string>(), "squash");
   // Skeleton: names, hierarchy, rest TRS (JSON doubles round-trip exactly), inverse binds.
   for (size_t j = 0; j < 3; ++j) {
     const auto& n = m.nodes[static_cast<size_t>(m.skins[0].joints[j])];
     EXPECT_EQ(n.name, e.joint_names[j]);
-    EXPECT_EQ(n.translation, (std::vector<double>{e.rest_local[j].translation.x(), e.rest_local[j].translation.y(), e.rest_local[j].translation.z()}));
+    EXPECT_EQ(n.translation,
+              (std::vector<double>{e.rest_local[j].translation.x(), e.rest_local[j].translation.y(),
+                                   e.rest_local[j].translation.z()}));
     const auto q = e.rest_local[j].rotation.normalized();  // the writer stores the unit quaternion
     EXPECT_EQ(n.rotation, (std::vector<double>{q.x(), q.y(), q.z(), q.w()}));
   }
@@ -134,7 +139,8 @@ TEST(GltfWriter, ValidForPlayers) {
     ASSERT_EQ(a.minValues.size(), 3u);
     for (int c = 0; c < 3; ++c) {
       float lo = INFINITY, hi = -INFINITY;
-      for (size_t i = static_cast<size_t>(c); i < v.size(); i += 3) lo = std::min(lo, v[i]), hi = std::max(hi, v[i]);
+      for (size_t i = static_cast<size_t>(c); i < v.size(); i += 3)
+        lo = std::min(lo, v[i]), hi = std::max(hi, v[i]);
       EXPECT_EQ(a.minValues[static_cast<size_t>(c)], lo);
       EXPECT_EQ(a.maxValues[static_cast<size_t>(c)], hi);
     }
@@ -176,7 +182,8 @@ TEST(GltfWriter, PlayerFollowsTheSpec) {
   // weight 1: every vertex is rest + squash + the root offset.
   const Vertices y0 = pose_gltf_like(e, 0);
   for (Eigen::Index v = 0; v < e.vertices.rows(); ++v) {
-    Eigen::Vector3d expect = e.vertices.row(v).transpose() + e.morph_targets.block<3, 1>(3 * v, 1) + Eigen::Vector3d(0, 0.02, 0);
+    Eigen::Vector3d expect =
+        e.vertices.row(v).transpose() + e.morph_targets.block<3, 1>(3 * v, 1) + Eigen::Vector3d(0, 0.02, 0);
     EXPECT_LT((y0.row(v).transpose() - expect).norm(), 1e-6);
   }
   // Frame 4: an independent evaluation in double (matrices built here, not by the player).
@@ -194,13 +201,16 @@ TEST(GltfWriter, PlayerFollowsTheSpec) {
     Eigen::Vector4d x;
     x << e.vertices.row(v).transpose() + e.morph_targets.block<3, 1>(3 * v, 0), 1;  // weights (1, 0)
     Eigen::Vector4d y = Eigen::Vector4d::Zero();
-    for (int i = 0; i < 4; ++i) y += e.skin_weights(v, i) * world[static_cast<size_t>(e.skin_joints(v, i))] * e.inverse_bind[static_cast<size_t>(e.skin_joints(v, i))] * x;
+    for (int i = 0; i < 4; ++i)
+      y += e.skin_weights(v, i) * world[static_cast<size_t>(e.skin_joints(v, i))] *
+           e.inverse_bind[static_cast<size_t>(e.skin_joints(v, i))] * x;
     EXPECT_LT((y4.row(v).transpose() - y.head<3>()).norm(), 2e-6);
   }
   EXPECT_THROW(pose_gltf_like(e, 5), std::out_of_range);
 }
 
-void expect_refused(SkinnedMeshExport e, const std::function<void(SkinnedMeshExport&)>& edit, const std::string& field) {
+void expect_refused(SkinnedMeshExport e, const std::function<void(SkinnedMeshExport&)>& edit,
+                    const std::string& field) {
   edit(e);
   const auto path = test::temp_dir("gltf-bad") / "bad.glb";
   try {
@@ -214,20 +224,42 @@ void expect_refused(SkinnedMeshExport e, const std::function<void(SkinnedMeshExp
 
 TEST(GltfWriter, RefusesBadInputByField) {
   const auto e = tube();
-  expect_refused(e, [](auto& x) { x.skin_weights(3, 0) += 0.1; }, "skin_weights");
-  expect_refused(e, [](auto& x) { x.skin_joints(3, 1) = 3; }, "skin_joints");
-  expect_refused(e, [](auto& x) { x.morph_weights(2, 1) = -0.1; }, "morph_weights");
-  expect_refused(e, [](auto& x) { x.morph_weights(2, 1) = 1.5; }, "morph_weights");
-  expect_refused(e, [](auto& x) { x.parents = {-1, 2, 1}; }, "parents");
-  expect_refused(e, [](auto& x) { x.parents = {-1, -1, 1}; }, "parents");
-  expect_refused(e, [](auto& x) { x.vertices(0, 0) = NAN; }, "vertices");
-  expect_refused(e, [](auto& x) { x.triangles(0, 0) = 1000; }, "triangles");
-  expect_refused(e, [](auto& x) { x.joint_names[2] = "root"; }, "joint_names");
-  expect_refused(e, [](auto& x) { x.joint_names[2] = "tube"; }, "joint_names");  // the mesh node's name
-  expect_refused(e, [](auto& x) { x.animations[0].rotations[4].coeffs() *= 2; }, "rotations");
-  expect_refused(e, [](auto& x) { x.animations[0].translations.pop_back(); }, "translations");
-  expect_refused(e, [](auto& x) { x.morph_targets.conservativeResize(30, Eigen::NoChange); }, "morph_targets");
-  expect_refused(e, [](auto& x) { x.colours(0, 0) = 2; }, "colours");
+  expect_refused(
+      e, [](auto& x) { x.skin_weights(3, 0) += 0.1; }, "skin_weights");
+  expect_refused(
+      e, [](auto& x) { x.skin_joints(3, 1) = 3; }, "skin_joints");
+  expect_refused(
+      e, [](auto& x) { x.morph_weights(2, 1) = -0.1; }, "morph_weights");
+  expect_refused(
+      e, [](auto& x) { x.morph_weights(2, 1) = 1.5; }, "morph_weights");
+  expect_refused(
+      e,
+      [](auto& x) {
+        x.parents = {-1, 2, 1};
+      },
+      "parents");
+  expect_refused(
+      e,
+      [](auto& x) {
+        x.parents = {-1, -1, 1};
+      },
+      "parents");
+  expect_refused(
+      e, [](auto& x) { x.vertices(0, 0) = NAN; }, "vertices");
+  expect_refused(
+      e, [](auto& x) { x.triangles(0, 0) = 1000; }, "triangles");
+  expect_refused(
+      e, [](auto& x) { x.joint_names[2] = "root"; }, "joint_names");
+  expect_refused(
+      e, [](auto& x) { x.joint_names[2] = "tube"; }, "joint_names");  // the mesh node's name
+  expect_refused(
+      e, [](auto& x) { x.animations[0].rotations[4].coeffs() *= 2; }, "rotations");
+  expect_refused(
+      e, [](auto& x) { x.animations[0].translations.pop_back(); }, "translations");
+  expect_refused(
+      e, [](auto& x) { x.morph_targets.conservativeResize(30, Eigen::NoChange); }, "morph_targets");
+  expect_refused(
+      e, [](auto& x) { x.colours(0, 0) = 2; }, "colours");
 }
 
 }  // namespace

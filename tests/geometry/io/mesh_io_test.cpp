@@ -66,7 +66,8 @@ TEST(PlyIo, ReadsWhatOtherToolsWrite) {
   // a face property besides the index list, "vertex_index" as the list name.
   const std::string text =
       "ply\r\nformat ascii 1.0\r\ncomment from a scanner\r\nelement vertex 4\r\nproperty double x\r\n"
-      "property double y\r\nproperty double z\r\nproperty float red\r\nproperty float green\r\nproperty float blue\r\n"
+      "property double y\r\nproperty double z\r\nproperty float red\r\nproperty float green\r\nproperty "
+      "float blue\r\n"
       "element face 1\r\nproperty list uint8 uint32 vertex_index\r\nproperty uchar flags\r\n"
       "element edge 1\r\nproperty int vertex1\r\nproperty int vertex2\r\nend_header\r\n"
       "0 0 0 1 0 0\r\n1 0 0 0 1 0\r\n1 1 0 0 0 1\r\n0 1 0 0.5 0.5 0.5\r\n4 0 1 2 3 7\r\n0 1\r\n";
@@ -82,21 +83,27 @@ TEST(PlyIo, BadInputIsAClearErrorNamingTheElement) {
   expect_ply_error("plx\nformat ascii 1.0\n", "not a PLY file");
   expect_ply_error("ply\nformat ascii 1.0\nelement vertex 3\n", "end_header");
   expect_ply_error("ply\nformat xml 1.0\nend_header\n", "unknown format");
-  expect_ply_error("ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nend_header\n0 0\n",
-                   "needs scalar properties x, y and z");
+  expect_ply_error(
+      "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nend_header\n0 0\n",
+      "needs scalar properties x, y and z");
   expect_ply_error(std::string(kHeader) + "0 0 0\n1 0 0\n", "the file is too short");
-  expect_ply_error(std::string(kHeader) + "0 0 0\n1 0 0\n0 nan 0\n3 0 1 2\n", "vertex 2: coordinate is not finite");
+  expect_ply_error(std::string(kHeader) + "0 0 0\n1 0 0\n0 nan 0\n3 0 1 2\n",
+                   "vertex 2: coordinate is not finite");
   expect_ply_error(std::string(kHeader) + "0 0 0\n1 0 0\n0 inf 0\n3 0 1 2\n", "vertex 2");
-  expect_ply_error(std::string(kHeader) + "0 0 0\n1 0 0\n0 1 0\n3 0 1 3\n", "face 0: vertex index 3 is out of range (3 vertices)");
+  expect_ply_error(std::string(kHeader) + "0 0 0\n1 0 0\n0 1 0\n3 0 1 3\n",
+                   "face 0: vertex index 3 is out of range (3 vertices)");
   expect_ply_error(std::string(kHeader) + "0 0 0\n1 0 0\n0 1 0\n3 0 -1 2\n", "face 0: vertex index -1");
   expect_ply_error(std::string(kHeader) + "0 0 0\n1 0 0\n0 1 0\n2 0 1\n", "face 0: has 2 vertices");
-  expect_ply_error(std::string(kHeader) + "0 0 0\n1 zero 0\n0 1 0\n3 0 1 2\n", "vertex 1: 'zero' is not a number");
-  expect_ply_error("ply\nformat ascii 1.0\nelement vertex 999999999\nproperty float x\nproperty float y\n"
-                   "property float z\nend_header\n0 0 0\n",
-                   "too short");
-  expect_ply_error("ply\nformat ascii 1.0\nelement vertex 99999999999\nproperty float x\nproperty float y\n"
-                   "property float z\nend_header\n0 0 0\n",
-                   "more than 2^32 vertices");
+  expect_ply_error(std::string(kHeader) + "0 0 0\n1 zero 0\n0 1 0\n3 0 1 2\n",
+                   "vertex 1: 'zero' is not a number");
+  expect_ply_error(
+      "ply\nformat ascii 1.0\nelement vertex 999999999\nproperty float x\nproperty float y\n"
+      "property float z\nend_header\n0 0 0\n",
+      "too short");
+  expect_ply_error(
+      "ply\nformat ascii 1.0\nelement vertex 99999999999\nproperty float x\nproperty float y\n"
+      "property float z\nend_header\n0 0 0\n",
+      "more than 2^32 vertices");
 
   // Binary files cut anywhere after the header.
   const auto full = ply_bytes(tetrahedron(true), PlyFormat::BinaryLittleEndian);
@@ -113,14 +120,15 @@ TEST(PlyIo, BadInputIsAClearErrorNamingTheElement) {
     read_ply("/nonexistent/dir/scan.ply");
     FAIL();
   } catch (const LoadError& e) {
-    EXPECT_NE(std::string(e.what()).find("/nonexistent/dir/scan.ply: cannot open"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("/nonexistent/dir/scan.ply: cannot open"), std::string::npos)
+        << e.what();
   }
 }
 
 TEST(TriangleMesh, DegenerateFacesAreFoundAndCanBeDropped) {
   auto m = tetrahedron(false);
   m.positions.insert(m.positions.end(), {2, 2, 2, 3, 3, 3, 4, 4, 4});  // three collinear vertices
-  m.triangles.insert(m.triangles.end(), {0, 0, 1, 4, 5, 6});          // a repeated index, a zero-area face
+  m.triangles.insert(m.triangles.end(), {0, 0, 1, 4, 5, 6});           // a repeated index, a zero-area face
   EXPECT_TRUE(structural_problems(m).empty());
   const auto bad = degenerate_triangles(m);
   EXPECT_EQ(bad, (std::vector<size_t>{4, 5}));
@@ -172,8 +180,9 @@ TEST(ObjIo, ReadsATexturedQuad) {
 
 TEST(ObjIo, SharesVerticesAndSplitsAtUvSeams) {
   // Two triangles share an edge; one corner has a different uv on each side (a seam).
-  const std::string obj = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nvt 0.5 0.5\n"
-                          "f 1/1 2/2 3/3\nf 2/2 4/4 3/4\n";
+  const std::string obj =
+      "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nvt 0.5 0.5\n"
+      "f 1/1 2/2 3/3\nf 2/2 4/4 3/4\n";
   const auto m = parse_obj(obj, "", "seam.obj");
   EXPECT_EQ(m.vertex_count(), 5u);  // vertex 3 appears with two uvs
   EXPECT_EQ(m.triangle_count(), 2u);
@@ -195,7 +204,8 @@ TEST(ObjIo, BadInputIsAClearError) {
   };
   expect_error("", "", "empty");
   expect_error("v 0 0 0\nv 1 0 0\n", "", "no faces");
-  expect_error("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n", "", "face 0: vertex index 9 is out of range (3 vertices)");
+  expect_error("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n", "",
+               "face 0: vertex index 9 is out of range (3 vertices)");
   expect_error("v 0 0 0\nv 1 nan 0\nv 0 1 0\nf 1 2 3\n", "", "vertex 1: coordinate is not finite");
   const auto dir = test::temp_dir("obj-missing");
   expect_error(kQuadObj, kQuadMtl, "albedo.png does not exist", dir);

@@ -87,7 +87,8 @@ TEST(Isosurface, TorusHasEulerCharacteristicZero) {
 
 TEST(Isosurface, TwoSpheresAFewCellsApartStayTwoComponents) {
   const double h = 0.01, gap = 2.5 * h;  // the coarsest cells (8 h) span the gap
-  const Sdf sdf = union_sdf({sphere_sdf(Point(-0.2 - gap / 2, 0, 0), 0.2), sphere_sdf(Point(0.2 + gap / 2, 0.003, 0), 0.2)});
+  const Sdf sdf = union_sdf(
+      {sphere_sdf(Point(-0.2 - gap / 2, 0, 0), 0.2), sphere_sdf(Point(0.2 + gap / 2, 0.003, 0), 0.2)});
   const IsosurfaceMesh mesh = extract_isosurface(batched(sdf), box_options(0.6, h));
   const MeshTopology topology = mesh_topology(mesh.triangles);
   EXPECT_TRUE(topology.closed_manifold());
@@ -104,7 +105,8 @@ TEST(Isosurface, FingersSixMillimetresApartStaySeparate) {
   EXPECT_EQ(topology.components, 1u);
   EXPECT_EQ(count_self_intersections(mesh.vertices, mesh.triangles), 0u);
   int fingers = 0;
-  triangle_components(mesh.triangles, above_y(mesh.vertices, mesh.triangles, FingerHand::kPalmTop + 0.01), fingers);
+  triangle_components(mesh.triangles, above_y(mesh.vertices, mesh.triangles, FingerHand::kPalmTop + 0.01),
+                      fingers);
   EXPECT_EQ(fingers, 5);
 }
 
@@ -139,7 +141,8 @@ TEST(Isosurface, ZerosOnGridNodesAreNudgedToAClosedManifold) {
 }
 
 TEST(Isosurface, NarrowBandEqualsDenseBitForBitAndIsDeterministic) {
-  const Sdf sdf = union_sdf({torus_sdf(0.45, 0.12), sphere_sdf(Point(0.1, 0.2, 0.3), 0.25), capsule_sdf(Point(-0.5, -0.5, -0.4), Point(0.3, -0.4, 0.5), 0.07)});
+  const Sdf sdf = union_sdf({torus_sdf(0.45, 0.12), sphere_sdf(Point(0.1, 0.2, 0.3), 0.25),
+                             capsule_sdf(Point(-0.5, -0.5, -0.4), Point(0.3, -0.4, 0.5), 0.07)});
   std::atomic<size_t> evaluations{0};
   const ScalarField field = [&](const double* xyz, size_t count, double* values) {
     evaluations += count;
@@ -170,7 +173,8 @@ TEST(Isosurface, RejectsBadOptionsAndFieldsNegativeOnTheBoundary) {
   IsosurfaceOptions empty = box_options(1.0, 0.1);
   empty.upper.x() = empty.lower.x();
   EXPECT_THROW(extract_isosurface(sphere, empty), std::invalid_argument);
-  EXPECT_THROW(extract_isosurface(batched(sphere_sdf(Point::Zero(), 1.5)), box_options(1.0, 0.1)), std::invalid_argument);
+  EXPECT_THROW(extract_isosurface(batched(sphere_sdf(Point::Zero(), 1.5)), box_options(1.0, 0.1)),
+               std::invalid_argument);
   const ScalarField nan_field = [](const double*, size_t count, double* values) {
     for (size_t i = 0; i < count; ++i) values[i] = std::nan("");
   };

@@ -71,7 +71,8 @@ TEST(Decimation, FingersStaySeparateAfterEightfold) {
   EXPECT_TRUE(decimate(mesh.vertices, mesh.triangles, options).reached_target);
   expect_closed(mesh, 2, 1);
   int fingers = 0;
-  triangle_components(mesh.triangles, above_y(mesh.vertices, mesh.triangles, FingerHand::kPalmTop + 0.01), fingers);
+  triangle_components(mesh.triangles, above_y(mesh.vertices, mesh.triangles, FingerHand::kPalmTop + 0.01),
+                      fingers);
   EXPECT_EQ(fingers, 5);
   EXPECT_LT(max_abs_sdf(mesh.vertices, FingerHand::sdf()), 1e-3);
 }
@@ -109,7 +110,9 @@ TEST(Decimation, ImportanceKeepsMoreVerticesWhereItIsHigh) {
   decimate(uniform.vertices, uniform.triangles, options);
   options.importance = [](const Eigen::Vector3d& p) { return p.x() > 0 ? 100.0 : 1.0; };
   decimate(weighted.vertices, weighted.triangles, options);
-  auto positive_x = [](const Vertices& v) { return static_cast<double>((v.col(0).array() > 0).count()) / static_cast<double>(v.rows()); };
+  auto positive_x = [](const Vertices& v) {
+    return static_cast<double>((v.col(0).array() > 0).count()) / static_cast<double>(v.rows());
+  };
   EXPECT_NEAR(positive_x(uniform.vertices), 0.5, 0.05);
   EXPECT_GT(positive_x(weighted.vertices), 0.7);
   EXPECT_TRUE(mesh_topology(weighted.triangles).closed_manifold());

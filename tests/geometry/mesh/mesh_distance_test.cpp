@@ -33,14 +33,16 @@ Vertices random_points(size_t n, double lo, double hi, unsigned seed) {
 // Known answers in each Voronoi region of the triangle (0,0,0), (1,0,0), (0,1,0).
 TEST(MeshDistance, ClosestPointInEveryRegion) {
   const Eigen::Vector3d a(0, 0, 0), b(1, 0, 0), c(0, 1, 0);
-  struct Case { Eigen::Vector3d p, want; };
-  const Case cases[] = {{{0.2, 0.3, 0.5}, {0.2, 0.3, 0}},     // face
-                        {{-1, -2, 0.1}, {0, 0, 0}},           // vertex a
-                        {{3, -0.5, -1}, {1, 0, 0}},           // vertex b
-                        {{-0.2, 4, 2}, {0, 1, 0}},            // vertex c
-                        {{0.5, -1, 0.3}, {0.5, 0, 0}},        // edge ab
-                        {{-1, 0.25, 0}, {0, 0.25, 0}},        // edge ac
-                        {{1, 1, 0.7}, {0.5, 0.5, 0}}};        // edge bc
+  struct Case {
+    Eigen::Vector3d p, want;
+  };
+  const Case cases[] = {{{0.2, 0.3, 0.5}, {0.2, 0.3, 0}},  // face
+                        {{-1, -2, 0.1}, {0, 0, 0}},        // vertex a
+                        {{3, -0.5, -1}, {1, 0, 0}},        // vertex b
+                        {{-0.2, 4, 2}, {0, 1, 0}},         // vertex c
+                        {{0.5, -1, 0.3}, {0.5, 0, 0}},     // edge ab
+                        {{-1, 0.25, 0}, {0, 0.25, 0}},     // edge ac
+                        {{1, 1, 0.7}, {0.5, 0.5, 0}}};     // edge bc
   for (const auto& k : cases) {
     EXPECT_LT((closest_point_on_triangle(k.p, a, b, c) - k.want).norm(), 1e-15) << k.p.transpose();
     EXPECT_NEAR(point_triangle_distance(k.p, a, b, c), (k.p - k.want).norm(), 1e-15);
@@ -77,10 +79,13 @@ TEST(MeshDistance, TreeEqualsBruteForce) {
   for (Eigen::Index i = 0; i < q.rows(); ++i) {
     double best = INFINITY;
     for (Eigen::Index f = 0; f < t.rows(); ++f)
-      best = std::min(best, point_triangle_distance(q.row(i), v.row(t(f, 0)), v.row(t(f, 1)), v.row(t(f, 2))));
+      best =
+          std::min(best, point_triangle_distance(q.row(i), v.row(t(f, 0)), v.row(t(f, 1)), v.row(t(f, 2))));
     const auto k = static_cast<size_t>(i);
     ASSERT_EQ(h.distance[k], best) << "query " << i;
-    ASSERT_EQ(point_triangle_distance(q.row(i), v.row(t(h.triangle[k], 0)), v.row(t(h.triangle[k], 1)), v.row(t(h.triangle[k], 2))), best);
+    ASSERT_EQ(point_triangle_distance(q.row(i), v.row(t(h.triangle[k], 0)), v.row(t(h.triangle[k], 1)),
+                                      v.row(t(h.triangle[k], 2))),
+              best);
     ASSERT_LT((Eigen::Vector3d(q.row(i)) - Eigen::Vector3d(h.point.row(i))).norm() - best, 1e-15);
   }
   EXPECT_GT(tree.node_count(), 100u);
@@ -127,7 +132,8 @@ TEST(MeshDistance, DeviceMatchesHostFloat64) {
   Vertices q = random_points(2500, -1.2, 1.2, 5);
   // A third of the queries within 1 mm of the surface, where neighbouring triangles compete.
   const ClosestHits on = tree.closest(q);
-  for (Eigen::Index i = 0; i < q.rows(); i += 3) q.row(i) = on.point.row(i) + 1e-3 * (q.row(i) - on.point.row(i)).normalized();
+  for (Eigen::Index i = 0; i < q.rows(); i += 3)
+    q.row(i) = on.point.row(i) + 1e-3 * (q.row(i) - on.point.row(i)).normalized();
   const ClosestHits host = tree.closest(q);
   const ClosestHits dev = device.closest(q, 997);
   double worst = 0;
@@ -137,15 +143,18 @@ TEST(MeshDistance, DeviceMatchesHostFloat64) {
     worst = std::max(worst, std::abs(dev.distance[i] - host.distance[i]));
     const auto f = dev.triangle[i];
     const auto r = static_cast<Eigen::Index>(i);
-    EXPECT_LE(point_triangle_distance(q.row(r), v.row(t(f, 0)), v.row(t(f, 1)), v.row(t(f, 2))) - host.distance[i], 2e-6);
+    EXPECT_LE(
+        point_triangle_distance(q.row(r), v.row(t(f, 0)), v.row(t(f, 1)), v.row(t(f, 2))) - host.distance[i],
+        2e-6);
     EXPECT_LE((dev.point.row(r) - host.point.row(r)).norm(), 1e-3) << "query " << i;
   }
   EXPECT_LE(worst, 2e-6);
   // The hash lets runs under POCL_MAX_PTHREAD_COUNT=1 and =2 be compared by eye.
   uint64_t hash = 1469598103934665603ull;
   for (double x : dev.distance) hash = (hash ^ std::hash<double>{}(x)) * 1099511628211ull;
-  std::printf("device vs host float64: worst |d| difference %.3g m over %zu queries; device result hash %016llx\n", worst,
-              host.distance.size(), static_cast<unsigned long long>(hash));
+  std::printf(
+      "device vs host float64: worst |d| difference %.3g m over %zu queries; device result hash %016llx\n",
+      worst, host.distance.size(), static_cast<unsigned long long>(hash));
   // Bit-identical reruns, in one chunk or in many.
   const ClosestHits again = device.closest(q);
   for (size_t i = 0; i < host.distance.size(); ++i) {

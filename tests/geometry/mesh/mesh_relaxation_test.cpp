@@ -20,14 +20,16 @@ std::vector<double> qualities(const Vertices& v, const Triangles& t) {
   std::vector<double> q;
   for (Eigen::Index f = 0; f < t.rows(); ++f) {
     const Point a = v.row(t(f, 0)), b = v.row(t(f, 1)), c = v.row(t(f, 2));
-    q.push_back(2 * std::sqrt(3.0) * (b - a).cross(c - a).norm() / ((b - a).squaredNorm() + (c - b).squaredNorm() + (a - c).squaredNorm()));
+    q.push_back(2 * std::sqrt(3.0) * (b - a).cross(c - a).norm() /
+                ((b - a).squaredNorm() + (c - b).squaredNorm() + (a - c).squaredNorm()));
   }
   std::sort(q.begin(), q.end());
   return q;
 }
 
 double fraction_below(const std::vector<double>& sorted, double q) {
-  return static_cast<double>(std::lower_bound(sorted.begin(), sorted.end(), q) - sorted.begin()) / static_cast<double>(sorted.size());
+  return static_cast<double>(std::lower_bound(sorted.begin(), sorted.end(), q) - sorted.begin()) /
+         static_cast<double>(sorted.size());
 }
 
 TEST(Relaxation, DecimatedFingersGetBetterTrianglesAndKeepTheirShape) {
@@ -47,16 +49,17 @@ TEST(Relaxation, DecimatedFingersGetBetterTrianglesAndKeepTheirShape) {
   EXPECT_GT(result.moves, 0u);
   const std::vector<double> after = qualities(mesh.vertices, mesh.triangles);
   EXPECT_EQ(mesh.vertices.rows(), vertex_count);
-  EXPECT_GE(after.front(), before.front());              // the worst triangle is no worse
+  EXPECT_GE(after.front(), before.front());                                  // the worst triangle is no worse
   EXPECT_LT(fraction_below(after, 0.3), 0.5 * fraction_below(before, 0.3));  // far fewer thin ones
-  EXPECT_GT(after[after.size() / 2], before[before.size() / 2]);            // a better median
+  EXPECT_GT(after[after.size() / 2], before[before.size() / 2]);             // a better median
 
   const MeshTopology topology = mesh_topology(mesh.triangles);
   EXPECT_TRUE(topology.closed_manifold());
   EXPECT_EQ(topology.euler_characteristic(), 2);
   EXPECT_EQ(count_self_intersections(mesh.vertices, mesh.triangles), 0u);
   int fingers = 0;
-  triangle_components(mesh.triangles, above_y(mesh.vertices, mesh.triangles, FingerHand::kPalmTop + 0.01), fingers);
+  triangle_components(mesh.triangles, above_y(mesh.vertices, mesh.triangles, FingerHand::kPalmTop + 0.01),
+                      fingers);
   EXPECT_EQ(fingers, 5);
   // Projected back onto the field: vertices no further from the surface than before (+5 %).
   EXPECT_LE(max_abs_sdf(mesh.vertices, sdf), 1.05 * error_before);

@@ -68,7 +68,8 @@ struct FingerHand {
     parts.push_back(box_sdf(Point(0, kPalmTop - 0.04, 0), Point(width / 2, 0.04, 0.012)));
     for (int f = 0; f < 5; ++f) {
       const double x = (f - 2) * pitch();
-      parts.push_back(capsule_sdf(Point(x, kPalmTop - 0.01, 0), Point(x, kPalmTop + kLength, 0), kFingerRadius));
+      parts.push_back(
+          capsule_sdf(Point(x, kPalmTop - 0.01, 0), Point(x, kPalmTop + kLength, 0), kFingerRadius));
     }
     return union_sdf(parts);
   }

@@ -113,7 +113,8 @@ Vertices points(std::initializer_list<double> xyz) {
 
 TEST(SelfIntersections, CrossingTrianglesAreFoundTouchingNeighboursAreNot) {
   // Triangle 0 in z = 0; triangle 1 stands through its middle.
-  const Vertices crossing = points({0, 0, 0, 1, 0, 0, 0, 1, 0, 0.2, 0.2, -0.5, 0.3, 0.3, 0.5, 0.25, 0.2, 0.5});
+  const Vertices crossing =
+      points({0, 0, 0, 1, 0, 0, 0, 1, 0, 0.2, 0.2, -0.5, 0.3, 0.3, 0.5, 0.25, 0.2, 0.5});
   Triangles t(2, 3);
   t << 0, 1, 2, 3, 4, 5;
   EXPECT_EQ(count_self_intersections(crossing, t), 1u);

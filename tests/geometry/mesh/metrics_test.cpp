@@ -24,7 +24,8 @@ TriangleMesh cube(double h) {
   TriangleMesh m;
   for (int i = 0; i < 8; ++i)
     for (int k = 0; k < 3; ++k) m.positions.push_back(static_cast<float>((i >> k) & 1 ? h : -h));
-  const uint32_t q[6][4] = {{0, 2, 3, 1}, {4, 5, 7, 6}, {0, 1, 5, 4}, {2, 6, 7, 3}, {0, 4, 6, 2}, {1, 3, 7, 5}};
+  const uint32_t q[6][4] = {{0, 2, 3, 1}, {4, 5, 7, 6}, {0, 1, 5, 4},
+                            {2, 6, 7, 3}, {0, 4, 6, 2}, {1, 3, 7, 5}};
   for (const auto& f : q) m.triangles.insert(m.triangles.end(), {f[0], f[1], f[2], f[0], f[2], f[3]});
   return m;
 }
@@ -46,7 +47,8 @@ TriangleMesh bumped_sphere(int rings, int segments) {
 // Labels by position: 1 (face) for z > 0.8, 2 (left hand) for x > 0.8, 0 elsewhere.
 std::vector<uint8_t> position_labels(const TriangleMesh& m) {
   std::vector<uint8_t> l(m.vertex_count(), 0);
-  for (size_t v = 0; v < l.size(); ++v) l[v] = m.positions[3 * v + 2] > 0.8f ? 1 : m.positions[3 * v] > 0.8f ? 2 : 0;
+  for (size_t v = 0; v < l.size(); ++v)
+    l[v] = m.positions[3 * v + 2] > 0.8f ? 1 : m.positions[3 * v] > 0.8f ? 2 : 0;
   return l;
 }
 
@@ -87,8 +89,10 @@ TEST(MeshMetrics, ConcentricSpheresGiveTheGap) {
     for (float d2 : r.distance2) s += std::sqrt(double(d2));
     return 1000 * s / double(r.distance2.size());
   };
-  const double sample_cd = 0.5 * (mean_mm(nearest_points(ctx, flat(sa), flat(sb))) + mean_mm(nearest_points(ctx, flat(sb), flat(sa))));
-  std::printf("concentric spheres: CD %.4f mm (point to triangle), %.4f mm (sample to sample)\n", all.cd_mm, sample_cd);
+  const double sample_cd = 0.5 * (mean_mm(nearest_points(ctx, flat(sa), flat(sb))) +
+                                  mean_mm(nearest_points(ctx, flat(sb), flat(sa))));
+  std::printf("concentric spheres: CD %.4f mm (point to triangle), %.4f mm (sample to sample)\n", all.cd_mm,
+              sample_cd);
   EXPECT_GT(std::abs(sample_cd - 10.0), 0.1) << "sample-to-sample must fail the 1% bound";
 }
 
@@ -116,7 +120,8 @@ TEST(MeshMetrics, SphereAgainstItsBoundingCube) {
   EXPECT_NEAR(m.bbox_iou, 1.0, 1e-6);
   EXPECT_NEAR(m.volume_iou, kPi / 6, 0.01 * kPi / 6);
   EXPECT_GT(m.volume_points, 150000u);
-  std::printf("sphere vs cube: volume IoU %.5f (π/6 = %.5f) over %zu points, bbox IoU %.6f\n", m.volume_iou, kPi / 6, m.volume_points, m.bbox_iou);
+  std::printf("sphere vs cube: volume IoU %.5f (π/6 = %.5f) over %zu points, bbox IoU %.6f\n", m.volume_iou,
+              kPi / 6, m.volume_points, m.bbox_iou);
   // Shifted by half its size, the boxes overlap by half: bbox IoU = 1/3.
   TriangleMesh shifted = c;
   for (size_t v = 0; v < shifted.vertex_count(); ++v) shifted.positions[3 * v] += 1.0f;

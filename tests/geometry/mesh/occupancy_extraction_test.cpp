@@ -77,7 +77,8 @@ struct Extraction {
   AllocationLog log;
 };
 
-Extraction extract(GridField& field, const OccupancyGridOptions& o, bool all = false, const MemoryBudget& budget = unlimited()) {
+Extraction extract(GridField& field, const OccupancyGridOptions& o, bool all = false,
+                   const MemoryBudget& budget = unlimited()) {
   auto& ctx = test::context();
   Extraction r;
   r.grid = evaluate_occupancy_grid(ctx, field, o, budget, r.log);
@@ -135,12 +136,14 @@ double sphere(double x, double y, double z, double r, double cx = 0) {
 
 TEST(OccupancyExtraction, SphereIsClosedAccurateAndHierarchicalEqualsDense) {
   const double r = 0.6;
-  auto f = callback([r](double x, double y, double z) { return sphere(x, y, z, r); });  // normals by central differences
+  auto f = callback(
+      [r](double x, double y, double z) { return sphere(x, y, z, r); });  // normals by central differences
   const Extraction dense = extract(f, options(64, 64));
   const Extraction hier = extract(f, options(8, 64));
   expect_closed(hier.mesh, 2);
   expect_same(dense, hier);
-  EXPECT_LT(hier.grid.points_evaluated * 3, dense.grid.points_evaluated) << "refinement evaluates a band, not the box";
+  EXPECT_LT(hier.grid.points_evaluated * 3, dense.grid.points_evaluated)
+      << "refinement evaluates a band, not the box";
   EXPECT_EQ(dense.grid.points_evaluated, dense.grid.dense_points());
   ASSERT_EQ(hier.grid.levels.size(), 4u);
   EXPECT_EQ(hier.grid.levels[0].cells, 512u);
@@ -168,9 +171,11 @@ TEST(OccupancyExtraction, MutatedWindingIsCaughtByTheManifoldCheck) {
   const auto grid = evaluate_occupancy_grid(test::context(), f, options(8, 32), unlimited(), log);
   MarchingOptions mutated;
   mutated.kernel_options = "-DCTRLAVATAR_MUTATE_WINDING=1";
-  const MeshTopology bad = mesh_topology(march_occupancy_grid(test::context(), grid, nullptr, mutated, unlimited(), log).triangles);
+  const MeshTopology bad = mesh_topology(
+      march_occupancy_grid(test::context(), grid, nullptr, mutated, unlimited(), log).triangles);
   EXPECT_GT(bad.non_manifold_edges + bad.boundary_edges, 0u);
-  const MeshTopology good = mesh_topology(march_occupancy_grid(test::context(), grid, nullptr, {}, unlimited(), log).triangles);
+  const MeshTopology good =
+      mesh_topology(march_occupancy_grid(test::context(), grid, nullptr, {}, unlimited(), log).triangles);
   EXPECT_TRUE(good.closed_manifold());
 }
 
@@ -206,14 +211,17 @@ TEST(OccupancyExtraction, TorusHasEulerCharacteristicZero) {
 TEST(OccupancyExtraction, TwoSpheresTwoVoxelsApartStayApart) {
   const double h = 2.0 / 64, r1 = 0.3, r2 = 0.25;
   // Surfaces 2h apart along x: centres at −(r1 + h) and r2 + h.
-  auto f = callback([=](double x, double y, double z) { return std::max(sphere(x, y, z, r1, -(r1 + h)), sphere(x, y, z, r2, r2 + h)); });
+  auto f = callback([=](double x, double y, double z) {
+    return std::max(sphere(x, y, z, r1, -(r1 + h)), sphere(x, y, z, r2, r2 + h));
+  });
   const Extraction all = extract(f, options(8, 64), true);
   expect_closed(all.mesh, 4, 2);
   EXPECT_EQ(all.mesh.components, 2u);
   const Extraction largest = extract(f, options(8, 64));
   expect_closed(largest.mesh, 2, 1);
   EXPECT_EQ(largest.mesh.components_discarded, 1u);
-  EXPECT_NEAR(largest.mesh.area, 4 * M_PI * r1 * r1, 0.02 * 4 * M_PI * r1 * r1) << "the larger sphere is kept";
+  EXPECT_NEAR(largest.mesh.area, 4 * M_PI * r1 * r1, 0.02 * 4 * M_PI * r1 * r1)
+      << "the larger sphere is kept";
   EXPECT_NEAR(largest.mesh.area_discarded, 4 * M_PI * r2 * r2, 0.02 * 4 * M_PI * r2 * r2);
   expect_same(extract(f, options(64, 64), true), all);
 }
@@ -221,7 +229,9 @@ TEST(OccupancyExtraction, TwoSpheresTwoVoxelsApartStayApart) {
 TEST(OccupancyExtraction, PlateOneVoxelThickIsFoundWithTheMargin) {
   const double h = 2.0 / 64, z0 = -1.0 + 37 * h;  // on an odd fine node: no coarser level has a node in it
   // A box-shaped plate: |z − z0| < h/2, |x|, |y| < 0.5; Lipschitz 1.
-  auto f = callback([=](double x, double y, double z) { return std::min({h / 2 - std::abs(z - z0), 0.5 - std::abs(x), 0.5 - std::abs(y)}); });
+  auto f = callback([=](double x, double y, double z) {
+    return std::min({h / 2 - std::abs(z - z0), 0.5 - std::abs(x), 0.5 - std::abs(y)});
+  });
   const Extraction dense = extract(f, options(64, 64));
   const Extraction hier = extract(f, options(8, 64, 1.0));
   expect_closed(hier.mesh, 2);
@@ -250,7 +260,8 @@ TEST(OccupancyExtraction, EmptyAndNonFiniteFieldsFailNamingTheCount) {
     evaluate_occupancy_grid(ctx, empty, options(8, 32), unlimited(), log);
     ADD_FAILURE() << "no error for an empty field";
   } catch (const std::runtime_error& e) {
-    EXPECT_NE(std::string(e.what()).find("no surface: 729 value(s) evaluated"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("no surface: 729 value(s) evaluated"), std::string::npos)
+        << e.what();
   }
   // NaN in a corner region of 2 × 2 × 2 first-level nodes.
   auto nan = callback([](double x, double y, double z) {
@@ -271,12 +282,15 @@ TEST(OccupancyExtraction, EmptyAndNonFiniteFieldsFailNamingTheCount) {
 // ---- a network: 3 → 8 (Softplus β = 10) → 1 with set weights: six units ±x, ±y, ±z make a
 // rounded octahedron 0.9 − Σ sp(±x_a), two more units tilt it.
 constexpr float kBeta = 10.0f;
-const float kW0[8][3] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}, {0.3f, 0.2f, -0.1f}, {-0.2f, 0.1f, 0.4f}};
+const float kW0[8][3] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0},           {0, -1, 0},
+                         {0, 0, 1}, {0, 0, -1}, {0.3f, 0.2f, -0.1f}, {-0.2f, 0.1f, 0.4f}};
 const float kB0[8] = {0, 0, 0, 0, 0, 0, 0.1f, -0.05f};
 const float kW1[8] = {-1, -1, -1, -1, -1, -1, 0.05f, -0.05f};
 const float kB1 = 0.9f;
 
-double sp(double z) { return (std::max(kBeta * z, 0.0) + std::log1p(std::exp(-std::abs(kBeta * z)))) / kBeta; }
+double sp(double z) {
+  return (std::max(kBeta * z, 0.0) + std::log1p(std::exp(-std::abs(kBeta * z)))) / kBeta;
+}
 double sig(double z) { return 1.0 / (1.0 + std::exp(-kBeta * z)); }
 double net_value(const Eigen::Vector3d& p, Eigen::Vector3d* grad) {
   double f = kB1;
@@ -345,7 +359,8 @@ TEST(OccupancyExtraction, NetworkBlobIsClosedAccurateAndChunkIndependent) {
 // central differences of the same network's values; hierarchical = dense.
 TEST(OccupancyExtraction, EncodedSkipNetworkNormalsMatchFiniteDifferences) {
   auto& ctx = test::context();
-  const auto cfg = nn::MlpConfig::from_json(nlohmann::json::parse(R"({"input": 3, "output": 1, "hidden": 32, "layers": 4,
+  const auto cfg =
+      nn::MlpConfig::from_json(nlohmann::json::parse(R"({"input": 3, "output": 1, "hidden": 32, "layers": 4,
       "skip": [2], "activation": {"type": "softplus", "beta": 100}, "weight_norm": true, "init": "geometric", "bias": 0.5,
       "encoding": {"type": "frequency", "frequencies": 2}})"));
   nn::ParameterStore store;
@@ -365,13 +380,15 @@ TEST(OccupancyExtraction, EncodedSkipNetworkNormalsMatchFiniteDifferences) {
     for (int a = 0; a < 3; ++a)
       for (int s = 0; s < 2; ++s)
         for (int b = 0; b < 3; ++b)
-          xyz[static_cast<size_t>(3 * (6 * v + 2 * a + s) + b)] = static_cast<float>(hier.mesh.vertices(v, b) + (a == b ? (s ? -e : e) : 0.0));
+          xyz[static_cast<size_t>(3 * (6 * v + 2 * a + s) + b)] =
+              static_cast<float>(hier.mesh.vertices(v, b) + (a == b ? (s ? -e : e) : 0.0));
   AllocationLog log;
   field.values(ctx, xyz.data(), f.size(), f.size(), f.data(), log);
   double worst = 0;
   for (Eigen::Index v = 0; v < V; ++v) {
     Eigen::Vector3d g;
-    for (int a = 0; a < 3; ++a) g[a] = (f[static_cast<size_t>(6 * v + 2 * a)] - f[static_cast<size_t>(6 * v + 2 * a + 1)]) / (2 * e);
+    for (int a = 0; a < 3; ++a)
+      g[a] = (f[static_cast<size_t>(6 * v + 2 * a)] - f[static_cast<size_t>(6 * v + 2 * a + 1)]) / (2 * e);
     worst = std::max(worst, angle_degrees(hier.mesh.normals.row(v), -g));
   }
   std::printf("encoded network: %ld vertices, worst normal vs finite differences %.3f°\n", long(V), worst);
@@ -385,7 +402,8 @@ TEST(OccupancyExtraction, FittedThinTorusHierarchicalEqualsDense) {
   auto& ctx = test::context();
   const double R = 0.5, r = 0.05;  // tube 0.1 across: 3.2 voxels at 64³, 6.4 at 128³
   const TriangleMesh target = torus(R, r, 96, 24);
-  const auto cfg = nn::MlpConfig::from_json(nlohmann::json::parse(R"({"input": 3, "output": 1, "hidden": 32, "layers": 4,
+  const auto cfg =
+      nn::MlpConfig::from_json(nlohmann::json::parse(R"({"input": 3, "output": 1, "hidden": 32, "layers": 4,
       "skip": [2], "activation": {"type": "softplus", "beta": 100}, "weight_norm": true, "init": "geometric", "bias": 0.5,
       "encoding": {"type": "frequency", "frequencies": 4}})"));
   nn::ParameterStore store;
@@ -400,8 +418,9 @@ TEST(OccupancyExtraction, FittedThinTorusHierarchicalEqualsDense) {
   fit.lr = 3e-3f;
   fit.seed = 11;
   const OccupancyFitReport report = fit_occupancy(ctx, mlp, store, target, fit);
-  std::printf("fitted torus: %zu steps in %.2f s, BCE %.4f -> %.4f, pool accuracy %.4f, inside %.3f\n", report.steps,
-              report.seconds, report.first_loss, report.final_loss, report.pool_accuracy, report.inside_fraction);
+  std::printf("fitted torus: %zu steps in %.2f s, BCE %.4f -> %.4f, pool accuracy %.4f, inside %.3f\n",
+              report.steps, report.seconds, report.first_loss, report.final_loss, report.pool_accuracy,
+              report.inside_fraction);
   EXPECT_GT(report.pool_accuracy, 0.97) << "the network learnt the torus";
   NetworkField field(ctx, mlp);
   for (int resolution : {64, 128}) {
@@ -409,7 +428,8 @@ TEST(OccupancyExtraction, FittedThinTorusHierarchicalEqualsDense) {
     const Extraction dense = extract(field, options(resolution, resolution), true);
     const Extraction hier = extract(field, options(8, resolution), true);
     size_t missed = 0;
-    for (std::uint32_t c : dense.grid.cells) missed += !std::binary_search(hier.grid.cells.begin(), hier.grid.cells.end(), c);
+    for (std::uint32_t c : dense.grid.cells)
+      missed += !std::binary_search(hier.grid.cells.begin(), hier.grid.cells.end(), c);
     EXPECT_EQ(missed, 0u) << "of " << dense.grid.cells.size() << " crossing cells";
     EXPECT_EQ(hier.grid.cells, dense.grid.cells);
     expect_same(dense, hier);
@@ -421,15 +441,18 @@ TEST(OccupancyExtraction, FittedThinTorusHierarchicalEqualsDense) {
     // interpolation of a logit, not of a distance), a thin shape kept thin.
     TriangleMesh extracted;
     for (Eigen::Index v = 0; v < largest.mesh.vertices.rows(); ++v)
-      for (int a = 0; a < 3; ++a) extracted.positions.push_back(static_cast<float>(largest.mesh.vertices(v, a)));
+      for (int a = 0; a < 3; ++a)
+        extracted.positions.push_back(static_cast<float>(largest.mesh.vertices(v, a)));
     for (Eigen::Index t = 0; t < largest.mesh.triangles.rows(); ++t)
-      for (int a = 0; a < 3; ++a) extracted.triangles.push_back(static_cast<std::uint32_t>(largest.mesh.triangles(t, a)));
+      for (int a = 0; a < 3; ++a)
+        extracted.triangles.push_back(static_cast<std::uint32_t>(largest.mesh.triangles(t, a)));
     MetricsOptions m;
     m.samples = 5000;
     const MeshMetrics metrics = compare_meshes(extracted, target, m, nullptr);
-    std::printf("fitted torus %d³: %zu of %zu points evaluated, %zu crossing cells, CD %.2f mm, CD-MAX %.2f mm\n", resolution,
-                hier.grid.points_evaluated, hier.grid.dense_points(), hier.grid.cells.size(), metrics.regions[0].cd_mm,
-                metrics.regions[0].cd_max_mm);
+    std::printf(
+        "fitted torus %d³: %zu of %zu points evaluated, %zu crossing cells, CD %.2f mm, CD-MAX %.2f mm\n",
+        resolution, hier.grid.points_evaluated, hier.grid.dense_points(), hier.grid.cells.size(),
+        metrics.regions[0].cd_mm, metrics.regions[0].cd_max_mm);
     EXPECT_LT(metrics.regions[0].cd_mm, 0.4 * 2.0 / resolution * 1000.0);
     // The comparison has teeth: without the dilation, refinement from 8³ loses crossings here.
     OccupancyGridOptions bare = options(8, resolution);
@@ -437,7 +460,8 @@ TEST(OccupancyExtraction, FittedThinTorusHierarchicalEqualsDense) {
     AllocationLog log;
     const OccupancyGrid undilated = evaluate_occupancy_grid(ctx, field, bare, unlimited(), log);
     size_t lost = 0;
-    for (std::uint32_t c : dense.grid.cells) lost += !std::binary_search(undilated.cells.begin(), undilated.cells.end(), c);
+    for (std::uint32_t c : dense.grid.cells)
+      lost += !std::binary_search(undilated.cells.begin(), undilated.cells.end(), c);
     std::printf("  without dilation: %zu crossing cells lost\n", lost);
     EXPECT_GT(lost, 0u);
   }
@@ -500,8 +524,9 @@ TEST(OccupancyExtraction, At512UnderSixtyFourMiBNoBufferExceedsTheBudget) {
   const size_t limit = size_t{64} << 20;
   EXPECT_EQ(budget.max_alloc_bytes, std::min<size_t>(limit, test::context().device().max_alloc_bytes));
   EXPECT_LE(budget.total_bytes, limit);
-  auto f = callback([](double x, double y, double z) { return sphere(x, y, z, 0.8); },
-                    [](double x, double y, double z) -> Eigen::Vector3d { return -Eigen::Vector3d(x, y, z).normalized(); });
+  auto f = callback(
+      [](double x, double y, double z) { return sphere(x, y, z, 0.8); },
+      [](double x, double y, double z) -> Eigen::Vector3d { return -Eigen::Vector3d(x, y, z).normalized(); });
   const Extraction run = extract(f, options(32, 512), false, budget);
   EXPECT_LE(run.log.largest_buffer_bytes, budget.max_alloc_bytes) << run.log.largest_buffer;
   EXPECT_LE(run.log.peak_pass_bytes, budget.total_bytes);
@@ -509,7 +534,8 @@ TEST(OccupancyExtraction, At512UnderSixtyFourMiBNoBufferExceedsTheBudget) {
   EXPECT_GE(run.log.chunks, 3u) << "marching ran in more than one chunk";
   EXPECT_EQ(run.grid.levels.size(), 5u);
   for (const auto& l : run.grid.levels)
-    std::printf("level %d: %zu cells, %zu kept, %zu points, %.3f s\n", l.resolution, l.cells, l.cells_kept, l.points_evaluated, l.seconds);
+    std::printf("level %d: %zu cells, %zu kept, %zu points, %.3f s\n", l.resolution, l.cells, l.cells_kept,
+                l.points_evaluated, l.seconds);
   EXPECT_LT(run.grid.points_evaluated * 20, run.grid.dense_points()) << "a sphere across 80% of the box";
   const MeshTopology t = mesh_topology(run.mesh.triangles);
   EXPECT_TRUE(t.closed_manifold());

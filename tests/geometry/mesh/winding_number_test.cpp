@@ -17,8 +17,6 @@ using namespace ctrlavatar::geometry;
 
 namespace {
 
-
-
 std::vector<float> random_points(size_t n, double extent, unsigned seed) {
   std::mt19937 rng(seed);
   std::uniform_real_distribution<float> u(-float(extent), float(extent));
@@ -34,7 +32,8 @@ TEST(WindingNumber, SphereIsOneInsideAndZeroOutside) {
   const auto exact = wn.evaluate_exact(q), tree = wn.evaluate(q);
   size_t tested = 0;
   for (size_t i = 0; i < exact.size(); ++i) {
-    const double r = std::sqrt(q[3 * i] * q[3 * i] + q[3 * i + 1] * q[3 * i + 1] + q[3 * i + 2] * q[3 * i + 2]);
+    const double r =
+        std::sqrt(q[3 * i] * q[3 * i] + q[3 * i + 1] * q[3 * i + 1] + q[3 * i + 2] * q[3 * i + 2]);
     if (std::fabs(r - 1) < 0.03) continue;  // the polygon differs from the sphere there
     ++tested;
     const double want = r < 1 ? 1.0 : 0.0;
@@ -90,7 +89,8 @@ TEST(WindingNumber, LabelsSurviveSmallHoles) {
   const auto w = wn.evaluate(q);
   const auto labels = inside_labels(w);
   for (size_t i = 0; i < w.size(); ++i) {
-    const double r = std::sqrt(q[3 * i] * q[3 * i] + q[3 * i + 1] * q[3 * i + 1] + q[3 * i + 2] * q[3 * i + 2]);
+    const double r =
+        std::sqrt(q[3 * i] * q[3 * i] + q[3 * i + 1] * q[3 * i + 1] + q[3 * i + 2] * q[3 * i + 2]);
     if (std::fabs(r - 1) < 0.1) continue;
     ASSERT_EQ(labels[i], r < 1 ? 1 : 0) << "r = " << r << ", w = " << w[i];
   }
@@ -122,7 +122,8 @@ namespace {
 std::pair<long, bool> euler_and_closed(const TriangleMesh& m) {
   std::map<std::pair<uint32_t, uint32_t>, int> directed;
   for (size_t f = 0; f < m.triangle_count(); ++f)
-    for (int k = 0; k < 3; ++k) ++directed[{m.triangles[3 * f + size_t(k)], m.triangles[3 * f + size_t((k + 1) % 3)]}];
+    for (int k = 0; k < 3; ++k)
+      ++directed[{m.triangles[3 * f + size_t(k)], m.triangles[3 * f + size_t((k + 1) % 3)]}];
   bool closed = true;
   for (const auto& [e, n] : directed) closed &= n == 1 && directed.count({e.second, e.first}) == 1;
   const long edges = long(directed.size()) / 2;
@@ -135,8 +136,10 @@ double signed_volume(const TriangleMesh& m) {
     const float* a = &m.positions[3 * m.triangles[3 * f]];
     const float* b = &m.positions[3 * m.triangles[3 * f + 1]];
     const float* c = &m.positions[3 * m.triangles[3 * f + 2]];
-    v += (double(a[0]) * (double(b[1]) * c[2] - double(b[2]) * c[1]) - double(a[1]) * (double(b[0]) * c[2] - double(b[2]) * c[0]) +
-          double(a[2]) * (double(b[0]) * c[1] - double(b[1]) * c[0])) / 6.0;
+    v += (double(a[0]) * (double(b[1]) * c[2] - double(b[2]) * c[1]) -
+          double(a[1]) * (double(b[0]) * c[2] - double(b[2]) * c[0]) +
+          double(a[2]) * (double(b[0]) * c[1] - double(b[1]) * c[0])) /
+         6.0;
   }
   return v;
 }

@@ -62,7 +62,8 @@ void expect_load_error(const std::string& json_text, const std::string& obj, con
     ADD_FAILURE() << "no error for a broken " << field_part;
   } catch (const LoadError& e) {
     EXPECT_TRUE(e.file() == "patch.binding.json" || e.file() == "patch.obj") << e.what();
-    EXPECT_NE(std::string(e.field()).find(field_part), std::string::npos) << "field '" << e.field() << "' for " << e.what();
+    EXPECT_NE(std::string(e.field()).find(field_part), std::string::npos)
+        << "field '" << e.field() << "' for " << e.what();
   }
 }
 
@@ -81,14 +82,17 @@ TEST(GarmentBinding, RealCc0GarmentReconstructsItsObj) {
   geometry::check_fits(g, body);  // body_triangle matches body_vertices, indices in range
   const geometry::Vertices want = obj_positions(slurp(clothes / "male_casualsuit02.obj"));
   ASSERT_EQ(want.rows(), 2136);
-  const double rest_err = (geometry::garment_rest_positions(g, body.template_vertices) - want).cwiseAbs().maxCoeff();
-  const double frame_err = (geometry::garment_posed_by_triangles(g, body.template_vertices) - want).cwiseAbs().maxCoeff();
-  EXPECT_LT(rest_err, 2e-6) << "offset formula";           // the OBJ has 6 decimals
+  const double rest_err =
+      (geometry::garment_rest_positions(g, body.template_vertices) - want).cwiseAbs().maxCoeff();
+  const double frame_err =
+      (geometry::garment_posed_by_triangles(g, body.template_vertices) - want).cwiseAbs().maxCoeff();
+  EXPECT_LT(rest_err, 2e-6) << "offset formula";  // the OBJ has 6 decimals
   EXPECT_LT(frame_err, 2e-6) << "offset_local formula";
 }
 
 TEST(GarmentBinding, SmallValidFileLoads) {
-  const GarmentLayer g = geometry::parse_garment_binding(small_binding().dump(), "patch.binding.json", kSmallObj, "patch.obj");
+  const GarmentLayer g =
+      geometry::parse_garment_binding(small_binding().dump(), "patch.binding.json", kSmallObj, "patch.obj");
   EXPECT_EQ(g.vertex_count(), 4u);
   EXPECT_EQ(g.triangles.rows(), 2);
   EXPECT_EQ(g.triangles(1, 2), 3);
@@ -138,9 +142,7 @@ TEST(GarmentBinding, BrokenFilesNameFileAndField) {
 
 TEST(GarmentBinding, FileOnDiskNeedsItsObj) {
   const auto dir = test::temp_dir("binding");
-  {
-    std::ofstream(dir / "patch.binding.json") << small_binding().dump();
-  }
+  { std::ofstream(dir / "patch.binding.json") << small_binding().dump(); }
   try {
     geometry::read_garment_binding(dir / "patch.binding.json");
     ADD_FAILURE() << "a missing OBJ must be an error";
@@ -148,8 +150,6 @@ TEST(GarmentBinding, FileOnDiskNeedsItsObj) {
     EXPECT_EQ(e.field(), "obj");
     EXPECT_NE(std::string(e.what()).find("patch.obj"), std::string::npos) << e.what();
   }
-  {
-    std::ofstream(dir / "patch.obj") << kSmallObj;
-  }
+  { std::ofstream(dir / "patch.obj") << kSmallObj; }
   EXPECT_EQ(geometry::read_garment_binding(dir / "patch.binding.json").triangles.rows(), 2);
 }

@@ -43,12 +43,15 @@ size_t hinge(const SynthFrame& f, const std::string& name) {
   return 0;
 }
 
-double max_distance(const geometry::Vertices& a, const geometry::Vertices& b) { return (a - b).rowwise().norm().maxCoeff(); }
+double max_distance(const geometry::Vertices& a, const geometry::Vertices& b) {
+  return (a - b).rowwise().norm().maxCoeff();
+}
 
 // A pose file as synth writes it (Y-up, metres): MHR pose 2 (a Z-up capture, so transl and the root
 // turn are not zero), jaw closed so that MakeHuman's mouth_open morph stays at 0 in synth's body.
 std::filesystem::path pose_file() {
-  const auto m = load_motion(test::shared_data("poses/example_smplx_poses.npy"), geometry::UpAxis::Z, makehuman()->skeleton);
+  const auto m = load_motion(test::shared_data("poses/example_smplx_poses.npy"), geometry::UpAxis::Z,
+                             makehuman()->skeleton);
   SmplxPose p = m.frames.at(2);
   p.jaw.setZero();
   const auto file = test::temp_dir("synth-rig-posing") / "pose.json";
@@ -75,37 +78,46 @@ TEST(SynthRig, SynthAndTheLibraryPoseTheRigTheSameWay) {
   geometry::MotionLoadOptions y_up;
   y_up.up = geometry::UpAxis::Y;  // a subject's pose file does not say; the subject does
   const SmplxPose loaded = geometry::load_smplx_motion(file, skeleton, y_up).frames.at(0);
-  const geometry::Vertices by_library = geometry::pose_rig_smplx(skeleton, loaded, body.body, body.joint_map, {}).vertices;
+  const geometry::Vertices by_library =
+      geometry::pose_rig_smplx(skeleton, loaded, body.body, body.joint_map, {}).vertices;
 
   ASSERT_EQ(by_library.rows(), 13380);
   ASSERT_EQ(by_synth.rows(), by_library.rows());
   const geometry::Vertices& by_view = by_library;  // what view draws: the same call (checked in view_test)
   const double moved = max_distance(by_library, body.body.template_vertices);
   const double synth_library = max_distance(by_synth, by_library);
-  std::printf("MakeHuman, MHR pose 2 (moved up to %.0f mm from rest, transl %.3f m): synth vs library %.2g mm\n", 1000 * moved,
-              motion_frame.transl.norm(), 1000 * synth_library);
+  std::printf(
+      "MakeHuman, MHR pose 2 (moved up to %.0f mm from rest, transl %.3f m): synth vs library %.2g mm\n",
+      1000 * moved, motion_frame.transl.norm(), 1000 * synth_library);
   EXPECT_GT(moved, 0.2);
   EXPECT_GT(motion_frame.transl.norm(), 0.05) << "the pose must travel, so the transl scaling is exercised";
   EXPECT_LT(synth_library, 1e-5);
   // The scaling happens once: posing synth's subject pose with the scale again would be off.
   geometry::RigRetargetOptions scaled_again;
-  const double twice =
-      max_distance(geometry::pose_rig_smplx(skeleton, body.subject_pose(motion_frame), body.body, body.joint_map, scaled_again).vertices,
-                   by_view);
+  const double twice = max_distance(geometry::pose_rig_smplx(skeleton, body.subject_pose(motion_frame),
+                                                             body.body, body.joint_map, scaled_again)
+                                        .vertices,
+                                    by_view);
   EXPECT_GT(twice, 1e-4) << "transl scaled twice must move the body";
   SmplxPose z_up = motion_frame;
   z_up.frame.up = geometry::UpAxis::Z;
-  EXPECT_THROW(body.subject_pose(z_up), std::invalid_argument) << "only a frame of the skeleton's own frame scales exactly";
+  EXPECT_THROW(body.subject_pose(z_up), std::invalid_argument)
+      << "only a frame of the skeleton's own frame scales exactly";
 
   // The old way: the rig re-rested at the retargeted zero pose (template = the rig skinned there,
   // inverse binds = that pose's inverse joint matrices), then skinned again with the pose.
   geometry::RigRetargetOptions own;
   own.scale_translation = false;
-  const geometry::RigBones zero = geometry::rig_bones(body.body, geometry::rig_pose_from_smplx(skeleton, SmplxPose{}, body.body, body.joint_map, own));
-  const geometry::RigBones posed = geometry::rig_bones(body.body, geometry::rig_pose_from_smplx(skeleton, body.subject_pose(motion_frame), body.body, body.joint_map, own));
-  const geometry::Vertices re_rested = geometry::skin_from_rest(body.body.template_vertices, body.body.weights, zero.transforms);
+  const geometry::RigBones zero = geometry::rig_bones(
+      body.body, geometry::rig_pose_from_smplx(skeleton, SmplxPose{}, body.body, body.joint_map, own));
+  const geometry::RigBones posed =
+      geometry::rig_bones(body.body, geometry::rig_pose_from_smplx(skeleton, body.subject_pose(motion_frame),
+                                                                   body.body, body.joint_map, own));
+  const geometry::Vertices re_rested =
+      geometry::skin_from_rest(body.body.template_vertices, body.body.weights, zero.transforms);
   geometry::Matrices4 relative(posed.joint_world.size());
-  for (size_t j = 0; j < relative.size(); ++j) relative[j] = posed.joint_world[j] * zero.joint_world[j].inverse();
+  for (size_t j = 0; j < relative.size(); ++j)
+    relative[j] = posed.joint_world[j] * zero.joint_world[j].inverse();
   const geometry::Vertices twice_blended = geometry::skin_from_rest(re_rested, body.body.weights, relative);
   const double old_way = max_distance(twice_blended, by_view);
   std::printf("the re-rested copy skinned again is off by up to %.1f mm (mean %.2f mm)\n", 1000 * old_way,
@@ -123,7 +135,8 @@ TEST(SynthRig, GroundTruthIsTheRestPosedToTheZeroPose) {
   EXPECT_FALSE(body.rest_is_zero_pose());
   EXPECT_NEAR(body.translation_scale, 1.0107, 5e-5);
   const geometry::SmplxModel skeleton = geometry::builtin_smplx_skeleton();
-  const geometry::Vertices zero_body = geometry::pose_rig_smplx(skeleton, SmplxPose{}, body.body, body.joint_map, {}).vertices;
+  const geometry::Vertices zero_body =
+      geometry::pose_rig_smplx(skeleton, SmplxPose{}, body.body, body.joint_map, {}).vertices;
   const auto& s = synth.surface();
   const geometry::Vertices& gt = synth.zero_pose_surface();
   ASSERT_EQ(gt.rows(), s.canonical.rows());
@@ -156,7 +169,8 @@ TEST(SynthRig, MakeHumanStatedBounds) {
     const SynthFrame f = synth.pose(p);
     const size_t h = hinge(f, "left_elbow");
     elbow_mm.push_back(1000 * lbs_unexplained_near_hinges(synth, f)[h]);
-    std::printf("MakeHuman elbow %5.1f° (measured bend %5.1f°): LBS-unexplained %.2f mm\n", deg, f.bends[h].radians / kDeg, elbow_mm.back());
+    std::printf("MakeHuman elbow %5.1f° (measured bend %5.1f°): LBS-unexplained %.2f mm\n", deg,
+                f.bends[h].radians / kDeg, elbow_mm.back());
   }
   EXPECT_LT(elbow_mm[0], 0.5);
   for (size_t i = 1; i < elbow_mm.size(); ++i) EXPECT_GT(elbow_mm[i], elbow_mm[i - 1] + 0.5);
@@ -185,7 +199,8 @@ TEST(SynthRig, MakeHumanStatedBounds) {
   for (size_t i = 0; i < motion.frames.size(); ++i) {
     const SynthFrame f = synth.pose(makehuman()->subject_pose(motion.frames[i]));
     const InsideMeasure in = garment_inside_fraction(test::context(), synth, f);
-    std::printf("MakeHuman frame %zu: garment inside the body %.2f%%, body inside itself %.2f%%\n", i, 100 * in.garment, 100 * in.body_overlap);
+    std::printf("MakeHuman frame %zu: garment inside the body %.2f%%, body inside itself %.2f%%\n", i,
+                100 * in.garment, 100 * in.body_overlap);
     EXPECT_LT(in.garment, 0.02 + in.body_overlap) << "frame " << i;
     EXPECT_LT(in.garment, 0.10) << "frame " << i;
   }

@@ -51,10 +51,12 @@ TEST(Synth, LbsUnexplainedDistanceGrowsWithElbowBend) {
     p.body.row(17) << 0, -deg * kDeg, 0;  // left elbow (SMPL-X joint 18) flexes forward
     const SynthFrame f = synth.pose(p);
     mm.push_back(1000 * lbs_unexplained_near_hinges(synth, f)[elbow]);
-    std::printf("elbow %5.1f° (measured bend %5.1f°): LBS-unexplained %.2f mm\n", deg, f.bends[elbow].radians / kDeg, mm.back());
+    std::printf("elbow %5.1f° (measured bend %5.1f°): LBS-unexplained %.2f mm\n", deg,
+                f.bends[elbow].radians / kDeg, mm.back());
   }
   EXPECT_LT(mm[0], 0.5) << "an unbent elbow is LBS";
-  for (size_t i = 1; i < mm.size(); ++i) EXPECT_GT(mm[i], mm[i - 1] + 0.5) << "the fold must deepen with the bend";
+  for (size_t i = 1; i < mm.size(); ++i)
+    EXPECT_GT(mm[i], mm[i - 1] + 0.5) << "the fold must deepen with the bend";
   // The bounds docs/formats.md states (measured 4.7, 8.3, 9.3 mm).
   EXPECT_GT(mm[1], 4.0);
   EXPECT_GT(mm[2], 7.0);
@@ -72,10 +74,13 @@ TEST(Synth, ExpressionMovesTheFaceOnly) {
   double face = 0, body = 0;
   for (Eigen::Index v = 0; v < a.scan.rows(); ++v) {
     const double d = (a.scan.row(v) - b.scan.row(v)).norm();
-    if (synth.surface_regions()[static_cast<size_t>(v)] == geometry::SurfaceRegion::SkinHead) face = std::max(face, d);
-    else if (r.height_of(synth.surface().canonical.row(v).transpose()) < below_neck) body = std::max(body, d);
+    if (synth.surface_regions()[static_cast<size_t>(v)] == geometry::SurfaceRegion::SkinHead)
+      face = std::max(face, d);
+    else if (r.height_of(synth.surface().canonical.row(v).transpose()) < below_neck)
+      body = std::max(body, d);
   }
-  std::printf("expression: face vertices move up to %.2f mm, below the neck %.3g mm\n", 1000 * face, 1000 * body);
+  std::printf("expression: face vertices move up to %.2f mm, below the neck %.3g mm\n", 1000 * face,
+              1000 * body);
   EXPECT_GT(face, 0.002);
   EXPECT_LT(body, 1e-9);
   // LBS of the canonical surface does not see it: the move is part of the unexplained residual.
@@ -101,10 +106,11 @@ TEST(Synth, GarmentsStayOutsideTheBody) {
     const SynthFrame f = synth.pose(motion.frames[i]);
     double legs = 0;
     for (const auto& h : f.bends)
-      if (h.name.find("knee") != std::string::npos || h.name.find("hip") != std::string::npos) legs = std::max(legs, h.radians);
+      if (h.name.find("knee") != std::string::npos || h.name.find("hip") != std::string::npos)
+        legs = std::max(legs, h.radians);
     const InsideMeasure in = garment_inside_fraction(test::context(), synth, f);
-    std::printf("frame %zu: legs bent %.0f°, garment inside the body %.2f%%, body inside itself %.2f%%\n", i, legs / kDeg,
-                100 * in.garment, 100 * in.body_overlap);
+    std::printf("frame %zu: legs bent %.0f°, garment inside the body %.2f%%, body inside itself %.2f%%\n", i,
+                legs / kDeg, 100 * in.garment, 100 * in.body_overlap);
     EXPECT_GE(in.garment, 0.0);
     EXPECT_LT(in.garment, 0.02 + in.body_overlap) << "frame " << i;
     EXPECT_LT(in.garment, 0.10) << "frame " << i;
@@ -137,14 +143,17 @@ TEST(Synth, HemDrapesWithTheLegs) {
 TEST(Synth, MotionFilesComeOutYUp) {
   if (test::shared_dir().empty()) GTEST_SKIP() << "needs ../shared/data";
   const auto& skel = builtin()->skeleton;
-  const auto m = load_motion(test::shared_dir() / "data/poses/example_smplx_poses.npy", geometry::UpAxis::Z, skel);
+  const auto m =
+      load_motion(test::shared_dir() / "data/poses/example_smplx_poses.npy", geometry::UpAxis::Z, skel);
   ASSERT_EQ(m.frames.size(), 8u);
   geometry::SmplxPoseOptions o;
   o.flat_hand_mean = true;
   for (const auto& p : m.frames) {
     EXPECT_EQ(p.frame.up, geometry::UpAxis::Y);
-    const auto world = geometry::forward_kinematics(skel.body, geometry::local_matrices(skel.body, geometry::smplx_skeleton_pose(skel, skel.body, p, o)));
-    const Eigen::Vector3d up = world[15].topRightCorner<3, 1>() - world[0].topRightCorner<3, 1>();  // pelvis → head
+    const auto world = geometry::forward_kinematics(
+        skel.body, geometry::local_matrices(skel.body, geometry::smplx_skeleton_pose(skel, skel.body, p, o)));
+    const Eigen::Vector3d up =
+        world[15].topRightCorner<3, 1>() - world[0].topRightCorner<3, 1>();  // pelvis → head
     EXPECT_GT(up.normalized().y(), 0.5) << "the body must stand, not lie";
   }
   const auto picked = pick_frames(m, 3);
@@ -155,7 +164,8 @@ TEST(Synth, MotionFilesComeOutYUp) {
 // A binding belongs to the body it was made on: the MakeHuman garments do not fit the built-in body.
 TEST(Synth, ForeignGarmentBindingIsRefused) {
   if (test::shared_dir().empty()) GTEST_SKIP() << "needs ../shared/data";
-  std::vector<geometry::GarmentLayer> g{geometry::read_garment_binding(test::shared_dir() / "data/clothes/male_casualsuit02.binding.json")};
+  std::vector<geometry::GarmentLayer> g{
+      geometry::read_garment_binding(test::shared_dir() / "data/clothes/male_casualsuit02.binding.json")};
   try {
     SubjectSynthesizer s(*builtin(), g, synth_preset("tiny"), 1);
     ADD_FAILURE() << "a garment bound to 13380 vertices must not fit the built-in body";
@@ -170,7 +180,8 @@ TEST(Synth, DistanceToMeshIsExactBelowTheCap) {
   const int n = 7;
   geometry::Vertices v((n + 1) * (n + 1), 3);
   for (int i = 0; i <= n; ++i)
-    for (int j = 0; j <= n; ++j) v.row(i * (n + 1) + j) << static_cast<double>(i) / n, static_cast<double>(j) / n, 0;
+    for (int j = 0; j <= n; ++j)
+      v.row(i * (n + 1) + j) << static_cast<double>(i) / n, static_cast<double>(j) / n, 0;
   geometry::Triangles t(2 * n * n, 3);
   for (int i = 0, f = 0; i < n; ++i)
     for (int j = 0; j < n; ++j) {
@@ -185,7 +196,8 @@ TEST(Synth, DistanceToMeshIsExactBelowTheCap) {
   const auto d = geometry::distance_to_mesh(p, v, t, cap);
   int capped = 0;
   for (int k = 0; k < 400; ++k) {
-    const double dx = std::max(0.0, std::abs(p(k, 0) - 0.5) - 0.5), dy = std::max(0.0, std::abs(p(k, 1) - 0.5) - 0.5);
+    const double dx = std::max(0.0, std::abs(p(k, 0) - 0.5) - 0.5),
+                 dy = std::max(0.0, std::abs(p(k, 1) - 0.5) - 0.5);
     const double exact = std::sqrt(dx * dx + dy * dy + p(k, 2) * p(k, 2));
     EXPECT_NEAR(d[static_cast<size_t>(k)], std::min(exact, cap), 1e-12) << "point " << k;
     capped += exact >= cap;
@@ -200,19 +212,24 @@ TEST(Synth, SubdivisionKeepsShapeAndAnchors) {
   const auto& s = synth.surface();
   const geometry::ClothedSurface fine = geometry::subdivide(s, true);
   size_t garment_faces = 0;
-  for (Eigen::Index f = 0; f < s.triangles.rows(); ++f) garment_faces += s.layer[static_cast<size_t>(s.triangles(f, 0))] != 0;
-  EXPECT_EQ(static_cast<size_t>(fine.triangles.rows()), static_cast<size_t>(s.triangles.rows()) + 3 * garment_faces);
+  for (Eigen::Index f = 0; f < s.triangles.rows(); ++f)
+    garment_faces += s.layer[static_cast<size_t>(s.triangles(f, 0))] != 0;
+  EXPECT_EQ(static_cast<size_t>(fine.triangles.rows()),
+            static_cast<size_t>(s.triangles.rows()) + 3 * garment_faces);
   EXPECT_TRUE(fine.canonical.topRows(s.canonical.rows()).isApprox(s.canonical));
   for (size_t v = 0; v < fine.vertex_count(); ++v) {
     double sum = 0;
-    for (uint32_t k = fine.anchor_offsets[v]; k < fine.anchor_offsets[v + 1]; ++k) sum += fine.anchor_weight[k];
+    for (uint32_t k = fine.anchor_offsets[v]; k < fine.anchor_offsets[v + 1]; ++k)
+      sum += fine.anchor_weight[k];
     ASSERT_NEAR(sum, 1.0, 1e-12) << "vertex " << v;
   }
   // The anchored rest positions of the body reproduce skin vertices exactly.
   const geometry::Vertices at_body = geometry::anchored_values(fine, synth.body().body.template_vertices);
   for (size_t v = 0; v < fine.vertex_count(); ++v)
     if (fine.layer[v] == 0) {
-      ASSERT_LT((at_body.row(static_cast<Eigen::Index>(v)) - fine.canonical.row(static_cast<Eigen::Index>(v))).norm(), 1e-12);
+      ASSERT_LT((at_body.row(static_cast<Eigen::Index>(v)) - fine.canonical.row(static_cast<Eigen::Index>(v)))
+                    .norm(),
+                1e-12);
     }
   const auto border = geometry::border_vertices(fine.triangles, fine.vertex_count());
   size_t garment_border = 0;

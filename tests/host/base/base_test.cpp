@@ -53,7 +53,8 @@ TEST(AtomicFile, TemporaryNamesAreUniqueAcrossThreadsAndCalls) {
   std::vector<std::thread> threads;
   for (int t = 0; t < 4; ++t)
     threads.emplace_back([&, t] {
-      for (int k = 0; k < 500; ++k) names[size_t(t * 500 + k)] = unique_temporary_path("/x/out.json").string();
+      for (int k = 0; k < 500; ++k)
+        names[size_t(t * 500 + k)] = unique_temporary_path("/x/out.json").string();
     });
   for (auto& t : threads) t.join();
   EXPECT_EQ(std::set<std::string>(names.begin(), names.end()).size(), names.size());
@@ -64,13 +65,18 @@ TEST(AtomicFile, TwoThreadsWritingOnePathLeaveOneWholeFile) {
   const fs::path dir = fresh_dir("threads");
   const fs::path target = dir / "out.bin";
   const std::string a = payload('a'), b = payload('b');
-  std::thread ta([&] { for (int k = 0; k < 20; ++k) write_file_atomically(target, a); });
-  std::thread tb([&] { for (int k = 0; k < 20; ++k) write_file_atomically(target, b); });
+  std::thread ta([&] {
+    for (int k = 0; k < 20; ++k) write_file_atomically(target, a);
+  });
+  std::thread tb([&] {
+    for (int k = 0; k < 20; ++k) write_file_atomically(target, b);
+  });
   ta.join();
   tb.join();
   const std::string got = slurp(target);
   EXPECT_TRUE(got == a || got == b) << "a torn file of " << got.size() << " bytes";
-  EXPECT_EQ(std::distance(fs::directory_iterator(dir), fs::directory_iterator()), 1) << "temporary files left behind";
+  EXPECT_EQ(std::distance(fs::directory_iterator(dir), fs::directory_iterator()), 1)
+      << "temporary files left behind";
 }
 
 TEST(AtomicFile, TwoProcessesWritingOnePathLeaveOneWholeFile) {
@@ -95,7 +101,8 @@ TEST(AtomicFile, TwoProcessesWritingOnePathLeaveOneWholeFile) {
   }
   const std::string got = slurp(target);
   EXPECT_TRUE(got == payload('x') || got == payload('y')) << "a torn file of " << got.size() << " bytes";
-  EXPECT_EQ(std::distance(fs::directory_iterator(dir), fs::directory_iterator()), 1) << "temporary files left behind";
+  EXPECT_EQ(std::distance(fs::directory_iterator(dir), fs::directory_iterator()), 1)
+      << "temporary files left behind";
 }
 
 TEST(AtomicFile, BinaryBytesStreamingAndFailures) {
@@ -103,13 +110,15 @@ TEST(AtomicFile, BinaryBytesStreamingAndFailures) {
   const std::string bytes("a\0b\r\n\xff", 6);
   write_file_atomically(dir / "sub" / "b.bin", bytes);  // creates the parent folder
   EXPECT_EQ(slurp(dir / "sub" / "b.bin"), bytes);
-  write_file_atomically(dir / "s.bin", [](std::ostream& out) { out << "head" << std::string(1, '\0') << "tail"; });
+  write_file_atomically(dir / "s.bin",
+                        [](std::ostream& out) { out << "head" << std::string(1, '\0') << "tail"; });
   EXPECT_EQ(slurp(dir / "s.bin"), std::string("head\0tail", 9));
   // A writer that throws leaves the previous file and no temporary one.
-  EXPECT_THROW(write_file_atomically(dir / "s.bin", [](std::ostream& out) {
-                 out << "half";
-                 throw std::runtime_error("stop");
-               }),
+  EXPECT_THROW(write_file_atomically(dir / "s.bin",
+                                     [](std::ostream& out) {
+                                       out << "half";
+                                       throw std::runtime_error("stop");
+                                     }),
                std::runtime_error);
   EXPECT_EQ(slurp(dir / "s.bin"), std::string("head\0tail", 9));
   EXPECT_EQ(std::distance(fs::directory_iterator(dir), fs::directory_iterator()), 2);

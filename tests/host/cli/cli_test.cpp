@@ -80,10 +80,11 @@ TEST(Cli, ViewDrawsABodyInAPose) {
   const std::string body = (shared / "data" / "bodies" / "makehuman-cc0.glb").string();
   const std::string pose = (shared / "data" / "poses" / "example_smplx_poses.npy").string();
   const std::string map = (shared / "data" / "bodies" / "makehuman-cc0.joints.json").string();
-  ASSERT_EQ(test::run_command(cli() + " view " + body + " --motion " + pose + " --motion-up Z --frame 2 --map " + map +
-                                  " --size 320x240 --out " + png.string(),
-                              out),
-            0)
+  ASSERT_EQ(
+      test::run_command(cli() + " view " + body + " --motion " + pose + " --motion-up Z --frame 2 --map " +
+                            map + " --size 320x240 --out " + png.string(),
+                        out),
+      0)
       << out;
   EXPECT_NE(out.find("frame 2"), std::string::npos) << out;
   ASSERT_TRUE(std::filesystem::exists(png));

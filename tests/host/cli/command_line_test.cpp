@@ -40,7 +40,8 @@ TEST(CommandLine, ExitStatusSaysUsageErrorsApartFromFailures) {
   EXPECT_EQ(run({"check"}), 2) << "the required DATASET";
   EXPECT_EQ(run({"check", "/no/such/subject"}), 1) << "a run that finds errors";
   EXPECT_EQ(run({"view", "builtin"}), 2) << "the required --out";
-  EXPECT_EQ(run({"view", "builtin", "--size", "3x3", "--out", "x.png"}), 2) << "sizes are validated while parsing";
+  EXPECT_EQ(run({"view", "builtin", "--size", "3x3", "--out", "x.png"}), 2)
+      << "sizes are validated while parsing";
   EXPECT_EQ(run({"view", "builtin", "--size", "64x64y", "--out", "x.png"}), 2);
   EXPECT_EQ(run({"view", "builtin", "--motion-up", "X", "--out", "x.png"}), 2) << "axes too";
   EXPECT_EQ(run({"view", "/no/such/body.glb", "--out", "x.png"}), 1);
@@ -58,7 +59,8 @@ TEST(CommandLine, GlobalOptionsBeforeOrAfterTheCommand) {
 
 TEST(CommandLine, NewNamesAndTheirOldAliases) {
   const auto dir = test::temp_dir("command-line");
-  for (const auto& [out, motion_up] : {std::pair<std::string, std::string>{"--out", "--motion-up"}, {"--png", "--up"}}) {
+  for (const auto& [out, motion_up] :
+       {std::pair<std::string, std::string>{"--out", "--motion-up"}, {"--png", "--up"}}) {
     const auto png = dir / ("view" + out.substr(2) + ".png");
     EXPECT_EQ(run({"view", "builtin", "--size", "64x48", motion_up, "Y", out, png.string()}), 0) << out;
     EXPECT_TRUE(std::filesystem::exists(png)) << png;

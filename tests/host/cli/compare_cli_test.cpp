@@ -24,11 +24,13 @@ std::string slurp(const std::filesystem::path& p) {
 }
 // A 1-D uint8 .npy (format 1.0).
 void write_labels(const std::filesystem::path& p, const std::vector<uint8_t>& labels) {
-  std::string header = "{'descr': '|u1', 'fortran_order': False, 'shape': (" + std::to_string(labels.size()) + ",), }";
+  std::string header =
+      "{'descr': '|u1', 'fortran_order': False, 'shape': (" + std::to_string(labels.size()) + ",), }";
   while ((10 + header.size() + 1) % 64 != 0) header += ' ';
   header += '\n';
   std::ofstream out(p, std::ios::binary);
-  out << "\x93NUMPY" << char(1) << char(0) << char(header.size() & 0xff) << char(header.size() >> 8) << header;
+  out << "\x93NUMPY" << char(1) << char(0) << char(header.size() & 0xff) << char(header.size() >> 8)
+      << header;
   out.write(reinterpret_cast<const char*>(labels.data()), static_cast<std::streamsize>(labels.size()));
 }
 }  // namespace
@@ -38,10 +40,11 @@ TEST(CompareCli, SpheresOneCentimetreApart) {
   geometry::write_ply(dir / "a.ply", geometry::uv_sphere(1.0, 32, 64));
   geometry::write_ply(dir / "b.ply", geometry::uv_sphere(1.01, 32, 64));
   std::string out;
-  ASSERT_EQ(test::run_command(cli() + " compare " + (dir / "a.ply").string() + " " + (dir / "b.ply").string() +
-                                  " --samples 4000 --volume-samples 20000 --out " + (dir / "m.json").string(),
-                              out),
-            0)
+  ASSERT_EQ(
+      test::run_command(cli() + " compare " + (dir / "a.ply").string() + " " + (dir / "b.ply").string() +
+                            " --samples 4000 --volume-samples 20000 --out " + (dir / "m.json").string(),
+                        out),
+      0)
       << out;
   EXPECT_NE(out.find("CD-MAX"), std::string::npos) << out;
   EXPECT_NE(out.find("wrote"), std::string::npos) << out;
@@ -55,10 +58,11 @@ TEST(CompareCli, SpheresOneCentimetreApart) {
   EXPECT_NEAR(j["volume_iou"].get<double>(), 1 / (1.01 * 1.01 * 1.01), 0.01);
   EXPECT_GT(j["bbox_iou"].get<double>(), 0.96);
   const std::string first = slurp(dir / "m.json");
-  ASSERT_EQ(test::run_command(cli() + " compare " + (dir / "a.ply").string() + " " + (dir / "b.ply").string() +
-                                  " --samples 4000 --volume-samples 20000 --out " + (dir / "m.json").string(),
-                              out),
-            0)
+  ASSERT_EQ(
+      test::run_command(cli() + " compare " + (dir / "a.ply").string() + " " + (dir / "b.ply").string() +
+                            " --samples 4000 --volume-samples 20000 --out " + (dir / "m.json").string(),
+                        out),
+      0)
       << out;
   EXPECT_EQ(slurp(dir / "m.json"), first) << "reruns write the same bytes";
 }
@@ -71,7 +75,10 @@ TEST(CompareCli, BadFilesNameTheFile) {
   std::ofstream(dir / "mesh.stl") << "solid x\n";
   for (const char* bad : {"missing.ply", "broken.ply", "flat.obj", "mesh.stl"}) {
     std::string out;
-    EXPECT_NE(test::run_command(cli() + " compare " + (dir / "a.ply").string() + " " + (dir / bad).string() + " --out " + (dir / "m.json").string(), out), 0)
+    EXPECT_NE(test::run_command(cli() + " compare " + (dir / "a.ply").string() + " " + (dir / bad).string() +
+                                    " --out " + (dir / "m.json").string(),
+                                out),
+              0)
         << bad;
     EXPECT_NE(out.find(bad), std::string::npos) << bad << ": " << out;
     EXPECT_FALSE(std::filesystem::exists(dir / "m.json")) << bad;
@@ -93,15 +100,23 @@ TEST(CompareCli, LabelsGiveRegionRows) {
   geometry::write_ply(dir / "a.ply", a);
   {
     std::ofstream obj(dir / "b.obj");
-    for (size_t v = 0; v < b.vertex_count(); ++v) obj << "v " << b.positions[3 * v] << ' ' << b.positions[3 * v + 1] << ' ' << b.positions[3 * v + 2] << '\n';
+    for (size_t v = 0; v < b.vertex_count(); ++v)
+      obj << "v " << b.positions[3 * v] << ' ' << b.positions[3 * v + 1] << ' ' << b.positions[3 * v + 2]
+          << '\n';
     for (size_t f = 0; f < b.triangle_count(); ++f)
-      obj << "f " << b.triangles[3 * f] + 1 << ' ' << b.triangles[3 * f + 1] + 1 << ' ' << b.triangles[3 * f + 2] + 1 << '\n';
+      obj << "f " << b.triangles[3 * f] + 1 << ' ' << b.triangles[3 * f + 1] + 1 << ' '
+          << b.triangles[3 * f + 2] + 1 << '\n';
   }
   write_labels(dir / "a_labels.npy", labels);
   write_labels(dir / "short.npy", std::vector<uint8_t>(10, 0));
-  const std::string meshes = " compare " + (dir / "a.ply").string() + " " + (dir / "b.obj").string() + " --samples 4000 --volume-samples 0";
+  const std::string meshes = " compare " + (dir / "a.ply").string() + " " + (dir / "b.obj").string() +
+                             " --samples 4000 --volume-samples 0";
   std::string out;
-  ASSERT_EQ(test::run_command(cli() + meshes + " --labels-a " + (dir / "a_labels.npy").string() + " --out " + (dir / "m.json").string(), out), 0) << out;
+  ASSERT_EQ(test::run_command(cli() + meshes + " --labels-a " + (dir / "a_labels.npy").string() + " --out " +
+                                  (dir / "m.json").string(),
+                              out),
+            0)
+      << out;
   EXPECT_NE(out.find("face"), std::string::npos) << out;
   std::ifstream in(dir / "m.json");
   const auto j = nlohmann::json::parse(in);

@@ -17,7 +17,11 @@ TEST(ExportCli, WritesADecimatedSkinnedGlbAndReportsK) {
   const auto motion = test::write_export_motion(dir, 12);
   const auto out = dir / "body.glb";
   std::string log;
-  ASSERT_EQ(test::run_command(cli() + " export builtin --motion '" + motion.string() + "' --max-vertices 4000 --out '" + out.string() + "' 2>&1", log), 0) << log;
+  ASSERT_EQ(test::run_command(cli() + " export builtin --motion '" + motion.string() +
+                                  "' --max-vertices 4000 --out '" + out.string() + "' 2>&1",
+                              log),
+            0)
+      << log;
   EXPECT_NE(log.find("(decimated)"), std::string::npos) << log;
   EXPECT_NE(log.find("top-4 weights cost"), std::string::npos) << log;
   EXPECT_NE(log.find("<- chosen"), std::string::npos) << log;
@@ -34,8 +38,14 @@ TEST(ExportCli, UsageAndInputErrors) {
   const auto dir = test::temp_dir("export-cli-bad");
   std::string log;
   EXPECT_EQ(test::run_command(cli() + " export builtin 2>&1", log), 2) << log;  // no --out
-  EXPECT_EQ(test::run_command(cli() + " export builtin --max-morphs 9 --out '" + (dir / "a.glb").string() + "' 2>&1", log), 2) << log;
-  EXPECT_EQ(test::run_command(cli() + " export builtin --motion '" + (dir / "none.json").string() + "' --out '" + (dir / "a.glb").string() + "' 2>&1", log), 1);
+  EXPECT_EQ(test::run_command(
+                cli() + " export builtin --max-morphs 9 --out '" + (dir / "a.glb").string() + "' 2>&1", log),
+            2)
+      << log;
+  EXPECT_EQ(test::run_command(cli() + " export builtin --motion '" + (dir / "none.json").string() +
+                                  "' --out '" + (dir / "a.glb").string() + "' 2>&1",
+                              log),
+            1);
   EXPECT_NE(log.find("none.json"), std::string::npos) << log;
   EXPECT_FALSE(std::filesystem::exists(dir / "a.glb"));
 }

@@ -23,9 +23,11 @@ namespace {
 std::string cli() { return CTRLAVATAR_CLI; }
 
 // Writes config, checkpoint and a NETWORK file with `box`; returns the NETWORK path.
-std::filesystem::path write_network(const std::filesystem::path& dir, const nlohmann::json& box, const std::string& extra = "") {
+std::filesystem::path write_network(const std::filesystem::path& dir, const nlohmann::json& box,
+                                    const std::string& extra = "") {
   auto& ctx = test::context();
-  const auto cfg_json = nlohmann::json::parse(R"({"input": 3, "output": 1, "hidden": 8, "layers": 1, "activation": {"type": "softplus", "beta": 10}})");
+  const auto cfg_json = nlohmann::json::parse(
+      R"({"input": 3, "output": 1, "hidden": 8, "layers": 1, "activation": {"type": "softplus", "beta": 10}})");
   const auto cfg = nn::MlpConfig::from_json(cfg_json);
   nn::ParameterStore store;
   nn::Mlp mlp(ctx, store, cfg);
@@ -41,17 +43,20 @@ std::filesystem::path write_network(const std::filesystem::path& dir, const nloh
   nn::save_checkpoint(ctx, dir / "occ.ckpt", store, adam, cfg.to_json());
   std::ofstream(dir / "occ.json") << cfg.to_json().dump();
   const auto net = dir / "network.json";
-  std::ofstream(net) << R"({"config": "occ.json", "checkpoint": "occ.ckpt", "box": )" << box.dump() << extra << "}";
+  std::ofstream(net) << R"({"config": "occ.json", "checkpoint": "occ.ckpt", "box": )" << box.dump() << extra
+                     << "}";
   return net;
 }
 
 TEST(ExtractCli, TinyNetworkGivesAClosedMeshWithProgressAndTheSameBytesTwice) {
   const auto dir = test::temp_dir("extract-cli");
-  const auto net = write_network(dir, nlohmann::json::parse("[[-1, -1, -1], [1, 1, 1]]"), R"(, "margin": 1.8)");
+  const auto net =
+      write_network(dir, nlohmann::json::parse("[[-1, -1, -1], [1, 1, 1]]"), R"(, "margin": 1.8)");
   std::string out;
   const std::string cmd = cli() + " extract " + net.string() + " --resolution 64 --base-resolution 8 --out ";
   ASSERT_EQ(test::run_command(cmd + (dir / "a.ply").string(), out), 0) << out;
-  for (const char* line : {"level 8³: 512 cells", "level 16³", "level 32³", "level 64³", "points evaluated (dense: 274625", "wrote "})
+  for (const char* line : {"level 8³: 512 cells", "level 16³", "level 32³", "level 64³",
+                           "points evaluated (dense: 274625", "wrote "})
     EXPECT_NE(out.find(line), std::string::npos) << line << "\n" << out;
   EXPECT_EQ(out.find("warning"), std::string::npos) << out;
   std::printf("%s", out.c_str());
@@ -60,7 +65,9 @@ TEST(ExtractCli, TinyNetworkGivesAClosedMeshWithProgressAndTheSameBytesTwice) {
   ASSERT_EQ(mesh.normals.size(), mesh.positions.size());
   geometry::Triangles tris(static_cast<Eigen::Index>(mesh.triangle_count()), 3);
   for (size_t t = 0; t < mesh.triangle_count(); ++t)
-    for (int a = 0; a < 3; ++a) tris(static_cast<Eigen::Index>(t), a) = static_cast<int32_t>(mesh.triangles[3 * t + static_cast<size_t>(a)]);
+    for (int a = 0; a < 3; ++a)
+      tris(static_cast<Eigen::Index>(t), a) =
+          static_cast<int32_t>(mesh.triangles[3 * t + static_cast<size_t>(a)]);
   const auto topo = geometry::mesh_topology(tris);
   EXPECT_TRUE(topo.closed_manifold());
   EXPECT_EQ(topo.euler_characteristic(), 2);
@@ -86,8 +93,8 @@ TEST(ExtractCli, ABoxCuttingTheSurfaceIsClosedAndReportedOnce) {
   const auto dir = test::temp_dir("extract-cli-box");
   const auto net = write_network(dir, nlohmann::json::parse("[[0, -1, -1], [1, 1, 1]]"));
   std::string out;
-  ASSERT_EQ(test::run_command(cli() + " extract " + net.string() + " --resolution 32 --base-resolution 8 --out " +
-                                  (dir / "m.ply").string(),
+  ASSERT_EQ(test::run_command(cli() + " extract " + net.string() +
+                                  " --resolution 32 --base-resolution 8 --out " + (dir / "m.ply").string(),
                               out),
             0)
       << out;
@@ -99,18 +106,28 @@ TEST(ExtractCli, ABoxCuttingTheSurfaceIsClosedAndReportedOnce) {
 TEST(ExtractCli, BadNetworkFilesNameTheFileAndField) {
   const auto dir = test::temp_dir("extract-cli-bad");
   std::string out;
-  const auto net = write_network(dir, nlohmann::json::parse("[[-1, -1, -1], [1, 1, 1]]"), R"(, "treshold": 0.5)");
-  EXPECT_NE(test::run_command(cli() + " extract " + net.string() + " --out " + (dir / "m.ply").string(), out), 0);
+  const auto net =
+      write_network(dir, nlohmann::json::parse("[[-1, -1, -1], [1, 1, 1]]"), R"(, "treshold": 0.5)");
+  EXPECT_NE(test::run_command(cli() + " extract " + net.string() + " --out " + (dir / "m.ply").string(), out),
+            0);
   EXPECT_NE(out.find("network.json: treshold: unknown key"), std::string::npos) << out;
   const auto flat = write_network(dir, nlohmann::json::parse("[[-1, -1, -1], [1, -1, 1]]"));
-  EXPECT_NE(test::run_command(cli() + " extract " + flat.string() + " --out " + (dir / "m.ply").string(), out), 0);
+  EXPECT_NE(
+      test::run_command(cli() + " extract " + flat.string() + " --out " + (dir / "m.ply").string(), out), 0);
   EXPECT_NE(out.find("network.json: box:"), std::string::npos) << out;
   // All outside: a box away from the blob.
   const auto empty = write_network(dir, nlohmann::json::parse("[[2, 2, 2], [3, 3, 3]]"));
-  EXPECT_NE(test::run_command(cli() + " extract " + empty.string() + " --resolution 32 --out " + (dir / "m.ply").string(), out), 0);
+  EXPECT_NE(
+      test::run_command(
+          cli() + " extract " + empty.string() + " --resolution 32 --out " + (dir / "m.ply").string(), out),
+      0);
   EXPECT_NE(out.find("no surface: 35937 value(s) evaluated"), std::string::npos) << out;
-  EXPECT_NE(test::run_command(cli() + " extract " + net.string() + " --resolution 48 --out " + (dir / "m.ply").string(), out), 0);
-  EXPECT_NE(out.find("resolution 48 is not base_resolution 32 times a power of two"), std::string::npos) << out;
+  EXPECT_NE(
+      test::run_command(
+          cli() + " extract " + net.string() + " --resolution 48 --out " + (dir / "m.ply").string(), out),
+      0);
+  EXPECT_NE(out.find("resolution 48 is not base_resolution 32 times a power of two"), std::string::npos)
+      << out;
   EXPECT_FALSE(std::filesystem::exists(dir / "m.ply"));
 }
 

@@ -20,16 +20,20 @@ TEST(SynthCli, TinyPresetWritesACheckedSubject) {
   const auto data = test::shared_dir() / "data";
   const auto dir = test::temp_dir("synth-cli");
   std::string out;
-  ASSERT_EQ(test::run_command(cli() + " synth --preset tiny --frames 2 --seed 3 --body " + (data / "bodies/makehuman-cc0.glb").string() +
-                                  " --garment " + (data / "clothes/male_worksuit01.binding.json").string() + " --out " +
+  ASSERT_EQ(test::run_command(cli() + " synth --preset tiny --frames 2 --seed 3 --body " +
+                                  (data / "bodies/makehuman-cc0.glb").string() + " --garment " +
+                                  (data / "clothes/male_worksuit01.binding.json").string() + " --out " +
                                   (dir / "s").string(),
                               out),
             0)
       << out;
   EXPECT_NE(out.find("frame 2/2"), std::string::npos) << "progress per frame: " << out;
   EXPECT_NE(out.find("male_worksuit01"), std::string::npos) << out;
-  for (const char* f : {"subject.json", "scans/f0000.ply", "ground_truth/atlas.png", "ground_truth/canonical.mtl", "ground_truth/canonical.ply", "poses/f0001.json",
-                        "ground_truth/canonical.obj", "ground_truth/synth.json", "ground_truth/canonical_layers.json", "contact_sheet.png", "models/makehuman-cc0.glb"})
+  for (const char* f :
+       {"subject.json", "scans/f0000.ply", "ground_truth/atlas.png", "ground_truth/canonical.mtl",
+        "ground_truth/canonical.ply", "poses/f0001.json", "ground_truth/canonical.obj",
+        "ground_truth/synth.json", "ground_truth/canonical_layers.json", "contact_sheet.png",
+        "models/makehuman-cc0.glb"})
     EXPECT_TRUE(std::filesystem::exists(dir / "s" / f)) << f;
 
   std::string check;
@@ -49,10 +53,11 @@ TEST(SynthCli, TinyPresetWritesACheckedSubject) {
   EXPECT_EQ(ctrlavatar::read_subject(dir / "s").body.joint_map, "models/makehuman-cc0.joints.json");
 
   // The output exists now: refused without --overwrite, replaced with it.
-  EXPECT_NE(test::run_command(cli() + " synth --no-measure --body " + (data / "bodies/makehuman-cc0.glb").string() + " --out " +
-                                  (dir / "s").string(),
-                              out),
-            0);
+  EXPECT_NE(
+      test::run_command(cli() + " synth --no-measure --body " + (data / "bodies/makehuman-cc0.glb").string() +
+                            " --out " + (dir / "s").string(),
+                        out),
+      0);
   EXPECT_NE(out.find("--overwrite"), std::string::npos) << out;
 }
 
@@ -60,7 +65,10 @@ TEST(SynthCli, TinyPresetWritesACheckedSubject) {
 TEST(SynthCli, DefaultBodyIsTheBuiltInBody) {
   const auto dir = test::temp_dir("synth-cli-builtin");
   std::string out;
-  ASSERT_EQ(test::run_command(cli() + " synth --preset tiny --frames 2 --no-measure --out " + (dir / "s").string(), out), 0) << out;
+  ASSERT_EQ(test::run_command(
+                cli() + " synth --preset tiny --frames 2 --no-measure --out " + (dir / "s").string(), out),
+            0)
+      << out;
   EXPECT_NE(out.find("body builtin"), std::string::npos) << out;
   std::string check;
   EXPECT_EQ(test::run_command(cli() + " check " + (dir / "s").string(), check), 0) << check;
@@ -73,7 +81,10 @@ TEST(SynthCli, DefaultBodyIsTheBuiltInBody) {
 TEST(SynthCli, BadRequestsFailClearly) {
   const auto dir = test::temp_dir("synth-cli-bad");
   std::string out;
-  EXPECT_NE(test::run_command(cli() + " synth --no-measure --body " + (dir / "nobody.glb").string() + " --out " + (dir / "x").string(), out), 0);
+  EXPECT_NE(test::run_command(cli() + " synth --no-measure --body " + (dir / "nobody.glb").string() +
+                                  " --out " + (dir / "x").string(),
+                              out),
+            0);
   EXPECT_NE(out.find("nobody.glb"), std::string::npos) << out;
   EXPECT_NE(test::run_command(cli() + " synth --preset huge --out " + (dir / "x").string(), out), 0);
   EXPECT_FALSE(std::filesystem::exists(dir / "x"));

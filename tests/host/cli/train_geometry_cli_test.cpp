@@ -64,7 +64,10 @@ class TrainGeometryCli : public ::testing::Test {
   static void SetUpTestSuite() {
     dir_ = new fs::path(test::temp_dir("train-geometry-cli"));
     std::string out;
-    ASSERT_EQ(test::run_command(cli() + " synth --preset tiny --frames 2 --no-measure --seed 5 --out " + (*dir_ / "s").string(), out), 0)
+    ASSERT_EQ(test::run_command(cli() + " synth --preset tiny --frames 2 --no-measure --seed 5 --out " +
+                                    (*dir_ / "s").string(),
+                                out),
+              0)
         << out;
     nlohmann::json p = test::tiny_geometry_preset(24, 3);
     p["name"] = "test-kill";
@@ -74,8 +77,8 @@ class TrainGeometryCli : public ::testing::Test {
   }
   static void TearDownTestSuite() { delete dir_; }
   static std::vector<std::string> args(const std::string& out) {
-    return {"train-geometry", (*dir_ / "s").string(), "--out", (*dir_ / out).string(), "--config", (*dir_ / "kill.json").string(),
-            "--no-finish"};
+    return {"train-geometry", (*dir_ / "s").string(),         "--out",      (*dir_ / out).string(),
+            "--config",       (*dir_ / "kill.json").string(), "--no-finish"};
   }
   static fs::path* dir_;
 };
@@ -103,14 +106,16 @@ TEST_F(TrainGeometryCli, KillAtRandomMomentsThenResumeGivesTheUninterruptedBits)
     if (!fs::exists(out / kAvatarManifest)) continue;  // killed before the first checkpoint: nothing to keep
     // Whatever the moment, the manifest parses and names a checkpoint that loads.
     const AvatarManifest m = read_avatar_manifest(out);
-    EXPECT_NO_THROW(load_avatar(ctx, out)) << "after kill " << attempt << " at step " << m.training.steps_done;
+    EXPECT_NO_THROW(load_avatar(ctx, out))
+        << "after kill " << attempt << " at step " << m.training.steps_done;
   }
   EXPECT_GE(kills, 2u);
   auto a = args("killed");
   if (fs::exists(out / kAvatarManifest)) a.push_back("--resume");
   ASSERT_EQ(wait_for(spawn(a, *dir_ / "killed.log")), 0) << bytes_of(*dir_ / "killed.log");
   EXPECT_TRUE(bytes_of(out / "checkpoints/step-0000024.ckpt") == reference)
-      << "parameters after kills and resumes differ from the uninterrupted run's\n" << bytes_of(*dir_ / "killed.log");
+      << "parameters after kills and resumes differ from the uninterrupted run's\n"
+      << bytes_of(*dir_ / "killed.log");
 }
 
 TEST_F(TrainGeometryCli, ANanExitsOneNamingTheStepAndUsageErrorsExitTwo) {
@@ -122,10 +127,16 @@ TEST_F(TrainGeometryCli, ANanExitsOneNamingTheStepAndUsageErrorsExitTwo) {
   EXPECT_NE(log.find("step 5"), std::string::npos) << log;
   EXPECT_NE(log.find("step-0000003.ckpt"), std::string::npos) << log;
   std::string out;
-  EXPECT_EQ(test::run_command(cli() + " train-geometry " + (*dir_ / "s").string() + " --out x --preset nope", out), 2) << out;
+  EXPECT_EQ(
+      test::run_command(cli() + " train-geometry " + (*dir_ / "s").string() + " --out x --preset nope", out),
+      2)
+      << out;
   EXPECT_EQ(test::run_command(cli() + " train-geometry --print-preset cpu", out), 0) << out;
   EXPECT_NO_THROW(GeometryPreset::from_json(nlohmann::json::parse(out), "printed"));
-  EXPECT_EQ(test::run_command(cli() + " train-geometry " + (*dir_ / "missing").string() + " --out " + (*dir_ / "m").string(), out), 1);
+  EXPECT_EQ(test::run_command(cli() + " train-geometry " + (*dir_ / "missing").string() + " --out " +
+                                  (*dir_ / "m").string(),
+                              out),
+            1);
   EXPECT_NE(out.find("missing"), std::string::npos) << out;
 }
 

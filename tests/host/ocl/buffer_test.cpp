@@ -88,7 +88,7 @@ TEST(Buffer, SizeMismatchesAreClearErrors) {
     EXPECT_NE(m.find("15"), std::string::npos) << m;
   }
   std::vector<float> out(8);
-  EXPECT_THROW(b.download(ctx.queue(), out.data(), 8, 9), ocl::Error);   // 9 + 8 > 16
+  EXPECT_THROW(b.download(ctx.queue(), out.data(), 8, 9), ocl::Error);  // 9 + 8 > 16
   EXPECT_THROW(b.fill(ctx.queue(), 0.0f, 17, 1), ocl::Error);
   EXPECT_THROW(b.download(ctx.queue(), out.data(), 1, size_t(-1)), ocl::Error);  // overflow-safe check
   Buffer<float> small(ctx, 4, "small");

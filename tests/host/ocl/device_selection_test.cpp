@@ -33,8 +33,8 @@ TEST_F(DeviceSelection, ListsDevicesWithTheFactsThatMatter) {
     EXPECT_GT(d.max_work_group_size, 0u);
     EXPECT_NE(d.opencl_c_version.find("OpenCL C"), std::string::npos);
     const auto text = describe(d);
-    for (const char* field : {"compute units", "global memory", "local memory", "max work-group", "vector width",
-                              "OpenCL C", "fp64", "int64 atomics"})
+    for (const char* field : {"compute units", "global memory", "local memory", "max work-group",
+                              "vector width", "OpenCL C", "fp64", "int64 atomics"})
       EXPECT_NE(text.find(field), std::string::npos) << field;
   }
 }

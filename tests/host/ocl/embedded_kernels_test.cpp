@@ -19,7 +19,8 @@ TEST(EmbeddedKernels, EveryKernelFileIsEmbeddedWithIncludesExpanded) {
     EXPECT_EQ(k.source.rfind("#line 1 \"" + std::string(k.name) + "\"", 0), 0u) << k.name;
   }
   const auto reduce = kernels::source("ocl_reduce.cl");
-  EXPECT_NE(reduce.find("inline float hsum16"), std::string_view::npos) << "common.cl not expanded into ocl_reduce.cl";
+  EXPECT_NE(reduce.find("inline float hsum16"), std::string_view::npos)
+      << "common.cl not expanded into ocl_reduce.cl";
   EXPECT_NE(reduce.find("#line 1 \"common.cl\""), std::string_view::npos);
 }
 

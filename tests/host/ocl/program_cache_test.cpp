@@ -51,8 +51,8 @@ TEST(ProgramCache, MissThenHit) {
   EXPECT_EQ(build_and_run(cache), ocl::ProgramOrigin::Compiled);
   EXPECT_EQ(cache.stats().misses, 1u);
   EXPECT_EQ(cache.stats().stores, 1u);
-  const auto key = ocl::ProgramCache::key(test::context().device(), kSource,
-                                          ocl::Program::base_options(test::context()));
+  const auto key =
+      ocl::ProgramCache::key(test::context().device(), kSource, ocl::Program::base_options(test::context()));
   EXPECT_EQ(only_entry(dir), cache.entry_path(key));
 
   EXPECT_EQ(build_and_run(cache), ocl::ProgramOrigin::DiskCache);
@@ -114,14 +114,16 @@ TEST(ProgramCache, CorruptedEntryIsDetectedAndRebuilt) {
 }
 
 TEST(ProgramCache, TruncatedEntryIsDetectedAndRebuilt) {
-  corrupt_and_expect_rebuild("cache-trunc", [](const fs::path& p) { fs::resize_file(p, fs::file_size(p) / 2); });
+  corrupt_and_expect_rebuild("cache-trunc",
+                             [](const fs::path& p) { fs::resize_file(p, fs::file_size(p) / 2); });
 }
 
 TEST(ProgramCache, EmptyOrForeignEntryIsDetectedAndRebuilt) {
   corrupt_and_expect_rebuild("cache-empty", [](const fs::path& p) { fs::resize_file(p, 0); });
   corrupt_and_expect_rebuild("cache-foreign", [](const fs::path& p) {
-    std::ofstream(p, std::ios::binary | std::ios::trunc) << "not a program binary at all, but long enough to read "
-                                                            "a whole header from it without hitting the end";
+    std::ofstream(p, std::ios::binary | std::ios::trunc)
+        << "not a program binary at all, but long enough to read "
+           "a whole header from it without hitting the end";
   });
   corrupt_and_expect_rebuild("cache-appended", [](const fs::path& p) {
     std::ofstream(p, std::ios::binary | std::ios::app) << "trailing";

@@ -26,7 +26,8 @@ int main() {
   const auto x = reduce_test_data(10000000, 77);
   Buffer<float> b(*ctx, x, "probe input");
   Reducer r(*ctx);
-  const float s = r.reduce(b, ReduceOp::Sum), m = r.reduce(b, ReduceOp::Max), q = r.reduce(b, ReduceOp::SumOfSquares);
+  const float s = r.reduce(b, ReduceOp::Sum), m = r.reduce(b, ReduceOp::Max),
+              q = r.reduce(b, ReduceOp::SumOfSquares);
   std::uint32_t bs, bm, bq;
   std::memcpy(&bs, &s, 4);
   std::memcpy(&bm, &m, 4);

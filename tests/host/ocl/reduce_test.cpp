@@ -94,13 +94,13 @@ TEST_F(Reduce, BitIdenticalAcrossPoclThreadCounts) {
   auto& ctx = test::context();
   ocl::Buffer<float> b(ctx, *data, "reduce input");
   ocl::Reducer r(ctx);
-  const std::string here = "sum=" + bits(r.reduce(b, ReduceOp::Sum)) + " max=" + bits(r.reduce(b, ReduceOp::Max)) +
+  const std::string here = "sum=" + bits(r.reduce(b, ReduceOp::Sum)) +
+                           " max=" + bits(r.reduce(b, ReduceOp::Max)) +
                            " sumsq=" + bits(r.reduce(b, ReduceOp::SumOfSquares));
   for (const char* threads : {"1", "2"}) {
     std::string out;
-    const int status = test::run_command(std::string("POCL_MAX_PTHREAD_COUNT=") + threads + " " +
-                                                CTRLAVATAR_REDUCE_PROBE,
-                                            out);
+    const int status = test::run_command(
+        std::string("POCL_MAX_PTHREAD_COUNT=") + threads + " " + CTRLAVATAR_REDUCE_PROBE, out);
     ASSERT_EQ(status, 0) << out;
     const auto newline = out.find('\n');
     ASSERT_NE(newline, std::string::npos) << out;

@@ -51,12 +51,13 @@ fs::path write_motion(const fs::path& dir, int n) {
   for (int i = 0; i < n; ++i) {
     const double s = 3.0 * i / std::max(1, n - 1);  // the same range of motion at any n
     std::vector<double> body(63, 0.0);
-    body[0] = -0.5 * std::sin(1.0 + s);  // left hip
-    body[3] = 0.5 * std::sin(1.0 + s);   // right hip
-    body[9] = 0.4 * s;                   // left knee
-    body[15 * 3 + 2] = -0.6 - 0.2 * s;   // left shoulder
+    body[0] = -0.5 * std::sin(1.0 + s);                // left hip
+    body[3] = 0.5 * std::sin(1.0 + s);                 // right hip
+    body[9] = 0.4 * s;                                 // left knee
+    body[15 * 3 + 2] = -0.6 - 0.2 * s;                 // left shoulder
     body[16 * 3 + 2] = 0.3 + 0.2 * std::cos(2.0 * s);  // right shoulder
-    frames.push_back({{"global_orient", {0.0, 0.3 * s, 0.0}}, {"body_pose", body}, {"transl", {0.02 * s, 0.0, 0.05 * s}}});
+    frames.push_back(
+        {{"global_orient", {0.0, 0.3 * s, 0.0}}, {"body_pose", body}, {"transl", {0.02 * s, 0.0, 0.05 * s}}});
   }
   const fs::path p = dir / ("motion" + std::to_string(n) + ".json");
   std::ofstream(p) << nlohmann::json{{"frames", frames}, {"fps", 30}, {"up", "Y"}}.dump();
@@ -115,7 +116,8 @@ TEST(Animate, WritesPlysAndRendersPerFrameWithFinitePosesAndTheConvergenceCount)
   // The frames are posed differently (the motion moves), and differ from the canonical mesh.
   const TriangleMesh f0 = read_ply(rep.plys[0]), f2 = read_ply(rep.plys[2]);
   double moved = 0;
-  for (size_t i = 0; i < f0.positions.size(); ++i) moved = std::max(moved, double(std::abs(f0.positions[i] - f2.positions[i])));
+  for (size_t i = 0; i < f0.positions.size(); ++i)
+    moved = std::max(moved, double(std::abs(f0.positions[i] - f2.positions[i])));
   EXPECT_GT(moved, 0.05);
   for (const auto& p : rep.pngs) {
     const RgbImage img = read_rgb_image(p);
@@ -159,7 +161,8 @@ TEST(Animate, WritesPlysAndRendersPerFrameWithFinitePosesAndTheConvergenceCount)
   // A range beyond the motion names the file.
   r.first = 2;
   r.last = 5;
-  test::expect_load_error([&] { animate_avatar(test::context(), r, progress); }, t.motion.string(), "frames", "beyond");
+  test::expect_load_error([&] { animate_avatar(test::context(), r, progress); }, t.motion.string(), "frames",
+                          "beyond");
 }
 
 // The avatar glb reproduces the runtime; built once, shared with the Blender test.
@@ -204,8 +207,9 @@ TEST(ExportAvatar, PlaybackMatchesTheRuntimesPosedAvatarWithTheCanonicalBindPose
   EXPECT_GT(b.report.levels[0].posed_max, 5e-3);  // the skeleton alone does not reproduce the runtime
   for (size_t f = 0; f < 16; ++f) {
     // The reference is the poser's output, recomputed here.
-    const PosedAvatar p = poser.pose(test::context(), *a.model, a.canonical.positions, avatar_pose_condition(m.motion.frames[f]),
-                                     a.body.relative_bones(m.motion.frames[f]));
+    const PosedAvatar p =
+        poser.pose(test::context(), *a.model, a.canonical.positions,
+                   avatar_pose_condition(m.motion.frames[f]), a.body.relative_bones(m.motion.frames[f]));
     const Vertices played = pose_gltf_like(b.glb, f);
     double worst = 0, sum = 0, runtime_gap = 0;
     for (size_t v = 0; v < b.glb.vertex_count(); ++v) {
@@ -221,14 +225,16 @@ TEST(ExportAvatar, PlaybackMatchesTheRuntimesPosedAvatarWithTheCanonicalBindPose
   }
   // The rest pose is the canonical pose: inverse bind × canonical world = I, vertices = x_o.
   const Matrices4 wc = avatar_joint_worlds(a.body, a.body.canonical_pose);
-  for (size_t j = 0; j < b.glb.joint_count(); ++j) EXPECT_LT((b.glb.inverse_bind[j] * wc[j] - Eigen::Matrix4d::Identity()).norm(), 1e-9) << j;
+  for (size_t j = 0; j < b.glb.joint_count(); ++j)
+    EXPECT_LT((b.glb.inverse_bind[j] * wc[j] - Eigen::Matrix4d::Identity()).norm(), 1e-9) << j;
   for (size_t i = 0; i < a.canonical.positions.size(); ++i)
     ASSERT_EQ(b.glb.vertices(Eigen::Index(i / 3), Eigen::Index(i % 3)), double(a.canonical.positions[i]));
   // The skin: the learned weights at x_c of the canonical pose, top 4 (the largest of them kept).
   PosingOptions wo;
   wo.with_weights = true;
   AvatarPoser weigher(test::context(), wo);
-  const PosedAvatar c = weigher.pose(test::context(), *a.model, a.canonical.positions, avatar_pose_condition(a.body.canonical_pose),
+  const PosedAvatar c = weigher.pose(test::context(), *a.model, a.canonical.positions,
+                                     avatar_pose_condition(a.body.canonical_pose),
                                      a.body.relative_bones(a.body.canonical_pose));
   const size_t J = b.glb.joint_count();
   for (size_t v = 0; v < b.glb.vertex_count(); v += 97) {
@@ -240,7 +246,8 @@ TEST(ExportAvatar, PlaybackMatchesTheRuntimesPosedAvatarWithTheCanonicalBindPose
   }
   // No colour file: a neutral grey, said so.
   EXPECT_EQ(b.report.colour_source.rfind("neutral grey", 0), 0u);
-  EXPECT_NEAR(b.glb.colours(0, 0), std::pow((0.5 + 0.055) / 1.055, 2.4), 1e-12);  // sRGB 0.5 as glTF's linear COLOR_0
+  EXPECT_NEAR(b.glb.colours(0, 0), std::pow((0.5 + 0.055) / 1.055, 2.4),
+              1e-12);  // sRGB 0.5 as glTF's linear COLOR_0
   // With canonical_colors.ply (what train-texture writes): its colours by nearest vertex.
   const fs::path coloured = t.dir / "coloured-avatar";
   fs::remove_all(coloured);
@@ -280,7 +287,8 @@ TEST(ExportAvatar, PlaybackMatchesTheRuntimesPosedAvatarWithTheCanonicalBindPose
     TriangleMesh bare = a.canonical;
     bare.colors.clear();
     write_ply(coloured / "canonical_colors.ply", bare);
-    test::expect_load_error([&] { avatar_vertex_colours(ca, b.glb.vertices, source); }, "canonical_colors.ply", "vertex colours", "missing");
+    test::expect_load_error([&] { avatar_vertex_colours(ca, b.glb.vertices, source); },
+                            "canonical_colors.ply", "vertex colours", "missing");
   }
   // The CLI's path: export_avatar_glb writes the file.
   ExportRequest r;
@@ -301,15 +309,18 @@ TEST(AnimateCli, FramesViewsAndTheAvatarExport) {
   const std::string cli = CTRLAVATAR_CLI;
   const fs::path out = t.dir / "cli-anim";
   std::string log;
-  ASSERT_EQ(test::run_command(cli + " animate '" + t.avatar.string() + "' --motion '" + t.long_motion.string() +
-                                  "' --fps 15 --frames 2:4 --views back,right --resolution 48 --no-glb --out '" + out.string() + "' 2>&1",
-                              log),
-            0)
+  ASSERT_EQ(
+      test::run_command(cli + " animate '" + t.avatar.string() + "' --motion '" + t.long_motion.string() +
+                            "' --fps 15 --frames 2:4 --views back,right --resolution 48 --no-glb --out '" +
+                            out.string() + "' 2>&1",
+                        log),
+      0)
       << log;
   // 16 frames at 30 fps resampled to 15 fps: 8 frames; 2:4 keeps frames 2 and 3.
   EXPECT_NE(log.find("resampled to 8 at 15.00 fps; kept frames 2:4 (2"), std::string::npos) << log;
   EXPECT_NE(log.find("NOT converged"), std::string::npos) << log;
-  for (const char* f : {"frames/frame_000002.ply", "frames/frame_000003.ply", "renders/back_000002.png", "renders/right_000003.png"})
+  for (const char* f : {"frames/frame_000002.ply", "frames/frame_000003.ply", "renders/back_000002.png",
+                        "renders/right_000003.png"})
     EXPECT_TRUE(fs::exists(out / f)) << f << "\n" << log;
   EXPECT_FALSE(fs::exists(out / "frames/frame_000004.ply"));
   EXPECT_FALSE(fs::exists(out / "avatar.glb"));
@@ -325,12 +336,14 @@ std::string find_program(const char* env_name, const std::string& program) {
 
 TEST(ExportAvatar, BlenderPlaysTheAvatarAsOurRuntimePosesIt) {
   const std::string blender = find_program("CTRLAVATAR_BLENDER", "blender");
-  ASSERT_FALSE(blender.empty()) << "Blender is required for this test (apt-get install blender, or set CTRLAVATAR_BLENDER)";
+  ASSERT_FALSE(blender.empty())
+      << "Blender is required for this test (apt-get install blender, or set CTRLAVATAR_BLENDER)";
   const AvatarGlb& g = avatar_glb();
   const BodyExport& b = g.b;
   const fs::path json = g.glb.parent_path() / "blender.json";
   const std::string script = std::string(CTRLAVATAR_SOURCE_DIR) + "/tests/host/stages/blender_import_glb.py";
-  const std::string cmd = "'" + blender + "' -b --factory-startup --python '" + script + "' -- '" + g.glb.string() + "' '" + json.string() + "' 30 0 7 15";
+  const std::string cmd = "'" + blender + "' -b --factory-startup --python '" + script + "' -- '" +
+                          g.glb.string() + "' '" + json.string() + "' 30 0 7 15";
   std::string log;
   ASSERT_EQ(test::run_command(cmd + " 2>&1", log), 0) << log;
   std::ifstream in(json);
@@ -338,7 +351,8 @@ TEST(ExportAvatar, BlenderPlaysTheAvatarAsOurRuntimePosesIt) {
   const nlohmann::json rep = nlohmann::json::parse(in);
   EXPECT_EQ(rep["armatures"], 1);
   EXPECT_EQ(rep["bones"], 55);
-  ASSERT_EQ(rep["shape_keys"].get<std::vector<std::string>>().size(), b.glb.morph_count() + (b.glb.morph_count() ? 1 : 0));
+  ASSERT_EQ(rep["shape_keys"].get<std::vector<std::string>>().size(),
+            b.glb.morph_count() + (b.glb.morph_count() ? 1 : 0));
   // Blender may reorder vertices: match its rest positions to ours.
   const auto rest = rep["rest"].get<std::vector<std::array<double, 3>>>();
   ASSERT_EQ(rest.size(), b.glb.vertex_count());
@@ -355,7 +369,10 @@ TEST(ExportAvatar, BlenderPlaysTheAvatarAsOurRuntimePosesIt) {
       continue;
     }
     Eigen::Index arg = 0;
-    const double d = (b.glb.vertices.rowwise() - Eigen::RowVector3d(rest[i][0], rest[i][1], rest[i][2])).rowwise().norm().minCoeff(&arg);
+    const double d = (b.glb.vertices.rowwise() - Eigen::RowVector3d(rest[i][0], rest[i][1], rest[i][2]))
+                         .rowwise()
+                         .norm()
+                         .minCoeff(&arg);
     ASSERT_LT(d, 1e-6) << i;
     match[i] = size_t(arg);
   }
@@ -365,11 +382,14 @@ TEST(ExportAvatar, BlenderPlaysTheAvatarAsOurRuntimePosesIt) {
     ASSERT_EQ(pts.size(), match.size());
     double worst = 0, sum = 0;
     for (size_t i = 0; i < pts.size(); ++i) {
-      const double d = (Eigen::RowVector3d(pts[i][0], pts[i][1], pts[i][2]) - b.runtime[f].row(Eigen::Index(match[i]))).norm();
+      const double d =
+          (Eigen::RowVector3d(pts[i][0], pts[i][1], pts[i][2]) - b.runtime[f].row(Eigen::Index(match[i])))
+              .norm();
       worst = std::max(worst, d);
       sum += d;
     }
-    std::cout << "Blender frame " << f << ": vs runtime " << sum / double(pts.size()) * 1e3 << " mm mean, " << worst * 1e3 << " mm max\n";
+    std::cout << "Blender frame " << f << ": vs runtime " << sum / double(pts.size()) * 1e3 << " mm mean, "
+              << worst * 1e3 << " mm max\n";
     EXPECT_LE(worst, chosen.posed_max + 1e-4) << "frame " << f;
     EXPECT_LE(sum / double(pts.size()), 1e-3) << "frame " << f;
   }

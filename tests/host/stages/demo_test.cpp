@@ -41,9 +41,9 @@ TEST(Demo, RunsThePipelineIntoOneFolderFailsHonestlyAndResumes) {
   r.geometry_config = dir / "tiny.json";
   std::ostringstream log;
   const DemoReport first = run_demo(ctx, r, log);
-  for (const char* f : {"subject/subject.json", "avatar/avatar.json", "avatar/canonical.ply", "avatar/loss.png", "eval/metrics.json",
-                        "avatar/canonical_colors.ply", "export/avatar.glb", "report.html",
-                        "report.md", "timings.json", "device.json"})
+  for (const char* f : {"subject/subject.json", "avatar/avatar.json", "avatar/canonical.ply",
+                        "avatar/loss.png", "eval/metrics.json", "avatar/canonical_colors.ply",
+                        "export/avatar.glb", "report.html", "report.md", "timings.json", "device.json"})
     EXPECT_TRUE(fs::exists(r.out / f)) << f << "\n" << log.str();
   // Three steps cannot reach the held-out accuracy: the demo says so instead of passing.
   EXPECT_FALSE(first.ok());

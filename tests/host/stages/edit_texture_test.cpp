@@ -58,8 +58,8 @@ struct PosedView {
   std::vector<render::Camera> cameras;
 };
 
-render::RasterImages render_posed(ocl::Context& ctx, const PosedView& p, const std::vector<uint32_t>& triangles,
-                                  const std::vector<float>& colours) {
+render::RasterImages render_posed(ocl::Context& ctx, const PosedView& p,
+                                  const std::vector<uint32_t>& triangles, const std::vector<float>& colours) {
   render::RasterMesh m;
   m.positions = p.positions;
   m.triangles = triangles;
@@ -109,15 +109,20 @@ TEST(EditTexture, APaintedSquareLandsOnItsTrianglesInNewPosesAndTheRestStays) {
   // The CLI writes the same picture.
   const std::string cli = CTRLAVATAR_CLI;
   std::string out;
-  ASSERT_EQ(test::run_command(cli + " edit-texture '" + avatar.string() + "' --render-view front --resolution 64 --out '" +
-                                  (dir / "front-cli.png").string() + "'", out), 0) << out;
+  ASSERT_EQ(test::run_command(cli + " edit-texture '" + avatar.string() +
+                                  "' --render-view front --resolution 64 --out '" +
+                                  (dir / "front-cli.png").string() + "'",
+                              out),
+            0)
+      << out;
   EXPECT_EQ(geometry::read_rgb_image(dir / "front-cli.png").rgb, img.rgb);
 
   // A red square around the centre of the covered pixels' box, on covered pixels only.
   int x0 = N, x1 = -1, y0 = N, y1 = -1;
   for (int y = 0; y < N; ++y)
     for (int x = 0; x < N; ++x)
-      if (canon.ids[canon.pixel(0, x, y)] >= 0) x0 = std::min(x0, x), x1 = std::max(x1, x), y0 = std::min(y0, y), y1 = std::max(y1, y);
+      if (canon.ids[canon.pixel(0, x, y)] >= 0)
+        x0 = std::min(x0, x), x1 = std::max(x1, x), y0 = std::min(y0, y), y1 = std::max(y1, y);
   ASSERT_GE(x1, x0);
   const int cx = (x0 + x1) / 2, cy = y0 + (y1 - y0) / 3;  // the chest: a third down the box
   std::set<int32_t> painted;
@@ -145,15 +150,18 @@ TEST(EditTexture, APaintedSquareLandsOnItsTrianglesInNewPosesAndTheRestStays) {
   std::vector<PosedView> views;
   for (const auto& pose : poses) {
     PosedView v;
-    v.positions = geometry::pose_canonical_mesh(ctx, *loaded.model, poser, loaded.body, loaded.canonical.positions, pose, false);
+    v.positions = geometry::pose_canonical_mesh(ctx, *loaded.model, poser, loaded.body,
+                                                loaded.canonical.positions, pose, false);
     float lo[3] = {1e9f, 1e9f, 1e9f}, hi[3] = {-1e9f, -1e9f, -1e9f};
-    for (size_t i = 0; i < v.positions.size(); ++i) lo[i % 3] = std::min(lo[i % 3], v.positions[i]), hi[i % 3] = std::max(hi[i % 3], v.positions[i]);
+    for (size_t i = 0; i < v.positions.size(); ++i)
+      lo[i % 3] = std::min(lo[i % 3], v.positions[i]), hi[i % 3] = std::max(hi[i % 3], v.positions[i]);
     v.cameras = render::texture_views(lo, hi, N, 0.0);
     views.push_back(std::move(v));
   }
   const std::vector<float> before_colours = render::current_texture_colours(ctx, avatar);
   std::vector<render::RasterImages> before;
-  for (const auto& v : views) before.push_back(render_posed(ctx, v, loaded.canonical.triangles, before_colours));
+  for (const auto& v : views)
+    before.push_back(render_posed(ctx, v, loaded.canonical.triangles, before_colours));
 
   render::EditTextureRequest e;
   e.avatar = avatar;
@@ -168,7 +176,8 @@ TEST(EditTexture, APaintedSquareLandsOnItsTrianglesInNewPosesAndTheRestStays) {
   EXPECT_TRUE(fs::exists(report.checkpoint));
   const json m = json::parse(std::ifstream(avatar / "texture" / "texture.json"));
   EXPECT_EQ(m["edit"]["checkpoint"], "edit/field-001.ckpt");
-  EXPECT_FALSE(json::parse(std::ifstream(avatar / "texture" / "before-edit" / "texture.json")).contains("edit"));
+  EXPECT_FALSE(
+      json::parse(std::ifstream(avatar / "texture" / "before-edit" / "texture.json")).contains("edit"));
 
   // Colours are per vertex: a triangle sharing a vertex with a painted one must turn partly red, so
   // the "far" set (no shared vertex) is the one that can stay put; both are measured.
@@ -194,7 +203,8 @@ TEST(EditTexture, APaintedSquareLandsOnItsTrianglesInNewPosesAndTheRestStays) {
         ++red_px;
       } else {
         for (int c = 0; c < 3; ++c) {
-          const double d = double(after.image[3 * p + size_t(c)]) - double(before[k].image[3 * p + size_t(c)]);
+          const double d =
+              double(after.image[3 * p + size_t(c)]) - double(before[k].image[3 * p + size_t(c)]);
           sq += d * d;
           if (far(id)) sq_far += d * d;
         }
@@ -204,13 +214,16 @@ TEST(EditTexture, APaintedSquareLandsOnItsTrianglesInNewPosesAndTheRestStays) {
     }
   }
   ASSERT_GT(red_px, 10u);
-  const double mean[3] = {red_sum[0] / double(red_px), red_sum[1] / double(red_px), red_sum[2] / double(red_px)};
+  const double mean[3] = {red_sum[0] / double(red_px), red_sum[1] / double(red_px),
+                          red_sum[2] / double(red_px)};
   const double psnr = 10.0 * std::log10(1.0 / std::max(1e-12, sq / double(3 * other_px)));
   const double psnr_far = 10.0 * std::log10(1.0 / std::max(1e-12, sq_far / double(3 * far_px)));
-  std::printf("edit: %zu painted triangles, %zu/%zu/%zu painted/other/far pixels in 3 poses; mean colour (%.3f %.3f %.3f); "
-              "others PSNR %.2f dB, far (no shared vertex) %.2f dB; loss %.3f -> %.3f in %.1f s\n",
-              painted.size(), red_px, other_px, far_px, mean[0], mean[1], mean[2], psnr, psnr_far, report.first_loss,
-              report.last_loss, seconds);
+  std::printf(
+      "edit: %zu painted triangles, %zu/%zu/%zu painted/other/far pixels in 3 poses; mean colour (%.3f %.3f "
+      "%.3f); "
+      "others PSNR %.2f dB, far (no shared vertex) %.2f dB; loss %.3f -> %.3f in %.1f s\n",
+      painted.size(), red_px, other_px, far_px, mean[0], mean[1], mean[2], psnr, psnr_far, report.first_loss,
+      report.last_loss, seconds);
   EXPECT_GE(mean[0], 0.9);
   EXPECT_LE(mean[1], 0.1);
   EXPECT_LE(mean[2], 0.1);
@@ -224,12 +237,19 @@ TEST(EditTexture, APaintedSquareLandsOnItsTrianglesInNewPosesAndTheRestStays) {
 
   // A second edit through the CLI: edit-002, before-edit now holds the first edit's state; a
   // --view without its --image is refused.
-  ASSERT_EQ(test::run_command(cli + " edit-texture '" + avatar.string() + "' --view front --image '" + edited.string() +
-                                  "' --steps 2", out), 0) << out;
-  EXPECT_EQ(json::parse(std::ifstream(avatar / "texture" / "texture.json"))["edit"]["checkpoint"], "edit/field-002.ckpt");
-  EXPECT_EQ(json::parse(std::ifstream(avatar / "texture" / "before-edit" / "texture.json"))["edit"]["number"], 1);
-  EXPECT_NE(test::run_command(cli + " edit-texture '" + avatar.string() + "' --view front --view back --image '" +
-                                  edited.string() + "'", out), 0);
+  ASSERT_EQ(test::run_command(cli + " edit-texture '" + avatar.string() + "' --view front --image '" +
+                                  edited.string() + "' --steps 2",
+                              out),
+            0)
+      << out;
+  EXPECT_EQ(json::parse(std::ifstream(avatar / "texture" / "texture.json"))["edit"]["checkpoint"],
+            "edit/field-002.ckpt");
+  EXPECT_EQ(json::parse(std::ifstream(avatar / "texture" / "before-edit" / "texture.json"))["edit"]["number"],
+            1);
+  EXPECT_NE(test::run_command(cli + " edit-texture '" + avatar.string() +
+                                  "' --view front --view back --image '" + edited.string() + "'",
+                              out),
+            0);
   EXPECT_NE(out.find("give one image per view"), std::string::npos) << out;
 
   // Bad input: a non-square image, a view/size mismatch.
@@ -237,7 +257,8 @@ TEST(EditTexture, APaintedSquareLandsOnItsTrianglesInNewPosesAndTheRestStays) {
   wide.width = 8, wide.height = 4, wide.rgb.assign(8 * 4 * 3, 255);
   geometry::write_png(wide, dir / "wide.png");
   e.edits = {{"front", dir / "wide.png"}};
-  test::expect_load_error([&] { render::edit_texture(ctx, e, log); }, (dir / "wide.png").string(), "size", "not square");
+  test::expect_load_error([&] { render::edit_texture(ctx, e, log); }, (dir / "wide.png").string(), "size",
+                          "not square");
 }
 
 }  // namespace

@@ -151,7 +151,9 @@ TEST_F(Eval, EveryRowFramePartAndTheJsonShape) {
     expect_parts_shape(row["mean"], names[i] + " mean");
     // The mean is the mean of the frames.
     EXPECT_NEAR(row["mean"]["all"]["cd_mm"].get<double>(),
-                0.5 * (row["frames"][0]["all"]["cd_mm"].get<double>() + row["frames"][1]["all"]["cd_mm"].get<double>()), 1e-9);
+                0.5 * (row["frames"][0]["all"]["cd_mm"].get<double>() +
+                       row["frames"][1]["all"]["cd_mm"].get<double>()),
+                1e-9);
   }
   // The posing reports of the posed rows (not the oracle), per frame.
   for (const char* n : {"avatar", "idn_off", "baseline"}) {
@@ -183,7 +185,8 @@ TEST_F(Eval, EveryRowFramePartAndTheJsonShape) {
     EXPECT_GT(f.parts[0].nc, 0.95);
     EXPECT_GT(f.parts[0].iou_volume, 0.9);
     EXPECT_GT(f.parts[0].iou_box, 0.95);
-    for (size_t i = 1; i < kEvalParts.size(); ++i) EXPECT_TRUE(std::isfinite(f.parts[i].cd_mm)) << kEvalParts[i];
+    for (size_t i = 1; i < kEvalParts.size(); ++i)
+      EXPECT_TRUE(std::isfinite(f.parts[i].cd_mm)) << kEvalParts[i];
   }
   // The oracle beats the tiny avatar (3 steps).
   EXPECT_LT(oracle->mean[0].cd_mm, rep.row("avatar")->mean[0].cd_mm);
@@ -198,7 +201,8 @@ TEST_F(Eval, EveryRowFramePartAndTheJsonShape) {
     for (int panel = 0; panel < 3; ++panel) {
       drawn = 0;
       for (int y = 0; y < img.height; ++y)
-        for (int x = panel * 100; x < (panel + 1) * 100; ++x) drawn += img.at(x, y, 0) != 255 || img.at(x, y, 2) != 255;
+        for (int x = panel * 100; x < (panel + 1) * 100; ++x)
+          drawn += img.at(x, y, 0) != 255 || img.at(x, y, 2) != 255;
       EXPECT_GT(drawn, 200u) << png << " panel " << panel;
     }
   }
@@ -216,7 +220,8 @@ TEST_F(Eval, NoOracleWithoutGroundTruthAndBadRequestsAreRefused) {
   ASSERT_EQ(rep.rows.size(), 2u);
   EXPECT_EQ(rep.row("oracle"), nullptr);
   EXPECT_EQ(rep.row("baseline"), nullptr);
-  EXPECT_EQ(rep.row("avatar")->frames.size(), 2u);  // synth puts every 4th frame in test: both are training frames
+  EXPECT_EQ(rep.row("avatar")->frames.size(),
+            2u);  // synth puts every 4th frame in test: both are training frames
   EXPECT_EQ(rep.json["rows"].size(), 2u);
   EXPECT_TRUE(rep.images.empty());
 

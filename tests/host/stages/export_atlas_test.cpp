@@ -32,7 +32,8 @@ BodyExport grid_export() {
   const int n = 8;
   e.vertices.resize((n + 1) * (n + 1), 3);
   for (int y = 0; y <= n; ++y)
-    for (int x = 0; x <= n; ++x) e.vertices.row(y * (n + 1) + x) << x / double(n) - 0.5, y / double(n) - 0.5, 0.0;
+    for (int x = 0; x <= n; ++x)
+      e.vertices.row(y * (n + 1) + x) << x / double(n) - 0.5, y / double(n) - 0.5, 0.0;
   e.triangles.resize(2 * n * n, 3);
   for (int y = 0; y < n; ++y)
     for (int x = 0; x < n; ++x) {
@@ -57,7 +58,8 @@ render::RasterTexture mip_level(const RgbImage& image, int level) {
   t.height = image.height;
   t.channels = 3;
   t.texels.resize(image.rgb.size());
-  for (size_t i = 0; i < image.rgb.size(); ++i) t.texels[i] = static_cast<float>(srgb_to_linear(image.rgb[i] / 255.0));
+  for (size_t i = 0; i < image.rgb.size(); ++i)
+    t.texels[i] = static_cast<float>(srgb_to_linear(image.rgb[i] / 255.0));
   for (int l = 0; l < level; ++l) {
     render::RasterTexture h;
     h.width = t.width / 2;
@@ -69,7 +71,8 @@ render::RasterTexture mip_level(const RgbImage& image, int level) {
         for (int c = 0; c < 3; ++c) {
           float s = 0;
           for (int dy = 0; dy < 2; ++dy)
-            for (int dx = 0; dx < 2; ++dx) s += t.texels[static_cast<size_t>(((2 * y + dy) * t.width + 2 * x + dx) * 3 + c)];
+            for (int dx = 0; dx < 2; ++dx)
+              s += t.texels[static_cast<size_t>(((2 * y + dy) * t.width + 2 * x + dx) * 3 + c)];
           h.texels[static_cast<size_t>((y * h.width + x) * 3 + c)] = s / 4;
         }
     t = std::move(h);
@@ -84,11 +87,13 @@ struct RenderError {
 
 // The split mesh rendered with its vertex colours vs with the texture at `level` (rasterizer UVs:
 // v_r = 1 − v_glTF), over the covered pixels.
-RenderError textured_vs_vertex_colours(const SkinnedMeshExport& e, const Eigen::MatrixXd& uvs, const RgbImage& atlas, int level) {
+RenderError textured_vs_vertex_colours(const SkinnedMeshExport& e, const Eigen::MatrixXd& uvs,
+                                       const RgbImage& atlas, int level) {
   render::RasterMesh m;
   for (Eigen::Index v = 0; v < e.vertices.rows(); ++v)
     for (int k = 0; k < 3; ++k) m.positions.push_back(static_cast<float>(e.vertices(v, k)));
-  for (Eigen::Index i = 0; i < e.triangles.size(); ++i) m.triangles.push_back(static_cast<uint32_t>(e.triangles.data()[i]));
+  for (Eigen::Index i = 0; i < e.triangles.size(); ++i)
+    m.triangles.push_back(static_cast<uint32_t>(e.triangles.data()[i]));
   m.channels = 3;
   for (Eigen::Index v = 0; v < e.colours.rows(); ++v)
     for (int k = 0; k < 3; ++k) m.attributes.push_back(static_cast<float>(e.colours(v, k)));
@@ -96,15 +101,18 @@ RenderError textured_vs_vertex_colours(const SkinnedMeshExport& e, const Eigen::
     m.uvs.push_back(static_cast<float>(uvs(v, 0)));
     m.uvs.push_back(static_cast<float>(1.0 - uvs(v, 1)));
   }
-  const auto cam = render::orthographic_camera(192, 192, 0.55, Eigen::Vector3d(0, 0, 2), Eigen::Vector3d::Zero());
-  const render::RasterImages im = render::rasterize_host(m, mip_level(atlas, level), {cam}, std::vector<float>(6, 0.0f));
+  const auto cam =
+      render::orthographic_camera(192, 192, 0.55, Eigen::Vector3d(0, 0, 2), Eigen::Vector3d::Zero());
+  const render::RasterImages im =
+      render::rasterize_host(m, mip_level(atlas, level), {cam}, std::vector<float>(6, 0.0f));
   RenderError r;
   for (int y = 0; y < im.height; ++y)
     for (int x = 0; x < im.width; ++x) {
       const size_t p = im.pixel(0, x, y);
       if (im.ids[p] < 0) continue;
       for (int c = 0; c < 3; ++c) {
-        const double d = std::abs(im.image[p * 6 + static_cast<size_t>(c)] - im.image[p * 6 + 3 + static_cast<size_t>(c)]);
+        const double d =
+            std::abs(im.image[p * 6 + static_cast<size_t>(c)] - im.image[p * 6 + 3 + static_cast<size_t>(c)]);
         r.max = std::max(r.max, d);
         r.mean += d;
       }
@@ -125,10 +133,12 @@ TEST(ExportAtlas, TexturedRenderMatchesVertexColoursAtFullHalfAndQuarterSize) {
   EXPECT_EQ(b.report.atlas_size, 512);
   EXPECT_EQ(b.report.atlas_cell % 8, 0);
   // Each split vertex carries its original's colour.
-  for (Eigen::Index f = 0; f < 128; ++f) EXPECT_EQ(e.colours.row(3 * f + 1), original.row(grid_export().glb.triangles(f, 1)));
+  for (Eigen::Index f = 0; f < 128; ++f)
+    EXPECT_EQ(e.colours.row(3 * f + 1), original.row(grid_export().glb.triangles(f, 1)));
   for (int level = 0; level <= 2; ++level) {
     const RenderError r = textured_vs_vertex_colours(e, e.uvs, e.base_colour, level);
-    std::cout << "level " << level << ": mean " << r.mean << ", max " << r.max << " over " << r.pixels << " pixels\n";
+    std::cout << "level " << level << ": mean " << r.mean << ", max " << r.max << " over " << r.pixels
+              << " pixels\n";
     // The residual: 8-bit sRGB rounding, and at levels 1–2 the box filter across the kink where the
     // clamped barycentrics stop following the face's colour gradient (random colours change by up
     // to 1 across a face of 24 texels); a neighbour's colour would be off by up to 1.
@@ -144,8 +154,10 @@ TEST(ExportAtlas, TexturedRenderMatchesVertexColoursAtFullHalfAndQuarterSize) {
   img.width = img.height = 512;
   img.rgb = bake_face_atlas(l1, [&](size_t f, const Eigen::Vector3d& w) {
     Eigen::Vector3d c = Eigen::Vector3d::Zero();
-    for (int k = 0; k < 3; ++k) c += w[k] * original.row(thin.glb.triangles(static_cast<Eigen::Index>(f), k)).transpose();
-    for (int k = 0; k < 3; ++k) c[k] = c[k] <= 0.0031308 ? 12.92 * c[k] : 1.055 * std::pow(c[k], 1 / 2.4) - 0.055;
+    for (int k = 0; k < 3; ++k)
+      c += w[k] * original.row(thin.glb.triangles(static_cast<Eigen::Index>(f), k)).transpose();
+    for (int k = 0; k < 3; ++k)
+      c[k] = c[k] <= 0.0031308 ? 12.92 * c[k] : 1.055 * std::pow(c[k], 1 / 2.4) - 0.055;
     return c;
   });
   Eigen::MatrixXd uv1(3 * 128, 2);
@@ -215,7 +227,8 @@ TEST(ExportAtlas, SplitExportPlaysBackAndRoundTripsWithItsTexture) {
   EXPECT_EQ(rgb, b.glb.base_colour.rgb);
   // And our own reader decodes the same bytes.
   const auto& view = m.bufferViews[static_cast<size_t>(m.images[0].bufferView)];
-  const std::vector<uint8_t> png(m.buffers[0].data.begin() + static_cast<std::ptrdiff_t>(view.byteOffset),
-                                 m.buffers[0].data.begin() + static_cast<std::ptrdiff_t>(view.byteOffset + view.byteLength));
+  const std::vector<uint8_t> png(
+      m.buffers[0].data.begin() + static_cast<std::ptrdiff_t>(view.byteOffset),
+      m.buffers[0].data.begin() + static_cast<std::ptrdiff_t>(view.byteOffset + view.byteLength));
   EXPECT_EQ(decode_image(png, "atlas.png").rgb, b.glb.base_colour.rgb);
 }

@@ -81,8 +81,9 @@ void expect_close(const char* client, const nlohmann::json& frames, const std::v
       to_player.mean += dp / static_cast<double>(match.size());
       to_player.max = std::max(to_player.max, dp);
     }
-    std::cout << client << " frame " << f << ": vs runtime " << to_runtime.mean * 1e3 << " mm mean, " << to_runtime.max * 1e3
-              << " mm max; vs our player " << to_player.mean * 1e3 << " mm mean, " << to_player.max * 1e3 << " mm max\n";
+    std::cout << client << " frame " << f << ": vs runtime " << to_runtime.mean * 1e3 << " mm mean, "
+              << to_runtime.max * 1e3 << " mm max; vs our player " << to_player.mean * 1e3 << " mm mean, "
+              << to_player.max * 1e3 << " mm max\n";
     EXPECT_LE(to_runtime.max, chosen.posed_max + 1e-4) << client << " frame " << f;
     EXPECT_LE(to_runtime.mean, 1e-3) << client << " frame " << f;
     EXPECT_LE(to_player.max, 1e-4) << client << " frame " << f;
@@ -93,14 +94,16 @@ void expect_close(const char* client, const nlohmann::json& frames, const std::v
 
 TEST(ExportClients, BlenderPlaysTheFileAsOurRuntimePosesTheBody) {
   const std::string blender = find_program("CTRLAVATAR_BLENDER", "blender");
-  ASSERT_FALSE(blender.empty()) << "Blender is required for this test (apt-get install blender, or set CTRLAVATAR_BLENDER)";
+  ASSERT_FALSE(blender.empty())
+      << "Blender is required for this test (apt-get install blender, or set CTRLAVATAR_BLENDER)";
   const Exported& x = exported();
   const BodyExport& b = x.b;
   ASSERT_TRUE(b.report.met_tolerance) << b.report.summary;
   const auto glb = x.glb, json = x.dir / "blender.json";
   const std::vector<size_t>& frames = kFrames;
   const std::string script = std::string(CTRLAVATAR_SOURCE_DIR) + "/tests/host/stages/blender_import_glb.py";
-  std::string cmd = "'" + blender + "' -b --factory-startup --python '" + script + "' -- '" + glb.string() + "' '" + json.string() + "' 30";
+  std::string cmd = "'" + blender + "' -b --factory-startup --python '" + script + "' -- '" + glb.string() +
+                    "' '" + json.string() + "' 30";
   for (size_t f : frames) cmd += " " + std::to_string(f);
   std::string log;
   ASSERT_EQ(test::run_command(cmd + " 2>&1", log), 0) << log;
@@ -113,7 +116,8 @@ TEST(ExportClients, BlenderPlaysTheFileAsOurRuntimePosesTheBody) {
   EXPECT_EQ(rep["meshes"], 1);
   EXPECT_EQ(rep["bones"], 55);
   const auto bones = rep["bone_names"].get<std::vector<std::string>>();
-  for (const auto& name : b.glb.joint_names) EXPECT_NE(std::find(bones.begin(), bones.end(), name), bones.end()) << name;
+  for (const auto& name : b.glb.joint_names)
+    EXPECT_NE(std::find(bones.begin(), bones.end(), name), bones.end()) << name;
   EXPECT_FALSE(rep["action"].get<std::string>().empty());
   const auto keys = rep["shape_keys"].get<std::vector<std::string>>();
   ASSERT_EQ(keys.size(), b.glb.morph_count() + 1);  // Basis + one per target
@@ -133,7 +137,8 @@ TEST(ExportClients, BlenderPlaysTheFileAsOurRuntimePosesTheBody) {
   size_t inexact = 0;
   double worst_match = 0;
   for (size_t i = 0; i < rest.size(); ++i) {
-    const auto it = ours.find({static_cast<float>(rest[i][0]), static_cast<float>(rest[i][1]), static_cast<float>(rest[i][2])});
+    const auto it = ours.find(
+        {static_cast<float>(rest[i][0]), static_cast<float>(rest[i][1]), static_cast<float>(rest[i][2])});
     if (it != ours.end()) {
       match[i] = it->second;
       continue;
@@ -146,14 +151,16 @@ TEST(ExportClients, BlenderPlaysTheFileAsOurRuntimePosesTheBody) {
     worst_match = std::max(worst_match, d);
     match[i] = static_cast<size_t>(arg);
   }
-  std::cout << inexact << " of " << rest.size() << " Blender rest vertices not bit-identical to ours; farthest " << worst_match * 1e3 << " mm\n";
+  std::cout << inexact << " of " << rest.size()
+            << " Blender rest vertices not bit-identical to ours; farthest " << worst_match * 1e3 << " mm\n";
   EXPECT_LT(worst_match, 1e-6);
 
   // The evaluated mesh at three frames (flattened to x y z per vertex).
   nlohmann::json flat;
   for (size_t f : frames) {
     std::vector<double> v;
-    for (const auto& p : rep["frames"][std::to_string(f)].get<std::vector<std::array<double, 3>>>()) v.insert(v.end(), p.begin(), p.end());
+    for (const auto& p : rep["frames"][std::to_string(f)].get<std::vector<std::array<double, 3>>>())
+      v.insert(v.end(), p.begin(), p.end());
     flat[std::to_string(f)] = v;
   }
   expect_close("Blender", flat, match);
@@ -161,21 +168,27 @@ TEST(ExportClients, BlenderPlaysTheFileAsOurRuntimePosesTheBody) {
 
 TEST(ExportClients, ThreeJsPlaysTheFileAsOurRuntimePosesTheBody) {
   const std::string chromium = find_program("CTRLAVATAR_CHROMIUM", "chromium");
-  ASSERT_FALSE(chromium.empty()) << "Chromium is required for this test (apt-get install chromium libjs-three, or set CTRLAVATAR_CHROMIUM)";
-  ASSERT_TRUE(std::filesystem::exists("/usr/share/javascript/three/examples/js/loaders/GLTFLoader.js")) << "apt-get install libjs-three";
+  ASSERT_FALSE(chromium.empty()) << "Chromium is required for this test (apt-get install chromium "
+                                    "libjs-three, or set CTRLAVATAR_CHROMIUM)";
+  ASSERT_TRUE(std::filesystem::exists("/usr/share/javascript/three/examples/js/loaders/GLTFLoader.js"))
+      << "apt-get install libjs-three";
   const Exported& x = exported();
   const BodyExport& b = x.b;
   // The page, with the file, the rate and the frames filled in, beside the glb.
   std::ifstream tin(std::string(CTRLAVATAR_SOURCE_DIR) + "/tests/host/stages/threejs_play_glb.html");
   std::string page((std::istreambuf_iterator<char>(tin)), std::istreambuf_iterator<char>());
-  const auto fill = [&page](const std::string& key, const std::string& value) { page.replace(page.find(key), key.size(), value); };
+  const auto fill = [&page](const std::string& key, const std::string& value) {
+    page.replace(page.find(key), key.size(), value);
+  };
   fill("@GLB@", x.glb.filename().string());
   fill("@FPS@", "30");
   fill("@FRAMES@", "0, 11, 23");
   const auto html = x.dir / "play.html", dom = x.dir / "dom.txt";
   std::ofstream(html) << page;
   std::string log;
-  const std::string cmd = "'" + chromium + "' --headless --no-sandbox --disable-gpu --allow-file-access-from-files --virtual-time-budget=30000 --dump-dom 'file://" +
+  const std::string cmd = "'" + chromium +
+                          "' --headless --no-sandbox --disable-gpu --allow-file-access-from-files "
+                          "--virtual-time-budget=30000 --dump-dom 'file://" +
                           html.string() + "' > '" + dom.string() + "' 2>/dev/null";
   ASSERT_EQ(test::run_command(cmd, log), 0) << log;
   std::ifstream din(dom);
@@ -189,13 +202,18 @@ TEST(ExportClients, ThreeJsPlaysTheFileAsOurRuntimePosesTheBody) {
   EXPECT_EQ(rep["bones"], 55);
   EXPECT_EQ(rep["bone_names"].get<std::vector<std::string>>(), b.glb.joint_names);
   EXPECT_EQ(rep["morphs"].get<size_t>(), b.glb.morph_count());
-  EXPECT_LE(rep["morphs"].get<size_t>(), 8u);         // r111 blends at most 8 at once
-  EXPECT_FALSE(rep["morph_normals"].get<bool>());    // with morphed normals it would be 4
+  EXPECT_LE(rep["morphs"].get<size_t>(), 8u);      // r111 blends at most 8 at once
+  EXPECT_FALSE(rep["morph_normals"].get<bool>());  // with morphed normals it would be 4
   EXPECT_TRUE(rep["colours"].get<bool>());
   EXPECT_EQ(rep["animations"], 1);
   const auto tracks = rep["tracks"].get<std::vector<std::string>>();
-  EXPECT_EQ(std::count_if(tracks.begin(), tracks.end(), [](const std::string& t) { return t.find(".quaternion") != std::string::npos; }), 55);
-  EXPECT_EQ(std::count_if(tracks.begin(), tracks.end(), [](const std::string& t) { return t.find(".morphTargetInfluences") != std::string::npos; }), 1);
+  EXPECT_EQ(std::count_if(tracks.begin(), tracks.end(),
+                          [](const std::string& t) { return t.find(".quaternion") != std::string::npos; }),
+            55);
+  EXPECT_EQ(std::count_if(
+                tracks.begin(), tracks.end(),
+                [](const std::string& t) { return t.find(".morphTargetInfluences") != std::string::npos; }),
+            1);
   ASSERT_EQ(rep["vertices"].get<size_t>(), b.glb.vertex_count());
   std::vector<size_t> same(b.glb.vertex_count());  // three.js keeps the file's vertex order
   for (size_t v = 0; v < same.size(); ++v) same[v] = v;
@@ -206,7 +224,8 @@ TEST(ExportClients, ThreeJsPlaysTheFileAsOurRuntimePosesTheBody) {
 // image as the material's base colour texture. A decimated body at rest keeps it quick.
 TEST(ExportClients, BlenderImportsTheAtlasTexture) {
   const std::string blender = find_program("CTRLAVATAR_BLENDER", "blender");
-  ASSERT_FALSE(blender.empty()) << "Blender is required for this test (apt-get install blender, or set CTRLAVATAR_BLENDER)";
+  ASSERT_FALSE(blender.empty())
+      << "Blender is required for this test (apt-get install blender, or set CTRLAVATAR_BLENDER)";
   const auto dir = test::temp_dir("export-clients-atlas");
   ExportRequest r;
   r.body = "builtin";
@@ -218,7 +237,11 @@ TEST(ExportClients, BlenderImportsTheAtlasTexture) {
   const auto json = dir / "blender.json";
   const std::string script = std::string(CTRLAVATAR_SOURCE_DIR) + "/tests/host/stages/blender_import_glb.py";
   std::string log;
-  ASSERT_EQ(test::run_command("'" + blender + "' -b --factory-startup --python '" + script + "' -- '" + r.out.string() + "' '" + json.string() + "' 30 0 2>&1", log), 0) << log;
+  ASSERT_EQ(test::run_command("'" + blender + "' -b --factory-startup --python '" + script + "' -- '" +
+                                  r.out.string() + "' '" + json.string() + "' 30 0 2>&1",
+                              log),
+            0)
+      << log;
   std::ifstream in(json);
   ASSERT_TRUE(in) << "Blender wrote no report:\n" << log;
   const nlohmann::json b = nlohmann::json::parse(in);

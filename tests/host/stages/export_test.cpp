@@ -48,7 +48,8 @@ TEST(Export, MeetsTheToleranceWithAtMostEightMorphs) {
   const auto& chosen = rep.levels[rep.chosen];
   EXPECT_LE(chosen.posed_mean, 1e-3);
   EXPECT_LE(chosen.posed_max, 5e-3);
-  for (size_t l = 0; l < rep.chosen; ++l) EXPECT_TRUE(rep.levels[l].posed_mean > 1e-3 || rep.levels[l].posed_max > 5e-3) << "K not the smallest";
+  for (size_t l = 0; l < rep.chosen; ++l)
+    EXPECT_TRUE(rep.levels[l].posed_mean > 1e-3 || rep.levels[l].posed_max > 5e-3) << "K not the smallest";
   EXPECT_LE(b.glb.morph_count(), 8u);
   EXPECT_EQ(b.glb.morph_count(), chosen.targets);
   EXPECT_GE(b.glb.morph_weights.minCoeff(), 0.0);
@@ -58,7 +59,8 @@ TEST(Export, MeetsTheToleranceWithAtMostEightMorphs) {
   EXPECT_LT(rep.truncation_mean, 1e-3);
   // Our player reproduces the report's numbers.
   double worst = 0;
-  for (size_t f = 0; f < rep.frames; ++f) worst = std::max(worst, max_distance(pose_gltf_like(b.glb, f), b.runtime[f]));
+  for (size_t f = 0; f < rep.frames; ++f)
+    worst = std::max(worst, max_distance(pose_gltf_like(b.glb, f), b.runtime[f]));
   EXPECT_NEAR(worst, chosen.posed_max, 1e-12);
   std::cout << rep.summary << '\n';
 }
@@ -79,11 +81,14 @@ TEST(Export, AnIndependentReaderPlaysTheFileBackAsOurPlayerDoes) {
   for (size_t f : {size_t(0), size_t(7), size_t(23)}) {
     const double t = static_cast<double>(f) / rep.fps;
     BodyModel at = m.body;
-    at.template_vertices = apply_blend_shapes(m.body.template_vertices, m.body.shape, b.glb.morph_weights.row(static_cast<Eigen::Index>(f)).transpose());
+    at.template_vertices =
+        apply_blend_shapes(m.body.template_vertices, m.body.shape,
+                           b.glb.morph_weights.row(static_cast<Eigen::Index>(f)).transpose());
     const PosedBody posed = pose_body(at, m.animations[0].sample(m.body, t));
     const Vertices ours = pose_gltf_like(b.glb, f);
     EXPECT_LT(max_distance(posed.vertices, ours), 2e-6) << "frame " << f;  // float storage, two evaluators
-    EXPECT_LE(max_distance(posed.vertices, b.runtime[f]), rep.levels[rep.chosen].posed_max + 2e-6) << "frame " << f;
+    EXPECT_LE(max_distance(posed.vertices, b.runtime[f]), rep.levels[rep.chosen].posed_max + 2e-6)
+        << "frame " << f;
   }
 }
 
@@ -132,5 +137,6 @@ TEST(Export, SmplxBodyPoseCorrectivesBecomeMorphs) {
   const auto& chosen = b.report.levels[b.report.chosen];
   EXPECT_LT(chosen.posed_max, b.report.levels[0].posed_max);
   EXPECT_LE(b.glb.morph_count(), 8u);
-  for (size_t f = 0; f < b.report.frames; ++f) EXPECT_LE(max_distance(pose_gltf_like(b.glb, f), b.runtime[f]), chosen.posed_max + 1e-12);
+  for (size_t f = 0; f < b.report.frames; ++f)
+    EXPECT_LE(max_distance(pose_gltf_like(b.glb, f), b.runtime[f]), chosen.posed_max + 1e-12);
 }

@@ -60,8 +60,8 @@ TEST(GeometryAccuracy, TrainingReachesTheMeasuredHeldOutAccuracy) {
     EXPECT_TRUE(report.complete) << log.str();
     EXPECT_TRUE(report.accuracy.has_value()) << log.str();
     EXPECT_GT(report.accuracy_points, 1000u) << log.str();
-    std::printf("%zu steps: held-out accuracy %.4f on %zu points, %.1f s\n", steps, report.accuracy.value_or(-1),
-                report.accuracy_points, report.seconds);
+    std::printf("%zu steps: held-out accuracy %.4f on %zu points, %.1f s\n", steps,
+                report.accuracy.value_or(-1), report.accuracy_points, report.seconds);
     return report.accuracy.value_or(0.0);
   };
   const double trained = train(200);

@@ -1,8 +1,8 @@
 // The report's viewer in a real browser: a small skinned, animated glb (a box on two joints, the
 // upper joint turning 0° → 90° about Z over 2 s; written here with tinygltf, not by the exporter),
 // a report around it, report.html opened in headless Chromium (SwiftShader WebGL) at two fixed
-// times (?t=..&freeze=1&viewer=only&size=640x480), each screenshot's silhouette compared with our rasterizer's
-// render of the same skinned box through three.js's own camera (the page logs its projection and
+// times (?t=..&freeze=1&viewer=only&size=640x480), each screenshot's silhouette compared with our
+// rasterizer's render of the same skinned box through three.js's own camera (the page logs its projection and
 // view matrices): IoU ≥ 0.95 at both times, the two times differ (it plays), the page logs no
 // error or warning and says it is ready (and a broken glb is an error it sees). Chromium missing
 // is a failure, not a skip.
@@ -39,8 +39,8 @@ using namespace ctrlavatar;
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
-constexpr double kBendY = 0.5;        // the upper joint's height
-constexpr double kDuration = 2.0;     // seconds for 0° → 90°
+constexpr double kBendY = 0.5;     // the upper joint's height
+constexpr double kDuration = 2.0;  // seconds for 0° → 90°
 constexpr int kWidth = 640, kHeight = 480;
 
 // The box: x, z in ±0.1, y in [0, 1], 10 rings of 4 corners, capped; weights blend from the
@@ -70,7 +70,7 @@ BoxMesh make_box() {
       const int a = 4 * r + k, b = 4 * r + (k + 1) % 4;
       quad(a, b, b + 4, a + 4);
     }
-  quad(0, 3, 2, 1);                                      // bottom, facing −y
+  quad(0, 3, 2, 1);                                              // bottom, facing −y
   quad(4 * rings, 4 * rings + 1, 4 * rings + 2, 4 * rings + 3);  // top, facing +y
   return box;
 }
@@ -80,7 +80,8 @@ double bend_angle(double t) { return 0.5 * kPi * std::clamp(t / kDuration, 0.0, 
 // LBS as three.js does it: v' = Σ w_j (joint_j world) (inverse bind_j) v; joint 0 is the identity,
 // joint 1 is T(0, 0.5, 0) Rz(a) with inverse bind T(0, −0.5, 0).
 std::vector<float> skinned_positions(const BoxMesh& box, double t) {
-  const Eigen::Affine3d upper = Eigen::Translation3d(0, kBendY, 0) * Eigen::AngleAxisd(bend_angle(t), Eigen::Vector3d::UnitZ()) *
+  const Eigen::Affine3d upper = Eigen::Translation3d(0, kBendY, 0) *
+                                Eigen::AngleAxisd(bend_angle(t), Eigen::Vector3d::UnitZ()) *
                                 Eigen::Translation3d(0, -kBendY, 0);
   std::vector<float> out;
   for (size_t i = 0; i < box.positions.size(); ++i) {
@@ -93,8 +94,8 @@ std::vector<float> skinned_positions(const BoxMesh& box, double t) {
 }
 
 template <typename T>
-int add_accessor(tinygltf::Model& m, const std::vector<T>& data, int component, int type, size_t count, int target = 0,
-                 std::vector<double> min = {}, std::vector<double> max = {}) {
+int add_accessor(tinygltf::Model& m, const std::vector<T>& data, int component, int type, size_t count,
+                 int target = 0, std::vector<double> min = {}, std::vector<double> max = {}) {
   tinygltf::Buffer& buffer = m.buffers[0];
   while (buffer.data.size() % 4) buffer.data.push_back(0);
   tinygltf::BufferView view;
@@ -125,7 +126,12 @@ void write_skinned_box_glb(const BoxMesh& box, const fs::path& path) {
   std::vector<float> positions, normals;
   for (const auto& p : box.positions) {
     positions.insert(positions.end(), {p.x(), p.y(), p.z()});
-    const Eigen::Vector3f out = Eigen::Vector3f(p.x(), p.y() <= 0 ? -0.5f : p.y() >= 1 ? 0.5f : 0.0f, p.z()).normalized();
+    const Eigen::Vector3f out = Eigen::Vector3f(p.x(),
+                                                p.y() <= 0   ? -0.5f
+                                                : p.y() >= 1 ? 0.5f
+                                                             : 0.0f,
+                                                p.z())
+                                    .normalized();
     normals.insert(normals.end(), {out.x(), out.y(), out.z()});
   }
   std::vector<uint8_t> joints;
@@ -136,13 +142,16 @@ void write_skinned_box_glb(const BoxMesh& box, const fs::path& path) {
   }
   tinygltf::Primitive prim;
   prim.mode = TINYGLTF_MODE_TRIANGLES;
-  prim.attributes["POSITION"] = add_accessor(m, positions, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3, n, TINYGLTF_TARGET_ARRAY_BUFFER,
-                                             {-0.1, 0, -0.1}, {0.1, 1, 0.1});
-  prim.attributes["NORMAL"] = add_accessor(m, normals, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3, n, TINYGLTF_TARGET_ARRAY_BUFFER);
-  prim.attributes["JOINTS_0"] = add_accessor(m, joints, TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE, TINYGLTF_TYPE_VEC4, n, TINYGLTF_TARGET_ARRAY_BUFFER);
-  prim.attributes["WEIGHTS_0"] = add_accessor(m, weights, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC4, n, TINYGLTF_TARGET_ARRAY_BUFFER);
-  prim.indices = add_accessor(m, box.triangles, TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT, TINYGLTF_TYPE_SCALAR, box.triangles.size(),
-                              TINYGLTF_TARGET_ELEMENT_ARRAY_BUFFER);
+  prim.attributes["POSITION"] = add_accessor(m, positions, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3,
+                                             n, TINYGLTF_TARGET_ARRAY_BUFFER, {-0.1, 0, -0.1}, {0.1, 1, 0.1});
+  prim.attributes["NORMAL"] = add_accessor(m, normals, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3, n,
+                                           TINYGLTF_TARGET_ARRAY_BUFFER);
+  prim.attributes["JOINTS_0"] = add_accessor(m, joints, TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE,
+                                             TINYGLTF_TYPE_VEC4, n, TINYGLTF_TARGET_ARRAY_BUFFER);
+  prim.attributes["WEIGHTS_0"] = add_accessor(m, weights, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC4,
+                                              n, TINYGLTF_TARGET_ARRAY_BUFFER);
+  prim.indices = add_accessor(m, box.triangles, TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT, TINYGLTF_TYPE_SCALAR,
+                              box.triangles.size(), TINYGLTF_TARGET_ELEMENT_ARRAY_BUFFER);
   tinygltf::Material material;
   material.name = "red";
   material.pbrMetallicRoughness.baseColorFactor = {0.8, 0.1, 0.1, 1.0};
@@ -163,18 +172,23 @@ void write_skinned_box_glb(const BoxMesh& box, const fs::path& path) {
   body.mesh = 0;
   body.skin = 0;
   m.nodes = {root, bend, body};
-  const std::vector<float> inverse_bind = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1,                         // joint 0
-                                           1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, -static_cast<float>(kBendY), 0, 1};  // joint 1
+  const std::vector<float> inverse_bind = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0,
+                                           0, 1,  // joint 0
+                                           1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, -static_cast<float>(kBendY),
+                                           0, 1};  // joint 1
   tinygltf::Skin skin;
   skin.joints = {0, 1};
   skin.skeleton = 0;
-  skin.inverseBindMatrices = add_accessor(m, inverse_bind, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_MAT4, 2);
+  skin.inverseBindMatrices =
+      add_accessor(m, inverse_bind, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_MAT4, 2);
   m.skins.push_back(skin);
 
   const float s = static_cast<float>(std::sin(kPi / 4)), c = static_cast<float>(std::cos(kPi / 4));
-  const std::vector<float> times = {0.0f, static_cast<float>(kDuration)}, rotations = {0, 0, 0, 1, 0, 0, s, c};
+  const std::vector<float> times = {0.0f, static_cast<float>(kDuration)},
+                           rotations = {0, 0, 0, 1, 0, 0, s, c};
   tinygltf::AnimationSampler sampler;
-  sampler.input = add_accessor(m, times, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_SCALAR, 2, 0, {0.0}, {kDuration});
+  sampler.input =
+      add_accessor(m, times, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_SCALAR, 2, 0, {0.0}, {kDuration});
   sampler.output = add_accessor(m, rotations, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC4, 2);
   sampler.interpolation = "LINEAR";
   tinygltf::AnimationChannel channel;
@@ -217,10 +231,13 @@ BrowserShot screenshot(const std::string& chromium, const fs::path& html, double
   std::ostringstream cmd;
   // Its own profile (tests run side by side), no sandbox (CI runs as root), SwiftShader WebGL,
   // virtual time so the screenshot waits for the page's scripts and the glb's promises.
-  cmd << "timeout 90 '" << chromium << "' --headless --no-sandbox --disable-gpu-sandbox --use-angle=swiftshader --enable-unsafe-swiftshader"
-      << " --user-data-dir='" << (work / "profile").string() << "' --no-first-run --hide-scrollbars --enable-logging=stderr --v=0"
-      << " --window-size=" << kWidth << "," << kHeight << " --virtual-time-budget=10000 --screenshot='" << png.string() << "' 'file://"
-      << html.string() << "?t=" << t << "&freeze=1&viewer=only&size=" << kWidth << "x" << kHeight << "' > '" << log.string() << "' 2>&1";
+  cmd << "timeout 90 '" << chromium
+      << "' --headless --no-sandbox --disable-gpu-sandbox --use-angle=swiftshader --enable-unsafe-swiftshader"
+      << " --user-data-dir='" << (work / "profile").string()
+      << "' --no-first-run --hide-scrollbars --enable-logging=stderr --v=0"
+      << " --window-size=" << kWidth << "," << kHeight << " --virtual-time-budget=10000 --screenshot='"
+      << png.string() << "' 'file://" << html.string() << "?t=" << t
+      << "&freeze=1&viewer=only&size=" << kWidth << "x" << kHeight << "' > '" << log.string() << "' 2>&1";
   const int status = std::system(cmd.str().c_str());
   std::ifstream in(log);
   std::stringstream s;
@@ -246,7 +263,8 @@ BrowserShot screenshot(const std::string& chromium, const fs::path& html, double
 
 // Our camera from three.js's column-major projection P and view V (see the top of the file).
 render::Camera camera_from_three(const nlohmann::json& j) {
-  const std::vector<double> p = j.at("projection").get<std::vector<double>>(), v = j.at("view").get<std::vector<double>>();
+  const std::vector<double> p = j.at("projection").get<std::vector<double>>(),
+                            v = j.at("view").get<std::vector<double>>();
   render::Camera cam;
   cam.name = "three";
   cam.projection = render::Projection::Perspective;
@@ -273,7 +291,8 @@ std::vector<uint8_t> browser_silhouette(const geometry::RgbImage& image) {
   for (int y = 0; y < image.height; ++y)
     for (int x = 0; x < image.width; ++x) {
       int diff = 0;
-      for (int c = 0; c < 3; ++c) diff = std::max(diff, std::abs(int(image.at(x, y, c)) - 240));  // background #f0f0f0
+      for (int c = 0; c < 3; ++c)
+        diff = std::max(diff, std::abs(int(image.at(x, y, c)) - 240));  // background #f0f0f0
       mask[static_cast<size_t>(y) * static_cast<size_t>(image.width) + static_cast<size_t>(x)] = diff > 24;
     }
   return mask;
@@ -312,8 +331,10 @@ size_t area(const std::vector<uint8_t>& m) {
 
 TEST(ReportBrowser, ViewerMatchesOurRasterizerAndPlays) {
   const std::string chromium = find_chromium();
-  ASSERT_FALSE(chromium.empty()) << "no chromium (apt-get install chromium, or set CTRLAVATAR_CHROMIUM): the viewer cannot be checked";
-  ASSERT_TRUE(fs::is_regular_file("/usr/share/javascript/three/three.min.js")) << "no three.js (apt-get install libjs-three)";
+  ASSERT_FALSE(chromium.empty())
+      << "no chromium (apt-get install chromium, or set CTRLAVATAR_CHROMIUM): the viewer cannot be checked";
+  ASSERT_TRUE(fs::is_regular_file("/usr/share/javascript/three/three.min.js"))
+      << "no three.js (apt-get install libjs-three)";
 
   const fs::path dir = test::temp_dir("report_browser");
   const BoxMesh box = make_box();
@@ -344,7 +365,8 @@ TEST(ReportBrowser, ViewerMatchesOurRasterizerAndPlays) {
     EXPECT_GT(area(ours), 5000u) << "the box is too small in the frame to compare";
     const double overlap = iou(seen, ours);
     EXPECT_GE(overlap, 0.95) << "browser " << area(seen) << " px, ours " << area(ours) << " px";
-    std::cout << "t = " << t << ": IoU " << overlap << " (browser " << area(seen) << " px, ours " << area(ours) << " px)\n";
+    std::cout << "t = " << t << ": IoU " << overlap << " (browser " << area(seen) << " px, ours "
+              << area(ours) << " px)\n";
     // The same mesh in its rest pose is a different silhouette: the comparison sees the pose.
     EXPECT_LT(iou(seen, our_silhouette(box, 0.0, camera_from_three(shot.camera))), 0.9);
     browser.push_back(seen);
@@ -360,7 +382,8 @@ TEST(ReportBrowser, ABrokenGlbIsAVisibleError) {
   ASSERT_FALSE(chromium.empty()) << "no chromium (apt-get install chromium, or set CTRLAVATAR_CHROMIUM)";
   const fs::path dir = test::temp_dir("report_browser_broken");
   fs::create_directories(dir / "demo/export");
-  std::ofstream(dir / "demo/export/avatar.glb", std::ios::binary) << std::string("glTF\x02\0\0\0\x20\0\0\0", 12) << "not a chunk at all..";
+  std::ofstream(dir / "demo/export/avatar.glb", std::ios::binary)
+      << std::string("glTF\x02\0\0\0\x20\0\0\0", 12) << "not a chunk at all..";
   ReportRequest request;
   request.dir = dir / "demo";
   const ReportSummary summary = write_report(request);

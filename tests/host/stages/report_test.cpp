@@ -21,7 +21,8 @@ using namespace ctrlavatar;
 namespace {
 
 fs::path fresh_dir(const std::string& name) {
-  const fs::path dir = fs::temp_directory_path() / ("ctrlavatar_report_test_" + std::to_string(::getpid())) / name;
+  const fs::path dir =
+      fs::temp_directory_path() / ("ctrlavatar_report_test_" + std::to_string(::getpid())) / name;
   fs::remove_all(dir);
   fs::create_directories(dir);
   return dir;
@@ -94,7 +95,8 @@ TEST(Report, EmptyFolderNamesEveryPartAsNotBuilt) {
     EXPECT_NE(md.find("**not built:** " + line), std::string::npos) << line;
     EXPECT_NE(html.find("not built: "), std::string::npos);
   }
-  for (const char* stage : {"ctrlavatar synth", "ctrlavatar train-geometry --no-idn", "the evaluation stage", "the export stage"})
+  for (const char* stage :
+       {"ctrlavatar synth", "ctrlavatar train-geometry --no-idn", "the evaluation stage", "the export stage"})
     EXPECT_NE(md.find(stage), std::string::npos) << stage;
   EXPECT_EQ(md.find("!["), std::string::npos) << "a picture in a report of nothing";
   EXPECT_EQ(html.find("<img"), std::string::npos);
@@ -106,11 +108,16 @@ TEST(Report, ShowsPartsByRelativePathsAndChecksThresholds) {
   write(dir / "subject/subject.json", R"({"format": "ctrlavatar-subject", "body_model": {"type": "builtin"},
     "frames": [{"name": "a"}, {"name": "b"}], "split": {"train": ["a"], "test": ["b"]}})");
   small_png(dir / "subject/contact_sheet.png");
-  write(dir / "subject/ground_truth/canonical.ply", "ply\nformat binary_little_endian 1.0\nelement vertex 123\nproperty float x\nelement face 45\nend_header\n");
-  write(dir / "avatar/avatar.json", R"({"format": "ctrlavatar-avatar", "idn": true, "networks": {"occupancy": "occupancy.ckpt"}})");
-  write(dir / "avatar/loss.jsonl", "{\"step\": 0, \"total\": 2.0}\n{\"step\": 10, \"total\": 1.0}\n{\"step\": 20, \"tot");
+  write(dir / "subject/ground_truth/canonical.ply",
+        "ply\nformat binary_little_endian 1.0\nelement vertex 123\nproperty float x\nelement face "
+        "45\nend_header\n");
+  write(dir / "avatar/avatar.json",
+        R"({"format": "ctrlavatar-avatar", "idn": true, "networks": {"occupancy": "occupancy.ckpt"}})");
+  write(dir / "avatar/loss.jsonl",
+        "{\"step\": 0, \"total\": 2.0}\n{\"step\": 10, \"total\": 1.0}\n{\"step\": 20, \"tot");
   write(dir / "eval/metrics.json", kMetrics);
-  for (int i = 0; i < 20; ++i) small_png(dir / "animation/frames" / ("f" + std::to_string(1000 + i) + ".png"));
+  for (int i = 0; i < 20; ++i)
+    small_png(dir / "animation/frames" / ("f" + std::to_string(1000 + i) + ".png"));
   small_png(dir / "texture/renders/front.png");
   write(dir / "timings.json", R"({"stages": {"synth": 10.5, "train-geometry": 100}})");
   write(dir / "device.json", R"({"device": "pthread-AMD EPYC", "peak_gflops": 150.5, "bandwidth_gbs": 20})");
@@ -125,7 +132,8 @@ TEST(Report, ShowsPartsByRelativePathsAndChecksThresholds) {
   // Every picture is a relative path to a file that exists under DIR.
   const std::regex picture(R"(!\[[^\]]*\]\(([^)]+)\))");
   size_t pictures = 0;
-  for (auto it = std::sregex_iterator(md.begin(), md.end(), picture); it != std::sregex_iterator(); ++it, ++pictures) {
+  for (auto it = std::sregex_iterator(md.begin(), md.end(), picture); it != std::sregex_iterator();
+       ++it, ++pictures) {
     const fs::path p = (*it)[1].str();
     EXPECT_TRUE(p.is_relative()) << p;
     EXPECT_TRUE(fs::is_regular_file(dir / p)) << p;
@@ -140,9 +148,12 @@ TEST(Report, ShowsPartsByRelativePathsAndChecksThresholds) {
   EXPECT_NE(md.find("| total | 110.5 |"), std::string::npos);
   EXPECT_NE(md.find("| device | pthread-AMD EPYC |"), std::string::npos);
   EXPECT_NE(md.find("| networks.occupancy | occupancy.ckpt |"), std::string::npos);
-  EXPECT_NE(md.find("| avatar | 5.25 | 31.00 | 0.951 | 0.970 | 9.00 | 20.00 | 0.800 | — |"), std::string::npos) << md;
+  EXPECT_NE(md.find("| avatar | 5.25 | 31.00 | 0.951 | 0.970 | 9.00 | 20.00 | 0.800 | — |"),
+            std::string::npos)
+      << md;
 
-  // Parts still missing: avatar_no_idn, avatar's canonical.ply, texture loss, export; the viewer is not there.
+  // Parts still missing: avatar_no_idn, avatar's canonical.ply, texture loss, export; the viewer is not
+  // there.
   EXPECT_FALSE(s.viewer);
   EXPECT_NE(md.find("**not built:** avatar_no_idn/"), std::string::npos);
   EXPECT_NE(md.find("**not built:** avatar/canonical.ply"), std::string::npos);
@@ -179,7 +190,8 @@ TEST(Report, UnreadableFilesAreNamedAndTheReportIsStillWritten) {
   const ReportSummary s = write_report(request);
   ASSERT_EQ(s.problems.size(), 4u);
   const std::string md = read(dir / "report.md");
-  for (const char* file : {"eval/metrics.json: is not valid JSON", "timings.json: no stage", "avatar/loss.jsonl", "export/avatar.glb: is not a binary glTF"})
+  for (const char* file : {"eval/metrics.json: is not valid JSON", "timings.json: no stage",
+                           "avatar/loss.jsonl", "export/avatar.glb: is not a binary glTF"})
     EXPECT_NE(md.find(std::string("**unreadable:** ") + file), std::string::npos) << file;
   EXPECT_NE(md.find("line 2"), std::string::npos) << "the bad jsonl line is named";
   EXPECT_TRUE(fs::is_regular_file(dir / "report.html"));
@@ -194,8 +206,9 @@ TEST(Report, EmbedsTheGlbForTheViewer) {
   request.dir = dir;
   request.three_dir = three;
   // Lengths 13, 14 and 15: every base64 padding case.
-  for (const std::string& glb : {std::string("glTF\x02\0\0\0\x0d\0\0\0\xff", 13), std::string("glTF\x02\0\0\0\x0e\0\0\0\x80\x01", 14),
-                                 std::string("glTF\x02\0\0\0\x0f\0\0\0abc", 15)}) {
+  for (const std::string& glb :
+       {std::string("glTF\x02\0\0\0\x0d\0\0\0\xff", 13), std::string("glTF\x02\0\0\0\x0e\0\0\0\x80\x01", 14),
+        std::string("glTF\x02\0\0\0\x0f\0\0\0abc", 15)}) {
     write(dir / "export/avatar.glb", glb);
     const ReportSummary s = write_report(request);
     EXPECT_TRUE(s.viewer);
@@ -226,7 +239,9 @@ TEST(Report, RefusesAMissingFolder) {
 namespace {
 // The scratch folders go when the tests end.
 struct RemoveScratch : ::testing::Environment {
-  void TearDown() override { fs::remove_all(fs::temp_directory_path() / ("ctrlavatar_report_test_" + std::to_string(::getpid()))); }
+  void TearDown() override {
+    fs::remove_all(fs::temp_directory_path() / ("ctrlavatar_report_test_" + std::to_string(::getpid())));
+  }
 };
 const auto* const kRemoveScratch = ::testing::AddGlobalTestEnvironment(new RemoveScratch);
 }  // namespace

@@ -56,15 +56,19 @@ TEST(Synth, TinySubjectIsDeterministicAndChecked) {
   std::printf("%s", log.str().c_str());
 
   const auto a = folder_bytes(dir / "a"), b = folder_bytes(dir / "b"), c = folder_bytes(dir / "c");
-  ASSERT_GE(a.size(), 15u);  // subject.json, 4 scans, 4 poses, 6 ground truth (atlas, mtl, obj, ply, 2 json), contact sheet
+  ASSERT_GE(
+      a.size(),
+      15u);  // subject.json, 4 scans, 4 poses, 6 ground truth (atlas, mtl, obj, ply, 2 json), contact sheet
   EXPECT_EQ(a.size(), b.size());
   for (const auto& [name, bytes] : a) {
     ASSERT_TRUE(b.count(name)) << name;
     EXPECT_TRUE(bytes == b.at(name)) << name << " differs between two runs with the same seed";
   }
-  for (const char* name : {"ground_truth/atlas.png", "scans/f0003.ply", "poses/f0002.json", "ground_truth/canonical.obj", "contact_sheet.png"})
+  for (const char* name : {"ground_truth/atlas.png", "scans/f0003.ply", "poses/f0002.json",
+                           "ground_truth/canonical.obj", "contact_sheet.png"})
     EXPECT_FALSE(a.at(name) == c.at(name)) << name << " is the same for another seed";
-  EXPECT_FALSE(std::filesystem::exists(dir / (".a.tmp-" + std::to_string(::getpid())))) << "temporary folder left behind";
+  EXPECT_FALSE(std::filesystem::exists(dir / (".a.tmp-" + std::to_string(::getpid()))))
+      << "temporary folder left behind";
 
   const auto problems = check_subject(dir / "a");
   for (const auto& p : problems) ADD_FAILURE() << p.text();

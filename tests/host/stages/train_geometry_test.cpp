@@ -86,13 +86,16 @@ TEST(GeometryPresets, ShippedPresetsParseRoundTripAndRefuseBadKeys) {
 
   nlohmann::json j = geometry_preset("cpu").to_json();
   j["training"]["stepz"] = 3;
-  test::expect_load_error([&] { GeometryPreset::from_json(j, "bad.json"); }, "bad.json", "training.stepz", "unknown key");
+  test::expect_load_error([&] { GeometryPreset::from_json(j, "bad.json"); }, "bad.json", "training.stepz",
+                          "unknown key");
   j = geometry_preset("cpu").to_json();
   j["sampling"].erase("noise");
-  test::expect_load_error([&] { GeometryPreset::from_json(j, "bad.json"); }, "bad.json", "sampling.noise", "missing");
+  test::expect_load_error([&] { GeometryPreset::from_json(j, "bad.json"); }, "bad.json", "sampling.noise",
+                          "missing");
   j = geometry_preset("cpu").to_json();
   j["training"]["lr"] = -1;
-  test::expect_load_error([&] { GeometryPreset::from_json(j, "bad.json"); }, "bad.json", "training.lr", "must be a number");
+  test::expect_load_error([&] { GeometryPreset::from_json(j, "bad.json"); }, "bad.json", "training.lr",
+                          "must be a number");
   EXPECT_THROW(geometry_preset("gpu"), std::invalid_argument);
 }
 
@@ -116,8 +119,10 @@ TEST_F(TrainGeometry, FramesBonesTakeTheCanonicalBodyOntoTheFit) {
     for (size_t v = 0; v < V; ++v) {
       Eigen::Matrix4d t = Eigen::Matrix4d::Zero();
       for (size_t j = 0; j < J; ++j)
-        if (w(Eigen::Index(v), Eigen::Index(j)) != 0) t += w(Eigen::Index(v), Eigen::Index(j)) * from_affine12(&bones[12 * j]);
-      const Eigen::Vector4d x(b.canonical_vertices[3 * v], b.canonical_vertices[3 * v + 1], b.canonical_vertices[3 * v + 2], 1.0);
+        if (w(Eigen::Index(v), Eigen::Index(j)) != 0)
+          t += w(Eigen::Index(v), Eigen::Index(j)) * from_affine12(&bones[12 * j]);
+      const Eigen::Vector4d x(b.canonical_vertices[3 * v], b.canonical_vertices[3 * v + 1],
+                              b.canonical_vertices[3 * v + 2], 1.0);
       const double d = ((t * x).head<3>() - fit.vertices.row(Eigen::Index(v)).transpose()).norm();
       worst = std::max(worst, d);
       total += d;
@@ -126,8 +131,8 @@ TEST_F(TrainGeometry, FramesBonesTakeTheCanonicalBodyOntoTheFit) {
     // Skinning the already-skinned canonical body blends twice where weights mix (the hips the Da
     // pose opens): the method's approximation, which the learned skinning field absorbs. Elsewhere
     // the two agree; a wrong bone (a frame or order mistake) would move whole limbs by decimetres.
-    std::printf("%s: canonical LBS vs fit: mean %.2f mm, max %.1f mm, %zu of %zu vertices beyond 5 mm\n", frame.name.c_str(),
-                1e3 * total / double(V), 1e3 * worst, far, V);
+    std::printf("%s: canonical LBS vs fit: mean %.2f mm, max %.1f mm, %zu of %zu vertices beyond 5 mm\n",
+                frame.name.c_str(), 1e3 * total / double(V), 1e3 * worst, far, V);
     EXPECT_LT(total / double(V), 1e-3) << frame.name;
     EXPECT_LT(worst, 0.05) << frame.name;
     EXPECT_LT(double(far), 0.05 * double(V)) << frame.name;
@@ -183,7 +188,8 @@ TEST_F(TrainGeometry, TheBodyPriorPutsTheCanonicalBodyInside) {
   box.lower = Eigen::Vector3d(lo[0], lo[1], lo[2]);
   box.upper = Eigen::Vector3d(hi[0], hi[1], hi[2]);
   const BodyPriorReport r = fit_body_prior(ctx, model, b, box, preset.prior, 3);
-  std::printf("prior: pool accuracy %.4f, skinning MSE %.5f -> %.5f, %.1f s\n", r.occupancy_accuracy, r.skinning_first, r.skinning_last, r.seconds);
+  std::printf("prior: pool accuracy %.4f, skinning MSE %.5f -> %.5f, %.1f s\n", r.occupancy_accuracy,
+              r.skinning_first, r.skinning_last, r.seconds);
   EXPECT_GT(r.occupancy_accuracy, 0.9);
   EXPECT_LT(r.skinning_last, 0.2 * r.skinning_first);
   // Offset points along the canonical body's normals.
@@ -193,7 +199,8 @@ TEST_F(TrainGeometry, TheBodyPriorPutsTheCanonicalBodyInside) {
   const Vertices n = vertex_normals(cv, b.shaped.triangles);
   auto inside_fraction = [&](const std::vector<float>& pts) {
     nn::Tensor x(ctx, pts, pts.size() / 3, 3, 1, "probe");
-    const auto occ = model.occupancy_forward(ctx, x, std::vector<float>(kConditionWidth, 0.0f), false).download(ctx.queue());
+    const auto occ = model.occupancy_forward(ctx, x, std::vector<float>(kConditionWidth, 0.0f), false)
+                         .download(ctx.queue());
     size_t in = 0;
     for (float o : occ) in += o > 0 ? 1 : 0;
     return double(in) / double(occ.size());
@@ -208,7 +215,8 @@ TEST_F(TrainGeometry, TheBodyPriorPutsTheCanonicalBodyInside) {
   for (size_t j = 0; j < b.joint_count(); ++j)
     if (b.shaped.joints[j].parent >= 0)
       for (int a = 0; a < 3; ++a)
-        bones.push_back(0.5f * (b.canonical_joints[3 * j + size_t(a)] + b.canonical_joints[3 * size_t(b.shaped.joints[j].parent) + size_t(a)]));
+        bones.push_back(0.5f * (b.canonical_joints[3 * j + size_t(a)] +
+                                b.canonical_joints[3 * size_t(b.shaped.joints[j].parent) + size_t(a)]));
   const double fi = inside_fraction(inner), fo = inside_fraction(outer), fb = inside_fraction(bones);
   std::printf("inside: 1 cm in %.3f, 2 cm out %.3f, bone midpoints %.3f\n", fi, fo, fb);
   EXPECT_GT(fi, 0.8);
@@ -242,7 +250,8 @@ TEST_F(TrainGeometry, TheBodyPriorPutsTheCanonicalBodyInside) {
   ocl::Buffer<float> bones_buf(ctx, T, "bones"), inv(ctx, invert_affine12(T), "inverse"), xd(ctx, x_d, "x_d");
   ocl::Buffer<int> ib(ctx, init, "init");
   const size_t P = x_d.size() / 3, half = inner.size() / 3;
-  const auto logits = path.forward(ctx, model, bones_buf, inv, xd, P, ib, inits, std::vector<float>(kConditionWidth, 0.0f), false)
+  const auto logits = path.forward(ctx, model, bones_buf, inv, xd, P, ib, inits,
+                                   std::vector<float>(kConditionWidth, 0.0f), false)
                           .download(ctx.queue());
   const auto roots = path.roots().download(ctx.queue());
   size_t in_ok = 0, out_ok = 0, none = 0, near = 0;
@@ -254,14 +263,15 @@ TEST_F(TrainGeometry, TheBodyPriorPutsTheCanonicalBodyInside) {
     for (int a = 0; a < 3; ++a) d += std::pow(double(roots[3 * p + size_t(a)]) - truth[3 * p + size_t(a)], 2);
     near += std::sqrt(d) < 0.01 ? 1 : 0;
   }
-  std::printf("posed: inside kept %.3f, outside kept %.3f, no root %zu, chosen root within 1 cm of the truth %.3f\n",
-              double(in_ok) / double(half), double(out_ok) / double(P - half), none, double(near) / double(P));
+  std::printf(
+      "posed: inside kept %.3f, outside kept %.3f, no root %zu, chosen root within 1 cm of the truth %.3f\n",
+      double(in_ok) / double(half), double(out_ok) / double(P - half), none, double(near) / double(P));
   {
     AccuracyOptions ao;
     ao.broyden = preset.broyden;
     const auto acc = occupancy_accuracy(ctx, model, s, s.train, ao);
-    std::printf("accuracy on the scan: balanced %.3f, inside %.3f of %zu, outside %.3f of %zu, no root %zu\n", acc.balanced,
-                acc.inside_rate, acc.inside, acc.outside_rate, acc.outside, acc.no_root);
+    std::printf("accuracy on the scan: balanced %.3f, inside %.3f of %zu, outside %.3f of %zu, no root %zu\n",
+                acc.balanced, acc.inside_rate, acc.inside, acc.outside_rate, acc.outside, acc.no_root);
   }
   // Measured: 72% of the roots within 1 cm, 16% of the points without a root (where the fitted
   // weights and the double blending of the opened hips leave no exact root within 10 iterations;
@@ -294,7 +304,8 @@ TEST_F(TrainGeometry, ResumeGivesTheBitsOfAnUninterruptedRun) {
 
   const std::string final_a = bytes_of(whole.out / "checkpoints/step-0000006.ckpt");
   ASSERT_GT(final_a.size(), 1000u);
-  EXPECT_TRUE(final_a == bytes_of(part.out / "checkpoints/step-0000006.ckpt")) << "resumed parameters differ from the uninterrupted run's";
+  EXPECT_TRUE(final_a == bytes_of(part.out / "checkpoints/step-0000006.ckpt"))
+      << "resumed parameters differ from the uninterrupted run's";
   // The loss record holds each step once.
   std::ifstream in(part.out / "loss.jsonl");
   std::string line;
@@ -303,7 +314,8 @@ TEST_F(TrainGeometry, ResumeGivesTheBitsOfAnUninterruptedRun) {
   EXPECT_EQ(steps, (std::vector<size_t>{0, 1, 2, 3, 4, 5}));
   // Only the last two checkpoints are kept.
   size_t files = 0;
-  for (const auto& e : fs::directory_iterator(part.out / "checkpoints")) files += e.path().extension() == ".ckpt";
+  for (const auto& e : fs::directory_iterator(part.out / "checkpoints"))
+    files += e.path().extension() == ".ckpt";
   EXPECT_EQ(files, 2u);
   // An existing avatar is not overwritten by accident.
   EXPECT_THROW(train_geometry(ctx, request("whole"), log), std::runtime_error);
@@ -355,16 +367,19 @@ TEST_F(TrainGeometry, AFinishedAvatarHasItsMeshAndLoadsAlone) {
   nlohmann::json j = nlohmann::json::parse(bytes_of(*dir_ / "damaged" / "avatar.json"));
   j["preset"]["training"]["steps"] = 7;  // the hash no longer matches
   std::ofstream(*dir_ / "damaged" / "avatar.json") << j.dump();
-  test::expect_load_error([&] { load_avatar(ctx, *dir_ / "damaged"); }, "avatar.json", "preset_hash", "does not match");
+  test::expect_load_error([&] { load_avatar(ctx, *dir_ / "damaged"); }, "avatar.json", "preset_hash",
+                          "does not match");
   j["preset"]["training"]["steps"] = 6;
   j["training"]["steps_done"] = 1e30;  // a huge count, as a float
   std::ofstream(*dir_ / "damaged" / "avatar.json") << j.dump();
-  test::expect_load_error([&] { load_avatar(ctx, *dir_ / "damaged"); }, "avatar.json", "training.steps_done", "non-negative integer");
+  test::expect_load_error([&] { load_avatar(ctx, *dir_ / "damaged"); }, "avatar.json", "training.steps_done",
+                          "non-negative integer");
   j["training"]["steps_done"] = 6;
   fs::remove(*dir_ / "damaged" / "checkpoints" / "step-0000006.ckpt");
   j["preset"]["training"]["steps"] = 6;
   std::ofstream(*dir_ / "damaged" / "avatar.json") << j.dump();
-  test::expect_load_error([&] { load_avatar(ctx, *dir_ / "damaged"); }, "avatar.json", "training.checkpoint", "does not exist");
+  test::expect_load_error([&] { load_avatar(ctx, *dir_ / "damaged"); }, "avatar.json", "training.checkpoint",
+                          "does not exist");
 }
 
 }  // namespace
@@ -379,7 +394,8 @@ TEST_F(TrainGeometry, DecimatedExtractionKeepsAClosedMeshWithinTheBudget) {
   p["extraction"]["decimate_to"] = 0u;
   EXPECT_EQ(GeometryPreset::from_json(p, "tiny").hash(), plain_hash) << "decimate_to 0 changed the hash";
   p["extraction"]["decimate_to"] = 50u;
-  test::expect_load_error([&] { GeometryPreset::from_json(p, "tiny.json"); }, "tiny.json", "extraction.decimate_to", "at least 100");
+  test::expect_load_error([&] { GeometryPreset::from_json(p, "tiny.json"); }, "tiny.json",
+                          "extraction.decimate_to", "at least 100");
   p["extraction"]["decimate_to"] = 400u;
   std::ofstream(*dir_ / "tiny-decimated.json") << p.dump(2);
   std::ostringstream log;
@@ -398,5 +414,6 @@ TEST_F(TrainGeometry, DecimatedExtractionKeepsAClosedMeshWithinTheBudget) {
     for (int a = 0; a < 3; ++a) t(Eigen::Index(i), a) = int(m.triangles[3 * i + size_t(a)]);
   EXPECT_TRUE(mesh_topology(t).closed_manifold());
   for (size_t v = 0; v < m.vertex_count(); ++v)
-    ASSERT_NEAR(std::hypot(m.normals[3 * v], m.normals[3 * v + 1], m.normals[3 * v + 2]), 1.0, 1e-4) << "vertex " << v;
+    ASSERT_NEAR(std::hypot(m.normals[3 * v], m.normals[3 * v + 1], m.normals[3 * v + 2]), 1.0, 1e-4)
+        << "vertex " << v;
 }

@@ -111,13 +111,16 @@ TEST(TexturePresets, ShippedPresetsParseRoundTripAndRefuseBadKeys) {
 
   json j = render::texture_preset("cpu").to_json();
   j["resolutoin"] = 3;
-  test::expect_load_error([&] { render::TexturePreset::from_json(j, "bad.json"); }, "bad.json", "resolutoin", "unknown key");
+  test::expect_load_error([&] { render::TexturePreset::from_json(j, "bad.json"); }, "bad.json", "resolutoin",
+                          "unknown key");
   j = render::texture_preset("cpu").to_json();
   j.erase("scale");
-  test::expect_load_error([&] { render::TexturePreset::from_json(j, "bad.json"); }, "bad.json", "scale", "missing");
+  test::expect_load_error([&] { render::TexturePreset::from_json(j, "bad.json"); }, "bad.json", "scale",
+                          "missing");
   j = render::texture_preset("cpu").to_json();
   j["network"]["output"] = 4;
-  test::expect_load_error([&] { render::TexturePreset::from_json(j, "bad.json"); }, "bad.json", "network", "");
+  test::expect_load_error([&] { render::TexturePreset::from_json(j, "bad.json"); }, "bad.json", "network",
+                          "");
   EXPECT_THROW(render::texture_preset("gpu"), std::invalid_argument);
 }
 
@@ -141,7 +144,8 @@ TEST_F(TrainTexture, AFullRunWritesColoursMetricsAndRendersAndBeatsGrey) {
   ASSERT_EQ(coloured.colors.size(), 3 * coloured.vertex_count());
   EXPECT_EQ(coloured.triangles, loaded.canonical.triangles);
   size_t renders = 0;
-  for (const auto& e : fs::directory_iterator(avatar / "texture" / "renders")) renders += e.path().extension() == ".png";
+  for (const auto& e : fs::directory_iterator(avatar / "texture" / "renders"))
+    renders += e.path().extension() == ".png";
   EXPECT_EQ(renders, 4 * report.ours->frames.size());
 
   // metrics.json: ours and both baselines, per frame and view, finite.
@@ -207,10 +211,12 @@ TEST_F(TrainTexture, ResumeGivesTheSameCheckpointBytes) {
   const json jb = json::parse(bytes_of(halves / "texture" / "texture.json"));
   const std::string ckpt = ja["training"]["checkpoint"].get<std::string>();
   EXPECT_EQ(ckpt, jb["training"]["checkpoint"].get<std::string>());
-  const std::string bytes_a = bytes_of(whole / "texture" / ckpt), bytes_b = bytes_of(halves / "texture" / ckpt);
+  const std::string bytes_a = bytes_of(whole / "texture" / ckpt),
+                    bytes_b = bytes_of(halves / "texture" / ckpt);
   ASSERT_FALSE(bytes_a.empty());
   EXPECT_TRUE(bytes_a == bytes_b) << "the resumed run's parameters differ";
-  EXPECT_EQ(loss_lines(whole / "texture" / "loss.jsonl").size(), loss_lines(halves / "texture" / "loss.jsonl").size());
+  EXPECT_EQ(loss_lines(whole / "texture" / "loss.jsonl").size(),
+            loss_lines(halves / "texture" / "loss.jsonl").size());
 }
 
 TEST_F(TrainTexture, ANanStopsTheRunNamingTheStep) {
@@ -244,7 +250,8 @@ TEST_F(TrainTexture, LbsOnlyPosingIsTheIdnPathWithoutTheDelta) {
   const geometry::TrainingSubject s = geometry::prepare_training_subject(*dir_ / "subject");
   geometry::AvatarPoser poser(ctx);
   const auto& x_o = a.canonical.positions;
-  const auto rest = geometry::pose_canonical_mesh(ctx, *a.model, poser, a.body, x_o, a.body.canonical_pose, true);
+  const auto rest =
+      geometry::pose_canonical_mesh(ctx, *a.model, poser, a.body, x_o, a.body.canonical_pose, true);
   ASSERT_EQ(rest.size(), x_o.size());
   double rest_err = 0;
   for (size_t i = 0; i < x_o.size(); ++i) rest_err = std::max(rest_err, double(std::abs(rest[i] - x_o[i])));

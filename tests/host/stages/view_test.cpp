@@ -33,7 +33,8 @@ TEST(BodyView, EveryKindOfRequest) {
   const BodyView posed = render_body_view(r);
   EXPECT_NE(posed.image.rgb, rest.image.rgb);
   r.frame = 4;
-  test::expect_load_error([&] { render_body_view(r); }, "amass_smplh_poses.npy", "frame", "frame 4 requested, the file has 4");
+  test::expect_load_error([&] { render_body_view(r); }, "amass_smplh_poses.npy", "frame",
+                          "frame 4 requested, the file has 4");
   r.frame = 0;
   r.pose = test::geometry_fixture("amass_smplx.json");
   EXPECT_NO_THROW(render_body_view(r));
@@ -68,7 +69,9 @@ TEST(BodyView, SmplxPosesOnTheMakeHumanRig) {
   r.frame = 3;
   r.joint_map = test::shared_data("bodies/makehuman-cc0.joints.json");
   const BodyView v = render_body_view(r);
-  EXPECT_NE(v.summary.find("example_smplx_poses.npy frame 3 through makehuman-cc0.joints.json"), std::string::npos) << v.summary;
+  EXPECT_NE(v.summary.find("example_smplx_poses.npy frame 3 through makehuman-cc0.joints.json"),
+            std::string::npos)
+      << v.summary;
   r.pose.clear();
   EXPECT_NE(render_body_view(r).image.rgb, v.image.rgb);  // the pose changed the picture
 }
@@ -105,11 +108,13 @@ TEST(BodyView, PosesARigAsSynthDoes) {
   const SubjectSynthesizer synth(body, {}, synth_preset("tiny"), 1);
   // MHR pose 2 (a Z-up capture: transl and the root turn are not zero) as synth writes poses (Y-up),
   // the jaw closed so that MakeHuman's mouth_open morph stays at 0 in synth's body.
-  SmplxPose p = load_motion(test::shared_data("poses/example_smplx_poses.npy"), UpAxis::Z, body.skeleton).frames.at(2);
+  SmplxPose p =
+      load_motion(test::shared_data("poses/example_smplx_poses.npy"), UpAxis::Z, body.skeleton).frames.at(2);
   p.jaw.setZero();
   const auto dir = test::temp_dir("view-rig");
   std::ofstream(dir / "motion.json") << smplx_pose_to_json(p).dump(1);
-  const SmplxPose own = body.subject_pose(load_motion(dir / "motion.json", UpAxis::Y, body.skeleton).frames.at(0));
+  const SmplxPose own =
+      body.subject_pose(load_motion(dir / "motion.json", UpAxis::Y, body.skeleton).frames.at(0));
   std::ofstream(dir / "f0000.json") << smplx_pose_to_json(own).dump(1);
 
   BodyViewRequest r;
@@ -125,7 +130,9 @@ TEST(BodyView, PosesARigAsSynthDoes) {
   y_up.up = UpAxis::Y;
   const SmplxModel skeleton = builtin_smplx_skeleton();
   const Vertices by_library =
-      pose_rig_smplx(skeleton, load_smplx_motion(dir / "motion.json", skeleton, y_up).frames.at(0), body.body, body.joint_map, {}).vertices;
+      pose_rig_smplx(skeleton, load_smplx_motion(dir / "motion.json", skeleton, y_up).frames.at(0), body.body,
+                     body.joint_map, {})
+          .vertices;
   r.pose = dir / "f0000.json";
   r.scale_translation = false;  // the subject's own pose
   const Vertices by_view_own = render_body_view(r).vertices;
@@ -134,10 +141,15 @@ TEST(BodyView, PosesARigAsSynthDoes) {
 
   ASSERT_EQ(by_view.rows(), 13380);
   ASSERT_EQ(by_synth.rows(), by_view.rows());
-  auto max_mm = [](const Vertices& a, const Vertices& b) { return 1000 * (a - b).rowwise().norm().maxCoeff(); };
-  std::printf("MakeHuman, MHR pose 2: view vs synth %.2g mm, view vs library %.2g mm, view of synth's pose file vs synth %.2g mm; "
-              "that file with its transl scaled again: %.1f mm off\n",
-              max_mm(by_view, by_synth), max_mm(by_view, by_library), max_mm(by_view_own, by_synth), max_mm(scaled_twice, by_synth));
+  auto max_mm = [](const Vertices& a, const Vertices& b) {
+    return 1000 * (a - b).rowwise().norm().maxCoeff();
+  };
+  std::printf(
+      "MakeHuman, MHR pose 2: view vs synth %.2g mm, view vs library %.2g mm, view of synth's pose file vs "
+      "synth %.2g mm; "
+      "that file with its transl scaled again: %.1f mm off\n",
+      max_mm(by_view, by_synth), max_mm(by_view, by_library), max_mm(by_view_own, by_synth),
+      max_mm(scaled_twice, by_synth));
   EXPECT_GT(max_mm(by_view, body.body.template_vertices), 200.0) << "the pose must move the body";
   EXPECT_LT(max_mm(by_view, by_synth), 0.01);
   EXPECT_LT(max_mm(by_view, by_library), 0.01);
