@@ -53,7 +53,7 @@ function(ctrlavatar_uses_cli name)
 endfunction()
 
 # The folders to build (a subset for quick local runs); each has its own CMakeLists.txt.
-set(CTRLAVATAR_TEST_FOLDERS "host/base;host/ocl;nn;geometry/mesh;geometry/io;geometry/body;geometry/fields;geometry/deform;geometry/dataset;geometry/avatar;geometry/synth;render;host/stages;host/cli;layering"
+set(CTRLAVATAR_TEST_FOLDERS "host/base;host/ocl;nn;geometry/mesh;geometry/io;geometry/body;geometry/fields;geometry/deform;geometry/dataset;geometry/avatar;geometry/synth;render;host/stages;host/cli;layering;format"
     CACHE STRING "test folders to build (subset for quick local runs)")
 foreach(part ${CTRLAVATAR_TEST_FOLDERS})
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${part}/CMakeLists.txt)

@@ -19,6 +19,8 @@ PACKAGES=(
   # numpy test fixtures, fuzzing
   libzip-dev nlohmann-json3-dev assimp-testmodels libassimp-dev python3-numpy
   clang libfuzzer-14-dev libclang-rt-14-dev
+  # the formatting check of the C++ sources (tests/format)
+  clang-format
   # real glTF clients for the export tests (tests/host/stages/export_clients_test.cpp): Blender's
   # importer, headless; three.js r111's GLTFLoader in headless Chromium (also the report's viewer and
   # its browser test)
