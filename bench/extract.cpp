@@ -280,26 +280,8 @@ int main(int argc, char** argv) {
       if (!std::isfinite(v)) throw std::runtime_error("occupancy network: non-finite value");
     report.add(bench::Row{"occupancy network forward (8×512, PE4, skip)", std::to_string(P) + " points",
                           "device", flops, 4.0 * double(P) * 4, ms, "itself", 0, true});
-    // ---- the FMA peak of this run (as bench/nn.cpp measures it) ----
-    auto& q = ctx->queue();
-    const size_t peak_items = 1024 * std::max<size_t>(ctx->device().compute_units, 1) * 2;
-    const int peak_iters = opt.quick ? 64 : 4096;
-    ocl::Kernel peak_kernel(ctx->program("bench_roofline.cl", "-DVEC=16"), "fma_peak");
-    ocl::Buffer<float> peak_out(*ctx, peak_items, "fma_peak out");
-    double peak = 0;
-    {
-      peak_kernel.set_args(peak_out, 0.9999f, 0.0001f, peak_iters);
-      bench::Row row;
-      row.kernel = "fma float16 (peak)";
-      row.size = std::to_string(peak_items) + " work-items x " + std::to_string(peak_iters) + " iters";
-      row.flops = 2.0 * 8 * 16 * double(peak_iters) * double(peak_items);
-      row.ms = bench::median_device_ms([&] { return peak_kernel.launch1d(q, peak_items, 64); },
-                                       opt.quick ? 1 : opt.warmup, opt.quick ? 1 : opt.repeats);
-      row.reference = "itself";
-      row.reference_rate = row.gflops();
-      row.checked = true;
-      peak = report.add(row).gflops();
-    }
+    // ---- the FMA peak of this run ----
+    const double peak = bench::add_fma_peak(*ctx, opt, report);
 
     // ---- a network fitted to the built-in body ----
     {

@@ -1,5 +1,7 @@
 #include "bench/harness.hpp"
 
+#include "host/ocl/kernel.hpp"
+
 #include <algorithm>
 #include <chrono>
 #include <cstdlib>
@@ -135,6 +137,27 @@ double median_host_ms(const std::function<void()>& run, int warmup, int repeats)
     ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
   }
   return median(ms);
+}
+
+double add_fma_peak(ocl::Context& ctx, const Options& opt, Report& report) {
+  const size_t items = 1024 * std::max<size_t>(ctx.device().compute_units, 1) * 2;
+  const int iters = opt.quick ? 64 : 4096;
+  ocl::Kernel kernel(ctx.program("bench_roofline.cl", "-DVEC=16"), "fma_peak");
+  ocl::Buffer<float> out(ctx, items, "fma_peak out");
+  kernel.set_args(out, 0.9999f, 0.0001f, iters);
+  Row row{"fma float16 (peak)",
+          std::to_string(items) + " work-items x " + std::to_string(iters) + " iters",
+          "device",
+          2.0 * 8 * 16 * double(iters) * double(items),
+          0,
+          0,
+          "itself",
+          0,
+          true};
+  row.ms = median_device_ms([&] { return kernel.launch1d(ctx.queue(), items, 64); },
+                            opt.quick ? 1 : opt.warmup, opt.quick ? 1 : opt.repeats);
+  row.reference_rate = row.gflops();
+  return report.add(row).gflops();
 }
 
 }  // namespace ctrlavatar::bench

@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "host/ocl/context.hpp"
 #include "host/ocl/device.hpp"
 #include "host/ocl/event.hpp"
 
@@ -54,6 +55,11 @@ class Report {
   ocl::DeviceInfo device_;
   std::vector<Row> rows_;
 };
+
+// The FMA peak of this run (bench_roofline.cl fma_peak, float16 vectors), added to `report` as the
+// row "fma float16 (peak)", the reference of every row that states a fraction of it; returns its
+// GFLOP/s. --quick: a short kernel, one repeat.
+double add_fma_peak(ocl::Context& ctx, const Options& opt, Report& report);
 
 // Median device time in ms of `enqueue` (which returns the event of the timed command).
 double median_device_ms(const std::function<ocl::Event()>& enqueue, int warmup, int repeats);

@@ -97,22 +97,7 @@ int main(int argc, char** argv) {
     auto& q = ctx->queue();
     bench::Report report("bench_losses", ctx->device());
 
-    // ---- the FMA peak, measured now (as bench/roofline.cpp and bench/nn.cpp do) ----
-    const size_t peak_items = 1024 * std::max<size_t>(ctx->device().compute_units, 1) * 2;
-    const int peak_iters = opt.quick ? 64 : 4096;
-    ocl::Kernel peak_kernel(ctx->program("bench_roofline.cl", "-DVEC=16"), "fma_peak");
-    ocl::Buffer<float> peak_out(*ctx, peak_items, "fma_peak out");
-    peak_kernel.set_args(peak_out, 0.9999f, 0.0001f, peak_iters);
-    bench::Row peak;
-    peak.kernel = "fma float16 (peak)";
-    peak.size = std::to_string(peak_items) + " work-items x " + std::to_string(peak_iters) + " iters";
-    peak.flops = 2.0 * 8 * 16 * double(peak_iters) * double(peak_items);
-    peak.ms = bench::median_device_ms([&] { return peak_kernel.launch1d(q, peak_items, 64); }, opt.warmup,
-                                      opt.repeats);
-    peak.reference = "itself";
-    peak.reference_rate = peak.gflops();
-    peak.checked = false;
-    const double peak_rate = report.add(peak).gflops();
+    const double peak_rate = bench::add_fma_peak(*ctx, opt, report);
 
     // ---- SSIM: checked on a small image, timed on 4 views ----
     render::ImageLosses losses(*ctx);
@@ -139,7 +124,7 @@ int main(int argc, char** argv) {
             q.finish();
           },
           opt.warmup, opt.repeats);
-      r.reference = peak.kernel;
+      r.reference = "fma float16 (peak)";
       r.reference_rate = peak_rate;
       r.checked = ssim_ok;
       report.add(r);
@@ -165,7 +150,7 @@ int main(int argc, char** argv) {
             q.finish();
           },
           1, vgg_repeats);
-      r.reference = peak.kernel;
+      r.reference = "fma float16 (peak)";
       r.reference_rate = peak_rate;
       r.checked = false;
       report.add(r);
@@ -184,7 +169,7 @@ int main(int argc, char** argv) {
             q.finish();
           },
           1, vgg_repeats);
-      r.reference = peak.kernel;
+      r.reference = "fma float16 (peak)";
       r.reference_rate = peak_rate;
       r.checked = false;
       report.add(r);

@@ -245,25 +245,7 @@ int main(int argc, char** argv) {
     const size_t V = opt.quick ? 2000 : 50000;
     const int repeats = opt.quick ? 1 : std::max(1, std::min(opt.repeats, 3));
 
-    // ---- the FMA peak of this run (as bench/nn.cpp measures it) ----
-    const size_t peak_items = 1024 * std::max<size_t>(ctx->device().compute_units, 1) * 2;
-    const int peak_iters = opt.quick ? 64 : 4096;
-    ocl::Kernel peak_kernel(ctx->program("bench_roofline.cl", "-DVEC=16"), "fma_peak");
-    ocl::Buffer<float> peak_out(*ctx, peak_items, "fma_peak out");
-    peak_kernel.set_args(peak_out, 0.9999f, 0.0001f, peak_iters);
-    bench::Row prow{"fma float16 (peak)",
-                    std::to_string(peak_items) + " work-items x " + std::to_string(peak_iters) + " iters",
-                    "device",
-                    2.0 * 8 * 16 * double(peak_iters) * double(peak_items),
-                    0,
-                    0,
-                    "itself",
-                    0,
-                    true};
-    prow.ms = bench::median_device_ms([&] { return peak_kernel.launch1d(q, peak_items, 64); },
-                                      opt.quick ? 1 : opt.warmup, opt.quick ? 1 : opt.repeats);
-    prow.reference_rate = prow.gflops();
-    const double peak = report.add(prow).gflops();
+    const double peak = bench::add_fma_peak(*ctx, opt, report);
 
     // ---- the avatar ----
     const nn::KinematicTree tree = nn::KinematicTree::smplx();
