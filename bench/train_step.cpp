@@ -61,19 +61,14 @@ std::string stage_of(const std::string& phase) {
 
 // The network a launch belongs to (the innermost network phase), or "other".
 std::string network_of(const std::string& phase) {
-  for (const char* n : {SkinningField::kProfilePhase, AvatarModel::kIdnPhase, AvatarModel::kOccupancyPhase})
-    if (phase.find(n) != std::string::npos) {
-      // Innermost: the last of them in the path.
-      std::string best;
-      size_t at = 0;
-      for (const char* m :
-           {SkinningField::kProfilePhase, AvatarModel::kIdnPhase, AvatarModel::kOccupancyPhase}) {
-        const size_t p = phase.rfind(m);
-        if (p != std::string::npos && (best.empty() || p > at)) best = m, at = p;
-      }
-      return best;
-    }
-  return "other";
+  // The innermost: the one that stands last in the path.
+  std::string best = "other";
+  size_t at = 0;
+  for (const char* n : {SkinningField::kProfilePhase, AvatarModel::kIdnPhase, AvatarModel::kOccupancyPhase}) {
+    const size_t p = phase.rfind(n);
+    if (p != std::string::npos && (best == "other" || p > at)) best = n, at = p;
+  }
+  return best;
 }
 
 struct StepSplit {
