@@ -48,6 +48,13 @@ struct TexturePreset {
   size_t checkpoint_every = 50, log_every = 10;
   std::uint64_t seed = 42;
   nlohmann::json network;  // the colour MLP (nn/mlp.hpp config; ColourField::validate)
+  // Optional "warm_start" (render/color_field_fit.hpp; written only when steps > 0, so presets
+  // without it keep their hashes): before the render loss, the field fitted for `steps` batches of
+  // `batch` vertices to the colour of each canonical vertex's nearest scan vertex, taken from the
+  // training frame whose scan is closest to it; vertices farther than max_distance (m) from every
+  // scan have no target.
+  size_t warm_start_steps = 0, warm_start_batch = 8192;
+  double warm_start_max_distance = 0.02;
   nlohmann::json to_json() const;
   // Throws geometry::LoadError naming `file` and the field (unknown keys, missing keys, bad values).
   static TexturePreset from_json(const nlohmann::json& j, const std::string& file);

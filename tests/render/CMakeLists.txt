@@ -17,6 +17,7 @@ ctrlavatar_add_test(test_render_vgg vgg_test.cpp)
 # The texture stage's parts: the colour field, one texture step, the appearance metrics, and
 # fitting the colour MLP to renders of a small textured subject.
 ctrlavatar_add_test(test_render_color_field color_field_test.cpp)
+ctrlavatar_add_test(test_render_color_field_fit color_field_fit_test.cpp)
 # The texture step test re-runs this probe under POCL_MAX_PTHREAD_COUNT=1 and =2 (one process each).
 add_executable(texture_probe texture_probe.cpp)
 target_link_libraries(texture_probe PRIVATE ctrlavatar_render ctrlavatar_test_support ctrlavatar_warnings)

@@ -26,6 +26,7 @@
 #include "tests/support/fixtures.hpp"
 #include "tests/support/test_context.hpp"
 #include "tests/support/tiny_presets.hpp"
+#include "tests/support/tiny_texture_preset.hpp"
 
 namespace {
 using namespace ctrlavatar;
@@ -36,20 +37,6 @@ using nlohmann::json;
 json tiny_geometry_preset() {
   json p = test::tiny_geometry_preset(6, 2);
   p["prior"] = json::parse(geometry::geometry_preset_text("cpu"))["prior"];
-  return p;
-}
-
-// A small colour field and small views: 4 + 10·frames steps.
-json tiny_texture_preset() {
-  json p = json::parse(render::texture_preset_text("cpu"));
-  p["name"] = "test-tiny";
-  p["resolution"] = 40;
-  p["scale"] = 0.02;
-  p["checkpoint_every"] = 3;
-  p["log_every"] = 1;
-  p["network"]["hidden"] = 64;
-  p["network"]["layers"] = 3;
-  p["network"]["skip"] = json::array();
   return p;
 }
 
@@ -80,7 +67,7 @@ TEST(EditTexture, APaintedSquareLandsOnItsTrianglesInNewPosesAndTheRestStays) {
   std::ostringstream log;
   synthesize(s, nullptr, log);
   std::ofstream(dir / "geometry.json") << tiny_geometry_preset().dump(2);
-  std::ofstream(dir / "texture.json") << tiny_texture_preset().dump(2);
+  std::ofstream(dir / "texture.json") << test::tiny_texture_preset().dump(2);
   geometry::TrainGeometryRequest g;
   g.dataset = dir / "subject";
   g.out = dir / "avatar";

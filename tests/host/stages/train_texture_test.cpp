@@ -8,6 +8,7 @@
 #include <cmath>
 #include <fstream>
 #include <sstream>
+#include <tuple>
 
 #include "geometry/avatar/avatar_folder.hpp"
 #include "geometry/avatar/frame_posing.hpp"
@@ -20,6 +21,7 @@
 #include "tests/support/fixtures.hpp"
 #include "tests/support/test_context.hpp"
 #include "tests/support/tiny_presets.hpp"
+#include "tests/support/tiny_texture_preset.hpp"
 
 namespace {
 using namespace ctrlavatar;
@@ -35,20 +37,6 @@ std::string bytes_of(const fs::path& p) {
 
 // tests/host/stages/train_geometry_test.cpp's tiny geometry preset.
 json tiny_geometry_preset() { return test::tiny_geometry_preset(6, 2); }
-
-// A small colour field and small views: 4 + 10·frames steps.
-json tiny_texture_preset() {
-  json p = json::parse(render::texture_preset_text("cpu"));
-  p["name"] = "test-tiny";
-  p["resolution"] = 40;
-  p["scale"] = 0.02;
-  p["checkpoint_every"] = 3;
-  p["log_every"] = 1;
-  p["network"]["hidden"] = 64;
-  p["network"]["layers"] = 3;
-  p["network"]["skip"] = json::array();
-  return p;
-}
 
 std::vector<json> loss_lines(const fs::path& file) {
   std::ifstream in(file);
@@ -69,7 +57,7 @@ class TrainTexture : public ::testing::Test {
     std::ostringstream log;
     synthesize(s, nullptr, log);
     std::ofstream(*dir_ / "geometry.json") << tiny_geometry_preset().dump(2);
-    std::ofstream(*dir_ / "texture.json") << tiny_texture_preset().dump(2);
+    std::ofstream(*dir_ / "texture.json") << test::tiny_texture_preset().dump(2);
     geometry::TrainGeometryRequest g;
     g.dataset = *dir_ / "subject";
     g.out = *dir_ / "avatar";
@@ -122,6 +110,32 @@ TEST(TexturePresets, ShippedPresetsParseRoundTripAndRefuseBadKeys) {
   test::expect_load_error([&] { render::TexturePreset::from_json(j, "bad.json"); }, "bad.json", "network",
                           "");
   EXPECT_THROW(render::texture_preset("gpu"), std::invalid_argument);
+
+  // The optional warm start: written only when on (the paper preset has none, its hash unchanged).
+  EXPECT_FALSE(paper.to_json().contains("warm_start"));
+  const render::TexturePreset cpu = render::texture_preset("cpu");
+  EXPECT_GT(cpu.warm_start_steps, 0u);
+  ASSERT_TRUE(cpu.to_json().contains("warm_start"));
+  for (const auto& [key, value, problem] :
+       std::vector<std::tuple<std::string, json, std::string>>{{"steps", -5, "must be a number"},
+                                                               {"steps", 2.5, "whole number"},
+                                                               {"batch", 0, "must be a number"},
+                                                               {"max_distance", "x", "must be a number"},
+                                                               {"max_distance", 1e30, "must be a number"},
+                                                               {"stpes", 3, "unknown key"}}) {
+    j = cpu.to_json();
+    j["warm_start"][key] = value;
+    test::expect_load_error([&] { render::TexturePreset::from_json(j, "bad.json"); }, "bad.json",
+                            "warm_start." + key, problem);
+  }
+  j = cpu.to_json();
+  j["warm_start"].erase("batch");
+  test::expect_load_error([&] { render::TexturePreset::from_json(j, "bad.json"); }, "bad.json",
+                          "warm_start.batch", "missing");
+  j = cpu.to_json();
+  j["warm_start"] = 300;
+  test::expect_load_error([&] { render::TexturePreset::from_json(j, "bad.json"); }, "bad.json", "warm_start",
+                          "must be an object");
 }
 
 TEST_F(TrainTexture, AFullRunWritesColoursMetricsAndRendersAndBeatsGrey) {
