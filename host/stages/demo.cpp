@@ -7,6 +7,9 @@
 #include <nlohmann/json.hpp>
 
 #include "geometry/avatar/avatar_folder.hpp"
+#include "geometry/body/builtin_body.hpp"
+#include "geometry/body/smplx_pose_schema.hpp"
+#include "geometry/synth/synth_motion.hpp"
 #include "host/base/atomic_file.hpp"
 #include "host/base/host_info.hpp"
 #include "host/stages/animate.hpp"
@@ -135,6 +138,37 @@ DemoReport run_demo(ocl::Context& ctx, const DemoRequest& request, std::ostream&
                             fs::copy_options::overwrite_existing);
             progress << "animate: " << a.summary << std::endl;
           });
+  }
+
+  // 4b. SMPL-X poses made here (the demo needs no file from outside for them): the built-in
+  // sequence with another seed than the subject's, so every pose is new to the avatar; written as
+  // a SMPL-X motion file and read back through the one motion loader, as a user's file would be.
+  if (request.smplx_frames > 0) {
+    timed("animate (SMPL-X)", fs::exists(out / "animation_smplx/animate.json"), [&] {
+      const fs::path dir = out / "animation_smplx";
+      fs::create_directories(dir);
+      const geometry::SmplxMotion motion =
+          builtin_motion(request.smplx_frames, request.seed + 1000, geometry::builtin_body());
+      nlohmann::json frames = nlohmann::json::array();
+      for (const auto& pose : motion.frames) frames.push_back(geometry::smplx_pose_to_json(pose));
+      const fs::path motion_file = dir / "smplx_poses.json";
+      write_file_atomically(motion_file, nlohmann::json{{"frames", frames},
+                                                        {"fps", motion.fps > 0 ? motion.fps : 30.0},
+                                                        {"up", "Y"},
+                                                        {"metres_per_unit", 1.0}}
+                                                 .dump(1) +
+                                             "\n");
+      geometry::AnimateRequest r;
+      r.avatar = avatar;
+      r.motion = motion_file;
+      r.out = dir;
+      r.fps = motion.fps > 0 ? motion.fps : 30.0;
+      r.views = {"front"};
+      r.resolution = 384;
+      r.glb = false;  // the export is the BVH motion's
+      const auto a = geometry::animate_avatar(ctx, r, progress);
+      progress << "animate (SMPL-X): " << a.summary << std::endl;
+    });
   }
 
   // The avatar's own acceptance: held-out inside/outside accuracy near the scans.

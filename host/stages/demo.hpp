@@ -39,7 +39,10 @@ struct DemoRequest {
   std::filesystem::path texture_config;  // a texture preset file instead (tests)
   // A real motion: CMU 01_01 from Debian's assimp-testmodels (installed by tools/install-deps.sh).
   std::filesystem::path motion = "/usr/share/assimp/models/BVH/01_01.bvh";
-  size_t motion_frames = 60;   // at 30 fps: two seconds
+  size_t motion_frames = 60;  // at 30 fps: two seconds
+  // New SMPL-X poses the demo makes itself (synth's built-in sequence with another seed than the
+  // subject's: walk, arms, squat), written to animation_smplx/smplx_poses.json and animated; 0: none.
+  size_t smplx_frames = 12;
   double min_accuracy = 0.85;  // held-out balanced accuracy the avatar must reach
   bool terminal = false;
 };

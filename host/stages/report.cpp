@@ -426,13 +426,14 @@ void texture_section(Document& doc) {
   doc.gallery(shown);
 }
 
-void animation_section(Document& doc) {
-  doc.heading("Animation");
-  // `ctrlavatar animate` writes its PNGs to animation/renders/ (its PLYs to animation/frames/).
-  std::vector<std::string> frames = pngs_in(doc, "animation/frames");
-  if (frames.empty()) frames = pngs_in(doc, "animation/renders");
+// The frames of one `ctrlavatar animate` run in `folder` (its PNGs in renders/, older runs in frames/).
+void animation_section(Document& doc, const std::string& folder, const std::string& title,
+                       const std::string& what) {
+  doc.heading(title);
+  std::vector<std::string> frames = pngs_in(doc, folder + "/frames");
+  if (frames.empty()) frames = pngs_in(doc, folder + "/renders");
   if (frames.empty()) {
-    doc.not_built("animation/frames/*.png: the avatar driven by a motion", kAnimate);
+    doc.not_built(folder + "/renders/*.png: " + what, kAnimate);
     return;
   }
   // At most 8, evenly spaced, first and last included.
@@ -749,7 +750,11 @@ ReportSummary write_report(const ReportRequest& request) {
   avatar_section(doc, "avatar_no_idn", "Avatar without the IDN", kTrainNoIdn);
   evaluation_section(doc);
   texture_section(doc);
-  animation_section(doc);
+  animation_section(doc, "animation", "Animation", "the avatar driven by a motion");
+  // The demo also animates SMPL-X poses it made itself; a report of another folder may not have them.
+  if (doc.has_file("animation_smplx/smplx_poses.json") || doc.has_file("timings.json"))
+    animation_section(doc, "animation_smplx", "Animation on new SMPL-X poses",
+                      "the avatar on SMPL-X poses the demo made (built-in sequence, another seed)");
   export_section(doc, request);
 
   // The checks at the top, so a reader sees first whether the run passed.

@@ -4,6 +4,8 @@
 #include <gtest/gtest.h>
 
 #include <fstream>
+#include <iterator>
+#include <string>
 
 #include <nlohmann/json.hpp>
 
@@ -12,6 +14,7 @@
 #include "host/stages/train_texture.hpp"
 #include "tests/support/test_context.hpp"
 #include "tests/support/tiny_presets.hpp"
+#include "tests/support/tiny_texture_preset.hpp"
 
 namespace {
 using namespace ctrlavatar;
@@ -24,26 +27,24 @@ TEST(Demo, RunsThePipelineIntoOneFolderFailsHonestlyAndResumes) {
   p["name"] = "test-demo";
   std::ofstream(dir / "tiny.json") << p.dump();
 
-  nlohmann::json t = nlohmann::json::parse(render::texture_preset_text("cpu"));
+  nlohmann::json t = test::tiny_texture_preset(0.01);
   t["name"] = "test-demo";
-  t["resolution"] = 40;
-  t["scale"] = 0.01;
-  t["network"]["hidden"] = 64;
-  t["network"]["layers"] = 3;
-  t["network"]["skip"] = nlohmann::json::array();
   std::ofstream(dir / "texture.json") << t.dump();
 
   DemoRequest r;
   r.out = dir / "demo";
   r.texture_config = dir / "texture.json";
   r.motion_frames = 3;
+  r.smplx_frames = 3;
   r.synth_preset = "tiny";
   r.geometry_config = dir / "tiny.json";
   std::ostringstream log;
   const DemoReport first = run_demo(ctx, r, log);
-  for (const char* f : {"subject/subject.json", "avatar/avatar.json", "avatar/canonical.ply",
-                        "avatar/loss.png", "eval/metrics.json", "avatar/canonical_colors.ply",
-                        "export/avatar.glb", "report.html", "report.md", "timings.json", "device.json"})
+  for (const char* f :
+       {"subject/subject.json", "avatar/avatar.json", "avatar/canonical.ply", "avatar/loss.png",
+        "eval/metrics.json", "avatar/canonical_colors.ply", "export/avatar.glb",
+        "animation_smplx/smplx_poses.json", "animation_smplx/animate.json", "report.html", "report.md",
+        "timings.json", "device.json"})
     EXPECT_TRUE(fs::exists(r.out / f)) << f << "\n" << log.str();
   // Three steps cannot reach the held-out accuracy: the demo says so instead of passing.
   EXPECT_FALSE(first.ok());
@@ -53,9 +54,22 @@ TEST(Demo, RunsThePipelineIntoOneFolderFailsHonestlyAndResumes) {
   const auto timings = nlohmann::json::parse(std::ifstream(r.out / "timings.json"));
   EXPECT_GT(timings["stages"]["train-geometry"]["seconds"].get<double>(), 0.0);
   EXPECT_TRUE(nlohmann::json::parse(std::ifstream(r.out / "device.json")).contains("cpu"));
+  // The SMPL-X poses it made went through the motion loader and were animated, frame by frame.
+  const auto smplx = nlohmann::json::parse(std::ifstream(r.out / "animation_smplx/smplx_poses.json"));
+  EXPECT_EQ(smplx["frames"].size(), 3u);
+  size_t smplx_pngs = 0;
+  for (const auto& e : fs::directory_iterator(r.out / "animation_smplx/renders"))
+    smplx_pngs += e.path().extension() == ".png";
+  EXPECT_EQ(smplx_pngs, 3u);
+  EXPECT_TRUE(timings["stages"].contains("animate (SMPL-X)"));
+  const std::string md = [&] {
+    std::ifstream in(r.out / "report.md");
+    return std::string(std::istreambuf_iterator<char>(in), {});
+  }();
+  EXPECT_NE(md.find("Animation on new SMPL-X poses"), std::string::npos);
 
   const DemoReport second = run_demo(ctx, r, log);
-  ASSERT_GE(second.stages.size(), 5u);
+  ASSERT_GE(second.stages.size(), 6u);
   for (const auto& st : second.stages) EXPECT_TRUE(st.skipped) << st.stage;
 }
 
