@@ -39,6 +39,9 @@ function(ctrlavatar_add_test name)
   add_executable(${name} ${ARGN})
   target_link_libraries(${name} PRIVATE ${CTRLAVATAR_TEST_LAYER} ctrlavatar_test_support GTest::gtest_main ctrlavatar_warnings)
   target_compile_definitions(${name} PRIVATE CTRLAVATAR_GEOMETRY_FIXTURES="${CTRLAVATAR_FIXTURE_DIR}")
+  # The test files themselves at -O1 (the library they test stays at the build's -O3): a third
+  # less compile time per file, and their host references still run at optimised speed.
+  target_compile_options(${name} PRIVATE $<$<CONFIG:Release>:-O1>)
   if(TARGET test_fixtures)
     add_dependencies(${name} test_fixtures)
   endif()

@@ -15,7 +15,12 @@ find_package(tinyobjloader REQUIRED CONFIG)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(LIBZIP REQUIRED IMPORTED_TARGET libzip)
 
-set(SANITIZE -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer -g -O1)
+# CTRLAVATAR_FUZZ_OPT: tools/fuzz.sh passes -O0 for the suite's replay (each input runs once:
+# compiling is the cost) and -O1 for fuzzing (millions of runs).
+if(NOT DEFINED CTRLAVATAR_FUZZ_OPT)
+  set(CTRLAVATAR_FUZZ_OPT -O0)
+endif()
+set(SANITIZE -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer -g ${CTRLAVATAR_FUZZ_OPT})
 # The readers' folders, whole: host code with no device work of its own. A static library, so a
 # fuzzer links only the objects its reader reaches (the device-side files in geometry/mesh are
 # compiled, never linked: no OpenCL runtime here).
