@@ -40,6 +40,7 @@ nn::MlpConfig ColourField::load_config(const std::filesystem::path& file) {
 ColourField::ColourField(ocl::Context& ctx, nn::MlpConfig config, const std::string& build_options)
     : config_(std::move(config)),
       pack_(ctx.program("render_colour.cl", build_options), "colour_pack"),
+      scatter_(ctx.program("render_colour.cl", build_options), "colour_scatter"),
       slice_(ctx.program("render_colour.cl", build_options), "colour_slice") {
   validate(config_, "colour config");
   mlp_ = std::make_unique<nn::Mlp>(ctx, store_, config_, "colour.");
@@ -66,7 +67,25 @@ void ColourField::set_points(ocl::Context& ctx, const std::vector<float>& positi
   positions_ = ocl::Buffer<float>(ctx, positions, "colour positions");
   normals_ = ocl::Buffer<float>(ctx, normals, "colour normals");
   colours_ = ocl::Buffer<float>(ctx, positions.size(), "colour output");
+  set_rows(ctx, {});
+}
+
+void ColourField::set_rows(ocl::Context& ctx, const std::vector<uint32_t>& rows) {
+  if (vertices_ == 0) throw std::logic_error("colour field: set_points before set_rows");
+  std::vector<uint32_t> list = rows;
+  if (list.empty()) {
+    list.resize(vertices_);
+    for (size_t v = 0; v < vertices_; ++v) list[v] = uint32_t(v);
+  }
+  for (size_t i = 0; i < list.size(); ++i)
+    if (list[i] >= vertices_)
+      throw std::invalid_argument("colour field: row " + std::to_string(i) + " is vertex " +
+                                  std::to_string(list[i]) + " of " + std::to_string(vertices_));
+  if (rows_.size() < list.size()) rows_ = ocl::Buffer<uint32_t>(ctx, list.size(), "colour rows");
+  rows_.upload(ctx.queue(), list.data(), list.size());
+  active_ = list.size();
   forwarded_ = false;
+  live_count_ = 0;
 }
 
 size_t ColourField::bytes_per_point() const {
@@ -89,18 +108,19 @@ size_t ColourField::chunk_points(const ocl::Context& ctx) const {
 
 void ColourField::run_chunk(ocl::Context& ctx, size_t start, size_t count) {
   input_.reshape(ctx, count, 6, 1, "colour input");
-  pack_.set_args(positions_, normals_, input_.buffer(), nn::u32(start), nn::u32(count));
+  pack_.set_args(positions_, normals_, rows_, input_.buffer(), nn::u32(start), nn::u32(count));
   pack_.launch1d(ctx.queue(), count, nn::kLocal);
   const nn::Tensor& out = mlp_->forward(ctx, input_);
-  colours_.copy_from(ctx.queue(), out.buffer(), 3 * count, 0, 3 * start);
+  scatter_.set_args(out.buffer(), rows_, colours_, nn::u32(start), nn::u32(count));
+  scatter_.launch1d(ctx.queue(), count, nn::kLocal);
   live_start_ = start, live_count_ = count;
 }
 
 const ocl::Buffer<float>& ColourField::forward(ocl::Context& ctx) {
   if (vertices_ == 0) throw std::logic_error("colour field: set_points before forward");
   const size_t chunk = chunk_points(ctx);
-  for (size_t start = 0; start < vertices_; start += chunk)
-    run_chunk(ctx, start, std::min(chunk, vertices_ - start));
+  for (size_t start = 0; start < active_; start += chunk)
+    run_chunk(ctx, start, std::min(chunk, active_ - start));
   forwarded_ = true;
   return colours_;
 }
@@ -117,13 +137,13 @@ void ColourField::backward(ocl::Context& ctx, const ocl::Buffer<float>& d_colour
     throw std::invalid_argument("colour field backward: " + d_colours.describe() + " is smaller than " +
                                 std::to_string(vertices_) + " vertices x 3");
   const size_t chunk = chunk_points(ctx);
-  const size_t chunks = (vertices_ + chunk - 1) / chunk;
+  const size_t chunks = (active_ + chunk - 1) / chunk;
   // Last chunk first: its activations are still in the MLP; the others are recomputed.
   for (size_t c = chunks; c-- > 0;) {
-    const size_t start = c * chunk, count = std::min(chunk, vertices_ - start);
+    const size_t start = c * chunk, count = std::min(chunk, active_ - start);
     if (start != live_start_ || count != live_count_) run_chunk(ctx, start, count);
     d_output_.reshape(ctx, count, 3, 1, "colour dL/dc");
-    slice_.set_args(d_colours, d_output_.buffer(), nn::u32(start), nn::u32(count));
+    slice_.set_args(d_colours, rows_, d_output_.buffer(), nn::u32(start), nn::u32(count));
     slice_.launch1d(ctx.queue(), count, nn::kLocal);
     mlp_->backward(ctx, d_output_);
   }

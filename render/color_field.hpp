@@ -9,12 +9,12 @@
 // The colours do not depend on the pose: the field is evaluated on the CANONICAL mesh, and the
 // posed mesh only carries them to the image (render/texture_step.hpp).
 //
-// forward() evaluates every vertex; backward(dL/dcolours) ADDS dL/dθ into store().grads() (the
-// positions and normals are data: no input gradient). Large meshes are cut into chunks of
-// vertices sized by the device's memory (the MLP's activations of a chunk must fit): then
-// forward keeps only the last chunk's activations and backward re-runs the forward of the other
-// chunks before their backward (recomputation, a third more work; one chunk: none). Chunk
-// gradients are summed in a fixed chunk order, so the bits depend only on the chunk size.
+// forward() evaluates every vertex (or the rows set_rows names); backward(dL/dcolours) ADDS dL/dθ
+// into store().grads() (the positions and normals are data: no input gradient). Large meshes are cut into
+// chunks of vertices sized by the device's memory (the MLP's activations of a chunk must fit): then forward
+// keeps only the last chunk's activations and backward re-runs the forward of the other chunks before their
+// backward (recomputation, a third more work; one chunk: none). Chunk gradients are summed in a fixed chunk
+// order, so the bits depend only on the chunk size.
 #include <cstdint>
 #include <filesystem>
 #include <memory>
@@ -48,8 +48,15 @@ class ColourField {
 
   // The canonical mesh's vertices and unit normals (V×3 each, float). Throws std::invalid_argument
   // on mismatched sizes or non-finite values.
+  // (Every vertex becomes a row again.)
   void set_points(ocl::Context& ctx, const std::vector<float>& positions, const std::vector<float>& normals);
   size_t vertex_count() const { return vertices_; }
+  // The rows forward and backward evaluate: these vertices (distinct, any order), or every vertex
+  // (empty). The others' colours are left as they were and get no gradient: exact when nothing
+  // downstream reads them (a texture step's views see only some vertices). Throws
+  // std::invalid_argument for a vertex out of range.
+  void set_rows(ocl::Context& ctx, const std::vector<uint32_t>& rows);
+  size_t row_count() const { return active_; }
 
   // Colours of every vertex (V×3 in (0, 1), row-major), left in a device buffer owned by the field
   // (overwritten by the next forward). Queued, not blocking.
@@ -87,8 +94,9 @@ class ColourField {
   nn::MlpConfig config_;
   nn::ParameterStore store_;
   std::unique_ptr<nn::Mlp> mlp_;
-  ocl::Kernel pack_, slice_;
-  size_t vertices_ = 0, chunk_override_ = 0;
+  ocl::Kernel pack_, scatter_, slice_;
+  size_t vertices_ = 0, active_ = 0, chunk_override_ = 0;
+  ocl::Buffer<uint32_t> rows_;
   ocl::Buffer<float> positions_, normals_, colours_;
   nn::Tensor input_, d_output_;
   size_t live_start_ = 0, live_count_ = 0;  // the chunk whose activations the MLP holds

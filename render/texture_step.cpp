@@ -59,6 +59,7 @@ TextureStep::TextureStep(ocl::Context& ctx, ColourField& field, const std::vecto
   RasterMesh mesh;
   mesh.positions = canonical_positions;
   mesh.triangles = triangles;
+  triangles_ = triangles;
   mesh.channels = 3;
   mesh.attributes.assign(canonical_positions.size(), 0.5f);  // replaced by the field's colours each step
   raster_.set_mesh(mesh);
@@ -107,6 +108,7 @@ TextureTerms TextureStep::loss(ocl::Context& ctx, const TextureFrame& frame, boo
   auto& q = ctx.queue();
   auto t = Clock::now();
   if (with_gradient) field_.store().zero_grad(q);
+  field_.set_rows(ctx, visible_rows(ctx, frame));
   const ocl::Buffer<float>& colours = field_.forward(ctx);
   q.finish();
   out.ms.field_forward = ms_since(t);
@@ -175,6 +177,27 @@ TextureTerms TextureStep::step(ocl::Context& ctx, const TextureFrame& frame) {
   ctx.queue().finish();
   out.ms.adam = ms_since(t);
   return out;
+}
+
+const std::vector<uint32_t>& TextureStep::visible_rows(ocl::Context& ctx, const TextureFrame& frame) {
+  if (!frame.name.empty()) {
+    const auto found = visible_.find(frame.name);
+    if (found != visible_.end()) return found->second;
+  }
+  // The ids do not depend on the colours: one pass with whatever attributes the rasterizer holds.
+  raster_.render_on_device(frame.cameras, options_.background);
+  std::vector<int32_t> ids(shape_.count * shape_.height * shape_.width);
+  raster_.ids_buffer().download(ctx.queue(), ids.data(), ids.size());
+  std::vector<std::uint8_t> seen(vertices_, 0);
+  for (const int32_t t : ids)
+    if (t >= 0)
+      for (int k = 0; k < 3; ++k) seen[triangles_[3 * size_t(t) + size_t(k)]] = 1;
+  std::vector<uint32_t> rows;
+  for (size_t v = 0; v < vertices_; ++v)
+    if (seen[v]) rows.push_back(uint32_t(v));
+  if (rows.empty()) rows.push_back(0);  // nothing in view: one row keeps the field's passes well-formed
+  if (frame.name.empty()) return scratch_rows_ = std::move(rows);
+  return visible_[frame.name] = std::move(rows);
 }
 
 std::vector<float> TextureStep::last_images(ocl::Context& ctx) {

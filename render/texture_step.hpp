@@ -9,10 +9,13 @@
 // then dL/dI → the rasterizer's backward → dL/dc per vertex → the field's backward → Adam
 // (lr 5e−3, no clipping). The posed positions V_d are an input (IDN⁻¹ + LBS of the frozen
 // geometry networks, or plain LBS in tests): nothing here reaches the geometry.
+// Only the vertices of triangles some view sees are evaluated (found by one id pass per frame,
+// cached by name): the same loss and gradient, for ~⅓ of the field's cost at 128² views.
 // A loss or gradient that is not finite stops the step before Adam (the parameters stay) with
 // NonFiniteTextureLoss naming the term or the first parameter tensor at fault.
 #include <cstdint>
 #include <filesystem>
+#include <map>
 #include <memory>
 #include <stdexcept>
 #include <string>
@@ -109,6 +112,10 @@ class TextureStep {
 
  private:
   void upload_frame(ocl::Context& ctx, const TextureFrame& frame);
+  // The vertices of the triangles the frame's views see (its positions uploaded): the only rows
+  // of the field a step evaluates, exact because the rasterizer reads no other vertex (no
+  // antialiasing) and sends them no gradient. Cached by frame name (empty name: not cached).
+  const std::vector<uint32_t>& visible_rows(ocl::Context& ctx, const TextureFrame& frame);
 
   ColourField& field_;
   TextureStepOptions options_;
@@ -121,6 +128,9 @@ class TextureStep {
   ocl::Reducer reducer_;
   ocl::Buffer<float> target_, grad_image_;
   std::string target_name_;
+  std::vector<uint32_t> triangles_;
+  std::map<std::string, std::vector<uint32_t>> visible_;
+  std::vector<uint32_t> scratch_rows_;
   ImageShape shape_;
   double upload_ms_ = 0;
 };

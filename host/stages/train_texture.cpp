@@ -36,13 +36,13 @@ using geometry::LoadError;
 namespace {
 
 // The shipped presets. paper: the reference's colour MLP (nn/configs/colour.json: 6 × 256, skip at
-// 3), 800² views of ±1 m, 200 steps + 500 epochs, VGG when a weights file is named. cpu (measured,
-// docs/performance.md "train-texture"): 128² views fitted to the subject, scale 0.02 (4 steps on
-// frame 0, then 10 epochs: 34 steps for 3 training frames), a 4 × 128 MLP without the skip (the
-// field's forward and backward over every vertex are ~90% of a step; this is ~4× cheaper than the
-// reference's, for 0.4 dB on the demo subject; 3.95 s/step and 2 min 50 s in all for 124k vertices),
-// no VGG (no weights ship), and a warm start of 300 batches of 8192 vertices on the nearest scan
-// colours (25 s; on the demo subject's test frames 17.14 → 17.41 dB; 1000 batches: 17.33 dB).
+// 3), 800² views of ±1 m, 200 steps + 500 epochs, VGG when a weights file is named. cpu (measured
+// on the demo subject, 120k vertices, 12 training frames; docs/performance.md "train-texture"):
+// 128² views fitted to the subject, scale 0.02 (4 steps on frame 0, then 10 epochs: 124 steps), a
+// 4 × 128 MLP without the skip (~4× cheaper than the reference's, for 0.4 dB), no VGG (no weights
+// ship), and a warm start of 300 batches of 8192 vertices on the nearest scan colours (21 s; test
+// PSNR 17.14 → 17.41 dB; 1000 batches: 17.33 dB). A step evaluates only the vertices its views see:
+// 0.30 s/step, 85 s for the whole stage on 2 EPYC cores. 2.5× the steps (scale 0.05): 17.45 dB, 144 s.
 constexpr const char* kCpuPreset = R"json({
   "name": "cpu",
   "resolution": 128,

@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 #include <random>
 #include <vector>
 
@@ -174,6 +175,57 @@ TEST(ColourField, ChunkedRunsRecomputeAndAgree) {
   EXPECT_GRAD_OK(test::compare(gb, ga, "chunked vs whole"));
   // And the chunked gradient against finite differences.
   EXPECT_GRAD_OK(check_field(c, 11, 1u << 30, "", 4, 12));
+}
+
+TEST(ColourField, RowsEvaluateOnlyThoseVertices) {
+  auto& ctx = test::context();
+  const auto c = small_config();
+  const size_t V = 23;
+  const Points p = random_points(V, 50);
+  const auto r = nnref::away_from_zero(3 * V, 51, 0.3f, 1.0f);
+  const std::vector<uint32_t> rows{20, 3, 7, 11, 0, 16};
+  ColourField whole(ctx, c), part(ctx, c);
+  whole.initialize(ctx, 5);
+  part.initialize(ctx, 5);
+  part.set_chunk_points(4);  // two chunks of rows: the recomputation path too
+  const FieldRun a = run_device(whole, p, r);
+
+  part.set_points(ctx, p.x, p.n);
+  part.set_rows(ctx, rows);
+  EXPECT_EQ(part.row_count(), rows.size());
+  // Poison the colours after one forward; the next must write the rows and nothing else.
+  auto& out = const_cast<ocl::Buffer<float>&>(part.forward(ctx));
+  out.poison(ctx.queue());
+  const std::vector<float> before = out.download(ctx.queue());
+  part.store().zero_grad(ctx.queue());
+  const std::vector<float> colours = part.forward(ctx).download(ctx.queue());
+  std::vector<uint8_t> is_row(V, 0);
+  for (uint32_t v : rows) is_row[v] = 1;
+  for (size_t v = 0; v < V; ++v)
+    for (int k = 0; k < 3; ++k) {
+      const size_t i = 3 * v + size_t(k);
+      if (is_row[v])
+        EXPECT_NEAR(colours[i], a.colours[i], 1e-6) << "row vertex " << v;
+      else
+        EXPECT_EQ(std::memcmp(&colours[i], &before[i], sizeof(float)), 0) << "vertex " << v << " was written";
+    }
+  // The gradient: the whole field's with dL/dc zero outside the rows.
+  ocl::Buffer<float> d(ctx, r, "dL/dc");
+  part.backward(ctx, d);
+  const auto g_part = part.store().download_grads(ctx.queue());
+  std::vector<float> r_rows(3 * V, 0.0f);
+  for (uint32_t v : rows)
+    for (int k = 0; k < 3; ++k) r_rows[3 * v + k] = r[3 * v + k];
+  const FieldRun masked = run_device(whole, p, r_rows);
+  std::vector<double> gp(g_part.begin(), g_part.end()), gm(masked.grads.begin(), masked.grads.end());
+  EXPECT_GRAD_OK(test::compare(gp, gm, "rows vs masked whole"));
+  // A gradient over every vertex differs: the rows really are a subset.
+  std::vector<double> ga(a.grads.begin(), a.grads.end());
+  EXPECT_GT(test::compare(gp, ga, "rows vs whole").failed, 0u);
+
+  EXPECT_THROW(part.set_rows(ctx, {0, uint32_t(V)}), std::invalid_argument);
+  part.set_points(ctx, p.x, p.n);  // every vertex again
+  EXPECT_EQ(part.row_count(), V);
 }
 
 TEST(ColourField, MutatedBackwardIsCaught) {

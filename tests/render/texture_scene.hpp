@@ -29,10 +29,15 @@ struct Scene {
   render::TextureFrame frame;
 };
 
-// A small sphere, "posed" by a rotation and a shift; 4 odd-sized views; random targets.
+// A small sphere with a smaller one inside it (seen by no view: a texture step must leave its
+// vertices out), "posed" by a rotation and a shift; 4 odd-sized views; random targets.
 inline Scene make_scene(int resolution = 19) {
   Scene s;
-  const auto m = geometry::uv_sphere(0.45, 7, 11);
+  auto m = geometry::uv_sphere(0.45, 7, 11);
+  const auto inner = geometry::uv_sphere(0.2, 5, 7);
+  const uint32_t offset = uint32_t(m.vertex_count());
+  m.positions.insert(m.positions.end(), inner.positions.begin(), inner.positions.end());
+  for (uint32_t t : inner.triangles) m.triangles.push_back(t + offset);
   s.x = m.positions;
   s.tris = m.triangles;
   geometry::Vertices V(long(m.vertex_count()), 3);

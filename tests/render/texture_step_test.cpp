@@ -97,6 +97,9 @@ StepCheck check_step(const std::string& field_options, const std::string& raster
   f.store().grads().poison(ctx.queue());  // the loss must zero them itself
   const auto terms = step.loss(ctx, s.frame, true);
   const auto grads = f.store().download_grads(ctx.queue());
+  // The step evaluated only the vertices its views see; the reference below evaluates every one.
+  EXPECT_GT(f.row_count(), 0u);
+  EXPECT_LT(f.row_count(), f.vertex_count()) << "every vertex is visible: the rows path is not exercised";
   HostLoss h;
   h.c = f.config();
   h.in = nnref::HT(s.x.size() / 3, 6);
