@@ -67,6 +67,7 @@ void ColourField::set_points(ocl::Context& ctx, const std::vector<float>& positi
   positions_ = ocl::Buffer<float>(ctx, positions, "colour positions");
   normals_ = ocl::Buffer<float>(ctx, normals, "colour normals");
   colours_ = ocl::Buffer<float>(ctx, positions.size(), "colour output");
+  colours_.fill(ctx.queue(), 0.0f);  // rows a forward does not reach stay finite
   set_rows(ctx, {});
 }
 

@@ -52,8 +52,8 @@ class ColourField {
   void set_points(ocl::Context& ctx, const std::vector<float>& positions, const std::vector<float>& normals);
   size_t vertex_count() const { return vertices_; }
   // The rows forward and backward evaluate: these vertices (distinct, any order), or every vertex
-  // (empty). The others' colours are left as they were and get no gradient: exact when nothing
-  // downstream reads them (a texture step's views see only some vertices). Throws
+  // (empty). The others' colours are left as they were (0 after set_points) and get no gradient: exact when
+  // nothing downstream reads them (a texture step's views see only some vertices). Throws
   // std::invalid_argument for a vertex out of range.
   void set_rows(ocl::Context& ctx, const std::vector<uint32_t>& rows);
   size_t row_count() const { return active_; }

@@ -108,7 +108,15 @@ TextureTerms TextureStep::loss(ocl::Context& ctx, const TextureFrame& frame, boo
   auto& q = ctx.queue();
   auto t = Clock::now();
   if (with_gradient) field_.store().zero_grad(q);
+  // Only the visible rows for this loss; every row again afterwards (also when it throws), so a
+  // caller's field.forward() colours the whole mesh.
+  struct AllRowsAfter {
+    ocl::Context& ctx;
+    ColourField& field;
+    ~AllRowsAfter() { field.set_rows(ctx, {}); }
+  } all_rows_after{ctx, field_};
   field_.set_rows(ctx, visible_rows(ctx, frame));
+  last_rows_ = field_.row_count();
   const ocl::Buffer<float>& colours = field_.forward(ctx);
   q.finish();
   out.ms.field_forward = ms_since(t);

@@ -105,6 +105,9 @@ class TextureStep {
   // Whether the perceptual term is on, and the sentence that says so (log it once).
   bool perceptual_on() const { return vgg_ != nullptr; }
   const std::string& perceptual_message() const { return perceptual_message_; }
+  // How many vertices the last step or loss evaluated (those its views see); the field is back
+  // to every vertex afterwards.
+  size_t last_rows() const { return last_rows_; }
   nn::Adam& adam() { return adam_; }
   ColourField& field() { return field_; }
   Rasterizer& rasterizer() { return raster_; }
@@ -131,6 +134,7 @@ class TextureStep {
   std::vector<uint32_t> triangles_;
   std::map<std::string, std::vector<uint32_t>> visible_;
   std::vector<uint32_t> scratch_rows_;
+  size_t last_rows_ = 0;
   ImageShape shape_;
   double upload_ms_ = 0;
 };

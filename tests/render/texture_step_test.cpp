@@ -98,8 +98,13 @@ StepCheck check_step(const std::string& field_options, const std::string& raster
   const auto terms = step.loss(ctx, s.frame, true);
   const auto grads = f.store().download_grads(ctx.queue());
   // The step evaluated only the vertices its views see; the reference below evaluates every one.
-  EXPECT_GT(f.row_count(), 0u);
-  EXPECT_LT(f.row_count(), f.vertex_count()) << "every vertex is visible: the rows path is not exercised";
+  EXPECT_GT(step.last_rows(), 0u);
+  EXPECT_LT(step.last_rows(), f.vertex_count()) << "every vertex is visible: the rows path is not exercised";
+  // ...and the field is whole again: a forward after the step colours every vertex.
+  EXPECT_EQ(f.row_count(), f.vertex_count());
+  size_t outside = 0;
+  for (float c : f.forward(ctx).download(ctx.queue())) outside += !(c > 0.0f && c < 1.0f);
+  EXPECT_EQ(outside, 0u) << "colours outside (0, 1) after the step";
   HostLoss h;
   h.c = f.config();
   h.in = nnref::HT(s.x.size() / 3, 6);
