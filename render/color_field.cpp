@@ -68,11 +68,15 @@ void ColourField::set_points(ocl::Context& ctx, const std::vector<float>& positi
   normals_ = ocl::Buffer<float>(ctx, normals, "colour normals");
   colours_ = ocl::Buffer<float>(ctx, positions.size(), "colour output");
   colours_.fill(ctx.queue(), 0.0f);  // rows a forward does not reach stay finite
+  all_rows_ = false;                 // a new vertex count: the identity list is rebuilt
   set_rows(ctx, {});
 }
 
 void ColourField::set_rows(ocl::Context& ctx, const std::vector<uint32_t>& rows) {
   if (vertices_ == 0) throw std::logic_error("colour field: set_points before set_rows");
+  forwarded_ = false;
+  live_count_ = 0;
+  if (rows.empty() && all_rows_) return;  // the identity list is already on the device
   std::vector<uint32_t> list = rows;
   if (list.empty()) {
     list.resize(vertices_);
@@ -85,8 +89,7 @@ void ColourField::set_rows(ocl::Context& ctx, const std::vector<uint32_t>& rows)
   if (rows_.size() < list.size()) rows_ = ocl::Buffer<uint32_t>(ctx, list.size(), "colour rows");
   rows_.upload(ctx.queue(), list.data(), list.size());
   active_ = list.size();
-  forwarded_ = false;
-  live_count_ = 0;
+  all_rows_ = rows.empty();
 }
 
 size_t ColourField::bytes_per_point() const {

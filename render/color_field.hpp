@@ -97,6 +97,7 @@ class ColourField {
   ocl::Kernel pack_, scatter_, slice_;
   size_t vertices_ = 0, active_ = 0, chunk_override_ = 0;
   ocl::Buffer<uint32_t> rows_;
+  bool all_rows_ = false;  // rows_ holds 0..V−1 (set_rows({}) need not upload it again)
   ocl::Buffer<float> positions_, normals_, colours_;
   nn::Tensor input_, d_output_;
   size_t live_start_ = 0, live_count_ = 0;  // the chunk whose activations the MLP holds
