@@ -144,6 +144,24 @@ std::vector<float> scan_vertex_colours(const geometry::TriangleMesh& scan, const
   return c;
 }
 
+// Each posed vertex's nearest scan vertex: its colour (V × 3) and squared distance (V). The warm
+// start's targets and the nearest-scan baseline both come from here.
+struct NearestScanColours {
+  std::vector<float> colours, distance2;
+};
+NearestScanColours nearest_scan_colours(ocl::Context& ctx, const std::vector<float>& posed,
+                                        const geometry::TriangleMesh& scan, const std::string& name) {
+  const geometry::NearestResult near = geometry::nearest_points(ctx, posed, scan.positions);
+  const std::vector<float> scan_colours = scan_vertex_colours(scan, name);
+  NearestScanColours out;
+  out.colours.resize(posed.size());
+  for (size_t i = 0; i < near.index.size(); ++i)
+    for (int k = 0; k < 3; ++k)
+      out.colours[3 * i + size_t(k)] = scan_colours[3 * size_t(near.index[i]) + size_t(k)];
+  out.distance2 = near.distance2;
+  return out;
+}
+
 RasterImages render_colours(ocl::Context& ctx, const std::vector<float>& posed,
                             const std::vector<uint32_t>& triangles, const std::vector<float>& colours,
                             const std::vector<Camera>& cameras) {
@@ -338,13 +356,11 @@ TrainTextureReport train_texture(ocl::Context& ctx, const TrainTextureRequest& r
     tf.images = render_truth(ctx, scan, tf.cameras).images;
     tf.name = f.name;
     if (warm_start) {
-      const geometry::NearestResult near = geometry::nearest_points(ctx, tf.positions, scan.positions);
-      const std::vector<float> scan_colours = scan_vertex_colours(scan, f.scan.string());
+      const NearestScanColours near = nearest_scan_colours(ctx, tf.positions, scan, f.scan.string());
       for (size_t i = 0; i < V; ++i)
         if (near.distance2[i] < warm_distance2[i]) {
           warm_distance2[i] = near.distance2[i];
-          for (int k = 0; k < 3; ++k)
-            warm_targets[3 * i + size_t(k)] = scan_colours[3 * size_t(near.index[i]) + size_t(k)];
+          for (int k = 0; k < 3; ++k) warm_targets[3 * i + size_t(k)] = near.colours[3 * i + size_t(k)];
         }
     }
     frames.push_back(std::move(tf));
@@ -534,13 +550,8 @@ TrainTextureReport train_texture(ocl::Context& ctx, const TrainTextureRequest& r
           geometry::read_training_scan(subject, subject.train[best].scan);
       const std::vector<float> near_posed = geometry::pose_canonical_mesh(
           ctx, *avatar.model, poser, avatar.body, canonical.positions, subject.train[best].pose, false);
-      const geometry::NearestResult nn_idx = geometry::nearest_points(ctx, near_posed, near_scan.positions);
-      const std::vector<float> scan_colours =
-          scan_vertex_colours(near_scan, subject.train[best].scan.string());
-      std::vector<float> near_colours(colours.size());
-      for (size_t i = 0; i < nn_idx.index.size(); ++i)
-        for (int k = 0; k < 3; ++k)
-          near_colours[3 * i + size_t(k)] = scan_colours[3 * size_t(nn_idx.index[i]) + size_t(k)];
+      const std::vector<float> near_colours =
+          nearest_scan_colours(ctx, near_posed, near_scan, subject.train[best].scan.string()).colours;
 
       struct Entry {
         ModeMetrics* m;
