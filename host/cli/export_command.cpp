@@ -1,7 +1,7 @@
 // `ctrlavatar export BODY|AVATAR [--motion FILE] [--max-vertices N] [--atlas|--no-atlas] [--atlas-size N]
-// --out body.glb`: an engine-ready skinned glTF 2.0 binary of a body (builtin or an SMPL-X .npz) or a trained
-// avatar folder playing a motion (host/stages/export.hpp). Prints the top-4 truncation cost and the
-// played-back distance per K.
+// [--atlas-from canonical|field|vertices] [--atlas-lattice N] --out body.glb`: an engine-ready skinned
+// glTF 2.0 binary of a body (builtin or an SMPL-X .npz) or a trained avatar folder playing a motion
+// (host/stages/export.hpp). Prints the top-4 truncation cost and the played-back distance per K.
 #include <iostream>
 
 #include "host/cli/commands.hpp"
@@ -15,6 +15,7 @@ struct ExportOptions {
   geometry::ExportRequest request;
   double mean_mm = 1.0, max_mm = 5.0;
   bool atlas = false, no_atlas = false;
+  std::string atlas_from;
 };
 
 }  // namespace
@@ -52,7 +53,20 @@ Run add_export(CLI::App& cmd) {
          "--atlas-size", r.atlas_size,
          "the atlas's width = height in texels (default: the smallest power of two with 32-texel cells)")
       ->check(CLI::Range(64, 16384));
+  cmd.add_option(
+         "--atlas-from", o->atlas_from,
+         "what an avatar's atlas samples on the canonical mesh: canonical (its colours, as our renders "
+         "show them; the default), field (the colour field itself, between the vertices too) or "
+         "vertices (the export's own vertex colours)")
+      ->check(CLI::IsMember({"canonical", "field", "vertices"}));
+  cmd.add_option("--atlas-lattice", r.atlas_lattice,
+                 "the atlas's samples per face edge (default: as dense as the canonical mesh's vertices, at "
+                 "most 8)")
+      ->check(CLI::Range(1, 64));
   return [o](const GlobalOptions& g) {
+    if (o->atlas_from == "canonical") o->request.atlas_source = geometry::AtlasSource::kCanonical;
+    if (o->atlas_from == "field") o->request.atlas_source = geometry::AtlasSource::kField;
+    if (o->atlas_from == "vertices") o->request.atlas_source = geometry::AtlasSource::kVertices;
     if (o->atlas) o->request.atlas = true;
     if (o->no_atlas) o->request.atlas = false;
     o->request.morph.mean_tolerance = o->mean_mm * 1e-3;

@@ -6,6 +6,8 @@
 
 #include <algorithm>
 #include <chrono>
+#include <memory>
+#include <random>
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
@@ -17,7 +19,11 @@
 #include "geometry/io/load_error.hpp"
 #include "geometry/io/ply_io.hpp"
 #include "geometry/mesh/mesh_decimation.hpp"
+#include "geometry/mesh/mesh_distance.hpp"
 #include "geometry/mesh/texture_atlas.hpp"
+#include "host/stages/train_texture.hpp"
+#include "nn/optimizer.hpp"
+#include "render/color_field.hpp"
 
 namespace ctrlavatar::geometry {
 
@@ -421,6 +427,160 @@ bool is_avatar_folder(const std::filesystem::path& path) {
   return std::filesystem::is_directory(path) && std::filesystem::is_regular_file(path / kAvatarManifest);
 }
 
+namespace {
+Vertices mesh_vertices(const TriangleMesh& m) {
+  Vertices v(static_cast<Eigen::Index>(m.vertex_count()), 3);
+  for (size_t i = 0; i < m.vertex_count(); ++i)
+    for (int k = 0; k < 3; ++k) v(static_cast<Eigen::Index>(i), k) = m.positions[3 * i + size_t(k)];
+  return v;
+}
+Triangles mesh_triangles(const TriangleMesh& m) {
+  Triangles t(static_cast<Eigen::Index>(m.triangles.size() / 3), 3);
+  for (size_t i = 0; i < m.triangles.size(); ++i)
+    t(static_cast<Eigen::Index>(i / 3), static_cast<Eigen::Index>(i % 3)) = static_cast<int>(m.triangles[i]);
+  return t;
+}
+Vertices unit_normals_of(const TriangleMesh& m) {
+  const std::vector<float> n = render::canonical_normals(m);
+  Vertices v(static_cast<Eigen::Index>(m.vertex_count()), 3);
+  for (Eigen::Index i = 0; i < v.size(); ++i) v.data()[i] = n[static_cast<size_t>(i)];
+  return v;
+}
+
+// The avatar's atlas (docs/formats.md, "The exported glb's texture atlas"): by default the
+// canonical mesh's colours (canonical_colors.ply, what our renders show) at a lattice of points of
+// each export face placed on that mesh; or the colour field evaluated at those points; or the
+// export's own vertex colours. Then the check: the atlas, and the export's vertex colours, against
+// the canonical mesh's colours at random points of the faces.
+void add_avatar_atlas(ocl::Context& ctx, const LoadedAvatar& a, BodyExport& out, const ExportRequest& r) {
+  ExportReport& rep = out.report;
+  const std::filesystem::path ply = a.folder / "canonical_colors.ply";
+  const bool has_colours = std::filesystem::is_regular_file(ply);
+  AtlasSource source = r.atlas_source;
+  if (source == AtlasSource::kAuto) source = has_colours ? AtlasSource::kCanonical : AtlasSource::kVertices;
+  if (source == AtlasSource::kVertices) {
+    add_texture_atlas(out, r.atlas_size);
+    rep.atlas_source = "vertex colours";
+    rep.summary += "\natlas from the export's vertex colours";
+    return;
+  }
+  if (!has_colours && source == AtlasSource::kCanonical)
+    throw LoadError(ply.string(), "file", "missing: the atlas samples it (train-texture writes it)");
+
+  // The mesh the colours belong to: canonical_colors.ply (train-texture's and edit-texture's
+  // output) when there is one, else the canonical mesh (the field needs no colours).
+  TriangleMesh coloured = has_colours ? read_ply(ply) : a.canonical;
+  if (has_colours && (coloured.vertex_count() == 0 || coloured.colors.size() != 3 * coloured.vertex_count()))
+    throw LoadError(ply.string(), "vertex colours", "missing (red, green, blue per vertex)");
+  if (coloured.triangles.empty())
+    throw LoadError(ply.string(), "faces", "missing (the atlas samples the surface)");
+  const Vertices sv = mesh_vertices(coloured);
+  const Triangles st = mesh_triangles(coloured);
+  const Vertices sn = unit_normals_of(coloured);
+  Eigen::MatrixXd srgb = Eigen::MatrixXd::Constant(sv.rows(), 3, 0.5);
+  if (has_colours)
+    for (Eigen::Index v = 0; v < sv.rows(); ++v)
+      for (int c = 0; c < 3; ++c)
+        srgb(v, c) = coloured.colors[3 * static_cast<size_t>(v) + size_t(c)] / 255.0;
+  const TriangleTree tree(sv, st);
+
+  std::unique_ptr<render::ColourField> field;
+  std::string field_name;
+  if (source == AtlasSource::kField) {
+    const render::TextureRun run = render::load_texture_run(a.folder);  // LoadError names what is missing
+    field = std::make_unique<render::ColourField>(ctx, nn::MlpConfig::from_json(run.preset.network));
+    nn::Adam adam(ctx, field->store(), nn::AdamOptions{});
+    field->load(ctx, run.checkpoint, adam);
+    field_name = run.checkpoint.filename().string();
+  }
+  const SurfaceColourFunction colour_at = [&](const SurfacePoints& p) {
+    return field ? field->forward(ctx, p.positions, p.normals) : blend_vertex_colours(p, st, srgb);
+  };
+
+  const SkinnedMeshExport& e = out.glb;
+  const size_t nf = static_cast<size_t>(e.triangles.rows());
+  const TextureAtlasLayout layout =
+      face_atlas_layout(nf, r.atlas_size > 0 ? r.atlas_size : face_atlas_auto_size(nf));
+  const int order = r.atlas_lattice > 0 ? r.atlas_lattice
+                                        : auto_lattice_order(e.vertices, e.triangles, sv, st,
+                                                             layout.cell - 2 * layout.padding);
+  const LatticeColours colours = sample_lattice_colours(e.vertices, e.triangles, tree, sn, order, colour_at);
+
+  // The check's points, on the unsplit faces.
+  const Eigen::MatrixXd vertex_linear = e.colours;  // linear; the atlas drops COLOR_0
+  const Triangles faces = e.triangles;
+  const size_t checks = std::min<size_t>(4096, 64 * nf);
+  std::mt19937 rng(20261217);
+  std::uniform_int_distribution<size_t> pick(0, nf - 1);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  std::vector<size_t> check_face(checks);
+  Vertices check_b(static_cast<Eigen::Index>(checks), 3), check_x(static_cast<Eigen::Index>(checks), 3);
+  for (size_t i = 0; i < checks; ++i) {
+    const auto ii = static_cast<Eigen::Index>(i);
+    check_face[i] = pick(rng);
+    const double r1 = std::sqrt(unit(rng)), r2 = unit(rng);
+    check_b.row(ii) << 1.0 - r1, r1 * (1.0 - r2), r1 * r2;
+    check_x.row(ii).setZero();
+    for (int k = 0; k < 3; ++k)
+      check_x.row(ii) += check_b(ii, k) * e.vertices.row(faces(static_cast<Eigen::Index>(check_face[i]), k));
+  }
+  const std::vector<float> truth = blend_vertex_colours(place_on_surface(check_x, tree, sn), st, srgb);
+
+  add_texture_atlas(out, layout.size, colours);
+
+  auto to_srgb = [](double c) {
+    c = std::clamp(c, 0.0, 1.0);
+    return c <= 0.0031308 ? 12.92 * c : 1.055 * std::pow(c, 1.0 / 2.4) - 0.055;
+  };
+  const RgbImage& img = out.glb.base_colour;
+  auto texel = [&](int x, int y, int c) {
+    x = std::clamp(x, 0, img.width - 1);
+    y = std::clamp(y, 0, img.height - 1);
+    return img.rgb[(static_cast<size_t>(y) * static_cast<size_t>(img.width) + static_cast<size_t>(x)) * 3 +
+                   static_cast<size_t>(c)] /
+           255.0;
+  };
+  double atlas_err = 0, vertex_err = 0;
+  for (size_t i = 0; i < checks; ++i) {
+    const auto ii = static_cast<Eigen::Index>(i);
+    Eigen::Vector2d uv = Eigen::Vector2d::Zero();
+    Eigen::Vector3d vc = Eigen::Vector3d::Zero();
+    for (int k = 0; k < 3; ++k) {
+      uv += check_b(ii, k) * out.glb.uvs.row(static_cast<Eigen::Index>(3 * check_face[i]) + k).transpose();
+      if (vertex_linear.rows())
+        vc += check_b(ii, k) *
+              vertex_linear.row(faces(static_cast<Eigen::Index>(check_face[i]), k)).leftCols<3>().transpose();
+    }
+    // Bilinear at the UV, as a player's level-0 lookup.
+    const double X = uv[0] * img.width - 0.5, Y = uv[1] * img.height - 0.5;
+    const int x0 = static_cast<int>(std::floor(X)), y0 = static_cast<int>(std::floor(Y));
+    const double fx = X - x0, fy = Y - y0;
+    for (int c = 0; c < 3; ++c) {
+      const double at = (1 - fx) * (1 - fy) * texel(x0, y0, c) + fx * (1 - fy) * texel(x0 + 1, y0, c) +
+                        (1 - fx) * fy * texel(x0, y0 + 1, c) + fx * fy * texel(x0 + 1, y0 + 1, c);
+      const double want = truth[3 * i + static_cast<size_t>(c)];
+      atlas_err += std::abs(at - want);
+      vertex_err += std::abs(to_srgb(vc[c]) - want);
+    }
+  }
+  rep.atlas_source = field ? "colour field" : "canonical colours";
+  rep.atlas_lattice = order;
+  rep.atlas_points = colours.lattice.points;
+  rep.atlas_sample_seconds = colours.seconds;
+  rep.atlas_check_points = checks;
+  rep.atlas_error = atlas_err / (3.0 * static_cast<double>(checks));
+  rep.vertex_colour_error = vertex_linear.rows() ? vertex_err / (3.0 * static_cast<double>(checks)) : 0.0;
+  std::ostringstream s;
+  s << "\natlas from the " << (field ? "colour field (" + field_name + ")" : "canonical mesh's colours")
+    << ": lattice order " << order << " per face, " << colours.lattice.points
+    << " points placed on the canonical mesh, " << colours.seconds << " s"
+    << "\natlas vs the canonical mesh's colours at " << checks << " random points of the faces: mean |Δ| "
+    << rep.atlas_error << " (sRGB; the export's vertex colours: " << rep.vertex_colour_error << ")";
+  if (!has_colours) s << " (no canonical_colors.ply: compared with grey)";
+  rep.summary += s.str();
+}
+}  // namespace
+
 BodyExport prepare_avatar_export(ocl::Context& ctx, LoadedAvatar& a, const SmplxMotion& motion,
                                  const ExportRequest& r, const PosingOptions& posing,
                                  std::vector<Vertices> runtime) {
@@ -549,14 +709,14 @@ BodyExport prepare_avatar_export(ocl::Context& ctx, LoadedAvatar& a, const Smplx
   finish_skinned_export(out, full, worlds, anim_name, motion.fps > 0 ? motion.fps : r.fps, r.morph);
   rep.summary += "\ncolours: " + rep.colour_source;
   if (r.atlas.has_value()) {
-    if (*r.atlas) add_texture_atlas(out, r.atlas_size);
+    if (*r.atlas) add_avatar_atlas(ctx, a, out, r);
   } else if (rep.colour_source == "canonical_colors.ply") {
     // On by default, but not at any size: a mesh too fine for a mip-safe 8192² atlas keeps its
     // vertex colours only (the layout is checked before anything is changed).
     try {
       face_atlas_layout(static_cast<size_t>(out.glb.triangles.rows()), r.atlas_size > 0 ? r.atlas_size : 8192,
                         8);
-      add_texture_atlas(out, r.atlas_size);
+      add_avatar_atlas(ctx, a, out, r);
     } catch (const std::invalid_argument& too_fine) {
       rep.summary += std::string("\natlas skipped (vertex colours only): ") + too_fine.what() +
                      "; --max-vertices makes one fit";
@@ -617,7 +777,7 @@ void add_texture_atlas(BodyExport& out, int size,
   };
   e.vertices = rows(e.vertices);
   if (e.normals.rows()) e.normals = rows(e.normals);
-  if (e.colours.rows()) e.colours = rows(e.colours);
+  e.colours.resize(0, 3);  // the atlas is the base colour; COLOR_0 would multiply it
   e.skin_joints = rows(e.skin_joints);
   e.skin_weights = rows(e.skin_weights);
   if (nk) {
@@ -646,6 +806,94 @@ void add_texture_atlas(BodyExport& out, int size,
     << "-texel cells (padding " << layout.padding << "), " << nv << " → " << e.vertex_count()
     << " vertices (one per face corner), baked in " << rep.atlas_seconds << " s";
   rep.summary += s.str();
+}
+
+int auto_lattice_order(const Vertices& x, const Triangles& t, const Vertices& source_vertices,
+                       const Triangles& source_triangles, int leg_texels) {
+  auto mean_edge = [](const Vertices& v, const Triangles& f) {
+    double sum = 0;
+    for (Eigen::Index i = 0; i < f.rows(); ++i)
+      for (int k = 0; k < 3; ++k) sum += (v.row(f(i, k)) - v.row(f(i, (k + 1) % 3))).norm();
+    return f.rows() ? sum / (3.0 * static_cast<double>(f.rows())) : 0.0;
+  };
+  const double ours = mean_edge(x, t), theirs = mean_edge(source_vertices, source_triangles);
+  const double ratio = theirs > 0 ? ours / theirs : 1.0;
+  // Not coarser than the source: its own vertices carry the colours (order 1 is exact on itself).
+  if (!(ratio > 1.1)) return 1;
+  const int order = std::clamp(static_cast<int>(std::ceil(2.0 * ratio)), 2, 8);
+  return std::max(1, std::min(order, leg_texels / 4));
+}
+
+SurfacePoints place_on_surface(const Vertices& points, const TriangleTree& tree, const Vertices& normals) {
+  const Vertices& sv = tree.vertices();
+  const Triangles& st = tree.triangles();
+  if (normals.rows() != sv.rows())
+    throw std::invalid_argument("place_on_surface: the mesh has " + std::to_string(sv.rows()) +
+                                " vertices and " + std::to_string(normals.rows()) + " normals");
+  const ClosestHits hits = tree.closest(points);
+  const size_t np = static_cast<size_t>(points.rows());
+  SurfacePoints out;
+  out.positions.resize(3 * np);
+  out.normals.resize(3 * np);
+  out.faces.resize(np);
+  out.barycentrics.resize(3 * np);
+  for (size_t i = 0; i < np; ++i) {
+    const Eigen::Index f = hits.triangle[i];
+    const Eigen::Vector3d q = hits.point.row(static_cast<Eigen::Index>(i)).transpose();
+    const Eigen::Vector3d a = sv.row(st(f, 0)).transpose(), b = sv.row(st(f, 1)).transpose(),
+                          c = sv.row(st(f, 2)).transpose();
+    // The closest point's barycentrics in its triangle (a degenerate one: its first corner).
+    const Eigen::Vector3d e0 = b - a, e1 = c - a, d = q - a;
+    const double d00 = e0.dot(e0), d01 = e0.dot(e1), d11 = e1.dot(e1), den = d00 * d11 - d01 * d01;
+    double w1 = 0, w2 = 0;
+    if (den > 1e-30) {
+      w1 = std::clamp((d11 * e0.dot(d) - d01 * e1.dot(d)) / den, 0.0, 1.0);
+      w2 = std::clamp((d00 * e1.dot(d) - d01 * e0.dot(d)) / den, 0.0, 1.0 - w1);
+    }
+    const double w[3] = {1.0 - w1 - w2, w1, w2};
+    Eigen::Vector3d n = Eigen::Vector3d::Zero();
+    for (int k = 0; k < 3; ++k) n += w[k] * normals.row(st(f, k)).transpose();
+    if (n.norm() > 1e-12)
+      n.normalize();
+    else
+      n = e0.cross(e1).normalized();
+    if (!n.allFinite()) n = Eigen::Vector3d(0, 0, 1);
+    out.faces[i] = static_cast<int>(f);
+    for (int k = 0; k < 3; ++k) {
+      out.positions[3 * i + size_t(k)] = static_cast<float>(q[k]);
+      out.normals[3 * i + size_t(k)] = static_cast<float>(n[k]);
+      out.barycentrics[3 * i + size_t(k)] = w[k];
+    }
+  }
+  return out;
+}
+
+std::vector<float> blend_vertex_colours(const SurfacePoints& p, const Triangles& t,
+                                        const Eigen::MatrixXd& colours) {
+  std::vector<float> out(3 * p.size());
+  for (size_t i = 0; i < p.size(); ++i)
+    for (int c = 0; c < 3; ++c) {
+      double v = 0;
+      for (int k = 0; k < 3; ++k) v += p.barycentrics[3 * i + size_t(k)] * colours(t(p.faces[i], k), c);
+      out[3 * i + size_t(c)] = static_cast<float>(v);
+    }
+  return out;
+}
+
+LatticeColours sample_lattice_colours(const Vertices& x, const Triangles& t, const TriangleTree& source,
+                                      const Vertices& source_normals, int order,
+                                      const SurfaceColourFunction& colours) {
+  const auto start = std::chrono::steady_clock::now();
+  LatticeColours out;
+  out.lattice = face_lattice(t, static_cast<size_t>(x.rows()), order);
+  const SurfacePoints p = place_on_surface(lattice_positions(out.lattice, x, t), source, source_normals);
+  out.colours = colours(p);
+  if (out.colours.size() != 3 * p.size())
+    throw std::invalid_argument("lattice colours: the colour function returned " +
+                                std::to_string(out.colours.size()) + " values for " +
+                                std::to_string(p.size()) + " points");
+  out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return out;
 }
 
 }  // namespace ctrlavatar::geometry

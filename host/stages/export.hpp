@@ -40,8 +40,13 @@
 #include "geometry/body/kinematics.hpp"
 #include "geometry/deform/skin_export.hpp"
 #include "geometry/io/gltf_writer.hpp"
+#include "geometry/mesh/face_lattice.hpp"
+#include "geometry/mesh/mesh_distance.hpp"
 
 namespace ctrlavatar::geometry {
+
+// What an avatar's atlas samples (ExportRequest::atlas_source).
+enum class AtlasSource { kAuto, kCanonical, kField, kVertices };
 
 struct ExportRequest {
   std::filesystem::path body =
@@ -60,6 +65,15 @@ struct ExportRequest {
   // off otherwise. atlas_size 0: face_atlas_auto_size.
   std::optional<bool> atlas;
   int atlas_size = 0;
+  // What an avatar's atlas samples at a lattice of points of each face, placed on the canonical
+  // mesh: kCanonical = the canonical mesh's colours there (canonical_colors.ply blended at the
+  // point: what our renders show, and what the texture stage's metrics scored); kField = the
+  // colour field evaluated there (between the canonical vertices, values no training image
+  // constrained); kVertices = the export's own vertex colours. kAuto: kCanonical with
+  // canonical_colors.ply, else kVertices. kField needs a texture run.
+  AtlasSource atlas_source = AtlasSource::kAuto;
+  // The field's lattice order per face (geometry/mesh/face_lattice.hpp); 0: auto_lattice_order.
+  int atlas_lattice = 0;
 };
 
 struct ExportLevelReport {
@@ -86,6 +100,17 @@ struct ExportReport {
   int atlas_size = 0, atlas_cell = 0;
   size_t atlas_vertices = 0;
   double atlas_seconds = 0;
+  // An avatar's: what its texels sample ("canonical colours", "colour field", "vertex colours"),
+  // the lattice order, its points and the seconds spent placing and colouring them; and the check:
+  // mean |Δ| over RGB (sRGB in [0, 1]) against the canonical mesh's colours at atlas_check_points
+  // random points of the faces, of the atlas (bilinear at the point's UV) and of the export's
+  // vertex colours blended at the point (what the file shows without the atlas).
+  std::string atlas_source;
+  int atlas_lattice = 0;
+  size_t atlas_points = 0;
+  double atlas_sample_seconds = 0;
+  double atlas_error = 0, vertex_colour_error = 0;
+  size_t atlas_check_points = 0;
 };
 
 struct BodyExport {
@@ -142,7 +167,51 @@ ExportReport export_avatar_glb(ocl::Context& ctx, const ExportRequest& request);
 // [0, 1]) at its face's clamped barycentrics b; empty: the vertex colours (linear in the glb)
 // blended at b and converted to sRGB. size 0: face_atlas_auto_size. Throws std::invalid_argument
 // when the export has no colours and no colour function is given, or the faces do not fit `size`.
+// The atlas is then the base colour alone: COLOR_0 is dropped, because glTF multiplies the base
+// colour texture by COLOR_0 (a player honouring both would show the colours squared, darker).
 void add_texture_atlas(BodyExport& out, int size,
                        const std::function<Eigen::Vector3d(size_t, const Eigen::Vector3d&)>& colour = {});
+
+// Points placed on a mesh: each query's closest point on it (positions), the mesh's interpolated
+// unit vertex normal there, the triangle and the barycentrics (points × 3 each, row-major).
+struct SurfacePoints {
+  std::vector<float> positions, normals;
+  std::vector<int> faces;
+  std::vector<double> barycentrics;
+  size_t size() const { return faces.size(); }
+};
+// `normals`: the tree's mesh's unit vertex normals. Throws std::invalid_argument on a size mismatch.
+SurfacePoints place_on_surface(const Vertices& points, const TriangleTree& tree, const Vertices& normals);
+// The mesh's vertex colours (V × 3) blended at the points' barycentrics (points × 3).
+std::vector<float> blend_vertex_colours(const SurfacePoints& points, const Triangles& triangles,
+                                        const Eigen::MatrixXd& colours);
+
+// Colours at points of a surface, points × 3 (sRGB in [0, 1]).
+using SurfaceColourFunction = std::function<std::vector<float>(const SurfacePoints&)>;
+
+// A surface colour function sampled on a per-face lattice of the export's mesh (x, t), for
+// add_texture_atlas: every lattice point is placed on `source` (the mesh the colours belong to: the
+// canonical mesh, of which (x, t) may be a decimation), so a decimated export still samples the
+// colours where they were learned. colour(f, b) interpolates the lattice (FaceLattice::interpolate).
+struct LatticeColours {
+  FaceLattice lattice;
+  std::vector<float> colours;  // lattice.points × 3
+  double seconds = 0;          // placing the points and colouring them
+  Eigen::Vector3d operator()(size_t face, const Eigen::Vector3d& b) const {
+    return lattice.interpolate(colours, face, b);
+  }
+};
+LatticeColours sample_lattice_colours(const Vertices& x, const Triangles& t, const TriangleTree& source,
+                                      const Vertices& source_normals, int order,
+                                      const SurfaceColourFunction& colours);
+
+// The lattice order for an export mesh (x, t) sampling a source mesh: 1 when (x, t) is not coarser
+// than the source (mean edge ratio ≤ 1.1: the vertices carry the colours), else ⌈2 × the ratio⌉ in
+// [2, 8] — two lattice steps per source edge, since a piecewise-linear colour resampled on another
+// lattice needs about twice its density (the demo avatar decimated 106k → 20k vertices: order 2
+// leaves 0.011 mean |Δ|, 5 leaves 0.0037) — and at most one step per 4 texels of the atlas
+// triangle's legs (`leg_texels`).
+int auto_lattice_order(const Vertices& x, const Triangles& t, const Vertices& source_vertices,
+                       const Triangles& source_triangles, int leg_texels);
 
 }  // namespace ctrlavatar::geometry

@@ -1,5 +1,5 @@
 # geometry/mesh: marching tetrahedra, topology checks, decimation, relaxation, winding numbers,
-# point-to-mesh distances and the geometry metrics.
+# point-to-mesh distances, the geometry metrics and the per-face lattice.
 set(CTRLAVATAR_TEST_LAYER ctrlavatar_geometry)
 ctrlavatar_add_test(test_geometry_isosurface isosurface_test.cpp)
 ctrlavatar_add_test(test_geometry_mesh_topology mesh_topology_test.cpp)
@@ -9,4 +9,5 @@ ctrlavatar_add_test(test_winding_number winding_number_test.cpp)
 ctrlavatar_add_test(test_mesh_distance mesh_distance_test.cpp)
 ctrlavatar_add_test(test_nearest_points nearest_point_test.cpp)
 ctrlavatar_add_test(test_mesh_metrics metrics_test.cpp)
+ctrlavatar_add_test(test_face_lattice face_lattice_test.cpp)
 ctrlavatar_add_test(test_occupancy_extraction occupancy_extraction_test.cpp)

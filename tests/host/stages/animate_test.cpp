@@ -21,9 +21,13 @@
 #include "host/stages/export.hpp"
 #include "host/stages/synth.hpp"
 #include "host/stages/train_geometry.hpp"
+#include "host/stages/train_texture.hpp"
+#include "nn/optimizer.hpp"
+#include "render/color_field.hpp"
 #include "tests/support/fixtures.hpp"
 #include "tests/support/test_context.hpp"
 #include "tests/support/tiny_presets.hpp"
+#include "tests/support/tiny_texture_preset.hpp"
 
 namespace {
 using namespace ctrlavatar;
@@ -301,6 +305,83 @@ TEST(ExportAvatar, PlaybackMatchesTheRuntimesPosedAvatarWithTheCanonicalBindPose
   EXPECT_TRUE(rep.met_tolerance);
   EXPECT_EQ(rep.not_converged, 0u);
   EXPECT_TRUE(fs::exists(r.out));
+}
+
+// The atlas of an avatar (add_texture_atlas through prepare_avatar_export): on a decimated export it
+// samples the canonical mesh's colours at a per-face lattice placed on the canonical mesh, so it
+// keeps what the decimation's vertex colours blur (checked by the export's own random-point check
+// and against order 1); with a texture run it can sample the colour field; COLOR_0 is dropped.
+TEST(ExportAvatar, TheAtlasSamplesTheCanonicalColoursOrTheFieldOnADecimatedMesh) {
+  const Trained& t = trained();
+  const fs::path dir = t.dir / "atlas-avatar";
+  fs::remove_all(dir);
+  fs::copy(t.avatar, dir, fs::copy_options::recursive);
+  LoadedAvatar a = load_avatar(test::context(), dir, true);
+  // Colours that vary across a few vertices: stripes of about 6 cm.
+  TriangleMesh cm = a.canonical;
+  cm.colors.resize(3 * cm.vertex_count());
+  for (size_t v = 0; v < cm.vertex_count(); ++v) {
+    const float* x = &cm.positions[3 * v];
+    cm.colors[3 * v] = static_cast<uint8_t>(std::lround(127.5 + 127.5 * std::sin(100.0 * x[0])));
+    cm.colors[3 * v + 1] = static_cast<uint8_t>(std::lround(127.5 + 127.5 * std::cos(80.0 * x[1])));
+    cm.colors[3 * v + 2] = 40;
+  }
+  write_ply(dir / "canonical_colors.ply", cm);
+  AvatarMotionRequest mr;
+  mr.file = t.motion;
+  SmplxMotion one = load_avatar_motion(a, mr).motion;
+  one.frames.resize(1);
+
+  ExportRequest r;
+  r.max_vertices = cm.vertex_count() / 5;
+  const BodyExport b = prepare_avatar_export(test::context(), a, one, r);
+  const ExportReport& rep = b.report;
+  std::cout << rep.summary << '\n';
+  ASSERT_GT(rep.atlas_size, 0);
+  EXPECT_EQ(rep.atlas_source, "canonical colours");
+  EXPECT_GE(rep.atlas_lattice, 2) << "a 5× decimation samples its faces more finely than its vertices";
+  EXPECT_GT(rep.atlas_points, b.glb.triangles.rows());
+  EXPECT_EQ(rep.atlas_check_points, 4096u);
+  EXPECT_EQ(b.glb.colours.rows(), 0) << "COLOR_0 would multiply the atlas";
+  EXPECT_LT(rep.atlas_error, 0.5 * rep.vertex_colour_error);
+  EXPECT_LT(rep.atlas_error, 0.03);
+  // The check can fail: a lattice of the vertices alone (order 1) keeps the decimation's blur.
+  ExportRequest coarse = r;
+  coarse.atlas_lattice = 1;
+  const BodyExport c = prepare_avatar_export(test::context(), a, one, coarse);
+  EXPECT_GT(c.report.atlas_error, 1.5 * rep.atlas_error);
+  // The export's own vertex colours, when asked.
+  ExportRequest own = r;
+  own.atlas_source = AtlasSource::kVertices;
+  EXPECT_EQ(prepare_avatar_export(test::context(), a, one, own).report.atlas_source, "vertex colours");
+
+  // The colour field: without a texture run it is refused, naming texture.json.
+  ExportRequest by_field;
+  by_field.atlas_source = AtlasSource::kField;
+  test::expect_load_error([&] { prepare_avatar_export(test::context(), a, one, by_field); }, "texture.json",
+                          "file", "missing");
+  // A texture run (a field at its initial parameters), and canonical_colors.ply its colours at the
+  // canonical vertices, as train-texture writes them: undecimated, the lattice is the vertices
+  // (order 1), so the field's atlas is those colours up to their 8-bit rounding.
+  const nlohmann::json preset = test::tiny_texture_preset();
+  render::ColourField field(test::context(), nn::MlpConfig::from_json(preset["network"]));
+  field.initialize(test::context(), 9);
+  nn::Adam adam(test::context(), field.store(), nn::AdamOptions{});
+  fs::create_directories(dir / "texture" / "checkpoints");
+  field.save(test::context(), dir / "texture" / "checkpoints" / "field.ckpt", adam);
+  std::ofstream(dir / "texture" / "texture.json")
+      << nlohmann::json{{"preset", preset},
+                        {"training",
+                         {{"checkpoint", "checkpoints/field.ckpt"}, {"steps", 1}, {"steps_done", 1}}}}
+             .dump();
+  const std::vector<float> normals = render::canonical_normals(a.canonical);
+  render::write_canonical_colours(dir / "canonical_colors.ply", a.canonical, normals,
+                                  field.forward(test::context(), a.canonical.positions, normals));
+  const BodyExport f = prepare_avatar_export(test::context(), a, one, by_field);
+  std::cout << f.report.summary << '\n';
+  EXPECT_EQ(f.report.atlas_source, "colour field");
+  EXPECT_EQ(f.report.atlas_lattice, 1);
+  EXPECT_LT(f.report.atlas_error, 0.006);
 }
 
 // The command line: the resampling, the frame range, the views, --no-glb (one run: each loads the body).

@@ -38,6 +38,12 @@ report["colour_attributes"] = [a.name for a in obj.data.color_attributes]
 report["image_textures"] = [[n.image.name, list(n.image.size)] for mat in obj.data.materials if mat and mat.use_nodes
                             for n in mat.node_tree.nodes if n.type == "TEX_IMAGE" and n.image]
 report["uv_layers"] = [u.name for u in obj.data.uv_layers]
+# What feeds each material's Principled BSDF Base Color: the image texture alone, or a node that
+# mixes it with the vertex colours (the importer multiplies them when the file has COLOR_0).
+report["base_colour_from"] = [
+    (n.inputs["Base Color"].links[0].from_node.type if n.inputs["Base Color"].is_linked else "")
+    for mat in obj.data.materials if mat and mat.use_nodes
+    for n in mat.node_tree.nodes if n.type == "BSDF_PRINCIPLED"]
 report["rest"] = [[v.co.x, v.co.z, -v.co.y] for v in obj.data.vertices]
 
 start = int(round(action.frame_range[0])) if action else 0

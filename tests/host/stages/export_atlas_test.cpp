@@ -87,16 +87,16 @@ struct RenderError {
 
 // The split mesh rendered with its vertex colours vs with the texture at `level` (rasterizer UVs:
 // v_r = 1 − v_glTF), over the covered pixels.
-RenderError textured_vs_vertex_colours(const SkinnedMeshExport& e, const Eigen::MatrixXd& uvs,
-                                       const RgbImage& atlas, int level) {
+RenderError textured_vs_vertex_colours(const SkinnedMeshExport& e, const Eigen::MatrixXd& colours,
+                                       const Eigen::MatrixXd& uvs, const RgbImage& atlas, int level) {
   render::RasterMesh m;
   for (Eigen::Index v = 0; v < e.vertices.rows(); ++v)
     for (int k = 0; k < 3; ++k) m.positions.push_back(static_cast<float>(e.vertices(v, k)));
   for (Eigen::Index i = 0; i < e.triangles.size(); ++i)
     m.triangles.push_back(static_cast<uint32_t>(e.triangles.data()[i]));
   m.channels = 3;
-  for (Eigen::Index v = 0; v < e.colours.rows(); ++v)
-    for (int k = 0; k < 3; ++k) m.attributes.push_back(static_cast<float>(e.colours(v, k)));
+  for (Eigen::Index v = 0; v < colours.rows(); ++v)
+    for (int k = 0; k < 3; ++k) m.attributes.push_back(static_cast<float>(colours(v, k)));
   for (Eigen::Index v = 0; v < uvs.rows(); ++v) {
     m.uvs.push_back(static_cast<float>(uvs(v, 0)));
     m.uvs.push_back(static_cast<float>(1.0 - uvs(v, 1)));
@@ -132,11 +132,14 @@ TEST(ExportAtlas, TexturedRenderMatchesVertexColoursAtFullHalfAndQuarterSize) {
   EXPECT_EQ(e.vertex_count(), 3u * 128u);
   EXPECT_EQ(b.report.atlas_size, 512);
   EXPECT_EQ(b.report.atlas_cell % 8, 0);
-  // Each split vertex carries its original's colour.
+  // The atlas is the base colour alone: no COLOR_0 to multiply it (glTF would square the colours).
+  EXPECT_EQ(e.colours.rows(), 0);
+  // The split vertex 3f + k is corner k of face f: its colour is that corner's original colour.
+  Eigen::MatrixXd split(3 * 128, 3);
   for (Eigen::Index f = 0; f < 128; ++f)
-    EXPECT_EQ(e.colours.row(3 * f + 1), original.row(grid_export().glb.triangles(f, 1)));
+    for (int k = 0; k < 3; ++k) split.row(3 * f + k) = original.row(grid_export().glb.triangles(f, k));
   for (int level = 0; level <= 2; ++level) {
-    const RenderError r = textured_vs_vertex_colours(e, e.uvs, e.base_colour, level);
+    const RenderError r = textured_vs_vertex_colours(e, split, e.uvs, e.base_colour, level);
     std::cout << "level " << level << ": mean " << r.mean << ", max " << r.max << " over " << r.pixels
               << " pixels\n";
     // The residual: 8-bit sRGB rounding, and at levels 1–2 the box filter across the kink where the
@@ -163,7 +166,7 @@ TEST(ExportAtlas, TexturedRenderMatchesVertexColoursAtFullHalfAndQuarterSize) {
   Eigen::MatrixXd uv1(3 * 128, 2);
   for (size_t f = 0; f < 128; ++f)
     for (int k = 0; k < 3; ++k) uv1.row(static_cast<Eigen::Index>(3 * f) + k) = l1.uv(f, k).transpose();
-  const RenderError bleed = textured_vs_vertex_colours(e, uv1, img, 2);
+  const RenderError bleed = textured_vs_vertex_colours(e, split, uv1, img, 2);
   std::cout << "padding 1, level 2: mean " << bleed.mean << ", max " << bleed.max << '\n';
   EXPECT_GT(bleed.max, 0.2);
 }
@@ -209,7 +212,7 @@ TEST(ExportAtlas, SplitExportPlaysBackAndRoundTripsWithItsTexture) {
   ASSERT_EQ(m.meshes.size(), 1u);
   const auto& prim = m.meshes[0].primitives[0];
   ASSERT_TRUE(prim.attributes.count("TEXCOORD_0"));
-  ASSERT_TRUE(prim.attributes.count("COLOR_0"));
+  EXPECT_EQ(prim.attributes.count("COLOR_0"), 0u) << "COLOR_0 would multiply the base colour texture";
   EXPECT_EQ(m.accessors[static_cast<size_t>(prim.attributes.at("TEXCOORD_0"))].count, b.glb.vertex_count());
   ASSERT_EQ(prim.material, 0);
   ASSERT_EQ(m.materials.size(), 1u);

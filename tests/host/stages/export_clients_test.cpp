@@ -221,8 +221,10 @@ TEST(ExportClients, ThreeJsPlaysTheFileAsOurRuntimePosesTheBody) {
 }
 
 // The baked texture atlas (add_texture_atlas): Blender's importer finds the UVs and the embedded
-// image as the material's base colour texture. A decimated body at rest keeps it quick.
-TEST(ExportClients, BlenderImportsTheAtlasTexture) {
+// image, and the image alone is the material's base colour (no COLOR_0 multiplying it: glTF would
+// show the colours squared). A decimated body at rest keeps it quick. The check can fail: the same
+// file with COLOR_0 put back imports with the vertex colours mixed into the base colour.
+TEST(ExportClients, BlenderImportsTheAtlasTextureAsTheBaseColourAlone) {
   const std::string blender = find_program("CTRLAVATAR_BLENDER", "blender");
   ASSERT_FALSE(blender.empty())
       << "Blender is required for this test (apt-get install blender, or set CTRLAVATAR_BLENDER)";
@@ -231,23 +233,36 @@ TEST(ExportClients, BlenderImportsTheAtlasTexture) {
   r.body = "builtin";
   r.max_vertices = 600;
   r.atlas = true;
-  r.out = dir / "atlas.glb";
-  const ExportReport rep = export_body_glb(r);
-  ASSERT_GT(rep.atlas_size, 0);
-  const auto json = dir / "blender.json";
+  BodyExport exported = prepare_body_export(r);
+  ASSERT_GT(exported.report.atlas_size, 0);
+  ASSERT_EQ(exported.glb.colours.rows(), 0);
+  write_glb(dir / "atlas.glb", exported.glb);
+  SkinnedMeshExport both = exported.glb;
+  both.colours = Eigen::MatrixXd::Constant(static_cast<Eigen::Index>(both.vertex_count()), 3, 0.5);
+  write_glb(dir / "atlas_and_colours.glb", both);
   const std::string script = std::string(CTRLAVATAR_SOURCE_DIR) + "/tests/host/stages/blender_import_glb.py";
-  std::string log;
-  ASSERT_EQ(test::run_command("'" + blender + "' -b --factory-startup --python '" + script + "' -- '" +
-                                  r.out.string() + "' '" + json.string() + "' 30 0 2>&1",
-                              log),
-            0)
-      << log;
-  std::ifstream in(json);
-  ASSERT_TRUE(in) << "Blender wrote no report:\n" << log;
-  const nlohmann::json b = nlohmann::json::parse(in);
+  auto import = [&](const std::string& name) {
+    const auto json = dir / (name + ".json");
+    std::string log;
+    EXPECT_EQ(test::run_command("'" + blender + "' -b --factory-startup --python '" + script + "' -- '" +
+                                    (dir / (name + ".glb")).string() + "' '" + json.string() + "' 30 0 2>&1",
+                                log),
+              0)
+        << log;
+    std::ifstream in(json);
+    EXPECT_TRUE(in) << "Blender wrote no report:\n" << log;
+    return in ? nlohmann::json::parse(in) : nlohmann::json::object();
+  };
+  const nlohmann::json b = import("atlas");
   ASSERT_EQ(b["image_textures"].size(), 1u) << b.dump();
-  EXPECT_EQ(b["image_textures"][0][1][0].get<int>(), rep.atlas_size);
-  EXPECT_EQ(b["image_textures"][0][1][1].get<int>(), rep.atlas_size);
+  EXPECT_EQ(b["image_textures"][0][1][0].get<int>(), exported.report.atlas_size);
+  EXPECT_EQ(b["image_textures"][0][1][1].get<int>(), exported.report.atlas_size);
   EXPECT_FALSE(b["uv_layers"].empty());
   EXPECT_EQ(b["bones"], 55);
+  EXPECT_TRUE(b["colour_attributes"].empty()) << b["colour_attributes"].dump();
+  EXPECT_EQ(b["base_colour_from"], nlohmann::json::array({"TEX_IMAGE"}));
+  const nlohmann::json mixed = import("atlas_and_colours");
+  ASSERT_EQ(mixed["base_colour_from"].size(), 1u) << mixed.dump();
+  EXPECT_NE(mixed["base_colour_from"][0], "TEX_IMAGE") << "the check cannot tell a multiplied base colour";
+  EXPECT_FALSE(mixed["colour_attributes"].empty());
 }
