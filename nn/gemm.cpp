@@ -72,7 +72,11 @@ std::string weight_gradient_kernel_name(WeightGradientKernel k) {
   return k == WeightGradientKernel::Chunked ? "chunked" : "grouped";
 }
 
-GemmTile choose_tile(size_t M, size_t N, size_t K) {
+bool narrow_vector_cpu(const ocl::DeviceInfo& device) {
+  return device.is_cpu() && device.native_vector_width_float > 0 && device.native_vector_width_float <= 8;
+}
+
+GemmTile choose_tile(size_t M, size_t N, size_t K, const ocl::DeviceInfo* device) {
   (void)K;
   if (const char* e = std::getenv("CTRLAVATAR_NN_TILE"); e && *e) {
     GemmTile t;
@@ -80,7 +84,11 @@ GemmTile choose_tile(size_t M, size_t N, size_t K) {
       throw ArgumentError(std::string("CTRLAVATAR_NN_TILE='") + e + "' (RMxVN, RM 1..16, VN 1..4)");
     return t;
   }
-  // Measured on the CI device (docs/performance.md, ## nn): narrow outputs waste lanes of a
+  // AVX2 (2-vCPU AMD EPYC, PoCL 3.1, docs/performance.md): 4 × 1 is 4 float16 accumulators in 8 of
+  // the 16 ymm registers; f_delta's 256-wide forward went 1.47× faster than with 6 × 4 and the paper
+  // preset's training step 1.23×; 2 × 2 came close, 8 × 1, 3 × 2 and 4 × 2 spill.
+  if (device && narrow_vector_cpu(*device)) return {4, 1};
+  // Measured on the AVX-512 CI device (docs/performance.md, ## nn): narrow outputs waste lanes of a
   // second vector, so they take one vector and more rows; 64 columns per tile from 64 on —
   // 4 × 64 (16 accumulators) up to 191 columns, 6 × 64 (24 accumulators, 4 B vectors and a
   // broadcast in 29 of the 32 zmm registers) from 192: each 10–30% over 8 × 32 where it is chosen.
@@ -108,7 +116,7 @@ void Gemm::run(ocl::Context& ctx, const ocl::Buffer<float>& A, size_t a_off, siz
                size_t N, size_t K, const ocl::Buffer<float>* bias, size_t bias_off, size_t bias_rows,
                bool accumulate, ocl::Buffer<float>* Y, float softplus_beta, GemmTile tile, const char* what) {
   if (M * N == 0) return;
-  if (tile.rm == 0) tile = choose_tile(M, N, K);
+  if (tile.rm == 0) tile = choose_tile(M, N, K, &ctx.device());
   const size_t a_last = K == 0 ? 0 : (M - 1) * sam + (K - 1) * sak + 1;
   if (a_off + a_last > A.size() || b_off + K * N > B.size() || c_off + M * N > C.size() ||
       (bias && bias_rows > 0 && bias_off + N > bias->size()) || (Y && M * N > Y->size()))
@@ -135,7 +143,7 @@ void Gemm::run_gated(ocl::Context& ctx, const ocl::Buffer<float>& A, size_t sam,
                      size_t K, const ocl::Buffer<float>& z, size_t ga, float beta, float gscale,
                      ocl::Buffer<float>* de, bool accumulate_de, GemmTile tile) {
   if (M * N == 0) return;
-  if (tile.rm == 0) tile = choose_tile(M, N, K);
+  if (tile.rm == 0) tile = choose_tile(M, N, K, &ctx.device());
   const size_t a_last = K == 0 ? 0 : (M - 1) * sam + (K - 1) * sak + 1;
   if (ga > N || (ga < N && !de) || a_last > A.size() || b_off + K * N > B.size() || M * ga > dz.size() ||
       M * ga > z.size() || (de && M * (N - ga) > de->size()))
@@ -157,8 +165,7 @@ void Gemm::run_gated(ocl::Context& ctx, const ocl::Buffer<float>& A, size_t sam,
                          double(M) * (N - ga) * (1 + accumulate_de)));
 }
 
-std::pair<size_t, size_t> Gemm::split(size_t M, size_t N, size_t K) {
-  const GemmTile t = choose_tile(M, N, K);
+std::pair<size_t, size_t> Gemm::split(size_t M, size_t N, size_t K, GemmTile t) {
   const size_t tiles = ceil_div(M, t.rm) * ceil_div(N, 16 * size_t(t.vn));
   const size_t groups = ceil_div(tiles, kSplitGroup);
   size_t chunks = std::min(ceil_div(K, 4096), std::max<size_t>(2, ceil_div(16, groups)));
@@ -202,9 +209,9 @@ void Gemm::run_splitk(ocl::Context& ctx, const ocl::Buffer<float>& A, size_t sam
   if ((M - 1) * sam + (K - 1) * sak + 1 > A.size() || K * N > B.size())
     throw ArgumentError("nn_gemm_splitk: " + std::to_string(M) + "×" + std::to_string(N) + "×" +
                         std::to_string(K) + " is out of range for " + A.describe() + " or " + B.describe());
-  if (tile.rm == 0) tile = choose_tile(M, N, K);
+  if (tile.rm == 0) tile = choose_tile(M, N, K, &ctx.device());
   const bool chunked = weight_gradient_kernel(ctx.device()) == WeightGradientKernel::Chunked;
-  const auto [chunks, len] = chunked ? split_chunked(M, N, K) : split(M, N, K);
+  const auto [chunks, len] = chunked ? split_chunked(M, N, K) : split(M, N, K, tile);
   if (partial_.size() < chunks * (M * N + M) || partial_.empty())
     partial_ = ocl::Buffer<float>(ctx, chunks * (M * N + M), "weight-gradient partial sums");
   u32((M - 1) * sam + (K - 1) * sak + 1);

@@ -41,9 +41,15 @@ struct GemmTile {
   int rm = 8, vn = 2;
   bool operator<(const GemmTile& o) const { return rm != o.rm ? rm < o.rm : vn < o.vn; }
 };
-// The tile for an M×N×K product (a choice table measured on the CI device, docs/performance.md);
-// CTRLAVATAR_NN_TILE=RMxVN (e.g. 8x2) forces one for every shape.
-GemmTile choose_tile(size_t M, size_t N, size_t K);
+// The tile for an M×N×K product on `device` (choice tables measured on the CI machines,
+// docs/performance.md): the AVX-512 table for 32 vector registers, and for a CPU whose native
+// float vector is at most 8 wide (AVX2: 16 registers of 8 floats, so one float16 accumulator takes
+// two) RM × VN = 4 × 1 on every shape — the wider tiles spill there. Without a device: the AVX-512
+// table (GPUs take it too until they have their own). CTRLAVATAR_NN_TILE=RMxVN (e.g. 8x2) forces
+// one for every shape.
+GemmTile choose_tile(size_t M, size_t N, size_t K, const ocl::DeviceInfo* device = nullptr);
+// Whether `device` takes the AVX2 table above.
+bool narrow_vector_cpu(const ocl::DeviceInfo& device);
 
 class Gemm {
  public:
@@ -93,7 +99,7 @@ class Gemm {
 
   // How run_splitk splits K (chunks, rows per chunk), per kernel: a function of the shape only,
   // so the bits do not depend on the device's thread count.
-  static std::pair<size_t, size_t> split(size_t M, size_t N, size_t K);
+  static std::pair<size_t, size_t> split(size_t M, size_t N, size_t K, GemmTile tile);
   static std::pair<size_t, size_t> split_chunked(size_t M, size_t N, size_t K);
 
  private:
