@@ -28,6 +28,7 @@
 #include <iostream>
 #include <map>
 #include <random>
+#include <sstream>
 #include <thread>
 
 #include "bench/harness.hpp"
@@ -374,7 +375,59 @@ int main(int argc, char** argv) {
                               " iterations, " + std::to_string(std::thread::hardware_concurrency()) +
                               " threads",
                           "host", host_flops, 0, ms_host, "pose: total", dev_rate, true});
+    // The optional weight cache (PosingOptions::weight_cache_m): the weights at x_o reused where the
+    // IDN offset is below the tolerance. Rated with the exact weights' FLOPs (an effective rate, so
+    // the ratio is the weights' speed-up over "pose: weights w(x_c)"); the size names the error it
+    // costs in the posed vertices against the exact pose.
+    const double w_rate = w_flops / (median(t_w) * 1e9);
+    // Tolerances at the 25th and 50th percentile of this IDN's offsets ‖x_c − x_o‖ (a perturbed IDN
+    // moves every vertex by millimetres; a trained one's offsets differ per subject).
+    std::vector<float> offsets(V);
+    for (size_t v = 0; v < V; ++v) {
+      double d2 = 0;
+      for (int k = 0; k < 3; ++k) {
+        const double d = double(dev.canonical[3 * v + size_t(k)]) - double(xo[3 * v + size_t(k)]);
+        d2 += d * d;
+      }
+      offsets[v] = float(std::sqrt(d2));
+    }
+    std::sort(offsets.begin(), offsets.end());
+    std::ostringstream cache_note;
+    for (const float tol_mm :
+         {std::round(offsets[V / 4] * 1e4f) / 10.0f, std::round(offsets[V / 2] * 1e4f) / 10.0f}) {
+      PosingOptions co = po;
+      co.weight_cache_m = tol_mm * 1e-3f;
+      AvatarPoser cached(*ctx, co);
+      PosedAvatar c = cached.pose(*ctx, model, xo, condition, bones);  // warm-up: fills the cache
+      const double fill_ms = 1e3 * c.report.weight_cache_fill_seconds;
+      std::vector<double> t_c;
+      for (int r = 0; r < repeats; ++r) {
+        c = cached.pose(*ctx, model, xo, condition, bones);
+        t_c.push_back(c.report.weights_seconds);
+      }
+      double max_err = 0, sum_err = 0;
+      for (size_t v = 0; v < V; ++v) {
+        double d2 = 0;
+        for (int k = 0; k < 3; ++k) {
+          const double d = double(c.posed[3 * v + size_t(k)]) - double(dev.posed[3 * v + size_t(k)]);
+          d2 += d * d;
+        }
+        max_err = std::max(max_err, std::sqrt(d2));
+        sum_err += std::sqrt(d2);
+      }
+      std::ostringstream sz;
+      sz << std::fixed << std::setprecision(1) << 100.0 * double(c.report.weight_cache_hits) / double(V)
+         << "% cached, error max " << std::setprecision(3) << max_err * 1e3 << " mean "
+         << sum_err / double(V) * 1e3 << " mm";
+      std::ostringstream name;
+      name << "pose: weights, cache " << tol_mm << " mm";
+      report.add(bench::Row{name.str(), sz.str(), "device", w_flops, 0, 1e3 * median(t_c),
+                            "pose: weights w(x_c)", w_rate, true});
+      cache_note << "\nweight cache " << tol_mm << " mm: " << sz.str() << ", weights " << 1e3 * median(t_c)
+                 << " ms (exact " << 1e3 * median(t_w) << " ms), filled once in " << fill_ms << " ms";
+    }
     report.print(std::cout);
+    std::cout << cache_note.str() << '\n';
     std::cout << std::defaultfloat << std::setprecision(4) << "\nper pose: device " << ms_total << " ms ("
               << double(V) / (ms_total * 1e-3) << " vertices/s), IDN⁻¹ "
               << 1e3 * median(t_idn) / std::max(rep.idn_evaluations, 1) << " ms per evaluation over "

@@ -231,18 +231,51 @@ PosedAvatar AvatarPoser::pose(ocl::Context& ctx, AvatarModel& model,
     q.finish();
     rep.idn_seconds += seconds_since(t_idn);
 
-    // ---- weights at x_c, forward LBS ----
+    // ---- weights at x_c (or the cache's at x_o where the offset is small), forward LBS ----
     const auto t_w = std::chrono::steady_clock::now();
-    const nn::Tensor& w = model.skinning().weights(ctx, xc_t);
+    std::vector<cl_uint> far;  // with the cache: the vertices evaluated at x_c
+    if (options_.weight_cache_m > 0.0f) {
+      const float t2 = options_.weight_cache_m * options_.weight_cache_m;
+      for (size_t i = 0; i < P; ++i) {
+        float d2 = 0;
+        for (int c = 0; c < 3; ++c)
+          d2 += (xc_h[3 * i + c] - xo_h[3 * i + c]) * (xc_h[3 * i + c] - xo_h[3 * i + c]);
+        if (!(d2 < t2)) far.push_back(cl_uint(i));
+      }
+    }
+    const bool use_cache = options_.weight_cache_m > 0.0f && far.size() < P;
+    const ocl::Buffer<float>* w_d = nullptr;
+    if (use_cache) {
+      const std::vector<float>& cached = cached_weights(ctx, model, canonical_vertices, chunk, rep);
+      std::vector<float> w_h(cached.begin() + long(J * begin), cached.begin() + long(J * (begin + P)));
+      if (!far.empty()) {
+        std::vector<float> xf(3 * far.size());
+        for (size_t j = 0; j < far.size(); ++j)
+          for (int c = 0; c < 3; ++c) xf[3 * j + c] = xc_h[3 * far[j] + c];
+        nn::Tensor xf_t(ctx, xf, far.size(), 3, 1, "posing far x_c");
+        const nn::Tensor& wf = model.skinning().weights(ctx, xf_t);
+        std::vector<float> wf_h(J * far.size());
+        wf.buffer().download(q, wf_h.data(), wf_h.size());
+        for (size_t j = 0; j < far.size(); ++j)
+          std::copy(wf_h.begin() + long(J * j), wf_h.begin() + long(J * (j + 1)),
+                    w_h.begin() + long(J * far[j]));
+      }
+      rep.weight_cache_hits += P - far.size();
+      if (weights_d_.size() < J * P) weights_d_ = ocl::Buffer<float>(ctx, J * P, "posing cached weights");
+      weights_d_.upload(q, w_h.data(), J * P);
+      w_d = &weights_d_;
+    } else {
+      w_d = &model.skinning().weights(ctx, xc_t).buffer();
+    }
     q.finish();
     rep.weights_seconds += seconds_since(t_w);
     const auto t_lbs = std::chrono::steady_clock::now();
     if (posed_d.size() < 3 * P) posed_d = ocl::Buffer<float>(ctx, 3 * P, "posing posed");
     if (options_.poison) posed_d.poison(q);
-    lbs_.forward(xc_t.buffer(), w.buffer(), bones_d, P, J, posed_d);
+    lbs_.forward(xc_t.buffer(), *w_d, bones_d, P, J, posed_d);
     posed_d.download(q, out.posed.data() + 3 * begin, 3 * P);
     rep.lbs_seconds += seconds_since(t_lbs);
-    if (options_.with_weights) w.buffer().download(q, out.weights.data() + J * begin, J * P);
+    if (options_.with_weights) w_d->download(q, out.weights.data() + J * begin, J * P);
 
     for (size_t i = 0; i < P; ++i) {
       const size_t v = begin + i;
@@ -271,6 +304,28 @@ PosedAvatar AvatarPoser::pose(ocl::Context& ctx, AvatarModel& model,
   rep.mean_reference_error_m = sum_ref / double(V);
   rep.total_seconds = seconds_since(t_total);
   return out;
+}
+
+const std::vector<float>& AvatarPoser::cached_weights(ocl::Context& ctx, AvatarModel& model,
+                                                      const std::vector<float>& canonical_vertices,
+                                                      size_t chunk, PosingReport& report) {
+  if (cache_model_ == &model && cache_vertices_ == canonical_vertices) return cache_weights_;
+  const auto t0 = std::chrono::steady_clock::now();
+  const size_t V = canonical_vertices.size() / 3, J = model.skinning().joints();
+  cache_weights_.assign(V * J, 0.0f);
+  nn::Tensor x;
+  for (size_t begin = 0; begin < V; begin += chunk) {
+    const size_t P = std::min(chunk, V - begin);
+    x.reshape(ctx, P, 3, 1, "posing cache x_o");
+    x.upload(ctx.queue(), std::vector<float>(canonical_vertices.begin() + long(3 * begin),
+                                             canonical_vertices.begin() + long(3 * (begin + P))));
+    model.skinning().weights(ctx, x).buffer().download(ctx.queue(), cache_weights_.data() + J * begin, J * P);
+  }
+  cache_model_ = &model;
+  cache_vertices_ = canonical_vertices;
+  report.weight_cache_fill_seconds +=
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return cache_weights_;
 }
 
 }  // namespace ctrlavatar::geometry

@@ -47,6 +47,11 @@ struct PosingOptions {
   // The delta switched off: x_c = x_o, no IDN⁻¹ solve (what an avatar's skinning alone does with the
   // mesh; eval's `idn_off` row). Not the same as a zero condition, which still moves points by f_delta.
   bool bypass_delta = false;
+  // > 0: the optional weight cache. The skinning weights at x_o are computed once per canonical
+  // mesh (and model) and reused for every vertex whose IDN offset ‖x_c − x_o‖ is below this
+  // (metres); the others are evaluated at x_c as without it. 0: off (every vertex at x_c, exact).
+  // The cache assumes the model's skinning parameters do not change between poses (a loaded avatar).
+  float weight_cache_m = 0.0f;
 };
 
 enum class PosingStatus : std::uint8_t {
@@ -70,6 +75,10 @@ struct PosingReport {
   size_t newton_point_evaluations = 0;       // Σ points over the Newton evaluations (4 slabs each)
   double newton_seconds = 0;                 // of which the Newton fallback
   double weights_seconds = 0, lbs_seconds = 0, total_seconds = 0;
+  // The weight cache (options.weight_cache_m > 0): vertices that reused the cached weights, and the
+  // seconds spent filling the cache in this call (the first pose of a mesh; 0 after).
+  size_t weight_cache_hits = 0;
+  double weight_cache_fill_seconds = 0;
   double idn_seconds_per_iteration() const { return idn_evaluations > 0 ? idn_seconds / idn_evaluations : 0; }
 };
 
@@ -99,9 +108,17 @@ class AvatarPoser {
   size_t chunk_points(ocl::Context& ctx, const AvatarModel& model) const;
 
  private:
+  // The weights at x_o for the whole mesh (V × J), filled on first use for (model, mesh).
+  const std::vector<float>& cached_weights(ocl::Context& ctx, AvatarModel& model,
+                                           const std::vector<float>& canonical_vertices, size_t chunk,
+                                           PosingReport& report);
+
   PosingOptions options_;
   LinearBlendSkinning lbs_;
   ocl::Kernel fixed_point_, newton_, gather_;
+  const AvatarModel* cache_model_ = nullptr;
+  std::vector<float> cache_vertices_, cache_weights_;
+  ocl::Buffer<float> weights_d_;  // a chunk's weights with the cache
 };
 
 }  // namespace ctrlavatar::geometry

@@ -1,6 +1,6 @@
 // `ctrlavatar animate AVATAR --motion FILE [--motion-up Y|Z] [--fps 30] [--frames A:B] [--out DIR]
-// [--views front,left]`: the avatar posed along a motion (host/stages/animate.hpp): a PLY per
-// frame, PNG renders, the glb, the time per new pose split into IDN⁻¹, weights and LBS.
+// [--views front,left] [--weight-cache-mm X]`: the avatar posed along a motion (host/stages/animate.hpp): a
+// PLY per frame, PNG renders, the glb, the time per new pose split into IDN⁻¹, weights and LBS.
 #include <iostream>
 #include <stdexcept>
 
@@ -15,6 +15,7 @@ struct AnimateOptions {
   geometry::AnimateRequest request;
   std::string frames, views = "front";
   bool no_glb = false;
+  double weight_cache_mm = 0.0;
 };
 
 // "A:B" (either side may be empty: from the start / to the end) → [A, B).
@@ -55,9 +56,14 @@ Run add_animate(CLI::App& cmd) {
       ->check(CLI::Range(1, 1000));
   cmd.add_option("--tolerance-m", r.posing.tolerance_m, "IDN⁻¹ round-trip tolerance in metres (default 1e-5)")
       ->check(CLI::PositiveNumber);
+  cmd.add_option("--weight-cache-mm", o->weight_cache_mm,
+                 "reuse the skinning weights at x_o where the IDN offset is below this many mm (default 0: "
+                 "off, every vertex's weights at x_c)")
+      ->check(CLI::Range(0.0, 100.0));
   cmd.add_flag("--no-glb", o->no_glb, "do not write avatar.glb");
   return [o](const GlobalOptions& g) {
     parse_frames(o->frames, o->request);
+    o->request.posing.weight_cache_m = static_cast<float>(o->weight_cache_mm * 1e-3);
     o->request.glb = !o->no_glb;
     o->request.views.clear();
     std::string v = o->views;

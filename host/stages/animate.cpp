@@ -124,6 +124,7 @@ AnimateReport animate_avatar(ocl::Context& ctx, const AnimateRequest& r, std::os
     rep.max_iterations = std::max(rep.max_iterations, pr.iterations);
     rep.not_converged += pr.not_converged;
     rep.newton_vertices += pr.newton_vertices;
+    rep.weight_cache_hits += pr.weight_cache_hits;
     rep.max_round_trip_m = std::max(rep.max_round_trip_m, pr.max_error_m);
     sum_mean += pr.mean_error_m;
     if (i == 0) rep.first_pose_seconds = pr.total_seconds;
@@ -239,6 +240,10 @@ AnimateReport animate_avatar(ocl::Context& ctx, const AnimateRequest& r, std::os
     << r.posing.max_newton_iterations << "): slowest vertex " << rep.max_iterations << " iterations, "
     << rep.newton_vertices << " vertex-frames to Newton, " << rep.not_converged
     << " vertex-frames NOT converged\n";
+  if (r.posing.weight_cache_m > 0)
+    s << "weight cache below " << r.posing.weight_cache_m * 1e3
+      << " mm of IDN offset: " << rep.weight_cache_hits << " of " << nf * nv
+      << " vertex-frames reused the weights at x_o\n";
   s << "round trip ‖D(x_c) − x_o‖: mean " << rep.mean_round_trip_m * 1e3 << " mm, max "
     << rep.max_round_trip_m * 1e3 << " mm\n";
   s << "per new pose: " << rep.pose_seconds * 1e3 << " ms = IDN⁻¹ " << rep.idn_seconds * 1e3 << " ms ("
@@ -258,7 +263,9 @@ AnimateReport animate_avatar(ocl::Context& ctx, const AnimateRequest& r, std::os
       {"posing",
        {{"max_iterations", r.posing.max_iterations},
         {"tolerance_m", r.posing.tolerance_m},
-        {"max_newton_iterations", r.posing.max_newton_iterations}}},
+        {"max_newton_iterations", r.posing.max_newton_iterations},
+        {"weight_cache_m", r.posing.weight_cache_m}}},
+      {"weight_cache_vertex_frames", rep.weight_cache_hits},
       {"slowest_vertex_iterations", rep.max_iterations},
       {"newton_vertex_frames", rep.newton_vertices},
       {"not_converged_vertex_frames", rep.not_converged},

@@ -50,6 +50,7 @@ struct AnimateReport {
   int max_iterations = 0;        // fixed-point updates of the slowest vertex, over frames
   size_t not_converged = 0;      // Σ over frames of the vertices that met no tolerance
   size_t newton_vertices = 0;    // Σ over frames of the vertices that went to Newton
+  size_t weight_cache_hits = 0;  // Σ over frames of the vertices that reused the cached weights
   double max_round_trip_m = 0;   // max over frames of max ‖D(x_c) − x_o‖
   double mean_round_trip_m = 0;  // mean over frames of the mean
   // Per new pose, seconds: the mean over frames after the first (the first alone when only one).

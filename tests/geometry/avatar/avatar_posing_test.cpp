@@ -10,6 +10,7 @@
 #include <gtest/gtest.h>
 
 #include <array>
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstdlib>
@@ -383,6 +384,70 @@ TEST(AvatarPosing, ChunksFollowTheDeviceMemory) {
     worst = std::max(worst, double(std::fabs(chunked.posed[i] - whole.posed[i])));
   EXPECT_LT(worst, 2e-5);
   std::printf("chunk under 1 MiB: %zu points (unlimited %zu)\n", small, unlimited);
+}
+
+// The optional weight cache: vertices whose IDN offset ‖x_c − x_o‖ is below the tolerance take the
+// weights at x_o (computed once per mesh), the others the weights at x_c; posed = LBS(x_c, those
+// weights), both against float64. Off (0) is the exact path; a second pose reuses the cache.
+TEST(AvatarPosing, WeightCacheReusesTheWeightsAtXoBelowItsTolerance) {
+  Scene s = make_scene(true, 0.1f, 0.8f);
+  PosingOptions o;
+  o.max_chunk_points = 16;
+  o.with_weights = true;
+  const PosedAvatar exact = run(s, o);
+  EXPECT_EQ(exact.report.weight_cache_hits, 0u);
+  std::vector<float> offset(kP);
+  for (size_t p = 0; p < kP; ++p) {
+    double d2 = 0;
+    for (int k = 0; k < 3; ++k) {
+      const double d = double(exact.canonical[3 * p + size_t(k)]) - double(s.xo[3 * p + size_t(k)]);
+      d2 += d * d;
+    }
+    offset[p] = float(std::sqrt(d2));
+  }
+  std::vector<float> sorted = offset;
+  std::sort(sorted.begin(), sorted.end());
+  ASSERT_GT(sorted.front(), 0.0f);
+  o.weight_cache_m = sorted[kP / 2];  // about half the vertices below it
+  o.poison = true;
+  AvatarPoser poser(test::context(), o);
+  const PosedAvatar first = poser.pose(test::context(), *s.model, s.xo, s.host.condition, s.bones);
+  const PosedAvatar second = poser.pose(test::context(), *s.model, s.xo, s.host.condition, s.bones);
+  size_t near = 0;
+  for (size_t p = 0; p < kP; ++p) near += offset[p] < o.weight_cache_m ? 1 : 0;
+  EXPECT_EQ(first.report.weight_cache_hits, near);
+  EXPECT_GT(near, kP / 4);
+  EXPECT_LT(near, kP);
+  EXPECT_GT(first.report.weight_cache_fill_seconds, 0.0);
+  EXPECT_EQ(second.report.weight_cache_fill_seconds, 0.0) << "the second pose refilled the cache";
+  EXPECT_EQ(second.posed, first.posed);
+  EXPECT_EQ(first.canonical, exact.canonical) << "the cache must not touch IDN⁻¹";
+
+  const HT w_o = s.host.weights(test::to_double(s.xo));
+  const std::vector<double> xc = test::to_double(first.canonical);
+  const HT w_c = s.host.weights(xc);
+  const size_t J = test::kChainJoints;
+  double worst_w = 0, worst_x = 0, moved = 0;
+  for (size_t p = 0; p < kP; ++p) {
+    const HT& w = offset[p] < o.weight_cache_m ? w_o : w_c;
+    double A[12] = {0};
+    for (size_t j = 0; j < J; ++j) {
+      worst_w = std::max(worst_w, std::fabs(double(first.weights[p * J + j]) - w.at(0, p, j)));
+      for (int k = 0; k < 12; ++k) A[k] += w.at(0, p, j) * double(s.bones[12 * j + size_t(k)]);
+    }
+    for (int row = 0; row < 3; ++row) {
+      const size_t i = 3 * p + size_t(row);
+      const double y = A[4 * row] * xc[3 * p] + A[4 * row + 1] * xc[3 * p + 1] +
+                       A[4 * row + 2] * xc[3 * p + 2] + A[4 * row + 3];
+      worst_x = std::max(worst_x, std::fabs(double(first.posed[i]) - y));
+      moved = std::max(moved, double(std::fabs(first.posed[i] - exact.posed[i])));
+    }
+  }
+  EXPECT_LT(worst_w, 2e-5) << "cached weights at x_o, the others at x_c";
+  EXPECT_LT(worst_x, 2e-5) << "posed vertices against host LBS with those weights";
+  EXPECT_GT(moved, 1e-7) << "the cached weights changed nothing: is the cache used?";
+  std::printf("weight cache at %.3g m: %zu of %zu vertices cached, posed vertices move by up to %.3g m\n",
+              double(o.weight_cache_m), near, kP, moved);
 }
 
 TEST(AvatarPosing, BadArgumentsAreNamed) {
