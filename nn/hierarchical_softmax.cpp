@@ -1,5 +1,6 @@
 #include "nn/hierarchical_softmax.hpp"
 
+#include <algorithm>
 #include <deque>
 
 #include "host/base/errors.hpp"
@@ -64,11 +65,21 @@ KinematicTree KinematicTree::smplx() {
                         37, 38, 21, 40, 41, 21, 43, 44, 21, 46, 47, 21, 49, 50, 21, 52, 53});
 }
 
+namespace {
+// The kernels' per-point arrays sized to the tree (joints rounded up to 16), not to the largest
+// tree: PoCL keeps every work-item's private arrays of a work-group side by side, so 128-entry
+// arrays for SMPL-X's 55 joints more than double what the walk touches.
+std::string joint_bound(const KinematicTree& tree) {
+  const size_t bound = std::max<size_t>(16, (tree.joints() + 15) / 16 * 16);
+  return "-DNN_MAX_JOINTS=" + std::to_string(bound);
+}
+}  // namespace
+
 HierarchicalSoftmax::HierarchicalSoftmax(ocl::Context& ctx, KinematicTree tree, float scale)
     : tree_(std::move(tree)),
       scale_(scale),
-      fwd_(program(ctx, "nn_softmax.cl"), "nn_hsoftmax_forward"),
-      bwd_(program(ctx, "nn_softmax.cl"), "nn_hsoftmax_backward") {
+      fwd_(program(ctx, "nn_softmax.cl", joint_bound(tree_)), "nn_hsoftmax_forward"),
+      bwd_(program(ctx, "nn_softmax.cl", joint_bound(tree_)), "nn_hsoftmax_backward") {
   order_ = ocl::Buffer<int>(ctx, tree_.order, "tree order");
   child_start_ = ocl::Buffer<int>(ctx, tree_.child_start, "tree child_start");
   std::vector<int> kids = tree_.children;

@@ -17,8 +17,9 @@ Mutation mutation() { return g_mutation; }
 // Denormals are flushed to zero: a trained Softplus(100) network produces gradients in the
 // denormal range, and denormal arithmetic on CPUs is ~100× slower (measured: a backward pass of
 // the 8×128 occupancy net went from 17 ms to 178 ms over 50 training steps without the flag).
-const ocl::Program& program(ocl::Context& ctx, const std::string& file) {
+const ocl::Program& program(ocl::Context& ctx, const std::string& file, const std::string& extra_options) {
   std::string options = "-cl-denorms-are-zero";
+  if (!extra_options.empty()) options += " " + extra_options;
   if (mutation() == Mutation::SoftplusSecondDerivative && file == "nn_activation.cl")
     options += " -DNN_MUTATE_SOFTPLUS_SECOND=1";
   return ctx.program(file, options);

@@ -20,7 +20,9 @@ void set_mutation(Mutation m);
 Mutation mutation();
 
 // The program of kernels/<file> with the options nn/ uses (mutation defines included).
-const ocl::Program& program(ocl::Context& ctx, const std::string& file);
+// `extra_options` (e.g. -DNAME=VALUE) are added to the build options and key the program cache.
+const ocl::Program& program(ocl::Context& ctx, const std::string& file,
+                            const std::string& extra_options = "");
 
 // C = A·Bᵀ (+ bias) (+ C) on the device (kernels/nn_linear.cl, nn_abt).
 struct Abt {
