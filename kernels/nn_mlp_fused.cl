@@ -9,8 +9,9 @@
 // in_l → out_l features with its transposed effective weights Wᵀ_l (in_l × out_l, packed one after
 // another in `wt` from w_off[l]) and bias b_l (params[b_off[l] + j]):
 //   z_j = b_j + Σ_i Wᵀ_l[i, j]·h_i,   h'_j = Softplus_β(z_j) (hidden layers; the last layer: z_j)
-// Outputs go in blocks of 8: per input i one vector load of h_i and 8 broadcast scalars of row i
-// of Wᵀ feed 8 FMAs; the last block moves left to end at out_l (out_l ≥ 8; the overlapped outputs
+// Outputs go in blocks of B = NN_FUSED_BLOCK (8, or 4 on AVX2): per input i one vector load of h_i
+// and B broadcast scalars of row i of Wᵀ feed B FMAs; the last block moves left to end at out_l
+// (out_l ≥ 8 ≥ B; the overlapped outputs
 // are computed twice with the same bits). The sum over i runs in ascending order, as in nn_gemm:
 // the result differs from the layer-by-layer path only by that path's blocking (within 1e-6).
 // Softplus is nn_softplus.cl's, the same as the unfused path's.
@@ -19,6 +20,11 @@
 
 #ifndef NN_FUSED_WIDTH
 #define NN_FUSED_WIDTH 128
+#endif
+// Outputs per block (accumulators): 8 on AVX-512 (16 of its 32 zmm registers), 4 on AVX2, where
+// 8 float16 accumulators alone would fill its 16 ymm registers (nn/fused_mlp.cpp chooses).
+#ifndef NN_FUSED_BLOCK
+#define NN_FUSED_BLOCK 8
 #endif
 
 __kernel void nn_mlp_fused_forward(__global const float* x, const uint P, const uint in0, __global const float* wt,
@@ -42,20 +48,21 @@ __kernel void nn_mlp_fused_forward(__global const float* x, const uint P, const 
     __global const float* w = wt + w_off[layer];
     __global const float* b = params + b_off[layer];
     const int hidden = layer + 1 < layers;
-    for (uint j = 0; j < fout; j += 8) {
-      const uint j0 = min(j, fout - 8);  // the last block moves left
-      float16 acc[8];
+    for (uint j = 0; j < fout; j += NN_FUSED_BLOCK) {
+      const uint j0 = min(j, fout - NN_FUSED_BLOCK);  // the last block moves left
+      float16 acc[NN_FUSED_BLOCK];
 #pragma unroll
-      for (int q = 0; q < 8; ++q) acc[q] = (float16)(b[j0 + q]);
+      for (int q = 0; q < NN_FUSED_BLOCK; ++q) acc[q] = (float16)(b[j0 + q]);
       __global const float* wr = w + j0;
       for (uint i = 0; i < fin; ++i) {
         const float16 hv = h[cur][i];
 #pragma unroll
-        for (int q = 0; q < 8; ++q) acc[q] = fma((float16)(wr[q]), hv, acc[q]);
+        for (int q = 0; q < NN_FUSED_BLOCK; ++q) acc[q] = fma((float16)(wr[q]), hv, acc[q]);
         wr += fout;
       }
 #pragma unroll
-      for (int q = 0; q < 8; ++q) h[cur ^ 1][j0 + q] = hidden ? nn_softplus_float16(acc[q], beta) : acc[q];
+      for (int q = 0; q < NN_FUSED_BLOCK; ++q)
+        h[cur ^ 1][j0 + q] = hidden ? nn_softplus_float16(acc[q], beta) : acc[q];
     }
     cur ^= 1;
   }

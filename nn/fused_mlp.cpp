@@ -4,6 +4,7 @@
 
 #include "host/base/errors.hpp"
 #include "host/ocl/cl_error.hpp"
+#include "nn/gemm.hpp"
 #include "nn/profile.hpp"
 
 namespace ctrlavatar::nn {
@@ -38,7 +39,8 @@ const Mlp& checked(const Mlp& mlp) {
 
 FusedMlpForward::FusedMlpForward(ocl::Context& ctx, Mlp& mlp)
     : mlp_((checked(mlp), mlp)),
-      kernel_(program(ctx, "nn_mlp_fused.cl"), "nn_mlp_fused_forward"),
+      kernel_(program(ctx, "nn_mlp_fused.cl", narrow_vector_cpu(ctx.device()) ? "-DNN_FUSED_BLOCK=4" : ""),
+              "nn_mlp_fused_forward"),
       transpose_(ctx) {
   std::vector<cl_uint> dims{cl_uint(mlp.config().input)}, w_off, b_off;
   size_t total = 0, widest = 0;
