@@ -20,6 +20,7 @@
 #include "geometry/io/ply_io.hpp"
 #include "geometry/mesh/mesh_decimation.hpp"
 #include "geometry/mesh/mesh_distance.hpp"
+#include "geometry/mesh/metrics.hpp"
 #include "geometry/mesh/texture_atlas.hpp"
 #include "host/stages/train_texture.hpp"
 #include "nn/optimizer.hpp"
@@ -28,6 +29,13 @@
 namespace ctrlavatar::geometry {
 
 namespace {
+
+// sRGB transfer functions (IEC 61966-2-1): glTF's COLOR_0 is linear, our colours and PNGs sRGB.
+double srgb_to_linear(double c) { return c <= 0.04045 ? c / 12.92 : std::pow((c + 0.055) / 1.055, 2.4); }
+double linear_to_srgb(double c) {
+  c = std::clamp(c, 0.0, 1.0);
+  return c <= 0.0031308 ? 12.92 * c : 1.055 * std::pow(c, 1.0 / 2.4) - 0.055;
+}
 
 // Unit vertex normals for glTF (which requires them): area-weighted face normals, and where a vertex
 // touches only degenerate faces (marching cubes makes a few), the direction from the mesh's centre.
@@ -428,18 +436,6 @@ bool is_avatar_folder(const std::filesystem::path& path) {
 }
 
 namespace {
-Vertices mesh_vertices(const TriangleMesh& m) {
-  Vertices v(static_cast<Eigen::Index>(m.vertex_count()), 3);
-  for (size_t i = 0; i < m.vertex_count(); ++i)
-    for (int k = 0; k < 3; ++k) v(static_cast<Eigen::Index>(i), k) = m.positions[3 * i + size_t(k)];
-  return v;
-}
-Triangles mesh_triangles(const TriangleMesh& m) {
-  Triangles t(static_cast<Eigen::Index>(m.triangles.size() / 3), 3);
-  for (size_t i = 0; i < m.triangles.size(); ++i)
-    t(static_cast<Eigen::Index>(i / 3), static_cast<Eigen::Index>(i % 3)) = static_cast<int>(m.triangles[i]);
-  return t;
-}
 Vertices unit_normals_of(const TriangleMesh& m) {
   const std::vector<float> n = render::canonical_normals(m);
   Vertices v(static_cast<Eigen::Index>(m.vertex_count()), 3);
@@ -528,10 +524,6 @@ void add_avatar_atlas(ocl::Context& ctx, const LoadedAvatar& a, BodyExport& out,
 
   add_texture_atlas(out, layout.size, colours);
 
-  auto to_srgb = [](double c) {
-    c = std::clamp(c, 0.0, 1.0);
-    return c <= 0.0031308 ? 12.92 * c : 1.055 * std::pow(c, 1.0 / 2.4) - 0.055;
-  };
   const RgbImage& img = out.glb.base_colour;
   auto texel = [&](int x, int y, int c) {
     x = std::clamp(x, 0, img.width - 1);
@@ -560,7 +552,7 @@ void add_avatar_atlas(ocl::Context& ctx, const LoadedAvatar& a, BodyExport& out,
                         (1 - fx) * fy * texel(x0, y0 + 1, c) + fx * fy * texel(x0 + 1, y0 + 1, c);
       const double want = truth[3 * i + static_cast<size_t>(c)];
       atlas_err += std::abs(at - want);
-      vertex_err += std::abs(to_srgb(vc[c]) - want);
+      vertex_err += std::abs(linear_to_srgb(vc[c]) - want);
     }
   }
   rep.atlas_source = field ? "colour field" : "canonical colours";
@@ -619,14 +611,8 @@ BodyExport prepare_avatar_export(ocl::Context& ctx, LoadedAvatar& a, const Smplx
   }
 
   // The canonical mesh (x_o), decimated if asked: the decimated mesh is then what the runtime poses.
-  const TriangleMesh& m = a.canonical;
-  Vertices x(static_cast<Eigen::Index>(m.vertex_count()), 3);
-  for (size_t v = 0; v < m.vertex_count(); ++v)
-    for (int k = 0; k < 3; ++k) x(static_cast<Eigen::Index>(v), k) = m.positions[3 * v + size_t(k)];
-  Triangles tris(static_cast<Eigen::Index>(m.triangles.size() / 3), 3);
-  for (size_t t = 0; t < m.triangles.size(); ++t)
-    tris(static_cast<Eigen::Index>(t / 3), static_cast<Eigen::Index>(t % 3)) =
-        static_cast<int>(m.triangles[t]);
+  Vertices x = mesh_vertices(a.canonical);
+  Triangles tris = mesh_triangles(a.canonical);
   if (r.max_vertices > 0 && r.max_vertices < static_cast<size_t>(x.rows())) {
     if (given) throw std::invalid_argument("export: precomputed runtime vertices with decimation");
     DecimationOptions d;
@@ -646,10 +632,8 @@ BodyExport prepare_avatar_export(ocl::Context& ctx, LoadedAvatar& a, const Smplx
 
   // Colours: pose-free, computed once (sRGB → linear for glTF's COLOR_0).
   e.colours = avatar_vertex_colours(a, x, rep.colour_source);
-  for (Eigen::Index i = 0; i < e.colours.size(); ++i) {
-    const double c = e.colours.data()[i];
-    e.colours.data()[i] = c <= 0.04045 ? c / 12.92 : std::pow((c + 0.055) / 1.055, 2.4);
-  }
+  for (Eigen::Index i = 0; i < e.colours.size(); ++i)
+    e.colours.data()[i] = srgb_to_linear(e.colours.data()[i]);
 
   // The skin: the learned weights at x_c of the canonical pose, every influence (top 4 taken later).
   AvatarPoser poser(ctx, posing);
@@ -752,14 +736,11 @@ void add_texture_atlas(BodyExport& out, int size,
   const TextureAtlasLayout layout = face_atlas_layout(nf, size > 0 ? size : face_atlas_auto_size(nf));
 
   // Bake from the unsplit mesh: face f's colour at b.
-  auto linear_to_srgb = [](double c) {
-    return c <= 0.0031308 ? 12.92 * c : 1.055 * std::pow(c, 1.0 / 2.4) - 0.055;
-  };
   const auto from_vertices = [&](size_t f, const Eigen::Vector3d& b) {
     Eigen::Vector3d c = Eigen::Vector3d::Zero();
     for (int k = 0; k < 3; ++k)
       c += b[k] * e.colours.row(e.triangles(static_cast<Eigen::Index>(f), k)).leftCols<3>().transpose();
-    for (int k = 0; k < 3; ++k) c[k] = linear_to_srgb(std::clamp(c[k], 0.0, 1.0));
+    for (int k = 0; k < 3; ++k) c[k] = linear_to_srgb(c[k]);
     return c;
   };
   e.base_colour.width = e.base_colour.height = layout.size;

@@ -72,7 +72,7 @@ struct ExportRequest {
   // constrained); kVertices = the export's own vertex colours. kAuto: kCanonical with
   // canonical_colors.ply, else kVertices. kField needs a texture run.
   AtlasSource atlas_source = AtlasSource::kAuto;
-  // The field's lattice order per face (geometry/mesh/face_lattice.hpp); 0: auto_lattice_order.
+  // The atlas's lattice order per face (geometry/mesh/face_lattice.hpp); 0: auto_lattice_order.
   int atlas_lattice = 0;
 };
 
