@@ -59,7 +59,10 @@ Run add_animate(CLI::App& cmd) {
   cmd.add_option("--weight-cache-mm", o->weight_cache_mm,
                  "reuse the skinning weights at x_o where the IDN offset is below this many mm (default 0: "
                  "off, every vertex's weights at x_c)")
-      ->check(CLI::Range(0.0, 100.0));
+      ->check(CLI::Range(0.0, 100.0))
+      ->check(CLI::Validator(
+          [](std::string& v) { return std::isfinite(std::stod(v)) ? std::string() : "not a finite number"; },
+          "FINITE"));
   cmd.add_flag("--no-glb", o->no_glb, "do not write avatar.glb");
   return [o](const GlobalOptions& g) {
     parse_frames(o->frames, o->request);

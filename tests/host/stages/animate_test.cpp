@@ -405,6 +405,18 @@ TEST(AnimateCli, FramesViewsAndTheAvatarExport) {
     EXPECT_TRUE(fs::exists(out / f)) << f << "\n" << log;
   EXPECT_FALSE(fs::exists(out / "frames/frame_000004.ply"));
   EXPECT_FALSE(fs::exists(out / "avatar.glb"));
+  // A weight-cache tolerance that is not a finite number is refused before any work.
+  for (const char* bad : {"nan", "inf", "-1"}) {
+    std::string refused;
+    EXPECT_NE(test::run_command(cli + " animate '" + t.avatar.string() + "' --motion '" + t.motion.string() +
+                                    "' --weight-cache-mm " + bad + " --out '" + (t.dir / "cli-bad").string() +
+                                    "' 2>&1",
+                                refused),
+              0)
+        << bad;
+    EXPECT_NE(refused.find("--weight-cache-mm"), std::string::npos) << refused;
+    EXPECT_FALSE(fs::exists(t.dir / "cli-bad")) << bad;
+  }
 }
 
 std::string find_program(const char* env_name, const std::string& program) {
