@@ -1,6 +1,6 @@
 // `ctrlavatar extract NETWORK [--resolution 256] [--out mesh.ply]`: the surface of an occupancy
-// network as a binary PLY (host/stages/extract.hpp; NETWORK is the small JSON described there until
-// the geometry stage writes avatar folders).
+// network as a binary PLY (host/stages/extract.hpp; NETWORK is an avatar folder or the small JSON
+// described there).
 #include <iostream>
 
 #include "host/cli/commands.hpp"
@@ -13,8 +13,9 @@ Run add_extract(CLI::App& cmd) {
   auto& r = *request;
   r.out = "mesh.ply";
   cmd.add_option("NETWORK", r.network,
-                 "the network: a JSON file {config, checkpoint, box, level?, inside?, margin?} (see "
-                 "host/stages/extract.hpp)")
+                 "an avatar folder (train-geometry's --out: its occupancy field, box and margin; the "
+                 "canonical mesh checks are printed) or a lone network: a JSON file {config, checkpoint, "
+                 "box, level?, inside?, margin?} (see host/stages/extract.hpp)")
       ->required();
   cmd.add_option("--resolution", r.resolution,
                  "final grid cells a side: base · 2^k, at most 512 (default 256)");

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <fstream>
 #include <limits>
 #include <optional>
 #include <unistd.h>
@@ -12,11 +13,14 @@
 #include "geometry/avatar/frame_posing.hpp"
 #include "geometry/avatar/training_data.hpp"
 #include "geometry/body/rotation.hpp"
+#include "geometry/body/smplx_model.hpp"
 #include "geometry/body/smplx_pose.hpp"
 #include "geometry/deform/canonical_pose.hpp"
 #include "geometry/io/image_io.hpp"
+#include "geometry/io/json_text.hpp"
 #include "geometry/io/load_error.hpp"
 #include "geometry/mesh/mesh_distance.hpp"
+#include "geometry/mesh/metrics.hpp"
 #include "geometry/mesh/nearest_point.hpp"
 #include "host/base/atomic_file.hpp"
 #include "host/base/errors.hpp"
@@ -199,6 +203,69 @@ json parts_json(const EvalParts& p) {
   return j;
 }
 
+// The synth subject's layer per canonical vertex (ground_truth/canonical_layers.json: 0 skin, > 0 a
+// garment), which is also the layer of each scan vertex; empty without the file.
+std::vector<long> read_layers(const fs::path& dataset) {
+  const fs::path file = dataset / "ground_truth" / "canonical_layers.json";
+  if (!fs::exists(file)) return {};
+  std::ifstream in(file, std::ios::binary);
+  const json j = json::parse(geometry::read_json_text(in, file.string()), nullptr, false);
+  if (j.is_discarded()) throw geometry::LoadError(file.string(), "file", "is not JSON");
+  if (!j.contains("layer") || !j["layer"].is_array())
+    throw geometry::LoadError(file.string(), "layer", "missing or not a list");
+  std::vector<long> layers;
+  layers.reserve(j["layer"].size());
+  for (size_t v = 0; v < j["layer"].size(); ++v) {
+    if (!j["layer"][v].is_number_integer())
+      throw geometry::LoadError(file.string(), "layer[" + std::to_string(v) + "]", "not an integer");
+    layers.push_back(j["layer"][v].get<long>());
+  }
+  return layers;
+}
+
+// Garment flags for a scan of `vertices` vertices; empty when the layers are not this scan's.
+std::vector<bool> garment_mask(const std::vector<long>& layers, size_t vertices) {
+  if (layers.size() != vertices) return {};
+  std::vector<bool> garment(vertices);
+  for (size_t v = 0; v < vertices; ++v) garment[v] = layers[v] > 0;
+  return garment;
+}
+
+// The scan vertices of the fold region (eval.hpp), as rows.
+geometry::Vertices fold_points(const TriangleMesh& scan, const geometry::PosedBody& fit,
+                               const std::vector<bool>& garment) {
+  const auto& names = geometry::smplx_joint_names();
+  std::vector<Eigen::Vector3d> joints;
+  for (const char* name : kFoldJoints) {
+    const size_t j = static_cast<size_t>(std::find(names.begin(), names.end(), name) - names.begin());
+    if (j < fit.joint_world.size()) joints.push_back(fit.joint_world[j].block<3, 1>(0, 3));
+  }
+  std::vector<size_t> pick;
+  for (size_t v = 0; v < scan.vertex_count(); ++v) {
+    if (!garment.empty() && !garment[v]) continue;
+    const Eigen::Vector3d x(scan.positions[3 * v], scan.positions[3 * v + 1], scan.positions[3 * v + 2]);
+    for (const auto& c : joints)
+      if ((x - c).norm() < kFoldRadius) {
+        pick.push_back(v);
+        break;
+      }
+  }
+  geometry::Vertices out(static_cast<Eigen::Index>(pick.size()), 3);
+  for (size_t i = 0; i < pick.size(); ++i)
+    for (int a = 0; a < 3; ++a)
+      out(static_cast<Eigen::Index>(i), a) = scan.positions[3 * pick[i] + size_t(a)];
+  return out;
+}
+
+double fold_distance_mm(const geometry::Vertices& points, const TriangleMesh& posed) {
+  if (points.rows() == 0) return kNaN;
+  const auto d = geometry::distance_to_mesh(points, geometry::mesh_vertices(posed),
+                                            geometry::mesh_triangles(posed), kFoldRadius);
+  double sum = 0;
+  for (double x : d) sum += x;
+  return 1000 * sum / double(d.size());
+}
+
 EvalPosing posing_of(const std::string& frame, const geometry::PosingReport& rep) {
   EvalPosing p;
   p.frame = frame;
@@ -297,6 +364,20 @@ EvalReport evaluate_avatar(ocl::Context& ctx, const EvalRequest& r, std::ostream
                         : "")
            << " (" << format_number(seconds_since(t0), "%.1f") << " s)" << std::endl;
   const geometry::CanonicalBody& body = s.body;
+  EvalReport rep;
+  auto check_canonical = [&](const std::string& name, const geometry::LoadedAvatar& a) {
+    const json& e =
+        a.manifest.results.contains("extraction") ? a.manifest.results["extraction"] : json::object();
+    const double area = e.contains("area") ? e["area"].get<double>() : -1.0;
+    const double discarded = e.contains("area_discarded") ? e["area_discarded"].get<double>() : 0.0;
+    rep.canonical.emplace_back(
+        name, geometry::check_canonical_mesh(geometry::mesh_vertices(a.canonical),
+                                             geometry::mesh_triangles(a.canonical), a.body, area, discarded));
+    progress << "eval: canonical mesh of the " << name << ": "
+             << geometry::canonical_checks_summary(rep.canonical.back().second) << std::endl;
+  };
+  check_canonical("avatar", avatar);
+  if (baseline) check_canonical("baseline", *baseline);
 
   // The oracle: the synth ground truth (zero pose) with the weights of its nearest zero-pose body vertex.
   const fs::path gt_file = r.dataset / "ground_truth" / "canonical.ply";
@@ -315,12 +396,13 @@ EvalReport evaluate_avatar(ocl::Context& ctx, const EvalRequest& r, std::ostream
              << format_number(seconds_since(t0), "%.1f") << " s)" << std::endl;
   }
 
+  const std::vector<long> layers = read_layers(r.dataset);
+
   geometry::PosingOptions with_delta = r.posing, without_delta = r.posing;
   with_delta.bypass_delta = false;
   without_delta.bypass_delta = true;
   geometry::AvatarPoser poser(ctx, with_delta), bypass(ctx, without_delta);
 
-  EvalReport rep;
   auto add_row = [&](const std::string& name) -> EvalRow& {
     rep.rows.push_back(EvalRow{});
     rep.rows.back().name = name;
@@ -334,8 +416,12 @@ EvalReport evaluate_avatar(ocl::Context& ctx, const EvalRequest& r, std::ostream
   for (size_t fi = 0; fi < frames.size(); ++fi) {
     const geometry::TrainingFrame& f = frames[fi];
     const TriangleMesh scan = geometry::read_training_scan(s, f.scan);
-    const std::vector<float> fit =
-        to_floats(geometry::pose_smplx(*body.body.smplx, f.pose, body.pose_options).vertices);
+    const geometry::PosedBody fit_body = geometry::pose_smplx(*body.body.smplx, f.pose, body.pose_options);
+    const std::vector<float> fit = to_floats(fit_body.vertices);
+    const std::vector<bool> garment = garment_mask(layers, scan.vertex_count());
+    const geometry::Vertices folds = fold_points(scan, fit_body, garment);
+    if (fi == 0) rep.fold_garment_only = !garment.empty();
+    rep.fold_points += static_cast<size_t>(folds.rows());
     const auto scan_labels = nearest_labels(ctx, scan.positions, fit, body.shaped.part_labels);
     const std::vector<float> condition = geometry::frame_condition(f.pose);
     std::vector<std::uint8_t> avatar_labels;
@@ -344,12 +430,14 @@ EvalReport evaluate_avatar(ocl::Context& ctx, const EvalRequest& r, std::ostream
     auto measure = [&](const TriangleMesh& posed, std::vector<std::uint8_t>* labels_out) {
       EvalRow& row = rep.rows[row_index++];
       const auto labels = nearest_labels(ctx, posed.positions, fit, body.shaped.part_labels);
-      row.frames.push_back({f.name, eval_metrics(ctx, posed, labels, scan, scan_labels, r.metrics)});
+      row.frames.push_back({f.name, eval_metrics(ctx, posed, labels, scan, scan_labels, r.metrics),
+                            fold_distance_mm(folds, posed)});
       if (labels_out) *labels_out = labels;
       const EvalPart& a = row.frames.back().parts[0];
       progress << "eval: " << f.name << " (" << fi + 1 << "/" << frames.size() << ") " << row.name << ": CD "
                << format_number(a.cd_mm, "%.2f") << " mm, NC " << format_number(a.nc, "%.4f") << ", IoU "
-               << format_number(a.iou_volume, "%.4f") << std::endl;
+               << format_number(a.iou_volume, "%.4f") << ", folds "
+               << format_number(row.frames.back().fold_mm, "%.2f") << " mm" << std::endl;
     };
     auto pose = [&](geometry::AvatarPoser& p, geometry::LoadedAvatar& av,
                     std::vector<std::uint8_t>* labels_out, TriangleMesh* mesh_out) {
@@ -379,7 +467,14 @@ EvalReport evaluate_avatar(ocl::Context& ctx, const EvalRequest& r, std::ostream
       rep.images.push_back(png);
     }
   }
-  for (auto& row : rep.rows) row.mean = eval_mean(row.frames);
+  for (auto& row : rep.rows) {
+    row.mean = eval_mean(row.frames);
+    double sum = 0;
+    size_t n = 0;
+    for (const auto& f : row.frames)
+      if (std::isfinite(f.fold_mm)) sum += f.fold_mm, ++n;
+    row.fold_mm = n > 0 ? sum / double(n) : kNaN;
+  }
 
   // metrics.json: one object per row of the same shape, then the posing reports.
   json j;
@@ -397,11 +492,30 @@ EvalReport evaluate_avatar(ocl::Context& ctx, const EvalRequest& r, std::ostream
     for (const auto& f : row.frames) {
       json o = parts_json(f.parts);
       o["frame"] = f.frame;
+      o["folds"] = {{"mean_mm", number(f.fold_mm)}};
       fr.push_back(o);
     }
-    rows.push_back({{"name", row.name}, {"frames", fr}, {"mean", parts_json(row.mean)}});
+    json mean = parts_json(row.mean);
+    mean["folds"] = {{"mean_mm", number(row.fold_mm)}};
+    rows.push_back({{"name", row.name}, {"frames", fr}, {"mean", mean}});
   }
   j["rows"] = rows;
+  // The fold region's summary: what the avatar removes of the distance pure LBS leaves there.
+  const EvalRow *av = rep.row("avatar"), *base = rep.row("baseline"), *oracle = rep.row("oracle");
+  json fold = {{"radius_m", kFoldRadius},
+               {"joints", kFoldJoints},
+               {"garment_only", rep.fold_garment_only},
+               {"points", rep.fold_points}};
+  for (const auto& row : rep.rows) fold[row.name + "_mm"] = number(row.fold_mm);
+  fold["removed_fraction_of_oracle"] =
+      oracle && av ? number(1 - av->fold_mm / oracle->fold_mm) : json(nullptr);
+  fold["below_baseline"] = base && av && std::isfinite(av->fold_mm) && std::isfinite(base->fold_mm)
+                               ? json(av->fold_mm < base->fold_mm)
+                               : json(nullptr);
+  j["folds"] = fold;
+  json canonical = json::object();
+  for (const auto& [name, c] : rep.canonical) canonical[name] = c.to_json();
+  j["canonical"] = canonical;
   json posing = json::object();
   for (const auto& row : rep.rows) {
     if (row.posing.empty()) continue;
@@ -442,6 +556,18 @@ EvalReport evaluate_avatar(ocl::Context& ctx, const EvalRequest& r, std::ostream
                     format_number(p.iou_box, "%.4f").c_str(), format_number(p.iou_volume, "%.4f").c_str());
       t += line;
     }
+  {
+    std::string fl = "folds (" + std::string(rep.fold_garment_only ? "garment " : "scan ") +
+                     "vertices within " + format_number(100 * kFoldRadius, "%.0f") +
+                     " cm of the elbows and knees, mean distance):";
+    for (const auto& row : rep.rows) fl += " " + row.name + " " + format_number(row.fold_mm, "%.2f") + " mm";
+    if (oracle && av && std::isfinite(av->fold_mm) && std::isfinite(oracle->fold_mm) && oracle->fold_mm > 0)
+      fl += "; the avatar removes " + format_number(100 * (1 - av->fold_mm / oracle->fold_mm), "%.0f") +
+            "% of what LBS leaves (the oracle's)";
+    t += fl + "\n";
+  }
+  for (const auto& [name, c] : rep.canonical)
+    t += "canonical " + name + ": " + geometry::canonical_checks_summary(c) + "\n";
   for (const auto& row : rep.rows) {
     if (row.posing.empty()) continue;
     size_t nc = 0, v = 0;

@@ -30,6 +30,7 @@
 #include <nlohmann/json.hpp>
 
 #include "geometry/avatar/avatar_posing.hpp"
+#include "geometry/avatar/canonical_checks.hpp"
 #include "geometry/mesh/metrics.hpp"
 #include "geometry/mesh/triangle_mesh.hpp"
 #include "host/ocl/context.hpp"
@@ -56,9 +57,19 @@ struct EvalPart {
 };
 using EvalParts = std::array<EvalPart, 3>;  // in kEvalParts order
 
+// The fold region (issue 17: "the IDN earns its place"): the scan's garment vertices within
+// kFoldRadius of the posed elbows and knees — every scan vertex there when the subject has no
+// layer labels (ground_truth/canonical_layers.json, one per scan vertex, as synth writes) — and
+// their mean distance to the posed mesh (exact point-to-triangle, capped at kFoldRadius). Pure
+// LBS leaves the oracle's distance there; the avatar must stay below the --no-idn baseline and
+// remove ≥ 30% of the oracle's.
+constexpr double kFoldRadius = 0.1;  // metres
+constexpr std::array<const char*, 4> kFoldJoints = {"left_elbow", "right_elbow", "left_knee", "right_knee"};
+
 struct EvalFrame {
   std::string frame;
   EvalParts parts;
+  double fold_mm = 0;  // NaN: no scan vertex in the fold region
 };
 
 // The posing report of one frame (avatar, idn_off, baseline; not the oracle).
@@ -75,12 +86,17 @@ struct EvalRow {
   std::string name;  // "avatar", "idn_off", "baseline", "oracle"
   std::vector<EvalFrame> frames;
   EvalParts mean;
+  double fold_mm = 0;              // mean over the frames that have a fold region
   std::vector<EvalPosing> posing;  // per frame; empty for the oracle
 };
 
 struct EvalReport {
   std::vector<EvalRow> rows;
+  // The canonical meshes' acceptance (geometry/avatar/canonical_checks.hpp): "avatar", "baseline".
+  std::vector<std::pair<std::string, geometry::CanonicalChecks>> canonical;
   std::vector<std::filesystem::path> images;
+  bool fold_garment_only = false;  // the fold region holds garment vertices only (layer labels found)
+  size_t fold_points = 0;          // scan vertices in the fold region, over all frames
   double seconds = 0;
   nlohmann::json json;  // what was (or would be) written to `out`
   std::string table;

@@ -9,15 +9,19 @@
 
 #include <nlohmann/json.hpp>
 
+#include "geometry/avatar/avatar_folder.hpp"
+#include "geometry/avatar/canonical_checks.hpp"
 #include "geometry/io/load_error.hpp"
 #include "geometry/io/ply_io.hpp"
 #include "geometry/mesh/mesh_decimation.hpp"
+#include "geometry/mesh/metrics.hpp"
 #include "nn/checkpoint.hpp"
 #include "nn/mlp.hpp"
 #include "nn/optimizer.hpp"
 #include "nn/parameters.hpp"
 
 namespace ctrlavatar::geometry {
+namespace fs = std::filesystem;
 namespace {
 
 // The keep rule's margin (logits per unit of the box) when the NETWORK file gives none: on a network
@@ -101,6 +105,22 @@ std::string fixed(double v, int digits) {
 
 ExtractReport extract_mesh(ocl::Context& ctx, const ExtractRequest& request, std::ostream& progress) {
   const auto start = std::chrono::steady_clock::now();
+  if (fs::is_directory(request.network)) {
+    // An avatar folder: its occupancy field in its own box, with its preset's keep margin.
+    LoadedAvatar avatar = load_avatar(ctx, request.network);
+    FieldSurface surface;
+    const auto& m = avatar.manifest;
+    surface.box.lower = Eigen::Vector3d(m.box_lower[0], m.box_lower[1], m.box_lower[2]);
+    surface.box.upper = Eigen::Vector3d(m.box_upper[0], m.box_upper[1], m.box_upper[2]);
+    surface.margin = m.preset.extraction.margin;
+    ExtractReport report = extract_network_mesh(ctx, avatar.model->occupancy(), surface, request, progress);
+    const TriangleMesh mesh = read_ply(request.out);
+    const CanonicalChecks checks = check_canonical_mesh(mesh_vertices(mesh), mesh_triangles(mesh),
+                                                        avatar.body, report.area, report.area_discarded);
+    report.summary += "\ncanonical mesh checks: " + canonical_checks_summary(checks);
+    report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    return report;
+  }
   const NetworkFile net = read_network_file(request.network);
   nn::MlpConfig cfg;
   try {

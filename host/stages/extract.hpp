@@ -4,8 +4,10 @@
 // march the zero set on the device (geometry/mesh/marching_cubes), keep the largest component, and
 // write a binary PLY with the gradient normals (atomically).
 //
-// NETWORK, until the geometry stage writes avatar folders, is a lone occupancy network described by
-// a small JSON file (paths relative to that file's folder):
+// NETWORK is an avatar folder (train-geometry's --out: its occupancy field in its box, with its
+// preset's margin; the canonical mesh checks of geometry/avatar/canonical_checks.hpp join the
+// summary; the avatar's own canonical.ply is not touched unless --out names it), or a lone
+// occupancy network described by a small JSON file (paths relative to that file's folder):
 //   {"config": "occupancy.json",          nn::MlpConfig JSON (3 inputs, 1 output)
 //    "checkpoint": "occupancy.ckpt",      nn/checkpoint.hpp, saved with that config's to_json()
 //    "box": [[x0, y0, z0], [x1, y1, z1]], the region to extract, in the network's input units

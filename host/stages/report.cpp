@@ -35,6 +35,7 @@ constexpr const char* kDemo = "tools/demo.sh";
 // mean Chamfer distance and its normal consistency over the whole body.
 constexpr double kMaxMeanCdMm = 6.0;
 constexpr double kMinNc = 0.93;
+constexpr double kMinFoldRemoved = 0.30;  // of the distance pure LBS leaves in the fold region
 
 // ---- the document: blocks rendered twice, as Markdown and as HTML ----
 struct Block {
@@ -393,14 +394,50 @@ void evaluation_section(Document& doc) {
       checks.push_back({what, "—", relation + " " + fixed(threshold, decimals), "not measured"});
       return;
     }
-    const bool pass = relation == "<=" ? value <= threshold : value >= threshold;
+    const bool pass = relation == "<="   ? value <= threshold
+                      : relation == "<"  ? value < threshold
+                      : relation == "==" ? value == threshold
+                                         : value >= threshold;
     doc.summary.checks.push_back({what, value, relation, threshold, pass});
     checks.push_back(
         {what, fixed(value, decimals), relation + " " + fixed(threshold, decimals), pass ? "pass" : "FAIL"});
   };
   check("test-frame mean CD (mm)", number_of(avatar, {"cd_mm"}), "<=", kMaxMeanCdMm, 2);
   check("test-frame NC", number_of(avatar, {"nc"}), ">=", kMinNc, 3);
-  doc.text("Acceptance (row \"avatar\", whole body):");
+  // The IDN in the fold region (eval.hpp): below the --no-idn baseline, and ≥ 30% of what pure
+  // LBS (the oracle) leaves removed.
+  const json* folds = j->contains("folds") && (*j)["folds"].is_object() ? &(*j)["folds"] : nullptr;
+  if (folds) {
+    const double av = number_of(folds, {"avatar_mm"}), base = number_of(folds, {"baseline_mm"});
+    check("fold region: share of the oracle's (pure LBS) distance removed",
+          number_of(folds, {"removed_fraction_of_oracle"}), ">=", kMinFoldRemoved, 2);
+    if (std::isfinite(base)) check("fold region: avatar − --no-idn baseline (mm)", av - base, "<", 0.0, 2);
+  }
+  // The canonical mesh (geometry/avatar/canonical_checks.hpp).
+  const json* canonical = j->contains("canonical") && (*j)["canonical"].is_object() &&
+                                  (*j)["canonical"].contains("avatar") &&
+                                  (*j)["canonical"]["avatar"].is_object()
+                              ? &(*j)["canonical"]["avatar"]
+                              : nullptr;
+  if (canonical) {
+    const json& t = (*canonical).contains("thresholds") ? (*canonical)["thresholds"] : json::object();
+    auto threshold = [&](const char* key, double fallback) {
+      return t.contains(key) && t[key].is_number() ? t[key].get<double>() : fallback;
+    };
+    check("canonical mesh: share of the extracted area kept", number_of(canonical, {"kept_area_fraction"}),
+          ">=", threshold("min_kept_area_fraction", 0.99), 4);
+    check("canonical mesh: Euler characteristic", number_of(canonical, {"euler_characteristic"}),
+          "==", threshold("euler_characteristic", 2), 0);
+    const json* hands = (*canonical).contains("hands") ? &(*canonical)["hands"] : nullptr;
+    for (const char* side : {"left", "right"}) {
+      const json* h = hands && hands->contains(side) ? &(*hands)[side] : nullptr;
+      check(std::string("canonical mesh: ") + side + " hand, fingers apart beyond the knuckles",
+            number_of(h, {"fingers_apart"}), ">=", threshold("fingers_per_hand", 5), 0);
+    }
+  }
+  doc.text(
+      "Acceptance (row \"avatar\", whole body; the fold region and the canonical mesh as `ctrlavatar eval` "
+      "measures them, docs/geometry-stage.md):");
   doc.table({"check", "value", "threshold", "result"}, checks);
 }
 

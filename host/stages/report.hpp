@@ -37,7 +37,7 @@ struct ReportRequest {
 struct ReportCheck {
   std::string name;  // "test-frame mean CD (mm)"
   double value = 0;
-  std::string relation;  // "<=" or ">="
+  std::string relation;  // "<=", "<", "==" or ">="
   double threshold = 0;
   bool pass = false;
 };

@@ -12,10 +12,13 @@
 
 #include "geometry/avatar/avatar_folder.hpp"
 #include "geometry/avatar/body_prior.hpp"
+#include "geometry/avatar/canonical_checks.hpp"
 #include "geometry/avatar/geometry_step.hpp"
 #include "geometry/avatar/occupancy_accuracy.hpp"
 #include "geometry/deform/canonical_pose.hpp"
 #include "geometry/io/load_error.hpp"
+#include "geometry/io/ply_io.hpp"
+#include "geometry/mesh/metrics.hpp"
 #include "host/base/atomic_file.hpp"
 #include "host/base/host_info.hpp"
 #include "nn/checkpoint.hpp"
@@ -325,6 +328,12 @@ TrainGeometryReport train_geometry(ocl::Context& ctx, const TrainGeometryRequest
                                         {"area", report.extraction->area},
                                         {"seconds", report.extraction->seconds}};
       say("canonical mesh: " + report.extraction->summary);
+      const TriangleMesh canonical = read_ply(out / "canonical.ply");
+      const CanonicalChecks checks =
+          check_canonical_mesh(mesh_vertices(canonical), mesh_triangles(canonical), subject.body,
+                               report.extraction->area, report.extraction->area_discarded);
+      manifest.results["canonical_checks"] = checks.to_json();
+      say("canonical mesh checks: " + canonical_checks_summary(checks));
     } catch (const std::runtime_error& e) {
       say(std::string("extraction failed: ") + e.what());
       manifest.results["extraction"] = {{"error", e.what()}};

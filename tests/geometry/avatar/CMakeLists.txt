@@ -4,3 +4,5 @@ set(CTRLAVATAR_TEST_LAYER ctrlavatar_geometry)
 ctrlavatar_add_test(test_avatar avatar_model_test.cpp avatar_loss_test.cpp geometry_step_test.cpp)
 # Posing by IDN⁻¹ (fixed point, Newton fallback, weights, LBS) against float64 host solves.
 ctrlavatar_add_test(test_avatar_posing avatar_posing_test.cpp)
+# The canonical mesh's acceptance: area kept, Euler characteristic, five fingers apart per hand.
+ctrlavatar_add_test(test_canonical_checks canonical_checks_test.cpp)

@@ -191,6 +191,43 @@ TEST_F(Eval, EveryRowFramePartAndTheJsonShape) {
   // The oracle beats the tiny avatar (3 steps).
   EXPECT_LT(oracle->mean[0].cd_mm, rep.row("avatar")->mean[0].cd_mm);
 
+  // The fold region: synth's garment vertices near the elbows and knees, where pure LBS leaves
+  // synth's folds (more than nothing, less than a centimetre) and the 3-step avatar does worse.
+  const auto& folds = j["folds"];
+  EXPECT_EQ(folds["radius_m"].get<double>(), kFoldRadius);
+  EXPECT_TRUE(folds["garment_only"].get<bool>());
+  EXPECT_GT(folds["points"].get<size_t>(), 200u);
+  for (size_t i = 0; i < names.size(); ++i) {
+    const auto& row = j["rows"][i];
+    ASSERT_TRUE(row["frames"][0]["folds"]["mean_mm"].is_number()) << names[i];
+    EXPECT_NEAR(row["mean"]["folds"]["mean_mm"].get<double>(),
+                0.5 * (row["frames"][0]["folds"]["mean_mm"].get<double>() +
+                       row["frames"][1]["folds"]["mean_mm"].get<double>()),
+                1e-9)
+        << names[i];
+    EXPECT_EQ(folds[names[i] + "_mm"].get<double>(), row["mean"]["folds"]["mean_mm"].get<double>())
+        << names[i];
+  }
+  EXPECT_GT(oracle->fold_mm, 0.05);
+  EXPECT_LT(oracle->fold_mm, 10.0);
+  EXPECT_LT(oracle->fold_mm, rep.row("avatar")->fold_mm);
+  EXPECT_DOUBLE_EQ(folds["removed_fraction_of_oracle"].get<double>(),
+                   1 - rep.row("avatar")->fold_mm / oracle->fold_mm);
+  EXPECT_FALSE(folds["below_baseline"].get<bool>());  // the same avatar: equal, not below
+  EXPECT_NE(rep.table.find("folds (garment vertices within 10 cm"), std::string::npos);
+
+  // The canonical mesh checks of the avatar and the baseline, in the JSON and the table.
+  for (const char* n : {"avatar", "baseline"}) {
+    const auto& c = j["canonical"][n];
+    ASSERT_TRUE(c.is_object()) << n;
+    EXPECT_TRUE(c["kept_area_fraction"].is_number()) << n;
+    EXPECT_TRUE(c["euler_characteristic"].is_number_integer()) << n;
+    EXPECT_TRUE(c["hands"]["left"]["fingers_apart"].is_number_integer()) << n;
+    EXPECT_TRUE(c["passed"].is_boolean()) << n;
+    EXPECT_EQ(c["passed"].get<bool>(), c["failures"].empty()) << n;
+  }
+  EXPECT_NE(rep.table.find("canonical avatar: kept"), std::string::npos);
+
   // A PNG per frame: three panels of the requested size.
   ASSERT_EQ(rep.images.size(), 2u);
   for (const auto& png : rep.images) {
@@ -224,6 +261,42 @@ TEST_F(Eval, NoOracleWithoutGroundTruthAndBadRequestsAreRefused) {
             2u);  // synth puts every 4th frame in test: both are training frames
   EXPECT_EQ(rep.json["rows"].size(), 2u);
   EXPECT_TRUE(rep.images.empty());
+  // Without synth's layer labels the fold region takes every scan vertex near the joints; with
+  // labels it takes the garment vertices only: none when every label says skin.
+  EXPECT_FALSE(rep.json["folds"]["garment_only"].get<bool>());
+  EXPECT_GT(rep.fold_points, 200u);
+  EvalRequest labelled = request();
+  labelled.frames = "train";
+  const EvalReport with_layers = evaluate_avatar(ctx, labelled, log);
+  EXPECT_TRUE(with_layers.json["folds"]["garment_only"].get<bool>());
+  EXPECT_LE(with_layers.fold_points, rep.fold_points);
+  EXPECT_GT(with_layers.fold_points, 0u);
+  fs::copy(*dir_ / "subject", *dir_ / "all-skin", fs::copy_options::recursive);
+  {
+    const fs::path layers = *dir_ / "all-skin" / "ground_truth" / "canonical_layers.json";
+    nlohmann::json j = nlohmann::json::parse(std::ifstream(layers));
+    for (auto& v : j["layer"]) v = 0;
+    std::ofstream(layers) << j.dump();
+  }
+  labelled.dataset = *dir_ / "all-skin";
+  const EvalReport skin = evaluate_avatar(ctx, labelled, log);
+  EXPECT_TRUE(skin.json["folds"]["garment_only"].get<bool>());
+  EXPECT_EQ(skin.fold_points, 0u);
+  EXPECT_TRUE(skin.json["folds"]["avatar_mm"].is_null());
+  EXPECT_TRUE(skin.json["rows"][0]["mean"]["folds"]["mean_mm"].is_null());
+  // Broken layer labels are refused, naming the file and the field.
+  fs::copy(*dir_ / "subject", *dir_ / "bad-layers", fs::copy_options::recursive);
+  for (const std::string& text : {std::string("{\"layer\": [0, \"top\"]}"), std::string("{\"layer\": [0,"),
+                                  std::string("{\"layers\": []}")}) {
+    std::ofstream(*dir_ / "bad-layers" / "ground_truth" / "canonical_layers.json") << text;
+    labelled.dataset = *dir_ / "bad-layers";
+    try {
+      evaluate_avatar(ctx, labelled, log);
+      ADD_FAILURE() << "accepted " << text;
+    } catch (const LoadError& e) {
+      EXPECT_NE(std::string(e.what()).find("canonical_layers.json"), std::string::npos) << e.what();
+    }
+  }
 
   r.frames = "test";  // none
   EXPECT_THROW(evaluate_avatar(ctx, r, log), ArgumentError);

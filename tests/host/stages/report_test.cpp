@@ -179,6 +179,44 @@ TEST(Report, ShowsPartsByRelativePathsAndChecksThresholds) {
   EXPECT_NE(read(dir / "report.html").find("<td class=\"fail\">FAIL</td>"), std::string::npos);
 }
 
+TEST(Report, TheFoldRegionAndTheCanonicalMeshAreCheckedToo) {
+  const fs::path dir = fresh_dir("canonical");
+  std::string metrics = kMetrics;
+  metrics.insert(metrics.rfind('}'), R"(, "folds": {"avatar_mm": 2.0, "baseline_mm": 2.5, "oracle_mm": 4.0,
+    "removed_fraction_of_oracle": 0.5},
+    "canonical": {"avatar": {"kept_area_fraction": 0.995, "euler_characteristic": 2,
+      "hands": {"left": {"fingers_apart": 5}, "right": {"fingers_apart": 3}},
+      "thresholds": {"min_kept_area_fraction": 0.99, "euler_characteristic": 2, "fingers_per_hand": 5}}})");
+  write(dir / "eval/metrics.json", metrics);
+  ReportRequest request;
+  request.dir = dir;
+  request.three_dir = dir / "no-three-here";
+  const ReportSummary s = write_report(request);
+  ASSERT_EQ(s.checks.size(), 8u);
+  const std::vector<bool> pass = {true, true, true, true, true, true, true, false};
+  for (size_t i = 0; i < pass.size(); ++i) EXPECT_EQ(s.checks[i].pass, pass[i]) << s.checks[i].name;
+  const std::string md = read(dir / "report.md");
+  EXPECT_NE(
+      md.find("| fold region: share of the oracle's (pure LBS) distance removed | 0.50 | >= 0.30 | pass |"),
+      std::string::npos);
+  EXPECT_NE(md.find("| fold region: avatar − --no-idn baseline (mm) | -0.50 | < 0.00 | pass |"),
+            std::string::npos);
+  EXPECT_NE(md.find("| canonical mesh: Euler characteristic | 2 | == 2 | pass |"), std::string::npos);
+  EXPECT_NE(md.find("| canonical mesh: right hand, fingers apart beyond the knuckles | 3 | >= 5 | FAIL |"),
+            std::string::npos);
+
+  // An avatar worse than its baseline in the fold region, with a handle (Euler 0) and 2% lost.
+  metrics.replace(metrics.find("\"baseline_mm\": 2.5"), 18, "\"baseline_mm\": 1.5");
+  metrics.replace(metrics.find("\"euler_characteristic\": 2,"), 26, "\"euler_characteristic\": 0,");
+  metrics.replace(metrics.find("0.995"), 5, "0.980");
+  write(dir / "eval/metrics.json", metrics);
+  const ReportSummary bad = write_report(request);
+  ASSERT_EQ(bad.checks.size(), 8u);
+  EXPECT_FALSE(bad.checks[3].pass) << bad.checks[3].name;
+  EXPECT_FALSE(bad.checks[4].pass) << bad.checks[4].name;
+  EXPECT_FALSE(bad.checks[5].pass) << bad.checks[5].name;
+}
+
 TEST(Report, UnreadableFilesAreNamedAndTheReportIsStillWritten) {
   const fs::path dir = fresh_dir("broken");
   write(dir / "eval/metrics.json", "{\"rows\": [");
