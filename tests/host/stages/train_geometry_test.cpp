@@ -19,6 +19,8 @@
 #include "geometry/mesh/nearest_point.hpp"
 #include "geometry/io/load_error.hpp"
 #include "geometry/io/ply_io.hpp"
+#include "geometry/mesh/metrics.hpp"
+#include "host/stages/extract.hpp"
 #include "host/stages/synth.hpp"
 #include "host/stages/train_geometry.hpp"
 #include "tests/support/fixtures.hpp"
@@ -361,6 +363,26 @@ TEST_F(TrainGeometry, AFinishedAvatarHasItsMeshAndLoadsAlone) {
   EXPECT_GT(a.canonical.vertex_count(), 100u);
   EXPECT_TRUE(a.manifest.results.contains("accuracy"));
   EXPECT_TRUE(fs::exists(r.out / "train.log"));
+  // The canonical mesh checks, measured on the mesh as written.
+  ASSERT_TRUE(a.manifest.results.contains("canonical_checks"));
+  const auto& checks = a.manifest.results["canonical_checks"];
+  EXPECT_EQ(checks["euler_characteristic"].get<long>(),
+            mesh_topology(mesh_triangles(a.canonical)).euler_characteristic());
+  EXPECT_EQ(checks["passed"].get<bool>(), checks["failures"].empty());
+  EXPECT_EQ(checks["hands"]["left"]["piece_of_finger"].size(), 5u);
+  EXPECT_NE(bytes_of(r.out / "train.log").find("canonical mesh checks: kept"), std::string::npos);
+
+  // `extract` of the avatar folder: its own field in its own box, the checks in the summary; the
+  // avatar's canonical.ply untouched.
+  const std::string before = bytes_of(r.out / "canonical.ply");
+  ExtractRequest er;
+  er.network = r.out;
+  er.out = *dir_ / "re-extracted.ply";
+  er.resolution = 32;
+  const ExtractReport ex = extract_mesh(ctx, er, log);
+  EXPECT_NE(ex.summary.find("canonical mesh checks: kept"), std::string::npos) << ex.summary;
+  EXPECT_GT(read_ply(er.out).vertex_count(), 50u);
+  EXPECT_EQ(bytes_of(r.out / "canonical.ply"), before);
 
   // A damaged manifest is refused by name.
   fs::copy(r.out, *dir_ / "damaged", fs::copy_options::recursive);
