@@ -3,6 +3,7 @@
 // a rig given by its parent array. Logits: one per joint (the joint's own logit; the root's is
 // the root gate when the root branches), then one extra gate logit per branch point below the
 // root, in increasing joint order. All logits are multiplied by `scale` (20 in the reference).
+#include <string>
 #include <vector>
 
 #include "host/ocl/kernel.hpp"
@@ -38,6 +39,9 @@ class HierarchicalSoftmax : public Module {
   // backward is the reverse mode of both (a loss on ∂w/∂x reaches the logits and their tangents).
   const Tensor& forward(ocl::Context& ctx, const Tensor& logits) override;
   const Tensor& backward(ocl::Context& ctx, const Tensor& d_weights) override;
+  // The forward kernel's OpenCL source for this tree: the generic walk written out straight-line
+  // (kernels/nn_softmax.cl nn_hsoftmax_forward is its template and its reference in the tests).
+  static std::string generated_forward_source(const KinematicTree& tree);
 
  private:
   KinematicTree tree_;
