@@ -209,8 +209,12 @@ std::vector<long> read_layers(const fs::path& dataset) {
   const fs::path file = dataset / "ground_truth" / "canonical_layers.json";
   if (!fs::exists(file)) return {};
   std::ifstream in(file, std::ios::binary);
-  const json j = json::parse(geometry::read_json_text(in, file.string()), nullptr, false);
-  if (j.is_discarded()) throw geometry::LoadError(file.string(), "file", "is not JSON");
+  json j;
+  try {
+    j = json::parse(geometry::read_json_text(in, file.string()));
+  } catch (const json::parse_error& e) {
+    throw geometry::LoadError(file.string(), "file", std::string("is not JSON (") + e.what() + ")");
+  }
   if (!j.contains("layer") || !j["layer"].is_array())
     throw geometry::LoadError(file.string(), "layer", "missing or not a list");
   std::vector<long> layers;
