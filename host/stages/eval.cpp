@@ -416,6 +416,10 @@ EvalReport evaluate_avatar(ocl::Context& ctx, const EvalRequest& r, std::ostream
   add_row("idn_off");
   if (baseline) add_row("baseline");
   if (oracle_rest) add_row("oracle");
+  // The expression's share: the avatar posed with the expression coefficients of f_cond zeroed
+  // (with an IDN only: the delta is where the expression enters).
+  const bool expression_row = avatar.config.idn;
+  if (expression_row) add_row("expression_off");
 
   for (size_t fi = 0; fi < frames.size(); ++fi) {
     const geometry::TrainingFrame& f = frames[fi];
@@ -443,20 +447,20 @@ EvalReport evaluate_avatar(ocl::Context& ctx, const EvalRequest& r, std::ostream
                << format_number(a.iou_volume, "%.4f") << ", folds "
                << format_number(row.frames.back().fold_mm, "%.2f") << " mm" << std::endl;
     };
-    auto pose = [&](geometry::AvatarPoser& p, geometry::LoadedAvatar& av,
+    auto pose = [&](geometry::AvatarPoser& p, geometry::LoadedAvatar& av, const std::vector<float>& cond,
                     std::vector<std::uint8_t>* labels_out, TriangleMesh* mesh_out) {
       TriangleMesh posed;
       posed.triangles = av.canonical.triangles;
       geometry::PosedAvatar out =
-          p.pose(ctx, *av.model, av.canonical.positions, condition, av.body.relative_bones(f.pose));
+          p.pose(ctx, *av.model, av.canonical.positions, cond, av.body.relative_bones(f.pose));
       posed.positions = std::move(out.posed);
       rep.rows[row_index].posing.push_back(posing_of(f.name, out.report));
       measure(posed, labels_out);
       if (mesh_out) *mesh_out = std::move(posed);
     };
-    pose(poser, avatar, &avatar_labels, &avatar_posed);
-    pose(bypass, avatar, nullptr, nullptr);
-    if (baseline) pose(poser, *baseline, nullptr, nullptr);
+    pose(poser, avatar, condition, &avatar_labels, &avatar_posed);
+    pose(bypass, avatar, condition, nullptr, nullptr);
+    if (baseline) pose(poser, *baseline, condition, nullptr, nullptr);
     if (oracle_rest) {
       TriangleMesh posed;
       posed.triangles = oracle_rest->triangles;
@@ -464,6 +468,11 @@ EvalReport evaluate_avatar(ocl::Context& ctx, const EvalRequest& r, std::ostream
           geometry::relative_transforms(body.pose_transforms(f.pose), zero_transforms);
       posed.positions = host_lbs(oracle_rest->positions, oracle_source, body.shaped.weights, bones);
       measure(posed, nullptr);
+    }
+    if (expression_row) {
+      geometry::SmplxPose neutral = f.pose;
+      neutral.expression.setZero();
+      pose(poser, avatar, geometry::frame_condition(neutral), nullptr, nullptr);
     }
     if (!r.images.empty()) {
       const fs::path png = r.images / (f.name + ".png");
@@ -550,11 +559,11 @@ EvalReport evaluate_avatar(ocl::Context& ctx, const EvalRequest& r, std::ostream
   std::snprintf(line, sizeof line, "eval: %zu %s frame%s of %s\n", frames.size(), r.frames.c_str(),
                 frames.size() == 1 ? "" : "s", r.dataset.string().c_str());
   t += line;
-  t += "row       part      CD mm  CD-MAX mm       NC  IoU box  IoU vol\n";
+  t += "row            part      CD mm  CD-MAX mm       NC  IoU box  IoU vol\n";
   for (const auto& row : rep.rows)
     for (size_t i = 0; i < kEvalParts.size(); ++i) {
       const EvalPart& p = row.mean[i];
-      std::snprintf(line, sizeof line, "%-9s %-6s %9s %10s %8s %8s %8s\n", i == 0 ? row.name.c_str() : "",
+      std::snprintf(line, sizeof line, "%-14s %-6s %9s %10s %8s %8s %8s\n", i == 0 ? row.name.c_str() : "",
                     kEvalParts[i], format_number(p.cd_mm, "%.3f").c_str(),
                     format_number(p.cd_max_mm, "%.3f").c_str(), format_number(p.nc, "%.4f").c_str(),
                     format_number(p.iou_box, "%.4f").c_str(), format_number(p.iou_volume, "%.4f").c_str());

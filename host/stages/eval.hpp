@@ -8,6 +8,8 @@
 //             frame_condition(pose_f)
 //   idn_off   the same with the delta switched off, x_c = x_o (PosingOptions::bypass_delta)
 //   baseline  another avatar (e.g. trained with --no-idn) posed the same way by its own body
+//   expression_off  (an avatar with an IDN) the avatar posed with the expression coefficients of
+//             its condition zeroed: what the trained expression condition gives the face
 //   oracle    when DATASET/ground_truth/canonical.ply exists (synth): LBS of that fold-free truth.
 //             It is in SMPL-X's ZERO pose (T-pose), not the Da pose, so each of its vertices takes the
 //             skinning weights of the nearest vertex of the shaped body in the zero pose, and bones
@@ -83,7 +85,7 @@ struct EvalPosing {
 };
 
 struct EvalRow {
-  std::string name;  // "avatar", "idn_off", "baseline", "oracle"
+  std::string name;  // "avatar", "idn_off", "baseline", "oracle", "expression_off"
   std::vector<EvalFrame> frames;
   EvalParts mean;
   double fold_mm = 0;              // mean over the frames that have a fold region

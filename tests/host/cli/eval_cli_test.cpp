@@ -43,14 +43,15 @@ TEST(EvalCli, TableJsonImagesAndExitCodes) {
             0)
       << out;
   std::printf("%s", out.c_str());
-  for (const char* s :
-       {"row       part", "avatar    all", "idn_off   all", "oracle    all", "          hands",
-        "          face", "posing avatar", "posing idn_off", "wrote ", "wrote 2 images"})
+  for (const char* s : {"row            part", "avatar         all", "idn_off        all",
+                        "oracle         all", "expression_off all", "               hands",
+                        "               face", "posing avatar", "posing idn_off", "wrote ", "wrote 2 images"})
     EXPECT_NE(out.find(s), std::string::npos) << s << "\n" << out;
   EXPECT_EQ(out.find("baseline"), std::string::npos);
   const auto j = nlohmann::json::parse(std::ifstream(dir / "m" / "metrics.json"));
-  ASSERT_EQ(j["rows"].size(), 3u);
+  ASSERT_EQ(j["rows"].size(), 4u);
   EXPECT_EQ(j["rows"][2]["name"], "oracle");
+  EXPECT_EQ(j["rows"][3]["name"], "expression_off");
   EXPECT_TRUE(fs::exists(dir / "m" / "metrics-images" / "f0000.png"));
   EXPECT_TRUE(fs::exists(dir / "m" / "metrics-images" / "f0001.png"));
 

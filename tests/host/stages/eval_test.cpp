@@ -133,14 +133,14 @@ TEST_F(Eval, EveryRowFramePartAndTheJsonShape) {
   const EvalReport rep = evaluate_avatar(ctx, r, log);
   std::printf("%s%s", log.str().c_str(), rep.table.c_str());
 
-  ASSERT_EQ(rep.rows.size(), 4u);
-  const std::vector<std::string> names = {"avatar", "idn_off", "baseline", "oracle"};
+  ASSERT_EQ(rep.rows.size(), 5u);
+  const std::vector<std::string> names = {"avatar", "idn_off", "baseline", "oracle", "expression_off"};
   const nlohmann::json j = nlohmann::json::parse(std::ifstream(r.out));
   EXPECT_EQ(j, rep.json);
   EXPECT_EQ(j["format"], "ctrlavatar-eval");
   EXPECT_EQ(j["avatar"], r.avatar.string());
   EXPECT_EQ(j["dataset"], r.dataset.string());
-  ASSERT_EQ(j["rows"].size(), 4u);
+  ASSERT_EQ(j["rows"].size(), 5u);
   for (size_t i = 0; i < names.size(); ++i) {
     const auto& row = j["rows"][i];
     EXPECT_EQ(row["name"], names[i]);
@@ -166,6 +166,8 @@ TEST_F(Eval, EveryRowFramePartAndTheJsonShape) {
     }
   }
   EXPECT_FALSE(j["posing"].contains("oracle"));
+  ASSERT_TRUE(j["posing"].contains("expression_off"));
+  EXPECT_EQ(j["posing"]["expression_off"].size(), 2u);
   EXPECT_NE(rep.table.find("posing avatar"), std::string::npos);
 
   // The same avatar as baseline: the same numbers.
@@ -254,12 +256,13 @@ TEST_F(Eval, NoOracleWithoutGroundTruthAndBadRequestsAreRefused) {
   r.frames = "train";
   std::ostringstream log;
   const EvalReport rep = evaluate_avatar(ctx, r, log);
-  ASSERT_EQ(rep.rows.size(), 2u);
+  ASSERT_EQ(rep.rows.size(), 3u);  // avatar, idn_off, expression_off
   EXPECT_EQ(rep.row("oracle"), nullptr);
   EXPECT_EQ(rep.row("baseline"), nullptr);
   EXPECT_EQ(rep.row("avatar")->frames.size(),
             2u);  // synth puts every 4th frame in test: both are training frames
-  EXPECT_EQ(rep.json["rows"].size(), 2u);
+  EXPECT_EQ(rep.json["rows"].size(), 3u);
+  EXPECT_EQ(rep.json["rows"][2]["name"], "expression_off");
   EXPECT_TRUE(rep.images.empty());
   // Without synth's layer labels the fold region takes every scan vertex near the joints; with
   // labels it takes the garment vertices only: none when every label says skin.
