@@ -539,6 +539,41 @@ TEST(NnHierarchicalSoftmax, ReverseModeThroughTangentsMatchesFiniteDifferences) 
   check_hsoftmax({-1, 0, 4, 1, 1, 2}, 3, 660, 2);
 }
 
+// The generated straight-line forward against the generic tree walk of kernels/nn_softmax.cl (its
+// template), on the same random logits and tangents: they differ only by the rounding of their
+// exp (FMA-only against the builtin), over full 8-point chunks and a tail.
+TEST(NnHierarchicalSoftmax, GeneratedForwardMatchesTheGenericWalk) {
+  auto& ctx = test::context();
+  auto& q = ctx.queue();
+  for (const auto& parents :
+       {nn::KinematicTree::smplx().parents, std::vector<int>{-1, 0, 0, 1, 1, 1, 2, 6, 6, 3, 9, 4}}) {
+    const nn::KinematicTree tree(parents);
+    nn::HierarchicalSoftmax hs(ctx, tree, 20.0f);
+    const size_t P = 21, J = tree.joints(), L = tree.logits(), S = 3;
+    const auto xv = test::random_floats(P * L * S, 670, -0.25f, 0.25f);
+    nn::Tensor x(ctx, xv, P, L, S, "logits with tangents");
+    poison(hs.forward(ctx, x));
+    const auto generated = hs.forward(ctx, x).download(q);
+
+    ocl::Kernel generic(nn::program(ctx, "nn_softmax.cl", "-DNN_MAX_JOINTS=64"), "nn_hsoftmax_forward");
+    std::vector<int> kids = tree.children;
+    if (kids.empty()) kids.push_back(0);
+    ocl::Buffer<int> order(ctx, tree.order, "order"), starts(ctx, tree.child_start, "starts"),
+        children(ctx, kids, "children"), gate(ctx, tree.gate, "gate");
+    nn::Tensor w(ctx, P, J, S, "generic weights");
+    poison(w);
+    generic.set_args(x.buffer(), w.buffer(), cl_uint(P), cl_uint(J), cl_uint(L), cl_uint(S), 20.0f, order,
+                     starts, children, gate);
+    generic.launch1d(q, P, 64);
+    const auto reference = w.download(q);
+    ASSERT_EQ(generated.size(), reference.size());
+    for (size_t i = 0; i < generated.size(); ++i)
+      ASSERT_NEAR(generated[i], reference[i], 2e-6f * (1.0f + std::fabs(reference[i]))) << "entry " << i;
+    // A generator that dropped the tangents, or a tail that wrote past its rows, would not match.
+    EXPECT_NE(reference[P * J], 0.0f);
+  }
+}
+
 TEST(NnHierarchicalSoftmax, TangentsMatchFiniteDifferencesOfTheWeights) {
   auto& ctx = test::context();
   auto& q = ctx.queue();
