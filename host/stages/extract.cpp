@@ -113,8 +113,9 @@ ExtractReport extract_mesh(ocl::Context& ctx, const ExtractRequest& request, std
     surface.box.lower = Eigen::Vector3d(m.box_lower[0], m.box_lower[1], m.box_lower[2]);
     surface.box.upper = Eigen::Vector3d(m.box_upper[0], m.box_upper[1], m.box_upper[2]);
     surface.margin = m.preset.extraction.margin;
-    ExtractReport report = extract_network_mesh(ctx, avatar.model->occupancy(), surface, request, progress);
-    const TriangleMesh mesh = read_ply(request.out);
+    TriangleMesh mesh;
+    ExtractReport report =
+        extract_network_mesh(ctx, avatar.model->occupancy(), surface, request, progress, &mesh);
     const CanonicalChecks checks = check_canonical_mesh(mesh_vertices(mesh), mesh_triangles(mesh),
                                                         avatar.body, report.area, report.area_discarded);
     report.summary += "\ncanonical mesh checks: " + canonical_checks_summary(checks);
@@ -144,7 +145,8 @@ ExtractReport extract_mesh(ocl::Context& ctx, const ExtractRequest& request, std
 }
 
 ExtractReport extract_network_mesh(ocl::Context& ctx, nn::Mlp& mlp, const FieldSurface& surface,
-                                   const ExtractRequest& request, std::ostream& progress) {
+                                   const ExtractRequest& request, std::ostream& progress,
+                                   TriangleMesh* written) {
   const auto start = std::chrono::steady_clock::now();
   NetworkField field(ctx, mlp);
   ExtractReport report;
@@ -220,6 +222,7 @@ ExtractReport extract_network_mesh(ocl::Context& ctx, nn::Mlp& mlp, const FieldS
       out.triangles[3 * t + static_cast<size_t>(a)] =
           static_cast<std::uint32_t>(mesh.triangles(static_cast<Eigen::Index>(t), a));
   write_ply(request.out, out);
+  if (written) *written = std::move(out);
 
   report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   report.summary = std::to_string(report.vertices) + " vertices, " + std::to_string(report.triangles) +

@@ -25,6 +25,7 @@
 
 #include "geometry/mesh/marching_cubes.hpp"
 #include "geometry/mesh/occupancy_grid.hpp"
+#include "geometry/mesh/triangle_mesh.hpp"
 #include "host/ocl/context.hpp"
 #include "nn/mlp.hpp"
 
@@ -65,9 +66,10 @@ struct FieldSurface {
 };
 
 // The same for a network already on the device (an avatar's occupancy field): request.network is
-// not read.
+// not read. `written`, when given, receives the mesh as written to request.out (no read-back).
 ExtractReport extract_network_mesh(ocl::Context& ctx, nn::Mlp& mlp, const FieldSurface& surface,
-                                   const ExtractRequest& request, std::ostream& progress);
+                                   const ExtractRequest& request, std::ostream& progress,
+                                   TriangleMesh* written = nullptr);
 
 // Writes request.out; progress gets one line per level (cells, cells kept, points, time) and one per
 // warning. Throws LoadError naming the file and field for a bad NETWORK file, nn::CheckpointError for a

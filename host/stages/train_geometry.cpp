@@ -17,7 +17,6 @@
 #include "geometry/avatar/occupancy_accuracy.hpp"
 #include "geometry/deform/canonical_pose.hpp"
 #include "geometry/io/load_error.hpp"
-#include "geometry/io/ply_io.hpp"
 #include "geometry/mesh/metrics.hpp"
 #include "host/base/atomic_file.hpp"
 #include "host/base/host_info.hpp"
@@ -319,7 +318,8 @@ TrainGeometryReport train_geometry(ocl::Context& ctx, const TrainGeometryRequest
     surface.box.upper = Eigen::Vector3d(manifest.box_upper[0], manifest.box_upper[1], manifest.box_upper[2]);
     surface.margin = preset.extraction.margin;
     try {
-      report.extraction = extract_network_mesh(ctx, model.occupancy(), surface, er, progress);
+      TriangleMesh canonical;
+      report.extraction = extract_network_mesh(ctx, model.occupancy(), surface, er, progress, &canonical);
       manifest.canonical_mesh = "canonical.ply";
       manifest.results["extraction"] = {{"vertices", report.extraction->vertices},
                                         {"triangles", report.extraction->triangles},
@@ -328,7 +328,6 @@ TrainGeometryReport train_geometry(ocl::Context& ctx, const TrainGeometryRequest
                                         {"area", report.extraction->area},
                                         {"seconds", report.extraction->seconds}};
       say("canonical mesh: " + report.extraction->summary);
-      const TriangleMesh canonical = read_ply(out / "canonical.ply");
       const CanonicalChecks checks =
           check_canonical_mesh(mesh_vertices(canonical), mesh_triangles(canonical), subject.body,
                                report.extraction->area, report.extraction->area_discarded);
