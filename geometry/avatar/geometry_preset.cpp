@@ -111,6 +111,7 @@ json GeometryPreset::to_json() const {
               {"lr", prior.lr}}}};
   // Written only when set, so the presets and avatars from before the key keep their hashes.
   if (extraction.decimate_to > 0) j["extraction"]["decimate_to"] = extraction.decimate_to;
+  if (extraction.hands != "field") j["extraction"]["hands"] = extraction.hands;
   return j;
 }
 
@@ -188,6 +189,12 @@ GeometryPreset GeometryPreset::from_json(const json& j, const std::string& file)
       p.extraction.decimate_to = e.count("decimate_to", 100000000);
       if (p.extraction.decimate_to > 0 && p.extraction.decimate_to < 100)
         throw LoadError(file, "extraction.decimate_to", "must be 0 (off) or at least 100 vertices");
+    }
+    if (e.has("hands")) {
+      p.extraction.hands = e.text("hands");
+      if (p.extraction.hands != "field" && p.extraction.hands != "body")
+        throw LoadError(file, "extraction.hands",
+                        "must be \"field\" or \"body\", not \"" + p.extraction.hands + "\"");
     }
     if (p.extraction.resolution < 8 || p.extraction.base_resolution < 2)
       throw LoadError(file, "extraction.resolution", "must be at least 8 (base_resolution at least 2)");

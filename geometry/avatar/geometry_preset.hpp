@@ -30,6 +30,10 @@ struct ExtractionSettings {
   // surface at a coarse grid's vertex count: the normals of the fine one, the cost of the coarse
   // one in every later stage). Optional in the JSON (absent: 0).
   size_t decimate_to = 0;
+  // Where the canonical mesh's hands come from: "field" (the occupancy field's own surface) or
+  // "body" (the body model's hands blended in past the wrists, geometry/avatar/body_hands.hpp).
+  // Optional in the JSON (absent: "field").
+  std::string hands = "field";
 };
 
 // Our addition to the reference (off in `paper`): start from the body instead of a sphere and

@@ -13,6 +13,7 @@
 #include "geometry/avatar/canonical_checks.hpp"
 #include "geometry/io/load_error.hpp"
 #include "geometry/io/ply_io.hpp"
+#include "geometry/avatar/body_hands.hpp"
 #include "geometry/mesh/mesh_decimation.hpp"
 #include "geometry/mesh/metrics.hpp"
 #include "nn/checkpoint.hpp"
@@ -108,14 +109,9 @@ ExtractReport extract_mesh(ocl::Context& ctx, const ExtractRequest& request, std
   if (fs::is_directory(request.network)) {
     // An avatar folder: its occupancy field in its own box, with its preset's keep margin.
     LoadedAvatar avatar = load_avatar(ctx, request.network);
-    FieldSurface surface;
-    const auto& m = avatar.manifest;
-    surface.box.lower = Eigen::Vector3d(m.box_lower[0], m.box_lower[1], m.box_lower[2]);
-    surface.box.upper = Eigen::Vector3d(m.box_upper[0], m.box_upper[1], m.box_upper[2]);
-    surface.margin = m.preset.extraction.margin;
     TriangleMesh mesh;
-    ExtractReport report =
-        extract_network_mesh(ctx, avatar.model->occupancy(), surface, request, progress, &mesh);
+    ExtractReport report = extract_avatar_mesh(ctx, avatar.model->occupancy(), avatar.body, avatar.manifest,
+                                               request, progress, &mesh);
     const CanonicalChecks checks = check_canonical_mesh(mesh_vertices(mesh), mesh_triangles(mesh),
                                                         avatar.body, report.area, report.area_discarded);
     report.summary += "\ncanonical mesh checks: " + canonical_checks_summary(checks);
@@ -147,10 +143,34 @@ ExtractReport extract_mesh(ocl::Context& ctx, const ExtractRequest& request, std
 ExtractReport extract_network_mesh(ocl::Context& ctx, nn::Mlp& mlp, const FieldSurface& surface,
                                    const ExtractRequest& request, std::ostream& progress,
                                    TriangleMesh* written) {
-  const auto start = std::chrono::steady_clock::now();
   NetworkField field(ctx, mlp);
+  return extract_field_mesh(ctx, field, field.fused(), surface, request, progress, written);
+}
+
+ExtractReport extract_avatar_mesh(ocl::Context& ctx, nn::Mlp& occupancy, const CanonicalBody& body,
+                                  const AvatarManifest& manifest, const ExtractRequest& request,
+                                  std::ostream& progress, TriangleMesh* written) {
+  FieldSurface surface;
+  surface.box.lower = Eigen::Vector3d(manifest.box_lower[0], manifest.box_lower[1], manifest.box_lower[2]);
+  surface.box.upper = Eigen::Vector3d(manifest.box_upper[0], manifest.box_upper[1], manifest.box_upper[2]);
+  surface.margin = manifest.preset.extraction.margin;
+  NetworkField network(ctx, occupancy);
+  if (manifest.preset.extraction.hands != "body")
+    return extract_field_mesh(ctx, network, network.fused(), surface, request, progress, written);
+  // The body's slope in logits per metre: the keep rule's margin (100 when it is 0).
+  BodyHandsField field(ctx, network, body, surface.margin > 0 ? surface.margin : 100.0);
+  ExtractReport report = extract_field_mesh(ctx, field, network.fused(), surface, request, progress, written);
+  report.summary += "; the hands are the body's past the wrists (" + std::to_string(field.points_blended()) +
+                    " values blended)";
+  return report;
+}
+
+ExtractReport extract_field_mesh(ocl::Context& ctx, GridField& field, bool fused, const FieldSurface& surface,
+                                 const ExtractRequest& request, std::ostream& progress,
+                                 TriangleMesh* written) {
+  const auto start = std::chrono::steady_clock::now();
   ExtractReport report;
-  report.fused_forward = field.fused();
+  report.fused_forward = fused;
   report.budget = MemoryBudget::for_device(ctx.device());
   OccupancyGridOptions options;
   options.box = surface.box;

@@ -23,6 +23,7 @@
 #include <string>
 #include <vector>
 
+#include "geometry/avatar/avatar_folder.hpp"
 #include "geometry/mesh/marching_cubes.hpp"
 #include "geometry/mesh/occupancy_grid.hpp"
 #include "geometry/mesh/triangle_mesh.hpp"
@@ -65,11 +66,24 @@ struct FieldSurface {
   double margin = 100;  // logits per unit (occupancy_grid.hpp)
 };
 
-// The same for a network already on the device (an avatar's occupancy field): request.network is
-// not read. `written`, when given, receives the mesh as written to request.out (no read-back).
+// The same for a network already on the device: request.network is not read. `written`, when
+// given, receives the mesh as written to request.out (no read-back).
 ExtractReport extract_network_mesh(ocl::Context& ctx, nn::Mlp& mlp, const FieldSurface& surface,
                                    const ExtractRequest& request, std::ostream& progress,
                                    TriangleMesh* written = nullptr);
+
+// The same for any grid field (`fused`: whether its values run nn's fused forward, for the report).
+ExtractReport extract_field_mesh(ocl::Context& ctx, GridField& field, bool fused, const FieldSurface& surface,
+                                 const ExtractRequest& request, std::ostream& progress,
+                                 TriangleMesh* written = nullptr);
+
+// An avatar's canonical mesh: its occupancy field in the manifest's box with its preset's margin,
+// and, when the preset's extraction.hands is "body", the body's hands blended in past the wrists
+// (geometry/avatar/body_hands.hpp; the summary says so). train-geometry and `extract AVATAR` both
+// extract through here.
+ExtractReport extract_avatar_mesh(ocl::Context& ctx, nn::Mlp& occupancy, const CanonicalBody& body,
+                                  const AvatarManifest& manifest, const ExtractRequest& request,
+                                  std::ostream& progress, TriangleMesh* written = nullptr);
 
 // Writes request.out; progress gets one line per level (cells, cells kept, points, time) and one per
 // warning. Throws LoadError naming the file and field for a bad NETWORK file, nn::CheckpointError for a

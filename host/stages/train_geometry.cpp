@@ -313,13 +313,10 @@ TrainGeometryReport train_geometry(ocl::Context& ctx, const TrainGeometryRequest
     er.resolution = preset.extraction.resolution;
     er.base_resolution = preset.extraction.base_resolution;
     er.decimate_to = preset.extraction.decimate_to;
-    FieldSurface surface;
-    surface.box.lower = Eigen::Vector3d(manifest.box_lower[0], manifest.box_lower[1], manifest.box_lower[2]);
-    surface.box.upper = Eigen::Vector3d(manifest.box_upper[0], manifest.box_upper[1], manifest.box_upper[2]);
-    surface.margin = preset.extraction.margin;
     try {
       TriangleMesh canonical;
-      report.extraction = extract_network_mesh(ctx, model.occupancy(), surface, er, progress, &canonical);
+      report.extraction =
+          extract_avatar_mesh(ctx, model.occupancy(), subject.body, manifest, er, progress, &canonical);
       manifest.canonical_mesh = "canonical.ply";
       manifest.results["extraction"] = {{"vertices", report.extraction->vertices},
                                         {"triangles", report.extraction->triangles},

@@ -6,3 +6,6 @@ ctrlavatar_add_test(test_avatar avatar_model_test.cpp avatar_loss_test.cpp geome
 ctrlavatar_add_test(test_avatar_posing avatar_posing_test.cpp)
 # The canonical mesh's acceptance: area kept, Euler characteristic, five fingers apart per hand.
 ctrlavatar_add_test(test_canonical_checks canonical_checks_test.cpp)
+# The canonical mesh's hands from the body: the blended field against float64 references, and a
+# mitten network extracted with five fingers apart.
+ctrlavatar_add_test(test_body_hands body_hands_test.cpp)

@@ -98,6 +98,19 @@ TEST(GeometryPresets, ShippedPresetsParseRoundTripAndRefuseBadKeys) {
   j["training"]["lr"] = -1;
   test::expect_load_error([&] { GeometryPreset::from_json(j, "bad.json"); }, "bad.json", "training.lr",
                           "must be a number");
+  j = geometry_preset("cpu").to_json();
+  j["extraction"]["hands"] = "gloves";
+  test::expect_load_error([&] { GeometryPreset::from_json(j, "bad.json"); }, "bad.json", "extraction.hands",
+                          "must be \"field\" or \"body\"");
+  // Both shipped presets take the canonical hands from the body; a preset without the key (an
+  // avatar from before it) means "field" and keeps its hash.
+  EXPECT_EQ(geometry_preset("cpu").extraction.hands, "body");
+  EXPECT_EQ(paper.extraction.hands, "body");
+  j = geometry_preset("cpu").to_json();
+  j["extraction"].erase("hands");
+  const GeometryPreset without = GeometryPreset::from_json(j, "old.json");
+  EXPECT_EQ(without.extraction.hands, "field");
+  EXPECT_FALSE(without.to_json()["extraction"].contains("hands"));
   EXPECT_THROW(geometry_preset("gpu"), std::invalid_argument);
 }
 
