@@ -1,6 +1,8 @@
 // Posing by IDN⁻¹ (geometry/avatar/avatar_posing.hpp): the per-vertex steps between the IDN
 // evaluations. D(x) = x + s·f_delta(x) is evaluated by nn/ layers (AvatarModel::delta_forward);
-// here, per vertex, the round-trip residual r = D(x) − x_o and
+// here, per vertex, the delta's reach m ∈ [0, 1] (AvatarModel::delta_mask; 1 unless set) applied,
+//   D_m(x) = x + m·(D(x) − x),   ∂D_m/∂x_k = e_k + m·(∂D/∂x_k − e_k),
+// the round-trip residual r = D_m(x) − x_o and
 //   posing_fixed_point: the test (converged ‖r‖ < tol; not contracting ‖r_k‖ > ρ‖r_{k−1}‖ → Newton)
 //                       and the step x_{k+1} = x_k − r_k = x_o − s·f_delta(x_k), over the still-active
 //                       vertices only (an index list; posing_gather3 compacts them);
@@ -34,6 +36,9 @@ inline float3 round_trip(const float3 y, const float3 x, const float3 xo) {
 
 inline float norm3(const float3 r) { return sqrt(r.x * r.x + r.y * r.y + r.z * r.z); }
 
+// D_m(x) from D(x): the delta scaled by the vertex's reach m (m = 1 leaves D exactly as evaluated).
+inline float3 masked(const float3 y, const float3 x, const float m) { return m == 1.0f ? y : x + m * (y - x); }
+
 // One fixed-point pass over the m evaluated vertices after D was evaluated at x_e (m × 3, compact)
 // into y: vertex i of the pass is vertex idx[i] of the chunk, whose state (x_c, x_prev, r_prev,
 // status, err, err_ref) is indexed by the chunk. x_e and x_c are updated together, so a pass over
@@ -41,8 +46,8 @@ inline float norm3(const float3 r) { return sqrt(r.x * r.x + r.y * r.y + r.z * r
 // k ≥ 0; the update at k = 0 is unconditional (x_1 is the reference's one step, its residual err_ref
 // is measured at k = 1). At k == max_k an active vertex stops unconverged (no update after the last
 // evaluation: the returned x_c always has a measured residual).
-__kernel void posing_fixed_point(__global const uint* idx, __global const float* x_o, __global const float* y,
-                                 __global float* x_e, __global float* x_c, __global float* x_prev,
+__kernel void posing_fixed_point(__global const uint* idx, __global const float* x_o, __global const float* mask,
+                                 __global const float* y, __global float* x_e, __global float* x_c, __global float* x_prev,
                                  __global float* r_prev, __global int* status, __global float* err,
                                  __global float* err_ref, const int k, const int max_k, const float tol,
                                  const float rho, const uint m) {
@@ -51,7 +56,7 @@ __kernel void posing_fixed_point(__global const uint* idx, __global const float*
   const uint v = idx[i];
   if (status[v] != POSE_ACTIVE) return;
   const float3 xo = vload3(v, x_o), x = vload3(i, x_e);
-  const float3 r = round_trip(vload3(i, y), x, xo);
+  const float3 r = round_trip(masked(vload3(i, y), x, mask[v]), x, xo);
   const float e = norm3(r);
   if (k == 1) err_ref[v] = e;
   err[v] = e;
@@ -88,10 +93,12 @@ __kernel void posing_gather3(__global const uint* idx, __global const float* src
 }
 
 // One Newton pass over m gathered vertices after D(x) and its tangents were evaluated into y
-// (4 slabs of m × 3: D, ∂D/∂x, ∂D/∂y, ∂D/∂z). Evaluation `it` of at most max_it. x_best and r_best
+// (4 slabs of m × 3: D, ∂D/∂x, ∂D/∂y, ∂D/∂z), `mask` gathered with them. Evaluation `it` of at most
+// max_it. x_best and r_best
 // hold the best accepted iterate (the answer if the vertex fails), d the last Newton step, lambda
 // its current fraction.
-__kernel void posing_newton(__global const float* x_o, __global const float* y, __global float* x,
+__kernel void posing_newton(__global const float* x_o, __global const float* mask, __global const float* y,
+                            __global float* x,
                             __global float* x_best, __global float* d, __global float* r_best, __global float* lambda,
                             __global int* status, __global float* err, const int it, const int max_it, const float tol,
                             const uint m) {
@@ -99,7 +106,8 @@ __kernel void posing_newton(__global const float* x_o, __global const float* y, 
   if (i >= m) return;
   if (status[i] != POSE_NEWTON) return;
   const float3 xi = vload3(i, x), xo = vload3(i, x_o);
-  const float3 r = round_trip(vload3(i, y), xi, xo);
+  const float mi = mask[i];
+  const float3 r = round_trip(masked(vload3(i, y), xi, mi), xi, xo);
   const float e = norm3(r);
   const int last = it + 1 >= max_it;
   if (e < tol) {
@@ -113,7 +121,9 @@ __kernel void posing_newton(__global const float* x_o, __global const float* y, 
     vstore3(xi, i, x_best);
     r_best[i] = e;
     err[i] = e;
-    const float3 c0 = vload3(i, y + 3 * (size_t)m), c1 = vload3(i, y + 6 * (size_t)m), c2 = vload3(i, y + 9 * (size_t)m);
+    const float3 c0 = masked(vload3(i, y + 3 * (size_t)m), (float3)(1.0f, 0.0f, 0.0f), mi),
+                 c1 = masked(vload3(i, y + 6 * (size_t)m), (float3)(0.0f, 1.0f, 0.0f), mi),
+                 c2 = masked(vload3(i, y + 9 * (size_t)m), (float3)(0.0f, 0.0f, 1.0f), mi);
     const float det = dot(c0, cross(c1, c2));
     if (last || !(fabs(det) > 1e-12f) || !isfinite(det) || !isfinite(e)) {
       status[i] = POSE_FAILED;

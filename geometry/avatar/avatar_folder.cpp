@@ -1,8 +1,10 @@
 #include "geometry/avatar/avatar_folder.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 
+#include "geometry/avatar/body_hands.hpp"
 #include "geometry/io/json_text.hpp"
 #include "geometry/io/load_error.hpp"
 #include "geometry/io/ply_io.hpp"
@@ -165,6 +167,14 @@ LoadedAvatar load_avatar(ocl::Context& ctx, const fs::path& folder, bool require
                       "'" + m.joint_names[j] + "' differs from the body's joint");
   a.config = m.preset.avatar_config(a.body.tree(), m.idn);
   a.model = std::make_unique<AvatarModel>(ctx, a.config, a.body.tree());
+  if (m.idn && m.preset.extraction.hands == "body") {
+    // The canonical mesh's hands are the body's, delta-free: posing leaves them to LBS alone.
+    const auto hands = body_hand_regions(a.body);
+    a.model->set_delta_mask([hands](const float* x) {
+      const Eigen::Vector3d p(x[0], x[1], x[2]);
+      return float(1.0 - std::max(hands[0].blend(p), hands[1].blend(p)));
+    });
+  }
   if (m.training.checkpoint.empty())
     throw LoadError(file, "training.checkpoint", "the avatar has no checkpoint yet (train it first)");
   const fs::path ckpt = folder / m.training.checkpoint;

@@ -16,6 +16,7 @@
 // Jacobian columns), for posing by IDN⁻¹ (avatar_posing.hpp). Math: docs/kernels.md "## geometry/avatar".
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <memory>
 #include <vector>
 
@@ -98,7 +99,16 @@ class AvatarModel {
   const nn::Tensor& delta_forward(ocl::Context& ctx, const nn::Tensor& x_c,
                                   const std::vector<float>& condition, bool with_jacobian);
 
+  // The IDN's reach over a canonical mesh, m(x_o) ∈ [0, 1] per vertex: posing solves
+  // x_c + m(x_o)·s·f_delta(x_c) = x_o (avatar_posing.hpp). Unset: 1 everywhere. 0 where the mesh is
+  // a surface the delta never shaped: the body's own hands (body_hands.hpp), which load_avatar
+  // sets when the preset's extraction took them from the body. Training does not read it.
+  using DeltaMask = std::function<float(const float* x_o)>;
+  void set_delta_mask(DeltaMask mask) { delta_mask_ = std::move(mask); }
+  const DeltaMask& delta_mask() const { return delta_mask_; }
+
  private:
+  DeltaMask delta_mask_;
   const nn::Tensor& idn_x_o(ocl::Context& ctx, const nn::Tensor& x, const nn::Tensor& c);
   ocl::Kernel broadcast_;
   nn::Tensor cond_row_in_, cond_rows_;

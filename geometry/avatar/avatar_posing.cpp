@@ -131,6 +131,17 @@ PosedAvatar AvatarPoser::pose(ocl::Context& ctx, AvatarModel& model,
     // ---- IDN⁻¹: the fixed point, then Newton where it does not contract ----
     const auto t_idn = std::chrono::steady_clock::now();
     if (cfg.idn && !options_.bypass_delta) {
+      // The delta's reach per vertex (AvatarModel::delta_mask), 1 where the model sets none.
+      std::vector<float> mask_h(P, 1.0f);
+      if (model.delta_mask())
+        for (size_t i = 0; i < P; ++i) {
+          const float m = model.delta_mask()(&xo_h[3 * i]);
+          if (!(m >= 0.0f && m <= 1.0f))
+            throw ArgumentError("posing: the delta mask at vertex " + std::to_string(begin + i) + " is " +
+                                std::to_string(m) + ", outside [0, 1]");
+          mask_h[i] = m;
+        }
+      ocl::Buffer<float> mask_d(ctx, mask_h, "posing delta mask");
       ocl::Buffer<float> x_prev(ctx, 3 * P, "posing x_prev"), r_prev(ctx, P, "posing r_prev"),
           err(ctx, P, "posing error"), err_ref(ctx, P, "posing reference error");
       ocl::Buffer<int> status(ctx, P, "posing status");
@@ -153,8 +164,8 @@ PosedAvatar AvatarPoser::pose(ocl::Context& ctx, AvatarModel& model,
         const nn::Tensor& y = model.delta_forward(ctx, xe, condition, false);
         ++rep.idn_evaluations;
         rep.fixed_point_point_evaluations += n_eval;
-        fixed_point_.set_args(active_d, xo_t.buffer(), y.buffer(), xe.buffer(), xc_t.buffer(), x_prev, r_prev,
-                              status, err, err_ref, k, max_k, tol, rho, nn::u32(n_eval));
+        fixed_point_.set_args(active_d, xo_t.buffer(), mask_d, y.buffer(), xe.buffer(), xc_t.buffer(), x_prev,
+                              r_prev, status, err, err_ref, k, max_k, tol, rho, nn::u32(n_eval));
         fixed_point_.launch1d(q, n_eval, nn::kLocal);
         if (k == 0) continue;  // nothing can have stopped at k = 0
         status.download(q, status_h.data(), P);
@@ -182,16 +193,19 @@ PosedAvatar AvatarPoser::pose(ocl::Context& ctx, AvatarModel& model,
       if (!idx.empty() && max_newton > 0) {
         const auto t_newton = std::chrono::steady_clock::now();
         const size_t M = idx.size();
-        std::vector<float> xg(3 * M), xog(3 * M);
-        for (size_t j = 0; j < M; ++j)
+        std::vector<float> xg(3 * M), xog(3 * M), mg(M);
+        for (size_t j = 0; j < M; ++j) {
+          mg[j] = mask_h[idx[j]];
           for (int c = 0; c < 3; ++c) {
             xg[3 * j + c] = xc_h[3 * idx[j] + c];
             xog[3 * j + c] = xo_h[3 * idx[j] + c];
           }
+        }
         nn::Tensor xn(ctx, xg, M, 3, 1, "posing newton x");
-        ocl::Buffer<float> xo_n(ctx, xog, "posing newton x_o"), x_best(ctx, 3 * M, "posing newton x_best"),
-            d(ctx, 3 * M, "posing newton step"), r_best(ctx, M, "posing newton r_best"),
-            lambda(ctx, M, "posing newton lambda"), err_n(ctx, M, "posing newton error");
+        ocl::Buffer<float> xo_n(ctx, xog, "posing newton x_o"), mask_n(ctx, mg, "posing newton mask"),
+            x_best(ctx, 3 * M, "posing newton x_best"), d(ctx, 3 * M, "posing newton step"),
+            r_best(ctx, M, "posing newton r_best"), lambda(ctx, M, "posing newton lambda"),
+            err_n(ctx, M, "posing newton error");
         ocl::Buffer<int> status_n(ctx, M, "posing newton status");
         if (options_.poison) {
           x_best.poison(q);
@@ -207,8 +221,8 @@ PosedAvatar AvatarPoser::pose(ocl::Context& ctx, AvatarModel& model,
           const nn::Tensor& y = model.delta_forward(ctx, xn, condition, true);
           ++rep.idn_evaluations;
           rep.newton_point_evaluations += M;
-          newton_.set_args(xo_n, y.buffer(), xn.buffer(), x_best, d, r_best, lambda, status_n, err_n, it,
-                           max_newton, tol, nn::u32(M));
+          newton_.set_args(xo_n, mask_n, y.buffer(), xn.buffer(), x_best, d, r_best, lambda, status_n, err_n,
+                           it, max_newton, tol, nn::u32(M));
           newton_.launch1d(q, M, nn::kLocal);
           status_n.download(q, sn.data(), M);
           if (std::none_of(sn.begin(), sn.end(), [](int s) { return s == kNewton; })) break;

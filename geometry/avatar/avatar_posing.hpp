@@ -3,7 +3,9 @@
 // mesh vertex x_o (pose-free space, the extracted mesh), the canonical point x_c with
 //     D(x_c) := x_c + s·f_delta(x_c; θ, ψ) = x_o          (the IDN, s = delta_scale = 0.1)
 // then the skinning weights w(x_c) and forward LBS  x_d = (Σ_j w_j(x_c) T_j) [x_c; 1].
-// No Broyden, no re-extraction.
+// No Broyden, no re-extraction. Where the model sets a delta mask m(x_o) ∈ [0, 1]
+// (AvatarModel::delta_mask: 0 on the body's own hands, body_hands.hpp), D is x_c + m·s·f_delta(x_c)
+// throughout below: m = 0 gives x_c = x_o after one step.
 //
 // IDN⁻¹ is solved, not approximated. The reference takes one step at the wrong point,
 // x_c ≈ x_o − s·f_delta(x_o); here that is only the first iterate of the fixed point

@@ -15,6 +15,7 @@
 #include <cstdint>
 #include <cstdlib>
 #include <cstring>
+#include <functional>
 
 #include "geometry/avatar/avatar_posing.hpp"
 #include "tests/geometry/avatar/small_avatar.hpp"
@@ -35,9 +36,12 @@ struct Host {
   std::vector<double> theta;
   test::ParameterRange skin, cond, delta;
   std::vector<float> condition;
+  // The delta's reach at x_o (AvatarModel::delta_mask), or none: 1 everywhere.
+  std::function<double(const float* x_o)> mask_of;
 
   // D(x) = x + s·f_delta(x) for P points; slabs 1..3 of the result: ∂D/∂x_k when tangents.
-  HT idn(const std::vector<double>& xc, bool tangents) const {
+  // With `mask` (one value per point), D_m(x) = x + m·(D(x) − x).
+  HT idn(const std::vector<double>& xc, bool tangents, const std::vector<double>& mask = {}) const {
     const size_t P = xc.size() / 3, S = tangents ? 4 : 1;
     HT x(P, 3, S);
     for (size_t p = 0; p < P; ++p)
@@ -54,11 +58,23 @@ struct Host {
     const HT d = nnref::mlp(cfg.f_delta, test::slice(theta, delta), u);
     HT y = x;
     for (size_t i = 0; i < y.v.size(); ++i) y.v[i] += double(cfg.delta_scale) * d.v[i];
+    // The delta's reach per point: D_m = x + m·(D − x), on the value and the tangent slabs alike.
+    if (!mask.empty())
+      for (size_t sl = 0; sl < S; ++sl)
+        for (size_t p = 0; p < P; ++p)
+          for (size_t k = 0; k < 3; ++k)
+            y.at(sl, p, k) = x.at(sl, p, k) + mask[p] * (y.at(sl, p, k) - x.at(sl, p, k));
     return y;
+  }
+  std::vector<double> masks(const std::vector<float>& xo) const {
+    std::vector<double> m;
+    if (mask_of)
+      for (size_t p = 0; p < xo.size() / 3; ++p) m.push_back(mask_of(&xo[3 * p]));
+    return m;
   }
   // ‖D(x_c) − x_o‖ per point.
   std::vector<double> round_trip(const std::vector<double>& xc, const std::vector<float>& xo) const {
-    const HT y = idn(xc, false);
+    const HT y = idn(xc, false, masks(xo));
     std::vector<double> e(xc.size() / 3);
     for (size_t p = 0; p < e.size(); ++p) {
       double s = 0;
@@ -78,7 +94,7 @@ struct Host {
       V3 x = target;
       double J[3][3];  // J[r][c] = ∂D_r/∂x_c
       auto eval = [&](const V3& at, bool jac) {
-        const HT y = idn({at[0], at[1], at[2]}, jac);
+        const HT y = idn({at[0], at[1], at[2]}, jac, masks({xo[3 * p], xo[3 * p + 1], xo[3 * p + 2]}));
         if (jac)
           for (size_t r = 0; r < 3; ++r)
             for (size_t c = 0; c < 3; ++c) J[r][c] = y.at(c + 1, 0, r);
@@ -448,6 +464,66 @@ TEST(AvatarPosing, WeightCacheReusesTheWeightsAtXoBelowItsTolerance) {
   EXPECT_GT(moved, 1e-7) << "the cached weights changed nothing: is the cache used?";
   std::printf("weight cache at %.3g m: %zu of %zu vertices cached, posed vertices move by up to %.3g m\n",
               double(o.weight_cache_m), near, kP, moved);
+}
+
+// The delta's reach (AvatarModel::delta_mask): m = 0 leaves x_c = x_o bit for bit, a partial m
+// solves x_c + m·s·f_delta(x_c) = x_o against the float64 solve, on the fixed point (a bent IDN)
+// and through the Newton fallback (a non-contracting one, where the masks are gathered).
+TEST(AvatarPosing, DeltaMaskScalesTheDeltaPerVertex) {
+  auto mask = [](const float* x) { return float(std::clamp(0.5 + 0.8 * double(x[0]), 0.0, 1.0)); };
+  for (float scale : {0.1f, 6.0f}) {
+    Scene s = make_scene(true, scale, scale < 1 ? 0.8f : 0.15f);
+    s.model->set_delta_mask(mask);
+    s.host.mask_of = [&](const float* x) { return double(mask(x)); };
+    PosingOptions o;
+    o.max_chunk_points = 16;
+    o.poison = true;
+    o.with_weights = true;
+    const PosedAvatar r = run(s, o);
+    const std::vector<double> host_err = s.host.round_trip(test::to_double(r.canonical), s.xo);
+    const std::vector<double> want = s.host.solve(s.xo);
+    size_t zero = 0, partial = 0, compared = 0;
+    double worst_x = 0;
+    for (size_t p = 0; p < kP; ++p) {
+      const float m = mask(&s.xo[3 * p]);
+      if (m == 0.0f) {
+        ++zero;
+        for (int k = 0; k < 3; ++k) EXPECT_EQ(r.canonical[3 * p + size_t(k)], s.xo[3 * p + size_t(k)]) << p;
+      }
+      partial += m > 0.0f && m < 1.0f;
+      EXPECT_NEAR(host_err[p], double(r.error[p]), 1e-5 + 1e-4 * host_err[p])
+          << "scale " << scale << " vertex " << p;
+      if (r.status[p] == PosingStatus::NotConverged) {
+        EXPECT_GE(host_err[p], o.tolerance_m - 1e-5) << "vertex " << p;
+        continue;
+      }
+      EXPECT_LT(host_err[p], o.tolerance_m + 2e-6) << "scale " << scale << " vertex " << p;
+      if (scale < 1) {
+        ++compared;
+        for (int k = 0; k < 3; ++k)
+          worst_x =
+              std::max(worst_x, std::fabs(double(r.canonical[3 * p + size_t(k)]) - want[3 * p + size_t(k)]));
+      }
+    }
+    EXPECT_GT(zero, 3u);
+    EXPECT_GT(partial, 10u);
+    if (scale < 1) {
+      EXPECT_EQ(compared, kP);
+      EXPECT_LT(worst_x, 3e-5) << "x_c against the float64 solve of the masked IDN";
+    } else {
+      EXPECT_GT(count(r, PosingStatus::Newton), 0u) << "the fallback should run with the mask too";
+    }
+    expect_lbs(s, r);
+  }
+  // A mask outside [0, 1] is refused, naming the vertex.
+  Scene s = make_scene(true, 0.1f);
+  s.model->set_delta_mask([](const float*) { return 1.5f; });
+  try {
+    run(s, PosingOptions{});
+    ADD_FAILURE() << "a mask of 1.5 was accepted";
+  } catch (const ArgumentError& e) {
+    EXPECT_NE(std::string(e.what()).find("delta mask at vertex 0"), std::string::npos) << e.what();
+  }
 }
 
 TEST(AvatarPosing, BadArgumentsAreNamed) {
