@@ -88,15 +88,9 @@ OccupancyGridOptions grid_options(int resolution, double margin) {
 }
 
 // Counts the time and points of the network passes inside the grid (values only).
-class TimedField : public GridField {
+class TimedField : public WrappedField {
  public:
-  explicit TimedField(GridField& inner) : inner_(inner) {}
-  size_t value_bytes_per_point() const override { return inner_.value_bytes_per_point(); }
-  size_t value_largest_bytes_per_point() const override { return inner_.value_largest_bytes_per_point(); }
-  size_t gradient_bytes_per_point() const override { return inner_.gradient_bytes_per_point(); }
-  size_t gradient_largest_bytes_per_point() const override {
-    return inner_.gradient_largest_bytes_per_point();
-  }
+  explicit TimedField(GridField& inner) : WrappedField(inner) {}
   void values(ocl::Context& ctx, const float* xyz, size_t n, size_t capacity, float* values,
               AllocationLog& log) override {
     const auto t0 = std::chrono::steady_clock::now();
@@ -110,9 +104,6 @@ class TimedField : public GridField {
   }
   double seconds = 0;
   size_t points = 0;
-
- private:
-  GridField& inner_;
 };
 
 // Eigen's == on matrices of different sizes is undefined: compare the sizes first.

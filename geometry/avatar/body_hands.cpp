@@ -157,7 +157,7 @@ struct BodyHandsField::Body {
 
 BodyHandsField::BodyHandsField(ocl::Context& ctx, GridField& inner, const CanonicalBody& body,
                                double logits_per_metre)
-    : inner_(inner),
+    : WrappedField(inner),
       hands_(body_hand_regions(body)),
       k_(logits_per_metre),
       body_(std::make_unique<Body>(ctx, canonical_body_mesh(body))) {

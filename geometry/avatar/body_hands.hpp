@@ -50,17 +50,11 @@ struct HandRegion {
 // part label). Throws std::invalid_argument for a body without them.
 std::array<HandRegion, 2> body_hand_regions(const CanonicalBody& body);
 
-class BodyHandsField : public GridField {
+class BodyHandsField : public WrappedField {
  public:
   // `inner` (the network's field) and `body` must outlive this field.
   BodyHandsField(ocl::Context& ctx, GridField& inner, const CanonicalBody& body, double logits_per_metre);
   ~BodyHandsField() override;
-  size_t value_bytes_per_point() const override { return inner_.value_bytes_per_point(); }
-  size_t value_largest_bytes_per_point() const override { return inner_.value_largest_bytes_per_point(); }
-  size_t gradient_bytes_per_point() const override { return inner_.gradient_bytes_per_point(); }
-  size_t gradient_largest_bytes_per_point() const override {
-    return inner_.gradient_largest_bytes_per_point();
-  }
   void values(ocl::Context& ctx, const float* xyz, size_t n, size_t capacity, float* values,
               AllocationLog& log) override;
   void gradients(ocl::Context& ctx, const float* xyz, size_t n, size_t capacity, float* gradients,
@@ -72,7 +66,6 @@ class BodyHandsField : public GridField {
 
  private:
   struct Body;
-  GridField& inner_;
   std::array<HandRegion, 2> hands_;
   double k_;
   std::unique_ptr<Body> body_;

@@ -75,6 +75,22 @@ class GridField {
                          AllocationLog& log) = 0;
 };
 
+// A field around another one (adding to its values, or timing them): the same device memory per
+// point as the field it wraps.
+class WrappedField : public GridField {
+ public:
+  explicit WrappedField(GridField& inner) : inner_(inner) {}
+  size_t value_bytes_per_point() const override { return inner_.value_bytes_per_point(); }
+  size_t value_largest_bytes_per_point() const override { return inner_.value_largest_bytes_per_point(); }
+  size_t gradient_bytes_per_point() const override { return inner_.gradient_bytes_per_point(); }
+  size_t gradient_largest_bytes_per_point() const override {
+    return inner_.gradient_largest_bytes_per_point();
+  }
+
+ protected:
+  GridField& inner_;
+};
+
 // A field given by host functions (tests, analytic shapes). Without a gradient function, ∇f is the
 // central difference with step `fd_step`.
 class CallbackField : public GridField {
