@@ -23,6 +23,8 @@
 // Where α = 0, f is f_net bit for bit and d is never computed. Gradients (the mesh's normals):
 //   ∇f = (1 − α)∇f_net + α k ∇d + (k d − f_net) ∇α,  ∇d = s (x − c)/|x − c| (c the closest point,
 //   s the sign), or −n of the closest triangle where x is within 0.1 mm of it.
+// Posing then leaves these hands to LBS: load_avatar sets the model's delta mask to 1 − α
+// (AvatarModel::delta_mask), since the IDN's delta never shaped them.
 // The body's hand keeps the subject's shape (the betas) but not what the scans add over it: a
 // subject in gloves or holding something wants extraction.hands = "field".
 #include <array>

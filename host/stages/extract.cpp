@@ -10,10 +10,10 @@
 #include <nlohmann/json.hpp>
 
 #include "geometry/avatar/avatar_folder.hpp"
+#include "geometry/avatar/body_hands.hpp"
 #include "geometry/avatar/canonical_checks.hpp"
 #include "geometry/io/load_error.hpp"
 #include "geometry/io/ply_io.hpp"
-#include "geometry/avatar/body_hands.hpp"
 #include "geometry/mesh/mesh_decimation.hpp"
 #include "geometry/mesh/metrics.hpp"
 #include "nn/checkpoint.hpp"
