@@ -1,6 +1,5 @@
 #include "geometry/avatar/avatar_folder.hpp"
 
-#include <algorithm>
 #include <cmath>
 #include <fstream>
 
@@ -172,7 +171,7 @@ LoadedAvatar load_avatar(ocl::Context& ctx, const fs::path& folder, bool require
     const auto hands = body_hand_regions(a.body);
     a.model->set_delta_mask([hands](const float* x) {
       const Eigen::Vector3d p(x[0], x[1], x[2]);
-      return float(1.0 - std::max(hands[0].blend(p), hands[1].blend(p)));
+      return float(1.0 - hands_blend(hands, p));
     });
   }
   if (m.training.checkpoint.empty())

@@ -4,7 +4,6 @@
 #include <algorithm>
 #include <stdexcept>
 
-#include "geometry/body/smplx_model.hpp"
 #include "geometry/mesh/mesh_distance.hpp"
 #include "geometry/mesh/metrics.hpp"
 #include "geometry/mesh/winding_number.hpp"
@@ -63,7 +62,6 @@ double HandRegion::blend_and_gradient(const Eigen::Vector3d& x, Eigen::Vector3d*
 }
 
 std::array<HandRegion, 2> body_hand_regions(const CanonicalBody& body) {
-  const auto& names = smplx_joint_names();
   const auto& parts = body.shaped.part_labels;
   if (parts.size() != body.shaped.vertex_count())
     throw std::invalid_argument("body hands: the body has no part label per vertex");
@@ -72,12 +70,11 @@ std::array<HandRegion, 2> body_hand_regions(const CanonicalBody& body) {
   for (int h = 0; h < 2; ++h) {
     HandRegion& r = out[size_t(h)];
     r.side = sides[h];
-    const auto it = std::find(names.begin(), names.end(), r.side + "_wrist");
-    const size_t j = size_t(it - names.begin());
-    if (it == names.end() || 3 * j + 2 >= body.canonical_joints.size())
-      throw std::invalid_argument("body hands: the body has no joint " + r.side + "_wrist");
-    r.wrist = Eigen::Vector3d(body.canonical_joints[3 * j], body.canonical_joints[3 * j + 1],
-                              body.canonical_joints[3 * j + 2]);
+    try {
+      r.wrist = body.canonical_joint(r.side + "_wrist");
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument(std::string("body hands: ") + e.what());
+    }
     const BodyPart part = h == 0 ? BodyPart::LeftHand : BodyPart::RightHand;
     std::vector<Eigen::Vector3d> hand;
     for (size_t v = 0; v < parts.size(); ++v)
@@ -111,14 +108,6 @@ std::array<HandRegion, 2> body_hand_regions(const CanonicalBody& body) {
 }
 
 // The canonical body for d(x): the exact distance on the host, the sign on the device.
-TriangleMesh canonical_body_mesh(const CanonicalBody& body) {
-  TriangleMesh mesh;
-  mesh.positions = body.canonical_vertices;
-  for (Eigen::Index t = 0; t < body.shaped.triangles.rows(); ++t)
-    for (int a = 0; a < 3; ++a) mesh.triangles.push_back(std::uint32_t(body.shaped.triangles(t, a)));
-  return mesh;
-}
-
 struct BodyHandsField::Body {
   Body(ocl::Context& ctx, TriangleMesh m)
       : mesh(std::move(m)), tree(mesh_vertices(mesh), mesh_triangles(mesh)), winding(ctx, mesh) {}
@@ -160,15 +149,17 @@ BodyHandsField::BodyHandsField(ocl::Context& ctx, GridField& inner, const Canoni
     : WrappedField(inner),
       hands_(body_hand_regions(body)),
       k_(logits_per_metre),
-      body_(std::make_unique<Body>(ctx, canonical_body_mesh(body))) {
+      body_(std::make_unique<Body>(ctx, body.canonical_mesh())) {
   if (!(k_ > 0)) throw std::invalid_argument("body hands: logits per metre must be positive");
 }
 
 BodyHandsField::~BodyHandsField() = default;
 
-double BodyHandsField::blend(const Eigen::Vector3d& x) const {
-  return std::max(hands_[0].blend(x), hands_[1].blend(x));
+double hands_blend(const std::array<HandRegion, 2>& hands, const Eigen::Vector3d& x) {
+  return std::max(hands[0].blend(x), hands[1].blend(x));
 }
+
+double BodyHandsField::blend(const Eigen::Vector3d& x) const { return hands_blend(hands_, x); }
 
 void BodyHandsField::values(ocl::Context& ctx, const float* xyz, size_t n, size_t capacity, float* values,
                             AllocationLog& log) {

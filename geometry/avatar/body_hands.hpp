@@ -51,6 +51,8 @@ struct HandRegion {
 // Both hands of an SMPL-X-layout body (joints left_wrist, right_wrist; the hands' vertices by
 // part label). Throws std::invalid_argument for a body without them.
 std::array<HandRegion, 2> body_hand_regions(const CanonicalBody& body);
+// α of the hand x is in (0 outside both).
+double hands_blend(const std::array<HandRegion, 2>& hands, const Eigen::Vector3d& x);
 
 class BodyHandsField : public WrappedField {
  public:

@@ -16,10 +16,7 @@ BodyPriorReport fit_body_prior(ocl::Context& ctx, AvatarModel& model, const Cano
   const auto start = std::chrono::steady_clock::now();
   BodyPriorReport report;
   if (prior.occupancy_steps > 0) {
-    TriangleMesh mesh;
-    mesh.positions = body.canonical_vertices;
-    for (Eigen::Index t = 0; t < body.shaped.triangles.rows(); ++t)
-      for (int a = 0; a < 3; ++a) mesh.triangles.push_back(std::uint32_t(body.shaped.triangles(t, a)));
+    const TriangleMesh mesh = body.canonical_mesh();
     OccupancyFitOptions o;
     o.box = box;
     o.steps = prior.occupancy_steps;

@@ -12,12 +12,11 @@ namespace ctrlavatar::geometry {
 namespace {
 
 Eigen::Vector3d joint_position(const CanonicalBody& body, const std::string& name) {
-  const auto& names = smplx_joint_names();
-  const auto it = std::find(names.begin(), names.end(), name);
-  const size_t j = static_cast<size_t>(it - names.begin());
-  if (it == names.end() || 3 * j + 2 >= body.canonical_joints.size())
-    throw std::invalid_argument("canonical checks: the body has no joint " + name);
-  return {body.canonical_joints[3 * j], body.canonical_joints[3 * j + 1], body.canonical_joints[3 * j + 2]};
+  try {
+    return body.canonical_joint(name);
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(std::string("canonical checks: ") + e.what());
+  }
 }
 
 double finger_reach(const CanonicalBody& body, const std::string& side) {

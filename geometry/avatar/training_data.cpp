@@ -7,6 +7,7 @@
 
 #include "geometry/body/part_labels.hpp"
 #include "geometry/body/rotation.hpp"
+#include "geometry/body/smplx_model.hpp"
 #include "geometry/deform/canonical_pose.hpp"
 #include "geometry/deform/lbs.hpp"
 #include "geometry/io/gltf_scan_io.hpp"
@@ -64,6 +65,23 @@ void CanonicalBody::canonical_box(float padding, float lower[3], float upper[3])
     lower[a] -= padding;
     upper[a] += padding;
   }
+}
+
+TriangleMesh CanonicalBody::canonical_mesh() const {
+  TriangleMesh mesh;
+  mesh.positions = canonical_vertices;
+  for (Eigen::Index t = 0; t < shaped.triangles.rows(); ++t)
+    for (int a = 0; a < 3; ++a) mesh.triangles.push_back(std::uint32_t(shaped.triangles(t, a)));
+  return mesh;
+}
+
+Eigen::Vector3d CanonicalBody::canonical_joint(const std::string& smplx_name) const {
+  const auto& names = smplx_joint_names();
+  const auto it = std::find(names.begin(), names.end(), smplx_name);
+  const size_t j = static_cast<size_t>(it - names.begin());
+  if (it == names.end() || 3 * j + 2 >= canonical_joints.size())
+    throw std::invalid_argument("the body has no joint " + smplx_name);
+  return {canonical_joints[3 * j], canonical_joints[3 * j + 1], canonical_joints[3 * j + 2]};
 }
 
 namespace {

@@ -66,6 +66,11 @@ struct CanonicalBody {
   std::vector<float> relative_bones(const SmplxPose& pose) const;
   // The canonical body's box, padded by `padding` metres on each side.
   void canonical_box(float padding, float lower[3], float upper[3]) const;
+  // The shaped body's surface in the canonical pose.
+  TriangleMesh canonical_mesh() const;
+  // A joint's canonical position by its SMPL-X name; throws std::invalid_argument naming it when
+  // the body has no such joint.
+  Eigen::Vector3d canonical_joint(const std::string& smplx_name) const;
 };
 
 // An SMPL-X-layout body (LoadedBody::smplx_layout) with these betas and hand convention; throws
