@@ -192,9 +192,13 @@ GeometryPreset GeometryPreset::from_json(const json& j, const std::string& file)
     }
     if (e.has("hands")) {
       p.extraction.hands = e.text("hands");
-      if (p.extraction.hands != "field" && p.extraction.hands != "body")
+      if (p.extraction.hands != "field" && p.extraction.hands != "body") {
+        const std::string& v = p.extraction.hands;  // echoed only when short
         throw LoadError(file, "extraction.hands",
-                        "must be \"field\" or \"body\", not \"" + p.extraction.hands + "\"");
+                        "must be \"field\" or \"body\"" +
+                            (v.size() <= 32 ? ", not \"" + v + "\""
+                                            : " (a " + std::to_string(v.size()) + "-character string)"));
+      }
     }
     if (p.extraction.resolution < 8 || p.extraction.base_resolution < 2)
       throw LoadError(file, "extraction.resolution", "must be at least 8 (base_resolution at least 2)");

@@ -102,6 +102,14 @@ TEST(GeometryPresets, ShippedPresetsParseRoundTripAndRefuseBadKeys) {
   j["extraction"]["hands"] = "gloves";
   test::expect_load_error([&] { GeometryPreset::from_json(j, "bad.json"); }, "bad.json", "extraction.hands",
                           "must be \"field\" or \"body\"");
+  j["extraction"]["hands"] = std::string(100000, 'b');  // not echoed back whole
+  try {
+    GeometryPreset::from_json(j, "bad.json");
+    ADD_FAILURE() << "a 100000-character hands value was accepted";
+  } catch (const LoadError& e) {
+    EXPECT_LT(std::string(e.what()).size(), 200u);
+    EXPECT_NE(std::string(e.what()).find("100000-character"), std::string::npos) << e.what();
+  }
   // Both shipped presets take the canonical hands from the body; a preset without the key (an
   // avatar from before it) means "field" and keeps its hash.
   EXPECT_EQ(geometry_preset("cpu").extraction.hands, "body");
