@@ -17,6 +17,7 @@ using nlohmann::json;
 json AvatarManifest::to_json() const {
   json body = {{"type", body_type}, {"betas", betas}, {"flat_hand_mean", flat_hand_mean}};
   if (!body_path.empty()) body["path"] = body_path;
+  if (!body_joint_map.empty()) body["joint_map"] = body_joint_map;
   return {{"format", kAvatarFormat},
           {"version", version},
           {"name", name},
@@ -63,9 +64,10 @@ AvatarManifest AvatarManifest::from_json(const json& j, const std::string& file)
     m.subject = need(j, "subject", "").get<std::string>();
     const json& body = need(j, "body", "");
     m.body_type = need(body, "type", "body").get<std::string>();
-    if (m.body_type != "builtin" && m.body_type != "smplx")
-      throw LoadError(file, "body.type", "must be \"builtin\" or \"smplx\"");
-    if (m.body_type == "smplx") m.body_path = need(body, "path", "body").get<std::string>();
+    if (m.body_type != "builtin" && m.body_type != "smplx" && m.body_type != "gltf")
+      throw LoadError(file, "body.type", "must be \"builtin\", \"smplx\" or \"gltf\"");
+    if (m.body_type != "builtin") m.body_path = need(body, "path", "body").get<std::string>();
+    if (m.body_type == "gltf") m.body_joint_map = need(body, "joint_map", "body").get<std::string>();
     m.betas = need(body, "betas", "body").get<std::vector<double>>();
     m.flat_hand_mean = need(body, "flat_hand_mean", "body").get<bool>();
     const json& skel = need(j, "skeleton", "");
@@ -155,7 +157,13 @@ LoadedAvatar load_avatar(ocl::Context& ctx, const fs::path& folder, bool require
   const fs::path body_file = m.body_type == "builtin" ? fs::path("builtin") : folder / m.body_path;
   if (m.body_type != "builtin" && !fs::exists(body_file))
     throw LoadError(file, "body.path", "'" + m.body_path + "' does not exist");
-  a.body = make_canonical_body(load_body(body_file), m.betas, m.flat_hand_mean, file + ": body");
+  BodyLoadOptions load;
+  if (m.body_type == "gltf") {
+    load.joint_map = folder / m.body_joint_map;
+    if (!fs::exists(load.joint_map))
+      throw LoadError(file, "body.joint_map", "'" + m.body_joint_map + "' does not exist");
+  }
+  a.body = make_canonical_body(load_body(body_file, load), m.betas, m.flat_hand_mean, file + ": body");
   if (a.body.joint_count() != m.joint_names.size())
     throw LoadError(file, "skeleton",
                     std::to_string(m.joint_names.size()) + " joints, the body has " +

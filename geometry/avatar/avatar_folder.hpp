@@ -45,8 +45,9 @@ struct AvatarManifest {
   int version = kAvatarFormatVersion;
   std::string name;                   // the subject folder's name
   std::string subject;                // the subject it was trained from (as given; informational)
-  std::string body_type = "builtin";  // "builtin" or "smplx"
-  std::string body_path;              // smplx: the copy under models/, relative to the folder
+  std::string body_type = "builtin";  // "builtin", "smplx" or "gltf"
+  std::string body_path;              // smplx, gltf: the copy under models/, relative to the folder
+  std::string body_joint_map;         // gltf: the copy of its SMPL-X joint map, relative to the folder
   std::vector<double> betas;
   bool flat_hand_mean = true;
   std::vector<std::string> joint_names;

@@ -20,12 +20,7 @@ std::vector<float> avatar_pose_condition(const SmplxPose& pose) {
   return pose_condition(body_pose, expression);
 }
 
-Matrices4 avatar_joint_worlds(const CanonicalBody& b, const SmplxPose& pose) {
-  const SkeletonPose sp = smplx_skeleton_pose(*b.body.smplx, b.shaped, pose, b.pose_options);
-  Matrices4 w = forward_kinematics(b.shaped, local_matrices(b.shaped, sp));
-  for (auto& m : w) m = sp.world * m;
-  return w;
-}
+Matrices4 avatar_joint_worlds(const CanonicalBody& b, const SmplxPose& pose) { return b.joint_worlds(pose); }
 
 AvatarMotion load_avatar_motion(const LoadedAvatar& avatar, const AvatarMotionRequest& r) {
   AvatarMotion out;
@@ -38,7 +33,7 @@ AvatarMotion load_avatar_motion(const LoadedAvatar& avatar, const AvatarMotionRe
     if (!std::filesystem::is_regular_file(r.file)) throw LoadError(where, "", "no such file");
     MotionLoadOptions mo;
     mo.up = r.up;
-    m = load_smplx_motion(r.file, *avatar.body.body.smplx, mo);
+    m = load_smplx_motion(r.file, *avatar.body.pose_skeleton, mo);
     if (m.frames.empty()) throw LoadError(where, "frames", "the motion has no frames");
   }
   out.file_frames = m.frames.size();
@@ -47,6 +42,10 @@ AvatarMotion load_avatar_motion(const LoadedAvatar& avatar, const AvatarMotionRe
   m.fps = out.file_fps;
   // One shape: the avatar's (the motion's own betas describe another person).
   for (auto& f : m.frames) f.betas = avatar.body.canonical_pose.betas;
+  // A rig's poses move its root in metres of the rig: a motion of the skeleton travels as far
+  // scaled to the rig's bone lengths (as synth makes a rig subject's poses).
+  if (!r.file.empty() && avatar.body.rig_driven())
+    for (auto& f : m.frames) f.transl *= avatar.body.rig_translation_scale;
   if (r.fps > 0 && std::abs(r.fps - m.fps) > 1e-9 && m.frames.size() > 1) m = resample(m, r.fps);
   if (r.fps > 0) m.fps = r.fps;
   out.resampled_frames = m.frames.size();

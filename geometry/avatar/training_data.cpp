@@ -5,7 +5,10 @@
 #include <random>
 #include <stdexcept>
 
+#include "geometry/body/builtin_skeleton.hpp"
 #include "geometry/body/part_labels.hpp"
+#include "geometry/body/retarget.hpp"
+#include "geometry/body/rig_posing.hpp"
 #include "geometry/body/rotation.hpp"
 #include "geometry/body/smplx_model.hpp"
 #include "geometry/deform/canonical_pose.hpp"
@@ -113,35 +116,190 @@ SmplxPose canonical_smplx_pose(const std::vector<double>& betas) {
 
 }  // namespace
 
+namespace {
+
+// A subject's own poses drive its rig: `transl` is metres of the rig already (synth scales it).
+SkeletonPose rig_pose_of(const CanonicalBody& b, const SmplxPose& pose) {
+  RigRetargetOptions retarget;
+  retarget.scale_translation = false;
+  return rig_pose_from_smplx(*b.pose_skeleton, pose, b.body.body, b.body.joint_map, retarget);
+}
+
+// The proxy's skinning transforms: each SMPL-X joint takes its rig joint's.
+Matrices4 proxy_transforms(const CanonicalBody& b, const SmplxPose& pose) {
+  const RigBones rb = rig_bones(b.body.body, rig_pose_of(b, pose));
+  Matrices4 t(b.rig_joint.size());
+  for (size_t j = 0; j < t.size(); ++j) t[j] = rb.transforms[size_t(b.rig_joint[j])];
+  return t;
+}
+
+}  // namespace
+
 std::vector<float> CanonicalBody::pose_transforms(const SmplxPose& pose) const {
-  const SkeletonPose sp = smplx_skeleton_pose(*body.smplx, shaped, pose, pose_options);
-  const Matrices4 t = skinning_transforms(shaped, forward_kinematics(shaped, local_matrices(shaped, sp)));
+  Matrices4 t;
+  if (rig_driven()) {
+    t = proxy_transforms(*this, pose);
+  } else {
+    const SkeletonPose sp = smplx_skeleton_pose(*body.smplx, shaped, pose, pose_options);
+    t = skinning_transforms(shaped, forward_kinematics(shaped, local_matrices(shaped, sp)));
+    for (auto& m : t) m = sp.world * m;
+  }
   std::vector<float> out(12 * t.size());
-  for (size_t j = 0; j < t.size(); ++j) to_affine12(sp.world * t[j], &out[12 * j]);
+  for (size_t j = 0; j < t.size(); ++j) to_affine12(t[j], &out[12 * j]);
   return out;
+}
+
+namespace {
+// The proxy's rest joint frames are translations (inverse_bind = rest world⁻¹): world = T · rest.
+Matrices4 proxy_joint_worlds(const CanonicalBody& b, const Matrices4& transforms) {
+  Matrices4 w(transforms.size());
+  for (size_t j = 0; j < w.size(); ++j) w[j] = transforms[j] * b.shaped.joints[j].inverse_bind.inverse();
+  return w;
+}
+}  // namespace
+
+PosedBody CanonicalBody::pose(const SmplxPose& p) const {
+  if (!rig_driven()) return pose_smplx(*body.smplx, p, pose_options);
+  const Matrices4 t = proxy_transforms(*this, p);
+  PosedBody out;
+  out.vertices = skin_from_rest(shaped.template_vertices, shaped.weights, t);
+  out.joint_world = proxy_joint_worlds(*this, t);
+  return out;
+}
+
+Matrices4 CanonicalBody::joint_worlds(const SmplxPose& p) const {
+  if (rig_driven()) return proxy_joint_worlds(*this, proxy_transforms(*this, p));
+  const SkeletonPose sp = smplx_skeleton_pose(*body.smplx, shaped, p, pose_options);
+  Matrices4 w = forward_kinematics(shaped, local_matrices(shaped, sp));
+  for (auto& m : w) m = sp.world * m;
+  return w;
 }
 
 std::vector<float> CanonicalBody::relative_bones(const SmplxPose& pose) const {
   return relative_transforms(pose_transforms(pose), canonical_transforms);
 }
 
+namespace {
+
+// The SMPL-X-layout proxy of a rig (training_data.hpp, "Bodies"): fills shaped, rig_joint,
+// pose_skeleton and rig_translation_scale.
+void make_rig_proxy(CanonicalBody& c, const std::string& where) {
+  const BodyModel& rig = c.body.body;
+  if (c.body.joint_map.empty())
+    throw std::invalid_argument(where +
+                                ": a glTF rig needs its SMPL-X joint map to be trained (BODY.joints.json "
+                                "beside it, or the subject's body_model.joint_map)");
+  if (std::abs(rig.metres_per_unit - 1.0) > 1e-9)
+    throw std::invalid_argument(where + ": the rig is in units of " + std::to_string(rig.metres_per_unit) +
+                                " m; the geometry stage trains rigs in metres");
+  auto skeleton = std::make_shared<SmplxModel>(builtin_smplx_skeleton());
+  const BodyModel& skel = skeleton->body;
+  const size_t J = skel.joint_count(), R = rig.joint_count();
+  std::vector<int> mapped(J, -1);
+  for (const auto& [smplx_name, rig_name] : c.body.joint_map) {
+    const int s = skel.find_joint(smplx_name), r = rig.find_joint(rig_name);
+    if (s < 0 || r < 0)
+      throw std::invalid_argument(where + ": the joint map pairs '" + smplx_name + "' with '" + rig_name +
+                                  "', and " + (s < 0 ? "SMPL-X" : "the rig") + " has no such joint");
+    mapped[size_t(s)] = r;
+  }
+  for (const char* needed : {"pelvis", "left_wrist", "right_wrist"})
+    if (mapped[size_t(skel.find_joint(needed))] < 0)
+      throw std::invalid_argument(where + ": the joint map leaves SMPL-X's " + needed +
+                                  " unmapped (the canonical pose and the hands need it)");
+
+  // Rest positions: a mapped joint at its rig joint; an unmapped one at its nearest mapped
+  // ancestor's plus the skeleton's offset, scaled to the rig's bone lengths.
+  const Matrices4 rig_rest = forward_kinematics(rig, local_matrices(rig, SkeletonPose::rest(R)));
+  const Matrices4 skel_rest = forward_kinematics(skel, local_matrices(skel, SkeletonPose::rest(J)));
+  c.rig_translation_scale = smplx_rig_translation_scale(*skeleton, rig, c.body.joint_map);
+  const Eigen::Matrix3d to_rig = up_axis_change(skel.up, rig.up);
+  c.rig_joint.assign(J, -1);
+  std::vector<Eigen::Vector3d> position(J);
+  for (size_t j = 0; j < J; ++j) {  // SMPL-X parents come first
+    const int p = skel.joints[j].parent;
+    if (mapped[j] >= 0) {
+      c.rig_joint[j] = mapped[j];
+      position[j] = rig_rest[size_t(mapped[j])].topRightCorner<3, 1>();
+    } else if (p >= 0) {
+      c.rig_joint[j] = c.rig_joint[size_t(p)];
+      const Eigen::Vector3d offset =
+          skel_rest[j].topRightCorner<3, 1>() - skel_rest[size_t(p)].topRightCorner<3, 1>();
+      position[j] = position[size_t(p)] + c.rig_translation_scale * (to_rig * offset);
+    }
+  }
+
+  // Each rig joint's weight goes to the SMPL-X joint of its nearest mapped ancestor-or-self; a rig
+  // joint above every mapped one (a root on the floor) to the pelvis.
+  std::vector<int> owner(R, 0);
+  {
+    std::vector<int> smplx_of(R, -1);
+    for (size_t j = 0; j < J; ++j)
+      if (mapped[j] >= 0) smplx_of[size_t(mapped[j])] = int(j);
+    for (int r : parents_first_order(rig)) {
+      const int p = rig.joints[size_t(r)].parent;
+      owner[size_t(r)] = smplx_of[size_t(r)] >= 0 ? smplx_of[size_t(r)] : p >= 0 ? owner[size_t(p)] : 0;
+    }
+  }
+  BodyModel proxy;
+  proxy.name = rig.name;
+  proxy.source = rig.source;
+  proxy.up = rig.up;
+  proxy.template_vertices = rig.template_vertices;
+  proxy.triangles = rig.triangles;
+  for (size_t j = 0; j < J; ++j) {
+    Joint joint;
+    joint.name = skel.joints[j].name;
+    joint.parent = skel.joints[j].parent;
+    joint.rest.translation =
+        joint.parent < 0 ? position[j] : Eigen::Vector3d(position[j] - position[size_t(joint.parent)]);
+    joint.inverse_bind.topRightCorner<3, 1>() = -position[j];
+    proxy.joints.push_back(joint);
+  }
+  for (size_t v = 0; v < rig.weights.vertex_count(); ++v) {
+    std::vector<std::pair<int, double>> merged;
+    for (uint32_t k = rig.weights.offsets[v]; k < rig.weights.offsets[v + 1]; ++k) {
+      const int j = owner[size_t(rig.weights.joints[k])];
+      auto it = std::find_if(merged.begin(), merged.end(), [&](const auto& e) { return e.first == j; });
+      if (it == merged.end())
+        merged.emplace_back(j, rig.weights.weights[k]);
+      else
+        it->second += rig.weights.weights[k];
+    }
+    std::sort(merged.begin(), merged.end());
+    for (const auto& [j, w] : merged) {
+      proxy.weights.joints.push_back(j);
+      proxy.weights.weights.push_back(w);
+    }
+    proxy.weights.offsets.push_back(uint32_t(proxy.weights.joints.size()));
+  }
+  proxy.part_labels =
+      rig.part_labels.size() == rig.vertex_count() ? rig.part_labels : part_labels_from_weights(proxy);
+  proxy.validate();
+  c.shaped = std::move(proxy);
+  c.pose_skeleton = std::move(skeleton);
+}
+
+}  // namespace
+
 CanonicalBody make_canonical_body(LoadedBody loaded, const std::vector<double>& betas_in, bool flat_hand_mean,
                                   const std::string& where) {
-  if (!loaded.smplx_layout())
-    throw std::invalid_argument(where +
-                                ": the geometry stage trains SMPL-X-layout bodies (builtin, smplx); "
-                                "a glTF rig's canonical pose and initial bones are not derived yet");
   CanonicalBody c;
   c.body = std::move(loaded);
-  c.pose_options.flat_hand_mean = flat_hand_mean;
-  // Coefficients beyond the model's shapes have nothing to move: they are dropped.
-  const size_t shapes = c.body.smplx->body.shape.count();
-  c.betas.assign(betas_in.begin(), betas_in.begin() + long(std::min(shapes, betas_in.size())));
-  const Eigen::VectorXd betas = to_eigen(c.betas);
-  c.shaped = shaped_model(c.body.smplx->body, betas);
-  if (c.shaped.part_labels.empty()) c.shaped.part_labels = part_labels_from_weights(c.shaped);
+  if (c.body.smplx_layout()) {
+    c.pose_options.flat_hand_mean = flat_hand_mean;
+    // Coefficients beyond the model's shapes have nothing to move: they are dropped.
+    const size_t shapes = c.body.smplx->body.shape.count();
+    c.betas.assign(betas_in.begin(), betas_in.begin() + long(std::min(shapes, betas_in.size())));
+    c.shaped = shaped_model(c.body.smplx->body, to_eigen(c.betas));
+    if (c.shaped.part_labels.empty()) c.shaped.part_labels = part_labels_from_weights(c.shaped);
+    c.pose_skeleton = c.body.smplx;
+  } else {
+    c.pose_options.flat_hand_mean = true;  // the skeleton has no hand PCA
+    make_rig_proxy(c, where);
+  }
   c.canonical_pose = canonical_smplx_pose(c.betas);
-  const PosedBody canon = pose_smplx(*c.body.smplx, c.canonical_pose, c.pose_options);
+  const PosedBody canon = c.pose(c.canonical_pose);
   c.canonical_vertices = to_floats(canon.vertices);
   c.canonical_transforms = c.pose_transforms(c.canonical_pose);
   c.canonical_joints.resize(3 * canon.joint_world.size());
@@ -155,12 +313,12 @@ TrainingSubject prepare_training_subject(const fs::path& folder) {
   s.folder = folder;
   s.subject = read_subject(folder);
   const std::string manifest = (folder / kSubjectManifest).string();
-  if (s.subject.body.type == "gltf")
-    throw std::invalid_argument(
-        manifest +
-        ": body_model.type: the geometry stage trains SMPL-X-layout bodies (builtin, smplx); "
-        "a glTF rig's canonical pose and initial bones are not derived yet");
   BodyLoadOptions load;
+  if (s.subject.body.type == "gltf") {
+    load.skin = s.subject.body.skin;
+    if (!s.subject.body.joint_map.empty()) load.joint_map = folder / s.subject.body.joint_map;
+    load.joint_map_beside = true;
+  }
   LoadedBody loaded =
       load_body(s.subject.body.type == "builtin" ? fs::path("builtin") : folder / s.subject.body.path, load);
   s.body = make_canonical_body(std::move(loaded), s.subject.betas,
@@ -177,7 +335,7 @@ TrainingSubject prepare_training_subject(const fs::path& folder) {
       if (it == s.subject.frames.end())
         throw LoadError(manifest, "split", "names frame '" + name + "', which is not in frames");
       const fs::path pose_file = folder / it->pose;
-      const SmplxMotion m = load_smplx_motion(pose_file, *s.body.body.smplx, motion);
+      const SmplxMotion m = load_smplx_motion(pose_file, *s.body.pose_skeleton, motion);
       if (m.frames.size() != 1)
         throw LoadError(pose_file.string(), "frames",
                         "holds " + std::to_string(m.frames.size()) + " poses; a subject frame has one");
@@ -239,7 +397,7 @@ GeometryFrame make_geometry_frame(ocl::Context& ctx, const TrainingSubject& s, c
 
   // Occupancy samples against the scan, hands against the fit.
   const TriangleMesh scan = read_training_scan(s, frame.scan);
-  const PosedBody posed = pose_smplx(*b.body.smplx, frame.pose, b.pose_options);
+  const PosedBody posed = b.pose(frame.pose);
   BodyFit fit{to_floats(posed.vertices), {}, b.shaped.part_labels};
   fit.triangles.reserve(size_t(b.shaped.triangles.size()));
   for (Eigen::Index t = 0; t < b.shaped.triangles.rows(); ++t)

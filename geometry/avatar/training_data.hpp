@@ -16,10 +16,20 @@
 //   bone       canonical points on each bone (parent joint → joint), at fixed fractions of its length
 //   joint      the canonical joint positions, each with the one-hot of its own joint
 //   surface    canonical body-model vertices of the face and hands with the body's weights
-// Only SMPL-X-layout bodies (the built-in body, SMPL-X .npz) are supported here: a glTF rig's
-// canonical pose and initial bones need its joint map (REFERENCE.md "Rigs other than SMPL-X").
+//
+// Bodies. An SMPL-X-layout body (the built-in body, SMPL-X .npz) is used as it is. A skinned glTF
+// rig with its SMPL-X → rig joint map (REFERENCE.md "Rigs other than SMPL-X") is trained through an
+// SMPL-X-layout proxy of itself: the 55 SMPL-X joints, each taking the skinning transform of the rig
+// joint mapped to it (an unmapped one, such as the jaw of a rig without one, its nearest mapped
+// ancestor's), the rig's own mesh, and the rig's weights moved onto those joints (a rig joint to the
+// SMPL-X joint of its nearest mapped ancestor-or-self). The subject's poses are SMPL-X poses of the
+// built-in skeleton; they pose the rig by the same retargeting `synth` and `view` use, so the proxy
+// is exact: the retargeter leaves every unmapped rig joint at its rest local transform, whose
+// skinning transform is then its parent's. Canonical pose, part-aware initial bones, the pose
+// condition and the losses are then the SMPL-X ones.
 #include <cstdint>
 #include <filesystem>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -51,7 +61,13 @@ struct TrainingFrame {
 // (posing, animation, export) need to turn a pose into bones relative to the canonical pose.
 struct CanonicalBody {
   LoadedBody body;
-  BodyModel shaped;                         // the body with the subject's betas
+  BodyModel shaped;  // the body with the subject's betas (a rig: its SMPL-X proxy)
+  // The SMPL-X model the subject's poses are in: the body's own, or a rig's built-in skeleton.
+  std::shared_ptr<const SmplxModel> pose_skeleton;
+  // A rig only: per SMPL-X joint, the rig joint whose skinning transform it takes.
+  std::vector<int> rig_joint;
+  // A rig only: its bone length over the skeleton's (a motion's travel is scaled by it).
+  double rig_translation_scale = 1.0;
   std::vector<double> betas;                // the coefficients baked into `shaped`
   SmplxPoseOptions pose_options;            // the subject's hand convention
   SmplxPose canonical_pose;                 // the Da pose with the subject's betas
@@ -60,6 +76,11 @@ struct CanonicalBody {
   std::vector<float> canonical_joints;      // J x 3, joint positions in the canonical pose
   nn::KinematicTree tree() const;
   size_t joint_count() const { return shaped.joint_count(); }
+  bool rig_driven() const { return !rig_joint.empty(); }
+  // The body fit of a pose: `shaped`'s vertices and the joint worlds (with the pose's frame change).
+  PosedBody pose(const SmplxPose& pose) const;
+  // pose(pose).joint_world without the mesh.
+  Matrices4 joint_worlds(const SmplxPose& pose) const;
   // The skinning transforms T_j (J x 12, with the pose's frame change) of a pose of this body.
   std::vector<float> pose_transforms(const SmplxPose& pose) const;
   // T_rel = T(pose) · T(canonical)⁻¹ (J x 12): what LBS of canonical points takes.
@@ -73,8 +94,11 @@ struct CanonicalBody {
   Eigen::Vector3d canonical_joint(const std::string& smplx_name) const;
 };
 
-// An SMPL-X-layout body (LoadedBody::smplx_layout) with these betas and hand convention; throws
-// std::invalid_argument for a body without the SMPL-X layout (a glTF rig).
+// An SMPL-X-layout body (LoadedBody::smplx_layout) with these betas and hand convention, or a glTF
+// rig loaded with its joint map (betas and hand convention do not apply: it has no SMPL-X shape
+// space, and its poses are full axis-angle hands from a flat hand). Throws std::invalid_argument,
+// prefixed by `where`, for a rig without a joint map, a map without the pelvis or the wrists, or a
+// rig not in metres.
 CanonicalBody make_canonical_body(LoadedBody body, const std::vector<double>& betas, bool flat_hand_mean,
                                   const std::string& where);
 
@@ -86,7 +110,8 @@ struct TrainingSubject {
 };
 
 // Reads the manifest, the body and every frame's pose (not the scans). Throws LoadError naming the
-// file for a bad subject, std::invalid_argument for a body this stage cannot train (a glTF rig).
+// file for a bad subject, std::invalid_argument for a body this stage cannot train (a glTF rig
+// without a joint map).
 TrainingSubject prepare_training_subject(const std::filesystem::path& folder);
 
 // Any scan file (.ply, .obj, .glb/.gltf), turned into the body model's frame.

@@ -392,7 +392,7 @@ EvalReport evaluate_avatar(ocl::Context& ctx, const EvalRequest& r, std::ostream
     oracle_rest = geometry::read_training_scan(s, gt_file);
     geometry::SmplxPose zero;
     zero.betas = Eigen::Map<const Eigen::VectorXd>(body.betas.data(), Eigen::Index(body.betas.size()));
-    const geometry::PosedBody zero_body = geometry::pose_smplx(*body.body.smplx, zero, body.pose_options);
+    const geometry::PosedBody zero_body = body.pose(zero);
     oracle_source =
         geometry::nearest_points(ctx, oracle_rest->positions, to_floats(zero_body.vertices)).index;
     zero_transforms = body.pose_transforms(zero);
@@ -424,7 +424,7 @@ EvalReport evaluate_avatar(ocl::Context& ctx, const EvalRequest& r, std::ostream
   for (size_t fi = 0; fi < frames.size(); ++fi) {
     const geometry::TrainingFrame& f = frames[fi];
     const TriangleMesh scan = geometry::read_training_scan(s, f.scan);
-    const geometry::PosedBody fit_body = geometry::pose_smplx(*body.body.smplx, f.pose, body.pose_options);
+    const geometry::PosedBody fit_body = body.pose(f.pose);
     const std::vector<float> fit = to_floats(fit_body.vertices);
     const std::vector<bool> garment = garment_mask(layers, scan.vertex_count());
     const geometry::Vertices folds = fold_points(scan, fit_body, garment);

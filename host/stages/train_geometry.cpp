@@ -125,16 +125,24 @@ TrainGeometryReport train_geometry(ocl::Context& ctx, const TrainGeometryRequest
       manifest.name = fs::absolute(request.dataset).lexically_normal().parent_path().filename().string();
     manifest.subject = fs::absolute(request.dataset).lexically_normal().string();
     manifest.body_type = subject.subject.body.type;
-    if (manifest.body_type == "smplx") {
-      // The avatar stands alone: a copy of the body file.
-      const fs::path src = request.dataset / subject.subject.body.path;
-      manifest.body_path = "models/" + src.filename().string();
+    // The avatar stands alone: a copy of the body file (and a rig's joint map).
+    auto copy_in = [&](const fs::path& src, const std::string& name) {
       fs::create_directories(out / "models");
       std::ifstream in(src, std::ios::binary);
+      if (!in) throw std::runtime_error(src.string() + ": cannot be read to copy into the avatar");
       std::stringstream bytes;
       bytes << in.rdbuf();
-      write_file_atomically(out / manifest.body_path, bytes.str());
+      write_file_atomically(out / "models" / name, bytes.str());
+      return "models/" + name;
+    };
+    if (manifest.body_type != "builtin") {
+      const fs::path src =
+          body.body.file.empty() ? request.dataset / subject.subject.body.path : body.body.file;
+      manifest.body_path = copy_in(src, src.filename().string());
     }
+    if (manifest.body_type == "gltf")
+      manifest.body_joint_map =
+          copy_in(body.body.joint_map_file, fs::path(manifest.body_path).stem().string() + ".joints.json");
     manifest.betas = body.betas;
     manifest.flat_hand_mean = body.pose_options.flat_hand_mean;
     for (const auto& j : body.shaped.joints) {

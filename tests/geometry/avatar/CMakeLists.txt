@@ -9,3 +9,5 @@ ctrlavatar_add_test(test_canonical_checks canonical_checks_test.cpp)
 # The canonical mesh's hands from the body: the blended field against float64 references, and a
 # mitten network extracted with five fingers apart.
 ctrlavatar_add_test(test_body_hands body_hands_test.cpp)
+# A glTF rig's SMPL-X-layout proxy (the MakeHuman body and its joint map): poses as the rig does.
+ctrlavatar_add_test(test_rig_proxy rig_proxy_test.cpp)

@@ -425,6 +425,69 @@ TEST_F(TrainGeometry, AFinishedAvatarHasItsMeshAndLoadsAlone) {
                           "does not exist");
 }
 
+// A glTF rig (the CC0 MakeHuman body and its joint map) trains through its SMPL-X-layout proxy:
+// the frames' bones take the canonical body onto the rig's fit, the scan lies on that fit, and the
+// finished avatar carries copies of the rig and its map, so it loads with the subject gone.
+TEST(TrainGeometryRig, AMakeHumanSubjectTrainsAndItsAvatarStandsAlone) {
+  REQUIRE_SHARED("bodies/makehuman-cc0.glb");
+  auto& ctx = test::context();
+  const fs::path dir = test::temp_dir("train-geometry-rig");
+  SynthRequest sr;
+  sr.frames = 2;
+  sr.seed = 3;
+  sr.body = test::shared_data("bodies/makehuman-cc0.glb");
+  sr.out = dir / "subject";
+  std::ostringstream log;
+  synthesize(sr, nullptr, log);
+  std::ofstream(dir / "tiny.json") << tiny_preset().dump(2);
+
+  const TrainingSubject s = prepare_training_subject(dir / "subject");
+  const CanonicalBody& b = s.body;
+  ASSERT_TRUE(b.rig_driven());
+  ASSERT_EQ(b.joint_count(), 55u);
+  const size_t J = b.joint_count(), V = b.shaped.vertex_count();
+  const Eigen::MatrixXd w = b.shaped.weights.to_dense(J);
+  for (const auto& frame : s.train) {
+    const auto fit = b.pose(frame.pose);
+    const auto bones = b.relative_bones(frame.pose);
+    double total = 0;
+    for (size_t v = 0; v < V; ++v) {
+      Eigen::Matrix4d t = Eigen::Matrix4d::Zero();
+      for (size_t j = 0; j < J; ++j)
+        if (w(Eigen::Index(v), Eigen::Index(j)) != 0)
+          t += w(Eigen::Index(v), Eigen::Index(j)) * from_affine12(&bones[12 * j]);
+      const Eigen::Vector4d x(b.canonical_vertices[3 * v], b.canonical_vertices[3 * v + 1],
+                              b.canonical_vertices[3 * v + 2], 1.0);
+      total += ((t * x).head<3>() - fit.vertices.row(Eigen::Index(v)).transpose()).norm();
+    }
+    EXPECT_LT(total / double(V), 2e-3) << frame.name;  // blended twice at the hips, as on SMPL-X
+    const TriangleMesh scan = read_training_scan(s, frame.scan);
+    std::vector<float> fv;
+    for (Eigen::Index v = 0; v < fit.vertices.rows(); ++v)
+      for (int a = 0; a < 3; ++a) fv.push_back(float(fit.vertices(v, a)));
+    const NearestResult near = nearest_points(ctx, scan.positions, fv);
+    double mean = 0;
+    for (float d2 : near.distance2) mean += std::sqrt(double(d2));
+    EXPECT_LT(mean / double(near.distance2.size()), 0.02) << frame.name;
+  }
+
+  TrainGeometryRequest r;
+  r.dataset = dir / "subject";
+  r.out = dir / "avatar";
+  r.config = dir / "tiny.json";
+  train_geometry(ctx, r, log);
+  fs::rename(dir / "avatar", dir / "moved");
+  fs::remove_all(dir / "subject");
+  LoadedAvatar a = load_avatar(ctx, dir / "moved", true);
+  EXPECT_EQ(a.manifest.body_type, "gltf");
+  EXPECT_TRUE(fs::exists(dir / "moved" / a.manifest.body_joint_map));
+  EXPECT_TRUE(a.body.rig_driven());
+  EXPECT_GT(a.canonical.vertex_count(), 100u);
+  fs::remove(dir / "moved" / a.manifest.body_joint_map);
+  test::expect_load_error([&] { load_avatar(ctx, dir / "moved"); }, "avatar.json", "body.joint_map",
+                          "does not exist");
+}
+
 }  // namespace
 
 // extraction.decimate_to: the canonical mesh is the marched surface decimated to the budget, still
