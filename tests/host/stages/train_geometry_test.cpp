@@ -450,7 +450,8 @@ TEST(TrainGeometryRig, AMakeHumanSubjectTrainsAndItsAvatarStandsAlone) {
   for (const auto& frame : s.train) {
     const auto fit = b.pose(frame.pose);
     const auto bones = b.relative_bones(frame.pose);
-    double total = 0;
+    double total = 0, worst_part[4] = {0, 0, 0, 0}, mean_part[4] = {0, 0, 0, 0};
+    size_t count_part[4] = {0, 0, 0, 0};
     for (size_t v = 0; v < V; ++v) {
       Eigen::Matrix4d t = Eigen::Matrix4d::Zero();
       for (size_t j = 0; j < J; ++j)
@@ -458,7 +459,23 @@ TEST(TrainGeometryRig, AMakeHumanSubjectTrainsAndItsAvatarStandsAlone) {
           t += w(Eigen::Index(v), Eigen::Index(j)) * from_affine12(&bones[12 * j]);
       const Eigen::Vector4d x(b.canonical_vertices[3 * v], b.canonical_vertices[3 * v + 1],
                               b.canonical_vertices[3 * v + 2], 1.0);
-      total += ((t * x).head<3>() - fit.vertices.row(Eigen::Index(v)).transpose()).norm();
+      const double d = ((t * x).head<3>() - fit.vertices.row(Eigen::Index(v)).transpose()).norm();
+      total += d;
+      const int part = int(b.shaped.part_labels[v]);
+      worst_part[part] = std::max(worst_part[part], d);
+      mean_part[part] += d;
+      count_part[part] += 1;
+    }
+    for (int k = 0; k < 4; ++k) {
+      std::printf("%s, %s: canonical LBS vs fit: mean %.2f mm, max %.1f mm (%zu vertices)\n",
+                  frame.name.c_str(), body_part_name(BodyPart(k)),
+                  1e3 * mean_part[k] / double(std::max<size_t>(1, count_part[k])), 1e3 * worst_part[k],
+                  count_part[k]);
+      // Only the hips, which the Da pose opens, blend twice; the face and hands follow the fit.
+      if (BodyPart(k) != BodyPart::Body) {
+        EXPECT_GT(count_part[k], 100u);
+        EXPECT_LT(mean_part[k] / double(count_part[k]), 5e-4) << frame.name << " " << k;
+      }
     }
     EXPECT_LT(total / double(V), 2e-3) << frame.name;  // blended twice at the hips, as on SMPL-X
     const TriangleMesh scan = read_training_scan(s, frame.scan);
