@@ -16,6 +16,7 @@ OccupancyAccuracy occupancy_accuracy(ocl::Context& ctx, AvatarModel& model, cons
   settings.seed = options.seed;
   FrameSettings only_occupancy;
   only_occupancy.normal_points = only_occupancy.surface_vertices = only_occupancy.bone_points_per_bone = 0;
+  only_occupancy.body_surface_vertices = 0;
   SampleCache no_cache{std::filesystem::path()};
   OccupancyPath path(ctx, options.broyden);
   for (size_t i = 0; i < frames.size(); ++i) {

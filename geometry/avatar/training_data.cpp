@@ -23,9 +23,12 @@ namespace ctrlavatar::geometry {
 namespace fs = std::filesystem;
 
 nlohmann::json FrameSettings::to_json() const {
-  return {{"normal_points", normal_points},
-          {"bone_points_per_bone", bone_points_per_bone},
-          {"surface_vertices", surface_vertices}};
+  nlohmann::json j = {{"normal_points", normal_points},
+                      {"bone_points_per_bone", bone_points_per_bone},
+                      {"surface_vertices", surface_vertices}};
+  // Written only when set, so presets without it keep their hashes.
+  if (body_surface_vertices > 0) j["body_surface_vertices"] = body_surface_vertices;
+  return j;
 }
 
 FrameSettings FrameSettings::from_json(const nlohmann::json& j, const std::string& file) {
@@ -41,9 +44,12 @@ FrameSettings FrameSettings::from_json(const nlohmann::json& j, const std::strin
       s.bone_points_per_bone = v;
     else if (item.key() == "surface_vertices")
       s.surface_vertices = v;
+    else if (item.key() == "body_surface_vertices")
+      s.body_surface_vertices = v;
     else
       throw LoadError(file, "frame." + item.key(),
-                      "unknown key (expected normal_points, bone_points_per_bone, surface_vertices)");
+                      "unknown key (expected normal_points, bone_points_per_bone, surface_vertices, "
+                      "body_surface_vertices)");
   }
   return s;
 }
@@ -460,20 +466,29 @@ GeometryFrame make_geometry_frame(ocl::Context& ctx, const TrainingSubject& s, c
                              t * b.canonical_joints[3 * j + size_t(a)]);
     }
   }
-  std::vector<size_t> detail;
+  std::vector<size_t> detail, rest;
   for (size_t v = 0; v < b.shaped.part_labels.size(); ++v)
-    if (b.shaped.part_labels[v] != BodyPart::Body) detail.push_back(v);
-  if (settings.surface_vertices > 0 && !detail.empty()) {
-    const size_t count = std::min(settings.surface_vertices, detail.size());
-    const Eigen::MatrixXd dense = b.shaped.weights.to_dense(J);
+    (b.shaped.part_labels[v] != BodyPart::Body ? detail : rest).push_back(v);
+  const Eigen::MatrixXd dense = settings.surface_vertices > 0 || settings.body_surface_vertices > 0
+                                    ? b.shaped.weights.to_dense(J)
+                                    : Eigen::MatrixXd();
+  // `count` vertices evenly through `list`, starting `offset` into it.
+  auto add_surface = [&](const std::vector<size_t>& list, size_t wanted, size_t offset) {
+    if (wanted == 0 || list.empty()) return;
+    const size_t count = std::min(wanted, list.size());
     for (size_t k = 0; k < count; ++k) {
-      const size_t v = detail[k * detail.size() / count];  // evenly through the list
+      const size_t v = list[(k * list.size() / count + offset) % list.size()];
       f.surface_x_c.insert(f.surface_x_c.end(), &b.canonical_vertices[3 * v],
                            &b.canonical_vertices[3 * v] + 3);
       for (size_t j = 0; j < J; ++j)
         f.surface_weights.push_back(float(dense(Eigen::Index(v), Eigen::Index(j))));
     }
-  }
+  };
+  add_surface(detail, settings.surface_vertices, 0);
+  // The rest of the body, a different stride offset per frame so the frames together cover it.
+  if (!rest.empty() && settings.body_surface_vertices > 0)
+    add_surface(rest, settings.body_surface_vertices,
+                size_t(frame_index % std::max<size_t>(1, rest.size() / settings.body_surface_vertices)));
   if (report) {
     report->sample_cache_hit = hit;
     report->occupancy = f.x_d.size() / 3;

@@ -15,7 +15,8 @@
 //   normal     noise-free scan samples whose nearest fitted vertex is on the face, with their normals
 //   bone       canonical points on each bone (parent joint → joint), at fixed fractions of its length
 //   joint      the canonical joint positions, each with the one-hot of its own joint
-//   surface    canonical body-model vertices of the face and hands with the body's weights
+//   surface    canonical body-model vertices of the face and hands with the body's weights (and,
+//              when the preset asks, of the rest of the body: FrameSettings::body_surface_vertices)
 //
 // Bodies. An SMPL-X-layout body (the built-in body, SMPL-X .npz) is used as it is. A skinned glTF
 // rig with its SMPL-X → rig joint map (REFERENCE.md "Rigs other than SMPL-X") is trained through an
@@ -47,6 +48,11 @@ struct FrameSettings {
   size_t normal_points = 1000;      // face scan samples for the normal loss (at most)
   size_t bone_points_per_bone = 3;  // at 1/4, 2/4, 3/4 of each bone
   size_t surface_vertices = 1000;   // face and hand body vertices for the surface weight loss (at most)
+  // Vertices of the rest of the body for the same loss (our addition; 0, the reference's: none).
+  // Without them the skinning field is free off the face and hands, and a deep bend (a squat) can
+  // grow a second, valid root for the knee beside the other thigh: a phantom limb in the canonical
+  // mesh (docs/geometry-stage.md, "glTF rigs").
+  size_t body_surface_vertices = 0;
   nlohmann::json to_json() const;
   static FrameSettings from_json(const nlohmann::json& j, const std::string& file);
 };

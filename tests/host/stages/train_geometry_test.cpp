@@ -119,6 +119,15 @@ TEST(GeometryPresets, ShippedPresetsParseRoundTripAndRefuseBadKeys) {
   const GeometryPreset without = GeometryPreset::from_json(j, "old.json");
   EXPECT_EQ(without.extraction.hands, "field");
   EXPECT_FALSE(without.to_json()["extraction"].contains("hands"));
+  // frame.body_surface_vertices likewise: absent is 0 and is not written back.
+  j = geometry_preset("cpu").to_json();
+  j["frame"].erase("body_surface_vertices");
+  const GeometryPreset no_body = GeometryPreset::from_json(j, "old.json");
+  EXPECT_EQ(no_body.frame.body_surface_vertices, 0u);
+  EXPECT_FALSE(no_body.to_json()["frame"].contains("body_surface_vertices"));
+  j["frame"]["body_surface_vertices"] = -3;
+  test::expect_load_error([&] { GeometryPreset::from_json(j, "bad.json"); }, "bad.json",
+                          "frame.body_surface_vertices", "non-negative integer");
   EXPECT_THROW(geometry_preset("gpu"), std::invalid_argument);
 }
 
@@ -193,6 +202,30 @@ TEST_F(TrainGeometry, FramesBonesTakeTheCanonicalBodyOntoTheFit) {
     const double inside = std::accumulate(f.inside.begin(), f.inside.end(), 0.0) / double(f.inside.size());
     EXPECT_GT(inside, 0.3);
     EXPECT_LT(inside, 0.7);
+
+    // body_surface_vertices adds vertices of the rest of the body, each with the body's own weights.
+    FrameSettings with_body;
+    with_body.body_surface_vertices = 300;
+    const GeometryFrame g = make_geometry_frame(ctx, s, frame, 0, st, with_body, none);
+    const size_t detail = f.surface_x_c.size() / 3, added = g.surface_x_c.size() / 3 - detail;
+    EXPECT_EQ(added, 300u);
+    size_t on_body = 0;
+    for (size_t k = detail; k < detail + added; ++k) {
+      double best = 1e9;
+      size_t v_best = 0;
+      for (size_t v = 0; v < V; ++v) {
+        double d = 0;
+        for (int a = 0; a < 3; ++a)
+          d +=
+              std::pow(double(g.surface_x_c[3 * k + size_t(a)]) - b.canonical_vertices[3 * v + size_t(a)], 2);
+        if (d < best) best = d, v_best = v;
+      }
+      ASSERT_LT(best, 1e-12);  // a canonical body vertex
+      on_body += b.shaped.part_labels[v_best] == BodyPart::Body ? 1 : 0;
+      for (size_t j = 0; j < J; ++j)
+        EXPECT_NEAR(g.surface_weights[k * J + j], w(Eigen::Index(v_best), Eigen::Index(j)), 1e-6);
+    }
+    EXPECT_EQ(on_body, added);
   }
 }
 
