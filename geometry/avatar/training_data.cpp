@@ -28,6 +28,7 @@ nlohmann::json FrameSettings::to_json() const {
                       {"surface_vertices", surface_vertices}};
   // Written only when set, so presets without it keep their hashes.
   if (body_surface_vertices > 0) j["body_surface_vertices"] = body_surface_vertices;
+  if (nearest_initial_bones > 0) j["nearest_initial_bones"] = nearest_initial_bones;
   return j;
 }
 
@@ -46,11 +47,16 @@ FrameSettings FrameSettings::from_json(const nlohmann::json& j, const std::strin
       s.surface_vertices = v;
     else if (item.key() == "body_surface_vertices")
       s.body_surface_vertices = v;
+    else if (item.key() == "nearest_initial_bones")
+      s.nearest_initial_bones = v;
     else
       throw LoadError(file, "frame." + item.key(),
                       "unknown key (expected normal_points, bone_points_per_bone, surface_vertices, "
-                      "body_surface_vertices)");
+                      "body_surface_vertices, nearest_initial_bones)");
   }
+  if (s.nearest_initial_bones > size_t(kSmplxJointCount))
+    throw LoadError(file, "frame.nearest_initial_bones",
+                    std::to_string(s.nearest_initial_bones) + " is more than the skeleton's joints");
   return s;
 }
 
@@ -384,6 +390,24 @@ TriangleMesh read_training_scan(const TrainingSubject& s, const fs::path& scan) 
   return mesh;
 }
 
+std::vector<int> nearest_initial_bones(ocl::Context& ctx, const std::vector<float>& points,
+                                       const std::vector<float>& fit_vertices, const SkinningWeights& weights,
+                                       size_t k) {
+  const NearestResult nearest = nearest_points(ctx, points, fit_vertices);
+  const size_t P = points.size() / 3;
+  std::vector<int> out(P * k, -1);
+  std::vector<std::pair<double, int>> influences;
+  for (size_t p = 0; p < P; ++p) {
+    const size_t v = size_t(nearest.index[p]);
+    influences.clear();
+    for (uint32_t e = weights.offsets[v]; e < weights.offsets[v + 1]; ++e)
+      if (weights.weights[e] > 0) influences.emplace_back(-weights.weights[e], weights.joints[e]);
+    std::sort(influences.begin(), influences.end());  // largest weight first, ties by joint
+    for (size_t i = 0; i < std::min(k, influences.size()); ++i) out[p * k + i] = influences[i].second;
+  }
+  return out;
+}
+
 GeometryFrame make_geometry_frame(ocl::Context& ctx, const TrainingSubject& s, const TrainingFrame& frame,
                                   std::uint64_t frame_index, const SamplingSettings& sampling,
                                   const FrameSettings& settings, SampleCache& cache,
@@ -428,7 +452,12 @@ GeometryFrame make_geometry_frame(ocl::Context& ctx, const TrainingSubject& s, c
         parts[i] = BodyPart::Body;
     }
   }
-  f.init_bones = part_initial_bones(parts, f.inits);
+  if (settings.nearest_initial_bones > 0) {
+    f.inits = settings.nearest_initial_bones;
+    f.init_bones = nearest_initial_bones(ctx, f.x_d, fit.vertices, b.shaped.weights, f.inits);
+  } else {
+    f.init_bones = part_initial_bones(parts, f.inits);
+  }
 
   // Normals: the surface samples nearest to a face vertex of the fit, in their sampled order.
   if (settings.normal_points > 0 && !samples.surface.empty()) {
@@ -443,7 +472,12 @@ GeometryFrame make_geometry_frame(ocl::Context& ctx, const TrainingSubject& s, c
       normal_parts.push_back(BodyPart::Face);
     }
     size_t inits = 0;
-    f.normal_init_bones = part_initial_bones(normal_parts, inits);
+    if (settings.nearest_initial_bones > 0) {
+      inits = f.inits;
+      f.normal_init_bones = nearest_initial_bones(ctx, f.normal_x_d, fit.vertices, b.shaped.weights, inits);
+    } else {
+      f.normal_init_bones = part_initial_bones(normal_parts, inits);
+    }
     // Both paths share one width of initial bones per point: pad the face lists to the frame's.
     if (inits < f.inits && !normal_parts.empty()) {
       std::vector<int> padded(normal_parts.size() * f.inits, -1);

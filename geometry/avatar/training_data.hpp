@@ -53,6 +53,11 @@ struct FrameSettings {
   // grow a second, valid root for the knee beside the other thigh: a phantom limb in the canonical
   // mesh (docs/geometry-stage.md, "glTF rigs").
   size_t body_surface_vertices = 0;
+  // Broyden's initial bones per point: 0, the reference's part lists (body 9, face 3, each hand 16);
+  // k > 0, the k joints with the largest weights at the point's nearest fitted vertex (REFERENCE.md
+  // "Rigs other than SMPL-X"; our option). The part lists start every body point from both hips and
+  // both elbows, so a point of one bent knee also finds a valid root beside the other thigh.
+  size_t nearest_initial_bones = 0;
   nlohmann::json to_json() const;
   static FrameSettings from_json(const nlohmann::json& j, const std::string& file);
 };
@@ -132,6 +137,12 @@ struct FrameBuildReport {
 // The occupancy points of training step `step`: all of them, or `count` drawn without replacement
 // from the seed and the step alone (so a resumed run draws the same), kept in their original order.
 GeometryFrame occupancy_subset(const GeometryFrame& full, size_t count, std::uint64_t seed, size_t step);
+
+// Per point, the k joints with the largest weights at its nearest fitted vertex, largest first
+// (ties by joint index), padded with −1 (P x k).
+std::vector<int> nearest_initial_bones(ocl::Context& ctx, const std::vector<float>& points,
+                                       const std::vector<float>& fit_vertices, const SkinningWeights& weights,
+                                       size_t k);
 
 // One training frame's samples: the scan is read, sampled (through the cache) and labelled.
 GeometryFrame make_geometry_frame(ocl::Context& ctx, const TrainingSubject& s, const TrainingFrame& frame,

@@ -125,6 +125,10 @@ TEST(GeometryPresets, ShippedPresetsParseRoundTripAndRefuseBadKeys) {
   const GeometryPreset no_body = GeometryPreset::from_json(j, "old.json");
   EXPECT_EQ(no_body.frame.body_surface_vertices, 0u);
   EXPECT_FALSE(no_body.to_json()["frame"].contains("body_surface_vertices"));
+  j["frame"]["nearest_initial_bones"] = 56u;
+  test::expect_load_error([&] { GeometryPreset::from_json(j, "bad.json"); }, "bad.json",
+                          "frame.nearest_initial_bones", "more than the skeleton's joints");
+  j["frame"].erase("nearest_initial_bones");
   j["frame"]["body_surface_vertices"] = -3;
   test::expect_load_error([&] { GeometryPreset::from_json(j, "bad.json"); }, "bad.json",
                           "frame.body_surface_vertices", "non-negative integer");
@@ -226,6 +230,35 @@ TEST_F(TrainGeometry, FramesBonesTakeTheCanonicalBodyOntoTheFit) {
         EXPECT_NEAR(g.surface_weights[k * J + j], w(Eigen::Index(v_best), Eigen::Index(j)), 1e-6);
     }
     EXPECT_EQ(on_body, added);
+
+    // nearest_initial_bones: per point the joints of largest weight at its nearest fitted vertex,
+    // largest first, in place of the part lists.
+    FrameSettings nearest;
+    nearest.nearest_initial_bones = 3;
+    const GeometryFrame h = make_geometry_frame(ctx, s, frame, 0, st, nearest, none);
+    ASSERT_EQ(h.inits, 3u);
+    ASSERT_EQ(h.init_bones.size(), 3 * h.inside.size());
+    EXPECT_EQ(h.normal_init_bones.size(), 3 * built.normal);
+    const auto fit_now = b.pose(frame.pose);
+    size_t checked = 0;
+    for (size_t p = 0; p < h.inside.size(); p += 7, ++checked) {
+      const Eigen::RowVector3d x(h.x_d[3 * p], h.x_d[3 * p + 1], h.x_d[3 * p + 2]);
+      Eigen::Index v;
+      (fit_now.vertices.rowwise() - x).rowwise().squaredNorm().minCoeff(&v);
+      double previous = 2;
+      for (size_t i = 0; i < 3; ++i) {
+        const int j = h.init_bones[3 * p + i];
+        if (j < 0) break;
+        const double wj = w(v, j);
+        EXPECT_GT(wj, 0) << p;
+        EXPECT_LE(wj, previous) << p;
+        previous = wj;
+      }
+      Eigen::Index top;
+      w.row(v).maxCoeff(&top);
+      EXPECT_EQ(h.init_bones[3 * p], int(top)) << p;
+    }
+    EXPECT_GT(checked, 50u);
   }
 }
 
