@@ -1,13 +1,15 @@
 // The geometry stage learns: a small clothed synthetic subject (2 frames of the tiny synth preset,
-// procedural garments), the shipped `cpu` networks and body prior, a fixed budget of 200 steps of
-// 800 points; the balanced inside/outside accuracy on held-out points within 1 cm of the scans
-// (points the training never saw, drawn with their own seeds) must reach the level measured for
-// this budget — far above what the body prior alone gives (0.629 after one step), so the check
-// fails when training stops working.
+// procedural garments), the shipped `cpu` networks, initial bones and body prior, a fixed budget of
+// 600 steps of 800 points; the balanced inside/outside accuracy on held-out points within 1 cm of
+// the scans (points the training never saw, drawn with their own seeds) must reach issue 16's 0.85 —
+// far above what the body prior alone gives (0.629 after one step), so the check fails when
+// training stops working.
 //
-// Measured (2-vCPU AMD EPYC, PoCL 3.1): 0.802 after 200 steps, 45–75 s by the machine's load (0.862
-// after 600 steps on the 3 training frames of the 4-frame tiny subject). The issue's 0.85 needs
-// about 3x this budget at today's step rate (docs/geometry-stage.md).
+// Measured (2-vCPU AMD EPYC, PoCL 3.1, the `cpu` preset's 4 nearest initial bones): 0.8534 after 600
+// steps in 42.6 s through the CLI on an idle machine (200 steps: 0.822 in 21 s; 400: 0.841 in 33 s;
+// 800: 0.853 in 49 s). With the reference's part lists of initial bones 200 steps gave 0.802 in 31 s
+// and 600 steps 0.837 (docs/geometry-stage.md). The margin is thin: training is deterministic on
+// one machine, but another CPU's rounding may move it by a few thousandths.
 #include <gtest/gtest.h>
 
 #include <cstdio>
@@ -64,8 +66,8 @@ TEST(GeometryAccuracy, TrainingReachesTheMeasuredHeldOutAccuracy) {
                 report.accuracy.value_or(-1), report.accuracy_points, report.seconds);
     return report.accuracy.value_or(0.0);
   };
-  const double trained = train(200);
-  EXPECT_GE(trained, 0.78) << "the measured level for this budget is 0.802 (the body prior alone: 0.629)";
+  const double trained = train(600);
+  EXPECT_GE(trained, 0.85) << "the measured level for this budget is 0.853 (the body prior alone: 0.629)";
 }
 
 }  // namespace
