@@ -39,6 +39,36 @@ std::string bytes_of(const fs::path& p) {
   return s.str();
 }
 
+// Per body vertex, the distance between LBS of the canonical body with a frame's relative bones
+// (the body's own weights) and `fit`, the body fitted to that frame.
+std::vector<double> canonical_lbs_error(const CanonicalBody& b, const SmplxPose& pose, const Vertices& fit) {
+  const size_t J = b.joint_count(), V = b.shaped.vertex_count();
+  const Eigen::MatrixXd w = b.shaped.weights.to_dense(J);
+  const auto bones = b.relative_bones(pose);
+  std::vector<double> error(V);
+  for (size_t v = 0; v < V; ++v) {
+    Eigen::Matrix4d t = Eigen::Matrix4d::Zero();
+    for (size_t j = 0; j < J; ++j)
+      if (w(Eigen::Index(v), Eigen::Index(j)) != 0)
+        t += w(Eigen::Index(v), Eigen::Index(j)) * from_affine12(&bones[12 * j]);
+    const Eigen::Vector4d x(b.canonical_vertices[3 * v], b.canonical_vertices[3 * v + 1],
+                            b.canonical_vertices[3 * v + 2], 1.0);
+    error[v] = ((t * x).head<3>() - fit.row(Eigen::Index(v)).transpose()).norm();
+  }
+  return error;
+}
+
+// The mean distance from the scan's vertices to the nearest vertex of `fit`.
+double mean_scan_to_fit(ocl::Context& ctx, const TriangleMesh& scan, const Vertices& fit) {
+  std::vector<float> fv;
+  for (Eigen::Index v = 0; v < fit.rows(); ++v)
+    for (int a = 0; a < 3; ++a) fv.push_back(float(fit(v, a)));
+  const NearestResult near = nearest_points(ctx, scan.positions, fv);
+  double mean = 0;
+  for (float d2 : near.distance2) mean += std::sqrt(double(d2));
+  return mean / double(near.distance2.size());
+}
+
 // Small enough that a step takes a fraction of a second on two cores.
 nlohmann::json tiny_preset() { return test::tiny_geometry_preset(6, 2); }
 
@@ -149,17 +179,9 @@ TEST_F(TrainGeometry, FramesBonesTakeTheCanonicalBodyOntoTheFit) {
     SmplxPose neutral = frame.pose;
     neutral.expression = Eigen::VectorXd();
     const auto fit = pose_smplx(*b.body.smplx, neutral, b.pose_options);
-    const auto bones = b.relative_bones(frame.pose);
     double worst = 0, total = 0;
     size_t far = 0;
-    for (size_t v = 0; v < V; ++v) {
-      Eigen::Matrix4d t = Eigen::Matrix4d::Zero();
-      for (size_t j = 0; j < J; ++j)
-        if (w(Eigen::Index(v), Eigen::Index(j)) != 0)
-          t += w(Eigen::Index(v), Eigen::Index(j)) * from_affine12(&bones[12 * j]);
-      const Eigen::Vector4d x(b.canonical_vertices[3 * v], b.canonical_vertices[3 * v + 1],
-                              b.canonical_vertices[3 * v + 2], 1.0);
-      const double d = ((t * x).head<3>() - fit.vertices.row(Eigen::Index(v)).transpose()).norm();
+    for (const double d : canonical_lbs_error(b, frame.pose, fit.vertices)) {
       worst = std::max(worst, d);
       total += d;
       far += d > 0.005 ? 1 : 0;
@@ -174,14 +196,7 @@ TEST_F(TrainGeometry, FramesBonesTakeTheCanonicalBodyOntoTheFit) {
     EXPECT_LT(double(far), 0.05 * double(V)) << frame.name;
     // The scan lies on the fit: clothes are millimetres to centimetres off the body.
     {
-      const TriangleMesh scan = read_training_scan(s, frame.scan);
-      std::vector<float> fv;
-      for (Eigen::Index v = 0; v < fit.vertices.rows(); ++v)
-        for (int a = 0; a < 3; ++a) fv.push_back(float(fit.vertices(v, a)));
-      const NearestResult near = nearest_points(ctx, scan.positions, fv);
-      double mean = 0;
-      for (float d2 : near.distance2) mean += std::sqrt(double(d2));
-      mean /= double(near.distance2.size());
+      const double mean = mean_scan_to_fit(ctx, read_training_scan(s, frame.scan), fit.vertices);
       std::printf("%s: scan to fit: mean %.1f mm\n", frame.name.c_str(), 1e3 * mean);
       EXPECT_LT(mean, 0.02) << frame.name;
     }
@@ -511,21 +526,14 @@ TEST(TrainGeometryRig, AMakeHumanSubjectTrainsAndItsAvatarStandsAlone) {
   const CanonicalBody& b = s.body;
   ASSERT_TRUE(b.rig_driven());
   ASSERT_EQ(b.joint_count(), 55u);
-  const size_t J = b.joint_count(), V = b.shaped.vertex_count();
-  const Eigen::MatrixXd w = b.shaped.weights.to_dense(J);
+  const size_t V = b.shaped.vertex_count();
   for (const auto& frame : s.train) {
     const auto fit = b.pose(frame.pose);
-    const auto bones = b.relative_bones(frame.pose);
+    const std::vector<double> error = canonical_lbs_error(b, frame.pose, fit.vertices);
     double total = 0, worst_part[4] = {0, 0, 0, 0}, mean_part[4] = {0, 0, 0, 0};
     size_t count_part[4] = {0, 0, 0, 0};
     for (size_t v = 0; v < V; ++v) {
-      Eigen::Matrix4d t = Eigen::Matrix4d::Zero();
-      for (size_t j = 0; j < J; ++j)
-        if (w(Eigen::Index(v), Eigen::Index(j)) != 0)
-          t += w(Eigen::Index(v), Eigen::Index(j)) * from_affine12(&bones[12 * j]);
-      const Eigen::Vector4d x(b.canonical_vertices[3 * v], b.canonical_vertices[3 * v + 1],
-                              b.canonical_vertices[3 * v + 2], 1.0);
-      const double d = ((t * x).head<3>() - fit.vertices.row(Eigen::Index(v)).transpose()).norm();
+      const double d = error[v];
       total += d;
       const int part = int(b.shaped.part_labels[v]);
       worst_part[part] = std::max(worst_part[part], d);
@@ -544,14 +552,7 @@ TEST(TrainGeometryRig, AMakeHumanSubjectTrainsAndItsAvatarStandsAlone) {
       }
     }
     EXPECT_LT(total / double(V), 2e-3) << frame.name;  // blended twice at the hips, as on SMPL-X
-    const TriangleMesh scan = read_training_scan(s, frame.scan);
-    std::vector<float> fv;
-    for (Eigen::Index v = 0; v < fit.vertices.rows(); ++v)
-      for (int a = 0; a < 3; ++a) fv.push_back(float(fit.vertices(v, a)));
-    const NearestResult near = nearest_points(ctx, scan.positions, fv);
-    double mean = 0;
-    for (float d2 : near.distance2) mean += std::sqrt(double(d2));
-    EXPECT_LT(mean / double(near.distance2.size()), 0.02) << frame.name;
+    EXPECT_LT(mean_scan_to_fit(ctx, read_training_scan(s, frame.scan), fit.vertices), 0.02) << frame.name;
   }
 
   TrainGeometryRequest r;
