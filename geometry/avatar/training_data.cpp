@@ -268,23 +268,11 @@ void make_rig_proxy(CanonicalBody& c, const std::string& where) {
     joint.inverse_bind.topRightCorner<3, 1>() = -position[j];
     proxy.joints.push_back(joint);
   }
-  for (size_t v = 0; v < rig.weights.vertex_count(); ++v) {
-    std::vector<std::pair<int, double>> merged;
-    for (uint32_t k = rig.weights.offsets[v]; k < rig.weights.offsets[v + 1]; ++k) {
-      const int j = owner[size_t(rig.weights.joints[k])];
-      auto it = std::find_if(merged.begin(), merged.end(), [&](const auto& e) { return e.first == j; });
-      if (it == merged.end())
-        merged.emplace_back(j, rig.weights.weights[k]);
-      else
-        it->second += rig.weights.weights[k];
-    }
-    std::sort(merged.begin(), merged.end());
-    for (const auto& [j, w] : merged) {
-      proxy.weights.joints.push_back(j);
-      proxy.weights.weights.push_back(w);
-    }
-    proxy.weights.offsets.push_back(uint32_t(proxy.weights.joints.size()));
-  }
+  Eigen::MatrixXd moved = Eigen::MatrixXd::Zero(Eigen::Index(rig.vertex_count()), Eigen::Index(J));
+  for (size_t v = 0; v < rig.weights.vertex_count(); ++v)
+    for (uint32_t k = rig.weights.offsets[v]; k < rig.weights.offsets[v + 1]; ++k)
+      moved(Eigen::Index(v), owner[size_t(rig.weights.joints[k])]) += rig.weights.weights[k];
+  proxy.weights = SkinningWeights::from_dense(moved);
   proxy.part_labels =
       rig.part_labels.size() == rig.vertex_count() ? rig.part_labels : part_labels_from_weights(proxy);
   proxy.validate();
