@@ -44,7 +44,7 @@ AvatarMotion load_avatar_motion(const LoadedAvatar& avatar, const AvatarMotionRe
   for (auto& f : m.frames) f.betas = avatar.body.canonical_pose.betas;
   // A rig's poses move its root in metres of the rig: a motion of the skeleton travels as far
   // scaled to the rig's bone lengths (as synth makes a rig subject's poses).
-  if (!r.file.empty() && avatar.body.rig_driven())
+  if (!r.file.empty() && avatar.body.rig_driven() && !r.own_poses)
     for (auto& f : m.frames) f.transl *= avatar.body.rig_translation_scale;
   if (r.fps > 0 && std::abs(r.fps - m.fps) > 1e-9 && m.frames.size() > 1) m = resample(m, r.fps);
   if (r.fps > 0) m.fps = r.fps;

@@ -34,6 +34,10 @@ struct AvatarMotionRequest {
   double fallback_fps = 30;    // the rate of a file that does not say
   size_t first = 0;            // frames [first, last) of the resampled motion
   std::optional<size_t> last;  // empty: to the end
+  // The file holds a rig avatar's own poses (its subject's poses/fNNNN.json: `transl` in metres of
+  // the rig), not a motion made on the SMPL-X skeleton: `transl` is kept as it is instead of being
+  // scaled to the rig's bone lengths. No effect on SMPL-X-layout avatars (the scale is 1).
+  bool own_poses = false;
 };
 
 struct AvatarMotion {

@@ -71,6 +71,7 @@ AnimateReport animate_avatar(ocl::Context& ctx, const AnimateRequest& r, std::os
   AvatarMotionRequest mr;
   mr.file = r.motion;
   mr.up = r.motion_up;
+  mr.own_poses = r.own_poses;
   mr.fps = r.fps;
   mr.first = r.first;
   mr.last = r.last;

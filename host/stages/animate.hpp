@@ -33,8 +33,9 @@ namespace ctrlavatar::geometry {
 struct AnimateRequest {
   std::filesystem::path avatar, motion, out;
   std::optional<UpAxis> motion_up;
-  double fps = 30.0;  // resample to this rate
-  size_t first = 0;   // frames [first, last) of the resampled motion
+  bool own_poses = false;  // the motion is a rig avatar's own poses (AvatarMotionRequest::own_poses)
+  double fps = 30.0;       // resample to this rate
+  size_t first = 0;        // frames [first, last) of the resampled motion
   std::optional<size_t> last;
   std::vector<std::string> views{"front"};  // front, back, left, right
   int resolution = 512;                     // square images

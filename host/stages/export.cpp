@@ -718,6 +718,7 @@ ExportReport export_avatar_glb(ocl::Context& ctx, const ExportRequest& r) {
   AvatarMotionRequest mr;
   mr.file = r.motion;
   mr.up = r.motion_up;
+  mr.own_poses = r.own_poses;
   mr.fallback_fps = r.fps;
   const AvatarMotion motion = load_avatar_motion(a, mr);
   BodyExport b = prepare_avatar_export(ctx, a, motion.motion, r);

@@ -58,6 +58,8 @@ struct ExportRequest {
   double fps = 30.0;                // when the motion does not say
   MorphCompressionOptions morph;    // K ≤ 8, the tolerances
   std::filesystem::path out;        // the .glb (empty: build only, write nothing)
+  // An avatar's motion is its rig's own poses (AvatarMotionRequest::own_poses).
+  bool own_poses = false;
   // Test hook standing in for the IDN: rest-frame offsets added to the runtime's frame before
   // skinning (frame index, rest vertices) → V × 3. Empty: none.
   std::function<Vertices(size_t, const Vertices&)> synthetic_offsets;

@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "geometry/avatar/avatar_folder.hpp"
+#include "geometry/avatar/avatar_motion.hpp"
 #include "geometry/avatar/body_prior.hpp"
 #include "geometry/avatar/occupancy_accuracy.hpp"
 #include "geometry/avatar/geometry_step.hpp"
@@ -561,12 +562,32 @@ TEST(TrainGeometryRig, AMakeHumanSubjectTrainsAndItsAvatarStandsAlone) {
   r.config = dir / "tiny.json";
   train_geometry(ctx, r, log);
   fs::rename(dir / "avatar", dir / "moved");
+  // A pose of the subject, with the root moved so that the translation is large enough to tell
+  // a scaled one from the rig's own.
+  {
+    std::ifstream in(dir / "subject" / "poses" / "f0001.json");
+    nlohmann::json pose = nlohmann::json::parse(in);
+    pose["transl"] = {0.3, -0.2, 0.5};
+    std::ofstream(dir / "own_pose.json") << pose.dump();
+  }
   fs::remove_all(dir / "subject");
   LoadedAvatar a = load_avatar(ctx, dir / "moved", true);
   EXPECT_EQ(a.manifest.body_type, "gltf");
   EXPECT_TRUE(fs::exists(dir / "moved" / a.manifest.body_joint_map));
   EXPECT_TRUE(a.body.rig_driven());
   EXPECT_GT(a.canonical.vertex_count(), 100u);
+
+  // A motion made on the SMPL-X skeleton travels scaled to the rig's bone lengths; the rig's own
+  // poses (--own-poses) keep their metres.
+  EXPECT_GT(std::abs(a.body.rig_translation_scale - 1.0), 0.01) << "the scale would not tell the two apart";
+  AvatarMotionRequest mr;
+  mr.file = dir / "own_pose.json";
+  mr.up = UpAxis::Y;
+  const Eigen::Vector3d skeleton_motion = load_avatar_motion(a, mr).motion.frames.at(0).transl;
+  mr.own_poses = true;
+  const Eigen::Vector3d own_pose = load_avatar_motion(a, mr).motion.frames.at(0).transl;
+  EXPECT_LT((own_pose - Eigen::Vector3d(0.3, -0.2, 0.5)).norm(), 1e-12) << own_pose.transpose();
+  EXPECT_LT((skeleton_motion - a.body.rig_translation_scale * own_pose).norm(), 1e-12);
   fs::remove(dir / "moved" / a.manifest.body_joint_map);
   test::expect_load_error([&] { load_avatar(ctx, dir / "moved"); }, "avatar.json", "body.joint_map",
                           "does not exist");
