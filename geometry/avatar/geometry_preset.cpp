@@ -112,6 +112,7 @@ json GeometryPreset::to_json() const {
   // Written only when set, so the presets and avatars from before the key keep their hashes.
   if (extraction.decimate_to > 0) j["extraction"]["decimate_to"] = extraction.decimate_to;
   if (extraction.hands != "field") j["extraction"]["hands"] = extraction.hands;
+  if (fusion_frequencies != 4) j["networks"]["fusion_frequencies"] = fusion_frequencies;
   return j;
 }
 
@@ -123,6 +124,11 @@ GeometryPreset GeometryPreset::from_json(const json& j, const std::string& file)
   {
     const json& n = top.get("networks");
     Fields nets(n, file, "networks");
+    if (n.is_object() && n.contains("fusion_frequencies")) {
+      p.fusion_frequencies = nets.count("fusion_frequencies", 16);
+      if (p.fusion_frequencies == 0)
+        throw LoadError(file, "networks.fusion_frequencies", "must be at least 1");
+    }
     for (const char* key : {"skinning", "occupancy", "f_cond", "f_delta"}) {
       try {
         (void)nn::MlpConfig::from_json(nets.get(key));
@@ -134,6 +140,7 @@ GeometryPreset GeometryPreset::from_json(const json& j, const std::string& file)
     }
     nets.done();
     p.networks = n;
+    p.networks.erase("fusion_frequencies");
   }
   {
     Fields s(top.get("sampling"), file, "sampling");
@@ -234,6 +241,7 @@ AvatarConfig GeometryPreset::avatar_config(const nn::KinematicTree& tree, bool i
   c.occupancy = nn::MlpConfig::from_json(networks.at("occupancy"));
   c.f_cond = nn::MlpConfig::from_json(networks.at("f_cond"));
   c.f_delta = nn::MlpConfig::from_json(networks.at("f_delta"));
+  c.fusion_frequencies = fusion_frequencies;
   c.idn = idn;
   c.validate(tree);
   return c;

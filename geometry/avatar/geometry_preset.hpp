@@ -50,6 +50,10 @@ struct PriorSettings {
 struct GeometryPreset {
   std::string name, description;
   nlohmann::json networks;  // {"skinning", "occupancy", "f_cond", "f_delta"}: nn::MlpConfig JSON
+  // Optional "networks.fusion_frequencies": L of the IDN's PE_L(x_c) (AvatarConfig; f_cond's output
+  // is 3·(1 + 2L) wide and f_delta's input twice that). Absent = 4, the reference's, and not written
+  // then, so presets and avatars from before the key keep their hashes.
+  size_t fusion_frequencies = 4;
   SamplingSettings sampling;
   size_t pools = 1;
   FrameSettings frame;

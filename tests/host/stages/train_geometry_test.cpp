@@ -163,6 +163,33 @@ TEST(GeometryPresets, ShippedPresetsParseRoundTripAndRefuseBadKeys) {
   j["frame"]["body_surface_vertices"] = -3;
   test::expect_load_error([&] { GeometryPreset::from_json(j, "bad.json"); }, "bad.json",
                           "frame.body_surface_vertices", "non-negative integer");
+  // networks.fusion_frequencies: absent is the reference's 4 and is not written back; set, it
+  // reaches the avatar's config, and the networks around the fusion must have its widths.
+  EXPECT_EQ(geometry_preset("cpu").fusion_frequencies, 4u);
+  EXPECT_FALSE(geometry_preset("cpu").to_json()["networks"].contains("fusion_frequencies"));
+  j = geometry_preset("cpu").to_json();
+  j["networks"]["fusion_frequencies"] = 4u;
+  EXPECT_EQ(GeometryPreset::from_json(j, "same.json").hash(), geometry_preset("cpu").hash());
+  j["networks"]["fusion_frequencies"] = 7u;
+  try {
+    GeometryPreset::from_json(j, "wide.json").avatar_config(nn::KinematicTree::smplx(), true);
+    ADD_FAILURE() << "fusion_frequencies 7 with f_cond 27 wide was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("f_cond maps 73 -> 27, needs 73 -> 45"), std::string::npos)
+        << e.what();
+  }
+  j["networks"]["f_cond"]["output"] = 45u;
+  j["networks"]["f_delta"]["input"] = 90u;
+  const GeometryPreset wide = GeometryPreset::from_json(j, "wide.json");
+  EXPECT_EQ(wide.avatar_config(nn::KinematicTree::smplx(), true).fusion_frequencies, 7u);
+  EXPECT_EQ(GeometryPreset::from_json(wide.to_json(), "round trip").hash(), wide.hash());
+  EXPECT_NE(wide.hash(), geometry_preset("cpu").hash());
+  j["networks"]["fusion_frequencies"] = 0u;
+  test::expect_load_error([&] { GeometryPreset::from_json(j, "bad.json"); }, "bad.json",
+                          "networks.fusion_frequencies", "at least 1");
+  j["networks"]["fusion_frequencies"] = "many";
+  test::expect_load_error([&] { GeometryPreset::from_json(j, "bad.json"); }, "bad.json",
+                          "networks.fusion_frequencies", "non-negative integer");
   EXPECT_THROW(geometry_preset("gpu"), std::invalid_argument);
 }
 
