@@ -44,10 +44,7 @@ Run add_animate(CLI::App& cmd) {
       ->required();
   add_up_axis_option(cmd, "--motion-up", r.motion_up,
                      "the capture frame of a motion that does not say (.npy): Y or Z");
-  cmd.add_flag("--own-poses", r.own_poses,
-               "the motion is a rig avatar's own poses (its subject's poses/fNNNN.json, transl in metres of "
-               "the rig): transl is not scaled by the ratio of bone lengths, as it is for a motion made on "
-               "the SMPL-X skeleton");
+  add_own_poses_flag(cmd, r.own_poses, "a glTF-rig avatar");
   cmd.add_option("--fps", r.fps, "resample the motion to this rate (default 30)")->check(CLI::PositiveNumber);
   cmd.add_option("--frames", o->frames, "A:B: frames [A, B) of the resampled motion (default: all)");
   cmd.add_option("--out", r.out, "the output folder (default ./animation)");

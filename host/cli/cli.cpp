@@ -69,6 +69,15 @@ CLI::Option* add_up_axis_option(CLI::App& command, const std::string& names,
       ->type_name("Y|Z");
 }
 
+CLI::Option* add_own_poses_flag(CLI::App& command, bool& own_poses, const std::string& context) {
+  return command.add_flag(
+      "--own-poses", own_poses,
+      context +
+          ": the motion is the rig's own poses (a glTF subject's poses/fNNNN.json, transl in "
+          "metres of the rig): transl is not scaled by the ratio of bone lengths, as it is for "
+          "a motion made on another skeleton");
+}
+
 CLI::Option* add_image_size_option(CLI::App& command, const std::string& names, int& width, int& height,
                                    const std::string& help) {
   const CLI::Validator size(

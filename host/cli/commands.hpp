@@ -59,6 +59,9 @@ Run add_edit_texture(CLI::App& command);
 // Shared option types: an up axis (Y or Z, either case; empty: not given) and an image size (WxH).
 CLI::Option* add_up_axis_option(CLI::App& command, const std::string& names,
                                 std::optional<geometry::UpAxis>& up, const std::string& help);
+// --own-poses: the motion is a glTF rig's own poses (its subject's poses/fNNNN.json), so its transl is
+// not scaled by the ratio of bone lengths. `context` starts the help (what the flag applies to).
+CLI::Option* add_own_poses_flag(CLI::App& command, bool& own_poses, const std::string& context);
 CLI::Option* add_image_size_option(CLI::App& command, const std::string& names, int& width, int& height,
                                    const std::string& help);
 

@@ -32,10 +32,7 @@ Run add_export(CLI::App& cmd) {
                  "(default: the rest pose)");
   add_up_axis_option(cmd, "--motion-up", r.motion_up,
                      "the capture frame of a motion that does not say (.npy): Y or Z");
-  cmd.add_flag("--own-poses", r.own_poses,
-               "the motion is a rig avatar's own poses (its subject's poses/fNNNN.json, transl in metres of "
-               "the rig): transl is not scaled by the ratio of bone lengths, as it is for a motion made on "
-               "the SMPL-X skeleton");
+  add_own_poses_flag(cmd, r.own_poses, "a glTF-rig avatar");
   cmd.add_option("--max-vertices", r.max_vertices,
                  "decimate to at most this many vertices for real-time use (default: keep all)");
   cmd.add_option("--fps", r.fps, "frames per second when the motion does not say (default 30)")

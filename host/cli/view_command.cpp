@@ -32,11 +32,7 @@ Run add_view(CLI::App& cmd) {
   cmd.add_option("--time", r.animation_time, "glTF bodies: seconds into their first animation");
   cmd.add_option("--skin", r.skin, "glTF: which skin, by name (default: the first)");
   cmd.add_option("--map", r.joint_map, "glTF + motion: the SMPL-X to rig joint map (joints.json)");
-  cmd.add_flag(
-      "--own-poses", o->own_poses,
-      "glTF + motion: the motion is this rig's own poses (a glTF subject's poses/fNNNN.json, transl in "
-      "metres of the rig): "
-      "transl is not scaled by the ratio of bone lengths, as it is for a motion made on another skeleton");
+  add_own_poses_flag(cmd, o->own_poses, "glTF + motion");
   cmd.add_option("--out,--png", o->out, "where to write the picture (.png)")->required();
   add_image_size_option(cmd, "--size", r.image.width, r.image.height,
                         "width x height of the picture (default 800x600)");
