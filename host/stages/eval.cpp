@@ -261,6 +261,51 @@ geometry::Vertices fold_points(const TriangleMesh& scan, const geometry::PosedBo
   return out;
 }
 
+// The canonical side of EvalFrame::idn_pose_offset_mm for one avatar with an IDN: its canonical
+// vertices near the fold joints in the canonical pose and their x_c at the canonical pose's condition.
+struct PoseOffsetReference {
+  std::vector<size_t> vertices;
+  std::vector<float> rest;  // x_c(rest), V × 3
+};
+
+PoseOffsetReference pose_offset_reference(ocl::Context& ctx, geometry::AvatarPoser& poser,
+                                          geometry::LoadedAvatar& a) {
+  PoseOffsetReference ref;
+  const auto& names = geometry::smplx_joint_names();
+  const geometry::Matrices4 world = a.body.joint_worlds(a.body.canonical_pose);
+  std::vector<Eigen::Vector3d> joints;
+  for (const char* name : kFoldJoints) {
+    const size_t j = static_cast<size_t>(std::find(names.begin(), names.end(), name) - names.begin());
+    if (j < world.size()) joints.push_back(world[j].block<3, 1>(0, 3));
+  }
+  const std::vector<float>& x = a.canonical.positions;
+  for (size_t v = 0; v < a.canonical.vertex_count(); ++v) {
+    const Eigen::Vector3d p(x[3 * v], x[3 * v + 1], x[3 * v + 2]);
+    for (const auto& c : joints)
+      if ((p - c).norm() < kFoldRadius) {
+        ref.vertices.push_back(v);
+        break;
+      }
+  }
+  ref.rest = poser
+                 .pose(ctx, *a.model, x, geometry::frame_condition(a.body.canonical_pose),
+                       a.body.relative_bones(a.body.canonical_pose))
+                 .canonical;
+  return ref;
+}
+
+double pose_offset_mm(const PoseOffsetReference& ref, const std::vector<float>& canonical) {
+  if (ref.vertices.empty()) return kNaN;
+  double sum = 0;
+  for (size_t v : ref.vertices) {
+    double d2 = 0;
+    for (size_t a = 0; a < 3; ++a)
+      d2 += std::pow(double(canonical[3 * v + a]) - double(ref.rest[3 * v + a]), 2);
+    sum += std::sqrt(d2);
+  }
+  return 1000 * sum / double(ref.vertices.size());
+}
+
 double fold_distance_mm(const geometry::Vertices& points, const TriangleMesh& posed) {
   if (points.rows() == 0) return kNaN;
   const auto d = geometry::distance_to_mesh(points, geometry::mesh_vertices(posed),
@@ -406,6 +451,9 @@ EvalReport evaluate_avatar(ocl::Context& ctx, const EvalRequest& r, std::ostream
   with_delta.bypass_delta = false;
   without_delta.bypass_delta = true;
   geometry::AvatarPoser poser(ctx, with_delta), bypass(ctx, without_delta);
+  std::optional<PoseOffsetReference> avatar_offsets, baseline_offsets;
+  if (avatar.config.idn) avatar_offsets = pose_offset_reference(ctx, poser, avatar);
+  if (baseline && baseline->config.idn) baseline_offsets = pose_offset_reference(ctx, poser, *baseline);
 
   auto add_row = [&](const std::string& name) -> EvalRow& {
     rep.rows.push_back(EvalRow{});
@@ -448,7 +496,8 @@ EvalReport evaluate_avatar(ocl::Context& ctx, const EvalRequest& r, std::ostream
                << format_number(row.frames.back().fold_mm, "%.2f") << " mm" << std::endl;
     };
     auto pose = [&](geometry::AvatarPoser& p, geometry::LoadedAvatar& av, const std::vector<float>& cond,
-                    std::vector<std::uint8_t>* labels_out, TriangleMesh* mesh_out) {
+                    std::vector<std::uint8_t>* labels_out, TriangleMesh* mesh_out,
+                    const std::optional<PoseOffsetReference>& offsets) {
       TriangleMesh posed;
       posed.triangles = av.canonical.triangles;
       geometry::PosedAvatar out =
@@ -456,11 +505,13 @@ EvalReport evaluate_avatar(ocl::Context& ctx, const EvalRequest& r, std::ostream
       posed.positions = std::move(out.posed);
       rep.rows[row_index].posing.push_back(posing_of(f.name, out.report));
       measure(posed, labels_out);
+      if (offsets)
+        rep.rows[row_index - 1].frames.back().idn_pose_offset_mm = pose_offset_mm(*offsets, out.canonical);
       if (mesh_out) *mesh_out = std::move(posed);
     };
-    pose(poser, avatar, condition, &avatar_labels, &avatar_posed);
-    pose(bypass, avatar, condition, nullptr, nullptr);
-    if (baseline) pose(poser, *baseline, condition, nullptr, nullptr);
+    pose(poser, avatar, condition, &avatar_labels, &avatar_posed, avatar_offsets);
+    pose(bypass, avatar, condition, nullptr, nullptr, std::nullopt);
+    if (baseline) pose(poser, *baseline, condition, nullptr, nullptr, baseline_offsets);
     if (oracle_rest) {
       TriangleMesh posed;
       posed.triangles = oracle_rest->triangles;
@@ -472,7 +523,7 @@ EvalReport evaluate_avatar(ocl::Context& ctx, const EvalRequest& r, std::ostream
     if (expression_row) {
       geometry::SmplxPose neutral = f.pose;
       neutral.expression.setZero();
-      pose(poser, avatar, geometry::frame_condition(neutral), nullptr, nullptr);
+      pose(poser, avatar, geometry::frame_condition(neutral), nullptr, nullptr, avatar_offsets);
     }
     if (!r.images.empty()) {
       const fs::path png = r.images / (f.name + ".png");
@@ -487,6 +538,10 @@ EvalReport evaluate_avatar(ocl::Context& ctx, const EvalRequest& r, std::ostream
     for (const auto& f : row.frames)
       if (std::isfinite(f.fold_mm)) sum += f.fold_mm, ++n;
     row.fold_mm = n > 0 ? sum / double(n) : kNaN;
+    sum = 0, n = 0;
+    for (const auto& f : row.frames)
+      if (std::isfinite(f.idn_pose_offset_mm)) sum += f.idn_pose_offset_mm, ++n;
+    row.idn_pose_offset_mm = n > 0 ? sum / double(n) : kNaN;
   }
 
   // metrics.json: one object per row of the same shape, then the posing reports.
@@ -505,11 +560,12 @@ EvalReport evaluate_avatar(ocl::Context& ctx, const EvalRequest& r, std::ostream
     for (const auto& f : row.frames) {
       json o = parts_json(f.parts);
       o["frame"] = f.frame;
-      o["folds"] = {{"mean_mm", number(f.fold_mm)}};
+      o["folds"] = {{"mean_mm", number(f.fold_mm)}, {"idn_pose_offset_mm", number(f.idn_pose_offset_mm)}};
       fr.push_back(o);
     }
     json mean = parts_json(row.mean);
-    mean["folds"] = {{"mean_mm", number(row.fold_mm)}};
+    mean["folds"] = {{"mean_mm", number(row.fold_mm)},
+                     {"idn_pose_offset_mm", number(row.idn_pose_offset_mm)}};
     rows.push_back({{"name", row.name}, {"frames", fr}, {"mean", mean}});
   }
   j["rows"] = rows;
@@ -525,6 +581,7 @@ EvalReport evaluate_avatar(ocl::Context& ctx, const EvalRequest& r, std::ostream
   fold["below_baseline"] = base && av && std::isfinite(av->fold_mm) && std::isfinite(base->fold_mm)
                                ? json(av->fold_mm < base->fold_mm)
                                : json(nullptr);
+  fold["avatar_idn_pose_offset_mm"] = av ? number(av->idn_pose_offset_mm) : json(nullptr);
   j["folds"] = fold;
   json canonical = json::object();
   for (const auto& [name, c] : rep.canonical) canonical[name] = c.to_json();
@@ -577,6 +634,9 @@ EvalReport evaluate_avatar(ocl::Context& ctx, const EvalRequest& r, std::ostream
     if (oracle && av && std::isfinite(av->fold_mm) && std::isfinite(oracle->fold_mm) && oracle->fold_mm > 0)
       fl += "; the avatar removes " + format_number(100 * (1 - av->fold_mm / oracle->fold_mm), "%.0f") +
             "% of what LBS leaves (the oracle's)";
+    if (av && std::isfinite(av->idn_pose_offset_mm))
+      fl += "; the IDN's offset there moves " + format_number(av->idn_pose_offset_mm, "%.2f") +
+            " mm with the pose (from the canonical pose's)";
     t += fl + "\n";
   }
   for (const auto& [name, c] : rep.canonical)

@@ -25,6 +25,7 @@
 // temporary name, and per frame a PNG  avatar | scan | avatar coloured by its distance to the scan
 // (blue 0 → green → red at colour_max_mm and beyond), front view, one scale for the three panels.
 #include <array>
+#include <limits>
 #include <filesystem>
 #include <string>
 #include <vector>
@@ -68,10 +69,16 @@ using EvalParts = std::array<EvalPart, 3>;  // in kEvalParts order
 constexpr double kFoldRadius = 0.1;  // metres
 constexpr std::array<const char*, 4> kFoldJoints = {"left_elbow", "right_elbow", "left_knee", "right_knee"};
 
+// How far the IDN's offset moves with the pose in the fold region, for the rows posed through an
+// IDN (avatar, expression_off, a baseline trained with one): the mean over the canonical vertices
+// within kFoldRadius of the fold joints in the canonical pose of ‖x_c(f) − x_c(rest)‖ in mm, x_c(rest)
+// being IDN⁻¹ at the canonical pose's condition. The folds of a frame are what this part must carry
+// (synth.json's LBS-unexplained mm near each joint); NaN for the other rows.
 struct EvalFrame {
   std::string frame;
   EvalParts parts;
   double fold_mm = 0;  // NaN: no scan vertex in the fold region
+  double idn_pose_offset_mm = std::numeric_limits<double>::quiet_NaN();
 };
 
 // The posing report of one frame (avatar, idn_off, baseline; not the oracle).
@@ -88,8 +95,9 @@ struct EvalRow {
   std::string name;  // "avatar", "idn_off", "baseline", "oracle", "expression_off"
   std::vector<EvalFrame> frames;
   EvalParts mean;
-  double fold_mm = 0;              // mean over the frames that have a fold region
-  std::vector<EvalPosing> posing;  // per frame; empty for the oracle
+  double fold_mm = 0;  // mean over the frames that have a fold region
+  double idn_pose_offset_mm = std::numeric_limits<double>::quiet_NaN();  // mean over the frames
+  std::vector<EvalPosing> posing;                                        // per frame; empty for the oracle
 };
 
 struct EvalReport {

@@ -28,9 +28,9 @@ ctrlavatar_add_test(test_eval eval_test.cpp)
 # edit-texture: a painted square follows new poses, the rest stays (< 60 s).
 ctrlavatar_add_test(test_edit_texture edit_texture_test.cpp)
 ctrlavatar_uses_cli(test_edit_texture)
-# The geometry stage learns: 600 steps of the cpu networks on a 2-frame clothed subject reach the
-# measured held-out accuracy, far above the body prior alone (~42 s on 2 idle cores). PoCL trains on
-# every core, so the test takes both of CI's slots: beside another test it ran 61–69 s, over issue
-# 16's 60 s of CI time.
+# The geometry stage learns: 300 steps of the cpu networks (occupancy PE6) on a 2-frame clothed
+# subject reach the measured held-out accuracy, far above the body prior alone (~35–45 s). PoCL
+# trains on every core, so the test takes both of CI's slots: beside another test the 600-step
+# version ran 61–69 s, over issue 16's 60 s of CI time.
 ctrlavatar_add_test(test_geometry_accuracy geometry_accuracy_test.cpp)
 set_tests_properties(test_geometry_accuracy PROPERTIES PROCESSORS 2)

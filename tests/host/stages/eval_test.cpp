@@ -10,10 +10,14 @@
 #include <sstream>
 
 #include "geometry/avatar/avatar_folder.hpp"
+#include "geometry/avatar/avatar_posing.hpp"
+#include "geometry/avatar/frame_posing.hpp"
 #include "geometry/avatar/training_data.hpp"
+#include "geometry/body/smplx_model.hpp"
 #include "geometry/body/smplx_pose.hpp"
 #include "geometry/io/image_io.hpp"
 #include "geometry/io/load_error.hpp"
+#include "geometry/io/ply_io.hpp"
 #include "geometry/mesh/nearest_point.hpp"
 #include "host/base/errors.hpp"
 #include "host/stages/eval.hpp"
@@ -216,6 +220,11 @@ TEST_F(Eval, EveryRowFramePartAndTheJsonShape) {
   EXPECT_DOUBLE_EQ(folds["removed_fraction_of_oracle"].get<double>(),
                    1 - rep.row("avatar")->fold_mm / oracle->fold_mm);
   EXPECT_FALSE(folds["below_baseline"].get<bool>());  // the same avatar: equal, not below
+
+  // The IDN's pose offset is measured only through an IDN (its own test is below).
+  for (size_t i : {1u, 3u})
+    for (const auto& f : j["rows"][i]["frames"])
+      EXPECT_TRUE(f["folds"]["idn_pose_offset_mm"].is_null()) << names[i];
   EXPECT_NE(rep.table.find("folds (garment vertices within 10 cm"), std::string::npos);
 
   // The canonical mesh checks of the avatar and the baseline, in the JSON and the table.
@@ -245,6 +254,91 @@ TEST_F(Eval, EveryRowFramePartAndTheJsonShape) {
       EXPECT_GT(drawn, 200u) << png << " panel " << panel;
     }
   }
+}
+
+// How far the IDN's offset moves with the pose in the fold region (EvalFrame::idn_pose_offset_mm).
+// The 3-step avatar's own mesh is a blob far from the elbows and knees, so this copy of it takes the
+// canonical body as its canonical mesh: the same networks, vertices in the fold region. Only the rows
+// posed through the IDN have the number, and it is what IDN⁻¹ at the frame's and at the canonical
+// pose's condition give, by a direct computation here.
+TEST_F(Eval, TheIdnPoseOffsetInTheFoldRegionIsIdnInverseAtTheFrameLessAtRest) {
+  auto& ctx = test::context();
+  fs::copy(*dir_ / "avatar", *dir_ / "avatar-on-body", fs::copy_options::recursive);
+  LoadedAvatar a = load_avatar(ctx, *dir_ / "avatar-on-body", true);
+  TriangleMesh body;
+  body.positions = a.body.canonical_vertices;
+  for (Eigen::Index f = 0; f < a.body.shaped.triangles.rows(); ++f)
+    for (int k = 0; k < 3; ++k) body.triangles.push_back(std::uint32_t(a.body.shaped.triangles(f, k)));
+  write_ply(*dir_ / "avatar-on-body" / a.manifest.canonical_mesh, body);
+  a = load_avatar(ctx, *dir_ / "avatar-on-body", true);
+  ASSERT_EQ(a.canonical.vertex_count(), body.vertex_count());
+
+  EvalRequest r = request();
+  r.avatar = *dir_ / "avatar-on-body";
+  r.baseline = *dir_ / "avatar-on-body";
+  r.metrics.volume_samples = 0;
+  r.out = *dir_ / "on-body" / "metrics.json";
+  std::ostringstream log;
+  const EvalReport rep = evaluate_avatar(ctx, r, log);
+  std::ifstream in(r.out);
+  const nlohmann::json j = nlohmann::json::parse(in);
+  const std::vector<std::string> names = {"avatar", "idn_off", "baseline", "oracle", "expression_off"};
+  ASSERT_EQ(j["rows"].size(), names.size());
+  for (size_t i = 0; i < names.size(); ++i) {
+    ASSERT_EQ(j["rows"][i]["name"], names[i]);
+    const bool through_idn = names[i] == "avatar" || names[i] == "baseline" || names[i] == "expression_off";
+    for (const auto& f : j["rows"][i]["frames"])
+      EXPECT_EQ(f["folds"]["idn_pose_offset_mm"].is_number(), through_idn) << names[i];
+  }
+  const auto& avatar_json = j["rows"][0];
+  EXPECT_EQ(j["folds"]["avatar_idn_pose_offset_mm"].get<double>(),
+            avatar_json["mean"]["folds"]["idn_pose_offset_mm"].get<double>());
+  EXPECT_EQ(j["rows"][2]["mean"]["folds"]["idn_pose_offset_mm"].get<double>(),
+            avatar_json["mean"]["folds"]["idn_pose_offset_mm"].get<double>());  // the same avatar
+  EXPECT_NE(rep.table.find("the IDN's offset there moves"), std::string::npos);
+
+  const TrainingSubject s = prepare_training_subject(*dir_ / "subject");
+  const Matrices4 world = a.body.joint_worlds(a.body.canonical_pose);
+  std::vector<Eigen::Vector3d> joints;
+  for (const char* name : kFoldJoints)
+    for (size_t k = 0; k < smplx_joint_names().size(); ++k)
+      if (smplx_joint_names()[k] == name) joints.push_back(world[k].block<3, 1>(0, 3));
+  ASSERT_EQ(joints.size(), 4u);
+  AvatarPoser poser(ctx);
+  const std::vector<float>& x = a.canonical.positions;
+  const std::vector<float> rest = poser
+                                      .pose(ctx, *a.model, x, frame_condition(a.body.canonical_pose),
+                                            a.body.relative_bones(a.body.canonical_pose))
+                                      .canonical;
+  double mean = 0;
+  for (const auto& fj : avatar_json["frames"]) {
+    const TrainingFrame* frame = nullptr;
+    for (const auto* list : {&s.train, &s.test})
+      for (const auto& t : *list)
+        if (t.name == fj["frame"].get<std::string>()) frame = &t;
+    ASSERT_NE(frame, nullptr);
+    const std::vector<float> at =
+        poser.pose(ctx, *a.model, x, frame_condition(frame->pose), a.body.relative_bones(frame->pose))
+            .canonical;
+    double sum = 0;
+    size_t n = 0;
+    for (size_t v = 0; v < a.canonical.vertex_count(); ++v) {
+      const Eigen::Vector3d p(x[3 * v], x[3 * v + 1], x[3 * v + 2]);
+      bool near = false;
+      for (const auto& c : joints) near = near || (p - c).norm() < kFoldRadius;
+      if (!near) continue;
+      sum += Eigen::Vector3d(at[3 * v] - rest[3 * v], at[3 * v + 1] - rest[3 * v + 1],
+                             at[3 * v + 2] - rest[3 * v + 2])
+                 .norm();
+      ++n;
+    }
+    ASSERT_GT(n, 100u);
+    const double want = 1000 * sum / double(n);
+    EXPECT_GT(want, 1e-3) << "the tiny avatar's IDN does not move with the pose: the check could not fail";
+    EXPECT_NEAR(fj["folds"]["idn_pose_offset_mm"].get<double>(), want, 1e-6 + 1e-6 * want) << fj["frame"];
+    mean += want / double(avatar_json["frames"].size());
+  }
+  EXPECT_NEAR(avatar_json["mean"]["folds"]["idn_pose_offset_mm"].get<double>(), mean, 1e-6 + 1e-6 * mean);
 }
 
 TEST_F(Eval, NoOracleWithoutGroundTruthAndBadRequestsAreRefused) {

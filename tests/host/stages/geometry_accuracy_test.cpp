@@ -1,15 +1,19 @@
 // The geometry stage learns: a small clothed synthetic subject (2 frames of the tiny synth preset,
-// procedural garments), the shipped `cpu` networks, initial bones and body prior, a fixed budget of
-// 600 steps of 800 points; the balanced inside/outside accuracy on held-out points within 1 cm of
-// the scans (points the training never saw, drawn with their own seeds) must reach issue 16's 0.85 —
-// far above what the body prior alone gives (0.629 after one step), so the check fails when
-// training stops working.
+// procedural garments), the shipped `cpu` networks, initial bones and body prior with one change —
+// the occupancy field's encoding has 6 frequencies instead of 4 —, a fixed budget of 300 steps of
+// 800 points; the balanced inside/outside accuracy on held-out points within 1 cm of the scans
+// (points the training never saw, drawn with their own seeds) must reach issue 16's 0.85 — far
+// above what the body prior alone gives (0.629 after one step), so the check fails when training
+// stops working.
 //
-// Measured (2-vCPU AMD EPYC, PoCL 3.1, the `cpu` preset's 4 nearest initial bones): 0.8534 after 600
-// steps in 42.6 s through the CLI on an idle machine (200 steps: 0.822 in 21 s; 400: 0.841 in 33 s;
-// 800: 0.853 in 49 s). With the reference's part lists of initial bones 200 steps gave 0.802 in 31 s
-// and 600 steps 0.837 (docs/geometry-stage.md). The margin is thin: training is deterministic on
-// one machine, but another CPU's rounding may move it by a few thousandths.
+// Why PE₆: the 2-vCPU AMD EPYC of 2026-12-18 trains ~1.5× slower than the one of the day before,
+// and the shipped networks' 600 steps (0.8534) took 56.8 s in a fresh-clone CI run and 60–68 s
+// alone, over the issue's 60 s of CI time. Through the CLI on that machine (training loop only):
+// PE₄ 600 steps 0.853 in 48 s; PE₆ 300 steps 0.859 in 35 s, 350 0.859, 400 0.864 in 40 s; PE₆ with
+// 2 initial bones, 400 steps 0.862; PE₄ with 2 initial bones, 600 steps 0.848. On the demo subject
+// PE₆ also raised the held-out accuracy (0.905 → 0.924) but lowered NC (0.956 → 0.937), so the
+// shipped preset keeps PE₄ (docs/geometry-stage.md "What stops the fold criterion"). Training is
+// deterministic on one machine; another CPU's rounding may move the result by a few thousandths.
 #include <gtest/gtest.h>
 
 #include <cstdio>
@@ -33,6 +37,7 @@ nlohmann::json budget_preset(size_t steps) {
   p["name"] = "test-accuracy";
   p["training"]["steps"] = steps;
   p["training"]["points_per_step"] = 800;
+  p["networks"]["occupancy"]["encoding"]["frequencies"] = 6;
   p["training"]["warmup_steps"] = 20;
   p["training"]["checkpoint_every"] = steps;
   p["training"]["log_every"] = 20;
@@ -66,8 +71,8 @@ TEST(GeometryAccuracy, TrainingReachesTheMeasuredHeldOutAccuracy) {
                 report.accuracy.value_or(-1), report.accuracy_points, report.seconds);
     return report.accuracy.value_or(0.0);
   };
-  const double trained = train(600);
-  EXPECT_GE(trained, 0.85) << "the measured level for this budget is 0.853 (the body prior alone: 0.629)";
+  const double trained = train(300);
+  EXPECT_GE(trained, 0.85) << "the measured level for this budget is 0.859 (the body prior alone: 0.629)";
 }
 
 }  // namespace
