@@ -172,7 +172,11 @@ LoadedAvatar load_avatar(ocl::Context& ctx, const fs::path& folder, bool require
     if (a.body.shaped.joints[j].name != m.joint_names[j] || a.body.shaped.joints[j].parent != m.parents[j])
       throw LoadError(file, "skeleton.joints[" + std::to_string(j) + "]",
                       "'" + m.joint_names[j] + "' differs from the body's joint");
-  a.config = m.preset.avatar_config(a.body.tree(), m.idn);
+  try {
+    a.config = m.preset.avatar_config(a.body.tree(), m.idn);
+  } catch (const std::invalid_argument& e) {
+    throw LoadError(file, "preset.networks", e.what());
+  }
   a.model = std::make_unique<AvatarModel>(ctx, a.config, a.body.tree());
   if (m.idn && m.preset.extraction.hands == "body") {
     // The canonical mesh's hands are the body's, delta-free: posing leaves them to LBS alone.

@@ -527,6 +527,14 @@ TEST_F(TrainGeometry, AFinishedAvatarHasItsMeshAndLoadsAlone) {
   test::expect_load_error([&] { load_avatar(ctx, *dir_ / "damaged"); }, "avatar.json", "training.steps_done",
                           "non-negative integer");
   j["training"]["steps_done"] = 6;
+  // A preset that hashes right but whose networks do not fit together is refused by name too.
+  nlohmann::json wide = j;
+  wide["preset"]["training"]["steps"] = 6u;
+  wide["preset"]["networks"]["fusion_frequencies"] = 7u;
+  wide["preset_hash"] = GeometryPreset::from_json(wide["preset"], "wide").hash();
+  std::ofstream(*dir_ / "damaged" / "avatar.json") << wide.dump();
+  test::expect_load_error([&] { load_avatar(ctx, *dir_ / "damaged"); }, "avatar.json", "preset.networks",
+                          "f_cond maps 73 -> 27, needs 73 -> 45");
   fs::remove(*dir_ / "damaged" / "checkpoints" / "step-0000006.ckpt");
   j["preset"]["training"]["steps"] = 6;
   std::ofstream(*dir_ / "damaged" / "avatar.json") << j.dump();
