@@ -236,14 +236,20 @@ std::vector<bool> garment_mask(const std::vector<long>& layers, size_t vertices)
 }
 
 // The scan vertices of the fold region (eval.hpp), as rows.
-geometry::Vertices fold_points(const TriangleMesh& scan, const geometry::PosedBody& fit,
-                               const std::vector<bool>& garment) {
+// The fold joints' positions (kFoldJoints) in a pose's joint worlds.
+std::vector<Eigen::Vector3d> fold_joints(const geometry::Matrices4& joint_world) {
   const auto& names = geometry::smplx_joint_names();
   std::vector<Eigen::Vector3d> joints;
   for (const char* name : kFoldJoints) {
     const size_t j = static_cast<size_t>(std::find(names.begin(), names.end(), name) - names.begin());
-    if (j < fit.joint_world.size()) joints.push_back(fit.joint_world[j].block<3, 1>(0, 3));
+    if (j < joint_world.size()) joints.push_back(joint_world[j].block<3, 1>(0, 3));
   }
+  return joints;
+}
+
+geometry::Vertices fold_points(const TriangleMesh& scan, const geometry::PosedBody& fit,
+                               const std::vector<bool>& garment) {
+  const std::vector<Eigen::Vector3d> joints = fold_joints(fit.joint_world);
   std::vector<size_t> pick;
   for (size_t v = 0; v < scan.vertex_count(); ++v) {
     if (!garment.empty() && !garment[v]) continue;
@@ -271,13 +277,7 @@ struct PoseOffsetReference {
 PoseOffsetReference pose_offset_reference(ocl::Context& ctx, geometry::AvatarPoser& poser,
                                           geometry::LoadedAvatar& a) {
   PoseOffsetReference ref;
-  const auto& names = geometry::smplx_joint_names();
-  const geometry::Matrices4 world = a.body.joint_worlds(a.body.canonical_pose);
-  std::vector<Eigen::Vector3d> joints;
-  for (const char* name : kFoldJoints) {
-    const size_t j = static_cast<size_t>(std::find(names.begin(), names.end(), name) - names.begin());
-    if (j < world.size()) joints.push_back(world[j].block<3, 1>(0, 3));
-  }
+  const std::vector<Eigen::Vector3d> joints = fold_joints(a.body.joint_worlds(a.body.canonical_pose));
   const std::vector<float>& x = a.canonical.positions;
   for (size_t v = 0; v < a.canonical.vertex_count(); ++v) {
     const Eigen::Vector3d p(x[3 * v], x[3 * v + 1], x[3 * v + 2]);
