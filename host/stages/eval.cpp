@@ -235,31 +235,33 @@ std::vector<bool> garment_mask(const std::vector<long>& layers, size_t vertices)
   return garment;
 }
 
-// The scan vertices of the fold region (eval.hpp), as rows.
-// The fold joints' positions (kFoldJoints) in a pose's joint worlds.
-std::vector<Eigen::Vector3d> fold_joints(const geometry::Matrices4& joint_world) {
+// The vertices (V × 3 positions) within kFoldRadius of a fold joint (kFoldJoints) of a pose's
+// joint worlds; with a non-empty `keep`, only those it marks.
+std::vector<size_t> fold_region(const std::vector<float>& positions, const geometry::Matrices4& joint_world,
+                                const std::vector<bool>& keep = {}) {
   const auto& names = geometry::smplx_joint_names();
   std::vector<Eigen::Vector3d> joints;
   for (const char* name : kFoldJoints) {
     const size_t j = static_cast<size_t>(std::find(names.begin(), names.end(), name) - names.begin());
     if (j < joint_world.size()) joints.push_back(joint_world[j].block<3, 1>(0, 3));
   }
-  return joints;
-}
-
-geometry::Vertices fold_points(const TriangleMesh& scan, const geometry::PosedBody& fit,
-                               const std::vector<bool>& garment) {
-  const std::vector<Eigen::Vector3d> joints = fold_joints(fit.joint_world);
   std::vector<size_t> pick;
-  for (size_t v = 0; v < scan.vertex_count(); ++v) {
-    if (!garment.empty() && !garment[v]) continue;
-    const Eigen::Vector3d x(scan.positions[3 * v], scan.positions[3 * v + 1], scan.positions[3 * v + 2]);
+  for (size_t v = 0; v < positions.size() / 3; ++v) {
+    if (!keep.empty() && !keep[v]) continue;
+    const Eigen::Vector3d x(positions[3 * v], positions[3 * v + 1], positions[3 * v + 2]);
     for (const auto& c : joints)
       if ((x - c).norm() < kFoldRadius) {
         pick.push_back(v);
         break;
       }
   }
+  return pick;
+}
+
+// The scan vertices of the fold region (eval.hpp), as rows.
+geometry::Vertices fold_points(const TriangleMesh& scan, const geometry::PosedBody& fit,
+                               const std::vector<bool>& garment) {
+  const std::vector<size_t> pick = fold_region(scan.positions, fit.joint_world, garment);
   geometry::Vertices out(static_cast<Eigen::Index>(pick.size()), 3);
   for (size_t i = 0; i < pick.size(); ++i)
     for (int a = 0; a < 3; ++a)
@@ -277,16 +279,8 @@ struct PoseOffsetReference {
 PoseOffsetReference pose_offset_reference(ocl::Context& ctx, geometry::AvatarPoser& poser,
                                           geometry::LoadedAvatar& a) {
   PoseOffsetReference ref;
-  const std::vector<Eigen::Vector3d> joints = fold_joints(a.body.joint_worlds(a.body.canonical_pose));
   const std::vector<float>& x = a.canonical.positions;
-  for (size_t v = 0; v < a.canonical.vertex_count(); ++v) {
-    const Eigen::Vector3d p(x[3 * v], x[3 * v + 1], x[3 * v + 2]);
-    for (const auto& c : joints)
-      if ((p - c).norm() < kFoldRadius) {
-        ref.vertices.push_back(v);
-        break;
-      }
-  }
+  ref.vertices = fold_region(x, a.body.joint_worlds(a.body.canonical_pose));
   ref.rest = poser
                  .pose(ctx, *a.model, x, geometry::frame_condition(a.body.canonical_pose),
                        a.body.relative_bones(a.body.canonical_pose))
@@ -297,12 +291,9 @@ PoseOffsetReference pose_offset_reference(ocl::Context& ctx, geometry::AvatarPos
 double pose_offset_mm(const PoseOffsetReference& ref, const std::vector<float>& canonical) {
   if (ref.vertices.empty()) return kNaN;
   double sum = 0;
-  for (size_t v : ref.vertices) {
-    double d2 = 0;
-    for (size_t a = 0; a < 3; ++a)
-      d2 += std::pow(double(canonical[3 * v + a]) - double(ref.rest[3 * v + a]), 2);
-    sum += std::sqrt(d2);
-  }
+  using Point = Eigen::Map<const Eigen::Vector3f>;
+  for (size_t v : ref.vertices)
+    sum += (Point(&canonical[3 * v]).cast<double>() - Point(&ref.rest[3 * v]).cast<double>()).norm();
   return 1000 * sum / double(ref.vertices.size());
 }
 
@@ -533,15 +524,16 @@ EvalReport evaluate_avatar(ocl::Context& ctx, const EvalRequest& r, std::ostream
   }
   for (auto& row : rep.rows) {
     row.mean = eval_mean(row.frames);
-    double sum = 0;
-    size_t n = 0;
-    for (const auto& f : row.frames)
-      if (std::isfinite(f.fold_mm)) sum += f.fold_mm, ++n;
-    row.fold_mm = n > 0 ? sum / double(n) : kNaN;
-    sum = 0, n = 0;
-    for (const auto& f : row.frames)
-      if (std::isfinite(f.idn_pose_offset_mm)) sum += f.idn_pose_offset_mm, ++n;
-    row.idn_pose_offset_mm = n > 0 ? sum / double(n) : kNaN;
+    // The mean of a frame number over the frames where it is finite (NaN: none).
+    auto finite_mean = [&](double EvalFrame::*number) {
+      double sum = 0;
+      size_t n = 0;
+      for (const auto& f : row.frames)
+        if (std::isfinite(f.*number)) sum += f.*number, ++n;
+      return n > 0 ? sum / double(n) : kNaN;
+    };
+    row.fold_mm = finite_mean(&EvalFrame::fold_mm);
+    row.idn_pose_offset_mm = finite_mean(&EvalFrame::idn_pose_offset_mm);
   }
 
   // metrics.json: one object per row of the same shape, then the posing reports.

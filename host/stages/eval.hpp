@@ -25,8 +25,8 @@
 // temporary name, and per frame a PNG  avatar | scan | avatar coloured by its distance to the scan
 // (blue 0 → green → red at colour_max_mm and beyond), front view, one scale for the three panels.
 #include <array>
-#include <limits>
 #include <filesystem>
+#include <limits>
 #include <string>
 #include <vector>
 
